@@ -1,0 +1,438 @@
+"""Certified collision checking of planar rational motions (Wagner 1995, eq. 11, Figure 3).
+
+If every control weight of a rational Bezier motion piece is positive, each convex part of the
+moving figure stays inside the convex hull of the part's control positions over the whole
+piece.  :func:`certify_planar` subdivides the motion's Bezier segments level by level (de
+Casteljau at the midpoint), bounds every piece by these hulls, queries an STRtree of the
+obstacles for all hulls of a level at once and
+
+* drops a piece as *certified free* when every hull is farther than the clearance plus a
+  rounding margin (:func:`ratmotion.geometry.hulls.rounding_margin`) from every obstacle;
+* tests the real figure at sample times of the remaining pieces for a *witness* (an exact
+  shapely intersection test, or a distance test against exact circles and for clearances);
+* stops with ``collision`` once the certified prefix [t_start, t_free] reaches within
+  ``tolerance * range`` of the earliest witness t_hit, with ``free`` when no piece is left,
+  and with ``undecided`` at the depth or piece limit (a grazing contact below resolution).
+
+Touching counts as collision.  With ``clearance = D`` every obstacle is grown by D exactly
+(the Minkowski sum with a disk, through ``distance <= radius + D``), so ``collision`` then
+means "closer than or exactly D" and ``free`` proves a clearance above D.
+
+:func:`certify_bezier` is the functional core on Bezier segments (breaks, control) and a
+prepared :class:`~ratmotion.geometry.figures.ObstacleSet`; it certifies any sub-range, for
+callers (like a planner's motion validator) that check many short motions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from time import perf_counter
+from typing import Any, Iterable
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape
+from ratmotion.geometry.hulls import (
+    cut_pieces,
+    control_point_sets,
+    evaluate_segments,
+    hulls_of,
+    rounding_margin,
+    split_uniform,
+)
+from ratmotion.motions.errors import InvalidInputError
+
+__all__ = [
+    "CheckStats",
+    "Certificate",
+    "certify_planar",
+    "certify_bezier",
+    "figure_hits",
+    "VERDICTS",
+]
+
+VERDICTS = ("free", "collision", "undecided")
+_EPS = float(np.finfo(float).eps)
+
+
+@dataclass(frozen=True)
+class CheckStats:
+    """Work done by a certified check.
+
+    ``hull_tests``: hulls built and tested against the obstacle tree; ``subdivisions``: pieces
+    split in two; ``max_depth``: deepest subdivision level reached.
+    """
+
+    hull_tests: int = 0
+    subdivisions: int = 0
+    max_depth: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return {"hull_tests": self.hull_tests, "subdivisions": self.subdivisions, "max_depth": self.max_depth}
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """Result of a certified check (a frozen value with an explicit third state).
+
+    Attributes
+    ----------
+    verdict : {"free", "collision", "undecided"}
+    t_free : float or None
+        End of the certified-free prefix [t_start, t_free]: ``t_end`` when free; None when no
+        prefix is certified (the figure collides at, or within the tolerance of, the start).
+    t_hit : float or None
+        Witness time of a collision (the figure at t_hit touches ``obstacle``), else None.
+    obstacle : int or None
+        0-based index of the obstacle hit at t_hit, else None.
+    min_distance : float
+        Free: certified lower bound on the clearance (inf without obstacles); collision: 0;
+        undecided: the smallest figure-obstacle distance seen at the sample times.
+    stats : CheckStats
+    seconds : float
+        Time spent in the check.
+    t_range : (float, float)
+        The parameter range checked.
+    """
+
+    verdict: str
+    t_free: float | None
+    t_hit: float | None
+    obstacle: int | None
+    min_distance: float
+    stats: CheckStats
+    seconds: float
+    t_range: tuple[float, float]
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-friendly form (an infinite ``min_distance`` becomes None)."""
+        md = self.min_distance
+        return {
+            "verdict": self.verdict,
+            "t_free": self.t_free,
+            "t_hit": self.t_hit,
+            "obstacle": self.obstacle,
+            "min_distance": float(md) if np.isfinite(md) else None,
+            "stats": self.stats.as_dict(),
+            "seconds": self.seconds,
+        }
+
+
+# ---- distance and witness tests ---------------------------------------------------------------
+def _blocked(
+    obs: ObstacleSet, points: NDArray, off: NDArray, clearance: float, margin: NDArray, probe: float
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Hull tests of one level, on point sets (N, K, 2) whose convex hulls bound the figure.
+
+    A bounding-box query first: a point set whose box, grown by the query radius, meets no
+    obstacle's box is certified without building its hull.  Hulls are built (one vectorized
+    call) only for the sets with candidates.
+
+    Returns ``(blocked, low)``: ``blocked[i]`` where hull i (grown by ``off_i``) is
+    within ``clearance + margin_i`` of some obstacle (not certified disjoint); ``low[i]`` a
+    lower bound on its distance to every obstacle minus ``off_i + margin_i``, exact among the
+    obstacles within ``probe`` and ``clearance + probe`` otherwise (the query radius bounds
+    the distance of every obstacle it does not return).
+    """
+    n = len(points)
+    low = np.full(n, clearance + probe)
+    blocked = np.zeros(n, dtype=bool)
+    if len(obs) == 0 or n == 0:
+        low[:] = np.inf
+        return blocked, low
+    q = off + clearance + obs.max_radius + margin + probe
+    lo, hi = points.min(axis=1), points.max(axis=1)
+    boxes = shapely.box(lo[:, 0] - q, lo[:, 1] - q, hi[:, 0] + q, hi[:, 1] + q)
+    i, j = obs.tree.query(boxes)  # a superset of the pairs within q
+    if i.size:
+        cand = np.unique(i)
+        hulls = np.full(n, None, dtype=object)
+        hulls[cand] = hulls_of(points[cand])
+        # a hull meeting an obstacle's core is blocked whatever the offsets: one prepared
+        # 'intersects' query settles those, distances are computed for the others only
+        hi_, _ = obs.tree.query(hulls[cand], predicate="intersects")
+        blocked[cand[hi_]] = True
+        rest = ~blocked[i]
+        i, j = i[rest], j[rest]
+        if i.size:
+            d = shapely.distance(hulls[i], obs.cores[j]) - obs.radii[j] - off[i] - margin[i]
+            blocked[i[d <= clearance]] = True
+            np.minimum.at(low, i, d)
+    return blocked, low
+
+
+def _grown_boxes(geoms: NDArray, q: NDArray) -> NDArray:
+    """Bounding boxes of ``geoms`` grown by ``q`` (every point within q of a geometry lies in
+    its grown box), for a bounding-box-only STRtree query."""
+    b = shapely.bounds(geoms)
+    return shapely.box(b[:, 0] - q, b[:, 1] - q, b[:, 2] + q, b[:, 3] + q)
+
+
+def _clearance_lower(obs: ObstacleSet, geoms: NDArray, off: NDArray, start: float = 0.0) -> float:
+    """``min`` over geometries i and obstacles j of ``distance(core_j, g_i) - radius_j - off_i``.
+
+    Bounding-box queries with a radius R growing fourfold until some pair lies within R: every
+    pair closer than R is then among the candidates, so their minimum is the global one.
+    """
+    if len(obs) == 0 or len(geoms) == 0:
+        return np.inf
+    x0, y0, x1, y1 = shapely.total_bounds(np.concatenate([geoms, obs.cores]))
+    extent = float(np.hypot(x1 - x0, y1 - y0)) + obs.max_radius + float(np.max(np.abs(off)))
+    R = max(start, 1e-6 * max(extent, 1e-300))
+    while True:
+        i, j = obs.tree.query(_grown_boxes(geoms, R + obs.max_radius + np.maximum(off, 0.0)))
+        if i.size:
+            d = shapely.distance(geoms[i], obs.cores[j]) - obs.radii[j] - off[i]
+            m = float(d.min())
+            if m <= R or R > 4 * extent:
+                return m
+        R *= 4.0
+
+
+def figure_hits(
+    figure: PlanarShape, obstacles: ObstacleSet, matrices: ArrayLike, clearance: float = 0.0
+) -> tuple[NDArray, NDArray]:
+    """Exact witness test of the real figure at positions ``matrices`` (T, 3, 3) (normalized).
+
+    Returns ``(hit (T,), obstacle (T,))``: whether the figure touches an obstacle grown by
+    ``clearance`` and the smallest such obstacle index (-1 where none).  Polygon against
+    polygon without clearance uses shapely's exact ``intersects`` predicate; circles and
+    clearances use ``distance <= radius + clearance`` (touching counts).
+    """
+    geoms, rad = place_shape(figure, matrices)
+    T = len(geoms)
+    ob = np.full(T, -1, dtype=np.int64)
+    if len(obstacles) == 0 or T == 0:
+        return np.zeros(T, dtype=bool), ob
+    q = rad + clearance + obstacles.max_radius
+    if np.all(q == 0):
+        i, j = obstacles.tree.query(geoms, predicate="intersects")
+        hitp = np.ones(i.shape, dtype=bool)
+    else:
+        i, j = obstacles.tree.query(geoms, predicate="dwithin", distance=q)
+        off = rad[i] + clearance + obstacles.radii[j]
+        hitp = shapely.distance(geoms[i], obstacles.cores[j]) <= off
+        zero = off == 0
+        if zero.any():
+            hitp[zero] = shapely.intersects(geoms[i[zero]], obstacles.cores[j[zero]])
+    big = np.iinfo(np.int64).max
+    best = np.full(T, big, dtype=np.int64)
+    np.minimum.at(best, i[hitp], j[hitp])
+    hit = best < big
+    ob[hit] = best[hit]
+    return hit, ob
+
+
+# ---- the certified check ----------------------------------------------------------------------
+def _check_options(tolerance: float, clearance: float, max_depth: int, max_pieces: int) -> None:
+    if not (np.isfinite(tolerance) and 0 < tolerance < 1):
+        raise InvalidInputError(f"tolerance: must satisfy 0 < tolerance < 1, got {tolerance!r}")
+    if not (np.isfinite(clearance) and clearance >= 0):
+        raise InvalidInputError(f"clearance: must be finite and >= 0, got {clearance!r}")
+    if isinstance(max_depth, bool) or not isinstance(max_depth, (int, np.integer)) or max_depth < 0:
+        raise InvalidInputError(f"max_depth: must be an integer >= 0, got {max_depth!r}")
+    if isinstance(max_pieces, bool) or not isinstance(max_pieces, (int, np.integer)) or max_pieces < 1:
+        raise InvalidInputError(f"max_pieces: must be an integer >= 1, got {max_pieces!r}")
+
+
+def _circle_offsets(figure: PlanarShape, ctrl: NDArray) -> NDArray:
+    """Radius bound of a moving circle per piece: r * max_j |(b_j, c_j)| / w_j (the scale of the
+    normalized matrix is a convex function of its entries, which stay in the hull of the
+    control entries)."""
+    if not figure.is_circle:
+        return np.zeros(ctrl.shape[0])
+    s = np.hypot(ctrl[:, :, 1, 1], ctrl[:, :, 2, 1]) / ctrl[:, :, 0, 0]
+    return figure.radius * s.max(axis=1) * (1.0 + 16 * _EPS)
+
+
+def certify_bezier(
+    breaks: ArrayLike,
+    control: ArrayLike,
+    figure: PlanarShape,
+    obstacles: ObstacleSet,
+    *,
+    tolerance: float = 1e-3,
+    clearance: float = 0.0,
+    max_depth: int = 40,
+    max_pieces: int = 65536,
+    t_range: tuple[float, float] | None = None,
+    bound_clearance: bool = True,
+) -> Certificate:
+    """Certified check of the motion given by Bezier segments (functional core).
+
+    Parameters
+    ----------
+    breaks : (s+1,) array
+        Segment boundaries.
+    control : (s, k+1, 3, 3) array
+        Bezier control matrices, weight first, all weights > 0.
+    figure : PlanarShape
+    obstacles : ObstacleSet
+    tolerance : float
+        Allowed gap t_hit - t_free as a fraction of the checked range.
+    clearance : float
+        Obstacles are grown by this distance.
+    max_depth : int
+        Maximum number of bisections of one Bezier segment.
+    max_pieces : int
+        Maximum number of pieces alive on one level (guards grazing slides).
+    t_range : (a, b), optional
+        Sub-range to certify (default: the whole motion).
+    bound_clearance : bool
+        Compute the certified clearance bound of a free motion (``min_distance``); without,
+        a free certificate reports ``min_distance = clearance`` (still a valid lower bound),
+        which saves a nearest-obstacle search (for validators that need the verdict only).
+    """
+    start = perf_counter()
+    _check_options(tolerance, clearance, max_depth, max_pieces)
+    br = np.asarray(breaks, dtype=float)
+    C = np.asarray(control, dtype=float)
+    if C.ndim != 4 or C.shape[2:] != (3, 3) or br.shape != (C.shape[0] + 1,):
+        raise InvalidInputError(f"control: expected shape (s, k+1, 3, 3) with breaks (s+1,), got {C.shape}, {br.shape}")
+    if not np.all(C[:, :, 0, 0] > 0):
+        raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
+    ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
+    if not (br[0] <= ta < tb <= br[-1]):
+        raise InvalidInputError(f"t_range: must satisfy {br[0]} <= a < b <= {br[-1]}, got ({ta}, {tb})")
+    k = C.shape[1] - 1
+    span = tb - ta
+
+    sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
+    h = br[sel + 1] - br[sel]
+    u0 = np.clip((ta - br[sel]) / h, 0.0, 1.0)
+    u1 = np.clip((tb - br[sel]) / h, 0.0, 1.0)
+    ctrl = C[sel] if np.all(u0 == 0) and np.all(u1 == 1) else cut_pieces(C[sel], u0, u1)
+    a = np.maximum(br[sel], ta)
+    b = np.minimum(br[sel + 1], tb)
+
+    parts = figure.convex_parts()
+    p = parts.shape[0]
+    probe = 0.05 * figure.diameter
+    hull_tests = subdivisions = 0
+    depth = 0
+    t_w, ob_w = np.inf, -1
+    cert_points: list[NDArray] = []
+    cert_off: list[NDArray] = []
+    cert_low: list[NDArray] = []
+    stop = "free"
+    while True:
+        n = len(a)
+        points, scale = control_point_sets(ctrl, parts)
+        hull_tests += n * p
+        margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=k, depth=depth)
+        rf = _circle_offsets(figure, ctrl)
+        off_h = np.repeat(rf, p)
+        blocked, low = _blocked(obstacles, points, off_h, clearance, np.repeat(margin, p), probe)
+        blocked = blocked.reshape(n, p).any(axis=1)
+        clear = ~blocked
+        if clear.any():
+            cert_points.append(points.reshape((n, p) + points.shape[1:])[clear].reshape((-1,) + points.shape[1:]))
+            cert_off.append(np.repeat(rf[clear] + margin[clear], p))
+            cert_low.append(low.reshape(n, p)[clear].ravel())
+        ctrl, a, b = ctrl[blocked], a[blocked], b[blocked]
+        if len(a) == 0 and not np.isfinite(t_w):
+            break
+        if len(a):
+            ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
+            ts = ts[ts <= t_w]
+            if ts.size:
+                hit, ob = figure_hits(figure, obstacles, evaluate_segments(br, C, ts), clearance)
+                if hit.any():
+                    first = int(np.flatnonzero(hit)[0])  # ts sorted: earliest hit
+                    if ts[first] < t_w:
+                        t_w, ob_w = float(ts[first]), int(ob[first])
+        if np.isfinite(t_w):
+            keep = a <= t_w
+            ctrl, a, b = ctrl[keep], a[keep], b[keep]
+            a_min = float(a.min()) if len(a) else t_w
+            if t_w - a_min <= tolerance * span:
+                stop = "collision"
+                break
+        if depth >= max_depth or 2 * len(a) > max_pieces:
+            stop = "collision" if np.isfinite(t_w) else "undecided"
+            break
+        # few pieces left: bisect two or three times per round, saving per-level overhead
+        rounds = 4 if len(a) <= 4 else (3 if len(a) <= 16 else (2 if len(a) <= 64 else 1))
+        while rounds > 1 and (depth + rounds > max_depth or (2**rounds) * len(a) > max_pieces):
+            rounds -= 1
+        m, c = len(a), 2**rounds
+        ctrl = split_uniform(ctrl, rounds)
+        frac = np.arange(c + 1) / c
+        edges = a[:, None] + (b - a)[:, None] * frac[None, :]
+        edges[:, 0], edges[:, -1] = a, b
+        a, b = edges[:, :-1].ravel(), edges[:, 1:].ravel()
+        subdivisions += m * (c - 1)
+        depth += rounds
+
+    stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth)
+    if stop == "free":
+        if not cert_points or len(obstacles) == 0:
+            md = np.inf
+        elif not bound_clearance:
+            md = float(clearance)
+        else:
+            low = np.concatenate(cert_low)
+            md = float(low.min())
+            if md >= clearance + probe:  # every hull is farther than the probe: measure exactly
+                geoms = hulls_of(np.concatenate(cert_points))
+                md = _clearance_lower(obstacles, geoms, np.concatenate(cert_off), probe)
+            md = max(md, clearance)
+        return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
+    a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)
+    t_free = a_min if a_min > ta else None
+    if stop == "collision":
+        t_free = min(t_free, t_w) if t_free is not None else None
+        return Certificate("collision", t_free, t_w, ob_w, 0.0, stats, perf_counter() - start, (ta, tb))
+    ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
+    geoms, rad = place_shape(figure, evaluate_segments(br, C, ts))
+    md = float(max(_clearance_lower(obstacles, geoms, rad), 0.0))
+    return Certificate("undecided", t_free, None, None, md, stats, perf_counter() - start, (ta, tb))
+
+
+def certify_planar(
+    motion: Any,
+    figure: Any,
+    obstacles: ObstacleSet | Iterable[Any],
+    *,
+    tolerance: float = 1e-3,
+    clearance: float = 0.0,
+    max_depth: int = 40,
+    max_pieces: int = 65536,
+    t_range: tuple[float, float] | None = None,
+    bound_clearance: bool = True,
+) -> Certificate:
+    """Certified collision check of a planar motion (Wagner 1995, eq. 11 and Figure 3).
+
+    Parameters
+    ----------
+    motion : PlanarMotion
+        Made equal with positive weights (``with_positive_weights``) and split into Bezier
+        segments first.
+    figure : PlanarShape, scene Shape or shapely polygon
+        The moving figure in body coordinates.
+    obstacles : ObstacleSet or iterable of shapes
+    tolerance, clearance, max_depth, max_pieces, t_range, bound_clearance
+        See :func:`certify_bezier`.
+
+    Returns
+    -------
+    Certificate
+        ``free`` is certified: no position over the range comes within ``clearance`` of (or
+        touches) any obstacle.
+    """
+    start = perf_counter()
+    fig = PlanarShape.from_shape(figure, name="figure")
+    obs = obstacles if isinstance(obstacles, ObstacleSet) else ObstacleSet.from_shapes(obstacles)
+    m = motion.with_positive_weights()
+    breaks, ctrl = m.bezier_segments()
+    cert = certify_bezier(
+        breaks, ctrl, fig, obs, tolerance=tolerance, clearance=clearance,
+        max_depth=max_depth, max_pieces=max_pieces, t_range=t_range,
+        bound_clearance=bound_clearance,
+    )
+    return Certificate(
+        cert.verdict, cert.t_free, cert.t_hit, cert.obstacle, cert.min_distance,
+        cert.stats, perf_counter() - start, cert.t_range,
+    )

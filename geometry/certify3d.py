@@ -1,0 +1,326 @@
+"""Certified collision checking of spatial rational motions (Wagner 1995, Remark 3; ASME 1998,
+eqs. 11-12).
+
+A spatial rational Bezier motion piece with positive weights maps every body point into the
+convex hull of its control positions ``E_j p / w_j``; the ``E_j`` are affine, so for a convex
+part ``P`` with vertex set ``V`` the whole piece's swept part lies in
+``hull{E_j v / w_j : j, v in V}``.  :func:`certify_spatial` subdivides the Bezier segments
+(de Casteljau at the midpoint) and the body's part hierarchy level by level, and for every
+(piece, part) hull
+
+* filters obstacle parts by axis-aligned boxes (numpy, for all hulls of a level at once);
+* tests the remaining pairs exactly with python-fcl (``fcl.Convex`` of the mapped points against
+  obstacles grown by the parts' rounding radius + the clearance + a rounding margin, and for
+  non-convex mesh obstacles a containment test of one hull point, since fcl meshes are triangle
+  soups);
+* certifies the pair free when both say so, else tests the real body at sample times for a
+  witness (:class:`~ratmotion.geometry.solids.ExactScene`: fcl's exact primitives plus
+  containment both ways) and subdivides.
+
+Verdicts, fields and tolerance semantics are those of the planar check
+(:mod:`ratmotion.geometry.certify`): ``free`` is certified; ``collision`` carries a witness
+``t_hit`` verified exactly and a certified prefix ``[t_start, t_free]`` with
+``t_hit - t_free <= tolerance * range`` (unless the depth limit stops first);
+``undecided`` is a grazing contact below resolution.  Touching counts as collision.  With
+``clearance = D`` the obstacles are grown by D (circumscribing polytopes), ``collision`` means
+"closer than or exactly D" (witness: fcl's distance <= D) and ``free`` proves a clearance > D.
+
+Non-convex bodies are bounded through their surface triangles (a hierarchy whose root is the
+body's hull); the body's volume then follows from a containment test at the start: if the
+surfaces never meet, whether an obstacle lies inside the body cannot change.
+"""
+
+from __future__ import annotations
+
+from time import perf_counter
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ratmotion.geometry.certify import Certificate, CheckStats
+from ratmotion.geometry.hulls import cut_pieces, evaluate_segments, split_pieces
+from ratmotion.geometry.solids import ExactScene, ObstacleField, PartTree, Solid, body_parts
+from ratmotion.motions.errors import InvalidInputError
+
+__all__ = [
+    "certify_spatial",
+    "certify_bezier3d",
+    "control_points3d",
+    "rounding_margin3d",
+    "Certificate",
+    "CheckStats",
+]
+
+#: Relative rounding margin: hulls closer than ``REL_MARGIN * scale`` to an obstacle are not
+#: counted as disjoint (covers de Casteljau rounding, dehomogenization and GJK's termination).
+REL_MARGIN = 1e-10
+
+
+def rounding_margin3d(scale: float) -> float:
+    """The rounding margin ``REL_MARGIN * scale`` (``scale``: largest absolute coordinate of
+    the control positions and obstacles plus the body's diameter)."""
+    return REL_MARGIN * float(scale)
+
+
+def control_points3d(ctrl: ArrayLike, verts: ArrayLike) -> NDArray[np.float64]:
+    """Dehomogenized control positions ``(d_j + A_j v) / w_j`` of vertex sets.
+
+    ctrl (n, k+1, 4, 4) weight first, verts (n, m, 3) -> (n, (k+1) m, 3).
+    """
+    C = np.asarray(ctrl, dtype=float)
+    V = np.asarray(verts, dtype=float)
+    num = C[:, :, None, 1:, 0] + np.einsum("njab,nmb->njma", C[:, :, 1:, 1:], V)
+    X = num / C[:, :, 0, 0][:, :, None, None]
+    return X.reshape(C.shape[0], -1, 3)
+
+
+def _check_options(tolerance: float, clearance: float, max_depth: int) -> None:
+    if not (np.isfinite(tolerance) and 0 < tolerance < 1):
+        raise InvalidInputError(f"tolerance: must satisfy 0 < tolerance < 1, got {tolerance!r}")
+    if not (np.isfinite(clearance) and clearance >= 0):
+        raise InvalidInputError(f"clearance: must be finite and >= 0, got {clearance!r}")
+    if isinstance(max_depth, bool) or not isinstance(max_depth, (int, np.integer)) or max_depth < 0:
+        raise InvalidInputError(f"max_depth: must be an integer >= 0, got {max_depth!r}")
+
+
+def _test_level(field: ObstacleField, tree: PartTree, ctrl: NDArray, node: NDArray,
+                reach: float, chunk: int = 512) -> tuple[NDArray, NDArray]:
+    """Hull tests of one level.  Returns ``touch`` (n,) and ``lower`` (n,): for clear items a
+    certified lower bound on the distance of every hull to every obstacle.  A hull is clear
+    when every part is farther than ``reach`` (rounding + clearance + margin) and no mesh
+    obstacle contains it."""
+    n = len(node)
+    touch = np.zeros(n, dtype=bool)
+    lower = np.full(n, np.inf)
+    for c0 in range(0, n, chunk):
+        sl = slice(c0, min(n, c0 + chunk))
+        X = control_points3d(ctrl[sl], tree.padded(node[sl]))
+        lo, hi = X.min(axis=1), X.max(axis=1)
+        if field.n_parts == 0:
+            continue
+        cand = field.candidates(lo, hi, reach)  # (m, P)
+        bound = field.box_distance(lo, hi)  # a lower bound for every pair
+        rows, cols = np.nonzero(cand)
+        tch = np.zeros(len(lo), dtype=bool)
+        if len(rows):
+            starts = np.searchsorted(rows, np.arange(len(lo) + 1))
+            for i in np.flatnonzero(np.diff(starts)):
+                parts = cols[starts[i]:starts[i + 1]]
+                near, lb = field.hull_lower_bounds(X[i], parts, reach)
+                if near or np.any(lb <= reach):
+                    tch[i] = True
+                else:
+                    bound[i, parts] = np.maximum(bound[i, parts], lb)
+        # containment: a hull clear of every surface triangle of a mesh obstacle lies entirely
+        # inside or entirely outside it; test one point where the boxes overlap
+        for j in field.containment:
+            box = field.obstacle_aabb[j]
+            idx = np.flatnonzero(~tch & np.all((lo <= box[1]) & (hi >= box[0]), axis=1))
+            if len(idx):
+                tch[idx[field.inside(j, X[idx, 0])]] = True
+        touch[sl] = tch
+        lower[sl] = bound.min(axis=1)
+    return touch, lower
+
+
+def certify_bezier3d(
+    breaks: ArrayLike,
+    control: ArrayLike,
+    body: Solid,
+    obstacles: Sequence[Solid],
+    *,
+    tolerance: float = 1e-3,
+    clearance: float = 0.0,
+    max_depth: int = 30,
+    max_items: int = 20_000,
+    t_range: tuple[float, float] | None = None,
+) -> Certificate:
+    """Certified check of the spatial motion given by Bezier segments (functional core).
+
+    Parameters
+    ----------
+    breaks : (s+1,) array
+        Segment boundaries.
+    control : (s, k+1, 4, 4) array
+        Bezier control matrices, weight first, all weights > 0.
+    body : Solid
+        The moving body in its own frame.
+    obstacles : sequence of Solid
+        In the world frame; mesh obstacles must be watertight.
+    tolerance : float
+        Allowed gap ``t_hit - t_free`` as a fraction of the checked range, in (0, 1).
+    clearance : float
+        Obstacles are grown by this distance (>= 0).
+    max_depth : int
+        Maximum number of bisections of one Bezier segment.
+    max_items : int
+        Maximum number of (piece, part) hulls alive on one level.
+    t_range : (a, b), optional
+        Sub-range to certify (default: the whole motion).
+
+    Returns
+    -------
+    Certificate
+        Same verdicts and fields as the planar check; ``stats.hull_tests`` counts
+        (piece, part) hulls tested.
+    """
+    start = perf_counter()
+    _check_options(tolerance, clearance, max_depth)
+    br = np.asarray(breaks, dtype=float)
+    C = np.asarray(control, dtype=float)
+    if C.ndim != 4 or C.shape[2:] != (4, 4) or br.shape != (C.shape[0] + 1,):
+        raise InvalidInputError(f"control: expected shape (s, k+1, 4, 4) with breaks (s+1,), "
+                                f"got {C.shape}, {br.shape}")
+    if not np.all(np.isfinite(C)) or not np.all(np.isfinite(br)):
+        raise InvalidInputError("control: non-finite entries")
+    if not np.all(C[:, :, 0, 0] > 0):
+        raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
+    ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
+    if not (br[0] <= ta < tb <= br[-1]):
+        raise InvalidInputError(f"t_range: must satisfy {br[0]} <= a < b <= {br[-1]}, got ({ta}, {tb})")
+    span = tb - ta
+    obstacles = tuple(obstacles)
+
+    sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
+    h = br[sel + 1] - br[sel]
+    ctrl = cut_pieces(C[sel], np.clip((ta - br[sel]) / h, 0, 1), np.clip((tb - br[sel]) / h, 0, 1))
+    a = np.maximum(br[sel], ta)
+    b = np.minimum(br[sel + 1], tb)
+
+    tree = body_parts(body)
+    centres, sizes = tree.centres, tree.sizes
+    exact = ExactScene(body, obstacles)
+    pos = control_points3d(ctrl, np.broadcast_to(body.core, (len(a),) + body.core.shape))
+    obs_abs = max((float(np.abs(s.aabb).max()) for s in obstacles), default=0.0)
+    scale = float(np.abs(pos).max()) + obs_abs + body.diameter + clearance
+    margin = rounding_margin3d(scale)
+    field = ObstacleField(obstacles)
+    reach = tree.rounding + clearance + margin
+
+    def hits_at(ts: NDArray) -> tuple[int, float, int]:
+        """Earliest of sorted times ``ts`` where the body touches an obstacle."""
+        ms = evaluate_segments(br, C, ts)
+        for t, m in zip(ts, ms):
+            hit = exact.hits(m, clearance)
+            if hit:
+                return 1, float(t), min(hit)
+        return 0, np.inf, -1
+
+    hull_tests = subdivisions = depth_reached = 0
+    found, t_w, ob_w = hits_at(np.array([ta]))
+    if found:
+        stats = CheckStats(0, 0, 0)
+        return Certificate("collision", None, t_w, ob_w, 0.0, stats, perf_counter() - start, (ta, tb))
+
+    node = np.zeros(len(a), dtype=np.int64)
+    tdepth = np.zeros(len(a), dtype=np.int64)
+    low = np.inf
+    stuck_a: list[float] = []
+    stuck_mid: list[float] = []
+    stop = "free"
+    while len(a):
+        keep = a < t_w
+        ctrl, a, b, node, tdepth = ctrl[keep], a[keep], b[keep], node[keep], tdepth[keep]
+        if len(a) == 0:
+            break
+        a_min = min(float(a.min()), min(stuck_a, default=np.inf))
+        if np.isfinite(t_w) and t_w - a_min <= tolerance * span:
+            stop = "collision"
+            break
+        if len(a) > max_items:
+            stop = "limit"
+            break
+        touch, lower = _test_level(field, tree, ctrl, node, reach)
+        hull_tests += len(a)
+        if (~touch).any():
+            low = min(low, float(lower[~touch].min()) - tree.rounding - margin)
+        ctrl, a, b, node, tdepth = ctrl[touch], a[touch], b[touch], node[touch], tdepth[touch]
+        if len(a) == 0:
+            break
+        ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
+        ts = ts[ts < t_w]
+        if ts.size:
+            found, t, ob = hits_at(ts)
+            if found:
+                t_w, ob_w = t, ob
+        live = a < t_w
+        ctrl, a, b, node, tdepth = ctrl[live], a[live], b[live], node[live], tdepth[live]
+        # split the body part when it is larger than the piece's motion (the spread of its
+        # centre's control positions), else the time piece
+        ch = tree.children[node]
+        spread = np.ptp(control_points3d(ctrl, centres[node][:, None, :]), axis=1).max(axis=1)
+        split_node = (ch[:, 0] >= 0) & ((sizes[node] > spread) | (tdepth >= max_depth))
+        split_time = ~split_node & (tdepth < max_depth)
+        stuck = ~split_node & ~split_time
+        stuck_a.extend(a[stuck].tolist())
+        stuck_mid.extend((0.5 * (a[stuck] + b[stuck])).tolist())
+        sn, st = np.flatnonzero(split_node), np.flatnonzero(split_time)
+        L, R = split_pieces(ctrl[st], 0.5) if len(st) else (ctrl[:0], ctrl[:0])
+        mid = 0.5 * (a[st] + b[st])
+        subdivisions += len(st) + len(sn)
+        depth_reached = max(depth_reached, int(tdepth[st].max() + 1) if len(st) else 0)
+        ctrl = np.concatenate([ctrl[sn], ctrl[sn], L, R])
+        a = np.concatenate([a[sn], a[sn], a[st], mid])
+        b = np.concatenate([b[sn], b[sn], mid, b[st]])
+        node = np.concatenate([ch[sn, 0], ch[sn, 1], node[st], node[st]])
+        tdepth = np.concatenate([tdepth[sn], tdepth[sn], tdepth[st] + 1, tdepth[st] + 1])
+        order = np.argsort(a, kind="stable")
+        ctrl, a, b, node, tdepth = ctrl[order], a[order], b[order], node[order], tdepth[order]
+
+    stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth_reached)
+    open_a = [float(a.min())] if len(a) else []
+    stuck_before = [s for s in stuck_a if s < t_w]
+    a_min = min(open_a + stuck_before, default=t_w if np.isfinite(t_w) else tb)
+    seconds = perf_counter() - start
+    if np.isfinite(t_w):
+        t_free = min(a_min, t_w)
+        return Certificate("collision", t_free if t_free > ta else None, t_w, ob_w, 0.0, stats,
+                           seconds, (ta, tb))
+    if stop == "free" and not stuck_before:
+        return Certificate("free", tb, None, None, low if obstacles else np.inf, stats, seconds,
+                           (ta, tb))
+    mids = np.array(sorted(stuck_mid)[:32] or [0.5 * (ta + tb)])
+    md = min(exact.min_distance(m) for m in evaluate_segments(br, C, mids))
+    return Certificate("undecided", a_min if a_min > ta else None, None, None, float(md), stats,
+                       perf_counter() - start, (ta, tb))
+
+
+def certify_spatial(
+    motion: Any,
+    body: Solid,
+    obstacles: Sequence[Solid],
+    *,
+    tolerance: float = 1e-3,
+    clearance: float = 0.0,
+    max_depth: int = 30,
+    max_items: int = 20_000,
+    t_range: tuple[float, float] | None = None,
+) -> Certificate:
+    """Certified collision check of a spatial (or spherical) rational motion.
+
+    Parameters
+    ----------
+    motion : SpatialMotion, SphericalMotion or (breaks, control)
+        A motion is first made equal with positive weights (``with_positive_weights``) and split
+        into Bezier segments; a ``(breaks (s+1,), control (s, k+1, 4, 4))`` pair is used as
+        given (weights must be positive).
+    body, obstacles, tolerance, clearance, max_depth, max_items, t_range
+        See :func:`certify_bezier3d`.
+
+    Returns
+    -------
+    Certificate
+        ``free`` is certified: no position of the body over the range touches (or comes within
+        ``clearance`` of) any obstacle.
+    """
+    start = perf_counter()
+    if isinstance(motion, tuple):
+        breaks, ctrl = motion
+    else:
+        breaks, ctrl = motion.with_positive_weights().bezier_segments()
+    cert = certify_bezier3d(breaks, ctrl, body, obstacles, tolerance=tolerance,
+                            clearance=clearance, max_depth=max_depth, max_items=max_items,
+                            t_range=t_range)
+    return Certificate(cert.verdict, cert.t_free, cert.t_hit, cert.obstacle, cert.min_distance,
+                       cert.stats, perf_counter() - start, cert.t_range)

@@ -1,0 +1,327 @@
+"""Planar figures and obstacles as shapely geometries.
+
+A :class:`PlanarShape` is either polygonal (a ``Polygon`` or ``MultiPolygon``, holes allowed)
+or a circle (a centre ``Point`` and a radius).  Circles are kept exact: distances to a circle
+are distances to its centre minus the radius, so no polygonal approximation ever makes an
+obstacle smaller.  Where a polygon is unavoidable (the hull bound of a moving circle, the
+swept-area regions), :func:`circle_polygon` gives the circumscribing polygon for outer bounds
+and the inscribed one for inner bounds (shapely's ``buffer`` is inscribed).
+
+A moving figure is bounded through its *convex parts* (Wagner 1995, Figure 3 / eq. 11): the
+hulls of the control positions of a non-convex figure converge to the area swept by its convex
+hull, never to its own, so a non-convex polygon is split once into convex pieces
+(:func:`convex_decomposition`: constrained Delaunay triangulation, then a greedy merge of
+adjacent pieces whose union stays convex).
+
+:class:`ObstacleSet` holds a list of obstacles with an STRtree over their cores.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+from shapely.geometry import MultiPolygon, Point, Polygon
+from shapely.geometry.base import BaseGeometry
+
+from ratmotion.motions.errors import InvalidInputError
+
+__all__ = [
+    "PlanarShape",
+    "ObstacleSet",
+    "circle_polygon",
+    "convex_decomposition",
+    "pad_parts",
+    "place_shape",
+]
+
+
+def circle_polygon(center: ArrayLike, radius: float, sides: int = 64, *, kind: str = "outer") -> Polygon:
+    """Regular polygon around or inside the circle (centre, radius).
+
+    ``kind="outer"`` gives the circumscribing polygon (vertices at radius
+    ``radius / cos(pi / sides)``, every edge tangent to the circle), which contains the disk;
+    ``kind="inner"`` the inscribed one (vertices on the circle), contained in the disk.
+    """
+    if kind not in ("outer", "inner"):
+        raise InvalidInputError(f"kind: expected 'outer' or 'inner', got {kind!r}")
+    sides = int(sides)
+    if sides < 3:
+        raise InvalidInputError(f"sides: need at least 3, got {sides}")
+    c = np.asarray(center, dtype=float).reshape(2)
+    r = float(radius)
+    if kind == "outer":
+        # one ulp-scale safety factor so rounding never puts an edge inside the circle
+        r = r / np.cos(np.pi / sides) * (1.0 + 8 * np.finfo(float).eps)
+    ang = 2 * np.pi * np.arange(sides) / sides
+    xy = c + r * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    return Polygon(xy)
+
+
+def _is_convex(poly: Polygon) -> bool:
+    if not isinstance(poly, Polygon) or len(poly.interiors):
+        return False
+    hull = poly.convex_hull
+    return hull.area - poly.area <= 1e-12 * max(hull.area, 1e-300)
+
+
+def convex_decomposition(geometry: BaseGeometry) -> list[NDArray]:
+    """Split a polygonal region into convex pieces covering it exactly.
+
+    Constrained Delaunay triangulation of the region (holes respected), then a greedy merge of
+    neighbouring pieces while their union stays convex (Hertel-Mehlhorn style).  Returns a
+    list of vertex arrays (m_i, 2), one per piece (exterior ring, without the closing vertex).
+    A convex polygon without holes is returned as its single piece.
+    """
+    polys = _polygons(geometry)
+    out: list[NDArray] = []
+    for poly in polys:
+        if _is_convex(poly):
+            out.append(np.asarray(poly.exterior.coords, dtype=float)[:-1])
+            continue
+        tri = shapely.constrained_delaunay_triangles(poly)
+        pieces = [g for g in shapely.get_parts(tri) if g.area > 0]
+        merged = True
+        while merged:
+            merged = False
+            tree = shapely.STRtree(pieces)
+            for i in range(len(pieces)):
+                for j in tree.query(pieces[i]):
+                    j = int(j)
+                    if j <= i:
+                        continue
+                    shared = pieces[i].intersection(pieces[j])
+                    if shared.length <= 0:
+                        continue
+                    u = shapely.union(pieces[i], pieces[j])
+                    if _is_convex(u):
+                        pieces[i] = shapely.normalize(u)
+                        del pieces[j]
+                        merged = True
+                        break
+                if merged:
+                    break
+        out.extend(np.asarray(p.exterior.coords, dtype=float)[:-1] for p in pieces)
+    return out
+
+
+def pad_parts(parts: Sequence[NDArray]) -> NDArray:
+    """Stack ragged vertex arrays into (p, m, 2) by repeating each part's last vertex (hulls
+    are unchanged by repeated points)."""
+    if not parts:
+        raise InvalidInputError("parts: need at least one convex part")
+    m = max(len(p) for p in parts)
+    out = np.empty((len(parts), m, 2))
+    for i, p in enumerate(parts):
+        out[i, : len(p)] = p
+        out[i, len(p) :] = p[-1]
+    out.setflags(write=False)
+    return out
+
+
+def _polygons(geometry: BaseGeometry) -> list[Polygon]:
+    if isinstance(geometry, Polygon):
+        return [geometry]
+    if isinstance(geometry, MultiPolygon):
+        return list(geometry.geoms)
+    raise InvalidInputError(f"geometry: expected a Polygon or MultiPolygon, got {geometry.geom_type}")
+
+
+def _check_polygonal(geometry: BaseGeometry, name: str) -> None:
+    if not shapely.is_valid(geometry):
+        raise InvalidInputError(f"{name}: invalid polygon ({shapely.is_valid_reason(geometry)})")
+    if geometry.is_empty or geometry.area <= 0:
+        raise InvalidInputError(f"{name}: polygon has no area")
+
+
+@dataclass(frozen=True, eq=False)
+class PlanarShape:
+    """A planar figure or obstacle: polygonal region or exact circle.
+
+    Attributes
+    ----------
+    kind : {"polygon", "circle"}
+    geometry : shapely geometry
+        The polygonal region (Polygon / MultiPolygon) or, for a circle, its centre Point.
+        Distances to the shape are ``distance(geometry, .) - radius``.
+    radius : float
+        Circle radius; 0 for polygonal shapes.
+    """
+
+    kind: str
+    geometry: BaseGeometry
+    radius: float = 0.0
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    # ---- constructors --------------------------------------------------------------------
+    @classmethod
+    def from_polygon(cls, shell: ArrayLike, holes: Iterable[ArrayLike] = (), *, name: str = "polygon") -> "PlanarShape":
+        """A polygonal shape from its shell (m, 2) and optional holes; validated by shapely."""
+        try:
+            s = np.asarray(shell, dtype=float)
+            hs = [np.asarray(h, dtype=float) for h in holes]
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"{name}: not an array of numbers ({exc})") from None
+        if s.ndim != 2 or s.shape[1] != 2 or s.shape[0] < 3:
+            raise InvalidInputError(f"{name}: expected at least 3 points of shape (m, 2), got {s.shape}")
+        for i, h in enumerate(hs):
+            if h.ndim != 2 or h.shape[1] != 2 or h.shape[0] < 3:
+                raise InvalidInputError(f"{name}.holes[{i}]: expected at least 3 points (m, 2), got {h.shape}")
+        if not (np.all(np.isfinite(s)) and all(np.all(np.isfinite(h)) for h in hs)):
+            raise InvalidInputError(f"{name}: coordinates must be finite")
+        poly = Polygon(s, hs)
+        _check_polygonal(poly, name)
+        return cls("polygon", poly, 0.0)
+
+    @classmethod
+    def from_circle(cls, center: ArrayLike, radius: float, *, name: str = "circle") -> "PlanarShape":
+        """An exact circle (disk) with the given centre (2,) and radius > 0."""
+        c = np.asarray(center, dtype=float)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise InvalidInputError(f"{name}.center: expected two finite numbers, got {c.tolist()}")
+        r = float(radius)
+        if not np.isfinite(r) or r <= 0:
+            raise InvalidInputError(f"{name}.radius: must be finite and > 0, got {radius!r}")
+        return cls("circle", Point(c), r)
+
+    @classmethod
+    def from_geometry(cls, geometry: BaseGeometry, *, name: str = "geometry") -> "PlanarShape":
+        """A polygonal shape from a shapely Polygon or MultiPolygon (validated)."""
+        _polygons(geometry)
+        _check_polygonal(geometry, name)
+        return cls("polygon", geometry, 0.0)
+
+    @classmethod
+    def from_shape(cls, shape: Any, *, name: str = "shape") -> "PlanarShape":
+        """From a scene ``Shape`` (attributes ``kind``, ``polygon``, ``holes``, ``center``,
+        ``radius``) or an existing PlanarShape."""
+        if isinstance(shape, PlanarShape):
+            return shape
+        if isinstance(shape, BaseGeometry):
+            return cls.from_geometry(shape, name=name)
+        kind = getattr(shape, "kind", None)
+        if kind == "circle":
+            return cls.from_circle(shape.center, shape.radius, name=name)
+        if kind == "polygon":
+            return cls.from_polygon(shape.polygon, getattr(shape, "holes", ()) or (), name=name)
+        raise InvalidInputError(f"{name}: unknown shape kind {kind!r}")
+
+    # ---- properties ----------------------------------------------------------------------
+    @property
+    def is_circle(self) -> bool:
+        return self.kind == "circle"
+
+    @cached_property
+    def center(self) -> NDArray:
+        """Centre of a circle; for polygons the centroid (informational)."""
+        c = np.asarray(self.geometry.centroid.coords[0], dtype=float)
+        c.setflags(write=False)
+        return c
+
+    @cached_property
+    def diameter(self) -> float:
+        """Diameter (an upper bound for polygons: the bounding-box diagonal)."""
+        if self.is_circle:
+            return 2.0 * self.radius
+        x0, y0, x1, y1 = self.geometry.bounds
+        return float(np.hypot(x1 - x0, y1 - y0))
+
+    @cached_property
+    def max_abs(self) -> float:
+        """Largest absolute coordinate of the shape (circle: centre plus radius)."""
+        b = np.abs(np.asarray(self.geometry.bounds, dtype=float))
+        return float(b.max() + self.radius)
+
+    @cached_property
+    def area(self) -> float:
+        return float(np.pi * self.radius**2) if self.is_circle else float(self.geometry.area)
+
+    def region(self, *, kind: str = "outer", sides: int = 64) -> BaseGeometry:
+        """The region as a polygonal geometry: exact for polygons; for circles the
+        circumscribing (``kind="outer"``) or inscribed (``"inner"``) ``sides``-gon."""
+        if not self.is_circle:
+            return self.geometry
+        return circle_polygon(self.center, self.radius, sides, kind=kind)
+
+    def convex_parts(self, *, sides: int | None = None) -> NDArray:
+        """Convex pieces covering the shape, padded to (p, m, 2).
+
+        Polygons: :func:`convex_decomposition` (computed once, cached).  Circles: with
+        ``sides`` the circumscribing ``sides``-gon; without, the centre alone (1, 1, 2), to be
+        used together with the radius as a distance offset (exact).
+        """
+        key = ("parts", sides)
+        if key not in self._cache:
+            if self.is_circle:
+                if sides is None:
+                    parts = [np.asarray(self.center, dtype=float)[None, :]]
+                else:
+                    parts = [np.asarray(self.region(kind="outer", sides=sides).exterior.coords)[:-1]]
+            else:
+                parts = convex_decomposition(self.geometry)
+            self._cache[key] = pad_parts(parts)
+        return self._cache[key]
+
+
+def place_shape(shape: PlanarShape, matrices: ArrayLike, *, sides: int | None = None) -> tuple[NDArray, NDArray]:
+    """The shape at the positions given by normalized matrices (T, 3, 3) (weight first).
+
+    Returns ``(geometries (T,), radii (T,))``: the placed polygonal region, or for a circle the
+    placed centre with radius ``radius * scale`` (scale = sqrt(det) of the linear block, 1 for
+    a rigid motion); with ``sides`` a circle is placed as its inscribed ``sides``-gon (radius 0),
+    an inner bound.  One vectorized ``shapely.transform`` call, no Python loop per position.
+    """
+    M = np.asarray(matrices, dtype=float)
+    T = M.shape[0]
+    A = M[:, 1:, 0]
+    R = M[:, 1:, 1:]
+    if shape.is_circle and sides is None:
+        c = A + R @ shape.center
+        scale = np.sqrt(np.abs(np.linalg.det(R)))
+        return shapely.points(c), shape.radius * scale
+    geom = shape.region(kind="inner", sides=sides) if shape.is_circle else shape.geometry
+    nc = shapely.get_num_coordinates(geom)
+    geoms = np.full(T, geom, dtype=object)
+
+    def move(coords: NDArray) -> NDArray:
+        c = coords.reshape(T, nc, 2)
+        return (A[:, None, :] + np.einsum("tij,tnj->tni", R, c)).reshape(-1, 2)
+
+    return shapely.transform(geoms, move), np.zeros(T)
+
+
+@dataclass(frozen=True, eq=False)
+class ObstacleSet:
+    """Obstacles with an STRtree over their cores (polygons or circle centres).
+
+    ``cores`` (n,) shapely geometries, ``radii`` (n,) (0 for polygons), ``tree`` the STRtree,
+    ``max_abs`` the largest absolute coordinate.  The distance to obstacle j is
+    ``distance(core_j, .) - radii[j]`` (exact for circles).
+    """
+
+    shapes: tuple[PlanarShape, ...]
+    cores: NDArray
+    radii: NDArray
+    tree: shapely.STRtree
+    max_abs: float
+
+    @classmethod
+    def from_shapes(cls, shapes: Iterable[Any]) -> "ObstacleSet":
+        """From PlanarShapes, scene Shapes or shapely polygons."""
+        sh = tuple(PlanarShape.from_shape(s, name=f"obstacles[{i}]") for i, s in enumerate(shapes))
+        cores = np.array([s.geometry for s in sh] or [], dtype=object)
+        radii = np.array([s.radius for s in sh], dtype=float)
+        radii.setflags(write=False)
+        max_abs = max([s.max_abs for s in sh], default=0.0)
+        return cls(sh, cores, radii, shapely.STRtree(cores), float(max_abs))
+
+    def __len__(self) -> int:
+        return len(self.shapes)
+
+    @property
+    def max_radius(self) -> float:
+        return float(self.radii.max(initial=0.0))

@@ -1,0 +1,213 @@
+"""Control-position hulls of rational Bezier motion pieces, vectorized.
+
+A rational Bezier motion piece has control matrices ``E_0..E_k`` (shape (n, k+1, 3, 3) for n
+pieces, weight first).  A body point p = (1, x, y) moves on the rational Bezier curve with
+control points ``E_j p / w_j`` and weights ``w_j = (E_j)_00`` (Wagner 1995, eq. 11).  If every
+``w_j > 0`` the curve lies in the convex hull of those points, so a convex body part with
+vertices ``v_i`` stays inside ``conv{E_j v_i / w_j}`` over the whole piece; de Casteljau
+subdivision makes these hulls converge to the swept area (Wagner, Figure 3).
+
+Everything here works on whole arrays of pieces: no Python loop per piece or per hull.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from math import comb
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "split_pieces",
+    "split_uniform",
+    "cut_pieces",
+    "evaluate_pieces",
+    "evaluate_segments",
+    "control_positions",
+    "part_hulls",
+    "hulls_with_scale",
+    "control_point_sets",
+    "hulls_of",
+    "piece_scale",
+    "rounding_margin",
+]
+
+EPS = float(np.finfo(float).eps)
+
+
+def split_pieces(ctrl: ArrayLike, u: ArrayLike = 0.5) -> tuple[NDArray, NDArray]:
+    """de Casteljau split of Bezier pieces (n, k+1, ...) at local parameters u (scalar or (n,)).
+
+    Returns ``(left, right)``, both of shape (n, k+1, ...): the control points of the pieces
+    on [0, u] and [u, 1].  The loop runs over the degree only.
+    """
+    P = np.asarray(ctrl, dtype=float)
+    u = np.asarray(u, dtype=float)
+    if u.ndim:
+        u = u.reshape(u.shape + (1,) * (P.ndim - u.ndim))
+    k = P.shape[1] - 1
+    left = [P[:, 0]]
+    right = [P[:, k]]
+    Q = P
+    for _ in range(k):
+        Q = (1.0 - u) * Q[:, :-1] + u * Q[:, 1:]
+        left.append(Q[:, 0])
+        right.append(Q[:, -1])
+    return np.stack(left, axis=1), np.stack(right[::-1], axis=1)
+
+
+@lru_cache(maxsize=64)
+def _subdivision_matrices(k: int, rounds: int) -> NDArray:
+    """(2^rounds, k+1, k+1) matrices S_c with child c's control points = S_c @ parent's."""
+    P = np.eye(k + 1)[None]  # control points = basis vectors
+    for _ in range(rounds):
+        L, R = split_pieces(P, 0.5)
+        P = np.stack([L, R], axis=1).reshape((-1, k + 1, k + 1))
+    P.setflags(write=False)
+    return P
+
+
+def split_uniform(ctrl: ArrayLike, rounds: int = 1) -> NDArray:
+    """Split Bezier pieces (n, k+1, ...) into 2^rounds equal parts at once: (n * 2^rounds,
+    k+1, ...), the children of piece i in order at rows i * 2^rounds + c.
+
+    The same as ``rounds`` midpoint de Casteljau splits (the subdivision matrices have
+    dyadic entries), applied as one tensor product instead of a loop over pieces or levels.
+    """
+    P = np.asarray(ctrl, dtype=float)
+    n, k1 = P.shape[:2]
+    S = _subdivision_matrices(k1 - 1, int(rounds))
+    flat = P.reshape(n, k1, -1)
+    out = np.einsum("cij,njx->ncix", S, flat)
+    return out.reshape((n * S.shape[0], k1) + P.shape[2:])
+
+
+def cut_pieces(ctrl: ArrayLike, u0: ArrayLike, u1: ArrayLike) -> NDArray:
+    """Control points of the sub-pieces on local [u0, u1] (per piece, 0 <= u0 < u1 <= 1)."""
+    u0 = np.asarray(u0, dtype=float)
+    u1 = np.asarray(u1, dtype=float)
+    left, _ = split_pieces(ctrl, u1)
+    _, right = split_pieces(left, np.where(u1 > 0, u0 / np.where(u1 > 0, u1, 1.0), 0.0))
+    return right
+
+
+def _bernstein(k: int, u: NDArray) -> NDArray:
+    """Bernstein basis B_{j,k}(u): shape(u) + (k+1,)."""
+    j = np.arange(k + 1)
+    c = np.array([comb(k, i) for i in j], dtype=float)
+    u = u[..., None]
+    return c * u**j * (1.0 - u) ** (k - j)
+
+
+def evaluate_pieces(ctrl: ArrayLike, u: ArrayLike) -> NDArray:
+    """Homogeneous matrices of pieces (n, k+1, 3, 3) at local parameters u (n, j): (n, j, 3, 3)."""
+    C = np.asarray(ctrl, dtype=float)
+    B = _bernstein(C.shape[1] - 1, np.asarray(u, dtype=float))
+    return np.einsum("nji,nirc->njrc", B, C)
+
+
+def evaluate_segments(breaks: ArrayLike, ctrl: ArrayLike, t: ArrayLike) -> NDArray:
+    """Normalized matrices M(t) / M(t)_00 of a Bezier-segment motion at global times t (T,).
+
+    Each t is evaluated directly on its own segment (Bernstein form), independent of any
+    subdivision.  Output (T, 3, 3).
+    """
+    br = np.asarray(breaks, dtype=float)
+    C = np.asarray(ctrl, dtype=float)
+    t = np.asarray(t, dtype=float).ravel()
+    i = np.clip(np.searchsorted(br, t, side="right") - 1, 0, len(br) - 2)
+    u = np.clip((t - br[i]) / (br[i + 1] - br[i]), 0.0, 1.0)
+    B = _bernstein(C.shape[1] - 1, u)
+    M = np.einsum("tj,tjrc->trc", B, C[i])
+    return M / M[:, :1, :1]
+
+
+def control_positions(ctrl: ArrayLike, points: ArrayLike) -> NDArray:
+    """Dehomogenized control positions ``E_j p / w_j`` of body points (m, 2) (eq. 11).
+
+    ctrl (..., k+1, 3, 3) -> (..., k+1, m, 2).
+    """
+    C = np.asarray(ctrl, dtype=float)
+    P = np.asarray(points, dtype=float)
+    num = C[..., None, 1:, 0] + np.swapaxes(C[..., 1:, 1:] @ P.T, -1, -2)
+    return num / C[..., 0, 0][..., None, None]
+
+
+def control_point_sets(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDArray]:
+    """The point sets whose hulls bound each (piece, part), and the pieces' scales.
+
+    ctrl (n, k+1, 3, 3), parts (p, m, 2) -> points (n * p, (k+1) * m, 2) (row i * p + j is
+    part j of piece i) and scale (n,) (see :func:`piece_scale`).
+    """
+    C = np.asarray(ctrl, dtype=float)
+    parts = np.asarray(parts, dtype=float)
+    n, k1 = C.shape[:2]
+    p, m = parts.shape[:2]
+    pos = control_positions(C, parts.reshape(p * m, 2))  # (n, k+1, p*m, 2)
+    w = C[:, :, 0, 0]
+    ratio = np.maximum(w.max(axis=1) / w.min(axis=1), 1.0)
+    scale = np.abs(pos).reshape(n, -1).max(axis=1) * ratio
+    pos = pos.reshape(n, k1, p, m, 2).transpose(0, 2, 1, 3, 4).reshape(n * p, k1 * m, 2)
+    return pos, scale
+
+
+def hulls_of(points: ArrayLike) -> NDArray:
+    """Convex hulls of point sets (N, K, 2), K >= 2: one vectorized ``convex_hull`` call on
+    linestrings through each set (the hull of a geometry is the hull of its coordinates, and
+    linestrings are much cheaper to build than multipoints)."""
+    return shapely.convex_hull(shapely.linestrings(np.asarray(points, dtype=float)))
+
+
+def hulls_with_scale(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDArray]:
+    """Convex hulls of the control positions of each convex part, per piece, and the pieces'
+    coordinate scales (see :func:`piece_scale`), from one evaluation of the positions.
+
+    ctrl (n, k+1, 3, 3), parts (p, m, 2) -> hulls (n, p) shapely geometries (Polygon, or
+    LineString / Point for degenerate point sets) and scale (n,).  The hulls come from one
+    vectorized ``convex_hull`` call on linestrings through each point set (the hull of a
+    geometry is the hull of its coordinates; building linestrings is much cheaper than
+    multipoints).
+    """
+    C = np.asarray(ctrl, dtype=float)
+    parts = np.asarray(parts, dtype=float)
+    n, k1 = C.shape[:2]
+    p, m = parts.shape[:2]
+    pos = control_positions(C, parts.reshape(p * m, 2))  # (n, k+1, p*m, 2)
+    w = C[:, :, 0, 0]
+    ratio = np.maximum(w.max(axis=1) / w.min(axis=1), 1.0)
+    scale = np.abs(pos).reshape(n, -1).max(axis=1) * ratio
+    pos = pos.reshape(n, k1, p, m, 2).transpose(0, 2, 1, 3, 4).reshape(n * p, k1 * m, 2)
+    return shapely.convex_hull(shapely.linestrings(pos)).reshape(n, p), scale
+
+
+def part_hulls(ctrl: ArrayLike, parts: ArrayLike) -> NDArray:
+    """Convex hulls of the control positions of each convex part, per piece (eq. 11).
+
+    ctrl (n, k+1, 3, 3), parts (p, m, 2) -> (n, p) shapely geometries.
+    """
+    return hulls_with_scale(ctrl, parts)[0]
+
+
+def piece_scale(ctrl: ArrayLike, parts: ArrayLike) -> NDArray:
+    """Coordinate scale of each piece for the rounding margin: the largest absolute control
+    position coordinate times the ratio max w / min w of the piece's weights (dehomogenizing
+    amplifies rounding in the numerators by up to that ratio).  Shape (n,)."""
+    C = np.asarray(ctrl, dtype=float)
+    P = np.asarray(parts, dtype=float).reshape(-1, 2)
+    pos = control_positions(C, P)
+    w = C[:, :, 0, 0]
+    ratio = w.max(axis=1) / w.min(axis=1)
+    return np.abs(pos).max(axis=(1, 2, 3)) * np.maximum(ratio, 1.0)
+
+
+def rounding_margin(scale: ArrayLike, diameter: float, obstacle_scale: float, *, degree: int, depth: int) -> NDArray:
+    """Distance below which a hull and an obstacle are not counted as disjoint.
+
+    ``eps * (64 + depth * (degree + 1)) * (scale + diameter + obstacle_scale)``: 64 eps of the
+    coordinate size (the issue's margin) plus the rounding that ``depth`` levels of de
+    Casteljau subdivision of a degree-k piece can accumulate.
+    """
+    s = np.asarray(scale, dtype=float)
+    return EPS * (64.0 + depth * (degree + 1)) * (s + diameter + obstacle_scale)

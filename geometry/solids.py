@@ -1,0 +1,754 @@
+"""Spatial bodies and obstacles: trimesh meshes, conservative vertex sets, and the ONE
+python-fcl adapter.
+
+A :class:`Solid` is a body or an obstacle in its own frame (an obstacle's frame is the world).
+It carries three descriptions of the same set, each used where it is safe:
+
+- ``mesh``: a trimesh mesh *inscribed* in the shape (trimesh primitives put their vertices on
+  the surface), for pictures, volumes and inner bounds;
+- ``core`` and ``rounding``: a point set whose convex hull grown by the ball of radius
+  ``rounding`` *contains* the shape (circumscribing polygons for cylinders, centre + radius
+  for spheres, cap centres + radius for capsules).  Affine control positions map the hull of
+  ``core`` onto the hull of the mapped points (Wagner, Remark 3), so the hulls of the mapped
+  ``core`` grown by ``rounding`` bound the swept set;
+- the exact python-fcl geometry (:func:`fcl_geometry`): fcl's own primitives for boxes,
+  spheres, cylinders and capsules, ``fcl.Convex`` for convex meshes and a BVH (a triangle
+  soup) plus a containment test for non-convex watertight meshes.
+
+python-fcl idioms (flat face lists, (w, x, y, z) quaternions, result objects that accumulate,
+callbacks that swallow exceptions) stay inside this module; see ``shared/notes/fcl.md``.
+
+Frames: poses are ``[x, y, z, qx, qy, qz, qw]`` (scalar last, as scipy), matrices are
+weight-first 4x4 affine maps ``[[1, 0], [t, R]]`` so that ``M @ (1, x, y, z)`` is the image of
+a body point (CONTRIBUTING.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import fcl
+import numpy as np
+import trimesh
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import ConvexHull
+from scipy.spatial.transform import Rotation
+
+from ratmotion.motions.errors import InvalidInputError
+
+__all__ = [
+    "Solid",
+    "PartTree",
+    "ObstacleField",
+    "ExactScene",
+    "pose_matrix",
+    "load_mesh",
+    "solid_from_mesh",
+    "solid_from_primitive",
+    "solid_from_params",
+    "fcl_geometry",
+    "fcl_transform",
+    "body_parts",
+    "solid_parts",
+]
+
+_KINDS = ("mesh", "box", "sphere", "cylinder", "capsule")
+#: Sections of the circumscribing polygon of cylinders (inradius = radius).
+_CYL_SECTIONS = 24
+
+
+# ---------------------------------------------------------------------------------------------
+# poses and meshes
+
+
+def pose_matrix(pose: ArrayLike | None, name: str = "pose") -> NDArray[np.float64]:
+    """Weight-first 4x4 matrix ``[[1, 0], [t, R]]`` of a pose ``[x, y, z, qx, qy, qz, qw]``.
+
+    The quaternion must be finite and within 1e-6 of unit length (it is then normalized);
+    ``None`` gives the identity.
+    """
+    m = np.eye(4)
+    if pose is None:
+        return m
+    p = np.asarray(pose, dtype=float)
+    if p.shape != (7,) or not np.all(np.isfinite(p)):
+        raise InvalidInputError(f"{name}: expected 7 finite numbers [x, y, z, qx, qy, qz, qw]")
+    q = p[3:]
+    nq = float(np.linalg.norm(q))
+    if abs(nq - 1.0) > 1e-6:
+        raise InvalidInputError(f"{name}: quaternion has norm {nq:.9g}, expected 1")
+    m[1:, 0] = p[:3]
+    m[1:, 1:] = Rotation.from_quat(q / nq).as_matrix()
+    return m
+
+
+def _apply(m: NDArray, pts: NDArray) -> NDArray:
+    """Apply the weight-first affine 4x4 ``m`` (weight 1) to points (..., 3)."""
+    return pts @ m[1:, 1:].T + m[1:, 0]
+
+
+def load_mesh(path: str | Path, name: str = "mesh") -> trimesh.Trimesh:
+    """Load one triangle mesh from any file trimesh reads (STL, OBJ, PLY, GLB, OFF, ...).
+
+    Raises :class:`InvalidInputError` naming ``name`` and the path when the file is missing,
+    unreadable or holds no triangles.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InvalidInputError(f"{name}: mesh file {str(p)!r} does not exist")
+    try:
+        mesh = trimesh.load(str(p), force="mesh")
+    except Exception as exc:  # trimesh raises many unrelated types for bad files
+        raise InvalidInputError(f"{name}: cannot read mesh {str(p)!r}: {exc}") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise InvalidInputError(f"{name}: mesh file {str(p)!r} holds no triangles")
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise InvalidInputError(f"{name}: mesh file {str(p)!r} has non-finite vertices")
+    return mesh
+
+
+def _hull_vertices(pts: NDArray) -> NDArray:
+    """The vertices of the convex hull of ``pts`` (all unique points if degenerate)."""
+    u = np.unique(np.asarray(pts, float).reshape(-1, 3), axis=0)
+    if len(u) <= 4:
+        return u
+    try:
+        return u[ConvexHull(u).vertices]
+    except Exception:  # qhull: flat or collinear sets keep every point (still a valid cover)
+        return u
+
+
+# ---------------------------------------------------------------------------------------------
+# Solid
+
+
+@dataclass(frozen=True, eq=False)
+class Solid:
+    """A spatial shape, already placed by its pose.
+
+    Attributes
+    ----------
+    kind : str
+        ``"mesh"``, ``"box"``, ``"sphere"``, ``"cylinder"`` or ``"capsule"``.
+    mesh : trimesh.Trimesh
+        Inscribed triangle mesh (primitives) or the mesh itself, in the placed frame.
+    core : (m, 3) float
+        Points whose convex hull grown by ``rounding`` contains the (convex) shape; for a
+        non-convex mesh, the vertices of its convex hull.
+    rounding : float
+        Radius of the ball added to ``hull(core)``.
+    convex : bool
+        Whether the shape is convex (primitives, convex meshes).
+    watertight : bool
+        Whether ``mesh`` encloses a volume (primitives always do).
+    pose : (4, 4) float
+        The placement, weight-first (identity when none was given).
+    params : dict
+        ``extents`` (box), ``radius``, ``height`` for primitives.
+    """
+
+    kind: str
+    mesh: trimesh.Trimesh
+    core: NDArray[np.float64]
+    rounding: float
+    convex: bool
+    watertight: bool
+    pose: NDArray[np.float64]
+    params: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("core", "pose"):
+            a = np.array(getattr(self, name), dtype=float)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    @property
+    def reference_point(self) -> NDArray[np.float64]:
+        """A point of the shape (primitive centre or first mesh vertex), for containment."""
+        if self.kind == "mesh":
+            return np.asarray(self.mesh.vertices[0], float)
+        return self.pose[1:, 0].copy()
+
+    @property
+    def diameter(self) -> float:
+        """An upper bound on the shape's diameter."""
+        c = self.core
+        return float(np.ptp(c, axis=0).max(initial=0.0) * np.sqrt(3) + 2 * self.rounding)
+
+    @property
+    def aabb(self) -> NDArray[np.float64]:
+        """(2, 3) axis-aligned box containing the shape."""
+        return np.array([self.core.min(0) - self.rounding, self.core.max(0) + self.rounding])
+
+
+def _check_positive(value, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name}: expected a positive number, got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise InvalidInputError(f"{name}: expected a positive number, got {value!r}")
+    return v
+
+
+def solid_from_mesh(mesh: trimesh.Trimesh, pose: ArrayLike | None = None,
+                    name: str = "mesh") -> Solid:
+    """A mesh solid, placed by ``pose``.  Convexity is trimesh's ``is_convex`` (watertight
+    meshes only)."""
+    m = pose_matrix(pose, f"{name}.pose")
+    mesh = mesh.copy()
+    if pose is not None:
+        t = np.eye(4)
+        t[:3, :3] = m[1:, 1:]
+        t[:3, 3] = m[1:, 0]
+        mesh.apply_transform(t)
+    watertight = bool(mesh.is_watertight)
+    convex = bool(watertight and mesh.is_convex)
+    core = _hull_vertices(mesh.vertices)
+    return Solid("mesh", mesh, core, 0.0, convex, watertight, m, {})
+
+
+def solid_from_primitive(kind: str, *, extents: ArrayLike | None = None,
+                         radius: float | None = None, height: float | None = None,
+                         pose: ArrayLike | None = None, name: str = "shape",
+                         sections: int = 32, subdivisions: int = 2) -> Solid:
+    """A primitive solid: ``box`` (full side lengths ``extents``, centred), ``sphere``
+    (``radius``), ``cylinder`` and ``capsule`` (``radius``, ``height`` along z; a capsule's
+    height is the distance between its cap centres, as in trimesh), placed by ``pose``."""
+    m = pose_matrix(pose, f"{name}.pose")
+    if kind == "box":
+        e = np.asarray(extents, dtype=float) if extents is not None else None
+        if e is None or e.shape != (3,) or not np.all(np.isfinite(e)) or np.any(e <= 0):
+            raise InvalidInputError(f"{name}.box: expected 3 positive side lengths")
+        mesh = trimesh.creation.box(extents=e)
+        core = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * e / 2
+        rounding, params = 0.0, {"extents": e.copy()}
+    elif kind == "sphere":
+        r = _check_positive(radius, f"{name}.sphere")
+        mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=r)
+        core, rounding, params = np.zeros((1, 3)), r, {"radius": r}
+    elif kind == "cylinder":
+        r = _check_positive(radius, f"{name}.cylinder.radius")
+        h = _check_positive(height, f"{name}.cylinder.height")
+        mesh = trimesh.creation.cylinder(radius=r, height=h, sections=sections)
+        a = 2 * np.pi * np.arange(_CYL_SECTIONS) / _CYL_SECTIONS
+        rc = r / np.cos(np.pi / _CYL_SECTIONS)  # circumscribing polygon
+        ring = np.c_[rc * np.cos(a), rc * np.sin(a)]
+        core = np.vstack([np.c_[ring, np.full(len(a), -h / 2)], np.c_[ring, np.full(len(a), h / 2)]])
+        rounding, params = 0.0, {"radius": r, "height": h}
+    elif kind == "capsule":
+        r = _check_positive(radius, f"{name}.capsule.radius")
+        h = _check_positive(height, f"{name}.capsule.height")
+        mesh = trimesh.creation.capsule(height=h, radius=r, count=[sections, sections])
+        core = np.array([[0.0, 0.0, -h / 2], [0.0, 0.0, h / 2]])
+        rounding, params = r, {"radius": r, "height": h}
+    else:
+        raise InvalidInputError(f"{name}: unknown primitive {kind!r} "
+                                f"(expected one of box, sphere, cylinder, capsule)")
+    t = np.eye(4)
+    t[:3, :3] = m[1:, 1:]
+    t[:3, 3] = m[1:, 0]
+    mesh.apply_transform(t)
+    return Solid(kind, mesh, _apply(m, core), rounding, True, True, m, params)
+
+
+def solid_from_params(kind: str, *, mesh_path: str | Path | None = None,
+                      box: ArrayLike | None = None, radius: float | None = None,
+                      height: float | None = None, pose: ArrayLike | None = None,
+                      name: str = "shape") -> Solid:
+    """A :class:`Solid` from the plain fields of a scene shape (``kind`` in mesh | box |
+    sphere | cylinder | capsule); geometry never imports the scene module."""
+    if kind not in _KINDS:
+        raise InvalidInputError(f"{name}: unknown shape kind {kind!r} "
+                                f"(expected one of {', '.join(_KINDS)})")
+    if kind == "mesh":
+        if mesh_path is None:
+            raise InvalidInputError(f"{name}.mesh: missing mesh path")
+        return solid_from_mesh(load_mesh(mesh_path, f"{name}.mesh"), pose, name)
+    return solid_from_primitive(kind, extents=box, radius=radius, height=height, pose=pose,
+                                name=name)
+
+
+# ---------------------------------------------------------------------------------------------
+# parts: a hierarchy of convex covers of a body
+
+
+@dataclass(frozen=True, eq=False)
+class PartTree:
+    """A binary hierarchy of convex covers of a body.
+
+    Node ``i`` has the vertex set ``vertices[i]`` (a convex cover of the node's cells),
+    ``children[i]`` (two node indices or ``(-1, -1)`` for a leaf) and ``depth[i]``; node 0 is
+    the root.  ``solid`` tells whether the leaves cover the body's volume (convex solids, or a
+    solid decomposition) or only its surface (surface triangles of a non-convex mesh: a
+    containment test at the start completes the check).
+    """
+
+    vertices: tuple[NDArray[np.float64], ...]
+    children: NDArray[np.int64]
+    depth: NDArray[np.int64]
+    rounding: float
+    solid: bool
+
+    @property
+    def centres(self) -> NDArray[np.float64]:
+        """(N, 3) mean vertex of each node."""
+        return np.array([v.mean(axis=0) for v in self.vertices])
+
+    @property
+    def sizes(self) -> NDArray[np.float64]:
+        """(N,) largest side of each node's bounding box."""
+        return np.array([np.ptp(v, axis=0).max() for v in self.vertices])
+
+    @property
+    def leaves(self) -> NDArray[np.int64]:
+        """Indices of the leaf nodes."""
+        return np.flatnonzero(self.children[:, 0] < 0)
+
+    def padded(self, nodes: NDArray) -> NDArray[np.float64]:
+        """(len(nodes), m_max, 3) vertex sets, short sets padded by repeating a vertex."""
+        vs = [self.vertices[i] for i in nodes]
+        m = max(len(v) for v in vs)
+        out = np.empty((len(vs), m, 3))
+        for k, v in enumerate(vs):  # one row copy per node, not per point
+            out[k, :len(v)] = v
+            out[k, len(v):] = v[0]
+        return out
+
+
+def _tree_from_cells(cells: Sequence[NDArray], rounding: float, solid: bool,
+                     leaf_size: int = 1) -> PartTree:
+    """Median-split hierarchy over convex cells (each an (m, 3) vertex set)."""
+    cent = np.array([np.mean(c, axis=0) for c in cells])
+    verts: list[NDArray] = []
+    children: list[list[int]] = []
+    depth: list[int] = []
+
+    def build(idx: NDArray, d: int) -> int:
+        me = len(verts)
+        verts.append(_hull_vertices(np.vstack([cells[i] for i in idx])))
+        children.append([-1, -1])
+        depth.append(d)
+        if len(idx) > leaf_size:
+            c = cent[idx]
+            axis = int(np.argmax(np.ptp(c, axis=0)))
+            order = idx[np.argsort(c[:, axis], kind="stable")]
+            half = len(order) // 2
+            left = build(order[:half], d + 1)
+            right = build(order[half:], d + 1)
+            children[me] = [left, right]
+        return me
+
+    build(np.arange(len(cells)), 0)
+    tv = tuple(np.array(v, dtype=float) for v in verts)
+    for v in tv:
+        v.setflags(write=False)
+    ch = np.array(children, dtype=np.int64)
+    dp = np.array(depth, dtype=np.int64)
+    ch.setflags(write=False)
+    dp.setflags(write=False)
+    return PartTree(tv, ch, dp, float(rounding), bool(solid))
+
+
+def body_parts(body: Solid) -> PartTree:
+    """Parts for the certified check: one solid convex part for a convex body; for a
+    non-convex body a hierarchy over its surface triangles (the root is the body's hull), so
+    that with a containment test at the start the surface alone decides the check."""
+    if body.convex:
+        return _tree_from_cells([body.core], body.rounding, True)
+    tris = np.asarray(body.mesh.triangles, float)
+    return _tree_from_cells(list(tris), 0.0, False)
+
+
+def solid_parts(body: Solid) -> PartTree:
+    """Parts covering the body's *volume* (for swept volumes): the body itself when convex;
+    else the tetrahedra of a Delaunay tetrahedralization of its vertices that meet the body
+    (the tetrahedra tile the hull, so those kept cover the body).  Needs a watertight mesh."""
+    if body.convex:
+        return _tree_from_cells([body.core], body.rounding, True)
+    if not body.watertight:
+        raise InvalidInputError("body: mesh is not watertight, so it has no volume to sweep")
+    from scipy.spatial import Delaunay
+
+    v = np.asarray(body.mesh.vertices, float)
+    tets = v[Delaunay(v).simplices]  # (n, 4, 3)
+    vol = np.abs(np.einsum("ni,ni->n", np.cross(tets[:, 1] - tets[:, 0], tets[:, 2] - tets[:, 0]),
+                           tets[:, 3] - tets[:, 0])) / 6
+    tets = tets[vol > 1e-14 * max(1.0, body.diameter) ** 3]
+    inside = body.mesh.contains(tets.mean(axis=1))
+    keep = inside.copy()
+    # tetrahedra whose centroid is outside may still reach into the body: keep those that meet
+    # its surface (fcl: solid tetrahedron against the triangle soup)
+    if not np.all(inside):
+        bvh = fcl.CollisionObject(_bvh(body.mesh), fcl.Transform())
+        for i in np.flatnonzero(~inside):
+            o = fcl.CollisionObject(fcl.Convex(tets[i], 0, []), fcl.Transform())
+            keep[i] = fcl.collide(o, bvh, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+    return _tree_from_cells(list(tets[keep]), 0.0, True, leaf_size=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# python-fcl adapter
+
+
+def _bvh(mesh: trimesh.Trimesh) -> fcl.BVHModel:
+    v = np.asarray(mesh.vertices, float)
+    f = np.asarray(mesh.faces, np.int64)
+    if len(f) == 0 or f.min() < 0 or f.max() >= len(v):  # an empty or bad BVH segfaults
+        raise InvalidInputError("mesh: no triangles or face index out of range")
+    b = fcl.BVHModel()
+    b.beginModel(len(f), len(v))
+    b.addSubModel(v, f)
+    b.endModel()
+    return b
+
+
+def _convex(points: NDArray) -> fcl.Convex:
+    """``fcl.Convex`` from raw points (no faces: GJK scans the vertices, see notes §1)."""
+    p = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
+    return fcl.Convex(p, 0, [])
+
+
+def fcl_transform(m: NDArray) -> fcl.Transform:
+    """fcl transform of a weight-1 weight-first 4x4 rigid matrix."""
+    return fcl.Transform(np.ascontiguousarray(m[1:, 1:]), np.ascontiguousarray(m[1:, 0]))
+
+
+def fcl_geometry(s: Solid) -> tuple[object, NDArray[np.float64]]:
+    """The exact fcl geometry of ``s`` and its placement (4x4, weight-first).
+
+    Primitives use fcl's own shapes at the solid's pose; convex meshes an ``fcl.Convex`` of
+    their hull vertices; other meshes a BVH (triangle soup; containment separately).
+    """
+    p = s.params
+    if s.kind == "box":
+        return fcl.Box(*p["extents"]), s.pose
+    if s.kind == "sphere":
+        return fcl.Sphere(p["radius"]), s.pose
+    if s.kind == "cylinder":
+        return fcl.Cylinder(p["radius"], p["height"]), s.pose
+    if s.kind == "capsule":
+        return fcl.Capsule(p["radius"], p["height"]), s.pose
+    if s.convex:
+        return _convex(s.core), np.eye(4)
+    return _bvh(s.mesh), np.eye(4)
+
+
+class ObstacleField:
+    """Obstacles as exact parts, for certified distance lower bounds to convex hulls.
+
+    Parts: one per primitive or convex mesh, one per surface triangle of a non-convex
+    (watertight) mesh, which also keeps its mesh for a containment test.  For a convex hull
+    ``H`` (a point set) and a part ``O`` the separating-axis value
+
+        L(n) = min_{o in O} n . o - max_{x in H} n . x        (|n| = 1)
+
+    is a lower bound on ``dist(H, O)`` for *every* direction n (a separating plane).  The
+    direction comes from fcl's nearest points (and, as a second try, the centroid direction);
+    the bound is then evaluated exactly with support functions (vertices, and closed forms for
+    spheres, capsules and cylinders), so a wrong fcl answer (its distance overestimates in
+    symmetric poses, its capsules and cylinders are slightly small, notes §2) can only make the
+    bound weaker, never wrong.
+
+    Parameters
+    ----------
+    obstacles : sequence of Solid
+        Mesh obstacles must be watertight.
+    """
+
+    def __init__(self, obstacles: Sequence[Solid]) -> None:
+        self.obstacles = tuple(obstacles)
+        pts: list[NDArray] = []
+        rnd: list[float] = []
+        cyl: list[tuple[float, float]] = []  # (radius, half height) or (0, 0)
+        frames: list[NDArray] = []
+        owner: list[int] = []
+        self._make: list[object] = []
+        self._native: dict[int, object] = {}  # cylinders: fcl's own shape, a second direction
+        self.containment: dict[int, trimesh.Trimesh] = {}
+        for i, s in enumerate(self.obstacles):
+            if s.kind == "mesh" and not s.watertight:
+                raise InvalidInputError(f"obstacles[{i}]: mesh is not watertight (a triangle "
+                                        f"soup has no inside; close the mesh)")
+            if s.kind == "cylinder":
+                # fcl's cylinder gives poor nearest points (directions off by ~1e-2); a fine
+                # circumscribed prism gives good directions, the bound uses the exact support
+                a = 2 * np.pi * np.arange(64) / 64
+                rc = s.params["radius"] / np.cos(np.pi / 64)
+                hh = s.params["height"] / 2
+                ring = np.c_[rc * np.cos(a), rc * np.sin(a)]
+                prism = _apply(s.pose, np.vstack([np.c_[ring, np.full(64, -hh)],
+                                                  np.c_[ring, np.full(64, hh)]]))
+                self._make.append(lambda prism=prism: fcl.CollisionObject(_convex(prism),
+                                                                          fcl.Transform()))
+                geom, pose = fcl_geometry(s)
+                self._native[len(self._make) - 1] = fcl.CollisionObject(geom, fcl_transform(pose))
+            elif s.kind != "mesh":
+                geom, pose = fcl_geometry(s)
+                self._make.append(lambda geom=geom, pose=pose: fcl.CollisionObject(
+                    geom, fcl_transform(pose)))
+            if s.kind != "mesh":
+                owner.append(i)
+                frames.append(s.pose)
+                if s.kind == "cylinder":
+                    pts.append(s.pose[1:, 0][None].copy())
+                    rnd.append(0.0)
+                    cyl.append((s.params["radius"], s.params["height"] / 2))
+                else:
+                    pts.append(s.core)
+                    rnd.append(s.rounding)
+                    cyl.append((0.0, 0.0))
+            elif s.convex:
+                core = s.core
+                self._make.append(lambda core=core: fcl.CollisionObject(_convex(core), fcl.Transform()))
+                owner.append(i)
+                frames.append(np.eye(4))
+                pts.append(core)
+                rnd.append(0.0)
+                cyl.append((0.0, 0.0))
+            else:
+                for tri in np.asarray(s.mesh.triangles, float):
+                    self._make.append(lambda tri=tri: fcl.CollisionObject(_convex(tri), fcl.Transform()))
+                    owner.append(i)
+                    frames.append(np.eye(4))
+                    pts.append(tri)
+                    rnd.append(0.0)
+                    cyl.append((0.0, 0.0))
+                self.containment[i] = s.mesh
+        self._obj: list[object] = [None] * len(self._make)
+        n = len(pts)
+        m = max((len(p) for p in pts), default=1)
+        self.part_points = np.zeros((n, m, 3))
+        for k, p in enumerate(pts):
+            self.part_points[k, :len(p)] = p
+            self.part_points[k, len(p):] = p[0]
+        self.part_rounding = np.array(rnd, dtype=float)
+        cy = np.array(cyl, dtype=float).reshape(-1, 2)
+        self.part_cyl_radius, self.part_cyl_half = cy[:, 0], cy[:, 1]
+        fr = np.array(frames).reshape(-1, 4, 4)
+        self.part_axis = fr[:, 1:, 3]  # the frame's z axis (cylinders)
+        self.part_obstacle = np.array(owner, dtype=np.int64)
+        pad = self.part_rounding + np.hypot(self.part_cyl_radius, self.part_cyl_half)
+        self.lo = self.part_points.min(axis=1) - pad[:, None]
+        self.hi = self.part_points.max(axis=1) + pad[:, None]
+        self.centre = self.part_points.mean(axis=1)
+        self.obstacle_aabb = np.array([s.aabb for s in self.obstacles]).reshape(-1, 2, 3)
+
+    @property
+    def n_parts(self) -> int:
+        return len(self._make)
+
+    def candidates(self, lo: NDArray, hi: NDArray, reach: float) -> NDArray[np.bool_]:
+        """(n, P) whether box ``[lo[i], hi[i]]`` grown by ``reach`` overlaps part box j."""
+        return (np.all(lo[:, None, :] - reach <= self.hi[None], axis=2)
+                & np.all(hi[:, None, :] + reach >= self.lo[None], axis=2))
+
+    def box_distance(self, lo: NDArray, hi: NDArray) -> NDArray[np.float64]:
+        """(n, P) distance between box ``[lo[i], hi[i]]`` and part box j (a lower bound)."""
+        gap = np.maximum(np.maximum(self.lo[None] - hi[:, None], lo[:, None] - self.hi[None]), 0.0)
+        return np.sqrt(np.einsum("ijk,ijk->ij", gap, gap))
+
+    def support(self, parts: NDArray, n: NDArray) -> NDArray[np.float64]:
+        """Support values ``max_{o in part} n . o`` for unit directions n (k, 3), k = len(parts)."""
+        pp = self.part_points[parts]
+        h = np.einsum("kmj,kj->km", pp, n).max(axis=1) + self.part_rounding[parts]
+        r, hh = self.part_cyl_radius[parts], self.part_cyl_half[parts]
+        if np.any(r > 0):
+            a = self.part_axis[parts]
+            na = np.einsum("kj,kj->k", n, a)
+            radial = np.sqrt(np.maximum(np.einsum("kj,kj->k", n, n) - na * na, 0.0))
+            h = h + r * radial + hh * np.abs(na)
+        return h
+
+    def support_point(self, parts: NDArray, n: NDArray) -> NDArray[np.float64]:
+        """A point of each part extreme in direction n (k, 3) (unit or not): ``(k, 3)``."""
+        pp = self.part_points[parts]
+        nn = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        idx = np.argmax(np.einsum("kmj,kj->km", pp, nn), axis=1)
+        out = pp[np.arange(len(parts)), idx] + self.part_rounding[parts][:, None] * nn
+        r, hh = self.part_cyl_radius[parts], self.part_cyl_half[parts]
+        if np.any(r > 0):
+            a = self.part_axis[parts]
+            na = np.einsum("kj,kj->k", nn, a)
+            rad = nn - na[:, None] * a
+            nr = np.linalg.norm(rad, axis=1, keepdims=True)
+            rad = np.where(nr > 1e-15, rad / np.where(nr > 1e-15, nr, 1.0), 0.0)
+            out = out + r[:, None] * rad + (hh * np.sign(na))[:, None] * a
+        return out
+
+    def _refine(self, P: NDArray, parts: NDArray, v: NDArray, reach: float,
+                iterations: int = 6) -> NDArray[np.float64]:
+        """Gilbert's distance iteration on ``part - hull`` from the vectors ``v`` (k, 3);
+        returns the best certified separating-axis value found per pair."""
+        best = np.full(len(parts), -np.inf)
+        active = np.ones(len(parts), dtype=bool)
+        for _ in range(iterations):
+            idx = np.flatnonzero(active)
+            if len(idx) == 0:
+                break
+            vv = v[idx]
+            nv = np.linalg.norm(vv, axis=1)
+            if np.any(nv <= 0):
+                active[idx[nv <= 0]] = False
+                continue
+            u = vv / nv[:, None]
+            # w = s_{O-H}(-v) = s_O(-v) - s_H(v)
+            xo = self.support_point(parts[idx], -u)
+            xh = P[np.argmax(P @ u.T, axis=0)]
+            w = xo - xh
+            low = np.einsum("kj,kj->k", u, w)  # min over O-H of u . z
+            best[idx] = np.maximum(best[idx], low)
+            # Gilbert step: closest point to the origin on the segment [v, w]
+            d = vv - w
+            dd = np.einsum("kj,kj->k", d, d)
+            lam = np.clip(np.einsum("kj,kj->k", vv, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+            v[idx] = vv - lam[:, None] * d
+            # stop when certified, converged, or |v| (about the distance) is within reach
+            done = (best[idx] > reach) | (nv - low <= 1e-12 * (1.0 + nv)) | (nv <= 2 * reach)
+            active[idx[done]] = False
+        return best
+
+    def _object(self, j: int):
+        if self._obj[j] is None:
+            self._obj[j] = self._make[j]()
+        return self._obj[j]
+
+    def hull_lower_bounds(self, points: NDArray, parts: NDArray,
+                          reach: float = 0.0) -> tuple[bool, NDArray[np.float64]]:
+        """Certified lower bounds on ``dist(hull(points), part j)`` for ``j in parts``.
+
+        Returns ``(near, bounds)``: ``near`` is True as soon as fcl reports a distance
+        ``<= reach`` for some part other than a cylinder (fcl's distance overestimates if
+        anything, so the hull is then within ``reach``, and claiming "near" is always safe);
+        otherwise ``bounds`` (k,) holds the separating-axis values (certified, possibly
+        below fcl's distance).
+        """
+        parts = np.asarray(parts, dtype=np.int64)
+        obj = fcl.CollisionObject(_convex(points), fcl.Transform())
+        req = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        dirs = np.zeros((len(parts), 3))
+        vecs = np.zeros((len(parts), 3))
+        extra: list[tuple[int, NDArray]] = []
+        for k, j in enumerate(parts):
+            res = fcl.DistanceResult()
+            d = fcl.distance(obj, self._object(int(j)), req, res)
+            if d <= reach and self.part_cyl_radius[j] == 0:  # (cylinders: a larger prism)
+                return True, np.zeros(len(parts))
+            v = np.asarray(res.nearest_points[1], float) - np.asarray(res.nearest_points[0], float)
+            nv = float(np.linalg.norm(v))
+            if nv > 0:
+                dirs[k] = v / nv
+                vecs[k] = v
+            if int(j) in self._native:
+                res = fcl.DistanceResult()
+                fcl.distance(obj, self._native[int(j)], req, res)
+                v = np.asarray(res.nearest_points[1], float) - np.asarray(res.nearest_points[0], float)
+                nv = float(np.linalg.norm(v))
+                if nv > 0:
+                    extra.append((k, v / nv))
+        P = np.asarray(points, float)
+        c = self.centre[parts] - P.mean(axis=0)
+        nc = np.linalg.norm(c, axis=1, keepdims=True)
+        dirs2 = c / np.where(nc > 0, nc, 1.0)
+        best = np.full(len(parts), -np.inf)
+        dirs3 = dirs.copy()
+        for k, v in extra:
+            dirs3[k] = v
+        for D in (dirs, dirs2, dirs3):
+            ok = np.einsum("kj,kj->k", D, D) > 0.5
+            hx = (P @ D.T).max(axis=0)  # support of the hull, (k,)
+            low = -self.support(parts, -D)  # min over the part of n . o
+            best = np.where(ok, np.maximum(best, low - hx), best)
+        weak = np.flatnonzero(best <= reach)
+        if len(weak):  # fcl's nearest points were not good enough: polish the direction
+            v0 = np.where((np.einsum("kj,kj->k", vecs, vecs) > 0)[:, None], vecs, dirs2)[weak]
+            best[weak] = np.maximum(best[weak], self._refine(P, parts[weak], v0, reach))
+        return False, np.maximum(best, 0.0)
+
+    def inside(self, obstacle: int, points: NDArray) -> NDArray[np.bool_]:
+        """Whether ``points`` (n, 3) lie inside non-convex mesh obstacle ``obstacle``."""
+        mesh = self.containment[obstacle]
+        return np.asarray(mesh.contains(np.asarray(points, float).reshape(-1, 3)), dtype=bool)
+
+
+class ExactScene:
+    """Exact tests of a body at given placements against obstacles (no growth): fcl's
+    collision of the exact geometries, plus containment of non-convex meshes both ways
+    (fcl treats meshes as triangle soups).  Touching counts as collision."""
+
+    def __init__(self, body: Solid, obstacles: Sequence[Solid]) -> None:
+        self.body = body
+        self.obstacles = tuple(obstacles)
+        geom, self._body_pose = fcl_geometry(body)
+        self._body_obj = fcl.CollisionObject(geom, fcl.Transform())
+        self._obj = []
+        for i, s in enumerate(self.obstacles):
+            if s.kind == "mesh" and not s.watertight:
+                raise InvalidInputError(f"obstacles[{i}]: mesh is not watertight (a triangle "
+                                        f"soup has no inside; close the mesh)")
+            g, pose = fcl_geometry(s)
+            self._obj.append(fcl.CollisionObject(g, fcl_transform(pose)))
+        self._ref = np.array([s.reference_point for s in self.obstacles]).reshape(-1, 3)
+        self._body_ref = np.asarray(body.mesh.vertices[0], float)
+        self._aabb = np.array([s.aabb for s in self.obstacles]).reshape(-1, 2, 3)
+        self._reach = body.diameter + body.rounding
+        self._centre = body.core.mean(axis=0)
+
+    def _place(self, m: NDArray) -> NDArray:
+        m = np.asarray(m, float)
+        m = m / m[0, 0]
+        return m @ self._body_pose
+
+    def hits(self, m: NDArray, clearance: float = 0.0) -> list[int]:
+        """Indices of obstacles that the body at placement ``m`` (4x4 weight-first, any
+        weight) touches (or comes within ``clearance`` of)."""
+        place = self._place(m)
+        self._body_obj.setTransform(fcl_transform(place))
+        r = self._reach
+        c = _apply(m / m[0, 0], self._centre)
+        near = np.all((self._aabb[:, 0] - clearance - r <= c) & (c <= self._aabb[:, 1] + clearance + r),
+                      axis=1)
+        out = []
+        for i in np.flatnonzero(near):
+            if self._hit_one(int(i), m, clearance):
+                out.append(int(i))
+        return out
+
+    def _hit_one(self, i: int, m: NDArray, clearance: float) -> bool:
+        o = self._obj[i]
+        if fcl.collide(self._body_obj, o, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+            return True
+        s = self.obstacles[i]
+        mm = m / m[0, 0]
+        if not s.convex and s.kind == "mesh":  # body inside a mesh obstacle
+            p = _apply(mm, self._body_ref)
+            if np.all((self._aabb[i, 0] <= p) & (p <= self._aabb[i, 1])) and \
+                    s.mesh.contains(p[None])[0]:
+                return True
+        if not self.body.convex and self.body.watertight:  # obstacle inside a mesh body
+            local = (self._ref[i] - mm[1:, 0]) @ mm[1:, 1:]
+            b = self.body.mesh.bounds
+            if np.all((b[0] <= local) & (local <= b[1])) and self.body.mesh.contains(local[None])[0]:
+                return True
+        if clearance > 0:
+            d = self.distance_one(i, m)
+            return d <= clearance
+        return False
+
+    def distance_one(self, i: int, m: NDArray) -> float:
+        """fcl's distance from the body at ``m`` to obstacle ``i`` (0 if they collide;
+        fcl may overestimate in symmetric poses, see notes §2, so use only as a witness or
+        an estimate)."""
+        self._body_obj.setTransform(fcl_transform(self._place(m)))
+        res = fcl.DistanceResult()
+        d = fcl.distance(self._body_obj, self._obj[i],
+                         fcl.DistanceRequest(enable_signed_distance=True), res)
+        return max(float(d), 0.0)
+
+    def min_distance(self, m: NDArray) -> float:
+        """Smallest fcl distance to any obstacle at placement ``m`` (an estimate)."""
+        if self.hits(m):
+            return 0.0
+        return min((self.distance_one(i, m) for i in range(len(self._obj))), default=np.inf)

@@ -1,0 +1,398 @@
+"""B-spline machinery for scalar, vector and matrix coefficients.
+
+A spline is the triple ``(knots, coeffs, degree)``: ``knots`` a non-decreasing full knot
+vector of length ``n + degree + 1``, ``coeffs`` an array of shape ``(n, ...)`` (scalars,
+vectors or matrices), and
+
+    s(t) = sum_i N_{i,degree}(t) c_i,        t in [knots[degree], knots[n]]
+
+with the B-spline basis of de Boor's recursion.  "Degree" is the polynomial degree (never
+"order").  Knots are never normalized.  Evaluation delegates to ``scipy.interpolate.BSpline``
+(which accepts coefficient arrays of any trailing shape); knot insertion (Boehm's algorithm,
+The NURBS Book A5.1), Bezier extraction, de Casteljau subdivision, degree elevation and products
+of splines are written here because scipy offers them only for scalar FITPACK splines or not
+at all.  Every function returns new arrays; inputs are never modified.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from math import comb
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import BSpline, make_interp_spline
+
+from .errors import InvalidInputError, KnotVectorError
+
+__all__ = [
+    "validate_knots",
+    "domain",
+    "evaluate",
+    "insert_knot",
+    "clamp",
+    "bezier_segments",
+    "from_bezier_segments",
+    "subdivide",
+    "de_casteljau_split",
+    "bezier_elevate",
+    "elevate_degree",
+    "product",
+    "bezier_product",
+    "breakpoints",
+    "greville",
+]
+
+_REL = 1e-12
+
+
+def validate_knots(knots: ArrayLike, n_coeffs: int, degree: int, name: str = "knots") -> NDArray:
+    """Return ``knots`` as a float array after checking it fits ``n_coeffs`` and ``degree``.
+
+    Raises
+    ------
+    KnotVectorError
+        If the length is not ``n_coeffs + degree + 1``, a knot is not finite, the knots
+        decrease, an inner knot has multiplicity above ``degree + 1``, or the domain
+        ``[knots[degree], knots[n_coeffs]]`` is empty.
+    """
+    if not isinstance(degree, (int, np.integer)) or degree < 0:
+        raise KnotVectorError(f"degree: must be a non-negative integer, got {degree!r}")
+    try:
+        u = np.asarray(knots, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise KnotVectorError(f"{name}: not an array of numbers ({exc})") from None
+    if u.ndim != 1:
+        raise KnotVectorError(f"{name}: must be one-dimensional, got shape {u.shape}")
+    if n_coeffs < degree + 1:
+        raise KnotVectorError(
+            f"{name}: degree {degree} needs at least {degree + 1} coefficients, got {n_coeffs}"
+        )
+    if u.size != n_coeffs + degree + 1:
+        raise KnotVectorError(
+            f"{name}: length {u.size} does not fit {n_coeffs} coefficients of degree {degree} "
+            f"(expected {n_coeffs + degree + 1})"
+        )
+    bad = ~np.isfinite(u)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise KnotVectorError(f"{name}[{i}]: knot is not finite ({u[i]})")
+    dec = np.flatnonzero(np.diff(u) < 0)
+    if dec.size:
+        i = int(dec[0])
+        raise KnotVectorError(
+            f"{name}[{i + 1}]: knots must be non-decreasing ({u[i]} > {u[i + 1]})"
+        )
+    if not u[n_coeffs] > u[degree]:
+        raise KnotVectorError(
+            f"{name}: empty parameter domain [{u[degree]}, {u[n_coeffs]}]"
+        )
+    inner = u[degree + 1 : n_coeffs]
+    if inner.size:
+        vals, counts = np.unique(inner, return_counts=True)
+        over = counts > degree + 1
+        if over.any():
+            v = vals[over][0]
+            raise KnotVectorError(
+                f"{name}: inner knot {v} has multiplicity above degree + 1 = {degree + 1}"
+            )
+    return u
+
+
+def domain(knots: NDArray, degree: int) -> tuple[float, float]:
+    """The parameter domain ``(knots[degree], knots[-degree-1])``."""
+    return float(knots[degree]), float(knots[len(knots) - degree - 1])
+
+
+def evaluate(knots: ArrayLike, coeffs: ArrayLike, degree: int, t: ArrayLike, nu: int = 0) -> NDArray:
+    """Evaluate the spline (or its ``nu``-th derivative) at ``t``.
+
+    Returns an array of shape ``shape(t) + coeffs.shape[1:]``.  Values at the right end of the
+    domain come from the last polynomial piece (left limit).
+    """
+    c = np.asarray(coeffs, dtype=float)
+    spl = BSpline(np.asarray(knots, dtype=float), c, degree, extrapolate=True)
+    t = np.asarray(t, dtype=float)
+    return spl(t, nu=nu)
+
+
+def insert_knot(
+    knots: ArrayLike, coeffs: ArrayLike, degree: int, x: float, r: int = 1
+) -> tuple[NDArray, NDArray]:
+    """Insert the knot ``x`` ``r`` times (Boehm's algorithm; The NURBS Book, A5.1).
+
+    The spline is unchanged.  ``x`` must lie in the domain and its final multiplicity may not
+    exceed ``degree + 1``.  Returns new ``(knots, coeffs)``.
+    """
+    u = np.asarray(knots, dtype=float)
+    c = np.asarray(coeffs, dtype=float)
+    p = degree
+    a, b = u[p], u[len(u) - p - 1]
+    x = float(x)
+    if not (a <= x <= b):
+        raise InvalidInputError(f"x: knot {x} outside the domain [{a}, {b}]")
+    for _ in range(int(r)):
+        n = c.shape[0]
+        s = int(np.count_nonzero(u == x))
+        if s >= p + 1:
+            raise InvalidInputError(f"x: knot {x} already has multiplicity {s} > degree {p}")
+        k = min(int(np.searchsorted(u, x, side="right")) - 1, len(u) - 2)
+        new = np.empty((n + 1,) + c.shape[1:])
+        lo = k - p + 1
+        new[:lo] = c[:lo]
+        new[k + 1 :] = c[k:]
+        idx = np.arange(lo, k + 1)
+        denom = u[idx + p] - u[idx]
+        safe = np.where(denom > 0, denom, 1.0)
+        alpha = np.where(denom > 0, (x - u[idx]) / safe, 0.0)
+        alpha = alpha.reshape((-1,) + (1,) * (c.ndim - 1))
+        cpad = np.concatenate([c, np.zeros((1,) + c.shape[1:])])
+        new[lo : k + 1] = alpha * cpad[idx] + (1.0 - alpha) * cpad[idx - 1]
+        u = np.insert(u, k + 1, x)
+        c = new
+    return u, c
+
+
+def clamp(knots: ArrayLike, coeffs: ArrayLike, degree: int) -> tuple[NDArray, NDArray]:
+    """Equivalent spline on the same domain whose end knots have multiplicity ``degree + 1``.
+
+    Knot vectors with unclamped ends are valid; this converts them (by inserting the domain
+    ends) so that the first and last coefficients are the end values.
+    """
+    u = np.asarray(knots, dtype=float)
+    c = np.asarray(coeffs, dtype=float)
+    p = degree
+    a, b = domain(u, p)
+    # left end: bring multiplicity of a (counted on the whole vector) to p
+    s = int(np.count_nonzero(u == a))
+    if s < p:
+        u, c = insert_knot(u, c, p, a, p - s)
+    s = int(np.count_nonzero(u == b))
+    if s < p:
+        u, c = insert_knot(u, c, p, b, p - s)
+    # with a of multiplicity >= p, the coefficient (last index of a) - p is the value at a;
+    # with b of multiplicity >= p, the coefficient (first index of b) - 1 is the value at b
+    first = int(np.searchsorted(u, a, side="right")) - 1 - p
+    last = int(np.searchsorted(u, b, side="left")) - 1
+    cc = c[first : last + 1]
+    inner = u[(u > a) & (u < b)]
+    uu = np.concatenate([np.full(p + 1, a), inner, np.full(p + 1, b)])
+    return uu, np.array(cc)
+
+
+def breakpoints(knots: ArrayLike, degree: int) -> NDArray:
+    """Distinct knot values inside and at the ends of the domain, ascending."""
+    u = np.asarray(knots, dtype=float)
+    a, b = domain(u, degree)
+    v = np.unique(u)
+    return v[(v >= a) & (v <= b)]
+
+
+def bezier_segments(knots: ArrayLike, coeffs: ArrayLike, degree: int) -> tuple[NDArray, NDArray]:
+    """Bezier form of every non-empty knot span.
+
+    Returns ``(breaks, segments)``: ``breaks`` of shape ``(m + 1,)`` and ``segments`` of shape
+    ``(m, degree + 1) + coeffs.shape[1:]``, segment ``j`` being the Bezier control points of
+    the piece on ``[breaks[j], breaks[j + 1]]``.
+    """
+    u, c = clamp(knots, coeffs, degree)
+    p = degree
+    br = breakpoints(u, p)
+    for x in br[1:-1]:
+        s = int(np.count_nonzero(u == x))
+        if s < p:
+            u, c = insert_knot(u, c, p, x, p - s)
+    # now every inner break has multiplicity >= p; drop the duplicate coefficients of
+    # multiplicity p + 1 knots (C^-1 joints): keep for each segment the p + 1 coefficients
+    # segment j uses coefficients L_j - p .. L_j, L_j the last index of br[j] in u
+    last = np.searchsorted(u, br[:-1], side="right") - 1
+    take = (last - p)[:, None] + np.arange(p + 1)[None, :]
+    return br, c[take]
+
+
+def from_bezier_segments(breaks: ArrayLike, segments: ArrayLike, degree: int) -> tuple[NDArray, NDArray]:
+    """Spline with knot multiplicity ``degree`` at every inner break from Bezier segments.
+
+    Consecutive segments must share their joint control point (C0); the shared points are
+    averaged to absorb rounding.  Returns ``(knots, coeffs)``.
+    """
+    br = np.asarray(breaks, dtype=float)
+    seg = np.asarray(segments, dtype=float)
+    p = degree
+    m = seg.shape[0]
+    n = m * p + 1
+    c = np.empty((n,) + seg.shape[2:])
+    c[0:p] = seg[0, :p]
+    for j in range(m):
+        c[j * p : j * p + p + 1] = seg[j]
+    if m > 1:
+        joints = np.arange(1, m) * p
+        c[joints] = 0.5 * (seg[:-1, p] + seg[1:, 0])
+    knots = np.concatenate([np.full(p + 1, br[0]), np.repeat(br[1:-1], p), np.full(p + 1, br[-1])])
+    return knots, c
+
+
+def subdivide(
+    knots: ArrayLike, coeffs: ArrayLike, degree: int, x: float
+) -> tuple[tuple[NDArray, NDArray], tuple[NDArray, NDArray]]:
+    """Split the spline at an inner parameter ``x`` into two clamped splines."""
+    u, c = clamp(knots, coeffs, degree)
+    p = degree
+    a, b = domain(u, p)
+    if not (a < x < b):
+        raise InvalidInputError(f"x: subdivision parameter {x} must lie inside ({a}, {b})")
+    s = int(np.count_nonzero(u == x))
+    if s < p:
+        u, c = insert_knot(u, c, p, x, p - s)
+    last = int(np.searchsorted(u, x, side="right"))  # one past the last x
+    first = int(np.searchsorted(u, x, side="left"))  # first x
+    left_c = c[:first]  # c[first - 1] is the left limit at x
+    right_c = c[last - 1 - p :]  # c[last - 1 - p] is the right limit at x
+    left_u = np.concatenate([u[:first], np.full(p + 1, x)])
+    right_u = np.concatenate([np.full(p + 1, x), u[last:]])
+    return (left_u, np.array(left_c)), (right_u, np.array(right_c))
+
+
+def de_casteljau_split(ctrl: ArrayLike, s: ArrayLike = 0.5, axis: int = 0) -> tuple[NDArray, NDArray]:
+    """Split Bezier control points at local parameter ``s`` (de Casteljau).
+
+    ``ctrl`` holds the ``degree + 1`` control points along ``axis``; any other axes are batch or
+    coefficient axes.  ``s`` is a scalar or an array broadcasting against the axes *before*
+    ``axis`` (one parameter per batch entry).  Returns ``(left, right)`` of ``ctrl``'s shape.
+    """
+    P = np.moveaxis(np.asarray(ctrl, dtype=float), axis, 0)
+    s = np.asarray(s, dtype=float)
+    if s.ndim:
+        # batch axes were before `axis`: after moveaxis they follow the control axis
+        s = s.reshape(s.shape + (1,) * (P.ndim - 1 - s.ndim))
+    p = P.shape[0] - 1
+    left = [P[0]]
+    right = [P[p]]
+    Q = P
+    for _ in range(p):
+        Q = (1.0 - s) * Q[:-1] + s * Q[1:]
+        left.append(Q[0])
+        right.append(Q[-1])
+    L = np.stack(left)
+    R = np.stack(right[::-1])
+    return np.moveaxis(L, 0, axis), np.moveaxis(R, 0, axis)
+
+
+def bezier_elevate(ctrl: ArrayLike, axis: int = 0) -> NDArray:
+    """Raise the degree of Bezier control points by one (same curve)."""
+    P = np.moveaxis(np.asarray(ctrl, dtype=float), axis, 0)
+    p = P.shape[0] - 1
+    i = np.arange(1, p + 1).reshape((-1,) + (1,) * (P.ndim - 1)) / (p + 1)
+    Q = np.concatenate([P[:1], i * P[:-1] + (1 - i) * P[1:], P[-1:]])
+    return np.moveaxis(Q, 0, axis)
+
+
+def greville(knots: ArrayLike, degree: int) -> NDArray:
+    """Greville abscissae (knot averages) of the basis; valid collocation sites."""
+    u = np.asarray(knots, dtype=float)
+    n = len(u) - degree - 1
+    if degree == 0:
+        return 0.5 * (u[:-1] + u[1:])
+    win = np.lib.stride_tricks.sliding_window_view(u[1:-1], degree)[:n]
+    return win.mean(axis=1)
+
+
+def _collocate(knots: NDArray, degree: int, values_at: Callable[[NDArray], NDArray]) -> NDArray:
+    """Coefficients on ``knots`` of the spline whose values are ``values_at(x)``.
+
+    Exact (up to rounding) when the function lies in the spline space: collocation at the
+    Greville abscissae satisfies the Schoenberg-Whitney conditions.
+    """
+    x = greville(knots, degree)
+    a, b = domain(knots, degree)
+    x = np.clip(x, a, b)
+    y = np.asarray(values_at(x), dtype=float)
+    # scipy's banded collocation solver on the given knot vector
+    return make_interp_spline(x, y, k=degree, t=knots).c
+
+
+def _raised_knots(knots: NDArray, degree: int, new_degree: int, cont: dict[float, int]) -> NDArray:
+    a, b = domain(knots, degree)
+    inner = []
+    for x, k in sorted(cont.items()):
+        m = new_degree - k
+        if m > 0:
+            inner.extend([x] * m)
+    return np.concatenate([np.full(new_degree + 1, a), inner, np.full(new_degree + 1, b)])
+
+
+def _continuity(knots: NDArray, degree: int) -> dict[float, int]:
+    """Continuity order C^k at each inner break (k = degree - multiplicity)."""
+    u = np.asarray(knots, dtype=float)
+    a, b = domain(u, degree)
+    vals, counts = np.unique(u[(u > a) & (u < b)], return_counts=True)
+    return {float(v): degree - int(m) for v, m in zip(vals, counts)}
+
+
+def elevate_degree(knots: ArrayLike, coeffs: ArrayLike, degree: int, times: int = 1) -> tuple[NDArray, NDArray]:
+    """Represent the spline with degree ``degree + times`` (each inner knot's multiplicity grows
+    by ``times``, so the continuity is kept).  Returns ``(knots, coeffs)``."""
+    u, c = clamp(knots, coeffs, degree)
+    q = degree + times
+    cont = _continuity(u, degree)
+    uu = _raised_knots(u, degree, q, cont)
+    coeffs_new = _collocate(uu, q, lambda x: evaluate(u, c, degree, x))
+    return uu, coeffs_new
+
+
+def product(
+    knots_a: ArrayLike,
+    coeffs_a: ArrayLike,
+    degree_a: int,
+    knots_b: ArrayLike,
+    coeffs_b: ArrayLike,
+    degree_b: int,
+    op: Callable[[NDArray, NDArray], NDArray] | None = None,
+) -> tuple[NDArray, NDArray, int]:
+    """Product of two splines on the same domain under a bilinear ``op``.
+
+    ``op(A, B)`` maps values of shape ``(N,) + coeffs_a.shape[1:]`` and
+    ``(N,) + coeffs_b.shape[1:]`` to the product's values (default: elementwise ``A * B``); it
+    must be bilinear, as the matrix products and quadratic maps of kinematics are.  The
+    product has degree ``degree_a + degree_b`` and, at every break, the lower continuity of the
+    two factors.  Returns ``(knots, coeffs, degree)``.
+    """
+    ua, ca = clamp(knots_a, coeffs_a, degree_a)
+    ub, cb = clamp(knots_b, coeffs_b, degree_b)
+    da, db = domain(ua, degree_a), domain(ub, degree_b)
+    if not np.allclose(da, db, rtol=_REL, atol=0):
+        raise InvalidInputError(f"product: factor domains differ ({da} and {db})")
+    op = op or (lambda A, B: A * B)
+    q = degree_a + degree_b
+    conta, contb = _continuity(ua, degree_a), _continuity(ub, degree_b)
+    cont: dict[float, int] = {}
+    for x in set(conta) | set(contb):
+        cont[x] = min(conta.get(x, degree_a + 99), contb.get(x, degree_b + 99))
+    cont = {x: min(k, q) for x, k in cont.items()}
+    uu = _raised_knots(ua, degree_a, q, cont)
+    coeffs = _collocate(
+        uu, q, lambda x: op(evaluate(ua, ca, degree_a, x), evaluate(ub, cb, degree_b, x))
+    )
+    return uu, coeffs, q
+
+
+def bezier_product(
+    ctrl_a: ArrayLike, ctrl_b: ArrayLike, op: Callable[[NDArray, NDArray], NDArray], axis: int = 0
+) -> NDArray:
+    """Bezier control points of the product of two Bezier curves under a bilinear ``op``:
+
+        E_k = (1 / C(m + n, k)) sum_{i + j = k} C(m, i) C(n, j) op(P_i, Q_j)
+
+    (the product formula behind Wagner's eq. 8 motions and eq. 11 of the quaternion paper).
+    """
+    A = np.moveaxis(np.asarray(ctrl_a, dtype=float), axis, 0)
+    B = np.moveaxis(np.asarray(ctrl_b, dtype=float), axis, 0)
+    m, n = A.shape[0] - 1, B.shape[0] - 1
+    out = []
+    for k in range(m + n + 1):
+        acc = None
+        for i in range(max(0, k - n), min(m, k) + 1):
+            term = comb(m, i) * comb(n, k - i) * op(A[i], B[k - i])
+            acc = term if acc is None else acc + term
+        out.append(acc / comb(m + n, k))
+    return np.moveaxis(np.stack(out), 0, axis)

@@ -1,0 +1,285 @@
+"""Interpolation of planar poses by rational motions, schemes chosen by name.
+
+Schemes
+-------
+``"classical"``
+    C2 cubic B-spline interpolation of the kinematic images (eq. 7) in R^4, mapped by eq. 8:
+    a C2 motion of degree 6 (Wagner, section "classical mapping").
+``"quartic"``
+    Wagner's C2 piecewise rational quartic scheme (eqs. 14-35), see
+    :mod:`ratmotion.motions.quartic`.
+``"auto"`` (default)
+    ``"quartic"`` for the whole motion where the data allow it, otherwise ``"classical"`` for the
+    whole motion (never mixed, which would break C2); the result says which and why.
+
+Angles are taken as given, never reduced modulo 2 pi: between poses the motion turns by
+``phi[i+1] - phi[i]``.  Steps with ``|phi[i+1] - phi[i]| >= pi`` are split by intermediate poses
+taken from a C2 cubic through (x, y, phi) (the *estimating spline*), and reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import make_interp_spline
+
+from .errors import InterpolationError, InvalidInputError
+from .planar import PlanarMotion, pose_to_image
+
+__all__ = [
+    "SCHEMES",
+    "InterpolationResult",
+    "validate_poses",
+    "default_times",
+    "estimating_spline",
+    "split_large_steps",
+    "interpolate_classical",
+    "interpolate_poses",
+]
+
+#: Scheme names accepted by :func:`interpolate_poses`.
+SCHEMES: tuple[str, ...] = ("auto", "quartic", "classical")
+
+_TURN_TOL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class InterpolationResult:
+    """The outcome of :func:`interpolate_poses`.
+
+    Attributes
+    ----------
+    motion : PlanarMotion
+    scheme : str
+        The scheme used ("quartic" or "classical").
+    requested : str
+        The scheme asked for ("auto", "quartic" or "classical").
+    inserted : (k, 4) array
+        Rows ``[t, x, y, phi]`` of positions the scheme inserted (large steps, inflections,
+        repairs), sorted by t.
+    fallback_reason : str or None
+        Why "auto" did not use "quartic" (None otherwise).
+    times : (m,) array
+        Parameter values of every interpolated position (given and inserted).
+    """
+
+    motion: PlanarMotion
+    scheme: str
+    requested: str
+    inserted: NDArray
+    fallback_reason: str | None
+    times: NDArray
+
+    def as_dict(self) -> dict:
+        """JSON-ready summary ``{scheme, requested, inserted, fallback_reason}``."""
+        return {
+            "scheme": self.scheme,
+            "requested": self.requested,
+            "inserted": [[float(v) for v in row] for row in self.inserted],
+            "fallback_reason": self.fallback_reason,
+        }
+
+
+def default_times(n_poses: int) -> NDArray:
+    """Default parameter values t_i = i / n on [0, 1]."""
+    return np.linspace(0.0, 1.0, n_poses)
+
+
+def validate_poses(poses: ArrayLike, times: ArrayLike | None, dim: int = 3) -> tuple[NDArray, NDArray]:
+    """Check poses ``(n+1, dim)`` and times ``(n+1,)``; return them as float arrays.
+
+    Raises
+    ------
+    InvalidInputError
+        Fewer than 2 poses, a wrong shape, a NaN or infinite value, times not strictly
+        increasing or of the wrong length.
+    """
+    try:
+        p = np.array(poses, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"poses: not an array of numbers ({exc})") from None
+    if p.ndim != 2 or p.shape[1] != dim:
+        raise InvalidInputError(f"poses: expected shape (n, {dim}), got {p.shape}")
+    if p.shape[0] < 2:
+        raise InvalidInputError(f"poses: at least 2 poses are needed, got {p.shape[0]}")
+    bad = np.argwhere(~np.isfinite(p))
+    if bad.size:
+        i, j = map(int, bad[0])
+        raise InvalidInputError(f"poses[{i}][{j}]: value is not finite ({p[i, j]})")
+    if times is None:
+        t = default_times(p.shape[0])
+    else:
+        try:
+            t = np.array(times, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"times: not an array of numbers ({exc})") from None
+        if t.shape != (p.shape[0],):
+            raise InvalidInputError(
+                f"times: expected {p.shape[0]} values (one per pose), got shape {t.shape}"
+            )
+        bad = np.flatnonzero(~np.isfinite(t))
+        if bad.size:
+            i = int(bad[0])
+            raise InvalidInputError(f"times[{i}]: value is not finite ({t[i]})")
+        dec = np.flatnonzero(np.diff(t) <= 0)
+        if dec.size:
+            i = int(dec[0])
+            raise InvalidInputError(
+                f"times[{i + 1}]: times must be strictly increasing ({t[i]} then {t[i + 1]})"
+            )
+    return p, t
+
+
+def estimating_spline(times: NDArray, values: NDArray):
+    """C2 cubic spline through the rows of ``values`` at ``times`` (not-a-knot from 4 points,
+    natural end conditions below that); a ``scipy.interpolate.BSpline``."""
+    if len(times) >= 4:
+        return make_interp_spline(times, values, k=3)
+    if len(times) == 2:
+        return make_interp_spline(times, values, k=1)
+    return make_interp_spline(times, values, k=3, bc_type="natural")
+
+
+def _insert_rows(
+    times: NDArray, poses: NDArray, new_t: NDArray, new_p: NDArray
+) -> tuple[NDArray, NDArray]:
+    t = np.concatenate([times, new_t])
+    p = np.concatenate([poses, new_p])
+    order = np.argsort(t, kind="stable")
+    return t[order], p[order]
+
+
+def split_large_steps(
+    times: NDArray, poses: NDArray, limit: float = np.pi, max_rounds: int = 20
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Split every step with ``|phi[i+1] - phi[i]| >= limit`` by poses of the estimating spline.
+
+    Returns ``(times, poses, inserted)`` with ``inserted`` rows ``[t, x, y, phi]``.
+    """
+    inserted = []
+    est = estimating_spline(times, poses)
+    for _ in range(max_rounds):
+        dphi = np.abs(np.diff(poses[:, 2]))
+        big = np.flatnonzero(dphi >= limit)
+        if not big.size:
+            break
+        new_t = []
+        for i in big:
+            k = int(np.floor(dphi[i] / limit)) + 1
+            new_t.extend(times[i] + (times[i + 1] - times[i]) * np.arange(1, k) / k)
+        new_t = np.asarray(new_t)
+        new_p = est(new_t)
+        inserted.append(np.column_stack([new_t, new_p]))
+        times, poses = _insert_rows(times, poses, new_t, new_p)
+    else:
+        raise InterpolationError(
+            "poses: could not split the steps of |phi[i+1] - phi[i]| >= pi into smaller ones"
+        )
+    ins = np.concatenate(inserted) if inserted else np.empty((0, 4))
+    return times, poses, ins[np.argsort(ins[:, 0])] if ins.size else ins
+
+
+def _classical_motion(times: NDArray, poses: NDArray) -> PlanarMotion:
+    d = pose_to_image(poses)
+    spl = estimating_spline(times, d)
+    if spl.k == 1:  # two poses: the image line, degree elevated to a cubic
+        from .bspline import elevate_degree
+
+        u, c = elevate_degree(spl.t, spl.c, 1, times=2)
+        return PlanarMotion.from_image_curve(3, u, c)
+    return PlanarMotion.from_image_curve(3, spl.t, spl.c)
+
+
+def interpolate_classical(
+    poses: ArrayLike, times: ArrayLike | None = None, max_repairs: int = 10
+) -> tuple[PlanarMotion, NDArray, NDArray]:
+    """C2 interpolation by a cubic image spline: a degree-6 motion (eqs. 7-8).
+
+    Returns ``(motion, inserted, times)``.  Steps of at least pi are split first; a step where
+    the image spline winds around the absolute line (it would turn by an extra 4 pi, seen with
+    uneven times) is repaired by inserting a pose of the estimating spline in its middle.
+
+    Raises
+    ------
+    InterpolationError
+        If a step still turns wrongly after ``max_repairs`` insertions.
+    """
+    p, t = validate_poses(poses, times)
+    est = estimating_spline(t, p)
+    t, p, ins = split_large_steps(t, p)
+    extra = [ins]
+    for _ in range(max_repairs + 1):
+        motion = _classical_motion(t, p)
+        turn = np.diff(motion.angles(t))
+        wrong = np.flatnonzero(np.abs(turn - np.diff(p[:, 2])) > _TURN_TOL * (1 + np.abs(turn)))
+        if not wrong.size:
+            allins = np.concatenate(extra)
+            return motion, allins[np.argsort(allins[:, 0], kind="stable")], t
+        new_t = 0.5 * (t[wrong] + t[wrong + 1])
+        new_p = est(new_t)
+        extra.append(np.column_stack([new_t, new_p]))
+        t, p = _insert_rows(t, p, new_t, new_p)
+    raise InterpolationError(
+        f"poses: step {int(wrong[0])} (t = {t[wrong[0]]} to {t[wrong[0] + 1]}) keeps winding "
+        f"around the absolute line after {max_repairs} repairs"
+    )
+
+
+def _quartic_module():
+    try:
+        from . import quartic
+    except ImportError:  # pragma: no cover - the scheme is part of the package
+        return None
+    return quartic if hasattr(quartic, "interpolate_quartic") else None
+
+
+def interpolate_poses(
+    poses: ArrayLike,
+    times: ArrayLike | None = None,
+    scheme: str = "auto",
+    *,
+    frame_independent: bool = False,
+) -> InterpolationResult:
+    """Interpolate planar poses (x, y, phi) at ``times`` (default t_i = i/n) by a C2 motion.
+
+    Parameters
+    ----------
+    poses : (n+1, 3) array_like
+        Poses, angles in radians taken as given.
+    times : (n+1,) array_like, optional
+        Strictly increasing parameter values.
+    scheme : {"auto", "quartic", "classical"}
+    frame_independent : bool
+        Quartic scheme only: velocity estimates from the quartics through five neighbouring
+        positions (Wagner, Remark 5).
+
+    Raises
+    ------
+    InvalidInputError
+        For malformed poses or times or an unknown scheme.
+    InterpolationError
+        If the requested scheme cannot interpolate the data (the message names the segment).
+    """
+    if scheme not in SCHEMES:
+        raise InvalidInputError(
+            f"scheme: unknown scheme {scheme!r} (valid: {', '.join(SCHEMES)})"
+        )
+    p, t = validate_poses(poses, times)
+    quartic = _quartic_module()
+    if scheme in ("quartic", "auto") and quartic is not None:
+        try:
+            res = quartic.interpolate_quartic(p, t, frame_independent=frame_independent)
+            return InterpolationResult(res.motion, "quartic", scheme, res.inserted, None, res.times)
+        except InterpolationError as exc:
+            if scheme == "quartic":
+                raise
+            reason = str(exc)
+    elif scheme == "quartic":
+        raise InvalidInputError("scheme: 'quartic' is not available in this version")
+    else:
+        reason = None if scheme == "classical" else "the quartic scheme is not available"
+    motion, ins, tt = interpolate_classical(p, t)
+    return InterpolationResult(motion, "classical", scheme, ins, reason, tt)
+

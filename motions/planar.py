@@ -1,0 +1,500 @@
+"""Planar kinematic mappings and planar rational B-spline motions (Wagner 1995).
+
+Frame convention (the one used everywhere in ratmotion): a motion maps moving-frame (body)
+coordinates to fixed-frame (world) coordinates; points are homogeneous with the weight first,
+a body point (x, y) is p = (1, x, y) and ``M(t) @ p`` is its world position at time t (after
+division by the first entry).  A pose (x, y, phi) rotates by phi, then translates by (x, y).
+
+Equiform control positions are 3x3 matrices ``[[w, 0, 0], [a1, b, -c], [a2, c, b]]``
+(similarities with weight ``w`` in entry [0, 0]); a planar rational B-spline motion is
+``M(t) = sum_i N_{i,k}(t) E_i`` (eq. 9).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from math import comb
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import bspline as bs
+from .errors import AbsoluteLineError, InvalidInputError
+
+__all__ = [
+    "pose_to_image",
+    "image_to_matrix",
+    "image_to_pose",
+    "pose_to_matrix",
+    "matrix_to_pose",
+    "quasi_elliptic_distance",
+    "equiform_to_bv",
+    "bv_to_equiform",
+    "image_bilinear",
+    "NurbsCurve",
+    "PlanarMotion",
+]
+
+
+def _finite(a: NDArray, name: str) -> NDArray:
+    if not np.all(np.isfinite(a)):
+        idx = np.argwhere(~np.isfinite(a))[0]
+        raise InvalidInputError(f"{name}{list(map(int, idx))}: value is not finite ({a[tuple(idx)]})")
+    return a
+
+
+def _as_poses(poses: ArrayLike, name: str = "poses") -> NDArray:
+    try:
+        p = np.asarray(poses, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name}: not an array of numbers ({exc})") from None
+    if p.ndim < 1 or p.shape[-1] != 3:
+        raise InvalidInputError(f"{name}: last axis must hold (x, y, phi), got shape {p.shape}")
+    return _finite(p, name)
+
+
+def pose_to_image(poses: ArrayLike) -> NDArray:
+    """Blaschke-Gruenwald kinematic image of poses (x, y, phi) (Wagner eq. 7).
+
+    ``d = (2 sin(phi/2), x sin(phi/2) - y cos(phi/2), x cos(phi/2) + y sin(phi/2), 2 cos(phi/2))``
+    for poses of shape ``(..., 3)``; returns ``(..., 4)``.  The angle is taken as given: phi and
+    phi + 2 pi give opposite images (the same displacement).
+    """
+    p = _as_poses(poses)
+    x, y, phi = p[..., 0], p[..., 1], p[..., 2]
+    s, c = np.sin(phi / 2), np.cos(phi / 2)
+    return np.stack([2 * s, x * s - y * c, x * c + y * s, 2 * c], axis=-1)
+
+
+def image_bilinear(a: ArrayLike, b: ArrayLike) -> NDArray:
+    """Symmetric bilinear form B(a, b) of the quadratic map of eq. 8, so that B(d, d) = D(d).
+
+    Shapes ``(..., 4)`` broadcast; returns ``(..., 3, 3)``.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    a0, a1, a2, a3 = np.moveaxis(a, -1, 0)
+    b0, b1, b2, b3 = np.moveaxis(b, -1, 0)
+    z = np.zeros(np.broadcast_shapes(a0.shape, b0.shape))
+    w = a0 * b0 + a3 * b3
+    t1 = (a0 * b1 + b0 * a1) + (a2 * b3 + b2 * a3)
+    t2 = (a0 * b2 + b0 * a2) - (a1 * b3 + b1 * a3)
+    cc = a3 * b3 - a0 * b0
+    ss = a0 * b3 + b0 * a3
+    rows = [
+        np.stack([w + z, z, z], axis=-1),
+        np.stack([t1 + z, cc + z, -ss + z], axis=-1),
+        np.stack([t2 + z, ss + z, cc + z], axis=-1),
+    ]
+    return np.stack(rows, axis=-2)
+
+
+def image_to_matrix(d: ArrayLike) -> NDArray:
+    """Displacement matrix of kinematic image points, quadratic in d (Wagner eq. 8).
+
+    ``D(d) = [[d0^2 + d3^2, 0, 0], [2 (d0 d1 + d2 d3), d3^2 - d0^2, -2 d0 d3],
+    [2 (d0 d2 - d1 d3), 2 d0 d3, d3^2 - d0^2]]`` for ``d`` of shape ``(..., 4)``; returns
+    ``(..., 3, 3)``.  ``D(d) / 4`` is eq. 2 with u0 = 1 for images of eq. 7.
+
+    Raises
+    ------
+    AbsoluteLineError
+        For a point on the absolute line d0 = d3 = 0 (no displacement).
+    """
+    d = np.asarray(d, dtype=float)
+    if d.ndim < 1 or d.shape[-1] != 4:
+        raise InvalidInputError(f"d: last axis must have length 4, got shape {d.shape}")
+    _finite(d, "d")
+    on_line = (d[..., 0] ** 2 + d[..., 3] ** 2) <= 1e-300
+    if np.any(on_line):
+        idx = np.argwhere(np.atleast_1d(on_line))[0]
+        raise AbsoluteLineError(
+            f"d{list(map(int, idx))}: image point lies on the absolute line (d0 = d3 = 0)"
+        )
+    return image_bilinear(d, d)
+
+
+def pose_to_matrix(poses: ArrayLike) -> NDArray:
+    """Homogeneous 3x3 matrices (weight 1) of poses ``(..., 3)``; returns ``(..., 3, 3)``."""
+    p = _as_poses(poses)
+    x, y, phi = p[..., 0], p[..., 1], p[..., 2]
+    c, s = np.cos(phi), np.sin(phi)
+    o, z = np.ones_like(x), np.zeros_like(x)
+    return np.stack(
+        [np.stack([o, z, z], -1), np.stack([x, c, -s], -1), np.stack([y, s, c], -1)], axis=-2
+    )
+
+
+def matrix_to_pose(m: ArrayLike) -> NDArray:
+    """Poses (x, y, phi), phi in (-pi, pi], of equiform matrices ``(..., 3, 3)`` (weight first).
+
+    The scale of the rotation block is ignored (it is the square of the weight's root for
+    images of eq. 8)."""
+    m = np.asarray(m, dtype=float)
+    w = m[..., 0, 0]
+    return np.stack(
+        [m[..., 1, 0] / w, m[..., 2, 0] / w, np.arctan2(m[..., 2, 1], m[..., 1, 1])], axis=-1
+    )
+
+
+def image_to_pose(d: ArrayLike) -> NDArray:
+    """Pose (x, y, phi) of image points (inverse of eq. 7); phi = 2 atan2(d0, d3) in (-2pi, 2pi]."""
+    d = np.asarray(d, dtype=float)
+    m = image_to_matrix(d)
+    pose = matrix_to_pose(m)
+    pose[..., 2] = 2.0 * np.arctan2(d[..., 0], d[..., 3])
+    return pose
+
+
+def quasi_elliptic_distance(d1: ArrayLike, d2: ArrayLike) -> NDArray:
+    """Quasi-elliptic distance of two image points: |phi1 - phi2| / 2 reduced to [0, pi/2]."""
+    a = np.asarray(d1, dtype=float)
+    b = np.asarray(d2, dtype=float)
+    dot = np.abs(a[..., 0] * b[..., 0] + a[..., 3] * b[..., 3])
+    n = np.hypot(a[..., 0], a[..., 3]) * np.hypot(b[..., 0], b[..., 3])
+    return np.arccos(np.clip(dot / n, 0.0, 1.0))
+
+
+def equiform_to_bv(m: ArrayLike) -> NDArray:
+    """Bottema-Veldkamp image ``e = (a1/w, a2/w, c/w, b/w)`` of equiform matrices (eq. 14).
+
+    ``m`` of shape ``(..., 3, 3)`` = ``[[w, 0, 0], [a1, b, -c], [a2, c, b]]``; returns ``(..., 4)``.
+    """
+    m = np.asarray(m, dtype=float)
+    w = m[..., 0, 0]
+    return np.stack([m[..., 1, 0], m[..., 2, 0], m[..., 2, 1], m[..., 1, 1]], axis=-1) / w[..., None]
+
+
+def bv_to_equiform(e: ArrayLike, w: ArrayLike = 1.0) -> NDArray:
+    """Equiform matrix of weight ``w`` with Bottema-Veldkamp image ``e`` (inverse of eq. 14)."""
+    e = np.asarray(e, dtype=float)
+    w = np.broadcast_to(np.asarray(w, dtype=float), e.shape[:-1])
+    z = np.zeros_like(w)
+    e1, e2, e3, e4 = np.moveaxis(e, -1, 0)
+    return np.stack(
+        [
+            np.stack([w, z, z], -1),
+            np.stack([w * e1, w * e4, -w * e3], -1),
+            np.stack([w * e2, w * e3, w * e4], -1),
+        ],
+        axis=-2,
+    )
+
+
+def _readonly(a: NDArray) -> NDArray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class NurbsCurve:
+    """A planar NURBS curve: ``c(t) = sum N_i(t) w_i P_i / sum N_i(t) w_i``.
+
+    ``points`` (n, 2) are the Euclidean control points, ``weights`` (n,) their weights.
+    """
+
+    degree: int
+    knots: NDArray
+    points: NDArray
+    weights: NDArray
+
+    def __call__(self, t: ArrayLike) -> NDArray:
+        """Points of the curve at ``t``: shape ``shape(t) + (dim,)``."""
+        hom = np.concatenate([self.weights[:, None], self.points * self.weights[:, None]], axis=1)
+        v = bs.evaluate(self.knots, hom, self.degree, t)
+        return v[..., 1:] / v[..., :1]
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class PlanarMotion:
+    """A planar rational B-spline motion ``M(t) = sum_i N_{i,k}(t) E_i`` (Wagner eq. 9).
+
+    Parameters
+    ----------
+    degree : int
+        Polynomial degree k of the B-spline basis.
+    knots : (n + k + 1,) array
+        Full, non-decreasing knot vector (kept exactly as given; never normalized).
+    control : (n, 3, 3) array
+        Equiform control positions ``[[w, 0, 0], [a1, b, -c], [a2, c, b]]``, weight first.
+
+    Evaluation accepts arrays of t: ``motion(t)`` has shape ``shape(t) + (3, 3)``.  The
+    object is immutable; every operation returns a new motion.
+    """
+
+    degree: int
+    knots: NDArray
+    control: NDArray
+
+    def __post_init__(self) -> None:
+        try:
+            c = np.asarray(self.control, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"control: not an array of numbers ({exc})") from None
+        if c.ndim != 3 or c.shape[1:] != (3, 3):
+            raise InvalidInputError(f"control: expected shape (n, 3, 3), got {c.shape}")
+        _finite(c, "control")
+        scale = np.maximum(1.0, np.abs(c).max(axis=(1, 2)))
+        dev = np.stack(
+            [
+                np.abs(c[:, 0, 1]),
+                np.abs(c[:, 0, 2]),
+                np.abs(c[:, 1, 1] - c[:, 2, 2]),
+                np.abs(c[:, 1, 2] + c[:, 2, 1]),
+            ],
+            axis=1,
+        ).max(axis=1) / scale
+        bad = np.flatnonzero(dev > 1e-9)
+        if bad.size:
+            raise InvalidInputError(
+                f"control[{int(bad[0])}]: not an equiform position [[w,0,0],[a1,b,-c],[a2,c,b]]"
+            )
+        k = self.degree
+        if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
+            raise InvalidInputError(f"degree: must be an integer >= 1, got {k!r}")
+        u = bs.validate_knots(self.knots, c.shape[0], int(k))
+        object.__setattr__(self, "degree", int(k))
+        object.__setattr__(self, "knots", _readonly(u))
+        object.__setattr__(self, "control", _readonly(c))
+
+    # ---- constructors ------------------------------------------------------------------
+    @classmethod
+    def from_control_positions(cls, degree: int, knots: ArrayLike, control: ArrayLike) -> "PlanarMotion":
+        """The motion with the given equiform control positions (eq. 9)."""
+        return cls(degree, np.asarray(knots, dtype=float), np.asarray(control, dtype=float))
+
+    @classmethod
+    def from_image_curve(cls, degree: int, knots: ArrayLike, images: ArrayLike) -> "PlanarMotion":
+        """The motion ``D(m(t))`` of a B-spline image curve m of degree n in P3 (eq. 8).
+
+        The result has degree 2n; its control positions come from the product of the image
+        spline with itself under the bilinear form of eq. 8.
+        """
+        d = np.asarray(images, dtype=float)
+        if d.ndim != 2 or d.shape[1] != 4:
+            raise InvalidInputError(f"images: expected shape (n, 4), got {d.shape}")
+        _finite(d, "images")
+        u = bs.validate_knots(knots, d.shape[0], degree)
+        uu, cc, q = bs.product(u, d, degree, u, d, degree, op=image_bilinear)
+        return cls(q, uu, cc)
+
+    # ---- basic properties --------------------------------------------------------------
+    @property
+    def weights(self) -> NDArray:
+        """Control weights ``E_i[0, 0]``, shape (n,)."""
+        return self.control[:, 0, 0]
+
+    @property
+    def t_range(self) -> tuple[float, float]:
+        """Parameter domain ``(knots[k], knots[n])``."""
+        return bs.domain(self.knots, self.degree)
+
+    @cached_property
+    def _clamped(self) -> tuple[NDArray, NDArray]:
+        return bs.clamp(self.knots, self.control, self.degree)
+
+    def __repr__(self) -> str:
+        return (
+            f"PlanarMotion(degree={self.degree}, knots=np.array({self.knots.tolist()!r}), "
+            f"control=np.array({self.control.tolist()!r}))"
+        )
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, PlanarMotion)
+            and self.degree == other.degree
+            and np.array_equal(self.knots, other.knots)
+            and np.array_equal(self.control, other.control)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def _t(self, t: ArrayLike) -> NDArray:
+        t = np.asarray(t, dtype=float)
+        a, b = self.t_range
+        eps = 1e-12 * max(1.0, abs(a), abs(b))
+        if t.size and (np.nanmin(t) < a - eps or np.nanmax(t) > b + eps or not np.all(np.isfinite(t))):
+            raise InvalidInputError(f"t: parameter values must be finite and lie in [{a}, {b}]")
+        return np.clip(t, a, b)
+
+    # ---- evaluation --------------------------------------------------------------------
+    def __call__(self, t: ArrayLike, nu: int = 0) -> NDArray:
+        """Homogeneous matrices M(t) (or their ``nu``-th derivative): ``shape(t) + (3, 3)``."""
+        return bs.evaluate(self.knots, self.control, self.degree, self._t(t), nu=nu)
+
+    def weight(self, t: ArrayLike) -> NDArray:
+        """The weight function M(t)[0, 0], shape ``shape(t)``."""
+        return self(t)[..., 0, 0]
+
+    def matrices(self, t: ArrayLike) -> NDArray:
+        """Normalized matrices ``M(t) / M(t)[0, 0]``: ``shape(t) + (3, 3)``."""
+        m = self(t)
+        return m / m[..., :1, :1]
+
+    def derivative_matrices(self, t: ArrayLike, nu: int = 1) -> NDArray:
+        """``nu``-th derivative of the normalized motion N = M / w, analytically.
+
+        From M = N w and Leibniz: ``N^(k) = (M^(k) - sum_{j<k} C(k, j) N^(j) w^(k-j)) / w``.
+        """
+        t = self._t(t)
+        Ms = [bs.evaluate(self.knots, self.control, self.degree, t, nu=j) for j in range(nu + 1)]
+        w = [M[..., :1, :1] for M in Ms]
+        Ns = []
+        for k in range(nu + 1):
+            acc = Ms[k].copy()
+            for j in range(k):
+                acc -= comb(k, j) * Ns[j] * w[k - j]
+            Ns.append(acc / w[0])
+        return Ns[nu]
+
+    def _raw_angle(self, t: NDArray) -> NDArray:
+        m = self(t)
+        return np.arctan2(m[..., 2, 1], m[..., 1, 1])
+
+    @cached_property
+    def _angle_grid(self) -> tuple[NDArray, NDArray]:
+        """Dense parameter grid with the continuous rotation angle (unwrapped), used as the
+        reference branch of ``poses``; refined until steps are below pi/4."""
+        br = bs.breakpoints(self.knots, self.degree)
+        n = 64
+        for _ in range(12):
+            s = np.linspace(0.0, 1.0, n + 1)[:-1]
+            g = np.concatenate([(br[:-1, None] + s[None, :] * np.diff(br)[:, None]).ravel(), br[-1:]])
+            raw = self._raw_angle(g)
+            step = np.abs(np.angle(np.exp(1j * np.diff(raw))))
+            if step.max(initial=0.0) < np.pi / 4:
+                break
+            n *= 2
+        return g, np.unwrap(raw)
+
+    def angles(self, t: ArrayLike) -> NDArray:
+        """Continuous rotation angle phi(t) (no wrap jumps), shape ``shape(t)``.
+
+        The branch is fixed by phi(t_start) in (-pi, pi]; use differences for turning angles.
+        """
+        t = self._t(t)
+        g, ref = self._angle_grid
+        raw = self._raw_angle(t)
+        approx = np.interp(t, g, ref)
+        return raw + 2 * np.pi * np.round((approx - raw) / (2 * np.pi))
+
+    def poses(self, t: ArrayLike) -> NDArray:
+        """Poses (x, y, phi) of the normalized motion, phi continuous: ``shape(t) + (3,)``."""
+        m = self.matrices(t)
+        return np.stack([m[..., 1, 0], m[..., 2, 0], self.angles(t)], axis=-1)
+
+    def velocity(self, t: ArrayLike) -> NDArray:
+        """Velocity (x', y') of the reference point (the body origin): ``shape(t) + (2,)``."""
+        d = self.derivative_matrices(t, 1)
+        return d[..., 1:, 0]
+
+    def acceleration(self, t: ArrayLike) -> NDArray:
+        """Acceleration (x'', y'') of the reference point: ``shape(t) + (2,)``."""
+        d = self.derivative_matrices(t, 2)
+        return d[..., 1:, 0]
+
+    def angular_velocity(self, t: ArrayLike) -> NDArray:
+        """phi'(t) = (b c' - c b') / (b^2 + c^2) from the homogeneous rotation block."""
+        t = self._t(t)
+        m, dm = self(t), self(t, nu=1)
+        b, c = m[..., 1, 1], m[..., 2, 1]
+        return (b * dm[..., 2, 1] - c * dm[..., 1, 1]) / (b * b + c * c)
+
+    def angular_acceleration(self, t: ArrayLike) -> NDArray:
+        """phi''(t), differentiating phi' = (b c' - c b') / (b^2 + c^2)."""
+        t = self._t(t)
+        m, d1, d2 = self(t), self(t, nu=1), self(t, nu=2)
+        b, c = m[..., 1, 1], m[..., 2, 1]
+        b1, c1, b2, c2 = d1[..., 1, 1], d1[..., 2, 1], d2[..., 1, 1], d2[..., 2, 1]
+        r = b * b + c * c
+        num = b * c1 - c * b1
+        return (b * c2 - c * b2) / r - num * 2 * (b * b1 + c * c1) / (r * r)
+
+    def transform_points(self, t: ArrayLike, points: ArrayLike) -> NDArray:
+        """World positions of body points: ``shape(t) + (m, 2)`` for points (m, 2)."""
+        p = np.asarray(points, dtype=float)
+        m = self.matrices(t)
+        return m[..., None, 1:, 0] + np.einsum("...ij,mj->...mi", m[..., 1:, 1:], p)
+
+    # ---- control structure -------------------------------------------------------------
+    def trajectory(self, point: ArrayLike) -> NurbsCurve:
+        """Trajectory of a body point as a NURBS curve (eq. 11): control points E_i p / w_i."""
+        p = np.asarray(point, dtype=float)
+        ph = np.array([1.0, p[0], p[1]])
+        img = self.control @ ph
+        w = img[:, 0]
+        return NurbsCurve(self.degree, self.knots, img[:, 1:] / w[:, None], w.copy())
+
+    def figure_control_points(self, points: ArrayLike) -> NDArray:
+        """Control positions ``E_i F`` of body points F (m, 2), dehomogenized: (n, m, 2)."""
+        P = np.asarray(points, dtype=float)
+        c = self.control
+        w = c[:, 0, 0]
+        out = c[:, None, 1:, 0] + np.einsum("nij,mj->nmi", c[:, 1:, 1:], P)
+        return out / w[:, None, None]
+
+    def insert_knot(self, x: float, r: int = 1) -> "PlanarMotion":
+        """Equal motion with the knot ``x`` inserted ``r`` times (Boehm)."""
+        u, c = bs.insert_knot(self.knots, self.control, self.degree, x, r)
+        return PlanarMotion(self.degree, u, c)
+
+    def subdivide(self, x: float) -> tuple["PlanarMotion", "PlanarMotion"]:
+        """Split at an inner parameter ``x`` into motions on [a, x] and [x, b]."""
+        (ul, cl), (ur, cr) = bs.subdivide(self.knots, self.control, self.degree, x)
+        return PlanarMotion(self.degree, ul, cl), PlanarMotion(self.degree, ur, cr)
+
+    def bezier_segments(self) -> tuple[NDArray, NDArray]:
+        """``(breaks (s+1,), control (s, degree+1, 3, 3))``: Bezier control positions per span."""
+        return bs.bezier_segments(self.knots, self.control, self.degree)
+
+    @classmethod
+    def from_bezier_segments(cls, breaks: ArrayLike, control: ArrayLike) -> "PlanarMotion":
+        """Motion from Bezier control positions (s, k+1, 3, 3) on the spans of ``breaks``."""
+        c = np.asarray(control, dtype=float)
+        u, cc = bs.from_bezier_segments(breaks, c, c.shape[1] - 1)
+        return cls(c.shape[1] - 1, u, cc)
+
+    def has_positive_weights(self) -> bool:
+        """True if every control weight is > 0."""
+        return bool(np.all(self.weights > 0))
+
+    def with_positive_weights(self, max_depth: int = 40) -> "PlanarMotion":
+        """An equal motion (Bezier form, refined by midpoint subdivision) whose control weights
+        are all positive, so that the convex-hull property holds.
+
+        Raises
+        ------
+        AbsoluteLineError
+            Where the weight function itself reaches zero (the motion passes through the
+            absolute line) or the weights stay non-positive after ``max_depth`` halvings.
+        """
+        if self.has_positive_weights():
+            return self
+        br, seg = self.bezier_segments()
+        for _ in range(max_depth):
+            w = seg[:, :, 0, 0]
+            bad = np.any(w <= 0, axis=1)
+            if not bad.any():
+                return PlanarMotion.from_bezier_segments(br, seg)
+            # the weight function at the end points of bad segments: a zero there is fatal
+            ends = np.concatenate([w[bad, 0], w[bad, -1]])
+            if np.any(ends <= 0):
+                raise AbsoluteLineError(
+                    "motion: the weight function reaches zero (the motion passes through the "
+                    "absolute line); no positive-weight representation exists"
+                )
+            L, R = bs.de_casteljau_split(seg[bad], 0.5, axis=1)
+            mid = 0.5 * (br[:-1][bad] + br[1:][bad])
+            keep_idx = np.flatnonzero(~bad)
+            bad_idx = np.flatnonzero(bad)
+            starts = np.concatenate([br[:-1][keep_idx], br[:-1][bad_idx], mid])
+            segs = np.concatenate([seg[keep_idx], L, R])
+            order = np.argsort(starts, kind="stable")
+            starts, seg = starts[order], segs[order]
+            br = np.concatenate([starts, br[-1:]])
+        raise AbsoluteLineError(
+            f"motion: control weights stay non-positive after {max_depth} subdivisions "
+            "(the weight function nearly vanishes)"
+        )

@@ -1,0 +1,1217 @@
+"""Wagner's C2 piecewise quartic interpolation of planar positions (Wagner 1995, eqs. 14-35).
+
+The scheme interpolates positions ``D_i = (x_i, y_i, phi_i)`` at times ``t_0 < ... < t_n`` by a
+C2 motion whose segments are rational Bezier motions of degree 4, the minimum degree that has
+positions of vanishing angular velocity.  It works in the Bottema-Veldkamp image (eq. 14): an
+equiform position ``[[w, 0, 0], [w e1, w e4, -w e3], [w e2, w e3, w e4]]`` has image
+``e = (e1, e2, e3, e4)``; a given position has image ``(x, y, sin phi, cos phi)`` (eq. 17).
+
+Steps, each a function of its own:
+
+1. :func:`estimate_spline` / :func:`estimate_quartics` -- velocity fields at the positions
+   (eq. 23, or Remark 5 for ``frame_independent``), as an :class:`Estimator` that also yields
+   positions to insert.
+2. :func:`insert_positions` -- positions of vanishing angular velocity (eq. 24, and segments
+   whose end velocities both oppose the rotation) and intermediate positions for steps
+   ``|Delta phi| >= pi`` (eq. 18), repeated until eqs. 18 and 24 hold.
+3. :func:`lambda_system` and :func:`nearest_lambdas` -- the homogeneous tridiagonal system of
+   C2 continuity of phi (eqs. 27-29) and its solution nearest to (1, ..., 1) (eqs. 30-31,
+   Remark 6), with a sign constraint against loops (Figure 7).
+4. :func:`rotation_quadratics` (eqs. 16, 21) and :func:`rotation_coefficients` (weights,
+   eq. 32).
+5. :func:`translation_points` -- outer Bezier points from the end velocities (eq. 33), inner
+   ones from C2 continuity (eq. 34) with the free point chosen by eq. 35
+   (:func:`free_point_midpoints`) or by the Bessel-like end condition
+   (:func:`free_point_bessel`).
+6. :func:`quartic_construction` assembles the Bezier control positions (subdividing the
+   segments between two inflection positions, where ``w_1 = w_3 = 0``) and certifies the
+   result; :func:`interpolate_quartic` wraps it in a :class:`PlanarMotion`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import CubicSpline
+from scipy.linalg import null_space
+from scipy.optimize import nnls
+
+from ratmotion.motions.errors import InterpolationError, InvalidInputError, SchemeNotApplicableError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ratmotion.motions.planar import PlanarMotion
+
+__all__ = [
+    "TRANSLATION_TOL",
+    "Estimator",
+    "SplineEstimator",
+    "RationalQuartic",
+    "QuarticEstimator",
+    "AugmentedPositions",
+    "QuarticConstruction",
+    "QuarticResult",
+    "validate_positions",
+    "half_angle_directions",
+    "bernstein_product",
+    "estimate_spline",
+    "rational_quartic_through",
+    "estimate_quartics",
+    "insert_positions",
+    "lambda_system",
+    "nearest_lambdas",
+    "adjust_velocities",
+    "rotation_quadratics",
+    "rotation_coefficients",
+    "translation_points",
+    "free_point_midpoints",
+    "free_point_bessel",
+    "least_moving_point",
+    "quartic_construction",
+    "interpolate_quartic",
+]
+
+#: |phi_{i+1} - phi_i| below this is a translational segment (Remark 8), which the scheme
+#: cannot represent.
+TRANSLATION_TOL = 1e-9
+_MAX_INSERT_ROUNDS = 40
+_MAX_POSITIONS_FACTOR = 8
+_MAX_LAMBDA_REPAIRS = 6
+_LAMBDA_MARGIN = 0.1
+_SNAP_ANGLE = 1e-7
+# a lambda spreading more than this (max / min) tries the velocity repair first (weights spread
+# by the square); if the repair fails the lambda is kept
+_CONSTRAINED_SPREAD = 100.0
+_NEAREST_SPREAD = 1000.0
+_J = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+def _cross(a: NDArray, b: NDArray) -> NDArray:
+    """``a0 b1 - a1 b0`` over the last axis."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _readonly(a: ArrayLike) -> NDArray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+# ---------------------------------------------------------------------------------------------
+# input
+# ---------------------------------------------------------------------------------------------
+def validate_positions(poses: ArrayLike, times: ArrayLike | None = None) -> tuple[NDArray, NDArray]:
+    """Check and convert positions ``(n+1, 3)`` [x, y, phi] and times (default ``i / n``).
+
+    Angles are taken as given (never reduced modulo 2 pi).
+
+    Raises
+    ------
+    InvalidInputError
+        Wrong shape, fewer than 2 positions, non-finite values, or times not strictly
+        increasing; the message names the index and value.
+    """
+    try:
+        p = np.array(poses, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"poses: not an array of numbers ({exc})") from None
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise InvalidInputError(f"poses: expected shape (n+1, 3) [x, y, phi], got {p.shape}")
+    if p.shape[0] < 2:
+        raise InvalidInputError(f"poses: need at least 2 positions, got {p.shape[0]}")
+    bad = np.argwhere(~np.isfinite(p))
+    if bad.size:
+        i, j = bad[0]
+        raise InvalidInputError(f"poses[{i}][{j}]: not finite ({p[i, j]})")
+    n = p.shape[0] - 1
+    if times is None:
+        t = np.arange(n + 1, dtype=float) / n
+    else:
+        try:
+            t = np.array(times, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"times: not an array of numbers ({exc})") from None
+        if t.shape != (n + 1,):
+            raise InvalidInputError(f"times: expected shape ({n + 1},) to match poses, got {t.shape}")
+        badt = np.flatnonzero(~np.isfinite(t))
+        if badt.size:
+            raise InvalidInputError(f"times[{badt[0]}]: not finite ({t[badt[0]]})")
+        dec = np.flatnonzero(np.diff(t) <= 0)
+        if dec.size:
+            i = int(dec[0])
+            raise InvalidInputError(
+                f"times[{i + 1}]: times must increase strictly, got {t[i + 1]} after {t[i]}"
+            )
+    p.setflags(write=False)
+    t.setflags(write=False)
+    return p, t
+
+
+def half_angle_directions(phi: ArrayLike) -> NDArray:
+    """Unit vectors ``v = (cos(phi/2), sin(phi/2))`` of the projection lines (eq. 21), ``(..., 2)``."""
+    h = 0.5 * np.asarray(phi, dtype=float)
+    return np.stack([np.cos(h), np.sin(h)], axis=-1)
+
+
+def bernstein_product(f: ArrayLike, g: ArrayLike) -> NDArray:
+    """Degree-4 Bernstein coefficients of the product of two quadratics given by Bernstein
+    coefficients ``f, g`` of shape ``(..., 3)``: ``c_k = sum_{i+j=k} C(2,i) C(2,j) f_i g_j / C(4,k)``."""
+    f = np.asarray(f, dtype=float)
+    g = np.asarray(g, dtype=float)
+    c0 = f[..., 0] * g[..., 0]
+    c1 = (f[..., 0] * g[..., 1] + f[..., 1] * g[..., 0]) / 2.0
+    c2 = (f[..., 0] * g[..., 2] + 4.0 * f[..., 1] * g[..., 1] + f[..., 2] * g[..., 0]) / 6.0
+    c3 = (f[..., 1] * g[..., 2] + f[..., 2] * g[..., 1]) / 2.0
+    c4 = f[..., 2] * g[..., 2]
+    return np.stack([c0, c1, c2, c3, c4], axis=-1)
+
+
+def _real_roots_in(coef: NDArray, lo: float, hi: float) -> NDArray:
+    """Real roots of the polynomial ``sum coef[k] x^k`` in the open interval (lo, hi), sorted,
+    keeping a margin of 1e-9 (hi - lo) from the ends; empty for the zero polynomial."""
+    c = np.asarray(coef, dtype=float)
+    scale = np.abs(c).max(initial=0.0)
+    if scale == 0.0:
+        return np.empty(0)
+    c = c / scale
+    while c.size > 1 and abs(c[-1]) < 1e-13:
+        c = c[:-1]
+    if c.size <= 1:
+        return np.empty(0)
+    r = np.polynomial.polynomial.polyroots(c)
+    r = np.real(r[np.abs(np.imag(r)) <= 1e-10 * np.maximum(1.0, np.abs(r))])
+    m = 1e-9 * (hi - lo)
+    return np.sort(r[(r > lo + m) & (r < hi - m)])
+
+
+# ---------------------------------------------------------------------------------------------
+# step 1: velocity estimation (eq. 23; Remark 5)
+# ---------------------------------------------------------------------------------------------
+@runtime_checkable
+class Estimator(Protocol):
+    """What the scheme needs from a velocity-field estimate (eq. 23 or Remark 5).
+
+    ``pose(t)`` and ``velocity(t)`` give ``shape(t) + (3,)`` arrays ``(x, y, phi)`` and
+    ``(x', y', phi')`` of the reference point and the rotation; ``angular_roots(a, b)`` the
+    parameter values in (a, b) where the estimated angular velocity vanishes, for an interval
+    inside one data segment.
+    """
+
+    def pose(self, t: ArrayLike) -> NDArray: ...
+
+    def velocity(self, t: ArrayLike) -> NDArray: ...
+
+    def angular_roots(self, a: float, b: float) -> NDArray: ...
+
+
+@dataclass(frozen=True)
+class SplineEstimator:
+    """The C2 (not-a-knot) cubic spline ``m_e(t)`` through ``(x_i, y_i, phi_i)`` (eq. 23).
+
+    Independent of the fixed frame, not of the moving frame (Remark 5).
+    """
+
+    spline: CubicSpline
+
+    def pose(self, t: ArrayLike) -> NDArray:
+        return self.spline(np.asarray(t, dtype=float))
+
+    def velocity(self, t: ArrayLike) -> NDArray:
+        return self.spline(np.asarray(t, dtype=float), 1)
+
+    def angular_roots(self, a: float, b: float) -> NDArray:
+        x = self.spline.x
+        j = int(np.clip(np.searchsorted(x, 0.5 * (a + b)) - 1, 0, x.size - 2))
+        c = self.spline.c[:, j, 2]  # phi(t) = sum c[k] (t - x_j)^(3 - k)
+        # phi'(t) = 3 c0 s^2 + 2 c1 s + c2 with s = t - x_j
+        roots = _real_roots_in(np.array([c[2], 2.0 * c[1], 3.0 * c[0]]), a - x[j], b - x[j])
+        return roots + x[j]
+
+
+def estimate_spline(poses: ArrayLike, times: ArrayLike) -> SplineEstimator:
+    """Estimate velocities from the C2 cubic spline through ``(x_i, y_i, phi_i)`` (eq. 23)."""
+    p = np.asarray(poses, dtype=float)
+    t = np.asarray(times, dtype=float)
+    return SplineEstimator(CubicSpline(t, p, axis=0, bc_type="not-a-knot"))
+
+
+@dataclass(frozen=True)
+class RationalQuartic:
+    """A rational quartic motion (Remark 5) ``r(tau)`` quadratic, weight ``W = |r|^2``,
+    rotation ``(W sin phi, W cos phi) = (2 r0 r1, r0^2 - r1^2)`` (eq. 21) and translation
+    numerator ``N(tau)`` of degree 4, in the local parameter ``tau = (t - center) / scale``.
+
+    ``rc`` (3, 2) and ``nc`` (5, 2) hold power-basis coefficients (ascending); ``phi_ref`` is
+    the angle at ``t_ref``, which fixes the branch of the continuous angle.
+    """
+
+    center: float
+    scale: float
+    rc: NDArray
+    nc: NDArray
+    t_ref: float
+    phi_ref: float
+
+    def _tau(self, t: ArrayLike) -> NDArray:
+        return (np.asarray(t, dtype=float) - self.center) / self.scale
+
+    @cached_property
+    def _coefficients(self) -> tuple[tuple[NDArray, ...], tuple[NDArray, ...]]:
+        P = np.polynomial.polynomial
+        rc = (self.rc, P.polyder(self.rc, 1, axis=0), P.polyder(self.rc, 2, axis=0))
+        nc = (self.nc, P.polyder(self.nc, 1, axis=0), P.polyder(self.nc, 2, axis=0))
+        return rc, nc
+
+    def _r(self, tau: NDArray, nu: int = 0) -> NDArray:
+        c = self._coefficients[0][nu]
+        return np.moveaxis(np.polynomial.polynomial.polyval(tau, c), 0, -1)
+
+    def _homogeneous(self, t: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+        """Derivatives 0..2 (in t) of the homogeneous vector (W, Nx, Ny, W sin, W cos), each
+        ``shape(t) + (5,)``; the quadratic forms of r are differentiated by the Leibniz rule."""
+        tau = self._tau(t)
+        r = [self._r(tau, k) for k in range(3)]
+        forms = (
+            lambda a, b: a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1],  # W = r0^2 + r1^2
+            lambda a, b: a[..., 0] * b[..., 1] + a[..., 1] * b[..., 0],  # W sin = 2 r0 r1
+            lambda a, b: a[..., 0] * b[..., 0] - a[..., 1] * b[..., 1],  # W cos = r0^2 - r1^2
+        )
+        terms = ([(1.0, 0, 0)], [(2.0, 0, 1)], [(2.0, 1, 1), (2.0, 0, 2)])
+        out = []
+        for k in range(3):
+            w, s, c = (sum(m * q(r[i], r[j]) for m, i, j in terms[k]) for q in forms)
+            nck = self._coefficients[1][k]
+            n = np.moveaxis(np.polynomial.polynomial.polyval(tau, nck), 0, -1)
+            out.append(np.concatenate([w[..., None], n, s[..., None], c[..., None]], axis=-1) / self.scale**k)
+        return out[0], out[1], out[2]
+
+    def image_derivatives(self, t: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+        """Bottema-Veldkamp image ``e(t)`` (eq. 14) and its first two derivatives, ``(..., 4)`` each."""
+        h0, h1, h2 = self._homogeneous(t)
+        w0, w1, w2 = h0[..., :1], h1[..., :1], h2[..., :1]
+        e = h0[..., 1:] / w0
+        e1 = (h1[..., 1:] - w1 * e) / w0
+        e2 = (h2[..., 1:] - 2 * w1 * e1 - w2 * e) / w0
+        return e, e1, e2
+
+    def pose(self, t: ArrayLike) -> NDArray:
+        """``(x, y, phi)`` with phi continuous from ``phi_ref`` at ``t_ref``; ``shape(t) + (3,)``."""
+        t = np.asarray(t, dtype=float)
+        flat = t.ravel()
+        # track the half angle of r along a path from t_ref (r does not vanish on it)
+        s = np.linspace(0.0, 1.0, 65)
+        path = self.t_ref + s[None, :] * (flat[:, None] - self.t_ref)
+        rr = self._r(self._tau(path))
+        ang = np.unwrap(np.arctan2(rr[..., 1], rr[..., 0]), axis=-1)
+        phi = self.phi_ref + 2.0 * (ang[:, -1] - ang[:, 0])
+        e = self.image_derivatives(flat)[0]
+        return np.stack([e[:, 0], e[:, 1], phi], axis=-1).reshape(t.shape + (3,))
+
+    def velocity(self, t: ArrayLike) -> NDArray:
+        """``(x', y', phi')``: phi' = 2 cross(r, r') / |r|^2 (eq. 21); ``shape(t) + (3,)``."""
+        t = np.asarray(t, dtype=float)
+        tau = self._tau(t)
+        r, r1 = self._r(tau), self._r(tau, 1)
+        om = 2.0 * _cross(r, r1) / np.sum(r * r, axis=-1) / self.scale
+        e1 = self.image_derivatives(t)[1]
+        return np.concatenate([e1[..., :2], om[..., None]], axis=-1)
+
+    def acceleration_field(self, t: float) -> tuple[NDArray, NDArray]:
+        """``(u'', R'')`` at ``t``: acceleration of the reference point (2,) and second
+        derivative of the rotation matrix (2, 2); body point p accelerates by ``u'' + R'' p``."""
+        e2 = self.image_derivatives(np.asarray(t, dtype=float))[2]
+        return e2[:2], np.array([[e2[3], -e2[2]], [e2[2], e2[3]]])
+
+    def angular_roots(self, a: float, b: float) -> NDArray:
+        """Zeros of phi' in (a, b): roots of the quadratic cross(r, r')."""
+        c0, c1, c2 = self.rc
+        coef = np.array([_cross(c0, c1), 2.0 * _cross(c0, c2), _cross(c1, c2)])
+        lo, hi = (a - self.center) / self.scale, (b - self.center) / self.scale
+        return _real_roots_in(coef, lo, hi) * self.scale + self.center
+
+
+def rational_quartic_through(poses: ArrayLike, times: ArrayLike) -> RationalQuartic:
+    """The unique rational quartic motion through five positions at five times (Remark 5).
+
+    The rotation comes from the one-dimensional solution space of ``cross(v_j, r(t_j)) = 0``
+    (r quadratic, v_j from eq. 21); the translation numerator interpolates ``W(t_j) (x_j, y_j)``.
+    Changing either frame by a rigid displacement changes the quartic accordingly.
+
+    Raises
+    ------
+    InterpolationError
+        If the rotation is not unique (e.g. all angles equal) or r vanishes at a position.
+    """
+    p = np.asarray(poses, dtype=float)
+    t = np.asarray(times, dtype=float)
+    center = 0.5 * (t[0] + t[-1])
+    scale = 0.5 * (t[-1] - t[0])
+    tau = (t - center) / scale
+    v = half_angle_directions(p[:, 2])
+    powers = tau[:, None] ** np.arange(3)[None, :]  # (5, 3)
+    # cross(v_j, r(t_j)) = v0 r1 - v1 r0, unknowns (a00, a01, a10, a11, a20, a21) = coefficient k, component c
+    a = np.zeros((5, 6))
+    a[:, 0::2] = -v[:, 1:2] * powers
+    a[:, 1::2] = v[:, 0:1] * powers
+    u, sv, vt = np.linalg.svd(a)
+    if sv[-1] <= 1e-10 * sv[0]:  # 5 equations, 6 unknowns: the solution must be unique
+        raise InterpolationError(
+            "frame_independent: the rational quartic through five positions is not unique"
+        )
+    rc = vt[-1].reshape(3, 2)
+    r = powers @ rc
+    lam = np.sum(r * v, axis=1)
+    if np.any(np.abs(lam) < 1e-12 * np.abs(lam).max()):
+        raise InterpolationError(
+            "frame_independent: the rational quartic through five positions passes the absolute line"
+        )
+    w = np.sum(r * r, axis=1)
+    vand = np.vander(tau, 5, increasing=True)
+    nc = np.linalg.solve(vand, w[:, None] * p[:, :2])
+    return RationalQuartic(
+        float(center), float(scale), _readonly(rc), _readonly(nc), float(t[0]), float(p[0, 2])
+    )
+
+
+@dataclass(frozen=True)
+class QuarticEstimator:
+    """Velocity fields of the rational quartics Q_i through five neighbouring positions
+    (Remark 5): position i uses Q_i, the quartic through positions i-2..i+2 (the first or last
+    five at the ends); inside data segment i the first half uses Q_i and the second half
+    Q_{i+1}, so that the estimate near each position agrees with its velocity field.
+    Independent of both frames."""
+
+    times: NDArray
+    quartics: tuple[RationalQuartic, ...]
+    poses_given: NDArray
+
+    def _piece(self, t: NDArray) -> NDArray:
+        tt = self.times
+        j = np.clip(np.searchsorted(tt, t, side="right") - 1, 0, tt.size - 1)
+        jn = np.minimum(j + 1, tt.size - 1)
+        right = (jn > j) & (t - tt[j] > 0.5 * (tt[jn] - tt[j]))
+        return np.where(right, jn, j)
+
+    def _eval(self, t: ArrayLike, what: str) -> NDArray:
+        t = np.asarray(t, dtype=float)
+        flat = t.ravel()
+        idx = self._piece(flat)
+        out = np.empty((flat.size, 3))
+        for j in np.unique(idx):
+            sel = idx == j
+            out[sel] = getattr(self.quartics[j], what)(flat[sel])
+        if what == "pose":
+            # exact data at the data times
+            hit = np.isclose(flat, self.times[idx], rtol=0.0, atol=0.0)
+            out[hit] = self.poses_given[idx[hit]]
+        return out.reshape(t.shape + (3,))
+
+    def pose(self, t: ArrayLike) -> NDArray:
+        return self._eval(t, "pose")
+
+    def velocity(self, t: ArrayLike) -> NDArray:
+        return self._eval(t, "velocity")
+
+    def angular_roots(self, a: float, b: float) -> NDArray:
+        tt = self.times
+        j = int(np.clip(np.searchsorted(tt, 0.5 * (a + b), side="right") - 1, 0, tt.size - 2))
+        mid = 0.5 * (tt[j] + tt[j + 1])
+        left = self.quartics[j].angular_roots(a, min(b, mid)) if a < mid else np.empty(0)
+        right = self.quartics[j + 1].angular_roots(max(a, mid), b) if b > mid else np.empty(0)
+        return np.concatenate([left, right])
+
+
+def estimate_quartics(poses: ArrayLike, times: ArrayLike) -> QuarticEstimator:
+    """Remark 5 estimate: position i gets the velocity field of the rational quartic through
+    positions ``i-2 .. i+2`` (clamped to the first/last five).  Needs at least 5 positions."""
+    p = np.asarray(poses, dtype=float)
+    t = np.asarray(times, dtype=float)
+    m = p.shape[0]
+    if m < 5:
+        raise InvalidInputError(f"poses: frame_independent needs at least 5 positions, got {m}")
+    quartics = []
+    for i in range(m):
+        s = int(np.clip(i - 2, 0, m - 5))
+        q = rational_quartic_through(p[s : s + 5], t[s : s + 5])
+        # fix the branch of the angle at position i
+        quartics.append(RationalQuartic(q.center, q.scale, q.rc, q.nc, float(t[i]), float(p[i, 2])))
+    return QuarticEstimator(_readonly(t), tuple(quartics), _readonly(p))
+
+
+# ---------------------------------------------------------------------------------------------
+# step 2: insertion of positions (eqs. 18 and 24, Figure 5)
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class AugmentedPositions:
+    """Positions after insertion: ``times`` (m+1,), ``poses`` (m+1, 3), ``velocities``
+    (m+1, 3) [x', y', phi'], ``given`` (m+1,) bool, ``kind`` (m+1,) str ('given',
+    'inflection', 'step', 'repair'), ``source`` (m,) data segment of each segment."""
+
+    times: NDArray
+    poses: NDArray
+    velocities: NDArray
+    given: NDArray
+    kind: tuple[str, ...]
+    source: NDArray
+
+
+def _angular_tolerance(phi: NDArray, t: NDArray) -> float:
+    return 1e-10 * float(np.max(np.abs(np.diff(phi)) / np.diff(t)))
+
+
+def insert_positions(
+    poses: ArrayLike,
+    times: ArrayLike,
+    estimator: Estimator,
+    extra: ArrayLike = (),
+) -> AugmentedPositions:
+    """Add positions until eqs. 18 and 24 hold on every segment (Figure 5).
+
+    Velocities at the given positions come from ``estimator``.  A segment is *valid* when both
+    end angular velocities are zero or have the sign of ``Delta phi`` (this makes all weights of
+    eq. 32 non-negative, see :func:`rotation_coefficients`).  An invalid segment gets the zeros
+    of the estimated angular velocity inside it (one for ``phi'_i phi'_{i+1} < 0``, eq. 24; two
+    where both end velocities oppose ``Delta phi``), with phi' set to 0 there.  A zero within
+    1e-7 rad of an end instead sets that end's phi' to 0 (no near-translational sub-segment).
+    If the estimate has no zero there (possible only for the quartics of Remark 5), the
+    offending end's velocity field is set to zero.  A valid segment with
+    ``|Delta phi| >= pi`` (eq. 18) gets its midpoint from the estimator.  ``extra`` are further
+    times to insert (lambda repair).  Repeats until nothing changes.
+
+    Raises
+    ------
+    SchemeNotApplicableError
+        For a translational segment ``|Delta phi| < 1e-9`` (Remark 8), naming the data segment.
+    InterpolationError
+        If the insertion does not terminate.
+    """
+    p0 = np.asarray(poses, dtype=float)
+    t0 = np.asarray(times, dtype=float)
+    d0 = np.diff(p0[:, 2])
+    trans = np.flatnonzero(np.abs(d0) < TRANSLATION_TOL)
+    if trans.size:
+        i = int(trans[0])
+        raise SchemeNotApplicableError(
+            f"segment {i} (t in [{t0[i]}, {t0[i + 1]}]): translational segment, |phi_{i + 1} - phi_{i}| = "
+            f"{abs(d0[i]):.3g} < {TRANSLATION_TOL}; the quartic scheme cannot represent it (Remark 8)",
+            segment=i,
+        )
+    tol = _angular_tolerance(p0[:, 2], t0)
+    vel0 = np.array(estimator.velocity(t0), dtype=float)
+    vel0[np.abs(vel0[:, 2]) <= tol, 2] = 0.0
+    T = list(t0)
+    P = list(p0)
+    V = list(vel0)
+    K = ["given"] * len(T)
+    extra = np.sort(np.asarray(extra, dtype=float))
+    if extra.size:
+        pe = np.asarray(estimator.pose(extra))
+        ve = np.asarray(estimator.velocity(extra))
+        for te, pp, vv in zip(extra, pe, ve):
+            k = int(np.searchsorted(T, te))
+            T.insert(k, float(te))
+            P.insert(k, pp)
+            V.insert(k, vv)
+            K.insert(k, "repair")
+    limit = _MAX_POSITIONS_FACTOR * len(T) + 20
+    for _ in range(_MAX_INSERT_ROUNDS):
+        Ta, Pa, Va = np.array(T), np.array(P), np.array(V)
+        d = np.diff(Pa[:, 2])
+        src = np.clip(np.searchsorted(t0, Ta[:-1], side="right") - 1, 0, t0.size - 2)
+        tiny = np.flatnonzero(np.abs(d) < TRANSLATION_TOL)
+        if tiny.size:
+            j = int(src[tiny[0]])
+            raise InterpolationError(
+                f"segment {j} (t in [{t0[j]}, {t0[j + 1]}]): inserted positions would leave a "
+                "sub-segment without rotation (Remark 8)"
+            )
+        pa, pb = Va[:-1, 2] * np.sign(d), Va[1:, 2] * np.sign(d)
+        bad = (pa < 0) | (pb < 0)
+        big = ~bad & (np.abs(d) >= np.pi)
+        new_t: list[float] = []
+        new_k: list[str] = []
+        snapped = False
+        for i in np.flatnonzero(bad | big):
+            a, b = Ta[i], Ta[i + 1]
+            snap_i = False
+            roots = estimator.angular_roots(a, b) if bad[i] else np.empty(0)
+            if roots.size:
+                # a zero next to an end (rotation below _SNAP_ANGLE in between): snap that end's
+                # angular velocity to 0 instead of inserting a near-translational sub-segment
+                pr = np.asarray(estimator.pose(roots))[:, 2]
+                near_a = np.abs(pr - Pa[i, 2]) < _SNAP_ANGLE
+                near_b = np.abs(Pa[i + 1, 2] - pr) < _SNAP_ANGLE
+                if near_a.any() and pa[i] < 0:
+                    V[i][2] = 0.0
+                    snap_i = True
+                if near_b.any() and pb[i] < 0:
+                    V[i + 1][2] = 0.0
+                    snap_i = True
+                snapped |= snap_i
+                roots = roots[~near_a & ~near_b]
+            if roots.size:
+                new_t.extend(roots.tolist())
+                new_k.extend(["inflection"] * roots.size)
+            elif bad[i] and not snap_i:
+                # the estimate has no zero of phi' here (an estimating quartic turning the other
+                # way, Remark 5): stop the offending end (velocity field scaled by 0, which is
+                # frame independent); the position then has vanishing angular velocity
+                if pa[i] < 0:
+                    V[i] = np.zeros(3)
+                if pb[i] < 0:
+                    V[i + 1] = np.zeros(3)
+                snapped = True
+            elif not snap_i:
+                new_t.append(0.5 * (a + b))
+                new_k.append("step")
+        if not new_t and not snapped:
+            return AugmentedPositions(
+                _readonly(Ta),
+                _readonly(Pa),
+                _readonly(Va),
+                np.array([k == "given" for k in K]),
+                tuple(K),
+                src,
+            )
+        if len(T) + len(new_t) > limit:
+            break
+        nt = np.array(new_t)
+        pn = np.asarray(estimator.pose(nt))
+        vn = np.array(estimator.velocity(nt), dtype=float)
+        for tt, pp, vv, kk in zip(nt, pn, vn, new_k):
+            if kk == "inflection":
+                vv[2] = 0.0
+            k = int(np.searchsorted(T, tt))
+            T.insert(k, float(tt))
+            P.insert(k, pp)
+            V.insert(k, vv)
+            K.insert(k, kk)
+    Ta = np.array(T)
+    src = np.clip(np.searchsorted(t0, Ta[:-1], side="right") - 1, 0, t0.size - 2)
+    Va, Pa = np.array(V), np.array(P)
+    d = np.diff(Pa[:, 2])
+    badseg = np.flatnonzero((Va[:-1, 2] * d < 0) | (Va[1:, 2] * d < 0) | (np.abs(d) >= np.pi))
+    j = int(src[badseg[0]]) if badseg.size else 0
+    raise InterpolationError(
+        f"segment {j} (t in [{t0[j]}, {t0[j + 1]}]): inserting positions of vanishing angular "
+        "velocity did not satisfy eqs. 18 and 24"
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# step 3: the lambda system (eqs. 27-31)
+# ---------------------------------------------------------------------------------------------
+def _theta2_coefficients(d: NDArray, h: NDArray, om0: NDArray, om1: NDArray) -> tuple[NDArray, ...]:
+    """Coefficients of the second derivative of phi/2 (local parameter) at both ends.
+
+    ``lambda_i theta''(0) = a lambda_i + b lambda_{i+1}`` and
+    ``lambda_{i+1} theta''(1) = e lambda_{i+1} + f lambda_i`` per segment.
+    """
+    s = 0.5 * d
+    sn, cs = np.sin(s), np.cos(s)
+    c0, c1 = h * om0 / 4.0, h * om1 / 4.0
+    a = 4.0 * c0 - 8.0 * c0 * c0 * cs / sn
+    b = 2.0 * sn - 8.0 * c0 * c1 / sn
+    e = -4.0 * c1 + 8.0 * c1 * c1 * cs / sn
+    f = -2.0 * sn + 8.0 * c0 * c1 / sn
+    return a, b, e, f
+
+
+def lambda_system(phi: ArrayLike, times: ArrayLike, omega: ArrayLike) -> NDArray:
+    """The homogeneous tridiagonal system ``A lambda = 0`` of C2 continuity of phi at the inner
+    positions (eqs. 27-29), shape ``(n-1, n+1)``.
+
+    With ``R0 = lambda_i v_i``, ``R2 = lambda_{i+1} v_{i+1}`` and the middle point R1 from the end
+    angular velocities, ``(phi/2)''`` at the start of segment i is affine in
+    ``lambda_{i+1} / lambda_i`` and at its end affine in ``lambda_i / lambda_{i+1}``.  Rows are
+    scaled to unit length.
+    """
+    phi = np.asarray(phi, dtype=float)
+    t = np.asarray(times, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    n = phi.size - 1
+    h = np.diff(t)
+    a, b, e, f = _theta2_coefficients(np.diff(phi), h, om[:-1], om[1:])
+    A = np.zeros((max(n - 1, 0), n + 1))
+    if n >= 2:
+        k = np.arange(1, n)
+        A[k - 1, k - 1] = f[k - 1] / h[k - 1] ** 2
+        A[k - 1, k] = e[k - 1] / h[k - 1] ** 2 - a[k] / h[k] ** 2
+        A[k - 1, k + 1] = -b[k] / h[k] ** 2
+        nrm = np.linalg.norm(A, axis=1, keepdims=True)
+        A /= np.where(nrm > 0, nrm, 1.0)
+    return A
+
+
+def nearest_lambdas(A: ArrayLike, margin: float = _LAMBDA_MARGIN) -> tuple[NDArray | None, NDArray, str]:
+    """The solution of ``A lambda = 0`` nearest to (1, ..., 1) (eqs. 30-31, Remark 6).
+
+    Returns ``(lam, nearest, how)``: ``nearest`` is the orthogonal projection of the unit point
+    onto the solution space S, sign-normalized; if it is positive (min/max > 1e-6) it is
+    returned as ``lam`` with ``how = "nearest"``.  Otherwise (a sign change: Figure 7's loop)
+    ``lam`` is the point of S nearest to (1, ..., 1) with every ``lambda_i >= margin``
+    (least-distance programming solved by NNLS), ``how = "constrained"``; if no such point
+    exists ``lam`` is None and ``how = "none"``.  Scaling lambda does not change the motion.
+    """
+    A = np.asarray(A, dtype=float)
+    m = A.shape[1]
+    ones = np.ones(m)
+    N = null_space(A, rcond=1e-10) if A.shape[0] else np.eye(m)
+    lam = N @ (N.T @ ones)
+    if lam.sum() < 0:
+        lam = -lam
+    mx = np.abs(lam).max()
+    if mx > 0 and lam.min() > 1e-6 * mx:
+        return lam, lam, "nearest"
+    # least distance: min |c - c0| s.t. N c >= margin, with c = c0 + x, G = N, h = margin - N c0
+    c0 = N.T @ ones
+    G = N
+    hvec = margin - N @ c0
+    E = np.vstack([G.T, hvec[None, :]])  # (l+1, m)
+    fvec = np.zeros(E.shape[0])
+    fvec[-1] = 1.0
+    u, _ = nnls(E, fvec)
+    r = E @ u - fvec
+    if abs(r[-1]) < 1e-12:
+        return None, lam, "none"
+    x = -r[:-1] / r[-1]
+    sol = N @ (c0 + x)
+    if sol.min() < margin * (1 - 1e-6) or np.abs(A @ sol).max(initial=0.0) > 1e-8 * np.abs(sol).max():
+        return None, lam, "none"
+    return sol, lam, "constrained"
+
+
+def _c2_residual(
+    phi: NDArray, t: NDArray, om: NDArray, q: NDArray, jacobian: bool = False
+) -> NDArray | tuple[NDArray, NDArray, NDArray]:
+    """Jumps of (phi/2)'' (per unit time squared) at the inner positions for angular velocities
+    ``om`` and ratios ``lambda_{i+1} / lambda_i = exp(q_i)`` (eqs. 27-29 divided by lambda_i).
+
+    With ``jacobian=True`` also returns the derivatives with respect to ``x`` (where the
+    velocities are ``om exp(x)``, at x = 0), shape (m-2, m), and to ``q``, shape (m-2, m-1).
+    """
+    h = np.diff(t)
+    s = 0.5 * np.diff(phi)
+    sn, ct = np.sin(s), np.cos(s) / np.sin(s)
+    a, b, e, f = _theta2_coefficients(np.diff(phi), h, om[:-1], om[1:])
+    eq = np.exp(q)
+    r = (e[:-1] + f[:-1] / eq[:-1]) / h[:-1] ** 2 - (a[1:] + b[1:] * eq[1:]) / h[1:] ** 2
+    if not jacobian:
+        return r
+    c0, c1 = h * om[:-1] / 4.0, h * om[1:] / 4.0
+    da_c0 = 4.0 - 16.0 * c0 * ct
+    db_c0, db_c1 = -8.0 * c1 / sn, -8.0 * c0 / sn
+    de_c1 = -4.0 + 16.0 * c1 * ct
+    df_c0, df_c1 = 8.0 * c1 / sn, 8.0 * c0 / sn
+    k = np.arange(r.size)  # residual k sits at inner position k + 1
+    L, Rg = k, k + 1  # left and right segment
+    hl2, hr2 = h[L] ** 2, h[Rg] ** 2
+    Jx = np.zeros((r.size, om.size))
+    Jx[k, k] = df_c0[L] / eq[L] * c0[L] / hl2
+    Jx[k, k + 1] = (de_c1[L] + df_c1[L] / eq[L]) * c1[L] / hl2 - (
+        da_c0[Rg] + db_c0[Rg] * eq[Rg]
+    ) * c0[Rg] / hr2
+    Jx[k, k + 2] = -db_c1[Rg] * eq[Rg] * c1[Rg] / hr2
+    Jq = np.zeros((r.size, q.size))
+    Jq[k, k] = -f[L] / eq[L] / hl2
+    Jq[k, k + 1] = -b[Rg] * eq[Rg] / hr2
+    return r, Jx, Jq
+
+
+def adjust_velocities(
+    phi: ArrayLike,
+    times: ArrayLike,
+    omega: ArrayLike,
+    *,
+    max_change: float = float(np.log(8.0)),
+    lambda_cost: float = 1.0,
+    iterations: int = 40,
+) -> tuple[NDArray, NDArray] | None:
+    """Joint repair of velocities and lambda when no same-sign lambda exists (beyond the paper).
+
+    Returns ``(sigma, lam)``: factors ``sigma`` (m+1,) that scale the velocity fields and
+    positive ``lam`` (m+1,) with ``A(sigma omega) lam = 0`` (eqs. 27-29), or None.
+
+    Why: ``(phi/2)''`` at a segment end depends on ``lambda_{i+1} / lambda_i`` only at third
+    order in the step, so C2 by lambda alone can need O(1) ratio changes that compound along the
+    chain into sign changes, while changing the angular velocities needs relative changes of
+    the order of the squared step.  With ``lambda_{i+1} / lambda_i = exp(q_i)`` (positive by
+    construction) and ``sigma = exp(x)`` (positive, so every sign and eqs. 18 and 24 are kept),
+    minimum-norm Gauss-Newton steps from ``x = q = 0`` solve the C2 equations, to first order
+    minimising ``sum x_i^2 + sum (q_i / lambda_cost)^2``; ``|x_i| <= max_change``.  Velocities that
+    are zero (inflection positions) stay zero.
+    """
+    phi = np.asarray(phi, dtype=float)
+    t = np.asarray(times, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    m = om.size
+    if m < 3:
+        return np.ones(m), np.ones(m)
+    free = np.flatnonzero(om != 0.0)
+    nf, nq = free.size, m - 1
+    h = np.diff(t)
+    a, b, e, f = _theta2_coefficients(np.diff(phi), h, om[:-1], om[1:])
+    scale = (np.abs(e[:-1]) + np.abs(f[:-1])) / h[:-1] ** 2 + (np.abs(a[1:]) + np.abs(b[1:])) / h[1:] ** 2
+    scale = np.where(scale > 0, scale, 1.0)
+    wts = np.concatenate([np.ones(nf), np.full(nq, lambda_cost)])
+
+    def resid(z: NDArray) -> tuple[NDArray, NDArray]:
+        x = np.zeros(m)
+        x[free] = z[:nf]
+        r, jx, jq = _c2_residual(phi, t, om * np.exp(x), z[nf:], jacobian=True)
+        return r / scale, np.concatenate([jx[:, free], jq], axis=1) / scale[:, None]
+
+    # iterate to the fixed point z = W pinv(J W) (J z - g(z)): g = 0 and the first-order
+    # optimality of min |z / W|, so the result does not depend on the path (frame independence)
+    z = np.zeros(nf + nq)
+    g, J = resid(z)
+    for _ in range(iterations):
+        Jw = J * wts[None, :]
+        z_new = wts * np.linalg.lstsq(Jw, Jw @ (z / wts) - g, rcond=None)[0]
+        if (
+            not np.all(np.isfinite(z_new))
+            or np.abs(z_new[:nf]).max(initial=0.0) > 4 * max_change
+            or np.abs(z_new[nf:]).max() > 30
+        ):
+            return None  # diverging
+        step = np.abs(z_new - z).max()
+        z = z_new
+        g, J = resid(z)
+        if step < 1e-14 * (1.0 + np.abs(z).max()) and np.abs(g).max() < 1e-13:
+            break
+    if np.abs(g).max() > 1e-12 or np.abs(z[:nf]).max(initial=0.0) > max_change:
+        return None
+    sigma = np.ones(m)
+    sigma[free] = np.exp(z[:nf])
+    lam = np.exp(np.concatenate([[0.0], np.cumsum(z[nf:])]))
+    return sigma, lam / lam.max()
+
+
+# ---------------------------------------------------------------------------------------------
+# step 4: rotation and weights (eqs. 16, 21, 32)
+# ---------------------------------------------------------------------------------------------
+def rotation_quadratics(phi: ArrayLike, times: ArrayLike, omega: ArrayLike, lam: ArrayLike) -> NDArray:
+    """Bezier points ``(R0, R1, R2)`` of ``r = (r0, r1)`` per segment, shape ``(n, 3, 2)``
+    (eqs. 16, 21: ``tan(phi/2) = r1 / r0``, weight ``r0^2 + r1^2``).
+
+    ``R0 = lambda_i v_i``, ``R2 = lambda_{i+1} v_{i+1}`` and R1 solves
+    ``cross(v_i, R1) = lambda_i h_i phi'_i / 4``, ``cross(v_{i+1}, R1) = -lambda_{i+1} h_i phi'_{i+1} / 4``.
+    """
+    phi = np.asarray(phi, dtype=float)
+    t = np.asarray(times, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    lam = np.asarray(lam, dtype=float)
+    v = half_angle_directions(phi)
+    h = np.diff(t)
+    s = 0.5 * np.diff(phi)
+    L0, L1 = lam[:-1], lam[1:]
+    beta = L0 * h * om[:-1] / 4.0
+    alpha = (L0 * h * om[:-1] * np.cos(s) + L1 * h * om[1:]) / (4.0 * np.sin(s))
+    v0 = v[:-1]
+    v0p = np.stack([-v0[:, 1], v0[:, 0]], axis=-1)
+    R1 = alpha[:, None] * v0 + beta[:, None] * v0p
+    return np.stack([L0[:, None] * v0, R1, L1[:, None] * v[1:]], axis=1)
+
+
+def rotation_coefficients(R: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+    """Degree-4 Bernstein coefficients ``(W, S, C)`` (each (n, 5)) of ``w = r0^2 + r1^2``
+    (the weights, eq. 32), ``w sin phi = 2 r0 r1`` and ``w cos phi = r0^2 - r1^2`` (eq. 16).
+
+    In closed form ``w_1 = h lambda_i (lambda_i phi'_i cos(Dphi/2) + lambda_{i+1} phi'_{i+1}) /
+    (4 sin(Dphi/2))``: positive when the end velocities have the sign of Dphi (not both zero).
+    """
+    R = np.asarray(R, dtype=float)
+    r0, r1 = R[..., 0], R[..., 1]
+    p00, p11, p01 = bernstein_product(r0, r0), bernstein_product(r1, r1), bernstein_product(r0, r1)
+    return p00 + p11, 2.0 * p01, p00 - p11
+
+
+# ---------------------------------------------------------------------------------------------
+# step 5: translation part (eqs. 33-35)
+# ---------------------------------------------------------------------------------------------
+def _start_known(W: NDArray, P0: NDArray, P1: NDArray, u: NDArray, du: NDArray, h: NDArray) -> NDArray:
+    """u''(0) (local parameter) of each segment without the ``12 P2 / W0`` term."""
+    return (
+        12.0 * (P0 - 2.0 * P1)
+        - 12.0 * (W[:, 0] - 2.0 * W[:, 1] + W[:, 2])[:, None] * u
+        - 8.0 * (W[:, 1] - W[:, 0])[:, None] * h[:, None] * du
+    ) / W[:, 0:1]
+
+
+def _end_known(W: NDArray, P3: NDArray, P4: NDArray, u: NDArray, du: NDArray, h: NDArray) -> NDArray:
+    """u''(1) (local parameter) of each segment without the ``12 P2 / W4`` term."""
+    return (
+        12.0 * (P4 - 2.0 * P3)
+        - 12.0 * (W[:, 2] - 2.0 * W[:, 3] + W[:, 4])[:, None] * u
+        - 8.0 * (W[:, 4] - W[:, 3])[:, None] * h[:, None] * du
+    ) / W[:, 4:5]
+
+
+def translation_points(
+    xy: ArrayLike,
+    dxy: ArrayLike,
+    times: ArrayLike,
+    W: ArrayLike,
+    free: str | NDArray = "midpoints",
+) -> NDArray:
+    """Homogeneous Bezier points ``P_k = w_k (e1, e2)_k`` of the reference point's trajectory,
+    shape ``(n, 5, 2)``.
+
+    The outer points follow from positions and velocities (eq. 33):
+    ``P0 = w0 u_i``, ``P1 = w1 u_i + w0 h u'_i / 4``, ``P3 = w3 u_{i+1} - w4 h u'_{i+1} / 4``,
+    ``P4 = w4 u_{i+1}`` (homogeneous, so ``w1 = 0`` is allowed).  C2 continuity of u = N / W
+    at the inner positions (eq. 34) fixes ``12 P_{i,2} / h_i^2 = g_0 + D_i`` with a cumulative
+    sum D_i and one free vector g_0 (the free inner point of the first segment).
+
+    ``free = "midpoints"`` chooses it by eq. 35 as read here: minimise
+    ``sum_i |e_{i,2} - (u_i + u_{i+1}) / 2|^2`` over the (e1, e2) part of the middle Bezier points
+    (:func:`free_point_midpoints`); an array gives the target acceleration u''(t_0) (2,)
+    (the Bessel-like end condition, :func:`free_point_bessel`).
+    """
+    u = np.asarray(xy, dtype=float)
+    du = np.asarray(dxy, dtype=float)
+    t = np.asarray(times, dtype=float)
+    W = np.asarray(W, dtype=float)
+    h = np.diff(t)
+    u0, u1, du0, du1 = u[:-1], u[1:], du[:-1], du[1:]
+    P0 = W[:, 0:1] * u0
+    P1 = W[:, 1:2] * u0 + W[:, 0:1] * h[:, None] * du0 / 4.0
+    P3 = W[:, 3:4] * u1 - W[:, 4:5] * h[:, None] * du1 / 4.0
+    P4 = W[:, 4:5] * u1
+    Ks = _start_known(W, P0, P1, u0, du0, h)
+    Ke = _end_known(W, P3, P4, u1, du1, h)
+    # C2 at inner position i: 12 P_{i-1,2}/(W_{i-1,4} h_{i-1}^2) + Ke_{i-1}/h_{i-1}^2
+    #                       = 12 P_{i,2}/(W_{i,0} h_i^2)       + Ks_i/h_i^2
+    delta = Ke[:-1] / h[:-1, None] ** 2 - Ks[1:] / h[1:, None] ** 2  # (n-1, 2)
+    D = np.concatenate([np.zeros((1, 2)), np.cumsum(delta * W[1:, 0:1], axis=0)], axis=0)
+    # with g_i = 12 P_{i,2} / h_i^2 = W_{i,0} q_i, and W_{i,0} = W_{i-1,4}: g_i = g_0 + D_i
+    if isinstance(free, str):
+        if free != "midpoints":
+            raise InvalidInputError(f"free: expected 'midpoints' or an acceleration (2,), got {free!r}")
+        g0 = free_point_midpoints(u, h, W, D)
+    else:
+        acc = np.asarray(free, dtype=float)
+        # u''(0) in local parameter = 12 P2 / W0 + Ks_0 = h_0^2 acc
+        P02 = (h[0] ** 2 * acc - Ks[0]) * W[0, 0] / 12.0
+        g0 = 12.0 * P02 / h[0] ** 2
+    P2 = (g0[None, :] + D) * h[:, None] ** 2 / 12.0
+    return np.stack([P0, P1, P2, P3, P4], axis=1)
+
+
+def free_point_midpoints(u: NDArray, h: NDArray, W: NDArray, D: NDArray) -> NDArray:
+    """The free vector g_0 of :func:`translation_points` by eq. 35 (the reading stated there):
+    least squares ``min sum_i |c_i (g_0 + D_i) - m_i|^2`` with ``c_i = h_i^2 / (12 w_{i,2})`` and
+    midpoints ``m_i``.  Depends on the moving frame (as the paper says), not on the fixed one."""
+    m = 0.5 * (u[:-1] + u[1:])
+    c = h**2 / (12.0 * W[:, 2])
+    return np.sum(c[:, None] * (m - c[:, None] * D), axis=0) / np.sum(c * c)
+
+
+def free_point_bessel(
+    quartic: RationalQuartic,
+    poses5: NDArray,
+    t0: float,
+    omega0: float,
+    phi0: float,
+    phi_dd0: float,
+) -> NDArray:
+    """Target acceleration u''(t_0) of the reference point from the Bessel-like end condition.
+
+    The quartic through the first five positions gives an acceleration field
+    ``a_Q(p) = u''_Q + R''_Q p`` at t_0; the scheme's rotation has its own phi''(t_0), so the
+    two fields cannot agree everywhere.  They are made to agree at the body point p* that moves
+    least over the five positions (``min sum_j |D_j p - mean_k D_k p|^2``), which is defined
+    independently of both frames; hence ``u''_S = a_Q(p*) - R''_S p*`` with
+    ``R''_S = phi'' J R - phi'^2 R``.
+    """
+    pstar = least_moving_point(poses5)
+    uq, Rq = quartic.acceleration_field(t0)
+    R0 = np.array([[np.cos(phi0), -np.sin(phi0)], [np.sin(phi0), np.cos(phi0)]])
+    Rs = phi_dd0 * _J @ R0 - omega0**2 * R0
+    return uq + Rq @ pstar - Rs @ pstar
+
+
+# ---------------------------------------------------------------------------------------------
+# step 6: assembly
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class QuarticConstruction:
+    """Everything the scheme computed, as read-only arrays.
+
+    ``breaks`` (s+1,) and ``segments`` (s, 5, 3, 3): Bezier control positions per span (after
+    subdividing segments with ``w_1 = w_3 = 0``); ``positions``: the augmented data (in the
+    moving frame the scheme worked in, see ``estimate``); ``lambdas`` (m+1,) and
+    ``lambda_how``: 'nearest' (eq. 31), 'constrained' (nearest same-sign lambda) or 'velocity'
+    (:func:`adjust_velocities`); ``inserted`` (k, 4) rows [t, x, y, phi]; ``estimate``: 'spline'
+    (eq. 23), 'quartics' (Remark 5) or 'canonical' (eq. 23 in the canonical moving frame, see
+    :func:`quartic_construction`); ``velocity_scale`` (m+1,): the factors sigma of
+    :func:`adjust_velocities` (ones unless ``lambda_how == 'velocity'``).
+    """
+
+    breaks: NDArray
+    segments: NDArray
+    positions: AugmentedPositions
+    lambdas: NDArray
+    lambda_how: str
+    inserted: NDArray
+    estimate: str = "spline"
+    velocity_scale: NDArray | None = None
+
+
+def _split_half(seg: NDArray) -> tuple[NDArray, NDArray]:
+    """de Casteljau split of Bezier control (..., 5, 3, 3) at 1/2."""
+    left, right = [seg[:, 0]], [seg[:, -1]]
+    cur = seg
+    while cur.shape[1] > 1:
+        cur = 0.5 * (cur[:, :-1] + cur[:, 1:])
+        left.append(cur[:, 0])
+        right.append(cur[:, -1])
+    return np.stack(left, axis=1), np.stack(right[::-1], axis=1)
+
+
+def _rotation_certificate(R: NDArray, d: NDArray) -> NDArray:
+    """Indices of segments whose rotation is not monotone in the direction of Delta phi.
+
+    phi' = 2 cross(r, r') / |r|^2 and ``cross(r, r')`` has the Bernstein coefficients
+    ``2 (cross(R0, R1), cross(R0, R2) / 2, cross(R1, R2))``; all >= 0 (times sign Delta phi)
+    with ``cross(R0, R2) > 0`` proves a monotone rotation by exactly Delta phi (no loop).
+    """
+    sg = np.sign(d)
+    c01 = _cross(R[:, 0], R[:, 1]) * sg
+    c02 = _cross(R[:, 0], R[:, 2]) * sg
+    c12 = _cross(R[:, 1], R[:, 2]) * sg
+    scale = np.sum(R * R, axis=(1, 2))
+    tol = -1e-12 * scale
+    return np.flatnonzero((c01 < tol) | (c12 < tol) | (c02 <= 0))
+
+
+def least_moving_point(poses: ArrayLike) -> NDArray:
+    """The body point p that moves least over the positions: ``min sum_j |D_j p - mean_k D_k p|^2``.
+
+    Defined independently of both frames (it is the same material point whichever frames the
+    positions are given in).  Needs two different angles.
+    """
+    p = np.asarray(poses, dtype=float)
+    c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+    R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+    dR = R - R.mean(axis=0)
+    du = p[:, :2] - p[:, :2].mean(axis=0)
+    H = np.einsum("jki,jkl->il", dR, dR)
+    g = np.einsum("jki,jk->i", dR, du)
+    return -np.linalg.solve(H, g)
+
+
+def _move_body_origin(poses: NDArray, q: NDArray) -> NDArray:
+    """Positions D_i T(q) of the moving frame whose origin is the body point q."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    x = poses[:, 0] + c * q[0] - s * q[1]
+    y = poses[:, 1] + s * q[0] + c * q[1]
+    return np.column_stack([x, y, poses[:, 2]])
+
+
+def quartic_construction(
+    poses: ArrayLike,
+    times: ArrayLike | None = None,
+    *,
+    frame_independent: bool = False,
+) -> QuarticConstruction:
+    """Run Wagner's quartic scheme (eqs. 14-35) and return its Bezier control positions.
+
+    With ``frame_independent`` the velocity fields come from the quartics of Remark 5 and the
+    free point from the Bessel-like end condition.  Those quartics are poor estimates of
+    irregular data; where that scheme fails (an :class:`InterpolationError`) the construction
+    falls back to the spline estimate of eq. 23 in the canonical moving frame whose origin is
+    :func:`least_moving_point` (cf. the paper's Figure 9, origin at the centre of gravity), which
+    is also independent of both frames.  ``estimate`` in the result says which was used.
+
+    See :func:`interpolate_quartic` for the parameters and errors.
+    """
+    p, t = validate_positions(poses, times)
+    if not frame_independent:
+        return _construct(p, t, "spline")
+    if p.shape[0] < 5:
+        raise InvalidInputError(f"poses: frame_independent needs at least 5 positions, got {p.shape[0]}")
+    d0 = np.diff(p[:, 2])
+    if np.any(np.abs(d0) < TRANSLATION_TOL):
+        return _construct(p, t, "spline")  # raises the translational-segment error
+    try:
+        return _construct(p, t, "quartics")
+    except SchemeNotApplicableError:
+        raise
+    except InterpolationError:
+        pass
+    q = least_moving_point(p)
+    con = _construct(_move_body_origin(p, q), t, "spline")
+    back = np.eye(3)
+    back[1:, 0] = -q
+    seg = np.einsum("skij,jl->skil", con.segments, back)
+    seg.setflags(write=False)
+    ins = con.inserted.copy()
+    if ins.size:
+        ins[:, 1:4] = _move_body_origin(ins[:, 1:4], -q)
+    return QuarticConstruction(
+        con.breaks,
+        seg,
+        con.positions,
+        con.lambdas,
+        con.lambda_how,
+        _readonly(ins),
+        "canonical",
+        con.velocity_scale,
+    )
+
+
+def _construct(p: NDArray, t: NDArray, estimate: str) -> QuarticConstruction:
+    """The scheme with velocity estimate 'spline' (eq. 23) or 'quartics' (Remark 5)."""
+    frame_independent = estimate == "quartics"
+    if frame_independent:
+        est: Estimator = estimate_quartics(p, t)
+    else:
+        est = estimate_spline(p, t)
+    extra: list[float] = []
+    sigma = None
+    for attempt in range(_MAX_LAMBDA_REPAIRS + 1):
+        aug = insert_positions(p, t, est, extra)
+        A = lambda_system(aug.poses[:, 2], aug.times, aug.velocities[:, 2])
+        lam, nearest, how = nearest_lambdas(A)
+        spread = _NEAREST_SPREAD if how == "nearest" else _CONSTRAINED_SPREAD
+        if lam is not None and lam.max() <= spread * lam.min():
+            break
+        rep = adjust_velocities(aug.poses[:, 2], aug.times, aug.velocities[:, 2])
+        if rep is None and lam is not None:
+            break  # a widely spread same-sign lambda is still valid
+        if rep is not None:
+            sigma, lam = rep
+            vel = aug.velocities * sigma[:, None]
+            aug = AugmentedPositions(aug.times, aug.poses, _readonly(vel), aug.given, aug.kind, aug.source)
+            how = "velocity"
+            break
+        flips = np.flatnonzero(nearest[:-1] * nearest[1:] <= 0)
+        i = int(flips[0]) if flips.size else int(np.argmin(nearest))
+        i = min(i, aug.times.size - 2)
+        j = int(aug.source[i])
+        if attempt == _MAX_LAMBDA_REPAIRS:
+            raise InterpolationError(
+                f"segment {j} (t in [{t[j]}, {t[j + 1]}]): the lambda factors of eqs. 27-31 change sign "
+                "(a looping segment, Figure 7) and no same-sign solution exists even after inserting "
+                f"{len(extra)} positions; try a parameterization closer to uniform"
+            )
+        extra.append(0.5 * (aug.times[i] + aug.times[i + 1]))
+    assert lam is not None
+    phi, tt, om = aug.poses[:, 2], aug.times, aug.velocities[:, 2]
+    R = rotation_quadratics(phi, tt, om, lam)
+    Wc, Sc, Cc = rotation_coefficients(R)
+    if frame_independent:
+        a, b, _, _ = _theta2_coefficients(np.diff(phi)[:1], np.diff(tt)[:1], om[:1], om[1:2])
+        phi_dd0 = 2.0 * (a[0] + b[0] * lam[1] / lam[0]) / (tt[1] - tt[0]) ** 2
+        q0 = rational_quartic_through(p[:5], t[:5])
+        free: str | NDArray = free_point_bessel(q0, p[:5], float(t[0]), float(om[0]), float(phi[0]), phi_dd0)
+    else:
+        free = "midpoints"
+    Pt = translation_points(aug.poses[:, :2], aug.velocities[:, :2], tt, Wc, free)
+    m = tt.size - 1
+    seg = np.zeros((m, 5, 3, 3))
+    seg[:, :, 0, 0] = Wc
+    seg[:, :, 1, 0] = Pt[..., 0]
+    seg[:, :, 2, 0] = Pt[..., 1]
+    seg[:, :, 1, 1] = Cc
+    seg[:, :, 2, 2] = Cc
+    seg[:, :, 2, 1] = Sc
+    seg[:, :, 1, 2] = -Sc
+    d = np.diff(phi)
+    loop = _rotation_certificate(R, d)
+    if loop.size:
+        j = int(aug.source[loop[0]])
+        raise InterpolationError(
+            f"segment {j} (t in [{t[j]}, {t[j + 1]}]): the rotation would not be monotone (a loop)"
+        )
+    # subdivide segments with vanishing inner weights (between two inflection positions)
+    wmax = Wc.max(axis=1, keepdims=True)
+    weak = np.any(Wc <= 1e-12 * wmax, axis=1)
+    breaks = tt
+    if weak.any():
+        L, Rr = _split_half(seg[weak])
+        mid = 0.5 * (tt[:-1][weak] + tt[1:][weak])
+        starts = np.concatenate([tt[:-1][~weak], tt[:-1][weak], mid])
+        segs = np.concatenate([seg[~weak], L, Rr])
+        order = np.argsort(starts, kind="stable")
+        seg = segs[order]
+        breaks = np.concatenate([starts[order], tt[-1:]])
+    w = seg[:, :, 0, 0]
+    badw = np.flatnonzero(np.any(w <= 1e-12 * w.max(axis=1, keepdims=True), axis=1))
+    if badw.size:
+        k = int(np.clip(np.searchsorted(t, breaks[badw[0]], side="right") - 1, 0, t.size - 2))
+        raise InterpolationError(f"segment {k} (t in [{t[k]}, {t[k + 1]}]): a control weight is not positive")
+    ins = ~aug.given
+    inserted = np.concatenate([aug.times[ins, None], aug.poses[ins]], axis=1)
+    seg.setflags(write=False)
+    scale = np.ones(tt.size) if sigma is None else sigma
+    return QuarticConstruction(
+        _readonly(breaks),
+        seg,
+        aug,
+        _readonly(lam),
+        how,
+        _readonly(inserted.reshape(-1, 4)),
+        estimate,
+        _readonly(scale),
+    )
+
+
+@dataclass(frozen=True)
+class QuarticResult:
+    """Result of :func:`interpolate_quartic`.
+
+    ``motion``: degree 4, every inner knot of multiplicity 4 (C0 representation of the Bezier
+    segments; the normalized motion is C2), control (n, 3, 3) weight first, all weights > 0.
+    ``inserted`` (k, 4): rows [t, x, y, phi] of positions the scheme inserted.
+    ``times``: parameter values of all interpolated positions (given and inserted).
+    """
+
+    motion: "PlanarMotion"
+    inserted: NDArray
+    times: NDArray
+
+
+def interpolate_quartic(
+    poses: ArrayLike,
+    times: ArrayLike | None = None,
+    *,
+    frame_independent: bool = False,
+) -> QuarticResult:
+    """Interpolate planar positions by Wagner's C2 piecewise rational quartic motion.
+
+    Parameters
+    ----------
+    poses : (n+1, 3) array
+        Positions [x, y, phi], phi in radians taken as given (never reduced mod 2 pi).
+    times : (n+1,) array, optional
+        Strictly increasing parameter values; default ``i / n``.
+    frame_independent : bool
+        Use the velocity fields of the rational quartics through five neighbouring positions
+        (Remark 5) and the Bessel-like end condition for the free point, falling back to the
+        spline estimate in the canonical moving frame where that fails (see
+        :func:`quartic_construction`): the result is independent of both frames (B D_i A gives
+        B M(t) A).  Needs >= 5 positions.
+
+    Returns
+    -------
+    QuarticResult
+
+    Raises
+    ------
+    InvalidInputError
+        Bad positions or times.
+    SchemeNotApplicableError
+        A translational segment (|Delta phi| < 1e-9, Remark 8); ``segment`` names it.
+    InterpolationError
+        A looping segment that cannot be repaired (Figure 7), or insertion not terminating.
+    """
+    from ratmotion.motions.planar import PlanarMotion
+
+    con = quartic_construction(poses, times, frame_independent=frame_independent)
+    motion = PlanarMotion.from_bezier_segments(con.breaks, con.segments)
+    return QuarticResult(motion, con.inserted, _readonly(con.positions.times))

@@ -1,0 +1,936 @@
+"""Batch checks of many scene files: discovery, one result row per scene, process pools, Dask.
+
+A batch runs one task (``check``, ``sweep`` or ``plan``) on every scene found under the given
+paths and returns one row per scene, sorted by path whatever the scheduling.  Rows are plain
+dicts with the fields of :data:`FIELDS` (issue 7):
+
+``path, name, verdict, t_free, t_hit, obstacle, lower, upper, gap, measure, seconds, error,
+expect``
+
+* check rows: ``verdict`` free | collision | undecided | timeout | error | skipped;
+* sweep rows: ok (converged) | undecided (refinement limit reached first; the bounds are still
+  reported) | timeout | error | skipped;
+* plan rows: free (certified motion) | collision (no path, or budget spent) | timeout |
+  error | skipped.
+
+``seconds`` is the command's ``seconds_total``; ``error`` holds the single-scene command's
+problem lines joined by ``"; "`` (None when there is none); ``expect`` is the scene's
+``[check] expect`` (check task only, else None).  A scene lacking the section its task needs
+(``[motion]`` for check and sweep, ``[plan]`` for plan) is ``skipped``.
+
+Every scene runs in its own worker process (never threads: python-fcl and OMPL hold the GIL).
+A worker is a child Python process speaking pickled frames over a pipe; a scene that exceeds
+the per-scene timeout gets its worker killed and replaced, a worker that dies gives an
+``error`` row, and no scene's failure changes another's row.  With a Dask scheduler, the scene
+file's bytes and those of the motion and mesh files it references (by relative path) are
+shipped to the workers (no shared disk is assumed) and the rows are rewritten to name the
+original paths, so that they equal the rows of the local pool.  Absolute ``file`` / ``mesh``
+paths and files that a mesh references itself (e.g. glTF buffers) are not shipped: they need
+a path shared by the workers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import glob
+import io
+import json
+import os
+import pickle
+import queue
+import select
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import tomllib
+import uuid
+import warnings
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from time import perf_counter
+from typing import Any
+
+from ratmotion.motions.errors import InvalidInputError
+
+__all__ = [
+    "FIELDS",
+    "TASKS",
+    "VERDICTS",
+    "Shipment",
+    "BatchResult",
+    "discover",
+    "scene_row",
+    "ship",
+    "run_shipped",
+    "LocalPool",
+    "run_dask",
+    "run_batch",
+    "mismatches",
+    "batch_exit_code",
+]
+
+#: Fields of a result row, in report order.
+FIELDS = ("path", "name", "verdict", "t_free", "t_hit", "obstacle", "lower", "upper", "gap",
+          "measure", "seconds", "error", "expect")
+#: Tasks a batch can run (the single-scene command of the same name).
+TASKS = ("check", "sweep", "plan")
+#: Verdicts per task.
+VERDICTS = {
+    "check": ("free", "collision", "undecided", "timeout", "error", "skipped"),
+    "sweep": ("ok", "undecided", "timeout", "error", "skipped"),
+    "plan": ("free", "collision", "timeout", "error", "skipped"),
+}
+_NEEDS = {"check": "motion", "sweep": "motion", "plan": "plan"}
+_SKIP_DIRS = ("__pycache__",)
+_FRAME = struct.Struct("!Q")
+
+
+# --------------------------------------------------------------------------------------------
+# discovery
+
+
+def _parse_document(path: Path) -> Any:
+    """The parsed TOML/JSON document of a file (same type rule as the loader), or None."""
+    try:
+        if path.stat().st_size > 64 * 2 ** 20:
+            return None
+        text = path.read_bytes().decode("utf-8").removeprefix("\ufeff")
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".json" or (suffix != ".toml" and text.lstrip().startswith("{")):
+            return json.loads(text)
+        return tomllib.loads(text)
+    except (ValueError, RecursionError):
+        return None
+
+
+def _references(doc: Any) -> list[str]:
+    """The ``[motion] file`` and ``mesh`` strings of a scene document (unvalidated)."""
+    out: list[str] = []
+    if not isinstance(doc, dict):
+        return out
+    motion = doc.get("motion")
+    if isinstance(motion, dict) and isinstance(motion.get("file"), str):
+        out.append(motion["file"])
+    shapes = [doc.get("body")]
+    if isinstance(doc.get("obstacles"), list):
+        shapes += doc["obstacles"]
+    for s in shapes:
+        if isinstance(s, dict) and isinstance(s.get("mesh"), str):
+            out.append(s["mesh"])
+    return out
+
+
+def _motion_file(doc: Any) -> str | None:
+    motion = doc.get("motion") if isinstance(doc, dict) else None
+    if isinstance(motion, dict) and isinstance(motion.get("file"), str):
+        return motion["file"]
+    return None
+
+
+def _is_glob(text: str) -> bool:
+    return any(c in text for c in "*?[")
+
+
+def _walk(root: str) -> tuple[list[str], list[str]]:
+    """Scene candidates under a directory: (toml-like, json) labels; directories named like a
+    scene (``*.toml``, ``*.json``) are candidates, not searched.  Hidden entries are skipped."""
+    tomls: list[str] = []
+    jsons: list[str] = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        keep = []
+        for d in sorted(dirnames):
+            if d.startswith(".") or d in _SKIP_DIRS:
+                continue
+            low = d.lower()
+            if low.endswith(".toml"):
+                tomls.append(os.path.join(dirpath, d))
+            elif low.endswith(".json"):
+                jsons.append(os.path.join(dirpath, d))
+            else:
+                keep.append(d)
+        dirnames[:] = keep
+        for f in filenames:
+            if f.startswith("."):
+                continue
+            low = f.lower()
+            if low.endswith(".toml"):
+                tomls.append(os.path.join(dirpath, f))
+            elif low.endswith(".json"):
+                jsons.append(os.path.join(dirpath, f))
+    return tomls, jsons
+
+
+def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
+    """The scene files of a batch, as labels (the paths as given, normalized), sorted.
+
+    Parameters
+    ----------
+    paths : iterable of str or PathLike
+        Scene files, directories (searched recursively; hidden entries skipped) or glob
+        patterns (``**`` recursive).  In a directory, ``*.toml`` files are scenes, and a
+        ``*.json`` file is a scene unless it parses as a motion JSON or is some scene's
+        ``[motion] file``; a directory named like a scene is a scene (its row reports it).
+        Files named on the command line, and files a glob matches, are always scenes; a
+        directory a glob matches is searched.  A path that does not exist (or a glob that
+        matches nothing) is kept as a scene, so that its row reports it.
+
+    Returns
+    -------
+    list of str
+        Unique labels (duplicates by absolute path removed), sorted.
+    """
+    from ratmotion.motions.motion_json import is_motion_json
+
+    named: list[str] = []
+    tomls: list[str] = []
+    jsons: list[str] = []
+    for raw in paths:
+        text = os.fspath(raw)
+        if not os.path.lexists(text) and _is_glob(text):
+            matches = sorted(glob.glob(text, recursive=True))
+            if not matches:
+                named.append(text)
+            for m in matches:
+                if os.path.isdir(m):
+                    t, j = _walk(m)
+                    tomls += t
+                    jsons += j
+                else:
+                    named.append(m)
+        elif os.path.isdir(text) and not os.path.islink(text):
+            t, j = _walk(text)
+            tomls += t
+            jsons += j
+        else:
+            named.append(text)
+    # JSON files referenced as some scene's [motion] file are not scenes
+    referenced: set[str] = set()
+    for label in named + tomls + jsons:
+        p = Path(label)
+        if not p.is_file():
+            continue
+        ref = _motion_file(_parse_document(p))
+        if ref is not None:
+            referenced.add(os.path.abspath(p.parent / ref))
+    scenes = list(named) + list(tomls)
+    for label in jsons:
+        p = Path(label)
+        if p.is_file():
+            if os.path.abspath(label) in referenced:
+                continue
+            doc = _parse_document(p)
+            if doc is not None and is_motion_json(doc):
+                continue
+        scenes.append(label)
+    seen: set[str] = set()
+    out: list[str] = []
+    for label in scenes:
+        label = str(Path(label))
+        key = os.path.abspath(label)
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append(label)
+    return sorted(out)
+
+
+# --------------------------------------------------------------------------------------------
+# the row of one scene (in process)
+
+
+def _empty_row(path: str) -> dict:
+    row = dict.fromkeys(FIELDS)
+    row["path"] = path
+    return row
+
+
+def _error_text(lines: Sequence[str]) -> str:
+    return "; ".join(str(line).replace("\n", " ") for line in lines)
+
+
+def _command_payload(task: str, path: str, out_dir: str | None) -> tuple[dict | None, int, str]:
+    """Run ``ratmotion TASK PATH --json`` in process; (payload or None, exit code, stderr)."""
+    import importlib
+
+    from ratmotion.motions.errors import RatmotionError
+
+    try:
+        module = importlib.import_module(f"ratmotion.planning.cmd_{task}")
+    except ImportError:
+        return {"errors": [f"{path}: {task}: the {task} command is not available in this "
+                           "version"]}, 2, ""
+    parser = argparse.ArgumentParser(prog="ratmotion")
+    sub = parser.add_subparsers()
+    module.add_parser(sub)
+    argv = [task, path, "--json"]
+    if task == "plan" and out_dir is not None:
+        argv += ["--out", out_dir]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
+            warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            args = parser.parse_args(argv)
+            code = int(args.run(args))
+        except RatmotionError as error:  # as ratmotion.planning.cli.main does
+            lines = getattr(error, "problems", (str(error),))
+            return {"errors": list(lines)}, 2, err.getvalue()
+        except SystemExit as error:
+            code = error.code if isinstance(error.code, int) else 2
+            return None, code, err.getvalue()
+    text = out.getvalue().strip()
+    payload = None
+    for candidate in (text, text.splitlines()[-1] if text else ""):
+        try:
+            payload = json.loads(candidate)
+            break
+        except ValueError:
+            continue
+    return payload if isinstance(payload, dict) else None, code, err.getvalue()
+
+
+def _number(x: Any) -> float | None:
+    if x is None or isinstance(x, bool):
+        return None
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return None
+    return x if x == x and abs(x) != float("inf") else None
+
+
+def _thumbnail(scene: Any, motion: Any, title: str) -> bytes | None:
+    """A PNG of a planar scene's motion among its obstacles (None when not drawable)."""
+    import numpy as np
+
+    from ratmotion.planning.pictures import draw_planar_motion
+
+    if scene.space != "planar" or scene.body is None or motion is None:
+        return None
+
+    def outline(s: Any) -> np.ndarray:
+        if s.kind == "polygon":
+            return np.asarray(s.polygon)
+        a = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
+        return np.asarray(s.center) + s.radius * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+    with tempfile.TemporaryDirectory(prefix="ratmotion-thumb-") as tmp:
+        target = os.path.join(tmp, "thumb.png")
+        poses = scene.motion.poses if scene.motion is not None else None
+        draw_planar_motion(motion, outline(scene.body), [target], poses=poses, n_positions=6,
+                           title=title, obstacles=[outline(s) for s in scene.obstacles])
+        with open(target, "rb") as fh:
+            return fh.read()
+
+
+def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, bytes | None]:
+    """The row of one scene and, with ``render``, its PNG thumbnail; never raises."""
+    from ratmotion.planning.scene import SceneError, load_scene
+
+    t0 = perf_counter()
+    row = _empty_row(path)
+    if task not in TASKS:
+        raise InvalidInputError(f"task: unknown {task!r} (expected one of {', '.join(TASKS)})")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            scene = load_scene(path)
+    except SceneError as error:
+        row.update(verdict="error", error=_error_text(error.problems),
+                   seconds=perf_counter() - t0)
+        return row, None
+    except Exception as error:  # noqa: BLE001 - a batch never loses a row
+        row.update(verdict="error", error=f"{path}: internal error: {type(error).__name__}: "
+                                          f"{error}", seconds=perf_counter() - t0)
+        return row, None
+    row["name"] = scene.name
+    if task == "check":
+        row["expect"] = scene.check.expect
+    need = _NEEDS[task]
+    if getattr(scene, need) is None:
+        row.update(verdict="skipped", seconds=perf_counter() - t0,
+                   error=f"{path}: {need}: missing section (skipped by task {task})")
+        return row, None
+    picture = None
+    try:
+        with tempfile.TemporaryDirectory(prefix="ratmotion-batch-") as out_dir:
+            payload, code, err = _command_payload(task, path, out_dir)
+        if payload is None:
+            lines = [line for line in err.splitlines() if line.strip()]
+            row.update(verdict="error", seconds=perf_counter() - t0,
+                       error=_error_text(lines or [f"{path}: {task} gave exit code {code} "
+                                                   "without a result"]))
+            return row, None
+        if "errors" in payload:
+            row.update(verdict="error", error=_error_text(payload["errors"]),
+                       seconds=_number(payload.get("seconds_total")) or perf_counter() - t0)
+            return row, None
+        motion_doc = None
+        if task == "check":
+            row.update(verdict=payload["verdict"], t_free=_number(payload.get("t_free")),
+                       t_hit=_number(payload.get("t_hit")), obstacle=payload.get("obstacle"))
+            motion_doc = payload.get("motion")
+        elif task == "sweep":
+            row.update(verdict="ok" if code == 0 else "undecided",
+                       lower=_number(payload.get("lower")), upper=_number(payload.get("upper")),
+                       gap=_number(payload.get("gap")), measure=payload.get("measure"))
+        else:
+            row["verdict"] = "free" if code == 0 else "collision"
+            hits = payload.get("collisions") or []
+            if hits and isinstance(hits[0], dict):
+                row.update(t_hit=_number(hits[0].get("t_hit")), obstacle=hits[0].get("obstacle"))
+            motion_doc = payload.get("motion") or payload.get("best_motion")
+        seconds = payload.get("seconds_total", payload.get("seconds"))
+        row["seconds"] = _number(seconds) if _number(seconds) is not None else perf_counter() - t0
+        if render:
+            picture = _render(scene, task, motion_doc, f"{scene.name}: {row['verdict']}")
+    except Exception as error:  # noqa: BLE001 - a batch never loses a row
+        row.update(verdict="error", seconds=perf_counter() - t0,
+                   error=f"{path}: internal error in {task}: {type(error).__name__}: {error}")
+    return row, picture
+
+
+def _render(scene: Any, task: str, motion_doc: dict | None, title: str) -> bytes | None:
+    try:
+        if scene.space != "planar":
+            return None
+        if motion_doc is not None:
+            from ratmotion.motions.motion_json import motion_from_json
+
+            motion = motion_from_json(motion_doc)
+        elif scene.motion is not None:
+            from ratmotion.planning.cmd_check import scene_motion
+
+            motion, _ = scene_motion(scene)
+        else:
+            return None
+        return _thumbnail(scene, motion, title)
+    except Exception:  # noqa: BLE001 - a missing picture never changes a row
+        return None
+
+
+def scene_row(task: str, path: str | os.PathLike) -> dict:
+    """The result row of one scene file, computed in this process; never raises for any file
+    content (invalid scenes give ``verdict = "error"`` with the loader's lines).
+
+    Parameters
+    ----------
+    task : {"check", "sweep", "plan"}
+    path : str or PathLike
+        The scene file; the row's ``path`` is ``str(Path(path))``.
+    """
+    return _row_and_picture(task, str(Path(path)))[0]
+
+
+# --------------------------------------------------------------------------------------------
+# shipping scene files to workers without a shared disk
+
+
+@dataclass(frozen=True)
+class Shipment:
+    """A scene file and the files it references, as bytes, for a worker without the disk.
+
+    ``entries`` are ``(relative path, bytes or None)`` under a mirror root (None: a
+    directory); ``scene`` is the scene's relative path there; ``label`` the original path and
+    ``origin`` the absolute folder of the scene on the sending machine.
+    """
+
+    label: str
+    scene: str
+    entries: tuple[tuple[str, bytes | None], ...] = field(repr=False)
+    origin: str = ""
+
+
+def _read_entry(path: Path) -> tuple[bool, bytes | None]:
+    try:
+        if path.is_dir():
+            return True, None
+        if path.is_file():
+            return True, path.read_bytes()
+    except OSError:
+        pass
+    return False, None
+
+
+def ship(label: str) -> Shipment:
+    """Collect a scene file's bytes and those of its relative ``[motion] file`` and ``mesh``
+    files (missing ones are left out, so that the worker reports them as the loader would)."""
+    scene_path = Path(label)
+    doc = _parse_document(scene_path) if scene_path.is_file() else None
+    found = []
+    for ref in _references(doc):
+        if not ref or os.path.isabs(ref) or "\x00" in ref:
+            continue
+        p = scene_path.parent / ref
+        ok, data = _read_entry(p)
+        if ok:
+            found.append((os.path.abspath(p), data))
+    scene_abs = os.path.abspath(scene_path)
+    root = os.path.commonpath([os.path.dirname(scene_abs)]
+                              + [os.path.dirname(a) for a, _ in found])
+    ok, data = _read_entry(scene_path)
+    entries = [(os.path.relpath(a, root), d) for a, d in found]
+    if ok:
+        entries.insert(0, (os.path.relpath(scene_abs, root), data))
+    return Shipment(label=str(scene_path), scene=os.path.relpath(scene_abs, root),
+                    entries=tuple(entries), origin=os.path.dirname(scene_abs))
+
+
+def _rewrite(value: Any, old_prefix: str, new_prefix: str, old_full: str, new_full: str) -> Any:
+    if isinstance(value, str):
+        return value.replace(old_full, new_full).replace(old_prefix, new_prefix)
+    return value
+
+
+def run_shipped(task: str, shipment: Shipment, render: bool = False
+                ) -> tuple[dict, bytes | None]:
+    """Materialize a :class:`Shipment` in a temporary folder, compute its row there and name
+    the original paths in it (the row equals the row computed on the original files)."""
+    with tempfile.TemporaryDirectory(prefix="ratmotion-ship-") as tmp:
+        root = Path(tmp) / "root"
+        root.mkdir()
+        for rel, data in shipment.entries:
+            target = root / rel
+            if data is None:
+                target.mkdir(parents=True, exist_ok=True)
+            else:
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(data)
+        local = root / shipment.scene
+        row, picture = _row_and_picture(task, str(local), render)
+    # the scene's own path as given, then resolved paths (the loader makes them absolute)
+    new_prefix = shipment.origin.rstrip(os.sep) + os.sep
+    old_prefix = str(local.parent) + os.sep
+    row = {k: _rewrite(v, old_prefix, new_prefix, str(local), shipment.label)
+           for k, v in row.items()}
+    row["path"] = shipment.label
+    return row, picture
+
+
+# --------------------------------------------------------------------------------------------
+# worker processes
+
+
+def _execute(job: tuple) -> tuple[dict, bytes | None]:
+    """Run a job ``("path", task, label, render)`` or ``("ship", task, shipment, render)``."""
+    kind, task, what, render = job
+    if kind == "ship":
+        return run_shipped(task, what, render)
+    return _row_and_picture(task, what, render)
+
+
+def _preload() -> None:
+    """Import what scene rows need, so that start-up is paid once per worker."""
+    import importlib
+
+    for name in ("ratmotion.planning.scene", "ratmotion.planning.cmd_check",
+                 "ratmotion.planning.cmd_sweep", "ratmotion.geometry.certify",
+                 "ratmotion.geometry.sweep", "ratmotion.motions.interpolate"):
+        with contextlib.suppress(Exception):
+            importlib.import_module(name)
+
+
+def _write_frame(fh: Any, obj: Any) -> None:
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    fh.write(_FRAME.pack(len(data)) + data)
+    fh.flush()
+
+
+def _read_exact(fh: Any, n: int) -> bytes | None:
+    chunks = []
+    while n:
+        chunk = fh.read(n)
+        if not chunk:
+            return None
+        chunks.append(chunk)
+        n -= len(chunk)
+    return b"".join(chunks)
+
+
+def _child_main() -> None:  # pragma: no cover - runs in the worker process
+    """Worker loop: read jobs from stdin, write results to the original stdout; C-level and
+    Python output of the commands (e.g. OMPL's log) goes to /dev/null."""
+    proto_out = os.fdopen(os.dup(1), "wb")
+    proto_in = os.fdopen(os.dup(0), "rb")
+    devnull = os.open(os.devnull, os.O_RDWR)
+    os.dup2(devnull, 0)
+    os.dup2(devnull, 1)
+    _preload()
+    _write_frame(proto_out, ("ready", os.getpid()))
+    while True:
+        head = _read_exact(proto_in, _FRAME.size)
+        if head is None:
+            return
+        body = _read_exact(proto_in, _FRAME.unpack(head)[0])
+        if body is None:
+            return
+        job = pickle.loads(body)
+        try:
+            result = ("ok", _execute(job))
+        except BaseException as error:  # noqa: BLE001 - reported as an error row
+            result = ("crash", f"{type(error).__name__}: {error}")
+        _write_frame(proto_out, result)
+
+
+class _Runner:
+    """One worker process; :meth:`call` runs a job with an optional timeout."""
+
+    def __init__(self) -> None:
+        self.proc: subprocess.Popen | None = None
+
+    def start(self) -> None:
+        env = dict(os.environ, MPLBACKEND="Agg")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", "from ratmotion.planning.batch import _child_main; "
+                                   "_child_main()"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
+
+    def wait_ready(self, timeout: float = 120.0) -> None:
+        status, value = self._receive(perf_counter() + timeout)
+        if status != "ok" or value[0] != "ready":
+            self.stop()
+            raise RuntimeError(f"batch worker did not start ({value})")
+
+    def _read(self, n: int, deadline: float | None) -> bytes | str:
+        """``n`` bytes from the worker, "timeout" or "eof"."""
+        fd = self.proc.stdout.fileno()
+        chunks, got = [], 0
+        while got < n:
+            wait = None if deadline is None else max(0.0, deadline - perf_counter())
+            ready, _, _ = select.select([fd], [], [], wait)
+            if not ready:
+                return "timeout"
+            chunk = os.read(fd, min(n - got, 1 << 20))
+            if not chunk:
+                return "eof"
+            chunks.append(chunk)
+            got += len(chunk)
+        return b"".join(chunks)
+
+    def _receive(self, deadline: float | None) -> tuple[str, Any]:
+        head = self._read(_FRAME.size, deadline)
+        if isinstance(head, bytes):
+            body = self._read(_FRAME.unpack(head)[0], deadline)
+            if isinstance(body, bytes):
+                return "ok", pickle.loads(body)
+            head = body
+        if head == "timeout":
+            return "timeout", None
+        code = self.proc.wait()
+        return "crash", f"worker process died (exit code {code})"
+
+    def call(self, job: tuple, timeout: float | None) -> tuple[str, Any]:
+        """("ok", (row, png)) | ("timeout", None) | ("crash", message); restarts the worker
+        after a timeout or a crash."""
+        if self.proc is None or self.proc.poll() is not None:
+            self.start()
+            self.wait_ready()
+        try:
+            _write_frame(self.proc.stdin, job)
+        except (BrokenPipeError, OSError) as error:
+            self.stop()
+            return "crash", f"worker process unavailable ({error})"
+        deadline = None if timeout is None else perf_counter() + timeout
+        status, value = self._receive(deadline)
+        if status == "ok" and isinstance(value, tuple) and value and value[0] in ("ok", "crash"):
+            return value
+        self.stop()  # timeout or death: replace the worker
+        return status, value
+
+    def stop(self) -> None:
+        if self.proc is None:
+            return
+        proc, self.proc = self.proc, None
+        with contextlib.suppress(OSError):
+            proc.stdin.close()
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        with contextlib.suppress(OSError):
+            proc.stdout.close()
+
+
+class LocalPool:
+    """A pool of ``jobs`` worker processes (default: all cores) on this machine.
+
+    Use as a context manager; the workers start (and import) on entry, so that
+    :meth:`run` measures the batch alone.
+    """
+
+    def __init__(self, jobs: int | None = None) -> None:
+        jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
+        if jobs < 1:
+            raise InvalidInputError(f"--jobs: must be >= 1, got {jobs}")
+        self.jobs = jobs
+        self._runners = [_Runner() for _ in range(jobs)]
+
+    def __enter__(self) -> "LocalPool":
+        for r in self._runners:
+            r.start()
+        try:
+            for r in self._runners:
+                r.wait_ready()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop every worker."""
+        for r in self._runners:
+            r.stop()
+
+    def run(self, jobs: Sequence[tuple], timeout: float | None = None,
+            on_result: Callable[[int, tuple], None] | None = None) -> list[tuple[str, Any]]:
+        """Outcomes of ``jobs`` in their order; ``on_result(i, outcome)`` as each finishes."""
+        todo: queue.Queue = queue.Queue()
+        for i, job in enumerate(jobs):
+            todo.put((i, job))
+        done: queue.Queue = queue.Queue()
+
+        def loop(runner: _Runner) -> None:
+            while True:
+                try:
+                    i, job = todo.get_nowait()
+                except queue.Empty:
+                    return
+                try:
+                    outcome = runner.call(job, timeout)
+                except BaseException as error:  # noqa: BLE001 - never lose a row
+                    runner.stop()
+                    outcome = ("crash", f"{type(error).__name__}: {error}")
+                done.put((i, outcome))
+
+        threads = [threading.Thread(target=loop, args=(r,), daemon=True)
+                   for r in self._runners[:max(1, min(len(self._runners), len(jobs)))]]
+        for t in threads:
+            t.start()
+        out: list = [None] * len(jobs)
+        for _ in range(len(jobs)):
+            i, outcome = done.get()
+            out[i] = outcome
+            if on_result is not None:
+                on_result(i, outcome)
+        for t in threads:
+            t.join()
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# Dask
+
+
+_local = threading.local()
+
+
+def _dask_execute(job: tuple, timeout: float | None) -> tuple[str, Any]:
+    """Run a job on a Dask worker; with a timeout, in a child process of the worker."""
+    if timeout is None:
+        try:
+            return "ok", _execute(job)
+        except Exception as error:  # noqa: BLE001 - never lose a row
+            return "crash", f"{type(error).__name__}: {error}"
+    runner = getattr(_local, "runner", None)
+    if runner is None:
+        runner = _local.runner = _Runner()
+    return runner.call(job, timeout)
+
+
+def run_dask(scheduler: Any, jobs: Sequence[tuple], timeout: float | None = None,
+             on_result: Callable[[int, tuple], None] | None = None) -> list[tuple[str, Any]]:
+    """Outcomes of ``jobs`` computed on a Dask cluster, in their order.
+
+    ``scheduler`` is an address ``tcp://HOST:PORT`` or a ``distributed.Client``.
+    """
+    from distributed import Client, as_completed
+
+    own = not hasattr(scheduler, "submit")
+    client = Client(scheduler, timeout="30s") if own else scheduler
+    try:
+        tag = uuid.uuid4().hex
+        futures = [client.submit(_dask_execute, job, timeout, pure=False,
+                                 key=f"ratmotion-batch-{tag}-{i}")
+                   for i, job in enumerate(jobs)]
+        index = {f.key: i for i, f in enumerate(futures)}
+        out: list = [None] * len(jobs)
+        for future in as_completed(futures):
+            i = index[future.key]
+            try:
+                outcome = future.result()
+            except Exception as error:  # noqa: BLE001 - e.g. KilledWorker: never lose a row
+                outcome = ("crash", f"worker failed ({type(error).__name__}: {error})")
+            out[i] = outcome
+            if on_result is not None:
+                on_result(i, outcome)
+            future.release()
+        return out
+    finally:
+        if own:
+            client.close()
+
+
+# --------------------------------------------------------------------------------------------
+# batch
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Rows (sorted by path), PNG thumbnails by path (with rendering), and the exit code."""
+
+    rows: tuple[dict, ...]
+    pictures: dict
+    exit_code: int
+    task: str
+
+    @property
+    def mismatches(self) -> list[dict]:
+        """Rows whose verdict differs from their ``expect``."""
+        return mismatches(self.rows)
+
+
+def mismatches(rows: Iterable[dict]) -> list[dict]:
+    """Rows with an ``expect`` that their verdict (other than skipped) does not meet."""
+    return [r for r in rows if r.get("expect") is not None and r["verdict"] != "skipped"
+            and r["verdict"] != r["expect"]]
+
+
+def batch_exit_code(rows: Sequence[dict]) -> int:
+    """2 if any scene is invalid; else 1 if any verdict mismatches its ``expect``, or is
+    collision, undecided or timeout without an ``expect``; else 0 (skipped rows never count)."""
+    if any(r["verdict"] == "error" for r in rows):
+        return 2
+    if mismatches(rows):
+        return 1
+    if any(r["verdict"] in ("collision", "undecided", "timeout") and r.get("expect") is None
+           for r in rows):
+        return 1
+    return 0
+
+
+def _outcome_row(task: str, label: str, outcome: tuple[str, Any], timeout: float | None
+                 ) -> tuple[dict, bytes | None]:
+    status, value = outcome
+    if status == "ok":
+        return value
+    row = _empty_row(label)
+    try:  # name and expect of a scene whose worker did not answer
+        from ratmotion.planning.scene import load_scene
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            scene = load_scene(label)
+        row["name"] = scene.name
+        if task == "check":
+            row["expect"] = scene.check.expect
+    except Exception:  # noqa: BLE001
+        pass
+    if status == "timeout":
+        row.update(verdict="timeout", seconds=timeout,
+                   error=f"{label}: timeout: no result within {timeout:g} s")
+    else:
+        row.update(verdict="error", error=f"{label}: {value}")
+    return row, None
+
+
+class _Progress:
+    def __init__(self, labels: Sequence[str], stream: Any, enabled: bool) -> None:
+        self.labels = labels
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled
+        self.count = 0
+        self.bar = None
+        if enabled and hasattr(self.stream, "isatty") and self.stream.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=len(labels), file=self.stream, unit="scene")
+
+    def __call__(self, i: int, row: dict) -> None:
+        self.count += 1
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix_str(f"{Path(self.labels[i]).name}: {row['verdict']}")
+        else:
+            print(f"[{self.count}/{len(self.labels)}] {self.labels[i]}: {row['verdict']}",
+                  file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
+              jobs: int | None = None, scheduler: Any = None, timeout: float | None = None,
+              render: bool = False, progress: bool = False, stream: Any = None,
+              pool: LocalPool | None = None) -> BatchResult:
+    """Run ``task`` on every scene under ``paths``; one row per scene, sorted by path.
+
+    Parameters
+    ----------
+    paths : iterable of str or PathLike
+        See :func:`discover`.
+    task : {"check", "sweep", "plan"}
+    jobs : int, optional
+        Local worker processes (default: all cores); ignored with ``scheduler`` or ``pool``.
+    scheduler : str or distributed.Client, optional
+        A Dask scheduler address (``tcp://HOST:PORT``) or client: scenes are shipped as bytes.
+    timeout : float, optional
+        Per-scene limit in seconds; a scene exceeding it is ``timeout`` (its worker is
+        replaced) and the batch goes on.
+    render : bool
+        Also draw a PNG thumbnail per (planar, drawable) scene: ``BatchResult.pictures``.
+    progress : bool
+        Report progress on ``stream`` (default stderr): a tqdm bar on a terminal, else one
+        line per finished scene.
+    pool : LocalPool, optional
+        An already started pool to use.
+    """
+    if task not in TASKS:
+        raise InvalidInputError(f"--task: unknown {task!r} (expected one of {', '.join(TASKS)})")
+    if timeout is not None:
+        timeout = float(timeout)
+        if not (timeout > 0 and timeout != float("inf")):
+            raise InvalidInputError(f"--timeout: must be a finite number > 0, got {timeout!r}")
+    labels = discover(paths)
+    rows: list = [None] * len(labels)
+    pictures: dict = {}
+    bar = _Progress(labels, stream, progress)
+
+    def on_result(i: int, outcome: tuple) -> None:
+        row, png = _outcome_row(task, labels[i], outcome, timeout)
+        rows[i] = row
+        if png is not None:
+            pictures[labels[i]] = png
+        bar(i, row)
+
+    try:
+        if scheduler is not None:
+            work = [("ship", task, ship(label), render) for label in labels]
+            run_dask(scheduler, work, timeout, on_result)
+        else:
+            work = [("path", task, label, render) for label in labels]
+            if pool is not None:
+                pool.run(work, timeout, on_result)
+            elif labels:
+                with LocalPool(min(jobs or os.cpu_count() or 1, len(labels))) as own:
+                    own.run(work, timeout, on_result)
+    finally:
+        bar.close()
+    return BatchResult(rows=tuple(rows), pictures=pictures, exit_code=batch_exit_code(rows),
+                       task=task)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    _child_main()

@@ -1,0 +1,77 @@
+"""The ``ratmotion`` command line.
+
+Each subcommand lives in its own module ``ratmotion.planning.cmd_<name>`` exposing
+``add_parser(subparsers)`` (registers the subcommand with its ``--help``) and
+``run(args) -> int`` (the exit code).  Errors from ratmotion's exception hierarchy are printed
+one line per problem on stderr, without a traceback, and give exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from ratmotion import __version__
+from ratmotion.motions.errors import RatmotionError
+
+__all__ = ["main", "build_parser", "COMMANDS"]
+
+#: Subcommand modules, in the order ``--help`` lists them.
+COMMANDS: tuple[str, ...] = (
+    "interpolate",
+    "show",
+    # @commands: helpers add their subcommand module names on the lines below
+    "plan",
+    "check",
+    "sweep",
+    "fourbar",
+    "batch",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors exit with code 2 and one line."""
+
+    def error(self, message: str) -> None:  # pragma: no cover - exercised through main
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the top-level parser with every available subcommand."""
+    parser = _Parser(
+        prog="ratmotion",
+        description="Collision-aware motion design with rational B-spline (NURBS) motions.",
+    )
+    parser.add_argument("--version", action="version", version=f"ratmotion {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        module = importlib.import_module(f"ratmotion.planning.cmd_{name}")
+        module.add_parser(sub)
+    return parser
+
+
+def print_problems(error: RatmotionError, stream=None) -> None:
+    """Print each problem of ``error`` on its own line (stderr by default)."""
+    stream = sys.stderr if stream is None else stream
+    for line in getattr(error, "problems", (str(error),)):
+        print(line, file=stream)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ratmotion`` console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.run(args))
+    except RatmotionError as error:
+        print_problems(error)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""``ratmotion batch PATH... [--task check|sweep|plan] [--jobs N] [--scheduler ADDRESS]
+[--report FILE.json|FILE.csv|FILE.html] [--render DIR] [--timeout S]``: many scenes at once.
+
+Runs the task on every scene under the paths (see :func:`ratmotion.planning.batch.discover`)
+in worker processes (or on a Dask cluster with ``--scheduler tcp://HOST:PORT``) and prints one
+line per scene, sorted by path, then the mismatches with ``[check] expect`` and a summary.
+Progress goes to stderr (a bar on a terminal, plain lines otherwise).
+
+Exit code: 2 if any scene is invalid (the others are still run and reported); else 1 if any
+verdict mismatches its ``expect``, or is collision, undecided or timeout without an
+``expect``; else 0.  Skipped scenes (lacking the task's section) never count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections import Counter
+from typing import Any
+
+from ratmotion.motions.errors import InvalidInputError
+
+__all__ = ["add_parser", "run", "format_row"]
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``batch`` with the top-level parser."""
+    p = subparsers.add_parser(
+        "batch",
+        help="run check, sweep or plan on many scene files (processes or a Dask cluster)",
+        description=(
+            "Run a task on every scene file under the PATHs (files, directories searched "
+            "recursively, glob patterns), one result row per scene sorted by path. Exit code 2 "
+            "if any scene is invalid, else 1 if any verdict mismatches [check] expect or is "
+            "collision, undecided or timeout without one, else 0."
+        ),
+    )
+    p.add_argument("paths", metavar="PATH", nargs="+", help="scene file, directory or glob")
+    p.add_argument("--task", choices=("check", "sweep", "plan"), default="check",
+                   help="the command run on each scene (default check)")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler address tcp://HOST:PORT (scene files are shipped)")
+    p.add_argument("--report", default=None, metavar="FILE",
+                   help="write a report: FILE.json, FILE.csv or FILE.html")
+    p.add_argument("--render", default=None, metavar="DIR",
+                   help="write a PNG picture per scene into DIR")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="per-scene time limit in seconds (default none)")
+    p.set_defaults(run=run)
+    return p
+
+
+def _num(x: Any, spec: str = ".6g") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def format_row(row: dict) -> str:
+    """One human-readable line for a row."""
+    v = row["verdict"]
+    head = f"{row['path']}: {v}"
+    if row.get("expect") is not None and v != "skipped":
+        head += f" (expect {row['expect']}{'' if v == row['expect'] else ', MISMATCH'})"
+    if v in ("collision",) and row.get("t_hit") is not None:
+        head += f", t_hit {_num(row['t_hit'], '.9g')}"
+        if row.get("obstacle") is not None:
+            head += f", obstacle {row['obstacle']}"
+    if row.get("lower") is not None:
+        head += (f", {row.get('measure') or 'measure'} [{_num(row['lower'], '.8g')}, "
+                 f"{_num(row['upper'], '.8g')}], gap {_num(row['gap'], '.3%')}")
+    if row.get("seconds") is not None:
+        head += f", {row['seconds']:.3f} s"
+    if v in ("error", "timeout") and row.get("error"):
+        head += f"\n  {row['error']}"
+    return head
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``batch``; returns the exit code."""
+    from ratmotion.planning.batch import run_batch
+    from ratmotion.planning.report import REPORT_FORMATS, write_pictures, write_report
+
+    if args.jobs is not None and args.jobs < 1:
+        raise InvalidInputError(f"--jobs: must be >= 1, got {args.jobs}")
+    if args.report is not None and os.path.splitext(args.report)[1].lower() not in REPORT_FORMATS:
+        raise InvalidInputError(f"--report: {args.report!r}: unknown report format (expected "
+                                "FILE.json, FILE.csv or FILE.html)")
+    if args.scheduler is not None and not str(args.scheduler).strip():
+        raise InvalidInputError("--scheduler: empty address (expected tcp://HOST:PORT)")
+    render = args.render is not None or (args.report or "").lower().endswith(".html")
+    try:
+        result = run_batch(args.paths, args.task, jobs=args.jobs, scheduler=args.scheduler,
+                           timeout=args.timeout, render=render, progress=True,
+                           stream=sys.stderr)
+    except OSError as error:  # e.g. an unreachable scheduler
+        raise InvalidInputError(f"--scheduler: {args.scheduler}: cannot connect ({error})"
+                                ) from None
+    for row in result.rows:
+        print(format_row(row))
+    bad = result.mismatches
+    if bad:
+        print(f"{len(bad)} verdict(s) differ from expect:")
+        for row in bad:
+            print(f"  {row['path']}: expected {row['expect']}, got {row['verdict']}")
+    counts = Counter(r["verdict"] for r in result.rows)
+    print(f"{len(result.rows)} scenes: "
+          + ", ".join(f"{n} {v}" for v, n in sorted(counts.items())))
+    if args.report is not None:
+        write_report(args.report, result.rows, result.pictures)
+    if args.render is not None:
+        write_pictures(args.render, result.pictures)
+    return result.exit_code

@@ -1,0 +1,157 @@
+"""``ratmotion check SCENE [--tolerance T] [--clearance D] [--json]``: certified collision check.
+
+Exit codes: 0 free, 1 collision, 2 invalid input, 3 undecided (the verdict alone decides;
+``[check] expect`` is for batch checks).  With ``--json`` stdout carries one JSON object only:
+``scene, name, verdict, t_free, t_hit, obstacle, min_distance, interpolation, motion, stats,
+seconds, seconds_total``; on invalid input ``{"scene", "errors"}`` (and the same lines on
+stderr).
+
+Planar scenes use :func:`ratmotion.geometry.certify.certify_planar`; spatial scenes are handed
+to ``ratmotion.geometry.certify3d.check_scene(scene, tolerance=, clearance=)``, which returns
+``(certificate, motion, interpolation_dict_or_None)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from time import perf_counter
+from typing import Any
+
+from ratmotion.motions.errors import InvalidInputError, RatmotionError
+
+__all__ = ["add_parser", "run", "scene_motion", "emit_errors", "EXIT_CODES"]
+
+#: Exit code per verdict.
+EXIT_CODES = {"free": 0, "collision": 1, "undecided": 3}
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``check`` with the top-level parser."""
+    p = subparsers.add_parser(
+        "check",
+        help="certified collision check of a scene's motion",
+        description=(
+            "Certified collision check of the scene's [motion] for its [body] against its "
+            "[[obstacles]] (control-structure hulls, subdivision, exact witnesses). "
+            "Exit code 0 free, 1 collision, 2 invalid input, 3 undecided."
+        ),
+    )
+    p.add_argument("scene", metavar="SCENE", help="scene file (TOML or JSON)")
+    p.add_argument("--tolerance", type=float, default=None,
+                   help="allowed t_hit - t_free as a fraction of the range (default: [check] tolerance)")
+    p.add_argument("--clearance", type=float, default=0.0,
+                   help="prove at least this distance to every obstacle (default 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(run=run)
+    return p
+
+
+def emit_errors(scene_arg: str, error: RatmotionError, as_json: bool) -> int:
+    """Print an error's problems (stderr; also ``{"scene", "errors"}`` on stdout with --json)."""
+    problems = list(getattr(error, "problems", (str(error),)))
+    for line in problems:
+        print(line, file=sys.stderr)
+    if as_json:
+        print(json.dumps({"scene": scene_arg, "errors": problems}))
+    return 2
+
+
+def scene_motion(scene: Any) -> tuple[Any, dict | None]:
+    """The motion of a planar scene's ``[motion]`` section and the interpolation summary
+    (None when the motion comes from a file)."""
+    from ratmotion.motions.interpolate import interpolate_poses
+    from ratmotion.motions.motion_json import read_motion
+
+    sec = scene.motion
+    if sec.file is not None:
+        return read_motion(sec.file), None
+    res = interpolate_poses(sec.poses, sec.times, scheme=sec.scheme)
+    return res.motion, res.as_dict()
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if x == x and abs(x) != float("inf") else None
+
+
+def _check_planar(scene: Any, tolerance: float, clearance: float):
+    from ratmotion.geometry.certify import certify_planar
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+
+    motion, interp = scene_motion(scene)
+    body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")
+    obstacles = ObstacleSet.from_shapes(scene.obstacles)
+    cert = certify_planar(motion, body, obstacles, tolerance=tolerance, clearance=clearance)
+    return cert, motion, interp
+
+
+def _check_spatial(scene: Any, tolerance: float, clearance: float):
+    try:
+        from ratmotion.geometry import certify3d
+    except ImportError:
+        raise InvalidInputError(f"{scene.path}: space: spatial scenes are not supported by this version") from None
+    return certify3d.check_scene(scene, tolerance=tolerance, clearance=clearance)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``check``; returns the exit code."""
+    t0 = perf_counter()
+    from ratmotion.motions.motion_json import motion_to_json
+    from ratmotion.planning.scene import load_scene, outside_bounds
+
+    try:
+        scene = load_scene(args.scene)
+        scene.require("body", "motion")
+        tolerance = scene.check.tolerance if args.tolerance is None else float(args.tolerance)
+        if not (0 < tolerance < 1):
+            raise InvalidInputError(f"--tolerance: must satisfy 0 < T < 1, got {tolerance!r}")
+        clearance = float(args.clearance)
+        if not (clearance >= 0 and clearance != float("inf")):
+            raise InvalidInputError(f"--clearance: must be finite and >= 0, got {clearance!r}")
+        if scene.space == "spatial":
+            cert, motion, interp = _check_spatial(scene, tolerance, clearance)
+        else:
+            cert, motion, interp = _check_planar(scene, tolerance, clearance)
+    except RatmotionError as error:
+        return emit_errors(args.scene, error, args.json)
+    for line in outside_bounds(scene):
+        print(f"warning: {line}", file=sys.stderr)
+    code = EXIT_CODES[cert.verdict]
+    if args.json:
+        out = {
+            "scene": args.scene,
+            "name": scene.name,
+            "verdict": cert.verdict,
+            "t_free": _finite_or_none(cert.t_free),
+            "t_hit": _finite_or_none(cert.t_hit),
+            "obstacle": cert.obstacle,
+            "min_distance": _finite_or_none(cert.min_distance),
+            "interpolation": interp,
+            "motion": motion_to_json(motion),
+            "stats": cert.stats.as_dict(),
+            "seconds": cert.seconds,
+            "seconds_total": perf_counter() - t0,
+        }
+        print(json.dumps(out))
+        return code
+    a, b = cert.t_range
+    print(f"{scene.name}: {cert.verdict}")
+    if cert.verdict == "free":
+        md = cert.min_distance
+        bound = "no obstacles" if md == float("inf") else f"clearance >= {md:.6g}"
+        print(f"  certified free on [{a:g}, {b:g}] ({bound})")
+    elif cert.verdict == "collision":
+        prefix = f"certified free on [{a:g}, {cert.t_free:.9g}]" if cert.t_free is not None else "no free prefix"
+        print(f"  hits obstacle {cert.obstacle} at t = {cert.t_hit:.9g}; {prefix}")
+    else:
+        prefix = f"[{a:g}, {cert.t_free:.9g}]" if cert.t_free is not None else "nothing"
+        print(f"  grazing contact below resolution; certified free: {prefix}; "
+              f"smallest distance seen {cert.min_distance:.3g}")
+    s = cert.stats
+    print(f"  {s.hull_tests} hull tests, {s.subdivisions} subdivisions, depth {s.max_depth}, "
+          f"{cert.seconds * 1e3:.1f} ms")
+    return code

@@ -1,0 +1,319 @@
+"""``ratmotion fourbar FILE [--json] [--png FILE]``: spherical four-bar synthesis.
+
+FILE (TOML or JSON, format ``ratmotion-fourbar/1``) lists spherical displacements, each as a
+quaternion ``q = [qx, qy, qz, qw]`` (scalar last; normalized with a warning on stderr if its
+norm is within 1e-6 of 1, else rejected) or as ``axis = [x, y, z]`` and ``angle_deg``; the
+optional ``[synthesis]`` table has ``resample`` (0: problem 2 on the given displacements; N >= 5:
+problem 3 from N samples of a C2 quaternion spline through them), ``starts`` (global search
+starts, default 64) and ``seed`` (default 0).  See ``docs/fourbar.md``.
+
+Exit codes: 0 linkage found, 1 none found, 2 invalid input (one line per problem on stderr,
+``FILE: field: reason``; with ``--json`` also ``{"file", "errors"}`` on stdout).  With ``--json``
+stdout carries one object: ``dyads`` ([{fixed_pivot, moving_pivot, link_angle_deg}], driving
+then driven), ``link_angles_deg`` ({driving, coupler, driven, fixed}: the representative with
+driving, coupler and fixed angles <= 90 degrees), ``type``, ``average_error_rad``,
+``order_defect``, ``branch_defect``, ``order``, ``seconds``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tomllib
+from pathlib import Path
+from time import perf_counter
+from typing import Any
+
+import numpy as np
+
+from ratmotion.motions.errors import InvalidInputError, RatmotionError
+
+__all__ = [
+    "FORMAT",
+    "QUATERNION_TOL",
+    "FourBarFileError",
+    "FourBarInput",
+    "load_fourbar_file",
+    "parse_fourbar",
+    "result_to_json",
+    "add_parser",
+    "run",
+]
+
+#: The value of the required top-level ``format`` key.
+FORMAT = "ratmotion-fourbar/1"
+#: Quaternions with | |q| - 1 | <= QUATERNION_TOL are normalized with a warning, others rejected.
+QUATERNION_TOL = 1e-6
+_LIMIT = 1e9
+#: Deviations up to this (rounding of printed values) are normalized without a warning.
+_SILENT = 1e-9
+_TOP_KEYS = ("format", "displacements", "synthesis")
+_SYN_KEYS = ("resample", "starts", "seed")
+_MAX_STARTS = 100_000
+_MAX_RESAMPLE = 100_000
+
+
+class FourBarFileError(InvalidInputError):
+    """A four-bar file has missing, malformed or inconsistent fields (one problem per line,
+    ``FILE: field: reason``)."""
+
+
+class FourBarInput:
+    """Validated contents of a four-bar file: ``quats`` (n, 4) unit quaternions (scalar last),
+    ``resample``, ``starts``, ``seed`` and ``warnings`` (lines for stderr)."""
+
+    __slots__ = ("quats", "resample", "starts", "seed", "warnings")
+
+    def __init__(self, quats: np.ndarray, resample: int, starts: int, seed: int, warnings: tuple[str, ...]):
+        q = np.array(quats, dtype=float)
+        q.setflags(write=False)
+        self.quats = q
+        self.resample = int(resample)
+        self.starts = int(starts)
+        self.seed = int(seed)
+        self.warnings = tuple(warnings)
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _vector(v: Any, n: int) -> tuple[list[float] | None, str | None]:
+    if not isinstance(v, list) or len(v) != n:
+        return None, f"expected a list of {n} numbers"
+    if not all(_is_num(x) for x in v):
+        return None, f"expected a list of {n} numbers"
+    x = [float(a) for a in v]
+    if not all(math.isfinite(a) and abs(a) <= _LIMIT for a in x):
+        return None, f"numbers must be finite and at most {_LIMIT:g} in absolute value"
+    return x, None
+
+
+def _integer(v: Any, lo: int, hi: int) -> tuple[int | None, str | None]:
+    if isinstance(v, bool) or not isinstance(v, int):
+        return None, f"expected an integer in [{lo}, {hi}], got {v!r}"
+    if not lo <= v <= hi:
+        return None, f"expected an integer in [{lo}, {hi}], got {v}"
+    return v, None
+
+
+def parse_fourbar(data: Any, name: str = "<input>") -> FourBarInput:
+    """Validate a parsed four-bar document; raise :class:`FourBarFileError` listing every
+    problem as ``NAME: field: reason``."""
+    problems: list[str] = []
+    warn: list[str] = []
+
+    def bad(field: str, reason: str) -> None:
+        problems.append(f"{name}: {field}: {reason}" if field else f"{name}: {reason}")
+
+    if not isinstance(data, dict):
+        raise FourBarFileError(f"{name}: expected a table at the top level")
+    for k in data:
+        if k not in _TOP_KEYS:
+            bad(str(k), f"unknown key (valid: {', '.join(_TOP_KEYS)})")
+    fmt = data.get("format")
+    if fmt is None:
+        bad("format", f'missing (expected "{FORMAT}")')
+    elif fmt != FORMAT:
+        bad("format", f'expected "{FORMAT}", got {fmt!r}')
+    quats: list[list[float]] = []
+    disp = data.get("displacements")
+    if disp is None:
+        bad("displacements", "missing (an array of at least 5 tables)")
+    elif not isinstance(disp, list) or not all(isinstance(d, dict) for d in disp):
+        bad("displacements", "expected an array of tables")
+    else:
+        if len(disp) < 5:
+            bad("displacements", f"need at least 5 displacements, got {len(disp)}")
+        for i, d in enumerate(disp):
+            where = f"displacements[{i}]"
+            for k in d:
+                if k not in ("q", "axis", "angle_deg"):
+                    bad(f"{where}.{k}", "unknown key (valid: q, or axis and angle_deg)")
+            if "q" in d:
+                if "axis" in d or "angle_deg" in d:
+                    bad(where, "give either q or axis and angle_deg, not both")
+                    continue
+                q, why = _vector(d["q"], 4)
+                if why:
+                    bad(f"{where}.q", why)
+                    continue
+                nrm = math.sqrt(sum(x * x for x in q))
+                if abs(nrm - 1.0) > QUATERNION_TOL:
+                    what = "zero" if nrm == 0.0 else "non-unit"
+                    bad(f"{where}.q", f"{what} quaternion (norm {nrm:.9g}, allowed deviation from 1 is {QUATERNION_TOL:g})")
+                    continue
+                if abs(nrm - 1.0) > _SILENT:
+                    warn.append(f"{name}: {where}.q: quaternion normalized (norm {nrm:.12g})")
+                quats.append([x / nrm for x in q])
+            elif "axis" in d or "angle_deg" in d:
+                ax, why = (None, "missing (with angle_deg)") if "axis" not in d else _vector(d["axis"], 3)
+                if why:
+                    bad(f"{where}.axis", why)
+                ang = d.get("angle_deg")
+                if ang is None:
+                    bad(f"{where}.angle_deg", "missing (with axis)")
+                    continue
+                if not _is_num(ang) or not math.isfinite(float(ang)) or abs(float(ang)) > _LIMIT:
+                    bad(f"{where}.angle_deg", f"expected a finite number, got {ang!r}")
+                    continue
+                if ax is None:
+                    continue
+                n = math.sqrt(sum(x * x for x in ax))
+                if n < 1e-12:
+                    bad(f"{where}.axis", "zero axis")
+                    continue
+                h = math.radians(float(ang)) / 2.0
+                quats.append([x / n * math.sin(h) for x in ax] + [math.cos(h)])
+            else:
+                bad(where, "expected q, or axis and angle_deg")
+    resample, starts, seed = 0, 64, 0
+    syn = data.get("synthesis", {})
+    if not isinstance(syn, dict):
+        bad("synthesis", "expected a table")
+    else:
+        for k in syn:
+            if k not in _SYN_KEYS:
+                bad(f"synthesis.{k}", f"unknown key (valid: {', '.join(_SYN_KEYS)})")
+        if "resample" in syn:
+            v, why = _integer(syn["resample"], 0, _MAX_RESAMPLE)
+            if why:
+                bad("synthesis.resample", why)
+            elif 0 < v < 5:
+                bad("synthesis.resample", f"expected 0 or at least 5 samples, got {v}")
+            else:
+                resample = v
+        if "starts" in syn:
+            v, why = _integer(syn["starts"], 1, _MAX_STARTS)
+            if why:
+                bad("synthesis.starts", why)
+            else:
+                starts = v
+        if "seed" in syn:
+            v, why = _integer(syn["seed"], 0, 2**63 - 1)
+            if why:
+                bad("synthesis.seed", why)
+            else:
+                seed = v
+    if problems:
+        raise FourBarFileError(*problems)
+    return FourBarInput(np.array(quats), resample, starts, seed, tuple(warn))
+
+
+def load_fourbar_file(path: str | Path) -> FourBarInput:
+    """Read and validate a four-bar file (``.json`` as JSON, anything else as TOML)."""
+    path = Path(path)
+    name = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FourBarFileError(f"{name}: cannot read file ({exc.__class__.__name__}: {exc})") from None
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(text)
+        else:
+            data = tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
+        msg = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
+        raise FourBarFileError(f"{name}: invalid {kind}: {msg}") from None
+    return parse_fourbar(data, name)
+
+
+def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
+    """The ``--json`` object of a synthesis result (None: no linkage found)."""
+    if result is None:
+        return {
+            "dyads": [],
+            "link_angles_deg": None,
+            "type": None,
+            "average_error_rad": None,
+            "order_defect": None,
+            "branch_defect": None,
+            "order": [],
+            "seconds": seconds,
+        }
+    rep = result.linkage.representative()
+    a, b, c, g = result.link_angles_deg
+    return {
+        "dyads": [
+            {"fixed_pivot": rep.m1.tolist(), "moving_pivot": rep.p1.tolist(), "link_angle_deg": a},
+            {"fixed_pivot": rep.m2.tolist(), "moving_pivot": rep.p2.tolist(), "link_angle_deg": c},
+        ],
+        "link_angles_deg": {"driving": a, "coupler": b, "driven": c, "fixed": g},
+        "type": result.type,
+        "average_error_rad": result.average_error_rad,
+        "order_defect": result.order_defect,
+        "branch_defect": result.branch_defect,
+        "order": list(result.order),
+        "seconds": seconds,
+    }
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``fourbar`` with the top-level parser."""
+    p = subparsers.add_parser(
+        "fourbar",
+        help="synthesise a spherical four-bar for given displacements",
+        description=(
+            "Synthesise a spherical four-bar linkage approximating the displacements of FILE "
+            "(format ratmotion-fourbar/1, TOML or JSON): least-squares RR dyads with a seeded "
+            "global search; with [synthesis] resample = N, from N samples of a C2 quaternion "
+            "spline through them. Exit code 0 linkage found, 1 none found, 2 invalid input."
+        ),
+    )
+    p.add_argument("file", metavar="FILE", help="four-bar file (TOML or JSON)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--png", metavar="FILE", default=None,
+                   help="write a picture: sphere, pivots, links, coupler curve, given positions")
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``fourbar``; returns the exit code."""
+    from ratmotion.motions.fourbar import synthesize_fourbar, synthesize_resampled
+
+    t0 = perf_counter()
+    try:
+        inp = load_fourbar_file(args.file)
+    except RatmotionError as error:
+        problems = list(error.problems)
+        for line in problems:
+            print(line, file=sys.stderr)
+        if args.json:
+            print(json.dumps({"file": args.file, "errors": problems}))
+        return 2
+    for line in inp.warnings:
+        print(f"warning: {line}", file=sys.stderr)
+    if inp.resample:
+        result = synthesize_resampled(inp.quats, inp.resample, starts=inp.starts, seed=inp.seed)
+    else:
+        result = synthesize_fourbar(inp.quats, starts=inp.starts, seed=inp.seed)
+    seconds = perf_counter() - t0
+    if result is not None and args.png:
+        from ratmotion.planning.pictures import draw_fourbar
+
+        draw_fourbar(result.linkage.representative(), inp.quats, args.png)
+    doc = result_to_json(result, seconds)
+    if args.json:
+        print(json.dumps(doc))
+    elif result is None:
+        print(f"{args.file}: no four-bar linkage found")
+    else:
+        la = doc["link_angles_deg"]
+        print(f"type: {doc['type']}")
+        print("link angles (deg): driving {driving:.4f}, coupler {coupler:.4f}, "
+              "driven {driven:.4f}, fixed {fixed:.4f}".format(**la))
+        for name, d in zip(("driving", "driven"), doc["dyads"]):
+            m = ", ".join(f"{x:.6f}" for x in d["fixed_pivot"])
+            p = ", ".join(f"{x:.6f}" for x in d["moving_pivot"])
+            print(f"{name} dyad: fixed pivot ({m}), moving pivot ({p})")
+        print(f"average position error: {doc['average_error_rad']:.6g} rad")
+        print(f"order: {' '.join(str(i) for i in doc['order'])}"
+              f" (order defect: {'yes' if doc['order_defect'] else 'no'}, "
+              f"branch defect: {'yes' if doc['branch_defect'] else 'no'})")
+        print(f"seconds: {seconds:.3f}")
+    return 0 if result is not None else 1

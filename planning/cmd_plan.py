@@ -1,0 +1,147 @@
+"""``ratmotion plan SCENE [--out DIR] [--planner NAME] [--time-limit S] [--seed N] [--json]``.
+
+Plans the scene's ``[plan]`` with the keyframe search (:mod:`ratmotion.planning.keyframes`)
+and writes into DIR (default ``out/<name>/``):
+
+* ``motion.json``: the certified motion (only when one was found);
+* ``result.json``: ``scene, name, verdict, message, motion, best_motion, collisions,
+  keyframes, polyline, scheme, min_distance, planner, seed, margin, seconds, stage_seconds,
+  iterations``;
+* ``plan.png``: obstacles, the planner's polyline, keyframes, the body at several positions,
+  the trajectory of its reference point and the control structure (planar scenes).
+
+The files are written to a temporary folder next to DIR and moved into DIR when complete (a
+stale ``motion.json`` is removed when no motion was found).
+
+Exit codes: 0 certified motion found; 1 no path, or the budget was spent (``result.json``
+holds ``best_motion`` and ``collisions``); 2 invalid input (including a start, goal or via
+pose out of bounds or in collision for the real body, naming the pose and the obstacle).
+With ``--json`` stdout carries ``result.json`` only (on invalid input ``{"scene", "errors"}``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from ratmotion.motions.errors import InvalidInputError, RatmotionError
+
+__all__ = ["add_parser", "run", "write_outputs"]
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``plan`` with the top-level parser."""
+    p = subparsers.add_parser(
+        "plan",
+        help="plan a certified collision-free C2 rational motion (OMPL keyframe search)",
+        description=(
+            "Plan the scene's [plan] problem: OMPL finds a polyline of poses for the body "
+            "grown by a margin, its vertices become keyframes of a C2 rational motion, and "
+            "keyframes are added where the certified check finds a collision, then removed "
+            "while the motion stays certified free. Writes motion.json, result.json and "
+            "plan.png. Exit code 0 certified motion, 1 no path or budget spent, 2 invalid input."
+        ),
+    )
+    p.add_argument("scene", metavar="SCENE", help="scene file (TOML or JSON) with a [plan]")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output folder (default out/<name>/)")
+    p.add_argument("--planner", metavar="NAME", default=None,
+                   help="OMPL geometric planner (default: [plan] planner, RRTConnect)")
+    p.add_argument("--time-limit", metavar="S", type=float, default=None,
+                   help="seconds for the whole search (default: [plan] time_limit, 10)")
+    p.add_argument("--seed", metavar="N", type=int, default=None,
+                   help="random seed (default: [plan] seed, 0)")
+    p.add_argument("--json", action="store_true", help="print result.json on stdout, nothing else")
+    p.set_defaults(run=run)
+    return p
+
+
+def write_outputs(out_dir: Path, files: dict[str, bytes | None], picture: Any = None) -> None:
+    """Write ``files`` (name -> bytes; None removes the name) into ``out_dir`` through a
+    temporary folder next to it; ``picture(path)`` draws ``plan.png`` there first."""
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        for name, data in files.items():
+            if data is not None:
+                (tmp / name).write_bytes(data)
+        if picture is not None:
+            picture(tmp / "plan.png")
+        out_dir.mkdir(exist_ok=True)
+        for name, data in files.items():
+            if data is None:
+                try:
+                    (out_dir / name).unlink()
+                except FileNotFoundError:
+                    pass
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, out_dir / f.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _emit_errors(scene_arg: str, error: RatmotionError, as_json: bool) -> int:
+    problems = list(getattr(error, "problems", (str(error),)))
+    for line in problems:
+        print(line, file=sys.stderr)
+    if as_json:
+        print(json.dumps({"scene": scene_arg, "errors": problems}))
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``plan``; returns the exit code."""
+    from ratmotion.motions.motion_json import dumps_motion
+    from ratmotion.planning.keyframes import plan_scene
+    from ratmotion.planning.scene import load_scene
+
+    try:
+        if args.time_limit is not None and not (0 < args.time_limit < float("inf")):
+            raise InvalidInputError(f"--time-limit: must be finite and > 0, got {args.time_limit!r}")
+        if args.seed is not None and not (0 <= args.seed <= 2**32 - 1):
+            raise InvalidInputError(f"--seed: must be in [0, 2**32 - 1], got {args.seed!r}")
+        scene = load_scene(args.scene)
+        prob, res = plan_scene(scene, planner=args.planner, time_limit=args.time_limit,
+                               seed=args.seed)
+    except RatmotionError as error:
+        return _emit_errors(args.scene, error, args.json)
+    out_dir = Path(args.out) if args.out is not None else Path("out") / scene.name
+    doc = res.as_dict(args.scene, scene.name)
+    text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    files = {
+        "result.json": text.encode(),
+        "motion.json": (dumps_motion(res.motion) + "\n").encode() if res.motion is not None else None,
+    }
+    picture = None
+    if prob.space == "planar" and res.polyline.size:
+        from ratmotion.planning.pictures import draw_plan
+
+        def picture(path: Path) -> None:
+            draw_plan(prob, res, path)
+    try:
+        write_outputs(out_dir, files, picture)
+    except OSError as error:
+        return _emit_errors(args.scene, InvalidInputError(
+            f"--out: cannot write {out_dir}: {error.strerror or error}"), args.json)
+    if args.json:
+        print(json.dumps(doc, allow_nan=False))
+        return res.exit_code
+    print(f"{scene.name}: {res.verdict}: {res.message}")
+    if res.verdict == "free":
+        md = res.min_distance
+        bound = "no obstacles" if md is None or md == float("inf") else f"clearance >= {md:.4g}"
+        print(f"  {len(res.keyframes)} keyframes, scheme {res.scheme}, {bound}, "
+              f"{res.iterations} repair rounds, {res.seconds:.2f} s")
+    else:
+        for t, o in res.collisions:
+            where = f"obstacle {o}" if o is not None else "undecided"
+            print(f"  collision at t = {t:.6g} ({where})")
+    print(f"  wrote {out_dir}/")
+    return res.exit_code

@@ -1,0 +1,55 @@
+"""``ratmotion show MOTION.json --png FILE``: draw a motion (positions of a figure,
+trajectories, control structure, like Wagner's Figures 2 and 8)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "show",
+        help="draw a planar motion JSON file",
+        description="Draw the positions of a figure moved by the motion, the trajectories of "
+        "its vertices and of the reference point, and the control structure.",
+    )
+    p.add_argument("motion", help="motion JSON file (format ratmotion-motion/1)")
+    p.add_argument("--png", required=True, help="output picture (PNG or SVG by suffix)")
+    p.add_argument("--scene", help="take the figure and obstacles from this scene")
+    p.add_argument("--positions", type=int, default=9, help="number of drawn positions (default 9)")
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from ratmotion.motions.errors import InvalidInputError
+    from ratmotion.motions.motion_json import read_motion
+    from ratmotion.motions.planar import PlanarMotion
+    from ratmotion.planning.pictures import draw_planar_motion
+
+    motion = read_motion(args.motion)
+    if not isinstance(motion, PlanarMotion):
+        raise InvalidInputError(f"{args.motion}: show draws planar motions; use 'sweep --png' for spatial ones")
+    if args.positions < 2:
+        raise InvalidInputError(f"--positions: must be at least 2, got {args.positions}")
+    figure = np.array([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]])
+    obstacles = None
+    if args.scene:
+        from ratmotion.planning.cmd_interpolate import body_outline, obstacle_outlines
+        from ratmotion.planning.scene import load_scene
+
+        scene = load_scene(args.scene)
+        figure, obstacles = body_outline(scene), obstacle_outlines(scene)
+    else:
+        # scale the default figure to the motion's extent
+        a, b = motion.t_range
+        xy = motion.matrices(np.linspace(a, b, 200))[:, 1:, 0]
+        ext = float(np.ptp(xy, axis=0).max()) or 1.0
+        figure = figure * (ext / 10.0)
+    draw_planar_motion(motion, figure, [args.png], n_positions=args.positions, obstacles=obstacles)
+    return 0

@@ -1,0 +1,564 @@
+"""Keyframe search: certified C2 rational motions around obstacles (planar and spatial).
+
+The search (:func:`plan_scene` / :func:`plan_problem`):
+
+1. **plan** every leg start -> via... -> goal with an OMPL planner for the body grown by the
+   margin ``delta`` (:mod:`ratmotion.planning.ompl_adapter`); the segment validator gives the
+   polyline a clearance of at least ``delta / 2`` for the real body;
+2. **simplify** each leg (OMPL's shortcutting with the same validator);
+3. take the polyline's vertices as **keyframes**, with times by cumulative arc length
+   ``|dx| + r_body |dphi|`` (``r_body`` the body's circumradius about its reference point;
+   spatially ``r_body`` times the rotation angle) normalized to [0, 1];
+4. **interpolate** (planar: :func:`ratmotion.motions.interpolate.interpolate_poses`, scheme
+   "auto"; spatial: the C2 quaternion scheme :func:`ratmotion.motions.spatial.interpolate_spatial`);
+5. **certify** with the real body (:func:`ratmotion.geometry.certify.certify_planar`,
+   :func:`ratmotion.geometry.certify3d.certify_spatial`): the certificate's first hit locates
+   a colliding keyframe interval, the rest of the motion after that interval is certified
+   again, so that one round finds every colliding interval;
+6. **repair**: insert the polyline's pose at the middle of every colliding interval (the
+   polyline has clearance, so the interpolant converges to a free motion as the keyframes
+   get denser), re-interpolate and re-certify, until free or the budget is spent
+   (``max_iterations`` rounds, ``max_keyframes`` keyframes, ``time_limit``);
+7. **prune**: remove inner keyframes one at a time (never start, goal or via poses) while the
+   motion stays certified free; fewer keyframes give a smoother motion.
+
+Yaws are wrapped into [-pi, pi) for OMPL and unwrapped by the shortest step afterwards, from
+the given start yaw, so the motion starts exactly at the start pose.  The search is
+deterministic for a given scene and seed (OMPL's generator is seeded before the first planner
+is built; planners stop at their first solution or at an iteration count), unless the time
+limit cuts a stage short.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from time import perf_counter
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ratmotion.motions.errors import InterpolationError, InvalidInputError, RatmotionError
+
+__all__ = [
+    "VERDICTS",
+    "DEFAULT_MARGIN_FRACTION",
+    "PlanProblem",
+    "PlanResult",
+    "keyframe_times",
+    "polyline_at",
+    "plan_problem",
+    "plan_scene",
+]
+
+#: Verdicts of a search: a certified motion, no path from the planner, budget spent.
+VERDICTS = ("free", "no_path", "budget")
+#: Default margin as a fraction of the body's (circumscribing) diameter.
+DEFAULT_MARGIN_FRACTION = 0.01
+
+_STAGES = ("plan", "simplify", "interpolate", "certify", "prune")
+
+
+# ---------------------------------------------------------------------------------------------
+# polyline helpers (pure numpy)
+
+
+def _quat_angle(qa: NDArray, qb: NDArray) -> NDArray:
+    d = np.abs(np.sum(qa * qb, axis=-1))
+    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+
+
+def keyframe_times(poses: NDArray, radius: float) -> NDArray:
+    """Times on [0, 1] by cumulative arc length ``|dx| + radius |dphi|`` of a polyline.
+
+    ``poses`` (k, 3) planar with unwrapped yaws, or (k, 7) spatial (rotation angle between
+    consecutive unit quaternions).  Steps of zero length get a tiny positive share so that the
+    times stay strictly increasing.
+    """
+    P = np.asarray(poses, dtype=float)
+    if P.shape[1] == 3:
+        step = np.hypot(*np.diff(P[:, :2], axis=0).T) + radius * np.abs(np.diff(P[:, 2]))
+    else:
+        step = (np.linalg.norm(np.diff(P[:, :3], axis=0), axis=1)
+                + radius * _quat_angle(P[:-1, 3:], P[1:, 3:]))
+    total = float(step.sum())
+    step = step + 1e-9 * max(total, 1e-300) + (total == 0)
+    s = np.concatenate([[0.0], np.cumsum(step)])
+    t = s / s[-1]
+    t[-1] = 1.0
+    return t
+
+
+def polyline_at(times: NDArray, poses: NDArray, t: NDArray) -> NDArray:
+    """Poses of the polyline (vertices ``poses`` at ``times``) at parameters ``t``.
+
+    Planar: linear in (x, y, phi) with unwrapped yaws (OMPL's SE(2) interpolation).  Spatial:
+    linear positions, slerp of sign-aligned quaternions.  Vertices are returned exactly.
+    """
+    T = np.asarray(times, dtype=float)
+    P = np.asarray(poses, dtype=float)
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    i = np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(T) - 2)
+    s = ((t - T[i]) / (T[i + 1] - T[i]))[:, None]
+    a, b = P[i], P[i + 1]
+    if P.shape[1] == 3:
+        out = a + s * (b - a)
+    else:
+        qa, qb = a[:, 3:], b[:, 3:].copy()
+        neg = np.sum(qa * qb, axis=1) < 0
+        qb[neg] *= -1
+        half = 0.5 * _quat_angle(qa, qb)[:, None]
+        small = half < 1e-9
+        sh = np.where(small, 1.0, np.sin(half))
+        wa = np.where(small, 1 - s, np.sin((1 - s) * half) / sh)
+        wb = np.where(small, s, np.sin(s * half) / sh)
+        q = wa * qa + wb * qb
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        out = np.column_stack([a[:, :3] + s * (b[:, :3] - a[:, :3]), q])
+    exact = np.isin(t, T)
+    if exact.any():
+        out[exact] = P[np.searchsorted(T, t[exact])]
+    return out
+
+
+def _align_quaternions(q0: NDArray, Q: NDArray) -> NDArray:
+    """Quaternions with signs chosen so consecutive ones have a non-negative dot product, the
+    first equal to ``q0``."""
+    Q = np.array(Q, dtype=float)
+    Q[0] = q0
+    for i in range(1, len(Q)):
+        if np.dot(Q[i], Q[i - 1]) < 0:
+            Q[i] = -Q[i]
+    return Q
+
+
+# ---------------------------------------------------------------------------------------------
+# the problem
+
+
+@dataclass(frozen=True, eq=False)
+class PlanProblem:
+    """A prepared planning problem: body, obstacles, bounds, poses and options.
+
+    Build with :meth:`from_scene`; ``space`` is "planar" or "spatial"; ``poses`` (k, d) the
+    sequence start, via..., goal with their scene names ``names``; ``delta`` the margin in use
+    and ``clearances`` the real body's clearance at each pose.
+    """
+
+    space: str
+    scene_path: str
+    name: str
+    body: Any
+    obstacles: Any
+    bounds: NDArray
+    poses: NDArray
+    names: tuple[str, ...]
+    planner: str
+    time_limit: float
+    seed: int
+    planner_iterations: int | None
+    range: float | None
+    simplify: bool
+    delta: float
+    margin_requested: float
+    clearances: NDArray
+    radius: float
+    max_keyframes: int
+    max_iterations: int
+    checker: Any = field(repr=False)
+
+    @classmethod
+    def from_scene(cls, scene: Any, *, planner: str | None = None, time_limit: float | None = None,
+                   seed: int | None = None) -> "PlanProblem":
+        """Prepare the scene's ``[plan]`` (command-line overrides for planner, time limit and
+        seed).
+
+        Raises
+        ------
+        SceneError
+            A missing ``[body]``, ``[plan]`` or ``[workspace] bounds``.
+        InvalidInputError
+            An unknown or refused planner, a bad override, a start, goal or via pose whose real
+            body touches an obstacle (the message names the pose and the obstacle).
+        """
+        from ratmotion.planning import ompl_adapter as oa
+
+        scene.require("body", "plan")
+        p = scene.plan
+        label = str(scene.path)
+        name = p.planner if planner is None else planner
+        oa.check_planner_name(name, "--planner" if planner is not None else f"{label}: plan.planner")
+        tl = p.time_limit if time_limit is None else float(time_limit)
+        if not (np.isfinite(tl) and tl > 0):
+            raise InvalidInputError(f"--time-limit: must be finite and > 0, got {time_limit!r}")
+        sd = p.seed if seed is None else int(seed)
+        if not (0 <= sd <= 2**32 - 1):
+            raise InvalidInputError(f"--seed: must be in [0, 2**32 - 1], got {seed!r}")
+        poses = np.vstack([p.start[None], p.via, p.goal[None]]).astype(float)
+        names = ("plan.start",) + tuple(f"plan.via[{i}]" for i in range(len(p.via))) + ("plan.goal",)
+        if scene.space == "planar":
+            body, obstacles, clear, hit, diam, radius = _planar_setup(scene, poses)
+        else:
+            body, obstacles, clear, hit, diam, radius = _spatial_setup(scene, poses)
+        problems = []
+        for i in np.flatnonzero(hit >= 0):
+            coords = ", ".join(f"{v:g}" for v in poses[i])
+            problems.append(f"{label}: {names[i]}: the body at pose ({coords}) collides with "
+                            f"obstacles[{int(hit[i])}]")
+        if problems:
+            raise InvalidInputError(*problems)
+        margin = DEFAULT_MARGIN_FRACTION * diam if p.margin is None else float(p.margin)
+        cmin = float(np.min(clear)) if len(clear) else np.inf
+        delta = min(margin, 0.5 * cmin) if np.isfinite(cmin) else margin
+        if scene.space == "planar":
+            checker = oa.PlanarChecker(body, obstacles, delta, step=_step(delta, diam))
+        else:
+            checker = oa.SpatialChecker(body, obstacles, delta, step=_step(delta, diam))
+        return cls(scene.space, label, scene.name, body, obstacles, np.asarray(scene.bounds, float),
+                   poses, names, name, tl, sd, p.planner_iterations, p.range, p.simplify,
+                   float(delta), float(margin), clear, float(radius), p.max_keyframes,
+                   p.max_iterations, checker)
+
+
+def _step(delta: float, diam: float) -> float:
+    """Segment check spacing: the margin, or 0.1 % of the body's diameter without one."""
+    return delta if delta > 0 else 1e-3 * diam
+
+
+def _planar_setup(scene: Any, poses: NDArray):
+    import shapely
+
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape
+    from ratmotion.motions.planar import pose_to_matrix
+    from ratmotion.planning.ompl_adapter import body_radius
+
+    body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")
+    obstacles = ObstacleSet.from_shapes(scene.obstacles)
+    k = len(poses)
+    clear = np.full(k, np.inf)
+    hit = np.full(k, -1)
+    if len(obstacles):
+        geoms, rad = place_shape(body, pose_to_matrix(poses))
+        n = len(obstacles)
+        gi = np.repeat(np.arange(k), n)
+        oj = np.tile(np.arange(n), k)
+        d = shapely.distance(geoms[gi], obstacles.cores[oj]) - rad[gi] - obstacles.radii[oj]
+        inter = shapely.intersects(geoms[gi], obstacles.cores[oj]) if not body.is_circle else d <= 0
+        d = np.where(inter | (d <= 0), 0.0, d).reshape(k, n)
+        clear = d.min(axis=1)
+        for i in range(k):
+            bad = np.flatnonzero(d[i] <= 0)
+            if bad.size:
+                hit[i] = bad[0]
+    return body, obstacles, clear, hit, body.diameter, body_radius(body)
+
+
+def _solid(shape: Any, name: str):
+    from ratmotion.geometry.solids import solid_from_params
+
+    return solid_from_params(shape.kind, mesh_path=shape.mesh_path, box=shape.box,
+                             radius=shape.radius, height=shape.height, pose=shape.pose, name=name)
+
+
+def _spatial_setup(scene: Any, poses: NDArray):
+    from ratmotion.geometry.solids import ExactScene
+    from ratmotion.motions.spatial import pose_to_matrix
+
+    body = _solid(scene.body, f"{scene.path}: body")
+    obstacles = [_solid(s, f"{scene.path}: obstacles[{i}]") for i, s in enumerate(scene.obstacles)]
+    ex = ExactScene(body, obstacles)
+    k = len(poses)
+    clear = np.full(k, np.inf)
+    hit = np.full(k, -1)
+    for i, m in enumerate(pose_to_matrix(poses)):
+        h = ex.hits(m)
+        if h:
+            hit[i] = h[0]
+            clear[i] = 0.0
+        elif obstacles:
+            clear[i] = ex.min_distance(m)
+    pts = np.asarray(body.core, dtype=float)
+    radius = float(np.sqrt((pts**2).sum(axis=1)).max() + body.rounding)
+    return body, obstacles, clear, hit, body.diameter, radius
+
+
+# ---------------------------------------------------------------------------------------------
+# the result
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """The outcome of a keyframe search (see the module docstring for the stages).
+
+    Attributes
+    ----------
+    verdict : {"free", "no_path", "budget"}
+    message : str
+        One line saying what happened.
+    motion : PlanarMotion, SpatialMotion or None
+        The certified free motion (None unless ``verdict == "free"``).
+    best_motion : motion or None
+        The last motion tried (the certified one on success; None without a path).
+    collisions : tuple of (t_hit, obstacle)
+        Colliding intervals found in the last round (``obstacle`` None where undecided).
+    keyframes : (k, 1 + d) array
+        Rows ``[t, pose...]`` of the final keyframes.
+    polyline : (m, 1 + d) array
+        Rows ``[t, pose...]`` of the planner's simplified polyline (unwrapped yaws).
+    min_distance : float or None
+        Certified lower bound on the clearance of ``motion``.
+    planner, seed, margin, iterations, seconds, stage_seconds
+        Planner name, seed, margin delta used, repair rounds, total seconds of the search and
+        seconds per stage (plan, simplify, interpolate, certify, prune).
+    scheme : str or None
+        Interpolation scheme of the final motion.
+    """
+
+    verdict: str
+    message: str
+    motion: Any
+    best_motion: Any
+    collisions: tuple
+    keyframes: NDArray
+    polyline: NDArray
+    min_distance: float | None
+    planner: str
+    seed: int
+    margin: float
+    iterations: int
+    seconds: float
+    stage_seconds: dict
+    scheme: str | None
+
+    def __post_init__(self) -> None:
+        for name in ("keyframes", "polyline"):
+            a = np.array(getattr(self, name), dtype=float)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    @property
+    def exit_code(self) -> int:
+        """0 for a certified motion, 1 otherwise."""
+        return 0 if self.verdict == "free" else 1
+
+    def as_dict(self, scene: str, name: str) -> dict:
+        """The ``result.json`` document."""
+        from ratmotion.motions.motion_json import motion_to_json
+
+        md = self.min_distance
+        return {
+            "scene": scene,
+            "name": name,
+            "verdict": self.verdict,
+            "message": self.message,
+            "motion": motion_to_json(self.motion) if self.motion is not None else None,
+            "best_motion": motion_to_json(self.best_motion) if self.best_motion is not None else None,
+            "collisions": [{"t_hit": t, "obstacle": o} for t, o in self.collisions],
+            "keyframes": self.keyframes.tolist(),
+            "polyline": self.polyline.tolist(),
+            "scheme": self.scheme,
+            "min_distance": float(md) if md is not None and np.isfinite(md) else None,
+            "planner": self.planner,
+            "seed": self.seed,
+            "margin": self.margin,
+            "seconds": self.seconds,
+            "stage_seconds": dict(self.stage_seconds),
+            "iterations": self.iterations,
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# the search
+
+
+class _Search:
+    """Interpolation and certification of keyframe sets for one problem (timed by stage)."""
+
+    def __init__(self, prob: PlanProblem, stages: dict) -> None:
+        self.prob = prob
+        self.stages = stages
+        if prob.space == "planar":
+            from ratmotion.geometry.certify import certify_planar
+
+            self._certify = lambda m, **kw: certify_planar(m, prob.body, prob.obstacles, **kw)
+        else:
+            from ratmotion.geometry.certify3d import certify_spatial
+
+            self._certify = lambda m, **kw: certify_spatial(
+                m, prob.body, prob.obstacles, **{k: v for k, v in kw.items() if k != "bound_clearance"})
+
+    def interpolate(self, times: NDArray, poses: NDArray, stage: str = "interpolate"):
+        t0 = perf_counter()
+        try:
+            if self.prob.space == "planar":
+                from ratmotion.motions.interpolate import interpolate_poses
+
+                res = interpolate_poses(poses, times, scheme="auto")
+                return res.motion, res.scheme
+            from ratmotion.motions.spatial import interpolate_spatial
+
+            return interpolate_spatial(poses, times), "classical"
+        finally:
+            self.stages[stage] += perf_counter() - t0
+
+    def certify(self, motion: Any, stage: str = "certify", **kw):
+        t0 = perf_counter()
+        try:
+            return self._certify(motion, **kw)
+        finally:
+            self.stages[stage] += perf_counter() - t0
+
+    def collisions(self, motion: Any, times: NDArray, stage: str = "certify"):
+        """Colliding keyframe intervals ``[(interval, t_hit, obstacle)]`` and the certificate of
+        the whole motion when it is free (else None)."""
+        out = []
+        a = float(times[0])
+        end = float(times[-1])
+        first = True
+        while a < end:
+            cert = self.certify(motion, stage, t_range=None if first else (a, end),
+                                bound_clearance=first)
+            if cert.verdict == "free":
+                return out, (cert if first else None)
+            first = False
+            t = cert.t_hit if cert.verdict == "collision" else (cert.t_free if cert.t_free is not None else a)
+            i = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2))
+            out.append((i, float(t), None if cert.obstacle is None else int(cert.obstacle)))
+            a = float(times[i + 1])
+        return out, None
+
+
+def _polyline(prob: PlanProblem, stages: dict) -> tuple[NDArray | None, list, str]:
+    """Plan and simplify every leg; return the unwrapped polyline (m, d) (or None), the
+    indices of the given poses in it, and a note."""
+    from ratmotion.planning import ompl_adapter as oa
+
+    oa.set_seed(prob.seed)
+    deadline = perf_counter() + prob.time_limit
+    legs = []
+    for k in range(len(prob.poses) - 1):
+        remaining = deadline - perf_counter()
+        if remaining <= 0:
+            return None, [], f"time limit of {prob.time_limit:g} s spent before leg {k}"
+        leg = oa.plan_leg(prob.checker, prob.bounds, prob.poses[k], prob.poses[k + 1],
+                          planner=prob.planner, time_limit=remaining,
+                          iterations=prob.planner_iterations, range_=prob.range,
+                          simplify=prob.simplify)
+        stages["plan"] += leg.plan_seconds
+        stages["simplify"] += leg.simplify_seconds
+        if leg.path is None:
+            return None, [], (f"{prob.planner} found no path from {prob.names[k]} to "
+                          f"{prob.names[k + 1]} ({leg.status})")
+        path = np.array(leg.path)
+        path[0], path[-1] = prob.poses[k], prob.poses[k + 1]
+        legs.append(path if k == 0 else path[1:])
+    P = np.concatenate(legs)
+    fixed = [0] + list(np.cumsum([len(leg) for leg in legs]) - 1)
+    if prob.space == "planar":
+        P[:, 2] = oa.unwrap_from(prob.poses[0, 2], P[:, 2])
+    else:
+        P[:, 3:] /= np.linalg.norm(P[:, 3:], axis=1, keepdims=True)
+        P[:, 3:] = _align_quaternions(prob.poses[0, 3:], P[:, 3:])
+    return P, fixed, ""
+
+
+def plan_problem(prob: PlanProblem) -> PlanResult:
+    """Run the keyframe search on a prepared problem (see the module docstring)."""
+    t_start = perf_counter()
+    stages = {s: 0.0 for s in _STAGES}
+    deadline = t_start + prob.time_limit
+    d = prob.poses.shape[1]
+    empty = np.zeros((0, 1 + d))
+
+    def result(verdict, message, motion=None, best=None, collisions=(), K=None, P=None,
+               poly=empty, md=None, iterations=0, scheme=None):
+        kf = empty if K is None else np.column_stack([K, P])
+        return PlanResult(verdict, message, motion, best, tuple(collisions), kf, poly, md,
+                          prob.planner, prob.seed, prob.delta, iterations,
+                          perf_counter() - t_start, stages, scheme)
+
+    poly, fixed, note = _polyline(prob, stages)
+    if poly is None:
+        return result("no_path", note)
+    T = keyframe_times(poly, prob.radius)
+    polyrows = np.column_stack([T, poly])
+    K, P = T.copy(), poly.copy()
+    fixed_t = set(float(T[i]) for i in fixed)  # start, vias, goal: never pruned
+    search = _Search(prob, stages)
+
+    iterations = 0
+    cert_free = None
+    collisions: list = []
+    motion = scheme = None
+    while True:
+        try:
+            motion, scheme = search.interpolate(K, P)
+        except InterpolationError as exc:
+            return result("budget", f"interpolation failed: {exc}", None, motion, collisions,
+                          K, P, polyrows, None, iterations, scheme)
+        found, cert_free = search.collisions(motion, K)
+        collisions = [(t, o) for _, t, o in found]
+        if not found:
+            break
+        reason = None
+        if iterations >= prob.max_iterations:
+            reason = f"{prob.max_iterations} repair rounds"
+        elif len(K) >= prob.max_keyframes:
+            reason = f"{prob.max_keyframes} keyframes"
+        elif perf_counter() > deadline:
+            reason = f"the time limit of {prob.time_limit:g} s"
+        if reason is not None:
+            return result("budget", f"still colliding after {reason} "
+                          f"({len(found)} colliding intervals)", None, motion, collisions,
+                          K, P, polyrows, None, iterations, scheme)
+        iterations += 1
+        idx = sorted({i for i, _, _ in found})
+        room = prob.max_keyframes - len(K)
+        idx = idx[:max(room, 1)]
+        new_t = 0.5 * (K[idx] + K[np.asarray(idx) + 1])
+        new_p = polyline_at(T, poly, new_t)
+        K = np.concatenate([K, new_t])
+        P = np.concatenate([P, new_p])
+        order = np.argsort(K, kind="stable")
+        K, P = K[order], P[order]
+
+    # prune inner keyframes while the motion stays certified free
+    j = 1
+    while j < len(K) - 1 and perf_counter() < deadline:
+        if float(K[j]) in fixed_t:
+            j += 1
+            continue
+        K2, P2 = np.delete(K, j), np.delete(P, j, axis=0)
+        try:
+            m2, s2 = search.interpolate(K2, P2, stage="prune")
+        except InterpolationError:
+            j += 1
+            continue
+        c2 = search.certify(m2, "prune", bound_clearance=False)
+        if c2.verdict == "free":
+            K, P, motion, scheme, cert_free = K2, P2, m2, s2, None
+        else:
+            j += 1
+    if cert_free is None:
+        cert_free = search.certify(motion, "prune")
+        if cert_free.verdict != "free":  # cannot happen: the same motion was certified free
+            raise RatmotionError("internal: a pruned motion lost its certificate")
+    return result("free", f"certified free motion through {len(K)} keyframes "
+                  f"({iterations} repair rounds)", motion, motion, (), K, P, polyrows,
+                  cert_free.min_distance, iterations, scheme)
+
+
+def plan_scene(scene: Any, *, planner: str | None = None, time_limit: float | None = None,
+               seed: int | None = None) -> tuple[PlanProblem, PlanResult]:
+    """Prepare ``scene``'s ``[plan]`` and run the keyframe search; returns (problem, result).
+
+    Raises
+    ------
+    SceneError, InvalidInputError
+        See :meth:`PlanProblem.from_scene`.
+    """
+    t0 = perf_counter()
+    prob = PlanProblem.from_scene(scene, planner=planner, time_limit=time_limit, seed=seed)
+    res = plan_problem(prob)
+    return prob, dataclasses.replace(res, seconds=perf_counter() - t0)

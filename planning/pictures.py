@@ -1,0 +1,326 @@
+"""Pictures of motions, obstacles, swept regions and linkages: the one module that uses
+matplotlib (Agg backend).
+
+Each ``draw_*`` function takes plain arrays or ratmotion objects, writes the files it is given
+(PNG or SVG by suffix) and returns nothing.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = [
+    "save_figure",
+    "draw_planar_motion",
+    # @all: helpers add their public names here
+    "draw_plan",
+    "draw_fourbar",
+    "draw_sweep",
+]
+
+
+def save_figure(fig, paths) -> None:
+    """Save ``fig`` to each path in ``paths`` (format from the suffix) and close it."""
+    from pathlib import Path
+
+    for path in paths:
+        if path is None:
+            continue
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------------
+# Each helper appends its own section below this line, delimited by a comment header
+# "# === section: <topic> ===", and edits only its own section.
+
+
+# === section: sweep (planar swept area, Wagner's Figure 3) ===
+def _sweep_patch(geom, **kw):
+    """A matplotlib PathPatch of a (multi)polygon, holes included; None for empty or
+    non-areal geometries."""
+    import shapely
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MPath
+
+    verts, codes = [], []
+    for part in shapely.get_parts(shapely.orient_polygons(geom)):
+        if part.geom_type != "Polygon" or part.is_empty:
+            continue
+        for ring in (part.exterior, *part.interiors):
+            xy = np.asarray(ring.coords)
+            verts.extend(xy)
+            codes.extend([MPath.MOVETO] + [MPath.LINETO] * (len(xy) - 2) + [MPath.CLOSEPOLY])
+    if not verts:
+        return None
+    return PathPatch(MPath(np.asarray(verts), codes), **kw)
+
+
+def _sweep_add(ax, geoms, **kw) -> None:
+    for g in geoms:
+        if g is None:
+            continue
+        if g.geom_type in ("LineString", "Point", "MultiPoint"):
+            xy = np.asarray(g.coords) if g.geom_type != "MultiPoint" else np.array([q.coords[0] for q in g.geoms])
+            ax.plot(xy[:, 0], xy[:, 1], color=kw.get("edgecolor", "k"), lw=kw.get("linewidth", 1))
+            continue
+        patch = _sweep_patch(g, **kw)
+        if patch is not None:
+            ax.add_patch(patch)
+
+
+def draw_sweep(
+    paths,
+    *,
+    obstacles=(),
+    positions=(),
+    control_positions=(),
+    hulls_by_level=None,
+    lower_region=None,
+    upper_region=None,
+    title: str | None = None,
+) -> None:
+    """Wagner's Figure 3 for a planar motion: two panels sharing the axes.
+
+    Left: the obstacles, the figure at several positions, its control structure (the figure
+    mapped by every control position) and the control-position hulls at subdivision levels
+    0, 1, 2.  Right: the obstacles, the outer bound (union of hulls) and the inner bound (union
+    of positions) of the swept area.  All inputs are shapely geometries in world coordinates;
+    ``hulls_by_level`` maps a level to a sequence of hulls.  Writes each of ``paths``.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5), sharex=True, sharey=True)
+    left, right = axes
+    level_colors = {0: "#9e9e9e", 1: "#ef8a17", 2: "#2e8b57"}
+    for ax in axes:
+        _sweep_add(ax, obstacles, facecolor="#555555", edgecolor="#222222", linewidth=0.8, zorder=5)
+        ax.set_aspect("equal")
+        ax.grid(True, lw=0.3, alpha=0.5)
+    for level, hulls in sorted((hulls_by_level or {}).items()):
+        color = level_colors.get(level, "#5b6bbf")
+        _sweep_add(left, hulls, facecolor=matplotlib.colors.to_rgba(color, 0.10), edgecolor=color,
+                   linewidth=1.4 if level == 0 else 0.9, linestyle="--" if level == 0 else "-",
+                   zorder=2 + level)
+        left.plot([], [], color=color, ls="--" if level == 0 else "-", label=f"hulls, level {level}")
+    _sweep_add(left, control_positions, facecolor="none", edgecolor="#c0392b", linewidth=0.7,
+               linestyle=":", zorder=6)
+    left.plot([], [], color="#c0392b", ls=":", label="control positions")
+    for ax in axes:
+        _sweep_add(ax, positions, facecolor="#f4d03f", edgecolor="k", linewidth=0.8, alpha=0.85, zorder=7)
+    left.plot([], [], color="k", label="figure positions")
+    left.set_title("control structure and hulls")
+    left.legend(loc="best", fontsize=8)
+    if upper_region is not None:
+        _sweep_add(right, [upper_region], facecolor="#cfe3f5", edgecolor="#3b78b5", linewidth=0.8, zorder=1)
+        right.plot([], [], color="#3b78b5", label="outer bound (hulls)")
+    if lower_region is not None:
+        _sweep_add(right, [lower_region], facecolor="#6fa8dc", edgecolor="none", zorder=2)
+        right.plot([], [], color="#6fa8dc", lw=6, label="inner bound (positions)")
+    right.set_title("swept area")
+    right.legend(loc="best", fontsize=8)
+    for ax in axes:
+        ax.autoscale_view()
+    if title:
+        fig.suptitle(title)
+    save_figure(fig, paths)
+
+
+# === section: fourbar (spherical four-bar: sphere, pivots, links, coupler curve) ===
+def _fourbar_arc(a, b, n: int = 40):
+    """Points (n, 3) of the shorter great-circle arc from unit vector a to unit vector b."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    ang = np.arccos(np.clip(a @ b, -1.0, 1.0))
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    if ang < 1e-9:
+        return np.repeat(a[None], n, axis=0)
+    return (np.sin((1 - s) * ang) * a + np.sin(s * ang) * b) / np.sin(ang)
+
+
+def draw_fourbar(linkage, displacements, path, *, coupler_point=None, samples: int = 720) -> None:
+    """Picture of a spherical four-bar (``ratmotion.motions.fourbar.SphericalFourBar``): the
+    unit sphere, fixed pivots and fixed link, the driving, coupler and driven links at the
+    coupler position nearest the first displacement, the coupler curve (trajectory of
+    ``coupler_point``, default the midpoint of the coupler arc, loop by loop) and the point's
+    positions under the given ``displacements`` (n, 4), numbered from 0.  Written to ``path``."""
+    from ratmotion.motions.fourbar import quat_to_matrix
+
+    q = None if displacements is None else np.asarray(displacements, float)
+    c = np.asarray(coupler_point, float) if coupler_point is not None else linkage.p1 + linkage.p2
+    c = c / np.linalg.norm(c)
+    fig = plt.figure(figsize=(6.5, 6.5))
+    ax = fig.add_subplot(projection="3d")
+    uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 37), np.linspace(0, np.pi, 19))
+    ax.plot_wireframe(np.cos(uu) * np.sin(vv), np.sin(uu) * np.sin(vv), np.cos(vv),
+                      color="0.85", linewidth=0.4)
+    for k, s in enumerate(linkage.sample(samples)):
+        ok = np.all(np.isfinite(s), axis=1)
+        pts = quat_to_matrix(s[ok]) @ c
+        ax.plot(*pts.T, color="tab:purple", linewidth=1.2, label="coupler curve" if k == 0 else None)
+    m1, m2 = linkage.m1, linkage.m2
+    ax.plot(*_fourbar_arc(m1, m2).T, color="k", linewidth=2.5, label="fixed link")
+    ax.scatter(*np.stack([m1, m2]).T, color="k", marker="^", s=50, depthshade=False)
+    if q is not None and len(q):
+        near = linkage.nearest(q[:1])
+        lp = linkage.loops()[int(near.loop[0])]
+        r = quat_to_matrix(linkage.loop_positions(lp, near.u[:1])[0])
+        p1w, p2w = r @ linkage.p1, r @ linkage.p2
+        ax.plot(*_fourbar_arc(m1, p1w).T, color="tab:blue", linewidth=2, label="driving link")
+        ax.plot(*_fourbar_arc(p1w, p2w).T, color="tab:green", linewidth=2, label="coupler")
+        ax.plot(*_fourbar_arc(p2w, m2).T, color="tab:red", linewidth=2, label="driven link")
+        ax.scatter(*np.stack([p1w, p2w]).T, color="tab:green", s=30, depthshade=False)
+        given = quat_to_matrix(q) @ c
+        ax.scatter(*given.T, color="tab:orange", s=25, depthshade=False, label="given positions")
+        for i, g in enumerate(given):
+            ax.text(*(1.06 * g), str(i), fontsize=7)
+    look = given.mean(axis=0) if q is not None and len(q) else m1 + m2
+    if np.linalg.norm(look) > 1e-9:  # look at the given positions from outside the sphere
+        look = look / np.linalg.norm(look)
+        ax.view_init(elev=float(np.degrees(np.arcsin(look[2]))),
+                     azim=float(np.degrees(np.arctan2(look[1], look[0]))))
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlim(-1, 1)
+    ax.set_ylim(-1, 1)
+    ax.set_zlim(-1, 1)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_zlabel("z")
+    ax.legend(loc="upper left", fontsize=7)
+    save_figure(fig, [path])
+
+
+# === section: motion ===
+def _figure_outline(figure_points: np.ndarray) -> np.ndarray:
+    """Closed outline (m+1, 2) of a polygon given by its vertices (m, 2)."""
+    return np.vstack([figure_points, figure_points[:1]])
+
+
+def draw_planar_motion(
+    motion,
+    figure_points,
+    paths,
+    *,
+    poses=None,
+    n_positions: int = 9,
+    title: str | None = None,
+    obstacles=None,
+    extra=None,
+) -> None:
+    """Picture of a planar motion like Wagner's Figures 2 and 8.
+
+    Draws the moving figure (polygon vertices ``figure_points`` (m, 2) in the body frame) at
+    ``n_positions`` parameter values, the trajectory of the reference point and of every
+    figure vertex, the control structure (the figure mapped by each control position, drawn
+    where the weight is positive, and the control polygon of the reference point), and the
+    given ``poses`` (k, 3).  ``obstacles`` is an optional list of (m_i, 2) outlines drawn
+    filled; ``extra(ax)`` may draw more.  Writes every path of ``paths``.
+    """
+    F = np.asarray(figure_points, dtype=float)
+    a, b = motion.t_range
+    fig, ax = plt.subplots(figsize=(7.5, 6))
+    for ob in obstacles or ():
+        ob = np.asarray(ob, dtype=float)
+        ax.fill(ob[:, 0], ob[:, 1], color="0.55", alpha=0.8, lw=0)
+    tt = np.linspace(a, b, 600)
+    ref = motion.matrices(tt)[:, 1:, 0]
+    verts = motion.transform_points(tt, F)  # (600, m, 2)
+    for j in range(F.shape[0]):
+        ax.plot(verts[:, j, 0], verts[:, j, 1], color="tab:blue", lw=0.5, alpha=0.35)
+    ax.plot(ref[:, 0], ref[:, 1], color="tab:red", lw=1.6, label="reference point")
+    # control structure
+    w = motion.weights
+    cp = motion.figure_control_points(F)
+    for i in range(cp.shape[0]):
+        if w[i] > 0:
+            ax.plot(*_figure_outline(cp[i]).T, color="tab:green", lw=0.7, ls="--", alpha=0.8)
+    rc = motion.trajectory([0.0, 0.0])
+    ax.plot(rc.points[:, 0], rc.points[:, 1], "o:", color="tab:green", ms=3, lw=0.8,
+            label="control structure")
+    ts = np.linspace(a, b, n_positions)
+    pos = motion.transform_points(ts, F)
+    for k in range(n_positions):
+        ax.fill(*_figure_outline(pos[k]).T, facecolor="tab:blue", alpha=0.18, edgecolor="tab:blue", lw=1.0)
+    if poses is not None:
+        P = np.asarray(poses, dtype=float)
+        ax.plot(P[:, 0], P[:, 1], "k^", ms=6, label="given positions")
+    if extra is not None:
+        extra(ax)
+    ax.set_aspect("equal")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title or f"planar rational motion, degree {motion.degree}, "
+                 f"{motion.control.shape[0]} control positions")
+    save_figure(fig, paths)
+
+
+# === section: plan (keyframe search: polyline, keyframes, certified motion) ===
+def _plan_outline(geom) -> np.ndarray:
+    """Exterior ring (m, 2) of a polygon, or of the largest part of a multipolygon."""
+    if geom.geom_type == "MultiPolygon":
+        geom = max(geom.geoms, key=lambda g: g.area)
+    return np.asarray(geom.exterior.coords, dtype=float)[:-1]
+
+
+def draw_plan(problem, result, path, *, n_positions: int = 9) -> None:
+    """Picture of a planning result (``problem``: a ``keyframes.PlanProblem``, ``result``: a
+    ``keyframes.PlanResult``).
+
+    Planar: the obstacles, the planner's polyline (dashed), the keyframes (triangles), and for
+    the certified (or best) motion the body at ``n_positions`` positions, the trajectory of the
+    reference point and the control structure (:func:`draw_planar_motion`).  Spatial: the x-y
+    projection of the obstacles' boxes, the polyline, keyframes and the reference trajectory.
+    """
+    poly = np.asarray(result.polyline, dtype=float)
+    kf = np.asarray(result.keyframes, dtype=float)
+    motion = result.motion if result.motion is not None else result.best_motion
+    verdict = result.verdict
+    title = (f"{problem.name}: {verdict}, {len(kf)} keyframes"
+             + (f", {result.scheme} scheme" if result.scheme else ""))
+
+    def extra(ax):
+        if poly.size:
+            ax.plot(poly[:, 1], poly[:, 2], "--", color="tab:orange", lw=1.2, label="planner polyline")
+        if kf.size:
+            ax.plot(kf[:, 1], kf[:, 2], "^", color="k", ms=6, label="keyframes")
+        for t, _ in result.collisions:
+            if motion is not None and t is not None:
+                p = motion.matrices(np.array([t]))[0, 1:, 0]
+                ax.plot(p[0], p[1], "x", color="red", ms=10, mew=2)
+        b = np.asarray(problem.bounds, dtype=float)
+        ax.plot([b[0, 0], b[1, 0], b[1, 0], b[0, 0], b[0, 0]],
+                [b[0, 1], b[0, 1], b[1, 1], b[1, 1], b[0, 1]], color="0.3", lw=0.8)
+
+    if problem.space == "planar":
+        body = problem.body
+        F = _plan_outline(body.region(kind="inner", sides=48))
+        obstacles = [_plan_outline(s.region(kind="inner", sides=64)) for s in problem.obstacles.shapes]
+        if motion is not None:
+            draw_planar_motion(motion, F, [path], n_positions=n_positions, title=title,
+                               obstacles=obstacles, extra=extra)
+            return
+        fig, ax = plt.subplots(figsize=(7.5, 6))
+        for ob in obstacles:
+            ax.fill(ob[:, 0], ob[:, 1], color="0.55", alpha=0.8, lw=0)
+        extra(ax)
+        ax.set_aspect("equal")
+        ax.set_title(title)
+        save_figure(fig, [path])
+        return
+    fig, ax = plt.subplots(figsize=(7.5, 6))
+    for s in problem.obstacles:
+        lo, hi = s.aabb
+        ax.fill([lo[0], hi[0], hi[0], lo[0]], [lo[1], lo[1], hi[1], hi[1]], color="0.55", alpha=0.6, lw=0)
+    extra(ax)
+    if motion is not None:
+        a, b = motion.t_range
+        ref = motion.poses(np.linspace(a, b, 400))
+        ax.plot(ref[:, 0], ref[:, 1], color="tab:red", lw=1.6, label="reference point (x-y)")
+    ax.set_aspect("equal")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title + " (x-y projection)")
+    save_figure(fig, [path])

@@ -1,0 +1,183 @@
+"""Tests of ``ratmotion fourbar``: JSON keys and values against a known linkage, exit codes,
+TOML and JSON files, validation messages (one line per problem, ``FILE: field: reason``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from ratmotion.motions.errors import InvalidInputError
+from ratmotion.motions.fourbar import SphericalFourBar, representative_angles
+from ratmotion.planning import cmd_fourbar
+from ratmotion.planning.cmd_fourbar import FourBarFileError, parse_fourbar
+
+KEYS = {"dyads", "link_angles_deg", "type", "average_error_rad", "order_defect",
+        "branch_defect", "order", "seconds"}
+
+
+def _main(argv):
+    """Run the subcommand through an argparse tree holding only ``fourbar`` (the CLI's own
+    dispatch is tested by the lead's test of cli.py; registration is checked below)."""
+    p = argparse.ArgumentParser()
+    sub = p.add_subparsers(dest="command")
+    cmd_fourbar.add_parser(sub)
+    args = p.parse_args(argv)
+    return args.run(args)
+
+
+def test_registered_in_cli():
+    from ratmotion.planning import cli
+
+    assert "fourbar" in cli.COMMANDS
+
+
+def _ground_truth():
+    a, b, c, g = np.radians([20.0, 70.0, 50.0, 75.0])  # crank-rocker
+    lk = SphericalFourBar.from_link_angles(a, b, c, g, world=[0.1, 0.2, 0.3, 0.9], body=[0.3, -0.1, 0.2, 0.8])
+    lp = lk.loops()[0]
+    q = lk.loop_positions(lp, np.linspace(0.05, 0.45, 9))
+    return lk, q
+
+
+def _toml(q, extra=""):
+    lines = ['format = "ratmotion-fourbar/1"']
+    for i, x in enumerate(q):
+        if i == 1:  # one displacement as an axis and an angle
+            w = np.clip(x[3], -1, 1)
+            ang = 2 * np.degrees(np.arccos(w))
+            ax = x[:3] / np.linalg.norm(x[:3])
+            lines += ["[[displacements]]", f"axis = [{', '.join(repr(float(v)) for v in ax)}]",
+                      f"angle_deg = {float(ang)!r}"]
+        else:
+            lines += ["[[displacements]]", f"q = [{', '.join(repr(float(v)) for v in x)}]"]
+    return "\n".join(lines) + "\n" + extra
+
+
+def test_json_output_recovers_known_linkage(tmp_path, capsys):
+    lk, q = _ground_truth()
+    f = tmp_path / "fb.toml"
+    f.write_text(_toml(q, "[synthesis]\nstarts = 10\nseed = 1\n"))
+    png = tmp_path / "fb.png"
+    assert _main(["fourbar", str(f), "--json", "--png", str(png)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == KEYS
+    assert doc["type"] == "crank-rocker"
+    la = doc["link_angles_deg"]
+    assert set(la) == {"driving", "coupler", "driven", "fixed"}
+    want = np.degrees(representative_angles(*lk.link_angles)[0])
+    assert np.allclose([la["driving"], la["coupler"], la["driven"], la["fixed"]], want, atol=1e-6)
+    assert max(la["driving"], la["coupler"], la["fixed"]) <= 90.0
+    assert doc["average_error_rad"] < 1e-8
+    assert doc["order"] == list(range(9)) and doc["order_defect"] is False
+    assert doc["branch_defect"] is False and doc["seconds"] > 0
+    # the reported dyads satisfy eq. 16 at every displacement
+    from scipy.spatial.transform import Rotation
+
+    r = Rotation.from_quat(q).as_matrix()
+    for d in doc["dyads"]:
+        assert set(d) == {"fixed_pivot", "moving_pivot", "link_angle_deg"}
+        res = (r @ np.array(d["moving_pivot"])) @ np.array(d["fixed_pivot"]) - np.cos(np.radians(d["link_angle_deg"]))
+        assert np.max(np.abs(res)) < 1e-9
+    assert doc["dyads"][0]["link_angle_deg"] == la["driving"]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_json_file_and_resample_text_output(tmp_path, capsys):
+    _, q = _ground_truth()
+    f = tmp_path / "fb.json"
+    f.write_text(json.dumps({"format": "ratmotion-fourbar/1",
+                             "displacements": [{"q": list(map(float, x))} for x in q],
+                             "synthesis": {"resample": 17, "starts": 8}}))
+    assert _main(["fourbar", str(f)]) == 0
+    out = capsys.readouterr().out
+    assert "type: " in out and "average position error" in out and "order: " in out
+
+
+def test_exit_1_when_no_linkage(tmp_path, capsys):
+    ang = np.linspace(0.0, 1.5, 7)  # rotations about one axis: every fixed pivot on the axis
+    q = np.stack([np.zeros(7), np.zeros(7), np.sin(ang / 2), np.cos(ang / 2)], axis=1)
+    f = tmp_path / "axis.toml"
+    f.write_text(_toml(q, "[synthesis]\nstarts = 4\n"))
+    assert _main(["fourbar", str(f), "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == KEYS and doc["type"] is None and doc["dyads"] == []
+
+
+def _problems(text, name="bad.toml", tmp_path=None):
+    f = tmp_path / name
+    f.write_text(text)
+    with pytest.raises(FourBarFileError) as info:
+        cmd_fourbar.load_fourbar_file(f)
+    assert isinstance(info.value, InvalidInputError)
+    return [p.replace(str(f), "FILE") for p in info.value.problems]
+
+
+def test_validation_lists_every_problem(tmp_path, capsys):
+    text = """format = "ratmotion-fourbar/2"
+colour = "red"
+[[displacements]]
+q = [0.0, 0.0, 0.0]
+[[displacements]]
+q = [0.0, 0.0, 0.0, 2.0]
+[[displacements]]
+q = [0.0, 0.0, 0.0, 1.0]
+axis = [0.0, 0.0, 1.0]
+[[displacements]]
+axis = [0.0, 0.0, 0.0]
+angle_deg = 10.0
+[[displacements]]
+axis = [1.0, 0.0, 0.0]
+[synthesis]
+resample = 3
+starts = 0
+seed = -1
+speed = 2
+"""
+    probs = _problems(text, tmp_path=tmp_path)
+    assert all(p.startswith("FILE: ") for p in probs)
+    fields = [p.split(": ")[1] for p in probs]
+    for want in ["format", "colour", "displacements[0].q", "displacements[1].q", "displacements[2]",
+                 "displacements[3].axis", "displacements[4].angle_deg", "synthesis.resample",
+                 "synthesis.starts", "synthesis.seed", "synthesis.speed"]:
+        assert want in fields, (want, probs)
+    assert any("non-unit quaternion" in p for p in probs)
+    # through the command: exit 2, one line per problem on stderr, no traceback
+    f = tmp_path / "bad.toml"
+    assert _main(["fourbar", str(f), "--json"]) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == len(probs) and "Traceback" not in cap.err
+    assert json.loads(cap.out)["errors"] == lines
+
+
+@pytest.mark.parametrize("text,field", [
+    ('format = "ratmotion-fourbar/1"\n', "displacements"),
+    ('format = "ratmotion-fourbar/1"\n' + '[[displacements]]\nq = [0.0, 0.0, 0.0, 1.0]\n' * 4, "displacements"),
+    ('displacements = 3\n', "format"),
+    ('format = "ratmotion-fourbar/1"\nsynthesis = 5\n', "synthesis"),
+])
+def test_validation_single_problems(tmp_path, text, field):
+    probs = _problems(text, tmp_path=tmp_path)
+    assert any(p.split(": ")[1] == field for p in probs), probs
+
+
+def test_syntax_errors_and_missing_files(tmp_path, capsys):
+    assert _problems("format = [", tmp_path=tmp_path)[0].startswith("FILE: invalid TOML")
+    assert _problems("{", name="x.json", tmp_path=tmp_path)[0].startswith("FILE: invalid JSON")
+    assert _main(["fourbar", str(tmp_path / "missing.toml")]) == 2
+    assert "cannot read file" in capsys.readouterr().err
+
+
+def test_nearly_unit_quaternions_are_normalized_with_a_warning():
+    q = [[0.0, 0.0, 0.0, 1.0 + 5e-7]] + [[0.0, 0.0, np.sin(x), np.cos(x)] for x in (0.1, 0.2, 0.3, 0.4)]
+    inp = parse_fourbar({"format": "ratmotion-fourbar/1", "displacements": [{"q": x} for x in q]}, "f")
+    assert np.allclose(np.linalg.norm(inp.quats, axis=1), 1.0, atol=1e-15)
+    assert len(inp.warnings) == 1 and "displacements[0].q" in inp.warnings[0]
+    assert (inp.resample, inp.starts, inp.seed) == (0, 64, 0)
+    # an axis and an angle become the quaternion (axis sin(angle/2), cos(angle/2))
+    inp = parse_fourbar({"format": "ratmotion-fourbar/1",
+                         "displacements": [{"axis": [0, 0, 2], "angle_deg": 90}] * 5}, "f")
+    assert np.allclose(inp.quats[0], [0, 0, np.sin(np.pi / 4), np.cos(np.pi / 4)])
