@@ -83,6 +83,7 @@ def part1(sets: list[np.ndarray], frame_independent: bool) -> None:
     how: collections.Counter = collections.Counter()
     errors: collections.Counter = collections.Counter()
     ok = 0
+    estimates: collections.Counter = collections.Counter()
     inserted: list[int] = []
     sig: list[float] = []
     t0 = perf_counter()
@@ -98,6 +99,7 @@ def part1(sets: list[np.ndarray], frame_independent: bool) -> None:
         if valid_motion(res.motion, p, t):
             ok += 1
             how[con.lambda_how] += 1
+            estimates[con.estimate] += 1
             inserted.append(len(res.inserted))
             if con.lambda_how == "velocity":
                 sig.append(float(np.abs(np.log(con.velocity_scale)).max()))
@@ -107,6 +109,7 @@ def part1(sets: list[np.ndarray], frame_independent: bool) -> None:
     label = "quartic, frame_independent=True" if frame_independent else "quartic (spline estimate, eq. 23)"
     print(f"\n{label}: valid motions {ok}/{len(sets)} = {100.0 * ok / len(sets):.1f} %  ({dt:.1f} s)")
     print("  lambda found by: " + ", ".join(f"{k} {v}" for k, v in sorted(how.items())))
+    print("  velocity estimate: " + ", ".join(f"{k} {v}" for k, v in sorted(estimates.items())))
     if inserted:
         print(f"  inserted positions per set: mean {statistics.mean(inserted):.2f}, max {max(inserted)}")
     if sig:

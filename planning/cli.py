@@ -24,6 +24,7 @@ COMMANDS: tuple[str, ...] = (
     "show",
     # @commands: helpers add their subcommand module names on the lines below
     "plan",
+    "import",
     "check",
     "sweep",
     "fourbar",
@@ -59,8 +60,16 @@ def print_problems(error: RatmotionError, stream=None) -> None:
         print(line, file=stream)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings (e.g. a normalized quaternion) as one plain line on stderr."""
+    print(f"warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ratmotion`` console script; returns the exit code."""
+    import warnings
+
+    warnings.showwarning = _show_warning
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):

@@ -1,0 +1,39 @@
+"""Run every benchmark in this folder (``make bench``), one process each, side by side
+comparisons inside each script; their outputs are collected in ``out/bench/``."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def main() -> int:
+    out = HERE.parent / "out" / "bench"
+    out.mkdir(parents=True, exist_ok=True)
+    scripts = sorted(HERE.glob("bench_*.py"))
+    only = set(sys.argv[1:])
+    failed = []
+    for script in scripts:
+        if only and script.stem not in only:
+            continue
+        print(f"=== {script.stem} ===", flush=True)
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+        (out / f"{script.stem}.txt").write_text(r.stdout + r.stderr)
+        print(r.stdout, end="")
+        if r.returncode != 0:
+            failed.append(script.stem)
+            print(r.stderr[-2000:], file=sys.stderr)
+        print(f"--- {script.stem}: {time.perf_counter() - t0:.1f} s, exit {r.returncode}\n", flush=True)
+    if failed:
+        print("failed: " + ", ".join(failed), file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
