@@ -135,7 +135,7 @@ def part1(quick: bool) -> None:
     counts = (10, 100, 1000) if quick else (10, 100, 1000, 10000)
     variants = 2 if quick else 5
     rng = np.random.default_rng(1)
-    print("Part 1: certified check vs 1000 evenly spaced poses (median of 3 runs, ms)")
+    print("Part 1: certified check vs 1000 evenly spaced poses (ms; median of 5 interleaved runs per scene, median over scenes)")
     print("  certified: certify_planar with the clearance bound (as `check` runs it); verdict-only:")
     print("  bound_clearance=False (what a planner's motion validator needs); misses: colliding")
     print("  scenes reported free, certified / sampled, of the scenes of that row")
@@ -145,10 +145,15 @@ def part1(quick: bool) -> None:
         rows: dict[str, dict] = {}
         for kind, truth, obs in scenes(motion, body, n, rng, variants):
             ob = ObstacleSet.from_shapes([PlanarShape.from_geometry(g) for g in obs])
-            tc, cert = _timeit(lambda: certify_planar(motion, body, ob), 3)
-            tv, cert_v = _timeit(lambda: certify_planar(motion, body, ob, bound_clearance=False), 3)
+            # interleaved repeats, so that all three see the same machine load
+            runs = [(_timeit(lambda: certify_planar(motion, body, ob), 1),
+                     _timeit(lambda: certify_planar(motion, body, ob, bound_clearance=False), 1),
+                     _timeit(lambda: sampling_check(motion, body, ob), 1)) for _ in range(5)]
+            tc = statistics.median(r[0][0] for r in runs)
+            tv = statistics.median(r[1][0] for r in runs)
+            ts = statistics.median(r[2][0] for r in runs)
+            cert, cert_v, hit = runs[0][0][1], runs[0][1][1], runs[0][2][1]
             assert cert_v.verdict == cert.verdict
-            ts, hit = _timeit(lambda: sampling_check(motion, body, ob), 3)
             r = rows.setdefault(kind, {"tc": [], "tv": [], "ts": [], "verdicts": {}, "miss_c": 0, "miss_s": 0,
                                        "truth": truth})
             r["tc"].append(tc)

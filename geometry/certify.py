@@ -3,8 +3,10 @@
 If every control weight of a rational Bezier motion piece is positive, each convex part of the
 moving figure stays inside the convex hull of the part's control positions over the whole
 piece.  :func:`certify_planar` subdivides the motion's Bezier segments level by level (de
-Casteljau at the midpoint), bounds every piece by these hulls, queries an STRtree of the
-obstacles for all hulls of a level at once and
+Casteljau at the midpoint; two to four bisections per round while few pieces are left),
+bounds every piece by these hulls, queries an STRtree of the obstacles for all hulls of a level
+at once (boxes of the control points first: hulls are built only where a box meets an
+obstacle box; one prepared ``intersects`` query, then exact distances for the rest) and
 
 * drops a piece as *certified free* when every hull is farther than the clearance plus a
   rounding margin (:func:`ratmotion.geometry.hulls.rounding_margin`) from every obstacle;
@@ -55,6 +57,10 @@ __all__ = [
 
 VERDICTS = ("free", "collision", "undecided")
 _EPS = float(np.finfo(float).eps)
+#: A hull whose box meets more obstacle boxes than this is subdivided before exact tests
+#: (on the first ``DEFER_DEPTH`` levels only, so that dense clusters cannot multiply pieces).
+DEFER_OVER = 24
+DEFER_DEPTH = 6
 
 
 @dataclass(frozen=True)
@@ -122,8 +128,9 @@ class Certificate:
 
 # ---- distance and witness tests ---------------------------------------------------------------
 def _blocked(
-    obs: ObstacleSet, points: NDArray, off: NDArray, clearance: float, margin: NDArray, probe: float
-) -> tuple[NDArray, NDArray, NDArray]:
+    obs: ObstacleSet, points: NDArray, off: NDArray, clearance: float, margin: NDArray, probe: float,
+    defer_over: int | None = None,
+) -> tuple[NDArray, NDArray]:
     """Hull tests of one level, on point sets (N, K, 2) whose convex hulls bound the figure.
 
     A bounding-box query first: a point set whose box, grown by the query radius, meets no
@@ -134,7 +141,10 @@ def _blocked(
     within ``clearance + margin_i`` of some obstacle (not certified disjoint); ``low[i]`` a
     lower bound on its distance to every obstacle minus ``off_i + margin_i``, exact among the
     obstacles within ``probe`` and ``clearance + probe`` otherwise (the query radius bounds
-    the distance of every obstacle it does not return).
+    the distance of every obstacle it does not return).  With ``defer_over``, a set whose box
+    meets more than that many obstacle boxes is reported blocked without exact tests (it will
+    be subdivided anyway; exact tests on large hulls in dense fields cost more than on their
+    pieces).
     """
     n = len(points)
     low = np.full(n, clearance + probe)
@@ -146,6 +156,12 @@ def _blocked(
     lo, hi = points.min(axis=1), points.max(axis=1)
     boxes = shapely.box(lo[:, 0] - q, lo[:, 1] - q, hi[:, 0] + q, hi[:, 1] + q)
     i, j = obs.tree.query(boxes)  # a superset of the pairs within q
+    if i.size and defer_over is not None:
+        many = np.bincount(i, minlength=n) > defer_over
+        if many.any():
+            blocked[many] = True
+            rest = ~many[i]
+            i, j = i[rest], j[rest]
     if i.size:
         cand = np.unique(i)
         hulls = np.full(n, None, dtype=object)
@@ -173,22 +189,41 @@ def _grown_boxes(geoms: NDArray, q: NDArray) -> NDArray:
 def _clearance_lower(obs: ObstacleSet, geoms: NDArray, off: NDArray, start: float = 0.0) -> float:
     """``min`` over geometries i and obstacles j of ``distance(core_j, g_i) - radius_j - off_i``.
 
-    Bounding-box queries with a radius R growing fourfold until some pair lies within R: every
-    pair closer than R is then among the candidates, so their minimum is the global one.
+    Branch and bound, vectorized in chunks: a bounding-box query with radius R returns every
+    pair closer than R; candidate pairs are visited in increasing order of their box distance
+    (a lower bound of the exact one) until that bound exceeds the best exact distance.  If the
+    best is within R it is the global minimum; otherwise R grows to it (or fourfold when no
+    pair was found) and the search repeats.
     """
     if len(obs) == 0 or len(geoms) == 0:
         return np.inf
-    x0, y0, x1, y1 = shapely.total_bounds(np.concatenate([geoms, obs.cores]))
+    gb = shapely.bounds(geoms)
+    cb = shapely.bounds(obs.cores)
+    x0, y0 = min(gb[:, 0].min(), cb[:, 0].min()), min(gb[:, 1].min(), cb[:, 1].min())
+    x1, y1 = max(gb[:, 2].max(), cb[:, 2].max()), max(gb[:, 3].max(), cb[:, 3].max())
     extent = float(np.hypot(x1 - x0, y1 - y0)) + obs.max_radius + float(np.max(np.abs(off)))
     R = max(start, 1e-6 * max(extent, 1e-300))
+    offp = np.maximum(off, 0.0)
     while True:
-        i, j = obs.tree.query(_grown_boxes(geoms, R + obs.max_radius + np.maximum(off, 0.0)))
-        if i.size:
-            d = shapely.distance(geoms[i], obs.cores[j]) - obs.radii[j] - off[i]
-            m = float(d.min())
-            if m <= R or R > 4 * extent:
-                return m
-        R *= 4.0
+        i, j = obs.tree.query(_grown_boxes(geoms, R + obs.max_radius + offp))
+        if i.size == 0:
+            if R > 4 * extent:
+                return np.inf
+            R *= 4.0
+            continue
+        gap = np.maximum(np.maximum(cb[j, :2] - gb[i, 2:], gb[i, :2] - cb[j, 2:]), 0.0)
+        lb = np.hypot(gap[:, 0], gap[:, 1]) - obs.radii[j] - off[i]
+        order = np.argsort(lb)
+        best = np.inf
+        for c0 in range(0, len(order), 64):
+            chunk = order[c0 : c0 + 64]
+            if lb[chunk[0]] >= best:
+                break
+            d = shapely.distance(geoms[i[chunk]], obs.cores[j[chunk]]) - obs.radii[j[chunk]] - off[i[chunk]]
+            best = min(best, float(d.min()))
+        if best <= R or R > 4 * extent:
+            return best
+        R = best
 
 
 def figure_hits(
@@ -324,7 +359,8 @@ def certify_bezier(
         margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=k, depth=depth)
         rf = _circle_offsets(figure, ctrl)
         off_h = np.repeat(rf, p)
-        blocked, low = _blocked(obstacles, points, off_h, clearance, np.repeat(margin, p), probe)
+        defer = DEFER_OVER if (depth < min(max_depth, DEFER_DEPTH) and 16 * n <= max_pieces) else None
+        blocked, low = _blocked(obstacles, points, off_h, clearance, np.repeat(margin, p), probe, defer)
         blocked = blocked.reshape(n, p).any(axis=1)
         clear = ~blocked
         if clear.any():

@@ -9,21 +9,26 @@ part ``P`` with vertex set ``V`` the whole piece's swept part lies in
 (piece, part) hull
 
 * filters obstacle parts by axis-aligned boxes (numpy, for all hulls of a level at once);
-* tests the remaining pairs exactly with python-fcl (``fcl.Convex`` of the mapped points against
-  obstacles grown by the parts' rounding radius + the clearance + a rounding margin, and for
-  non-convex mesh obstacles a containment test of one hull point, since fcl meshes are triangle
-  soups);
-* certifies the pair free when both say so, else tests the real body at sample times for a
-  witness (:class:`~ratmotion.geometry.solids.ExactScene`: fcl's exact primitives plus
-  containment both ways) and subdivides.
+* bounds the distance of each remaining (hull, obstacle part) pair from below by a
+  separating-axis value evaluated exactly with support functions, along the direction of
+  python-fcl's nearest points (and the centroid direction); fcl only proposes directions, so
+  its known errors (distance overestimates in symmetric poses, slightly small capsules and
+  cylinders) can make a bound weaker but never wrong.  A pair is clear when the bound exceeds
+  the parts' rounding radius + the clearance + a rounding margin; a hull is clear of a
+  non-convex mesh obstacle when it is clear of every surface triangle and one of its points
+  lies outside the mesh (fcl meshes are triangle soups);
+* certifies the piece free when every pair is clear, else tests the real body at sample times
+  for a witness (:class:`~ratmotion.geometry.solids.ExactScene`: fcl's exact primitives plus
+  containment both ways) and subdivides the time piece or the body's part hierarchy.
 
 Verdicts, fields and tolerance semantics are those of the planar check
 (:mod:`ratmotion.geometry.certify`): ``free`` is certified; ``collision`` carries a witness
 ``t_hit`` verified exactly and a certified prefix ``[t_start, t_free]`` with
-``t_hit - t_free <= tolerance * range`` (unless the depth limit stops first);
+``t_hit - t_free <= tolerance * range`` (unless the depth or item limit stops first);
 ``undecided`` is a grazing contact below resolution.  Touching counts as collision.  With
-``clearance = D`` the obstacles are grown by D (circumscribing polytopes), ``collision`` means
-"closer than or exactly D" (witness: fcl's distance <= D) and ``free`` proves a clearance > D.
+``clearance = D`` a pair is clear only when its bound exceeds D, ``collision`` means
+"closer than or exactly D" (witness: fcl's distance <= D) and ``free`` proves a clearance > D
+(exactly: the bounds are distances, no obstacle is approximated).
 
 Non-convex bodies are bounded through their surface triangles (a hierarchy whose root is the
 body's hull); the body's volume then follows from a containment test at the start: if the
@@ -46,6 +51,9 @@ from ratmotion.motions.errors import InvalidInputError
 __all__ = [
     "certify_spatial",
     "certify_bezier3d",
+    "check_scene",
+    "scene_solids",
+    "scene_motion3d",
     "control_points3d",
     "rounding_margin3d",
     "Certificate",
@@ -324,3 +332,57 @@ def certify_spatial(
                             t_range=t_range)
     return Certificate(cert.verdict, cert.t_free, cert.t_hit, cert.obstacle, cert.min_distance,
                        cert.stats, perf_counter() - start, cert.t_range)
+
+
+def scene_solids(scene: Any) -> tuple[Solid, list[Solid]]:
+    """Body and obstacles of a spatial scene (duck-typed: ``scene.path``, ``scene.body`` and
+    ``scene.obstacles`` with the fields of the scene loader's ``Shape``; geometry does not
+    import planning).  Messages are prefixed with the scene path; mesh obstacles must be
+    watertight."""
+    from ratmotion.geometry.solids import solid_from_params
+
+    def conv(shape: Any, where: str) -> Solid:
+        try:
+            return solid_from_params(shape.kind, mesh_path=shape.mesh_path, box=shape.box,
+                                     radius=shape.radius, height=shape.height, pose=shape.pose,
+                                     name=where)
+        except InvalidInputError as error:
+            raise InvalidInputError(*(f"{scene.path}: {p}" for p in error.problems)) from None
+
+    body = conv(scene.body, "body")
+    obstacles = [conv(s, f"obstacles[{i}]") for i, s in enumerate(scene.obstacles)]
+    bad = [f"{scene.path}: obstacles[{i}].mesh: mesh is not watertight (fcl treats meshes as "
+           f"triangle soups; an obstacle needs an inside)"
+           for i, s in enumerate(obstacles) if s.kind == "mesh" and not s.watertight]
+    if bad:
+        raise InvalidInputError(*bad)
+    return body, obstacles
+
+
+def scene_motion3d(scene: Any) -> tuple[Any, dict | None]:
+    """The spatial motion of a scene's ``[motion]`` (poses interpolated by
+    ``interpolate_spatial_result``, or a motion JSON file) and the interpolation summary
+    (None for a file)."""
+    from ratmotion.motions.motion_json import read_motion
+    from ratmotion.motions.spatial import interpolate_spatial_result
+
+    sec = scene.motion
+    if sec.file is not None:
+        motion = read_motion(sec.file)
+        control = getattr(motion, "control", None)
+        if control is None or np.shape(control)[1:] != (4, 4):
+            raise InvalidInputError(f"{scene.path}: motion.file: {sec.file} is not a spatial or "
+                                    f"spherical motion")
+        return motion, None
+    res = interpolate_spatial_result(sec.poses, sec.times)
+    return res.motion, res.as_dict()
+
+
+def check_scene(scene: Any, *, tolerance: float = 1e-3,
+                clearance: float = 0.0) -> tuple[Certificate, Any, dict | None]:
+    """Certified check of a spatial scene: ``(certificate, motion, interpolation or None)``
+    (the interface ``ratmotion check`` calls)."""
+    body, obstacles = scene_solids(scene)
+    motion, interp = scene_motion3d(scene)
+    cert = certify_spatial(motion, body, obstacles, tolerance=tolerance, clearance=clearance)
+    return cert, motion, interp

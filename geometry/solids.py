@@ -183,6 +183,14 @@ class Solid:
         return np.array([self.core.min(0) - self.rounding, self.core.max(0) + self.rounding])
 
 
+def _capsule_mesh(radius: float, height: float, subdivisions: int) -> trimesh.Trimesh:
+    """Inscribed capsule mesh: the hull of two icospheres (vertices on the true surface);
+    trimesh's own capsule loses watertightness for small radii."""
+    ico = np.asarray(trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius).vertices)
+    h = height / 2
+    return trimesh.convex.convex_hull(np.vstack([ico + [0, 0, h], ico - [0, 0, h]]))
+
+
 def _check_positive(value, name: str) -> float:
     try:
         v = float(value)
@@ -241,7 +249,7 @@ def solid_from_primitive(kind: str, *, extents: ArrayLike | None = None,
     elif kind == "capsule":
         r = _check_positive(radius, f"{name}.capsule.radius")
         h = _check_positive(height, f"{name}.capsule.height")
-        mesh = trimesh.creation.capsule(height=h, radius=r, count=[sections, sections])
+        mesh = _capsule_mesh(r, h, subdivisions)
         core = np.array([[0.0, 0.0, -h / 2], [0.0, 0.0, h / 2]])
         rounding, params = r, {"radius": r, "height": h}
     else:

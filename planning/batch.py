@@ -90,6 +90,12 @@ _SKIP_DIRS = ("__pycache__",)
 _FRAME = struct.Struct("!Q")
 
 
+def _scratch() -> str | None:
+    """Folder for short-lived files: /dev/shm (memory) when writable, else the default."""
+    shm = "/dev/shm"
+    return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
+
+
 # --------------------------------------------------------------------------------------------
 # discovery
 
@@ -177,9 +183,10 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
         Scene files, directories (searched recursively; hidden entries skipped) or glob
         patterns (``**`` recursive).  In a directory, ``*.toml`` files are scenes, and a
         ``*.json`` file is a scene unless it parses as a motion JSON or is some scene's
-        ``[motion] file``; a directory named like a scene is a scene (its row reports it).
+        ``[motion] file``; a directory named like a scene (``*.toml``, ``*.json``), found or
+        given, is a scene (its row reports it).
         Files named on the command line, and files a glob matches, are always scenes; a
-        directory a glob matches is searched.  A path that does not exist (or a glob that
+        directory a glob matches is searched (unless it is named like a scene).  A path that does not exist (or a glob that
         matches nothing) is kept as a scene, so that its row reports it.
 
     Returns
@@ -199,13 +206,14 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
             if not matches:
                 named.append(text)
             for m in matches:
-                if os.path.isdir(m):
+                if os.path.isdir(m) and not m.lower().endswith((".toml", ".json")):
                     t, j = _walk(m)
                     tomls += t
                     jsons += j
                 else:
                     named.append(m)
-        elif os.path.isdir(text) and not os.path.islink(text):
+        elif os.path.isdir(text) and not text.lower().rstrip("/" + os.sep).endswith(
+                (".toml", ".json")):
             t, j = _walk(text)
             tomls += t
             jsons += j
@@ -256,23 +264,29 @@ def _error_text(lines: Sequence[str]) -> str:
     return "; ".join(str(line).replace("\n", " ") for line in lines)
 
 
+_PARSERS: dict[str, argparse.ArgumentParser] = {}
+
+
 def _command_payload(task: str, path: str, out_dir: str | None) -> tuple[dict | None, int, str]:
     """Run ``ratmotion TASK PATH --json`` in process; (payload or None, exit code, stderr)."""
     import importlib
 
     from ratmotion.motions.errors import RatmotionError
 
-    try:
-        module = importlib.import_module(f"ratmotion.planning.cmd_{task}")
-    except ImportError:
-        return {"errors": [f"{path}: {task}: the {task} command is not available in this "
-                           "version"]}, 2, ""
-    parser = argparse.ArgumentParser(prog="ratmotion")
-    sub = parser.add_subparsers()
-    module.add_parser(sub)
-    argv = [task, path, "--json"]
+    parser = _PARSERS.get(task)
+    if parser is None:
+        try:
+            module = importlib.import_module(f"ratmotion.planning.cmd_{task}")
+        except ImportError:
+            return {"errors": [f"{path}: {task}: the {task} command is not available in this "
+                               "version"]}, 2, ""
+        parser = argparse.ArgumentParser(prog="ratmotion")
+        module.add_parser(parser.add_subparsers())
+        _PARSERS[task] = parser
+    argv = [task, "--json"]
     if task == "plan" and out_dir is not None:
         argv += ["--out", out_dir]
+    argv += ["--", path]  # a path may start with "-"
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
             warnings.catch_warnings():
@@ -322,7 +336,7 @@ def _thumbnail(scene: Any, motion: Any, title: str) -> bytes | None:
         a = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
         return np.asarray(s.center) + s.radius * np.stack([np.cos(a), np.sin(a)], axis=1)
 
-    with tempfile.TemporaryDirectory(prefix="ratmotion-thumb-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="ratmotion-thumb-", dir=_scratch()) as tmp:
         target = os.path.join(tmp, "thumb.png")
         poses = scene.motion.poses if scene.motion is not None else None
         draw_planar_motion(motion, outline(scene.body), [target], poses=poses, n_positions=6,
@@ -361,8 +375,11 @@ def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, 
         return row, None
     picture = None
     try:
-        with tempfile.TemporaryDirectory(prefix="ratmotion-batch-") as out_dir:
-            payload, code, err = _command_payload(task, path, out_dir)
+        if task == "plan":  # its pictures and files go to a scratch folder
+            with tempfile.TemporaryDirectory(prefix="ratmotion-batch-", dir=_scratch()) as out_dir:
+                payload, code, err = _command_payload(task, path, out_dir)
+        else:
+            payload, code, err = _command_payload(task, path, None)
         if payload is None:
             lines = [line for line in err.splitlines() if line.strip()]
             row.update(verdict="error", seconds=perf_counter() - t0,
@@ -464,9 +481,12 @@ def ship(label: str) -> Shipment:
     """Collect a scene file's bytes and those of its relative ``[motion] file`` and ``mesh``
     files (missing ones are left out, so that the worker reports them as the loader would)."""
     scene_path = Path(label)
-    doc = _parse_document(scene_path) if scene_path.is_file() else None
+    scene_ok, scene_data = _read_entry(scene_path)
+    refs: list[str] = []
+    if scene_data is not None and (b"file" in scene_data or b"mesh" in scene_data):
+        refs = _references(_parse_document(scene_path))
     found = []
-    for ref in _references(doc):
+    for ref in refs:
         if not ref or os.path.isabs(ref) or "\x00" in ref:
             continue
         p = scene_path.parent / ref
@@ -476,10 +496,9 @@ def ship(label: str) -> Shipment:
     scene_abs = os.path.abspath(scene_path)
     root = os.path.commonpath([os.path.dirname(scene_abs)]
                               + [os.path.dirname(a) for a, _ in found])
-    ok, data = _read_entry(scene_path)
     entries = [(os.path.relpath(a, root), d) for a, d in found]
-    if ok:
-        entries.insert(0, (os.path.relpath(scene_abs, root), data))
+    if scene_ok:
+        entries.insert(0, (os.path.relpath(scene_abs, root), scene_data))
     return Shipment(label=str(scene_path), scene=os.path.relpath(scene_abs, root),
                     entries=tuple(entries), origin=os.path.dirname(scene_abs))
 
@@ -494,7 +513,7 @@ def run_shipped(task: str, shipment: Shipment, render: bool = False
                 ) -> tuple[dict, bytes | None]:
     """Materialize a :class:`Shipment` in a temporary folder, compute its row there and name
     the original paths in it (the row equals the row computed on the original files)."""
-    with tempfile.TemporaryDirectory(prefix="ratmotion-ship-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="ratmotion-ship-", dir=_scratch()) as tmp:
         root = Path(tmp) / "root"
         root.mkdir()
         for rel, data in shipment.entries:
@@ -686,6 +705,11 @@ class LocalPool:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    @property
+    def pids(self) -> tuple[int, ...]:
+        """Process ids of the running workers."""
+        return tuple(r.proc.pid for r in self._runners if r.proc is not None)
+
     def close(self) -> None:
         """Stop every worker."""
         for r in self._runners:
@@ -747,32 +771,47 @@ def _dask_execute(job: tuple, timeout: float | None) -> tuple[str, Any]:
     return runner.call(job, timeout)
 
 
+def _dask_execute_many(jobs: Sequence[tuple], timeout: float | None) -> list[tuple[str, Any]]:
+    """Run a chunk of jobs on a Dask worker (one outcome per job, in order)."""
+    return [_dask_execute(job, timeout) for job in jobs]
+
+
 def run_dask(scheduler: Any, jobs: Sequence[tuple], timeout: float | None = None,
-             on_result: Callable[[int, tuple], None] | None = None) -> list[tuple[str, Any]]:
+             on_result: Callable[[int, tuple], None] | None = None,
+             chunk: int | None = None) -> list[tuple[str, Any]]:
     """Outcomes of ``jobs`` computed on a Dask cluster, in their order.
 
-    ``scheduler`` is an address ``tcp://HOST:PORT`` or a ``distributed.Client``.
+    ``scheduler`` is an address ``tcp://HOST:PORT`` or a ``distributed.Client``.  Jobs are
+    sent in chunks of ``chunk`` (default: about 4 chunks per worker thread, at most 16 jobs)
+    to amortize Dask's per-task overhead; a worker failure gives error rows for its chunk
+    (after Dask's own retries).
     """
     from distributed import Client, as_completed
 
     own = not hasattr(scheduler, "submit")
-    client = Client(scheduler, timeout="30s") if own else scheduler
+    client = Client(scheduler, timeout="15s") if own else scheduler
     try:
+        if chunk is None:
+            threads = max(1, sum(client.nthreads().values()))
+            chunk = max(1, min(16, len(jobs) // (4 * threads)))
+        starts = list(range(0, len(jobs), chunk))
         tag = uuid.uuid4().hex
-        futures = [client.submit(_dask_execute, job, timeout, pure=False,
-                                 key=f"ratmotion-batch-{tag}-{i}")
-                   for i, job in enumerate(jobs)]
-        index = {f.key: i for i, f in enumerate(futures)}
+        futures = [client.submit(_dask_execute_many, list(jobs[i:i + chunk]), timeout,
+                                 pure=False, key=f"ratmotion-batch-{tag}-{i}")
+                   for i in starts]
+        first = {f.key: i for f, i in zip(futures, starts)}
         out: list = [None] * len(jobs)
         for future in as_completed(futures):
-            i = index[future.key]
+            i0 = first[future.key]
+            n = min(chunk, len(jobs) - i0)
             try:
-                outcome = future.result()
+                outcomes = future.result()
             except Exception as error:  # noqa: BLE001 - e.g. KilledWorker: never lose a row
-                outcome = ("crash", f"worker failed ({type(error).__name__}: {error})")
-            out[i] = outcome
-            if on_result is not None:
-                on_result(i, outcome)
+                outcomes = [("crash", f"worker failed ({type(error).__name__}: {error})")] * n
+            for k, outcome in enumerate(outcomes):
+                out[i0 + k] = outcome
+                if on_result is not None:
+                    on_result(i0 + k, outcome)
             future.release()
         return out
     finally:
@@ -871,6 +910,21 @@ class _Progress:
             self.bar.close()
 
 
+class _ShippedJobs(Sequence):
+    """The jobs of a Dask batch, each shipment read only when its chunk is submitted."""
+
+    def __init__(self, task: str, labels: Sequence[str], render: bool) -> None:
+        self.task, self.labels, self.render = task, labels, render
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        return ("ship", self.task, ship(self.labels[i]), self.render)
+
+
 def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
               jobs: int | None = None, scheduler: Any = None, timeout: float | None = None,
               render: bool = False, progress: bool = False, stream: Any = None,
@@ -916,8 +970,8 @@ def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
         bar(i, row)
 
     try:
-        if scheduler is not None:
-            work = [("ship", task, ship(label), render) for label in labels]
+        if scheduler is not None:  # shipped while the first chunks already run
+            work = _ShippedJobs(task, labels, render)
             run_dask(scheduler, work, timeout, on_result)
         else:
             work = [("path", task, label, render) for label in labels]

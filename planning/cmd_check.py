@@ -7,8 +7,8 @@ seconds, seconds_total``; on invalid input ``{"scene", "errors"}`` (and the same
 stderr).
 
 Planar scenes use :func:`ratmotion.geometry.certify.certify_planar`; spatial scenes are handed
-to ``ratmotion.geometry.certify3d.check_scene(scene, tolerance=, clearance=)``, which returns
-``(certificate, motion, interpolation_dict_or_None)``.
+to ``ratmotion.planning.spatial_commands.run_spatial_check(scene, args)``, which returns the
+same JSON fields (without ``scene``, ``name``, ``seconds_total``) and the exit code.
 """
 
 from __future__ import annotations
@@ -89,12 +89,22 @@ def _check_planar(scene: Any, tolerance: float, clearance: float):
     return cert, motion, interp
 
 
-def _check_spatial(scene: Any, tolerance: float, clearance: float):
+def _spatial(scene: Any, args: argparse.Namespace) -> tuple[dict, int]:
+    """The spatial branch: ``ratmotion.planning.spatial_commands.run_spatial_check``."""
     try:
-        from ratmotion.geometry import certify3d
+        from ratmotion.planning.spatial_commands import run_spatial_check
     except ImportError:
         raise InvalidInputError(f"{scene.path}: space: spatial scenes are not supported by this version") from None
-    return certify3d.check_scene(scene, tolerance=tolerance, clearance=clearance)
+    return run_spatial_check(scene, args)
+
+
+def _print_summary(name: str, payload: dict) -> None:
+    print(f"{name}: {payload['verdict']}")
+    for key in ("t_free", "t_hit", "obstacle", "min_distance"):
+        print(f"  {key} = {payload.get(key)}")
+    s = payload.get("stats", {})
+    print(f"  {s.get('hull_tests')} hull tests, {s.get('subdivisions')} subdivisions, "
+          f"depth {s.get('max_depth')}, {payload.get('seconds', 0.0) * 1e3:.1f} ms")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -113,30 +123,31 @@ def run(args: argparse.Namespace) -> int:
         if not (clearance >= 0 and clearance != float("inf")):
             raise InvalidInputError(f"--clearance: must be finite and >= 0, got {clearance!r}")
         if scene.space == "spatial":
-            cert, motion, interp = _check_spatial(scene, tolerance, clearance)
+            payload, code = _spatial(scene, args)
         else:
             cert, motion, interp = _check_planar(scene, tolerance, clearance)
+            code = EXIT_CODES[cert.verdict]
+            payload = {
+                "verdict": cert.verdict,
+                "t_free": _finite_or_none(cert.t_free),
+                "t_hit": _finite_or_none(cert.t_hit),
+                "obstacle": cert.obstacle,
+                "min_distance": _finite_or_none(cert.min_distance),
+                "interpolation": interp,
+                "motion": motion_to_json(motion),
+                "stats": cert.stats.as_dict(),
+                "seconds": cert.seconds,
+            }
     except RatmotionError as error:
         return emit_errors(args.scene, error, args.json)
     for line in outside_bounds(scene):
         print(f"warning: {line}", file=sys.stderr)
-    code = EXIT_CODES[cert.verdict]
     if args.json:
-        out = {
-            "scene": args.scene,
-            "name": scene.name,
-            "verdict": cert.verdict,
-            "t_free": _finite_or_none(cert.t_free),
-            "t_hit": _finite_or_none(cert.t_hit),
-            "obstacle": cert.obstacle,
-            "min_distance": _finite_or_none(cert.min_distance),
-            "interpolation": interp,
-            "motion": motion_to_json(motion),
-            "stats": cert.stats.as_dict(),
-            "seconds": cert.seconds,
-            "seconds_total": perf_counter() - t0,
-        }
+        out = {"scene": args.scene, "name": scene.name, **payload, "seconds_total": perf_counter() - t0}
         print(json.dumps(out))
+        return code
+    if scene.space == "spatial":
+        _print_summary(scene.name, payload)
         return code
     a, b = cert.t_range
     print(f"{scene.name}: {cert.verdict}")

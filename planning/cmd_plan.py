@@ -8,7 +8,8 @@ and writes into DIR (default ``out/<name>/``):
   keyframes, polyline, scheme, min_distance, planner, seed, margin, seconds, stage_seconds,
   iterations``;
 * ``plan.png``: obstacles, the planner's polyline, keyframes, the body at several positions,
-  the trajectory of its reference point and the control structure (planar scenes).
+  the trajectory of its reference point and the control structure (spatial scenes: the x-y
+  projection of obstacle boxes, polyline, keyframes and reference trajectory).
 
 The files are written to a temporary folder next to DIR and moved into DIR when complete (a
 stale ``motion.json`` is removed when no motion was found).
@@ -119,12 +120,10 @@ def run(args: argparse.Namespace) -> int:
         "result.json": text.encode(),
         "motion.json": (dumps_motion(res.motion) + "\n").encode() if res.motion is not None else None,
     }
-    picture = None
-    if prob.space == "planar" and res.polyline.size:
-        from ratmotion.planning.pictures import draw_plan
+    from ratmotion.planning.pictures import draw_plan
 
-        def picture(path: Path) -> None:
-            draw_plan(prob, res, path)
+    def picture(path: Path) -> None:
+        draw_plan(prob, res, path)
     try:
         write_outputs(out_dir, files, picture)
     except OSError as error:

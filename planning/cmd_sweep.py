@@ -7,8 +7,9 @@ their relative gap; draws Wagner's Figure 3 (positions, control structure, hulls
 seconds, seconds_total}``.  Exit 0 when gap <= rel-gap, 2 on invalid input, 3 when the
 refinement limit stops first (the bounds are still reported).
 
-Spatial scenes are handed to ``ratmotion.geometry.sweep3d.sweep_scene(scene, rel_gap=)``,
-which returns an object with ``lower, upper, gap, converged, seconds`` and ``measure``.
+Spatial scenes are handed to ``ratmotion.planning.spatial_commands.run_spatial_sweep(scene,
+args)``, which returns the JSON fields (``measure = "volume"``, ``regions = None``) and the exit
+code, and writes the pictures itself.
 """
 
 from __future__ import annotations
@@ -86,12 +87,11 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--rel-gap: must satisfy 0 < G < 1, got {rel_gap!r}")
         if scene.space == "spatial":
             try:
-                from ratmotion.geometry import sweep3d
+                from ratmotion.planning.spatial_commands import run_spatial_sweep
             except ImportError:
                 raise InvalidInputError(
                     f"{scene.path}: space: spatial scenes are not supported by this version") from None
-            res = sweep3d.sweep_scene(scene, rel_gap=rel_gap)
-            measure, regions, pictures = getattr(res, "measure", "volume"), None, None
+            payload, code = run_spatial_sweep(scene, args)
         else:
             from ratmotion.geometry.figures import PlanarShape
             from ratmotion.geometry.sweep import swept_area
@@ -99,39 +99,35 @@ def run(args: argparse.Namespace) -> int:
             motion, _ = scene_motion(scene)
             body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")
             res = swept_area(motion, body, rel_gap)
-            measure = "area"
-            regions = {
-                "lower": json.loads(shapely.to_geojson(res.lower_region)),
-                "upper": json.loads(shapely.to_geojson(res.upper_region)),
+            code = 0 if res.converged else 3
+            payload = {
+                "measure": "area",
+                "lower": res.lower,
+                "upper": res.upper,
+                "gap": res.gap,
+                "regions": {
+                    "lower": json.loads(shapely.to_geojson(res.lower_region)),
+                    "upper": json.loads(shapely.to_geojson(res.upper_region)),
+                },
+                "seconds": res.seconds,
             }
-            pictures = (motion, body)
+            if args.png or args.svg:
+                from ratmotion.planning.pictures import draw_sweep
+
+                obstacles = [PlanarShape.from_shape(s) for s in scene.obstacles]
+                data = picture_data(motion, body, obstacles, res)
+                draw_sweep([args.png, args.svg],
+                           title=f"{scene.name}: swept area {res.lower:.6g} .. {res.upper:.6g}", **data)
     except RatmotionError as error:
         return emit_errors(args.scene, error, args.json)
     for line in outside_bounds(scene):
         print(f"warning: {line}", file=sys.stderr)
-    if (args.png or args.svg) and pictures is not None:
-        from ratmotion.geometry.figures import PlanarShape
-        from ratmotion.planning.pictures import draw_sweep
-
-        obstacles = [PlanarShape.from_shape(s) for s in scene.obstacles]
-        data = picture_data(*pictures, obstacles, res)
-        draw_sweep([args.png, args.svg], title=f"{scene.name}: swept area {res.lower:.6g} .. {res.upper:.6g}", **data)
-    code = 0 if res.converged else 3
     if args.json:
-        print(json.dumps({
-            "scene": args.scene,
-            "name": scene.name,
-            "measure": measure,
-            "lower": res.lower,
-            "upper": res.upper,
-            "gap": res.gap,
-            "regions": regions,
-            "seconds": res.seconds,
-            "seconds_total": perf_counter() - t0,
-        }))
+        print(json.dumps({"scene": args.scene, "name": scene.name, **payload,
+                          "seconds_total": perf_counter() - t0}))
         return code
-    state = "converged" if res.converged else "refinement limit reached"
-    print(f"{scene.name}: swept {measure} in [{res.lower:.8g}, {res.upper:.8g}], "
-          f"gap {res.gap:.3%} ({state}; requested {rel_gap:.3%})")
-    print(f"  {res.seconds * 1e3:.1f} ms")
+    state = "converged" if code == 0 else "refinement limit reached"
+    print(f"{scene.name}: swept {payload['measure']} in [{payload['lower']:.8g}, {payload['upper']:.8g}], "
+          f"gap {payload['gap']:.3%} ({state}; requested {rel_gap:.3%})")
+    print(f"  {payload['seconds'] * 1e3:.1f} ms")
     return code

@@ -8,7 +8,8 @@ The search (:func:`plan_scene` / :func:`plan_problem`):
 2. **simplify** each leg (OMPL's shortcutting with the same validator);
 3. take the polyline's vertices as **keyframes**, with times by cumulative arc length
    ``|dx| + r_body |dphi|`` (``r_body`` the body's circumradius about its reference point;
-   spatially ``r_body`` times the rotation angle) normalized to [0, 1];
+   spatially ``r_body`` times the rotation angle) normalized to [0, 1]; segments turning by
+   more than ``MAX_TURN`` are split by polyline poses;
 4. **interpolate** (planar: :func:`ratmotion.motions.interpolate.interpolate_poses`, scheme
    "auto"; spatial: the C2 quaternion scheme :func:`ratmotion.motions.spatial.interpolate_spatial`);
 5. **certify** with the real body (:func:`ratmotion.geometry.certify.certify_planar`,
@@ -18,9 +19,11 @@ The search (:func:`plan_scene` / :func:`plan_problem`):
 6. **repair**: insert the polyline's pose at the middle of every colliding interval (the
    polyline has clearance, so the interpolant converges to a free motion as the keyframes
    get denser), re-interpolate and re-certify, until free or the budget is spent
-   (``max_iterations`` rounds, ``max_keyframes`` keyframes, ``time_limit``);
+   (``max_iterations`` rounds, ``max_keyframes`` keyframes, ``time_limit``); intervals where
+   the reference point leaves the workspace bounds are refined the same way;
 7. **prune**: remove inner keyframes one at a time (never start, goal or via poses) while the
-   motion stays certified free; fewer keyframes give a smoother motion.
+   motion stays certified free, inside the workspace, below ``MAX_TURN`` per interval and no
+   rougher (largest sampled point acceleration); fewer keyframes give a smoother motion.
 
 Yaws are wrapped into [-pi, pi) for OMPL and unwrapped by the shortest step afterwards, from
 the given start yaw, so the motion starts exactly at the start pose.  The search is
@@ -44,9 +47,12 @@ from ratmotion.motions.errors import InterpolationError, InvalidInputError, Ratm
 __all__ = [
     "VERDICTS",
     "DEFAULT_MARGIN_FRACTION",
+    "MAX_TURN",
     "PlanProblem",
     "PlanResult",
     "keyframe_times",
+    "turn_angles",
+    "split_turns",
     "polyline_at",
     "plan_problem",
     "plan_scene",
@@ -56,6 +62,12 @@ __all__ = [
 VERDICTS = ("free", "no_path", "budget")
 #: Default margin as a fraction of the body's (circumscribing) diameter.
 DEFAULT_MARGIN_FRACTION = 0.01
+#: Largest rotation between consecutive keyframes (radians).  A rational motion turning by a
+#: large angle between two poses swings about the pole of that displacement, far from the
+#: polyline; the initial keyframes are split and pruning keeps every interval below this.
+MAX_TURN = np.pi / 2
+#: Reference-point samples per keyframe interval for the workspace-bounds test.
+BOUNDS_SAMPLES = 32
 
 _STAGES = ("plan", "simplify", "interpolate", "certify", "prune")
 
@@ -88,6 +100,31 @@ def keyframe_times(poses: NDArray, radius: float) -> NDArray:
     t = s / s[-1]
     t[-1] = 1.0
     return t
+
+
+def turn_angles(poses: NDArray) -> NDArray:
+    """Rotation between consecutive poses: ``|dphi|`` (planar, unwrapped yaws) or the angle
+    of the relative rotation (spatial unit quaternions)."""
+    P = np.asarray(poses, dtype=float)
+    if P.shape[1] == 3:
+        return np.abs(np.diff(P[:, 2]))
+    return _quat_angle(P[:-1, 3:], P[1:, 3:])
+
+
+def split_turns(times: NDArray, poses: NDArray, max_turn: float = MAX_TURN) -> tuple[NDArray, NDArray]:
+    """Keyframes ``(times, poses)`` of a polyline with every segment that turns by more than
+    ``max_turn`` split evenly by polyline poses."""
+    T = np.asarray(times, dtype=float)
+    P = np.asarray(poses, dtype=float)
+    k = np.ceil(turn_angles(P) / max_turn).astype(int)
+    new = [T[i] + (T[i + 1] - T[i]) * np.arange(1, k[i]) / k[i] for i in np.flatnonzero(k > 1)]
+    if not new:
+        return T.copy(), P.copy()
+    nt = np.concatenate(new)
+    allt = np.concatenate([T, nt])
+    allp = np.concatenate([P, polyline_at(T, P, nt)])
+    order = np.argsort(allt, kind="stable")
+    return allt[order], allp[order]
 
 
 def polyline_at(times: NDArray, poses: NDArray, t: NDArray) -> NDArray:
@@ -409,6 +446,28 @@ class _Search:
         finally:
             self.stages[stage] += perf_counter() - t0
 
+    def outside(self, motion: Any, times: NDArray) -> NDArray:
+        """Keyframe intervals where the reference point leaves the workspace bounds (tested at
+        ``BOUNDS_SAMPLES`` parameter values per interval; a quality test, not a certificate)."""
+        u = np.linspace(0.0, 1.0, BOUNDS_SAMPLES + 1)[1:-1]
+        t = (times[:-1, None] + np.diff(times)[:, None] * u[None]).ravel()
+        x = motion.matrices(t)[:, 1:, 0]
+        b = self.prob.bounds
+        out = np.any((x < b[0]) | (x > b[1]), axis=1).reshape(len(times) - 1, -1).any(axis=1)
+        return np.flatnonzero(out)
+
+    def roughness(self, motion: Any, times: NDArray) -> float:
+        """Bound on the largest body-point acceleration, ``|x''| + r_body |R''|_F`` (``x`` the
+        reference point, ``R`` the rotation block of the normalized motion, Frobenius norm),
+        sampled at ``BOUNDS_SAMPLES`` values per keyframe interval: pruning never makes it
+        larger."""
+        u = np.linspace(0.0, 1.0, BOUNDS_SAMPLES + 1)
+        t = np.unique((times[:-1, None] + np.diff(times)[:, None] * u[None]).ravel())
+        D = motion.derivative_matrices(t, 2)
+        lin = np.linalg.norm(D[:, 1:, 0], axis=1)
+        ang = np.linalg.norm(D[:, 1:, 1:], axis=(1, 2))
+        return float(np.max(lin + self.prob.radius * ang))
+
     def collisions(self, motion: Any, times: NDArray, stage: str = "certify"):
         """Colliding keyframe intervals ``[(interval, t_hit, obstacle)]`` and the certificate of
         the whole motion when it is free (else None)."""
@@ -483,7 +542,7 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
         return result("no_path", note)
     T = keyframe_times(poly, prob.radius)
     polyrows = np.column_stack([T, poly])
-    K, P = T.copy(), poly.copy()
+    K, P = split_turns(T, poly, MAX_TURN)
     fixed_t = set(float(T[i]) for i in fixed)  # start, vias, goal: never pruned
     search = _Search(prob, stages)
 
@@ -499,8 +558,11 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
                           K, P, polyrows, None, iterations, scheme)
         found, cert_free = search.collisions(motion, K)
         collisions = [(t, o) for _, t, o in found]
-        if not found:
+        away = [int(i) for i in search.outside(motion, K) if i not in {f[0] for f in found}]
+        if not found and not away:
             break
+        if not found:  # certified free but leaving the workspace: refine there too
+            cert_free = None
         reason = None
         if iterations >= prob.max_iterations:
             reason = f"{prob.max_iterations} repair rounds"
@@ -509,11 +571,12 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
         elif perf_counter() > deadline:
             reason = f"the time limit of {prob.time_limit:g} s"
         if reason is not None:
-            return result("budget", f"still colliding after {reason} "
-                          f"({len(found)} colliding intervals)", None, motion, collisions,
+            what = (f"still colliding after {reason} ({len(found)} colliding intervals)"
+                    if found else f"still leaving the workspace bounds after {reason}")
+            return result("budget", what, None, motion, collisions,
                           K, P, polyrows, None, iterations, scheme)
         iterations += 1
-        idx = sorted({i for i, _, _ in found})
+        idx = sorted({i for i, _, _ in found} | set(away))
         room = prob.max_keyframes - len(K)
         idx = idx[:max(room, 1)]
         new_t = 0.5 * (K[idx] + K[np.asarray(idx) + 1])
@@ -523,21 +586,29 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
         order = np.argsort(K, kind="stable")
         K, P = K[order], P[order]
 
-    # prune inner keyframes while the motion stays certified free
+    # prune inner keyframes while the motion stays certified free and gets no rougher
+    rough = search.roughness(motion, K)
     j = 1
     while j < len(K) - 1 and perf_counter() < deadline:
         if float(K[j]) in fixed_t:
             j += 1
             continue
         K2, P2 = np.delete(K, j), np.delete(P, j, axis=0)
+        if turn_angles(P2[j - 1:j + 1])[0] > MAX_TURN:
+            j += 1
+            continue
         try:
             m2, s2 = search.interpolate(K2, P2, stage="prune")
         except InterpolationError:
             j += 1
             continue
+        r2 = search.roughness(m2, K2)
+        if r2 > rough or len(search.outside(m2, K2)):
+            j += 1
+            continue
         c2 = search.certify(m2, "prune", bound_clearance=False)
         if c2.verdict == "free":
-            K, P, motion, scheme, cert_free = K2, P2, m2, s2, None
+            K, P, motion, scheme, cert_free, rough = K2, P2, m2, s2, None, r2
         else:
             j += 1
     if cert_free is None:

@@ -14,7 +14,10 @@ Everything OMPL-specific (see ``shared/notes/ompl.md``) lives here; the keyframe
   ``r`` the body's circumradius about its reference point; spatially ``|dx| + r * angle``).
   Every intermediate position is then within ``delta / 2`` of a checked one, whose grown body
   is free: the real body keeps a clearance of at least ``delta / 2`` along every segment, so
-  the polyline has clearance and a motion close to it is free.
+  the polyline has clearance and a motion close to it is free.  Spatial segments use
+  conservative advancement instead (:meth:`SpatialChecker.segment_valid`: from a pose at
+  distance ``c > delta`` the next check is ``c - delta / 2`` of point displacement further),
+  with fcl's distances.
 * Planners by name (``PLANNERS``); PRM and PRMstar are refused (they call Python callbacks
   from a helper thread while ``solve()`` holds the GIL: a deadlock).
 * Seeding: ``ou.RNG.setSeed`` before the planner is built (silenced when repeated in one
@@ -26,9 +29,10 @@ OMPL's log level is set to warnings at import (its Debug/Info lines go to C-leve
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from time import perf_counter
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import shapely
@@ -44,13 +48,16 @@ __all__ = [
     "PLANNERS",
     "REFUSED_PLANNERS",
     "wrap_angle",
+    "shortest_turn",
     "unwrap_from",
     "set_seed",
+    "ompl_seed",
     "check_planner_name",
     "PlanarChecker",
     "SpatialChecker",
     "LegResult",
     "plan_leg",
+    "plan_baseline",
 ]
 
 ou.setLogLevel(ou.LOG_WARN)
@@ -79,25 +86,39 @@ def wrap_angle(phi: ArrayLike) -> NDArray:
     return np.where(w >= np.pi, w - _TWO_PI, w)
 
 
+def shortest_turn(d: ArrayLike) -> NDArray:
+    """The turn OMPL's SO(2) interpolation makes for an angle difference ``d``: ``d`` itself
+    when ``|d| <= pi`` (a turn of exactly pi keeps its sign), else reduced into [-pi, pi]."""
+    d = np.asarray(d, dtype=float)
+    r = np.mod(d + np.pi, _TWO_PI) - np.pi
+    return np.where(np.abs(d) <= np.pi, d, np.where(r == -np.pi, np.copysign(np.pi, d), r))
+
+
 def unwrap_from(phi0: float, phis: ArrayLike) -> NDArray:
     """Angles ``phis`` (any branch) unwrapped by the shortest step, starting from ``phi0``.
 
     Returns an array whose first entry is exactly ``phi0`` and whose steps
-    ``out[i+1] - out[i]`` are ``wrap_angle(phis[i+1] - out[i])`` (the way OMPL interpolates
-    SO(2)); ``phis[0]`` is taken to equal ``phi0`` modulo 2 pi.
+    ``out[i+1] - out[i]`` are ``shortest_turn(phis[i+1] - phis[i])`` (the way OMPL
+    interpolates SO(2)); ``phis[0]`` is taken to equal ``phi0`` modulo 2 pi.
     """
     p = np.asarray(phis, dtype=float)
-    steps = wrap_angle(np.diff(p))
+    steps = shortest_turn(np.diff(p))
     out = np.concatenate([[float(phi0)], float(phi0) + np.cumsum(steps)])
     return out
 
 
+def ompl_seed(seed: int) -> int:
+    """OMPL's seed for a scene seed in [0, 2**32 - 1]: ``seed + 1`` (OMPL ignores a seed of 0
+    and would draw a random one), with 2**32 - 1 mapped to 2**32 - 1."""
+    return min(int(seed) + 1, 2**32 - 1)
+
+
 def set_seed(seed: int) -> None:
-    """Seed OMPL's random generator (a repeated seed in one process logs an OMPL error that is
-    harmless for newly built planners; it is silenced)."""
+    """Seed OMPL's random generator with :func:`ompl_seed` (a repeated seed in one process
+    logs an OMPL error that is harmless for newly built planners; it is silenced)."""
     ou.setLogLevel(ou.LOG_NONE)
     try:
-        ou.RNG.setSeed(int(seed) & 0xFFFFFFFF)
+        ou.RNG.setSeed(ompl_seed(seed))
     finally:
         ou.setLogLevel(ou.LOG_WARN)
 
@@ -154,6 +175,9 @@ class PlanarChecker:
         self._grown = shapely.union_all(parts) if parts else shapely.GeometryCollection()
         shapely.prepare(self._grown)
         self._nc = shapely.get_num_coordinates(self._body)
+        # a simple polygon (no holes) is rebuilt from its moved ring in one vectorized call
+        simple = self._body.geom_type == "Polygon" and not len(self._body.interiors)
+        self._ring = np.asarray(self._body.exterior.coords, dtype=float) if simple else None
         self.radius = body_radius(body)
 
     def valid(self, poses: ArrayLike) -> NDArray:
@@ -163,6 +187,12 @@ class PlanarChecker:
         if self._grown.is_empty:
             return np.ones(T, dtype=bool)
         c, s = np.cos(P[:, 2]), np.sin(P[:, 2])
+        if self._ring is not None:
+            bx, by = self._ring[:, 0], self._ring[:, 1]
+            ring = np.empty((T, len(bx), 2))
+            ring[..., 0] = P[:, 0, None] + c[:, None] * bx - s[:, None] * by
+            ring[..., 1] = P[:, 1, None] + s[:, None] * bx + c[:, None] * by
+            return ~shapely.intersects(self._grown, shapely.polygons(ring))
         nc = self._nc
 
         def move(xy: NDArray) -> NDArray:
@@ -178,12 +208,16 @@ class PlanarChecker:
         """Poses from ``a`` to ``b`` (OMPL's SE(2) interpolation: straight position, shortest
         yaw) spaced so that no body point moves more than ``step`` (default ``delta``) between
         neighbours; both ends included."""
-        dphi = float(wrap_angle(b[2] - a[2]))
-        dx = float(np.hypot(b[0] - a[0], b[1] - a[1]))
-        bound = dx + self.radius * abs(dphi)
-        n = max(1, int(np.ceil(bound / self.step)))
-        s = np.linspace(0.0, 1.0, n + 1)
-        return np.column_stack([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]), a[2] + s * dphi])
+        d = float(b[2] - a[2])
+        dphi = d if abs(d) <= math.pi else math.remainder(d, 2.0 * math.pi)  # OMPL's turn
+        bound = math.hypot(b[0] - a[0], b[1] - a[1]) + self.radius * abs(dphi)
+        n = max(1, math.ceil(bound / self.step))
+        s = np.arange(n + 1) / n
+        out = np.empty((n + 1, 3))
+        out[:, 0] = a[0] + s * (b[0] - a[0])
+        out[:, 1] = a[1] + s * (b[1] - a[1])
+        out[:, 2] = a[2] + s * dphi
+        return out
 
 
 def body_radius(body: Any) -> float:
@@ -218,17 +252,42 @@ class SpatialChecker:
         M = pose_to_matrix(P)
         return np.array([not self._scene.hits(m, self.delta) for m in M], dtype=bool)
 
+    def segment_valid(self, a: NDArray, b: NDArray) -> bool:
+        """Whether the segment from ``a`` to ``b`` keeps the real body more than ``delta / 2``
+        from every obstacle, by conservative advancement: at a checked pose with distance
+        ``c > delta`` every pose within point displacement ``c - delta / 2`` is at least
+        ``delta / 2`` away, so the next check is that far along (displacement bound
+        ``|dx| + r * angle``, linear along the segment).  Distances are fcl's (an estimate in
+        symmetric poses, see the fcl notes); the motion is certified exactly afterwards."""
+        from ratmotion.motions.spatial import pose_to_matrix
+
+        length = self._bound(a, b)
+        s = 0.0
+        while True:
+            c = self._scene.min_distance(pose_to_matrix(self._at(a, b, np.array([s])))[0])
+            if not c > self.delta:
+                return False
+            if s >= 1.0 or length == 0:
+                return True
+            s = min(1.0, s + (c - 0.5 * self.delta) / length)
+
+    def _bound(self, a: NDArray, b: NDArray) -> float:
+        qa, qb = a[3:] / np.linalg.norm(a[3:]), b[3:] / np.linalg.norm(b[3:])
+        theta = 2.0 * np.arccos(min(1.0, abs(float(np.dot(qa, qb)))))
+        return float(np.linalg.norm(b[:3] - a[:3])) + self.radius * theta
+
     def segment_poses(self, a: NDArray, b: NDArray) -> NDArray:
         """Poses from ``a`` to ``b`` (straight position, slerp of the shortest rotation) spaced
-        so that no body point moves more than ``delta`` between neighbours."""
+        so that no body point moves more than ``step`` between neighbours."""
+        n = max(1, int(np.ceil(self._bound(a, b) / self.step)))
+        return self._at(a, b, np.linspace(0.0, 1.0, n + 1))
+
+    def _at(self, a: NDArray, b: NDArray, s: NDArray) -> NDArray:
         qa, qb = a[3:] / np.linalg.norm(a[3:]), b[3:] / np.linalg.norm(b[3:])
         d = float(np.dot(qa, qb))
         if d < 0:
             qb, d = -qb, -d
-        theta = 2.0 * np.arccos(min(1.0, d))  # rotation angle between the two
-        bound = float(np.linalg.norm(b[:3] - a[:3])) + self.radius * theta
-        n = max(1, int(np.ceil(bound / self.step)))
-        s = np.linspace(0.0, 1.0, n + 1)
+        theta = 2.0 * np.arccos(min(1.0, d))
         half = theta / 2
         if half < 1e-9:
             q = qa[None] * (1 - s[:, None]) + qb[None] * s[:, None]
@@ -290,13 +349,18 @@ class _SegmentValidator(ob.MotionValidator):
     def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 (OMPL's name)
         a = np.array(_read(s1, self.dim))
         b = np.array(_read(s2, self.dim))
+        if hasattr(self.checker, "segment_valid"):
+            self.counter[0] += 1
+            return bool(self.checker.segment_valid(a, b))
         poses = self.checker.segment_poses(a, b)
         # every 8th pose first: a blocked segment is usually rejected by the coarse set
         coarse = poses[::8]
         self.counter[0] += len(coarse)
         if not np.all(self.checker.valid(coarse)):
             return False
-        rest = np.delete(poses, np.s_[::8], axis=0)
+        keep = np.ones(len(poses), dtype=bool)
+        keep[::8] = False
+        rest = poses[keep]
         self.counter[0] += len(rest)
         return bool(len(rest) == 0 or np.all(self.checker.valid(rest)))
 
@@ -375,9 +439,57 @@ def plan_leg(
         return LegResult(kind, None, t_plan, 0.0, counter[0])
     if simplify:
         t1 = perf_counter()
-        ss.simplifySolution()
+        # runs to convergence (deterministic) unless the time limit comes first
+        ss.simplifySolution(ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline)))
         t_simp = perf_counter() - t1
     path = og.PathGeometric(ss.getSolutionPath())
     pts = np.array([_read(path.getState(i), dim) for i in range(path.getStateCount())], dtype=float)
     del path
     return LegResult("exact", pts.reshape(-1, d), t_plan, t_simp, counter[0])
+
+
+def plan_baseline(
+    checker: Any,
+    bounds: NDArray,
+    start: NDArray,
+    goal: NDArray,
+    *,
+    planner: str = "RRTConnect",
+    time_limit: float = 10.0,
+    smooth: bool = False,
+) -> tuple[str, NDArray | None, NDArray | None, float]:
+    """OMPL alone, for comparisons: the validity checker only (``checker.valid`` on states),
+    OMPL's default discrete motion validator at its default resolution, ``simplifySolution``,
+    and with ``smooth`` also ``PathSimplifier.smoothBSpline`` on a copy.
+
+    Returns ``(status, polyline (k, d) or None, smoothed (m, d) or None, seconds)`` (seconds of
+    plan + simplify, plus smoothing when asked).
+    """
+    check_planner_name(planner)
+    dim = 2 if len(start) == 3 else 3
+    sp = _make_space(dim, bounds)
+    ss = og.SimpleSetup(sp)
+    ss.setStateValidityChecker(lambda st: bool(checker.valid(np.array(_read(st, dim)))[0]))
+    si = ss.getSpaceInformation()
+    s0, s1 = sp.allocState(), sp.allocState()
+    _write(s0, start, dim)
+    _write(s1, goal, dim)
+    ss.setStartAndGoalStates(s0, s1)
+    ss.setPlanner(getattr(og, planner)(si))
+    ss.setup()
+    t0 = perf_counter()
+    deadline = t0 + float(time_limit)
+    ss.solve(ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline)))
+    if not ss.haveExactSolutionPath():
+        return "failed", None, None, perf_counter() - t0
+    ss.simplifySolution()
+    path = og.PathGeometric(ss.getSolutionPath())
+    pts = np.array([_read(path.getState(i), dim) for i in range(path.getStateCount())], dtype=float)
+    smoothed = None
+    if smooth:
+        og.PathSimplifier(si).smoothBSpline(path)
+        smoothed = np.array([_read(path.getState(i), dim) for i in range(path.getStateCount())],
+                            dtype=float)
+    seconds = perf_counter() - t0
+    del path
+    return "exact", pts, smoothed, seconds

@@ -18,6 +18,7 @@ __all__ = [
     "save_figure",
     "draw_planar_motion",
     # @all: helpers add their public names here
+    "draw_spatial_sweep",
     "draw_plan",
     "draw_fourbar",
     "draw_sweep",
@@ -291,9 +292,16 @@ def draw_plan(problem, result, path, *, n_positions: int = 9) -> None:
             if motion is not None and t is not None:
                 p = motion.matrices(np.array([t]))[0, 1:, 0]
                 ax.plot(p[0], p[1], "x", color="red", ms=10, mew=2)
+        given = np.asarray(problem.poses, dtype=float)
+        ax.plot(given[:, 0], given[:, 1], "o", color="tab:purple", ms=7, mfc="none", mew=1.5,
+                label="start, via, goal")
         b = np.asarray(problem.bounds, dtype=float)
         ax.plot([b[0, 0], b[1, 0], b[1, 0], b[0, 0], b[0, 0]],
                 [b[0, 1], b[0, 1], b[1, 1], b[1, 1], b[0, 1]], color="0.3", lw=0.8)
+        # the workspace, not the far control positions of small weights, sets the view
+        pad = 0.05 * float((b[1, :2] - b[0, :2]).max())
+        ax.set_xlim(b[0, 0] - pad, b[1, 0] + pad)
+        ax.set_ylim(b[0, 1] - pad, b[1, 1] + pad)
 
     if problem.space == "planar":
         body = problem.body
@@ -308,6 +316,7 @@ def draw_plan(problem, result, path, *, n_positions: int = 9) -> None:
             ax.fill(ob[:, 0], ob[:, 1], color="0.55", alpha=0.8, lw=0)
         extra(ax)
         ax.set_aspect("equal")
+        ax.legend(loc="best", fontsize=8)
         ax.set_title(title)
         save_figure(fig, [path])
         return
@@ -324,3 +333,54 @@ def draw_plan(problem, result, path, *, n_positions: int = 9) -> None:
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title + " (x-y projection)")
     save_figure(fig, [path])
+
+
+# === section: spatial (3-D obstacles, sampled body positions, swept volume) ===
+
+
+def draw_spatial_sweep(paths, *, obstacles=(), positions=(), swept=None, title: str = "",
+                       max_faces: int = 4000) -> None:
+    """Draw spatial obstacles (grey), sampled body positions (blue) and a swept-volume mesh
+    (orange, translucent) in one 3-D view; write each path of ``paths`` (PNG or SVG).
+
+    Parameters
+    ----------
+    paths : sequence of str or Path or None
+    obstacles, positions : sequences of (vertices (n, 3), faces (m, 3)) or trimesh meshes
+    swept : (vertices, faces) or mesh or None
+    max_faces : int
+        Meshes with more faces are drawn with an evenly thinned face subset (pictures only).
+    """
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    def tris(mesh):
+        v, f = (mesh.vertices, mesh.faces) if hasattr(mesh, "faces") else mesh
+        v, f = np.asarray(v, float), np.asarray(f, int)
+        if len(f) > max_faces:
+            f = f[:: int(np.ceil(len(f) / max_faces))]
+        return v[f]
+
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    pts = []
+    for group, colour, alpha in ((obstacles, "0.55", 0.35), (positions, "tab:blue", 0.5)):
+        for mesh in group:
+            t = tris(mesh)
+            pts.append(t.reshape(-1, 3))
+            ax.add_collection3d(Poly3DCollection(t, facecolor=colour, edgecolor="none", alpha=alpha))
+    if swept is not None:
+        t = tris(swept)
+        pts.append(t.reshape(-1, 3))
+        ax.add_collection3d(Poly3DCollection(t, facecolor="tab:orange", edgecolor="none", alpha=0.25))
+    if pts:
+        allp = np.vstack(pts)
+        lo, hi = allp.min(axis=0), allp.max(axis=0)
+        c, r = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-9)
+        ax.set_xlim(c[0] - r, c[0] + r)
+        ax.set_ylim(c[1] - r, c[1] + r)
+        ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_zlabel("z")
+    ax.set_title(title)
+    save_figure(fig, paths)

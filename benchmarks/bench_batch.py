@@ -1,0 +1,184 @@
+"""Batch throughput: scenes per second with 1, 2 and all cores, and through a Dask LocalCluster.
+
+Generates ``--scenes`` (default 240) small planar scenes (a random convex body, 3 to 7
+obstacles, a 4- to 6-pose motion), then runs ``ratmotion batch``'s
+:func:`~ratmotion.planning.batch.run_batch` on them with a started
+:class:`~ratmotion.planning.batch.LocalPool` of 1, 2 and all cores, and through a
+``distributed.LocalCluster(processes=True, threads_per_worker=1)`` with as many workers as
+cores.  Start-up is excluded: pools and clusters are started, and every worker has imported
+and run a warm-up batch, before the clock starts; the runs are interleaved and the best of
+``--repeat`` is kept (the machine may be shared).  Dask's worker profiler is switched off
+(it samples every thread each 10 ms, taking the GIL from compute-bound tasks).  Every run must give the same rows (checked).
+
+Targets (issue 7): >= 1.8x from 1 to 2 cores; Dask within 1.3x of the local pool with the
+same number of processes.  The machine's load average and the cores each run obtained (CPU
+seconds of its workers and of this process per wall second) are printed: on a shared machine
+the ratios are only as good as the cores obtained; scenes/s/core is the load-independent
+efficiency.
+
+Run: ``.venv/bin/python benchmarks/bench_batch.py [--scenes N] [--repeat R]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import statistics
+import tempfile
+from pathlib import Path
+from time import perf_counter
+
+import numpy as np
+import tomli_w
+
+from ratmotion.planning import batch
+from ratmotion.planning.batch import LocalPool, run_batch
+
+__all__ = ["main", "generate_scenes"]
+
+
+def _convex(rng: np.random.Generator, center, radius: float, k: int) -> list:
+    a = np.sort(rng.uniform(0.0, 2 * np.pi, k))
+    r = radius * rng.uniform(0.7, 1.0, k)
+    pts = np.column_stack([center[0] + r * np.cos(a), center[1] + r * np.sin(a)])
+    import shapely
+
+    hull = shapely.convex_hull(shapely.MultiPoint(pts))
+    return [list(map(float, p)) for p in np.asarray(hull.exterior.coords)[:-1]]
+
+
+def generate_scenes(folder: Path, n: int, seed: int = 0) -> list[str]:
+    """Write ``n`` small planar scenes into ``folder``; their paths."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i in range(n):
+        k = int(rng.integers(4, 7))
+        x = np.linspace(0.5, 9.5, k)
+        y = rng.uniform(1.0, 5.0, k)
+        phi = np.cumsum(rng.uniform(0.0, 0.8, k))
+        obstacles = []
+        for _ in range(int(rng.integers(3, 8))):
+            c = rng.uniform([0.5, 0.0], [9.5, 6.0])
+            if rng.random() < 0.3:
+                obstacles.append({"circle": {"center": c.tolist(),
+                                             "radius": float(rng.uniform(0.05, 0.25))}})
+            else:
+                obstacles.append({"polygon": _convex(rng, c, float(rng.uniform(0.1, 0.35)), 6)})
+        doc = {
+            "format": "ratmotion-scene/1",
+            "name": f"s{i:04d}",
+            "workspace": {"bounds": [[0.0, 0.0], [10.0, 6.0]]},
+            "body": {"polygon": _convex(rng, (0.0, 0.0), 0.35, 5)},
+            "obstacles": obstacles,
+            "motion": {"poses": np.column_stack([x, y, phi]).tolist()},
+        }
+        p = folder / f"s{i:04d}.toml"
+        p.write_text(tomli_w.dumps(doc))
+        paths.append(str(p))
+    return paths
+
+
+def _strip(rows):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+
+def _cpu_seconds(pids) -> float:
+    """User + system CPU seconds used so far by the processes ``pids`` (Linux /proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+        except (OSError, IndexError, ValueError):
+            pass
+    return total
+
+
+def _timed(run, pids, times: list, cores: list) -> tuple:
+    """Run once; record the wall time and the cores obtained (CPU seconds of the workers and
+    of this process, which holds the Dask scheduler and client, per wall second)."""
+    c0, p0 = _cpu_seconds(pids), sum(os.times()[:2])
+    t0 = perf_counter()
+    rows = run().rows
+    wall = perf_counter() - t0
+    times.append(wall)
+    cores.append((_cpu_seconds(pids) - c0 + sum(os.times()[:2]) - p0) / wall)
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenes", type=int, default=240)
+    parser.add_argument("--repeat", type=int, default=3, help="best of R runs (default 3)")
+    args = parser.parse_args(argv)
+    if args.scenes < 1:
+        parser.error("--scenes must be >= 1")
+    cores = os.cpu_count() or 1
+    with tempfile.TemporaryDirectory(prefix="bench-batch-") as tmp:
+        paths = generate_scenes(Path(tmp), args.scenes)
+        print(f"{len(paths)} generated planar scenes, {cores} cores, load average "
+              f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        import dask
+        from distributed import Client, LocalCluster
+
+        # compute-bound tasks: the worker's statistical profiler only steals the GIL
+        dask.config.set({"distributed.worker.profile.enabled": False})
+        counts = sorted({1, 2, cores})
+        with contextlib.ExitStack() as stack:
+            runs = {}
+            for jobs in counts:
+                pool = stack.enter_context(LocalPool(jobs))
+                run_batch(paths[: 4 * jobs], pool=pool)  # warm-up (first geometry calls)
+                runs[f"local {jobs}"] = (lambda pool=pool: run_batch(paths, pool=pool),
+                                         pool.pids)
+            cluster = stack.enter_context(LocalCluster(
+                processes=True, threads_per_worker=1, n_workers=cores, dashboard_address=None))
+            client = stack.enter_context(Client(cluster))
+            client.run(batch._preload)
+            run_batch(paths[: 4 * cores], scheduler=client)  # warm-up
+            worker_pids = list(client.run(os.getpid).values())
+            runs[f"dask {cores}"] = (lambda: run_batch(paths, scheduler=client), worker_pids)
+            times = {name: [] for name in runs}
+            obtained = {name: [] for name in runs}
+            rows = {}
+            for _ in range(args.repeat):  # interleaved, best of R: the machine is shared
+                for name, (run, pids) in runs.items():
+                    rows[name] = _timed(run, pids, times[name], obtained[name])
+        best = {name: int(np.argmin(times[name])) for name in runs}
+        results = {name: (times[name][best[name]], rows[name]) for name in runs}
+        got = {name: obtained[name][best[name]] for name in runs}
+        verdicts = [r["verdict"] for r in results["local 1"][1]]
+        print(f"verdicts: {statistics.multimode(verdicts)[0]} most common; "
+              f"{verdicts.count('free')} free, {verdicts.count('collision')} collision, "
+              f"{verdicts.count('undecided')} undecided, {verdicts.count('error')} error")
+        reference = _strip(results["local 1"][1])
+        for name, (_, rows) in results.items():
+            assert _strip(rows) == reference, f"{name}: rows differ from the 1-core rows"
+        print(f"{'run':<10} {'seconds':>9} {'scenes/s':>10} {'cores obtained':>15} "
+              f"{'scenes/s/core':>14}")
+        for name, (secs, _) in results.items():
+            rate = len(paths) / secs
+            print(f"{name:<10} {secs:9.3f} {rate:10.1f} {got[name]:15.2f} "
+                  f"{rate / max(got[name], 1e-9):14.1f}")
+        s1 = results["local 1"][0]
+        s2 = results["local 2"][0]
+        sl = results[f"local {cores}"][0]
+        sd = results[f"dask {cores}"][0]
+        print(f"speed-up 1 -> 2 cores: {s1 / s2:.2f}x (target >= 1.8x)")
+        if cores > 2:
+            print(f"speed-up 1 -> {cores} cores: {s1 / sl:.2f}x")
+        print(f"Dask / local pool time with {cores} processes: {sd / sl:.2f} (target <= 1.3)")
+        print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        if got["local 2"] < 1.8:
+            print("note: the 2-core pool obtained fewer than 1.8 cores (other processes, or "
+                  "the kernel's autogroup scheduling giving this session one share): the "
+                  "speed-up is bounded by the cores obtained, see scenes/s/core")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

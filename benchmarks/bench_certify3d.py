@@ -1,0 +1,196 @@
+"""Certified spatial check vs python-fcl's continuous collision and 1000-pose discrete checking.
+
+Side by side, in process, on the same motions and scenes:
+
+- ``certified``: :func:`ratmotion.geometry.certify3d.certify_spatial` (tolerance 1e-3);
+- ``ccd naive``: ``fcl.continuousCollide`` with NAIVE + TRANS (FCL's default 10 samples) on
+  each of 10 steps between 11 poses of the motion (TRANS ignores the rotation of a step);
+- ``ccd ca-screw``: CONSERVATIVE_ADVANCEMENT + SCREW on the same steps, shape obstacles only
+  (CA against meshes segfaults in python-fcl 0.7, see shared/notes/fcl.md; steps without
+  rotation are skipped: SCREW is wrong for pure translations);
+- ``discrete 1000``: ``fcl.collide`` of the body at 1000 evenly spaced poses against a
+  DynamicAABBTree manager of the obstacles (plain fcl: meshes are triangle soups).
+
+Ground truth: 20,000 evenly spaced poses tested exactly (fcl plus containment,
+:class:`ratmotion.geometry.solids.ExactScene`), plus the certified witness when there is one
+(re-verified at t_hit).  A *miss* is a method answering "no collision" on a colliding motion; a
+*false alarm* the reverse.  Run: ``.venv/bin/python benchmarks/bench_certify3d.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from time import perf_counter
+
+import fcl
+import numpy as np
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from ratmotion.geometry.certify3d import certify_spatial
+from ratmotion.geometry.solids import (
+    ExactScene,
+    fcl_geometry,
+    fcl_transform,
+    solid_from_mesh,
+    solid_from_primitive,
+)
+from ratmotion.motions.spatial import interpolate_spatial
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _objects(body, obstacles):
+    g, body_pose = fcl_geometry(body)
+    bo = fcl.CollisionObject(g, fcl.Transform())
+    objs, poses = [], []
+    for s in obstacles:
+        og, pose = fcl_geometry(s)
+        objs.append(fcl.CollisionObject(og, fcl_transform(pose)))
+        poses.append(pose)
+    _objects.poses = poses
+    return bo, body_pose, objs
+
+
+def discrete(motion, body, obstacles, n=1000):
+    bo, bp, objs = _objects(body, obstacles)
+    man = fcl.DynamicAABBTreeCollisionManager()
+    man.registerObjects(objs)
+    man.setup()
+    t0 = perf_counter()
+    Ms = motion.matrices(np.linspace(*motion.t_range, n)) @ bp
+    hit = False
+    for M in Ms:
+        bo.setTransform(fcl_transform(M))
+        d = fcl.CollisionData()
+        man.collide(bo, d, fcl.defaultCollisionCallback)
+        if d.result.is_collision:
+            hit = True
+            break
+    return hit, perf_counter() - t0
+
+
+def ccd(motion, body, obstacles, solver, steps=10):
+    bo, bp, objs = _objects(body, obstacles)
+    t0 = perf_counter()
+    Ms = motion.matrices(np.linspace(*motion.t_range, steps + 1)) @ bp
+    if solver == "naive":
+        req = fcl.ContinuousCollisionRequest(num_max_iterations=10, toc_err=0.1,
+                                             ccd_motion_type=fcl.CCDMotionType.CCDM_TRANS,
+                                             ccd_solver_type=fcl.CCDSolverType.CCDC_NAIVE)
+    else:
+        req = fcl.ContinuousCollisionRequest(ccd_motion_type=fcl.CCDMotionType.CCDM_SCREW,
+                                             ccd_solver_type=fcl.CCDSolverType.CCDC_CONSERVATIVE_ADVANCEMENT)
+    hit = False
+    for i in range(steps):
+        rot = np.linalg.norm(Ms[i + 1][1:, 1:] - Ms[i][1:, 1:]) > 1e-9
+        for s, o, pose in zip(obstacles, objs, _objects.poses):
+            if solver == "ca" and (s.kind == "mesh" and not s.convex or body.kind == "mesh"
+                                   and not body.convex or not rot):
+                continue  # segfaults (CA vs BVH) or wrong (SCREW without rotation)
+            bo.setTransform(fcl_transform(Ms[i]))
+            res = fcl.ContinuousCollisionResult()
+            fcl.continuousCollide(bo, fcl_transform(Ms[i + 1]), o, fcl_transform(pose), req, res)
+            if res.is_collide:
+                hit = True
+                break
+        if hit:
+            break
+    return hit, perf_counter() - t0
+
+
+def truth(motion, body, obstacles, cert, n=20000):
+    sc = ExactScene(body, obstacles)
+    Ms = motion.matrices(np.linspace(*motion.t_range, n))
+    for M in Ms:
+        if sc.hits(M):
+            return True
+    if cert.verdict == "collision":
+        return bool(sc.hits(motion.matrices(np.array([cert.t_hit]))[0]))
+    return False
+
+
+def scenes(quick: bool):
+    rng = np.random.default_rng(7)
+    out = []
+    from ratmotion.geometry.certify3d import scene_motion3d, scene_solids
+    from ratmotion.planning.scene import load_scene
+
+    for f in sorted((ROOT / "scenes").glob("spatial_*.toml")):
+        sc = load_scene(f)
+        body, obstacles = scene_solids(sc)
+        out.append((f.stem, scene_motion3d(sc)[0], body, obstacles))
+    # free space: a box flies between 30 (50) scattered spheres and boxes kept off its path
+    for k in range(2 if quick else 5):
+        poses = np.c_[rng.uniform(-3, 3, (4, 3)), Rotation.random(4, random_state=rng).as_quat()]
+        motion = interpolate_spatial(poses)
+        path = motion.matrices(np.linspace(0, 1, 400))[:, 1:, 0]
+        obstacles = []
+        while len(obstacles) < (30 if quick else 50):
+            c = rng.uniform(-4, 4, 3)
+            if np.min(np.linalg.norm(path - c, axis=1)) < 0.9:
+                continue
+            pose = np.r_[c, Rotation.random(random_state=rng).as_quat()]
+            obstacles.append(solid_from_primitive("sphere", radius=0.3, pose=pose) if rng.uniform() < 0.5
+                             else solid_from_primitive("box", extents=rng.uniform(0.2, 0.5, 3), pose=pose))
+        out.append((f"free-{k}", motion, solid_from_primitive("box", extents=[0.4, 0.3, 0.2]), obstacles))
+    # near contact / thin plates / meshes: random obstacles on the path
+    for k in range(3 if quick else 10):
+        poses = np.c_[rng.uniform(-2, 2, (3, 3)), Rotation.random(3, random_state=rng).as_quat()]
+        motion = interpolate_spatial(poses)
+        path = motion.matrices(np.linspace(0, 1, 9))[:, 1:, 0]
+        obstacles = []
+        for _ in range(4):
+            c = path[rng.integers(len(path))] + rng.uniform(-0.5, 0.5, 3)
+            pose = np.r_[c, Rotation.random(random_state=rng).as_quat()]
+            kind = rng.choice(["plate", "sphere", "torus"])
+            if kind == "plate":
+                obstacles.append(solid_from_primitive("box", extents=[0.003, 1.2, 1.2], pose=pose))
+            elif kind == "sphere":
+                obstacles.append(solid_from_primitive("sphere", radius=0.15, pose=pose))
+            else:
+                obstacles.append(solid_from_mesh(trimesh.creation.torus(0.6, 0.15, 16, 8), pose=pose))
+        out.append((f"cluttered-{k}", motion, solid_from_primitive("box", extents=[0.1, 0.1, 0.02]),
+                    obstacles))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer scenes")
+    args = ap.parse_args(argv)
+    rows = []
+    for name, motion, body, obstacles in scenes(args.quick):
+        t0 = perf_counter()
+        cert = certify_spatial(motion, body, obstacles)
+        t_cert = perf_counter() - t0
+        true = truth(motion, body, obstacles, cert)
+        d_hit, t_d = discrete(motion, body, obstacles)
+        n_hit, t_n = ccd(motion, body, obstacles, "naive")
+        c_hit, t_c = ccd(motion, body, obstacles, "ca")
+        rows.append((name, true, cert.verdict, t_cert, d_hit, t_d, n_hit, t_n, c_hit, t_c))
+    print(f"{'scene':22s} {'truth':9s} {'certified':>22s} {'discrete 1000':>18s} "
+          f"{'ccd naive x10':>18s} {'ccd ca-screw':>18s}")
+    for name, true, v, tc, dh, td, nh, tn, ch, tca in rows:
+        f = lambda h: "hit " if h else "free"  # noqa: E731
+        print(f"{name:22s} {'collision' if true else 'free':9s} {v:>12s} {tc * 1e3:8.1f} ms "
+              f"{f(dh):>6s} {td * 1e3:8.1f} ms {f(nh):>6s} {tn * 1e3:8.1f} ms {f(ch):>6s} {tca * 1e3:8.1f} ms")
+    print()
+    for label, idx, tidx in (("certified", 2, 3), ("discrete 1000", 4, 5), ("ccd naive x10", 6, 7),
+                             ("ccd ca-screw", 8, 9)):
+        said_hit = [(r[idx] == "collision") if idx == 2 else bool(r[idx]) for r in rows]
+        misses = sum(1 for r, h in zip(rows, said_hit) if r[1] and not h)
+        false = sum(1 for r, h in zip(rows, said_hit) if not r[1] and h)
+        undecided = sum(1 for r in rows if idx == 2 and r[2] == "undecided")
+        free_t = [r[tidx] for r in rows if not r[1]]
+        print(f"{label:14s}: misses {misses}/{sum(r[1] for r in rows)}, false alarms {false}, "
+              f"undecided {undecided}, median time on free scenes "
+              f"{np.median(free_t) * 1e3 if free_t else float('nan'):.1f} ms, total "
+              f"{sum(r[tidx] for r in rows) * 1e3:.0f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

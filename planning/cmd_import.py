@@ -1,0 +1,53 @@
+"""``ratmotion import FILE.cfg -o SCENE.toml``: convert an OMPL.app problem into a scene.
+
+Planar problems become polygon scenes (the meshes' x-z plane projected, scene (x, y) = mesh
+(x, z)); spatial problems keep the Collada meshes (paths relative to the written scene).  See
+:mod:`ratmotion.planning.omplapp`.  Exit codes: 0 written, 2 invalid input (one line per
+problem on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from ratmotion.motions.errors import RatmotionError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``import`` with the top-level parser."""
+    p = subparsers.add_parser(
+        "import",
+        help="convert an OMPL.app problem (.cfg + .dae meshes) into a scene file",
+        description=(
+            "Convert an OMPL.app problem file (.cfg with Collada .dae robot and world) into a "
+            "ratmotion scene with a [plan] section. Planar problems: the meshes' x-z plane is "
+            "the plane of motion (scene x, y = mesh x, z), projected into polygons. Spatial "
+            "problems: the meshes are referenced as they are. Exit code 0 written, 2 invalid input."
+        ),
+    )
+    p.add_argument("cfg", metavar="FILE.cfg", help="OMPL.app problem file")
+    p.add_argument("-o", "--out", metavar="SCENE.toml", required=True, help="scene file to write")
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``import``; returns the exit code."""
+    from ratmotion.planning.omplapp import import_cfg
+
+    try:
+        scene = import_cfg(args.cfg, args.out)
+    except RatmotionError as error:
+        for line in getattr(error, "problems", (str(error),)):
+            print(line, file=sys.stderr)
+        return 2
+    except OSError as error:
+        print(f"{args.out}: cannot write: {error.strerror or error}", file=sys.stderr)
+        return 2
+    print(f"{args.out}: {scene.space} scene {scene.name!r} with {len(scene.obstacles)} "
+          f"obstacles; plan it with: ratmotion plan {args.out}")
+    return 0

@@ -1,0 +1,500 @@
+"""``ratmotion batch``: discovery, rows, exit codes, pools, Dask, timeouts, reports, fuzzing."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import importlib.util
+import io
+import json
+import math
+import os
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ratmotion.planning import batch, cli, report
+from ratmotion.planning.batch import FIELDS, VERDICTS, LocalPool, run_batch, scene_row
+
+ROOT = Path(__file__).resolve().parent.parent
+MALFORMED = ROOT / "tests" / "malformed"
+SCENES = ROOT / "scenes"
+HEAD = 'format = "ratmotion-scene/1"\n'
+SQUARE = "[body]\npolygon = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]\n"
+WALL = "[[obstacles]]\npolygon = [[4.5, -2.0], [5.5, -2.0], [5.5, 2.0], [4.5, 2.0]]\n"
+LINE = "[motion]\nposes = [[0.0, 0.0, 0.0], [3.0, 0.0, 0.0]]\n"       # stops before the wall
+THROUGH = "[motion]\nposes = [[0.0, 0.0, 0.0], [9.0, 0.0, 0.0]]\n"    # drives through it
+
+
+def expected_corpus() -> dict[str, str]:
+    out = {}
+    for line in (MALFORMED / "EXPECTED.tsv").read_text().splitlines():
+        if line.startswith("#") or not line.strip():
+            continue
+        name, sub = line.split("\t")
+        out[name] = sub
+    return out
+
+
+def expected_bundled() -> dict[str, str]:
+    """``[check] expect`` of the bundled scenes that have a motion (their designed verdict)."""
+    import tomllib
+
+    out = {}
+    for p in sorted(SCENES.glob("*.toml")):
+        doc = tomllib.loads(p.read_text())
+        if "motion" in doc and "expect" in doc.get("check", {}):
+            out[p.name] = doc["check"]["expect"]
+    return out
+
+
+def some_bundled() -> list[str]:
+    """A few quick bundled scenes (planar checks, and a planning scene: skipped by check)."""
+    names = ["collision.toml", "free.toml", "thin_wall.toml", "plan_maze.toml"]
+    return [str(SCENES / n) for n in names if (SCENES / n).exists()]
+
+
+def write(path: Path, text: str) -> str:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return str(path)
+
+
+def strip(rows):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def pool():
+    with LocalPool(2) as p:
+        yield p
+
+
+# --------------------------------------------------------------------------------------------
+# the malformed corpus as one batch, through the command line
+
+
+def test_malformed_corpus_batch_cli(tmp_path, capsys):
+    corpus = expected_corpus()
+    bundled = expected_bundled()
+    assert len(corpus) >= 50 and len(bundled) >= 3
+    out_json = tmp_path / "rows.json"
+    code = cli.main(["batch", str(MALFORMED), str(SCENES), "--jobs", "2",
+                     "--report", str(out_json)])
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert "Traceback" not in out + err
+    rows = json.loads(out_json.read_text())
+    by_path = {r["path"]: r for r in rows}
+    assert len(by_path) == len(rows)
+    assert [r["path"] for r in rows] == sorted(r["path"] for r in rows)
+    # every corpus file is exactly one row, with its one error line naming the file
+    for name, sub in corpus.items():
+        label = str(MALFORMED / name)
+        row = by_path[label]
+        assert row["verdict"] == "error", row
+        assert row["error"].startswith(label + ":") and sub in row["error"], row
+        assert "\n" not in row["error"]
+        assert f"{label}: error" in out
+    # motion and mesh data files of the corpus are not scenes
+    assert not any("/data/" in p for p in by_path)
+    assert sum(p.startswith(str(MALFORMED)) for p in by_path) == len(corpus)
+    # the valid bundled scenes in the same batch still get their designed verdicts
+    for name, verdict in bundled.items():
+        row = by_path[str(SCENES / name)]
+        assert row["verdict"] == verdict and row["expect"] == verdict, row
+        assert row["error"] is None and row["seconds"] > 0
+        if verdict == "collision":
+            assert 0 <= row["t_free"] <= row["t_hit"] and isinstance(row["obstacle"], int)
+    assert set(rows[0]) == set(FIELDS)
+
+
+def test_order_is_stable_across_jobs(tmp_path, pool):
+    names = sorted(expected_corpus())[:12]
+    paths = [str(MALFORMED / n) for n in names] + some_bundled()
+    with LocalPool(1) as one:
+        a = run_batch(paths, pool=one)
+    b = run_batch(paths, pool=pool)
+    assert strip(a.rows) == strip(b.rows)
+    assert [r["path"] for r in b.rows] == sorted(r["path"] for r in b.rows)
+    assert a.exit_code == b.exit_code == 2
+
+
+# --------------------------------------------------------------------------------------------
+# verdicts, skipped rows, expect and exit codes (against closed-form scenes)
+
+
+def test_check_rows_and_exit_codes(tmp_path, pool):
+    free = write(tmp_path / "a_free.toml", HEAD + SQUARE + WALL + LINE + '[check]\nexpect = "free"\n')
+    hit = write(tmp_path / "b_hit.toml", HEAD + SQUARE + WALL + THROUGH + '[check]\nexpect = "collision"\n')
+    res = run_batch([free, hit], pool=pool)
+    assert res.exit_code == 0 and not res.mismatches
+    f, h = res.rows
+    assert f["verdict"] == "free" and f["t_free"] == 1.0 and f["t_hit"] is None
+    # the square's right edge x + 0.5 reaches the wall's face x = 4.5 at x = 4: t = 4/9 on a
+    # straight line; the parametrization is not uniform, so only check the certified order
+    assert h["verdict"] == "collision" and h["obstacle"] == 0
+    assert 0 < h["t_free"] <= h["t_hit"] < 1 and h["t_hit"] - h["t_free"] <= 1e-3 + 1e-12
+    # a collision without expect -> 1
+    plain = write(tmp_path / "c_plain.toml", HEAD + SQUARE + WALL + THROUGH)
+    assert run_batch([free, plain], pool=pool).exit_code == 1
+    # an expect mismatch -> 1 and listed
+    wrong = write(tmp_path / "d_wrong.toml", HEAD + SQUARE + WALL + THROUGH + '[check]\nexpect = "free"\n')
+    res = run_batch([free, wrong], pool=pool)
+    assert res.exit_code == 1 and [r["path"] for r in res.mismatches] == [wrong]
+    # an invalid scene -> 2, even with a mismatch, and the others are still reported
+    bad = write(tmp_path / "e_bad.toml", HEAD + "[body]\npolygon = []\n")
+    res = run_batch([wrong, bad, free], pool=pool)
+    assert res.exit_code == 2 and [r["verdict"] for r in res.rows] == ["free", "collision", "error"]
+
+
+def test_skipped_rows(tmp_path, pool):
+    free = write(tmp_path / "free.toml", HEAD + SQUARE + WALL + LINE)
+    nomotion = write(tmp_path / "nomotion.toml", HEAD + SQUARE + WALL)
+    res = run_batch([free, nomotion], pool=pool)
+    assert [r["verdict"] for r in res.rows] == ["free", "skipped"]
+    assert res.rows[1]["name"] == "nomotion" and "motion: missing section" in res.rows[1]["error"]
+    assert res.exit_code == 0
+    # plan: scenes without [plan] are skipped (whether or not the plan command exists)
+    res = run_batch([free, nomotion], "plan", pool=pool)
+    assert [r["verdict"] for r in res.rows] == ["skipped", "skipped"] and res.exit_code == 0
+
+
+def test_sweep_rows_closed_form(tmp_path, pool):
+    # a unit square translated by 3 along x sweeps exactly 1 + 3 = 4
+    sq = write(tmp_path / "sq.toml", HEAD + SQUARE + LINE)
+    nomotion = write(tmp_path / "z.toml", HEAD + SQUARE)
+    res = run_batch([sq, nomotion], "sweep", pool=pool)
+    row, skipped = res.rows
+    assert row["verdict"] == "ok" and row["measure"] == "area"
+    assert row["lower"] <= 4.0 + 1e-9 and row["upper"] >= 4.0 - 1e-9
+    assert (row["upper"] - row["lower"]) / row["upper"] <= 0.01 + 1e-12
+    assert math.isclose(row["gap"], (row["upper"] - row["lower"]) / row["upper"], rel_tol=1e-9,
+                        abs_tol=1e-12)
+    assert skipped["verdict"] == "skipped" and res.exit_code == 0
+    assert set(VERDICTS["sweep"]) >= {r["verdict"] for r in res.rows}
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ratmotion.planning.cmd_plan") is None,
+                    reason="the plan command is not there yet")
+def test_plan_rows(tmp_path, pool):
+    scene = write(tmp_path / "p.toml", HEAD + SQUARE + WALL.replace("2.0]", "1.0]")
+                  + "[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
+                  + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 5.0\n")
+    row = run_batch([scene], "plan", pool=pool, timeout=120).rows[0]
+    assert row["verdict"] in ("free", "collision", "timeout"), row
+    assert row["error"] is None or row["verdict"] == "timeout"
+
+
+# --------------------------------------------------------------------------------------------
+# discovery
+
+
+def test_discovery_rules(tmp_path):
+    from ratmotion.motions.interpolate import interpolate_poses
+    from ratmotion.motions.motion_json import write_motion
+
+    d = tmp_path / "suite"
+    s1 = write(d / "one.toml", HEAD + SQUARE + LINE)
+    s2 = write(d / "sub" / "two.json", json.dumps({"format": "ratmotion-scene/1"}))
+    motion = interpolate_poses(np.array([[0.0, 0, 0], [1, 1, 1], [2, 0, 2]])).motion
+    write_motion(motion, d / "sub" / "motion.json")        # a motion JSON: not a scene
+    write(d / "ref" / "m.json", "{}")                          # referenced as a [motion] file
+    s3 = write(d / "uses.toml", HEAD + SQUARE + '[motion]\nfile = "ref/m.json"\n')
+    (d / "folder.toml").mkdir()                               # a directory named like a scene
+    write(d / "folder.toml" / "inner.toml", HEAD)             # ... is not searched
+    write(d / ".hidden" / "h.toml", HEAD)
+    write(d / "notes.txt", "x")
+    got = batch.discover([str(d)])
+    assert got == sorted([s1, s2, s3, str(d / "folder.toml")])
+    # named files are always scenes; duplicates are removed; missing paths are kept
+    named = str(d / "sub" / "motion.json")
+    missing = str(tmp_path / "nope.toml")
+    got = batch.discover([str(d), named, s1, missing])
+    assert named in got and missing in got and got.count(s1) == 1
+    # globs: matched files are scenes, matched directories searched, no match kept as a row
+    assert batch.discover([str(d / "*.toml")]) == sorted([s1, s3, str(d / "folder.toml")])
+    assert batch.discover([str(d / "**" / "two.json")]) == [s2]
+    pattern = str(tmp_path / "none*.toml")
+    assert batch.discover([pattern]) == [pattern]
+
+
+def test_batch_rows_of_discovered_specials(tmp_path, pool):
+    d = tmp_path / "suite"
+    (d / "folder.toml").mkdir(parents=True)
+    missing = str(tmp_path / "nope.toml")
+    pattern = str(tmp_path / "none*.toml")
+    res = run_batch([str(d), missing, pattern], pool=pool)
+    assert len(res.rows) == 3 and res.exit_code == 2
+    assert batch.discover([str(d / "folder.toml")]) == [str(d / "folder.toml")]
+    errors = {r["path"]: r["error"] for r in res.rows}
+    assert "is a directory" in errors[str(d / "folder.toml")]
+    assert errors[missing] == f"{missing}: no such file"
+    assert errors[pattern] == f"{pattern}: no such file"
+
+
+# --------------------------------------------------------------------------------------------
+# timeouts and crashes
+
+
+def heavy_scene(path: Path, n: int = 1500) -> str:
+    """A check that takes seconds: a long wiggly motion through many poses."""
+    t = np.linspace(0.0, 1.0, n)
+    poses = np.stack([10 * t, 3 + 2 * np.sin(20 * t), 6 * t], axis=1)
+    return write(path, HEAD + SQUARE.replace("0.5", "0.2") + "[motion]\n"
+                 + tomli_w.dumps({"poses": poses.tolist()}))
+
+
+def test_timeout_row_and_batch_goes_on(tmp_path):
+    heavy = heavy_scene(tmp_path / "a_heavy.toml")
+    free = write(tmp_path / "b_free.toml", HEAD + SQUARE + WALL + LINE + '[check]\nexpect = "free"\n')
+    bad = write(tmp_path / "c_bad.toml", "format = 1\n")
+    with LocalPool(1) as one:  # one worker: the scenes after the timeout need its replacement
+        res = run_batch([heavy, free, bad], timeout=1.0, pool=one)
+        h, f, b = res.rows
+        assert h["verdict"] == "timeout" and h["seconds"] == 1.0 and "timeout" in h["error"]
+        assert h["name"] == "a_heavy"
+        assert f["verdict"] == "free" and b["verdict"] == "error"
+        assert res.exit_code == 2
+        res = run_batch([heavy, free], timeout=1.0, pool=one)
+        assert [r["verdict"] for r in res.rows] == ["timeout", "free"] and res.exit_code == 1
+
+
+def test_worker_crash_gives_error_row(tmp_path):
+    import threading
+
+    free = write(tmp_path / "free.toml", HEAD + SQUARE + LINE)
+    heavy = heavy_scene(tmp_path / "heavy.toml")
+    runner = batch._Runner()
+    runner.start()
+    runner.wait_ready()
+    try:
+        # the worker dies while it runs a scene: the scene's row says so, the runner recovers
+        threading.Timer(0.5, runner.proc.kill).start()
+        outcome = runner.call(("path", "check", heavy, False), None)
+        assert outcome[0] == "crash" and "died" in outcome[1]
+        row, _ = batch._outcome_row("check", heavy, outcome, None)
+        assert row["verdict"] == "error" and row["error"].startswith(f"{heavy}: worker process")
+        status, (row, _) = runner.call(("path", "check", free, False), None)
+        assert status == "ok" and row["verdict"] == "free"
+    finally:
+        runner.stop()
+
+
+# --------------------------------------------------------------------------------------------
+# shipping and Dask
+
+
+def scenes_with_files(tmp_path: Path) -> list[str]:
+    from ratmotion.motions.interpolate import interpolate_poses
+    from ratmotion.motions.motion_json import write_motion
+
+    d = tmp_path / "site"
+    motion = interpolate_poses(np.array([[0.0, 0, 0], [3, 0, 0]])).motion
+    (d / "motions").mkdir(parents=True)
+    write_motion(motion, d / "motions" / "line.json")
+    s1 = write(d / "scenes" / "shared.toml",
+               HEAD + SQUARE + WALL + '[motion]\nfile = "../motions/line.json"\n')
+    s2 = write(d / "scenes" / "missing.toml",
+               HEAD + SQUARE + '[motion]\nfile = "nowhere/x.json"\n')
+    # spatial: a unit cube driven through a mesh box 0.5 wide at x = 5 (a collision) and a
+    # mesh body driven along a line that stays 1.5 below it (free)
+    import trimesh
+
+    (d / "meshes").mkdir()
+    trimesh.creation.box(extents=(0.5, 2.0, 2.0)).export(d / "meshes" / "wall.stl")
+    trimesh.creation.box(extents=(1.0, 1.0, 1.0)).export(d / "meshes" / "cube.stl")
+    spatial = (HEAD + 'space = "spatial"\n[body]\nmesh = "../meshes/cube.stl"\n'
+               '[[obstacles]]\nmesh = "../meshes/wall.stl"\npose = [5.0, 0, 0, 0, 0, 0, 1]\n')
+    s3 = write(d / "scenes" / "through.toml", spatial
+               + "[motion]\nposes = [[0, 0, 0, 0, 0, 0, 1], [9, 0, 0, 0, 0, 0, 1]]\n")
+    s4 = write(d / "scenes" / "below.toml", spatial
+               + "[motion]\nposes = [[0, 0, -3, 0, 0, 0, 1], [9, 0, -3, 0, 0, 0, 1]]\n")
+    return [s1, s2, s3, s4]
+
+
+def test_shipment_needs_no_shared_disk(tmp_path):
+    paths = scenes_with_files(tmp_path)
+    before = [scene_row("check", s) for s in paths]
+    assert [r["verdict"] for r in before] == ["free", "error", "collision", "free"]
+    assert before[2]["obstacle"] == 0
+    shipments = [batch.ship(s) for s in paths]
+    assert {rel for rel, _ in shipments[0].entries} == {
+        os.path.join("scenes", "shared.toml"), os.path.join("motions", "line.json")}
+    assert {rel for rel, _ in shipments[2].entries} == {
+        os.path.join("scenes", "through.toml"), os.path.join("meshes", "cube.stl"),
+        os.path.join("meshes", "wall.stl")}
+    shutil.move(str(tmp_path / "site"), str(tmp_path / "gone"))  # the worker has no disk
+    after = [batch.run_shipped("check", s)[0] for s in shipments]
+    assert strip(after) == strip(before)
+
+
+def test_dask_cluster_gives_the_local_rows(tmp_path, pool):
+    distributed = pytest.importorskip("distributed")
+    paths = scenes_with_files(tmp_path) + some_bundled() + [
+        str(MALFORMED / n) for n in ("motion_missing_file.toml", "motion_file_is_directory.toml",
+                                     "spatial_garbage_mesh.toml", "directory.toml", "empty.toml",
+                                     "motion_garbage_file.toml")]
+    local = run_batch(paths, pool=pool)
+    with distributed.LocalCluster(processes=True, threads_per_worker=1, n_workers=2,
+                                  dashboard_address=None) as cluster:
+        remote = run_batch(paths, scheduler=cluster.scheduler_address)
+        with distributed.Client(cluster) as client:
+            timed = run_batch(paths, scheduler=client, timeout=60.0)
+    assert strip(remote.rows) == strip(local.rows) == strip(timed.rows)
+    assert remote.exit_code == local.exit_code == 2
+    assert {r["verdict"] for r in local.rows} >= {"free", "collision", "error"}
+
+
+def test_progress_bar_on_a_terminal_and_lines_otherwise():
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    row = {"verdict": "free"}
+    term, plain = Terminal(), io.StringIO()
+    for stream in (term, plain):
+        progress = batch._Progress(["a.toml", "b.toml"], stream, True)
+        progress(1, row)
+        progress(0, row)
+        progress.close()
+    assert "2/2" in term.getvalue() and "scene" in term.getvalue()  # tqdm's bar
+    assert plain.getvalue().splitlines() == ["[1/2] b.toml: free", "[2/2] a.toml: free"]
+
+
+# --------------------------------------------------------------------------------------------
+# reports
+
+
+def test_reports_json_csv_html(tmp_path, pool):
+    free = write(tmp_path / "free.toml", HEAD + SQUARE + WALL + LINE)
+    hit = write(tmp_path / "hit.toml", HEAD + SQUARE + WALL + THROUGH + '[check]\nexpect = "free"\n')
+    bad = write(tmp_path / "bad.toml", HEAD + "[body]\ncircle = { center = [0, 0], radius = -1 }\n")
+    res = run_batch([free, hit, bad], render=True, pool=pool)
+    assert set(res.pictures) == {free, hit}
+    for png in res.pictures.values():
+        assert png.startswith(b"\x89PNG\r\n\x1a\n")
+    # JSON: the rows
+    report.write_report(tmp_path / "r.json", res.rows)
+    assert json.loads((tmp_path / "r.json").read_text()) == [dict(r) for r in res.rows]
+    # CSV: header and one line per row, numbers round-trip
+    report.write_report(tmp_path / "r.csv", res.rows)
+    lines = list(csv.DictReader(io.StringIO((tmp_path / "r.csv").read_text())))
+    assert [tuple(x) for x in lines] == [FIELDS] * 3
+    for line, row in zip(lines, res.rows):
+        assert line["path"] == row["path"] and line["verdict"] == row["verdict"]
+        for k in ("t_free", "t_hit", "seconds"):
+            assert (line[k] == "") == (row[k] is None)
+            if row[k] is not None:
+                assert float(line[k]) == row[k]
+    # HTML: self-contained, one row per scene, thumbnails inline
+    report.write_report(tmp_path / "r.html", res.rows, res.pictures)
+    page = (tmp_path / "r.html").read_text()
+    assert page.count("<tr") == 1 + 3
+    assert not re.search(r'(src|href)="(?!data:)', page)
+    images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+    assert sorted(base64.b64decode(i) for i in images) == sorted(res.pictures.values())
+    assert "must be &gt; 0" in page and "mismatch" in page
+    with pytest.raises(Exception, match="unknown report format"):
+        report.write_report(tmp_path / "r.xml", res.rows)
+    written = report.write_pictures(tmp_path / "pics", res.pictures)
+    assert sorted(p.name for p in written) == ["free.toml.png", "hit.toml.png"]
+
+
+def test_cli_report_and_render(tmp_path, capsys):
+    free = write(tmp_path / "free.toml", HEAD + SQUARE + WALL + LINE + '[check]\nexpect = "free"\n')
+    code = cli.main(["batch", free, "--jobs", "1", "--report", str(tmp_path / "r.html"),
+                     "--render", str(tmp_path / "pics"), "--timeout", "60"])
+    out, err = capsys.readouterr()
+    assert code == 0 and f"{free}: free (expect free)" in out and "1 scenes: 1 free" in out
+    assert "[1/1]" in err  # plain progress lines when stderr is not a terminal
+    assert (tmp_path / "pics" / "free.toml.png").read_bytes().startswith(b"\x89PNG")
+    assert "data:image/png;base64," in (tmp_path / "r.html").read_text()
+    assert cli.main(["batch", free, "--report", str(tmp_path / "r.txt")]) == 2
+    assert "unknown report format" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------
+# fuzzing the loader through the row function
+
+
+BASE = {
+    "format": "ratmotion-scene/1",
+    "name": "fuzz",
+    "workspace": {"bounds": [[-1.0, -1.0], [10.0, 2.0]]},
+    "body": {"polygon": [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]},
+    "obstacles": [{"polygon": [[4.5, -2.0], [5.5, -2.0], [5.5, 2.0], [4.5, 2.0]]},
+                  {"circle": {"center": [1.0, 1.6], "radius": 0.2}}],
+    "motion": {"poses": [[0.0, 0.0, 0.0], [1.5, 0.2, 0.3], [3.0, 0.0, 0.0]], "scheme": "auto"},
+    "check": {"tolerance": 1e-3},
+}
+
+values = st.recursive(
+    st.none() | st.booleans() | st.integers(-10 ** 30, 10 ** 30)
+    | st.floats(allow_nan=True, allow_infinity=True) | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner,
+                                                                max_size=3),
+    max_leaves=8)
+
+
+def _paths(doc, prefix=()):
+    yield prefix
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield from _paths(v, prefix + (i,))
+
+
+ALL_PATHS = [p for p in _paths(BASE) if p]
+
+
+def _replace(doc, path, value):
+    if len(path) == 1:
+        if value is None and isinstance(doc, dict):
+            doc.pop(path[0])
+        else:
+            doc[path[0]] = value
+        return
+    _replace(doc[path[0]], path[1:], value)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_fuzz_loader_through_row(tmp_path, data):
+    kind = data.draw(st.sampled_from(["field", "bytes", "cut"]))
+    path = tmp_path / "fuzz.json"
+    if kind == "field":
+        doc = json.loads(json.dumps(BASE))
+        for _ in range(data.draw(st.integers(1, 3))):
+            where = data.draw(st.sampled_from(ALL_PATHS))
+            try:
+                _replace(doc, where, data.draw(values))
+            except (KeyError, IndexError, TypeError):
+                pass
+        path.write_text(json.dumps(doc))
+    elif kind == "bytes":
+        path = tmp_path / "fuzz.toml"
+        path.write_bytes(data.draw(st.binary(max_size=200)))
+    else:  # a valid TOML text, cut and spliced with junk
+        text = tomli_w.dumps(BASE)
+        i = data.draw(st.integers(0, len(text)))
+        junk = data.draw(st.text(max_size=10))
+        path = tmp_path / "fuzz.toml"
+        path.write_text(text[:i] + junk + text[i + data.draw(st.integers(0, 20)):])
+    row = scene_row("check", path)
+    assert set(row) == set(FIELDS) and row["path"] == str(path)
+    assert row["verdict"] in VERDICTS["check"]
+    if row["verdict"] == "error":
+        assert row["error"].startswith(f"{path}:"), row
+        assert "Traceback" not in row["error"] and "internal error" not in row["error"], row
+    else:
+        assert row["verdict"] in ("free", "collision", "undecided", "skipped"), row

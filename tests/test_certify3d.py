@@ -1,0 +1,433 @@
+"""Tests of ratmotion.geometry.certify3d, the certified spatial collision check.
+
+Oracles (independent of python-fcl and of the check's own code):
+- closed-form contact times (translation through a plate, a rod turning onto a sphere);
+- dense sampling of the motion (``motion.matrices``) with manifold3d booleans of the
+  *inscribed* meshes: an intersection there is a true collision, and booleans are solid, so a
+  body inside a hollow or large obstacle counts;
+- witnesses re-verified with *circumscribed* meshes (intersection or a zero gap).
+"""
+
+from __future__ import annotations
+
+import manifold3d
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from ratmotion.geometry.certify3d import certify_spatial
+from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
+from ratmotion.motions.errors import InvalidInputError
+from ratmotion.motions.spatial import interpolate_spatial
+
+# ---------------------------------------------------------------------------------------------
+# helpers: motions from scratch, meshes, oracles
+
+
+def translation(p0, p1):
+    """Degree-1 Bezier translation from p0 to p1 on [0, 1] (breaks, control)."""
+    E = np.zeros((1, 2, 4, 4))
+    for j, p in enumerate((p0, p1)):
+        E[0, j] = np.eye(4)
+        E[0, j, 1:, 0] = p
+    return np.array([0.0, 1.0]), E
+
+
+def _h(q):
+    """Weight-first 4x4 of the homogeneous quaternion q (scalar last): |q|^2 [[1,0],[0,R]]."""
+    n2 = float(q @ q)
+    m = np.zeros((4, 4))
+    m[0, 0] = n2
+    m[1:, 1:] = n2 * Rotation.from_quat(q / np.sqrt(n2)).as_matrix()
+    return m
+
+
+def rotation_bezier(q0, q1):
+    """Degree-2 rational rotation of the linear quaternion curve (1-t) q0 + t q1 (ASME 1998,
+    eq. 11 through the polarization of H: B(a, b) = (H(a+b) - H(a) - H(b)) / 2)."""
+    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
+    B = (_h(q0 + q1) - _h(q0) - _h(q1)) / 2
+    E = np.stack([_h(q0), B, _h(q1)])[None]
+    return np.array([0.0, 1.0]), E
+
+
+def bezier_matrices(breaks, ctrl, t):
+    """Independent Bernstein evaluation of (breaks, control) at times t -> normalized (T,4,4)."""
+    from math import comb
+
+    t = np.atleast_1d(t)
+    k = ctrl.shape[1] - 1
+    i = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(breaks) - 2)
+    u = (t - breaks[i]) / (breaks[i + 1] - breaks[i])
+    B = np.array([[comb(k, j) * x**j * (1 - x) ** (k - j) for j in range(k + 1)] for x in u])
+    M = np.einsum("tj,tjab->tab", B, ctrl[i])
+    return M / M[:, :1, :1]
+
+
+def to_manifold(mesh: trimesh.Trimesh) -> manifold3d.Manifold:
+    return manifold3d.Manifold(manifold3d.Mesh64(
+        vert_properties=np.ascontiguousarray(mesh.vertices, dtype=float),
+        tri_verts=np.ascontiguousarray(mesh.faces, dtype=np.uint64)))
+
+
+def circumscribed(kind, params, pose_m, mesh):
+    """A mesh containing the TRUE shape (for witness re-verification)."""
+    if kind == "box" or kind == "mesh":
+        return mesh
+    t = np.eye(4)
+    t[:3, :3] = pose_m[1:, 1:]
+    t[:3, 3] = pose_m[1:, 0]
+    if kind == "sphere":
+        ico = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+        inr = np.min(np.einsum("ij,ij->i", ico.face_normals, ico.triangles[:, 0]))
+        m = trimesh.Trimesh(ico.vertices * params["radius"] / inr * (1 + 1e-9), ico.faces)
+    elif kind == "cylinder":
+        r = params["radius"] / np.cos(np.pi / 32) * (1 + 1e-9)
+        m = trimesh.creation.cylinder(radius=r, height=params["height"] * (1 + 1e-9), sections=32)
+    else:
+        ico = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+        inr = np.min(np.einsum("ij,ij->i", ico.face_normals, ico.triangles[:, 0]))
+        v = ico.vertices * params["radius"] / inr * (1 + 1e-9)
+        h = params["height"] / 2
+        m = trimesh.convex.convex_hull(np.vstack([v + [0, 0, h], v - [0, 0, h]]))
+    m.apply_transform(t)
+    return m
+
+
+def _placed(mesh, M):
+    v = np.asarray(mesh.vertices) @ M[1:, 1:].T + M[1:, 0]
+    return trimesh.Trimesh(v, mesh.faces, process=False)
+
+
+def oracle_hits(body_mesh, obstacle_meshes, Ms, vol_tol=1e-12):
+    """(T, N) bool: manifold3d intersection volume > vol_tol of the body at each placement."""
+    obs = [to_manifold(m) for m in obstacle_meshes]
+    boxes = np.array([m.bounds for m in obstacle_meshes])
+    out = np.zeros((len(Ms), len(obs)), dtype=bool)
+    for i, M in enumerate(Ms):
+        pm = _placed(body_mesh, M)
+        lo, hi = pm.bounds
+        near = np.flatnonzero(np.all((lo <= boxes[:, 1]) & (hi >= boxes[:, 0]), axis=1))
+        if len(near) == 0:
+            continue
+        b = to_manifold(pm)
+        for j in near:
+            out[i, j] = (b ^ obs[j]).volume() > vol_tol
+    return out
+
+
+def oracle_gap(body_mesh, obstacle_meshes, Ms, search=10.0):
+    """Smallest manifold3d gap between the body and any obstacle over the placements (0 if
+    they intersect)."""
+    obs = [to_manifold(m) for m in obstacle_meshes]
+    best = np.inf
+    for M in Ms:
+        b = to_manifold(_placed(body_mesh, M))
+        for o in obs:
+            if (b ^ o).volume() > 0:
+                return 0.0
+            best = min(best, b.min_gap(o, search))
+    return best
+
+
+def witness_ok(body, obstacle, M, tol=1e-6):
+    """Independent re-verification: circumscribed meshes intersect or touch at M."""
+    bm = circumscribed(body.kind, body.params, body.pose, body.mesh)
+    om = circumscribed(obstacle.kind, obstacle.params, obstacle.pose, obstacle.mesh)
+    b = to_manifold(_placed(bm, M))
+    o = to_manifold(om)
+    return (b ^ o).volume() > 0 or b.min_gap(o, 1.0) <= tol
+
+
+def l_shape(size):
+    a = manifold3d.Manifold.cube([2 * size, 0.6 * size, 0.6 * size])
+    b = manifold3d.Manifold.cube([0.6 * size, 2 * size, 0.6 * size])
+    m = (a + b).translate([-size, -size, -0.3 * size]).to_mesh()
+    return trimesh.Trimesh(np.asarray(m.vert_properties)[:, :3], np.asarray(m.tri_verts))
+
+
+def hollow_box(outer, wall):
+    o = trimesh.creation.box(extents=[outer] * 3)
+    i = trimesh.creation.box(extents=[outer - 2 * wall] * 3)
+    i.invert()
+    return trimesh.util.concatenate([o, i])
+
+
+# ---------------------------------------------------------------------------------------------
+# hand anchors
+
+
+def test_translation_through_thin_plate_closed_form_and_sampling_misses():
+    """A 5 mm cube crossing a 1 mm plate at 20 units per second: 1000 evenly spaced poses all
+    miss the plate (closed form), the certified check finds the contact."""
+    body = solid_from_primitive("box", extents=[0.005, 0.005, 0.005])
+    plate_x = 0.0137  # chosen between samples
+    plate = solid_from_primitive("box", extents=[0.001, 1, 1], pose=[plate_x, 0, 0, 0, 0, 0, 1])
+    motion = translation([-10, 0, 0], [10, 0, 0])
+    ts = np.linspace(0, 1, 1000)
+    xs = -10 + 20 * ts
+    assert not np.any(np.abs(xs - plate_x) <= 0.003)  # sampling misses: half sizes 0.0025+0.0005
+    c = certify_spatial(motion, body, [plate], tolerance=1e-4)
+    t_star = (plate_x - 0.003 + 10) / 20
+    assert c.verdict == "collision" and c.obstacle == 0
+    assert c.t_free <= t_star <= c.t_hit and c.t_hit - c.t_free <= 1e-4
+    assert c.t_hit - t_star <= 0.006 / 20  # the witness lies in the true contact interval
+    assert c.stats.hull_tests > 0 and c.stats.max_depth > 0
+
+
+def test_turning_rod_hits_sphere_at_closed_form_time():
+    """Rod 2 x 0.1 x 0.1 turning 90 degrees about z by the linear quaternion curve; a sphere
+    r = 0.1 at 0.8 (cos 60, sin 60, 0) is first touched when the angle is
+    60 deg - asin(0.15 / 0.8); tan(theta / 2) = t s / (1 - t + t c)."""
+    s = c = np.sqrt(0.5)
+    motion = rotation_bezier([0, 0, 0, 1], [0, 0, s, c])
+    rod = solid_from_primitive("box", extents=[2, 0.1, 0.1])
+    ball = solid_from_primitive("sphere", radius=0.1,
+                                pose=[0.8 * np.cos(np.pi / 3), 0.8 * np.sin(np.pi / 3), 0, 0, 0, 0, 1])
+    theta = np.pi / 3 - np.arcsin(0.15 / 0.8)
+    th = np.tan(theta / 2)
+    t_star = th / (s + th * (1 - c))
+    cert = certify_spatial(motion, rod, [ball], tolerance=1e-4)
+    assert cert.verdict == "collision"
+    assert cert.t_free <= t_star + 1e-9 and cert.t_hit >= t_star - 1e-9
+    assert cert.t_hit - cert.t_free <= 1e-4
+    # the independent evaluation confirms the angle at t_hit
+    M = bezier_matrices(*motion, np.array([cert.t_hit]))[0]
+    ang = np.arctan2(M[2, 1], M[1, 1])
+    assert ang >= theta - 1e-6
+    assert witness_ok(rod, ball, M)
+
+
+def test_body_inside_hollow_obstacle_free_then_hits_wall():
+    shell = solid_from_mesh(hollow_box(4.0, 0.5))  # cavity [-1.5, 1.5]^3
+    body = solid_from_primitive("capsule", radius=0.1, height=0.4)
+    free = certify_spatial(translation([-1, -1, 0], [1, 1, 0.5]), body, [shell])
+    assert free.verdict == "free" and free.t_free == 1.0
+    # certified clearance: the capsule's reach is 0.3 in z, 0.1 in x, y -> gap >= 0.4 to walls
+    assert 0 < free.min_distance <= 0.4 + 1e-9
+    hit = certify_spatial(translation([-1, 0, 0], [2, 0, 0]), body, [shell], tolerance=1e-4)
+    t_star = (1.4 + 1) / 3  # x + 0.1 = 1.5
+    assert hit.verdict == "collision" and hit.t_free <= t_star <= hit.t_hit
+    assert hit.t_hit - hit.t_free <= 1e-4
+
+
+def test_body_fully_inside_large_nonconvex_obstacle():
+    torus = solid_from_mesh(trimesh.creation.torus(2.0, 0.9, 20, 12))
+    body = solid_from_primitive("sphere", radius=0.2)
+    # entirely inside the tube for the whole motion: no surface contact at all
+    c = certify_spatial(translation([2.0, 0, 0], [0, 2.0, 0.1]), body, [torus])
+    assert c.verdict == "collision" and c.t_free is None and c.t_hit == 0.0
+    # enters the tube from the hole: contact when the sphere reaches the inner surface
+    c = certify_spatial(translation([0, 0, 0], [2.0, 0, 0]), body, [torus], tolerance=1e-4)
+    t_star = (2.0 - 0.9 - 0.2) / 2.0
+    assert c.verdict == "collision"
+    # the mesh's innermost vertex on the x axis lies on the true torus, so contact comes no
+    # later than t_star; the chords next to it are a little closer (by the sagitta 1.1 (1 - cos 9
+    # deg) = 0.0135): no earlier than (1.1 cos 9 deg - 0.2) / cos 9 deg / 2
+    assert c.t_free <= c.t_hit <= t_star + 1e-4
+    assert c.t_hit >= (1.1 * np.cos(np.pi / 20) - 0.2) / np.cos(np.pi / 20) / 2 - 1e-4
+    M = bezier_matrices(*translation([0, 0, 0], [2.0, 0, 0]), np.array([c.t_hit]))[0]
+    assert witness_ok(body, torus, M)
+
+
+def test_nonconvex_ring_around_rod():
+    """A torus ring sliding along a thin rod through its hole: its hull always contains the
+    rod, only the surface hierarchy certifies it free; moved sideways it hits the rod."""
+    ring = solid_from_mesh(trimesh.creation.torus(0.5, 0.15, 16, 8))
+    rod = solid_from_primitive("cylinder", radius=0.05, height=6.0)
+    c = certify_spatial(translation([0, 0, -1], [0, 0, 1]), ring, [rod])
+    assert c.verdict == "free"
+    assert 0 < c.min_distance <= 0.5 - 0.15 - 0.05 + 1e-9
+    c = certify_spatial(translation([0, 0, 0], [1, 0, 0]), ring, [rod], tolerance=1e-3)
+    assert c.verdict == "collision"
+    # contact when the inner rim (radius 0.35, polygon inscribed) reaches the rod's surface
+    assert c.t_hit >= (0.35 * np.cos(np.pi / 16) - 0.05) - 1e-9 - 0.0
+    M = bezier_matrices(*translation([0, 0, 0], [1, 0, 0]), np.array([c.t_hit]))[0]
+    assert witness_ok(ring, rod, M)
+
+
+def test_obstacle_inside_nonconvex_body_at_start():
+    ring = solid_from_mesh(trimesh.creation.torus(0.5, 0.15, 16, 8))
+    dot = solid_from_primitive("sphere", radius=0.02, pose=[0.5, 0, 0, 0, 0, 0, 1])
+    c = certify_spatial(translation([0, 0, 0], [0, 0, 0.01]), ring, [dot])
+    assert c.verdict == "collision" and c.t_hit == 0.0 and c.t_free is None
+
+
+def test_clearance():
+    body = solid_from_primitive("sphere", radius=0.2)
+    wall = solid_from_primitive("box", extents=[0.1, 4, 4], pose=[1.0, 0, 0, 0, 0, 0, 1])
+    motion = translation([-1, 0, 0], [0.5, 0, 0])  # closest gap 1 - 0.05 - 0.5 - 0.2 = 0.25
+    free = certify_spatial(motion, body, [wall], clearance=0.2)
+    assert free.verdict == "free" and 0.2 <= free.min_distance <= 0.25 + 1e-9
+    close = certify_spatial(motion, body, [wall], clearance=0.3, tolerance=1e-4)
+    assert close.verdict == "collision"
+    # closer than 0.3 from x + 0.2 + 0.3 = 0.95 on: t = (0.45 + 1) / 1.5
+    t_star = 1.45 / 1.5
+    assert close.t_free <= t_star + 1e-9 and close.t_hit >= t_star - 1e-4
+
+
+def test_spatial_motion_object_and_tuple_agree():
+    rng = np.random.default_rng(5)
+    poses = np.c_[rng.uniform(-1, 1, (4, 3)), Rotation.random(4, random_state=rng).as_quat()]
+    motion = interpolate_spatial(poses)
+    body = solid_from_primitive("box", extents=[0.3, 0.2, 0.1])
+    obs = [solid_from_primitive("sphere", radius=0.3, pose=[*poses[1, :3] + 0.2, 0, 0, 0, 1])]
+    a = certify_spatial(motion, body, obs)
+    b = certify_spatial(motion.with_positive_weights().bezier_segments(), body, obs)
+    assert (a.verdict, a.t_hit, a.t_free) == (b.verdict, b.t_hit, b.t_free)
+
+
+def test_bad_options_raise():
+    body = solid_from_primitive("sphere", radius=0.1)
+    m = translation([0, 0, 0], [1, 0, 0])
+    with pytest.raises(InvalidInputError, match="tolerance"):
+        certify_spatial(m, body, [], tolerance=1.5)
+    with pytest.raises(InvalidInputError, match="clearance"):
+        certify_spatial(m, body, [], clearance=-1)
+    br, E = m
+    E = E.copy()
+    E[0, 0, 0, 0] = -1
+    with pytest.raises(InvalidInputError, match="weights"):
+        certify_spatial((br, E), body, [])
+    free = certify_spatial(m, body, [])
+    assert free.verdict == "free" and free.min_distance == np.inf
+
+
+# ---------------------------------------------------------------------------------------------
+# random scenes against the dense-sampling oracle
+
+
+def _random_body(rng):
+    kind = rng.choice(["box", "sphere", "capsule", "cylinder", "L", "ring"])
+    s = rng.uniform(0.1, 0.35)
+    if kind == "box":
+        return solid_from_primitive("box", extents=rng.uniform(0.3, 1, 3) * 2 * s)
+    if kind == "sphere":
+        return solid_from_primitive("sphere", radius=s)
+    if kind in ("capsule", "cylinder"):
+        return solid_from_primitive(kind, radius=0.5 * s, height=1.5 * s)
+    if kind == "L":
+        return solid_from_mesh(l_shape(s))
+    return solid_from_mesh(trimesh.creation.torus(s, 0.3 * s, 10, 6))
+
+
+def _random_pose_near(rng, centre, spread):
+    return np.r_[centre + rng.uniform(-spread, spread, 3), Rotation.random(random_state=rng).as_quat()]
+
+
+def _random_scene(rng):
+    kind = rng.choice(["clutter", "cavity", "inside"])
+    body = _random_body(rng)
+    obstacles = []
+    if kind == "clutter":
+        poses = np.c_[rng.uniform(-1.5, 1.5, (3, 3)), Rotation.random(3, random_state=rng).as_quat()]
+        motion = interpolate_spatial(poses)
+        path = motion.matrices(np.linspace(0, 1, 7))[:, 1:, 0]
+        for _ in range(4):
+            c = path[rng.integers(len(path))]
+            pose = _random_pose_near(rng, c, 0.6)
+            ok = rng.choice(["box", "plate", "sphere", "capsule", "cylinder", "torus"])
+            if ok == "box":
+                obstacles.append(solid_from_primitive("box", extents=rng.uniform(0.1, 0.6, 3), pose=pose))
+            elif ok == "plate":
+                obstacles.append(solid_from_primitive("box", extents=[rng.uniform(0.002, 0.01), 1.5, 1.5],
+                                                      pose=pose))
+            elif ok == "sphere":
+                obstacles.append(solid_from_primitive("sphere", radius=rng.uniform(0.05, 0.4), pose=pose))
+            elif ok in ("capsule", "cylinder"):
+                obstacles.append(solid_from_primitive(ok, radius=rng.uniform(0.03, 0.2),
+                                                      height=rng.uniform(0.2, 1.0), pose=pose))
+            else:
+                obstacles.append(solid_from_mesh(trimesh.creation.torus(0.5, 0.12, 12, 6), pose=pose))
+    elif kind == "cavity":
+        poses = np.c_[rng.uniform(-1.9, 1.9, (3, 3)), Rotation.random(3, random_state=rng).as_quat()]
+        motion = interpolate_spatial(poses)
+        obstacles.append(solid_from_mesh(hollow_box(5.0, 0.3)))  # cavity [-2.2, 2.2]^3
+        obstacles.append(solid_from_primitive("box", extents=[0.004, 2, 2],
+                                              pose=_random_pose_near(rng, np.zeros(3), 1.0)))
+    else:
+        # positions near the torus' core circle (radius 2): inside the tube or crossing it
+        a = rng.uniform(0, 2 * np.pi, 3)
+        rad = 2.0 + rng.uniform(-1.2, 1.2, 3)
+        pos = np.c_[rad * np.cos(a), rad * np.sin(a), rng.uniform(-0.8, 0.8, 3)]
+        poses = np.c_[pos, Rotation.random(3, random_state=rng).as_quat()]
+        motion = interpolate_spatial(poses)
+        obstacles.append(solid_from_mesh(trimesh.creation.torus(2.0, 0.9, 16, 8)))
+    return kind, motion, body, obstacles
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_never_false_free_against_dense_oracle(seed):
+    rng = np.random.default_rng(seed)
+    kind, motion, body, obstacles = _random_scene(rng)
+    tol = 1e-3
+    cert = certify_spatial(motion, body, obstacles, tolerance=tol)
+    ts = np.linspace(0, 1, 241)
+    Ms = motion.matrices(ts)
+    hits = oracle_hits(body.mesh, [o.mesh for o in obstacles], Ms)
+    any_hit = hits.any(axis=1)
+    if any_hit.any():
+        s = ts[np.argmax(any_hit)]
+        assert cert.verdict != "free", (kind, s)
+        if cert.verdict == "collision":
+            assert cert.t_free is None or cert.t_free <= s + 1e-12
+    if cert.verdict == "collision":
+        assert cert.t_hit is not None and 0 <= cert.obstacle < len(obstacles)
+        M = motion.matrices(np.array([cert.t_hit]))[0]
+        assert witness_ok(body, obstacles[cert.obstacle], M), (kind, cert)
+        if cert.t_free is None:
+            assert cert.t_hit - 0.0 <= tol + 1e-12
+        else:
+            assert 0 < cert.t_free <= cert.t_hit and cert.t_hit - cert.t_free <= tol + 1e-12
+    elif cert.verdict == "free":
+        assert cert.t_free == 1.0 and cert.t_hit is None and cert.obstacle is None
+        assert cert.min_distance >= 0
+        # certified lower bound <= the gap of the inscribed meshes at a few samples
+        few = motion.matrices(np.linspace(0, 1, 9))
+        assert cert.min_distance <= oracle_gap(body.mesh, [o.mesh for o in obstacles], few) + 1e-9
+
+
+# ---------------------------------------------------------------------------------------------
+# bundled scenes and the scene adapter
+
+
+def _scene_files():
+    from pathlib import Path
+
+    return sorted((Path(__file__).resolve().parent.parent / "scenes").glob("spatial_*.toml"))
+
+
+@pytest.mark.parametrize("path", _scene_files(), ids=lambda p: p.stem)
+def test_bundled_spatial_scenes_meet_expectations(path):
+    from ratmotion.geometry.certify3d import check_scene
+    from ratmotion.planning.scene import load_scene
+
+    scene = load_scene(path)
+    cert, motion, interp = check_scene(scene, tolerance=scene.check.tolerance)
+    assert cert.verdict == scene.check.expect
+    assert interp is not None and interp["scheme"] == "classical"
+    if cert.verdict == "collision":
+        from ratmotion.geometry.certify3d import scene_solids
+
+        body, obstacles = scene_solids(scene)
+        M = motion.matrices(np.array([cert.t_hit]))[0]
+        assert witness_ok(body, obstacles[cert.obstacle], M)
+
+
+def test_scene_adapter_reports_open_obstacle_mesh(tmp_path):
+    from ratmotion.geometry.certify3d import check_scene
+    from ratmotion.planning.scene import load_scene
+
+    box = trimesh.creation.box(extents=[1, 1, 1])
+    trimesh.Trimesh(box.vertices, box.faces[:-2], process=False).export(tmp_path / "open.stl")
+    (tmp_path / "s.toml").write_text(
+        'format = "ratmotion-scene/1"\nspace = "spatial"\n[body]\nsphere = 0.1\n'
+        '[[obstacles]]\nmesh = "open.stl"\n'
+        '[motion]\nposes = [[-2, 0, 0, 0, 0, 0, 1], [2, 0, 0, 0, 0, 0, 1]]\n')
+    scene = load_scene(tmp_path / "s.toml")
+    with pytest.raises(InvalidInputError, match=r"s\.toml: obstacles\[0\]\.mesh: .*watertight"):
+        check_scene(scene)

@@ -1,0 +1,177 @@
+"""The ``check`` and ``sweep`` commands: JSON fields, exit codes, errors, pictures."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+import shapely
+from shapely import affinity
+
+from ratmotion.planning import cmd_check, cmd_sweep
+
+BODY = "[body]\npolygon = [[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]]\n"
+MOTION = '[motion]\nposes = [[0.5, 0.5, 0.0], [5.0, 3.0, 0.8], [9.5, 0.5, 1.6]]\nscheme = "auto"\n'
+WALL = "[[obstacles]]\npolygon = [[3.0, 1.2], [3.5, 1.2], [3.5, 3.0], [3.0, 3.0]]\n"
+DOT = "[[obstacles]]\ncircle = { center = [7.0, 0.9], radius = 0.2 }\n"
+HEAD = 'format = "ratmotion-scene/1"\nname = "{name}"\nspace = "planar"\n'
+
+
+def scene(tmp_path, name, *sections):
+    p = tmp_path / f"{name}.toml"
+    p.write_text(HEAD.format(name=name) + "".join(sections))
+    return str(p)
+
+
+def run(argv):
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers()
+    cmd_check.add_parser(sub)
+    cmd_sweep.add_parser(sub)
+    args = parser.parse_args(argv)
+    return args.run(args)
+
+
+def run_json(capsys, argv):
+    code = run(argv + ["--json"])
+    out, err = capsys.readouterr()
+    return code, json.loads(out), err
+
+
+CHECK_FIELDS = {"scene", "name", "verdict", "t_free", "t_hit", "obstacle", "min_distance",
+                "interpolation", "motion", "stats", "seconds", "seconds_total"}
+
+
+def test_check_collision_json(tmp_path, capsys):
+    path = scene(tmp_path, "gap", BODY, DOT, WALL, MOTION)
+    code, out, _ = run_json(capsys, ["check", path])
+    assert code == 1
+    assert set(out) == CHECK_FIELDS
+    assert out["scene"] == path and out["name"] == "gap" and out["verdict"] == "collision"
+    assert out["obstacle"] == 1  # the wall is the second [[obstacles]] entry
+    assert out["t_free"] <= out["t_hit"] and out["t_hit"] - out["t_free"] <= 1e-3
+    assert out["min_distance"] == 0.0
+    assert set(out["stats"]) == {"hull_tests", "subdivisions", "max_depth"}
+    assert set(out["interpolation"]) == {"scheme", "requested", "inserted", "fallback_reason"}
+    assert out["motion"]["space"] == "planar"
+    assert 0 < out["seconds"] <= out["seconds_total"]
+    # the witness is real: rebuild the motion from its JSON form and place the body
+    from ratmotion.motions.motion_json import motion_from_json
+
+    m = motion_from_json(out["motion"])
+    M = m.matrices(np.array([out["t_hit"]]))[0]
+    body = shapely.Polygon([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]])
+    placed = affinity.affine_transform(body, [M[1, 1], M[1, 2], M[2, 1], M[2, 2], M[1, 0], M[2, 0]])
+    assert placed.distance(shapely.box(3.0, 1.2, 3.5, 3.0)) <= 1e-9
+
+
+def test_check_free_and_clearance(tmp_path, capsys):
+    path = scene(tmp_path, "free", BODY, DOT, MOTION)
+    code, out, _ = run_json(capsys, ["check", path])
+    assert code == 0 and out["verdict"] == "free"
+    assert out["t_free"] == 1.0 and out["t_hit"] is None and out["obstacle"] is None
+    md = out["min_distance"]
+    assert md > 0
+    # asking for more clearance than the motion has must not be certified free
+    code, out2, _ = run_json(capsys, ["check", path, "--clearance", "1.0"])
+    assert code == 1 and out2["verdict"] == "collision" and out2["obstacle"] == 0
+    code, out3, _ = run_json(capsys, ["check", path, "--clearance", str(md / 2)])
+    assert code == 0 and out3["min_distance"] >= md / 2
+
+
+def test_check_undecided_exit_3(tmp_path, capsys):
+    lo = float(np.nextafter(np.nextafter(0.2, 1.0), 1.0))
+    ob = f"[[obstacles]]\npolygon = [[0.99, {lo!r}], [1.01, {lo!r}], [1.01, 0.5], [0.99, 0.5]]\n"
+    mo = '[motion]\nposes = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]\nscheme = "classical"\n'
+    path = scene(tmp_path, "graze", BODY, ob, mo)
+    code, out, _ = run_json(capsys, ["check", path])
+    assert code == 3 and out["verdict"] == "undecided" and out["t_hit"] is None
+
+
+def test_check_motion_file_has_no_interpolation(tmp_path, capsys):
+    from ratmotion.motions.interpolate import interpolate_poses
+    from ratmotion.motions.motion_json import write_motion
+
+    m = interpolate_poses(np.array([[0.5, 0.5, 0.0], [5.0, 3.0, 0.8], [9.5, 0.5, 1.6]])).motion
+    write_motion(m, tmp_path / "m.json")
+    path = scene(tmp_path, "file", BODY, DOT, '[motion]\nfile = "m.json"\n')
+    code, out, _ = run_json(capsys, ["check", path])
+    assert code == 0 and out["interpolation"] is None
+
+
+def test_check_human_output(tmp_path, capsys):
+    path = scene(tmp_path, "gap", BODY, DOT, WALL, MOTION)
+    assert run(["check", path]) == 1
+    out = capsys.readouterr().out
+    assert "collision" in out and "obstacle 1" in out
+
+
+@pytest.mark.parametrize(
+    "sections, needle",
+    [
+        ((BODY, DOT), "motion: missing section"),
+        ((DOT, MOTION), "body: missing section"),
+        ((BODY, MOTION, "[[obstacles]]\npolygon = [[0, 0], [1, 1], [1, 0], [0, 1]]\n"), "obstacles[0]"),
+        ((BODY, MOTION, "[check]\ntolerence = 0.1\n"), "tolerance"),
+        ((BODY, '[motion]\nposes = [[0.0, 0.0, 0.0]]\n'), "motion.poses"),
+    ],
+)
+def test_invalid_scenes_exit_2_with_lines(tmp_path, capsys, sections, needle):
+    path = scene(tmp_path, "bad", *sections)
+    for cmd in ("check", "sweep"):
+        code = run([cmd, path, "--json"])
+        out, err = capsys.readouterr()
+        assert code == 2
+        doc = json.loads(out)
+        assert set(doc) == {"scene", "errors"} and doc["scene"] == path
+        assert any(needle in line for line in doc["errors"])
+        assert err.splitlines() == doc["errors"]
+        assert "Traceback" not in err
+
+
+def test_bad_options_exit_2(tmp_path, capsys):
+    path = scene(tmp_path, "gap", BODY, DOT, MOTION)
+    assert run(["check", path, "--tolerance", "2"]) == 2
+    assert "--tolerance" in capsys.readouterr().err
+    assert run(["check", path, "--clearance", "-1"]) == 2
+    assert run(["sweep", path, "--rel-gap", "0"]) == 2
+    assert "--rel-gap" in capsys.readouterr().err
+
+
+def test_sweep_json_and_pictures(tmp_path, capsys):
+    path = scene(tmp_path, "gap", BODY, DOT, WALL, MOTION)
+    png, svg = tmp_path / "out" / "s.png", tmp_path / "s.svg"
+    code, out, _ = run_json(capsys, ["sweep", path, "--rel-gap", "0.02", "--png", str(png), "--svg", str(svg)])
+    assert code == 0
+    assert set(out) == {"scene", "name", "measure", "lower", "upper", "gap", "regions", "seconds", "seconds_total"}
+    assert out["measure"] == "area" and out["lower"] <= out["upper"] and out["gap"] <= 0.02
+    lower = shapely.from_geojson(json.dumps(out["regions"]["lower"]))
+    upper = shapely.from_geojson(json.dumps(out["regions"]["upper"]))
+    assert lower.area == pytest.approx(out["lower"]) and upper.area == pytest.approx(out["upper"])
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert b"<svg" in svg.read_bytes()[:2000]
+
+
+def test_sweep_refinement_limit_exit_3(tmp_path, capsys, monkeypatch):
+    import ratmotion.geometry.sweep as sweep
+
+    real = sweep.swept_area
+    monkeypatch.setattr(sweep, "swept_area", lambda *a, **k: real(*a, **{**k, "max_pieces": 2}))
+    path = scene(tmp_path, "gap", BODY, MOTION)
+    code, out, _ = run_json(capsys, ["sweep", path, "--rel-gap", "0.0001"])
+    assert code == 3 and out["gap"] > 1e-4 and out["lower"] <= out["upper"]
+
+
+def test_sweep_human_output(tmp_path, capsys):
+    path = scene(tmp_path, "circ", "[body]\ncircle = { center = [0.0, 0.0], radius = 0.3 }\n", MOTION)
+    assert run(["sweep", path]) == 0
+    assert "swept area in [" in capsys.readouterr().out
+
+
+def test_workspace_warning_goes_to_stderr(tmp_path, capsys):
+    ws = "[workspace]\nbounds = [[0.0, 0.0], [6.0, 6.0]]\n"
+    path = scene(tmp_path, "ws", ws, BODY, DOT, MOTION)
+    code, out, err = run_json(capsys, ["check", path])
+    assert code == 0 and "outside workspace.bounds" in err
