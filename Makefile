@@ -12,10 +12,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	mkdir -p out
-	$(VENV)/bin/ratmotion interpolate scenes/default.toml -o out/default/motion.json --png out/default/motion.png
-	$(VENV)/bin/ratmotion check scenes/default.toml --json > out/default/check.json; test $$? -le 1
-	$(VENV)/bin/ratmotion sweep scenes/default.toml --png out/default/sweep.png > out/default/sweep.txt
+	$(VENV)/bin/ratmotion plan scenes/default.toml --out out/default
+	@echo "wrote out/default/motion.json, result.json and plan.png"
 
 test: $(STAMP)
 	$(PY) -m pytest -p no:cacheprovider

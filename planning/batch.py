@@ -40,7 +40,6 @@ import os
 import pickle
 import queue
 import select
-import shutil
 import struct
 import subprocess
 import sys

@@ -99,6 +99,9 @@ def _emit_errors(scene_arg: str, error: RatmotionError, as_json: bool) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
+    from time import perf_counter
+
+    t0 = perf_counter()
     from ratmotion.motions.motion_json import dumps_motion
     from ratmotion.planning.keyframes import plan_scene
     from ratmotion.planning.scene import load_scene
@@ -115,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
         return _emit_errors(args.scene, error, args.json)
     out_dir = Path(args.out) if args.out is not None else Path("out") / scene.name
     doc = res.as_dict(args.scene, scene.name)
+    doc["seconds_total"] = perf_counter() - t0  # everything after start-up, before the files
     text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
     files = {
         "result.json": text.encode(),

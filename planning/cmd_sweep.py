@@ -1,4 +1,5 @@
-"""``ratmotion sweep SCENE [--rel-gap G] [--json] [--png FILE] [--svg FILE]``: swept area.
+"""``ratmotion sweep SCENE [--rel-gap G] [--json] [--png FILE] [--svg FILE] [--stl F] [--glb F]``:
+swept area (planar) or volume (spatial).
 
 Prints the lower and upper bound of the area swept by the scene's body under its motion and
 their relative gap; draws Wagner's Figure 3 (positions, control structure, hulls at levels 0,
@@ -43,6 +44,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--png", metavar="FILE", default=None, help="write the picture as PNG")
     p.add_argument("--svg", metavar="FILE", default=None, help="write the picture as SVG")
+    p.add_argument("--stl", metavar="FILE", default=None,
+                   help="spatial scenes: write the outer swept-volume bound as STL")
+    p.add_argument("--glb", metavar="FILE", default=None,
+                   help="spatial scenes: write the outer swept-volume bound as GLB")
     p.set_defaults(run=run)
     return p
 
@@ -85,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         rel_gap = float(args.rel_gap)
         if not (0 < rel_gap < 1):
             raise InvalidInputError(f"--rel-gap: must satisfy 0 < G < 1, got {rel_gap!r}")
+        if scene.space != "spatial" and (args.stl or args.glb):
+            raise InvalidInputError("--stl/--glb: meshes of the swept volume exist for spatial scenes only")
         if scene.space == "spatial":
             try:
                 from ratmotion.planning.spatial_commands import run_spatial_sweep

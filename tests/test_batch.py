@@ -187,9 +187,11 @@ def test_plan_rows(tmp_path, pool):
     scene = write(tmp_path / "p.toml", HEAD + SQUARE + WALL.replace("2.0]", "1.0]")
                   + "[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
                   + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 5.0\n")
-    row = run_batch([scene], "plan", pool=pool, timeout=120).rows[0]
-    assert row["verdict"] in ("free", "collision", "timeout"), row
-    assert row["error"] is None or row["verdict"] == "timeout"
+    # the wall leaves a 3-wide gap above it: an easy problem with a certified motion
+    res = run_batch([scene], "plan", pool=pool, timeout=120)
+    row = res.rows[0]
+    assert row["verdict"] == "free" and row["error"] is None and row["seconds"] > 0, row
+    assert res.exit_code == 0
 
 
 # --------------------------------------------------------------------------------------------
