@@ -87,15 +87,13 @@ def validate_knots(knots: ArrayLike, n_coeffs: int, degree: int, name: str = "kn
         raise KnotVectorError(
             f"{name}: empty parameter domain [{u[degree]}, {u[n_coeffs]}]"
         )
-    inner = u[degree + 1 : n_coeffs]
-    if inner.size:
-        vals, counts = np.unique(inner, return_counts=True)
-        over = counts > degree + 1
-        if over.any():
-            v = vals[over][0]
-            raise KnotVectorError(
-                f"{name}: inner knot {v} has multiplicity above degree + 1 = {degree + 1}"
-            )
+    vals, counts = np.unique(u, return_counts=True)
+    over = counts > degree + 1
+    if over.any():
+        v = vals[over][0]
+        raise KnotVectorError(
+            f"{name}: knot {v} has multiplicity {int(counts[over][0])} above degree + 1 = {degree + 1}"
+        )
     return u
 
 
@@ -110,8 +108,12 @@ def evaluate(knots: ArrayLike, coeffs: ArrayLike, degree: int, t: ArrayLike, nu:
     Returns an array of shape ``shape(t) + coeffs.shape[1:]``.  Values at the right end of the
     domain come from the last polynomial piece (left limit).
     """
+    u = np.asarray(knots, dtype=float)
     c = np.asarray(coeffs, dtype=float)
-    spl = BSpline(np.asarray(knots, dtype=float), c, degree, extrapolate=True)
+    if not (np.all(u[: degree + 1] == u[degree]) and np.all(u[len(u) - degree - 1 :] == u[-1])):
+        # unclamped ends: scipy would evaluate the right end on an empty span
+        u, c = clamp(u, c, degree)
+    spl = BSpline(u, c, degree, extrapolate=True)
     t = np.asarray(t, dtype=float)
     return spl(t, nu=nu)
 
@@ -134,9 +136,13 @@ def insert_knot(
     for _ in range(int(r)):
         n = c.shape[0]
         s = int(np.count_nonzero(u == x))
-        if s >= p + 1:
-            raise InvalidInputError(f"x: knot {x} already has multiplicity {s} > degree {p}")
-        k = min(int(np.searchsorted(u, x, side="right")) - 1, len(u) - 2)
+        if s + 1 > p + 1:
+            raise InvalidInputError(f"x: knot {x} would exceed multiplicity degree + 1 = {p + 1}")
+        if x == b:  # the span ending at b
+            k = int(np.searchsorted(u, x, side="left")) - 1
+        else:
+            k = int(np.searchsorted(u, x, side="right")) - 1
+        k = min(max(k, p), n - 1)
         new = np.empty((n + 1,) + c.shape[1:])
         lo = k - p + 1
         new[:lo] = c[:lo]
@@ -220,16 +226,26 @@ def from_bezier_segments(breaks: ArrayLike, segments: ArrayLike, degree: int) ->
     seg = np.asarray(segments, dtype=float)
     p = degree
     m = seg.shape[0]
-    n = m * p + 1
-    c = np.empty((n,) + seg.shape[2:])
-    c[0:p] = seg[0, :p]
-    for j in range(m):
-        c[j * p : j * p + p + 1] = seg[j]
-    if m > 1:
-        joints = np.arange(1, m) * p
-        c[joints] = 0.5 * (seg[:-1, p] + seg[1:, 0])
-    knots = np.concatenate([np.full(p + 1, br[0]), np.repeat(br[1:-1], p), np.full(p + 1, br[-1])])
-    return knots, c
+    if m == 0:
+        raise InvalidInputError("segments: at least one Bezier segment is needed")
+    scale = max(1.0, float(np.abs(seg).max()))
+    flat = seg.reshape(m, p + 1, -1)
+    jump = np.abs(flat[:-1, p] - flat[1:, 0]).max(axis=1, initial=0.0) > 1e-9 * scale
+    # coefficients: segment 0 whole, then each later segment without its first point unless
+    # the joint is a jump (multiplicity p + 1 keeps both points)
+    parts = [seg[0]]
+    knots = [np.full(p + 1, br[0])]
+    for j in range(1, m):
+        if jump[j - 1]:
+            parts.append(seg[j])
+            knots.append(np.full(p + 1, br[j]))
+        else:
+            parts[-1] = parts[-1].copy()
+            parts[-1][-1] = 0.5 * (seg[j - 1, p] + seg[j, 0])
+            parts.append(seg[j, 1:])
+            knots.append(np.full(p, br[j]))
+    knots.append(np.full(p + 1, br[-1]))
+    return np.concatenate(knots), np.concatenate(parts)
 
 
 def subdivide(
@@ -329,10 +345,39 @@ def _continuity(knots: NDArray, degree: int) -> dict[float, int]:
     return {float(v): degree - int(m) for v, m in zip(vals, counts)}
 
 
+def _jumps(knots: NDArray, degree: int) -> list[float]:
+    """Inner breaks where the spline may jump (multiplicity degree + 1)."""
+    return [x for x, k in _continuity(knots, degree).items() if k < 0]
+
+
+def _split_at(knots: NDArray, coeffs: NDArray, degree: int, xs: list[float]) -> list[tuple[NDArray, NDArray]]:
+    pieces = []
+    u, c = clamp(knots, coeffs, degree)
+    for x in sorted(xs):
+        (ul, cl), (u, c) = subdivide(u, c, degree, x)
+        pieces.append((ul, cl))
+    pieces.append((u, c))
+    return pieces
+
+
+def _join(pieces: list[tuple[NDArray, NDArray]], degree: int) -> tuple[NDArray, NDArray]:
+    """Concatenate clamped splines on consecutive domains (a jump at each joint)."""
+    u = pieces[0][0][: -(degree + 1)]
+    c = [pieces[0][1]]
+    for k, (uk, ck) in enumerate(pieces[1:], start=1):
+        u = np.concatenate([u, uk[: len(uk) - (degree + 1) if k < len(pieces) - 1 else len(uk)]])
+        c.append(ck)
+    return u, np.concatenate(c)
+
+
 def elevate_degree(knots: ArrayLike, coeffs: ArrayLike, degree: int, times: int = 1) -> tuple[NDArray, NDArray]:
     """Represent the spline with degree ``degree + times`` (each inner knot's multiplicity grows
     by ``times``, so the continuity is kept).  Returns ``(knots, coeffs)``."""
     u, c = clamp(knots, coeffs, degree)
+    jumps = _jumps(u, degree)
+    if jumps:
+        pieces = [elevate_degree(uk, ck, degree, times) for uk, ck in _split_at(u, c, degree, jumps)]
+        return _join(pieces, degree + times)
     q = degree + times
     cont = _continuity(u, degree)
     uu = _raised_knots(u, degree, q, cont)
@@ -364,6 +409,12 @@ def product(
         raise InvalidInputError(f"product: factor domains differ ({da} and {db})")
     op = op or (lambda A, B: A * B)
     q = degree_a + degree_b
+    jumps = sorted(set(_jumps(ua, degree_a)) | set(_jumps(ub, degree_b)))
+    if jumps:
+        pa = _split_at(ua, ca, degree_a, jumps)
+        pb = _split_at(ub, cb, degree_b, jumps)
+        pieces = [product(ka, cka, degree_a, kb, ckb, degree_b, op)[:2] for (ka, cka), (kb, ckb) in zip(pa, pb)]
+        return (*_join(pieces, q), q)
     conta, contb = _continuity(ua, degree_a), _continuity(ub, degree_b)
     cont: dict[float, int] = {}
     for x in set(conta) | set(contb):

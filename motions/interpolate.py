@@ -72,6 +72,12 @@ class InterpolationResult:
     fallback_reason: str | None
     times: NDArray
 
+    def __post_init__(self) -> None:
+        for name in ("inserted", "times"):
+            a = np.array(getattr(self, name), dtype=float)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
     def as_dict(self) -> dict:
         """JSON-ready summary ``{scheme, requested, inserted, fallback_reason}``."""
         return {

@@ -68,9 +68,13 @@ def _number_list(value: Any, where: str) -> list[float]:
     for i, v in enumerate(value):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise MotionJSONError(f"{where}[{i}]: expected a number, got {json.dumps(v)[:40]}")
-        if not math.isfinite(v):
+        try:
+            f = float(v)
+        except OverflowError:
+            raise MotionJSONError(f"{where}[{i}]: number out of range") from None
+        if not math.isfinite(f):
             raise MotionJSONError(f"{where}[{i}]: value is not finite ({v})")
-        out.append(float(v))
+        out.append(f)
     return out
 
 
@@ -135,7 +139,13 @@ def motion_from_json(obj: Any, source: str = "motion") -> Any:
         from . import spatial  # spherical and spatial motions
 
         cls = spatial.SphericalMotion if space == "spherical" else spatial.SpatialMotion
-        return cls.from_json_dict(dict(obj))
+        try:
+            return cls.from_json_dict(dict(obj))
+        except (OverflowError, TypeError) as exc:
+            raise MotionJSONError(f"{source}: malformed {space} motion ({exc})") from None
+        except RatmotionError as exc:
+            raise MotionJSONError(*(p if p.startswith(source) else f"{source}: {p}"
+                                    for p in exc.problems)) from None
     except MotionJSONError:
         raise
     except RatmotionError as exc:
@@ -180,4 +190,6 @@ def read_motion(path: str | Path) -> Any:
         raise MotionJSONError(f"{path}: {exc}") from None
     except json.JSONDecodeError as exc:
         raise MotionJSONError(f"{path}: not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
+    except RecursionError:
+        raise MotionJSONError(f"{path}: not a motion: JSON nested too deeply") from None
     return motion_from_json(obj, source=str(path))

@@ -133,8 +133,10 @@ def matrix_to_pose(m: ArrayLike) -> NDArray:
     images of eq. 8)."""
     m = np.asarray(m, dtype=float)
     w = m[..., 0, 0]
+    sg = np.where(w < 0, -1.0, 1.0)  # -M is the same displacement as M
     return np.stack(
-        [m[..., 1, 0] / w, m[..., 2, 0] / w, np.arctan2(m[..., 2, 1], m[..., 1, 1])], axis=-1
+        [m[..., 1, 0] / w, m[..., 2, 0] / w, np.arctan2(sg * m[..., 2, 1], sg * m[..., 1, 1])],
+        axis=-1,
     )
 
 
@@ -200,8 +202,17 @@ class NurbsCurve:
     points: NDArray
     weights: NDArray
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "knots", _readonly(self.knots))
+        object.__setattr__(self, "points", _readonly(self.points))
+        object.__setattr__(self, "weights", _readonly(self.weights))
+
     def __call__(self, t: ArrayLike) -> NDArray:
         """Points of the curve at ``t``: shape ``shape(t) + (dim,)``."""
+        t = np.asarray(t, dtype=float)
+        a, b = bs.domain(self.knots, self.degree)
+        if t.size and (np.min(t) < a or np.max(t) > b):
+            raise InvalidInputError(f"t: parameter values must lie in [{a}, {b}]")
         hom = np.concatenate([self.weights[:, None], self.points * self.weights[:, None]], axis=1)
         v = bs.evaluate(self.knots, hom, self.degree, t)
         return v[..., 1:] / v[..., :1]
@@ -291,10 +302,6 @@ class PlanarMotion:
         """Parameter domain ``(knots[k], knots[n])``."""
         return bs.domain(self.knots, self.degree)
 
-    @cached_property
-    def _clamped(self) -> tuple[NDArray, NDArray]:
-        return bs.clamp(self.knots, self.control, self.degree)
-
     def __repr__(self) -> str:
         return (
             f"PlanarMotion(degree={self.degree}, knots=np.array({self.knots.tolist()!r}), "
@@ -351,34 +358,71 @@ class PlanarMotion:
 
     def _raw_angle(self, t: NDArray) -> NDArray:
         m = self(t)
-        return np.arctan2(m[..., 2, 1], m[..., 1, 1])
+        sg = np.where(m[..., 0, 0] < 0, -1.0, 1.0)
+        return np.arctan2(sg * m[..., 2, 1], sg * m[..., 1, 1])
 
     @cached_property
-    def _angle_grid(self) -> tuple[NDArray, NDArray]:
-        """Dense parameter grid with the continuous rotation angle (unwrapped), used as the
-        reference branch of ``poses``; refined until steps are below pi/4."""
-        br = bs.breakpoints(self.knots, self.degree)
-        n = 64
-        for _ in range(12):
-            s = np.linspace(0.0, 1.0, n + 1)[:-1]
-            g = np.concatenate([(br[:-1, None] + s[None, :] * np.diff(br)[:, None]).ravel(), br[-1:]])
-            raw = self._raw_angle(g)
-            step = np.abs(np.angle(np.exp(1j * np.diff(raw))))
-            if step.max(initial=0.0) < np.pi / 4:
+    def _angle_pieces(self) -> tuple[NDArray, NDArray]:
+        """Pieces of the parameter range on which the rotation angle varies by less than pi.
+
+        The rotation block's (b, c) = (M11, M21) is a polynomial curve on each Bezier span; once
+        all its control points lie in an open half-plane through the origin (normal d), so
+        does the curve (convex hull property), and the angle stays within pi/2 of angle(d).
+        Spans are halved (de Casteljau, level by level) until that holds.  Returns
+        ``(starts (P+1,), ref (P,))``: piece boundaries and the continuous angle of each
+        piece's d, so that ``angle(t) = raw(t) + 2 pi round((ref - raw) / 2 pi)`` exactly.
+        """
+        br, seg = self.bezier_segments()
+        sg = -1.0 if self.weight(self.t_range[0]) < 0 else 1.0
+        bc = sg * np.stack([seg[:, :, 1, 1], seg[:, :, 2, 1]], axis=-1)  # (s, k+1, 2)
+        t0, t1 = br[:-1], br[1:]
+        done_t0, done_t1, done_d = [], [], []
+        for _ in range(60):
+            nrm = np.linalg.norm(bc, axis=-1, keepdims=True)
+            unit = bc / np.where(nrm > 0, nrm, 1.0)
+            d = unit.sum(axis=1)
+            dn = np.linalg.norm(d, axis=-1, keepdims=True)
+            d = d / np.where(dn > 0, dn, 1.0)
+            proj = np.einsum("skj,sj->sk", bc, d)
+            ok = np.all(proj > 1e-12 * nrm[..., 0].max(axis=1, keepdims=True), axis=1) & (dn[:, 0] > 0)
+            done_t0.append(t0[ok]); done_t1.append(t1[ok]); done_d.append(d[ok])
+            if ok.all():
                 break
-            n *= 2
-        return g, np.unwrap(raw)
+            bad = ~ok
+            L, R = bs.de_casteljau_split(bc[bad], 0.5, axis=1)
+            mid = 0.5 * (t0[bad] + t1[bad])
+            t0 = np.concatenate([t0[bad], mid])
+            t1 = np.concatenate([mid, t1[bad]])
+            bc = np.concatenate([L, R])
+        else:
+            raise AbsoluteLineError(
+                "motion: the rotation is undefined (the motion passes through the absolute line)"
+            )
+        T0, T1 = np.concatenate(done_t0), np.concatenate(done_t1)
+        D = np.concatenate(done_d)
+        order = np.argsort(T0)
+        T0, T1, D = T0[order], T1[order], D[order]
+        raw0 = self._raw_angle(T0)
+        raw1 = self._raw_angle(T1)
+        ang_d = np.arctan2(D[:, 1], D[:, 0])
+        wrap = lambda x: np.angle(np.exp(1j * x))  # noqa: E731
+        turn = wrap(raw1 - raw0)  # exact: the piece turns by less than pi
+        start = np.concatenate([[raw0[0]], raw0[0] + np.cumsum(turn)[:-1]])
+        ref = start + wrap(ang_d - raw0)
+        return np.concatenate([T0, T1[-1:]]), ref
 
     def angles(self, t: ArrayLike) -> NDArray:
         """Continuous rotation angle phi(t) (no wrap jumps), shape ``shape(t)``.
 
         The branch is fixed by phi(t_start) in (-pi, pi]; use differences for turning angles.
+        Exact (no sampling): see ``_angle_pieces``.
         """
         t = self._t(t)
-        g, ref = self._angle_grid
+        starts, ref = self._angle_pieces
         raw = self._raw_angle(t)
-        approx = np.interp(t, g, ref)
-        return raw + 2 * np.pi * np.round((approx - raw) / (2 * np.pi))
+        j = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(ref) - 1)
+        r = ref[j]
+        return raw + 2 * np.pi * np.round((r - raw) / (2 * np.pi))
 
     def poses(self, t: ArrayLike) -> NDArray:
         """Poses (x, y, phi) of the normalized motion, phi continuous: ``shape(t) + (3,)``."""

@@ -85,7 +85,10 @@ def _vector(v: Any, n: int) -> tuple[list[float] | None, str | None]:
         return None, f"expected a list of {n} numbers"
     if not all(_is_num(x) for x in v):
         return None, f"expected a list of {n} numbers"
-    x = [float(a) for a in v]
+    try:
+        x = [float(a) for a in v]
+    except OverflowError:
+        return None, f"numbers must be finite and at most {_LIMIT:g} in absolute value"
     if not all(math.isfinite(a) and abs(a) <= _LIMIT for a in x):
         return None, f"numbers must be finite and at most {_LIMIT:g} in absolute value"
     return x, None

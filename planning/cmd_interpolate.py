@@ -8,7 +8,7 @@ import json
 import sys
 from typing import Any
 
-__all__ = ["add_parser", "run", "body_outline"]
+__all__ = ["add_parser", "run", "body_outline", "obstacle_outlines"]
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -68,8 +68,13 @@ def run(args: argparse.Namespace) -> int:
     if args.output:
         from pathlib import Path
 
-        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.output).write_text(dumps_motion(motion, indent=1) + "\n", encoding="utf-8")
+        from ratmotion.motions.errors import InvalidInputError
+
+        try:
+            Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.output).write_text(dumps_motion(motion, indent=1) + "\n", encoding="utf-8")
+        except OSError as exc:
+            raise InvalidInputError(f"-o: cannot write {args.output} ({exc.strerror or exc})") from None
     if args.png and scene.space == "planar":
         from ratmotion.planning.pictures import draw_planar_motion
 

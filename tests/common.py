@@ -21,8 +21,8 @@ def cox_de_boor(knots, coeffs, degree, t):
     for x in t:
         N = np.zeros(len(u) - 1)
         for i in range(len(u) - 1):
-            if u[i] <= x < u[i + 1] or (x == b and u[i] < x == u[i + 1] and u[i + 1] == b
-                                         and i == np.flatnonzero(u < b).max()):
+            # right-continuous inside the domain; at its right end b the left limit
+            if (u[i] <= x < u[i + 1]) if x < b else (u[i] < x <= u[i + 1]):
                 N[i] = 1.0
         for p in range(1, degree + 1):
             M = np.zeros(len(u) - 1 - p)

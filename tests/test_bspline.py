@@ -126,3 +126,37 @@ def test_bad_knot_vectors(knots, n, degree, text):
     with pytest.raises(KnotVectorError, match=text):
         bs.validate_knots(knots, n, degree)
     assert issubclass(KnotVectorError, ValueError)
+
+
+def test_unclamped_end_knots_and_right_end_value():
+    rng = np.random.default_rng(7)
+    p = 3
+    u = np.array([0, 1, 2, 3, 4, 5, 6, 6, 7, 8.0])  # domain [3, 6], b repeated
+    c = rng.normal(size=(6, 2))
+    t = np.r_[np.linspace(3, 6, 13)]
+    assert np.allclose(bs.evaluate(u, c, p, t), cox_de_boor(u, c, p, t), atol=1e-12)
+    br, seg = bs.bezier_segments(u, c, p)
+    s = np.linspace(0, 1, 5)
+    for j in range(len(br) - 1):
+        tt = br[j] + s * (br[j + 1] - br[j])
+        assert np.allclose(bernstein_eval(seg[j], s), cox_de_boor(u, c, p, tt), atol=1e-11)
+    (ul, cl), (ur, cr) = bs.subdivide(u, c, p, 4.0)  # at an existing knot
+    assert np.allclose(bs.evaluate(ur, cr, p, [4.0, 5.5, 6.0]), cox_de_boor(u, c, p, [4.0, 5.5, 6.0]))
+    with pytest.raises(KnotVectorError, match="multiplicity"):
+        bs.validate_knots([0, 0, 0, 0, 1, 1, 1, 1, 1], 5, 3)
+
+
+def test_jump_knots_survive_bezier_round_trip_products_and_elevation():
+    rng = np.random.default_rng(8)
+    p = 3
+    u = np.array([0, 0, 0, 0, 0.5, 0.5, 0.5, 0.5, 1, 1, 1, 1.0])  # a jump at 0.5
+    c = rng.normal(size=(8, 2))
+    br, seg = bs.bezier_segments(u, c, p)
+    u2, c2 = bs.from_bezier_segments(br, seg, p)
+    assert np.array_equal(u2, u) and np.allclose(c2, c)
+    t = np.r_[np.linspace(0, 0.49, 7), np.linspace(0.5, 1, 7)]
+    ref = cox_de_boor(u, c, p, t)
+    uq, cq, q = bs.product(u, c, p, u, c, p)
+    assert np.allclose(cox_de_boor(uq, cq, q, t), ref**2, atol=1e-10)
+    ue, ce = bs.elevate_degree(u, c, p)
+    assert np.allclose(cox_de_boor(ue, ce, p + 1, t), ref, atol=1e-10)

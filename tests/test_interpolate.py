@@ -37,7 +37,7 @@ def test_classical_interpolates_and_turns_as_given(seed, n, scale, uneven):
     assert res.scheme == "classical" and m.degree == 6
     M = m.matrices(t)
     assert np.allclose(M, pose_to_matrix(P), rtol=1e-12, atol=1e-12 * scale * 10)
-    assert np.allclose(_turning(m, res.times), np.diff(np.interp(res.times, res.times, m.angles(res.times))), atol=1e-6)
+    assert np.allclose(_turning(m, res.times), np.diff(m.angles(res.times)), atol=1e-6)
     given_steps = np.diff(P[:, 2])
     assert np.allclose(m.angles(t[1:]) - m.angles(t[:-1]), given_steps, atol=1e-8)
 
@@ -76,10 +76,13 @@ def test_winding_with_uneven_times_is_repaired():
         assert np.allclose(_turning(motion, t), np.diff(P[:, 2]), atol=1e-5)
 
 
-def test_two_and_three_poses():
+def test_two_and_three_poses_and_shifted_times():
     for P in ([[0, 0, 0], [1, 2, 1.0]], [[0, 0, 0], [1, 2, 1.0], [3, 1, 0.5]]):
-        res = interpolate_poses(P, scheme="classical")
-        assert np.allclose(res.motion.matrices(np.linspace(0, 1, len(P))), pose_to_matrix(P))
+        for t in (None, 3.0 + 2.0 * np.arange(len(P))):
+            res = interpolate_poses(P, t, scheme="classical")
+            tt = np.linspace(0, 1, len(P)) if t is None else t
+            assert res.motion.t_range == (tt[0], tt[-1])
+            assert np.allclose(res.motion.matrices(tt), pose_to_matrix(P), rtol=1e-12, atol=1e-12)
 
 
 def test_c2_of_the_classical_motion():

@@ -147,3 +147,72 @@ def test_invalid_motions():
         PlanarMotion(1, [0, 0, 1], np.stack([np.eye(3), np.eye(3)]))
     with pytest.raises(InvalidInputError, match="shape"):
         PlanarMotion(1, [0, 0, 1, 1], np.eye(3))
+
+
+def _E(w, x, y, cs, sn):
+    return np.array([[w, 0, 0], [w * x, cs, -sn], [w * y, sn, cs]])
+
+
+def test_positive_weight_refinement_keeps_a_jump():
+    # a C^-1 joint at t = 1 (knot multiplicity degree + 1) and a negative weight before it
+    ctrl = np.array([_E(1, 0, 0, 1, 0), _E(-0.5, 1, 0, .3, .2), _E(1, 2, 0, 1, .1), _E(1, 3, 1, 1, .3),
+                     _E(1, 10, 5, 1, -1), _E(1, 11, 5, 1, 0), _E(1, 12, 6, 1, .2), _E(1, 13, 6, 1, .1)])
+    m = PlanarMotion(3, [0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2], ctrl)
+    mp = m.with_positive_weights()
+    assert mp.has_positive_weights()
+    t = np.linspace(0, 2, 41)
+    # independent evaluation: each Bernstein segment directly
+    from common import bernstein_eval
+
+    direct = np.where(t[:, None, None] < 1, bernstein_eval(ctrl[:4], np.minimum(t, 1)),
+                      bernstein_eval(ctrl[4:], np.maximum(t - 1, 0)))
+    direct = direct / direct[:, :1, :1]
+    assert np.allclose(mp.matrices(t), direct, atol=1e-10)
+
+
+def test_angles_are_exact_near_the_absolute_line():
+    # the image line passes at 1e-3 from the absolute line: a full turn in a short interval
+    d = np.array([[1.0, .2, .1, 1e-3], [-0.7, .3, -.2, 1e-3]])
+    m = PlanarMotion.from_image_curve(1, [0, 0, 1, 1], d)
+    tt = np.linspace(0, 1, 400001)
+    M = m.matrices(tt)
+    dense = np.unwrap(np.arctan2(M[:, 2, 1], M[:, 1, 1]))
+    assert abs(np.diff(m.angles([0.0, 1.0]))[0] - (dense[-1] - dense[0])) < 1e-6
+    assert abs(dense[-1] - dense[0]) > 6  # a whole turn, which sampling at 64 points misses
+    t = np.random.default_rng(0).uniform(0, 1, 50)  # unsorted queries
+    assert np.allclose(m.angles(t), np.interp(t, tt, dense), atol=1e-3)
+
+
+def test_negated_matrices_are_the_same_motion():
+    m, _ = _sample_motion(6)
+    neg = PlanarMotion(m.degree, m.knots, -m.control)
+    t = np.linspace(0, 1, 31)
+    assert np.allclose(neg.poses(t), m.poses(t), atol=1e-12)
+    assert np.allclose(matrix_to_pose(-pose_to_matrix([1.0, 2.0, 0.5])), [1.0, 2.0, 0.5])
+
+
+def test_c2_by_finite_differences_of_point_trajectories():
+    m, _ = _sample_motion(7, n=6, times=[0, 0.15, 0.3, 0.6, 0.7, 1.0])
+    p = np.array([[0.4, -0.3], [-1.0, 0.8]])
+    br = np.unique(m.knots)[1:-1]
+    h = 1e-4
+    for x in br:
+        left = m.transform_points(x - np.array([0, h, 2 * h]), p)
+        right = m.transform_points(x + np.array([0, h, 2 * h]), p)
+        v_l, v_r = (left[0] - left[1]) / h, (right[1] - right[0]) / h
+        a_l = (left[0] - 2 * left[1] + left[2]) / h**2
+        a_r = (right[0] - 2 * right[1] + right[2]) / h**2
+        scale = 1 + np.abs(v_l).max()
+        assert np.allclose(v_l, v_r, atol=1e-2 * scale)  # one-sided FD: O(h) error times jerk
+        assert np.allclose(a_l, a_r, atol=5e-2 * (1 + np.abs(a_l).max()))
+        # a C1-only function would show an O(1) jump in a: check the test can see one
+    kink = PlanarMotion(1, [0, 0, 0.5, 1, 1], pose_to_matrix([[0, 0, 0], [1, 0, 0.1], [1, 1, 0.2]]))
+    l = kink.transform_points(0.5 - np.array([0, h]), p)
+    r = kink.transform_points(0.5 + np.array([0, h]), p)
+    assert not np.allclose((l[0] - l[1]) / h, (r[1] - r[0]) / h, atol=1e-2)
+
+
+def test_trajectory_domain_checked():
+    m, _ = _sample_motion(8)
+    with pytest.raises(InvalidInputError, match="t: "):
+        m.trajectory([0.0, 0.0])(1.5)
