@@ -61,6 +61,8 @@ _EPS = float(np.finfo(float).eps)
 #: (on the first ``DEFER_DEPTH`` levels only, so that dense clusters cannot multiply pieces).
 DEFER_OVER = 24
 DEFER_DEPTH = 6
+#: Candidate pairs above which a prepared ``intersects`` query runs before exact distances.
+INTERSECTS_OVER = 32
 
 
 @dataclass(frozen=True)
@@ -153,9 +155,7 @@ def _blocked(
         low[:] = np.inf
         return blocked, low
     q = off + clearance + obs.max_radius + margin + probe
-    lo, hi = points.min(axis=1), points.max(axis=1)
-    boxes = shapely.box(lo[:, 0] - q, lo[:, 1] - q, hi[:, 0] + q, hi[:, 1] + q)
-    i, j = obs.tree.query(boxes)  # a superset of the pairs within q
+    i, j = obs.box_pairs(points.min(axis=1), points.max(axis=1), q)  # a superset of the pairs within q
     if i.size and defer_over is not None:
         many = np.bincount(i, minlength=n) > defer_over
         if many.any():
@@ -166,12 +166,14 @@ def _blocked(
         cand = np.unique(i)
         hulls = np.full(n, None, dtype=object)
         hulls[cand] = hulls_of(points[cand])
-        # a hull meeting an obstacle's core is blocked whatever the offsets: one prepared
-        # 'intersects' query settles those, distances are computed for the others only
-        hi_, _ = obs.tree.query(hulls[cand], predicate="intersects")
-        blocked[cand[hi_]] = True
-        rest = ~blocked[i]
-        i, j = i[rest], j[rest]
+        if i.size > INTERSECTS_OVER:
+            # a hull meeting an obstacle's core is blocked whatever the offsets: one prepared
+            # 'intersects' query settles those, distances are computed for the others only
+            # (for few pairs the distances alone are cheaper: 0 for a hull meeting a core)
+            hi_, _ = obs.tree.query(hulls[cand], predicate="intersects")
+            blocked[cand[hi_]] = True
+            rest = ~blocked[i]
+            i, j = i[rest], j[rest]
         if i.size:
             d = shapely.distance(hulls[i], obs.cores[j]) - obs.radii[j] - off[i] - margin[i]
             blocked[i[d <= clearance]] = True
@@ -184,6 +186,41 @@ def _grown_boxes(geoms: NDArray, q: NDArray) -> NDArray:
     its grown box), for a bounding-box-only STRtree query."""
     b = shapely.bounds(geoms)
     return shapely.box(b[:, 0] - q, b[:, 1] - q, b[:, 2] + q, b[:, 3] + q)
+
+
+def _clearance_lower_sets(obs: ObstacleSet, points: NDArray, off: NDArray, start: float = 0.0) -> float:
+    """:func:`_clearance_lower` for the hulls of point sets (N, K, 2), building hulls only
+    where needed.
+
+    Few pairs (N * len(obs) <= 4096): branch and bound over all pairs at once, lower bounds
+    from the distance between the sets' boxes (the box of a point set is its hull's) and the
+    obstacles' core boxes, exact GEOS distances in increasing order of the bound, in chunks,
+    until the next bound reaches the best exact value.  More pairs: :func:`_clearance_lower`
+    on the hulls.
+    """
+    n = len(points)
+    if len(obs) == 0 or n == 0:
+        return np.inf
+    if n * len(obs) > 4096:
+        return _clearance_lower(obs, hulls_of(points), off, start)
+    lo, hi = points.min(axis=1), points.max(axis=1)
+    b = obs.bounds
+    gx = np.maximum(np.maximum(b[None, :, 0] - hi[:, None, 0], lo[:, None, 0] - b[None, :, 2]), 0.0)
+    gy = np.maximum(np.maximum(b[None, :, 1] - hi[:, None, 1], lo[:, None, 1] - b[None, :, 3]), 0.0)
+    lb = (np.hypot(gx, gy) - obs.radii[None, :] - off[:, None]).ravel()
+    order = np.argsort(lb)
+    best = np.inf
+    m = len(obs)
+    size = 8
+    c0 = 0
+    while c0 < len(order) and lb[order[c0]] < best:
+        chunk = order[c0 : c0 + size]
+        i, j = chunk // m, chunk % m
+        d = shapely.distance(hulls_of(points[i]), obs.cores[j]) - obs.radii[j] - off[i]
+        best = min(best, float(d.min()))
+        c0 += size
+        size *= 4
+    return best
 
 
 def _clearance_lower(obs: ObstacleSet, geoms: NDArray, off: NDArray, start: float = 0.0) -> float:
@@ -412,8 +449,7 @@ def certify_bezier(
             low = np.concatenate(cert_low)
             md = float(low.min())
             if md >= clearance + probe:  # every hull is farther than the probe: measure exactly
-                geoms = hulls_of(np.concatenate(cert_points))
-                md = _clearance_lower(obstacles, geoms, np.concatenate(cert_off), probe)
+                md = _clearance_lower_sets(obstacles, np.concatenate(cert_points), np.concatenate(cert_off), probe)
             md = max(md, clearance)
         return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
     a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)

@@ -289,7 +289,8 @@ def place_shape(shape: PlanarShape, matrices: ArrayLike, *, sides: int | None = 
 
     def move(coords: NDArray) -> NDArray:
         c = coords.reshape(T, nc, 2)
-        return (A[:, None, :] + np.einsum("tij,tnj->tni", R, c)).reshape(-1, 2)
+        out = (A[:, None, :] + np.einsum("tij,tnj->tni", R, c)).reshape(-1, 2)
+        return np.where(np.abs(out) < 1e-290, 0.0, out)  # GEOS underflows on subnormals
 
     return shapely.transform(geoms, move), np.zeros(T)
 
@@ -325,3 +326,36 @@ class ObstacleSet:
     @property
     def max_radius(self) -> float:
         return float(self.radii.max(initial=0.0))
+
+    @cached_property
+    def bounds(self) -> NDArray:
+        """Bounding boxes of the cores, (n, 4) rows ``(xmin, ymin, xmax, ymax)`` (read-only;
+        computed once, for vectorized box tests without building shapely boxes)."""
+        b = np.asarray(shapely.bounds(self.cores), dtype=float).reshape(-1, 4)
+        b.setflags(write=False)
+        return b
+
+    def box_pairs(self, lo: ArrayLike, hi: ArrayLike, grow: ArrayLike) -> tuple[NDArray, NDArray]:
+        """Index pairs (i, j) where box i, ``[lo_i - grow_i, hi_i + grow_i]``, meets the box of
+        core j: a superset of the pairs of geometries (inside box i) within ``grow_i`` of core
+        j.  Sorted by i.  Small problems compare all boxes in numpy; large ones query the
+        STRtree with shapely boxes."""
+        lo = np.asarray(lo, dtype=float).reshape(-1, 2)
+        hi = np.asarray(hi, dtype=float).reshape(-1, 2)
+        g = np.broadcast_to(np.asarray(grow, dtype=float), (lo.shape[0],))
+        n = lo.shape[0]
+        if n == 0 or len(self) == 0:
+            e = np.zeros(0, dtype=np.intp)
+            return e, e
+        x0, y0 = lo[:, 0] - g, lo[:, 1] - g
+        x1, y1 = hi[:, 0] + g, hi[:, 1] + g
+        if n * len(self) <= 2048:
+            b = self.bounds
+            meet = (
+                (x0[:, None] <= b[None, :, 2]) & (x1[:, None] >= b[None, :, 0])
+                & (y0[:, None] <= b[None, :, 3]) & (y1[:, None] >= b[None, :, 1])
+            )
+            i, j = np.nonzero(meet)
+            return i, j
+        i, j = self.tree.query(shapely.box(x0, y0, x1, y1))
+        return i, j

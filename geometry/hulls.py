@@ -20,6 +20,8 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "TINY",
+    "flush_tiny",
     "split_pieces",
     "split_uniform",
     "cut_pieces",
@@ -79,8 +81,8 @@ def split_uniform(ctrl: ArrayLike, rounds: int = 1) -> NDArray:
     P = np.asarray(ctrl, dtype=float)
     n, k1 = P.shape[:2]
     S = _subdivision_matrices(k1 - 1, int(rounds))
-    flat = P.reshape(n, k1, -1)
-    out = np.einsum("cij,njx->ncix", S, flat)
+    flat = P.reshape(n, 1, k1, -1)
+    out = S[None] @ flat  # (n, c, k+1, x): matmul, much cheaper than einsum on small arrays
     return out.reshape((n * S.shape[0], k1) + P.shape[2:])
 
 
@@ -93,10 +95,18 @@ def cut_pieces(ctrl: ArrayLike, u0: ArrayLike, u1: ArrayLike) -> NDArray:
     return right
 
 
-def _bernstein(k: int, u: NDArray) -> NDArray:
-    """Bernstein basis B_{j,k}(u): shape(u) + (k+1,)."""
+@lru_cache(maxsize=32)
+def _binomials(k: int) -> tuple[NDArray, NDArray]:
     j = np.arange(k + 1)
     c = np.array([comb(k, i) for i in j], dtype=float)
+    j.setflags(write=False)
+    c.setflags(write=False)
+    return j, c
+
+
+def _bernstein(k: int, u: NDArray) -> NDArray:
+    """Bernstein basis B_{j,k}(u): shape(u) + (k+1,)."""
+    j, c = _binomials(k)
     u = u[..., None]
     return c * u**j * (1.0 - u) ** (k - j)
 
@@ -153,11 +163,23 @@ def control_point_sets(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDAr
     return pos, scale
 
 
+#: Coordinates below this magnitude are replaced by 0 before GEOS sees them: GEOS's orientation
+#: predicates underflow on subnormal numbers (a hull then loses area).  The change, at most
+#: 1e-290, is far below every rounding margin (which scales with the figure's diameter).
+TINY = 1e-290
+
+
+def flush_tiny(points: ArrayLike) -> NDArray:
+    """``points`` with entries of magnitude below :data:`TINY` set to 0."""
+    a = np.asarray(points, dtype=float)
+    return np.where(np.abs(a) < TINY, 0.0, a)
+
+
 def hulls_of(points: ArrayLike) -> NDArray:
     """Convex hulls of point sets (N, K, 2), K >= 2: one vectorized ``convex_hull`` call on
     linestrings through each set (the hull of a geometry is the hull of its coordinates, and
     linestrings are much cheaper to build than multipoints)."""
-    return shapely.convex_hull(shapely.linestrings(np.asarray(points, dtype=float)))
+    return shapely.convex_hull(shapely.linestrings(flush_tiny(points)))
 
 
 def hulls_with_scale(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -179,7 +201,7 @@ def hulls_with_scale(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDArra
     ratio = np.maximum(w.max(axis=1) / w.min(axis=1), 1.0)
     scale = np.abs(pos).reshape(n, -1).max(axis=1) * ratio
     pos = pos.reshape(n, k1, p, m, 2).transpose(0, 2, 1, 3, 4).reshape(n * p, k1 * m, 2)
-    return shapely.convex_hull(shapely.linestrings(pos)).reshape(n, p), scale
+    return shapely.convex_hull(shapely.linestrings(flush_tiny(pos))).reshape(n, p), scale
 
 
 def part_hulls(ctrl: ArrayLike, parts: ArrayLike) -> NDArray:

@@ -80,6 +80,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RatmotionError as error:
         print_problems(error)
         return 2
+    except BrokenPipeError:  # e.g. piped into `head`: stop quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from shapely import affinity
 
 from ratmotion.geometry.figures import PlanarShape
+from ratmotion.motions.planar import PlanarMotion
 from ratmotion.geometry.sweep import circle_sides_for_gap, hull_levels, swept_area
 from ratmotion.motions.errors import InterpolationError, InvalidInputError, RatmotionError
 from ratmotion.motions.interpolate import interpolate_poses
@@ -37,6 +38,7 @@ def sampled(motion, body, n):
     """(union of n positions, the same grown to contain the swept area)."""
     t = np.linspace(*motion.t_range, n)
     M = motion.matrices(t)
+    M = np.where(np.abs(M) < 1e-290, 0.0, M)  # GEOS's predicates underflow on subnormals
     if body.is_circle:
         c = M[:, 1:, 0] + np.einsum("tij,j->ti", M[:, 1:, 1:], body.center)
         # inscribed 256-gons inside; for the grown bound the exact radius plus the chord error
@@ -153,3 +155,26 @@ def test_bad_gap_raises():
     for g in (0.0, 1.0, float("nan")):
         with pytest.raises(RatmotionError, match="rel_gap"):
             swept_area(motion, BODIES["rect"], g)
+
+
+def test_subnormal_coordinates_do_not_break_the_bounds():
+    # found by hypothesis: a control position with translation 2.55e-308 (subnormal) made GEOS's
+    # hulls and unions lose area; coordinates below 1e-290 are flushed to 0 before GEOS
+    from pathlib import Path
+
+    from numpy import array  # noqa: F401  (used by the stored repr)
+
+    text = (Path(__file__).parent / "data" / "subnormal_motion.txt").read_text()
+    motion = eval(text, {"array": array, "PlanarMotion": PlanarMotion})
+    motion = motion[0] if isinstance(motion, tuple) else motion
+    assert 0 < abs(motion.control[0, 1, 0]) < 1e-300
+    body = BODIES["L"]
+    sw = swept_area(motion, body, 0.02)
+    inner, outer = sampled(motion, body, 1500)
+    assert inner.area <= sw.upper * (1 + 1e-12) and sw.lower <= outer.area
+    assert sw.upper_region.buffer(1e-9).contains(inner)
+    from ratmotion.geometry.hulls import hulls_of
+
+    pts = np.array([[[0.0, -0.5], [2.5e-308, 0.6], [-0.49, 0.1], [0.3, 0.0]]])
+    hull = hulls_of(pts)[0]
+    assert abs(hull.area - shapely.convex_hull(shapely.multipoints(np.where(np.abs(pts[0]) < 1e-290, 0, pts[0]))).area) < 1e-15
