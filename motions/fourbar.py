@@ -191,7 +191,7 @@ def dyad_matrix(p: ArrayLike, m: ArrayLike, rho: ArrayLike) -> NDArray:
     return np.stack([np.stack([np.broadcast_to(v, shape) for v in r], -1) for r in rows], -2)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Dyad:
     """A spherical RR dyad: fixed pivot ``m``, moving pivot ``p`` (unit 3-vectors), link angle
     ``rho`` in radians, constraint ``(R p) . m = cos rho`` (eq. 16)."""
@@ -390,7 +390,7 @@ class Loop:
         return theta, np.where(u < 1.0, 1.0, -1.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class NearestPositions:
     """For each given displacement: the image-space distance to the nearest coupler position,
     its loop index, loop parameter ``u`` and branch piece (loop, sub-branch)."""
@@ -401,7 +401,7 @@ class NearestPositions:
     piece: NDArray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SphericalFourBar:
     """A spherical four-bar: driving dyad ``(m1, p1, a)`` and driven dyad ``(m2, p2, c)``.
 
@@ -715,7 +715,7 @@ def _input_interval(g, a, b, c):
 # Quaternion B-splines (problems 1 and 3)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FourBarApproximation:
     """Problem 1 result: ``motion`` (a spherical motion of a C2 cubic quaternion B-spline,
     parameter ``t`` in ``[0, L]``, ``L`` the image-space length of the loop) approximates loop
@@ -941,7 +941,7 @@ def fit_dyads(
     return found
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FourBarSynthesis:
     """Problem 2/3 result.
 

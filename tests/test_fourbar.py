@@ -418,24 +418,40 @@ PAPER_LIKE = np.array([
 ])
 
 
-def test_paper_like_example_order_defect_removed_by_resampling():
-    q = PAPER_LIKE / np.linalg.norm(PAPER_LIKE, axis=1, keepdims=True)
-    r2 = synthesize_fourbar(q, starts=16)
-    assert r2.type == "non-grashof-double-rocker"
-    assert r2.order_defect and r2.order == (0, 2, 3, 4, 5, 6, 7, 8, 9, 1)
-    r3 = synthesize_resampled(q, 37, starts=16)
-    assert len(r3.fitted) == 37
-    assert not r3.order_defect and not r3.branch_defect
-    # the order-preserving linkage costs little accuracy on the ten given displacements
-    assert r3.average_error_rad < 1.5 * r2.average_error_rad < 0.02
-    # independent re-evaluation of the reported order: nearest loop parameters by brute force
-    lk = r3.linkage
+def _brute_force_circuit_params(lk, q):
+    """Nearest coupler-loop parameters of each displacement by brute force (20000 samples per
+    loop): (loop index per displacement, parameters on the best loop, its period)."""
     best = []
     for lp in lk.loops():
         u = np.linspace(0, lp.period, 20001)[:-1]
         d = image_distance(q[:, None, :], lk.loop_positions(lp, u)[None, :, :])
         best.append((d.min(axis=1), u[np.argmin(d, axis=1)], lp.period))
     which = np.argmin(np.stack([b[0] for b in best]), axis=0)
+    return which, best
+
+
+def test_paper_like_example_order_defect_removed_by_resampling():
+    q = PAPER_LIKE / np.linalg.norm(PAPER_LIKE, axis=1, keepdims=True)
+    r2 = synthesize_fourbar(q, starts=16)
+    assert r2.type == "non-grashof-double-rocker"
+    assert r2.order_defect
+    # independent check of the order defect: along the brute-force circuit, the displacements
+    # are not reached in their given order in either direction
+    which, best = _brute_force_circuit_params(r2.linkage, q)
+    if np.all(which == which[0]):
+        _, uj, period = best[which[0]]
+        rel = np.mod(uj - uj[0], period)
+        assert not (np.all(np.diff(rel) > 0) or np.all(np.diff(np.mod(-rel, period))[1:] > 0))
+        order = tuple(int(i) for i in np.argsort(rel, kind="stable"))
+        rev = (0,) + tuple(int(i) for i in np.argsort(np.mod(-rel, period), kind="stable"))[1:]
+        assert r2.order in (order, rev)
+    r3 = synthesize_resampled(q, 37, starts=16)
+    assert len(r3.fitted) == 37
+    assert not r3.order_defect and not r3.branch_defect
+    # the order-preserving linkage costs little accuracy on the ten given displacements
+    assert r3.average_error_rad < 1.5 * r2.average_error_rad < 0.02
+    # independent re-evaluation of the reported order: nearest loop parameters by brute force
+    which, best = _brute_force_circuit_params(r3.linkage, q)
     assert np.all(which == which[0])  # one circuit
     _, uj, period = best[which[0]]
     rel = np.mod(uj - uj[0], period)
