@@ -566,7 +566,9 @@ class ObstacleField:
         if np.any(r > 0):
             a = self.part_axis[parts]
             na = np.einsum("kj,kj->k", n, a)
-            radial = np.sqrt(np.maximum(np.einsum("kj,kj->k", n, n) - na * na, 0.0))
+            # |n - (n.a) a| directly: sqrt(|n|^2 - (n.a)^2) cancels and can underestimate the
+            # radial part by ~1e-8 near the axis direction (a lower bound then overshoots)
+            radial = np.linalg.norm(n - na[:, None] * a, axis=1)
             h = h + r * radial + hh * np.abs(na)
         return h
 

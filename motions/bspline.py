@@ -200,20 +200,37 @@ def bezier_segments(knots: ArrayLike, coeffs: ArrayLike, degree: int) -> tuple[N
     Returns ``(breaks, segments)``: ``breaks`` of shape ``(m + 1,)`` and ``segments`` of shape
     ``(m, degree + 1) + coeffs.shape[1:]``, segment ``j`` being the Bezier control points of
     the piece on ``[breaks[j], breaks[j + 1]]``.
+
+    The Bezier points of span [a, b] are the blossom values P_k = s[a^(degree-k), b^k]
+    (Ramshaw's blossoming; de Boor's algorithm with the arguments varied level by level,
+    which performs the same convex combinations as knot insertion).  All spans and all k are
+    computed at once: ``degree`` vectorized steps, no loop over knots.
     """
-    u, c = clamp(knots, coeffs, degree)
+    u = np.asarray(knots, dtype=float)
+    c = np.asarray(coeffs, dtype=float)
     p = degree
-    br = breakpoints(u, p)
-    for x in br[1:-1]:
-        s = int(np.count_nonzero(u == x))
-        if s < p:
-            u, c = insert_knot(u, c, p, x, p - s)
-    # now every inner break has multiplicity >= p; drop the duplicate coefficients of
-    # multiplicity p + 1 knots (C^-1 joints): keep for each segment the p + 1 coefficients
-    # segment j uses coefficients L_j - p .. L_j, L_j the last index of br[j] in u
-    last = np.searchsorted(u, br[:-1], side="right") - 1
-    take = (last - p)[:, None] + np.arange(p + 1)[None, :]
-    return br, c[take]
+    n = c.shape[0]
+    L = np.arange(p, n)
+    L = L[u[L] < u[L + 1]]  # non-empty spans inside the domain
+    a, b = u[L], u[L + 1]
+    m = L.size
+    k = np.arange(p + 1)
+    r = np.arange(1, p + 1)
+    # X[j, k, r-1]: the r-th blossom argument, a for r <= p - k, b otherwise
+    X = np.where(r[None, None, :] <= (p - k)[None, :, None], a[:, None, None], b[:, None, None])
+    idx = L[:, None] - p + np.arange(p + 1)[None, :]  # (m, p+1) global indices of c
+    D = np.broadcast_to(c[idx][:, None], (m, p + 1, p + 1) + c.shape[1:]).copy()
+    extra = (1,) * (c.ndim - 1)
+    for lev in range(1, p + 1):
+        ii = np.arange(lev, p + 1)  # local indices updated at this level
+        gi = idx[:, ii]  # (m, q) global i
+        lo, hi = u[gi], u[gi + p + 1 - lev]
+        alpha = (X[:, :, lev - 1][:, :, None] - lo[:, None, :]) / (hi - lo)[:, None, :]
+        alpha = alpha.reshape(alpha.shape + extra)
+        D[:, :, ii] = (1.0 - alpha) * D[:, :, ii - 1] + alpha * D[:, :, ii]
+    segments = D[:, :, p]
+    breaks = np.concatenate([a, b[-1:]])
+    return breaks, segments
 
 
 def from_bezier_segments(breaks: ArrayLike, segments: ArrayLike, degree: int) -> tuple[NDArray, NDArray]:

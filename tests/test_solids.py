@@ -202,7 +202,8 @@ def test_hull_lower_bounds_are_certified_and_tight(seed):
             if true > 1e-6:
                 assert not near
                 assert lb.max() <= true + 1e-9, (kind, lb, true)
-                assert lb.max() >= true - 2e-4, (kind, lb, true)  # fcl cylinders: ~3e-5
+                # tight: fcl cylinders ~3e-5; far probes with poor fcl directions ~2e-3 relative
+                assert lb.max() >= true - max(2e-4, 5e-3 * true), (kind, lb, true)
             # a probe within 0.9 reach of the surface is never certified beyond reach
             reach = 0.05
             near, lb = field.hull_lower_bounds(probe, parts, reach=reach)
