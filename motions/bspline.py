@@ -214,6 +214,12 @@ def bezier_segments(knots: ArrayLike, coeffs: ArrayLike, degree: int) -> tuple[N
     L = L[u[L] < u[L + 1]]  # non-empty spans inside the domain
     a, b = u[L], u[L + 1]
     m = L.size
+    # fast path: already in Bezier form (clamped ends, every inner break of multiplicity >= p)
+    inner = u[p + 1 : n]
+    if (u[0] == u[p] and u[n] == u[-1]
+            and (inner.size == 0 or np.unique(inner, return_counts=True)[1].min() >= p)):
+        take = (L - p)[:, None] + np.arange(p + 1)[None, :]
+        return np.concatenate([a, b[-1:]]), c[take]
     k = np.arange(p + 1)
     r = np.arange(1, p + 1)
     # X[j, k, r-1]: the r-th blossom argument, a for r <= p - k, b otherwise
