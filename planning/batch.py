@@ -220,9 +220,14 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
             named.append(text)
     # JSON files referenced as some scene's [motion] file are not scenes
     referenced: set[str] = set()
-    for label in named + tomls + jsons:
+    for label in (named + tomls + jsons) if jsons else ():  # only JSON files can be excluded
         p = Path(label)
         if not p.is_file():
+            continue
+        try:
+            if p.stat().st_size > 64 * 2 ** 20 or b"file" not in p.read_bytes():
+                continue  # no [motion] file key: nothing to parse
+        except OSError:
             continue
         ref = _motion_file(_parse_document(p))
         if ref is not None:
