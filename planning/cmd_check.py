@@ -21,7 +21,7 @@ from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
 
-__all__ = ["add_parser", "run", "scene_motion", "emit_errors", "EXIT_CODES"]
+__all__ = ["add_parser", "run", "scene_motion", "emit_errors", "certificate_payload", "EXIT_CODES"]
 
 #: Exit code per verdict.
 EXIT_CODES = {"free": 0, "collision": 1, "undecided": 3}
@@ -71,6 +71,24 @@ def scene_motion(scene: Any) -> tuple[Any, dict | None]:
     return res.motion, res.as_dict()
 
 
+def certificate_payload(cert: Any, motion: Any, interp: dict | None) -> dict:
+    """The ``check --json`` fields of a certificate (planar or spatial), without ``scene``,
+    ``name`` and ``seconds_total``."""
+    from ratmotion.motions.motion_json import motion_to_json
+
+    return {
+        "verdict": cert.verdict,
+        "t_free": _finite_or_none(cert.t_free),
+        "t_hit": _finite_or_none(cert.t_hit),
+        "obstacle": cert.obstacle,
+        "min_distance": _finite_or_none(cert.min_distance),
+        "interpolation": interp,
+        "motion": motion_to_json(motion),
+        "stats": cert.stats.as_dict(),
+        "seconds": cert.seconds,
+    }
+
+
 def _finite_or_none(x: float | None) -> float | None:
     if x is None:
         return None
@@ -110,7 +128,6 @@ def _print_summary(name: str, payload: dict) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``check``; returns the exit code."""
     t0 = perf_counter()
-    from ratmotion.motions.motion_json import motion_to_json
     from ratmotion.planning.scene import load_scene, outside_bounds
 
     try:
@@ -127,17 +144,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             cert, motion, interp = _check_planar(scene, tolerance, clearance)
             code = EXIT_CODES[cert.verdict]
-            payload = {
-                "verdict": cert.verdict,
-                "t_free": _finite_or_none(cert.t_free),
-                "t_hit": _finite_or_none(cert.t_hit),
-                "obstacle": cert.obstacle,
-                "min_distance": _finite_or_none(cert.min_distance),
-                "interpolation": interp,
-                "motion": motion_to_json(motion),
-                "stats": cert.stats.as_dict(),
-                "seconds": cert.seconds,
-            }
+            payload = certificate_payload(cert, motion, interp)
     except RatmotionError as error:
         return emit_errors(args.scene, error, args.json)
     for line in outside_bounds(scene):

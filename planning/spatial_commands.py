@@ -28,38 +28,19 @@ from ratmotion.motions.errors import InvalidInputError
 
 __all__ = ["run_spatial_check", "run_spatial_sweep", "draw_scene_sweep", "EXIT_CODES"]
 
-EXIT_CODES = {"free": 0, "collision": 1, "undecided": 3}
-
-
-def _finite_or_none(x: float | None) -> float | None:
-    if x is None:
-        return None
-    x = float(x)
-    return x if np.isfinite(x) else None
+from ratmotion.planning.cmd_check import EXIT_CODES, certificate_payload  # noqa: E402
 
 
 def run_spatial_check(scene: Any, args: Any) -> tuple[dict, int]:
     """Certified check of a spatial scene; ``args.tolerance`` (None: ``[check] tolerance``) and
     ``args.clearance`` (default 0)."""
-    from ratmotion.motions.motion_json import motion_to_json
-
     tol = getattr(args, "tolerance", None)
     tolerance = scene.check.tolerance if tol is None else float(tol)
     clearance = float(getattr(args, "clearance", 0.0) or 0.0)
     body, obstacles = scene_solids(scene)
     motion, interp = scene_motion3d(scene)
     cert = certify_spatial(motion, body, obstacles, tolerance=tolerance, clearance=clearance)
-    payload = {
-        "verdict": cert.verdict,
-        "t_free": _finite_or_none(cert.t_free),
-        "t_hit": _finite_or_none(cert.t_hit),
-        "obstacle": cert.obstacle,
-        "min_distance": _finite_or_none(cert.min_distance),
-        "interpolation": interp,
-        "motion": motion_to_json(motion),
-        "stats": cert.stats.as_dict(),
-        "seconds": cert.seconds,
-    }
+    payload = certificate_payload(cert, motion, interp)
     return payload, EXIT_CODES[cert.verdict]
 
 
