@@ -7,7 +7,7 @@ from math import comb
 import numpy as np
 
 __all__ = ["cox_de_boor", "bernstein_eval", "bezier_end_derivatives", "normalized_jets",
-           "pose_matrix_eq2"]
+           "pose_matrix_eq2", "translation", "quaternion_h", "rotation_bezier"]
 
 
 def cox_de_boor(knots, coeffs, degree, t):
@@ -67,3 +67,35 @@ def pose_matrix_eq2(x, y, phi, u0=1.0):
     """Wagner eq. 2 with u1 = u0 x, u2 = u0 y."""
     c, s = np.cos(phi), np.sin(phi)
     return np.array([[u0, 0, 0], [u0 * x, u0 * c, -u0 * s], [u0 * y, u0 * s, u0 * c]])
+
+
+def translation(p0, p1):
+    """Degree-1 Bezier translation from p0 to p1 on [0, 1]: (breaks, control (1, 2, 4, 4))."""
+    E = np.zeros((1, 2, 4, 4))
+    for j, p in enumerate((p0, p1)):
+        E[0, j] = np.eye(4)
+        E[0, j, 1:, 0] = p
+    return np.array([0.0, 1.0]), E
+
+
+def quaternion_h(q):
+    """Weight-first 4x4 of the homogeneous quaternion q (scalar last): |q|^2 [[1,0],[0,R]],
+    with R from scipy (independent of ratmotion's quaternion helpers)."""
+    from scipy.spatial.transform import Rotation
+
+    n2 = float(q @ q)
+    m = np.zeros((4, 4))
+    m[0, 0] = n2
+    m[1:, 1:] = n2 * Rotation.from_quat(q / np.sqrt(n2)).as_matrix()
+    return m
+
+
+def rotation_bezier(q0, q1, shift=(0, 0, 0)):
+    """Degree-2 rational rotation of the linear quaternion curve (1-t) q0 + t q1 (ASME 1998,
+    eq. 11 through the polarization of H: B(a, b) = (H(a+b) - H(a) - H(b)) / 2), followed by
+    a constant shift: (breaks, control (1, 3, 4, 4))."""
+    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
+    B = (quaternion_h(q0 + q1) - quaternion_h(q0) - quaternion_h(q1)) / 2
+    E = np.stack([quaternion_h(q0), B, quaternion_h(q1)])
+    E[:, 1:, 0] = E[:, 0, 0][:, None] * np.asarray(shift, float)  # w * shift: constant shift
+    return np.array([0.0, 1.0]), E[None]

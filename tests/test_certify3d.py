@@ -11,6 +11,7 @@ Oracles (independent of python-fcl and of the check's own code):
 from __future__ import annotations
 
 import manifold3d
+import common
 import numpy as np
 import pytest
 import trimesh
@@ -27,31 +28,7 @@ from ratmotion.motions.spatial import interpolate_spatial
 # helpers: motions from scratch, meshes, oracles
 
 
-def translation(p0, p1):
-    """Degree-1 Bezier translation from p0 to p1 on [0, 1] (breaks, control)."""
-    E = np.zeros((1, 2, 4, 4))
-    for j, p in enumerate((p0, p1)):
-        E[0, j] = np.eye(4)
-        E[0, j, 1:, 0] = p
-    return np.array([0.0, 1.0]), E
-
-
-def _h(q):
-    """Weight-first 4x4 of the homogeneous quaternion q (scalar last): |q|^2 [[1,0],[0,R]]."""
-    n2 = float(q @ q)
-    m = np.zeros((4, 4))
-    m[0, 0] = n2
-    m[1:, 1:] = n2 * Rotation.from_quat(q / np.sqrt(n2)).as_matrix()
-    return m
-
-
-def rotation_bezier(q0, q1):
-    """Degree-2 rational rotation of the linear quaternion curve (1-t) q0 + t q1 (ASME 1998,
-    eq. 11 through the polarization of H: B(a, b) = (H(a+b) - H(a) - H(b)) / 2)."""
-    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
-    B = (_h(q0 + q1) - _h(q0) - _h(q1)) / 2
-    E = np.stack([_h(q0), B, _h(q1)])[None]
-    return np.array([0.0, 1.0]), E
+translation, _h, rotation_bezier = common.translation, common.quaternion_h, common.rotation_bezier
 
 
 def bezier_matrices(breaks, ctrl, t):

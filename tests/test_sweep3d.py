@@ -9,6 +9,7 @@ volume: >= lower).
 from __future__ import annotations
 
 import manifold3d
+import common
 import numpy as np
 import pytest
 import trimesh
@@ -20,29 +21,7 @@ from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.spatial import interpolate_spatial
 
 
-def translation(p0, p1):
-    E = np.zeros((1, 2, 4, 4))
-    for j, p in enumerate((p0, p1)):
-        E[0, j] = np.eye(4)
-        E[0, j, 1:, 0] = p
-    return np.array([0.0, 1.0]), E
-
-
-def _h(q):
-    n2 = float(q @ q)
-    m = np.zeros((4, 4))
-    m[0, 0] = n2
-    m[1:, 1:] = n2 * Rotation.from_quat(q / np.sqrt(n2)).as_matrix()
-    return m
-
-
-def rotation_bezier(q0, q1, shift=(0, 0, 0)):
-    """Degree-2 rotation of the linear quaternion curve, followed by a constant shift."""
-    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
-    B = (_h(q0 + q1) - _h(q0) - _h(q1)) / 2
-    E = np.stack([_h(q0), B, _h(q1)])
-    E[:, 1:, 0] = E[:, 0, 0][:, None] * np.asarray(shift, float)  # w * shift: constant shift
-    return np.array([0.0, 1.0]), E[None]
+translation, _h, rotation_bezier = common.translation, common.quaternion_h, common.rotation_bezier
 
 
 def matrices(breaks, ctrl, t):
