@@ -131,12 +131,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 seeds instead of 5")
     ap.add_argument("--time-limit", type=float, default=10.0)
+    ap.add_argument("--scene", action="append", choices=SCENES, help="only these scenes")
     args = ap.parse_args(argv)
     seeds = [0, 1] if args.quick else [0, 1, 2, 3, 4]
     print(f"planning benchmark: RRTConnect, seeds {seeds}, ground truth step {GT_STEP}")
     print(f"{'method':10s} {'median':>12s}  success  colliding  max |a| lin / ang")
     ratios = []
-    for name in SCENES:
+    for name in args.scene or SCENES:
         rows = run_scene(name, seeds, args.time_limit)
         print(f"-- {name}")
         for key in ("ompl", "bspline", "ratmotion"):

@@ -9,12 +9,14 @@ Everything OMPL-specific (see ``shared/notes/ompl.md``) lives here; the keyframe
   the obstacles are grown by ``delta`` once (one prepared shapely geometry, circles exact up to
   a circumscribing factor), and a state is valid when the placed body misses them.  Spatial:
   python-fcl through :class:`ratmotion.geometry.solids.ExactScene` with clearance ``delta``.
-* Motion validation: a segment is checked at states spaced so that no body point moves more
-  than ``delta`` between consecutive checks (point displacement bound ``|dx| + r |dphi|``,
-  ``r`` the body's circumradius about its reference point; spatially ``|dx| + r * angle``).
-  Every intermediate position is then within ``delta / 2`` of a checked one, whose grown body
-  is free: the real body keeps a clearance of at least ``delta / 2`` along every segment, so
-  the polyline has clearance and a motion close to it is free.  Spatial segments use
+* Motion validation: a segment must keep the real body at least ``delta / 2`` from every
+  obstacle, the guarantee of checking the grown body at states spaced so that no body point
+  moves more than ``delta`` between them (point displacement bound ``|dx| + r |dphi|``, ``r``
+  the body's circumradius about its reference point; spatially ``|dx| + r * angle``).  Planar
+  segments are decided hierarchically (:meth:`PlanarChecker.segment_valid`): a sub-segment is
+  accepted at once when the grown body at its middle is farther from the grown obstacles than
+  every point can move minus ``delta / 2``, so only pieces near obstacles are refined.  The
+  polyline then has clearance and a motion close to it is free.  Spatial segments use
   conservative advancement instead (:meth:`SpatialChecker.segment_valid`: from a pose at
   distance ``c > delta`` the next check is ``c - delta / 2`` of point displacement further),
   with fcl's distances.
@@ -183,16 +185,20 @@ class PlanarChecker:
     def valid(self, poses: ArrayLike) -> NDArray:
         """(T,) bool: the grown body at poses (T, 3) misses every obstacle."""
         P = np.asarray(poses, dtype=float).reshape(-1, 3)
-        T = len(P)
         if self._grown.is_empty:
-            return np.ones(T, dtype=bool)
+            return np.ones(len(P), dtype=bool)
+        return ~shapely.intersects(self._grown, self._placed(P))
+
+    def _placed(self, P: NDArray) -> NDArray:
+        """The body at poses (T, 3) as shapely polygons (one vectorized call)."""
+        T = len(P)
         c, s = np.cos(P[:, 2]), np.sin(P[:, 2])
         if self._ring is not None:
             bx, by = self._ring[:, 0], self._ring[:, 1]
             ring = np.empty((T, len(bx), 2))
             ring[..., 0] = P[:, 0, None] + c[:, None] * bx - s[:, None] * by
             ring[..., 1] = P[:, 1, None] + s[:, None] * bx + c[:, None] * by
-            return ~shapely.intersects(self._grown, shapely.polygons(ring))
+            return shapely.polygons(ring)
         nc = self._nc
 
         def move(xy: NDArray) -> NDArray:
@@ -201,8 +207,48 @@ class PlanarChecker:
             y = s[:, None] * q[..., 0] + c[:, None] * q[..., 1] + P[:, None, 1]
             return np.stack([x, y], axis=-1).reshape(-1, 2)
 
-        geoms = shapely.transform(np.full(T, self._body, dtype=object), move)
-        return ~shapely.intersects(self._grown, geoms)
+        return shapely.transform(np.full(T, self._body, dtype=object), move)
+
+    def segment_valid(self, a: NDArray, b: NDArray, *, split: int = 8) -> bool:
+        """Whether the segment from ``a`` to ``b`` (OMPL's SE(2) interpolation) keeps the real
+        body at least ``delta - step / 2`` from every obstacle (``delta / 2`` by default), the
+        guarantee of checking the grown body at poses ``step`` apart, decided hierarchically.
+
+        A sub-segment of parameter half-width ``h`` moves every body point at most
+        ``reach = h * L`` from its position at the sub-segment's middle (``L = |dx| + r |dphi|``
+        bounds the point speed).  If the grown body at the middle is farther than
+        ``reach - step / 2`` from the grown obstacles, the real body stays more than
+        ``delta - step / 2`` from the real ones over the whole sub-segment (the grown
+        obstacles contain the obstacles grown by ``delta``): it is accepted without further
+        checks.  A middle pose whose grown body touches the grown obstacles rejects the
+        segment (as a check at that pose would); other sub-segments are split into ``split``
+        parts.  Once ``reach <= step / 2`` the test is the pose test itself, so the recursion
+        ends.  Prepared ``dwithin`` queries against the one grown geometry, one call per level.
+        """
+        if self._grown.is_empty:
+            return True
+        a = np.asarray(a, dtype=float)
+        b = np.asarray(b, dtype=float)
+        d = float(b[2] - a[2])
+        dphi = d if abs(d) <= math.pi else math.remainder(d, 2.0 * math.pi)  # OMPL's turn
+        L = math.hypot(b[0] - a[0], b[1] - a[1]) + self.radius * abs(dphi)
+        delta_ = np.array([b[0] - a[0], b[1] - a[1], dphi])
+        mids = np.array([0.5])
+        half = 0.5
+        while True:
+            geoms = self._placed(a[None, :] + mids[:, None] * delta_[None, :])
+            need = half * L - 0.5 * self.step
+            if need <= 0:
+                return not bool(shapely.intersects(self._grown, geoms).any())
+            near = shapely.dwithin(self._grown, geoms, need)
+            if not near.any():
+                return True
+            if shapely.intersects(self._grown, geoms[near]).any():
+                return False
+            k = int(split)
+            offs = (2.0 * np.arange(k) + 1.0 - k) / k * half
+            mids = (mids[near][:, None] + offs[None, :]).ravel()
+            half /= k
 
     def segment_poses(self, a: NDArray, b: NDArray) -> NDArray:
         """Poses from ``a`` to ``b`` (OMPL's SE(2) interpolation: straight position, shortest
@@ -349,20 +395,8 @@ class _SegmentValidator(ob.MotionValidator):
     def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 (OMPL's name)
         a = np.array(_read(s1, self.dim))
         b = np.array(_read(s2, self.dim))
-        if hasattr(self.checker, "segment_valid"):
-            self.counter[0] += 1
-            return bool(self.checker.segment_valid(a, b))
-        poses = self.checker.segment_poses(a, b)
-        # every 8th pose first: a blocked segment is usually rejected by the coarse set
-        coarse = poses[::8]
-        self.counter[0] += len(coarse)
-        if not np.all(self.checker.valid(coarse)):
-            return False
-        keep = np.ones(len(poses), dtype=bool)
-        keep[::8] = False
-        rest = poses[keep]
-        self.counter[0] += len(rest)
-        return bool(len(rest) == 0 or np.all(self.checker.valid(rest)))
+        self.counter[0] += 1
+        return bool(self.checker.segment_valid(a, b))
 
 
 @dataclass(frozen=True)

@@ -257,6 +257,31 @@ def test_segment_poses_step_bound(pts, delta):
         assert np.linalg.norm(np.diff(W, axis=0), axis=-1).max() <= delta * (1 + 1e-9)
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.tuples(st.floats(0.5, 9.5), st.floats(0.5, 7.5), st.floats(-3, 3)),
+       st.tuples(st.floats(0.5, 9.5), st.floats(0.5, 7.5), st.floats(-3, 3)),
+       st.sampled_from([0.02, 0.05, 0.1]))
+def test_hierarchical_segment_test_against_dense_distances(a, b, delta):
+    """The hierarchical segment test against the real body's distances at dense poses (the
+    body's vertices move at most delta / 20 between them): accepted segments keep the real body
+    at least delta / 2 (minus the dense spacing) away from every obstacle; rejected ones come
+    within delta (times the circumscribing factor of the grown obstacles) somewhere."""
+    scene = load_scene(ROOT / "scenes" / "plan_cluttered.toml")
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+
+    body = PlanarShape.from_shape(scene.body)
+    ch = oa.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta)
+    a = np.array(a)
+    b = a + 0.3 * (np.array(b) - a)  # short segments: both outcomes occur
+    fine = oa.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta, step=delta / 20)
+    S = fine.segment_poses(a, b)
+    d = _obstacle_distance(scene, _place(np.asarray(scene.body.polygon, float), S), 0.0)
+    if ch.segment_valid(a, b):
+        assert d.min() >= delta / 2 - delta / 40 - 1e-9
+    else:
+        assert d.min() <= delta * 1.01
+
+
 def test_checker_validity_matches_distance_oracle():
     scene = load_scene(ROOT / "scenes" / "plan_cluttered.toml")
     from ratmotion.geometry.figures import ObstacleSet, PlanarShape
