@@ -38,7 +38,8 @@ from numpy.typing import ArrayLike, NDArray
 from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape
 from ratmotion.geometry.hulls import (
     cut_pieces,
-    control_point_sets,
+    columns_to_sets,
+    control_point_columns,
     evaluate_segments,
     hulls_of,
     rounding_margin,
@@ -130,32 +131,45 @@ class Certificate:
 
 # ---- distance and witness tests ---------------------------------------------------------------
 def _blocked(
-    obs: ObstacleSet, points: NDArray, off: NDArray, clearance: float, margin: NDArray, probe: float,
+    obs: ObstacleSet, cols: NDArray, off: NDArray, clearance: float, margin: NDArray, probe: float,
     defer_over: int | None = None,
 ) -> tuple[NDArray, NDArray]:
-    """Hull tests of one level, on point sets (N, K, 2) whose convex hulls bound the figure.
+    """Hull tests of one level, on point sets in column layout (K, N, 2) (see
+    :func:`~ratmotion.geometry.hulls.control_point_columns`) whose convex hulls bound the
+    figure.
 
-    A bounding-box query first: a point set whose box, grown by the query radius, meets no
-    obstacle's box is certified without building its hull.  Hulls are built (one vectorized
-    call) only for the sets with candidates.
+    A k-DOP test first (support values along 16 directions, :meth:`ObstacleSet.dop_pairs`):
+    a pair separated along one of them by more than the clearance plus offsets is certified
+    without building the hull, and the separation is its lower bound.  Hulls are built (one
+    vectorized call) only for the sets with pairs left.
 
-    Returns ``(blocked, low)``: ``blocked[i]`` where hull i (grown by ``off_i``) is
+    Returns ``(blocked, low, exact)``: ``blocked[i]`` where hull i (grown by ``off_i``) is
     within ``clearance + margin_i`` of some obstacle (not certified disjoint); ``low[i]`` a
-    lower bound on its distance to every obstacle minus ``off_i + margin_i``, exact among the
-    obstacles within ``probe`` and ``clearance + probe`` otherwise (the query radius bounds
-    the distance of every obstacle it does not return).  With ``defer_over``, a set whose box
+    lower bound on its distance to every obstacle minus ``off_i + margin_i`` (exact distances
+    or k-DOP separations among the obstacles within ``clearance + probe``, and
+    ``clearance + probe`` otherwise: the query radius bounds the distance of every obstacle it
+    does not return); ``exact[i]`` where ``low[i]`` is that distance itself (attained by an
+    exact distance, every other bound at least as large).  With ``defer_over``, a set whose box
     meets more than that many obstacle boxes is reported blocked without exact tests (it will
     be subdivided anyway; exact tests on large hulls in dense fields cost more than on their
     pieces).
     """
-    n = len(points)
+    n = cols.shape[1]
     low = np.full(n, clearance + probe)
+    low_x = np.full(n, np.inf)
     blocked = np.zeros(n, dtype=bool)
     if len(obs) == 0 or n == 0:
         low[:] = np.inf
-        return blocked, low
+        return blocked, low, np.zeros(n, dtype=bool)
     q = off + clearance + obs.max_radius + margin + probe
-    i, j = obs.box_pairs(points.min(axis=1), points.max(axis=1), q)  # a superset of the pairs within q
+    # k-DOP separations bound every hull-core distance from below: pairs beyond q are left out,
+    # pairs separated by more than the clearance plus offsets are certified without a hull
+    i, j, gap = obs.dop_pairs(cols, q)
+    if i.size:
+        adj = gap - obs.radii[j] - off[i] - margin[i]
+        sep = adj > clearance
+        np.minimum.at(low, i[sep], adj[sep])
+        i, j = i[~sep], j[~sep]
     if i.size and defer_over is not None:
         many = np.bincount(i, minlength=n) > defer_over
         if many.any():
@@ -165,7 +179,7 @@ def _blocked(
     if i.size:
         cand = np.unique(i)
         hulls = np.full(n, None, dtype=object)
-        hulls[cand] = hulls_of(points[cand])
+        hulls[cand] = hulls_of(columns_to_sets(cols[:, cand]))
         if i.size > INTERSECTS_OVER:
             # a hull meeting an obstacle's core is blocked whatever the offsets: one prepared
             # 'intersects' query settles those, distances are computed for the others only
@@ -177,8 +191,8 @@ def _blocked(
         if i.size:
             d = shapely.distance(hulls[i], obs.cores[j]) - obs.radii[j] - off[i] - margin[i]
             blocked[i[d <= clearance]] = True
-            np.minimum.at(low, i, d)
-    return blocked, low
+            np.minimum.at(low_x, i, d)
+    return blocked, np.minimum(low, low_x), low_x <= low
 
 
 def _grown_boxes(geoms: NDArray, q: NDArray) -> NDArray:
@@ -218,6 +232,23 @@ def _clearance_lower_sets(obs: ObstacleSet, points: NDArray, off: NDArray, start
         i, j = chunk // m, chunk % m
         d = shapely.distance(hulls_of(points[i]), obs.cores[j]) - obs.radii[j] - off[i]
         best = min(best, float(d.min()))
+        c0 += size
+        size *= 4
+    return best
+
+
+def _clearance_from_bounds(obs: ObstacleSet, points: NDArray, off: NDArray, low: NDArray, exact: NDArray) -> float:
+    """The smallest distance from the hulls of point sets (N, K, 2) (grown by ``off``) to the
+    obstacles, given lower bounds ``low`` (N,) of the per-set distances, exact where
+    ``exact``: branch and bound over the other sets in increasing order of their bound, exact
+    in growing chunks, until the next bound reaches the best exact value."""
+    best = float(low[exact].min()) if exact.any() else np.inf
+    todo = np.flatnonzero(~exact & (low < best))
+    todo = todo[np.argsort(low[todo], kind="stable")]
+    c0, size = 0, 16
+    while c0 < len(todo) and low[todo[c0]] < best:
+        chunk = todo[c0 : c0 + size]
+        best = min(best, _clearance_lower_sets(obs, points[chunk], off[chunk], float(low[chunk[0]])))
         c0 += size
         size *= 4
     return best
@@ -388,22 +419,24 @@ def certify_bezier(
     cert_points: list[NDArray] = []
     cert_off: list[NDArray] = []
     cert_low: list[NDArray] = []
+    cert_exact: list[NDArray] = []
     stop = "free"
     while True:
         n = len(a)
-        points, scale = control_point_sets(ctrl, parts)
+        points, scale = control_point_columns(ctrl, parts)
         hull_tests += n * p
         margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=k, depth=depth)
         rf = _circle_offsets(figure, ctrl)
         off_h = np.repeat(rf, p)
         defer = DEFER_OVER if (depth < min(max_depth, DEFER_DEPTH) and 16 * n <= max_pieces) else None
-        blocked, low = _blocked(obstacles, points, off_h, clearance, np.repeat(margin, p), probe, defer)
+        blocked, low, exact = _blocked(obstacles, points, off_h, clearance, np.repeat(margin, p), probe, defer)
         blocked = blocked.reshape(n, p).any(axis=1)
         clear = ~blocked
         if clear.any():
-            cert_points.append(points.reshape((n, p) + points.shape[1:])[clear].reshape((-1,) + points.shape[1:]))
+            cert_points.append(points[:, np.repeat(clear, p)])
             cert_off.append(np.repeat(rf[clear] + margin[clear], p))
             cert_low.append(low.reshape(n, p)[clear].ravel())
+            cert_exact.append(exact.reshape(n, p)[clear].ravel())
         ctrl, a, b = ctrl[blocked], a[blocked], b[blocked]
         if len(a) == 0 and not np.isfinite(t_w):
             break
@@ -446,11 +479,9 @@ def certify_bezier(
         elif not bound_clearance:
             md = float(clearance)
         else:
-            low = np.concatenate(cert_low)
-            md = float(low.min())
-            if md >= clearance + probe:  # every hull is farther than the probe: measure exactly
-                md = _clearance_lower_sets(obstacles, np.concatenate(cert_points), np.concatenate(cert_off), probe)
-            md = max(md, clearance)
+            md = max(_clearance_from_bounds(obstacles, columns_to_sets(np.concatenate(cert_points, axis=1)),
+                                            np.concatenate(cert_off), np.concatenate(cert_low),
+                                            np.concatenate(cert_exact)), clearance)
         return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
     a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)
     t_free = a_min if a_min > ta else None

@@ -33,6 +33,8 @@ from ratmotion.motions.errors import InvalidInputError
 __all__ = [
     "PlanarShape",
     "ObstacleSet",
+    "DOP_DIRECTIONS",
+    "dop_support",
     "circle_polygon",
     "convex_decomposition",
     "pad_parts",
@@ -295,6 +297,25 @@ def place_shape(shape: PlanarShape, matrices: ArrayLike, *, sides: int | None = 
     return shapely.transform(geoms, move), np.zeros(T)
 
 
+#: Unit directions of the k-DOP (discrete orientation polytope) bounds used to reject far
+#: pairs before exact hull tests: 16 directions, pi / 8 apart (the four axis directions among
+#: them, so the k-DOP test is never weaker than a box test).
+DOP_DIRECTIONS = np.stack([np.cos(np.arange(16) * np.pi / 8), np.sin(np.arange(16) * np.pi / 8)], axis=1)
+DOP_DIRECTIONS.setflags(write=False)
+
+
+def dop_support(columns: ArrayLike) -> NDArray:
+    """Support values of point sets along :data:`DOP_DIRECTIONS`, from the sets in column
+    layout (K, N, 2) (point k of set i at ``[k, i]``): (D, N).
+
+    The layouts put the reduced axis first, where numpy reduces fastest (one 2-D matrix
+    product, then a maximum over K rows of D * N values)."""
+    c = np.asarray(columns, dtype=float)
+    K, N = c.shape[:2]
+    proj = (c.reshape(K * N, 2) @ DOP_DIRECTIONS.T).reshape(K, N, -1)
+    return proj.max(axis=0).T
+
+
 @dataclass(frozen=True, eq=False)
 class ObstacleSet:
     """Obstacles with an STRtree over their cores (polygons or circle centres).
@@ -334,6 +355,57 @@ class ObstacleSet:
         b = np.asarray(shapely.bounds(self.cores), dtype=float).reshape(-1, 4)
         b.setflags(write=False)
         return b
+
+    @cached_property
+    def dop(self) -> NDArray:
+        """Support values of the cores along :data:`DOP_DIRECTIONS`, (n, D) (read-only): row j
+        holds ``max over core j of u_d . x``."""
+        n = len(self)
+        h = np.full((n, len(DOP_DIRECTIONS)), -np.inf)
+        if n:
+            # every vertex (holes lie inside, so they never raise a support value); a circle's
+            # core is its centre
+            xy, idx = shapely.get_coordinates(self.cores, return_index=True)
+            np.maximum.at(h, idx, xy @ DOP_DIRECTIONS.T)
+        h.setflags(write=False)
+        return h
+
+    @cached_property
+    def _dop_opposite(self) -> NDArray:
+        """(D, n): ``-h_core_j(-u_d)``, the smallest value of ``u_d . x`` over core j."""
+        half = len(DOP_DIRECTIONS) // 2
+        o = np.ascontiguousarray(-np.roll(self.dop, half, axis=1).T)
+        o.setflags(write=False)
+        return o
+
+    def dop_pairs(self, columns: ArrayLike, grow: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+        """Pairs (i, j) of point sets (column layout (K, N, 2), see :func:`dop_support`) and
+        cores whose k-DOP separation ``gap_ij = max_d (min over core j of u_d . x -
+        max over set i of u_d . x)`` is at most ``grow_i``, with the gaps.
+
+        ``gap_ij`` is a lower bound on the distance between the convex hull of set i and core j
+        (no unit direction separates two sets by more than their distance); pairs left out
+        are farther than ``grow_i`` apart.  Sorted by i.  Few pairs are compared all at once;
+        for many, the box pairs come first (:meth:`box_pairs`, the STRtree), then the k-DOP
+        directions on those."""
+        c = np.asarray(columns, dtype=float)
+        n = c.shape[1]
+        g = np.broadcast_to(np.asarray(grow, dtype=float), (n,))
+        if n == 0 or len(self) == 0:
+            e = np.zeros(0, dtype=np.intp)
+            return e, e, np.zeros(0)
+        if n * len(self) <= 4096:  # few pairs: all of them at once (fewer numpy calls)
+            gap = (self._dop_opposite[:, None, :] - dop_support(c)[:, :, None]).max(axis=0)
+            i, j = np.nonzero(gap <= g[:, None])
+            return i, j, gap[i, j]
+        i, j = self.box_pairs(c.min(axis=0), c.max(axis=0), g)
+        if i.size == 0:
+            return i, j, np.zeros(0)
+        cand, inv = np.unique(i, return_inverse=True)
+        h = dop_support(c[:, cand])
+        gap = (self._dop_opposite[:, j] - h[:, inv]).max(axis=0)
+        keep = gap <= g[i]
+        return i[keep], j[keep], gap[keep]
 
     def box_pairs(self, lo: ArrayLike, hi: ArrayLike, grow: ArrayLike) -> tuple[NDArray, NDArray]:
         """Index pairs (i, j) where box i, ``[lo_i - grow_i, hi_i + grow_i]``, meets the box of

@@ -31,6 +31,8 @@ __all__ = [
     "part_hulls",
     "hulls_with_scale",
     "control_point_sets",
+    "control_point_columns",
+    "columns_to_sets",
     "hulls_of",
     "piece_scale",
     "rounding_margin",
@@ -161,6 +163,36 @@ def control_point_sets(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDAr
     scale = np.abs(pos).reshape(n, -1).max(axis=1) * ratio
     pos = pos.reshape(n, k1, p, m, 2).transpose(0, 2, 1, 3, 4).reshape(n * p, k1 * m, 2)
     return pos, scale
+
+
+def control_point_columns(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDArray]:
+    """:func:`control_point_sets` in column layout: points (K, N, 2) with K = (k+1) * m and
+    N = n * p (set i * p + j is part j of piece i, its point k at ``[k, i * p + j]``), and the
+    pieces' scales (n,).
+
+    One 2-D matrix product gives every homogeneous control position; reductions over the
+    points of a set (boxes, support values) then run over the first axis, where numpy is fast.
+    """
+    C = np.asarray(ctrl, dtype=float)
+    parts = np.asarray(parts, dtype=float)
+    n, k1 = C.shape[:2]
+    p, m = parts.shape[:2]
+    Q = p * m
+    hom = np.empty((3, Q))
+    hom[0] = 1.0
+    hom[1:] = parts.reshape(Q, 2).T
+    X = (C.reshape(n * k1 * 3, 3) @ hom).reshape(n, k1, 3, Q)
+    w = C[:, :, 0, 0]
+    pos = X[:, :, 1:, :] / w[:, :, None, None]  # (n, k+1, 2, Q)
+    ratio = np.maximum(w.max(axis=1) / w.min(axis=1), 1.0)
+    scale = np.abs(pos).reshape(n, -1).max(axis=1) * ratio
+    cols = pos.reshape(n, k1, 2, p, m).transpose(1, 4, 0, 3, 2).reshape(k1 * m, n * p, 2)
+    return cols, scale
+
+
+def columns_to_sets(columns: ArrayLike) -> NDArray:
+    """Point sets (N, K, 2) from column layout (K, N, 2) (a contiguous copy)."""
+    return np.ascontiguousarray(np.asarray(columns).transpose(1, 0, 2))
 
 
 #: Coordinates below this magnitude are replaced by 0 before GEOS sees them: GEOS's orientation

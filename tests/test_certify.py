@@ -383,3 +383,35 @@ def test_clearance_search_matches_brute_force(seed, n_geoms, n_obs):
         float(shapely.distance(g, sh.geometry)) - sh.radius - o for g, o in zip(geoms, off) for sh in shapes
     )
     assert _clearance_lower(obs, geoms, off, 0.01) == pytest.approx(brute, abs=1e-12)
+
+
+@settings(deadline=None, max_examples=25)
+@given(st.integers(0, 10_000), st.integers(1, 6), st.integers(1, 4), st.integers(1, 3))
+def test_control_point_columns_are_the_control_positions_of_eq_11(seed, n, k, p):
+    """Column layout against a plain loop over pieces, control matrices, parts and vertices:
+    point (j, v) of set (piece i, part q) is E_ij (1, x, y) dehomogenized by its weight
+    (Wagner eq. 11); scales are max |coordinate| times max w / min w per piece."""
+    from ratmotion.geometry.hulls import control_point_columns
+
+    rng = np.random.default_rng(seed)
+    m = 4
+    C = rng.normal(size=(n, k + 1, 3, 3))
+    C[:, :, 0, 0] = rng.uniform(0.3, 3.0, (n, k + 1))
+    C[:, :, 0, 1:] = 0.0
+    parts = rng.normal(size=(p, m, 2))
+    cols, scale = control_point_columns(C, parts)
+    assert cols.shape == ((k + 1) * m, n * p, 2)
+    for i in range(n):
+        coords = []
+        for q in range(p):
+            got = cols[:, i * p + q]
+            want = []
+            for j in range(k + 1):
+                for v in parts[q]:
+                    h = C[i, j] @ np.array([1.0, v[0], v[1]])
+                    want.append(h[1:] / h[0])
+            coords.extend(want)
+            d = np.linalg.norm(got[:, None, :] - np.array(want)[None, :, :], axis=2)
+            assert d.min(axis=0).max() < 1e-9 and d.min(axis=1).max() < 1e-9  # the same point sets
+        w = C[i, :, 0, 0]
+        assert scale[i] == pytest.approx(np.abs(coords).max() * w.max() / w.min(), rel=1e-12)

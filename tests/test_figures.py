@@ -151,3 +151,38 @@ def test_from_shape_duck_typing():
 
     assert PlanarShape.from_shape(S()).area == pytest.approx(0.5)
     assert PlanarShape.from_shape(C()).area == pytest.approx(np.pi / 16)
+
+
+# ---- k-DOP pair filter: a lower bound of the exact distance ----------------------------------------
+@settings(deadline=None, max_examples=40)
+@given(st.integers(0, 10_000), st.integers(1, 80), st.sampled_from([0.0, 0.05, 0.5, 3.0]))
+def test_dop_pairs_bound_the_exact_hull_distances(seed, n_sets, grow):
+    """Every gap is at most the exact shapely distance between the set's convex hull and the
+    core (circles: the centre), no pair closer than ``grow`` is left out, and the support
+    values are the brute-force maxima.  Small and large problems (the broadcast and the
+    STRtree paths)."""
+    from ratmotion.geometry.figures import DOP_DIRECTIONS, dop_support
+
+    rng = np.random.default_rng(seed)
+    shapes = []
+    for c in rng.uniform(0, 10, (int(rng.integers(1, 120)), 2)):
+        if rng.uniform() < 0.3:
+            shapes.append(PlanarShape.from_circle(c, float(rng.uniform(0.05, 0.4))))
+        else:
+            ring = shapely.convex_hull(shapely.multipoints(c + rng.normal(scale=0.4, size=(8, 2))))
+            shapes.append(PlanarShape.from_geometry(ring))
+    obs = ObstacleSet.from_shapes(shapes)
+    centres = rng.uniform(0, 10, (n_sets, 1, 2))
+    pts = centres + rng.normal(scale=rng.uniform(0.01, 1.0), size=(n_sets, int(rng.integers(1, 12)), 2))
+    cols = np.ascontiguousarray(pts.transpose(1, 0, 2))
+    h = dop_support(cols)
+    brute = np.array([[max(float(np.dot(p, u)) for p in s) for s in pts] for u in DOP_DIRECTIONS])
+    assert np.allclose(h, brute, rtol=0, atol=1e-12)
+    i, j, gap = obs.dop_pairs(cols, grow)
+    hulls = shapely.convex_hull(shapely.multipoints(pts))
+    exact = shapely.distance(hulls[:, None], obs.cores[None, :])  # (n, m)
+    assert np.all(gap <= exact[i, j] + 1e-12)
+    listed = np.zeros(exact.shape, dtype=bool)
+    listed[i, j] = True
+    assert not np.any(~listed & (exact <= grow))
+    assert np.all(np.diff(i) >= 0)
