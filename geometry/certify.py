@@ -133,7 +133,7 @@ class Certificate:
 def _blocked(
     obs: ObstacleSet, cols: NDArray, off: NDArray, clearance: float, margin: NDArray, probe: float,
     defer_over: int | None = None,
-) -> tuple[NDArray, NDArray]:
+) -> tuple[NDArray, tuple[NDArray, NDArray, NDArray], tuple[NDArray, NDArray]]:
     """Hull tests of one level, on point sets in column layout (K, N, 2) (see
     :func:`~ratmotion.geometry.hulls.control_point_columns`) whose convex hulls bound the
     figure.
@@ -143,24 +143,23 @@ def _blocked(
     without building the hull, and the separation is its lower bound.  Hulls are built (one
     vectorized call) only for the sets with pairs left.
 
-    Returns ``(blocked, low, exact)``: ``blocked[i]`` where hull i (grown by ``off_i``) is
-    within ``clearance + margin_i`` of some obstacle (not certified disjoint); ``low[i]`` a
-    lower bound on its distance to every obstacle minus ``off_i + margin_i`` (exact distances
-    or k-DOP separations among the obstacles within ``clearance + probe``, and
-    ``clearance + probe`` otherwise: the query radius bounds the distance of every obstacle it
-    does not return); ``exact[i]`` where ``low[i]`` is that distance itself (attained by an
-    exact distance, every other bound at least as large).  With ``defer_over``, a set whose box
-    meets more than that many obstacle boxes is reported blocked without exact tests (it will
-    be subdivided anyway; exact tests on large hulls in dense fields cost more than on their
-    pieces).
+    Returns ``(blocked, near, exact)``: ``blocked[i]`` where hull i (grown by ``off_i``) is
+    within ``clearance + margin_i`` of some obstacle (not certified disjoint); ``near =
+    (i, j, bound)`` the pairs certified by their k-DOP separation whose bound on the
+    distance minus ``off_i + margin_i`` is below ``clearance + probe``; ``exact = (i, d)`` the
+    pairs whose distance minus the offsets was computed exactly.  Every other pair is farther
+    than ``clearance + probe`` plus the offsets (the query radius bounds the distance of
+    every obstacle it does not return).  With ``defer_over``, a set whose box meets more than
+    that many obstacle boxes is reported blocked without exact tests (it will be subdivided
+    anyway; exact tests on large hulls in dense fields cost more than on their pieces).
     """
     n = cols.shape[1]
-    low = np.full(n, clearance + probe)
-    low_x = np.full(n, np.inf)
     blocked = np.zeros(n, dtype=bool)
+    e_i, e_f = np.zeros(0, dtype=np.intp), np.zeros(0)
+    near = (e_i, e_i, e_f)
+    exact = (e_i, e_f)
     if len(obs) == 0 or n == 0:
-        low[:] = np.inf
-        return blocked, low, np.zeros(n, dtype=bool)
+        return blocked, near, exact
     q = off + clearance + obs.max_radius + margin + probe
     # k-DOP separations bound every hull-core distance from below: pairs beyond q are left out,
     # pairs separated by more than the clearance plus offsets are certified without a hull
@@ -168,7 +167,8 @@ def _blocked(
     if i.size:
         adj = gap - obs.radii[j] - off[i] - margin[i]
         sep = adj > clearance
-        np.minimum.at(low, i[sep], adj[sep])
+        close = sep & (adj < clearance + probe)
+        near = (i[close], j[close], adj[close])
         i, j = i[~sep], j[~sep]
     if i.size and defer_over is not None:
         many = np.bincount(i, minlength=n) > defer_over
@@ -191,8 +191,8 @@ def _blocked(
         if i.size:
             d = shapely.distance(hulls[i], obs.cores[j]) - obs.radii[j] - off[i] - margin[i]
             blocked[i[d <= clearance]] = True
-            np.minimum.at(low_x, i, d)
-    return blocked, np.minimum(low, low_x), low_x <= low
+            exact = (i, d)
+    return blocked, near, exact
 
 
 def _grown_boxes(geoms: NDArray, q: NDArray) -> NDArray:
@@ -237,18 +237,18 @@ def _clearance_lower_sets(obs: ObstacleSet, points: NDArray, off: NDArray, start
     return best
 
 
-def _clearance_from_bounds(obs: ObstacleSet, points: NDArray, off: NDArray, low: NDArray, exact: NDArray) -> float:
-    """The smallest distance from the hulls of point sets (N, K, 2) (grown by ``off``) to the
-    obstacles, given lower bounds ``low`` (N,) of the per-set distances, exact where
-    ``exact``: branch and bound over the other sets in increasing order of their bound, exact
-    in growing chunks, until the next bound reaches the best exact value."""
-    best = float(low[exact].min()) if exact.any() else np.inf
-    todo = np.flatnonzero(~exact & (low < best))
-    todo = todo[np.argsort(low[todo], kind="stable")]
-    c0, size = 0, 16
-    while c0 < len(todo) and low[todo[c0]] < best:
-        chunk = todo[c0 : c0 + size]
-        best = min(best, _clearance_lower_sets(obs, points[chunk], off[chunk], float(low[chunk[0]])))
+def _clearance_from_pairs(obs: ObstacleSet, points: NDArray, j: NDArray, off: NDArray, bound: NDArray,
+                          best: float) -> float:
+    """``min(best, min over pairs of distance(hull(points_p), core_j) - radius_j - off_p)``
+    for pairs (point sets (K, P, 2) in column layout, obstacle indices, offsets) with lower
+    bounds ``bound``: exact in increasing order of the bound, in growing chunks, until the
+    next bound reaches the best value (branch and bound)."""
+    order = np.argsort(bound, kind="stable")
+    c0, size = 0, 4
+    while c0 < len(order) and bound[order[c0]] < best:
+        c = order[c0 : c0 + size]
+        d = shapely.distance(hulls_of(columns_to_sets(points[:, c])), obs.cores[j[c]]) - obs.radii[j[c]] - off[c]
+        best = min(best, float(d.min()))
         c0 += size
         size *= 4
     return best
@@ -418,8 +418,11 @@ def certify_bezier(
     t_w, ob_w = np.inf, -1
     cert_points: list[NDArray] = []
     cert_off: list[NDArray] = []
-    cert_low: list[NDArray] = []
-    cert_exact: list[NDArray] = []
+    best_exact = np.inf  # smallest exact distance of a certified set (minus offsets)
+    near_points: list[NDArray] = []  # pairs of certified sets within the probe, by k-DOP bound
+    near_j: list[NDArray] = []
+    near_off: list[NDArray] = []
+    near_bound: list[NDArray] = []
     stop = "free"
     while True:
         n = len(a)
@@ -429,14 +432,25 @@ def certify_bezier(
         rf = _circle_offsets(figure, ctrl)
         off_h = np.repeat(rf, p)
         defer = DEFER_OVER if (depth < min(max_depth, DEFER_DEPTH) and 16 * n <= max_pieces) else None
-        blocked, low, exact = _blocked(obstacles, points, off_h, clearance, np.repeat(margin, p), probe, defer)
+        margin_h = np.repeat(margin, p)
+        blocked, near, exact = _blocked(obstacles, points, off_h, clearance, margin_h, probe, defer)
         blocked = blocked.reshape(n, p).any(axis=1)
         clear = ~blocked
         if clear.any():
             cert_points.append(points[:, np.repeat(clear, p)])
             cert_off.append(np.repeat(rf[clear] + margin[clear], p))
-            cert_low.append(low.reshape(n, p)[clear].ravel())
-            cert_exact.append(exact.reshape(n, p)[clear].ravel())
+            if bound_clearance:
+                ex_i, ex_d = exact
+                ok = clear[ex_i // p]
+                if ok.any():
+                    best_exact = min(best_exact, float(ex_d[ok].min()))
+                nr_i, nr_j, nr_b = near
+                ok = clear[nr_i // p]
+                if ok.any():
+                    near_points.append(points[:, nr_i[ok]])
+                    near_j.append(nr_j[ok])
+                    near_off.append(off_h[nr_i[ok]] + margin_h[nr_i[ok]])
+                    near_bound.append(nr_b[ok])
         ctrl, a, b = ctrl[blocked], a[blocked], b[blocked]
         if len(a) == 0 and not np.isfinite(t_w):
             break
@@ -479,9 +493,14 @@ def certify_bezier(
         elif not bound_clearance:
             md = float(clearance)
         else:
-            md = max(_clearance_from_bounds(obstacles, columns_to_sets(np.concatenate(cert_points, axis=1)),
-                                            np.concatenate(cert_off), np.concatenate(cert_low),
-                                            np.concatenate(cert_exact)), clearance)
+            md = best_exact
+            if near_j:
+                md = _clearance_from_pairs(obstacles, np.concatenate(near_points, axis=1), np.concatenate(near_j),
+                                           np.concatenate(near_off), np.concatenate(near_bound), md)
+            if not md < clearance + probe:  # nothing within the probe: search farther
+                md = _clearance_lower_sets(obstacles, columns_to_sets(np.concatenate(cert_points, axis=1)),
+                                           np.concatenate(cert_off), probe)
+            md = max(md, clearance)
         return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
     a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)
     t_free = a_min if a_min > ta else None

@@ -316,6 +316,12 @@ def dop_support(columns: ArrayLike) -> NDArray:
     return proj.max(axis=0).T
 
 
+def _per_set(value: ArrayLike, n: int) -> NDArray:
+    """``value`` as an (n,) float array (a scalar repeated; cheaper than ``broadcast_to``)."""
+    v = np.asarray(value, dtype=float)
+    return np.full(n, float(v)) if v.ndim == 0 else v.reshape(n)
+
+
 @dataclass(frozen=True, eq=False)
 class ObstacleSet:
     """Obstacles with an STRtree over their cores (polygons or circle centres).
@@ -390,7 +396,7 @@ class ObstacleSet:
         directions on those."""
         c = np.asarray(columns, dtype=float)
         n = c.shape[1]
-        g = np.broadcast_to(np.asarray(grow, dtype=float), (n,))
+        g = _per_set(grow, n)
         if n == 0 or len(self) == 0:
             e = np.zeros(0, dtype=np.intp)
             return e, e, np.zeros(0)
@@ -401,7 +407,11 @@ class ObstacleSet:
         i, j = self.box_pairs(c.min(axis=0), c.max(axis=0), g)
         if i.size == 0:
             return i, j, np.zeros(0)
-        cand, inv = np.unique(i, return_inverse=True)
+        first = np.empty(i.shape, dtype=bool)  # i is sorted: the sets with pairs, and each pair's set
+        first[0] = True
+        np.not_equal(i[1:], i[:-1], out=first[1:])
+        cand = i[first]
+        inv = np.cumsum(first) - 1
         h = dop_support(c[:, cand])
         gap = (self._dop_opposite[:, j] - h[:, inv]).max(axis=0)
         keep = gap <= g[i]
@@ -414,7 +424,7 @@ class ObstacleSet:
         STRtree with shapely boxes."""
         lo = np.asarray(lo, dtype=float).reshape(-1, 2)
         hi = np.asarray(hi, dtype=float).reshape(-1, 2)
-        g = np.broadcast_to(np.asarray(grow, dtype=float), (lo.shape[0],))
+        g = _per_set(grow, lo.shape[0])
         n = lo.shape[0]
         if n == 0 or len(self) == 0:
             e = np.zeros(0, dtype=np.intp)
