@@ -4,14 +4,16 @@ If every control weight of a rational Bezier motion piece is positive, each conv
 moving figure stays inside the convex hull of the part's control positions over the whole
 piece.  :func:`certify_planar` subdivides the motion's Bezier segments level by level (de
 Casteljau at the midpoint; two to four bisections per round while few pieces are left),
-bounds every piece by these hulls, queries an STRtree of the obstacles for all hulls of a level
-at once (boxes of the control points first: hulls are built only where a box meets an
-obstacle box; one prepared ``intersects`` query, then exact distances for the rest) and
+bounds every piece by these hulls, tests all hulls of a level at once against the obstacles
+(k-DOP bounds of the control points first, 16 directions, in numpy: hulls are built only
+where no direction separates a piece from an obstacle by the clearance; prepared
+``intersects`` tests on the pairs left, then exact distances for the rest) and
 
 * drops a piece as *certified free* when every hull is farther than the clearance plus a
   rounding margin (:func:`ratmotion.geometry.hulls.rounding_margin`) from every obstacle;
 * tests the real figure at sample times of the remaining pieces for a *witness* (an exact
-  shapely intersection test, or a distance test against exact circles and for clearances);
+  shapely intersection test, or a distance test against exact circles and for clearances),
+  from the first subdivision level on (:data:`WITNESS_FROM`);
 * stops with ``collision`` once the certified prefix [t_start, t_free] reaches within
   ``tolerance * range`` of the earliest witness t_hit, with ``free`` when no piece is left,
   and with ``undecided`` at the depth or piece limit (a grazing contact below resolution).
@@ -62,6 +64,10 @@ _EPS = float(np.finfo(float).eps)
 #: (on the first ``DEFER_DEPTH`` levels only, so that dense clusters cannot multiply pieces).
 DEFER_OVER = 24
 DEFER_DEPTH = 6
+#: Subdivision depth from which the real figure is tested for witnesses: the whole Bezier
+#: segments of level 0 rarely touch an obstacle at their sample times even in colliding scenes,
+#: and the test costs a fixed overhead per level (measured: 0.3 ms of 2.4 ms near contact).
+WITNESS_FROM = 1
 #: Candidate pairs above which a prepared ``intersects`` query runs before exact distances.
 INTERSECTS_OVER = 32
 
@@ -184,8 +190,8 @@ def _blocked(
             # a hull meeting an obstacle's core is blocked whatever the offsets: one prepared
             # 'intersects' query settles those, distances are computed for the others only
             # (for few pairs the distances alone are cheaper: 0 for a hull meeting a core)
-            hi_, _ = obs.tree.query(hulls[cand], predicate="intersects")
-            blocked[cand[hi_]] = True
+            shapely.prepare(hulls[cand])
+            blocked[i[shapely.intersects(hulls[i], obs.cores[j])]] = True
             rest = ~blocked[i]
             i, j = i[rest], j[rest]
         if i.size:
@@ -454,7 +460,7 @@ def certify_bezier(
         ctrl, a, b = ctrl[blocked], a[blocked], b[blocked]
         if len(a) == 0 and not np.isfinite(t_w):
             break
-        if len(a):
+        if len(a) and depth >= WITNESS_FROM:
             ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
             ts = ts[ts <= t_w]
             if ts.size:
