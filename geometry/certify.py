@@ -201,48 +201,6 @@ def _blocked(
     return blocked, near, exact
 
 
-def _grown_boxes(geoms: NDArray, q: NDArray) -> NDArray:
-    """Bounding boxes of ``geoms`` grown by ``q`` (every point within q of a geometry lies in
-    its grown box), for a bounding-box-only STRtree query."""
-    b = shapely.bounds(geoms)
-    return shapely.box(b[:, 0] - q, b[:, 1] - q, b[:, 2] + q, b[:, 3] + q)
-
-
-def _clearance_lower_sets(obs: ObstacleSet, points: NDArray, off: NDArray, start: float = 0.0) -> float:
-    """:func:`_clearance_lower` for the hulls of point sets (N, K, 2), building hulls only
-    where needed.
-
-    Few pairs (N * len(obs) <= 4096): branch and bound over all pairs at once, lower bounds
-    from the distance between the sets' boxes (the box of a point set is its hull's) and the
-    obstacles' core boxes, exact GEOS distances in increasing order of the bound, in chunks,
-    until the next bound reaches the best exact value.  More pairs: :func:`_clearance_lower`
-    on the hulls.
-    """
-    n = len(points)
-    if len(obs) == 0 or n == 0:
-        return np.inf
-    if n * len(obs) > 4096:
-        return _clearance_lower(obs, hulls_of(points), off, start)
-    lo, hi = points.min(axis=1), points.max(axis=1)
-    b = obs.bounds
-    gx = np.maximum(np.maximum(b[None, :, 0] - hi[:, None, 0], lo[:, None, 0] - b[None, :, 2]), 0.0)
-    gy = np.maximum(np.maximum(b[None, :, 1] - hi[:, None, 1], lo[:, None, 1] - b[None, :, 3]), 0.0)
-    lb = (np.hypot(gx, gy) - obs.radii[None, :] - off[:, None]).ravel()
-    order = np.argsort(lb)
-    best = np.inf
-    m = len(obs)
-    size = 8
-    c0 = 0
-    while c0 < len(order) and lb[order[c0]] < best:
-        chunk = order[c0 : c0 + size]
-        i, j = chunk // m, chunk % m
-        d = shapely.distance(hulls_of(points[i]), obs.cores[j]) - obs.radii[j] - off[i]
-        best = min(best, float(d.min()))
-        c0 += size
-        size *= 4
-    return best
-
-
 def _clearance_from_pairs(obs: ObstacleSet, points: NDArray, j: NDArray, off: NDArray, bound: NDArray,
                           best: float) -> float:
     """``min(best, min over pairs of distance(hull(points_p), core_j) - radius_j - off_p)``
@@ -260,44 +218,36 @@ def _clearance_from_pairs(obs: ObstacleSet, points: NDArray, j: NDArray, off: ND
     return best
 
 
-def _clearance_lower(obs: ObstacleSet, geoms: NDArray, off: NDArray, start: float = 0.0) -> float:
-    """``min`` over geometries i and obstacles j of ``distance(core_j, g_i) - radius_j - off_i``.
+def _clearance_sets(obs: ObstacleSet, cols: NDArray, off: NDArray) -> float:
+    """``min`` over point sets i (column layout (K, N, 2)) and obstacles j of
+    ``distance(hull_i, core_j) - radius_j - off_i``, exactly: for few pairs a branch and bound
+    over all of them with k-DOP lower bounds (hulls built only for the closest few), else the
+    nearest-neighbour search on all hulls (:func:`_clearance_nearest`)."""
+    n = cols.shape[1]
+    if len(obs) == 0 or n == 0:
+        return np.inf
+    if n * len(obs) <= 4096:
+        i, j, gap = obs.dop_pairs(cols, np.inf)
+        return _clearance_from_pairs(obs, cols[:, i], j, off[i], gap - obs.radii[j] - off[i], np.inf)
+    return _clearance_nearest(obs, hulls_of(columns_to_sets(cols)), off)
 
-    Branch and bound, vectorized in chunks: a bounding-box query with radius R returns every
-    pair closer than R; candidate pairs are visited in increasing order of their box distance
-    (a lower bound of the exact one) until that bound exceeds the best exact distance.  If the
-    best is within R it is the global minimum; otherwise R grows to it (or fourfold when no
-    pair was found) and the search repeats.
-    """
+
+def _clearance_nearest(obs: ObstacleSet, geoms: NDArray, off: NDArray) -> float:
+    """``min`` over geometries i and obstacles j of ``distance(g_i, core_j) - radius_j - off_i``,
+    exactly, from the STRtree's nearest-neighbour search.
+
+    The nearest core of each geometry (distance ``dc_i``) settles polygon obstacles; an
+    obstacle of radius r can only be nearer if its core lies within ``dc_i + max_radius``
+    (``d - r < dc_i`` needs ``d < dc_i + r``), so those cores are measured too."""
     if len(obs) == 0 or len(geoms) == 0:
         return np.inf
-    gb = shapely.bounds(geoms)
-    cb = shapely.bounds(obs.cores)
-    x0, y0 = min(gb[:, 0].min(), cb[:, 0].min()), min(gb[:, 1].min(), cb[:, 1].min())
-    x1, y1 = max(gb[:, 2].max(), cb[:, 2].max()), max(gb[:, 3].max(), cb[:, 3].max())
-    extent = float(np.hypot(x1 - x0, y1 - y0)) + obs.max_radius + float(np.max(np.abs(off)))
-    R = max(start, 1e-6 * max(extent, 1e-300))
-    offp = np.maximum(off, 0.0)
-    while True:
-        i, j = obs.tree.query(_grown_boxes(geoms, R + obs.max_radius + offp))
-        if i.size == 0:
-            if R > 4 * extent:
-                return np.inf
-            R *= 4.0
-            continue
-        gap = np.maximum(np.maximum(cb[j, :2] - gb[i, 2:], gb[i, :2] - cb[j, 2:]), 0.0)
-        lb = np.hypot(gap[:, 0], gap[:, 1]) - obs.radii[j] - off[i]
-        order = np.argsort(lb)
-        best = np.inf
-        for c0 in range(0, len(order), 64):
-            chunk = order[c0 : c0 + 64]
-            if lb[chunk[0]] >= best:
-                break
-            d = shapely.distance(geoms[i[chunk]], obs.cores[j[chunk]]) - obs.radii[j[chunk]] - off[i[chunk]]
-            best = min(best, float(d.min()))
-        if best <= R or R > 4 * extent:
-            return best
-        R = best
+    i, j = obs.tree.query_nearest(geoms)
+    dc = np.full(len(geoms), np.inf)
+    np.minimum.at(dc, i, shapely.distance(geoms[i], obs.cores[j]))
+    if obs.max_radius > 0:
+        i, j = obs.tree.query(geoms, predicate="dwithin", distance=dc + obs.max_radius)
+    d = shapely.distance(geoms[i], obs.cores[j]) - obs.radii[j] - off[i]
+    return float(d.min())
 
 
 def figure_hits(
@@ -418,7 +368,9 @@ def certify_bezier(
 
     parts = figure.convex_parts()
     p = parts.shape[0]
-    probe = 0.05 * figure.diameter
+    # pairs within the probe (beyond the clearance) are kept as candidates for the clearance
+    # bound; a verdict alone needs none
+    probe = 0.05 * figure.diameter if bound_clearance else 0.0
     hull_tests = subdivisions = 0
     depth = 0
     t_w, ob_w = np.inf, -1
@@ -503,9 +455,8 @@ def certify_bezier(
             if near_j:
                 md = _clearance_from_pairs(obstacles, np.concatenate(near_points, axis=1), np.concatenate(near_j),
                                            np.concatenate(near_off), np.concatenate(near_bound), md)
-            if not md < clearance + probe:  # nothing within the probe: search farther
-                md = _clearance_lower_sets(obstacles, columns_to_sets(np.concatenate(cert_points, axis=1)),
-                                           np.concatenate(cert_off), probe)
+            if not md < clearance + probe:  # nothing within the probe: the nearest obstacles
+                md = _clearance_sets(obstacles, np.concatenate(cert_points, axis=1), np.concatenate(cert_off))
             md = max(md, clearance)
         return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
     a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)
@@ -515,7 +466,7 @@ def certify_bezier(
         return Certificate("collision", t_free, t_w, ob_w, 0.0, stats, perf_counter() - start, (ta, tb))
     ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
     geoms, rad = place_shape(figure, evaluate_segments(br, C, ts))
-    md = float(max(_clearance_lower(obstacles, geoms, rad), 0.0))
+    md = float(max(_clearance_nearest(obstacles, geoms, rad), 0.0))
     return Certificate("undecided", t_free, None, None, md, stats, perf_counter() - start, (ta, tb))
 
 

@@ -364,12 +364,15 @@ def test_cut_pieces_reparametrize_the_sub_range():
 
 
 @settings(deadline=None, max_examples=25)
-@given(st.integers(0, 10_000), st.integers(1, 30), st.integers(1, 60))
+@given(st.integers(0, 10_000), st.integers(1, 120), st.integers(1, 60))
 def test_clearance_search_matches_brute_force(seed, n_geoms, n_obs):
-    from ratmotion.geometry.certify import _clearance_lower
+    """The nearest-obstacle clearance search against all pairs (circles of different radii:
+    the nearest core is not always the nearest obstacle)."""
+    from ratmotion.geometry.certify import _clearance_nearest, _clearance_sets
 
     rng = np.random.default_rng(seed)
-    geoms = shapely.convex_hull(shapely.linestrings(rng.uniform(0, 10, (n_geoms, 1, 2)) + rng.uniform(-0.5, 0.5, (n_geoms, 6, 2))))
+    pts = rng.uniform(0, 10, (n_geoms, 1, 2)) + rng.uniform(-0.5, 0.5, (n_geoms, 6, 2))
+    geoms = shapely.convex_hull(shapely.linestrings(pts))
     shapes = []
     for c in rng.uniform(-5, 15, (n_obs, 2)):
         if rng.random() < 0.4:
@@ -382,7 +385,10 @@ def test_clearance_search_matches_brute_force(seed, n_geoms, n_obs):
     brute = min(
         float(shapely.distance(g, sh.geometry)) - sh.radius - o for g, o in zip(geoms, off) for sh in shapes
     )
-    assert _clearance_lower(obs, geoms, off, 0.01) == pytest.approx(brute, abs=1e-12)
+    assert _clearance_nearest(obs, geoms, off) == pytest.approx(brute, abs=1e-12)
+    # the same from the point sets (k-DOP branch and bound for few pairs, nearest search else)
+    cols = np.ascontiguousarray(pts.transpose(1, 0, 2))
+    assert _clearance_sets(obs, cols, off) == pytest.approx(brute, abs=1e-12)
 
 
 @settings(deadline=None, max_examples=25)
