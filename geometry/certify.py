@@ -218,23 +218,44 @@ def _clearance_from_pairs(obs: ObstacleSet, points: NDArray, j: NDArray, off: ND
     return best
 
 
-def _clearance_sets(obs: ObstacleSet, cols: NDArray, off: NDArray) -> float:
+def _clearance_sets(obs: ObstacleSet, cols: NDArray, off: NDArray, start: float) -> float:
     """``min`` over point sets i (column layout (K, N, 2)) and obstacles j of
-    ``distance(hull_i, core_j) - radius_j - off_i``, exactly: for few pairs a branch and bound
-    over all of them with k-DOP lower bounds (hulls built only for the closest few), else the
-    nearest-neighbour search on all hulls (:func:`_clearance_nearest`)."""
+    ``distance(hull_i, core_j) - radius_j - off_i``, exactly, when no core is within ``start``
+    of any set.
+
+    Branch and bound with k-DOP lower bounds (:func:`_clearance_from_pairs`, hulls built only
+    for the closest few pairs): few pairs all at once; many pairs within a query radius R
+    (:meth:`ObstacleSet.dop_pairs`), every pair left out being farther than
+    ``R - max radius - max offset``; R starts at four times ``start`` and grows fourfold while no
+    pair is found, or to the best value found when that is not yet proven smallest."""
     n = cols.shape[1]
     if len(obs) == 0 or n == 0:
         return np.inf
     if n * len(obs) <= 4096:
         i, j, gap = obs.dop_pairs(cols, np.inf)
         return _clearance_from_pairs(obs, cols[:, i], j, off[i], gap - obs.radii[j] - off[i], np.inf)
-    return _clearance_nearest(obs, hulls_of(columns_to_sets(cols)), off)
+    x, y = cols[..., 0], cols[..., 1]
+    b = obs.total_bounds
+    extent = float(np.hypot(max(x.max(), b[2]) - min(x.min(), b[0]), max(y.max(), b[3]) - min(y.min(), b[1])))
+    slack = obs.max_radius + float(np.max(off, initial=0.0))
+    R = max(4.0 * start, 1e-9 * max(extent, 1e-300))
+    while True:
+        i, j, gap = obs.dop_pairs(cols, R)
+        if i.size:
+            best = _clearance_from_pairs(obs, cols[:, i], j, off[i], gap - obs.radii[j] - off[i], np.inf)
+            if best <= R - slack:
+                return best
+            R = best + slack + 1e-12 * extent  # every pair closer than best is now returned
+        elif R > 4.0 * extent:
+            return np.inf
+        else:
+            R *= 4.0
 
 
 def _clearance_nearest(obs: ObstacleSet, geoms: NDArray, off: NDArray) -> float:
     """``min`` over geometries i and obstacles j of ``distance(g_i, core_j) - radius_j - off_i``,
-    exactly, from the STRtree's nearest-neighbour search.
+    exactly, from the STRtree's nearest-neighbour search (for the rare undecided verdict:
+    GEOS's search measures many candidates, about 36 us per hull among 1000 obstacles).
 
     The nearest core of each geometry (distance ``dc_i``) settles polygon obstacles; an
     obstacle of radius r can only be nearer if its core lies within ``dc_i + max_radius``
@@ -456,7 +477,8 @@ def certify_bezier(
                 md = _clearance_from_pairs(obstacles, np.concatenate(near_points, axis=1), np.concatenate(near_j),
                                            np.concatenate(near_off), np.concatenate(near_bound), md)
             if not md < clearance + probe:  # nothing within the probe: the nearest obstacles
-                md = _clearance_sets(obstacles, np.concatenate(cert_points, axis=1), np.concatenate(cert_off))
+                md = _clearance_sets(obstacles, np.concatenate(cert_points, axis=1), np.concatenate(cert_off),
+                                     clearance + probe)
             md = max(md, clearance)
         return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
     a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)

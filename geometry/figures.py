@@ -363,6 +363,13 @@ class ObstacleSet:
         return b
 
     @cached_property
+    def total_bounds(self) -> NDArray:
+        """``(xmin, ymin, xmax, ymax)`` of all cores (read-only; NaN when empty)."""
+        b = np.asarray(shapely.total_bounds(self.cores), dtype=float)
+        b.setflags(write=False)
+        return b
+
+    @cached_property
     def dop(self) -> NDArray:
         """Support values of the cores along :data:`DOP_DIRECTIONS`, (n, D) (read-only): row j
         holds ``max over core j of u_d . x``."""

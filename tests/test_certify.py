@@ -388,7 +388,7 @@ def test_clearance_search_matches_brute_force(seed, n_geoms, n_obs):
     assert _clearance_nearest(obs, geoms, off) == pytest.approx(brute, abs=1e-12)
     # the same from the point sets (k-DOP branch and bound for few pairs, nearest search else)
     cols = np.ascontiguousarray(pts.transpose(1, 0, 2))
-    assert _clearance_sets(obs, cols, off) == pytest.approx(brute, abs=1e-12)
+    assert _clearance_sets(obs, cols, off, 0.0) == pytest.approx(brute, abs=1e-12)
 
 
 @settings(deadline=None, max_examples=25)
