@@ -371,7 +371,7 @@ def certify_bezier(
     C = np.asarray(control, dtype=float)
     if C.ndim != 4 or C.shape[2:] != (3, 3) or br.shape != (C.shape[0] + 1,):
         raise InvalidInputError(f"control: expected shape (s, k+1, 3, 3) with breaks (s+1,), got {C.shape}, {br.shape}")
-    if not np.all(C[:, :, 0, 0] > 0):
+    if not (C[:, :, 0, 0] > 0).all():
         raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
     ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
     if not (br[0] <= ta < tb <= br[-1]):
@@ -379,13 +379,16 @@ def certify_bezier(
     k = C.shape[1] - 1
     span = tb - ta
 
-    sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
-    h = br[sel + 1] - br[sel]
-    u0 = np.clip((ta - br[sel]) / h, 0.0, 1.0)
-    u1 = np.clip((tb - br[sel]) / h, 0.0, 1.0)
-    ctrl = C[sel] if np.all(u0 == 0) and np.all(u1 == 1) else cut_pieces(C[sel], u0, u1)
-    a = np.maximum(br[sel], ta)
-    b = np.minimum(br[sel + 1], tb)
+    if t_range is None:  # the whole motion: every segment as it is
+        ctrl, a, b = C, br[:-1], br[1:]
+    else:
+        sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
+        h = br[sel + 1] - br[sel]
+        u0 = np.clip((ta - br[sel]) / h, 0.0, 1.0)
+        u1 = np.clip((tb - br[sel]) / h, 0.0, 1.0)
+        ctrl = C[sel] if (u0 == 0).all() and (u1 == 1).all() else cut_pieces(C[sel], u0, u1)
+        a = np.maximum(br[sel], ta)
+        b = np.minimum(br[sel + 1], tb)
 
     parts = figure.convex_parts()
     p = parts.shape[0]

@@ -408,9 +408,13 @@ class ObstacleSet:
             e = np.zeros(0, dtype=np.intp)
             return e, e, np.zeros(0)
         if n * len(self) <= 4096:  # few pairs: all of them at once (fewer numpy calls)
-            gap = (self._dop_opposite[:, None, :] - dop_support(c)[:, :, None]).max(axis=0)
-            i, j = np.nonzero(gap <= g[:, None])
-            return i, j, gap[i, j]
+            h = dop_support(c)
+            low = self._dop_opposite
+            box = (low[::4, None, :] - h[::4, :, None]).max(axis=0)  # the four axis directions
+            i, j = np.nonzero(box <= g[:, None])
+            gap = (low[:, j] - h[:, i]).max(axis=0)
+            keep = gap <= g[i]
+            return i[keep], j[keep], gap[keep]
         i, j = self.box_pairs(c.min(axis=0), c.max(axis=0), g)
         if i.size == 0:
             return i, j, np.zeros(0)

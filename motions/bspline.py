@@ -194,6 +194,12 @@ def breakpoints(knots: ArrayLike, degree: int) -> NDArray:
     return v[(v >= a) & (v <= b)]
 
 
+def _min_run(sorted_values: NDArray) -> int:
+    """Shortest run of equal values in a sorted array (the smallest knot multiplicity)."""
+    ends = np.flatnonzero(sorted_values[1:] != sorted_values[:-1])
+    return int(np.diff(np.concatenate(([-1], ends, [len(sorted_values) - 1]))).min())
+
+
 def bezier_segments(knots: ArrayLike, coeffs: ArrayLike, degree: int) -> tuple[NDArray, NDArray]:
     """Bezier form of every non-empty knot span.
 
@@ -216,8 +222,7 @@ def bezier_segments(knots: ArrayLike, coeffs: ArrayLike, degree: int) -> tuple[N
     m = L.size
     # fast path: already in Bezier form (clamped ends, every inner break of multiplicity >= p)
     inner = u[p + 1 : n]
-    if (u[0] == u[p] and u[n] == u[-1]
-            and (inner.size == 0 or np.unique(inner, return_counts=True)[1].min() >= p)):
+    if u[0] == u[p] and u[n] == u[-1] and (inner.size == 0 or _min_run(inner) >= p):
         take = (L - p)[:, None] + np.arange(p + 1)[None, :]
         return np.concatenate([a, b[-1:]]), c[take]
     k = np.arange(p + 1)
