@@ -436,7 +436,8 @@ def certify_bezier(
         ctrl, a, b = ctrl[blocked], a[blocked], b[blocked]
         if len(a) == 0 and not np.isfinite(t_w):
             break
-        if len(a) and depth >= WITNESS_FROM:
+        last = depth >= max_depth or 2 * len(a) > max_pieces  # the loop stops after this level
+        if len(a) and (depth >= WITNESS_FROM or last):
             ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
             ts = ts[ts <= t_w]
             if ts.size:

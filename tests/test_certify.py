@@ -421,3 +421,15 @@ def test_control_point_columns_are_the_control_positions_of_eq_11(seed, n, k, p)
             assert d.min(axis=0).max() < 1e-9 and d.min(axis=1).max() < 1e-9  # the same point sets
         w = C[i, :, 0, 0]
         assert scale[i] == pytest.approx(np.abs(coords).max() * w.max() / w.min(), rel=1e-12)
+
+
+def test_depth_zero_still_finds_a_witness():
+    """With max_depth=0 there is no subdivision level: the whole segments are tested for a
+    witness, so a motion that starts inside an obstacle is a collision at t = 0, checked
+    against shapely at the start pose."""
+    body = PlanarShape.from_polygon([[-0.2, -0.1], [0.2, -0.1], [0.2, 0.1], [-0.2, 0.1]])
+    motion = interpolate_poses(np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 0.5], [4.0, 0.0, 1.0]])).motion
+    wall = box(-0.5, -0.5, 0.5, 0.5)
+    cert = certify_planar(motion, body, [PlanarShape.from_geometry(wall)], max_depth=0)
+    assert cert.verdict == "collision" and cert.t_hit == 0.0 and cert.obstacle == 0
+    assert affinity.translate(body.geometry, 0.0, 0.0).intersects(wall)
