@@ -117,9 +117,22 @@ def _spatial(scene: Any, args: argparse.Namespace) -> tuple[dict, int]:
 
 
 def _print_summary(name: str, payload: dict) -> None:
+    """The human-readable result (planar and spatial alike) from the JSON payload."""
+    knots, p = payload["motion"]["knots"], payload["motion"]["degree"]
+    a, b = float(knots[p]), float(knots[len(knots) - p - 1])
+    t_free = payload.get("t_free")
+    md = payload.get("min_distance")
     print(f"{name}: {payload['verdict']}")
-    for key in ("t_free", "t_hit", "obstacle", "min_distance"):
-        print(f"  {key} = {payload.get(key)}")
+    if payload["verdict"] == "free":
+        bound = "no obstacles" if md is None else f"clearance >= {md:.6g}"
+        print(f"  certified free on [{a:g}, {b:g}] ({bound})")
+    elif payload["verdict"] == "collision":
+        prefix = f"certified free on [{a:g}, {t_free:.9g}]" if t_free is not None else "no free prefix"
+        print(f"  hits obstacle {payload['obstacle']} at t = {payload['t_hit']:.9g}; {prefix}")
+    else:
+        prefix = f"[{a:g}, {t_free:.9g}]" if t_free is not None else "nothing"
+        seen = "unknown" if md is None else f"{md:.3g}"
+        print(f"  grazing contact below resolution; certified free: {prefix}; smallest distance seen {seen}")
     s = payload.get("stats", {})
     print(f"  {s.get('hull_tests')} hull tests, {s.get('subdivisions')} subdivisions, "
           f"depth {s.get('max_depth')}, {payload.get('seconds', 0.0) * 1e3:.1f} ms")
@@ -153,23 +166,5 @@ def run(args: argparse.Namespace) -> int:
         out = {"scene": args.scene, "name": scene.name, **payload, "seconds_total": perf_counter() - t0}
         print(json.dumps(out))
         return code
-    if scene.space == "spatial":
-        _print_summary(scene.name, payload)
-        return code
-    a, b = cert.t_range
-    print(f"{scene.name}: {cert.verdict}")
-    if cert.verdict == "free":
-        md = cert.min_distance
-        bound = "no obstacles" if md == float("inf") else f"clearance >= {md:.6g}"
-        print(f"  certified free on [{a:g}, {b:g}] ({bound})")
-    elif cert.verdict == "collision":
-        prefix = f"certified free on [{a:g}, {cert.t_free:.9g}]" if cert.t_free is not None else "no free prefix"
-        print(f"  hits obstacle {cert.obstacle} at t = {cert.t_hit:.9g}; {prefix}")
-    else:
-        prefix = f"[{a:g}, {cert.t_free:.9g}]" if cert.t_free is not None else "nothing"
-        print(f"  grazing contact below resolution; certified free: {prefix}; "
-              f"smallest distance seen {cert.min_distance:.3g}")
-    s = cert.stats
-    print(f"  {s.hull_tests} hull tests, {s.subdivisions} subdivisions, depth {s.max_depth}, "
-          f"{cert.seconds * 1e3:.1f} ms")
+    _print_summary(scene.name, payload)
     return code

@@ -175,3 +175,18 @@ def test_workspace_warning_goes_to_stderr(tmp_path, capsys):
     path = scene(tmp_path, "ws", ws, BODY, DOT, MOTION)
     code, out, err = run_json(capsys, ["check", path])
     assert code == 0 and "outside workspace.bounds" in err
+
+
+@pytest.mark.parametrize("name", ["collision.toml", "spatial_hollow.toml"])
+def test_check_human_output_matches_the_json(name, capsys):
+    """Planar and spatial scenes print the same summary lines, with the numbers of the JSON
+    result (the obstacle index and t_hit of a collision, the free prefix)."""
+    from pathlib import Path
+
+    path = str(Path(__file__).resolve().parents[1] / "scenes" / name)
+    code, out, _ = run_json(capsys, ["check", path])
+    assert run(["check", path]) == code == 1
+    text = capsys.readouterr().out.splitlines()
+    assert text[0].endswith(": collision")
+    assert f"hits obstacle {out['obstacle']} at t = {out['t_hit']:.9g}" in text[1]
+    assert f"certified free on [0, {out['t_free']:.9g}]" in text[1]
