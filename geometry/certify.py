@@ -16,7 +16,9 @@ where no direction separates a piece from an obstacle by the clearance; prepared
   from the first subdivision level on (:data:`WITNESS_FROM`);
 * stops with ``collision`` once the certified prefix [t_start, t_free] reaches within
   ``tolerance * range`` of the earliest witness t_hit, with ``free`` when no piece is left,
-  and with ``undecided`` at the depth or piece limit (a grazing contact below resolution).
+  and with ``undecided`` at the depth or piece limit (a grazing contact below resolution, or
+  a witness whose first contact could not be located within the tolerance before the limit:
+  then ``min_distance`` is 0).
 
 Touching counts as collision.  With ``clearance = D`` every obstacle is grown by D exactly
 (the Minkowski sum with a disk, through ``distance <= radius + D``), so ``collision`` then
@@ -68,6 +70,8 @@ DEFER_DEPTH = 6
 #: segments of level 0 rarely touch an obstacle at their sample times even in colliding scenes,
 #: and the test costs a fixed overhead per level (measured: 0.3 ms of 2.4 ms near contact).
 WITNESS_FROM = 1
+#: Sample times at most for the smallest distance reported with an ``undecided`` verdict.
+UNDECIDED_SAMPLES = 2048
 #: Candidate pairs above which a prepared ``intersects`` query runs before exact distances.
 INTERSECTS_OVER = 32
 
@@ -104,7 +108,9 @@ class Certificate:
         0-based index of the obstacle hit at t_hit, else None.
     min_distance : float
         Free: certified lower bound on the clearance (inf without obstacles); collision: 0;
-        undecided: the smallest figure-obstacle distance seen at the sample times.
+        undecided: the smallest figure-obstacle distance seen at the sample times (0 when a
+        touching position was found but its first contact was not located within the
+        tolerance before the depth or piece limit).
     stats : CheckStats
     seconds : float
         Time spent in the check.
@@ -454,7 +460,9 @@ def certify_bezier(
                 stop = "collision"
                 break
         if depth >= max_depth or 2 * len(a) > max_pieces:
-            stop = "collision" if np.isfinite(t_w) else "undecided"
+            # a witness whose first contact is not located within the tolerance is not a
+            # "collision" result (t_hit - t_free <= tolerance * range is part of that verdict)
+            stop = "undecided"
             break
         # few pieces left: bisect two or three times per round, saving per-level overhead
         rounds = 4 if len(a) <= 4 else (3 if len(a) <= 16 else (2 if len(a) <= 64 else 1))
@@ -490,9 +498,14 @@ def certify_bezier(
     if stop == "collision":
         t_free = min(t_free, t_w) if t_free is not None else None
         return Certificate("collision", t_free, t_w, ob_w, 0.0, stats, perf_counter() - start, (ta, tb))
-    ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
-    geoms, rad = place_shape(figure, evaluate_segments(br, C, ts))
-    md = float(max(_clearance_nearest(obstacles, geoms, rad), 0.0))
+    if np.isfinite(t_w):  # a witness was found: the smallest distance seen is 0
+        md = 0.0
+    else:  # the smallest distance at the sample times of (at most UNDECIDED_SAMPLES of) the pieces left
+        ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
+        if ts.size > UNDECIDED_SAMPLES:
+            ts = ts[np.linspace(0, ts.size - 1, UNDECIDED_SAMPLES).astype(np.intp)]
+        geoms, rad = place_shape(figure, evaluate_segments(br, C, ts))
+        md = float(max(_clearance_nearest(obstacles, geoms, rad), 0.0))
     return Certificate("undecided", t_free, None, None, md, stats, perf_counter() - start, (ta, tb))
 
 

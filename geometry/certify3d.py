@@ -25,7 +25,8 @@ Verdicts, fields and tolerance semantics are those of the planar check
 (:mod:`ratmotion.geometry.certify`): ``free`` is certified; ``collision`` carries a witness
 ``t_hit`` verified exactly and a certified prefix ``[t_start, t_free]`` with
 ``t_hit - t_free <= tolerance * range`` (unless the depth or item limit stops first);
-``undecided`` is a grazing contact below resolution.  Touching counts as collision.  With
+``undecided`` is a grazing contact below resolution (or a touching position whose first contact
+was not located within the tolerance before the limits, distance 0).  Touching counts as collision.  With
 ``clearance = D`` a pair is clear only when its bound exceeds D, ``collision`` means
 "closer than or exactly D" (witness: fcl's distance <= D) and ``free`` proves a clearance > D
 (exactly: the bounds are distances, no obstacle is approximated).
@@ -281,9 +282,12 @@ def certify_bezier3d(
     stuck_before = [s for s in stuck_a if s < t_w]
     a_min = min(open_a + stuck_before, default=t_w if np.isfinite(t_w) else tb)
     seconds = perf_counter() - start
-    if np.isfinite(t_w):
+    if np.isfinite(t_w) and t_w - min(a_min, t_w) <= tolerance * span:
         t_free = min(a_min, t_w)
         return Certificate("collision", t_free if t_free > ta else None, t_w, ob_w, 0.0, stats,
+                           seconds, (ta, tb))
+    if np.isfinite(t_w):  # touching, but the first contact is not located within the tolerance
+        return Certificate("undecided", a_min if a_min > ta else None, None, None, 0.0, stats,
                            seconds, (ta, tb))
     if stop == "free" and not stuck_before:
         return Certificate("free", tb, None, None, low if obstacles else np.inf, stats, seconds,

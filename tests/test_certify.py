@@ -425,11 +425,19 @@ def test_control_point_columns_are_the_control_positions_of_eq_11(seed, n, k, p)
 
 def test_depth_zero_still_finds_a_witness():
     """With max_depth=0 there is no subdivision level: the whole segments are tested for a
-    witness, so a motion that starts inside an obstacle is a collision at t = 0, checked
-    against shapely at the start pose."""
+    witness, so a motion that starts inside an obstacle is a collision at t = 0 (checked
+    against shapely at the start pose); one that first touches later cannot locate the contact
+    within the tolerance and is undecided with distance 0, never a collision with a coarse
+    prefix."""
     body = PlanarShape.from_polygon([[-0.2, -0.1], [0.2, -0.1], [0.2, 0.1], [-0.2, 0.1]])
     motion = interpolate_poses(np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 0.5], [4.0, 0.0, 1.0]])).motion
     wall = box(-0.5, -0.5, 0.5, 0.5)
     cert = certify_planar(motion, body, [PlanarShape.from_geometry(wall)], max_depth=0)
     assert cert.verdict == "collision" and cert.t_hit == 0.0 and cert.obstacle == 0
     assert affinity.translate(body.geometry, 0.0, 0.0).intersects(wall)
+
+    late = box(3.8, -0.5, 4.5, 0.5)  # touched only near the end
+    cert = certify_planar(motion, body, [PlanarShape.from_geometry(late)], max_depth=0)
+    assert cert.verdict == "undecided" and cert.min_distance == 0.0 and cert.t_hit is None
+    cert = certify_planar(motion, body, [PlanarShape.from_geometry(late)])
+    assert cert.verdict == "collision" and cert.t_hit - cert.t_free <= 1e-3
