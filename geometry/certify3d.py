@@ -24,9 +24,9 @@ part ``P`` with vertex set ``V`` the whole piece's swept part lies in
 Verdicts, fields and tolerance semantics are those of the planar check
 (:mod:`ratmotion.geometry.certify`): ``free`` is certified; ``collision`` carries a witness
 ``t_hit`` verified exactly and a certified prefix ``[t_start, t_free]`` with
-``t_hit - t_free <= tolerance * range`` (unless the depth or item limit stops first);
-``undecided`` is a grazing contact below resolution (or a touching position whose first contact
-was not located within the tolerance before the limits, distance 0).  Touching counts as collision.  With
+``t_hit - t_free <= tolerance * range``; ``undecided`` is a grazing contact below
+resolution (or a touching position whose first contact was not located within the tolerance
+before the depth or item limit, with distance 0).  Touching counts as collision.  With
 ``clearance = D`` a pair is clear only when its bound exceeds D, ``collision`` means
 "closer than or exactly D" (witness: fcl's distance <= D) and ``free`` proves a clearance > D
 (exactly: the bounds are distances, no obstacle is approximated).
