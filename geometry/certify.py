@@ -5,7 +5,7 @@ moving figure stays inside the convex hull of the part's control positions over 
 piece.  :func:`certify_planar` subdivides the motion's Bezier segments level by level (de
 Casteljau at the midpoint; two to four bisections per round while few pieces are left),
 bounds every piece by these hulls, tests all hulls of a level at once against the obstacles
-(k-DOP bounds of the control points first, 16 directions, in numpy: hulls are built only
+(k-DOP bounds of the control points first, 32 directions, in numpy: hulls are built only
 where no direction separates a piece from an obstacle by the clearance; prepared
 ``intersects`` tests on the pairs left, then exact distances for the rest) and
 
@@ -150,7 +150,7 @@ def _blocked(
     :func:`~ratmotion.geometry.hulls.control_point_columns`) whose convex hulls bound the
     figure.
 
-    A k-DOP test first (support values along 16 directions, :meth:`ObstacleSet.dop_pairs`):
+    A k-DOP test first (support values along 32 directions, :meth:`ObstacleSet.dop_pairs`):
     a pair separated along one of them by more than the clearance plus offsets is certified
     without building the hull, and the separation is its lower bound.  Hulls are built (one
     vectorized call) only for the sets with pairs left.
