@@ -70,6 +70,9 @@ DEFER_DEPTH = 6
 #: segments of level 0 rarely touch an obstacle at their sample times even in colliding scenes,
 #: and the test costs a fixed overhead per level (measured: 0.3 ms of 2.4 ms near contact).
 WITNESS_FROM = 1
+#: Sample times at most per level for witness tests (the earliest ones; later pieces are
+#: tested on later levels if still alive): grazing slides keep thousands of pieces alive.
+WITNESS_MAX = 1024
 #: Sample times at most for the smallest distance reported with an ``undecided`` verdict.
 UNDECIDED_SAMPLES = 2048
 #: Candidate pairs above which a prepared ``intersects`` query runs before exact distances.
@@ -445,7 +448,7 @@ def certify_bezier(
         last = depth >= max_depth or 2 * len(a) > max_pieces  # the loop stops after this level
         if len(a) and (depth >= WITNESS_FROM or last):
             ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
-            ts = ts[ts <= t_w]
+            ts = ts[ts <= t_w][:WITNESS_MAX]  # the earliest: they decide the first contact
             if ts.size:
                 hit, ob = figure_hits(figure, obstacles, evaluate_segments(br, C, ts), clearance)
                 if hit.any():
