@@ -33,6 +33,7 @@ from ratmotion.motions.errors import InvalidInputError
 __all__ = [
     "PlanarShape",
     "ObstacleSet",
+    "DOP_COUNT",
     "DOP_DIRECTIONS",
     "dop_support",
     "circle_polygon",
