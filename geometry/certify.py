@@ -13,7 +13,8 @@ where no direction separates a piece from an obstacle by the clearance; prepared
   rounding margin (:func:`ratmotion.geometry.hulls.rounding_margin`) from every obstacle;
 * tests the real figure at sample times of the remaining pieces for a *witness* (an exact
   shapely intersection test, or a distance test against exact circles and for clearances),
-  from the first subdivision level on (:data:`WITNESS_FROM`);
+  from the second subdivision level on (:data:`WITNESS_FROM`; the segments are bisected
+  :data:`INITIAL_ROUNDS` times before the first level);
 * stops with ``collision`` once the certified prefix [t_start, t_free] reaches within
   ``tolerance * range`` of the earliest witness t_hit, with ``free`` when no piece is left,
   and with ``undecided`` at the depth or piece limit (a grazing contact below resolution, or
@@ -66,10 +67,15 @@ _EPS = float(np.finfo(float).eps)
 #: (on the first ``DEFER_DEPTH`` levels only, so that dense clusters cannot multiply pieces).
 DEFER_OVER = 24
 DEFER_DEPTH = 6
-#: Subdivision depth from which the real figure is tested for witnesses: the whole Bezier
-#: segments of level 0 rarely touch an obstacle at their sample times even in colliding scenes,
-#: and the test costs a fixed overhead per level (measured: 0.3 ms of 2.4 ms near contact).
-WITNESS_FROM = 1
+#: Bisections of every Bezier segment before the first level: the whole segments' hulls are
+#: rarely decisive, and numpy's per-call cost barely grows with the number of pieces
+#: (measured on the benchmark: free scenes among 1000 obstacles 0.88 -> 0.46 ms, near contact
+#: 2.0 -> 1.2 ms; free scenes among 10 obstacles 0.31 -> 0.38 ms).
+INITIAL_ROUNDS = 1
+#: Subdivision depth from which the real figure is tested for witnesses: the first level's
+#: pieces (half segments) rarely touch an obstacle at their sample times even in colliding
+#: scenes, and the test costs a fixed overhead per level (0.3 ms of 1.5 ms near contact).
+WITNESS_FROM = 2
 #: Sample times at most per level for witness tests (the earliest ones; later pieces are
 #: tested on later levels if still alive): grazing slides keep thousands of pieces alive.
 WITNESS_MAX = 1024
@@ -399,13 +405,21 @@ def certify_bezier(
         a = np.maximum(br[sel], ta)
         b = np.minimum(br[sel + 1], tb)
 
+    r0 = min(INITIAL_ROUNDS, max_depth)  # bisect the segments before the first level
+    if r0:
+        ctrl = split_uniform(ctrl, r0)
+        frac = np.arange(2**r0 + 1) / 2**r0
+        edges = a[:, None] + (b - a)[:, None] * frac[None, :]
+        edges[:, 0], edges[:, -1] = a, b
+        a, b = edges[:, :-1].ravel(), edges[:, 1:].ravel()
     parts = figure.convex_parts()
     p = parts.shape[0]
     # pairs within the probe (beyond the clearance) are kept as candidates for the clearance
     # bound; a verdict alone needs none
     probe = 0.05 * figure.diameter if bound_clearance else 0.0
-    hull_tests = subdivisions = 0
-    depth = 0
+    hull_tests = 0
+    subdivisions = (len(a) // 2**r0) * (2**r0 - 1)
+    depth = r0
     t_w, ob_w = np.inf, -1
     cert_points: list[NDArray] = []
     cert_off: list[NDArray] = []
