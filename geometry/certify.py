@@ -81,6 +81,9 @@ WITNESS_FROM = 2
 WITNESS_MAX = 1024
 #: Sample times at most for the smallest distance reported with an ``undecided`` verdict.
 UNDECIDED_SAMPLES = 2048
+#: Set-obstacle pairs up to which the far clearance search bounds all pairs at once (beyond,
+#: pairs within a growing radius; measured: 10 obstacles 0.67 vs 0.84 ms, 100: 1.07 vs 0.81).
+ALL_PAIRS_UP_TO = 512
 #: Candidate pairs above which a prepared ``intersects`` query runs before exact distances.
 INTERSECTS_OVER = 32
 
@@ -217,16 +220,24 @@ def _blocked(
 
 
 def _clearance_from_pairs(obs: ObstacleSet, points: NDArray, j: NDArray, off: NDArray, bound: NDArray,
-                          best: float) -> float:
-    """``min(best, min over pairs of distance(hull(points_p), core_j) - radius_j - off_p)``
-    for pairs (point sets (K, P, 2) in column layout, obstacle indices, offsets) with lower
-    bounds ``bound``: exact in increasing order of the bound, in growing chunks, until the
-    next bound reaches the best value (branch and bound)."""
+                          best: float, sets: NDArray | None = None) -> float:
+    """``min(best, min over pairs of distance(hull(set_p), core_j) - radius_j - off_p)``
+    for pairs with lower bounds ``bound``: exact in increasing order of the bound, in growing
+    chunks, until the next bound reaches the best value (branch and bound).
+
+    ``points`` (K, S, 2) are point sets in column layout; pair p uses set ``sets[p]`` (set p
+    when ``sets`` is None).  Each set's hull is built once, when a chunk first needs it."""
     order = np.argsort(bound, kind="stable")
+    sets = np.arange(len(j)) if sets is None else sets
+    hulls = np.full(points.shape[1], None, dtype=object)
     c0, size = 0, 4
     while c0 < len(order) and bound[order[c0]] < best:
         c = order[c0 : c0 + size]
-        d = shapely.distance(hulls_of(columns_to_sets(points[:, c])), obs.cores[j[c]]) - obs.radii[j[c]] - off[c]
+        s = sets[c]
+        new = np.unique(s[hulls[s] == None])  # noqa: E711 (elementwise test of an object array)
+        if new.size:
+            hulls[new] = hulls_of(columns_to_sets(points[:, new]))
+        d = shapely.distance(hulls[s], obs.cores[j[c]]) - obs.radii[j[c]] - off[c]
         best = min(best, float(d.min()))
         c0 += size
         size *= 4
@@ -239,16 +250,17 @@ def _clearance_sets(obs: ObstacleSet, cols: NDArray, off: NDArray, start: float)
     of any set.
 
     Branch and bound with k-DOP lower bounds (:func:`_clearance_from_pairs`, hulls built only
-    for the closest few pairs): few pairs all at once; many pairs within a query radius R
+    for the closest few pairs): up to :data:`ALL_PAIRS_UP_TO` pairs all at once; more within a
+    query radius R
     (:meth:`ObstacleSet.dop_pairs`), every pair left out being farther than
     ``R - max radius - max offset``; R starts at four times ``start`` and grows fourfold while no
     pair is found, or to the best value found when that is not yet proven smallest."""
     n = cols.shape[1]
     if len(obs) == 0 or n == 0:
         return np.inf
-    if n * len(obs) <= 4096:
+    if n * len(obs) <= ALL_PAIRS_UP_TO:  # few pairs: all of them at once
         i, j, gap = obs.dop_pairs(cols, np.inf)
-        return _clearance_from_pairs(obs, cols[:, i], j, off[i], gap - obs.radii[j] - off[i], np.inf)
+        return _clearance_from_pairs(obs, cols, j, off[i], gap - obs.radii[j] - off[i], np.inf, i)
     x, y = cols[..., 0], cols[..., 1]
     b = obs.total_bounds
     extent = float(np.hypot(max(x.max(), b[2]) - min(x.min(), b[0]), max(y.max(), b[3]) - min(y.min(), b[1])))
@@ -257,7 +269,7 @@ def _clearance_sets(obs: ObstacleSet, cols: NDArray, off: NDArray, start: float)
     while True:
         i, j, gap = obs.dop_pairs(cols, R)
         if i.size:
-            best = _clearance_from_pairs(obs, cols[:, i], j, off[i], gap - obs.radii[j] - off[i], np.inf)
+            best = _clearance_from_pairs(obs, cols, j, off[i], gap - obs.radii[j] - off[i], np.inf, i)
             if best <= R - slack:
                 return best
             R = best + slack + 1e-12 * extent  # every pair closer than best is now returned
