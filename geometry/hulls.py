@@ -151,18 +151,11 @@ def control_point_sets(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDAr
     """The point sets whose hulls bound each (piece, part), and the pieces' scales.
 
     ctrl (n, k+1, 3, 3), parts (p, m, 2) -> points (n * p, (k+1) * m, 2) (row i * p + j is
-    part j of piece i) and scale (n,) (see :func:`piece_scale`).
+    part j of piece i) and scale (n,) (see :func:`piece_scale`): :func:`control_point_columns`
+    in row layout.
     """
-    C = np.asarray(ctrl, dtype=float)
-    parts = np.asarray(parts, dtype=float)
-    n, k1 = C.shape[:2]
-    p, m = parts.shape[:2]
-    pos = control_positions(C, parts.reshape(p * m, 2))  # (n, k+1, p*m, 2)
-    w = C[:, :, 0, 0]
-    ratio = np.maximum(w.max(axis=1) / w.min(axis=1), 1.0)
-    scale = np.abs(pos).reshape(n, -1).max(axis=1) * ratio
-    pos = pos.reshape(n, k1, p, m, 2).transpose(0, 2, 1, 3, 4).reshape(n * p, k1 * m, 2)
-    return pos, scale
+    cols, scale = control_point_columns(ctrl, parts)
+    return columns_to_sets(cols), scale
 
 
 def control_point_columns(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -219,21 +212,10 @@ def hulls_with_scale(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDArra
     coordinate scales (see :func:`piece_scale`), from one evaluation of the positions.
 
     ctrl (n, k+1, 3, 3), parts (p, m, 2) -> hulls (n, p) shapely geometries (Polygon, or
-    LineString / Point for degenerate point sets) and scale (n,).  The hulls come from one
-    vectorized ``convex_hull`` call on linestrings through each point set (the hull of a
-    geometry is the hull of its coordinates; building linestrings is much cheaper than
-    multipoints).
+    LineString / Point for degenerate point sets, :func:`hulls_of`) and scale (n,).
     """
-    C = np.asarray(ctrl, dtype=float)
-    parts = np.asarray(parts, dtype=float)
-    n, k1 = C.shape[:2]
-    p, m = parts.shape[:2]
-    pos = control_positions(C, parts.reshape(p * m, 2))  # (n, k+1, p*m, 2)
-    w = C[:, :, 0, 0]
-    ratio = np.maximum(w.max(axis=1) / w.min(axis=1), 1.0)
-    scale = np.abs(pos).reshape(n, -1).max(axis=1) * ratio
-    pos = pos.reshape(n, k1, p, m, 2).transpose(0, 2, 1, 3, 4).reshape(n * p, k1 * m, 2)
-    return shapely.convex_hull(shapely.linestrings(flush_tiny(pos))).reshape(n, p), scale
+    points, scale = control_point_sets(ctrl, parts)
+    return hulls_of(points).reshape(len(scale), -1), scale
 
 
 def part_hulls(ctrl: ArrayLike, parts: ArrayLike) -> NDArray:
@@ -248,12 +230,7 @@ def piece_scale(ctrl: ArrayLike, parts: ArrayLike) -> NDArray:
     """Coordinate scale of each piece for the rounding margin: the largest absolute control
     position coordinate times the ratio max w / min w of the piece's weights (dehomogenizing
     amplifies rounding in the numerators by up to that ratio).  Shape (n,)."""
-    C = np.asarray(ctrl, dtype=float)
-    P = np.asarray(parts, dtype=float).reshape(-1, 2)
-    pos = control_positions(C, P)
-    w = C[:, :, 0, 0]
-    ratio = w.max(axis=1) / w.min(axis=1)
-    return np.abs(pos).max(axis=(1, 2, 3)) * np.maximum(ratio, 1.0)
+    return control_point_columns(ctrl, parts)[1]
 
 
 def rounding_margin(scale: ArrayLike, diameter: float, obstacle_scale: float, *, degree: int, depth: int) -> NDArray:
