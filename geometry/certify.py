@@ -453,21 +453,20 @@ def certify_bezier(
         blocked, near, exact = _blocked(obstacles, points, off_h, clearance, margin_h, probe, defer)
         blocked = blocked.reshape(n, p).any(axis=1)
         clear = ~blocked
-        if clear.any():
+        if bound_clearance and clear.any():  # what the clearance bound needs of the certified pieces
             cert_points.append(points[:, np.repeat(clear, p)])
             cert_off.append(np.repeat(rf[clear] + margin[clear], p))
-            if bound_clearance:
-                ex_i, ex_d = exact
-                ok = clear[ex_i // p]
-                if ok.any():
-                    best_exact = min(best_exact, float(ex_d[ok].min()))
-                nr_i, nr_j, nr_b = near
-                ok = clear[nr_i // p]
-                if ok.any():
-                    near_points.append(points[:, nr_i[ok]])
-                    near_j.append(nr_j[ok])
-                    near_off.append(off_h[nr_i[ok]] + margin_h[nr_i[ok]])
-                    near_bound.append(nr_b[ok])
+            ex_i, ex_d = exact
+            ok = clear[ex_i // p]
+            if ok.any():
+                best_exact = min(best_exact, float(ex_d[ok].min()))
+            nr_i, nr_j, nr_b = near
+            ok = clear[nr_i // p]
+            if ok.any():
+                near_points.append(points[:, nr_i[ok]])
+                near_j.append(nr_j[ok])
+                near_off.append(off_h[nr_i[ok]] + margin_h[nr_i[ok]])
+                near_bound.append(nr_b[ok])
         ctrl, a, b = ctrl[blocked], a[blocked], b[blocked]
         if len(a) == 0 and not np.isfinite(t_w):
             break
@@ -508,10 +507,12 @@ def certify_bezier(
 
     stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth)
     if stop == "free":
-        if not cert_points or len(obstacles) == 0:
+        if len(obstacles) == 0:
             md = np.inf
         elif not bound_clearance:
             md = float(clearance)
+        elif not cert_points:  # no piece (cannot happen for a non-empty range)
+            md = np.inf
         else:
             md = best_exact
             if near_j:
