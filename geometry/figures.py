@@ -436,8 +436,8 @@ class ObstacleSet:
     def box_pairs(self, lo: ArrayLike, hi: ArrayLike, grow: ArrayLike) -> tuple[NDArray, NDArray]:
         """Index pairs (i, j) where box i, ``[lo_i - grow_i, hi_i + grow_i]``, meets the box of
         core j: a superset of the pairs of geometries (inside box i) within ``grow_i`` of core
-        j.  Sorted by i.  Small problems compare all boxes in numpy; large ones query the
-        STRtree with shapely boxes."""
+        j.  Sorted by i.  One STRtree query with shapely boxes (:meth:`dop_pairs` compares
+        small problems in numpy itself)."""
         lo = np.asarray(lo, dtype=float).reshape(-1, 2)
         hi = np.asarray(hi, dtype=float).reshape(-1, 2)
         g = _per_set(grow, lo.shape[0])
@@ -447,13 +447,5 @@ class ObstacleSet:
             return e, e
         x0, y0 = lo[:, 0] - g, lo[:, 1] - g
         x1, y1 = hi[:, 0] + g, hi[:, 1] + g
-        if n * len(self) <= 2048:
-            b = self.bounds
-            meet = (
-                (x0[:, None] <= b[None, :, 2]) & (x1[:, None] >= b[None, :, 0])
-                & (y0[:, None] <= b[None, :, 3]) & (y1[:, None] >= b[None, :, 1])
-            )
-            i, j = np.nonzero(meet)
-            return i, j
         i, j = self.tree.query(shapely.box(x0, y0, x1, y1))
         return i, j
