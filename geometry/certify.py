@@ -32,7 +32,9 @@ callers (like a planner's motion validator) that check many short motions.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 from time import perf_counter
 from typing import Any, Iterable
 
@@ -184,7 +186,7 @@ def _blocked(
     exact = (e_i, e_f)
     if len(obs) == 0 or n == 0:
         return blocked, near, exact
-    q = off + clearance + obs.max_radius + margin + probe
+    q = off + margin + (clearance + obs.max_radius + probe)
     # k-DOP separations bound every hull-core distance from below: pairs beyond q are left out,
     # pairs separated by more than the clearance plus offsets are certified without a hull
     i, j, gap = obs.dop_pairs(cols, q)
@@ -334,14 +336,31 @@ def figure_hits(
 
 # ---- the certified check ----------------------------------------------------------------------
 def _check_options(tolerance: float, clearance: float, max_depth: int, max_pieces: int) -> None:
-    if not (np.isfinite(tolerance) and 0 < tolerance < 1):
+    if not (math.isfinite(tolerance) and 0 < tolerance < 1):
         raise InvalidInputError(f"tolerance: must satisfy 0 < tolerance < 1, got {tolerance!r}")
-    if not (np.isfinite(clearance) and clearance >= 0):
+    if not (math.isfinite(clearance) and clearance >= 0):
         raise InvalidInputError(f"clearance: must be finite and >= 0, got {clearance!r}")
     if isinstance(max_depth, bool) or not isinstance(max_depth, (int, np.integer)) or max_depth < 0:
         raise InvalidInputError(f"max_depth: must be an integer >= 0, got {max_depth!r}")
     if isinstance(max_pieces, bool) or not isinstance(max_pieces, (int, np.integer)) or max_pieces < 1:
         raise InvalidInputError(f"max_pieces: must be an integer >= 1, got {max_pieces!r}")
+
+
+@lru_cache(maxsize=16)
+def _fractions(rounds: int) -> NDArray:
+    """``(0, 1, ..., 2^rounds) / 2^rounds`` (read-only)."""
+    f = np.arange(2**rounds + 1) / 2**rounds
+    f.setflags(write=False)
+    return f
+
+
+def _split_ranges(a: NDArray, b: NDArray, rounds: int) -> tuple[NDArray, NDArray]:
+    """Parameter ranges of the 2^rounds equal children of the pieces on [a_i, b_i] (in the
+    order of :func:`~ratmotion.geometry.hulls.split_uniform`), the outer ends kept exact."""
+    edges = (b - a)[:, None] * _fractions(rounds)
+    edges += a[:, None]
+    edges[:, 0], edges[:, -1] = a, b
+    return edges[:, :-1].ravel(), edges[:, 1:].ravel()
 
 
 def _circle_offsets(figure: PlanarShape, ctrl: NDArray) -> NDArray:
@@ -398,7 +417,7 @@ def certify_bezier(
     C = np.asarray(control, dtype=float)
     if C.ndim != 4 or C.shape[2:] != (3, 3) or br.shape != (C.shape[0] + 1,):
         raise InvalidInputError(f"control: expected shape (s, k+1, 3, 3) with breaks (s+1,), got {C.shape}, {br.shape}")
-    if not (C[:, :, 0, 0] > 0).all():
+    if C.shape[0] == 0 or not C[:, :, 0, 0].min() > 0:  # (min > 0 is False for NaN too)
         raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
     ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
     if not (br[0] <= ta < tb <= br[-1]):
@@ -420,10 +439,7 @@ def certify_bezier(
     r0 = min(INITIAL_ROUNDS, max_depth)  # bisect the segments before the first level
     if r0:
         ctrl = split_uniform(ctrl, r0)
-        frac = np.arange(2**r0 + 1) / 2**r0
-        edges = a[:, None] + (b - a)[:, None] * frac[None, :]
-        edges[:, 0], edges[:, -1] = a, b
-        a, b = edges[:, :-1].ravel(), edges[:, 1:].ravel()
+        a, b = _split_ranges(a, b, r0)
     parts = figure.convex_parts()
     p = parts.shape[0]
     # pairs within the probe (beyond the clearance) are kept as candidates for the clearance
@@ -447,11 +463,12 @@ def certify_bezier(
         hull_tests += n * p
         margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=k, depth=depth)
         rf = _circle_offsets(figure, ctrl)
-        off_h = np.repeat(rf, p)
+        off_h = np.repeat(rf, p) if p > 1 else rf
         defer = DEFER_OVER if (depth < min(max_depth, DEFER_DEPTH) and 16 * n <= max_pieces) else None
-        margin_h = np.repeat(margin, p)
+        margin_h = np.repeat(margin, p) if p > 1 else margin
         blocked, near, exact = _blocked(obstacles, points, off_h, clearance, margin_h, probe, defer)
-        blocked = blocked.reshape(n, p).any(axis=1)
+        if p > 1:
+            blocked = blocked.reshape(n, p).any(axis=1)
         clear = ~blocked
         if bound_clearance and clear.any():  # what the clearance bound needs of the certified pieces
             cert_points.append(points[:, np.repeat(clear, p)])
@@ -468,7 +485,7 @@ def certify_bezier(
                 near_off.append(off_h[nr_i[ok]] + margin_h[nr_i[ok]])
                 near_bound.append(nr_b[ok])
         ctrl, a, b = ctrl[blocked], a[blocked], b[blocked]
-        if len(a) == 0 and not np.isfinite(t_w):
+        if len(a) == 0 and not math.isfinite(t_w):
             break
         last = depth >= max_depth or 2 * len(a) > max_pieces  # the loop stops after this level
         if len(a) and (depth >= WITNESS_FROM or last):
@@ -498,10 +515,7 @@ def certify_bezier(
             rounds -= 1
         m, c = len(a), 2**rounds
         ctrl = split_uniform(ctrl, rounds)
-        frac = np.arange(c + 1) / c
-        edges = a[:, None] + (b - a)[:, None] * frac[None, :]
-        edges[:, 0], edges[:, -1] = a, b
-        a, b = edges[:, :-1].ravel(), edges[:, 1:].ravel()
+        a, b = _split_ranges(a, b, rounds)
         subdivisions += m * (c - 1)
         depth += rounds
 

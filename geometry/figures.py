@@ -306,6 +306,8 @@ DOP_COUNT = 32
 DOP_DIRECTIONS = np.stack([np.cos(np.arange(DOP_COUNT) * 2 * np.pi / DOP_COUNT),
                            np.sin(np.arange(DOP_COUNT) * 2 * np.pi / DOP_COUNT)], axis=1)
 DOP_DIRECTIONS.setflags(write=False)
+_DOP_T = np.ascontiguousarray(DOP_DIRECTIONS.T)
+_DOP_T.setflags(write=False)
 
 
 def dop_support(columns: ArrayLike) -> NDArray:
@@ -316,7 +318,7 @@ def dop_support(columns: ArrayLike) -> NDArray:
     product, then a maximum over K rows of D * N values)."""
     c = np.asarray(columns, dtype=float)
     K, N = c.shape[:2]
-    proj = (c.reshape(K * N, 2) @ DOP_DIRECTIONS.T).reshape(K, N, -1)
+    proj = (c.reshape(K * N, 2) @ _DOP_T).reshape(K, N, -1)
     return proj.max(axis=0).T
 
 
@@ -354,8 +356,9 @@ class ObstacleSet:
     def __len__(self) -> int:
         return len(self.shapes)
 
-    @property
+    @cached_property
     def max_radius(self) -> float:
+        """The largest obstacle radius (0 without circles)."""
         return float(self.radii.max(initial=0.0))
 
     @cached_property
@@ -388,10 +391,18 @@ class ObstacleSet:
         return h
 
     @cached_property
-    def _dop_opposite(self) -> NDArray:
-        """(D, n): ``-h_core_j(-u_d)``, the smallest value of ``u_d . x`` over core j."""
+    def _dop_low_rows(self) -> NDArray:
+        """(n, D): ``-h_core_j(-u_d)``, the smallest value of ``u_d . x`` over core j (rows:
+        gathering the rows of many pairs is a contiguous copy)."""
         half = len(DOP_DIRECTIONS) // 2
-        o = np.ascontiguousarray(-np.roll(self.dop, half, axis=1).T)
+        o = np.ascontiguousarray(-np.roll(self.dop, half, axis=1))
+        o.setflags(write=False)
+        return o
+
+    @cached_property
+    def _dop_opposite(self) -> NDArray:
+        """(D, n): :attr:`_dop_low_rows` transposed (for comparisons of all pairs at once)."""
+        o = np.ascontiguousarray(self._dop_low_rows.T)
         o.setflags(write=False)
         return o
 
@@ -426,11 +437,18 @@ class ObstacleSet:
         first = np.empty(i.shape, dtype=bool)  # i is sorted: the sets with pairs, and each pair's set
         first[0] = True
         np.not_equal(i[1:], i[:-1], out=first[1:])
-        cand = i[first]
-        inv = np.cumsum(first) - 1
-        h = dop_support(c[:, cand])
-        gap = (self._dop_opposite[:, j] - h[:, inv]).max(axis=0)
-        keep = gap <= g[i]
+        if 2 * np.count_nonzero(first) >= n:  # most sets have pairs: support values of all
+            h_rows = dop_support(c).T
+            inv = i
+        else:
+            h_rows = dop_support(c[:, i[first]]).T
+            inv = np.cumsum(first) - 1
+        # gathered by rows (contiguous copies), reduced over the first axis after one
+        # transposing copy: both several times cheaper in numpy than their strided forms
+        diff = self._dop_low_rows.take(j, axis=0)
+        diff -= h_rows.take(inv, axis=0)
+        gap = np.ascontiguousarray(diff.T).max(axis=0)
+        keep = gap <= g.take(i)
         return i[keep], j[keep], gap[keep]
 
     def box_pairs(self, lo: ArrayLike, hi: ArrayLike, grow: ArrayLike) -> tuple[NDArray, NDArray]:

@@ -177,9 +177,14 @@ def control_point_columns(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, N
     X = (C.reshape(n * k1 * 3, 3) @ hom).reshape(n, k1, 3, Q)
     w = C[:, :, 0, 0]
     pos = X[:, :, 1:, :] / w[:, :, None, None]  # (n, k+1, 2, Q)
-    ratio = np.maximum(w.max(axis=1) / w.min(axis=1), 1.0)
-    scale = np.abs(pos).reshape(n, -1).max(axis=1) * ratio
     cols = pos.reshape(n, k1, 2, p, m).transpose(1, 4, 0, 3, 2).reshape(k1 * m, n * p, 2)
+    # reductions over the first axis (see above): the largest |coordinate| per set, per piece
+    big = np.abs(cols).max(axis=0)
+    scale = np.maximum(big[:, 0], big[:, 1])
+    if p > 1:
+        scale = scale.reshape(n, p).max(axis=1)
+    wt = np.ascontiguousarray(w.T)
+    scale *= np.maximum(wt.max(axis=0) / wt.min(axis=0), 1.0)
     return cols, scale
 
 
@@ -241,4 +246,4 @@ def rounding_margin(scale: ArrayLike, diameter: float, obstacle_scale: float, *,
     Casteljau subdivision of a degree-k piece can accumulate.
     """
     s = np.asarray(scale, dtype=float)
-    return EPS * (64.0 + depth * (degree + 1)) * (s + diameter + obstacle_scale)
+    return (EPS * (64.0 + depth * (degree + 1))) * (s + (diameter + obstacle_scale))

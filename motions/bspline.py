@@ -216,12 +216,23 @@ def bezier_segments(knots: ArrayLike, coeffs: ArrayLike, degree: int) -> tuple[N
     c = np.asarray(coeffs, dtype=float)
     p = degree
     n = c.shape[0]
+    inner = u[p + 1 : n]
+    if (n - 1) % p == 0 and u[0] == u[p] and u[n] == u[-1]:
+        # fastest path, the usual Bezier form: every inner break of multiplicity exactly p (the
+        # inner knots in rows of p equal values), breaks strictly increasing; segment j is
+        # c[j p : j p + p + 1]
+        br = np.concatenate((u[p : p + 1], inner[::p], u[n : n + 1]))
+        if (inner[::p] == inner[p - 1 :: p]).all() and (br[1:] > br[:-1]).all():
+            m = (n - 1) // p
+            seg = np.empty((m, p + 1) + c.shape[1:])
+            seg[:, :p] = c[: m * p].reshape((m, p) + c.shape[1:])
+            seg[:, p] = c[p::p]
+            return br, seg
     L = np.arange(p, n)
     L = L[u[L] < u[L + 1]]  # non-empty spans inside the domain
     a, b = u[L], u[L + 1]
     m = L.size
     # fast path: already in Bezier form (clamped ends, every inner break of multiplicity >= p)
-    inner = u[p + 1 : n]
     if u[0] == u[p] and u[n] == u[-1] and (inner.size == 0 or _min_run(inner) >= p):
         take = (L - p)[:, None] + np.arange(p + 1)[None, :]
         return np.concatenate([a, b[-1:]]), c[take]
