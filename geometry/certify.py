@@ -86,6 +86,11 @@ UNDECIDED_SAMPLES = 2048
 #: Set-obstacle pairs up to which the far clearance search bounds all pairs at once (beyond,
 #: pairs within a growing radius; measured: 10 obstacles 0.67 vs 0.84 ms, 100: 1.07 vs 0.81).
 ALL_PAIRS_UP_TO = 512
+#: Probes of the clearance bound, as fractions of the figure's diameter: obstacles this much
+#: beyond the clearance are kept as candidates on the first level (FIRST_PROBE) and on the
+#: deeper levels (DEEP_PROBE); a farther search runs only when none is found.
+FIRST_PROBE = 0.25
+DEEP_PROBE = 0.05
 #: Candidate pairs above which a prepared ``intersects`` query runs before exact distances.
 INTERSECTS_OVER = 32
 
@@ -231,14 +236,18 @@ def _clearance_from_pairs(obs: ObstacleSet, points: NDArray, j: NDArray, off: ND
     when ``sets`` is None).  Each set's hull is built once, when a chunk first needs it."""
     order = np.argsort(bound, kind="stable")
     sets = np.arange(len(j)) if sets is None else sets
-    hulls = np.full(points.shape[1], None, dtype=object)
+    hulls = np.empty(points.shape[1], dtype=object)
+    built = np.zeros(points.shape[1], dtype=bool)
     c0, size = 0, 4
     while c0 < len(order) and bound[order[c0]] < best:
         c = order[c0 : c0 + size]
         s = sets[c]
-        new = np.unique(s[hulls[s] == None])  # noqa: E711 (elementwise test of an object array)
+        new = s[~built[s]]
         if new.size:
+            if new.size > 16:  # a set repeated in a small chunk is only built twice
+                new = np.unique(new)
             hulls[new] = hulls_of(columns_to_sets(points[:, new]))
+            built[new] = True
         d = shapely.distance(hulls[s], obs.cores[j[c]]) - obs.radii[j[c]] - off[c]
         best = min(best, float(d.min()))
         c0 += size
@@ -443,16 +452,22 @@ def certify_bezier(
     parts = figure.convex_parts()
     p = parts.shape[0]
     # pairs within the probe (beyond the clearance) are kept as candidates for the clearance
-    # bound; a verdict alone needs none
-    probe = 0.05 * figure.diameter if bound_clearance else 0.0
+    # bound (a verdict alone needs none): far on the first level, whose few large pieces
+    # usually all end there (free space), so that one query finds the nearest obstacles; near
+    # on the deeper levels, which can hold thousands of pieces
+    probe_first = FIRST_PROBE * figure.diameter if bound_clearance else 0.0
+    probe_deep = DEEP_PROBE * figure.diameter if bound_clearance else 0.0
+    probe = probe_first
+    reach = np.inf  # the smallest probe of a level that certified pieces
     hull_tests = 0
     subdivisions = (len(a) // 2**r0) * (2**r0 - 1)
     depth = r0
     t_w, ob_w = np.inf, -1
-    cert_points: list[NDArray] = []
-    cert_off: list[NDArray] = []
+    certified: list[tuple[NDArray, NDArray, NDArray]] = []  # per level: points, clear, offsets
     best_exact = np.inf  # smallest exact distance of a certified set (minus offsets)
-    near_points: list[NDArray] = []  # pairs of certified sets within the probe, by k-DOP bound
+    near_points: list[NDArray] = []  # pairs of certified sets within the probe, by k-DOP bound:
+    near_sets: list[NDArray] = []  # each level's point sets, and the pairs' sets in their concatenation
+    near_count = 0
     near_j: list[NDArray] = []
     near_off: list[NDArray] = []
     near_bound: list[NDArray] = []
@@ -471,8 +486,8 @@ def certify_bezier(
             blocked = blocked.reshape(n, p).any(axis=1)
         clear = ~blocked
         if bound_clearance and clear.any():  # what the clearance bound needs of the certified pieces
-            cert_points.append(points[:, np.repeat(clear, p)])
-            cert_off.append(np.repeat(rf[clear] + margin[clear], p))
+            certified.append((points, clear, rf + margin))
+            reach = min(reach, probe)
             ex_i, ex_d = exact
             ok = clear[ex_i // p]
             if ok.any():
@@ -480,7 +495,9 @@ def certify_bezier(
             nr_i, nr_j, nr_b = near
             ok = clear[nr_i // p]
             if ok.any():
-                near_points.append(points[:, nr_i[ok]])
+                near_points.append(points)
+                near_sets.append(nr_i[ok] + near_count)
+                near_count += points.shape[1]
                 near_j.append(nr_j[ok])
                 near_off.append(off_h[nr_i[ok]] + margin_h[nr_i[ok]])
                 near_bound.append(nr_b[ok])
@@ -514,6 +531,7 @@ def certify_bezier(
         while rounds > 1 and (depth + rounds > max_depth or (2**rounds) * len(a) > max_pieces):
             rounds -= 1
         m, c = len(a), 2**rounds
+        probe = probe_deep
         ctrl = split_uniform(ctrl, rounds)
         a, b = _split_ranges(a, b, rounds)
         subdivisions += m * (c - 1)
@@ -525,16 +543,18 @@ def certify_bezier(
             md = np.inf
         elif not bound_clearance:
             md = float(clearance)
-        elif not cert_points:  # no piece (cannot happen for a non-empty range)
+        elif not certified:  # no piece (cannot happen for a non-empty range)
             md = np.inf
         else:
             md = best_exact
             if near_j:
-                md = _clearance_from_pairs(obstacles, np.concatenate(near_points, axis=1), np.concatenate(near_j),
-                                           np.concatenate(near_off), np.concatenate(near_bound), md)
-            if not md < clearance + probe:  # nothing within the probe: the nearest obstacles
-                md = _clearance_sets(obstacles, np.concatenate(cert_points, axis=1), np.concatenate(cert_off),
-                                     clearance + probe)
+                pts = near_points[0] if len(near_points) == 1 else np.concatenate(near_points, axis=1)
+                md = _clearance_from_pairs(obstacles, pts, np.concatenate(near_j), np.concatenate(near_off),
+                                           np.concatenate(near_bound), md, np.concatenate(near_sets))
+            if not md < clearance + reach:  # nothing within the probes: the nearest obstacles
+                pts = np.concatenate([pt[:, np.repeat(ok, p)] for pt, ok, _ in certified], axis=1)
+                off = np.concatenate([np.repeat(o[ok], p) for _, ok, o in certified])
+                md = _clearance_sets(obstacles, pts, off, clearance + reach)
             md = max(md, clearance)
         return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
     a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)

@@ -441,3 +441,35 @@ def test_depth_zero_still_finds_a_witness():
     assert cert.verdict == "undecided" and cert.min_distance == 0.0 and cert.t_hit is None
     cert = certify_planar(motion, body, [PlanarShape.from_geometry(late)])
     assert cert.verdict == "collision" and cert.t_hit - cert.t_free <= 1e-3
+
+
+@settings(deadline=None, max_examples=20)
+@given(st.integers(0, 10_000), st.sampled_from([1e-3, 0.05, 0.3, 1.5, 40.0]), st.sampled_from([1, 30, 3000]),
+       st.integers(1, 4))
+def test_clearance_bound_is_exact_for_a_straight_translation(seed, gap, n_obs, degree):
+    """A translation along a straight segment with control positions on it, in order: the
+    hulls of the control positions of a convex figure are exactly the regions it sweeps, so
+    the certified clearance bound must equal the closed form (the gap to the nearest
+    obstacle, minus the rounding margin), whatever search found it: the first level's wide
+    probe, the deeper probe or the far search, among 1 to 3000 obstacles."""
+    from ratmotion.motions.planar import PlanarMotion, pose_to_matrix
+
+    rng = np.random.default_rng(seed)
+    x = np.sort(rng.uniform(0.0, 10.0, degree + 1))
+    x[0], x[-1] = 0.0, 10.0
+    ctrl = pose_to_matrix(np.column_stack([x, np.zeros(degree + 1), np.zeros(degree + 1)]))
+    motion = PlanarMotion.from_control_positions(degree, np.r_[np.zeros(degree + 1), np.ones(degree + 1)], ctrl)
+    body = PlanarShape.from_polygon([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    # swept region: [-0.5, 10.5] x [-0.5, 0.5]; the nearest obstacle lies `gap` above it, the
+    # others (boxes and circles) at least 2 gap + 0.1 away
+    shapes = [PlanarShape.from_geometry(box(3.0, 0.5 + gap, 3.5, 1.0 + gap))]
+    far = 2 * gap + 0.1
+    for c in rng.uniform([-20.0, 0.8 + far], [30.0, 60.0 + far], (n_obs - 1, 2)) * [1.0, rng.choice([-1.0, 1.0])]:
+        if rng.random() < 0.3:
+            shapes.append(PlanarShape.from_circle(c, 0.3))
+        else:
+            shapes.append(PlanarShape.from_geometry(box(c[0] - 0.3, c[1] - 0.3, c[0] + 0.3, c[1] + 0.3)))
+    cert = certify_planar(motion, body, shapes)
+    assert cert.verdict == "free"
+    assert cert.min_distance <= gap
+    assert cert.min_distance == pytest.approx(gap, abs=1e-9)
