@@ -60,6 +60,20 @@ def sampling_check(motion, body: PlanarShape, obstacles: ObstacleSet, n: int = 1
     return bool(obstacles.tree.query(placed, predicate="intersects").size)
 
 
+def sampling_clearance(motion, body: PlanarShape, obstacles: ObstacleSet, n: int = 1000) -> float:
+    """The smallest distance of n evenly spaced poses to the obstacles (vectorized shapely: one
+    nearest-core query, then the circles that could be nearer): the sampling counterpart of the
+    certified clearance bound (an estimate from above, not a bound)."""
+    t = np.linspace(*motion.t_range, n)
+    placed, rad = place_shape(body, motion.matrices(t))
+    i, j = obstacles.tree.query_nearest(placed)
+    dc = np.full(n, np.inf)
+    np.minimum.at(dc, i, shapely.distance(placed[i], obstacles.cores[j]))
+    if obstacles.max_radius > 0:
+        i, j = obstacles.tree.query(placed, predicate="dwithin", distance=dc + obstacles.max_radius)
+    return float((shapely.distance(placed[i], obstacles.cores[j]) - obstacles.radii[j] - rad[i]).min())
+
+
 def _field(rng, n, keep_out: shapely.Geometry) -> list:
     """n random small squares in [0, 20]^2 (size ~ 0.02..0.12 scaled by density), none
     touching ``keep_out``."""
@@ -138,27 +152,43 @@ def part1(quick: bool) -> None:
     print("Part 1: certified check vs 1000 evenly spaced poses (ms; median of 5 interleaved runs per scene, median over scenes)")
     print("  certified: certify_planar with the clearance bound (as `check` runs it); verdict-only:")
     print("  bound_clearance=False (what a planner's motion validator needs); misses: colliding")
-    print("  scenes reported free, certified / sampled, of the scenes of that row")
-    print(f"{'obstacles':>9} {'scene':>13} {'certified':>10} {'verdict':>10} {'sampled':>9} {'speed-up':>9} "
-          f"{'(verdict)':>9} {'verdicts (cert)':>22} {'misses cert/sampled':>20}")
+    print("  scenes reported free, certified / sampled, of the scenes of that row.  Speed-ups:")
+    print("  verdict-only / sampled verdict (like for like), certified / sampled verdict, and on free")
+    print("  scenes certified / sampled verdict plus the smallest sampled distance (sampled+d, the")
+    print("  sampling counterpart of the clearance bound); bound/d: certified bound over that distance")
+    print(f"{'obstacles':>9} {'scene':>13} {'certified':>10} {'verdict':>8} {'sampled':>8} {'sampled+d':>10} "
+          f"{'v/s':>6} {'c/s':>6} {'c/(s+d)':>8} {'bound/d':>8} {'verdicts (cert)':>16} {'misses cert/sampled':>20}")
     for n in counts:
         rows: dict[str, dict] = {}
         for kind, truth, obs in scenes(motion, body, n, rng, variants):
             ob = ObstacleSet.from_shapes([PlanarShape.from_geometry(g) for g in obs])
             # interleaved repeats, so that all three see the same machine load
+            both = truth == "free"  # the sampled clearance only where a clearance is reported
+
+            def sampled_with_distance():
+                return sampling_check(motion, body, ob), sampling_clearance(motion, body, ob)
+
             runs = [(_timeit(lambda: certify_planar(motion, body, ob), 1),
                      _timeit(lambda: certify_planar(motion, body, ob, bound_clearance=False), 1),
-                     _timeit(lambda: sampling_check(motion, body, ob), 1)) for _ in range(5)]
+                     _timeit(lambda: sampling_check(motion, body, ob), 1),
+                     _timeit(sampled_with_distance, 1) if both else (np.nan, None)) for _ in range(5)]
             tc = statistics.median(r[0][0] for r in runs)
             tv = statistics.median(r[1][0] for r in runs)
             ts = statistics.median(r[2][0] for r in runs)
+            td = statistics.median(r[3][0] for r in runs)
             cert, cert_v, hit = runs[0][0][1], runs[0][1][1], runs[0][2][1]
             assert cert_v.verdict == cert.verdict
-            r = rows.setdefault(kind, {"tc": [], "tv": [], "ts": [], "verdicts": {}, "miss_c": 0, "miss_s": 0,
-                                       "truth": truth})
+            r = rows.setdefault(kind, {"tc": [], "tv": [], "ts": [], "td": [], "ratio_d": [], "verdicts": {},
+                                       "miss_c": 0, "miss_s": 0, "truth": truth})
             r["tc"].append(tc)
             r["tv"].append(tv)
             r["ts"].append(ts)
+            r["td"].append(td)
+            if both and cert.verdict == "free":
+                d_s = runs[0][3][1][1]
+                if not cert.min_distance <= d_s + 1e-12:
+                    raise AssertionError(f"{kind}: clearance bound {cert.min_distance} above the sampled {d_s}")
+                r["ratio_d"].append(cert.min_distance / d_s)
             r["verdicts"][cert.verdict] = r["verdicts"].get(cert.verdict, 0) + 1
             if truth == "collision":
                 r["miss_c"] += cert.verdict == "free"
@@ -168,10 +198,14 @@ def part1(quick: bool) -> None:
         for kind, r in rows.items():
             tc, ts = statistics.median(r["tc"]) * 1e3, statistics.median(r["ts"]) * 1e3
             tv = statistics.median(r["tv"]) * 1e3
+            td = statistics.median(r["td"]) * 1e3
             verd = ", ".join(f"{k} {v}" for k, v in sorted(r["verdicts"].items()))
             miss = f"{r['miss_c']}/{r['miss_s']} of {len(r['tc'])}" if r["truth"] == "collision" else "-"
-            print(f"{n:>9} {kind:>13} {tc:>10.2f} {tv:>10.2f} {ts:>9.2f} {ts / tc:>8.1f}x {ts / tv:>8.1f}x "
-                  f"{verd:>22} {miss:>20}")
+            if r["truth"] == "free":
+                extra = f"{td:>10.2f} {ts / tv:>5.1f}x {ts / tc:>5.1f}x {td / tc:>7.1f}x {statistics.median(r['ratio_d']):>8.2f}"
+            else:
+                extra = f"{'-':>10} {ts / tv:>5.1f}x {ts / tc:>5.1f}x {'-':>8} {'-':>8}"
+            print(f"{n:>9} {kind:>13} {tc:>10.2f} {tv:>8.2f} {ts:>8.2f} {extra} {verd:>16} {miss:>20}")
         sys.stdout.flush()
 
 

@@ -457,6 +457,8 @@ def certify_bezier(
     # on the deeper levels, which can hold thousands of pieces
     probe_first = FIRST_PROBE * figure.diameter if bound_clearance else 0.0
     probe_deep = DEEP_PROBE * figure.diameter if bound_clearance else 0.0
+    if bound_clearance and len(a) * parts.shape[0] * len(obstacles) <= ALL_PAIRS_UP_TO:
+        probe_first = np.inf  # few pairs: all of them are candidates, no far search
     probe = probe_first
     reach = np.inf  # the smallest probe of a level that certified pieces
     hull_tests = 0
