@@ -83,8 +83,9 @@ WITNESS_FROM = 2
 WITNESS_MAX = 1024
 #: Sample times at most for the smallest distance reported with an ``undecided`` verdict.
 UNDECIDED_SAMPLES = 2048
-#: Set-obstacle pairs up to which the far clearance search bounds all pairs at once (beyond,
-#: pairs within a growing radius; measured: 10 obstacles 0.67 vs 0.84 ms, 100: 1.07 vs 0.81).
+#: Set-obstacle pairs up to which the clearance bound takes all pairs as candidates at once: on
+#: the first level (instead of the wide probe) and in the far search (instead of pairs within a
+#: growing radius; measured: 10 obstacles 0.67 vs 0.84 ms, 100: 1.07 vs 0.81).
 ALL_PAIRS_UP_TO = 512
 #: Probes of the clearance bound, as fractions of the figure's diameter: obstacles this much
 #: beyond the clearance are kept as candidates on the first level (FIRST_PROBE) and on the

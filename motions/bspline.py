@@ -217,7 +217,7 @@ def bezier_segments(knots: ArrayLike, coeffs: ArrayLike, degree: int) -> tuple[N
     p = degree
     n = c.shape[0]
     inner = u[p + 1 : n]
-    if (n - 1) % p == 0 and u[0] == u[p] and u[n] == u[-1]:
+    if p > 0 and (n - 1) % p == 0 and u[0] == u[p] and u[n] == u[-1]:
         # fastest path, the usual Bezier form: every inner break of multiplicity exactly p (the
         # inner knots in rows of p equal values), breaks strictly increasing; segment j is
         # c[j p : j p + p + 1]

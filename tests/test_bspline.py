@@ -78,6 +78,29 @@ def test_bezier_segments_match_bernstein():
         assert np.allclose(bernstein_eval(seg[j], s), cox_de_boor(u, c, p, t), atol=1e-11)
 
 
+@settings(deadline=None, max_examples=40)
+@given(st.integers(0, 6), st.integers(1, 5), st.integers(0, 10_000), st.sampled_from(["exact", "mixed", "low"]))
+def test_bezier_segments_of_bezier_form_knots(p, spans, seed, layout):
+    """Knot vectors already (or nearly) in Bezier form, the layouts the slicing fast path
+    takes or must refuse: inner breaks of multiplicity exactly p, some of p + 1 (empty spans),
+    some below p; degree 0 included.  Every segment against Cox-de Boor evaluation."""
+    rng = np.random.default_rng(seed)
+    breaks = np.sort(rng.choice(np.arange(1, 50), spans - 1, replace=False)).astype(float) / 50
+    mult = {"exact": np.full(spans - 1, p), "mixed": p + rng.integers(0, 2, spans - 1),
+            "low": np.maximum(1, p - rng.integers(0, 2, spans - 1))}[layout]
+    if p == 0:
+        mult = np.ones(spans - 1, dtype=int)
+    u = np.concatenate([np.zeros(p + 1), np.repeat(breaks, mult), np.ones(p + 1)])
+    n = len(u) - p - 1
+    c = rng.normal(size=(n, 3, 3))
+    br, seg = bs.bezier_segments(u, c, p)
+    assert np.array_equal(br, np.unique(u))
+    for j in range(len(br) - 1):
+        s = np.linspace(0, 1, 7)[:6]  # not the right end: at a break of multiplicity > p it belongs to the next span
+        t = br[j] + s * (br[j + 1] - br[j])
+        assert np.allclose(bernstein_eval(seg[j], s), cox_de_boor(u, c, p, t), atol=1e-11)
+
+
 def test_subdivide_and_de_casteljau():
     rng = np.random.default_rng(4)
     p = 3
