@@ -21,6 +21,14 @@ where no direction separates a piece from an obstacle by the clearance; prepared
   a witness whose first contact could not be located within the tolerance before the limit:
   then ``min_distance`` is 0).
 
+The clearance bound of a ``free`` certificate (``min_distance``) is the exact smallest distance
+from the certified pieces' hulls to the obstacles (minus offsets and margins), which every
+position of the figure exceeds: the k-DOP separations order the candidate pairs and hulls are
+built, in a branch and bound, only for the few that can still be nearest.  Candidates are the
+pairs within a wide probe of the first level (:data:`FIRST_PROBE`; all pairs when few), within
+:data:`DEEP_PROBE` on deeper levels; a search with a growing radius runs only when no
+candidate is found.
+
 Touching counts as collision.  With ``clearance = D`` every obstacle is grown by D exactly
 (the Minkowski sum with a disk, through ``distance <= radius + D``), so ``collision`` then
 means "closer than or exactly D" and ``free`` proves a clearance above D.
