@@ -476,8 +476,11 @@ def certify_bezier(
     t_w, ob_w = np.inf, -1
     certified: list[tuple[NDArray, NDArray, NDArray]] = []  # per level: points, clear, offsets
     best_exact = np.inf  # smallest exact distance of a certified set (minus offsets)
-    near_points: list[NDArray] = []  # pairs of certified sets within the probe, by k-DOP bound:
-    near_sets: list[NDArray] = []  # each level's point sets, and the pairs' sets in their concatenation
+    # pairs of certified sets within the probe, with their k-DOP bounds: the point sets of each
+    # level that has some, each pair's set as an index into their concatenation (near_count
+    # sets so far), its obstacle, offset and bound
+    near_points: list[NDArray] = []
+    near_sets: list[NDArray] = []
     near_count = 0
     near_j: list[NDArray] = []
     near_off: list[NDArray] = []

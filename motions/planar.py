@@ -502,7 +502,7 @@ class PlanarMotion:
 
     def has_positive_weights(self) -> bool:
         """True if every control weight is > 0."""
-        return bool((self.control[:, 0, 0] > 0).all())
+        return bool((self.weights > 0).all())
 
     def with_positive_weights(self, max_depth: int = 40) -> "PlanarMotion":
         """An equal motion (Bezier form, refined by midpoint subdivision) whose control weights
