@@ -100,6 +100,8 @@ ALL_PAIRS_UP_TO = 512
 #: deeper levels (DEEP_PROBE); a farther search runs only when none is found.
 FIRST_PROBE = 0.25
 DEEP_PROBE = 0.05
+#: Sample times per round for the upper bound of a refined clearance (``clearance_gap``).
+REFINE_SAMPLES = 64
 #: Candidate pairs above which a prepared ``intersects`` query runs before exact distances.
 INTERSECTS_OVER = 32
 
@@ -391,6 +393,74 @@ def _circle_offsets(figure: PlanarShape, ctrl: NDArray) -> NDArray:
     return figure.radius * s.max(axis=1) * (1.0 + 16 * _EPS)
 
 
+def _upper_clearance(figure: PlanarShape, obstacles: ObstacleSet, br: NDArray, C: NDArray, ts: NDArray,
+                     below: float) -> float:
+    """The smallest distance of the real figure at times ``ts`` to the obstacles if below
+    ``below`` (else ``below``): an upper bound on the clearance of the motion."""
+    geoms, rad = place_shape(figure, evaluate_segments(br, C, ts))
+    if not math.isfinite(below):
+        return min(below, _clearance_nearest(obstacles, geoms, rad))
+    i, j = obstacles.tree.query(geoms, predicate="dwithin", distance=below + rad + obstacles.max_radius)
+    if i.size == 0:
+        return below
+    return min(below, float((shapely.distance(geoms[i], obstacles.cores[j]) - obstacles.radii[j] - rad[i]).min()))
+
+
+def _refine_clearance(
+    br: NDArray, C: NDArray, figure: PlanarShape, obstacles: ObstacleSet,
+    pieces: tuple[NDArray, NDArray, NDArray, NDArray], bound: float, gap: float, t_range: tuple[float, float],
+    *, max_depth: int, max_pieces: int,
+) -> float:
+    """A certified clearance bound of a free motion within ``gap`` of an upper bound U.
+
+    ``pieces`` = (control (n, k+1, 3, 3), a (n,), b (n,), depth (n,)) are the certified
+    pieces, which cover the range, and ``bound`` their certified clearance bound.  U is the
+    smallest distance of the real figure at sample times (evenly spaced, then the pieces'
+    midpoints): every position is at least the true clearance away, so U bounds it from
+    above.  With ``tau = (1 - gap) U``, the pieces whose hulls come within ``tau`` of an
+    obstacle (the hull tests of the check, with ``tau`` as the clearance) are bisected and
+    tested again; a piece whose hulls stay beyond ``tau`` is done (every position of it is
+    farther), and a child's hulls lie inside its parent's, so each piece keeps the larger
+    of its own and its parent's bound.  When no piece is left within ``tau``, the bound is
+    ``tau``; at the depth or piece limit, the smallest bound of the pieces left.  Never
+    below ``bound``.
+    """
+    ctrl, a, b, depth = pieces
+    parts = figure.convex_parts()
+    p = parts.shape[0]
+    k = ctrl.shape[1] - 1
+    lb = np.full(len(a), bound)  # a certified lower bound of each piece's clearance
+    U = _upper_clearance(figure, obstacles, br, C, np.linspace(*t_range, REFINE_SAMPLES), np.inf)
+    while True:
+        tau = (1.0 - gap) * U
+        if not bound < tau:
+            return bound
+        n = len(a)
+        cols, scale = control_point_columns(ctrl, parts)
+        margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=k, depth=depth)
+        rf = _circle_offsets(figure, ctrl)
+        sets_in, _, (ex_i, ex_d) = _blocked(obstacles, cols, np.repeat(rf, p), tau, np.repeat(margin, p), 0.0)
+        # each piece's own hull bound: its smallest exact distance (a set within tau without
+        # one met a core: -inf, the parent's bound stands); sets beyond tau do not lower it
+        mins = np.full(n * p, np.inf)
+        np.minimum.at(mins, ex_i, ex_d)
+        own = np.where(sets_in & ~(mins <= tau), -np.inf, mins).reshape(n, p).min(axis=1)
+        keep = sets_in.reshape(n, p).any(axis=1)  # pieces within tau
+        if not keep.any():
+            return max(bound, tau)
+        lb = np.maximum(lb[keep], own[keep])
+        ctrl, a, b, depth = ctrl[keep], a[keep], b[keep], depth[keep]
+        if int(depth.max()) >= max_depth or 2 * len(a) > max_pieces:
+            return max(bound, min(tau, float(lb.min())))
+        mid = 0.5 * (a + b)
+        order = np.argsort(lb, kind="stable")[:REFINE_SAMPLES]  # the nearest pieces' midpoints
+        U = _upper_clearance(figure, obstacles, br, C, np.sort(mid[order]), U)
+        ctrl = split_uniform(ctrl, 1)
+        a, b = _split_ranges(a, b, 1)
+        depth = np.repeat(depth + 1, 2)
+        lb = np.repeat(lb, 2)
+
+
 def certify_bezier(
     breaks: ArrayLike,
     control: ArrayLike,
@@ -403,6 +473,7 @@ def certify_bezier(
     max_pieces: int = 65536,
     t_range: tuple[float, float] | None = None,
     bound_clearance: bool = True,
+    clearance_gap: float | None = None,
 ) -> Certificate:
     """Certified check of the motion given by Bezier segments (functional core).
 
@@ -428,9 +499,18 @@ def certify_bezier(
         Compute the certified clearance bound of a free motion (``min_distance``); without,
         a free certificate reports ``min_distance = clearance`` (still a valid lower bound),
         which saves a nearest-obstacle search (for validators that need the verdict only).
+    clearance_gap : float, optional
+        Refine the clearance bound of a free motion until it is within this fraction of the
+        true clearance, ``(U - bound) <= clearance_gap * U`` for a distance U of the real
+        figure at some position (an upper bound on the clearance), or the depth or piece
+        limit stops first (:func:`_refine_clearance`; ``stats`` count the check's own tests,
+        not the refinement's).  Default: the bound of the pieces that certified the motion,
+        unrefined.
     """
     start = perf_counter()
     _check_options(tolerance, clearance, max_depth, max_pieces)
+    if clearance_gap is not None and not (math.isfinite(clearance_gap) and 0 < clearance_gap < 1):
+        raise InvalidInputError(f"clearance_gap: must satisfy 0 < clearance_gap < 1, got {clearance_gap!r}")
     br = np.asarray(breaks, dtype=float)
     C = np.asarray(control, dtype=float)
     if C.ndim != 4 or C.shape[2:] != (3, 3) or br.shape != (C.shape[0] + 1,):
@@ -500,7 +580,10 @@ def certify_bezier(
             blocked = blocked.reshape(n, p).any(axis=1)
         clear = ~blocked
         if bound_clearance and clear.any():  # what the clearance bound needs of the certified pieces
-            certified.append((points, clear, rf + margin))
+            level = (points, clear, rf + margin)
+            if clearance_gap is not None:  # the pieces themselves, for the refinement
+                level += (ctrl[clear], a[clear], b[clear], depth)
+            certified.append(level)
             reach = min(reach, probe)
             ex_i, ex_d = exact
             ok = clear[ex_i // p]
@@ -566,10 +649,16 @@ def certify_bezier(
                 md = _clearance_from_pairs(obstacles, pts, np.concatenate(near_j), np.concatenate(near_off),
                                            np.concatenate(near_bound), md, np.concatenate(near_sets))
             if not md < clearance + reach:  # nothing within the probes: the nearest obstacles
-                pts = np.concatenate([pt[:, np.repeat(ok, p)] for pt, ok, _ in certified], axis=1)
-                off = np.concatenate([np.repeat(o[ok], p) for _, ok, o in certified])
+                pts = np.concatenate([lv[0][:, np.repeat(lv[1], p)] for lv in certified], axis=1)
+                off = np.concatenate([np.repeat(lv[2][lv[1]], p) for lv in certified])
                 md = _clearance_sets(obstacles, pts, off, clearance + reach)
             md = max(md, clearance)
+            if clearance_gap is not None and math.isfinite(md):
+                pieces = (np.concatenate([lv[3] for lv in certified]), np.concatenate([lv[4] for lv in certified]),
+                          np.concatenate([lv[5] for lv in certified]),
+                          np.concatenate([np.full(len(lv[4]), lv[6]) for lv in certified]))
+                md = _refine_clearance(br, C, figure, obstacles, pieces, md, clearance_gap, (ta, tb),
+                                       max_depth=max_depth, max_pieces=max_pieces)
         return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
     a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)
     t_free = a_min if a_min > ta else None
@@ -598,6 +687,7 @@ def certify_planar(
     max_pieces: int = 65536,
     t_range: tuple[float, float] | None = None,
     bound_clearance: bool = True,
+    clearance_gap: float | None = None,
 ) -> Certificate:
     """Certified collision check of a planar motion (Wagner 1995, eq. 11 and Figure 3).
 
@@ -609,7 +699,7 @@ def certify_planar(
     figure : PlanarShape, scene Shape or shapely polygon
         The moving figure in body coordinates.
     obstacles : ObstacleSet or iterable of shapes
-    tolerance, clearance, max_depth, max_pieces, t_range, bound_clearance
+    tolerance, clearance, max_depth, max_pieces, t_range, bound_clearance, clearance_gap
         See :func:`certify_bezier`.
 
     Returns
@@ -626,7 +716,7 @@ def certify_planar(
     cert = certify_bezier(
         breaks, ctrl, fig, obs, tolerance=tolerance, clearance=clearance,
         max_depth=max_depth, max_pieces=max_pieces, t_range=t_range,
-        bound_clearance=bound_clearance,
+        bound_clearance=bound_clearance, clearance_gap=clearance_gap,
     )
     return Certificate(
         cert.verdict, cert.t_free, cert.t_hit, cert.obstacle, cert.min_distance,

@@ -1,4 +1,6 @@
-"""``ratmotion check SCENE [--tolerance T] [--clearance D] [--json]``: certified collision check.
+"""``ratmotion check SCENE [--tolerance T] [--clearance D] [--clearance-gap G] [--json]``: certified
+collision check (``--clearance-gap`` refines the clearance bound of a free planar motion to within
+G of the true clearance).
 
 Exit codes: 0 free, 1 collision, 2 invalid input, 3 undecided (the verdict alone decides;
 ``[check] expect`` is for batch checks).  With ``--json`` stdout carries one JSON object only:
@@ -43,6 +45,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="allowed t_hit - t_free as a fraction of the range (default: [check] tolerance)")
     p.add_argument("--clearance", type=float, default=0.0,
                    help="prove at least this distance to every obstacle (default 0)")
+    p.add_argument("--clearance-gap", type=float, default=None, metavar="G",
+                   help="planar: refine the certified clearance bound of a free motion to within the "
+                        "fraction G of the true clearance (0 < G < 1; default: the unrefined bound)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(run=run)
     return p
@@ -96,14 +101,15 @@ def _finite_or_none(x: float | None) -> float | None:
     return x if x == x and abs(x) != float("inf") else None
 
 
-def _check_planar(scene: Any, tolerance: float, clearance: float):
+def _check_planar(scene: Any, tolerance: float, clearance: float, clearance_gap: float | None = None):
     from ratmotion.geometry.certify import certify_planar
     from ratmotion.geometry.figures import ObstacleSet, PlanarShape
 
     motion, interp = scene_motion(scene)
     body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")
     obstacles = ObstacleSet.from_shapes(scene.obstacles)
-    cert = certify_planar(motion, body, obstacles, tolerance=tolerance, clearance=clearance)
+    cert = certify_planar(motion, body, obstacles, tolerance=tolerance, clearance=clearance,
+                          clearance_gap=clearance_gap)
     return cert, motion, interp
 
 
@@ -152,10 +158,15 @@ def run(args: argparse.Namespace) -> int:
         clearance = float(args.clearance)
         if not (clearance >= 0 and clearance != float("inf")):
             raise InvalidInputError(f"--clearance: must be finite and >= 0, got {clearance!r}")
+        gap = getattr(args, "clearance_gap", None)
+        if gap is not None and not (0 < gap < 1):
+            raise InvalidInputError(f"--clearance-gap: must satisfy 0 < G < 1, got {gap!r}")
         if scene.space == "spatial":
+            if gap is not None:
+                raise InvalidInputError(f"--clearance-gap: planar scenes only ({scene.path} is spatial)")
             payload, code = _spatial(scene, args)
         else:
-            cert, motion, interp = _check_planar(scene, tolerance, clearance)
+            cert, motion, interp = _check_planar(scene, tolerance, clearance, gap)
             code = EXIT_CODES[cert.verdict]
             payload = certificate_payload(cert, motion, interp)
     except RatmotionError as error:

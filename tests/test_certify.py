@@ -220,6 +220,54 @@ def test_clearance_is_certified_on_random_scenes(data):
     check_certificate(motion, body, obstacles, cert, clearance=D)
 
 
+@settings(deadline=None, max_examples=15, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(st.data())
+def test_refined_clearance_is_certified_and_within_the_gap(data):
+    """``clearance_gap``: the verdict unchanged; a free motion's refined bound is never above
+    the densely sampled distance (it is certified), never below the unrefined bound, and
+    within the gap of the true clearance (at least ``(1 - gap) (sampled - 2 delta)``)."""
+    motion = data.draw(motions())
+    body = BODIES[data.draw(st.sampled_from(sorted(BODIES)))]
+    obstacles = data.draw(obstacle_lists(motion, body))
+    D = data.draw(st.sampled_from([0.0, 0.05]))
+    gap = data.draw(st.sampled_from([0.2, 0.05, 0.01]))
+    plain = certify_planar(motion, body, obstacles, clearance=D)
+    cert = certify_planar(motion, body, obstacles, clearance=D, clearance_gap=gap)
+    assert cert.verdict == plain.verdict and cert.t_free == plain.t_free and cert.t_hit == plain.t_hit
+    check_certificate(motion, body, obstacles, cert, clearance=D)
+    if cert.verdict == "free" and obstacles:
+        _, dist, delta, _ = oracle(motion, body, obstacles, D)
+        assert cert.min_distance >= plain.min_distance
+        assert cert.min_distance >= (1 - gap) * (dist.min() - 2 * delta) - 1e-9
+
+
+@pytest.mark.parametrize("gap", [0.1, 0.01])
+def test_refined_clearance_with_the_nearest_obstacle_between_samples(gap):
+    """A tiny circle 0.05 beside a long straight translation, between two of the evenly spaced
+    poses that give the first upper bound (which is then far too large): the refined bound
+    must still be certified, equal to the closed form 0.05 within the gap."""
+    from ratmotion.motions.planar import PlanarMotion, pose_to_matrix
+
+    from ratmotion.geometry.certify import REFINE_SAMPLES
+
+    ctrl = pose_to_matrix(np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0]]))
+    motion = PlanarMotion.from_control_positions(1, [0.0, 0.0, 1.0, 1.0], ctrl)
+    body = PlanarShape.from_polygon([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]])
+    x0 = 100.0 * 10.5 / (REFINE_SAMPLES - 1)  # halfway between two samples
+    dot = PlanarShape.from_circle([x0, 0.1 + 0.05 + 0.01], 0.01)
+    far = PlanarShape.from_geometry(box(40.0, 5.0, 41.0, 6.0))
+    cert = certify_planar(motion, body, [dot, far], clearance_gap=gap)
+    assert cert.verdict == "free"
+    assert (1 - gap) * 0.05 - 1e-12 <= cert.min_distance <= 0.05 + 1e-12
+
+
+def test_clearance_gap_is_checked():
+    motion = interpolate_poses(np.array([[0.0, 0.0, 0.0], [5.0, 0.0, 0.5]])).motion
+    for bad in (0.0, 1.0, -0.1, float("nan")):
+        with pytest.raises(InvalidInputError, match="clearance_gap"):
+            certify_planar(motion, BODIES["rect"], [box(10, 10, 11, 11)], clearance_gap=bad)
+
+
 # ---- fixed scenes ------------------------------------------------------------------------------
 def _thin_wall_scene():
     motion = interpolate_poses(np.array([[0.0, 0.0, 0.0], [50.0, 0.5, 0.1], [100.0, 0.0, 0.2]])).motion

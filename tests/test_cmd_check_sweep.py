@@ -81,6 +81,34 @@ def test_check_free_and_clearance(tmp_path, capsys):
     assert code == 0 and out3["min_distance"] >= md / 2
 
 
+def test_check_clearance_gap_refines_the_bound(tmp_path, capsys):
+    """--clearance-gap: the same verdict, a bound never looser, within the gap of the distance
+    sampled at 4001 poses (minus the distance a body point moves between samples), and never
+    above that sampled distance."""
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape
+    from ratmotion.motions.motion_json import motion_from_json
+
+    path = scene(tmp_path, "free", BODY, DOT, MOTION)
+    code, plain, _ = run_json(capsys, ["check", path])
+    code2, fine, _ = run_json(capsys, ["check", path, "--clearance-gap", "0.01"])
+    assert code == code2 == 0 and set(fine) == CHECK_FIELDS
+    motion = motion_from_json(fine["motion"])
+    t = np.linspace(*motion.t_range, 4001)
+    placed, _ = place_shape(PlanarShape.from_polygon([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]]),
+                            motion.matrices(t))
+    dot = ObstacleSet.from_shapes([PlanarShape.from_circle([7.0, 0.9], 0.2)])
+    d = shapely.distance(placed, dot.cores[0]) - 0.2
+    corners = np.array([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]])
+    M = motion.matrices(t)
+    pts = M[:, None, 1:, 0] + np.einsum("tij,mj->tmi", M[:, 1:, 1:], corners)
+    step = float(np.linalg.norm(np.diff(pts, axis=0), axis=-1).max())
+    assert fine["min_distance"] >= plain["min_distance"]
+    assert fine["min_distance"] <= d.min() + 1e-12
+    assert fine["min_distance"] >= 0.99 * (d.min() - step) - 1e-12
+    assert run(["check", path, "--clearance-gap", "0"]) == 2
+    assert "--clearance-gap" in capsys.readouterr().err
+
+
 def test_check_undecided_exit_3(tmp_path, capsys):
     lo = float(np.nextafter(np.nextafter(0.2, 1.0), 1.0))
     ob = f"[[obstacles]]\npolygon = [[0.99, {lo!r}], [1.01, {lo!r}], [1.01, 0.5], [0.99, 0.5]]\n"
