@@ -7,6 +7,9 @@ area, so truly free) and two colliding kinds that sampling can miss (thin walls 
 across the path; shallow contacts 1e-3 deep inside a certified inner bound).  Obstacle counts
 10 to 10,000.  Misses: colliding scenes reported free.
 
+Part 1b: the clearance bound with and without refinement (``clearance_gap = 0.01``) against
+the distance sampled at 20,001 poses, on the free scenes of part 1.
+
 Part 2: ``swept_area`` to a 1 % and a 0.1 % gap for a 10-segment motion of a 12-gon, beside
 the union of N evenly spaced sampled poses alone (which bounds nothing) with N the smallest
 N (found by bisection, to 1 %) whose union area reaches the same inner accuracy (area >= our
@@ -209,6 +212,37 @@ def part1(quick: bool) -> None:
         sys.stdout.flush()
 
 
+def part1b(quick: bool) -> None:
+    """The refined clearance bound (``clearance_gap``) on the free scenes of part 1."""
+    motion = _motion()
+    body = PlanarShape.from_polygon([[-0.3, -0.15], [0.3, -0.15], [0.3, 0.15], [-0.3, 0.15]])
+    counts = (10, 1000) if quick else (10, 100, 1000, 10000)
+    rng = np.random.default_rng(1)
+    t = np.linspace(*motion.t_range, 20001)
+    placed, rad = place_shape(body, motion.matrices(t))
+    print()
+    print("Part 1b: certified clearance bound over the distance sampled at 20,001 poses, unrefined and")
+    print("  with clearance_gap = 0.01 (ms: median of 3 runs per scene, medians over 3 scenes)")
+    print(f"{'obstacles':>9} {'scene':>13} {'bound/d':>8} {'ms':>7} {'refined/d':>10} {'ms':>7}")
+    for n in counts:
+        rows: dict[str, list] = {}
+        for kind, truth, obs in scenes(motion, body, n, rng, 3):
+            if truth != "free":
+                continue
+            ob = ObstacleSet.from_shapes([PlanarShape.from_geometry(g) for g in obs])
+            i, j = ob.tree.query_nearest(placed)
+            d = float((shapely.distance(placed[i], ob.cores[j]) - ob.radii[j]).min())
+            t0, c0 = _timeit(lambda: certify_planar(motion, body, ob), 3)
+            t1, c1 = _timeit(lambda: certify_planar(motion, body, ob, clearance_gap=0.01), 3)
+            if not (c0.min_distance <= c1.min_distance <= d + 1e-12):
+                raise AssertionError(f"{kind}: refined bound {c1.min_distance} outside [{c0.min_distance}, {d}]")
+            rows.setdefault(kind, []).append((c0.min_distance / d, t0, c1.min_distance / d, t1))
+        for kind, r in rows.items():
+            med = [statistics.median(x[q] for x in r) for q in range(4)]
+            print(f"{n:>9} {kind:>13} {med[0]:>8.2f} {med[1] * 1e3:>7.2f} {med[2]:>10.3f} {med[3] * 1e3:>7.2f}")
+        sys.stdout.flush()
+
+
 def _union_area(motion, body, n: int) -> float:
     t = np.linspace(*motion.t_range, n)
     return float(shapely.union_all(place_shape(body, motion.matrices(t))[0]).area)
@@ -258,6 +292,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.part in (None, 1):
         part1(args.quick)
+        part1b(args.quick)
     if args.part in (None, 2):
         part2(args.quick)
     return 0
