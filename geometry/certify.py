@@ -102,6 +102,10 @@ FIRST_PROBE = 0.25
 DEEP_PROBE = 0.05
 #: Sample times per round for the upper bound of a refined clearance (``clearance_gap``).
 REFINE_SAMPLES = 64
+#: Smaller clearance gaps are taken as this one: below it the hulls' rounding margins decide,
+#: and the refinement would only run to the depth limit (measured: 1e-12 took 1.4 s on the
+#: ring scene against 0.02 s for 1e-10, for the same bound to 6 digits).
+MIN_CLEARANCE_GAP = 1e-10
 #: Candidate pairs above which a prepared ``intersects`` query runs before exact distances.
 INTERSECTS_OVER = 32
 
@@ -426,6 +430,7 @@ def _refine_clearance(
     below ``bound``.
     """
     ctrl, a, b, depth = pieces
+    gap = max(gap, MIN_CLEARANCE_GAP)
     parts = figure.convex_parts()
     p = parts.shape[0]
     k = ctrl.shape[1] - 1
@@ -438,10 +443,13 @@ def _refine_clearance(
         n = len(a)
         cols, scale = control_point_columns(ctrl, parts)
         margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=k, depth=depth)
+        if tau - bound <= 2.0 * float(margin.max()):  # a gap below the rounding margin: no better bound
+            return max(bound, min(tau, float(lb.min())))
         rf = _circle_offsets(figure, ctrl)
         sets_in, _, (ex_i, ex_d) = _blocked(obstacles, cols, np.repeat(rf, p), tau, np.repeat(margin, p), 0.0)
-        # each piece's own hull bound: its smallest exact distance (a set within tau without
-        # one met a core: -inf, the parent's bound stands); sets beyond tau do not lower it
+        # each piece's own hull bound: its smallest exact distance; sets beyond tau do not lower
+        # it.  A set within tau without an exact distance met a core (``_blocked`` then drops all
+        # of that set's pairs): its own bound is -inf, and the parent's bound stands
         mins = np.full(n * p, np.inf)
         np.minimum.at(mins, ex_i, ex_d)
         own = np.where(sets_in & ~(mins <= tau), -np.inf, mins).reshape(n, p).min(axis=1)
@@ -453,7 +461,7 @@ def _refine_clearance(
         if int(depth.max()) >= max_depth or 2 * len(a) > max_pieces:
             return max(bound, min(tau, float(lb.min())))
         mid = 0.5 * (a + b)
-        order = np.argsort(lb, kind="stable")[:REFINE_SAMPLES]  # the nearest pieces' midpoints
+        order = np.argsort(own[keep], kind="stable")[:REFINE_SAMPLES]  # the nearest pieces' midpoints
         U = _upper_clearance(figure, obstacles, br, C, np.sort(mid[order]), U)
         ctrl = split_uniform(ctrl, 1)
         a, b = _split_ranges(a, b, 1)
@@ -503,7 +511,8 @@ def certify_bezier(
         Refine the clearance bound of a free motion until it is within this fraction of the
         true clearance, ``(U - bound) <= clearance_gap * U`` for a distance U of the real
         figure at some position (an upper bound on the clearance), or the depth or piece
-        limit stops first (:func:`_refine_clearance`; ``stats`` count the check's own tests,
+        limit stops first (:func:`_refine_clearance`; gaps below :data:`MIN_CLEARANCE_GAP`
+        are taken as that; ``stats`` count the check's own tests,
         not the refinement's).  Default: the bound of the pieces that certified the motion,
         unrefined.
     """

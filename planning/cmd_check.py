@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from time import perf_counter
 from typing import Any
@@ -159,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
         if not (clearance >= 0 and clearance != float("inf")):
             raise InvalidInputError(f"--clearance: must be finite and >= 0, got {clearance!r}")
         gap = getattr(args, "clearance_gap", None)
-        if gap is not None and not (0 < gap < 1):
+        if gap is not None and not (math.isfinite(gap) and 0 < gap < 1):
             raise InvalidInputError(f"--clearance-gap: must satisfy 0 < G < 1, got {gap!r}")
         if scene.space == "spatial":
             if gap is not None:
