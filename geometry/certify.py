@@ -44,7 +44,7 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 from time import perf_counter
-from typing import Any, Iterable
+from typing import Any, Iterable, NamedTuple
 
 import numpy as np
 import shapely
@@ -397,6 +397,19 @@ def _circle_offsets(figure: PlanarShape, ctrl: NDArray) -> NDArray:
     return figure.radius * s.max(axis=1) * (1.0 + 16 * _EPS)
 
 
+class _Certified(NamedTuple):
+    """What the clearance bound keeps of one level's certified pieces (the pieces themselves,
+    ``ctrl`` to ``depth``, only for a refinement)."""
+
+    points: NDArray  # the level's point sets, column layout (K, N, 2)
+    clear: NDArray  # (n,) the level's certified pieces
+    offsets: NDArray  # (n,) circle offset plus rounding margin per piece
+    ctrl: NDArray | None = None
+    a: NDArray | None = None
+    b: NDArray | None = None
+    depth: int = 0
+
+
 def _upper_clearance(figure: PlanarShape, obstacles: ObstacleSet, br: NDArray, C: NDArray, ts: NDArray,
                      below: float) -> float:
     """The smallest distance of the real figure at times ``ts`` to the obstacles if below
@@ -563,7 +576,7 @@ def certify_bezier(
     subdivisions = (len(a) // 2**r0) * (2**r0 - 1)
     depth = r0
     t_w, ob_w = np.inf, -1
-    certified: list[tuple[NDArray, NDArray, NDArray]] = []  # per level: points, clear, offsets
+    certified: list[_Certified] = []
     best_exact = np.inf  # smallest exact distance of a certified set (minus offsets)
     # pairs of certified sets within the probe, with their k-DOP bounds: the point sets of each
     # level that has some, each pair's set as an index into their concatenation (near_count
@@ -589,10 +602,10 @@ def certify_bezier(
             blocked = blocked.reshape(n, p).any(axis=1)
         clear = ~blocked
         if bound_clearance and clear.any():  # what the clearance bound needs of the certified pieces
-            level = (points, clear, rf + margin)
-            if clearance_gap is not None:  # the pieces themselves, for the refinement
-                level += (ctrl[clear], a[clear], b[clear], depth)
-            certified.append(level)
+            if clearance_gap is None:
+                certified.append(_Certified(points, clear, rf + margin))
+            else:  # the pieces themselves too, for the refinement
+                certified.append(_Certified(points, clear, rf + margin, ctrl[clear], a[clear], b[clear], depth))
             reach = min(reach, probe)
             ex_i, ex_d = exact
             ok = clear[ex_i // p]
@@ -658,14 +671,14 @@ def certify_bezier(
                 md = _clearance_from_pairs(obstacles, pts, np.concatenate(near_j), np.concatenate(near_off),
                                            np.concatenate(near_bound), md, np.concatenate(near_sets))
             if not md < clearance + reach:  # nothing within the probes: the nearest obstacles
-                pts = np.concatenate([lv[0][:, np.repeat(lv[1], p)] for lv in certified], axis=1)
-                off = np.concatenate([np.repeat(lv[2][lv[1]], p) for lv in certified])
+                pts = np.concatenate([lv.points[:, np.repeat(lv.clear, p)] for lv in certified], axis=1)
+                off = np.concatenate([np.repeat(lv.offsets[lv.clear], p) for lv in certified])
                 md = _clearance_sets(obstacles, pts, off, clearance + reach)
             md = max(md, clearance)
             if clearance_gap is not None and math.isfinite(md):
-                pieces = (np.concatenate([lv[3] for lv in certified]), np.concatenate([lv[4] for lv in certified]),
-                          np.concatenate([lv[5] for lv in certified]),
-                          np.concatenate([np.full(len(lv[4]), lv[6]) for lv in certified]))
+                pieces = (np.concatenate([lv.ctrl for lv in certified]), np.concatenate([lv.a for lv in certified]),
+                          np.concatenate([lv.b for lv in certified]),
+                          np.concatenate([np.full(len(lv.a), lv.depth) for lv in certified]))
                 md = _refine_clearance(br, C, figure, obstacles, pieces, md, clearance_gap, (ta, tb),
                                        max_depth=max_depth, max_pieces=max_pieces)
         return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
