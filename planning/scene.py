@@ -79,6 +79,7 @@ from ratmotion.planning.scene_sections import (  # noqa: F401
     _sniff_mesh,
     _spatial_shape,
 )
+from ratmotion.planning import scene_types as _scene_types
 from ratmotion.planning.scene_types import (  # noqa: F401
     _CHECK_KEYS,
     _EXPECT,
@@ -116,29 +117,8 @@ from ratmotion.planning.scene_types import (  # noqa: F401
     scene_to_dict,
 )
 
-__all__ = [
-    "FORMAT",
-    "COORD_LIMIT",
-    "LENGTH_MIN",
-    "QUATERNION_TOL",
-    "MAX_FILE_BYTES",
-    "SPACES",
-    "PLANAR_SHAPES",
-    "SPATIAL_SHAPES",
-    "MESH_FORMATS",
-    "SceneError",
-    "SceneWarning",
-    "Shape",
-    "MotionSection",
-    "CheckSection",
-    "PlanSection",
-    "Scene",
-    "load_scene",
-    "parse_scene",
-    "scene_to_dict",
-    "dump_scene",
-    "outside_bounds",
-]
+# the value types re-exported as they are, and the loader's entry points
+__all__ = [*_scene_types.__all__, "load_scene", "parse_scene", "dump_scene", "outside_bounds"]
 
 
 # --------------------------------------------------------------------------------------------

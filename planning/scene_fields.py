@@ -20,7 +20,7 @@ import difflib
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -254,33 +254,36 @@ def _uniform_row_problem(ctx: _Ctx, value: list | tuple, where: str, n: int, wha
     return False
 
 
-def _rows(ctx: _Ctx, value: Any, where: str, n: int, what: str, min_rows: int = 0
-          ) -> np.ndarray | None:
-    """A list of rows, each a list of ``n`` finite numbers; shape (k, n), k >= min_rows."""
+def _rows(ctx: _Ctx, value: Any, where: str, n: int, what: str, min_rows: int = 0, *,
+          item: str = "numbers", row: Callable[[_Ctx, Any, str], np.ndarray | None] | None = None,
+          noun: str = "entries") -> np.ndarray | None:
+    """A list of rows, each a list of ``n`` finite numbers; shape (k, n), k >= min_rows.
+
+    ``row(ctx, value, where)`` validates one row (default: :func:`_vector` of ``n`` numbers;
+    ``item`` describes its entries); at most 3 invalid rows are reported, then
+    "N more invalid ``noun``"."""
     if not isinstance(value, list | tuple):
         ctx.add(where, f"expected an array of {what}, got {_describe(value)}")
         return None
     if len(value) < min_rows:
         ctx.add(where, f"expected at least {min_rows} {what}, got {len(value)}")
         return None
-    if _uniform_row_problem(ctx, value, where, n, what, "numbers"):
+    if _uniform_row_problem(ctx, value, where, n, what, item):
         return None
     rows = []
-    ok = True
     errors = 0
-    for i, row in enumerate(value):
+    for i, entry in enumerate(value):
         before = len(ctx.problems)
-        r = _vector(ctx, row, f"{where}[{i}]", n)
+        r = _vector(ctx, entry, f"{where}[{i}]", n) if row is None else row(ctx, entry, f"{where}[{i}]")
         if r is None:
-            ok = False
             errors += 1
             if errors > 3:  # keep the report readable: at most 3 lines per array
                 del ctx.problems[before:]
         else:
             rows.append(r)
     if errors > 3:
-        ctx.add(where, f"{errors - 3} more invalid entries")
-    if not ok:
+        ctx.add(where, f"{errors - 3} more invalid {noun}")
+    if errors:
         return None
     return np.array(rows, dtype=float).reshape(len(rows), n)
 

@@ -41,7 +41,6 @@ from ratmotion.planning.scene_fields import (
     _rows,
     _string,
     _table,
-    _uniform_row_problem,
     _vector,
 )
 from ratmotion.planning.scene_types import (
@@ -309,28 +308,9 @@ def _pose(ctx: _Ctx, value: Any, where: str, space: str) -> np.ndarray | None:
 
 def _poses(ctx: _Ctx, value: Any, where: str, space: str, min_rows: int) -> np.ndarray | None:
     n = _POSE_DIM[space]
-    if not isinstance(value, list | tuple):
-        ctx.add(where, f"expected an array of poses, got {_describe(value)}")
-        return None
-    if len(value) < min_rows:
-        ctx.add(where, f"expected at least {min_rows} poses, got {len(value)}")
-        return None
     item = "numbers [x, y, phi]" if n == 3 else "numbers [x, y, z, qx, qy, qz, qw]"
-    if _uniform_row_problem(ctx, value, where, n, "poses", item):
-        return None
-    rows, errors = [], 0
-    for i, row in enumerate(value):
-        before = len(ctx.problems)
-        p = _pose(ctx, row, f"{where}[{i}]", space)
-        if p is None:
-            errors += 1
-            if errors > 3:
-                del ctx.problems[before:]
-        else:
-            rows.append(p)
-    if errors > 3:
-        ctx.add(where, f"{errors - 3} more invalid poses")
-    return None if errors else np.array(rows, dtype=float).reshape(len(rows), n)
+    return _rows(ctx, value, where, n, "poses", min_rows, item=item, noun="poses",
+                 row=lambda c, v, w: _pose(c, v, w, space))
 
 
 def _same_pose(a: np.ndarray, b: np.ndarray) -> bool:
