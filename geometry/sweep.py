@@ -11,6 +11,25 @@ union minus its sample union) bounds its share of the gap, since
 ``area(U) - area(L) <= sum_i area(U_i \\ L_i)``; pieces whose excess is above their share of
 the allowed gap are bisected until ``(upper - lower) / upper <= rel_gap`` or the piece limit is
 reached.  Unions are computed with shapely's vectorized ``union_all(..., axis=1)``.
+
+Rounding (issue 13): everything is computed in a local frame.  The control matrices are moved
+by ``T(-origin) E T(body_ref)`` (origin near the swept region, body_ref the figure's box
+centre) with error-free products and a compensated sum (:func:`to_local`), so they are the
+exact moved matrices rounded once and no ``eps * |origin|`` is lost to cancellation; the
+Bezier form, the hulls, the positions and the unions then see coordinates of the size of the
+motion and figure only.  Unions are snap-rounded on a grid ``g`` (a power of two near
+``magnitude * 2**-44``, so GEOS never falls back to its larger snapping tolerances), and
+
+    delta = eps * (64 + (MAX_DEPTH + 2) * (degree + 1)) * scale + levels * g + second order
+
+bounds every rounding displacement (``scale``: the largest local control-position coordinate
+times the weight ratio, plus the figure's size; ``levels``: a bound on the depth of the
+cascaded unions).  The upper bound is ``area(U) + perimeter(U) delta + turning(U) delta^2 / 2``
+(``pi delta^2`` for convex U) plus the area's own rounding; the inner figures are the convex
+parts shrunk by ``delta`` (divided by the positions' scale), so the inner union lies in the
+swept area without a perimeter term.  When the margins alone leave a gap of 0.9 rel_gap or
+more the refinement stops (``stop_reason = "rounding"``).  The returned regions are moved
+back to world coordinates (for pictures; their areas are those of the local regions).
 """
 
 from __future__ import annotations
@@ -24,9 +43,11 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 from shapely.geometry.base import BaseGeometry
 
-from ratmotion.geometry.figures import PlanarShape, place_shape
-from ratmotion.geometry.hulls import cut_pieces, evaluate_segments, part_hulls, split_pieces, split_uniform
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.geometry.figures import PlanarShape, circle_polygon
+from ratmotion.geometry.hulls import (
+    cut_pieces, evaluate_segments, flush_tiny, hulls_with_scale, part_hulls, split_pieces, split_uniform,
+)
+from ratmotion.motions.errors import InvalidInputError, RatmotionError
 
 __all__ = ["SweptArea", "swept_area", "sweep_bezier", "hull_levels", "circle_sides_for_gap"]
 
@@ -50,6 +71,16 @@ class SweptArea:
         Number of motion pieces of the final refinement and of figure positions in the
         inner bound.
     seconds : float
+    margin : float
+        The rounding margin delta (a length, see the module docstring); ``upper_region``
+        grown by ``margin`` contains the swept area.
+    margin_gap : float
+        The part of the relative gap that the margins alone cause.
+    stop_reason : str
+        "" when converged, else "pieces" (refinement limit), "rounding" (the margins leave
+        no room for rel_gap) or "depth" (no piece can be split further).
+    origin : (float, float)
+        The local frame's origin in world coordinates.
     """
 
     lower: float
@@ -62,6 +93,10 @@ class SweptArea:
     pieces: int
     samples: int
     seconds: float
+    margin: float = 0.0
+    margin_gap: float = 0.0
+    stop_reason: str = ""
+    origin: tuple[float, float] = (0.0, 0.0)
 
 
 def circle_sides_for_gap(rel_gap: float) -> int:
@@ -70,15 +105,337 @@ def circle_sides_for_gap(rel_gap: float) -> int:
     return int(max(32, np.ceil(np.pi / np.sqrt(rel_gap / 8.0))))
 
 
-def _piece_bounds(br, C, ctrl, a, b, parts, figure, samples, sides):
-    hulls = part_hulls(ctrl, parts)
-    U = hulls[:, 0] if hulls.shape[1] == 1 else shapely.union_all(hulls, axis=1)
-    s = np.linspace(0.0, 1.0, samples + 1)
+# ---- rounding: the local frame and the margins ------------------------------------------------
+
+EPS = float(np.finfo(float).eps)
+_SPLIT = 134217729.0  # 2^27 + 1 (Dekker's splitting constant for binary64)
+
+#: Subdivision depth beyond which a piece is not split again (2^-60 of a segment is below the
+#: resolution of its parameter); the rounding margin budgets this many de Casteljau levels.
+MAX_DEPTH = 60
+
+#: Rounding budget of the control positions, in units of ``eps * scale`` (as
+#: :func:`ratmotion.geometry.hulls.rounding_margin`): 64 for the control-position and placement
+#: arithmetic, the Bezier extraction and the positive-weight subdivision, plus ``degree + 1``
+#: per de Casteljau level of this module (at most :data:`MAX_DEPTH` + 2).
+ROUNDING_UNITS = 64.0
+
+#: Grid of the snap-rounded unions, relative to the local coordinate magnitude (a power of two
+#: near ``magnitude * 2**-GRID_BITS``).
+GRID_BITS = 44
+
+
+def _two_sum(a: NDArray, b: NDArray) -> tuple[NDArray, NDArray]:
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
+
+
+def _two_prod(a: NDArray, b: NDArray) -> tuple[NDArray, NDArray]:
+    """``a * b = p + e`` exactly (Dekker; no FMA needed)."""
+    p = a * b
+    ca = _SPLIT * a
+    ah = ca - (ca - a)
+    al = a - ah
+    cb = _SPLIT * b
+    bh = cb - (cb - b)
+    bl = b - bh
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+def _sum2(terms: list[NDArray]) -> NDArray:
+    """Compensated sum (Ogita, Rump, Oishi 2005, Sum2): as if summed in twice the precision and
+    rounded once, error ``<= eps/2 |sum| + (n eps)^2 sum |terms|``."""
+    s = terms[0]
+    c = np.zeros_like(s)
+    for t in terms[1:]:
+        s, e = _two_sum(s, t)
+        c = c + e
+    return s + c
+
+
+def to_local(control: ArrayLike, origin: ArrayLike, body_ref: ArrayLike) -> tuple[NDArray, NDArray]:
+    """Control matrices of the same motion in a local frame: ``T(-origin) E T(body_ref)``.
+
+    World points are shifted by ``-origin`` and body points by ``-body_ref``; every entry is
+    evaluated with error-free products and a compensated sum, so the result is the exact one
+    rounded once (relative to its own, small, size) instead of losing ``eps * |origin|`` to
+    cancellation.  Returns ``(local control (..., 3, 3), bound (...,))`` where ``bound`` is the
+    sum of the absolute values of the terms (for the second-order error term).
+    """
+    E = np.asarray(control, dtype=float)
+    o = np.asarray(origin, dtype=float)
+    v = np.asarray(body_ref, dtype=float)
+    out = np.empty_like(E)
+    vx, vy = v
+    e00, e01, e02 = E[..., 0, 0], E[..., 0, 1], E[..., 0, 2]
+    p1, q1 = _two_prod(e01, np.full_like(e01, vx))
+    p2, q2 = _two_prod(e02, np.full_like(e02, vy))
+    out[..., 0, 0] = _sum2([e00, p1, q1, p2, q2])
+    out[..., 0, 1] = e01
+    out[..., 0, 2] = e02
+    size = np.abs(e00) + np.abs(e01 * vx) + np.abs(e02 * vy)
+    for i in (1, 2):
+        mo = np.full_like(e00, -o[i - 1])
+        terms = [E[..., i, 0]]
+        terms += _two_prod(E[..., i, 1], np.full_like(e00, vx))
+        terms += _two_prod(E[..., i, 2], np.full_like(e00, vy))
+        terms += _two_prod(mo, e00)
+        for p, q in ((p1, q1), (p2, q2)):
+            terms += _two_prod(mo, p)
+            terms.append(mo * q)  # |error| <= eps |o q| <= eps^2 |o e0j v|: in the bound below
+        out[..., i, 0] = _sum2(terms)
+        for j in (1, 2):
+            hi, lo = _two_prod(mo, E[..., 0, j])
+            out[..., i, j] = _sum2([E[..., i, j], hi, lo])
+        size = size + (np.abs(E[..., i, 0]) + np.abs(E[..., i, 1] * vx) + np.abs(E[..., i, 2] * vy)
+                       + abs(o[i - 1]) * (np.abs(e00) + np.abs(e01 * vx) + np.abs(e02 * vy))
+                       + np.abs(E[..., i, 1:]).sum(axis=-1) + abs(o[i - 1]) * (np.abs(e01) + np.abs(e02)))
+    return out, size
+
+
+def _reference(control: NDArray, figure: PlanarShape) -> tuple[NDArray, NDArray]:
+    """(world origin, body reference) of the local frame: the body's bounding-box centre and
+    the centre of the bounding box of its control positions (any nearby point would do; the
+    local frame is exact up to one rounding)."""
+    x0, y0, x1, y1 = figure.geometry.bounds
+    v = np.array([(x0 + x1) / 2, (y0 + y1) / 2]) if not figure.is_circle else np.asarray(figure.center, float)
+    E = np.asarray(control, dtype=float).reshape(-1, 3, 3)
+    w = E[:, 0, 0]
+    ok = w > 0
+    pos = (E[ok, 1:, 0] + E[ok, 1:, 1:] @ v) / w[ok, None]
+    pos = pos[np.all(np.isfinite(pos), axis=1)]
+    if not len(pos):
+        return np.zeros(2), v
+    o = (pos.min(axis=0) + pos.max(axis=0)) / 2
+    return o, v
+
+
+def _ring_turning(geometry: BaseGeometry) -> tuple[float, int]:
+    """(total absolute turning angle of all rings, number of vertices) of a polygonal geometry."""
+    rings = shapely.get_rings(shapely.get_parts(np.asarray([geometry], dtype=object)))
+    total, nv = 0.0, 0
+    for r in rings:
+        c = np.asarray(shapely.get_coordinates(r))[:-1]
+        if len(c) < 3:
+            continue
+        e = np.roll(c, -1, axis=0) - c
+        e2 = np.roll(e, -1, axis=0)
+        ang = np.arctan2(e[:, 0] * e2[:, 1] - e[:, 1] * e2[:, 0], (e * e2).sum(axis=1))
+        total += float(np.abs(ang).sum())
+        nv += len(c)
+    return total, nv
+
+
+def _area_error(geometry: BaseGeometry, area: float, perimeter: float) -> float:
+    """Bound on the rounding of a computed area (shoelace sum of n terms of size <= diameter x
+    edge length)."""
+    if geometry.is_empty:
+        return 0.0
+    x0, y0, x1, y1 = geometry.bounds
+    n = int(shapely.get_num_coordinates(geometry))
+    return 4.0 * (n + 4) * EPS * (float(np.hypot(x1 - x0, y1 - y0)) * perimeter + abs(area))
+
+
+def _outer_margin(geometry: BaseGeometry, delta: float) -> float:
+    """``area(X + delta B) - area(X) <= perimeter delta + turning delta^2 / 2`` for a polygonal X
+    (the strips over its edges and the sectors at its vertices cover the added region; for a
+    convex X the turning is 2 pi: perimeter delta + pi delta^2), plus the area's own rounding."""
+    if geometry.is_empty:
+        return 0.0
+    perim = float(geometry.length)
+    turning, _ = _ring_turning(geometry)
+    return perim * delta + 0.5 * turning * delta * delta + _area_error(geometry, geometry.area, perim)
+
+
+def _shrunk_parts(parts: NDArray, r: float) -> NDArray:
+    """Convex parts (p, m, 2) shrunk so that each lies inside its part eroded by ``r``: the
+    homothety about the part's vertex mean c with factor 1 - r / rho, rho the distance from c to
+    the nearest edge line (the disk B(c, rho) lies in the part, so by convexity a point
+    c + lam (y - c) has the disk of radius (1 - lam) rho around it inside the part).  Rounding of
+    rho and of the new vertices is absorbed by a slack of 16 eps of the parts' size; parts
+    thinner than that are dropped."""
+    P = np.asarray(parts, dtype=float)
+    c = P.mean(axis=1)
+    e = np.roll(P, -1, axis=1) - P
+    L = np.hypot(e[..., 0], e[..., 1])
+    d = np.abs(e[..., 0] * (c[:, None, 1] - P[..., 1]) - e[..., 1] * (c[:, None, 0] - P[..., 0]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dist = np.where(L > 0, d / np.where(L > 0, L, 1.0), np.inf)
+    size = float(np.abs(P).max())
+    rho = dist.min(axis=1) * (1 - 1e-9) - 16 * EPS * size
+    r_eff = r + 16 * EPS * size
+    keep = np.isfinite(rho) & (rho > r_eff)
+    lam = 1.0 - r_eff / rho[keep]
+    return c[keep, None, :] + lam[:, None, None] * (P[keep] - c[keep, None, :])
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """Everything the per-piece bounds need: the local motion and figure, the margin."""
+
+    breaks: NDArray
+    control: NDArray
+    outer_parts: NDArray
+    inner_parts: NDArray
+    samples: int
+    delta: float
+    grid: float
+
+
+def _piece_bounds(fr: _Frame, ctrl, a, b):
+    hulls = part_hulls(ctrl, fr.outer_parts)
+    g = fr.grid
+    U = hulls[:, 0] if hulls.shape[1] == 1 else shapely.union_all(hulls, axis=1, grid_size=g)
+    s = np.linspace(0.0, 1.0, fr.samples + 1)
     times = a[:, None] + (b - a)[:, None] * s[None, :]
-    placed, _ = place_shape(figure, evaluate_segments(br, C, times.ravel()), sides=sides)
-    L = shapely.union_all(placed.reshape(times.shape), axis=1)
+    M = evaluate_segments(fr.breaks, fr.control, times.ravel())
+    # each position's scale (1 for a rigid motion): the body-frame erosion r becomes r * scale
+    scale = np.sqrt(np.abs(M[:, 1, 1] * M[:, 2, 2] - M[:, 1, 2] * M[:, 2, 1]))
+    smin = float(scale.min()) if scale.size else 0.0
+    G = _shrunk_parts(fr.inner_parts, fr.delta / smin * (1 + 1e-6)) if smin > 0 else fr.inner_parts[:0]
+    n = len(a)
+    if len(G) and np.all(np.isfinite(M)):
+        R = M[:, 1:, 1:]
+        pts = M[:, None, None, 1:, 0] + np.einsum("tij,pmj->tpmi", R, G)
+        polys = shapely.polygons(flush_tiny(pts.reshape(-1, G.shape[1], 2)))
+        L = shapely.union_all(polys.reshape(n, -1), axis=1, grid_size=g)
+    else:
+        L = np.array([shapely.Polygon()] * n, dtype=object)
     e = np.maximum(shapely.area(U) - shapely.area(L), 0.0)
     return U, L, e
+
+
+def _sweep_local(br, C, figure, origin, body_ref, rel_gap, S, max_pieces, sides, ta, tb, extra, start):
+    """The refinement of :func:`sweep_bezier` on local control matrices ``C`` (world = local +
+    ``origin``, body = local + ``body_ref``); ``extra`` is added to the rounding margin."""
+    k = C.shape[1] - 1
+    if figure.is_circle:
+        sides = circle_sides_for_gap(rel_gap) if sides is None else int(sides)
+        outer = figure.convex_parts(sides=sides) - body_ref
+        ring = np.asarray(circle_polygon(figure.center, figure.radius, sides, kind="inner").exterior.coords)[:-1]
+        inner = (ring - body_ref)[None]
+    else:
+        outer = figure.convex_parts() - body_ref
+        inner = outer
+    sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
+    h = br[sel + 1] - br[sel]
+    ctrl = cut_pieces(C[sel], np.clip((ta - br[sel]) / h, 0, 1), np.clip((tb - br[sel]) / h, 0, 1))
+    a = np.maximum(br[sel], ta)
+    b = np.minimum(br[sel + 1], tb)
+    depth = np.full(len(a), 2)
+    # children's control positions are convex combinations of their parent's (positive
+    # weights), and their weight ratios no larger: the first pieces' scale bounds every piece
+    _, piece_scale = hulls_with_scale(ctrl, outer)
+    body_size = float(np.abs(outer).max())
+    scale = float(piece_scale.max()) * (1 + 1e-6) + body_size
+    magnitude = max(scale, float(np.abs(C[..., 1:, 0] / C[..., :1, 0]).max()), body_size, 1e-300)
+    grid = 2.0 ** (np.ceil(np.log2(magnitude)) - GRID_BITS)
+    n_geoms = max_pieces * (S + 1) * max(len(outer), len(inner)) + 2
+    levels = 2 * int(np.ceil(np.log2(n_geoms))) + 8
+    delta = EPS * (ROUNDING_UNITS + (MAX_DEPTH + 2) * (k + 1)) * scale + levels * grid + extra
+    fr = _Frame(br, C, np.ascontiguousarray(outer), np.ascontiguousarray(inner), S, float(delta), float(grid))
+    U, L, e = _piece_bounds(fr, ctrl, a, b)
+    converged = False
+    reason = "pieces"
+    while True:
+        upper_region = shapely.union_all(U, grid_size=grid)
+        lower_region = shapely.union_all(L, grid_size=grid)
+        raw_upper, raw_lower = float(upper_region.area), float(lower_region.area)
+        upper = raw_upper + _outer_margin(upper_region, delta)
+        lower = max(0.0, raw_lower - _area_error(lower_region, raw_lower, float(lower_region.length)))
+        lower = min(lower, upper)
+        gap = (upper - lower) / upper if upper > 0 else 0.0
+        # what refinement cannot remove: the outer margin and the inner erosion (about the
+        # inner region's perimeter times the erosion)
+        margin_gap = ((upper - raw_upper) + float(lower_region.length) * delta) / upper if upper > 0 else 0.0
+        n = len(a)
+        if gap <= rel_gap:
+            converged = True
+            reason = ""
+            break
+        if margin_gap >= 0.9 * rel_gap:
+            reason = "rounding"
+            break
+        if n >= max_pieces:
+            break
+        # a piece's excess shrinks like h^2: cutting it into k parts divides its total by ~k,
+        # so pieces far above their share of the allowed gap are cut into up to 16 at once
+        share = 0.5 * rel_gap * upper / n
+        ratio = e / share
+        ratio[np.argmax(e)] = max(ratio.max(), 2.0)
+        ratio[depth >= MAX_DEPTH] = 0.0
+        idx = np.flatnonzero(ratio > 1.0)
+        if not len(idx):
+            reason = "depth"
+            break
+        ways = np.minimum(16, 2 ** np.ceil(np.log2(np.maximum(ratio[idx], 2.0)))).astype(int)
+        ways = np.minimum(ways, 2 ** np.maximum(MAX_DEPTH - depth[idx], 1)).astype(int)
+        order = np.argsort(-e[idx])
+        idx, ways = idx[order], ways[order]
+        room = max_pieces - n
+        grow = np.cumsum(ways - 1)
+        fits = grow <= room
+        if not fits.any():
+            idx, ways = idx[:1], np.array([2])
+        else:
+            idx, ways = idx[fits], ways[fits]
+        keep = np.ones(n, dtype=bool)
+        keep[idx] = False
+        nc_list, na_list, nb_list, nd_list = [], [], [], []
+        for kk in np.unique(ways):
+            sub = idx[ways == kk]
+            edges = a[sub, None] + (b[sub] - a[sub])[:, None] * (np.arange(kk + 1) / kk)[None, :]
+            edges[:, 0], edges[:, -1] = a[sub], b[sub]
+            rounds = int(np.log2(kk))
+            nc_list.append(split_uniform(ctrl[sub], rounds))
+            na_list.append(edges[:, :-1].ravel())
+            nb_list.append(edges[:, 1:].ravel())
+            nd_list.append(np.repeat(depth[sub] + rounds, kk))
+        nc = np.concatenate(nc_list)
+        na = np.concatenate(na_list)
+        nb = np.concatenate(nb_list)
+        nU, nL, ne = _piece_bounds(fr, nc, na, nb)
+        ctrl = np.concatenate([ctrl[keep], nc])
+        a = np.concatenate([a[keep], na])
+        b = np.concatenate([b[keep], nb])
+        depth = np.concatenate([depth[keep], np.concatenate(nd_list)])
+        U = np.concatenate([U[keep], nU])
+        L = np.concatenate([L[keep], nL])
+        e = np.concatenate([e[keep], ne])
+    shift = np.asarray(origin, dtype=float)
+    to_world = lambda c: c + shift  # noqa: E731 (regions for display: rounded to world coordinates)
+    return SweptArea(
+        lower=lower, upper=upper, gap=gap,
+        lower_region=shapely.transform(lower_region, to_world),
+        upper_region=shapely.transform(upper_region, to_world),
+        converged=converged, rel_gap=float(rel_gap), pieces=len(a), samples=len(a) * (S + 1),
+        seconds=perf_counter() - start, margin=float(delta), margin_gap=float(margin_gap),
+        stop_reason=reason, origin=(float(shift[0]), float(shift[1])),
+    )
+
+
+def _check_options(rel_gap, samples_per_piece):
+    if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
+        raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {rel_gap!r}")
+    if int(samples_per_piece) < 1:
+        raise InvalidInputError(f"samples_per_piece: must be >= 1, got {samples_per_piece!r}")
+
+
+def _t_range(br, t_range):
+    ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
+    if not (br[0] <= ta < tb <= br[-1]):
+        raise InvalidInputError(f"t_range: must satisfy {br[0]} <= a < b <= {br[-1]}, got ({ta}, {tb})")
+    return ta, tb
+
+
+def _second_order(bound: NDArray, weights: NDArray) -> float:
+    """Error term of :func:`to_local` beyond the final rounding: ``(24 eps)^2 sum |terms|``,
+    relative to the weight (positions are numerators over weights)."""
+    w = np.abs(np.asarray(weights, dtype=float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(w > 0, bound / np.where(w > 0, w, 1.0), 0.0)
+    return float((24 * EPS) ** 2 * np.max(r, initial=0.0))
 
 
 def sweep_bezier(
@@ -93,85 +450,20 @@ def sweep_bezier(
     t_range: tuple[float, float] | None = None,
 ) -> SweptArea:
     """Two-sided swept-area bound of a motion in Bezier form (functional core of
-    :func:`swept_area`); weights must be positive."""
+    :func:`swept_area`); weights must be positive.  The control matrices are moved to a local
+    frame first (:func:`to_local`)."""
     start = perf_counter()
-    if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
-        raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {rel_gap!r}")
-    if int(samples_per_piece) < 1:
-        raise InvalidInputError(f"samples_per_piece: must be >= 1, got {samples_per_piece!r}")
+    _check_options(rel_gap, samples_per_piece)
     br = np.asarray(breaks, dtype=float)
     C = np.asarray(control, dtype=float)
     if not np.all(C[:, :, 0, 0] > 0):
         raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
-    ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
-    if not (br[0] <= ta < tb <= br[-1]):
-        raise InvalidInputError(f"t_range: must satisfy {br[0]} <= a < b <= {br[-1]}, got ({ta}, {tb})")
-    S = int(samples_per_piece)
-    if figure.is_circle:
-        sides = circle_sides_for_gap(rel_gap) if sides is None else int(sides)
-        parts = figure.convex_parts(sides=sides)
-    else:
-        parts = figure.convex_parts()
-
-    sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
-    h = br[sel + 1] - br[sel]
-    ctrl = cut_pieces(C[sel], np.clip((ta - br[sel]) / h, 0, 1), np.clip((tb - br[sel]) / h, 0, 1))
-    a = np.maximum(br[sel], ta)
-    b = np.minimum(br[sel + 1], tb)
-    U, L, e = _piece_bounds(br, C, ctrl, a, b, parts, figure, S, sides)
-    converged = False
-    while True:
-        upper_region = shapely.union_all(U)
-        lower_region = shapely.union_all(L)
-        upper, lower = float(upper_region.area), float(lower_region.area)
-        gap = (upper - lower) / upper if upper > 0 else 0.0
-        n = len(a)
-        if gap <= rel_gap:
-            converged = True
-            break
-        if n >= max_pieces:
-            break
-        # a piece's excess shrinks like h^2: cutting it into k parts divides its total by ~k,
-        # so pieces far above their share of the allowed gap are cut into up to 16 at once
-        share = 0.5 * rel_gap * upper / n
-        ratio = e / share
-        ratio[np.argmax(e)] = max(ratio.max(), 2.0)
-        idx = np.flatnonzero(ratio > 1.0)
-        ways = np.minimum(16, 2 ** np.ceil(np.log2(np.maximum(ratio[idx], 2.0)))).astype(int)
-        order = np.argsort(-e[idx])
-        idx, ways = idx[order], ways[order]
-        room = max_pieces - n
-        grow = np.cumsum(ways - 1)
-        fits = grow <= room
-        if not fits.any():
-            idx, ways = idx[:1], np.array([2])
-        else:
-            idx, ways = idx[fits], ways[fits]
-        keep = np.ones(n, dtype=bool)
-        keep[idx] = False
-        nc_list, na_list, nb_list = [], [], []
-        for k in np.unique(ways):
-            sel = idx[ways == k]
-            edges = a[sel, None] + (b[sel] - a[sel])[:, None] * (np.arange(k + 1) / k)[None, :]
-            edges[:, 0], edges[:, -1] = a[sel], b[sel]
-            nc_list.append(split_uniform(ctrl[sel], int(np.log2(k))))
-            na_list.append(edges[:, :-1].ravel())
-            nb_list.append(edges[:, 1:].ravel())
-        nc = np.concatenate(nc_list)
-        na = np.concatenate(na_list)
-        nb = np.concatenate(nb_list)
-        nU, nL, ne = _piece_bounds(br, C, nc, na, nb, parts, figure, S, sides)
-        ctrl = np.concatenate([ctrl[keep], nc])
-        a = np.concatenate([a[keep], na])
-        b = np.concatenate([b[keep], nb])
-        U = np.concatenate([U[keep], nU])
-        L = np.concatenate([L[keep], nL])
-        e = np.concatenate([e[keep], ne])
-    return SweptArea(
-        lower=lower, upper=upper, gap=gap, lower_region=lower_region, upper_region=upper_region,
-        converged=converged, rel_gap=float(rel_gap), pieces=len(a), samples=len(a) * (S + 1),
-        seconds=perf_counter() - start,
-    )
+    ta, tb = _t_range(br, t_range)
+    origin, ref = _reference(C, figure)
+    Cl, bound = to_local(C, origin, ref)
+    extra = _second_order(bound, Cl[..., 0, 0])
+    return _sweep_local(br, Cl, figure, origin, ref, rel_gap, int(samples_per_piece), int(max_pieces),
+                        sides, ta, tb, extra, start)
 
 
 def swept_area(
@@ -185,6 +477,10 @@ def swept_area(
     t_range: tuple[float, float] | None = None,
 ) -> SweptArea:
     """Lower and upper bound of the area swept by ``figure`` under ``motion``.
+
+    The motion's B-spline control matrices are moved to a local frame near the swept region
+    (:func:`to_local`, exact up to one rounding) before the Bezier form is extracted, so the
+    bounds are as accurate far from the origin as near it.
 
     Parameters
     ----------
@@ -200,12 +496,30 @@ def swept_area(
         Polygon sides for a circular figure (default from ``rel_gap``).
     t_range : (a, b), optional
     """
+    start = perf_counter()
+    _check_options(rel_gap, samples_per_piece)
     fig = PlanarShape.from_shape(figure, name="figure")
-    breaks, ctrl = motion.with_positive_weights().bezier_segments()
-    return sweep_bezier(
-        breaks, ctrl, fig, rel_gap, samples_per_piece=samples_per_piece,
-        max_pieces=max_pieces, sides=sides, t_range=t_range,
-    )
+    origin, ref = _reference(np.asarray(motion.control), fig)
+    Cl, bound = to_local(motion.control, origin, ref)
+    extra = _second_order(bound, Cl[..., 0, 0])
+    try:
+        local = type(motion)(motion.degree, motion.knots, Cl)
+    except RatmotionError:
+        # a first row (w, g) with g != 0 (within the accepted tolerance) can make the local
+        # linear block leave the equiform class: extract the Bezier form in world coordinates
+        # and budget that rounding (eps |origin| per operation)
+        br, C = motion.with_positive_weights().bezier_segments()
+        ta, tb = _t_range(br, t_range)
+        Cl, bound = to_local(C, origin, ref)
+        w = C[..., 0, 0]
+        ratio = float(w.max() / w.min()) if w.size and w.min() > 0 else 1.0
+        extra = _second_order(bound, Cl[..., 0, 0]) + EPS * ROUNDING_UNITS * float(np.abs(origin).max()) * ratio
+        return _sweep_local(br, Cl, fig, origin, ref, rel_gap, int(samples_per_piece), int(max_pieces),
+                            sides, ta, tb, extra, start)
+    br, Cb = local.with_positive_weights().bezier_segments()
+    ta, tb = _t_range(br, t_range)
+    return _sweep_local(br, Cb, fig, origin, ref, rel_gap, int(samples_per_piece), int(max_pieces),
+                        sides, ta, tb, extra, start)
 
 
 def hull_levels(motion: Any, figure: Any, levels=(0, 1, 2), *, sides: int = 64) -> dict[int, NDArray]:

@@ -6,7 +6,10 @@ their relative gap; draws Wagner's Figure 3 (positions, control structure, hulls
 1, 2, the two bounds) with ``--png`` / ``--svg``.  ``--json`` prints only
 ``{scene, name, measure: "area", lower, upper, gap, regions: {lower, upper} (GeoJSON),
 seconds, seconds_total}``.  Exit 0 when gap <= rel-gap, 2 on invalid input, 3 when the
-refinement limit stops first (the bounds are still reported).
+refinement stops first (the bounds are still reported and still valid); then one line on
+stderr says why: the refinement limit, the subdivision depth limit, or the rounding margins
+(which grow with the coordinates' size relative to the figure) leaving a gap close to or
+above the requested one, with the gap reached and the part that the margins alone cause.
 
 Spatial scenes are handed to ``ratmotion.planning.spatial_commands.run_spatial_sweep(scene,
 args)``, which returns the JSON fields (``measure = "volume"``, ``regions = None``) and the exit
@@ -35,7 +38,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         description=(
             "Lower and upper bound of the area swept by the scene's [body] under its [motion], "
             "refined until (upper - lower) / upper <= --rel-gap. Exit code 0 converged, "
-            "2 invalid input, 3 refinement limit reached first."
+            "2 invalid input, 3 stopped first (refinement limit, or the rounding margins make "
+            "the requested gap unreachable; the bounds are still valid)."
         ),
     )
     p.add_argument("scene", metavar="SCENE", help="scene file (TOML or JSON)")
@@ -99,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
                 raise InvalidInputError(
                     f"{scene.path}: space: spatial scenes are not supported by this version") from None
             payload, code = run_spatial_sweep(scene, args)
+            stop = None if code == 0 else {"stopped": "pieces", "gap": payload.get("gap")}
         else:
             from ratmotion.geometry.figures import PlanarShape
             from ratmotion.geometry.sweep import swept_area
@@ -118,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
                 },
                 "seconds": res.seconds,
             }
+            stop = None if res.converged else {"stopped": res.stop_reason, "margin": res.margin,
+                                                "margin_gap": res.margin_gap, "gap": res.gap}
             if args.png or args.svg:
                 from ratmotion.planning.pictures import draw_sweep
 
@@ -129,12 +136,27 @@ def run(args: argparse.Namespace) -> int:
         return emit_errors(args.scene, error, args.json)
     for line in outside_bounds(scene):
         print(f"warning: {line}", file=sys.stderr)
+    if code == 3 and stop is not None:
+        print(f"{args.scene}: stopped: {_stop_message(stop)}; the bounds are still valid", file=sys.stderr)
     if args.json:
         print(json.dumps({"scene": args.scene, "name": scene.name, **payload,
                           "seconds_total": perf_counter() - t0}))
         return code
-    state = "converged" if code == 0 else "refinement limit reached"
+    state = "converged" if code == 0 or stop is None else _stop_message(stop)
     print(f"{scene.name}: swept {payload['measure']} in [{payload['lower']:.8g}, {payload['upper']:.8g}], "
           f"gap {payload['gap']:.3%} ({state}; requested {rel_gap:.3%})")
     print(f"  {payload['seconds'] * 1e3:.1f} ms")
     return code
+
+
+def _stop_message(stop: dict) -> str:
+    """Why the refinement stopped before reaching the requested gap."""
+    reason = stop.get("stopped")
+    gap = stop.get("gap")
+    reached = f"reached gap {gap:.3g}" if isinstance(gap, (int, float)) else "gap not reached"
+    if reason == "rounding":
+        return (f"requested gap unreachable: the rounding margins alone give a gap of "
+                f"{stop['margin_gap']:.3g} (margin {stop['margin']:.3g} in scene units; {reached})")
+    if reason == "depth":
+        return f"subdivision depth limit reached ({reached})"
+    return f"refinement limit reached ({reached})"

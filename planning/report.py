@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import csv
+import hashlib
 import html
 import io
 import json
@@ -72,8 +73,10 @@ def _fmt(value) -> str:
 def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None = None, *,
                  title: str = "ratmotion batch") -> str:
     """A self-contained HTML page: summary counts, mismatches, one table row per scene with
-    its inline PNG thumbnail (``pictures[path]``), verdict, numbers and error."""
+    its inline PNG thumbnail (``pictures[path]``, titled with the file name that
+    :func:`write_pictures` gives it), verdict, numbers and error."""
     pictures = pictures or {}
+    root = _picture_root(pictures)
     counts = Counter(r["verdict"] for r in rows)
     bad = {r["path"] for r in mismatches(rows)}
     esc = html.escape
@@ -101,7 +104,8 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
                + "</tr></thead><tbody>")
     for r in rows:
         png = pictures.get(r["path"])
-        img = (f'<img alt="{esc(str(r["path"]))}" src="data:image/png;base64,'
+        img = (f'<img alt="{esc(str(r["path"]))}" title="{esc(picture_name(r["path"], root))}" '
+               f'src="data:image/png;base64,'
                f'{base64.b64encode(png).decode("ascii")}">' if png else "")
         colour = _COLOURS.get(r["verdict"], "#57606a")
         cells = [
@@ -140,25 +144,45 @@ def write_report(path: str | os.PathLike, rows: Sequence[Mapping],
     path.write_text(text, encoding="utf-8")
 
 
+def _picture_root(pictures: Mapping[str, bytes]) -> str | None:
+    """The scenes' common folder, relative to which pictures are named."""
+    if not pictures:
+        return None
+    return os.path.commonpath([os.path.dirname(os.path.abspath(p)) for p in pictures])
+
+
 def picture_name(path: str, root: str | None = None) -> str:
     """File name of a scene's picture: its path relative to ``root`` (default: as given),
-    separators as ``__`` and other odd characters as ``_``, ``.png``."""
+    separators as ``__`` and other odd characters as ``_``, then ``-`` and the first 8 hex
+    digits of the SHA-256 of the relative path (``/`` separators), then ``.png``.
+
+    The readable part alone is not unique (``sub/x.toml`` and ``sub__x.toml`` both give
+    ``sub__x.toml``); the hash of the path itself is, and depends on that row alone, so a
+    scene's picture keeps its name whatever else is in the batch under the same root."""
     rel = os.path.relpath(os.path.abspath(path), root) if root else str(path)
+    key = rel.replace(os.sep, "/")
     stem = re.sub(r"[^A-Za-z0-9._-]", "_", rel.replace(os.sep, "__")).lstrip(".")
-    return (stem or "scene") + ".png"
+    digest = hashlib.sha256(key.encode("utf-8", "surrogateescape")).hexdigest()[:8]
+    return f"{stem or 'scene'}-{digest}.png"
 
 
 def write_pictures(directory: str | os.PathLike, pictures: Mapping[str, bytes]) -> list[Path]:
     """Write one PNG per scene into ``directory``, named by :func:`picture_name` relative to
-    the scenes' common folder; returns the paths written."""
+    the scenes' common folder (unique per scene path); returns the paths written."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     if not pictures:
         return []
-    root = os.path.commonpath([os.path.dirname(os.path.abspath(p)) for p in pictures])
+    root = _picture_root(pictures)
     written = []
+    names: dict[str, str] = {}
     for scene_path, png in sorted(pictures.items()):
-        target = directory / picture_name(scene_path, root)
+        name = picture_name(scene_path, root)
+        if name in names:  # a hash collision of two different paths: never overwrite
+            raise InvalidInputError(f"--render: {scene_path} and {names[name]} would share the "
+                                    f"picture name {name!r}")
+        names[name] = scene_path
+        target = directory / name
         target.write_bytes(png)
         written.append(target)
     return written

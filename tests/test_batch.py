@@ -406,7 +406,9 @@ def test_reports_json_csv_html(tmp_path, pool):
     with pytest.raises(Exception, match="unknown report format"):
         report.write_report(tmp_path / "r.xml", res.rows)
     written = report.write_pictures(tmp_path / "pics", res.pictures)
-    assert sorted(p.name for p in written) == ["free.toml.png", "hit.toml.png"]
+    assert sorted(p.name for p in written) == sorted(
+        report.picture_name(str(tmp_path / n), str(tmp_path)) for n in ("free.toml", "hit.toml"))
+    assert all(re.fullmatch(r"(free|hit)\.toml-[0-9a-f]{8}\.png", p.name) for p in written)
 
 
 def test_cli_report_and_render(tmp_path, capsys):
@@ -416,10 +418,43 @@ def test_cli_report_and_render(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert code == 0 and f"{free}: free (expect free)" in out and "1 scenes: 1 free" in out
     assert "[1/1]" in err  # plain progress lines when stderr is not a terminal
-    assert (tmp_path / "pics" / "free.toml.png").read_bytes().startswith(b"\x89PNG")
-    assert "data:image/png;base64," in (tmp_path / "r.html").read_text()
+    name = report.picture_name(free, str(tmp_path))
+    assert (tmp_path / "pics" / name).read_bytes().startswith(b"\x89PNG")
+    page = (tmp_path / "r.html").read_text()
+    assert "data:image/png;base64," in page and f'title="{name}"' in page
     assert cli.main(["batch", free, "--report", str(tmp_path / "r.txt")]) == 2
     assert "unknown report format" in capsys.readouterr().err
+
+
+def test_render_names_are_unique_per_row(tmp_path, capsys):
+    # issue 13 (9): sub/x.toml and sub__x.toml both used to be drawn to sub__x.toml.png
+    (tmp_path / "sub").mkdir()
+    nested = write(tmp_path / "sub" / "x.toml", HEAD + SQUARE + WALL + LINE)
+    flat = write(tmp_path / "sub__x.toml", HEAD + SQUARE + WALL + THROUGH)
+    pics = tmp_path / "pics"
+    code = cli.main(["batch", str(tmp_path / "sub" / "x.toml"), str(tmp_path / "sub__x.toml"),
+                     "--jobs", "1", "--render", str(pics), "--report", str(tmp_path / "r.html"),
+                     "--timeout", "60"])
+    capsys.readouterr()
+    assert code == 1  # the flat scene collides with the wall
+    files = sorted(pics.iterdir())
+    assert len(files) == 2, files
+    names = {report.picture_name(p, str(tmp_path)) for p in (nested, flat)}
+    assert {f.name for f in files} == names
+    assert all(f.name.startswith("sub__x.toml-") for f in files)
+    # the two rows' pictures differ (different motions and verdicts), and each file holds the
+    # picture of its own row: the same bytes as the report's inline thumbnail with that title
+    blobs = {f.name: f.read_bytes() for f in files}
+    assert len(set(blobs.values())) == 2
+    page = (tmp_path / "r.html").read_text()
+    for name, png in blobs.items():
+        m = re.search(r'title="' + re.escape(name) + r'" src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+        assert m and base64.b64decode(m.group(1)) == png
+    # stable: the name depends on the row's own path, not on the other rows
+    assert report.picture_name(nested, str(tmp_path)) == report.picture_name(nested, str(tmp_path))
+    again = report.write_pictures(tmp_path / "one", {nested: blobs[report.picture_name(nested, str(tmp_path))],
+                                                     str(tmp_path / "other.toml"): b"x"})
+    assert report.picture_name(nested, str(tmp_path)) in {p.name for p in again}
 
 
 # --------------------------------------------------------------------------------------------
