@@ -388,13 +388,35 @@ def _split_ranges(a: NDArray, b: NDArray, rounds: int) -> tuple[NDArray, NDArray
 
 
 def _circle_offsets(figure: PlanarShape, ctrl: NDArray) -> NDArray:
-    """Radius bound of a moving circle per piece: r * max_j |(b_j, c_j)| / w_j (the scale of the
-    normalized matrix is a convex function of its entries, which stay in the hull of the
-    control entries)."""
+    """Radius bound of a moving circle per piece, for the control matrices as given.
+
+    Each control position ``E_j`` maps the disc of centre c and radius r into the disc of
+    centre ``X_j = E_j c / (E_j c)_0`` and radius ``R_j = r (sigma_j + |g_j| |X_j|) / (d_j - |g_j| r)``
+    (``L_j`` the linear block with largest singular value ``sigma_j``, ``g_j`` the first row's
+    tail, ``d_j = (E_j c)_0``: from ``E_j (1, c + u) = (d_j + g_j u, n_j + L_j u)``).  A point of
+    the circle at time t is a convex combination (weights ``B_j(t) (E_j p)_0 > 0``) of its own
+    control positions, so it lies within ``max_j R_j`` of the hull of the ``X_j``.  For an exact
+    rotation-scaling ``sigma_j = sqrt(b^2 + c^2)`` and ``g_j = 0``: ``R_j = r sqrt(b^2 + c^2) / w``.
+    """
     if not figure.is_circle:
         return np.zeros(ctrl.shape[0])
-    s = np.hypot(ctrl[:, :, 1, 1], ctrl[:, :, 2, 1]) / ctrl[:, :, 0, 0]
-    return figure.radius * s.max(axis=1) * (1.0 + 16 * _EPS)
+    L = ctrl[:, :, 1:, 1:]
+    p_, q, r_, s_ = L[..., 0, 0], L[..., 0, 1], L[..., 1, 0], L[..., 1, 1]
+    sigma = 0.5 * (np.hypot(p_ + s_, r_ - q) + np.hypot(p_ - s_, r_ + q))  # largest singular value
+    g = ctrl[:, :, 0, 1:]
+    c = np.asarray(figure.center, dtype=float)
+    d = ctrl[:, :, 0, 0] + g @ c
+    X = (ctrl[:, :, 1:, 0] + L @ c) / d[..., None]
+    gn = np.hypot(g[..., 0], g[..., 1])
+    # (minus what rounding of d and of |g| r can take off)
+    den = d - gn * figure.radius - 8 * _EPS * (np.abs(ctrl[:, :, 0, 0]) + gn * (np.hypot(*c) + figure.radius))
+    if not den.min(initial=np.inf) > 0:
+        raise InvalidInputError(
+            "motion: a control position's weight is not positive over the circle body (the first "
+            "row of a control matrix is too far from (w, 0, 0) for the body's size)"
+        )
+    R = figure.radius * (sigma + gn * np.hypot(X[..., 0], X[..., 1])) / den
+    return R.max(axis=1) * (1.0 + 64 * _EPS)
 
 
 class _Certified(NamedTuple):

@@ -29,6 +29,7 @@ from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.motions.tolerances import CIRCLE_SIDES_INNER
 
 __all__ = [
     "PlanarShape",
@@ -271,28 +272,55 @@ class PlanarShape:
 
 
 def place_shape(shape: PlanarShape, matrices: ArrayLike, *, sides: int | None = None) -> tuple[NDArray, NDArray]:
-    """The shape at the positions given by normalized matrices (T, 3, 3) (weight first).
+    """The shape at the positions given by normalized matrices (T, 3, 3) (weight first), as
+    the matrices map it: never larger than the real image (an inner bound), so that a contact
+    of the placed shape is a contact of the real one.
 
-    Returns ``(geometries (T,), radii (T,))``: the placed polygonal region, or for a circle the
-    placed centre with radius ``radius * scale`` (scale = sqrt(det) of the linear block, 1 for
-    a rigid motion); with ``sides`` a circle is placed as its inscribed ``sides``-gon (radius 0),
-    an inner bound.  One vectorized ``shapely.transform`` call, no Python loop per position.
+    Returns ``(geometries (T,), radii (T,))``: the placed polygonal region (each vertex
+    ``M p`` divided by its own first entry: a map with positive weights takes a polygon to the
+    polygon of its vertices' images), or for a circle the placed centre with a radius: under an
+    exact rotation-scaling ``radius * sqrt(b^2 + c^2)``, under any other matrix (a nearly
+    equiform one, whose image of a circle is not a circle) the radius of the largest disc
+    about the centre inside the image.  With ``sides`` (or where that disc is empty) a circle is
+    placed as its inscribed ``sides``-gon (default :data:`CIRCLE_SIDES_INNER`; radius 0), an
+    inner bound.  One vectorized ``shapely.transform`` call, no Python loop per position.
     """
     M = np.asarray(matrices, dtype=float)
     T = M.shape[0]
     A = M[:, 1:, 0]
     R = M[:, 1:, 1:]
+    g = M[:, 0, 1:]
+    projective = bool(np.any(g != 0))
     if shape.is_circle and sides is None:
-        c = A + R @ shape.center
-        scale = np.sqrt(np.abs(np.linalg.det(R)))
-        return shapely.points(c), shape.radius * scale
+        exact = (R[:, 0, 0] == R[:, 1, 1]) & (R[:, 0, 1] == -R[:, 1, 0]) & (M[:, 0, 0] == 1.0)
+        if exact.all() and not projective:
+            c = A + R @ shape.center
+            return shapely.points(c), shape.radius * np.hypot(R[:, 0, 0], R[:, 1, 0])
+        # any other matrix: the image of the disc (convex, bounded by the image of the circle)
+        # contains the disc about the centre's image whose radius is the smallest distance of
+        # that boundary from it, r (sigma_min - |g| |X|) / (d + |g| r)
+        c = np.asarray(shape.center, dtype=float)
+        d = M[:, 0, 0] + g @ c
+        X = (A + R @ c) / d[:, None]
+        p_, q, r_, s_ = R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1]
+        smin = 0.5 * np.abs(np.hypot(p_ + s_, r_ - q) - np.hypot(p_ - s_, r_ + q))
+        gn = np.hypot(g[:, 0], g[:, 1])
+        rho = shape.radius * (smin - gn * np.hypot(X[:, 0], X[:, 1])) / (d + gn * shape.radius)
+        rho *= 1.0 - 64 * np.finfo(float).eps
+        if np.all(rho > 0) and np.all(d - gn * shape.radius > 0):
+            return shapely.points(X), rho
+        sides = CIRCLE_SIDES_INNER
     geom = shape.region(kind="inner", sides=sides) if shape.is_circle else shape.geometry
     nc = shapely.get_num_coordinates(geom)
     geoms = np.full(T, geom, dtype=object)
+    w0 = M[:, 0, 0]
 
     def move(coords: NDArray) -> NDArray:
         c = coords.reshape(T, nc, 2)
-        out = (A[:, None, :] + np.einsum("tij,tnj->tni", R, c)).reshape(-1, 2)
+        out = A[:, None, :] + np.einsum("tij,tnj->tni", R, c)
+        if projective or not np.all(w0 == 1.0):
+            out = out / (w0[:, None, None] + c @ g[:, :, None])
+        out = out.reshape(-1, 2)
         return np.where(np.abs(out) < 1e-290, 0.0, out)  # GEOS underflows on subnormals
 
     return shapely.transform(geoms, move), np.zeros(T)

@@ -2,10 +2,13 @@
 
 A rational Bezier motion piece has control matrices ``E_0..E_k`` (shape (n, k+1, 3, 3) for n
 pieces, weight first).  A body point p = (1, x, y) moves on the rational Bezier curve with
-control points ``E_j p / w_j`` and weights ``w_j = (E_j)_00`` (Wagner 1995, eq. 11).  If every
-``w_j > 0`` the curve lies in the convex hull of those points, so a convex body part with
-vertices ``v_i`` stays inside ``conv{E_j v_i / w_j}`` over the whole piece; de Casteljau
-subdivision makes these hulls converge to the swept area (Wagner, Figure 3).
+control points ``E_j p / w_j(p)`` and weights ``w_j(p) = (E_j p)_0`` (Wagner 1995, eq. 11; for
+an equiform ``E_j`` the weight is ``(E_j)_00``, and dividing by each position's own first
+entry bounds a matrix whose first row is only nearly ``(w, 0, 0)`` as it is).  If every
+``w_j(p) > 0`` the curve lies in the convex hull of those points, and a map with positive
+weights over a convex part takes it to the convex hull of its vertices' images, so the part
+stays inside ``conv{E_j v_i / w_j(v_i)}`` over the whole piece; de Casteljau subdivision makes
+these hulls converge to the swept area (Wagner, Figure 3).
 
 Everything here works on whole arrays of pieces: no Python loop per piece or per hull.
 """
@@ -18,6 +21,9 @@ from math import comb
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
+
+from ratmotion.motions.errors import InvalidInputError
+from ratmotion.motions.tolerances import COORD_LIMIT
 
 __all__ = [
     "TINY",
@@ -144,7 +150,8 @@ def control_positions(ctrl: ArrayLike, points: ArrayLike) -> NDArray:
     C = np.asarray(ctrl, dtype=float)
     P = np.asarray(points, dtype=float)
     num = C[..., None, 1:, 0] + np.swapaxes(C[..., 1:, 1:] @ P.T, -1, -2)
-    return num / C[..., 0, 0][..., None, None]
+    den = C[..., None, 0, 0] + P @ np.swapaxes(C[..., 0:1, 1:], -1, -2)[..., 0]  # (E_j p)_0
+    return num / den[..., None]
 
 
 def control_point_sets(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -175,15 +182,27 @@ def control_point_columns(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, N
     hom[0] = 1.0
     hom[1:] = parts.reshape(Q, 2).T
     X = (C.reshape(n * k1 * 3, 3) @ hom).reshape(n, k1, 3, Q)
-    w = C[:, :, 0, 0]
-    pos = X[:, :, 1:, :] / w[:, :, None, None]  # (n, k+1, 2, Q)
+    # each control position is dehomogenized by its own first entry (E_j p)_0: the matrices
+    # are bounded as given, also where their first row is only nearly (w, 0, 0)
+    w = X[:, :, 0, :]  # (n, k+1, Q)
+    if not w.min(initial=np.inf) > 0:
+        raise InvalidInputError(
+            "motion: a control position's weight (E_j p)_0 is not positive at some point of the "
+            "body (the first row of a control matrix is too far from (w, 0, 0) for the body's size)"
+        )
+    pos = X[:, :, 1:, :] / w[:, :, None, :]  # (n, k+1, 2, Q)
     cols = pos.reshape(n, k1, 2, p, m).transpose(1, 4, 0, 3, 2).reshape(k1 * m, n * p, 2)
     # reductions over the first axis (see above): the largest |coordinate| per set, per piece
     big = np.abs(cols).max(axis=0)
     scale = np.maximum(big[:, 0], big[:, 1])
     if p > 1:
         scale = scale.reshape(n, p).max(axis=1)
-    wt = np.ascontiguousarray(w.T)
+    if not scale.max(initial=0.0) <= COORD_LIMIT:
+        raise InvalidInputError(
+            f"motion: control positions reach |x| = {float(np.nanmax(scale)):.3g} (weights too small "
+            f"for their entries), beyond the certified range {COORD_LIMIT:g}"
+        )
+    wt = np.ascontiguousarray(w.transpose(1, 2, 0).reshape(k1 * Q, n))
     scale *= np.maximum(wt.max(axis=0) / wt.min(axis=0), 1.0)
     return cols, scale
 

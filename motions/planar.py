@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import bspline as bs
 from .errors import AbsoluteLineError, InvalidInputError
+from .tolerances import COORD_LIMIT, EQUIFORM_TOL, MEET_TOL
 
 __all__ = [
     "pose_to_image",
@@ -52,6 +53,68 @@ def _as_poses(poses: ArrayLike, name: str = "poses") -> NDArray:
     if p.ndim < 1 or p.shape[-1] != 3:
         raise InvalidInputError(f"{name}: last axis must hold (x, y, phi), got shape {p.shape}")
     return _finite(p, name)
+
+
+def _require_equiform(c: NDArray) -> None:
+    """Refuse control matrices (n, 3, 3) outside the accepted class (see
+    :mod:`ratmotion.motions.tolerances`): the linear block a rotation-scaling and the first row
+    ``(w, 0, 0)``, both relative to the block's own size, and finite dehomogenized entries
+    below the coordinate limit.  What the tolerance lets through is bounded as given by the
+    certified checks, so it never decides soundness."""
+    L = c[:, 1:, 1:]
+    size_l = np.abs(L).max(axis=(1, 2))
+    dev_l = np.maximum(np.abs(L[:, 0, 0] - L[:, 1, 1]), np.abs(L[:, 0, 1] + L[:, 1, 0]))
+    w = c[:, 0, 0]
+    size_0 = np.maximum(np.abs(w), size_l)
+    bad_l = dev_l > EQUIFORM_TOL * size_l
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        deh = np.abs(c).max(axis=(1, 2)) / np.abs(w)
+        # a first-row tail g moves the image of a body point p by about |a / w| (g p) / w
+        # against L p / w: judged with the translation's size in length units (a / w)
+        reach = 1.0 + np.hypot(c[:, 1, 0], c[:, 2, 0]) / np.abs(w)
+        row0 = np.hypot(c[:, 0, 1], c[:, 0, 2]) * np.where(w != 0, reach, np.inf)
+    row0 = np.where(np.hypot(c[:, 0, 1], c[:, 0, 2]) == 0, 0.0, row0)
+    bad_0 = ~(row0 <= EQUIFORM_TOL * size_0)
+    bad_w = (w != 0) & ~(deh <= COORD_LIMIT)
+    for i in np.flatnonzero(bad_l | bad_0 | bad_w)[:1]:
+        i = int(i)
+        if bad_l[i]:
+            raise InvalidInputError(
+                f"control[{i}]: not an equiform position [[w,0,0],[a1,b,-c],[a2,c,b]]: the linear "
+                f"block deviates from a rotation-scaling by {dev_l[i] / size_l[i]:.3g} of its size "
+                f"(accepted: {EQUIFORM_TOL:g})"
+            )
+        if bad_0[i]:
+            raise InvalidInputError(
+                f"control[{i}]: not an equiform position [[w,0,0],[a1,b,-c],[a2,c,b]]: the first row "
+                f"is not (w, 0, 0) (|row[1:]| (1 + |translation|) is {row0[i] / size_0[i]:.3g} of "
+                f"max(|w|, |linear block|), accepted: {EQUIFORM_TOL:g})"
+            )
+        raise InvalidInputError(
+            f"control[{i}]: weight {w[i]:.6g} is too small for its entries: dehomogenized "
+            f"coordinates reach {deh[i]:.3g}, beyond the certified range {COORD_LIMIT:g}"
+        )
+
+
+def _require_continuous(u: NDArray, c: NDArray, k: int) -> None:
+    """Refuse a motion that jumps: an inner knot of multiplicity ``k + 1`` is accepted only
+    where the pieces on both sides meet (the same displacement up to :data:`MEET_TOL`)."""
+    vals, first, counts = np.unique(u, return_index=True, return_counts=True)
+    a, b = u[k], u[len(c)]
+    jumps = np.flatnonzero((counts > k) & (vals > a) & (vals < b))
+    for v, s, m in zip(vals[jumps], first[jumps], counts[jumps]):
+        left, right = c[s - 1], c[s]
+        wl, wr = left[0, 0], right[0, 0]
+        if wl != 0 and wr != 0:
+            nl, nr = left / wl, right / wr
+            size = max(1.0, float(np.abs(nl).max()), float(np.abs(nr).max()))
+            if float(np.abs(nl - nr).max()) <= MEET_TOL * size:
+                continue
+        raise InvalidInputError(
+            f"knots: inner knot {v:g} has multiplicity {int(m)} = degree + 1 and the pieces do not "
+            f"meet there (control[{int(s) - 1}] and control[{int(s)}] are different positions): "
+            "the motion jumps; a motion must be continuous in position (multiplicity <= degree)"
+        )
 
 
 def pose_to_image(poses: ArrayLike) -> NDArray:
@@ -247,25 +310,12 @@ class PlanarMotion:
         if c.ndim != 3 or c.shape[1:] != (3, 3):
             raise InvalidInputError(f"control: expected shape (n, 3, 3), got {c.shape}")
         _finite(c, "control")
-        scale = np.maximum(1.0, np.abs(c).max(axis=(1, 2)))
-        dev = np.stack(
-            [
-                np.abs(c[:, 0, 1]),
-                np.abs(c[:, 0, 2]),
-                np.abs(c[:, 1, 1] - c[:, 2, 2]),
-                np.abs(c[:, 1, 2] + c[:, 2, 1]),
-            ],
-            axis=1,
-        ).max(axis=1) / scale
-        bad = np.flatnonzero(dev > 1e-9)
-        if bad.size:
-            raise InvalidInputError(
-                f"control[{int(bad[0])}]: not an equiform position [[w,0,0],[a1,b,-c],[a2,c,b]]"
-            )
+        _require_equiform(c)
         k = self.degree
         if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
             raise InvalidInputError(f"degree: must be an integer >= 1, got {k!r}")
         u = bs.validate_knots(self.knots, c.shape[0], int(k))
+        _require_continuous(u, c, int(k))
         object.__setattr__(self, "degree", int(k))
         object.__setattr__(self, "knots", _readonly(u))
         object.__setattr__(self, "control", _readonly(c))
@@ -506,7 +556,8 @@ class PlanarMotion:
 
     def with_positive_weights(self, max_depth: int = 40) -> "PlanarMotion":
         """An equal motion (Bezier form, refined by midpoint subdivision) whose control weights
-        are all positive, so that the convex-hull property holds.
+        are all positive, so that the convex-hull property holds.  A motion whose weight
+        function is negative is first multiplied by -1 (the same displacements).
 
         Raises
         ------
@@ -516,6 +567,9 @@ class PlanarMotion:
         """
         if self.has_positive_weights():
             return self
+        if self.weight(self.t_range[0]) < 0:  # -M is the same motion as M: normalize the sign
+            flipped = PlanarMotion(self.degree, self.knots, -self.control)
+            return flipped.with_positive_weights(max_depth)
         br, seg = self.bezier_segments()
         for _ in range(max_depth):
             w = seg[:, :, 0, 0]

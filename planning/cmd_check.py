@@ -18,13 +18,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from time import perf_counter
 from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
 
-__all__ = ["add_parser", "run", "scene_motion", "emit_errors", "certificate_payload", "EXIT_CODES"]
+__all__ = ["add_parser", "run", "scene_motion", "emit_errors", "file_prefixed", "certificate_payload", "EXIT_CODES"]
 
 #: Exit code per verdict.
 EXIT_CODES = {"free": 0, "collision": 1, "undecided": 3}
@@ -54,9 +55,23 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def file_prefixed(scene_arg: str, problems: Any) -> list[str]:
+    """Problems as ``FILE: field: reason`` lines: a line that does not start with the name of
+    a file (the scene, or a motion or mesh file it refers to) gets the scene's."""
+    out = []
+    for line in problems:
+        line = str(line)
+        head = line.split(": ", 1)[0]
+        if not (line.startswith(f"{scene_arg}:") or (": " in line and os.path.isfile(head))):
+            line = f"{scene_arg}: {line}"
+        out.append(line)
+    return out
+
+
 def emit_errors(scene_arg: str, error: RatmotionError, as_json: bool) -> int:
-    """Print an error's problems (stderr; also ``{"scene", "errors"}`` on stdout with --json)."""
-    problems = list(getattr(error, "problems", (str(error),)))
+    """Print an error's problems, one ``FILE: field: reason`` line each (:func:`file_prefixed`)
+    on stderr; also ``{"scene", "errors"}`` on stdout with --json."""
+    problems = file_prefixed(scene_arg, getattr(error, "problems", (str(error),)))
     for line in problems:
         print(line, file=sys.stderr)
     if as_json:

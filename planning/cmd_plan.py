@@ -89,12 +89,9 @@ def write_outputs(out_dir: Path, files: dict[str, bytes | None], picture: Any = 
 
 
 def _emit_errors(scene_arg: str, error: RatmotionError, as_json: bool) -> int:
-    problems = list(getattr(error, "problems", (str(error),)))
-    for line in problems:
-        print(line, file=sys.stderr)
-    if as_json:
-        print(json.dumps({"scene": scene_arg, "errors": problems}))
-    return 2
+    from ratmotion.planning.cmd_check import emit_errors
+
+    return emit_errors(scene_arg, error, as_json)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -153,10 +153,23 @@ def _E(w, x, y, cs, sn):
     return np.array([[w, 0, 0], [w * x, cs, -sn], [w * y, sn, cs]])
 
 
-def test_positive_weight_refinement_keeps_a_jump():
-    # a C^-1 joint at t = 1 (knot multiplicity degree + 1) and a negative weight before it
-    ctrl = np.array([_E(1, 0, 0, 1, 0), _E(-0.5, 1, 0, .3, .2), _E(1, 2, 0, 1, .1), _E(1, 3, 1, 1, .3),
+def test_a_jumping_motion_is_refused():
+    # knot multiplicity degree + 1 at t = 1 where the pieces do not meet: the body would jump
+    ctrl = np.array([_E(1, 0, 0, 1, 0), _E(1, 1, 0, 1, .2), _E(1, 2, 0, 1, .1), _E(1, 3, 1, 1, .3),
                      _E(1, 10, 5, 1, -1), _E(1, 11, 5, 1, 0), _E(1, 12, 6, 1, .2), _E(1, 13, 6, 1, .1)])
+    with pytest.raises(InvalidInputError, match=r"knots: inner knot 1 .*jumps"):
+        PlanarMotion(3, [0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2], ctrl)
+    # the same knots with pieces that meet (the same displacement, any weight) are accepted
+    ctrl[4] = 2.5 * ctrl[3]
+    m = PlanarMotion(3, [0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2], ctrl)
+    assert np.allclose(m.matrices([1 - 1e-12]), m.matrices([1.0]), atol=1e-9)
+
+
+def test_positive_weight_refinement_keeps_a_c0_joint():
+    # a C^0 joint at t = 1 (knot multiplicity degree + 1, the pieces meet with different
+    # weights) and a negative weight before it
+    ctrl = np.array([_E(1, 0, 0, 1, 0), _E(-0.5, 1, 0, .3, .2), _E(1, 2, 0, 1, .1), _E(1, 3, 1, 1, .3),
+                     _E(3, 3, 1, 3, .9), _E(1, 11, 5, 1, 0), _E(1, 12, 6, 1, .2), _E(1, 13, 6, 1, .1)])
     m = PlanarMotion(3, [0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2], ctrl)
     mp = m.with_positive_weights()
     assert mp.has_positive_weights()
