@@ -17,8 +17,10 @@ by ``T(-origin) E T(body_ref)`` (origin near the swept region, body_ref the figu
 centre) with error-free products and a compensated sum (:func:`to_local`), so they are the
 exact moved matrices rounded once and no ``eps * |origin|`` is lost to cancellation; the
 Bezier form, the hulls, the positions and the unions then see coordinates of the size of the
-motion and figure only.  Unions are snap-rounded on a grid ``g`` (a power of two near
-``magnitude * 2**-44``, so GEOS never falls back to its larger snapping tolerances), and
+motion and figure only.  Unions are floating-point where GEOS's worst case (a displacement of
+``g = 1e-8 * magnitude`` per overlay, :data:`GEOS_SNAP_MAX`) leaves the requested gap its room,
+else snap-rounded on a grid ``g`` (a power of two near ``magnitude * 2**-44``, so GEOS never
+falls back to its larger snapping tolerances), and
 
     delta = eps * (64 + (MAX_DEPTH + 2) * (degree + 1)) * scale + levels * g + second order
 
@@ -45,7 +47,8 @@ from shapely.geometry.base import BaseGeometry
 
 from ratmotion.geometry.figures import PlanarShape, circle_polygon
 from ratmotion.geometry.hulls import (
-    cut_pieces, evaluate_segments, flush_tiny, hulls_with_scale, part_hulls, split_pieces, split_uniform,
+    control_point_columns, cut_pieces, evaluate_segments, flush_tiny, hulls_with_scale, part_hulls, split_pieces,
+    split_uniform,
 )
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
 
@@ -123,6 +126,17 @@ ROUNDING_UNITS = 64.0
 #: Grid of the snap-rounded unions, relative to the local coordinate magnitude (a power of two
 #: near ``magnitude * 2**-GRID_BITS``).
 GRID_BITS = 44
+
+#: The largest vertex displacement of one floating-point GEOS overlay, relative to the operands'
+#: ordinate magnitude: OverlayNGRobust tries the floating noder, then snapping with tolerances
+#: ``magnitude / 1e12`` times 1, 10, ..., 10^4 (``SNAP_TOL_FACTOR``, ``NUM_SNAP_TRIES = 5``),
+#: then snap-rounding on a finer grid.  Floating unions (2-3x faster than grid ones, measured)
+#: are used when ``levels`` such displacements still leave the requested gap its room
+#: (:data:`FLOAT_UNION_SHARE`); otherwise the unions are snap-rounded on the grid.
+GEOS_SNAP_MAX = 1e-8
+#: Share of ``rel_gap * body size`` up to which the floating unions' worst-case displacement
+#: is accepted.
+FLOAT_UNION_SHARE = 0.05
 
 
 def _two_sum(a: NDArray, b: NDArray) -> tuple[NDArray, NDArray]:
@@ -280,7 +294,7 @@ class _Frame:
     inner_parts: NDArray
     samples: int
     delta: float
-    grid: float
+    grid: float | None  # None: floating unions
 
 
 def _piece_bounds(fr: _Frame, ctrl, a, b):
@@ -330,11 +344,20 @@ def _sweep_local(br, C, figure, origin, body_ref, rel_gap, S, max_pieces, sides,
     body_size = float(np.abs(outer).max())
     scale = float(piece_scale.max()) * (1 + 1e-6) + body_size
     magnitude = max(scale, float(np.abs(C[..., 1:, 0] / C[..., :1, 0]).max()), body_size, 1e-300)
-    grid = 2.0 ** (np.ceil(np.log2(magnitude)) - GRID_BITS)
     n_geoms = max_pieces * (S + 1) * max(len(outer), len(inner)) + 2
     levels = 2 * int(np.ceil(np.log2(n_geoms))) + 8
-    delta = EPS * (ROUNDING_UNITS + (MAX_DEPTH + 2) * (k + 1)) * scale + levels * grid + extra
-    fr = _Frame(br, C, np.ascontiguousarray(outer), np.ascontiguousarray(inner), S, float(delta), float(grid))
+    base = EPS * (ROUNDING_UNITS + (MAX_DEPTH + 2) * (k + 1)) * scale + extra
+    # a floating union's worst case (GEOS's fallbacks), from the coordinates' own magnitude (the
+    # hulls lie within the first pieces' control positions; placed figures inside them)
+    coords = float(np.abs(control_point_columns(ctrl, outer)[0]).max()) + body_size
+    float_step = GEOS_SNAP_MAX * coords
+    if levels * float_step <= FLOAT_UNION_SHARE * rel_gap * body_size:
+        grid, step = None, float_step
+    else:
+        grid = 2.0 ** (np.ceil(np.log2(magnitude)) - GRID_BITS)
+        step = grid
+    delta = base + levels * step
+    fr = _Frame(br, C, np.ascontiguousarray(outer), np.ascontiguousarray(inner), S, float(delta), grid)
     U, L, e = _piece_bounds(fr, ctrl, a, b)
     converged = False
     reason = "pieces"

@@ -177,7 +177,9 @@ def test_sweep_json_and_pictures(tmp_path, capsys):
     assert out["measure"] == "area" and out["lower"] <= out["upper"] and out["gap"] <= 0.02
     lower = shapely.from_geojson(json.dumps(out["regions"]["lower"]))
     upper = shapely.from_geojson(json.dumps(out["regions"]["upper"]))
-    assert lower.area == pytest.approx(out["lower"]) and upper.area == pytest.approx(out["upper"])
+    # the bounds are the regions' areas less / plus their rounding margins (small against the gap)
+    assert out["lower"] <= lower.area <= out["lower"] * (1 + 1e-3)
+    assert out["upper"] * (1 - 1e-3) <= upper.area <= out["upper"]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert b"<svg" in svg.read_bytes()[:2000]
 
