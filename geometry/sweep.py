@@ -305,13 +305,26 @@ def _piece_bounds(fr: _Frame, ctrl, a, b):
     times = a[:, None] + (b - a)[:, None] * s[None, :]
     M = evaluate_segments(fr.breaks, fr.control, times.ravel())
     # each position's scale (1 for a rigid motion): the body-frame erosion r becomes r * scale
-    scale = np.sqrt(np.abs(M[:, 1, 1] * M[:, 2, 2] - M[:, 1, 2] * M[:, 2, 1]))
+    # (the smallest singular value of the linear block; a first-row tail g, which the accepted
+    # motions may carry up to the tolerance, lowers it to (sigma_min - |g| |X|) / (1 + |g| |p|))
+    R = M[:, 1:, 1:]
+    p_, q, r_, s_ = R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1]
+    sigma_min = 0.5 * np.abs(np.hypot(p_ + s_, r_ - q) - np.hypot(p_ - s_, r_ + q))
+    g_row = M[:, 0, 1:]
+    gn = np.hypot(g_row[:, 0], g_row[:, 1])
+    if np.any(gn > 0):
+        x_max = float(np.abs(M[:, 1:, 0]).max()) + float(np.abs(R).max()) * float(np.abs(fr.inner_parts).max())
+        x_max *= 2.0  # the denominators stay within a factor 2 of 1 for accepted matrices
+        scale = (sigma_min - gn * x_max) / (1.0 + gn * float(np.abs(fr.inner_parts).max()))
+    else:
+        scale = sigma_min
     smin = float(scale.min()) if scale.size else 0.0
     G = _shrunk_parts(fr.inner_parts, fr.delta / smin * (1 + 1e-6)) if smin > 0 else fr.inner_parts[:0]
     n = len(a)
     if len(G) and np.all(np.isfinite(M)):
-        R = M[:, 1:, 1:]
         pts = M[:, None, None, 1:, 0] + np.einsum("tij,pmj->tpmi", R, G)
+        if np.any(gn > 0):  # each vertex divided by its own first entry (the map as given)
+            pts = pts / (1.0 + np.einsum("tj,pmj->tpm", g_row, G))[..., None]
         polys = shapely.polygons(flush_tiny(pts.reshape(-1, G.shape[1], 2)))
         L = shapely.union_all(polys.reshape(n, -1), axis=1, grid_size=g)
     else:
