@@ -1,0 +1,146 @@
+"""Certified distance lower bounds between convex hulls and obstacle parts, batched in numpy.
+
+For a convex hull ``H = hull(X)`` (a point set) and a convex obstacle part ``O`` the
+separating-axis value
+
+    L(n) = min_{o in O} n . o - max_{x in X} n . x        (|n| = 1)
+
+is a lower bound on ``dist(H, O)`` for *every* unit direction n.  The functions here choose
+directions for many (hull, part) pairs at once -- a fixed set of 26 directions (the k-DOP of the
+axes, face and corner diagonals, with the parts' values precomputed), the direction between
+centres, and Gilbert's distance iteration on ``O - H`` -- and evaluate ``L`` exactly with support
+functions (vertices; closed forms for spheres, capsules and cylinders, see
+:class:`~ratmotion.geometry.solids.ObstacleField`).  A direction only has to be good, never
+right: a poor one weakens a bound, it cannot make it wrong.  No fcl object is built.
+
+Gilbert's iterate ``v`` is a point of ``O - H``, so ``|v| >= dist(H, O)``: a pair whose ``|v|``
+is within the reach is really that close (no better bound exists).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["DOP_DIRECTIONS_3D", "part_dop_minima", "hull_dop_maxima", "pair_lower_bounds"]
+
+
+@lru_cache(maxsize=1)
+def _dop() -> NDArray[np.float64]:
+    d = [np.array(v, float) for v in np.ndindex(3, 3, 3)]
+    d = [v - 1.0 for v in d if np.any(v != 1)]  # the 26 neighbours of the centre of a cube
+    D = np.array([v / np.linalg.norm(v) for v in d])
+    D.setflags(write=False)
+    return D
+
+
+#: The 26 unit directions of the 3-D k-DOP: axes, face diagonals, corner diagonals.
+DOP_DIRECTIONS_3D = _dop()
+
+
+def part_dop_minima(field) -> NDArray[np.float64]:
+    """``min_{o in part} d . o`` for every part of ``field`` and direction of
+    :data:`DOP_DIRECTIONS_3D`: (P, 26).  Computed once per prepared field."""
+    P = field.n_parts
+    D = DOP_DIRECTIONS_3D
+    if P == 0:
+        return np.zeros((0, len(D)))
+    parts = np.repeat(np.arange(P), len(D))
+    n = np.tile(-D, (P, 1))
+    return -field.support(parts, n).reshape(P, len(D))
+
+
+def hull_dop_maxima(points: NDArray) -> NDArray[np.float64]:
+    """``max_{x in set} d . x`` for point sets (N, K, 3) and the 26 directions: (N, 26)."""
+    X = np.asarray(points, float)
+    N, K = X.shape[:2]
+    return (X.reshape(N * K, 3) @ DOP_DIRECTIONS_3D.T).reshape(N, K, -1).max(axis=1)
+
+
+def _hull_support(X: NDArray, u: NDArray) -> tuple[NDArray, NDArray]:
+    """Support values and points of point sets X (E, K, 3) along u (E, 3)."""
+    proj = np.einsum("ekj,ej->ek", X, u)
+    idx = np.argmax(proj, axis=1)
+    e = np.arange(len(X))
+    return proj[e, idx], X[e, idx]
+
+
+def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDArray,
+                      reach: NDArray, *, dop_hull: NDArray | None = None,
+                      dop_part: NDArray | None = None,
+                      iterations: int = 24) -> tuple[NDArray, NDArray]:
+    """Certified lower bounds on ``dist(hull(hulls[pair_hull[e]]), part pair_part[e])``.
+
+    Parameters
+    ----------
+    field : ObstacleField
+        Provides ``support``, ``support_point`` and ``centre`` of its parts.
+    hulls : (N, K, 3)
+        Point sets (padded by repetition).
+    pair_hull, pair_part : (E,) int
+        The pairs.
+    reach : (E,) float
+        A pair is settled once its bound exceeds its reach; iterations stop for it.
+    dop_hull, dop_part : optional
+        :func:`hull_dop_maxima` of ``hulls`` and :func:`part_dop_minima` of ``field``.
+    iterations : int
+        Gilbert steps at most.
+
+    Returns
+    -------
+    bound : (E,)
+        The best separating-axis value found (>= 0 not guaranteed: a negative value is no
+        separation).
+    upper : (E,)
+        ``|v|`` of the last Gilbert iterate, an upper bound on the distance (inf where the
+        iteration did not run).
+    """
+    E = len(pair_hull)
+    bound = np.full(E, -np.inf)
+    upper = np.full(E, np.inf)
+    if E == 0:
+        return bound, upper
+    reach = np.broadcast_to(np.asarray(reach, float), (E,))
+    if dop_hull is not None and dop_part is not None:
+        bound = (dop_part[pair_part] - dop_hull[pair_hull]).max(axis=1)
+    todo = np.flatnonzero(~(bound > reach))
+    if len(todo) == 0:
+        return bound, upper
+    X = np.asarray(hulls, float)[pair_hull[todo]]  # (e, K, 3)
+    parts = pair_part[todo]
+    # the direction between centres, then Gilbert's iteration on O - H from it
+    v = field.centre[parts] - X.mean(axis=1)
+    best = bound[todo].copy()
+    ub = np.full(len(todo), np.inf)
+    active = np.arange(len(todo))
+    for _ in range(iterations):
+        if len(active) == 0:
+            break
+        vv = v[active]
+        nv = np.linalg.norm(vv, axis=1)
+        ok = nv > 0
+        if not ok.all():
+            ub[active[~ok]] = 0.0
+            active, vv, nv = active[ok], vv[ok], nv[ok]
+            if len(active) == 0:
+                break
+        u = vv / nv[:, None]
+        ph = parts[active]
+        hx, xh = _hull_support(X[active], u)
+        low = -field.support(ph, -u) - hx  # L(u), exact
+        best[active] = np.maximum(best[active], low)
+        ub[active] = np.minimum(ub[active], nv)
+        xo = field.support_point(ph, -u)
+        w = xo - xh  # the support point of O - H along -u
+        d = vv - w
+        dd = np.einsum("kj,kj->k", d, d)
+        lam = np.clip(np.einsum("kj,kj->k", vv, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+        v[active] = vv - lam[:, None] * d
+        r = reach[todo[active]]
+        done = (best[active] > r) | (nv <= r) | (nv - low <= 1e-12 * (1.0 + nv))
+        active = active[~done]
+    bound[todo] = best
+    upper[todo] = ub
+    return bound, upper
