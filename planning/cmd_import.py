@@ -1,7 +1,10 @@
 """``ratmotion import FILE.cfg -o SCENE.toml``: convert an OMPL.app problem into a scene.
 
-Planar problems become polygon scenes (the meshes' x-z plane projected, scene (x, y) = mesh
-(x, z)); spatial problems keep the Collada meshes (paths relative to the written scene).  See
+The robot is placed as OMPL.app places it (Collada up axis as Assimp reads it, the robot
+shifted by the mean of its vertices, out of plane component zeroed in 2-D).  Planar problems
+become polygon scenes (the x-y plane of that frame projected: the files' x-z plane for
+OMPL.app's Z_UP files); spatial problems keep the Collada meshes (paths relative to the
+written scene, with a ``pose`` for the frame change and the shift).  See
 :mod:`ratmotion.planning.omplapp`.  Exit codes: 0 written, 2 invalid input (one line per
 problem on stderr).
 """
@@ -24,9 +27,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="convert an OMPL.app problem (.cfg + .dae meshes) into a scene file",
         description=(
             "Convert an OMPL.app problem file (.cfg with Collada .dae robot and world) into a "
-            "ratmotion scene with a [plan] section. Planar problems: the meshes' x-z plane is "
-            "the plane of motion (scene x, y = mesh x, z), projected into polygons. Spatial "
-            "problems: the meshes are referenced as they are. Exit code 0 written, 2 invalid input."
+            "ratmotion scene with a [plan] section, placing the robot as OMPL.app does (Collada "
+            "up axis as Assimp reads it, robot shifted by the mean of its vertices). Planar "
+            "problems: the x-y plane of that frame (x-z of Z_UP files) is projected into "
+            "polygons. Spatial problems: the meshes are referenced with a pose. Only [problem] "
+            "is read. Exit code 0 written, 2 invalid input."
         ),
     )
     p.add_argument("cfg", metavar="FILE.cfg", help="OMPL.app problem file")
@@ -48,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as error:
         print(f"{args.out}: cannot write: {error.strerror or error}", file=sys.stderr)
         return 2
-    print(f"{args.out}: {scene.space} scene {scene.name!r} with {len(scene.obstacles)} "
-          f"obstacles; plan it with: ratmotion plan {args.out}")
+    n = len(scene.obstacles)
+    print(f"{args.out}: {scene.space} scene {scene.name!r} with {n} "
+          f"obstacle{'' if n == 1 else 's'}; plan it with: ratmotion plan {args.out}")
     return 0
