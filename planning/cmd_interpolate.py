@@ -1,5 +1,12 @@
 """``ratmotion interpolate SCENE [-o motion.json] [--png FILE] [--json]``: interpolate the
-scene's ``[motion]`` poses and write the motion JSON form (and a picture)."""
+scene's ``[motion]`` poses and write the motion JSON form (and a picture).
+
+Planar scenes: the scheme of ``[motion] scheme`` (:func:`ratmotion.motions.interpolate.
+interpolate_poses`), a picture like Wagner's Figures 2 and 8.  Spatial scenes: the C2
+quaternion scheme (:func:`ratmotion.motions.spatial.interpolate_spatial_result`), spatial motion
+JSON, a picture in three orthographic views (obstacles, body positions, trajectory, given
+poses).  Invalid input: one ``FILE: field: reason`` line per problem, exit code 2.
+"""
 
 from __future__ import annotations
 
@@ -20,7 +27,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("scene", help="scene file (TOML or JSON)")
     p.add_argument("-o", "--output", help="write the motion JSON here (default: stdout)")
-    p.add_argument("--png", help="write a picture of the motion (PNG or SVG by suffix)")
+    p.add_argument("--png", help="write a picture of the motion (PNG or SVG by suffix; spatial "
+                   "scenes: three orthographic views)")
     p.add_argument("--json", action="store_true",
                    help="print {scene, name, interpolation, motion} as one JSON object")
     p.set_defaults(run=run)
@@ -54,17 +62,48 @@ def obstacle_outlines(scene: Any) -> list:
     return out
 
 
+def _draw_spatial(scene: Any, motion: Any, path: str, title: str, n_positions: int = 7) -> None:
+    """Three orthographic views of a spatial scene's motion (``pictures.draw_spatial_views``)."""
+    import numpy as np
+
+    from ratmotion.geometry.certify3d import scene_solids
+    from ratmotion.planning.pictures import draw_spatial_views
+
+    body, obstacles = scene_solids(scene)
+    a, b = motion.t_range
+    v = np.asarray(body.mesh.vertices, float)
+    Ms = motion.matrices(np.linspace(a, b, n_positions))
+    positions = [(v @ M[1:, 1:].T + M[1:, 0], body.mesh.faces) for M in Ms]
+    ref = motion.matrices(np.linspace(a, b, 400))[:, 1:, 0]
+    poses = scene.motion.poses
+    draw_spatial_views([path], obstacles=[o.mesh for o in obstacles], positions=positions,
+                       trajectory=ref, poses=poses, title=title)
+
+
 def run(args: argparse.Namespace) -> int:
+    """Run ``interpolate``; returns the exit code."""
+    from ratmotion.motions.errors import RatmotionError
+    from ratmotion.planning.cmd_check import emit_errors
+
+    try:
+        return _run(args)
+    except RatmotionError as error:
+        return emit_errors(args.scene, error, False)
+
+
+def _run(args: argparse.Namespace) -> int:
     from ratmotion.motions.motion_json import dumps_motion, motion_to_json
     from ratmotion.planning.cmd_check import scene_motion
     from ratmotion.planning.scene import load_scene
 
     scene = load_scene(args.scene)
     scene.require("motion")
-    if scene.space != "planar" and args.png:
-        print(f"{args.scene}: --png: pictures of spatial motions are drawn by 'sweep --png'",
-              file=sys.stderr)
-    motion, info = scene_motion(scene)
+    if scene.space == "spatial":
+        from ratmotion.geometry.certify3d import scene_motion3d
+
+        motion, info = scene_motion3d(scene)
+    else:
+        motion, info = scene_motion(scene)
     if args.output:
         from pathlib import Path
 
@@ -82,12 +121,15 @@ def run(args: argparse.Namespace) -> int:
         draw_planar_motion(motion, body_outline(scene), [args.png], poses=poses,
                            obstacles=obstacle_outlines(scene),
                            title=f"{scene.name}: {info['scheme'] if info else 'motion file'}")
+    elif args.png:
+        scheme = info.get("scheme", "C2 quaternion") if info else "motion file"
+        _draw_spatial(scene, motion, args.png, f"{scene.name}: spatial motion ({scheme})")
     if args.json:
         print(json.dumps({"scene": args.scene, "name": scene.name, "interpolation": info,
                           "motion": motion_to_json(motion)}))
     elif not args.output:
         print(dumps_motion(motion, indent=1))
-    if info and info.get("fallback_reason"):
+    if info and info.get("fallback_reason") and "requested" in info:
         print(f"{args.scene}: scheme {info['requested']} used {info['scheme']}: "
               f"{info['fallback_reason']}", file=sys.stderr)
     return 0

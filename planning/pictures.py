@@ -18,6 +18,8 @@ __all__ = [
     "save_figure",
     "draw_planar_motion",
     # @all: helpers add their public names here
+    "draw_spatial_views",
+    "SPATIAL_VIEWS",
     "draw_spatial_sweep",
     "draw_plan",
     "draw_fourbar",
@@ -383,4 +385,99 @@ def draw_spatial_sweep(paths, *, obstacles=(), positions=(), swept=None, title: 
     ax.set_ylabel("y")
     ax.set_zlabel("z")
     ax.set_title(title)
+    save_figure(fig, paths)
+
+
+# === section: spatial views (three orthographic views of a spatial motion) ===
+#: The three views of :func:`draw_spatial_views`: (title, horizontal axis, vertical axis).
+SPATIAL_VIEWS = (("top view (x-y)", 0, 1), ("front view (x-z)", 0, 2), ("side view (y-z)", 1, 2))
+
+
+def _silhouette(mesh, i: int, j: int, max_faces: int = 20000):
+    """The orthographic silhouette of a mesh on axes (i, j): the union of its projected
+    triangles (a shapely geometry; exact for the projection of a solid)."""
+    import shapely
+
+    v, f = (mesh.vertices, mesh.faces) if hasattr(mesh, "faces") else mesh
+    tri = np.asarray(v, float)[np.asarray(f, int)][:, :, [i, j]]
+    if len(tri) > max_faces:  # pictures only: a thinned subset of very large meshes
+        tri = tri[:: int(np.ceil(len(tri) / max_faces))]
+    a, b = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    area = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    keep = area > 1e-12 * max(float(np.abs(tri).max()), 1e-300) ** 2
+    return shapely.union_all(shapely.polygons(tri[keep]))
+
+
+def draw_spatial_views(paths, *, obstacles=(), positions=(), trajectory=None, poses=None,
+                       polyline=None, keyframes=None, swept=None, title: str = "",
+                       units: str = "scene units") -> None:
+    """Three orthographic views (top x-y, front x-z, side y-z) of a spatial motion: obstacle
+    silhouettes (grey, holes open), body positions (blue outlines), the reference point's
+    trajectory (red), the planner's polyline (orange, drawn above the trajectory), keyframes
+    (black triangles), given poses (start: green circle, via: black diamonds, goal: red
+    square) and a swept-volume silhouette (orange, translucent).  Writes every path of
+    ``paths`` (PNG or SVG by suffix).
+
+    Parameters
+    ----------
+    paths : sequence of str or Path
+    obstacles, positions : sequences of trimesh meshes or (vertices (n, 3), faces (m, 3))
+    trajectory, polyline, keyframes, poses : arrays (k, >=3) of positions (first three columns)
+    swept : mesh or (vertices, faces) or None
+    """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.8), layout="constrained")
+    pts = []
+    for ax, (name, i, j) in zip(axes, SPATIAL_VIEWS):
+        for mesh in obstacles:
+            _sweep_add(ax, [_silhouette(mesh, i, j)], facecolor="0.6", edgecolor="0.35",
+                       linewidth=0.6, alpha=0.8, zorder=1)
+        if swept is not None:
+            _sweep_add(ax, [_silhouette(swept, i, j)], facecolor="tab:orange", edgecolor="none",
+                       alpha=0.25, zorder=2)
+        for mesh in positions:
+            _sweep_add(ax, [_silhouette(mesh, i, j)], facecolor="tab:blue", edgecolor="tab:blue",
+                       linewidth=0.8, alpha=0.25, zorder=3)
+        for arr, style in ((trajectory, dict(color="tab:red", lw=1.6, zorder=4)),
+                           (polyline, dict(color="tab:orange", lw=1.4, ls="--", zorder=5))):
+            if arr is not None and len(arr):
+                a = np.asarray(arr, float)
+                ax.plot(a[:, i], a[:, j], **style)
+                pts.append(a[:, :3])
+        if keyframes is not None and len(keyframes):
+            k = np.asarray(keyframes, float)
+            ax.plot(k[:, i], k[:, j], "^", color="k", ms=5, zorder=6)
+        if poses is not None and len(poses):
+            p = np.asarray(poses, float)
+            pts.append(p[:, :3])
+            if len(p) > 2:
+                ax.plot(p[1:-1, i], p[1:-1, j], "D", color="k", ms=5, mfc="white", zorder=7)
+            ax.plot(p[0, i], p[0, j], "o", color="tab:green", ms=8, mec="k", zorder=8)
+            ax.plot(p[-1, i], p[-1, j], "s", color="tab:red", ms=8, mec="k", zorder=8)
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel(f"{'xyz'[i]} ({units})")
+        ax.set_ylabel(f"{'xyz'[j]} ({units})")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.autoscale_view()
+        ax.grid(True, lw=0.3, alpha=0.5)
+    handles = [Patch(facecolor="0.6", edgecolor="0.35", label="obstacles"),
+               Patch(facecolor="tab:blue", alpha=0.25, edgecolor="tab:blue", label="body positions")]
+    if swept is not None:
+        handles.append(Patch(facecolor="tab:orange", alpha=0.25, label="swept volume (outer bound)"))
+    if trajectory is not None:
+        handles.append(Line2D([], [], color="tab:red", lw=1.6, label="reference point"))
+    if polyline is not None:
+        handles.append(Line2D([], [], color="tab:orange", ls="--", lw=1.4, label="planner polyline"))
+    if keyframes is not None:
+        handles.append(Line2D([], [], color="k", marker="^", ls="none", label="keyframes"))
+    if poses is not None:
+        handles.append(Line2D([], [], color="tab:green", marker="o", mec="k", ls="none", label="start"))
+        if len(poses) > 2:
+            handles.append(Line2D([], [], color="k", marker="D", mfc="white", ls="none", label="via"))
+        handles.append(Line2D([], [], color="tab:red", marker="s", mec="k", ls="none", label="goal"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 8), fontsize=8,
+               frameon=False)
+    fig.suptitle(title or "spatial motion")
     save_figure(fig, paths)
