@@ -141,10 +141,14 @@ class Certificate:
     obstacle : int or None
         0-based index of the obstacle hit at t_hit, else None.
     min_distance : float
-        Free: certified lower bound on the clearance (inf without obstacles); collision: 0;
-        undecided: the smallest figure-obstacle distance seen at the sample times (0 when a
-        touching position was found but its first contact was not located within the
-        tolerance before the depth or piece limit).
+        A **lower bound** of the true minimum figure-obstacle distance over the motion, not
+        the distance itself (also available as :attr:`distance_lower_bound`).  Free: the
+        certified lower bound on the clearance (inf without obstacles); collision: 0 (also
+        when the check was asked for a clearance D > 0 and the figure only comes within D: see
+        ``ratmotion check --clearance``, which brackets the true minimum); undecided: the
+        smallest figure-obstacle distance seen at the sample times (0 when a touching
+        position was found but its first contact was not located within the tolerance
+        before the depth or piece limit).
     stats : CheckStats
     seconds : float
         Time spent in the check.
@@ -160,6 +164,12 @@ class Certificate:
     stats: CheckStats
     seconds: float
     t_range: tuple[float, float]
+
+    @property
+    def distance_lower_bound(self) -> float:
+        """``min_distance`` by a name that says what it is: a lower bound of the true minimum
+        distance (certified when the verdict is free)."""
+        return self.min_distance
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly form (an infinite ``min_distance`` becomes None)."""

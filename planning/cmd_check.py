@@ -5,8 +5,12 @@ G of the true clearance).
 Exit codes: 0 free, 1 collision, 2 invalid input, 3 undecided (the verdict alone decides;
 ``[check] expect`` is for batch checks).  With ``--json`` stdout carries one JSON object only:
 ``scene, name, verdict, t_free, t_hit, obstacle, min_distance, interpolation, motion, stats,
-seconds, seconds_total``; on invalid input ``{"scene", "errors"}`` (and the same lines on
-stderr).
+seconds, seconds_total``; ``min_distance`` is a certified lower bound of the true minimum
+distance when free (0 for a collision).  With ``--clearance D > 0`` also ``clearance,
+contact, contact_obstacle, contact_t, distance_bounds [lower, upper], t_nearest``: a collision
+that is only within D of an obstacle is no contact (``contact: false``), and the true minimum
+distance lies in ``distance_bounds`` (certified lower bound, smallest sampled distance).  On
+invalid input ``{"scene", "errors"}`` (and the same lines on stderr).
 
 Planar scenes use :func:`ratmotion.geometry.certify.certify_planar`; spatial scenes are handed
 to ``ratmotion.planning.spatial_commands.run_spatial_check(scene, args)``, which returns the
@@ -25,7 +29,8 @@ from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
 
-__all__ = ["add_parser", "run", "scene_motion", "emit_errors", "file_prefixed", "certificate_payload", "EXIT_CODES"]
+__all__ = ["add_parser", "run", "scene_motion", "emit_errors", "file_prefixed", "certificate_payload",
+           "clearance_fields", "EXIT_CODES"]
 
 #: Exit code per verdict.
 EXIT_CODES = {"free": 0, "collision": 1, "undecided": 3}
@@ -139,25 +144,65 @@ def _spatial(scene: Any, args: argparse.Namespace) -> tuple[dict, int]:
 
 
 def _print_summary(name: str, payload: dict) -> None:
-    """The human-readable result (planar and spatial alike) from the JSON payload."""
+    """The human-readable result (planar and spatial alike) from the JSON payload.
+
+    The header is ``scene NAME: VERDICT``; a collision found only because of ``--clearance D``
+    says "within the clearance D of obstacle k at t (not a contact)"; with ``--clearance`` the
+    bracket of the true minimum distance follows (certified lower bound, smallest sampled
+    distance as upper bound)."""
     knots, p = payload["motion"]["knots"], payload["motion"]["degree"]
     a, b = float(knots[p]), float(knots[len(knots) - p - 1])
     t_free = payload.get("t_free")
     md = payload.get("min_distance")
-    print(f"{name}: {payload['verdict']}")
-    if payload["verdict"] == "free":
-        bound = "no obstacles" if md is None else f"clearance >= {md:.6g}"
+    clearance = payload.get("clearance") or 0.0
+    bracket = payload.get("distance_bounds")
+    verdict = payload["verdict"]
+    not_contact = verdict == "collision" and bracket is not None and payload.get("contact") is False
+    print(f"scene {name}: {verdict}" + (" (clearance not met, no contact)" if not_contact else ""))
+    if verdict == "free":
+        bound = "no obstacles" if md is None else f"distance >= {md:.6g}, a certified lower bound"
         print(f"  certified free on [{a:g}, {b:g}] ({bound})")
-    elif payload["verdict"] == "collision":
+    elif verdict == "collision":
         prefix = f"certified free on [{a:g}, {t_free:.9g}]" if t_free is not None else "no free prefix"
-        print(f"  hits obstacle {payload['obstacle']} at t = {payload['t_hit']:.9g}; {prefix}")
+        if not_contact:
+            print(f"  within the clearance {clearance:g} of obstacle {payload['obstacle']} at "
+                  f"t = {payload['t_hit']:.9g} (not a contact); {prefix} with clearance {clearance:g}")
+        else:
+            print(f"  hits obstacle {payload['obstacle']} at t = {payload['t_hit']:.9g}; {prefix}")
     else:
         prefix = f"[{a:g}, {t_free:.9g}]" if t_free is not None else "nothing"
         seen = "unknown" if md is None else f"{md:.3g}"
         print(f"  grazing contact below resolution; certified free: {prefix}; smallest distance seen {seen}")
+    if bracket is not None:
+        lo, hi = bracket
+        t_near = payload.get("t_nearest")
+        lo_text = "undecided" if lo is None else f"{lo:.6g}"
+        hi_text = "unknown" if hi is None else f"{hi:.6g}"
+        where = "" if t_near is None else f" (at t = {t_near:.6g})"
+        if payload.get("contact"):
+            print(f"  a contact: true minimum distance 0 (obstacle {payload.get('contact_obstacle')} "
+                  f"at t = {payload.get('contact_t'):.9g})")
+        else:
+            print(f"  true minimum distance in [{lo_text}, {hi_text}]: certified lower bound, "
+                  f"smallest sampled distance{where} as upper bound")
     s = payload.get("stats", {})
     print(f"  {s.get('hull_tests')} hull tests, {s.get('subdivisions')} subdivisions, "
           f"depth {s.get('max_depth')}, {payload.get('seconds', 0.0) * 1e3:.1f} ms")
+
+
+def clearance_fields(scene: Any, tolerance: float, clearance: float, verdict: str) -> dict:
+    """Payload fields of ``check --clearance D`` (D > 0): ``clearance``, ``contact`` (a
+    clearance-0 certified check found a contact; None when the verdict is free),
+    ``contact_obstacle``, ``contact_t``, ``distance_bounds`` ``[lower, upper]`` of the true
+    minimum distance (:func:`ratmotion.planning.clearance_bracket.clearance_bracket`) and
+    ``t_nearest`` (where the upper bound was sampled)."""
+    from ratmotion.planning.clearance_bracket import clearance_bracket
+
+    br = clearance_bracket(scene, tolerance)
+    return {"clearance": clearance,
+            "contact": None if verdict == "free" else br["contact"],
+            "contact_obstacle": br["obstacle"], "contact_t": br["t_hit"],
+            "distance_bounds": [br["lower"], br["upper"]], "t_nearest": br["t_upper"]}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -185,6 +230,8 @@ def run(args: argparse.Namespace) -> int:
             cert, motion, interp = _check_planar(scene, tolerance, clearance, gap)
             code = EXIT_CODES[cert.verdict]
             payload = certificate_payload(cert, motion, interp)
+        if clearance > 0 and payload["verdict"] in ("free", "collision"):
+            payload.update(clearance_fields(scene, tolerance, clearance, payload["verdict"]))
     except RatmotionError as error:
         return emit_errors(args.scene, error, args.json)
     for line in outside_bounds(scene):

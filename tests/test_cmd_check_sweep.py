@@ -220,3 +220,52 @@ def test_check_human_output_matches_the_json(name, capsys):
     assert text[0].endswith(": collision")
     assert f"hits obstacle {out['obstacle']} at t = {out['t_hit']:.9g}" in text[1]
     assert f"certified free on [0, {out['t_free']:.9g}]" in text[1]
+
+
+NEAR_WALL = "[[obstacles]]\npolygon = [[3.0, 1.0], [3.5, 1.0], [3.5, 3.0], [3.0, 3.0]]\n"
+NEAR_MOTION = "[motion]\nposes = [[0.5, 0.5, 0.0], [3.25, 0.617, 0.0], [6.0, 0.5, 0.0]]\n"
+
+
+def _dense_min_distance(motion_doc, n=20001):
+    """True minimum distance of the BODY box to the NEAR_WALL box, by dense shapely sampling
+    of the motion rebuilt from its JSON form (independent of the check)."""
+    from ratmotion.motions.motion_json import motion_from_json
+
+    m = motion_from_json(motion_doc)
+    M = m.matrices(np.linspace(0.0, 1.0, n))
+    body = np.array([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]])
+    pts = np.einsum("tij,nj->tni", M[:, 1:, 1:], body) + M[:, None, 1:, 0]
+    placed = shapely.polygons(pts)
+    return float(shapely.distance(placed, shapely.box(3.0, 1.0, 3.5, 3.0)).min())
+
+
+def test_check_clearance_not_met_is_not_a_contact(tmp_path, capsys):
+    path = scene(tmp_path, "near", BODY, DOT, NEAR_WALL, NEAR_MOTION)
+    code, out, _ = run_json(capsys, ["check", path, "--clearance", "0.2"])
+    assert code == 1 and out["verdict"] == "collision" and out["obstacle"] == 1
+    assert out["contact"] is False and out["clearance"] == 0.2
+    true_min = _dense_min_distance(out["motion"])
+    assert 0.17 < true_min < 0.2
+    lo, hi = out["distance_bounds"]
+    assert lo <= true_min + 1e-12 and hi >= true_min - 1e-12 and hi - lo < 0.01 * true_min
+    assert run(["check", path, "--clearance", "0.2"]) == 1
+    text = capsys.readouterr().out.splitlines()
+    assert text[0] == "scene near: collision (clearance not met, no contact)"
+    assert (f"within the clearance 0.2 of obstacle 1 at t = {out['t_hit']:.9g} (not a contact)"
+            in text[1])
+    assert f"true minimum distance in [{lo:.6g}, {hi:.6g}]" in text[2] and "lower bound" in text[2]
+    # a clearance the motion has: free, with the same bracket
+    code, out2, _ = run_json(capsys, ["check", path, "--clearance", "0.1"])
+    assert code == 0 and out2["contact"] is None
+    assert out2["min_distance"] <= true_min + 1e-12 and out2["distance_bounds"][1] >= true_min - 1e-12
+
+
+def test_check_clearance_with_a_real_contact(tmp_path, capsys):
+    path = scene(tmp_path, "hit", BODY, DOT, WALL, MOTION)
+    code, out, _ = run_json(capsys, ["check", path, "--clearance", "0.05"])
+    assert code == 1 and out["contact"] is True and out["distance_bounds"] == [0.0, 0.0]
+    assert out["contact_obstacle"] == 1
+    assert run(["check", path, "--clearance", "0.05"]) == 1
+    text = capsys.readouterr().out.splitlines()
+    assert text[0] == "scene hit: collision" and "hits obstacle 1" in text[1]
+    assert "a contact: true minimum distance 0" in text[2]
