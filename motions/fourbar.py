@@ -61,6 +61,8 @@ __all__ = [
     "approximate_fourbar",
     "fit_dyads",
     "reach_order",
+    "branch_defects",
+    "orient_linkage",
     "FourBarSynthesis",
     "synthesize_fourbar",
     "synthesize_resampled",
@@ -393,12 +395,15 @@ class Loop:
 @dataclass(frozen=True, eq=False)
 class NearestPositions:
     """For each given displacement: the image-space distance to the nearest coupler position,
-    its loop index, loop parameter ``u`` and branch piece (loop, sub-branch)."""
+    its loop index, loop parameter ``u`` and branch piece (loop, sub-branch).  ``spacing``: the
+    largest image-space step between consecutive samples of the search (the sampled minimum
+    exceeds the true one by at most about this much)."""
 
     distance: NDArray
     loop: NDArray
     u: NDArray
     piece: NDArray
+    spacing: float = float("nan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -631,6 +636,8 @@ class SphericalFourBar:
             ls.append(np.full(n, i))
             qs.append(self.loop_positions(lp, u))
         u_all, l_all, q_all = np.concatenate(us), np.concatenate(ls), np.concatenate(qs)
+        steps = [image_distance(x, np.roll(x, -1, axis=0)) for x in qs]
+        spacing = float(np.nanmax(np.concatenate(steps)))
         j = np.empty(len(q), dtype=int)
         d0 = np.empty(len(q))
         for s in range(0, len(q), 128):  # blocks bound the (block, samples, 4) temporaries
@@ -675,7 +682,7 @@ class SphericalFourBar:
         d_best = np.where(better, dm, d0)
         kinds = np.array([lp.kind == "rocker" for lp in loops])[li]
         sub = np.where(kinds & (u_best >= 1.0), 1, 0)
-        return NearestPositions(_ro(d_best), _ro(li, int), _ro(u_best), _ro(2 * li + sub, int))
+        return NearestPositions(_ro(d_best), _ro(li, int), _ro(u_best), _ro(2 * li + sub, int), spacing)
 
     def average_error(self, quats: ArrayLike) -> float:
         """Average position error: the mean over the displacements of the image-space distance
@@ -807,6 +814,18 @@ def _tangent_basis(v: NDArray) -> NDArray:
     return np.stack([t1, t2], -1)
 
 
+def _tangent_basis_toward(v: NDArray, ref: NDArray) -> NDArray:
+    """Orthonormal tangent bases (..., 3, 2) at unit vectors ``v`` with the first vector normal
+    to the plane of ``v`` and ``ref`` (equivariant: rotating ``v`` and ``ref`` together rotates
+    the basis); the fixed-axis basis of :func:`_tangent_basis` where ``ref`` is nearly parallel."""
+    c = _cross(v, ref)
+    n = np.linalg.norm(c, axis=-1, keepdims=True)
+    fallback = _tangent_basis(v)[..., 0]
+    t1 = np.where(n > 1e-6, c / np.where(n > 1e-6, n, 1.0), fallback)
+    t2 = _cross(v, t1)
+    return np.stack([t1, t2], -1)
+
+
 def _plane_fit(pts: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     """Best circle ``m . x = c`` through points (K, N, 3) on the sphere: ``m`` the smallest
     eigenvector of the scatter matrix, ``c`` the mean of ``m . x``; returns (m, c, sum sq)."""
@@ -839,7 +858,9 @@ def _lm_dyads(rot: NDArray, p: NDArray, m: NDArray, c: NDArray, iters: int = 200
     r = resid(p, m, c)
     cost = np.sum(r * r, axis=1)
     for _ in range(iters):
-        tp, tm = _tangent_basis(p), _tangent_basis(m)
+        # the basis at p lives in the body frame; the one at m is built from the world vector
+        # R_0 p, so that the iterates (Marquardt scaling included) rotate with the fixed frame
+        tp, tm = _tangent_basis(p), _tangent_basis_toward(m, np.einsum("ij,kj->ki", rot[0], p))
         rtm = np.einsum("nji,kj->kni", rot, m)  # R_i^T m
         rp = np.einsum("nij,kj->kni", rot, p)  # R_i p
         jac = np.concatenate(
@@ -945,12 +966,15 @@ def fit_dyads(
 class FourBarSynthesis:
     """Problem 2/3 result.
 
-    ``linkage``: the chosen four-bar (as fitted; ``linkage.representative()`` has the reported
-    angles); ``link_angles_deg``: representative (driving, coupler, driven, fixed) in degrees;
-    ``type``; ``average_error_rad`` and ``order``/``order_defect``/``branch_defect`` with
-    respect to the displacements ``evaluated`` (the given ones); ``fitted``: the displacements
-    the dyads were fitted to (the samples for problem 3); ``fit_error_rad``: average error on
-    those; ``dyad_rms``: RMS residuals of eq. 16 of the two dyads.
+    ``linkage``: the chosen four-bar in its label-free form (:func:`orient_linkage`: the
+    representative, driving dyad chosen from the linkage); ``link_angles_deg``: its (driving,
+    coupler, driven, fixed) angles in degrees; ``type``; ``average_error_rad`` and
+    ``order``/``order_defect``/``branch_defect`` with respect to the displacements
+    ``evaluated`` (the given ones); ``branch_defect`` is True iff neither dyad as the input
+    reaches them on one branch, ``free_inputs`` names the inputs (``"driving"``,
+    ``"driven"``) that do; ``fitted``: the displacements the dyads were fitted to (the samples
+    for problem 3); ``fit_error_rad``: average error on those; ``dyad_rms``: RMS residuals of
+    eq. 16 of the two dyads.
     """
 
     linkage: SphericalFourBar
@@ -965,23 +989,28 @@ class FourBarSynthesis:
     fit_error_rad: float
     dyad_rms: tuple[float, float]
     spline: SphericalMotion | None = field(default=None)
+    free_inputs: tuple[str, ...] = ()
 
 
 def reach_order(linkage: SphericalFourBar, near: NearestPositions) -> tuple[tuple[int, ...], bool, bool]:
     """Order in which the linkage reaches displacements, and (order_defect, branch_defect).
 
-    On one loop the positions are visited cyclically from displacement 0 in the direction with
-    fewer inversions; several loops (circuits) are visited loop by loop.  Branch defect: the
-    nearest positions lie on more than one branch piece (a crank loop, or one assembly branch
-    of a rocker loop between the input's limit positions).
+    On one circuit (loop) the positions are visited cyclically from displacement 0 in the
+    direction with fewer inversions; several circuits are visited circuit by circuit, ordered
+    by the smallest displacement index on each (so the order depends on the coupler motion only,
+    not on which dyad drives).  Branch defect *of the driving input*: the nearest positions lie on
+    more than one branch piece (a crank loop, or one assembly branch of a rocker loop between the
+    input's limit positions); :func:`branch_defects` tries both inputs.
     """
     n = len(near.u)
     loops = linkage.loops()
     periods = np.array([loops[i].period for i in near.loop])
     rel = np.mod(near.u - near.u[0], periods)
-    first = near.loop != near.loop[0]  # the circuit of displacement 0 first, then the others
-    fwd = np.lexsort((rel, near.loop, first))
-    bwd = np.lexsort((np.mod(-rel, periods), near.loop, first))
+    # rank of each displacement's circuit: by the smallest displacement index on it
+    first_index = {int(lp): int(np.min(np.flatnonzero(near.loop == lp))) for lp in np.unique(near.loop)}
+    rank = np.array([first_index[int(lp)] for lp in near.loop])
+    fwd = np.lexsort((rel, rank))
+    bwd = np.lexsort((np.mod(-rel, periods), rank))
 
     def inv(o):
         o = np.asarray(o)
@@ -994,32 +1023,93 @@ def reach_order(linkage: SphericalFourBar, near: NearestPositions) -> tuple[tupl
     return tuple(int(i) for i in order), order_defect, branch_defect
 
 
-def _make_result(linkage, evaluated, fitted, rms, spline=None) -> FourBarSynthesis:
-    if linkage.linkage_type() == "rocker-crank":  # drive the crank
-        linkage, rms = linkage.swapped(), (rms[1], rms[0])
-    near = linkage.nearest(evaluated)
-    order, od, bd = reach_order(linkage, near)
+def branch_defects(linkage: SphericalFourBar, quats: ArrayLike) -> tuple[bool, bool]:
+    """Branch defect with the driving dyad as the input and with the driven dyad as the input.
+
+    The coupler motion is the same either way; what changes is where it splits into branch
+    pieces (a rocker input's limit positions are dead positions of that input).  A linkage
+    reaches the displacements on one branch iff one of the two is False.
+    """
+    q = _normalize_quats(quats)
+    d1 = reach_order(linkage, linkage.nearest(q))[2]
+    sw = linkage.swapped()
+    d2 = reach_order(sw, sw.nearest(q))[2]
+    return d1, d2
+
+
+def _input_is_crank(linkage: SphericalFourBar) -> bool:
+    return linkage.linkage_type() in ("crank-rocker", "double-crank")
+
+
+def orient_linkage(linkage: SphericalFourBar, quats: ArrayLike) -> tuple[SphericalFourBar, tuple[bool, bool]]:
+    """The label-free form of a linkage for displacements (N, 4), and its branch defects.
+
+    The driving dyad is chosen from the linkage itself, never from the order in which its dyads
+    were found: (1) an input free of branch defects (:func:`branch_defects`); among equals
+    (2) a crank input; then (3) the smaller folded link angle ``min(rho, pi - rho)``.  The
+    result is the representative (driving, coupler and fixed angles <= 90 degrees,
+    :meth:`SphericalFourBar.representative`) with the overall pivot sign (all four pivots
+    negated describe the same constraints) fixed by ``det[m1, m2, R(q_j) p1] > 0`` at the
+    displacement ``q_j`` where that determinant is largest in magnitude.  Every rule is
+    invariant under a rotation of the fixed frame (pivots rotating with it).
+
+    Returns
+    -------
+    linkage : SphericalFourBar
+    defects : (bool, bool)
+        Branch defect with the returned driving, resp. driven, dyad as the input.
+    """
+    q = _normalize_quats(quats)
+    d1, d2 = branch_defects(linkage, q)
+    sw = linkage.swapped()
+
+    def key(lk, defect):
+        a = min(lk.a, np.pi - lk.a)
+        return (bool(defect), not _input_is_crank(lk), a)
+
+    k1, k2 = key(linkage, d1), key(sw, d2)
+    take_swapped = (k2[:2] < k1[:2]) or (k2[:2] == k1[:2] and k2[2] < k1[2] - 1e-9)
+    if take_swapped:
+        linkage, d1, d2 = sw, d2, d1
     rep = linkage.representative()
+    det = np.linalg.det(np.stack(np.broadcast_arrays(rep.m1, rep.m2, quat_to_matrix(q) @ rep.p1), axis=-2))
+    if det[int(np.argmax(np.abs(det)))] < 0:
+        rep = SphericalFourBar(-rep.m1, -rep.p1, rep.a, -rep.m2, -rep.p2, rep.c)
+    return rep, (d1, d2)
+
+
+def _make_result(linkage, evaluated, fitted, rms, spline=None) -> FourBarSynthesis:
+    oriented, (bd1, bd2) = orient_linkage(linkage, evaluated)
+    if dyad_distance((oriented.m1, oriented.p1, oriented.a), (linkage.m1, linkage.p1, linkage.a)) > 1e-9:
+        rms = (rms[1], rms[0])
+    linkage = oriented
+    near = linkage.nearest(evaluated)
+    order, od, _ = reach_order(linkage, near)
     fit_err = float(np.mean(linkage.nearest(fitted).distance)) if fitted is not evaluated else float(np.mean(near.distance))
+    free = tuple(name for name, d in (("driving", bd1), ("driven", bd2)) if not d)
     return FourBarSynthesis(
         linkage=linkage,
-        link_angles_deg=tuple(float(np.degrees(x)) for x in rep.link_angles),
+        link_angles_deg=tuple(float(np.degrees(x)) for x in linkage.link_angles),
         type=linkage.linkage_type(),
         average_error_rad=float(np.mean(near.distance)),
         order=order,
         order_defect=od,
-        branch_defect=bd,
+        branch_defect=bool(bd1 and bd2),
         evaluated=_ro(evaluated),
         fitted=_ro(fitted),
         fit_error_rad=fit_err,
         dyad_rms=rms,
         spline=spline,
+        free_inputs=free,
     )
 
 
-def _best_pair(dyads, fitted, refine: int = 3):
+def _best_pair(dyads, fitted):
     """The pair of distinct dyads whose four-bar has the smallest average position error on
-    ``fitted``: coarse errors (dense sampling) for every pair, refined for the best few."""
+    ``fitted``.  Branch and bound: the coarse error (nearest of dense samples) of a candidate
+    exceeds its refined error by at most the sample spacing ``h``, so candidates are refined in
+    the order of ``coarse - h`` until that lower bound exceeds the best refined error; the
+    result does not depend on the order in which the dyads were found (up to exact ties)."""
     cands = []
     for i in range(len(dyads)):
         for j in range(i + 1, len(dyads)):
@@ -1030,13 +1120,16 @@ def _best_pair(dyads, fitted, refine: int = 3):
                 continue
             if not lk.loops():
                 continue
-            coarse = float(np.mean(lk.nearest(fitted, iters=0).distance))
-            cands.append((coarse, len(cands), lk, (r1, r2)))
+            near = lk.nearest(fitted, iters=0)
+            coarse = float(np.mean(near.distance))
+            cands.append((coarse - 1.0 * near.spacing, coarse, len(cands), lk, (r1, r2)))
     if not cands:
         return None
-    cands.sort(key=lambda x: (x[0], x[1]))
+    cands.sort(key=lambda x: (x[0], x[1], x[2]))
     best = None
-    for _, _, lk, rms in cands[:refine]:
+    for lb, _, _, lk, rms in cands:
+        if best is not None and lb > best[0]:
+            break
         err = lk.average_error(fitted)
         if best is None or err < best[0] - 1e-15:
             best = (err, lk, rms)

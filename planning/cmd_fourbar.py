@@ -235,10 +235,11 @@ def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
             "average_error_rad": None,
             "order_defect": None,
             "branch_defect": None,
+            "free_inputs": [],
             "order": [],
             "seconds": seconds,
         }
-    rep = result.linkage.representative()
+    rep = result.linkage  # already the label-free representative (fourbar.orient_linkage)
     a, b, c, g = result.link_angles_deg
     return {
         "dyads": [
@@ -250,6 +251,7 @@ def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
         "average_error_rad": result.average_error_rad,
         "order_defect": result.order_defect,
         "branch_defect": result.branch_defect,
+        "free_inputs": list(result.free_inputs),
         "order": list(result.order),
         "seconds": seconds,
     }
@@ -299,7 +301,7 @@ def run(args: argparse.Namespace) -> int:
     if result is not None and args.png:
         from ratmotion.planning.pictures import draw_fourbar
 
-        draw_fourbar(result.linkage.representative(), inp.quats, args.png)
+        draw_fourbar(result.linkage, inp.quats, args.png)
     doc = result_to_json(result, seconds)
     if args.json:
         print(json.dumps(doc))

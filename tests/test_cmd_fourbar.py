@@ -15,7 +15,7 @@ from ratmotion.planning import cmd_fourbar
 from ratmotion.planning.cmd_fourbar import FourBarFileError, parse_fourbar
 
 KEYS = {"dyads", "link_angles_deg", "type", "average_error_rad", "order_defect",
-        "branch_defect", "order", "seconds"}
+        "branch_defect", "free_inputs", "order", "seconds"}
 
 
 def _main(argv):
@@ -73,6 +73,7 @@ def test_json_output_recovers_known_linkage(tmp_path, capsys):
     assert doc["average_error_rad"] < 1e-8
     assert doc["order"] == list(range(9)) and doc["order_defect"] is False
     assert doc["branch_defect"] is False and doc["seconds"] > 0
+    assert doc["free_inputs"] in (["driving"], ["driving", "driven"])  # the crank drives
     # the reported dyads satisfy eq. 16 at every displacement
     from scipy.spatial.transform import Rotation
 

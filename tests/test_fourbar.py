@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
@@ -26,6 +26,8 @@ from ratmotion.motions.fourbar import (
     joint_rotatable,
     quat_to_matrix,
     reach_order,
+    branch_defects,
+    orient_linkage,
     representative_angles,
     synthesize_fourbar,
     synthesize_resampled,
@@ -505,3 +507,104 @@ def test_nearest_matches_brute_force(a, b, c, g, seed):
     d = image_distance(q[:, None, :], dense[None, :, :]).min(axis=1)
     assert np.all(near.distance <= d + 1e-9)
     assert np.all(near.distance >= d - 2e-3)  # brute force is only as fine as its grid
+
+
+# --- label-free defect verdicts (issue 18.1) -----------------------------------------------------
+
+
+def _brute_force_branch_defect(lk, q, n=8001):
+    """Branch defect with the driving dyad of ``lk`` as the input, by brute force: the input
+    angle on a grid of ``n`` values, both assembly branches; a branch piece is one sign
+    ``sigma`` on one connected run of assembling input angles (wrapping around at pi); each
+    displacement belongs to the piece of its nearest grid position."""
+    th = np.linspace(-np.pi, np.pi, n)[:-1]
+    pieces, quats = [], []
+    for sigma in (1, -1):
+        pos = lk.positions(th, sigma)
+        ok = np.all(np.isfinite(pos), axis=1)
+        run = np.cumsum(np.concatenate([[ok[0]], ok[1:] & ~ok[:-1]]))
+        if ok[0] and ok[-1] and not ok.all():  # the run through theta = pi wraps around
+            run[run == run[-1]] = 1
+        pieces.append(np.where(ok, run + (0 if sigma == 1 else 1000), -1)[ok])
+        quats.append(pos[ok])
+    pieces, quats = np.concatenate(pieces), np.concatenate(quats)
+    j = np.argmin(image_distance(q[:, None, :], quats[None, :, :]), axis=1)
+    return len(np.unique(pieces[j])) > 1
+
+
+def _one_input_free_cases():
+    """Positions on one circuit of double rockers that one input reaches on one branch and the
+    other does not (brute force), with the true linkage."""
+    cases = []
+    for name in ("grashof-double-rocker", "non-grashof-double-rocker"):
+        for seed in range(5):
+            rng = np.random.default_rng(seed)
+            a, b, c, g = np.radians(TYPES[name])
+            lk = SphericalFourBar.from_link_angles(a, b, c, g, world=_rand_quat(rng), body=_rand_quat(rng))
+            lp = lk.loops()[0]
+            u = np.sort(np.mod(rng.uniform(0, 2) + np.linspace(0.0, 0.7, 10), 2.0))
+            q = lk.loop_positions(lp, u)
+            da, db = _brute_force_branch_defect(lk, q), _brute_force_branch_defect(lk.swapped(), q)
+            if da != db:
+                cases.append((lk, q, da, db))
+    return cases
+
+
+_CASES: list = []
+
+
+def _cases():
+    if not _CASES:
+        _CASES.extend(_one_input_free_cases())
+    return _CASES
+
+
+def test_branch_defects_try_both_inputs():
+    cases = _cases()
+    assert len(cases) >= 4
+    for lk, q, da, db in cases:
+        assert branch_defects(lk, q) == (da, db)
+        assert branch_defects(lk.swapped(), q) == (db, da)
+        oriented, defects = orient_linkage(lk, q)
+        assert defects == (False, True)  # the free input drives
+        # the same linkage: both quadrics vanish on its coupler motion
+        for s in lk.sample(50):
+            assert np.max(np.abs(oriented.quadrics(s))) < 1e-12
+
+
+def _rotate_linkage(lk, r0):
+    return SphericalFourBar(r0 @ lk.m1, lk.p1, lk.a, r0 @ lk.m2, lk.p2, lk.c)
+
+
+_BASE: dict = {}
+
+
+# no shrinking: every example costs two syntheses
+@settings(deadline=None, max_examples=8, phases=(Phase.explicit, Phase.reuse, Phase.generate))
+@given(st.integers(0, 100), quat4, st.sampled_from([24, 32, 48]))
+def test_verdicts_and_linkage_invariant_under_frame_rotation_and_starts(case, world, starts):
+    """24 starts are the minimum that recovers every case's linkage; the result must not
+    change with more starts nor with a rotation of the fixed frame."""
+    cases = _cases()
+    i = case % len(cases)
+    lk, q, _, _ = cases[i]
+    r0 = Rotation.from_quat(np.array(world) / np.linalg.norm(world))
+    qr = (r0 * Rotation.from_quat(q)).as_quat()
+    res = synthesize_fourbar(qr, starts=starts, seed=0)
+    if i not in _BASE:
+        _BASE[i] = synthesize_fourbar(q, starts=24, seed=0)
+    base = _BASE[i]
+    # the verdicts of the linkage itself (brute force): one input reaches them on one branch
+    assert not res.branch_defect and not base.branch_defect
+    assert res.free_inputs == ("driving",) == base.free_inputs
+    assert not res.order_defect and res.order == tuple(range(len(q)))
+    # the linkage: the rotated true linkage, and exactly the rotated unrotated result
+    _assert_recovers(res, _rotate_linkage(lk, r0.as_matrix()), 1e-6)
+    want = _rotate_linkage(base.linkage, r0.as_matrix())
+    for name in ("m1", "p1", "m2", "p2"):
+        assert np.allclose(getattr(res.linkage, name), getattr(want, name), atol=1e-7), name
+    assert np.allclose(res.link_angles_deg, base.link_angles_deg, atol=1e-6)
+    assert res.type == base.type
+    # the driving dyad is the free one: brute force on the result itself
+    assert not _brute_force_branch_defect(res.linkage, qr)
+    assert _brute_force_branch_defect(res.linkage.swapped(), qr)
