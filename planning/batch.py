@@ -4,16 +4,21 @@ A batch runs one task (``check``, ``sweep`` or ``plan``) on every scene found un
 paths and returns one row per scene, sorted by path whatever the scheduling.  Rows are plain
 dicts with the fields of :data:`FIELDS` (issue 7):
 
-``path, name, verdict, t_free, t_hit, obstacle, lower, upper, gap, measure, seconds, error,
-expect``
+``path, name, verdict, t_free, t_hit, obstacle, lower, upper, gap, measure, clearance,
+keyframes, motion, seconds, error, expect``
 
 * check rows: ``verdict`` free | collision | undecided | timeout | error | skipped;
+  ``clearance`` the certified lower bound of the clearance of a free motion;
 * sweep rows: ok (converged) | undecided (refinement limit reached first; the bounds are still
   reported) | timeout | error | skipped;
-* plan rows: free (certified motion) | collision (no path, or budget spent) | timeout |
-  error | skipped.
+* plan rows: the verdicts of ``ratmotion plan``, free (certified motion) | no_path | budget
+  (keyframe budget spent without a certified motion) | timeout | error | skipped;
+  ``keyframes`` the number of keyframes, ``clearance`` the certified clearance bound of the
+  motion, ``motion`` the path of the motion JSON written under ``cmd_batch``'s ``--out DIR``
+  (``DIR/<row>/motion.json``, None without ``--out``).
 
-``seconds`` is the command's ``seconds_total``; ``error`` holds the single-scene command's
+``seconds`` is the command's ``seconds_total``; ``--timeout`` counts from the moment a worker
+begins the scene (start-up and imports of a worker are not counted); ``error`` holds the single-scene command's
 problem lines joined by ``"; "`` (None when there is none); ``expect`` is the scene's
 ``[check] expect`` (check task only, else None).  A scene lacking the section its task needs
 (``[motion]`` for check and sweep, ``[plan]`` for plan) is ``skipped``.
@@ -58,6 +63,7 @@ from ratmotion.motions.errors import InvalidInputError
 
 __all__ = [
     "FIELDS",
+    "MOTION_DOC",
     "TASKS",
     "VERDICTS",
     "Shipment",
@@ -75,14 +81,17 @@ __all__ = [
 
 #: Fields of a result row, in report order.
 FIELDS = ("path", "name", "verdict", "t_free", "t_hit", "obstacle", "lower", "upper", "gap",
-          "measure", "seconds", "error", "expect")
+          "measure", "clearance", "keyframes", "motion", "seconds", "error", "expect")
+#: Private row key: a plan row's motion JSON document (written under ``--out`` by the caller,
+#: never reported).
+MOTION_DOC = "_motion_doc"
 #: Tasks a batch can run (the single-scene command of the same name).
 TASKS = ("check", "sweep", "plan")
 #: Verdicts per task.
 VERDICTS = {
     "check": ("free", "collision", "undecided", "timeout", "error", "skipped"),
     "sweep": ("ok", "undecided", "timeout", "error", "skipped"),
-    "plan": ("free", "collision", "timeout", "error", "skipped"),
+    "plan": ("free", "no_path", "budget", "timeout", "error", "skipped"),
 }
 _NEEDS = {"check": "motion", "sweep": "motion", "plan": "plan"}
 _SKIP_DIRS = ("__pycache__",)
@@ -397,17 +406,27 @@ def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, 
         motion_doc = None
         if task == "check":
             row.update(verdict=payload["verdict"], t_free=_number(payload.get("t_free")),
-                       t_hit=_number(payload.get("t_hit")), obstacle=payload.get("obstacle"))
+                       t_hit=_number(payload.get("t_hit")), obstacle=payload.get("obstacle"),
+                       clearance=(_number(payload.get("min_distance"))
+                                  if payload["verdict"] == "free" else None))
             motion_doc = payload.get("motion")
         elif task == "sweep":
             row.update(verdict="ok" if code == 0 else "undecided",
                        lower=_number(payload.get("lower")), upper=_number(payload.get("upper")),
                        gap=_number(payload.get("gap")), measure=payload.get("measure"))
         else:
-            row["verdict"] = "free" if code == 0 else "collision"
+            verdict = payload.get("verdict")
+            row["verdict"] = verdict if verdict in VERDICTS["plan"] else (
+                "free" if code == 0 else "no_path")
             hits = payload.get("collisions") or []
             if hits and isinstance(hits[0], dict):
                 row.update(t_hit=_number(hits[0].get("t_hit")), obstacle=hits[0].get("obstacle"))
+            kf = payload.get("keyframes")
+            row["keyframes"] = len(kf) if isinstance(kf, list) else None
+            if row["verdict"] == "free":
+                row["clearance"] = _number(payload.get("min_distance"))
+            if payload.get("motion"):
+                row[MOTION_DOC] = payload["motion"]
             motion_doc = payload.get("motion") or payload.get("best_motion")
         seconds = payload.get("seconds_total", payload.get("seconds"))
         row["seconds"] = _number(seconds) if _number(seconds) is not None else perf_counter() - t0
@@ -556,7 +575,9 @@ def _preload() -> None:
 
     for name in ("ratmotion.planning.scene", "ratmotion.planning.cmd_check",
                  "ratmotion.planning.cmd_sweep", "ratmotion.geometry.certify",
-                 "ratmotion.geometry.sweep", "ratmotion.motions.interpolate"):
+                 "ratmotion.geometry.sweep", "ratmotion.motions.interpolate",
+                 "ratmotion.planning.cmd_plan", "ratmotion.planning.keyframes",
+                 "ratmotion.planning.ompl_adapter"):
         with contextlib.suppress(Exception):
             importlib.import_module(name)
 
@@ -596,6 +617,7 @@ def _child_main() -> None:  # pragma: no cover - runs in the worker process
         if body is None:
             return
         job = pickle.loads(body)
+        _write_frame(proto_out, ("started", os.getpid()))  # the task's own time starts here
         try:
             result = ("ok", _execute(job))
         except BaseException as error:  # noqa: BLE001 - reported as an error row
@@ -661,8 +683,11 @@ class _Runner:
         except (BrokenPipeError, OSError) as error:
             self.stop()
             return "crash", f"worker process unavailable ({error})"
-        deadline = None if timeout is None else perf_counter() + timeout
-        status, value = self._receive(deadline)
+        # the limit counts from the worker's "started" frame (the task's own start)
+        status, value = self._receive(None if timeout is None else perf_counter() + timeout + 60.0)
+        if status == "ok" and value == ("started", self.proc.pid):
+            deadline = None if timeout is None else perf_counter() + timeout
+            status, value = self._receive(deadline)
         if status == "ok" and isinstance(value, tuple) and value and value[0] in ("ok", "crash"):
             return value
         self.stop()  # timeout or death: replace the worker
@@ -855,7 +880,7 @@ def batch_exit_code(rows: Sequence[dict]) -> int:
         return 2
     if mismatches(rows):
         return 1
-    if any(r["verdict"] in ("collision", "undecided", "timeout") and r.get("expect") is None
+    if any(r["verdict"] in ("collision", "undecided", "timeout", "no_path", "budget") and r.get("expect") is None
            for r in rows):
         return 1
     return 0
@@ -880,7 +905,8 @@ def _outcome_row(task: str, label: str, outcome: tuple[str, Any], timeout: float
         pass
     if status == "timeout":
         row.update(verdict="timeout", seconds=timeout,
-                   error=f"{label}: timeout: no result within {timeout:g} s")
+                   error=f"{label}: timeout: no result within {timeout:g} s of the task's own "
+                         f"start (measured from when its worker began the scene)")
     else:
         row.update(verdict="error", error=f"{label}: {value}")
     return row, None

@@ -1,5 +1,6 @@
 """``ratmotion batch PATH... [--task check|sweep|plan] [--jobs N] [--scheduler ADDRESS]
-[--report FILE.json|FILE.csv|FILE.html] [--render DIR] [--timeout S]``: many scenes at once.
+[--report FILE.json|FILE.csv|FILE.html] [--render DIR] [--out DIR] [--timeout S]``: many scenes
+at once.
 
 Runs the task on every scene under the paths (see :func:`ratmotion.planning.batch.discover`)
 in worker processes (or on a Dask cluster with ``--scheduler tcp://HOST:PORT``) and prints one
@@ -8,7 +9,11 @@ Progress goes to stderr (a bar on a terminal, plain lines otherwise).
 
 Exit code: 2 if any scene is invalid (the others are still run and reported); else 1 if any
 verdict mismatches its ``expect``, or is collision, undecided or timeout without an
-``expect``; else 0.  Skipped scenes (lacking the task's section) never count.
+``expect``, or a plan is no_path or budget; else 0.  Skipped scenes (lacking the task's
+section) never count.  ``--out DIR`` (plan): each certified motion is written to
+``DIR/<row>/motion.json`` (``<row>``: the row's picture name without suffix, unique per
+path), as ``ratmotion plan --out`` writes it.  ``--timeout S`` counts from the moment a
+worker begins the scene.
 """
 
 from __future__ import annotations
@@ -21,7 +26,31 @@ from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError
 
-__all__ = ["add_parser", "run", "format_row"]
+__all__ = ["add_parser", "run", "format_row", "write_motions"]
+
+
+def write_motions(out_dir: str, rows: list) -> None:
+    """Write each row's planned motion (``batch.MOTION_DOC``) to ``out_dir/<row>/motion.json``
+    and set the row's ``motion`` to that path; ``<row>`` is the row's picture name without its
+    suffix (unique per path, :func:`ratmotion.planning.report.picture_name`)."""
+    import json
+    from pathlib import Path
+
+    from ratmotion.planning.batch import MOTION_DOC
+    from ratmotion.planning.report import picture_name
+
+    for row in rows:
+        doc = row.get(MOTION_DOC)
+        if doc is None:
+            continue
+        target = Path(out_dir) / Path(picture_name(row["path"])).stem / "motion.json"
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text(json.dumps(doc) + "\n", encoding="utf-8")
+        except OSError as error:
+            raise InvalidInputError(f"--out: cannot write {target} ({error.strerror or error})"
+                                    ) from None
+        row["motion"] = str(target)
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -47,8 +76,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="write a report: FILE.json, FILE.csv or FILE.html")
     p.add_argument("--render", default=None, metavar="DIR",
                    help="write a PNG picture per scene into DIR")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="plan: write each planned motion to DIR/<row>/motion.json")
     p.add_argument("--timeout", type=float, default=None, metavar="S",
-                   help="per-scene time limit in seconds (default none)")
+                   help="per-scene time limit in seconds, measured from the task's own start "
+                        "in its worker (default none)")
     p.set_defaults(run=run)
     return p
 
@@ -63,13 +95,20 @@ def format_row(row: dict) -> str:
     head = f"{row['path']}: {v}"
     if row.get("expect") is not None and v != "skipped":
         head += f" (expect {row['expect']}{'' if v == row['expect'] else ', MISMATCH'})"
-    if v in ("collision",) and row.get("t_hit") is not None:
+    if v in ("collision", "no_path", "budget") and row.get("t_hit") is not None:
         head += f", t_hit {_num(row['t_hit'], '.9g')}"
         if row.get("obstacle") is not None:
             head += f", obstacle {row['obstacle']}"
     if row.get("lower") is not None:
         head += (f", {row.get('measure') or 'measure'} [{_num(row['lower'], '.8g')}, "
                  f"{_num(row['upper'], '.8g')}], gap {_num(row['gap'], '.3%')}")
+    if row.get("clearance") is not None:
+        head += f", clearance >= {_num(row['clearance'], '.4g')}"
+    if row.get("keyframes") is not None:
+        n = row["keyframes"]
+        head += f", {n} keyframe{'' if n == 1 else 's'}"
+    if row.get("motion") is not None:
+        head += f", motion {row['motion']}"
     if row.get("seconds") is not None:
         head += f", {row['seconds']:.3f} s"
     if v in ("error", "timeout") and row.get("error"):
@@ -97,6 +136,8 @@ def run(args: argparse.Namespace) -> int:
     except OSError as error:  # e.g. an unreachable scheduler
         raise InvalidInputError(f"--scheduler: {args.scheduler}: cannot connect ({error})"
                                 ) from None
+    if args.out is not None:
+        write_motions(args.out, result.rows)
     for row in result.rows:
         print(format_row(row))
     bad = result.mismatches
@@ -105,8 +146,9 @@ def run(args: argparse.Namespace) -> int:
         for row in bad:
             print(f"  {row['path']}: expected {row['expect']}, got {row['verdict']}")
     counts = Counter(r["verdict"] for r in result.rows)
-    print(f"{len(result.rows)} scenes: "
-          + ", ".join(f"{n} {v}" for v, n in sorted(counts.items())))
+    n = len(result.rows)
+    print(f"{n} scene{'' if n == 1 else 's'}: "
+          + ", ".join(f"{k} {v}" for v, k in sorted(counts.items())))
     if args.report is not None:
         write_report(args.report, result.rows, result.pictures)
     if args.render is not None:

@@ -14,6 +14,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import shapely
 import pytest
 import tomli_w
 from hypothesis import HealthCheck, given, settings
@@ -192,6 +193,44 @@ def test_plan_rows(tmp_path, pool):
     row = res.rows[0]
     assert row["verdict"] == "free" and row["error"] is None and row["seconds"] > 0, row
     assert res.exit_code == 0
+    assert row["keyframes"] >= 2 and row["clearance"] > 0
+
+
+def test_plan_rows_write_motions_and_share_plan_vocabulary(tmp_path, capsys):
+    """batch --task plan --out DIR writes each motion to DIR/<row>/motion.json; the motion
+    starts and ends at [plan] start and goal, clears the wall by at least the row's clearance
+    (dense shapely sampling), and a problem without a path is no_path as in ``plan``."""
+    from ratmotion.motions.motion_json import read_motion
+
+    wall = WALL.replace("2.0]", "1.0]")
+    ok = write(tmp_path / "a_ok.toml", HEAD + SQUARE + wall
+               + "[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
+               + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 5.0\n")
+    closed = write(tmp_path / "b_closed.toml", HEAD + SQUARE
+                   + "[[obstacles]]\npolygon = [[4.5, -4.0], [5.5, -4.0], [5.5, 4.0], [4.5, 4.0]]\n"
+                   + "[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
+                   + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 0.5\n")
+    out = tmp_path / "motions"
+    code = cli.main(["batch", ok, closed, "--task", "plan", "--jobs", "1", "--out", str(out),
+                     "--report", str(tmp_path / "r.json")])
+    text = capsys.readouterr().out
+    assert code == 1
+    rows = json.loads((tmp_path / "r.json").read_text())
+    a, b = rows
+    assert a["verdict"] == "free" and b["verdict"] == "no_path" and b["motion"] is None
+    assert Path(a["motion"]).parent.parent == out and Path(a["motion"]).name == "motion.json"
+    assert "keyframes" in text and "2 scenes:" in text
+    m = read_motion(a["motion"])
+    t0, t1 = m.t_range
+    M = m.matrices(np.linspace(t0, t1, 4001))
+    assert np.allclose(M[0, 1:, 0], [0, 0], atol=1e-9) and np.allclose(M[-1, 1:, 0], [9, 0], atol=1e-9)
+    sq = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    placed = shapely.polygons(np.einsum("tij,nj->tni", M[:, 1:, 1:], sq) + M[:, None, 1:, 0])
+    d = shapely.distance(placed, shapely.box(4.5, -2.0, 5.5, 1.0)).min()
+    assert d >= a["clearance"] - 1e-9 and a["clearance"] > 0
+    # the same scene through `plan` has the same verdict word
+    assert cli.main(["plan", closed, "--out", str(tmp_path / "p"), "--json"]) == 1
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["verdict"] == "no_path"
 
 
 # --------------------------------------------------------------------------------------------
@@ -261,6 +300,7 @@ def test_timeout_row_and_batch_goes_on(tmp_path):
         res = run_batch([heavy, free, bad], timeout=1.0, pool=one)
         h, f, b = res.rows
         assert h["verdict"] == "timeout" and h["seconds"] == 1.0 and "timeout" in h["error"]
+        assert "of the task's own start" in h["error"]
         assert h["name"] == "a_heavy"
         assert f["verdict"] == "free" and b["verdict"] == "error"
         assert res.exit_code == 2
@@ -416,7 +456,7 @@ def test_cli_report_and_render(tmp_path, capsys):
     code = cli.main(["batch", free, "--jobs", "1", "--report", str(tmp_path / "r.html"),
                      "--render", str(tmp_path / "pics"), "--timeout", "60"])
     out, err = capsys.readouterr()
-    assert code == 0 and f"{free}: free (expect free)" in out and "1 scenes: 1 free" in out
+    assert code == 0 and f"{free}: free (expect free)" in out and "1 scene: 1 free" in out
     assert "[1/1]" in err  # plain progress lines when stderr is not a terminal
     name = report.picture_name(free, str(tmp_path))
     assert (tmp_path / "pics" / name).read_bytes().startswith(b"\x89PNG")
