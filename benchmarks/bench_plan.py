@@ -1,130 +1,212 @@
-"""Planning side by side, in process, on the same scenes and seeds:
+"""Planning side by side, in process, on every bundled planning scene and the same seeds:
 
-* **OMPL alone**: RRTConnect with a shapely validity checker for the real body, OMPL's default
-  discrete motion validator at its default resolution, ``simplifySolution``; the result is a
-  polyline of poses;
-* **OMPL + smoothBSpline**: the same, then OMPL's ``PathSimplifier.smoothBSpline``;
+* **baseline** (uncertified): OMPL's RRTConnect with a validity checker for the real body
+  (shapely planar, python-fcl spatial), OMPL's default discrete motion validator at its
+  default resolution, ``simplifySolution``, ``PathSimplifier.smoothBSpline``, then a C2 cubic
+  spline (scipy ``CubicSpline``, not-a-knot ends) through the smoothed states at chord-length
+  parameters (chord ``|dx| + r |dphi|``, ``r`` the body's circumradius; spatially ``r`` times
+  the rotation angle; quaternions componentwise after sign alignment, normalized);
 * **ratmotion**: the certified keyframe search (``ratmotion.planning.keyframes.plan_scene``):
-  a C2 rational motion certified collision-free.
+  a C2 rational motion certified collision-free;
+* with ``--compare REV``: the keyframe search of git revision REV as well (its
+  ``planning/keyframes.py`` loaded as a module beside the current one), e.g. to compare with
+  the code before a change in the same run.
 
-Reported per method: median planning time, success rate, how many results actually collide
-under a dense ground truth (the body placed at poses spaced so that no point moves more than
-``GT_STEP`` between them, exact shapely intersection tests), and smoothness: the largest
-linear and angular acceleration over [0, 1] with times by arc length (|dx| + r |dphi|, as
-the keyframes).  A polyline has unbounded acceleration at its corners ("inf"); the smoothed
-path is still a polyline, and its finite-difference value at its own vertices is given in
-parentheses.
+Quality figures, computed here from dense samples (20001 parameter values) of each result,
+never taken from the search's own report: keyframes (ratmotion) or states (baseline), the
+vertex count of ratmotion's simplified polyline, control positions, the reference point's
+path length ``L``, the dimensionless peak acceleration ``max|p''| T^2 / L`` (``T`` the time
+range; invariant under uniform time scaling), the peak speed ratio ``max|p'| / min|p'|`` and the
+clearance (ratmotion: the certified bound; baseline: the smallest sampled distance).  A result
+collides when the body at dense poses (no body point moving more than ``GT_STEP`` between
+neighbours planar, 4001 poses spatial) touches an obstacle.  Ratios are ratmotion over the
+baseline, per scene the median over seeds (peak accelerations below ``ACC_FLOOR`` = 1 count as
+1, so that two near-straight paths tie); the summary gives the median over scenes.
 
-Run: ``.venv/bin/python benchmarks/bench_plan.py [--quick]``.
+Run: ``.venv/bin/python benchmarks/bench_plan.py [--quick] [--compare REV]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import statistics
+import subprocess
 import sys
+import tempfile
 from pathlib import Path
+from time import perf_counter
 
 import numpy as np
+import shapely
+from scipy.interpolate import CubicSpline
 
 from ratmotion.geometry.certify import figure_hits
-from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape
 from ratmotion.motions.planar import pose_to_matrix
 from ratmotion.planning import ompl_adapter as oa
-from ratmotion.planning.keyframes import keyframe_times, plan_scene
+from ratmotion.planning import keyframes as kf_now
 from ratmotion.planning.scene import load_scene
 
-__all__ = ["main"]
+__all__ = ["main", "path_quality"]
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ["plan_thin_wall.toml", "plan_narrow.toml", "plan_maze.toml", "plan_cluttered.toml",
-          "default.toml"]
+          "default.toml", "plan_spatial_window.toml", "plan_spatial_pillars.toml"]
 GT_STEP = 5e-4
+SAMPLES = 20001
+#: Peak accelerations below this count as this in ratios (a straight path at constant speed has
+#: 0; 1 is less than one speed change of L / T over the time T): near-straight paths tie.
+ACC_FLOOR = 1.0
 
 
-def _polyline_dense(P: np.ndarray, radius: float, step: float) -> np.ndarray:
-    """Poses along a polyline (OMPL's SE(2) interpolation) with point displacement <= step."""
-    out = [P[:1]]
-    for a, b in zip(P[:-1], P[1:]):
-        dphi = float(oa.wrap_angle(b[2] - a[2]))
-        n = max(1, int(np.ceil((np.hypot(*(b[:2] - a[:2])) + radius * abs(dphi)) / step)))
-        s = np.linspace(0, 1, n + 1)[1:, None]
-        out.append(np.column_stack([a[:2] + s * (b[:2] - a[:2]), a[2] + s[:, 0] * dphi]))
-    return np.concatenate(out)
+def path_quality(t: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> dict:
+    """Length, dimensionless peak acceleration and speed ratio of a reference-point path from
+    samples of its velocity (n, d) and acceleration (n, d) at increasing ``t`` (n,)."""
+    speed = np.linalg.norm(vel, axis=1)
+    L = float(np.sum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t)))
+    T = float(t[-1] - t[0])
+    amax = float(np.linalg.norm(acc, axis=1).max())
+    smin = float(speed.min())
+    return {"length": L, "peak_acc": amax * T**2 / L if L > 0 else float("inf"),
+            "speed_ratio": float(speed.max()) / smin if smin > 0 else float("inf")}
 
 
-def _collides(body, obstacles, poses: np.ndarray) -> bool:
-    for k in range(0, len(poses), 20000):
-        hit, _ = figure_hits(body, obstacles, pose_to_matrix(poses[k:k + 20000]))
-        if hit.any():
-            return True
-    return False
+def _load_ref(rev: str):
+    """The keyframes module of git revision ``rev`` (imported under another name)."""
+    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:planning/keyframes.py"],
+                         check=True, capture_output=True, text=True).stdout
+    tmp = Path(tempfile.mkdtemp()) / "keyframes_ref.py"
+    tmp.write_text(src)
+    spec = importlib.util.spec_from_file_location("ratmotion.planning._keyframes_ref", tmp)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
 
 
-def _motion_collides(body, obstacles, motion, radius: float) -> bool:
-    t = np.linspace(0, 1, 4001)
-    P = motion.poses(t)
-    v = (np.hypot(*np.diff(P[:, :2], axis=0).T) + radius * np.abs(np.diff(P[:, 2]))).max() * 4000
-    n = int(min(2_000_000, max(4001, np.ceil(v / GT_STEP))))
-    return _collides(body, obstacles, motion.poses(np.linspace(0, 1, n)))
+class _World:
+    """Ground truth for one scene: collisions and distances of the real body at poses."""
+
+    def __init__(self, scene) -> None:
+        self.space = scene.space
+        if scene.space == "planar":
+            self.body = PlanarShape.from_shape(scene.body)
+            self.obstacles = ObstacleSet.from_shapes(scene.obstacles)
+            self.radius = oa.body_radius(self.body)
+            self.checker = oa.PlanarChecker(self.body, self.obstacles, 0.0, step=1.0)
+        else:
+            from ratmotion.geometry.solids import ExactScene
+            from ratmotion.planning.keyframes import _solid
+
+            body = _solid(scene.body, "body")
+            obs = [_solid(s, f"obstacles[{i}]") for i, s in enumerate(scene.obstacles)]
+            self.exact = ExactScene(body, obs)
+            pts = np.asarray(body.core, dtype=float)
+            self.radius = float(np.sqrt((pts**2).sum(axis=1)).max() + body.rounding)
+            self.checker = oa.SpatialChecker(body, obs, 0.0, step=1.0)
+
+    def collides(self, poses: np.ndarray) -> bool:
+        if self.space == "planar":
+            for k in range(0, len(poses), 20000):
+                hit, _ = figure_hits(self.body, self.obstacles, pose_to_matrix(poses[k:k + 20000]))
+                if hit.any():
+                    return True
+            return False
+        from ratmotion.motions.spatial import pose_to_matrix as pm3
+
+        return any(self.exact.hits(m) for m in pm3(poses))
+
+    def distance(self, poses: np.ndarray) -> float:
+        if self.space == "planar":
+            if not len(self.obstacles):
+                return float("inf")
+            geoms, rad = place_shape(self.body, pose_to_matrix(poses[::10]))
+            d = [shapely.distance(geoms, c) - rad - r
+                 for c, r in zip(self.obstacles.cores, self.obstacles.radii)]
+            return float(np.min(d))
+        from ratmotion.motions.spatial import pose_to_matrix as pm3
+
+        return float(min(self.exact.min_distance(m) for m in pm3(poses[::20])))
+
+    def dense(self, pose_fn, t0: float, t1: float) -> np.ndarray:
+        """Poses at parameters spaced so that no body point moves more than GT_STEP (planar;
+        estimated from 4001 samples) or at 4001 parameters (spatial)."""
+        t = np.linspace(t0, t1, 4001)
+        P = pose_fn(t)
+        if self.space != "planar":
+            return P
+        step = (np.hypot(*np.diff(P[:, :2], axis=0).T) + self.radius * np.abs(np.diff(P[:, 2]))).max()
+        n = int(min(2_000_000, max(4001, np.ceil(step * 4000 / GT_STEP))))
+        return pose_fn(np.linspace(t0, t1, n))
 
 
-def _fd_accel(P: np.ndarray, radius: float) -> tuple[float, float]:
-    """Finite-difference accelerations at the vertices with arc-length times on [0, 1]."""
-    if len(P) < 3:
-        return 0.0, 0.0
-    t = keyframe_times(P, radius)
-    v = np.diff(P, axis=0) / np.diff(t)[:, None]
-    a = np.diff(v, axis=0) / (0.5 * (t[2:] - t[:-2]))[:, None]
-    return float(np.hypot(a[:, 0], a[:, 1]).max()), float(np.abs(a[:, 2]).max())
-
-
-def run_scene(name: str, seeds: list[int], time_limit: float) -> dict:
-    scene = load_scene(ROOT / "scenes" / name)
-    body = PlanarShape.from_shape(scene.body)
-    obstacles = ObstacleSet.from_shapes(scene.obstacles)
-    radius = oa.body_radius(body)
-    checker = oa.PlanarChecker(body, obstacles, 0.0, step=1.0)
-    rows = {"ompl": [], "bspline": [], "ratmotion": []}
-    for seed in seeds:
-        oa.set_seed(seed)
-        st, poly, smooth, sec = oa.plan_baseline(checker, scene.bounds, scene.plan.start,
-                                                 scene.plan.goal, time_limit=time_limit, smooth=False)
-        oa.set_seed(seed)
-        st2, poly2, smooth2, sec2 = oa.plan_baseline(checker, scene.bounds, scene.plan.start,
-                                                     scene.plan.goal, time_limit=time_limit, smooth=True)
-        for key, ok, path, secs in (("ompl", st == "exact", poly, sec),
-                                    ("bspline", st2 == "exact", smooth2, sec2)):
-            if not ok:
-                rows[key].append((secs, False, None, None))
-                continue
-            P = path.copy()
-            P[:, 2] = oa.unwrap_from(P[0, 2], P[:, 2])
-            col = _collides(body, obstacles, _polyline_dense(path, radius, GT_STEP))
-            rows[key].append((secs, True, col, _fd_accel(P, radius)))
-        _, res = plan_scene(scene, seed=seed, time_limit=time_limit)
-        if res.verdict != "free":
-            rows["ratmotion"].append((res.seconds, False, None, None))
-            continue
-        m = res.motion
-        t = np.linspace(0, 1, 20001)
-        acc = (float(np.hypot(*m.acceleration(t).T).max()), float(np.abs(m.angular_acceleration(t)).max()))
-        rows["ratmotion"].append((res.seconds, True, _motion_collides(body, obstacles, m, radius), acc))
-    return rows
-
-
-def _fmt(rows: list, key: str) -> str:
-    ok = [r for r in rows if r[1]]
-    med = statistics.median(r[0] for r in rows)
-    col = sum(1 for r in ok if r[2])
-    if ok:
-        la = max(r[3][0] for r in ok)
-        aa = max(r[3][1] for r in ok)
-        acc = (f"{la:10.3g} {aa:10.3g}" if key == "ratmotion"
-               else f"{'inf':>10} {'inf':>10}  ({la:.3g}, {aa:.3g} discrete)")
+def _baseline_spline(P: np.ndarray, space: str, radius: float):
+    """C2 cubic spline through states P at chord-length parameters on [0, 1]."""
+    P = P.copy()
+    if space == "planar":
+        P[:, 2] = oa.unwrap_from(P[0, 2], P[:, 2])
+        step = np.hypot(*np.diff(P[:, :2], axis=0).T) + radius * np.abs(np.diff(P[:, 2]))
     else:
-        acc = "-"
-    return f"{key:10s} {med * 1e3:9.1f} ms  {len(ok)}/{len(rows)} ok  {col} colliding  {acc}"
+        q = P[:, 3:] / np.linalg.norm(P[:, 3:], axis=1, keepdims=True)
+        for i in range(1, len(q)):
+            if np.dot(q[i], q[i - 1]) < 0:
+                q[i] = -q[i]
+        P[:, 3:] = q
+        ang = 2 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0, 1))
+        step = np.linalg.norm(np.diff(P[:, :3], axis=0), axis=1) + radius * ang
+    keep = np.concatenate([[True], step > 1e-12])
+    P, s = P[keep], np.concatenate([[0.0], np.cumsum(step[step > 1e-12])])
+    s = s / s[-1]
+    cs = CubicSpline(s, P, bc_type="not-a-knot" if len(s) >= 4 else "natural")
+
+    def poses(t):
+        out = cs(t)
+        if space != "planar":
+            out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
+        return out
+
+    dim = 2 if space == "planar" else 3
+    return poses, (lambda t: cs(t, 1)[:, :dim]), (lambda t: cs(t, 2)[:, :dim]), len(P)
+
+
+def _run_baseline(world: _World, scene, seed: int, time_limit: float) -> dict:
+    oa.set_seed(seed)
+    t0 = perf_counter()
+    st, poly, smooth, _ = oa.plan_baseline(world.checker, scene.bounds, scene.plan.start,
+                                           scene.plan.goal, time_limit=time_limit, smooth=True)
+    if st != "exact":
+        return {"ok": False, "seconds": perf_counter() - t0}
+    poses, vel, acc, n = _baseline_spline(smooth, scene.space, world.radius)
+    seconds = perf_counter() - t0
+    t = np.linspace(0, 1, SAMPLES)
+    q = path_quality(t, vel(t), acc(t))
+    dense = world.dense(poses, 0.0, 1.0)
+    q.update(ok=True, seconds=seconds, keyframes=n, control=n, polyline=len(poly),
+             collides=world.collides(dense), clearance=world.distance(dense))
+    return q
+
+
+def _run_ratmotion(mod, world: _World, scene, seed: int, time_limit: float) -> dict:
+    _, res = mod.plan_scene(scene, seed=seed, time_limit=time_limit)
+    if res.verdict != "free":
+        return {"ok": False, "seconds": res.seconds}
+    m = res.motion
+    a, b = m.t_range
+    t = np.linspace(a, b, SAMPLES)
+    q = path_quality(t, m.velocity(t), m.acceleration(t))
+    dense = world.dense(m.poses, a, b)
+    md = res.min_distance
+    q.update(ok=True, seconds=res.seconds, keyframes=len(res.keyframes), control=len(m.control),
+             polyline=len(res.polyline), collides=world.collides(dense),
+             clearance=float(md) if md is not None else float("inf"),
+             control_array=np.array(m.control))
+    return q
+
+
+def _med(rows: list, key: str) -> float:
+    vals = [r[key] for r in rows if r["ok"]]
+    return statistics.median(vals) if vals else float("nan")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,20 +214,68 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="2 seeds instead of 5")
     ap.add_argument("--time-limit", type=float, default=10.0)
     ap.add_argument("--scene", action="append", choices=SCENES, help="only these scenes")
+    ap.add_argument("--compare", metavar="REV", help="also run keyframes.py of git revision REV")
     args = ap.parse_args(argv)
     seeds = [0, 1] if args.quick else [0, 1, 2, 3, 4]
+    methods = {"ratmotion": kf_now}
+    if args.compare:
+        methods[f"ref {args.compare}"] = _load_ref(args.compare)
     print(f"planning benchmark: RRTConnect, seeds {seeds}, ground truth step {GT_STEP}")
-    print(f"{'method':10s} {'median':>12s}  success  colliding  max |a| lin / ang")
-    ratios = []
+    head = (f"{'method':14s} {'ms':>8s} {'ok':>4s} {'coll':>4s} {'kf':>5s} {'poly':>5s} "
+            f"{'ctrl':>5s} {'length':>8s} {'peak_acc':>9s} {'spd_ratio':>9s} {'clear':>8s}")
+    summary: dict[str, dict[str, list]] = {k: {"acc": [], "len": [], "kf": [], "time": []}
+                                           for k in methods}
+    determinism = {}
     for name in args.scene or SCENES:
-        rows = run_scene(name, seeds, args.time_limit)
-        print(f"-- {name}")
-        for key in ("ompl", "bspline", "ratmotion"):
-            print("  " + _fmt(rows[key], key))
-        ratios.append(statistics.median(r[0] for r in rows["ratmotion"])
-                      / statistics.median(r[0] for r in rows["ompl"]))
-    print(f"ratmotion / OMPL-alone median time ratio per scene: "
-          + ", ".join(f"{r:.2f}" for r in ratios))
+        scene = load_scene(ROOT / "scenes" / name)
+        world = _World(scene)
+        rows = {"baseline": []} | {k: [] for k in methods}
+        for seed in seeds:
+            rows["baseline"].append(_run_baseline(world, scene, seed, args.time_limit))
+            for key, mod in methods.items():  # interleaved, so machine load hits all alike
+                rows[key].append(_run_ratmotion(mod, world, scene, seed, args.time_limit))
+        # determinism: seed 0 again
+        again = _run_ratmotion(kf_now, world, scene, seeds[0], args.time_limit)
+        first = rows["ratmotion"][0]
+        determinism[name] = bool(first["ok"] and again["ok"]
+                                 and np.array_equal(first["control_array"], again["control_array"]))
+        print(f"-- {name}\n  {head}")
+        for key, rs in rows.items():
+            n_ok = sum(r["ok"] for r in rs)
+            col = sum(1 for r in rs if r["ok"] and r["collides"])
+            med_ms = statistics.median(r["seconds"] for r in rs) * 1e3
+            print(f"  {key:14s} {med_ms:8.1f} {n_ok:>2d}/{len(rs)} {col:>4d} "
+                  f"{_med(rs, 'keyframes'):5.0f} {_med(rs, 'polyline'):5.0f} "
+                  f"{_med(rs, 'control'):5.0f} {_med(rs, 'length'):8.3f} "
+                  f"{_med(rs, 'peak_acc'):9.3g} {_med(rs, 'speed_ratio'):9.3g} "
+                  f"{_med(rs, 'clearance'):8.3g}")
+        base = rows["baseline"]
+        for key in methods:
+            rs = rows[key]
+            acc = statistics.median(max(r["peak_acc"], ACC_FLOOR) / max(b["peak_acc"], ACC_FLOOR)
+                                    for r, b in zip(rs, base) if r["ok"] and b["ok"])
+            ln = statistics.median(r["length"] / b["length"] for r, b in zip(rs, base)
+                                   if r["ok"] and b["ok"])
+            kfr = statistics.median(r["keyframes"] / r["polyline"] for r in rs if r["ok"])
+            tm = statistics.median(r["seconds"] for r in rs)
+            summary[key]["acc"].append(acc)
+            summary[key]["len"].append(ln)
+            summary[key]["kf"].append(kfr)
+            summary[key]["time"].append(tm)
+            print(f"  {key}: peak_acc / baseline {acc:.3g}, length / baseline {ln:.3f}, "
+                  f"keyframes / polyline vertices {kfr:.2f}")
+    print("== medians over scenes")
+    for key, s in summary.items():
+        print(f"  {key:14s} peak_acc ratio {statistics.median(s['acc']):.3g}, length ratio "
+              f"{statistics.median(s['len']):.3f}, keyframes / polyline "
+              f"{statistics.median(s['kf']):.2f}")
+    if len(methods) > 1:
+        ref = [k for k in methods if k != "ratmotion"][0]
+        ratio = [a / b for a, b in zip(summary["ratmotion"]["time"], summary[ref]["time"])]
+        print(f"  planning time ratmotion / {ref} per scene: "
+              + ", ".join(f"{r:.2f}" for r in ratio))
+    print("  deterministic for seed " + str(seeds[0]) + ": "
+          + ", ".join(f"{k.split('.')[0]} {'yes' if v else 'NO'}" for k, v in determinism.items()))
     return 0
 
 

@@ -1,4 +1,6 @@
-"""``ratmotion plan SCENE [--out DIR] [--planner NAME] [--time-limit S] [--seed N] [--json]``.
+"""``ratmotion plan SCENE [--out DIR] [--planner NAME] [--time-limit S] [--seed N]
+[--max-speed V] [--max-acceleration A] [--max-angular-speed W] [--max-angular-acceleration AL]
+[--json]``.
 
 Plans the scene's ``[plan]`` with the keyframe search (:mod:`ratmotion.planning.keyframes`)
 and writes into DIR (default ``out/<name>/``):
@@ -6,7 +8,12 @@ and writes into DIR (default ``out/<name>/``):
 * ``motion.json``: the certified motion (only when one was found);
 * ``result.json``: ``scene, name, verdict, message, motion, best_motion, collisions,
   keyframes, polyline, scheme, min_distance, planner, seed, margin, seconds, stage_seconds,
-  iterations``;
+  iterations, duration, limits, peaks, binding_limit, quality, fairness``: ``duration`` is the
+  motion's time range (seconds when limits are given: the shortest uniform time scaling that
+  respects them, ``binding_limit`` the limit it meets; else 1), ``peaks`` the certified upper
+  bounds of speed, acceleration, angular speed and angular acceleration of the reference point
+  over the motion as written, ``quality`` the keyframe and control-position counts, path
+  length, dimensionless peak acceleration, peak speed ratio and clearance bound;
 * ``plan.png``: obstacles, the planner's polyline, keyframes, the body at several positions,
   the trajectory of its reference point and the control structure (spatial scenes: the x-y
   projection of obstacle boxes, polyline, keyframes and reference trajectory).
@@ -58,6 +65,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="seconds for the whole search (default: [plan] time_limit, 10)")
     p.add_argument("--seed", metavar="N", type=int, default=None,
                    help="random seed (default: [plan] seed, 0)")
+    for key, unit in (("max-speed", "length/s"), ("max-acceleration", "length/s^2"),
+                      ("max-angular-speed", "rad/s"), ("max-angular-acceleration", "rad/s^2")):
+        p.add_argument(f"--{key}", metavar="X", type=float, default=None,
+                       help=f"limit in {unit} of the reference point (angular: of the body); the "
+                            f"motion is time-scaled to respect every limit given (default: "
+                            f"[plan] {key.replace('-', '_')}, none)")
     p.add_argument("--json", action="store_true", help="print result.json on stdout, nothing else")
     p.set_defaults(run=run)
     return p
@@ -108,9 +121,15 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--time-limit: must be finite and > 0, got {args.time_limit!r}")
         if args.seed is not None and not (0 <= args.seed <= 2**32 - 1):
             raise InvalidInputError(f"--seed: must be in [0, 2**32 - 1], got {args.seed!r}")
+        from ratmotion.planning.timing import LIMIT_KEYS
+
+        limits = {k: getattr(args, k, None) for k in LIMIT_KEYS}
+        for k, v in limits.items():
+            if v is not None and not (0 < v < float("inf")):
+                raise InvalidInputError(f"--{k.replace('_', '-')}: must be finite and > 0, got {v!r}")
         scene = load_scene(args.scene)
         prob, res = plan_scene(scene, planner=args.planner, time_limit=args.time_limit,
-                               seed=args.seed)
+                               seed=args.seed, limits=limits)
     except RatmotionError as error:
         return _emit_errors(args.scene, error, args.json)
     out_dir = Path(args.out) if args.out is not None else Path("out") / scene.name
@@ -139,6 +158,9 @@ def run(args: argparse.Namespace) -> int:
         bound = "no obstacles" if md is None or md == float("inf") else f"clearance >= {md:.4g}"
         print(f"  {len(res.keyframes)} keyframes, scheme {res.scheme}, {bound}, "
               f"{res.iterations} repair rounds, {res.seconds:.2f} s")
+        rep = res.report
+        if rep.get("binding"):
+            print(f"  duration {rep['duration']:.4g} s ({rep['binding']} binding)")
     else:
         for t, o in res.collisions:
             where = f"obstacle {o}" if o is not None else "undecided"

@@ -22,8 +22,24 @@ The search (:func:`plan_scene` / :func:`plan_problem`):
    (``max_iterations`` rounds, ``max_keyframes`` keyframes, ``time_limit``); intervals where
    the reference point leaves the workspace bounds are refined the same way;
 7. **prune**: remove inner keyframes one at a time (never start, goal or via poses) while the
-   motion stays certified free, inside the workspace, below ``MAX_TURN`` per interval and no
-   rougher (largest sampled point acceleration); fewer keyframes give a smoother motion.
+   motion stays certified free with the required clearance (below), inside the workspace,
+   below ``MAX_TURN`` per interval and no less fair than the repaired motion (the fairness
+   measure ``J`` of :func:`fairness`); fewer keyframes give a smoother motion;
+8. **fair** (:meth:`_Search.fair`): lower ``J`` by moving keyframes and times, each step
+   accepted only when ``J`` decreases and the certified check of the new motion is ``free``
+   with the required clearance ``c = min(delta / 2, clearance bound of the repaired motion)``
+   (so fairing never lowers the clearance below the repaired motion's, beyond the planner's
+   guarantee ``delta / 2``).  Steps: re-timing for even body speed (knot intervals
+   proportional to the body's arc length ``int |x'| + r_body |omega|`` over each interval of
+   the current motion), and moving an inner keyframe toward the pose its neighbours predict
+   (linear in time between them: ``0.5`` and ``0.2`` of the way), keyframes nearest the peak of
+   ``J`` first.  The number of trial motions is bounded (``FAIR_TRIALS``), so the result is
+   deterministic.  The faired motion is certified again (with the clearance bound) at the end
+   and has ``J`` at most the repaired motion's;
+9. **time-scale** (:func:`ratmotion.planning.timing.time_scale`): with limits on speed,
+   acceleration, angular speed or angular acceleration, the motion's range becomes the
+   shortest uniform scaling ``[0, duration]`` that respects them (certified bounds from the
+   Bezier control structure); keyframe times follow.
 
 Yaws are wrapped into [-pi, pi) for OMPL and unwrapped by the shortest step afterwards, from
 the given start yaw, so the motion starts exactly at the start pose.  The search is
@@ -54,6 +70,8 @@ __all__ = [
     "turn_angles",
     "split_turns",
     "polyline_at",
+    "fairness",
+    "FAIR_TRIALS",
     "plan_problem",
     "plan_scene",
 ]
@@ -69,7 +87,47 @@ MAX_TURN = np.pi / 2
 #: Reference-point samples per keyframe interval for the workspace-bounds test.
 BOUNDS_SAMPLES = 32
 
-_STAGES = ("plan", "simplify", "interpolate", "certify", "prune")
+#: Samples per keyframe interval for the fairness measure and the re-timing.
+FAIR_SAMPLES = 24
+#: Bound on the trial motions of the fairing stage: ``FAIR_TRIALS[0] + FAIR_TRIALS[1] * k`` for
+#: ``k`` keyframes (each trial is one interpolation; only improving trials are certified).
+FAIR_TRIALS = (20, 12)
+#: Weight of the root-mean-square term of the fairness measure (:func:`fairness`).
+FAIR_RMS_WEIGHT = 0.2
+
+_STAGES = ("plan", "simplify", "interpolate", "certify", "prune", "fair", "time_scale")
+
+
+def fairness(motion: Any, times: NDArray, radius: float, samples: int = FAIR_SAMPLES) -> float:
+    """Fairness measure ``J`` of a motion (smaller is fairer), sampled at ``samples`` values
+    per keyframe interval of ``times``:
+
+        a(t) = |x''(t)| + r |omega'(t)|,    J = T^2 (max a + w_rms rms a) / L
+
+    with ``x`` the reference point, ``omega'`` the angular acceleration (bounded by
+    ``|R''|_F / sqrt(2)`` of the rotation block), ``r`` the body's circumradius, ``T`` the time
+    range, ``L`` the reference path length (plus ``r`` times the total turning, so that a
+    motion turning in place has a finite measure) and ``w_rms = FAIR_RMS_WEIGHT``.  ``J`` is
+    dimensionless and invariant under uniform time scaling; its first term is the largest body
+    point acceleration, the benchmark's peak acceleration when the body does not turn.
+    """
+    times = np.asarray(times, float)
+    u = (np.arange(samples) + 0.5) / samples
+    t = np.concatenate([(times[:-1, None] + np.diff(times)[:, None] * u[None]).ravel(),
+                        times[[0, -1]]])
+    t = np.sort(t)
+    D1 = motion.derivative_matrices(t, 1)
+    D2 = motion.derivative_matrices(t, 2)
+    a = (np.linalg.norm(D2[:, 1:, 0], axis=1)
+         + radius * np.linalg.norm(D2[:, 1:, 1:], axis=(1, 2)) / np.sqrt(2.0))
+    v = np.linalg.norm(D1[:, 1:, 0], axis=1) + radius * np.linalg.norm(D1[:, 1:, 1:], axis=(1, 2)) / np.sqrt(2.0)
+    dt = np.diff(t)
+    L = float(np.sum(0.5 * (v[1:] + v[:-1]) * dt))
+    T = float(times[-1] - times[0])
+    if not L > 0:
+        return 0.0
+    rms = float(np.sqrt(np.sum(0.5 * (a[1:] ** 2 + a[:-1] ** 2) * dt) / T))
+    return T**2 * (float(a.max()) + FAIR_RMS_WEIGHT * rms) / L
 
 
 # ---------------------------------------------------------------------------------------------
@@ -159,6 +217,17 @@ def polyline_at(times: NDArray, poses: NDArray, t: NDArray) -> NDArray:
     return out
 
 
+def _blend(a: NDArray, b: NDArray, s: float, planar: bool) -> NDArray:
+    """The pose ``s`` of the way from ``a`` to ``b``: linear in (x, y, phi) planar; linear
+    position and normalized linear blend of sign-aligned quaternions spatial (the sign of
+    ``a``'s quaternion kept)."""
+    if planar:
+        return a + s * (b - a)
+    qb = b[3:] if np.dot(a[3:], b[3:]) >= 0 else -b[3:]
+    q = (1 - s) * a[3:] + s * qb
+    return np.concatenate([a[:3] + s * (b[:3] - a[:3]), q / np.linalg.norm(q)])
+
+
 def _align_quaternions(q0: NDArray, Q: NDArray) -> NDArray:
     """Quaternions with signs chosen so consecutive ones have a non-negative dot product, the
     first equal to ``q0``."""
@@ -180,7 +249,8 @@ class PlanProblem:
 
     Build with :meth:`from_scene`; ``space`` is "planar" or "spatial"; ``poses`` (k, d) the
     sequence start, via..., goal with their scene names ``names``; ``delta`` the margin in use
-    and ``clearances`` the real body's clearance at each pose.
+    and ``clearances`` the real body's clearance at each pose; ``limits`` maps
+    :data:`ratmotion.planning.timing.LIMIT_KEYS` to a limit or None.
     """
 
     space: str
@@ -204,12 +274,14 @@ class PlanProblem:
     max_keyframes: int
     max_iterations: int
     checker: Any = field(repr=False)
+    limits: dict = field(default_factory=dict)
+    scheme: str = "classical"
 
     @classmethod
     def from_scene(cls, scene: Any, *, planner: str | None = None, time_limit: float | None = None,
-                   seed: int | None = None) -> "PlanProblem":
-        """Prepare the scene's ``[plan]`` (command-line overrides for planner, time limit and
-        seed).
+                   seed: int | None = None, limits: dict | None = None) -> "PlanProblem":
+        """Prepare the scene's ``[plan]`` (command-line overrides for planner, time limit,
+        seed and, in ``limits``, the keys of :data:`ratmotion.planning.timing.LIMIT_KEYS`).
 
         Raises
         ------
@@ -232,6 +304,17 @@ class PlanProblem:
         sd = p.seed if seed is None else int(seed)
         if not (0 <= sd <= 2**32 - 1):
             raise InvalidInputError(f"--seed: must be in [0, 2**32 - 1], got {seed!r}")
+        from ratmotion.planning.timing import LIMIT_KEYS
+
+        lims = {k: getattr(p, k, None) for k in LIMIT_KEYS}
+        for k, v in (limits or {}).items():
+            if k not in LIMIT_KEYS:
+                raise InvalidInputError(f"limits: unknown key {k!r}")
+            if v is not None:
+                if not (np.isfinite(v) and v > 0):
+                    raise InvalidInputError(f"--{k.replace('_', '-')}: must be finite and > 0, "
+                                            f"got {v!r}")
+                lims[k] = float(v)
         poses = np.vstack([p.start[None], p.via, p.goal[None]]).astype(float)
         names = ("plan.start",) + tuple(f"plan.via[{i}]" for i in range(len(p.via))) + ("plan.goal",)
         if scene.space == "planar":
@@ -255,7 +338,7 @@ class PlanProblem:
         return cls(scene.space, label, scene.name, body, obstacles, np.asarray(scene.bounds, float),
                    poses, names, name, tl, sd, p.planner_iterations, p.range, p.simplify,
                    float(delta), float(margin), clear, float(radius), p.max_keyframes,
-                   p.max_iterations, checker)
+                   p.max_iterations, checker, lims, getattr(p, "scheme", "classical"))
 
 
 def _step(delta: float, diam: float) -> float:
@@ -350,6 +433,11 @@ class PlanResult:
         seconds per stage (plan, simplify, interpolate, certify, prune).
     scheme : str or None
         Interpolation scheme of the final motion.
+    report : dict
+        ``quality`` of ``motion`` (keyframes, control positions, path length, dimensionless peak
+        acceleration, speed ratio, clearance bound; :func:`_quality`), ``fairness`` (``J``
+        before and after the fairing stage, trials, accepted steps, required clearance), and
+        the time scaling (``duration``, ``limits``, certified ``peaks``, ``binding`` limit).
     """
 
     verdict: str
@@ -367,6 +455,7 @@ class PlanResult:
     seconds: float
     stage_seconds: dict
     scheme: str | None
+    report: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in ("keyframes", "polyline"):
@@ -402,6 +491,12 @@ class PlanResult:
             "seconds": self.seconds,
             "stage_seconds": dict(self.stage_seconds),
             "iterations": self.iterations,
+            "duration": self.report.get("duration"),
+            "limits": self.report.get("limits"),
+            "peaks": self.report.get("peaks"),
+            "binding_limit": self.report.get("binding"),
+            "quality": self.report.get("quality"),
+            "fairness": self.report.get("fairness"),
         }
 
 
@@ -431,7 +526,7 @@ class _Search:
             if self.prob.space == "planar":
                 from ratmotion.motions.interpolate import interpolate_poses
 
-                res = interpolate_poses(poses, times, scheme="auto")
+                res = interpolate_poses(poses, times, scheme=self.prob.scheme)
                 return res.motion, res.scheme
             from ratmotion.motions.spatial import interpolate_spatial
 
@@ -456,17 +551,96 @@ class _Search:
         out = np.any((x < b[0]) | (x > b[1]), axis=1).reshape(len(times) - 1, -1).any(axis=1)
         return np.flatnonzero(out)
 
-    def roughness(self, motion: Any, times: NDArray) -> float:
-        """Bound on the largest body-point acceleration, ``|x''| + r_body |R''|_F`` (``x`` the
-        reference point, ``R`` the rotation block of the normalized motion, Frobenius norm),
-        sampled at ``BOUNDS_SAMPLES`` values per keyframe interval: pruning never makes it
-        larger."""
-        u = np.linspace(0.0, 1.0, BOUNDS_SAMPLES + 1)
-        t = np.unique((times[:-1, None] + np.diff(times)[:, None] * u[None]).ravel())
-        D = motion.derivative_matrices(t, 2)
-        lin = np.linalg.norm(D[:, 1:, 0], axis=1)
-        ang = np.linalg.norm(D[:, 1:, 1:], axis=(1, 2))
-        return float(np.max(lin + self.prob.radius * ang))
+    def fairness(self, motion: Any, times: NDArray) -> float:
+        return fairness(motion, times, self.prob.radius)
+
+    def body_lengths(self, motion: Any, times: NDArray) -> NDArray:
+        """(k-1,) arc length ``int |x'| + r_body |omega|`` of each keyframe interval (midpoint
+        rule, ``FAIR_SAMPLES`` per interval)."""
+        u = (np.arange(FAIR_SAMPLES) + 0.5) / FAIR_SAMPLES
+        h = np.diff(times)
+        t = (times[:-1, None] + h[:, None] * u[None]).ravel()
+        D1 = motion.derivative_matrices(t, 1)
+        v = (np.linalg.norm(D1[:, 1:, 0], axis=1)
+             + self.prob.radius * np.linalg.norm(D1[:, 1:, 1:], axis=(1, 2)) / np.sqrt(2.0))
+        return v.reshape(len(h), -1).mean(axis=1) * h
+
+    def acceptable(self, motion: Any, times: NDArray, clearance: float, stage: str) -> bool:
+        """Certified free with ``clearance`` and inside the workspace bounds (sampled)."""
+        if len(self.outside(motion, times)):
+            return False
+        return self.certify(motion, stage, clearance=clearance, bound_clearance=False).verdict == "free"
+
+    def fair(self, K: NDArray, P: NDArray, motion: Any, scheme: Any, fixed: NDArray,
+             clearance: float, deadline: float) -> tuple:
+        """The fairing stage (module docstring, step 8) on keyframes ``K, P`` whose entries
+        ``fixed`` (bool mask) are start, via and goal poses (never moved): returns ``(K, P,
+        motion, scheme, J, trials, accepted)``; every accepted motion is certified free with
+        ``clearance``."""
+        J = self.fairness(motion, K)
+        budget = FAIR_TRIALS[0] + FAIR_TRIALS[1] * len(K)
+        trials = accepted = 0
+        planar = self.prob.space == "planar"
+
+        def attempt(K2, P2):
+            nonlocal trials
+            trials += 1
+            if np.any(np.diff(K2) <= 0) or np.any(turn_angles(P2) > MAX_TURN):
+                return None
+            try:
+                m2, s2 = self.interpolate(K2, P2, stage="fair")
+            except InterpolationError:
+                return None
+            J2 = self.fairness(m2, K2)
+            if not J2 < J * (1 - 1e-9):
+                return None
+            if not self.acceptable(m2, K2, clearance, "fair"):
+                return None
+            return m2, s2, J2
+
+        improved = True
+        while improved and trials < budget and perf_counter() < deadline:
+            improved = False
+            # (a) re-time for even body speed
+            lens = self.body_lengths(motion, K)
+            c = np.concatenate([[0.0], np.cumsum(np.maximum(lens, 1e-12 * lens.sum()))])
+            K2 = K[0] + (K[-1] - K[0]) * c / c[-1]
+            K2[-1] = K[-1]
+            if not np.allclose(K2, K, rtol=0, atol=1e-6):
+                got = attempt(K2, P)
+                if got is not None:
+                    K = K2
+                    motion, scheme, J = got
+                    accepted += 1
+                    improved = True
+            # (b) keyframes toward their neighbours' prediction, nearest the peak first
+            peak = self._peak_time(motion, K)
+            inner = [i for i in range(1, len(K) - 1) if not fixed[i]]
+            inner.sort(key=lambda i: abs(float(K[i]) - peak))
+            for i in inner[:6]:
+                if trials >= budget or perf_counter() >= deadline:
+                    break
+                s_ = (K[i] - K[i - 1]) / (K[i + 1] - K[i - 1])
+                target = _blend(P[i - 1], P[i + 1], s_, planar)
+                for f in (0.5, 0.2):
+                    P2 = P.copy()
+                    P2[i] = _blend(P[i], target, f, planar)
+                    got = attempt(K, P2)
+                    if got is not None:
+                        P = P2
+                        motion, scheme, J = got
+                        accepted += 1
+                        improved = True
+                        break
+        return K, P, motion, scheme, J, trials, accepted
+
+    def _peak_time(self, motion: Any, times: NDArray) -> float:
+        u = (np.arange(FAIR_SAMPLES) + 0.5) / FAIR_SAMPLES
+        t = (times[:-1, None] + np.diff(times)[:, None] * u[None]).ravel()
+        D2 = motion.derivative_matrices(t, 2)
+        a = (np.linalg.norm(D2[:, 1:, 0], axis=1)
+             + self.prob.radius * np.linalg.norm(D2[:, 1:, 1:], axis=(1, 2)) / np.sqrt(2.0))
+        return float(t[int(np.argmax(a))])
 
     def collisions(self, motion: Any, times: NDArray, stage: str = "certify"):
         """Colliding keyframe intervals ``[(interval, t_hit, obstacle)]`` and the certificate of
@@ -531,11 +705,15 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
     empty = np.zeros((0, 1 + d))
 
     def result(verdict, message, motion=None, best=None, collisions=(), K=None, P=None,
-               poly=empty, md=None, iterations=0, scheme=None):
+               poly=empty, md=None, iterations=0, scheme=None, report=None):
         kf = empty if K is None else np.column_stack([K, P])
+        if report is None:
+            report = {"duration": None, "limits": dict(prob.limits), "peaks": None,
+                      "binding": None, "fairness": None,
+                      "quality": None if best is None else _quality(best, len(kf), None)}
         return PlanResult(verdict, message, motion, best, tuple(collisions), kf, poly, md,
                           prob.planner, prob.seed, prob.delta, iterations,
-                          perf_counter() - t_start, stages, scheme)
+                          perf_counter() - t_start, stages, scheme, report)
 
     poly, fixed, note = _polyline(prob, stages)
     if poly is None:
@@ -586,8 +764,14 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
         order = np.argsort(K, kind="stable")
         K, P = K[order], P[order]
 
-    # prune inner keyframes while the motion stays certified free and gets no rougher
-    rough = search.roughness(motion, K)
+    # prune inner keyframes while the motion stays certified free (with the required
+    # clearance) and no less fair than the repaired motion
+    J0 = search.fairness(motion, K)
+    md0 = None if cert_free is None else cert_free.min_distance
+    c_req = 0.5 * prob.delta
+    if md0 is not None and np.isfinite(md0):
+        c_req = min(c_req, 0.9 * float(md0))
+    n_repaired = len(K)
     j = 1
     while j < len(K) - 1 and perf_counter() < deadline:
         if float(K[j]) in fixed_t:
@@ -602,26 +786,56 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
         except InterpolationError:
             j += 1
             continue
-        r2 = search.roughness(m2, K2)
-        if r2 > rough or len(search.outside(m2, K2)):
+        if search.fairness(m2, K2) > J0 or not search.acceptable(m2, K2, c_req, "prune"):
             j += 1
             continue
-        c2 = search.certify(m2, "prune", bound_clearance=False)
-        if c2.verdict == "free":
-            K, P, motion, scheme, cert_free, rough = K2, P2, m2, s2, None, r2
-        else:
-            j += 1
-    if cert_free is None:
-        cert_free = search.certify(motion, "prune")
-        if cert_free.verdict != "free":  # cannot happen: the same motion was certified free
-            raise RatmotionError("internal: a pruned motion lost its certificate")
+        K, P, motion, scheme = K2, P2, m2, s2
+    # fairing under the certificate
+    fixed = np.array([float(t) in fixed_t for t in K])
+    J_pruned = search.fairness(motion, K)
+    K, P, motion, scheme, J1, trials, accepted = search.fair(K, P, motion, scheme, fixed, c_req,
+                                                             deadline)
+    cert_free = search.certify(motion, "fair")
+    if cert_free.verdict != "free":  # cannot happen: the same motion was certified free
+        raise RatmotionError("internal: a faired motion lost its certificate")
+    report = {"fairness": {"repaired": J0, "pruned": J_pruned, "faired": J1, "trials": trials,
+                           "accepted": accepted, "required_clearance": c_req,
+                           "repaired_keyframes": n_repaired}}
+    motion, K, timing = _time_scale(prob, motion, K, stages)
+    report.update(timing)
+    report["quality"] = _quality(motion, len(K), cert_free.min_distance)
     return result("free", f"certified free motion through {len(K)} keyframes "
                   f"({iterations} repair rounds)", motion, motion, (), K, P, polyrows,
-                  cert_free.min_distance, iterations, scheme)
+                  cert_free.min_distance, iterations, scheme, report)
+
+
+def _time_scale(prob: PlanProblem, motion: Any, K: NDArray, stages: dict) -> tuple:
+    """Time scaling to the problem's limits: ``(motion, keyframe times, report entries)``."""
+    from ratmotion.planning.timing import time_scale
+
+    t0 = perf_counter()
+    ts = time_scale(motion, prob.limits)
+    a, b = motion.t_range
+    K2 = (np.asarray(K, float) - a) * (ts.duration / (b - a)) if ts.binding else np.asarray(K, float)
+    stages["time_scale"] += perf_counter() - t0
+    return ts.motion, K2, {"duration": ts.duration, "limits": dict(ts.limits),
+                           "peaks": ts.peaks.as_dict(), "binding": ts.binding}
+
+
+def _quality(motion: Any, keyframes: int, min_distance: float | None) -> dict:
+    """The ``quality`` entry of ``result.json`` (:func:`ratmotion.planning.timing.quality`)."""
+    from ratmotion.planning.timing import quality
+
+    q = {"keyframes": int(keyframes), "control_positions": int(len(motion.control))}
+    q.update(quality(motion))
+    md = min_distance
+    q["min_clearance_bound"] = float(md) if md is not None and np.isfinite(md) else None
+    return q
 
 
 def plan_scene(scene: Any, *, planner: str | None = None, time_limit: float | None = None,
-               seed: int | None = None) -> tuple[PlanProblem, PlanResult]:
+               seed: int | None = None, limits: dict | None = None
+               ) -> tuple[PlanProblem, PlanResult]:
     """Prepare ``scene``'s ``[plan]`` and run the keyframe search; returns (problem, result).
 
     Raises
@@ -630,6 +844,7 @@ def plan_scene(scene: Any, *, planner: str | None = None, time_limit: float | No
         See :meth:`PlanProblem.from_scene`.
     """
     t0 = perf_counter()
-    prob = PlanProblem.from_scene(scene, planner=planner, time_limit=time_limit, seed=seed)
+    prob = PlanProblem.from_scene(scene, planner=planner, time_limit=time_limit, seed=seed,
+                                  limits=limits)
     res = plan_problem(prob)
     return prob, dataclasses.replace(res, seconds=perf_counter() - t0)

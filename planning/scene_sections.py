@@ -526,6 +526,12 @@ def _check(ctx: _Ctx, data: Mapping) -> CheckSection:
     return CheckSection(tolerance=tol, expect=expect)
 
 
+#: Interpolation schemes of the keyframe search (``[plan] scheme``).
+_PLAN_SCHEMES = ("classical", "auto", "quartic")
+#: Limits of the time scaling (``[plan]`` keys; :data:`ratmotion.planning.timing.LIMIT_KEYS`).
+_LIMIT_KEYS = ("max_speed", "max_acceleration", "max_angular_speed", "max_angular_acceleration")
+
+
 def _plan(ctx: _Ctx, data: Mapping, space: str, bounds: np.ndarray | None
           ) -> PlanSection | None:
     if "plan" not in data:
@@ -571,6 +577,13 @@ def _plan(ctx: _Ctx, data: Mapping, space: str, bounds: np.ndarray | None
     if "max_iterations" in p:
         values["max_iterations"] = _integer(ctx, p["max_iterations"], "plan.max_iterations",
                                             lo=0)
+    if "scheme" in p:
+        values["scheme"] = _string(ctx, p["scheme"], "plan.scheme", _PLAN_SCHEMES)
+        if values["scheme"] is not None and values["scheme"] != "classical" and space != "planar":
+            ctx.add("plan.scheme", "spatial scenes take \"classical\" only")
+    for key in _LIMIT_KEYS:
+        if key in p:
+            values[key] = _real(ctx, p[key], f"plan.{key}", lo=0.0, lo_open=True)
     if len(ctx.problems) > before:
         return None
     # the sequence start, via..., goal: in bounds and without consecutive repeats

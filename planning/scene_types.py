@@ -81,7 +81,8 @@ _WORKSPACE_KEYS = ("bounds",)
 _MOTION_KEYS = ("poses", "times", "scheme", "file")
 _CHECK_KEYS = ("tolerance", "expect")
 _PLAN_KEYS = ("start", "goal", "via", "planner", "time_limit", "seed", "planner_iterations",
-              "range", "simplify", "margin", "max_keyframes", "max_iterations")
+              "range", "simplify", "margin", "max_keyframes", "max_iterations", "scheme",
+              "max_speed", "max_acceleration", "max_angular_speed", "max_angular_acceleration")
 _SECTIONS = ("body", "obstacles", "motion", "plan", "bounds")
 
 
@@ -230,6 +231,11 @@ class PlanSection(_Value):
     margin: float | None = None
     max_keyframes: int = 100
     max_iterations: int = 20
+    scheme: str = "classical"
+    max_speed: float | None = None
+    max_acceleration: float | None = None
+    max_angular_speed: float | None = None
+    max_angular_acceleration: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("start", "goal", "via"):

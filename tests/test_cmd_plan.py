@@ -38,10 +38,14 @@ def test_plan_writes_outputs(tmp_path, capsys):
     assert json.loads((out / "result.json").read_text()) == doc
     for key in ("scene", "name", "verdict", "motion", "best_motion", "collisions", "keyframes",
                 "min_distance", "planner", "seed", "margin", "seconds", "stage_seconds",
-                "iterations"):
+                "iterations", "duration", "limits", "peaks", "binding_limit", "quality",
+                "fairness"):
         assert key in doc
     assert doc["verdict"] == "free" and doc["collisions"] == [] and doc["planner"] == "RRTConnect"
-    assert set(doc["stage_seconds"]) == {"plan", "simplify", "interpolate", "certify", "prune"}
+    assert set(doc["stage_seconds"]) == {"plan", "simplify", "interpolate", "certify", "prune",
+                                         "fair", "time_scale"}
+    # without limits the motion keeps its range [0, 1]
+    assert doc["duration"] == 1.0 and doc["binding_limit"] is None
     m = motion_from_json(json.loads((out / "motion.json").read_text()))
     assert doc["motion"] == json.loads((out / "motion.json").read_text())
     assert np.allclose(m.poses(np.array([0.0]))[0], [1.0, 1.0, 0.0], atol=1e-9)

@@ -139,13 +139,18 @@ def test_bundled_scene_motion(planned, name):
     ts = np.array([0.0, 0.3, 0.77, 1.0])
     M = cox_de_boor(m.knots, m.control, m.degree, ts)
     assert np.allclose(M / M[:, :1, :1], m.matrices(ts), atol=1e-9)
-    # keyframes: start and goal, times increasing on [0, 1], poses on the planner polyline
+    # keyframes: start and goal, times increasing on [0, 1], the motion through every keyframe
+    # (fairing moves keyframes off the planner polyline)
     kf = res.keyframes
     assert kf[0, 0] == 0.0 and kf[-1, 0] == 1.0 and np.all(np.diff(kf[:, 0]) > 0)
-    assert np.allclose(kf[:, 1:], polyline_at(res.polyline[:, 0], res.polyline[:, 1:], kf[:, 0]))
     assert np.allclose(m.poses(kf[:, 0])[:, :2], kf[:, 1:3], atol=1e-9)
     assert res.min_distance is not None and res.min_distance > 0
-    assert set(res.stage_seconds) == {"plan", "simplify", "interpolate", "certify", "prune"}
+    assert set(res.stage_seconds) == {"plan", "simplify", "interpolate", "certify", "prune",
+                                      "fair", "time_scale"}
+    # fairing never makes the motion less fair than the repaired one (invariant)
+    f = res.report["fairness"]
+    assert f["faired"] <= f["pruned"] <= f["repaired"] * (1 + 1e-12)
+    assert len(kf) <= f["repaired_keyframes"]
 
 
 @pytest.mark.parametrize("name", ["plan_thin_wall.toml", "plan_narrow.toml"])

@@ -584,4 +584,6 @@ def test_plan_section_defaults_match_dataclass():
               if f.default is not dataclasses.MISSING}
     assert fields == {"planner": "RRTConnect", "time_limit": 10.0, "seed": 0,
                       "planner_iterations": None, "range": None, "simplify": True,
-                      "margin": None, "max_keyframes": 100, "max_iterations": 20}
+                      "margin": None, "max_keyframes": 100, "max_iterations": 20,
+                      "scheme": "classical", "max_speed": None, "max_acceleration": None,
+                      "max_angular_speed": None, "max_angular_acceleration": None}
