@@ -66,6 +66,13 @@ __all__ = [
     "FourBarSynthesis",
     "synthesize_fourbar",
     "synthesize_resampled",
+    "MOTION_FITS",
+    "motion_samples",
+    "synthesize_from_motion",
+    "constraint_residual",
+    "motion_constraint_residual",
+    "ConstrainedMotion",
+    "constrained_motion",
 ]
 
 LINKAGE_TYPES: tuple[str, ...] = (
@@ -826,12 +833,14 @@ def _tangent_basis_toward(v: NDArray, ref: NDArray) -> NDArray:
     return np.stack([t1, t2], -1)
 
 
-def _plane_fit(pts: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-    """Best circle ``m . x = c`` through points (K, N, 3) on the sphere: ``m`` the smallest
-    eigenvector of the scatter matrix, ``c`` the mean of ``m . x``; returns (m, c, sum sq)."""
-    mean = pts.mean(axis=1, keepdims=True)
+def _plane_fit(pts: NDArray, w: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray]:
+    """Best circle ``m . x = c`` through points (K, N, 3) on the sphere (weights ``w`` (N,),
+    default 1): ``m`` the smallest eigenvector of the weighted scatter matrix, ``c`` the
+    weighted mean of ``m . x``; returns (m, c, weighted sum of squares)."""
+    w = np.ones(pts.shape[1]) if w is None else w
+    mean = np.einsum("n,kni->ki", w, pts)[:, None, :] / np.sum(w)
     d = pts - mean
-    s = np.einsum("kni,knj->kij", d, d)
+    s = np.einsum("n,kni,knj->kij", w, d, d)
     w, v = np.linalg.eigh(s)
     m = v[..., :, 0]
     c = np.einsum("ki,ki->k", mean[:, 0, :], m)
@@ -846,14 +855,15 @@ def _fibonacci_sphere(n: int) -> NDArray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], -1)
 
 
-def _lm_dyads(rot: NDArray, p: NDArray, m: NDArray, c: NDArray, iters: int = 200):
-    """Batched Levenberg-Marquardt on residuals ``(R_i p) . m - c`` (eq. 16) over starts
-    (K,) with p, m on the unit sphere (tangent-space steps) and c free."""
+def _lm_dyads(rot: NDArray, p: NDArray, m: NDArray, c: NDArray, iters: int = 200, w: NDArray | None = None):
+    """Batched Levenberg-Marquardt on residuals ``sqrt(w_i) ((R_i p) . m - c)`` (eq. 16) over
+    starts (K,) with p, m on the unit sphere (tangent-space steps) and c free."""
     k = len(p)
     lam = np.full(k, 1e-3)
+    sw = np.ones(rot.shape[0]) if w is None else np.sqrt(w)
 
     def resid(p, m, c):
-        return np.einsum("nij,kj,ki->kn", rot, p, m) - c[:, None]
+        return sw * (np.einsum("nij,kj,ki->kn", rot, p, m) - c[:, None])
 
     r = resid(p, m, c)
     cost = np.sum(r * r, axis=1)
@@ -866,7 +876,7 @@ def _lm_dyads(rot: NDArray, p: NDArray, m: NDArray, c: NDArray, iters: int = 200
         jac = np.concatenate(
             [np.einsum("kni,kia->kna", rtm, tp), np.einsum("kni,kia->kna", rp, tm), -np.ones((k, rot.shape[0], 1))],
             axis=2,
-        )
+        ) * sw[None, :, None]
         jtj = np.einsum("kna,knb->kab", jac, jac)
         jtr = np.einsum("kna,kn->ka", jac, r)
         h = jtj + lam[:, None, None] * (np.eye(5) * (np.einsum("kaa->ka", jtj)[:, :, None] + 1e-12))
@@ -899,8 +909,13 @@ def fit_dyads(
     max_dyads: int = 8,
     min_dyads: int = 4,
     exclusion: float = np.radians(10.0),
+    weights: ArrayLike | None = None,
 ) -> list[tuple[Dyad, float]]:
     """RR dyads fitting displacements (N, 4) by least squares on eq. 16, best first.
+
+    ``weights`` (N,), positive, default 1: a weighted least-squares fit (quadrature weights
+    approximate the integral of the squared residual over a motion, see
+    :func:`synthesize_from_motion`); RMS residuals are then weighted means.
 
     Global search: the eigenvalue objective ``E(p) = min_m,c sum_i ((R_i p) . m - c)^2`` (the
     best circle through the points ``R_i p`` is a plane fit) is evaluated on a Fibonacci grid of
@@ -918,9 +933,10 @@ def fit_dyads(
         raise InvalidInputError(f"starts: {starts!r} must be >= 1")
     rot = quat_to_matrix(q)
     n = len(q)
+    wt = _weights(weights, n)
     gp = _fibonacci_sphere(int(grid))
     gp = gp[gp[:, 2] >= 0.0]  # E(p) = E(-p)
-    _, _, e = _plane_fit(np.einsum("nij,kj->kni", rot, gp))
+    _, _, e = _plane_fit(np.einsum("nij,kj->kni", rot, gp), wt)
     tree = cKDTree(np.concatenate([gp, -gp]))
     ee = np.concatenate([e, e])
     _, nb = tree.query(gp, k=9)
@@ -932,8 +948,8 @@ def fit_dyads(
     if extra > 0:
         rng = np.random.default_rng(seed)
         p0 = np.concatenate([p0, _unit(rng.standard_normal((extra, 3)))])
-    m0, c0, _ = _plane_fit(np.einsum("nij,kj->kni", rot, p0))
-    p, m, c, cost = _lm_dyads(rot, p0, m0, c0)
+    m0, c0, _ = _plane_fit(np.einsum("nij,kj->kni", rot, p0), wt)
+    p, m, c, cost = _lm_dyads(rot, p0, m0, c0, w=wt)
     order = np.argsort(cost, kind="stable")
     found: list[tuple[Dyad, float]] = []
     for i in order:
@@ -949,7 +965,7 @@ def fit_dyads(
     if len(found) < min_dyads:
         # few stationary dyads (E may have a single basin): add the best grid pivots at least
         # `exclusion` away from the moving pivots found, with their optimal (m, c)
-        gm, gc, _ = _plane_fit(np.einsum("nij,kj->kni", rot, gp))
+        gm, gc, _ = _plane_fit(np.einsum("nij,kj->kni", rot, gp), wt)
         cos_ex = np.cos(exclusion)
         for i in np.argsort(e, kind="stable"):
             if len(found) >= min_dyads:
@@ -1104,7 +1120,17 @@ def _make_result(linkage, evaluated, fitted, rms, spline=None) -> FourBarSynthes
     )
 
 
-def _best_pair(dyads, fitted):
+def _weights(weights: ArrayLike | None, n: int) -> NDArray:
+    """Positive weights (n,) scaled to mean 1 (default all 1)."""
+    if weights is None:
+        return np.ones(n)
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (n,) or not np.all(np.isfinite(w)) or not np.all(w > 0):
+        raise InvalidInputError(f"weights: expected {n} finite positive numbers")
+    return w * (n / np.sum(w))
+
+
+def _best_pair(dyads, fitted, weights: NDArray | None = None):
     """The pair of distinct dyads whose four-bar has the smallest average position error on
     ``fitted``.  Branch and bound: the coarse error (nearest of dense samples) of a candidate
     exceeds its refined error by at most the sample spacing ``h``, so candidates are refined in
@@ -1121,7 +1147,7 @@ def _best_pair(dyads, fitted):
             if not lk.loops():
                 continue
             near = lk.nearest(fitted, iters=0)
-            coarse = float(np.mean(near.distance))
+            coarse = float(np.average(near.distance, weights=weights))
             cands.append((coarse - 1.0 * near.spacing, coarse, len(cands), lk, (r1, r2)))
     if not cands:
         return None
@@ -1130,7 +1156,7 @@ def _best_pair(dyads, fitted):
     for lb, _, _, lk, rms in cands:
         if best is not None and lb > best[0]:
             break
-        err = lk.average_error(fitted)
+        err = float(np.average(lk.nearest(fitted).distance, weights=weights))
         if best is None or err < best[0] - 1e-15:
             best = (err, lk, rms)
     return best
@@ -1175,3 +1201,188 @@ def synthesize_resampled(
     if best is None:
         return None
     return _make_result(best[1], q, s, best[2], spline=spl)
+
+
+MOTION_FITS: tuple[str, ...] = ("samples", "continuous")
+
+
+def motion_samples(motion: SphericalMotion, samples: int) -> tuple[NDArray, NDArray]:
+    """``samples`` uniform parameters over the motion's range and its unit quaternions there:
+    ``(t (samples,), quats (samples, 4))``.  Both ends are included unless the motion is closed
+    (the same displacement at both ends, to 1e-9 in image space): then the end is left out,
+    so that no displacement is given twice."""
+    a, b = motion.t_range
+    ends = motion.quaternions(np.array([a, b]))
+    closed = bool(image_distance(ends[0], ends[1]) <= 1e-9)
+    t = np.linspace(a, b, int(samples) + int(closed))[: int(samples)]
+    return t, motion.quaternions(t)
+
+
+def _gauss_nodes(motion: SphericalMotion, per_span: int) -> tuple[NDArray, NDArray]:
+    """Gauss-Legendre nodes (``per_span`` per knot span) and weights (``dt`` measure)."""
+    x, w = np.polynomial.legendre.leggauss(int(per_span))
+    u = np.unique(motion.knots)
+    a, b = motion.t_range
+    u = u[(u >= a) & (u <= b)]
+    h = np.diff(u)[:, None]
+    t = (u[:-1, None] + h * (x + 1.0) / 2.0).ravel()
+    return t, (h * w / 2.0).ravel()
+
+
+def synthesize_from_motion(
+    motion: SphericalMotion,
+    *,
+    samples: int = 64,
+    fit: str = "samples",
+    per_span: int = 8,
+    starts: int = 64,
+    seed: int = 0,
+) -> FourBarSynthesis | None:
+    """Problem 2 of §5 as the paper states it: plan a desired motion with a NURBS motion, then
+    fit a four-bar to it.
+
+    ``fit = "samples"``: the motion is sampled at ``samples`` uniform parameters
+    (:func:`motion_samples`) and problem 2 is solved on the samples.  ``fit = "continuous"``:
+    the dyads minimise the integral over the parameter of the squared residual of eq. 16,
+    ``int ((R(t) p) . m - cos rho)^2 dt``, by Gauss-Legendre quadrature (``per_span`` nodes per
+    knot span, weighted least squares in :func:`fit_dyads`), and the pair minimises the
+    quadrature-weighted average position error.  Either way error, order and defects are
+    reported on the ``samples`` uniform samples (``evaluated``); ``fitted`` holds what was fitted.
+    """
+    if not isinstance(motion, SphericalMotion):
+        raise InvalidInputError(f"motion: expected a SphericalMotion, got {type(motion).__name__}")
+    if fit not in MOTION_FITS:
+        raise InvalidInputError(f"fit: {fit!r} not one of {', '.join(MOTION_FITS)}")
+    if int(samples) < 5:
+        raise InvalidInputError(f"samples: {samples!r} must be >= 5")
+    _, ev = motion_samples(motion, samples)
+    if fit == "samples":
+        return synthesize_fourbar(ev, starts=starts, seed=seed)
+    tn, wn = _gauss_nodes(motion, per_span)
+    qn = motion.quaternions(tn)
+    w = _weights(wn, len(qn))
+    dyads = fit_dyads(qn, starts=starts, seed=seed, weights=w)
+    best = _best_pair(dyads, qn, w)
+    if best is None:
+        return None
+    res = _make_result(best[1], _normalize_quats(ev), qn, best[2])
+    fit_err = float(np.average(res.linkage.nearest(qn).distance, weights=w))
+    return FourBarSynthesis(**{**res.__dict__, "fit_error_rad": fit_err})
+
+
+# ------------------------------------------------------------------------------------------------
+# Constrained NURBS motion approximation (the third problem of §5)
+
+
+def constraint_residual(linkage: SphericalFourBar, quats: ArrayLike) -> NDArray:
+    """The two dyad quadrics of eq. 16, ``(R(q) p_k) . m_k - cos rho_k`` (k = driving, driven),
+    on unit quaternions (..., 4): shape (..., 2).  Zero iff ``q`` is a coupler position
+    (eq. 17: ``Q^T F_k Q / |Q|^2``)."""
+    q = np.asarray(quats, dtype=float)
+    return linkage.quadrics(q) / np.sum(q * q, axis=-1)[..., None]
+
+
+def motion_constraint_residual(linkage: SphericalFourBar, motion: SphericalMotion, per_span: int = 64) -> float:
+    """Max over dense samples (``per_span`` per knot span, ends included) of the constraint
+    residual (:func:`constraint_residual`) on the motion's unit quaternions."""
+    u = np.unique(motion.knots)
+    s = np.linspace(0.0, 1.0, int(per_span) + 1)[:-1]
+    t = np.concatenate([(u[:-1, None] + np.diff(u)[:, None] * s).ravel(), u[-1:]])
+    return float(np.max(np.abs(constraint_residual(linkage, motion.quaternions(t)))))
+
+
+@dataclass(frozen=True, eq=False)
+class ConstrainedMotion:
+    """Result of :func:`constrained_motion`: ``motion`` (cubic quaternion B-spline, degree 6)
+    through the displacements at ``times``, whose extra control points minimise the linkage's
+    constraint residual; ``residual`` R and ``interpolant_residual`` R0 (the same for the plain
+    C2 interpolant ``interpolant``, :func:`ratmotion.motions.spatial.interpolate_spherical`),
+    max over dense samples (:func:`motion_constraint_residual`); ``lower_bound``: the residual
+    at the displacements themselves (no motion through them does better)."""
+
+    motion: SphericalMotion
+    times: NDArray
+    residual: float
+    interpolant_residual: float
+    interpolant: SphericalMotion
+    lower_bound: float
+    extra_knots: int
+
+
+def constrained_motion(
+    linkage: SphericalFourBar,
+    quats: ArrayLike,
+    times: ArrayLike | None = None,
+    *,
+    extra_knots: int = 3,
+    per_span: int = 12,
+    regularization: float = 1e-3,
+) -> ConstrainedMotion:
+    """Problem 3 of §5: a NURBS motion through displacements (N, 4) at ``times`` keeping the
+    kinematic constraints of ``linkage`` (eqs. 16-17).
+
+    As the paper proposes, the motion first gets more control points than interpolation needs:
+    a cubic quaternion B-spline (eq. 13) with clamped ends and ``extra_knots`` inner knots
+    spaced evenly inside each interval ``[t_i, t_i+1]`` (``N + (N - 1) extra_knots + 1``
+    control points).  The interpolation conditions ``Q(t_i) = q_i`` (sign-aligned unit
+    quaternions) are linear, so the control points are ``C = C_0 + Z Y`` with ``Z`` a basis of
+    their null space; the free ``Y`` (the extra control points) are chosen by Gauss-Newton
+    least squares on the constraint residuals ``Q^T F_k Q / |Q|^2`` (eq. 17) at ``per_span``
+    points of every span, with a small term ``regularization (|Q|^2 - 1)`` that keeps ``Q``
+    away from 0, starting from the least-squares copy of the plain C2 interpolant.  The motion
+    reproduces every displacement exactly (up to rounding), whatever the fit does.
+    """
+    from scipy.interpolate import BSpline
+    from scipy.optimize import least_squares
+
+    q = align_signs(_normalize_quats(quats))
+    n = len(q)
+    if n < 2:
+        raise InvalidInputError(f"quats: need at least 2 displacements, got {n}")
+    k_extra = int(extra_knots)
+    if k_extra < 1:
+        raise InvalidInputError(f"extra_knots: {extra_knots!r} must be >= 1")
+    plain = interpolate_spherical(q, times)
+    t = np.linspace(0.0, 1.0, n) if times is None else np.asarray(times, dtype=float)
+    frac = np.arange(k_extra + 1) / (k_extra + 1)
+    breaks = np.concatenate([(t[:-1, None] + np.diff(t)[:, None] * frac).ravel(), t[-1:]])
+    knots = np.concatenate([np.full(3, t[0]), breaks, np.full(3, t[-1])])
+    m = len(knots) - 4
+    b_data = BSpline.design_matrix(t, knots, 3).toarray()
+    # the interpolation conditions B C = q: particular solution and null space
+    c0 = np.linalg.lstsq(b_data, q, rcond=None)[0]
+    _, sv, vt = np.linalg.svd(b_data)
+    z = vt[int(np.sum(sv > 1e-12 * sv[0])):].T  # (m, m - n)
+    s = np.linspace(0.0, 1.0, int(per_span) + 1)[:-1]
+    ts = np.concatenate([(breaks[:-1, None] + np.diff(breaks)[:, None] * s).ravel(), breaks[-1:]])
+    b_s = BSpline.design_matrix(ts, knots, 3).toarray()
+    bz = b_s @ z
+    q_s0 = b_s @ c0
+    f = np.stack([linkage.driving.matrix(), linkage.driven.matrix()])  # (2, 4, 4), eq. 18
+    mu = float(regularization)
+
+    def residuals(y):
+        qq = q_s0 + bz @ y.reshape(-1, 4)
+        nn = np.sum(qq * qq, axis=1)
+        r = np.einsum("si,kij,sj->sk", qq, f, qq) / nn[:, None]
+        return np.concatenate([r.ravel(), mu * (nn - 1.0)])
+
+    def jacobian(y):
+        qq = q_s0 + bz @ y.reshape(-1, 4)
+        nn = np.sum(qq * qq, axis=1)
+        fq = np.einsum("kij,sj->ski", f, qq)
+        r = np.einsum("si,ski->sk", qq, fq) / nn[:, None]
+        g = 2.0 * (fq - r[..., None] * qq[:, None, :]) / nn[:, None, None]  # d r / d Q
+        jr = np.einsum("sj,ska->skja", bz, g).reshape(len(ts) * 2, -1)
+        jn = np.einsum("sj,sa->sja", bz, 2.0 * mu * qq).reshape(len(ts), -1)
+        return np.concatenate([jr, jn])
+
+    # start: the extra control points that copy the plain interpolant best
+    y0 = np.linalg.lstsq(bz, plain.generator(ts) - q_s0, rcond=None)[0]
+    sol = least_squares(residuals, y0.ravel(), jac=jacobian, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200)
+    ctrl = c0 + z @ sol.x.reshape(-1, 4)
+    motion = SphericalMotion.from_quaternion_curve(3, knots, ctrl)
+    res = motion_constraint_residual(linkage, motion)
+    res0 = motion_constraint_residual(linkage, plain)
+    lower = float(np.max(np.abs(constraint_residual(linkage, q))))
+    return ConstrainedMotion(motion, _ro(t), res, res0, plain, lower, k_extra)

@@ -11,6 +11,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from ratmotion.motions.errors import InterpolationError, InvalidInputError
+from ratmotion.motions.spatial import interpolate_spherical
 from ratmotion.motions.fourbar import (
     Dyad,
     SphericalFourBar,
@@ -28,6 +29,8 @@ from ratmotion.motions.fourbar import (
     reach_order,
     branch_defects,
     orient_linkage,
+    constrained_motion,
+    synthesize_from_motion,
     representative_angles,
     synthesize_fourbar,
     synthesize_resampled,
@@ -608,3 +611,78 @@ def test_verdicts_and_linkage_invariant_under_frame_rotation_and_starts(case, wo
     # the driving dyad is the free one: brute force on the result itself
     assert not _brute_force_branch_defect(res.linkage, qr)
     assert _brute_force_branch_defect(res.linkage.swapped(), qr)
+
+
+# --- the third problem: a NURBS motion through the displacements keeping the four-bar constraints --
+
+
+def _dense_constraint_residual(lk, motion, n=20001):
+    """Independent residual of eq. 16 on the motion's matrices (not its quaternion generator):
+    ``max |(R(t) p_k) . m_k - cos rho_k|`` over ``n`` uniform parameters."""
+    a, b = motion.t_range
+    r = motion.matrices(np.linspace(a, b, n))[:, 1:, 1:]
+    r1 = (r @ lk.p1) @ lk.m1 - np.cos(lk.a)
+    r2 = (r @ lk.p2) @ lk.m2 - np.cos(lk.c)
+    return float(max(np.max(np.abs(r1)), np.max(np.abs(r2))))
+
+
+@pytest.mark.parametrize("name", ["crank-rocker", "double-crank", "non-grashof-double-rocker"])
+def test_constrained_motion_keeps_the_four_bar_constraints(name):
+    lk = _linkage(name, seed=7)
+    q, _ = _sample_positions(lk, 10, seed=7)
+    times = np.concatenate([[0.0], np.cumsum(np.linspace(1.0, 2.0, 9))])  # uneven
+    cm = constrained_motion(lk, q, times)
+    # through the displacements at the times (rotation matrices against scipy's)
+    r = cm.motion.matrices(times)[:, 1:, 1:]
+    assert np.max(np.abs(r - Rotation.from_quat(q).as_matrix())) < 1e-9
+    assert np.array_equal(cm.times, times)
+    # the residual, independently: dense sampling of the matrices
+    dense = _dense_constraint_residual(lk, cm.motion)
+    dense0 = _dense_constraint_residual(lk, interpolate_spherical(q, times))
+    assert dense <= 1.05 * cm.residual + 1e-12 and cm.residual <= dense + 1e-12
+    assert abs(dense0 - cm.interpolant_residual) <= 0.05 * dense0
+    assert cm.residual <= 0.01 * cm.interpolant_residual
+    assert cm.motion.degree == 6 and len(cm.motion.generator.quaternions) > len(q) + 2
+
+
+def test_constrained_motion_on_positions_no_four_bar_reaches():
+    lk = _linkage("crank-rocker", seed=8)
+    q = _noisy(_sample_positions(lk, 8, seed=8)[0], 0.01, seed=3)
+    cm = constrained_motion(lk, q)
+    r = Rotation.from_quat(q).as_matrix()
+    lower = max(np.max(np.abs((r @ lk.p1) @ lk.m1 - np.cos(lk.a))), np.max(np.abs((r @ lk.p2) @ lk.m2 - np.cos(lk.c))))
+    assert abs(cm.lower_bound - lower) < 1e-12
+    # a motion through the displacements cannot do better than the displacements themselves
+    assert cm.residual >= lower - 1e-12
+    assert cm.residual <= cm.interpolant_residual * (1 + 1e-9)
+    assert np.max(image_distance(cm.motion.quaternions(cm.times), q)) < 1e-9
+    with pytest.raises(InvalidInputError, match="extra_knots"):
+        constrained_motion(lk, q, extra_knots=0)
+
+
+# --- the second problem with a NURBS motion as input ---------------------------------------------
+
+
+def test_weighted_fit_equals_repeated_displacements():
+    lk = _linkage("double-crank", seed=12)
+    q = _noisy(_sample_positions(lk, 7, seed=12)[0], 3e-3, seed=2)
+    w = np.array([1, 2, 1, 3, 1, 1, 2])
+    dw = fit_dyads(q, starts=8, weights=w)[0][0]
+    dr = fit_dyads(np.repeat(q, w, axis=0), starts=8)[0][0]
+    assert dyad_distance((dw.fixed_pivot, dw.moving_pivot, dw.link_angle),
+                         (dr.fixed_pivot, dr.moving_pivot, dr.link_angle)) < 1e-7
+
+
+@pytest.mark.parametrize("fit", ["samples", "continuous"])
+def test_synthesis_from_a_nurbs_motion(fit):
+    lk = _linkage("crank-rocker", seed=13)
+    ap = approximate_fourbar(lk, 1e-3)  # a planned closed NURBS motion near a four-bar's
+    res = synthesize_from_motion(ap.motion, samples=24, fit=fit, starts=12)
+    assert len(res.evaluated) == 24
+    # a closed motion: the end sample (= the first) is left out
+    assert image_distance(res.evaluated[0], res.evaluated[-1]) > 1e-3
+    ref = np.degrees(representative_angles(*lk.link_angles)[0])
+    assert np.allclose(res.link_angles_deg, ref, atol=0.05)
+    assert res.average_error_rad < 1e-3 and not res.order_defect and not res.branch_defect
+    if fit == "continuous":
+        assert len(res.fitted) == 8 * (len(np.unique(ap.motion.knots)) - 1)
