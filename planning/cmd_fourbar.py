@@ -38,6 +38,8 @@ __all__ = [
     "load_fourbar_file",
     "parse_fourbar",
     "result_to_json",
+    "constrained_to_json",
+    "MOTION_SAMPLES",
     "add_parser",
     "run",
 ]
@@ -49,8 +51,11 @@ QUATERNION_TOL = 1e-6
 _LIMIT = 1e9
 #: Deviations up to this (rounding of printed values) are normalized without a warning.
 _SILENT = 1e-9
-_TOP_KEYS = ("format", "displacements", "synthesis")
-_SYN_KEYS = ("resample", "starts", "seed")
+_TOP_KEYS = ("format", "displacements", "motion", "synthesis")
+_SYN_KEYS = ("resample", "starts", "seed", "motion_samples", "motion_fit", "constrained_motion", "constrained_knots")
+#: Default number of uniform parameters at which a ``motion`` file is sampled.
+MOTION_SAMPLES = 64
+_MAX_KNOTS = 20
 _MAX_STARTS = 100_000
 _MAX_RESAMPLE = 100_000
 
@@ -61,18 +66,32 @@ class FourBarFileError(InvalidInputError):
 
 
 class FourBarInput:
-    """Validated contents of a four-bar file: ``quats`` (n, 4) unit quaternions (scalar last),
-    ``resample``, ``starts``, ``seed`` and ``warnings`` (lines for stderr)."""
+    """Validated contents of a four-bar file: ``quats`` (n, 4) unit quaternions (scalar last;
+    for a ``motion`` file its samples at ``times``), ``times`` (n,) (``i / (n - 1)`` for given
+    displacements), ``motion`` (a ``SphericalMotion`` or None), ``motion_samples``,
+    ``motion_fit``, ``resample``, ``starts``, ``seed``, ``constrained`` (bool),
+    ``constrained_knots`` and ``warnings`` (lines for stderr)."""
 
-    __slots__ = ("quats", "resample", "starts", "seed", "warnings")
+    __slots__ = ("quats", "times", "motion", "motion_samples", "motion_fit", "resample", "starts",
+                 "seed", "constrained", "constrained_knots", "warnings")
 
-    def __init__(self, quats: np.ndarray, resample: int, starts: int, seed: int, warnings: tuple[str, ...]):
+    def __init__(self, quats: np.ndarray, resample: int, starts: int, seed: int, warnings: tuple[str, ...],
+                 *, times: np.ndarray | None = None, motion: Any = None, motion_samples: int = MOTION_SAMPLES,
+                 motion_fit: str = "samples", constrained: bool = False, constrained_knots: int = 3):
         q = np.array(quats, dtype=float)
         q.setflags(write=False)
         self.quats = q
+        t = np.linspace(0.0, 1.0, len(q)) if times is None else np.array(times, dtype=float)
+        t.setflags(write=False)
+        self.times = t
+        self.motion = motion
+        self.motion_samples = int(motion_samples)
+        self.motion_fit = str(motion_fit)
         self.resample = int(resample)
         self.starts = int(starts)
         self.seed = int(seed)
+        self.constrained = bool(constrained)
+        self.constrained_knots = int(constrained_knots)
         self.warnings = tuple(warnings)
 
 
@@ -102,9 +121,38 @@ def _integer(v: Any, lo: int, hi: int) -> tuple[int | None, str | None]:
     return v, None
 
 
-def parse_fourbar(data: Any, name: str = "<input>") -> FourBarInput:
+def _read_motion_file(value: Any, base: Path | None, bad) -> Any:
+    """The spherical motion of a ``motion`` entry (a path relative to the four-bar file), or
+    None after reporting the problem."""
+    from ratmotion.motions.motion_json import read_motion
+    from ratmotion.motions.spatial import SphericalMotion
+
+    if not isinstance(value, str) or not value:
+        bad("motion", f"expected the path of a spherical motion JSON file, got {value!r}")
+        return None
+    path = Path(value)
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    try:
+        motion = read_motion(path)
+    except RatmotionError as exc:
+        for p in exc.problems:
+            p = p if p.startswith(str(path)) else f"{value}: {p}"
+            bad("motion", p.replace(str(path), value, 1))
+        return None
+    except OSError as exc:
+        bad("motion", f"{value}: cannot read file ({exc.__class__.__name__}: {exc})")
+        return None
+    if not isinstance(motion, SphericalMotion):
+        bad("motion", f"{value}: expected a spherical motion (space \"spherical\"), got a {type(motion).__name__}")
+        return None
+    return motion
+
+
+def parse_fourbar(data: Any, name: str = "<input>", base: Path | None = None) -> FourBarInput:
     """Validate a parsed four-bar document; raise :class:`FourBarFileError` listing every
-    problem as ``NAME: field: reason``."""
+    problem as ``NAME: field: reason``.  ``base``: the directory a relative ``motion`` path is
+    taken from (default: the working directory)."""
     problems: list[str] = []
     warn: list[str] = []
 
@@ -123,8 +171,13 @@ def parse_fourbar(data: Any, name: str = "<input>") -> FourBarInput:
         bad("format", f'expected "{FORMAT}", got {fmt!r}')
     quats: list[list[float]] = []
     disp = data.get("displacements")
-    if disp is None:
-        bad("displacements", "missing (an array of at least 5 tables)")
+    motion = None
+    if "motion" in data:
+        if disp is not None:
+            bad("motion", "give either displacements or motion, not both")
+        motion = _read_motion_file(data["motion"], base, bad)
+    elif disp is None:
+        bad("displacements", "missing (an array of at least 5 tables, or motion = FILE)")
     elif not isinstance(disp, list) or not all(isinstance(d, dict) for d in disp):
         bad("displacements", "expected an array of tables")
     else:
@@ -173,6 +226,7 @@ def parse_fourbar(data: Any, name: str = "<input>") -> FourBarInput:
             else:
                 bad(where, "expected q, or axis and angle_deg")
     resample, starts, seed = 0, 64, 0
+    n_samples, fit, constrained, knots = MOTION_SAMPLES, "samples", False, 3
     syn = data.get("synthesis", {})
     if not isinstance(syn, dict):
         bad("synthesis", "expected a table")
@@ -200,9 +254,47 @@ def parse_fourbar(data: Any, name: str = "<input>") -> FourBarInput:
                 bad("synthesis.seed", why)
             else:
                 seed = v
+        if "motion_samples" in syn:
+            v, why = _integer(syn["motion_samples"], 5, _MAX_RESAMPLE)
+            if why:
+                bad("synthesis.motion_samples", why)
+            else:
+                n_samples = v
+        if "motion_fit" in syn:
+            v = syn["motion_fit"]
+            if v not in ("samples", "continuous"):
+                bad("synthesis.motion_fit", f'expected "samples" or "continuous", got {v!r}')
+            else:
+                fit = v
+        for k in ("motion_samples", "motion_fit"):
+            if k in syn and "motion" not in data:
+                bad(f"synthesis.{k}", "only with motion = FILE")
+        if "motion" in data and resample:
+            bad("synthesis.resample", "not with motion = FILE (a motion is sampled by motion_samples)")
+        if "constrained_motion" in syn:
+            v = syn["constrained_motion"]
+            if not isinstance(v, bool):
+                bad("synthesis.constrained_motion", f"expected true or false, got {v!r}")
+            else:
+                constrained = v
+        if "constrained_knots" in syn:
+            v, why = _integer(syn["constrained_knots"], 1, _MAX_KNOTS)
+            if why:
+                bad("synthesis.constrained_knots", why)
+            else:
+                knots = v
     if problems:
         raise FourBarFileError(*problems)
-    return FourBarInput(np.array(quats), resample, starts, seed, tuple(warn))
+    times = None
+    if motion is not None:
+        from ratmotion.motions.fourbar import motion_samples
+
+        times, q = motion_samples(motion, n_samples)
+    else:
+        q = np.array(quats)
+    return FourBarInput(q, resample, starts, seed, tuple(warn), times=times, motion=motion,
+                        motion_samples=n_samples, motion_fit=fit, constrained=constrained,
+                        constrained_knots=knots)
 
 
 def load_fourbar_file(path: str | Path) -> FourBarInput:
@@ -222,7 +314,20 @@ def load_fourbar_file(path: str | Path) -> FourBarInput:
         kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
         msg = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
         raise FourBarFileError(f"{name}: invalid {kind}: {msg}") from None
-    return parse_fourbar(data, name)
+    return parse_fourbar(data, name, path.parent)
+
+
+def constrained_to_json(cm: Any) -> dict[str, Any]:
+    """The ``constrained_motion`` member of the ``--json`` object (a
+    ``fourbar.ConstrainedMotion``)."""
+    return {
+        "motion": cm.motion.to_json_dict(),
+        "times": cm.times.tolist(),
+        "residual": cm.residual,
+        "interpolant_residual": cm.interpolant_residual,
+        "displacement_residual": cm.lower_bound,
+        "extra_knots": cm.extra_knots,
+    }
 
 
 def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
@@ -279,7 +384,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``fourbar``; returns the exit code."""
-    from ratmotion.motions.fourbar import synthesize_fourbar, synthesize_resampled
+    from ratmotion.motions.fourbar import (
+        constrained_motion,
+        synthesize_fourbar,
+        synthesize_from_motion,
+        synthesize_resampled,
+    )
 
     t0 = perf_counter()
     try:
@@ -293,16 +403,29 @@ def run(args: argparse.Namespace) -> int:
         return 2
     for line in inp.warnings:
         print(f"warning: {line}", file=sys.stderr)
-    if inp.resample:
+    if inp.motion is not None:
+        result = synthesize_from_motion(inp.motion, samples=inp.motion_samples, fit=inp.motion_fit,
+                                        starts=inp.starts, seed=inp.seed)
+    elif inp.resample:
         result = synthesize_resampled(inp.quats, inp.resample, starts=inp.starts, seed=inp.seed)
     else:
         result = synthesize_fourbar(inp.quats, starts=inp.starts, seed=inp.seed)
+    cm = None
+    if result is not None and inp.constrained:
+        try:
+            cm = constrained_motion(result.linkage, inp.quats, inp.times, extra_knots=inp.constrained_knots)
+        except RatmotionError as error:
+            for line in error.problems:
+                print(f"{args.file}: constrained_motion: {line}", file=sys.stderr)
+            return 2
     seconds = perf_counter() - t0
     if result is not None and args.png:
         from ratmotion.planning.pictures import draw_fourbar
 
         draw_fourbar(result.linkage, inp.quats, args.png)
     doc = result_to_json(result, seconds)
+    if inp.constrained:
+        doc["constrained_motion"] = None if cm is None else constrained_to_json(cm)
     if args.json:
         print(json.dumps(doc))
     elif result is None:
@@ -320,5 +443,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"order: {' '.join(str(i) for i in doc['order'])}"
               f" (order defect: {'yes' if doc['order_defect'] else 'no'}, "
               f"branch defect: {'yes' if doc['branch_defect'] else 'no'})")
+        if cm is not None:
+            print(f"constrained motion: residual {cm.residual:.3g} (plain interpolant "
+                  f"{cm.interpolant_residual:.3g}, at the displacements {cm.lower_bound:.3g})")
         print(f"seconds: {seconds:.3f}")
     return 0 if result is not None else 1

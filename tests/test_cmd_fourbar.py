@@ -182,3 +182,79 @@ def test_nearly_unit_quaternions_are_normalized_with_a_warning():
     inp = parse_fourbar({"format": "ratmotion-fourbar/1",
                          "displacements": [{"axis": [0, 0, 2], "angle_deg": 90}] * 5}, "f")
     assert np.allclose(inp.quats[0], [0, 0, np.sin(np.pi / 4), np.cos(np.pi / 4)])
+
+
+def test_constrained_motion_in_the_json_output(tmp_path, capsys):
+    from ratmotion.motions.motion_json import motion_from_json
+    from scipy.spatial.transform import Rotation
+
+    lk, q = _ground_truth()
+    f = tmp_path / "fb.toml"
+    f.write_text(_toml(q, "[synthesis]\nstarts = 10\nconstrained_motion = true\nconstrained_knots = 2\n"))
+    assert _main(["fourbar", str(f), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == KEYS | {"constrained_motion"}
+    cm = doc["constrained_motion"]
+    assert {"motion", "times", "residual", "interpolant_residual"} <= set(cm)
+    motion = motion_from_json(cm["motion"])
+    assert motion.degree == 6 and cm["extra_knots"] == 2
+    times = np.array(cm["times"])
+    assert np.allclose(times, np.arange(len(q)) / (len(q) - 1), atol=1e-15)
+    # through the displacements at the times (rotation blocks against scipy's)
+    r = motion.matrices(times)[:, 1:, 1:]
+    assert np.max(np.abs(r - Rotation.from_quat(q).as_matrix())) < 1e-9
+    # the residual of the true linkage's dyads, independently by dense sampling
+    rr = motion.matrices(np.linspace(0.0, 1.0, 4001))[:, 1:, 1:]
+    dense = max(np.max(np.abs((rr @ lk.p1) @ lk.m1 - np.cos(lk.a))), np.max(np.abs((rr @ lk.p2) @ lk.m2 - np.cos(lk.c))))
+    assert dense <= 1.05 * cm["residual"] + 1e-12
+    assert cm["residual"] <= 0.01 * cm["interpolant_residual"]
+
+
+def _motion_file(tmp_path):
+    from ratmotion.motions.fourbar import approximate_fourbar
+
+    lk, _ = _ground_truth()
+    ap = approximate_fourbar(lk, 1e-3)
+    (tmp_path / "planned.json").write_text(json.dumps(ap.motion.to_json_dict()))
+    return lk
+
+
+@pytest.mark.parametrize("fit", ["samples", "continuous"])
+def test_motion_file_as_input(tmp_path, capsys, fit):
+    lk = _motion_file(tmp_path)
+    f = tmp_path / "fb.toml"
+    f.write_text('format = "ratmotion-fourbar/1"\nmotion = "planned.json"\n'
+                 f'[synthesis]\nstarts = 10\nmotion_samples = 20\nmotion_fit = "{fit}"\n')
+    assert _main(["fourbar", str(f), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["type"] == "crank-rocker" and len(doc["order"]) == 20
+    la = doc["link_angles_deg"]
+    want = np.degrees(representative_angles(*lk.link_angles)[0])
+    assert np.allclose([la["driving"], la["coupler"], la["driven"], la["fixed"]], want, atol=0.05)
+
+
+def test_motion_file_problems(tmp_path):
+    _motion_file(tmp_path)
+    (tmp_path / "planar.json").write_text(json.dumps({
+        "format": "ratmotion-motion/1", "space": "planar", "degree": 1, "knots": [0, 0, 1, 1],
+        "control": [[[1, 0, 0], [0, 1, 0], [0, 0, 1]], [[1, 0, 0], [1, 1, 0], [0, 0, 1]]]}))
+    (tmp_path / "broken.json").write_text('{"space": "spherical", "knots": [0, 1], "control": 3}')
+    head = 'format = "ratmotion-fourbar/1"\n'
+    cases = [
+        (head + 'motion = "planar.json"\n', "motion", "expected a spherical motion"),
+        (head + 'motion = "broken.json"\n', "motion", "broken.json: "),
+        (head + 'motion = "missing.json"\n', "motion", "missing.json: "),
+        (head + "motion = 3\n", "motion", "expected the path"),
+        (head + 'motion = "planned.json"\n[[displacements]]\nq = [0.0, 0.0, 0.0, 1.0]\n', "motion", "not both"),
+        (head + 'motion = "planned.json"\n[synthesis]\nresample = 9\n', "synthesis.resample", "not with motion"),
+        (head + 'motion = "planned.json"\n[synthesis]\nmotion_fit = "best"\n', "synthesis.motion_fit", "continuous"),
+        (head + 'motion = "planned.json"\n[synthesis]\nmotion_samples = 3\n', "synthesis.motion_samples", "[5, "),
+        (head + '[[displacements]]\nq = [0.0, 0.0, 0.0, 1.0]\n' * 5 + '[synthesis]\nmotion_samples = 9\n',
+         "synthesis.motion_samples", "only with motion"),
+        (head + 'motion = "planned.json"\n[synthesis]\nconstrained_motion = "yes"\nconstrained_knots = 0\n',
+         "synthesis.constrained_motion", "true or false"),
+        (head + 'motion = "planned.json"\n[synthesis]\nconstrained_knots = 0\n', "synthesis.constrained_knots", "[1, 20]"),
+    ]
+    for text, field, reason in cases:
+        probs = _problems(text, tmp_path=tmp_path)
+        assert any(p.split(": ")[1] == field and reason in p for p in probs), (text, probs)
