@@ -35,6 +35,11 @@ __all__ = [
     "image_bilinear",
     "NurbsCurve",
     "PlanarMotion",
+    "weight_positions",
+    "weight_points",
+    "rotation_centre",
+    "translation_vector",
+    "pose_rotation_centre",
 ]
 
 
@@ -596,3 +601,69 @@ class PlanarMotion:
             f"motion: control weights stay non-positive after {max_depth} subdivisions "
             "(the weight function nearly vanishes)"
         )
+
+
+# ---- weight positions (Figure 2) and the rotation centre of a displacement (eqs. 4-5) ----------
+
+
+def weight_positions(control: ArrayLike) -> NDArray:
+    """Weight positions ``F_i = E_i + E_{i+1}``, i = 0..n-2, of control positions (n, 3, 3)
+    (Wagner, Figure 2): returns (n - 1, 3, 3).
+
+    The weight position ``F_i p`` of a body point p divides the edge ``E_i p, E_{i+1} p`` of the
+    control polygon of its trajectory in the ratio of the neighbouring weights
+    ``w_{i+1} : w_i`` (Farin's weight points); the weight positions of a figure are similar to it.
+    """
+    c = np.asarray(control, dtype=float)
+    if c.ndim != 3 or c.shape[1:] != (3, 3) or len(c) < 2:
+        raise InvalidInputError(f"control: expected shape (n >= 2, 3, 3), got {c.shape}")
+    _finite(c, "control")
+    return c[:-1] + c[1:]
+
+
+def weight_points(motion: PlanarMotion, points: ArrayLike) -> NDArray:
+    """Dehomogenized weight positions ``F_i p`` of body points ``points`` (m, 2): (n - 1, m, 2)."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise InvalidInputError(f"points: expected shape (m, 2), got {p.shape}")
+    _finite(p, "points")
+    f = weight_positions(motion.control)
+    h = np.einsum("nij,mj->nmi", f, np.concatenate([np.ones((len(p), 1)), p], axis=1))
+    return h[..., 1:] / h[..., :1]
+
+
+def rotation_centre(d: ArrayLike) -> NDArray:
+    """Rotation centre of displacements with kinematic images ``d`` (..., 4) (Wagner eq. 4), as
+    homogeneous points weight first: ``(d0, d1, d2)``, i.e. ``(d1 / d0, d2 / d0)`` for
+    ``sin(phi / 2) != 0``.  For ``d0 = 0`` (a translation, eq. 5) it is the point at infinity
+    ``(0, d1, d2)``, perpendicular to the translation vector (:func:`translation_vector`).
+    Returns (..., 3)."""
+    d = np.asarray(d, dtype=float)
+    if d.ndim < 1 or d.shape[-1] != 4:
+        raise InvalidInputError(f"d: last axis must have length 4, got shape {d.shape}")
+    _finite(d, "d")
+    return d[..., :3].copy()
+
+
+def translation_vector(d: ArrayLike) -> NDArray:
+    """Displacement vector ``(2 d2 / d3, -2 d1 / d3)`` of translations (images with
+    ``d0 = 0``, Wagner eq. 5): (..., 2).  Raises :class:`InvalidInputError` for an image with
+    ``d0 != 0`` (a rotation: see :func:`rotation_centre`)."""
+    d = np.asarray(d, dtype=float)
+    if d.ndim < 1 or d.shape[-1] != 4:
+        raise InvalidInputError(f"d: last axis must have length 4, got shape {d.shape}")
+    _finite(d, "d")
+    rot = np.abs(d[..., 0]) > 1e-15 * np.abs(d[..., 3])
+    if np.any(rot):
+        idx = np.argwhere(np.atleast_1d(rot))[0]
+        raise InvalidInputError(f"d{list(map(int, idx))}: not a translation (d0 != 0); use rotation_centre")
+    return np.stack([2.0 * d[..., 2] / d[..., 3], -2.0 * d[..., 1] / d[..., 3]], axis=-1)
+
+
+def pose_rotation_centre(poses: ArrayLike) -> NDArray:
+    """Cartesian rotation centres (..., 2) of poses (x, y, phi) (eqs. 4 and 7): the fixed point
+    of the displacement; NaN where phi is a multiple of 2 pi (a translation)."""
+    c = rotation_centre(pose_to_image(poses))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = c[..., 1:] / c[..., :1]
+    return np.where(np.abs(c[..., :1]) > 1e-12, out, np.nan)

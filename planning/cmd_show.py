@@ -1,5 +1,7 @@
-"""``ratmotion show MOTION.json --png FILE``: draw a motion (positions of a figure,
-trajectories, control structure, like Wagner's Figures 2 and 8)."""
+"""``ratmotion show MOTION.json --png FILE [--weights] [--centres]``: draw a motion (positions
+of a figure, trajectories, control structure, like Wagner's Figures 2 and 8; with
+``--weights`` the weight positions F_i = E_i + E_{i+1} and weight points of Figure 2, with
+``--centres`` the rotation centres of the drawn positions, eq. 4)."""
 
 from __future__ import annotations
 
@@ -22,6 +24,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--png", required=True, help="output picture (PNG or SVG by suffix)")
     p.add_argument("--scene", help="take the figure and obstacles from this scene")
     p.add_argument("--positions", type=int, default=9, help="number of drawn positions (default 9)")
+    p.add_argument("--weights", action="store_true",
+                   help="also draw the weight positions F_i = E_i + E_{i+1} of the figure and the weight "
+                   "points of the reference point (Wagner, Figure 2)")
+    p.add_argument("--centres", action="store_true",
+                   help="also draw the rotation centre of every drawn position (Wagner, eq. 4)")
     p.set_defaults(run=run)
     return p
 
@@ -51,5 +58,23 @@ def run(args: argparse.Namespace) -> int:
         xy = motion.matrices(np.linspace(a, b, 200))[:, 1:, 0]
         ext = float(np.ptp(xy, axis=0).max()) or 1.0
         figure = figure * (ext / 10.0)
-    draw_planar_motion(motion, figure, [args.png], n_positions=args.positions, obstacles=obstacles)
+    extra = None
+    if args.weights or args.centres:
+        from ratmotion.planning.pictures import draw_weight_positions
+
+        a, b = motion.t_range
+        centres = np.linspace(a, b, args.positions) if args.centres else None
+        fig_pts = figure if args.weights else np.zeros((0, 2))
+
+        def extra(ax):
+            if args.weights:
+                draw_weight_positions(ax, motion, fig_pts, centres_at=centres)
+            else:
+                from ratmotion.motions.planar import pose_rotation_centre
+
+                c = pose_rotation_centre(motion.poses(centres))
+                c = c[np.all(np.isfinite(c), axis=1)]
+                ax.plot(c[:, 0], c[:, 1], "x", color="tab:orange", ms=6, label="rotation centres")
+
+    draw_planar_motion(motion, figure, [args.png], n_positions=args.positions, obstacles=obstacles, extra=extra)
     return 0

@@ -18,6 +18,7 @@ __all__ = [
     "save_figure",
     "draw_planar_motion",
     # @all: helpers add their public names here
+    "draw_weight_positions",
     "draw_spatial_views",
     "SPATIAL_VIEWS",
     "draw_spatial_sweep",
@@ -481,3 +482,23 @@ def draw_spatial_views(paths, *, obstacles=(), positions=(), trajectory=None, po
                frameon=False)
     fig.suptitle(title or "spatial motion")
     save_figure(fig, paths)
+
+
+# === section: weight positions and rotation centres (Wagner, Figure 2, eqs. 4-5) ===
+def draw_weight_positions(ax, motion, figure_points, *, centres_at=None) -> None:
+    """Draw on ``ax`` the weight positions ``F_i = E_i + E_{i+1}`` of the figure (broken
+    lines, as in Wagner's Figure 2) and the weight points of the reference point's trajectory;
+    with ``centres_at`` (parameters), the rotation centres of the motion's positions there
+    (eq. 4; translations have none and are skipped)."""
+    from ratmotion.motions.planar import pose_rotation_centre, weight_points
+
+    F = np.asarray(figure_points, dtype=float)
+    wp = weight_points(motion, np.concatenate([F, [[0.0, 0.0]]]))
+    for i in range(wp.shape[0]):
+        ax.plot(*_figure_outline(wp[i, :-1]).T, color="tab:purple", lw=0.7, ls=(0, (4, 3)), alpha=0.8,
+                label="weight positions" if i == 0 else None)
+    ax.plot(wp[:, -1, 0], wp[:, -1, 1], "s", color="tab:purple", ms=3, label="weight points")
+    if centres_at is not None:
+        c = pose_rotation_centre(motion.poses(np.asarray(centres_at, dtype=float)))
+        c = c[np.all(np.isfinite(c), axis=1)]
+        ax.plot(c[:, 0], c[:, 1], "x", color="tab:orange", ms=6, label="rotation centres")
