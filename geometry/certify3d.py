@@ -31,6 +31,22 @@ before the depth or item limit, with distance 0).  Touching counts as collision.
 "closer than or exactly D" (witness: fcl's distance <= D) and ``free`` proves a clearance > D
 (exactly: the bounds are distances, no obstacle is approximated).
 
+Matrices as given (issue 13).  Nothing assumes that the control positions, or ``M(t)``, are
+rigid: the hull of mapped vertices bounds a polytope part under ANY affine maps, and a part
+with a rounding radius (spheres, capsules) is grown by ``sigma * rounding`` where ``sigma``
+bounds the largest singular value of ``A(t) / w(t)`` over the piece (:func:`stretch_bounds`,
+exact Bernstein coefficients of ``A A^T - w^2 I``), so a nearly rigid motion accepted within
+the motion class's tolerance, or raw Bezier pieces, are certified for the body they really
+move.  The first row must be ``[w, 0, 0, 0]`` exactly (else the map is projective).
+
+One frame per check: the hull bounds run in ``x -> (x - centre) / scale`` (centre and
+power-of-two extent of the obstacles and the body's control positions, :func:`check_frame`);
+only the body moves, clearances divide by ``scale`` and the clearance bound is reported in
+world units.  The rounding margin stays that of the world coordinates.  fcl is asked only for
+directions, by bounded queries (``fcl.collide`` first, then the unsigned distance: the signed
+query's EPA has no iteration cap and ran for minutes on kissing boxes at scale 1e6); a pair
+fcl cannot settle is left to the numpy bound, and failing that, counts as not certified.
+
 Non-convex bodies are bounded through their surface triangles (a hierarchy whose root is the
 body's hull); the body's volume then follows from a containment test at the start: if the
 surfaces never meet, whether an obstacle lies inside the body cannot change.
@@ -38,6 +54,8 @@ surfaces never meet, whether an obstacle lies inside the body cannot change.
 
 from __future__ import annotations
 
+from functools import lru_cache
+from math import comb
 from time import perf_counter
 from typing import Any, Sequence
 
@@ -46,7 +64,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.certify import Certificate, CheckStats
 from ratmotion.geometry.hulls import cut_pieces, evaluate_segments, split_pieces
-from ratmotion.geometry.solids import ExactScene, ObstacleField, PartTree, Solid, body_parts
+from ratmotion.geometry.solids import (ExactScene, ObstacleField, PartTree, Solid, body_parts,
+                                       similar_solid)
 from ratmotion.motions.errors import InvalidInputError
 
 __all__ = [
@@ -57,6 +76,8 @@ __all__ = [
     "scene_motion3d",
     "control_points3d",
     "rounding_margin3d",
+    "stretch_bounds",
+    "check_frame",
     "Certificate",
     "CheckStats",
 ]
@@ -93,31 +114,109 @@ def _check_options(tolerance: float, clearance: float, max_depth: int) -> None:
         raise InvalidInputError(f"max_depth: must be an integer >= 0, got {max_depth!r}")
 
 
+#: Rounding allowance of :func:`stretch_bounds`, relative to the magnitudes summed.
+_STRETCH_ROUND = 1e-14
+#: Pieces whose stretch bound reaches this are not certified (the linear block could be
+#: close to singular); they are subdivided like touching pieces.
+_STRETCH_MAX = 0.5
+
+
+@lru_cache(maxsize=None)
+def _product_coefficients(k: int) -> NDArray[np.float64]:
+    """``K[i, j, m] = C(k, i) C(k, j) / C(2k, m)`` for ``i + j = m``: the Bernstein
+    coefficients of a product of two degree-k Bernstein polynomials."""
+    K = np.zeros((k + 1, k + 1, 2 * k + 1))
+    for i in range(k + 1):
+        for j in range(k + 1):
+            K[i, j, i + j] = comb(k, i) * comb(k, j) / comb(2 * k, i + j)
+    K.setflags(write=False)
+    return K
+
+
+def stretch_bounds(ctrl: ArrayLike) -> NDArray[np.float64]:
+    """Certified bounds ``eps_i >= max_t ||A(t) A(t)^T / w(t)^2 - I||_2`` over Bezier pieces.
+
+    ``ctrl`` (n, k+1, 4, 4), weight first, weights > 0.  ``G(t) = A A^T - w^2 I`` is a
+    polynomial of degree 2k whose Bernstein coefficients ``G_m`` are exact products of the
+    control matrices (:func:`_product_coefficients`); every entry of ``G(t)`` lies between
+    the extreme coefficients, ``||G||_2 <= ||G||_F`` and ``w(t) >= min_j w_j``.  Rounding of
+    the products is added (``_STRETCH_ROUND`` times their magnitudes).  For a rigid motion
+    ``G`` vanishes identically, so ``eps`` is rounding; the singular values of ``A(t)/w(t)``
+    lie in ``[sqrt(1 - eps), sqrt(1 + eps)]``.
+    """
+    C = np.asarray(ctrl, dtype=float)
+    k = C.shape[1] - 1
+    K = _product_coefficients(k)
+    A = C[:, :, 1:, 1:]
+    w = C[:, :, 0, 0]
+    ww = w[:, :, None] * w[:, None, :]
+    eye = np.eye(3)
+    P = np.einsum("niab,njcb->nijac", A, A) - ww[..., None, None] * eye
+    aA = np.abs(A)
+    mag = np.einsum("niab,njcb->nijac", aA, aA) + np.abs(ww)[..., None, None] * eye
+    G = np.einsum("nijac,ijm->nmac", P, K)
+    Mg = np.einsum("nijac,ijm->nmac", mag, K)
+    g = np.abs(G).max(axis=1) + _STRETCH_ROUND * (k + 2) * Mg.max(axis=1)
+    wmin = w.min(axis=1)
+    return np.sqrt(np.einsum("nab,nab->n", g, g)) / (wmin * wmin) * (1 + 1e-12)
+
+
+def check_frame(points: ArrayLike, obstacles: Sequence[Solid],
+                pad: float = 0.0) -> tuple[NDArray[np.float64], float]:
+    """The well-conditioned frame of a check: ``(centre, scale)`` with ``x -> (x - centre) /
+    scale``.  ``centre`` is the centre of the bounds of ``points`` (the body's control
+    positions) grown by ``pad`` and of the obstacles; ``scale`` the power of two nearest to
+    their extent (so that scaling is exact)."""
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    boxes = [np.array([P.min(axis=0) - pad, P.max(axis=0) + pad])] if len(P) else []
+    boxes += [s.aabb for s in obstacles]
+    if not boxes:
+        return np.zeros(3), 1.0
+    B = np.array(boxes)
+    lo, hi = B[:, 0].min(axis=0), B[:, 1].max(axis=0)
+    centre = 0.5 * (lo + hi)
+    extent = float((hi - lo).max())
+    if not (np.isfinite(extent) and extent > 0):
+        return centre, 1.0
+    return centre, float(2.0 ** np.round(np.log2(extent)))
+
+
 def _test_level(field: ObstacleField, tree: PartTree, ctrl: NDArray, node: NDArray,
-                reach: float, chunk: int = 512) -> tuple[NDArray, NDArray]:
+                clearance: float, margin: float,
+                chunk: int = 512) -> tuple[NDArray, NDArray]:
     """Hull tests of one level.  Returns ``touch`` (n,) and ``lower`` (n,): for clear items a
-    certified lower bound on the distance of every hull to every obstacle.  A hull is clear
-    when every part is farther than ``reach`` (rounding + clearance + margin) and no mesh
-    obstacle contains it."""
+    certified lower bound on the distance of the body part under the piece to every obstacle.
+
+    A body part is ``hull(core) + ball(rounding)``; under a linear block ``A/w`` whose
+    singular values are at most ``sigma`` (:func:`stretch_bounds`) its image lies in the hull
+    of the mapped core grown by ``sigma * rounding`` (the hull of mapped vertices is exact
+    for any affine map).  A hull is clear when every part is farther than ``reach = sigma *
+    rounding + clearance + margin``, no mesh obstacle contains it and the piece's stretch
+    bound is below ``_STRETCH_MAX``."""
     n = len(node)
     touch = np.zeros(n, dtype=bool)
     lower = np.full(n, np.inf)
     for c0 in range(0, n, chunk):
         sl = slice(c0, min(n, c0 + chunk))
+        eps = stretch_bounds(ctrl[sl])
+        rounding = np.sqrt(1.0 + eps) * tree.rounding
+        reach = rounding + clearance + margin
         X = control_points3d(ctrl[sl], tree.padded(node[sl]))
         lo, hi = X.min(axis=1), X.max(axis=1)
-        if field.n_parts == 0:
+        tch = ~(eps < _STRETCH_MAX)
+        if field.n_parts == 0:  # nothing to meet, whatever the maps
             continue
-        cand = field.candidates(lo, hi, reach)  # (m, P)
+        cand = field.candidates(lo, hi, reach[:, None, None])  # (m, P)
         bound = field.box_distance(lo, hi)  # a lower bound for every pair
         rows, cols = np.nonzero(cand)
-        tch = np.zeros(len(lo), dtype=bool)
         if len(rows):
             starts = np.searchsorted(rows, np.arange(len(lo) + 1))
             for i in np.flatnonzero(np.diff(starts)):
+                if tch[i]:
+                    continue
                 parts = cols[starts[i]:starts[i + 1]]
-                near, lb = field.hull_lower_bounds(X[i], parts, reach)
-                if near or np.any(lb <= reach):
+                near, lb = field.hull_lower_bounds(X[i], parts, float(reach[i]))
+                if near or np.any(lb <= reach[i]):
                     tch[i] = True
                 else:
                     bound[i, parts] = np.maximum(bound[i, parts], lb)
@@ -129,7 +228,7 @@ def _test_level(field: ObstacleField, tree: PartTree, ctrl: NDArray, node: NDArr
             if len(idx):
                 tch[idx[field.inside(j, X[idx, 0])]] = True
         touch[sl] = tch
-        lower[sl] = bound.min(axis=1)
+        lower[sl] = bound.min(axis=1) - rounding
     return touch, lower
 
 
@@ -185,6 +284,11 @@ def certify_bezier3d(
         raise InvalidInputError("control: non-finite entries")
     if not np.all(C[:, :, 0, 0] > 0):
         raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
+    proj = np.argwhere(C[:, :, 0, 1:] != 0)
+    if len(proj):  # the weight of a point would depend on the point: not an affine map
+        i, j, c = (int(x) for x in proj[0])
+        raise InvalidInputError(f"control[{i}][{j}]: entry [0, {c + 1}] is {C[i, j, 0, c + 1]!r}; "
+                                f"the first row must be [w, 0, 0, 0] exactly")
     ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
     if not (br[0] <= ta < tb <= br[-1]):
         raise InvalidInputError(f"t_range: must satisfy {br[0]} <= a < b <= {br[-1]}, got ({ta}, {tb})")
@@ -197,15 +301,21 @@ def certify_bezier3d(
     a = np.maximum(br[sel], ta)
     b = np.minimum(br[sel + 1], tb)
 
-    tree = body_parts(body)
-    centres, sizes = tree.centres, tree.sizes
-    exact = ExactScene(body, obstacles)
+    exact = ExactScene(body, obstacles)  # witnesses: the body in the world, as given
     pos = control_points3d(ctrl, np.broadcast_to(body.core, (len(a),) + body.core.shape))
     obs_abs = max((float(np.abs(s.aabb).max()) for s in obstacles), default=0.0)
     scale = float(np.abs(pos).max()) + obs_abs + body.diameter + clearance
-    margin = rounding_margin3d(scale)
-    field = ObstacleField(obstacles)
-    reach = tree.rounding + clearance + margin
+    # hull bounds in one well-conditioned frame x -> (x - centre) / fs (fcl's tolerances are
+    # absolute); the margin stays that of the world coordinates (their rounding), in frame units
+    centre, fs = check_frame(pos, obstacles, body.rounding)
+    margin = rounding_margin3d(scale) / fs
+    clear_f = clearance / fs
+    obstacles_f = [similar_solid(o, centre, fs) for o in obstacles]
+    ctrl = ctrl.copy()
+    ctrl[..., 1:, 0] = (ctrl[..., 1:, 0] - ctrl[..., :1, 0] * centre) / fs
+    tree = body_parts(similar_solid(body, np.zeros(3), fs))
+    centres, sizes = tree.centres, tree.sizes
+    field = ObstacleField(obstacles_f)
 
     def hits_at(ts: NDArray) -> tuple[int, float, int]:
         """Earliest of sorted times ``ts`` where the body touches an obstacle."""
@@ -240,10 +350,10 @@ def certify_bezier3d(
         if len(a) > max_items:
             stop = "limit"
             break
-        touch, lower = _test_level(field, tree, ctrl, node, reach)
+        touch, lower = _test_level(field, tree, ctrl, node, clear_f, margin)
         hull_tests += len(a)
         if (~touch).any():
-            low = min(low, float(lower[~touch].min()) - tree.rounding - margin)
+            low = min(low, (float(lower[~touch].min()) - margin) * fs)
         ctrl, a, b, node, tdepth = ctrl[touch], a[touch], b[touch], node[touch], tdepth[touch]
         if len(a) == 0:
             break

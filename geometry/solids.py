@@ -48,6 +48,7 @@ __all__ = [
     "solid_from_mesh",
     "solid_from_primitive",
     "solid_from_params",
+    "similar_solid",
     "fcl_geometry",
     "fcl_transform",
     "body_parts",
@@ -55,6 +56,12 @@ __all__ = [
 ]
 
 _KINDS = ("mesh", "box", "sphere", "cylinder", "capsule")
+#: fcl's GJK/EPA tolerances are absolute (about 1e-6): hulls with coordinates beyond this,
+#: or smaller than ``FCL_MIN_SIZE`` times their coordinates (flat to rounding), are bounded
+#: without fcl (the certified check works in a frame where the scene spans about 1, see
+#: ``certify3d.check_frame``).
+FCL_MAX_COORD = 1e4
+FCL_MIN_SIZE = 1e-14
 #: Sections of the circumscribing polygon of cylinders (inradius = radius).
 _CYL_SECTIONS = 24
 
@@ -277,6 +284,27 @@ def solid_from_params(kind: str, *, mesh_path: str | Path | None = None,
         return solid_from_mesh(load_mesh(mesh_path, f"{name}.mesh"), pose, name)
     return solid_from_primitive(kind, extents=box, radius=radius, height=height, pose=pose,
                                 name=name)
+
+
+def similar_solid(s: Solid, centre: ArrayLike, scale: float) -> Solid:
+    """The solid ``s`` in the frame ``x -> (x - centre) / scale`` (a similarity: rotations
+    are kept, lengths divide by ``scale``).  With a power-of-two ``scale`` the division is
+    exact; only the subtraction of ``centre`` rounds (relative 1e-16 of the coordinates)."""
+    c = np.asarray(centre, dtype=float).reshape(3)
+    k = float(scale)
+    if not (np.isfinite(k) and k > 0) or not np.all(np.isfinite(c)):
+        raise InvalidInputError(f"frame: expected a finite centre and scale > 0, got {c}, {k}")
+    mesh = s.mesh.copy()
+    mesh.vertices = (np.asarray(s.mesh.vertices, float) - c) / k
+    pose = np.array(s.pose, dtype=float)
+    pose[1:, 0] = (pose[1:, 0] - c) / k
+    params = {key: (np.asarray(v, float) / k if key in ("extents", "radius", "height") else v)
+              for key, v in s.params.items()}
+    for key in ("radius", "height"):
+        if key in params:
+            params[key] = float(params[key])
+    return Solid(s.kind, mesh, (np.asarray(s.core, float) - c) / k, s.rounding / k, s.convex,
+                 s.watertight, pose, params)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -625,39 +653,63 @@ class ObstacleField:
             self._obj[j] = self._make[j]()
         return self._obj[j]
 
+    def _fcl_direction(self, obj, other, reach: float, settle_near: bool):
+        """One bounded fcl query: ``("near", None)`` when fcl finds the hull within ``reach``
+        (``settle_near``) or overlapping, else ``("dir", v)`` with the vector between fcl's
+        nearest points (or None).  Overlap is decided by ``fcl.collide`` (GJK/MPR, iteration
+        capped) and distances are asked *unsigned* only for separated pairs: fcl's signed
+        distance runs EPA, whose loop has no iteration cap and ran for minutes on a kissing
+        box pair at coordinates ~1e6 (issue 13)."""
+        if fcl.collide(obj, other, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+            return "near", None
+        res = fcl.DistanceResult()
+        d = fcl.distance(obj, other, fcl.DistanceRequest(enable_nearest_points=True), res)
+        if settle_near and d <= reach:  # includes d < 0 (fcl: touching)
+            return "near", None
+        if not (d > 0) or res.nearest_points[0] is None:
+            return "dir", None  # fcl could not settle the pair: no direction from it
+        v = np.asarray(res.nearest_points[1], float) - np.asarray(res.nearest_points[0], float)
+        return "dir", (v if np.all(np.isfinite(v)) else None)
+
     def hull_lower_bounds(self, points: NDArray, parts: NDArray,
                           reach: float = 0.0) -> tuple[bool, NDArray[np.float64]]:
         """Certified lower bounds on ``dist(hull(points), part j)`` for ``j in parts``.
 
-        Returns ``(near, bounds)``: ``near`` is True as soon as fcl reports a distance
-        ``<= reach`` for some part other than a cylinder (fcl's distance overestimates if
-        anything, so the hull is then within ``reach``, and claiming "near" is always safe);
-        otherwise ``bounds`` (k,) holds the separating-axis values (certified, possibly
-        below fcl's distance).
+        Returns ``(near, bounds)``: ``near`` is True as soon as fcl finds the hull
+        overlapping a part, or at a distance ``<= reach`` from a part other than a cylinder
+        (fcl's distance overestimates if anything, so the hull is then within ``reach``, and
+        claiming "near" is always safe); otherwise ``bounds`` (k,) holds the separating-axis
+        values (certified, possibly below fcl's distance).  fcl only proposes directions; it
+        is not asked at all when the hull is badly conditioned for its absolute tolerances
+        (coordinates beyond ``FCL_MAX_COORD`` or a hull smaller than ``FCL_MIN_SIZE`` times
+        them): the centroid direction and the numpy distance iteration then decide, and a
+        pair they cannot separate counts as near (not certified).
         """
         parts = np.asarray(parts, dtype=np.int64)
-        obj = fcl.CollisionObject(_convex(points), fcl.Transform())
-        req = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        P = np.asarray(points, float)
         dirs = np.zeros((len(parts), 3))
         vecs = np.zeros((len(parts), 3))
         extra: list[tuple[int, NDArray]] = []
-        for k, j in enumerate(parts):
-            res = fcl.DistanceResult()
-            d = fcl.distance(obj, self._object(int(j)), req, res)
-            if d <= reach and self.part_cyl_radius[j] == 0:  # (cylinders: a larger prism)
-                return True, np.zeros(len(parts))
-            v = np.asarray(res.nearest_points[1], float) - np.asarray(res.nearest_points[0], float)
-            nv = float(np.linalg.norm(v))
-            if nv > 0:
-                dirs[k] = v / nv
-                vecs[k] = v
-            if int(j) in self._native:
-                res = fcl.DistanceResult()
-                fcl.distance(obj, self._native[int(j)], req, res)
-                v = np.asarray(res.nearest_points[1], float) - np.asarray(res.nearest_points[0], float)
-                nv = float(np.linalg.norm(v))
-                if nv > 0:
-                    extra.append((k, v / nv))
+        size = float(np.ptp(P, axis=0).max()) if len(P) else 0.0
+        mag = float(np.abs(P).max()) if len(P) else 0.0
+        use_fcl = (np.all(np.isfinite(P)) and mag <= FCL_MAX_COORD
+                   and size >= FCL_MIN_SIZE * max(1.0, mag))
+        if use_fcl:
+            obj = fcl.CollisionObject(_convex(P), fcl.Transform())
+            for k, j in enumerate(parts):
+                cyl = self.part_cyl_radius[j] > 0  # (cylinders: a larger prism)
+                kind, v = self._fcl_direction(obj, self._object(int(j)), reach, not cyl)
+                if kind == "near" and not cyl:
+                    return True, np.zeros(len(parts))
+                if v is not None and float(np.linalg.norm(v)) > 0:
+                    dirs[k] = v / np.linalg.norm(v)
+                    vecs[k] = v
+                if int(j) in self._native:
+                    kind, v = self._fcl_direction(obj, self._native[int(j)], reach, False)
+                    if kind == "near":  # fcl's cylinder is slightly small: a true overlap
+                        return True, np.zeros(len(parts))
+                    if v is not None and float(np.linalg.norm(v)) > 0:
+                        extra.append((k, v / np.linalg.norm(v)))
         P = np.asarray(points, float)
         c = self.centre[parts] - P.mean(axis=0)
         nc = np.linalg.norm(c, axis=1, keepdims=True)
@@ -674,13 +726,26 @@ class ObstacleField:
         weak = np.flatnonzero(best <= reach)
         if len(weak):  # fcl's nearest points were not good enough: polish the direction
             v0 = np.where((np.einsum("kj,kj->k", vecs, vecs) > 0)[:, None], vecs, dirs2)[weak]
-            best[weak] = np.maximum(best[weak], self._refine(P, parts[weak], v0, reach))
+            best[weak] = np.maximum(best[weak], self._refine(P, parts[weak], v0, reach,
+                                                             6 if use_fcl else 24))
         return False, np.maximum(best, 0.0)
 
     def inside(self, obstacle: int, points: NDArray) -> NDArray[np.bool_]:
         """Whether ``points`` (n, 3) lie inside non-convex mesh obstacle ``obstacle``."""
         mesh = self.containment[obstacle]
         return np.asarray(mesh.contains(np.asarray(points, float).reshape(-1, 3)), dtype=bool)
+
+
+#: Placements whose linear block has singular values within this of 1 are moved as rigid
+#: transforms in :class:`ExactScene` (fcl assumes a rotation); others map the vertices.
+RIGID_EXACT = 1e-12
+
+
+def _separated_distance(o1: object, o2: object) -> float:
+    """fcl's *unsigned* distance (GJK, iteration capped; the signed query's EPA is not, see
+    ``_fcl_direction``), >= 0; call for pairs ``fcl.collide`` found apart."""
+    d = fcl.distance(o1, o2, fcl.DistanceRequest(), fcl.DistanceResult())
+    return max(float(d), 0.0)
 
 
 class ExactScene:
@@ -706,56 +771,92 @@ class ExactScene:
         self._reach = body.diameter + body.rounding
         self._centre = body.core.mean(axis=0)
 
-    def _place(self, m: NDArray) -> NDArray:
-        m = np.asarray(m, float)
-        m = m / m[0, 0]
-        return m @ self._body_pose
+    def _body_at(self, m: NDArray) -> tuple[object, NDArray, float]:
+        """The fcl object of the body at placement ``m`` (any weight), the normalized
+        placement and the largest singular value of its linear block.
+
+        A rigid placement (singular values 1 within ``RIGID_EXACT``, det > 0) moves the exact
+        body by a transform.  Under any other affine placement (a nearly rigid matrix as
+        given; fcl's primitives and transforms assume a rotation) a sphere becomes the exact
+        ellipsoid ``U diag(sigma) r`` (SVD of the linear block), a capsule the capsule on the
+        mapped axis with radius ``sigma_min r`` (inside the true image), other bodies map the
+        vertices of their *inscribed* mesh exactly, so a collision found is one of the body
+        under the matrix as given."""
+        mm = np.asarray(m, float)
+        mm = mm / mm[0, 0]
+        lin = mm[1:, 1:]
+        u, sv, _ = np.linalg.svd(lin)
+        if np.abs(sv - 1.0).max() <= RIGID_EXACT and np.linalg.det(lin) > 0:
+            self._body_obj.setTransform(fcl_transform(mm @ self._body_pose))
+            return self._body_obj, mm, float(sv[0])
+        if self.body.kind == "sphere" and sv[-1] > 0:  # L ball = U diag(sv) ball: an ellipsoid
+            if np.linalg.det(u) < 0:
+                u = u * np.array([1.0, 1.0, -1.0])
+            r = self.body.params["radius"]
+            geom = fcl.Ellipsoid(*(r * sv))
+            centre = _apply(mm, self.body.pose[1:, 0])
+            return fcl.CollisionObject(geom, fcl.Transform(u, centre)), mm, float(sv[0])
+        if self.body.kind == "capsule" and sv[-1] > 0:
+            # L (segment + ball r) contains L segment + ball(sigma_min r): a capsule
+            ends = _apply(mm, self.body.core)  # the cap centres (core is in the body frame)
+            axis = ends[1] - ends[0]
+            length = float(np.linalg.norm(axis))
+            if length > 0:
+                rot = Rotation.align_vectors([axis / length], [[0.0, 0.0, 1.0]])[0].as_matrix()
+                geom = fcl.Capsule(self.body.params["radius"] * sv[-1], length)
+                tf = fcl.Transform(rot, 0.5 * (ends[0] + ends[1]))
+                return fcl.CollisionObject(geom, tf), mm, float(sv[0])
+        w = _apply(mm, np.asarray(self.body.mesh.vertices, float))
+        if self.body.convex:
+            geom = _convex(w)
+        else:
+            geom = _bvh(trimesh.Trimesh(vertices=w, faces=self.body.mesh.faces, process=False))
+        return fcl.CollisionObject(geom, fcl.Transform()), mm, float(sv[0])
 
     def hits(self, m: NDArray, clearance: float = 0.0) -> list[int]:
         """Indices of obstacles that the body at placement ``m`` (4x4 weight-first, any
         weight) touches (or comes within ``clearance`` of)."""
-        place = self._place(m)
-        self._body_obj.setTransform(fcl_transform(place))
-        r = self._reach
-        c = _apply(m / m[0, 0], self._centre)
+        obj, mm, stretch = self._body_at(m)
+        r = self._reach * max(1.0, stretch)
+        c = _apply(mm, self._centre)
         near = np.all((self._aabb[:, 0] - clearance - r <= c) & (c <= self._aabb[:, 1] + clearance + r),
                       axis=1)
         out = []
         for i in np.flatnonzero(near):
-            if self._hit_one(int(i), m, clearance):
+            if self._hit_one(int(i), obj, mm, clearance):
                 out.append(int(i))
         return out
 
-    def _hit_one(self, i: int, m: NDArray, clearance: float) -> bool:
+    def _hit_one(self, i: int, obj: object, mm: NDArray, clearance: float) -> bool:
         o = self._obj[i]
-        if fcl.collide(self._body_obj, o, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+        if fcl.collide(obj, o, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
             return True
         s = self.obstacles[i]
-        mm = m / m[0, 0]
         if not s.convex and s.kind == "mesh":  # body inside a mesh obstacle
             p = _apply(mm, self._body_ref)
             if np.all((self._aabb[i, 0] <= p) & (p <= self._aabb[i, 1])) and \
                     s.mesh.contains(p[None])[0]:
                 return True
         if not self.body.convex and self.body.watertight:  # obstacle inside a mesh body
-            local = (self._ref[i] - mm[1:, 0]) @ mm[1:, 1:]
+            try:
+                local = np.linalg.solve(mm[1:, 1:], self._ref[i] - mm[1:, 0])
+            except np.linalg.LinAlgError:
+                local = np.full(3, np.nan)
             b = self.body.mesh.bounds
             if np.all((b[0] <= local) & (local <= b[1])) and self.body.mesh.contains(local[None])[0]:
                 return True
         if clearance > 0:
-            d = self.distance_one(i, m)
-            return d <= clearance
+            return _separated_distance(obj, o) <= clearance
         return False
 
     def distance_one(self, i: int, m: NDArray) -> float:
         """fcl's distance from the body at ``m`` to obstacle ``i`` (0 if they collide;
         fcl may overestimate in symmetric poses, see notes §2, so use only as a witness or
         an estimate)."""
-        self._body_obj.setTransform(fcl_transform(self._place(m)))
-        res = fcl.DistanceResult()
-        d = fcl.distance(self._body_obj, self._obj[i],
-                         fcl.DistanceRequest(enable_signed_distance=True), res)
-        return max(float(d), 0.0)
+        obj, _, _ = self._body_at(m)
+        if fcl.collide(obj, self._obj[i], fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+            return 0.0
+        return _separated_distance(obj, self._obj[i])
 
     def min_distance(self, m: NDArray) -> float:
         """Smallest fcl distance to any obstacle at placement ``m`` (an estimate)."""

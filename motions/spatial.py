@@ -379,24 +379,41 @@ class _Motion3:
             )
         if not check:
             return
-        scale = np.maximum(1.0, np.abs(c).max(axis=(1, 2)))
-        dev = np.abs(c[:, 0, 1:]).max(axis=1) / scale
+        # The accepted class (issue 13): the first row is [w, 0, 0, 0] EXACTLY (a non-zero
+        # entry makes the weight depend on the point, a projective map whose error grows with
+        # the body size times the world coordinates), a spherical motion has no translation
+        # relative to its rotation block, and M(t) is rigid within _RIGID_TOL relative to its
+        # rotation block [w, A] (translations never enter).  Soundness does not rest on
+        # _RIGID_TOL: the certified check bounds the body under the matrices as given.
+        form = "[[w,0,0,0],[0,A]]" if self.space == "spherical" else "[[w,0,0,0],[d,A]]"
+        proj = np.argwhere(c[:, 0, 1:] != 0)
+        if len(proj):
+            i, j = (int(x) for x in proj[0])
+            raise InvalidInputError(
+                f"control[{i}]: entry [0, {j + 1}] is {c[i, 0, j + 1]!r}, not of the form {form} "
+                f"({name}; the first row must be [w, 0, 0, 0] exactly)"
+            )
         if self.space == "spherical":
-            dev = np.maximum(dev, np.abs(c[:, 1:, 0]).max(axis=1) / scale)
-        bad = np.flatnonzero(dev > 1e-12)
-        if bad.size:
-            form = "[[w,0,0,0],[0,A]]" if self.space == "spherical" else "[[w,0,0,0],[d,A]]"
-            raise InvalidInputError(f"control[{int(bad[0])}]: not of the form {form} ({name})")
+            rot = np.maximum(np.abs(c[:, 0, 0]), np.abs(c[:, 1:, 1:]).max(axis=(1, 2)))
+            dev = np.abs(c[:, 1:, 0]).max(axis=1) / np.where(rot > 0, rot, 1.0)
+            bad = np.flatnonzero(dev > 1e-12)
+            if bad.size:
+                raise InvalidInputError(f"control[{int(bad[0])}]: not of the form {form} "
+                                        f"({name}; translation {dev[bad[0]]:.3g} relative to the "
+                                        f"rotation block)")
         ts = _rigidity_samples(u, self.degree)
         m = bs.evaluate(u, c, self.degree, ts)
         orth, det = _rigidity_defect(m)
-        badt = np.flatnonzero((orth > _RIGID_TOL) | (det > _RIGID_TOL))
+        badt = np.flatnonzero(~((orth <= _RIGID_TOL) & (det <= _RIGID_TOL)))
         if badt.size:
             i = int(badt[0])
+            span = int(np.clip(np.searchsorted(u, ts[i], side="right") - 1, self.degree,
+                               c.shape[0] - 1))
             raise InvalidInputError(
-                f"control: M(t) is not a rigid motion at t = {ts[i]:.6g} (orthogonality defect "
-                f"{orth[i]:.3g}, determinant defect {det[i]:.3g}; need A A^T = w^2 I, "
-                "det A = w^3)"
+                f"control[{span - self.degree}..{span}]: M(t) is not a rigid motion at "
+                f"t = {ts[i]:.6g} (orthogonality defect {orth[i]:.3g}, determinant defect "
+                f"{det[i]:.3g} relative to the rotation block, tolerance {_RIGID_TOL:g}; need "
+                "A A^T = w^2 I, det A = w^3)"
             )
         if g is not None:
             if self.space == "spherical" and g.translation is not None and np.any(g.translation):
