@@ -12,7 +12,7 @@ and writes into DIR (default ``out/<name>/``):
   motion's time range (seconds when limits are given: the shortest uniform time scaling that
   respects them, ``binding_limit`` the limit it meets; else 1), ``peaks`` the certified upper
   bounds of speed, acceleration, angular speed and angular acceleration of the reference point
-  over the motion as written, ``quality`` the keyframe and control-position counts, path
+  over the motion as written (null without limits), ``quality`` the keyframe and control-position counts, path
   length, dimensionless peak acceleration, peak speed ratio and clearance bound;
 * ``plan.png``: obstacles, the planner's polyline, keyframes, the body at several positions,
   the trajectory of its reference point and the control structure (spatial scenes: the x-y

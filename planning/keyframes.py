@@ -10,8 +10,12 @@ The search (:func:`plan_scene` / :func:`plan_problem`):
    ``|dx| + r_body |dphi|`` (``r_body`` the body's circumradius about its reference point;
    spatially ``r_body`` times the rotation angle) normalized to [0, 1]; segments turning by
    more than ``MAX_TURN`` are split by polyline poses;
-4. **interpolate** (planar: :func:`ratmotion.motions.interpolate.interpolate_poses`, scheme
-   "auto"; spatial: the C2 quaternion scheme :func:`ratmotion.motions.spatial.interpolate_spatial`);
+4. **interpolate** (planar: :func:`ratmotion.motions.interpolate.interpolate_poses` with the
+   ``[plan] scheme``; the default "best" takes "classical" (the C2 cubic image spline) or
+   "auto" (the quartic scheme where it applies), whichever interpolates the initial keyframes
+   with the smaller fairness measure: the classical scheme follows long polylines far more
+   closely, e.g. 15 instead of 29 keyframes and a seventh of the peak acceleration on the
+   maze; spatial: the C2 quaternion scheme :func:`ratmotion.motions.spatial.interpolate_spatial`);
 5. **certify** with the real body (:func:`ratmotion.geometry.certify.certify_planar`,
    :func:`ratmotion.geometry.certify3d.certify_spatial`): the certificate's first hit locates
    a colliding keyframe interval, the rest of the motion after that interval is certified
@@ -91,7 +95,7 @@ BOUNDS_SAMPLES = 32
 FAIR_SAMPLES = 24
 #: Bound on the trial motions of the fairing stage: ``FAIR_TRIALS[0] + FAIR_TRIALS[1] * k`` for
 #: ``k`` keyframes (each trial is one interpolation; only improving trials are certified).
-FAIR_TRIALS = (20, 12)
+FAIR_TRIALS = (12, 6)
 #: Weight of the root-mean-square term of the fairness measure (:func:`fairness`).
 FAIR_RMS_WEIGHT = 0.2
 
@@ -275,7 +279,7 @@ class PlanProblem:
     max_iterations: int
     checker: Any = field(repr=False)
     limits: dict = field(default_factory=dict)
-    scheme: str = "classical"
+    scheme: str = "best"
 
     @classmethod
     def from_scene(cls, scene: Any, *, planner: str | None = None, time_limit: float | None = None,
@@ -338,7 +342,7 @@ class PlanProblem:
         return cls(scene.space, label, scene.name, body, obstacles, np.asarray(scene.bounds, float),
                    poses, names, name, tl, sd, p.planner_iterations, p.range, p.simplify,
                    float(delta), float(margin), clear, float(radius), p.max_keyframes,
-                   p.max_iterations, checker, lims, getattr(p, "scheme", "classical"))
+                   p.max_iterations, checker, lims, getattr(p, "scheme", "best"))
 
 
 def _step(delta: float, diam: float) -> float:
@@ -520,13 +524,32 @@ class _Search:
             self._certify = lambda m, **kw: certify_spatial(
                 m, prob.body, prob.obstacles, **{k: v for k, v in kw.items() if k != "bound_clearance"})
 
+    def choose_scheme(self, times: NDArray, poses: NDArray) -> None:
+        """For ``scheme = "best"`` (planar): the scheme ("classical" or "auto") whose
+        interpolant of the initial keyframes has the smaller fairness measure, kept for the
+        whole search."""
+        self.scheme = "classical" if self.prob.scheme == "best" else self.prob.scheme
+        if self.prob.space != "planar" or self.prob.scheme != "best":
+            return
+        best = None
+        for name in ("classical", "auto"):
+            self.scheme = name
+            try:
+                m, _ = self.interpolate(times, poses)
+            except InterpolationError:
+                continue
+            J = self.fairness(m, times)
+            if best is None or J < best[0]:
+                best = (J, name)
+        self.scheme = "classical" if best is None else best[1]
+
     def interpolate(self, times: NDArray, poses: NDArray, stage: str = "interpolate"):
         t0 = perf_counter()
         try:
             if self.prob.space == "planar":
                 from ratmotion.motions.interpolate import interpolate_poses
 
-                res = interpolate_poses(poses, times, scheme=self.prob.scheme)
+                res = interpolate_poses(poses, times, scheme=getattr(self, "scheme", "classical"))
                 return res.motion, res.scheme
             from ratmotion.motions.spatial import interpolate_spatial
 
@@ -723,6 +746,7 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
     K, P = split_turns(T, poly, MAX_TURN)
     fixed_t = set(float(T[i]) for i in fixed)  # start, vias, goal: never pruned
     search = _Search(prob, stages)
+    search.choose_scheme(K, P)
 
     iterations = 0
     cert_free = None
@@ -819,7 +843,8 @@ def _time_scale(prob: PlanProblem, motion: Any, K: NDArray, stages: dict) -> tup
     K2 = (np.asarray(K, float) - a) * (ts.duration / (b - a)) if ts.binding else np.asarray(K, float)
     stages["time_scale"] += perf_counter() - t0
     return ts.motion, K2, {"duration": ts.duration, "limits": dict(ts.limits),
-                           "peaks": ts.peaks.as_dict(), "binding": ts.binding}
+                           "peaks": None if ts.peaks is None else ts.peaks.as_dict(),
+                           "binding": ts.binding}
 
 
 def _quality(motion: Any, keyframes: int, min_distance: float | None) -> dict:

@@ -527,7 +527,7 @@ def _check(ctx: _Ctx, data: Mapping) -> CheckSection:
 
 
 #: Interpolation schemes of the keyframe search (``[plan] scheme``).
-_PLAN_SCHEMES = ("classical", "auto", "quartic")
+_PLAN_SCHEMES = ("best", "classical", "auto", "quartic")
 #: Limits of the time scaling (``[plan]`` keys; :data:`ratmotion.planning.timing.LIMIT_KEYS`).
 _LIMIT_KEYS = ("max_speed", "max_acceleration", "max_angular_speed", "max_angular_acceleration")
 
@@ -579,8 +579,8 @@ def _plan(ctx: _Ctx, data: Mapping, space: str, bounds: np.ndarray | None
                                             lo=0)
     if "scheme" in p:
         values["scheme"] = _string(ctx, p["scheme"], "plan.scheme", _PLAN_SCHEMES)
-        if values["scheme"] is not None and values["scheme"] != "classical" and space != "planar":
-            ctx.add("plan.scheme", "spatial scenes take \"classical\" only")
+        if values["scheme"] not in (None, "best", "classical") and space != "planar":
+            ctx.add("plan.scheme", "spatial scenes take \"best\" or \"classical\" only")
     for key in _LIMIT_KEYS:
         if key in p:
             values[key] = _real(ctx, p[key], f"plan.{key}", lo=0.0, lo_open=True)

@@ -231,7 +231,7 @@ class PlanSection(_Value):
     margin: float | None = None
     max_keyframes: int = 100
     max_iterations: int = 20
-    scheme: str = "classical"
+    scheme: str = "best"
     max_speed: float | None = None
     max_acceleration: float | None = None
     max_angular_speed: float | None = None

@@ -212,13 +212,14 @@ def scale_motion(motion: Any, duration: float, start: float = 0.0) -> Any:
 @dataclass(frozen=True)
 class TimeScaling:
     """A time-scaled motion: ``motion`` on ``[0, duration]``, the ``limits`` used (None where
-    unset), the certified ``peaks`` of the scaled motion (each at most its limit) and the
-    ``binding`` limit's key (None without limits)."""
+    unset), the certified ``peaks`` of the scaled motion (each at most its limit; None without
+    limits, when the motion is returned unscaled) and the ``binding`` limit's key (None without
+    limits)."""
 
     motion: Any
     duration: float
     limits: dict
-    peaks: DerivativeBounds
+    peaks: DerivativeBounds | None
     binding: str | None
 
 
@@ -232,10 +233,10 @@ def time_scale(motion: Any, limits: dict) -> TimeScaling:
             raise InvalidInputError(f"{k}: must be finite and > 0, got {v!r}")
     a, b = motion.t_range
     tau = b - a
+    if all(v is None for v in lims):
+        return TimeScaling(motion, float(tau), dict(zip(LIMIT_KEYS, lims)), None, None)
     B = derivative_bounds(motion)
     vals = [B.speed, B.acceleration, B.angular_speed, B.angular_acceleration]
-    if all(v is None for v in lims):
-        return TimeScaling(motion, float(tau), dict(zip(LIMIT_KEYS, lims)), B, None)
     need = []
     for i, (val, lim) in enumerate(zip(vals, lims)):
         if lim is None:
@@ -251,7 +252,7 @@ def time_scale(motion: Any, limits: dict) -> TimeScaling:
     return TimeScaling(m2, float(tau * s), dict(zip(LIMIT_KEYS, lims)), peaks, binding)
 
 
-def quality(motion: Any, *, samples: int = 20001) -> dict:
+def quality(motion: Any, *, samples: int = 4001) -> dict:
     """Sampled quality figures of a motion's reference point (the body-frame origin) at
     ``samples`` evenly spaced parameters: ``path_length`` L (trapezoid rule on the speed),
     ``peak_acceleration`` ``max|p''| T^2 / L`` (dimensionless, invariant under uniform time

@@ -585,5 +585,5 @@ def test_plan_section_defaults_match_dataclass():
     assert fields == {"planner": "RRTConnect", "time_limit": 10.0, "seed": 0,
                       "planner_iterations": None, "range": None, "simplify": True,
                       "margin": None, "max_keyframes": 100, "max_iterations": 20,
-                      "scheme": "classical", "max_speed": None, "max_acceleration": None,
+                      "scheme": "best", "max_speed": None, "max_acceleration": None,
                       "max_angular_speed": None, "max_angular_acceleration": None}
