@@ -20,8 +20,12 @@ Conventions
 
 Problems of §5: :func:`approximate_fourbar` (problem 1: a C2 cubic quaternion B-spline within a
 requested error), :func:`synthesize_fourbar` (problem 2: least squares on eq. 16 with a seeded
-global search), :func:`synthesize_resampled` (problem 3: spline through the displacements,
-resampled, then problem 2).
+global search; :func:`synthesize_from_motion` with a NURBS motion as the input),
+:func:`constrained_motion` (problem 3: a NURBS motion through the displacements whose extra
+control points keep the four-bar constraints) and :func:`synthesize_resampled` (the paper's
+example: spline through the displacements, resampled, then problem 2).  Defects are decided
+from the linkage, with either dyad as the input (:func:`branch_defects`,
+:func:`orient_linkage`).
 """
 
 from __future__ import annotations
