@@ -24,8 +24,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline, make_interp_spline
 
 from .errors import InvalidInputError, KnotVectorError
+from .tolerances import MEET_TOL
 
 __all__ = [
+    "require_continuous",
     "validate_knots",
     "domain",
     "evaluate",
@@ -486,3 +488,31 @@ def bezier_product(
             acc = term if acc is None else acc + term
         out.append(acc / comb(m + n, k))
     return np.moveaxis(np.stack(out), 0, axis)
+
+
+def require_continuous(u: NDArray, c: NDArray, k: int) -> None:
+    """Refuse a motion that jumps: for weight-first control matrices ``c`` (n, d, d) on knots
+    ``u`` of degree ``k``, an inner knot of multiplicity ``k + 1`` is accepted only where the
+    pieces on both sides meet (the same displacement, ``c / c[0, 0]``, up to
+    :data:`~ratmotion.motions.tolerances.MEET_TOL` relative to the entries).
+
+    Raises
+    ------
+    InvalidInputError
+        Naming the knot and the two control positions."""
+    vals, first, counts = np.unique(u, return_index=True, return_counts=True)
+    a, b = u[k], u[len(c)]
+    jumps = np.flatnonzero((counts > k) & (vals > a) & (vals < b))
+    for v, s, m in zip(vals[jumps], first[jumps], counts[jumps]):
+        left, right = c[s - 1], c[s]
+        wl, wr = left[0, 0], right[0, 0]
+        if wl != 0 and wr != 0:
+            nl, nr = left / wl, right / wr
+            size = max(1.0, float(np.abs(nl).max()), float(np.abs(nr).max()))
+            if float(np.abs(nl - nr).max()) <= MEET_TOL * size:
+                continue
+        raise InvalidInputError(
+            f"knots: inner knot {v:g} has multiplicity {int(m)} = degree + 1 and the pieces do not "
+            f"meet there (control[{int(s) - 1}] and control[{int(s)}] are different positions): "
+            "the motion jumps; a motion must be continuous in position (multiplicity <= degree)"
+        )

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import bspline as bs
 from .errors import AbsoluteLineError, InvalidInputError
-from .tolerances import COORD_LIMIT, EQUIFORM_TOL, MEET_TOL
+from .tolerances import COORD_LIMIT, EQUIFORM_TOL
 
 __all__ = [
     "pose_to_image",
@@ -98,27 +98,6 @@ def _require_equiform(c: NDArray) -> None:
         raise InvalidInputError(
             f"control[{i}]: weight {w[i]:.6g} is too small for its entries: dehomogenized "
             f"coordinates reach {deh[i]:.3g}, beyond the certified range {COORD_LIMIT:g}"
-        )
-
-
-def _require_continuous(u: NDArray, c: NDArray, k: int) -> None:
-    """Refuse a motion that jumps: an inner knot of multiplicity ``k + 1`` is accepted only
-    where the pieces on both sides meet (the same displacement up to :data:`MEET_TOL`)."""
-    vals, first, counts = np.unique(u, return_index=True, return_counts=True)
-    a, b = u[k], u[len(c)]
-    jumps = np.flatnonzero((counts > k) & (vals > a) & (vals < b))
-    for v, s, m in zip(vals[jumps], first[jumps], counts[jumps]):
-        left, right = c[s - 1], c[s]
-        wl, wr = left[0, 0], right[0, 0]
-        if wl != 0 and wr != 0:
-            nl, nr = left / wl, right / wr
-            size = max(1.0, float(np.abs(nl).max()), float(np.abs(nr).max()))
-            if float(np.abs(nl - nr).max()) <= MEET_TOL * size:
-                continue
-        raise InvalidInputError(
-            f"knots: inner knot {v:g} has multiplicity {int(m)} = degree + 1 and the pieces do not "
-            f"meet there (control[{int(s) - 1}] and control[{int(s)}] are different positions): "
-            "the motion jumps; a motion must be continuous in position (multiplicity <= degree)"
         )
 
 
@@ -320,7 +299,7 @@ class PlanarMotion:
         if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
             raise InvalidInputError(f"degree: must be an integer >= 1, got {k!r}")
         u = bs.validate_knots(self.knots, c.shape[0], int(k))
-        _require_continuous(u, c, int(k))
+        bs.require_continuous(u, c, int(k))
         object.__setattr__(self, "degree", int(k))
         object.__setattr__(self, "knots", _readonly(u))
         object.__setattr__(self, "control", _readonly(c))

@@ -379,6 +379,7 @@ class _Motion3:
             )
         if not check:
             return
+        bs.require_continuous(u, c, int(k))
         # The accepted class (issue 13): the first row is [w, 0, 0, 0] EXACTLY (a non-zero
         # entry makes the weight depend on the point, a projective map whose error grows with
         # the body size times the world coordinates), a spherical motion has no translation
@@ -628,7 +629,8 @@ class _Motion3:
 
     def with_positive_weights(self, max_depth: int = 40):
         """An equal motion (Bezier form, refined by midpoint subdivision) whose control weights
-        are all positive, so that the convex-hull property holds.  The generator is kept.
+        are all positive, so that the convex-hull property holds.  The generator is kept.  A
+        motion whose weight function is negative is first multiplied by -1 (the same motion).
 
         Raises
         ------
@@ -638,6 +640,10 @@ class _Motion3:
         """
         if self.has_positive_weights():
             return self
+        if self(self.t_range[0])[0, 0] < 0:  # -M is the same motion as M: normalize the sign
+            # (a generator's weight |Q|^2 is never negative: such a motion carries none)
+            flipped = self._like(self.knots, _readonly(-self.control), None)
+            return flipped.with_positive_weights(max_depth)
         br, seg = self.bezier_segments()
         for _ in range(max_depth):
             w = seg[:, :, 0, 0]

@@ -404,3 +404,43 @@ def test_a_continuous_c0_joint_is_accepted():
     assert np.allclose(m.matrices([0.5 - 1e-12])[0], m.matrices([0.5])[0], atol=1e-9)
     with pytest.raises(InvalidInputError, match="jumps"):
         PlanarMotion(1, [0, 0, 0.5, 0.5, 1, 1], np.array([_E(1, 0, 0), _E(1, 1, 0), _E(2, 1.5, 0), _E(1, 2, 0)]))
+
+
+# ---- spatial motions: the same classes -----------------------------------------------------------
+def _write_spatial(tmp_path, name, motion):
+    (tmp_path / f"{name}.json").write_text(json.dumps(motion))
+    scene = tmp_path / f"{name}.toml"
+    scene.write_text(f'format = "ratmotion-scene/1"\nname = "{name}"\nspace = "spatial"\n'
+                     f'[workspace]\nbounds = [[-10.0, -10.0, -10.0], [10.0, 10.0, 10.0]]\n'
+                     f'[body]\nbox = [0.4, 0.4, 0.4]\n[[obstacles]]\nbox = [0.2, 4.0, 4.0]\n'
+                     f'pose = [2.5, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]\n[motion]\nfile = "{name}.json"\n')
+    return scene
+
+
+def _T(x):
+    m = np.eye(4)
+    m[1, 0] = x
+    return m.tolist()
+
+
+def test_spatial_jump_is_refused_in_one_line(tmp_path):
+    # a jump from x = 0 to x = 5 across the wall at x = 2.5
+    motion = {"space": "spatial", "degree": 1, "knots": [0, 0, 0.5, 0.5, 1, 1],
+              "control": [_T(0), _T(0), _T(5), _T(5)]}
+    scene = _write_spatial(tmp_path, "jump3", motion)
+    for command in ("check", "sweep"):
+        r = _cli(command, scene)
+        assert r.returncode == 2, (r.stdout, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "jumps" in lines[0] and lines[0].startswith(f"{scene}: ")
+
+
+def test_spatial_negative_weight_is_checked_like_the_positive_one(tmp_path):
+    pos = {"space": "spatial", "degree": 1, "knots": [0, 0, 1, 1], "control": [_T(0), _T(5)]}
+    neg = dict(pos, control=(-np.array(pos["control"])).tolist())
+    outs = []
+    for name, motion in (("pos3", pos), ("neg3", neg)):
+        r = _cli("check", _write_spatial(tmp_path, name, motion), "--json")
+        assert r.returncode == 1, r.stderr  # the box crosses the wall
+        outs.append(json.loads(r.stdout))
+    assert outs[0]["t_hit"] == outs[1]["t_hit"] and outs[0]["obstacle"] == outs[1]["obstacle"]
