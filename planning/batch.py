@@ -335,25 +335,14 @@ def _number(x: Any) -> float | None:
 
 
 def _thumbnail(scene: Any, motion: Any, title: str) -> bytes | None:
-    """A PNG of a planar scene's motion among its obstacles (None when not drawable)."""
-    import numpy as np
-
-    from ratmotion.planning.pictures import draw_planar_motion
-
-    if scene.space != "planar" or scene.body is None or motion is None:
-        return None
-
-    def outline(s: Any) -> np.ndarray:
-        if s.kind == "polygon":
-            return np.asarray(s.polygon)
-        a = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
-        return np.asarray(s.center) + s.radius * np.stack([np.cos(a), np.sin(a)], axis=1)
+    """A PNG of a scene: its motion among its obstacles (planar: positions, trajectories,
+    control structure, holes open; spatial: three orthographic views), or without a motion the
+    obstacles and, with a ``[plan]``, the body at its start, via and goal poses."""
+    from ratmotion.planning import pictures
 
     with tempfile.TemporaryDirectory(prefix="ratmotion-thumb-", dir=_scratch()) as tmp:
         target = os.path.join(tmp, "thumb.png")
-        poses = scene.motion.poses if scene.motion is not None else None
-        draw_planar_motion(motion, outline(scene.body), [target], poses=poses, n_positions=6,
-                           title=title, obstacles=[outline(s) for s in scene.obstacles])
+        pictures.draw_scene_thumbnail(target, scene, motion, title=title)
         with open(target, "rb") as fh:
             return fh.read()
 
@@ -385,12 +374,16 @@ def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, 
     if getattr(scene, need) is None:
         row.update(verdict="skipped", seconds=perf_counter() - t0,
                    error=f"{path}: {need}: missing section (skipped by task {task})")
-        return row, None
+        return row, (_render(scene, task, None, f"{scene.name}: skipped") if render else None)
     picture = None
     try:
         if task == "plan":  # its pictures and files go to a scratch folder
             with tempfile.TemporaryDirectory(prefix="ratmotion-batch-", dir=_scratch()) as out_dir:
                 payload, code, err = _command_payload(task, path, out_dir)
+                plan_png = os.path.join(out_dir, "plan.png")
+                if render and os.path.isfile(plan_png):  # plan's own picture is the thumbnail
+                    with open(plan_png, "rb") as fh:
+                        picture = fh.read()
         else:
             payload, code, err = _command_payload(task, path, None)
         if payload is None:
@@ -402,7 +395,7 @@ def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, 
         if "errors" in payload:
             row.update(verdict="error", error=_error_text(payload["errors"]),
                        seconds=_number(payload.get("seconds_total")) or perf_counter() - t0)
-            return row, None
+            return row, (_render(scene, task, None, f"{scene.name}: error") if render else None)
         motion_doc = None
         if task == "check":
             row.update(verdict=payload["verdict"], t_free=_number(payload.get("t_free")),
@@ -430,7 +423,7 @@ def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, 
             motion_doc = payload.get("motion") or payload.get("best_motion")
         seconds = payload.get("seconds_total", payload.get("seconds"))
         row["seconds"] = _number(seconds) if _number(seconds) is not None else perf_counter() - t0
-        if render:
+        if render and picture is None:
             picture = _render(scene, task, motion_doc, f"{scene.name}: {row['verdict']}")
     except Exception as error:  # noqa: BLE001 - a batch never loses a row
         row.update(verdict="error", seconds=perf_counter() - t0,
@@ -439,19 +432,28 @@ def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, 
 
 
 def _render(scene: Any, task: str, motion_doc: dict | None, title: str) -> bytes | None:
-    try:
-        if scene.space != "planar":
-            return None
+    """The thumbnail of a row whose scene loaded (None when drawing fails: a missing picture
+    never changes a row)."""
+    motion = None
+    try:  # a motion that cannot be made (an error row) leaves the scene alone to draw
         if motion_doc is not None:
             from ratmotion.motions.motion_json import motion_from_json
 
             motion = motion_from_json(motion_doc)
-        elif scene.motion is not None:
-            from ratmotion.planning.cmd_check import scene_motion
+        elif scene.motion is not None and scene.body is not None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                if scene.space == "planar":
+                    from ratmotion.planning.cmd_check import scene_motion
 
-            motion, _ = scene_motion(scene)
-        else:
-            return None
+                    motion, _ = scene_motion(scene)
+                else:
+                    from ratmotion.geometry.certify3d import scene_motion3d
+
+                    motion, _ = scene_motion3d(scene)
+    except Exception:  # noqa: BLE001
+        motion = None
+    try:
         return _thumbnail(scene, motion, title)
     except Exception:  # noqa: BLE001 - a missing picture never changes a row
         return None
@@ -974,7 +976,8 @@ def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
         Per-scene limit in seconds; a scene exceeding it is ``timeout`` (its worker is
         replaced) and the batch goes on.
     render : bool
-        Also draw a PNG thumbnail per (planar, drawable) scene: ``BatchResult.pictures``.
+        Also draw a PNG thumbnail of every scene that loads (planar or spatial; with its motion
+        when there is one; plan rows: ``plan``'s own picture): ``BatchResult.pictures``.
     progress : bool
         Report progress on ``stream`` (default stderr): a tqdm bar on a terminal, else one
         line per finished scene.

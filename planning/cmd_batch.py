@@ -26,7 +26,22 @@ from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError
 
-__all__ = ["add_parser", "run", "format_row", "write_motions"]
+__all__ = ["add_parser", "run", "format_row", "write_motions", "command_line"]
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The ``ratmotion batch`` command line that ``args`` stand for (options as parsed, shell
+    quoted), shown in the HTML report's header."""
+    import shlex
+
+    argv = ["ratmotion", "batch", "--task", args.task]
+    for option in ("jobs", "scheduler", "timeout", "report", "render", "out"):
+        value = getattr(args, option, None)
+        if value is not None:
+            argv += [f"--{option}", format(value, "g") if isinstance(value, float) else str(value)]
+    return shlex.join([*argv, "--", *map(str, args.paths)]
+                      if any(str(p).startswith("-") for p in args.paths)
+                      else [*argv, *map(str, args.paths)])
 
 
 def write_motions(out_dir: str, rows: list) -> None:
@@ -150,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{n} scene{'' if n == 1 else 's'}: "
           + ", ".join(f"{k} {v}" for v, k in sorted(counts.items())))
     if args.report is not None:
-        write_report(args.report, result.rows, result.pictures)
+        write_report(args.report, result.rows, result.pictures, task=result.task,
+                     command=command_line(args))
     if args.render is not None:
         write_pictures(args.render, result.pictures)
     return result.exit_code

@@ -20,6 +20,16 @@ __all__ = [
     # @all: helpers add their public names here
     "draw_weight_positions",
     "draw_spatial_views",
+    "draw_spatial_scene",
+    "draw_scene_thumbnail",
+    "draw_planar_scene",
+    "draw_obstacles",
+    "obstacle_geometry",
+    "mark_poses",
+    "legend_outside",
+    "label_axes",
+    "POSE_MARKERS",
+    "OBSTACLE_STYLE",
     "SPATIAL_VIEWS",
     "draw_spatial_sweep",
     "draw_plan",
@@ -200,9 +210,96 @@ def draw_fourbar(linkage, displacements, path, *, coupler_point=None, samples: i
 
 
 # === section: motion ===
+#: Markers of the given poses: (label, matplotlib marker style), shared by every picture.
+POSE_MARKERS = {
+    "start": dict(marker="o", color="tab:green", mec="k", ms=8, ls="none"),
+    "via": dict(marker="D", color="k", mfc="white", ms=6, ls="none"),
+    "goal": dict(marker="s", color="tab:red", mec="k", ms=8, ls="none"),
+}
+#: Face and edge colour of obstacles.
+OBSTACLE_STYLE = dict(facecolor="0.62", edgecolor="0.3", linewidth=0.7)
+
+
 def _figure_outline(figure_points: np.ndarray) -> np.ndarray:
     """Closed outline (m+1, 2) of a polygon given by its vertices (m, 2)."""
     return np.vstack([figure_points, figure_points[:1]])
+
+
+def obstacle_geometry(obstacle):
+    """A shapely geometry of a planar obstacle, holes kept.
+
+    Parameters
+    ----------
+    obstacle : array (m, 2), shapely geometry, scene ``Shape`` or ``PlanarShape``
+        An outline (a polygon without holes), a geometry (as is), a scene shape (``kind``
+        "polygon" with ``polygon`` and ``holes``, or "circle" with ``center`` and ``radius``,
+        drawn as a 128-gon) or a geometry-layer shape (its inner region with 128 sides).
+    """
+    import shapely
+    from shapely.geometry import Point, Polygon
+
+    if isinstance(obstacle, shapely.Geometry):
+        return obstacle
+    if hasattr(obstacle, "region"):
+        return obstacle.region(kind="inner", sides=128)
+    kind = getattr(obstacle, "kind", None)
+    if kind == "circle":
+        return Point(np.asarray(obstacle.center, float)).buffer(float(obstacle.radius), quad_segs=32)
+    if kind == "polygon":
+        return Polygon(np.asarray(obstacle.polygon, float),
+                       [np.asarray(h, float) for h in (getattr(obstacle, "holes", None) or ())])
+    return Polygon(np.asarray(obstacle, float))
+
+
+def draw_obstacles(ax, obstacles, *, zorder: float = 1, label: str | None = None,
+                   **style) -> list:
+    """Draw planar obstacles on ``ax`` as path patches whose holes stay open (each hole's ring
+    is a sub-path of its patch, oriented against the shell); the first patch carries
+    ``label``.  Returns the patches."""
+    kw = dict(OBSTACLE_STYLE, **style)
+    out = []
+    for ob in obstacles or ():
+        patch = _sweep_patch(obstacle_geometry(ob), zorder=zorder, **kw)
+        if patch is not None:
+            ax.add_patch(patch)
+            out.append(patch)
+    if out and label:
+        out[0].set_label(label)
+    return out
+
+
+def mark_poses(ax, poses, i: int = 0, j: int = 1, zorder: float = 8) -> None:
+    """Mark given poses on ``ax`` (columns ``i``, ``j``): the first as start, the last as goal,
+    the others as via, each with its own marker (:data:`POSE_MARKERS`) and legend label."""
+    p = np.asarray(poses, float)
+    if p.ndim != 2 or not len(p):
+        return
+    if len(p) > 2:
+        ax.plot(p[1:-1, i], p[1:-1, j], label="via", zorder=zorder, **POSE_MARKERS["via"])
+    ax.plot(p[:1, i], p[:1, j], label="start", zorder=zorder, **POSE_MARKERS["start"])
+    if len(p) > 1:
+        ax.plot(p[-1:, i], p[-1:, j], label="goal", zorder=zorder, **POSE_MARKERS["goal"])
+
+
+def legend_outside(ax, *, handles=None, fontsize: int = 8):
+    """A legend right of the axes (outside the data), or None when nothing is labelled."""
+    if handles is None:
+        seen: dict = {}
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(lab, h)  # one entry per label
+        labels, handles = list(seen), list(seen.values())
+    else:
+        labels = [h.get_label() for h in handles]
+    if not handles:
+        return None
+    return ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                     borderaxespad=0.0, fontsize=fontsize, frameon=False)
+
+
+def label_axes(ax, units: str = "scene units", names: str = "xy") -> None:
+    """Axis labels with units: ``x (units)``, ``y (units)``."""
+    ax.set_xlabel(f"{names[0]} ({units})")
+    ax.set_ylabel(f"{names[1]} ({units})")
 
 
 def draw_planar_motion(
@@ -215,6 +312,8 @@ def draw_planar_motion(
     title: str | None = None,
     obstacles=None,
     extra=None,
+    units: str = "scene units",
+    view=None,
 ) -> None:
     """Picture of a planar motion like Wagner's Figures 2 and 8.
 
@@ -222,44 +321,119 @@ def draw_planar_motion(
     ``n_positions`` parameter values, the trajectory of the reference point and of every
     figure vertex, the control structure (the figure mapped by each control position, drawn
     where the weight is positive, and the control polygon of the reference point), and the
-    given ``poses`` (k, 3).  ``obstacles`` is an optional list of (m_i, 2) outlines drawn
-    filled; ``extra(ax)`` may draw more.  Writes every path of ``paths``.
+    given ``poses`` (k, 3) with distinct start, via and goal markers.  ``obstacles`` are
+    outlines (m_i, 2), shapely geometries or scene shapes (:func:`obstacle_geometry`), drawn
+    with their holes open; ``extra(ax)`` may draw more (labelled artists join the legend).
+    Axis labels carry ``units``; the legend is outside the axes, right of them; ``view``
+    ``((xmin, ymin), (xmax, ymax))`` fixes the limits.  Writes every path of ``paths``.
     """
     F = np.asarray(figure_points, dtype=float)
     a, b = motion.t_range
-    fig, ax = plt.subplots(figsize=(7.5, 6))
-    for ob in obstacles or ():
-        ob = np.asarray(ob, dtype=float)
-        ax.fill(ob[:, 0], ob[:, 1], color="0.55", alpha=0.8, lw=0)
+    fig, ax = plt.subplots(figsize=(8.5, 6))
+    draw_obstacles(ax, obstacles, label="obstacles")
     tt = np.linspace(a, b, 600)
     ref = motion.matrices(tt)[:, 1:, 0]
     verts = motion.transform_points(tt, F)  # (600, m, 2)
     for j in range(F.shape[0]):
-        ax.plot(verts[:, j, 0], verts[:, j, 1], color="tab:blue", lw=0.5, alpha=0.35)
-    ax.plot(ref[:, 0], ref[:, 1], color="tab:red", lw=1.6, label="reference point")
+        ax.plot(verts[:, j, 0], verts[:, j, 1], color="tab:blue", lw=0.5, alpha=0.35, zorder=2,
+                label="vertex trajectories" if j == 0 else None)
+    ax.plot(ref[:, 0], ref[:, 1], color="tab:red", lw=1.6, label="reference point", zorder=3)
     # control structure
     w = motion.weights
     cp = motion.figure_control_points(F)
     for i in range(cp.shape[0]):
         if w[i] > 0:
-            ax.plot(*_figure_outline(cp[i]).T, color="tab:green", lw=0.7, ls="--", alpha=0.8)
+            ax.plot(*_figure_outline(cp[i]).T, color="tab:green", lw=0.7, ls="--", alpha=0.8,
+                    zorder=2)
     rc = motion.trajectory([0.0, 0.0])
     ax.plot(rc.points[:, 0], rc.points[:, 1], "o:", color="tab:green", ms=3, lw=0.8,
-            label="control structure")
+            label="control structure", zorder=2)
     ts = np.linspace(a, b, n_positions)
     pos = motion.transform_points(ts, F)
     for k in range(n_positions):
-        ax.fill(*_figure_outline(pos[k]).T, facecolor="tab:blue", alpha=0.18, edgecolor="tab:blue", lw=1.0)
+        ax.fill(*_figure_outline(pos[k]).T, facecolor="tab:blue", alpha=0.18, edgecolor="tab:blue",
+                lw=1.0, zorder=4, label="body positions" if k == 0 else None)
     if poses is not None:
-        P = np.asarray(poses, dtype=float)
-        ax.plot(P[:, 0], P[:, 1], "k^", ms=6, label="given positions")
+        mark_poses(ax, poses)
     if extra is not None:
         extra(ax)
     ax.set_aspect("equal")
-    ax.legend(loc="best", fontsize=8)
+    if view is not None:
+        (x0, y0), (x1, y1) = view
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+    label_axes(ax, units)
+    ax.grid(True, lw=0.3, alpha=0.5)
+    legend_outside(ax)
     ax.set_title(title or f"planar rational motion, degree {motion.degree}, "
                  f"{motion.control.shape[0]} control positions")
     save_figure(fig, paths)
+
+
+def draw_planar_scene(paths, *, body=None, obstacles=(), poses=None, bounds=None,
+                      title: str = "", units: str = "scene units") -> None:
+    """A planar scene without a motion: obstacles (holes open), the workspace bounds, and the
+    body at the given ``poses`` (k, 3) (start, via, goal markers).  ``body`` is an outline
+    (m, 2) or a scene shape; writes every path of ``paths``."""
+    from shapely import affinity
+
+    fig, ax = plt.subplots(figsize=(8.5, 6))
+    draw_obstacles(ax, obstacles, label="obstacles")
+    if bounds is not None:
+        lo, hi = np.asarray(bounds, float)[:, :2]
+        ax.plot([lo[0], hi[0], hi[0], lo[0], lo[0]], [lo[1], lo[1], hi[1], hi[1], lo[1]],
+                color="0.3", lw=0.8, label="workspace")
+    if poses is not None and body is not None:
+        g = obstacle_geometry(body)
+        for k, (x, y, phi) in enumerate(np.asarray(poses, float)[:, :3]):
+            placed = affinity.translate(affinity.rotate(g, phi, origin=(0, 0), use_radians=True), x, y)
+            _sweep_add(ax, [placed], facecolor=matplotlib.colors.to_rgba("tab:blue", 0.2),
+                       edgecolor="tab:blue", linewidth=1.0, zorder=4)
+        ax.plot([], [], color="tab:blue", lw=1.0, label="body at the poses")
+    if poses is not None:
+        mark_poses(ax, poses)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    label_axes(ax, units)
+    ax.grid(True, lw=0.3, alpha=0.5)
+    legend_outside(ax)
+    ax.set_title(title or "planar scene")
+    save_figure(fig, paths)
+
+
+def _plan_poses(scene):
+    plan = getattr(scene, "plan", None)
+    if plan is None:
+        return None
+    return np.vstack([np.asarray(plan.start, float)[None], np.asarray(plan.via, float).reshape(
+        -1, len(plan.start)), np.asarray(plan.goal, float)[None]])
+
+
+def _shape_outline(shape) -> np.ndarray:
+    """Outline (m, 2) of a planar scene shape's shell (circles as 64-gons)."""
+    if shape.kind == "circle":
+        a = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
+        return np.asarray(shape.center, float) + shape.radius * np.stack([np.cos(a), np.sin(a)], 1)
+    return np.asarray(shape.polygon, float)
+
+
+def draw_scene_thumbnail(path, scene, motion=None, *, title: str = "") -> None:
+    """The picture of a scene for batch reports: planar, its motion among its obstacles
+    (:func:`draw_planar_motion`, holes open) or, without a motion, the scene itself
+    (:func:`draw_planar_scene`); spatial, three orthographic views in a 2 x 2 grid
+    (:func:`draw_spatial_scene`).  ``scene`` is a loaded scene; writes ``path``."""
+    if scene.space == "spatial":
+        draw_spatial_scene([path], scene, motion, title=title, layout="grid", n_positions=5)
+        return
+    poses = scene.motion.poses if scene.motion is not None else None
+    if poses is None:
+        poses = _plan_poses(scene)
+    if motion is not None and scene.body is not None:
+        draw_planar_motion(motion, _shape_outline(scene.body), [path], poses=poses,
+                           n_positions=6, title=title, obstacles=scene.obstacles)
+    else:
+        draw_planar_scene([path], body=scene.body, obstacles=scene.obstacles, poses=poses,
+                          bounds=scene.bounds, title=title)
 
 
 # === section: plan (keyframe search: polyline, keyframes, certified motion) ===
@@ -411,7 +585,7 @@ def _silhouette(mesh, i: int, j: int, max_faces: int = 20000):
 
 def draw_spatial_views(paths, *, obstacles=(), positions=(), trajectory=None, poses=None,
                        polyline=None, keyframes=None, swept=None, title: str = "",
-                       units: str = "scene units") -> None:
+                       units: str = "scene units", layout: str = "row") -> None:
     """Three orthographic views (top x-y, front x-z, side y-z) of a spatial motion: obstacle
     silhouettes (grey, holes open), body positions (blue outlines), the reference point's
     trajectory (red), the planner's polyline (orange, drawn above the trajectory), keyframes
@@ -425,11 +599,19 @@ def draw_spatial_views(paths, *, obstacles=(), positions=(), trajectory=None, po
     obstacles, positions : sequences of trimesh meshes or (vertices (n, 3), faces (m, 3))
     trajectory, polyline, keyframes, poses : arrays (k, >=3) of positions (first three columns)
     swept : mesh or (vertices, faces) or None
+    layout : {"row", "grid"}
+        The three views side by side with the legend below (``"row"``), or in a 2 x 2 grid
+        whose fourth cell holds the legend (``"grid"``, for thumbnails).
     """
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.8), layout="constrained")
+    if layout == "grid":
+        fig, grid = plt.subplots(2, 2, figsize=(9, 7.5), layout="constrained")
+        axes = [grid[0, 0], grid[0, 1], grid[1, 0]]
+        grid[1, 1].axis("off")
+    else:
+        fig, axes = plt.subplots(1, 3, figsize=(13, 4.8), layout="constrained")
     pts = []
     for ax, (name, i, j) in zip(axes, SPATIAL_VIEWS):
         for mesh in obstacles:
@@ -478,10 +660,50 @@ def draw_spatial_views(paths, *, obstacles=(), positions=(), trajectory=None, po
         if len(poses) > 2:
             handles.append(Line2D([], [], color="k", marker="D", mfc="white", ls="none", label="via"))
         handles.append(Line2D([], [], color="tab:red", marker="s", mec="k", ls="none", label="goal"))
-    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 8), fontsize=8,
-               frameon=False)
+    if layout == "grid":
+        grid[1, 1].legend(handles=handles, loc="center", fontsize=9, frameon=False)
+    else:
+        fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 8),
+                   fontsize=8, frameon=False)
     fig.suptitle(title or "spatial motion")
     save_figure(fig, paths)
+
+
+def _placed(mesh, matrices) -> list:
+    """(vertices, faces) of ``mesh`` under each spatial motion matrix (4 x 4, weight first)."""
+    v = np.asarray(mesh.vertices, float)
+    out = []
+    for M in np.asarray(matrices, float):
+        M = M / M[0, 0]
+        out.append((v @ M[1:, 1:].T + M[1:, 0], mesh.faces))
+    return out
+
+
+def draw_spatial_scene(paths, scene, motion=None, *, title: str = "", layout: str = "row",
+                       n_positions: int = 7, polyline=None, keyframes=None) -> None:
+    """Three orthographic views of a spatial scene (:func:`draw_spatial_views`): obstacles as
+    the meshes the geometry layer checks (spheres, cylinders, capsules as what they are), and
+    with a ``motion`` the body at ``n_positions`` positions and the reference trajectory, else
+    the body at the ``[plan]`` poses; the ``[motion]`` or ``[plan]`` poses are marked."""
+    from ratmotion.geometry.certify3d import scene_solids
+    from ratmotion.motions.spatial import pose_to_matrix
+
+    body, obstacles = scene_solids(scene)
+    poses = scene.motion.poses if scene.motion is not None else None
+    if poses is None:
+        poses = _plan_poses(scene)
+    trajectory = None
+    positions: list = []
+    if motion is not None:
+        a, b = motion.t_range
+        positions = _placed(body.mesh, motion.matrices(np.linspace(a, b, n_positions)))
+        M = motion.matrices(np.linspace(a, b, 400))
+        trajectory = M[:, 1:, 0] / M[:, :1, 0]
+    elif poses is not None:
+        positions = _placed(body.mesh, pose_to_matrix(np.asarray(poses, float)))
+    draw_spatial_views(paths, obstacles=[o.mesh for o in obstacles], positions=positions,
+                       trajectory=trajectory, poses=poses, polyline=polyline,
+                       keyframes=keyframes, title=title, layout=layout)
 
 
 # === section: weight positions and rotation centres (Wagner, Figure 2, eqs. 4-5) ===

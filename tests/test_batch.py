@@ -212,9 +212,13 @@ def test_plan_rows_write_motions_and_share_plan_vocabulary(tmp_path, capsys):
                    + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 0.5\n")
     out = tmp_path / "motions"
     code = cli.main(["batch", ok, closed, "--task", "plan", "--jobs", "1", "--out", str(out),
-                     "--report", str(tmp_path / "r.json")])
+                     "--report", str(tmp_path / "r.json"), "--render", str(tmp_path / "pics")])
     text = capsys.readouterr().out
     assert code == 1
+    # both rows have their picture (plan's own, drawn with or without a motion)
+    pics = sorted((tmp_path / "pics").iterdir())
+    assert [p.name for p in pics] == sorted(report.picture_name(s, str(tmp_path)) for s in (ok, closed))
+    assert all(p.read_bytes().startswith(b"\x89PNG\r\n\x1a\n") for p in pics)
     rows = json.loads((tmp_path / "r.json").read_text())
     a, b = rows
     assert a["verdict"] == "free" and b["verdict"] == "no_path" and b["motion"] is None
@@ -438,7 +442,7 @@ def test_reports_json_csv_html(tmp_path, pool):
     # HTML: self-contained, one row per scene, thumbnails inline
     report.write_report(tmp_path / "r.html", res.rows, res.pictures)
     page = (tmp_path / "r.html").read_text()
-    assert page.count("<tr") == 1 + 3
+    assert page.count("<tbody") == 3  # one per scene (a wide picture adds a row of its own)
     assert not re.search(r'(src|href)="(?!data:)', page)
     images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
     assert sorted(base64.b64decode(i) for i in images) == sorted(res.pictures.values())
@@ -488,7 +492,7 @@ def test_render_names_are_unique_per_row(tmp_path, capsys):
     assert len(set(blobs.values())) == 2
     page = (tmp_path / "r.html").read_text()
     for name, png in blobs.items():
-        m = re.search(r'title="' + re.escape(name) + r'" src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+        m = re.search(r'title="' + re.escape(name) + r'"[^>]* src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
         assert m and base64.b64decode(m.group(1)) == png
     # stable: the name depends on the row's own path, not on the other rows
     assert report.picture_name(nested, str(tmp_path)) == report.picture_name(nested, str(tmp_path))
