@@ -157,10 +157,141 @@ def scenes(quick: bool):
     return out
 
 
+# ---- part 2: speed against fcl sampling, set-up counted -------------------------------------
+def fcl_sampling(motion, body, obstacles, n=1000, manager=None):
+    """1000 evenly spaced poses against a DynamicAABBTree manager: one-shot (objects and
+    manager built here, counted) or prepared (``manager = (body object, body pose, manager)``
+    built once outside).  Returns (hit, seconds)."""
+    t0 = perf_counter()
+    if manager is None:
+        bo, bp, objs = _objects(body, obstacles)
+        man = fcl.DynamicAABBTreeCollisionManager()
+        man.registerObjects(objs)
+        man.setup()
+    else:
+        bo, bp, man = manager
+    Ms = motion.matrices(np.linspace(*motion.t_range, n)) @ bp
+    hit = False
+    for M in Ms:
+        bo.setTransform(fcl_transform(M))
+        d = fcl.CollisionData()
+        man.collide(bo, d, fcl.defaultCollisionCallback)
+        if d.result.is_collision:
+            hit = True
+            break
+    return hit, perf_counter() - t0
+
+
+def prepared_fcl(body, obstacles):
+    bo, bp, objs = _objects(body, obstacles)
+    man = fcl.DynamicAABBTreeCollisionManager()
+    man.registerObjects(objs)
+    man.setup()
+    return bo, bp, man
+
+
+def box_field(n, rng):
+    """A box flying along a gentle curve through a field of n boxes kept off its path."""
+    span = max(4.0, 2.0 * n ** (1 / 3))
+    poses = np.array([[-span, 0, 0, 0, 0, 0, 1], [0, 0.5, 0.3, 0, 0, np.sin(0.2), np.cos(0.2)],
+                      [span, 0, 0, 0, 0, np.sin(0.4), np.cos(0.4)]])
+    motion = interpolate_spatial(poses)
+    path = motion.matrices(np.linspace(0, 1, 2000))[:, 1:, 0]
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(path)
+    obstacles = []
+    while len(obstacles) < n:
+        c = rng.uniform([-span, -span / 2, -span / 2], [span, span / 2, span / 2], (2 * n, 3))
+        d, _ = tree.query(c)
+        c = c[d > 1.0][: n - len(obstacles)]
+        for ci in c:
+            pose = np.r_[ci, Rotation.random(random_state=rng).as_quat()]
+            obstacles.append(solid_from_primitive("box", extents=rng.uniform(0.2, 0.5, 3), pose=pose))
+    return motion, solid_from_primitive("box", extents=[0.4, 0.3, 0.2]), obstacles
+
+
+def speed_scenes(quick: bool):
+    rng = np.random.default_rng(11)
+    out = []
+    for n in ((10, 100, 1000) if quick else (10, 100, 1000, 10000)):
+        out.append((f"box among {n} boxes", "free", *box_field(n, rng)))
+    ring = solid_from_mesh(trimesh.creation.torus(1.0, 0.25, 48, 16))  # 1536 triangles
+    rod = solid_from_primitive("cylinder", radius=0.4, height=8.0, pose=[0, 0, 0, 0, 0, 0, 1])
+    slide = interpolate_spatial(np.array([[0, 0, -3, 0, 0, 0, 1], [0.05, 0, 0, 0, 0, np.sin(0.3), np.cos(0.3)],
+                                          [0, 0.05, 3, 0, 0, np.sin(0.6), np.cos(0.6)]]))
+    out.append(("ring sliding on a rod", "free", slide, ring, [rod]))
+    hit = interpolate_spatial(np.array([[-3, 0, 0, 0, 0, 0, 1], [3, 0, 0, 0, 0, 0, 1]]))
+    out.append(("box hitting a box", "collision", hit, solid_from_primitive("box", extents=[0.5, 0.5, 0.5]),
+                [solid_from_primitive("box", extents=[0.5, 2, 2], pose=[1.0, 0, 0, 0, 0, 0, 1])]))
+    plate = interpolate_spatial(np.array([[-5, 0, 0, 0, 0, 0, 1], [5.0, 0, 0, 0, 0, 0, 1]]))
+    for k, x in enumerate((0.0013, 0.0047, 0.0081)):  # between the 1000 samples (step 0.01)
+        out.append((f"1 mm plate between samples {k}", "collision", plate,
+                    solid_from_primitive("box", extents=[0.0005, 0.3, 0.3]),
+                    [solid_from_primitive("box", extents=[0.001, 2, 2], pose=[x, 0, 0, 0, 0, 0, 1])]))
+    return out
+
+
+def _median_time(f, reps):
+    ts, res = [], None
+    for _ in range(reps):
+        res, t = f()
+        ts.append(t)
+    return res, float(np.median(ts))
+
+
+def part_speed(quick: bool) -> None:
+    from ratmotion.geometry import certify3d
+
+    reps = 3 if quick else 5
+    print("Part 2: speed, set-up counted on both sides; medians of interleaved repetitions")
+    print(f"{'scene':30s} {'truth':9s} {'certified 1-shot':>22s} {'fcl 1000 1-shot':>18s} {'ratio':>6s} "
+          f"{'certified prep.':>18s} {'fcl prep.':>12s} {'ratio':>6s}")
+    from ratmotion.geometry import prepared3d
+
+    prepare = prepared3d.prepare_scene3d
+    for name, truth_v, motion, body, obstacles in speed_scenes(quick):
+        def one_shot():
+            certify3d._SCENE_CACHE.clear()  # nothing prepared: a one-shot check prepares all
+            prepared3d._BODY_CACHE.clear()
+            t0 = perf_counter()
+            c = certify_spatial(motion, body, obstacles)
+            return c.verdict, perf_counter() - t0
+
+        prep = prepare(obstacles)  # prepared once, like the fcl manager below
+        pbody = prepared3d.prepare_body3d(body)
+        pf = prepared_fcl(body, obstacles)
+
+        def prepared():
+            t0 = perf_counter()
+            c = certify_spatial(motion, pbody, prep)
+            return c.verdict, perf_counter() - t0
+
+        res = {k: [] for k in ("c1", "f1", "cp", "fp")}
+        for _ in range(reps):  # interleaved
+            res["c1"].append(one_shot())
+            res["f1"].append(fcl_sampling(motion, body, obstacles))
+            res["cp"].append(prepared())
+            res["fp"].append(fcl_sampling(motion, body, obstacles, manager=pf))
+        med = {k: float(np.median([t for _, t in v])) for k, v in res.items()}
+        v1 = res["c1"][0][0]
+        f1 = "hit" if res["f1"][0][0] else "free"
+        print(f"{name:30s} {truth_v:9s} {v1:>10s} {med['c1'] * 1e3:8.1f} ms {f1:>5s} {med['f1'] * 1e3:8.1f} ms "
+              f"{med['c1'] / med['f1']:5.2f}x {med['cp'] * 1e3:15.1f} ms {med['fp'] * 1e3:9.1f} ms "
+              f"{med['cp'] / med['fp']:5.2f}x")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer scenes")
+    ap.add_argument("--part", type=int, choices=(1, 2), default=None,
+                    help="1: misses and false alarms against fcl's methods; 2: speed (default both)")
     args = ap.parse_args(argv)
+    if args.part in (None, 2):
+        part_speed(args.quick)
+        if args.part == 2:
+            return 0
+        print()
     rows = []
     for name, motion, body, obstacles in scenes(args.quick):
         t0 = perf_counter()

@@ -54,7 +54,9 @@ surfaces never meet, whether an obstacle lies inside the body cannot change.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from functools import lru_cache
+from itertools import chain
 from math import comb
 from time import perf_counter
 from typing import Any, Sequence
@@ -64,8 +66,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.certify import Certificate, CheckStats
 from ratmotion.geometry.hulls import cut_pieces, evaluate_segments, split_pieces
-from ratmotion.geometry.solids import (ExactScene, ObstacleField, PartTree, Solid, body_parts,
-                                       similar_solid)
+from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepare_body3d, prepare_scene3d
+from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
+from ratmotion.geometry.solids import Solid
 from ratmotion.motions.errors import InvalidInputError
 
 __all__ = [
@@ -81,6 +84,18 @@ __all__ = [
     "Certificate",
     "CheckStats",
 ]
+
+#: Probe of the broad phase beyond the reach, as a fraction of the body's diameter: obstacle
+#: parts that near count toward the clearance bound of certified pieces (farther ones bound it
+#: by reach + probe).
+PROBE = 0.25
+#: Gilbert steps of the batched bounds before a pair is handed to fcl (separated pairs settle
+#: in a few; touching ones would crawl).
+GILBERT_STEPS = 6
+#: Unsettled pairs whose best separation is below minus this share of the hull's half diagonal
+#: (deeply overlapping along every direction tried) are taken as touching without asking fcl
+#: (the hull is split, which is always safe).
+NEAR_SHARE = 0.25
 
 #: Relative rounding margin: hulls closer than ``REL_MARGIN * scale`` to an obstacle are not
 #: counted as disjoint (covers de Casteljau rounding, dehomogenization and GJK's termination).
@@ -181,55 +196,101 @@ def check_frame(points: ArrayLike, obstacles: Sequence[Solid],
     return centre, float(2.0 ** np.round(np.log2(extent)))
 
 
-def _test_level(field: ObstacleField, tree: PartTree, ctrl: NDArray, node: NDArray,
-                clearance: float, margin: float,
-                chunk: int = 512) -> tuple[NDArray, NDArray]:
-    """Hull tests of one level.  Returns ``touch`` (n,) and ``lower`` (n,): for clear items a
-    certified lower bound on the distance of the body part under the piece to every obstacle.
+def _test_level(scene: PreparedScene3D, body_pts: NDArray, body_round: float, ctrl: NDArray,
+                node: NDArray, clearance: float, margin: float,
+                probe: float, eps: NDArray | None = None) -> tuple[NDArray, NDArray]:
+    """Hull tests of one level, all (piece, body part) hulls at once.  Returns ``touch`` (n,)
+    and ``lower`` (n,): for clear items a certified lower bound on the distance of the body
+    part under the piece to every obstacle.
 
-    A body part is ``hull(core) + ball(rounding)``; under a linear block ``A/w`` whose
+    A body part is ``hull(cover) + ball(rounding)``; under a linear block ``A/w`` whose
     singular values are at most ``sigma`` (:func:`stretch_bounds`) its image lies in the hull
-    of the mapped core grown by ``sigma * rounding`` (the hull of mapped vertices is exact
-    for any affine map).  A hull is clear when every part is farther than ``reach = sigma *
-    rounding + clearance + margin``, no mesh obstacle contains it and the piece's stretch
-    bound is below ``_STRETCH_MAX``."""
+    of the mapped cover grown by ``sigma * rounding`` (the hull of mapped vertices is exact
+    for any affine map).  A hull is clear when every obstacle part is farther than ``reach =
+    sigma * rounding + clearance + margin``, no mesh obstacle contains it and the piece's
+    stretch bound is below ``_STRETCH_MAX``.
+
+    The broad phase is one k-d tree query over the parts' box centres (radius: the hull's and
+    the largest part's half diagonals plus reach plus ``probe``; a part not returned is
+    farther than ``reach + probe``); box distances settle most pairs; the rest get batched
+    separating-axis bounds (:func:`~ratmotion.geometry.separation3d.pair_lower_bounds`), and
+    only pairs those cannot settle ask fcl for a direction (one ``fcl.Convex`` per such hull).
+    """
     n = len(node)
-    touch = np.zeros(n, dtype=bool)
+    field = scene.field
+    eps = stretch_bounds(ctrl) if eps is None else eps  # (a piece's, shared by its body parts)
+    rounding = np.sqrt(1.0 + eps) * body_round
+    reach = rounding + clearance + margin
+    X = control_points3d(ctrl, body_pts[node])
+    lo, hi = X.min(axis=1), X.max(axis=1)
+    touch = ~(eps < _STRETCH_MAX)
     lower = np.full(n, np.inf)
-    for c0 in range(0, n, chunk):
-        sl = slice(c0, min(n, c0 + chunk))
-        eps = stretch_bounds(ctrl[sl])
-        rounding = np.sqrt(1.0 + eps) * tree.rounding
-        reach = rounding + clearance + margin
-        X = control_points3d(ctrl[sl], tree.padded(node[sl]))
-        lo, hi = X.min(axis=1), X.max(axis=1)
-        tch = ~(eps < _STRETCH_MAX)
-        if field.n_parts == 0:  # nothing to meet, whatever the maps
-            continue
-        cand = field.candidates(lo, hi, reach[:, None, None])  # (m, P)
-        bound = field.box_distance(lo, hi)  # a lower bound for every pair
-        rows, cols = np.nonzero(cand)
-        if len(rows):
-            starts = np.searchsorted(rows, np.arange(len(lo) + 1))
-            for i in np.flatnonzero(np.diff(starts)):
-                if tch[i]:
-                    continue
-                parts = cols[starts[i]:starts[i + 1]]
-                near, lb = field.hull_lower_bounds(X[i], parts, float(reach[i]))
+    if field.n_parts == 0:  # nothing to meet, whatever the maps
+        return touch, lower
+    mid = 0.5 * (lo + hi)
+    hh = 0.5 * np.linalg.norm(hi - lo, axis=1)
+    radius = hh + scene.max_half + reach + probe
+    lists = scene.kdtree.query_ball_point(mid, radius)
+    counts = np.fromiter(map(len, lists), dtype=np.int64, count=n)
+    pi = np.repeat(np.arange(n), counts)
+    pj = np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))
+    lower[:] = reach + probe  # every part not returned is farther
+    if len(pi):
+        gap = np.maximum(np.maximum(field.lo[pj] - hi[pi], lo[pi] - field.hi[pj]), 0.0)
+        bound = np.sqrt(np.einsum("ij,ij->i", gap, gap))
+        e = np.flatnonzero((bound <= reach[pi]) & ~touch[pi])
+        if len(e):
+            ei, ej, er = pi[e], pj[e], reach[pi[e]]
+            hs, inv = np.unique(ei, return_inverse=True)  # the hulls with pairs left
+            b2, ub = pair_lower_bounds(field, X[hs], inv, ej, er, dop_hull=hull_dop_maxima(X[hs]),
+                                       dop_part=scene.dop, iterations=GILBERT_STEPS)
+            bound[e] = np.maximum(bound[e], b2)
+            touch[ei[ub <= er]] = True  # really within reach (|v| bounds the distance)
+            open_ = (bound[e] <= er) & ~touch[ei]
+            # a pair that every direction tried shows deeply overlapping is likely touching:
+            # the hull is split (always safe); fcl proposes directions for the pairs left
+            close = open_ & (b2 < -NEAR_SHARE * hh[ei])
+            touch[ei[close]] = True
+            open_ &= ~touch[ei]
+            for i in np.unique(ei[open_]):
+                sel = e[open_ & (ei == i)]
+                near, lb = field.hull_lower_bounds(X[i], pj[sel], float(reach[i]))
                 if near or np.any(lb <= reach[i]):
-                    tch[i] = True
+                    touch[i] = True
                 else:
-                    bound[i, parts] = np.maximum(bound[i, parts], lb)
-        # containment: a hull clear of every surface triangle of a mesh obstacle lies entirely
-        # inside or entirely outside it; test one point where the boxes overlap
-        for j in field.containment:
-            box = field.obstacle_aabb[j]
-            idx = np.flatnonzero(~tch & np.all((lo <= box[1]) & (hi >= box[0]), axis=1))
-            if len(idx):
-                tch[idx[field.inside(j, X[idx, 0])]] = True
-        touch[sl] = tch
-        lower[sl] = bound.min(axis=1) - rounding
-    return touch, lower
+                    bound[sel] = np.maximum(bound[sel], lb)
+            touch[ei[bound[e] <= er]] = True
+        np.minimum.at(lower, pi, bound)
+    # containment: a hull clear of every surface triangle of a mesh obstacle lies entirely
+    # inside or entirely outside it; test one point where the boxes overlap
+    for j in field.containment:
+        box = field.obstacle_aabb[j]
+        idx = np.flatnonzero(~touch & np.all((lo <= box[1]) & (hi >= box[0]), axis=1))
+        if len(idx):
+            touch[idx[field.inside(j, X[idx, 0])]] = True
+    return touch, lower - rounding
+
+
+#: Obstacle sets prepared by :func:`certify_spatial` for plain sequences of solids, by the
+#: identity of the solids (a planner's many checks in one scene prepare it once).
+_SCENE_CACHE: "OrderedDict[tuple[int, ...], tuple[tuple[Solid, ...], PreparedScene3D]]" = OrderedDict()
+SCENE_CACHE_SIZE = 8
+
+
+def _prepared_scene(obstacles: Sequence[Solid] | PreparedScene3D) -> PreparedScene3D:
+    if isinstance(obstacles, PreparedScene3D):
+        return obstacles
+    obs = tuple(obstacles)
+    key = tuple(id(o) for o in obs)
+    hit = _SCENE_CACHE.get(key)
+    if hit is not None and all(a is b for a, b in zip(hit[0], obs)):
+        _SCENE_CACHE.move_to_end(key)
+        return hit[1]
+    prep = prepare_scene3d(obs)
+    _SCENE_CACHE[key] = (obs, prep)  # (keeps the solids alive: their ids stay theirs)
+    while len(_SCENE_CACHE) > SCENE_CACHE_SIZE:
+        _SCENE_CACHE.popitem(last=False)
+    return prep
 
 
 def certify_bezier3d(
@@ -293,7 +354,10 @@ def certify_bezier3d(
     if not (br[0] <= ta < tb <= br[-1]):
         raise InvalidInputError(f"t_range: must satisfy {br[0]} <= a < b <= {br[-1]}, got ({ta}, {tb})")
     span = tb - ta
-    obstacles = tuple(obstacles)
+    scene = _prepared_scene(obstacles)
+    pbody = prepare_body3d(body)
+    body = pbody.solid
+    obstacles = scene.obstacles
 
     sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
     h = br[sel + 1] - br[sel]
@@ -301,21 +365,21 @@ def certify_bezier3d(
     a = np.maximum(br[sel], ta)
     b = np.minimum(br[sel + 1], tb)
 
-    exact = ExactScene(body, obstacles)  # witnesses: the body in the world, as given
+    exact = scene.exact(body)  # witnesses: the body in the world, as given
     pos = control_points3d(ctrl, np.broadcast_to(body.core, (len(a),) + body.core.shape))
-    obs_abs = max((float(np.abs(s.aabb).max()) for s in obstacles), default=0.0)
-    scale = float(np.abs(pos).max()) + obs_abs + body.diameter + clearance
-    # hull bounds in one well-conditioned frame x -> (x - centre) / fs (fcl's tolerances are
-    # absolute); the margin stays that of the world coordinates (their rounding), in frame units
-    centre, fs = check_frame(pos, obstacles, body.rounding)
+    scale = float(np.abs(pos).max()) + scene.world_abs + body.diameter + clearance
+    # hull bounds in the prepared scene's well-conditioned frame x -> (x - centre) / fs (fcl's
+    # tolerances are absolute; fs is a power of two, so scaling is exact); the margin stays that
+    # of the world coordinates (their rounding), in frame units
+    centre, fs = scene.centre, scene.scale
     margin = rounding_margin3d(scale) / fs
     clear_f = clearance / fs
-    obstacles_f = [similar_solid(o, centre, fs) for o in obstacles]
+    probe = PROBE * body.diameter / fs
     ctrl = ctrl.copy()
     ctrl[..., 1:, 0] = (ctrl[..., 1:, 0] - ctrl[..., :1, 0] * centre) / fs
-    tree = body_parts(similar_solid(body, np.zeros(3), fs))
-    centres, sizes = tree.centres, tree.sizes
-    field = ObstacleField(obstacles_f)
+    body_pts = pbody.points / fs
+    body_round = pbody.rounding / fs
+    centres, sizes, children = pbody.centres / fs, pbody.sizes / fs, pbody.children
 
     def hits_at(ts: NDArray) -> tuple[int, float, int]:
         """Earliest of sorted times ``ts`` where the body touches an obstacle."""
@@ -328,11 +392,13 @@ def certify_bezier3d(
 
     hull_tests = subdivisions = depth_reached = 0
     found, t_w, ob_w = hits_at(np.array([ta]))
+    tested = np.array([ta])
     if found:
         stats = CheckStats(0, 0, 0)
         return Certificate("collision", None, t_w, ob_w, 0.0, stats, perf_counter() - start, (ta, tb))
 
     node = np.zeros(len(a), dtype=np.int64)
+    eps = stretch_bounds(ctrl)  # per time piece; body-part splits copy it
     tdepth = np.zeros(len(a), dtype=np.int64)
     low = np.inf
     stuck_a: list[float] = []
@@ -340,7 +406,7 @@ def certify_bezier3d(
     stop = "free"
     while len(a):
         keep = a < t_w
-        ctrl, a, b, node, tdepth = ctrl[keep], a[keep], b[keep], node[keep], tdepth[keep]
+        ctrl, a, b, node, tdepth, eps = ctrl[keep], a[keep], b[keep], node[keep], tdepth[keep], eps[keep]
         if len(a) == 0:
             break
         a_min = min(float(a.min()), min(stuck_a, default=np.inf))
@@ -350,24 +416,26 @@ def certify_bezier3d(
         if len(a) > max_items:
             stop = "limit"
             break
-        touch, lower = _test_level(field, tree, ctrl, node, clear_f, margin)
+        touch, lower = _test_level(scene, body_pts, body_round, ctrl, node, clear_f, margin, probe, eps)
         hull_tests += len(a)
         if (~touch).any():
             low = min(low, (float(lower[~touch].min()) - margin) * fs)
-        ctrl, a, b, node, tdepth = ctrl[touch], a[touch], b[touch], node[touch], tdepth[touch]
+        ctrl, a, b, node, tdepth, eps = ctrl[touch], a[touch], b[touch], node[touch], tdepth[touch], eps[touch]
         if len(a) == 0:
             break
         ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
         ts = ts[ts < t_w]
+        ts = ts[~np.isin(ts, tested)]  # times tested on earlier levels (body-part splits keep theirs)
+        tested = np.union1d(tested, ts)
         if ts.size:
             found, t, ob = hits_at(ts)
             if found:
                 t_w, ob_w = t, ob
         live = a < t_w
-        ctrl, a, b, node, tdepth = ctrl[live], a[live], b[live], node[live], tdepth[live]
+        ctrl, a, b, node, tdepth, eps = ctrl[live], a[live], b[live], node[live], tdepth[live], eps[live]
         # split the body part when it is larger than the piece's motion (the spread of its
         # centre's control positions), else the time piece
-        ch = tree.children[node]
+        ch = children[node]
         spread = np.ptp(control_points3d(ctrl, centres[node][:, None, :]), axis=1).max(axis=1)
         split_node = (ch[:, 0] >= 0) & ((sizes[node] > spread) | (tdepth >= max_depth))
         split_time = ~split_node & (tdepth < max_depth)
@@ -375,17 +443,19 @@ def certify_bezier3d(
         stuck_a.extend(a[stuck].tolist())
         stuck_mid.extend((0.5 * (a[stuck] + b[stuck])).tolist())
         sn, st = np.flatnonzero(split_node), np.flatnonzero(split_time)
+        s2 = sn[ch[sn, 1] != ch[sn, 0]]  # nodes with a second child (an odd last node has one)
         L, R = split_pieces(ctrl[st], 0.5) if len(st) else (ctrl[:0], ctrl[:0])
         mid = 0.5 * (a[st] + b[st])
         subdivisions += len(st) + len(sn)
         depth_reached = max(depth_reached, int(tdepth[st].max() + 1) if len(st) else 0)
-        ctrl = np.concatenate([ctrl[sn], ctrl[sn], L, R])
-        a = np.concatenate([a[sn], a[sn], a[st], mid])
-        b = np.concatenate([b[sn], b[sn], mid, b[st]])
-        node = np.concatenate([ch[sn, 0], ch[sn, 1], node[st], node[st]])
-        tdepth = np.concatenate([tdepth[sn], tdepth[sn], tdepth[st] + 1, tdepth[st] + 1])
+        ctrl = np.concatenate([ctrl[sn], ctrl[s2], L, R])
+        a = np.concatenate([a[sn], a[s2], a[st], mid])
+        b = np.concatenate([b[sn], b[s2], mid, b[st]])
+        node = np.concatenate([ch[sn, 0], ch[s2, 1], node[st], node[st]])
+        tdepth = np.concatenate([tdepth[sn], tdepth[s2], tdepth[st] + 1, tdepth[st] + 1])
+        eps = np.concatenate([eps[sn], eps[s2], stretch_bounds(L), stretch_bounds(R)])
         order = np.argsort(a, kind="stable")
-        ctrl, a, b, node, tdepth = ctrl[order], a[order], b[order], node[order], tdepth[order]
+        ctrl, a, b, node, tdepth, eps = ctrl[order], a[order], b[order], node[order], tdepth[order], eps[order]
 
     stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth_reached)
     open_a = [float(a.min())] if len(a) else []

@@ -13,8 +13,9 @@ functions (vertices; closed forms for spheres, capsules and cylinders, see
 :class:`~ratmotion.geometry.solids.ObstacleField`).  A direction only has to be good, never
 right: a poor one weakens a bound, it cannot make it wrong.  No fcl object is built.
 
-Gilbert's iterate ``v`` is a point of ``O - H``, so ``|v| >= dist(H, O)``: a pair whose ``|v|``
-is within the reach is really that close (no better bound exists).
+Gilbert's iterates ``v`` start at a point of ``O - H`` (the part's extreme point towards the
+hull's centre, found along the direction to the part's box, good for long parts) and stay in
+it, so ``|v| >= dist(H, O)``: a pair whose ``|v|`` is within the reach is really that close.
 """
 
 from __future__ import annotations
@@ -110,8 +111,16 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
         return bound, upper
     X = np.asarray(hulls, float)[pair_hull[todo]]  # (e, K, 3)
     parts = pair_part[todo]
-    # the direction between centres, then Gilbert's iteration on O - H from it
-    v = field.centre[parts] - X.mean(axis=1)
+    # a first direction: from the hull's centre to the nearest point of the part's box (good
+    # for long parts, a rod beside a hull), or between centres when the box holds the centre;
+    # then Gilbert's iteration on O - H from it (any direction gives a valid bound)
+    ch = X.mean(axis=1)
+    near_box = np.clip(ch, field.lo[parts], field.hi[parts])
+    inside = np.all(near_box == ch, axis=1)
+    v = np.where(inside[:, None], field.centre[parts] - ch, near_box - ch)
+    nv0 = np.linalg.norm(v, axis=1, keepdims=True)
+    u0 = v / np.where(nv0 > 0, nv0, 1.0)
+    v = field.support_point(parts, -u0) - ch  # a point of O - H: |v| >= the distance
     best = bound[todo].copy()
     ub = np.full(len(todo), np.inf)
     active = np.arange(len(todo))

@@ -494,87 +494,125 @@ class ObstacleField:
         Mesh obstacles must be watertight.
     """
 
-    def __init__(self, obstacles: Sequence[Solid]) -> None:
+    def __init__(self, obstacles: Sequence[Solid], frame: tuple[ArrayLike, float] | None = None) -> None:
+        """Parts of ``obstacles`` in the frame ``x -> (x - centre) / scale`` (``frame``;
+        default the identity), built with one array operation per kind of shape: no fcl
+        object is made until a query needs it (:meth:`_object`)."""
         self.obstacles = tuple(obstacles)
-        pts: list[NDArray] = []
-        rnd: list[float] = []
-        cyl: list[tuple[float, float]] = []  # (radius, half height) or (0, 0)
-        frames: list[NDArray] = []
-        owner: list[int] = []
-        self._make: list[object] = []
+        c0 = np.zeros(3) if frame is None else np.asarray(frame[0], dtype=float).reshape(3)
+        k = 1.0 if frame is None else float(frame[1])
+        if not (np.isfinite(k) and k > 0) or not np.all(np.isfinite(c0)):
+            raise InvalidInputError(f"frame: expected a finite centre and scale > 0, got {c0}, {k}")
+        self.frame = (c0, k)
         self._native: dict[int, object] = {}  # cylinders: fcl's own shape, a second direction
         self.containment: dict[int, trimesh.Trimesh] = {}
+        kinds = [s.kind for s in self.obstacles]
         for i, s in enumerate(self.obstacles):
             if s.kind == "mesh" and not s.watertight:
                 raise InvalidInputError(f"obstacles[{i}]: mesh is not watertight (a triangle "
                                         f"soup has no inside; close the mesh)")
-            if s.kind == "cylinder":
-                # fcl's cylinder gives poor nearest points (directions off by ~1e-2); a fine
-                # circumscribed prism gives good directions, the bound uses the exact support
-                a = 2 * np.pi * np.arange(64) / 64
-                rc = s.params["radius"] / np.cos(np.pi / 64)
-                hh = s.params["height"] / 2
-                ring = np.c_[rc * np.cos(a), rc * np.sin(a)]
-                prism = _apply(s.pose, np.vstack([np.c_[ring, np.full(64, -hh)],
-                                                  np.c_[ring, np.full(64, hh)]]))
-                self._make.append(lambda prism=prism: fcl.CollisionObject(_convex(prism),
-                                                                          fcl.Transform()))
-                geom, pose = fcl_geometry(s)
-                self._native[len(self._make) - 1] = fcl.CollisionObject(geom, fcl_transform(pose))
-            elif s.kind != "mesh":
-                geom, pose = fcl_geometry(s)
-                self._make.append(lambda geom=geom, pose=pose: fcl.CollisionObject(
-                    geom, fcl_transform(pose)))
+        groups: list[tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]] = []
+        # (points (n, m, 3) world, owner (n,), rounding (n,), cyl radius (n,), cyl half (n,), axis (n, 3))
+
+        def add(points, owner, rounding=None, cr=None, ch=None, axis=None):
+            n = len(owner)
+            z = np.zeros(n)
+            groups.append((points, np.asarray(owner, np.int64), z if rounding is None else rounding,
+                           z if cr is None else cr, z if ch is None else ch,
+                           np.zeros((n, 3)) if axis is None else axis))
+
+        idx = {kind: np.array([i for i, kk in enumerate(kinds) if kk == kind], dtype=np.int64)
+               for kind in ("box", "sphere", "capsule", "cylinder")}
+        if len(idx["box"]):
+            add(np.stack([self.obstacles[i].core for i in idx["box"]]), idx["box"])
+        for kind in ("sphere", "capsule"):
+            if len(idx[kind]):
+                add(np.stack([self.obstacles[i].core for i in idx[kind]]), idx[kind],
+                    np.array([self.obstacles[i].rounding for i in idx[kind]]))
+        if len(idx["cylinder"]):
+            cy = [self.obstacles[i] for i in idx["cylinder"]]
+            add(np.stack([s.pose[1:, 0][None] for s in cy]), idx["cylinder"], None,
+                np.array([s.params["radius"] for s in cy]), np.array([s.params["height"] / 2 for s in cy]),
+                np.stack([s.pose[1:, 3] for s in cy]))
+        for i, s in enumerate(self.obstacles):
             if s.kind != "mesh":
-                owner.append(i)
-                frames.append(s.pose)
-                if s.kind == "cylinder":
-                    pts.append(s.pose[1:, 0][None].copy())
-                    rnd.append(0.0)
-                    cyl.append((s.params["radius"], s.params["height"] / 2))
-                else:
-                    pts.append(s.core)
-                    rnd.append(s.rounding)
-                    cyl.append((0.0, 0.0))
-            elif s.convex:
-                core = s.core
-                self._make.append(lambda core=core: fcl.CollisionObject(_convex(core), fcl.Transform()))
-                owner.append(i)
-                frames.append(np.eye(4))
-                pts.append(core)
-                rnd.append(0.0)
-                cyl.append((0.0, 0.0))
+                continue
+            if s.convex:
+                add(np.asarray(s.core, float)[None], [i])
             else:
-                for tri in np.asarray(s.mesh.triangles, float):
-                    self._make.append(lambda tri=tri: fcl.CollisionObject(_convex(tri), fcl.Transform()))
-                    owner.append(i)
-                    frames.append(np.eye(4))
-                    pts.append(tri)
-                    rnd.append(0.0)
-                    cyl.append((0.0, 0.0))
-                self.containment[i] = s.mesh
-        self._obj: list[object] = [None] * len(self._make)
-        n = len(pts)
-        m = max((len(p) for p in pts), default=1)
+                tris = np.asarray(s.mesh.triangles, float)
+                add(tris, np.full(len(tris), i))
+                v = (np.asarray(s.mesh.vertices, float) - c0) / k
+                self.containment[i] = trimesh.Trimesh(vertices=v, faces=np.asarray(s.mesh.faces),
+                                                      process=False)
+        n = sum(len(g[1]) for g in groups)
+        m = max((g[0].shape[1] for g in groups), default=1)
         self.part_points = np.zeros((n, m, 3))
-        for k, p in enumerate(pts):
-            self.part_points[k, :len(p)] = p
-            self.part_points[k, len(p):] = p[0]
-        self.part_rounding = np.array(rnd, dtype=float)
-        cy = np.array(cyl, dtype=float).reshape(-1, 2)
-        self.part_cyl_radius, self.part_cyl_half = cy[:, 0], cy[:, 1]
-        fr = np.array(frames).reshape(-1, 4, 4)
-        self.part_axis = fr[:, 1:, 3]  # the frame's z axis (cylinders)
-        self.part_obstacle = np.array(owner, dtype=np.int64)
+        self._part_count = np.zeros(n, dtype=np.int64)
+        rows = 0
+        owner, rnd, cr, chh, ax = [], [], [], [], []
+        for pts, ow, r, cyr, cyh, axis in groups:
+            q = len(ow)
+            block = self.part_points[rows:rows + q]
+            block[:, :pts.shape[1]] = (pts - c0) / k
+            block[:, pts.shape[1]:] = block[:, :1]
+            self._part_count[rows:rows + q] = pts.shape[1]
+            rows += q
+            owner.append(ow); rnd.append(r / k); cr.append(cyr / k); chh.append(cyh / k); ax.append(axis)
+        cat = (lambda xs, empty: np.concatenate(xs) if xs else empty)  # noqa: E731
+        self.part_obstacle = cat(owner, np.zeros(0, np.int64))
+        self.part_rounding = cat(rnd, np.zeros(0))
+        self.part_cyl_radius = cat(cr, np.zeros(0))
+        self.part_cyl_half = cat(chh, np.zeros(0))
+        self.part_axis = cat(ax, np.zeros((0, 3)))
+        self._obj: list[object] = [None] * n
         pad = self.part_rounding + np.hypot(self.part_cyl_radius, self.part_cyl_half)
         self.lo = self.part_points.min(axis=1) - pad[:, None]
         self.hi = self.part_points.max(axis=1) + pad[:, None]
         self.centre = self.part_points.mean(axis=1)
-        self.obstacle_aabb = np.array([s.aabb for s in self.obstacles]).reshape(-1, 2, 3)
+        ob = np.full((len(self.obstacles), 2, 3), np.nan)
+        if n:
+            ob[:, 0] = np.inf
+            ob[:, 1] = -np.inf
+            np.minimum.at(ob[:, 0], self.part_obstacle, self.lo)
+            np.maximum.at(ob[:, 1], self.part_obstacle, self.hi)
+        self.obstacle_aabb = ob
+
+    def _make(self, j: int) -> object:
+        """The fcl object of part ``j`` in the field's frame (built on first use)."""
+        s = self.obstacles[int(self.part_obstacle[j])]
+        c0, k = self.frame
+        if s.kind == "mesh":
+            pts = self.part_points[j, :self._part_count[j]]
+            return fcl.CollisionObject(_convex(pts), fcl.Transform())
+        pose = np.array(s.pose, dtype=float)
+        pose[1:, 0] = (pose[1:, 0] - c0) / k
+        p = s.params
+        if s.kind == "cylinder":
+            # fcl's cylinder gives poor nearest points (directions off by ~1e-2); a fine
+            # circumscribed prism gives good directions, the bound uses the exact support
+            a = 2 * np.pi * np.arange(64) / 64
+            rc = p["radius"] / k / np.cos(np.pi / 64)
+            hh = p["height"] / k / 2
+            ring = np.c_[rc * np.cos(a), rc * np.sin(a)]
+            prism = _apply(pose, np.vstack([np.c_[ring, np.full(64, -hh)], np.c_[ring, np.full(64, hh)]]))
+            self._native[j] = fcl.CollisionObject(fcl.Cylinder(p["radius"] / k, p["height"] / k),
+                                                  fcl_transform(pose))
+            return fcl.CollisionObject(_convex(prism), fcl.Transform())
+        if s.kind == "box":
+            geom = fcl.Box(*(np.asarray(p["extents"], float) / k))
+        elif s.kind == "sphere":
+            geom = fcl.Sphere(p["radius"] / k)
+        else:
+            geom = fcl.Capsule(p["radius"] / k, p["height"] / k)
+        return fcl.CollisionObject(geom, fcl_transform(pose))
 
     @property
     def n_parts(self) -> int:
-        return len(self._make)
+        return len(self._obj)
+
+    def __reduce__(self):  # fcl objects do not pickle: rebuild from the obstacles (cheap)
+        return (type(self), (self.obstacles, self.frame))
 
     def candidates(self, lo: NDArray, hi: NDArray, reach: float) -> NDArray[np.bool_]:
         """(n, P) whether box ``[lo[i], hi[i]]`` grown by ``reach`` overlaps part box j."""
@@ -650,7 +688,7 @@ class ObstacleField:
 
     def _object(self, j: int):
         if self._obj[j] is None:
-            self._obj[j] = self._make[j]()
+            self._obj[j] = self._make(j)
         return self._obj[j]
 
     def _fcl_direction(self, obj, other, reach: float, settle_near: bool):
@@ -704,7 +742,8 @@ class ObstacleField:
                 if v is not None and float(np.linalg.norm(v)) > 0:
                     dirs[k] = v / np.linalg.norm(v)
                     vecs[k] = v
-                if int(j) in self._native:
+                if self.part_cyl_radius[j] > 0:
+                    self._object(int(j))  # (builds the native cylinder too)
                     kind, v = self._fcl_direction(obj, self._native[int(j)], reach, False)
                     if kind == "near":  # fcl's cylinder is slightly small: a true overlap
                         return True, np.zeros(len(parts))
@@ -758,16 +797,15 @@ class ExactScene:
         self.obstacles = tuple(obstacles)
         geom, self._body_pose = fcl_geometry(body)
         self._body_obj = fcl.CollisionObject(geom, fcl.Transform())
-        self._obj = []
         for i, s in enumerate(self.obstacles):
             if s.kind == "mesh" and not s.watertight:
                 raise InvalidInputError(f"obstacles[{i}]: mesh is not watertight (a triangle "
                                         f"soup has no inside; close the mesh)")
-            g, pose = fcl_geometry(s)
-            self._obj.append(fcl.CollisionObject(g, fcl_transform(pose)))
+        self._objs: list[object] = [None] * len(self.obstacles)  # fcl objects, built on first use
         self._ref = np.array([s.reference_point for s in self.obstacles]).reshape(-1, 3)
         self._body_ref = np.asarray(body.mesh.vertices[0], float)
-        self._aabb = np.array([s.aabb for s in self.obstacles]).reshape(-1, 2, 3)
+        self._aabb = np.array([[s.core.min(axis=0) - s.rounding, s.core.max(axis=0) + s.rounding]
+                               for s in self.obstacles]).reshape(-1, 2, 3)
         self._reach = body.diameter + body.rounding
         self._centre = body.core.mean(axis=0)
 
@@ -827,8 +865,15 @@ class ExactScene:
                 out.append(int(i))
         return out
 
+    def _obj(self, i: int) -> object:
+        o = self._objs[i]
+        if o is None:
+            g, pose = fcl_geometry(self.obstacles[i])
+            o = self._objs[i] = fcl.CollisionObject(g, fcl_transform(pose))
+        return o
+
     def _hit_one(self, i: int, obj: object, mm: NDArray, clearance: float) -> bool:
-        o = self._obj[i]
+        o = self._obj(i)
         if fcl.collide(obj, o, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
             return True
         s = self.obstacles[i]
@@ -854,12 +899,12 @@ class ExactScene:
         fcl may overestimate in symmetric poses, see notes §2, so use only as a witness or
         an estimate)."""
         obj, _, _ = self._body_at(m)
-        if fcl.collide(obj, self._obj[i], fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+        if fcl.collide(obj, self._obj(i), fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
             return 0.0
-        return _separated_distance(obj, self._obj[i])
+        return _separated_distance(obj, self._obj(i))
 
     def min_distance(self, m: NDArray) -> float:
         """Smallest fcl distance to any obstacle at placement ``m`` (an estimate)."""
         if self.hits(m):
             return 0.0
-        return min((self.distance_one(i, m) for i in range(len(self._obj))), default=np.inf)
+        return min((self.distance_one(i, m) for i in range(len(self.obstacles))), default=np.inf)

@@ -1,0 +1,276 @@
+"""Prepared spatial scenes and bodies: what a certified 3-D check builds once and reuses.
+
+A :class:`PreparedScene3D` holds the obstacles in one well-conditioned frame ``x -> (x -
+centre) / scale`` (centre and extent of the scene's bounds, ``scale`` a power of two so that
+scaling is exact; fcl's tolerances are absolute), their parts with boxes, k-DOP values and a
+k-d tree over the parts (the broad phase), and -- built on first use -- fcl objects and the exact
+witness scene per body.  A :class:`PreparedBody3D` holds the body's hierarchy of convex covers,
+built once per body *content* (a cache keyed by a hash of its geometry).
+
+:func:`ratmotion.geometry.certify3d.certify_spatial` accepts either, and prepares (and caches)
+them itself when given plain solids: a one-shot check pays the preparation once, a planner or a
+batch worker that checks many motions in the same scene pays it once per scene.  Both objects
+pickle by their inputs (fcl objects do not pickle) and are rebuilt in a worker.
+
+The body cover
+--------------
+A convex body is one part (its hull vertices grown by its rounding).  A non-convex mesh body
+is covered by its *surface* triangles in a binary hierarchy (triangles ordered along a Morton
+curve of their centroids; each inner node covered by the box of its triangles in the body
+frame, or by their vertices when there are at most eight): every node's cover contains the
+surface of its subtree, so a free verdict for all leaves proves that the body's surface never
+meets an obstacle, and the check's containment test at the start (an obstacle inside the body,
+or the body inside an obstacle, at one time) completes the proof for the volume.  The
+hierarchy costs one sort and a few array reductions, no convex hull.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from ratmotion.geometry.separation3d import part_dop_minima
+from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid
+
+__all__ = ["PreparedBody3D", "PreparedScene3D", "prepare_body3d", "prepare_scene3d", "body_key"]
+
+#: Bodies kept in the preparation cache (least recently used dropped first).
+BODY_CACHE_SIZE = 64
+
+
+def body_key(s: Solid) -> str:
+    """A hash of a solid's geometry (kind, pose, parameters, core, rounding, mesh)."""
+    h = hashlib.blake2b(digest_size=16)
+    h.update(s.kind.encode())
+    for a in (s.pose, s.core, np.array([s.rounding, float(s.convex), float(s.watertight)])):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    for key in sorted(s.params):
+        h.update(key.encode())
+        h.update(np.ascontiguousarray(s.params[key], dtype=float).tobytes())
+    if s.kind == "mesh":
+        h.update(np.ascontiguousarray(s.mesh.vertices, dtype=float).tobytes())
+        h.update(np.ascontiguousarray(s.mesh.faces, dtype=np.int64).tobytes())
+    return h.hexdigest()
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedBody3D:
+    """The body's hierarchy of convex covers, in the body frame (world units).
+
+    Attributes
+    ----------
+    solid : Solid
+    points : (N, m, 3)
+        Node covers (point sets, padded by repetition); node 0 is the root.
+    children : (N, 2)
+        Child nodes, ``(-1, -1)`` for leaves.
+    centres, sizes : (N, 3), (N,)
+        Mean cover point and largest box side per node.
+    rounding : float
+        Radius added to every cover (spheres, capsules).
+    solid_cover : bool
+        Whether the leaves cover the volume (convex bodies) or only the surface.
+    key : str
+        :func:`body_key` of the solid.
+    """
+
+    solid: Solid
+    points: NDArray[np.float64]
+    children: NDArray[np.int64]
+    centres: NDArray[np.float64]
+    sizes: NDArray[np.float64]
+    rounding: float
+    solid_cover: bool
+    key: str
+
+    def __reduce__(self):
+        return (prepare_body3d, (self.solid,))
+
+
+def _morton(c: NDArray) -> NDArray[np.int64]:
+    lo, hi = c.min(axis=0), c.max(axis=0)
+    q = np.floor((c - lo) / np.where(hi > lo, hi - lo, 1.0) * 1023.0).astype(np.int64)
+    code = np.zeros(len(c), dtype=np.int64)
+    for bit in range(10):
+        for ax in range(3):
+            code |= ((q[:, ax] >> bit) & 1) << (3 * bit + ax)
+    return code
+
+
+def _surface_tree(tris: NDArray) -> tuple[NDArray, NDArray]:
+    """Covers (N, 8, 3) and children (N, 2) of a Morton-ordered hierarchy over triangles
+    (T, 3, 3), root first."""
+    order = np.argsort(_morton(tris.mean(axis=1)), kind="stable")
+    level_pts = [np.concatenate([tris[order], tris[order][:, :1].repeat(5, axis=1)], axis=1)]  # (T, 8, 3)
+    level_lo = [tris[order].min(axis=1)]
+    level_hi = [tris[order].max(axis=1)]
+    level_raw = [tris[order]]  # vertices, while few
+    links: list[NDArray] = []  # per level above the leaves: children indices in the level below
+    while len(level_lo[-1]) > 1:
+        n = len(level_lo[-1])
+        left = np.arange(0, n, 2)
+        right = np.minimum(left + 1, n - 1)
+        links.append(np.stack([left, np.where(left + 1 < n, right, -1)], axis=1))
+        lo = np.minimum(level_lo[-1][left], level_lo[-1][right])
+        hi = np.maximum(level_hi[-1][left], level_hi[-1][right])
+        raw = level_raw[-1]
+        if raw is not None and 2 * raw.shape[1] <= 8:
+            pair = np.concatenate([raw[left], raw[right]], axis=1)
+            pts = np.concatenate([pair, pair[:, :1].repeat(8 - pair.shape[1], axis=1)], axis=1)
+            level_raw.append(pair)
+        else:
+            corners = np.array([[i, j, kk] for i in (0, 1) for j in (0, 1) for kk in (0, 1)], dtype=float)
+            pts = lo[:, None, :] + corners[None] * (hi - lo)[:, None, :]
+            level_raw.append(None)
+        level_pts.append(pts)
+        level_lo.append(lo)
+        level_hi.append(hi)
+    # number the nodes root first: level L-1 (the root), then down to the leaves
+    sizes = [len(x) for x in level_lo]
+    offset = np.cumsum([0] + sizes[::-1])  # offsets of levels in root-first order
+    n_levels = len(sizes)
+    start = {lv: int(offset[n_levels - 1 - lv]) for lv in range(n_levels)}
+    points = np.concatenate(level_pts[::-1], axis=0)
+    children = np.full((len(points), 2), -1, dtype=np.int64)
+    for lv in range(1, n_levels):
+        ch = links[lv - 1]
+        rows = start[lv] + np.arange(len(ch))
+        left = start[lv - 1] + ch[:, 0]
+        right = np.where(ch[:, 1] >= 0, start[lv - 1] + ch[:, 1], left)
+        children[rows, 0] = left
+        children[rows, 1] = right
+    # a node with one child: make it that child's duplicate-free parent (both entries equal)
+    return points, children
+
+
+_BODY_CACHE: "OrderedDict[str, PreparedBody3D]" = OrderedDict()
+
+
+def prepare_body3d(body: Solid | PreparedBody3D) -> PreparedBody3D:
+    """The prepared body (from the cache when a body of the same geometry was prepared)."""
+    if isinstance(body, PreparedBody3D):
+        return body
+    key = body_key(body)
+    hit = _BODY_CACHE.get(key)
+    if hit is not None:
+        _BODY_CACHE.move_to_end(key)
+        return hit
+    if body.convex:
+        pts = np.asarray(body.core, float)[None]
+        children = np.full((1, 2), -1, dtype=np.int64)
+        rounding, solid_cover = float(body.rounding), True
+    else:
+        pts, children = _surface_tree(np.asarray(body.mesh.triangles, float))
+        rounding, solid_cover = 0.0, False
+    for a in (pts, children):
+        a.setflags(write=False)
+    centres = pts.mean(axis=1)
+    sizes = np.ptp(pts, axis=1).max(axis=1)
+    centres.setflags(write=False)
+    sizes.setflags(write=False)
+    prep = PreparedBody3D(body, pts, children, centres, sizes, rounding, solid_cover, key)
+    _BODY_CACHE[key] = prep
+    while len(_BODY_CACHE) > BODY_CACHE_SIZE:
+        _BODY_CACHE.popitem(last=False)
+    return prep
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedScene3D:
+    """Obstacles prepared for certified checks (see the module docstring).
+
+    Attributes
+    ----------
+    obstacles : tuple of Solid
+        In the world frame.
+    centre, scale : (3,), float
+        The frame ``x -> (x - centre) / scale``.
+    field : ObstacleField
+        The obstacles' parts in the frame.
+    kdtree : scipy.spatial.cKDTree or None
+        Over the parts' box centres (frame units).
+    part_half : (P,)
+        Half diagonals of the parts' boxes (frame units); ``max_half`` their largest.
+    dop : (P, 26)
+        :func:`~ratmotion.geometry.separation3d.part_dop_minima` of the parts.
+    world_abs : float
+        Largest absolute world coordinate of the obstacles (for rounding margins).
+    bounds : (2, 3) or None
+        The bounds the frame was made from, besides the obstacles.
+    """
+
+    obstacles: tuple[Solid, ...]
+    centre: NDArray[np.float64]
+    scale: float
+    field: ObstacleField
+    kdtree: Any
+    part_half: NDArray[np.float64]
+    max_half: float
+    dop: NDArray[np.float64]
+    world_abs: float
+    bounds: NDArray[np.float64] | None = None
+    _exact: dict = field(default_factory=dict, repr=False)
+
+    def exact(self, body: Solid) -> ExactScene:
+        """The exact witness scene of ``body`` among the obstacles (world frame), built once
+        per body geometry."""
+        key = body_key(body)
+        sc = self._exact.get(key)
+        if sc is None:
+            sc = ExactScene(body, self.obstacles)
+            self._exact[key] = sc
+        return sc
+
+    def __reduce__(self):
+        return (prepare_scene3d, (self.obstacles, self.bounds))
+
+    def __len__(self) -> int:
+        return len(self.obstacles)
+
+
+def _world_boxes(obstacles: Sequence[Solid]) -> NDArray[np.float64]:
+    """(n, 2, 3) boxes of the obstacles (from their cores and rounding, plus cylinders' pads)."""
+    out = np.empty((len(obstacles), 2, 3))
+    for i, s in enumerate(obstacles):  # one small reduction per obstacle (no mesh access)
+        c = s.core
+        out[i, 0] = c.min(axis=0) - s.rounding
+        out[i, 1] = c.max(axis=0) + s.rounding
+    return out
+
+
+def prepare_scene3d(obstacles: Sequence[Solid] | PreparedScene3D,
+                    bounds: ArrayLike | None = None) -> PreparedScene3D:
+    """Prepare obstacles (world frame) for certified checks; ``bounds`` ((2, 3), e.g. the
+    workspace) joins the obstacles' bounds in the choice of the frame."""
+    if isinstance(obstacles, PreparedScene3D):
+        return obstacles
+    obs = tuple(obstacles)
+    b = None if bounds is None else np.asarray(bounds, dtype=float).reshape(2, 3)
+    boxes = _world_boxes(obs)
+    parts = [boxes] if len(obs) else []
+    if b is not None:
+        parts.append(b[None])
+    if parts:
+        B = np.concatenate(parts)
+        lo, hi = B[:, 0].min(axis=0), B[:, 1].max(axis=0)
+        centre = 0.5 * (lo + hi)
+        extent = float((hi - lo).max())
+        scale = float(2.0 ** np.round(np.log2(extent))) if np.isfinite(extent) and extent > 0 else 1.0
+    else:
+        centre, scale = np.zeros(3), 1.0
+    fld = ObstacleField(obs, frame=(centre, scale))
+    if fld.n_parts:
+        mid = 0.5 * (fld.lo + fld.hi)
+        half = 0.5 * np.linalg.norm(fld.hi - fld.lo, axis=1)
+        tree = cKDTree(mid)
+    else:
+        half, tree = np.zeros(0), None
+    world_abs = float(np.abs(boxes).max()) if len(obs) else 0.0
+    return PreparedScene3D(obs, centre, scale, fld, tree, half, float(half.max(initial=0.0)),
+                           part_dop_minima(fld), world_abs, b)
