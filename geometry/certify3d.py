@@ -65,7 +65,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.certify import Certificate, CheckStats
-from ratmotion.geometry.hulls import cut_pieces, evaluate_segments, split_pieces
+from ratmotion.geometry.hulls import cut_pieces, evaluate_segments, split_pieces, split_uniform
 from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepare_body3d, prepare_scene3d
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
 from ratmotion.geometry.solids import Solid
@@ -243,7 +243,8 @@ def _test_level(scene: PreparedScene3D, body_pts: NDArray, body_round: float, ct
             ei, ej, er = pi[e], pj[e], reach[pi[e]]
             hs, inv = np.unique(ei, return_inverse=True)  # the hulls with pairs left
             b2, ub = pair_lower_bounds(field, X[hs], inv, ej, er, dop_hull=hull_dop_maxima(X[hs]),
-                                       dop_part=scene.dop, iterations=GILBERT_STEPS)
+                                       dop_part=scene.dop, iterations=GILBERT_STEPS,
+                                       skip_below=NEAR_SHARE * hh[ei])
             bound[e] = np.maximum(bound[e], b2)
             touch[ei[ub <= er]] = True  # really within reach (|v| bounds the distance)
             open_ = (bound[e] <= er) & ~touch[ei]
@@ -444,16 +445,23 @@ def certify_bezier3d(
         stuck_mid.extend((0.5 * (a[stuck] + b[stuck])).tolist())
         sn, st = np.flatnonzero(split_node), np.flatnonzero(split_time)
         s2 = sn[ch[sn, 1] != ch[sn, 0]]  # nodes with a second child (an odd last node has one)
-        L, R = split_pieces(ctrl[st], 0.5) if len(st) else (ctrl[:0], ctrl[:0])
-        mid = 0.5 * (a[st] + b[st])
-        subdivisions += len(st) + len(sn)
-        depth_reached = max(depth_reached, int(tdepth[st].max() + 1) if len(st) else 0)
-        ctrl = np.concatenate([ctrl[sn], ctrl[s2], L, R])
-        a = np.concatenate([a[sn], a[s2], a[st], mid])
-        b = np.concatenate([b[sn], b[s2], mid, b[st]])
-        node = np.concatenate([ch[sn, 0], ch[s2, 1], node[st], node[st]])
-        tdepth = np.concatenate([tdepth[sn], tdepth[s2], tdepth[st] + 1, tdepth[st] + 1])
-        eps = np.concatenate([eps[sn], eps[s2], stretch_bounds(L), stretch_bounds(R)])
+        # few pieces left: split each into 2^r at once (r up to 3), saving per-level overhead
+        r = 3 if len(a) <= 4 else (2 if len(a) <= 16 else 1)
+        r = int(min(r, max_depth - int(tdepth[st].max(initial=0))) if len(st) else 1)
+        r = max(r, 1)
+        m = 2 ** r
+        kids = split_uniform(ctrl[st], r) if len(st) else ctrl[:0]
+        frac = np.arange(m + 1) / m
+        edges = a[st, None] + (b[st] - a[st])[:, None] * frac
+        edges[:, 0], edges[:, -1] = a[st], b[st]
+        subdivisions += len(st) * (m - 1) + len(sn)
+        depth_reached = max(depth_reached, int(tdepth[st].max() + r) if len(st) else 0)
+        ctrl = np.concatenate([ctrl[sn], ctrl[s2], kids])
+        a = np.concatenate([a[sn], a[s2], edges[:, :-1].ravel()])
+        b = np.concatenate([b[sn], b[s2], edges[:, 1:].ravel()])
+        node = np.concatenate([ch[sn, 0], ch[s2, 1], np.repeat(node[st], m)])
+        tdepth = np.concatenate([tdepth[sn], tdepth[s2], np.repeat(tdepth[st] + r, m)])
+        eps = np.concatenate([eps[sn], eps[s2], stretch_bounds(kids) if len(kids) else eps[:0]])
         order = np.argsort(a, kind="stable")
         ctrl, a, b, node, tdepth, eps = ctrl[order], a[order], b[order], node[order], tdepth[order], eps[order]
 

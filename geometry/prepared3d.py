@@ -15,13 +15,14 @@ pickle by their inputs (fcl objects do not pickle) and are rebuilt in a worker.
 The body cover
 --------------
 A convex body is one part (its hull vertices grown by its rounding).  A non-convex mesh body
-is covered by its *surface* triangles in a binary hierarchy (triangles ordered along a Morton
-curve of their centroids; each inner node covered by the box of its triangles in the body
-frame, or by their vertices when there are at most eight): every node's cover contains the
-surface of its subtree, so a free verdict for all leaves proves that the body's surface never
-meets an obstacle, and the check's containment test at the start (an obstacle inside the body,
-or the body inside an obstacle, at one time) completes the proof for the volume.  The
-hierarchy costs one sort and a few array reductions, no convex hull.
+is covered by its *surface* triangles in a complete binary hierarchy (triangles ordered along
+a Morton curve of their centroids; each inner node covered by the box of its triangles'
+vertices along their principal axes, or by the vertices themselves when there are at most
+eight): every node's cover contains the surface of its subtree, so a free verdict for all
+leaves proves that the body's surface never meets an obstacle, and the check's containment
+test at the start (an obstacle inside the body, or the body inside an obstacle, at one time)
+completes the proof for the volume.  The hierarchy costs one sort and one batched
+eigen-decomposition per level, no convex hull.
 """
 
 from __future__ import annotations
@@ -103,49 +104,51 @@ def _morton(c: NDArray) -> NDArray[np.int64]:
     return code
 
 
+_CORNERS = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=float)
+
+
+def _obb_corners(P: NDArray) -> NDArray:
+    """Corners (G, 8, 3) of boxes containing point groups P (G, m, 3), aligned with each
+    group's principal axes (batched eigh of the covariances): a box contains its group
+    whatever the axes, so rounding of the axes only loosens it; the corners are pushed out by
+    a relative 1e-12 of the group's size against the rounding of the projections."""
+    c = P.mean(axis=1)
+    Q = P - c[:, None, :]
+    cov = np.einsum("gmi,gmj->gij", Q, Q)
+    _, V = np.linalg.eigh(cov)  # columns: axes
+    proj = np.einsum("gmi,gij->gmj", Q, V)
+    lo, hi = proj.min(axis=1), proj.max(axis=1)
+    pad = 1e-12 * (np.abs(proj).max(axis=(1, 2)) + np.abs(c).max(axis=1))[:, None] + 0.0
+    lo, hi = lo - pad, hi + pad
+    box = lo[:, None, :] + _CORNERS[None] * (hi - lo)[:, None, :]
+    return c[:, None, :] + np.einsum("gkj,gij->gki", box, V)
+
+
 def _surface_tree(tris: NDArray) -> tuple[NDArray, NDArray]:
-    """Covers (N, 8, 3) and children (N, 2) of a Morton-ordered hierarchy over triangles
-    (T, 3, 3), root first."""
+    """Covers (N, 8, 3) and children (N, 2) of a complete binary hierarchy over triangles
+    (T, 3, 3) in Morton order (padded to a power of two by repeating the last), root first:
+    leaves are the triangles, nodes of two triangles their six vertices, larger nodes the
+    box of their vertices along their principal axes."""
     order = np.argsort(_morton(tris.mean(axis=1)), kind="stable")
-    level_pts = [np.concatenate([tris[order], tris[order][:, :1].repeat(5, axis=1)], axis=1)]  # (T, 8, 3)
-    level_lo = [tris[order].min(axis=1)]
-    level_hi = [tris[order].max(axis=1)]
-    level_raw = [tris[order]]  # vertices, while few
-    links: list[NDArray] = []  # per level above the leaves: children indices in the level below
-    while len(level_lo[-1]) > 1:
-        n = len(level_lo[-1])
-        left = np.arange(0, n, 2)
-        right = np.minimum(left + 1, n - 1)
-        links.append(np.stack([left, np.where(left + 1 < n, right, -1)], axis=1))
-        lo = np.minimum(level_lo[-1][left], level_lo[-1][right])
-        hi = np.maximum(level_hi[-1][left], level_hi[-1][right])
-        raw = level_raw[-1]
-        if raw is not None and 2 * raw.shape[1] <= 8:
-            pair = np.concatenate([raw[left], raw[right]], axis=1)
-            pts = np.concatenate([pair, pair[:, :1].repeat(8 - pair.shape[1], axis=1)], axis=1)
-            level_raw.append(pair)
+    T = len(order)
+    L = int(np.ceil(np.log2(max(T, 1))))
+    full = np.concatenate([order, np.full(2**L - T, order[-1])]) if 2**L > T else order
+    V = tris[full]  # (2^L, 3, 3)
+    levels = []  # covers per level, leaves first
+    for lv in range(L + 1):
+        g = 2**lv
+        P = V.reshape(2**L // g, 3 * g, 3)
+        if 3 * g <= 8:
+            cov = np.concatenate([P, P[:, :1].repeat(8 - 3 * g, axis=1)], axis=1)
         else:
-            corners = np.array([[i, j, kk] for i in (0, 1) for j in (0, 1) for kk in (0, 1)], dtype=float)
-            pts = lo[:, None, :] + corners[None] * (hi - lo)[:, None, :]
-            level_raw.append(None)
-        level_pts.append(pts)
-        level_lo.append(lo)
-        level_hi.append(hi)
-    # number the nodes root first: level L-1 (the root), then down to the leaves
-    sizes = [len(x) for x in level_lo]
-    offset = np.cumsum([0] + sizes[::-1])  # offsets of levels in root-first order
-    n_levels = len(sizes)
-    start = {lv: int(offset[n_levels - 1 - lv]) for lv in range(n_levels)}
-    points = np.concatenate(level_pts[::-1], axis=0)
-    children = np.full((len(points), 2), -1, dtype=np.int64)
-    for lv in range(1, n_levels):
-        ch = links[lv - 1]
-        rows = start[lv] + np.arange(len(ch))
-        left = start[lv - 1] + ch[:, 0]
-        right = np.where(ch[:, 1] >= 0, start[lv - 1] + ch[:, 1], left)
-        children[rows, 0] = left
-        children[rows, 1] = right
-    # a node with one child: make it that child's duplicate-free parent (both entries equal)
+            cov = _obb_corners(P)
+        levels.append(cov)
+    points = np.concatenate(levels[::-1], axis=0)  # root first: level sizes 1, 2, 4, ...
+    N = len(points)
+    children = np.full((N, 2), -1, dtype=np.int64)
+    inner = np.arange(2**L - 1)  # heap order: children of i are 2i + 1, 2i + 2
+    children[inner, 0] = 2 * inner + 1
+    children[inner, 1] = 2 * inner + 2
     return points, children
 
 
