@@ -14,9 +14,10 @@ and writes into DIR (default ``out/<name>/``):
   bounds of speed, acceleration, angular speed and angular acceleration of the reference point
   over the motion as written (null without limits), ``quality`` the keyframe and control-position counts, path
   length, dimensionless peak acceleration, peak speed ratio and clearance bound;
-* ``plan.png``: obstacles, the planner's polyline, keyframes, the body at several positions,
-  the trajectory of its reference point and the control structure (spatial scenes: the x-y
-  projection of obstacle boxes, polyline, keyframes and reference trajectory).
+* ``plan.png``: obstacles (holes open), the planner's polyline (above the reference curve),
+  keyframes, start / via / goal markers, the body at several positions, the trajectory of its
+  reference point and the control structure (spatial scenes: three orthographic views of the
+  obstacles as meshed, body positions, polyline, keyframes and reference trajectory).
 
 The files are written to a temporary folder next to DIR and moved into DIR when complete (a
 stale ``motion.json`` is removed when no motion was found).

@@ -47,11 +47,12 @@ def run(args: argparse.Namespace) -> int:
     figure = np.array([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]])
     obstacles = None
     if args.scene:
-        from ratmotion.planning.cmd_interpolate import body_outline, obstacle_outlines
+        from ratmotion.planning.cmd_interpolate import body_outline
         from ratmotion.planning.scene import load_scene
 
         scene = load_scene(args.scene)
-        figure, obstacles = body_outline(scene), obstacle_outlines(scene)
+        # the scene's own shapes: polygons keep their holes (drawn open)
+        figure, obstacles = body_outline(scene), list(scene.obstacles)
     else:
         # scale the default figure to the motion's extent
         a, b = motion.t_range
@@ -76,5 +77,10 @@ def run(args: argparse.Namespace) -> int:
                 c = c[np.all(np.isfinite(c), axis=1)]
                 ax.plot(c[:, 0], c[:, 1], "x", color="tab:orange", ms=6, label="rotation centres")
 
-    draw_planar_motion(motion, figure, [args.png], n_positions=args.positions, obstacles=obstacles, extra=extra)
+    from pathlib import Path
+
+    title = (f"{Path(args.motion).name}: planar motion, degree {motion.degree}, "
+             f"{motion.control.shape[0]} control positions")
+    draw_planar_motion(motion, figure, [args.png], n_positions=args.positions, obstacles=obstacles,
+                       extra=extra, title=title)
     return 0

@@ -100,6 +100,7 @@ def draw_sweep(
     lower_region=None,
     upper_region=None,
     title: str | None = None,
+    units: str = "scene units",
 ) -> None:
     """Wagner's Figure 3 for a planar motion: two panels sharing the axes.
 
@@ -109,13 +110,16 @@ def draw_sweep(
     of positions) of the swept area.  All inputs are shapely geometries in world coordinates;
     ``hulls_by_level`` maps a level to a sequence of hulls.  Writes each of ``paths``.
     """
-    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5), sharex=True, sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 6), sharex=True, sharey=True, layout="constrained")
     left, right = axes
     level_colors = {0: "#9e9e9e", 1: "#ef8a17", 2: "#2e8b57"}
     for ax in axes:
         _sweep_add(ax, obstacles, facecolor="#555555", edgecolor="#222222", linewidth=0.8, zorder=5)
         ax.set_aspect("equal")
         ax.grid(True, lw=0.3, alpha=0.5)
+        label_axes(ax, units)
+    if obstacles:
+        left.fill([], [], facecolor="#555555", edgecolor="#222222", label="obstacles")
     for level, hulls in sorted((hulls_by_level or {}).items()):
         color = level_colors.get(level, "#5b6bbf")
         _sweep_add(left, hulls, facecolor=matplotlib.colors.to_rgba(color, 0.10), edgecolor=color,
@@ -129,7 +133,6 @@ def draw_sweep(
         _sweep_add(ax, positions, facecolor="#f4d03f", edgecolor="k", linewidth=0.8, alpha=0.85, zorder=7)
     left.plot([], [], color="k", label="figure positions")
     left.set_title("control structure and hulls")
-    left.legend(loc="best", fontsize=8)
     if upper_region is not None:
         _sweep_add(right, [upper_region], facecolor="#cfe3f5", edgecolor="#3b78b5", linewidth=0.8, zorder=1)
         right.plot([], [], color="#3b78b5", label="outer bound (hulls)")
@@ -137,11 +140,17 @@ def draw_sweep(
         _sweep_add(right, [lower_region], facecolor="#6fa8dc", edgecolor="none", zorder=2)
         right.plot([], [], color="#6fa8dc", lw=6, label="inner bound (positions)")
     right.set_title("swept area")
-    right.legend(loc="best", fontsize=8)
     for ax in axes:
         ax.autoscale_view()
-    if title:
-        fig.suptitle(title)
+    handles, labels = [], []
+    for ax in axes:
+        h, lab = ax.get_legend_handles_labels()
+        handles += h
+        labels += lab
+    if handles:  # below both panels, outside the data
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 4),
+                   fontsize=8, frameon=False)
+    fig.suptitle(title or "swept area (Wagner, Figure 3)")
     save_figure(fig, paths)
 
 
@@ -157,18 +166,22 @@ def _fourbar_arc(a, b, n: int = 40):
     return (np.sin((1 - s) * ang) * a + np.sin(s * ang) * b) / np.sin(ang)
 
 
-def draw_fourbar(linkage, displacements, path, *, coupler_point=None, samples: int = 720) -> None:
+def draw_fourbar(linkage, displacements, path, *, coupler_point=None, samples: int = 720,
+                 title: str | None = None) -> None:
     """Picture of a spherical four-bar (``ratmotion.motions.fourbar.SphericalFourBar``): the
     unit sphere, fixed pivots and fixed link, the driving, coupler and driven links at the
     coupler position nearest the first displacement, the coupler curve (trajectory of
     ``coupler_point``, default the midpoint of the coupler arc, loop by loop) and the point's
-    positions under the given ``displacements`` (n, 4), numbered from 0.  Written to ``path``."""
+    positions under the given ``displacements`` (n, 4), numbered from 0.  Titled ``title``
+    (default: the linkage's link angles); axes in units of the sphere's radius with ticks at
+    -1, 0 and 1 only (no overlapping tick labels), the legend outside the sphere.  Written to
+    ``path``."""
     from ratmotion.motions.fourbar import quat_to_matrix
 
     q = None if displacements is None else np.asarray(displacements, float)
     c = np.asarray(coupler_point, float) if coupler_point is not None else linkage.p1 + linkage.p2
     c = c / np.linalg.norm(c)
-    fig = plt.figure(figsize=(6.5, 6.5))
+    fig = plt.figure(figsize=(8.5, 6.5), layout="constrained")
     ax = fig.add_subplot(projection="3d")
     uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 37), np.linspace(0, np.pi, 19))
     ax.plot_wireframe(np.cos(uu) * np.sin(vv), np.sin(uu) * np.sin(vv), np.cos(vv),
@@ -202,10 +215,17 @@ def draw_fourbar(linkage, displacements, path, *, coupler_point=None, samples: i
     ax.set_xlim(-1, 1)
     ax.set_ylim(-1, 1)
     ax.set_zlim(-1, 1)
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_zlabel("z")
-    ax.legend(loc="upper left", fontsize=7)
+    for name, axis in zip("xyz", (ax.xaxis, ax.yaxis, ax.zaxis)):
+        axis.set_ticks([-1.0, 0.0, 1.0])
+        axis.set_label_text(f"{name} (sphere radii)")
+    ax.tick_params(labelsize=7, pad=1)
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right center", fontsize=8, frameon=False)
+    if title is None:
+        angles = ", ".join(f"{k} {np.degrees(getattr(linkage, k)):.1f} deg" for k in ("a", "b", "c", "g")
+                           if isinstance(getattr(linkage, k, None), (float, np.floating)))
+        title = "spherical four-bar" + (f": {angles}" if angles else "")
+    ax.set_title(title, fontsize=10)
     save_figure(fig, [path])
 
 
@@ -448,10 +468,14 @@ def draw_plan(problem, result, path, *, n_positions: int = 9) -> None:
     """Picture of a planning result (``problem``: a ``keyframes.PlanProblem``, ``result``: a
     ``keyframes.PlanResult``).
 
-    Planar: the obstacles, the planner's polyline (dashed), the keyframes (triangles), and for
-    the certified (or best) motion the body at ``n_positions`` positions, the trajectory of the
-    reference point and the control structure (:func:`draw_planar_motion`).  Spatial: the x-y
-    projection of the obstacles' boxes, the polyline, keyframes and the reference trajectory.
+    Planar: the obstacles (holes open), the workspace, the planner's polyline (dashed, drawn
+    above the reference curve), the keyframes (triangles), collisions found (crosses), the
+    start, via and goal poses (distinct markers), and for the certified (or best) motion the
+    body at ``n_positions`` positions, the trajectory of the reference point and the control
+    structure (:func:`draw_planar_motion`); axis labels with units, legend outside the axes.
+    Spatial: three orthographic views (:func:`draw_spatial_views`) of the obstacles as meshed,
+    the body at ``n_positions`` positions, the reference trajectory, polyline, keyframes and
+    poses.
     """
     poly = np.asarray(result.polyline, dtype=float)
     kf = np.asarray(result.keyframes, dtype=float)
@@ -459,56 +483,55 @@ def draw_plan(problem, result, path, *, n_positions: int = 9) -> None:
     verdict = result.verdict
     title = (f"{problem.name}: {verdict}, {len(kf)} keyframes"
              + (f", {result.scheme} scheme" if result.scheme else ""))
+    if problem.space != "planar":
+        positions, trajectory = [], None
+        if motion is not None:
+            a, b = motion.t_range
+            positions = _placed(problem.body.mesh, motion.matrices(np.linspace(a, b, n_positions)))
+            M = motion.matrices(np.linspace(a, b, 400))
+            trajectory = M[:, 1:, 0] / M[:, :1, 0]
+        draw_spatial_views([path], obstacles=[o.mesh for o in problem.obstacles],
+                           positions=positions, trajectory=trajectory,
+                           polyline=poly[:, 1:4] if poly.size else None,
+                           keyframes=kf[:, 1:4] if kf.size else None,
+                           poses=np.asarray(problem.poses, float), title=title)
+        return
 
     def extra(ax):
-        if poly.size:
-            ax.plot(poly[:, 1], poly[:, 2], "--", color="tab:orange", lw=1.2, label="planner polyline")
-        if kf.size:
-            ax.plot(kf[:, 1], kf[:, 2], "^", color="k", ms=6, label="keyframes")
-        for t, _ in result.collisions:
-            if motion is not None and t is not None:
-                p = motion.matrices(np.array([t]))[0, 1:, 0]
-                ax.plot(p[0], p[1], "x", color="red", ms=10, mew=2)
-        given = np.asarray(problem.poses, dtype=float)
-        ax.plot(given[:, 0], given[:, 1], "o", color="tab:purple", ms=7, mfc="none", mew=1.5,
-                label="start, via, goal")
         b = np.asarray(problem.bounds, dtype=float)
         ax.plot([b[0, 0], b[1, 0], b[1, 0], b[0, 0], b[0, 0]],
-                [b[0, 1], b[0, 1], b[1, 1], b[1, 1], b[0, 1]], color="0.3", lw=0.8)
+                [b[0, 1], b[0, 1], b[1, 1], b[1, 1], b[0, 1]], color="0.3", lw=0.8,
+                label="workspace", zorder=1)
+        if poly.size:  # above the reference curve (zorder 3) and the body positions (4)
+            ax.plot(poly[:, 1], poly[:, 2], "--", color="tab:orange", lw=1.8, zorder=6,
+                    label="planner polyline")
+        if kf.size:
+            ax.plot(kf[:, 1], kf[:, 2], "^", color="k", ms=6, zorder=7, label="keyframes")
+        for n, (t, _) in enumerate(result.collisions):
+            if motion is not None and t is not None:
+                p = motion.matrices(np.array([t]))[0, 1:, 0]
+                ax.plot(p[0], p[1], "x", color="red", ms=10, mew=2, zorder=9,
+                        label="collision" if n == 0 else None)
+        mark_poses(ax, np.asarray(problem.poses, dtype=float))
         # the workspace, not the far control positions of small weights, sets the view
         pad = 0.05 * float((b[1, :2] - b[0, :2]).max())
         ax.set_xlim(b[0, 0] - pad, b[1, 0] + pad)
         ax.set_ylim(b[0, 1] - pad, b[1, 1] + pad)
 
-    if problem.space == "planar":
-        body = problem.body
-        F = _plan_outline(body.region(kind="inner", sides=48))
-        obstacles = [_plan_outline(s.region(kind="inner", sides=64)) for s in problem.obstacles.shapes]
-        if motion is not None:
-            draw_planar_motion(motion, F, [path], n_positions=n_positions, title=title,
-                               obstacles=obstacles, extra=extra)
-            return
-        fig, ax = plt.subplots(figsize=(7.5, 6))
-        for ob in obstacles:
-            ax.fill(ob[:, 0], ob[:, 1], color="0.55", alpha=0.8, lw=0)
-        extra(ax)
-        ax.set_aspect("equal")
-        ax.legend(loc="best", fontsize=8)
-        ax.set_title(title)
-        save_figure(fig, [path])
-        return
-    fig, ax = plt.subplots(figsize=(7.5, 6))
-    for s in problem.obstacles:
-        lo, hi = s.aabb
-        ax.fill([lo[0], hi[0], hi[0], lo[0]], [lo[1], lo[1], hi[1], hi[1]], color="0.55", alpha=0.6, lw=0)
-    extra(ax)
+    F = _plan_outline(problem.body.region(kind="inner", sides=48))
+    obstacles = [s.region(kind="inner", sides=64) for s in problem.obstacles.shapes]
     if motion is not None:
-        a, b = motion.t_range
-        ref = motion.poses(np.linspace(a, b, 400))
-        ax.plot(ref[:, 0], ref[:, 1], color="tab:red", lw=1.6, label="reference point (x-y)")
+        draw_planar_motion(motion, F, [path], n_positions=n_positions, title=title,
+                           obstacles=obstacles, extra=extra)
+        return
+    fig, ax = plt.subplots(figsize=(8.5, 6))
+    draw_obstacles(ax, obstacles, label="obstacles")
+    extra(ax)
     ax.set_aspect("equal")
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(title + " (x-y projection)")
+    label_axes(ax)
+    ax.grid(True, lw=0.3, alpha=0.5)
+    legend_outside(ax)
+    ax.set_title(title)
     save_figure(fig, [path])
 
 
@@ -517,8 +540,9 @@ def draw_plan(problem, result, path, *, n_positions: int = 9) -> None:
 
 def draw_spatial_sweep(paths, *, obstacles=(), positions=(), swept=None, title: str = "",
                        max_faces: int = 4000) -> None:
-    """Draw spatial obstacles (grey), sampled body positions (blue) and a swept-volume mesh
-    (orange, translucent) in one 3-D view; write each path of ``paths`` (PNG or SVG).
+    """Picture of a spatial sweep in three orthographic views (:func:`draw_spatial_views`):
+    obstacles (grey silhouettes, holes open), sampled body positions (blue) and the swept
+    volume's outer bound (orange, translucent); writes each path of ``paths`` (PNG or SVG).
 
     Parameters
     ----------
@@ -526,41 +550,11 @@ def draw_spatial_sweep(paths, *, obstacles=(), positions=(), swept=None, title: 
     obstacles, positions : sequences of (vertices (n, 3), faces (m, 3)) or trimesh meshes
     swept : (vertices, faces) or mesh or None
     max_faces : int
-        Meshes with more faces are drawn with an evenly thinned face subset (pictures only).
+        Kept for callers; silhouettes are exact unions of the projected triangles (meshes above
+        20000 faces are thinned, pictures only).
     """
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-    def tris(mesh):
-        v, f = (mesh.vertices, mesh.faces) if hasattr(mesh, "faces") else mesh
-        v, f = np.asarray(v, float), np.asarray(f, int)
-        if len(f) > max_faces:
-            f = f[:: int(np.ceil(len(f) / max_faces))]
-        return v[f]
-
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    pts = []
-    for group, colour, alpha in ((obstacles, "0.55", 0.35), (positions, "tab:blue", 0.5)):
-        for mesh in group:
-            t = tris(mesh)
-            pts.append(t.reshape(-1, 3))
-            ax.add_collection3d(Poly3DCollection(t, facecolor=colour, edgecolor="none", alpha=alpha))
-    if swept is not None:
-        t = tris(swept)
-        pts.append(t.reshape(-1, 3))
-        ax.add_collection3d(Poly3DCollection(t, facecolor="tab:orange", edgecolor="none", alpha=0.25))
-    if pts:
-        allp = np.vstack(pts)
-        lo, hi = allp.min(axis=0), allp.max(axis=0)
-        c, r = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-9)
-        ax.set_xlim(c[0] - r, c[0] + r)
-        ax.set_ylim(c[1] - r, c[1] + r)
-        ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_zlabel("z")
-    ax.set_title(title)
-    save_figure(fig, paths)
+    draw_spatial_views([p for p in paths if p is not None], obstacles=obstacles,
+                       positions=positions, swept=swept, title=title or "swept volume")
 
 
 # === section: spatial views (three orthographic views of a spatial motion) ===
@@ -635,10 +629,7 @@ def draw_spatial_views(paths, *, obstacles=(), positions=(), trajectory=None, po
         if poses is not None and len(poses):
             p = np.asarray(poses, float)
             pts.append(p[:, :3])
-            if len(p) > 2:
-                ax.plot(p[1:-1, i], p[1:-1, j], "D", color="k", ms=5, mfc="white", zorder=7)
-            ax.plot(p[0, i], p[0, j], "o", color="tab:green", ms=8, mec="k", zorder=8)
-            ax.plot(p[-1, i], p[-1, j], "s", color="tab:red", ms=8, mec="k", zorder=8)
+            mark_poses(ax, p, i, j)
         ax.set_title(name, fontsize=10)
         ax.set_xlabel(f"{'xyz'[i]} ({units})")
         ax.set_ylabel(f"{'xyz'[j]} ({units})")
@@ -656,10 +647,10 @@ def draw_spatial_views(paths, *, obstacles=(), positions=(), trajectory=None, po
     if keyframes is not None:
         handles.append(Line2D([], [], color="k", marker="^", ls="none", label="keyframes"))
     if poses is not None:
-        handles.append(Line2D([], [], color="tab:green", marker="o", mec="k", ls="none", label="start"))
+        handles.append(Line2D([], [], label="start", **POSE_MARKERS["start"]))
         if len(poses) > 2:
-            handles.append(Line2D([], [], color="k", marker="D", mfc="white", ls="none", label="via"))
-        handles.append(Line2D([], [], color="tab:red", marker="s", mec="k", ls="none", label="goal"))
+            handles.append(Line2D([], [], label="via", **POSE_MARKERS["via"]))
+        handles.append(Line2D([], [], label="goal", **POSE_MARKERS["goal"]))
     if layout == "grid":
         grid[1, 1].legend(handles=handles, loc="center", fontsize=9, frameon=False)
     else:

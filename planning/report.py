@@ -274,9 +274,8 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
                    + ", ".join(f"<code>{esc(p)}</code>" for p in sorted(bad)) + "</dd>")
     out.append("</dl>")
     sizes = {p: _png_size(png) for p, png in pictures.items()}
-    wide = [s for s in sizes.values() if s and s[0] > _WIDE * s[1]]
     narrow = [_fit(s, _THUMB_BOX) for s in sizes.values() if s and s[0] <= _WIDE * s[1]]
-    pic_width = max([w for w, _ in narrow] or [120 if not wide else 120]) + 14
+    pic_width = max([w for w, _ in narrow] or [120]) + 14
     widths = {"expect": 80, "t_free": 72, "t_hit": 72, "obstacle": 72, "clearance": 88,
               "measure": 72, "lower": 96, "upper": 96, "gap": 64, "keyframes": 80,
               "seconds": 72, "motion": None, "error": None}
