@@ -204,6 +204,8 @@ class PreparedScene3D:
         :func:`~ratmotion.geometry.separation3d.part_dop_minima` of the parts.
     world_abs : float
         Largest absolute world coordinate of the obstacles (for rounding margins).
+    world_boxes : (n, 2, 3)
+        The obstacles' boxes in the world frame.
     bounds : (2, 3) or None
         The bounds the frame was made from, besides the obstacles.
     """
@@ -217,6 +219,7 @@ class PreparedScene3D:
     max_half: float
     dop: NDArray[np.float64]
     world_abs: float
+    world_boxes: NDArray[np.float64]
     bounds: NDArray[np.float64] | None = None
     _exact: dict = field(default_factory=dict, repr=False)
 
@@ -226,7 +229,7 @@ class PreparedScene3D:
         key = body_key(body)
         sc = self._exact.get(key)
         if sc is None:
-            sc = ExactScene(body, self.obstacles)
+            sc = ExactScene(body, self.obstacles, aabb=self.world_boxes)
             self._exact[key] = sc
         return sc
 
@@ -238,12 +241,17 @@ class PreparedScene3D:
 
 
 def _world_boxes(obstacles: Sequence[Solid]) -> NDArray[np.float64]:
-    """(n, 2, 3) boxes of the obstacles (from their cores and rounding, plus cylinders' pads)."""
+    """(n, 2, 3) boxes of the obstacles (their cores grown by their rounding): one stacked
+    reduction per core size, no loop of array operations per obstacle."""
     out = np.empty((len(obstacles), 2, 3))
-    for i, s in enumerate(obstacles):  # one small reduction per obstacle (no mesh access)
-        c = s.core
-        out[i, 0] = c.min(axis=0) - s.rounding
-        out[i, 1] = c.max(axis=0) + s.rounding
+    by_size: dict[int, list[int]] = {}
+    for i, s in enumerate(obstacles):
+        by_size.setdefault(len(s.core), []).append(i)
+    for _, idx in by_size.items():
+        C = np.stack([obstacles[i].core for i in idx])
+        r = np.array([obstacles[i].rounding for i in idx])[:, None]
+        out[idx, 0] = C.min(axis=1) - r
+        out[idx, 1] = C.max(axis=1) + r
     return out
 
 
@@ -276,4 +284,4 @@ def prepare_scene3d(obstacles: Sequence[Solid] | PreparedScene3D,
         half, tree = np.zeros(0), None
     world_abs = float(np.abs(boxes).max()) if len(obs) else 0.0
     return PreparedScene3D(obs, centre, scale, fld, tree, half, float(half.max(initial=0.0)),
-                           part_dop_minima(fld), world_abs, b)
+                           part_dop_minima(fld), world_abs, boxes, b)

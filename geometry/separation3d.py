@@ -43,14 +43,23 @@ DOP_DIRECTIONS_3D = _dop()
 
 def part_dop_minima(field) -> NDArray[np.float64]:
     """``min_{o in part} d . o`` for every part of ``field`` and direction of
-    :data:`DOP_DIRECTIONS_3D`: (P, 26).  Computed once per prepared field."""
+    :data:`DOP_DIRECTIONS_3D`: (P, 26), with one matrix product over the parts' points (minus
+    their rounding, and for cylinders ``r |d - (d.a) a| + h |d.a|``, as in
+    :meth:`~ratmotion.geometry.solids.ObstacleField.support`).  Computed once per prepared field."""
     P = field.n_parts
     D = DOP_DIRECTIONS_3D
     if P == 0:
         return np.zeros((0, len(D)))
-    parts = np.repeat(np.arange(P), len(D))
-    n = np.tile(-D, (P, 1))
-    return -field.support(parts, n).reshape(P, len(D))
+    pts = field.part_points
+    out = (pts.reshape(-1, 3) @ D.T).reshape(P, pts.shape[1], len(D)).min(axis=1)
+    out -= field.part_rounding[:, None]
+    cyl = np.flatnonzero(field.part_cyl_radius > 0)
+    if len(cyl):
+        a = field.part_axis[cyl]
+        da = a @ D.T  # (c, 26)
+        radial = np.linalg.norm(D[None, :, :] - da[:, :, None] * a[:, None, :], axis=2)
+        out[cyl] -= field.part_cyl_radius[cyl][:, None] * radial + field.part_cyl_half[cyl][:, None] * np.abs(da)
+    return out
 
 
 def hull_dop_maxima(points: NDArray) -> NDArray[np.float64]:

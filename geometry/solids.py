@@ -792,7 +792,7 @@ class ExactScene:
     collision of the exact geometries, plus containment of non-convex meshes both ways
     (fcl treats meshes as triangle soups).  Touching counts as collision."""
 
-    def __init__(self, body: Solid, obstacles: Sequence[Solid]) -> None:
+    def __init__(self, body: Solid, obstacles: Sequence[Solid], aabb: NDArray | None = None) -> None:
         self.body = body
         self.obstacles = tuple(obstacles)
         geom, self._body_pose = fcl_geometry(body)
@@ -802,10 +802,10 @@ class ExactScene:
                 raise InvalidInputError(f"obstacles[{i}]: mesh is not watertight (a triangle "
                                         f"soup has no inside; close the mesh)")
         self._objs: list[object] = [None] * len(self.obstacles)  # fcl objects, built on first use
-        self._ref = np.array([s.reference_point for s in self.obstacles]).reshape(-1, 3)
         self._body_ref = np.asarray(body.mesh.vertices[0], float)
-        self._aabb = np.array([[s.core.min(axis=0) - s.rounding, s.core.max(axis=0) + s.rounding]
-                               for s in self.obstacles]).reshape(-1, 2, 3)
+        if aabb is None:
+            aabb = [[s.core.min(axis=0) - s.rounding, s.core.max(axis=0) + s.rounding] for s in self.obstacles]
+        self._aabb = np.asarray(aabb, dtype=float).reshape(-1, 2, 3)
         self._reach = body.diameter + body.rounding
         self._centre = body.core.mean(axis=0)
 
@@ -884,7 +884,7 @@ class ExactScene:
                 return True
         if not self.body.convex and self.body.watertight:  # obstacle inside a mesh body
             try:
-                local = np.linalg.solve(mm[1:, 1:], self._ref[i] - mm[1:, 0])
+                local = np.linalg.solve(mm[1:, 1:], self.obstacles[i].reference_point - mm[1:, 0])
             except np.linalg.LinAlgError:
                 local = np.full(3, np.nan)
             b = self.body.mesh.bounds
