@@ -119,7 +119,7 @@ def _run(args: argparse.Namespace) -> int:
 
         poses = scene.motion.poses if scene.motion.poses is not None else None
         draw_planar_motion(motion, body_outline(scene), [args.png], poses=poses,
-                           obstacles=obstacle_outlines(scene),
+                           obstacles=list(scene.obstacles),  # scene shapes: holes drawn open
                            title=f"{scene.name}: {info['scheme'] if info else 'motion file'}")
     elif args.png:
         scheme = info.get("scheme", "C2 quaternion") if info else "motion file"
