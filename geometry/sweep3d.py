@@ -180,6 +180,7 @@ def sweep_bezier3d(
     max_hulls: int = 3000,
     samples_per_piece: int = 2,
     resolution: int = 3,
+    progress: bool | None = None,
 ) -> SweptVolume:
     """Swept-volume bounds of the motion given by Bezier segments (functional core).
 
@@ -200,6 +201,9 @@ def sweep_bezier3d(
         Inner-bound positions per outer piece (at least 1).
     resolution : int
         Fineness of the circumscribing/inscribed meshes of round primitives.
+    progress : bool, optional
+        Show a progress bar (tqdm on stderr, one step per refinement level, with the gap
+        reached); default: when stderr is a terminal.
     """
     start = perf_counter()
     if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
@@ -223,6 +227,7 @@ def sweep_bezier3d(
     level = 0
     result = None
     lower_m = None
+    bar = _progress(max_level + 1, progress)
     while True:
         n = len(ctrl)
         # outer: hull of every (piece, part); a non-convex body sweeps its surface (groups of
@@ -255,17 +260,35 @@ def sweep_bezier3d(
         if level >= max_level or 2 * len(P) > max_hulls:
             converged = False
             break
+        if bar is not None:
+            bar.set_postfix_str(f"gap {gap:.4f}")
+            bar.update(1)
         L, R = split_pieces(ctrl, 0.5)
         ctrl = np.stack([L, R], axis=1).reshape((2 * n,) + ctrl.shape[1:])
         level += 1
+    if bar is not None:
+        bar.close()
     lo, up, gap, lower_m, upper_m, level, hulls, ns = result
     return SweptVolume(lo, up, gap, mesh_from_manifold(lower_m), mesh_from_manifold(upper_m),
                        converged, level, hulls, ns, perf_counter() - start)
 
 
+def _progress(total: int, progress: bool | None):
+    """A tqdm bar on stderr (when it is a terminal, or when asked), else None."""
+    import sys
+
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="swept volume", unit="level", leave=False, file=sys.stderr)
+
+
 def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: int = 5,
                  max_hulls: int = 3000, samples_per_piece: int = 2,
-                 resolution: int = 3) -> SweptVolume:
+                 resolution: int = 3, progress: bool | None = None) -> SweptVolume:
     """Two-sided bound on the volume swept by ``body`` under a spatial motion.
 
     ``motion``: a ``SpatialMotion``/``SphericalMotion`` (made equal with positive weights and
@@ -278,7 +301,7 @@ def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: 
         breaks, ctrl = motion.with_positive_weights().bezier_segments()
     return sweep_bezier3d(breaks, ctrl, body, rel_gap=rel_gap, max_level=max_level,
                           max_hulls=max_hulls, samples_per_piece=samples_per_piece,
-                          resolution=resolution)
+                          resolution=resolution, progress=progress)
 
 
 def write_mesh(mesh: trimesh.Trimesh, path: str | Path) -> None:

@@ -81,6 +81,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RatmotionError as error:
         print_problems(error)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C: one line, no traceback (the shell's code for SIGINT)
+        name = getattr(args, "command", "ratmotion")
+        print(f"ratmotion {name}: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # e.g. piped into `head`: stop quietly
         import os
 

@@ -444,3 +444,21 @@ def test_spatial_negative_weight_is_checked_like_the_positive_one(tmp_path):
         assert r.returncode == 1, r.stderr  # the box crosses the wall
         outs.append(json.loads(r.stdout))
     assert outs[0]["t_hit"] == outs[1]["t_hit"] and outs[0]["obstacle"] == outs[1]["obstacle"]
+
+
+def test_ctrl_c_prints_one_line_and_no_traceback(tmp_path):
+    import signal
+    import time
+
+    scenes = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "scenes"))
+    scene = tmp_path / "long.toml"  # a spatial sweep that runs for seconds
+    text = open(os.path.join(scenes, "spatial_ring_rod.toml")).read()
+    scene.write_text(text.replace('mesh = "meshes/', f'mesh = "{scenes}/meshes/'))
+    p = subprocess.Popen([sys.executable, "-m", "ratmotion.planning.cli", "sweep", str(scene)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, (p.returncode, err)
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "ratmotion sweep: interrupted"
+    assert len(err.strip().splitlines()) == 1
