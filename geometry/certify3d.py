@@ -8,12 +8,17 @@ part ``P`` with vertex set ``V`` the whole piece's swept part lies in
 (de Casteljau at the midpoint) and the body's part hierarchy level by level, and for every
 (piece, part) hull
 
-* filters obstacle parts by axis-aligned boxes (numpy, for all hulls of a level at once);
+* finds candidate obstacle parts with one k-d tree query of the prepared scene
+  (:mod:`ratmotion.geometry.prepared3d`) and settles most pairs by box distances (numpy, for
+  all hulls of a level at once);
 * bounds the distance of each remaining (hull, obstacle part) pair from below by a
-  separating-axis value evaluated exactly with support functions, along the direction of
-  python-fcl's nearest points (and the centroid direction); fcl only proposes directions, so
+  separating-axis value evaluated exactly with support functions, along directions from a
+  26-direction k-DOP, the direction to the part and Gilbert steps, batched over all pairs
+  (:mod:`ratmotion.geometry.separation3d`); only pairs these leave open ask python-fcl (an
+  overlap test, then the direction of its nearest points).  fcl only proposes directions, so
   its known errors (distance overestimates in symmetric poses, slightly small capsules and
-  cylinders) can make a bound weaker but never wrong.  A pair is clear when the bound exceeds
+  cylinders) can make a bound weaker but never wrong; a pair that looks deeply overlapping is
+  split without asking (always safe).  A pair is clear when the bound exceeds
   the parts' rounding radius + the clearance + a rounding margin; a hull is clear of a
   non-convex mesh obstacle when it is clear of every surface triangle and one of its points
   lies outside the mesh (fcl meshes are triangle soups);
@@ -334,10 +339,13 @@ def certify_bezier3d(
         Segment boundaries.
     control : (s, k+1, 4, 4) array
         Bezier control matrices, weight first, all weights > 0.
-    body : Solid
-        The moving body in its own frame.
-    obstacles : sequence of Solid
-        In the world frame; mesh obstacles must be watertight.
+    body : Solid or PreparedBody3D
+        The moving body in its own frame (prepared by
+        :func:`~ratmotion.geometry.prepared3d.prepare_body3d`, which caches by content).
+    obstacles : sequence of Solid or PreparedScene3D
+        In the world frame; mesh obstacles must be watertight.  A plain sequence is prepared
+        (:func:`~ratmotion.geometry.prepared3d.prepare_scene3d`) and kept for later calls with
+        the same solids; pass a prepared scene to control its lifetime.
     tolerance : float
         Allowed gap ``t_hit - t_free`` as a fraction of the checked range, in (0, 1).
     clearance : float
@@ -508,8 +516,8 @@ def certify_bezier3d(
 
 def certify_spatial(
     motion: Any,
-    body: Solid,
-    obstacles: Sequence[Solid],
+    body: Solid | PreparedBody3D,
+    obstacles: Sequence[Solid] | PreparedScene3D,
     *,
     tolerance: float = 1e-3,
     clearance: float = 0.0,

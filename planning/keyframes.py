@@ -520,9 +520,12 @@ class _Search:
             self._certify = lambda m, **kw: certify_planar(m, prob.body, prob.obstacles, **kw)
         else:
             from ratmotion.geometry.certify3d import certify_spatial
+            from ratmotion.geometry.prepared3d import prepare_body3d, prepare_scene3d
 
+            # prepared once per problem: every certified check of the search reuses them
+            scene, body = prepare_scene3d(prob.obstacles), prepare_body3d(prob.body)
             self._certify = lambda m, **kw: certify_spatial(
-                m, prob.body, prob.obstacles, **{k: v for k, v in kw.items() if k != "bound_clearance"})
+                m, body, scene, **{k: v for k, v in kw.items() if k != "bound_clearance"})
 
     def choose_scheme(self, times: NDArray, poses: NDArray) -> None:
         """For ``scheme = "best"`` (planar): the scheme ("classical" or "auto") whose
