@@ -1,0 +1,205 @@
+"""Review tests of the prepared 3-D certified check (prepared3d, batched level tests).
+
+- A regression found by fuzzing (commit b1ca3c2, ``NEAR_SHARE`` in ``certify3d``): pairs whose
+  26-DOP bound is below ``-NEAR_SHARE * hull half diagonal`` get no Gilbert steps and no fcl
+  direction and are marked touching.  The k-DOP of a large *rotated* box overlaps a nearby
+  elongated hull by a fraction of the *box's* size whatever the true gap, and a convex body's
+  hull does not shrink below the body's size when time pieces are split, so such a pair is
+  never certified: a capsule 0.5 away from a box face comes back ``undecided`` (after ~30 s with
+  the default limits) where the previous commit proved it ``free`` at depth 0.
+- Property tests: a body point placed inside an obstacle (independent closed-form containment)
+  is never certified free and never inside the certified prefix; prepared, pickled and plain
+  inputs give the same certificate; the surface hierarchy's covers contain their subtrees'
+  triangles (linear programming).
+"""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+from scipy.spatial.transform import Rotation
+
+from ratmotion.geometry.certify3d import certify_spatial
+from ratmotion.geometry.prepared3d import _surface_tree, prepare_body3d, prepare_scene3d
+from ratmotion.geometry.solids import solid_from_primitive
+from ratmotion.motions.spatial import interpolate_spatial
+
+
+def _capsule_beside_rotated_box(box_size: float, gap: float):
+    """A capsule (radius 0.2, cap distance 4) sliding parallel to the +x face of a rotated cube,
+    its surface ``gap`` from the face; returns (motion, body, box, closed-form gap)."""
+    R = Rotation.from_euler("xyz", [0.3, 0.5, 0.7])
+    box = solid_from_primitive("box", extents=[box_size] * 3, pose=np.r_[0, 0, 0, R.as_quat()])
+    n = R.apply([1.0, 0, 0])
+    d = R.apply([0, 1.0, 1.0]) / np.sqrt(2)
+    e = np.cross(n, d)
+    centre = n * (box_size / 2 + gap + 0.2)
+    q = Rotation.align_vectors([d], [[0, 0, 1.0]])[0].as_quat()
+    body = solid_from_primitive("capsule", radius=0.2, height=4.0)
+    poses = np.array([np.r_[centre - 0.5 * e, q], np.r_[centre + 0.5 * e, q]])
+    motion = interpolate_spatial(poses)
+    # closed form: cap centres in the box frame; the segment stays over the face (|y|,|z| <
+    # size/2), so its distance to the box is its x-coordinate minus size/2
+    ts = np.linspace(0, 1, 201)
+    M = motion.matrices(ts)
+    ends = np.einsum("tij,kj->tki", M[:, 1:, 1:], body.core) + M[:, None, 1:, 0]
+    local = R.inv().apply(ends.reshape(-1, 3))
+    assert np.all(np.abs(local[:, 1:]) < box_size / 2)
+    true_gap = float((local[:, 0] - box_size / 2).min() - 0.2)
+    return motion, body, box, true_gap
+
+
+def test_capsule_beside_large_rotated_box_is_certified_free():
+    motion, body, box, true_gap = _capsule_beside_rotated_box(100.0, 0.5)
+    assert abs(true_gap - 0.5) < 1e-9
+    cert = certify_spatial(motion, body, [box], max_depth=4)
+    # the body is 0.5 (an eighth of its length) away at every time: a convex body, one hull
+    # test suffices (the commit before b1ca3c2 answered free with hull_tests=1)
+    assert cert.verdict == "free", cert
+    assert 0 < cert.min_distance <= true_gap
+
+
+def test_capsule_beside_small_rotated_box_is_certified_free():
+    # the same configuration with a box of size 10 (its k-DOP overhang stays small): free
+    motion, body, box, true_gap = _capsule_beside_rotated_box(10.0, 0.5)
+    cert = certify_spatial(motion, body, [box], max_depth=4)
+    assert cert.verdict == "free", cert
+    assert 0 < cert.min_distance <= true_gap
+
+
+# ---------------------------------------------------------------------------------------------
+# property tests
+
+
+def _inside_closed_form(ob, x):
+    loc = ob.pose[1:, 1:].T @ (x - ob.pose[1:, 0])
+    p = ob.params
+    if ob.kind == "sphere":
+        return np.linalg.norm(loc) <= p["radius"]
+    if ob.kind == "box":
+        return bool(np.all(np.abs(loc) <= np.asarray(p["extents"]) / 2))
+    z = np.clip(loc[2], -p["height"] / 2, p["height"] / 2)
+    return np.linalg.norm(loc - [0, 0, z]) <= p["radius"]  # capsule
+
+
+def _primitive(kind, rng, s, pose=None):
+    if kind == "box":
+        return solid_from_primitive("box", extents=rng.uniform(0.3, 2, 3) * s, pose=pose)
+    if kind == "sphere":
+        return solid_from_primitive("sphere", radius=rng.uniform(0.3, 1) * s, pose=pose)
+    return solid_from_primitive(kind, radius=rng.uniform(0.1, 0.5) * s, height=rng.uniform(0.3, 2) * s,
+                                pose=pose)
+
+
+def _grazing_scene(seed):
+    """A body point (a vertex of the inscribed mesh: a true body point) at a random time is put
+    just inside (``pen``) or just outside an obstacle that touches the body from outside."""
+    rng = np.random.default_rng(seed)
+    s = 10 ** rng.uniform(-3, 4)
+    off = rng.normal(size=3) * 10 ** rng.uniform(0, 4) * (rng.random() < 0.5)
+    body = _primitive(rng.choice(["box", "sphere", "capsule", "cylinder"]), rng, s)
+    n = int(rng.integers(2, 4))
+    poses = np.c_[off + rng.uniform(-3 * s, 3 * s, (n, 3)), Rotation.random(n, random_state=rng).as_quat()]
+    motion = interpolate_spatial(poses)
+    tstar = float(rng.uniform(0, 1))
+    M = motion.matrices(np.array([tstar]))[0]
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    bw = np.asarray(body.mesh.vertices) @ M[1:, 1:].T + M[1:, 0]
+    x = bw[np.argmax(bw @ u)]
+    ob0 = _primitive(rng.choice(["box", "sphere", "capsule"]), rng, s * 10 ** rng.uniform(-0.5, 0.5))
+    f = int(rng.integers(len(ob0.mesh.faces)))
+    q = rng.dirichlet([1, 1, 1]) @ ob0.mesh.triangles[f]
+    nout = ob0.mesh.face_normals[f]
+    R = Rotation.from_rotvec(u * rng.uniform(0, 2 * np.pi)) * Rotation.align_vectors([-u], [nout])[0]
+    pen = bool(rng.random() < 0.6)
+    delta = 10 ** rng.uniform(-6, -2) * s
+    T = x - R.apply(q + (-delta if pen else delta) * nout)
+    p = ob0.params
+    kw = {"extents": p["extents"]} if ob0.kind == "box" else (
+        {"radius": p["radius"]} if ob0.kind == "sphere" else {"radius": p["radius"], "height": p["height"]})
+    ob = solid_from_primitive(ob0.kind, pose=np.r_[T, R.as_quat()], **kw)
+    hit = pen and _inside_closed_form(ob, x)
+    return motion, body, [ob], tstar, hit
+
+
+@settings(deadline=None, max_examples=10)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_known_contact_is_never_certified(seed):
+    motion, body, obstacles, tstar, hit = _grazing_scene(seed)
+    cert = certify_spatial(motion, body, obstacles, max_items=600, max_depth=18)
+    if hit:
+        assert cert.verdict != "free", (seed, cert)
+        assert cert.t_free is None or cert.t_free <= tstar, (seed, cert, tstar)
+    if cert.verdict == "collision":
+        assert cert.t_free is None or cert.t_free <= cert.t_hit
+        assert cert.t_hit - (cert.t_free or 0.0) <= 1e-3 + 1e-12
+
+
+@settings(deadline=None, max_examples=10)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_prepared_and_pickled_inputs_agree_with_plain_solids(seed):
+    motion, body, obstacles, _, _ = _grazing_scene(seed)
+    kw = dict(max_items=600, max_depth=18)
+    plain = certify_spatial(motion, body, obstacles, **kw)
+    ps = pickle.loads(pickle.dumps(prepare_scene3d(obstacles)))
+    pb = pickle.loads(pickle.dumps(prepare_body3d(body)))
+    twin = solid_from_primitive(body.kind, pose=None, **{k: v for k, v in body.params.items()})
+    assert prepare_body3d(twin) is prepare_body3d(body)  # equal geometry: one cache entry
+    for o, b in ((ps, body), (ps, pb.solid), (obstacles, twin)):
+        c = certify_spatial(motion, b, o, **kw)
+        assert (c.verdict, c.t_hit, c.t_free, c.obstacle, c.min_distance) == \
+            (plain.verdict, plain.t_hit, plain.t_free, plain.obstacle, plain.min_distance)
+
+
+def _lp_slacks(P, X):
+    """Smallest L1 slacks s_k with X[k] - s_k in hull(P), all points in one LP (normalized
+    coordinates)."""
+    c0 = P.mean(axis=0)
+    sc = np.abs(P - c0).max() + np.abs(X - c0).max() + 1e-300
+    P, X = (P - c0) / sc, (X - c0) / sc
+    m, k = len(P), len(X)
+    w = m + 6
+    A = np.zeros((4 * k, w * k))
+    for i in range(k):
+        r, c = 4 * i, w * i
+        A[r:r + 3, c:c + m], A[r:r + 3, c + m:c + m + 3], A[r:r + 3, c + m + 3:c + w] = P.T, np.eye(3), -np.eye(3)
+        A[r + 3, c:c + m] = 1
+    b = np.c_[X, np.ones(k)].ravel()
+    cost = np.tile(np.r_[np.zeros(m), np.ones(6)], k)
+    res = linprog(cost, A_eq=A, b_eq=b, bounds=(0, None), method="highs")
+    assert res.status == 0
+    return res.x.reshape(k, w)[:, m:].sum(axis=1) * sc
+
+
+@settings(deadline=None, max_examples=10)
+@given(seed=st.integers(0, 2**32 - 1), T=st.sampled_from([1, 2, 3, 5, 6, 9, 13]),
+       flat=st.booleans(), dup=st.booleans())
+def test_surface_tree_covers_contain_their_triangles(seed, T, flat, dup):
+    rng = np.random.default_rng(seed)
+    c = rng.normal(size=(T, 1, 3)) * rng.uniform(0.1, 10, 3)
+    tris = c + rng.normal(size=(T, 3, 3)) * 10 ** rng.uniform(-3, 0)
+    if flat:
+        tris[..., 2] = 0.0
+    if dup:
+        tris = np.concatenate([tris, tris[:2]])
+    tris = tris * 10 ** rng.uniform(-3, 5) + rng.normal(size=3) * 10 ** rng.uniform(0, 6)
+    pts, children = _surface_tree(tris)
+    assert np.all(np.isfinite(pts))
+
+    def leaves(i):
+        return [i] if children[i, 0] < 0 else leaves(children[i, 0]) + leaves(children[i, 1])
+
+    leaf_sets = [{tuple(v) for v in pts[j]} for j in leaves(0)]
+    for t in tris:  # every triangle is a leaf of the root's subtree
+        assert any(all(tuple(v) in ls for v in t) for ls in leaf_sets)
+    for i in range(len(pts)):
+        V = np.unique(np.concatenate([pts[j] for j in leaves(i)]), axis=0)
+        size = np.abs(pts[i] - pts[i].mean(axis=0)).max()
+        mag = np.abs(pts[i]).max()
+        slack = _lp_slacks(pts[i], V)
+        assert np.all(slack <= 1e-9 * size + 1e-13 * mag), (i, slack.max())
