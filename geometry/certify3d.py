@@ -17,8 +17,7 @@ part ``P`` with vertex set ``V`` the whole piece's swept part lies in
   (:mod:`ratmotion.geometry.separation3d`); only pairs these leave open ask python-fcl (an
   overlap test, then the direction of its nearest points).  fcl only proposes directions, so
   its known errors (distance overestimates in symmetric poses, slightly small capsules and
-  cylinders) can make a bound weaker but never wrong; a pair that looks deeply overlapping is
-  split without asking (always safe).  A pair is clear when the bound exceeds
+  cylinders) can make a bound weaker but never wrong.  A pair is clear when the bound exceeds
   the parts' rounding radius + the clearance + a rounding margin; a hull is clear of a
   non-convex mesh obstacle when it is clear of every surface triangle and one of its points
   lies outside the mesh (fcl meshes are triangle soups);
@@ -98,10 +97,6 @@ PROBE = 0.25
 #: Gilbert steps of the batched bounds before a pair is handed to fcl (separated pairs settle
 #: in a few; touching ones would crawl).
 GILBERT_STEPS = 6
-#: Unsettled pairs whose best separation is below minus this share of the hull's half diagonal
-#: (deeply overlapping along every direction tried) are taken as touching without asking fcl
-#: (the hull is split, which is always safe).
-NEAR_SHARE = 0.25
 
 #: Relative rounding margin: hulls closer than ``REL_MARGIN * scale`` to an obstacle are not
 #: counted as disjoint (covers de Casteljau rounding, dehomogenization and GJK's termination).
@@ -249,16 +244,13 @@ def _test_level(scene: PreparedScene3D, body_pts: NDArray, body_round: float, ct
             ei, ej, er = pi[e], pj[e], reach[pi[e]]
             hs, inv = np.unique(ei, return_inverse=True)  # the hulls with pairs left
             b2, ub = pair_lower_bounds(field, X[hs], inv, ej, er, dop_hull=hull_dop_maxima(X[hs]),
-                                       dop_part=scene.dop, iterations=GILBERT_STEPS,
-                                       skip_below=NEAR_SHARE * hh[ei])
+                                       dop_part=scene.dop, iterations=GILBERT_STEPS)
             bound[e] = np.maximum(bound[e], b2)
             touch[ei[ub <= er]] = True  # really within reach (|v| bounds the distance)
+            # the pairs left: one fcl overlap test per hull (overlapping: split), then fcl's
+            # direction (a heuristic split of "deeply overlapping" pairs exploded on flat parts
+            # near flat parts, whose separating directions Gilbert's steps find slowly)
             open_ = (bound[e] <= er) & ~touch[ei]
-            # a pair that every direction tried shows deeply overlapping is likely touching:
-            # the hull is split (always safe); fcl proposes directions for the pairs left
-            close = open_ & (b2 < -NEAR_SHARE * hh[ei])
-            touch[ei[close]] = True
-            open_ &= ~touch[ei]
             for i in np.unique(ei[open_]):
                 sel = e[open_ & (ei == i)]
                 if _fcl_overlaps(field, X[i], pj[sel]):  # most pairs left overlap: one query
