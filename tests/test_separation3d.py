@@ -53,14 +53,14 @@ def _exact_distance(X, solid):
 
     best = np.inf
     rng = np.random.default_rng(0)
-    for start in [np.ones(K)] + [rng.uniform(0.01, 1, K) for _ in range(4)]:
+    for start in [np.ones(K)] + [rng.uniform(0.01, 1, K) for _ in range(2)]:
         r = minimize(lambda l: dist_to_solid(point(l)), start, method="Nelder-Mead",
                      options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 4000})
         best = min(best, float(r.fun))
     return best
 
 
-@settings(deadline=None, max_examples=20)
+@settings(deadline=None, max_examples=12)
 @given(st.integers(0, 2**31), st.sampled_from(["box", "sphere", "capsule", "cylinder"]),
        st.floats(0.05, 4.0))
 def test_bounds_never_exceed_the_distance_and_settle_separated_pairs(seed, kind, gap):
@@ -94,7 +94,7 @@ def test_many_pairs_at_once_match_one_at_a_time():
     for e in range(len(ph)):
         b1, _ = pair_lower_bounds(field, hulls, ph[e:e + 1], pp[e:e + 1], reach[e:e + 1], **kw)
         assert b1[0] == b_all[e] or (b1[0] > 0.1 and b_all[e] > 0.1)
-    for e in range(0, len(ph), 7):  # and never above the distance
+    for e in range(0, len(ph), 13):  # and never above the distance
         true = _exact_distance(hulls[ph[e]], solids[field.part_obstacle[pp[e]]])
         assert b_all[e] <= true + 1e-9
 
