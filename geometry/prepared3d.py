@@ -5,7 +5,10 @@ centre) / scale`` (centre and extent of the scene's bounds, ``scale`` a power of
 scaling is exact; fcl's tolerances are absolute), their parts with boxes, k-DOP values and a
 k-d tree over the parts (the broad phase), and -- built on first use -- fcl objects and the exact
 witness scene per body.  A :class:`PreparedBody3D` holds the body's hierarchy of convex covers,
-built once per body *content* (a cache keyed by a hash of its geometry).
+built once per body *content* (a cache keyed by a hash of its geometry).  Solids are value
+objects: a scene prepared from them (or cached by their identity in
+:func:`~ratmotion.geometry.certify3d.certify_spatial`) assumes that their meshes are not
+changed in place afterwards.
 
 :func:`ratmotion.geometry.certify3d.certify_spatial` accepts either, and prepares (and caches)
 them itself when given plain solids: a one-shot check pays the preparation once, a planner or a
@@ -43,6 +46,8 @@ __all__ = ["PreparedBody3D", "PreparedScene3D", "prepare_body3d", "prepare_scene
 
 #: Bodies kept in the preparation cache (least recently used dropped first).
 BODY_CACHE_SIZE = 64
+#: Witness scenes (one per body geometry) kept by a prepared scene.
+EXACT_CACHE_SIZE = 8
 
 
 def body_key(s: Solid) -> str:
@@ -227,10 +232,12 @@ class PreparedScene3D:
         """The exact witness scene of ``body`` among the obstacles (world frame), built once
         per body geometry."""
         key = body_key(body)
-        sc = self._exact.get(key)
+        sc = self._exact.pop(key, None)
         if sc is None:
             sc = ExactScene(body, self.obstacles, aabb=self.world_boxes)
-            self._exact[key] = sc
+        self._exact[key] = sc  # (most recent last; the oldest dropped beyond EXACT_CACHE_SIZE)
+        while len(self._exact) > EXACT_CACHE_SIZE:
+            self._exact.pop(next(iter(self._exact)))
         return sc
 
     def __reduce__(self):
