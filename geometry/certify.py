@@ -620,9 +620,12 @@ def certify_bezier(
     near_off: list[NDArray] = []
     near_bound: list[NDArray] = []
     stop = "free"
+    exact_rows = None  # checked on the first level, then known for every child
     while True:
         n = len(a)
-        points, scale = control_point_columns(ctrl, parts)
+        points, scale = control_point_columns(ctrl, parts, children_of_checked=exact_rows)
+        if exact_rows is None:
+            exact_rows = not C[:, :, 0, 1:].any()
         hull_tests += n * p
         margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=k, depth=depth)
         rf = _circle_offsets(figure, ctrl)

@@ -165,10 +165,17 @@ def control_point_sets(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDAr
     return columns_to_sets(cols), scale
 
 
-def control_point_columns(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, NDArray]:
+def control_point_columns(ctrl: ArrayLike, parts: ArrayLike, *,
+                          children_of_checked: bool | None = None) -> tuple[NDArray, NDArray]:
     """:func:`control_point_sets` in column layout: points (K, N, 2) with K = (k+1) * m and
     N = n * p (set i * p + j is part j of piece i, its point k at ``[k, i * p + j]``), and the
     pieces' scales (n,).
+
+    ``children_of_checked``: the pieces are de Casteljau children of pieces already passed
+    through this function (True: their first rows were all exactly (w, 0, 0); False: some were
+    not), so the checks are skipped -- a child's control positions are convex combinations of
+    its parent's (positive weights stay positive, coordinates stay below the limit, zero
+    first-row tails stay zero).  Default None: check.
 
     One 2-D matrix product gives every homogeneous control position; reductions over the
     points of a set (boxes, support values) then run over the first axis, where numpy is fast.
@@ -183,9 +190,12 @@ def control_point_columns(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, N
     hom[1:] = parts.reshape(Q, 2).T
     X = (C.reshape(n * k1 * 3, 3) @ hom).reshape(n, k1, 3, Q)
     # each control position is dehomogenized by its own first entry (E_j p)_0: the matrices
-    # are bounded as given, also where their first row is only nearly (w, 0, 0)
-    w = X[:, :, 0, :]  # (n, k+1, Q)
-    if not w.min(initial=np.inf) > 0:
+    # are bounded as given, also where their first row is only nearly (w, 0, 0); when every
+    # first row is exactly (w, 0, 0) (the usual case) that entry is w itself
+    checked = children_of_checked is not None
+    exact_rows = children_of_checked if checked else not C[:, :, 0, 1:].any()
+    w = C[:, :, 0, 0][:, :, None] if exact_rows else X[:, :, 0, :]  # (n, k+1, 1 or Q)
+    if not checked and not w.min(initial=np.inf) > 0:
         raise InvalidInputError(
             "motion: a control position's weight (E_j p)_0 is not positive at some point of the "
             "body (the first row of a control matrix is too far from (w, 0, 0) for the body's size)"
@@ -197,12 +207,12 @@ def control_point_columns(ctrl: ArrayLike, parts: ArrayLike) -> tuple[NDArray, N
     scale = np.maximum(big[:, 0], big[:, 1])
     if p > 1:
         scale = scale.reshape(n, p).max(axis=1)
-    if not scale.max(initial=0.0) <= COORD_LIMIT:
+    if not checked and not scale.max(initial=0.0) <= COORD_LIMIT:
         raise InvalidInputError(
             f"motion: control positions reach |x| = {float(np.nanmax(scale)):.3g} (weights too small "
             f"for their entries), beyond the certified range {COORD_LIMIT:g}"
         )
-    wt = np.ascontiguousarray(w.transpose(1, 2, 0).reshape(k1 * Q, n))
+    wt = np.ascontiguousarray(w.transpose(1, 2, 0).reshape(-1, n))
     scale *= np.maximum(wt.max(axis=0) / wt.min(axis=0), 1.0)
     return cols, scale
 

@@ -310,7 +310,7 @@ def test_the_first_row_is_needed(monkeypatch):
     assert _false_frees("polygon") == 0
     real = hulls_mod.control_point_columns
 
-    def old_columns(ctrl, parts):  # the model before: every position divided by E_j[0, 0]
+    def old_columns(ctrl, parts, **kw):  # the model before: every position divided by E_j[0, 0]
         C = np.array(ctrl, dtype=float)
         C[:, :, 0, 1:] = 0.0
         return real(C, parts)
