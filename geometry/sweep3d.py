@@ -33,6 +33,7 @@ from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
 from ratmotion.geometry.solids import Solid, body_parts
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.motions.tolerances import COORD_LIMIT
 
 __all__ = [
     "SweptVolume",
@@ -217,6 +218,12 @@ def sweep_bezier3d(
                                 f"got {C.shape}, {br.shape}")
     if not np.all(C[:, :, 0, 0] > 0):
         raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        big = float((np.abs(C).max(axis=(2, 3)) / C[:, :, 0, 0]).max())
+    if not big <= COORD_LIMIT:
+        raise InvalidInputError(
+            f"motion: control positions reach |x| = {big:.3g} (weights too small for their "
+            f"entries), beyond the certified range {COORD_LIMIT:g}")
     convex = body.convex
     tree = None if convex else body_parts(body)
     inner = inner_mesh(body, resolution)
@@ -252,6 +259,10 @@ def sweep_bezier3d(
         add = [manifold_from_mesh(x, iff) for x in placed]
         lower_m = _union(add if lower_m is None else [lower_m] + add)
         up, lo = float(upper_m.volume()), float(lower_m.volume())
+        if not lo <= up * (1 + 1e-9) + 1e-300:  # a bracket that does not hold is no answer
+            raise InvalidInputError(
+                f"sweep: the outer bound ({up:.6g}) fell below the inner one ({lo:.6g}): the "
+                "hulls are degenerate at this scale (no valid bracket)")
         gap = (up - lo) / up if up > 0 else 0.0
         result = (lo, up, gap, lower_m, upper_m, level, len(P), ns)
         if gap <= rel_gap:

@@ -462,3 +462,15 @@ def test_ctrl_c_prints_one_line_and_no_traceback(tmp_path):
     assert p.returncode == 130, (p.returncode, err)
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "ratmotion sweep: interrupted"
     assert len(err.strip().splitlines()) == 1
+
+
+def test_spatial_tiny_weight_is_refused_in_one_line(tmp_path):
+    tiny = (np.eye(4) * 1e-308)
+    tiny[1, 0] = 1.0  # a translation of 1 over a weight of 1e-308: 1e308 when dehomogenized
+    motion = {"space": "spatial", "degree": 1, "knots": [0, 0, 1, 1], "control": [_T(0), tiny.tolist()]}
+    scene = _write_spatial(tmp_path, "tiny3", motion)
+    for command in ("check", "sweep"):
+        r = _cli(command, scene)
+        assert r.returncode == 2, (r.stdout, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "too small" in lines[0] and "Traceback" not in r.stderr
