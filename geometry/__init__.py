@@ -15,63 +15,56 @@ Imports only :mod:`ratmotion.motions`.  Motions map body coordinates to world co
 points homogeneous with the weight first (see :mod:`ratmotion.motions`).
 """
 
-from ratmotion.geometry.certify import VERDICTS, Certificate, CheckStats, certify_bezier, certify_planar, figure_hits
-from ratmotion.geometry.figures import (
-    ObstacleSet,
-    PlanarShape,
-    circle_polygon,
-    convex_decomposition,
-    pad_parts,
-    place_shape,
-)
-from ratmotion.geometry.hulls import (
-    control_point_sets,
-    control_positions,
-    cut_pieces,
-    evaluate_pieces,
-    evaluate_segments,
-    hulls_of,
-    hulls_with_scale,
-    part_hulls,
-    piece_scale,
-    rounding_margin,
-    split_pieces,
-    split_uniform,
-)
-from ratmotion.geometry.sweep import SweptArea, circle_sides_for_gap, hull_levels, sweep_bezier, swept_area
+from __future__ import annotations
 
-__all__ = [
-    # figures
-    "PlanarShape",
-    "ObstacleSet",
-    "circle_polygon",
-    "convex_decomposition",
-    "pad_parts",
-    "place_shape",
-    # hulls
-    "split_pieces",
-    "split_uniform",
-    "cut_pieces",
-    "evaluate_pieces",
-    "evaluate_segments",
-    "control_positions",
-    "part_hulls",
-    "hulls_with_scale",
-    "control_point_sets",
-    "hulls_of",
-    "piece_scale",
-    "rounding_margin",
-    # certify
-    "VERDICTS",
-    "Certificate",
-    "CheckStats",
-    "certify_planar",
-    "certify_bezier",
-    "figure_hits",
-    # sweep
-    "SweptArea",
-    "swept_area",
-    "sweep_bezier",
-    "hull_levels",
-    "circle_sides_for_gap",
-]
+import importlib
+from typing import Any
+
+#: Where each public name lives; imported on first use (PEP 562), so that importing one
+#: submodule (e.g. the errors, for the command line) does not import all of them.
+_WHERE = {
+    "PlanarShape": "ratmotion.geometry.figures",
+    "ObstacleSet": "ratmotion.geometry.figures",
+    "circle_polygon": "ratmotion.geometry.figures",
+    "convex_decomposition": "ratmotion.geometry.figures",
+    "pad_parts": "ratmotion.geometry.figures",
+    "place_shape": "ratmotion.geometry.figures",
+    "split_pieces": "ratmotion.geometry.hulls",
+    "split_uniform": "ratmotion.geometry.hulls",
+    "cut_pieces": "ratmotion.geometry.hulls",
+    "evaluate_pieces": "ratmotion.geometry.hulls",
+    "evaluate_segments": "ratmotion.geometry.hulls",
+    "control_positions": "ratmotion.geometry.hulls",
+    "part_hulls": "ratmotion.geometry.hulls",
+    "hulls_with_scale": "ratmotion.geometry.hulls",
+    "control_point_sets": "ratmotion.geometry.hulls",
+    "hulls_of": "ratmotion.geometry.hulls",
+    "piece_scale": "ratmotion.geometry.hulls",
+    "rounding_margin": "ratmotion.geometry.hulls",
+    "VERDICTS": "ratmotion.geometry.certify",
+    "Certificate": "ratmotion.geometry.certify",
+    "CheckStats": "ratmotion.geometry.certify",
+    "certify_planar": "ratmotion.geometry.certify",
+    "certify_bezier": "ratmotion.geometry.certify",
+    "figure_hits": "ratmotion.geometry.certify",
+    "SweptArea": "ratmotion.geometry.sweep",
+    "swept_area": "ratmotion.geometry.sweep",
+    "sweep_bezier": "ratmotion.geometry.sweep",
+    "hull_levels": "ratmotion.geometry.sweep",
+    "circle_sides_for_gap": "ratmotion.geometry.sweep",
+}
+
+__all__ = list(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(where), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -14,46 +14,47 @@ quartic scheme), :mod:`.quaternion` and :mod:`.spatial` (spherical and spatial m
 :mod:`.fourbar` (spherical four-bars), :mod:`.motion_json` (the JSON form), :mod:`.errors`.
 """
 
-from .errors import (
-    AbsoluteLineError,
-    InterpolationError,
-    InvalidInputError,
-    KnotVectorError,
-    MotionJSONError,
-    RatmotionError,
-    SchemeNotApplicableError,
-)
-from .interpolate import InterpolationResult, interpolate_poses
-from .motion_json import motion_from_json, motion_to_json, read_motion, write_motion
-from .planar import (
-    NurbsCurve,
-    PlanarMotion,
-    image_to_matrix,
-    image_to_pose,
-    matrix_to_pose,
-    pose_to_image,
-    pose_to_matrix,
-)
+from __future__ import annotations
 
-__all__ = [
-    "AbsoluteLineError",
-    "InterpolationError",
-    "InvalidInputError",
-    "KnotVectorError",
-    "MotionJSONError",
-    "RatmotionError",
-    "SchemeNotApplicableError",
-    "InterpolationResult",
-    "interpolate_poses",
-    "motion_from_json",
-    "motion_to_json",
-    "read_motion",
-    "write_motion",
-    "NurbsCurve",
-    "PlanarMotion",
-    "image_to_matrix",
-    "image_to_pose",
-    "matrix_to_pose",
-    "pose_to_image",
-    "pose_to_matrix",
-]
+import importlib
+from typing import Any
+
+#: Where each public name lives; imported on first use (PEP 562), so that importing one
+#: submodule (e.g. the errors, for the command line) does not import all of them.
+_WHERE = {
+    "AbsoluteLineError": "ratmotion.motions.errors",
+    "InterpolationError": "ratmotion.motions.errors",
+    "InvalidInputError": "ratmotion.motions.errors",
+    "KnotVectorError": "ratmotion.motions.errors",
+    "MotionJSONError": "ratmotion.motions.errors",
+    "RatmotionError": "ratmotion.motions.errors",
+    "SchemeNotApplicableError": "ratmotion.motions.errors",
+    "InterpolationResult": "ratmotion.motions.interpolate",
+    "interpolate_poses": "ratmotion.motions.interpolate",
+    "motion_from_json": "ratmotion.motions.motion_json",
+    "motion_to_json": "ratmotion.motions.motion_json",
+    "read_motion": "ratmotion.motions.motion_json",
+    "write_motion": "ratmotion.motions.motion_json",
+    "NurbsCurve": "ratmotion.motions.planar",
+    "PlanarMotion": "ratmotion.motions.planar",
+    "image_to_matrix": "ratmotion.motions.planar",
+    "image_to_pose": "ratmotion.motions.planar",
+    "matrix_to_pose": "ratmotion.motions.planar",
+    "pose_to_image": "ratmotion.motions.planar",
+    "pose_to_matrix": "ratmotion.motions.planar",
+}
+
+__all__ = list(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(where), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
