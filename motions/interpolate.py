@@ -233,14 +233,6 @@ def interpolate_classical(
     )
 
 
-def _quartic_module():
-    try:
-        from . import quartic
-    except ImportError:  # pragma: no cover - the scheme is part of the package
-        return None
-    return quartic if hasattr(quartic, "interpolate_quartic") else None
-
-
 def interpolate_poses(
     poses: ArrayLike,
     times: ArrayLike | None = None,
@@ -273,19 +265,17 @@ def interpolate_poses(
             f"scheme: unknown scheme {scheme!r} (valid: {', '.join(SCHEMES)})"
         )
     p, t = validate_poses(poses, times)
-    quartic = _quartic_module()
-    if scheme in ("quartic", "auto") and quartic is not None:
+    reason = None
+    if scheme in ("quartic", "auto"):
+        from .quartic import interpolate_quartic  # imported when used (scipy.optimize, scipy.linalg)
+
         try:
-            res = quartic.interpolate_quartic(p, t, frame_independent=frame_independent)
+            res = interpolate_quartic(p, t, frame_independent=frame_independent)
             return InterpolationResult(res.motion, "quartic", scheme, res.inserted, None, res.times)
         except InterpolationError as exc:
             if scheme == "quartic":
                 raise
             reason = str(exc)
-    elif scheme == "quartic":
-        raise InvalidInputError("scheme: 'quartic' is not available in this version")
-    else:
-        reason = None if scheme == "classical" else "the quartic scheme is not available"
     motion, ins, tt = interpolate_classical(p, t)
     return InterpolationResult(motion, "classical", scheme, ins, reason, tt)
 

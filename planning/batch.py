@@ -288,11 +288,7 @@ def _command_payload(task: str, path: str, out_dir: str | None) -> tuple[dict | 
 
     parser = _PARSERS.get(task)
     if parser is None:
-        try:
-            module = importlib.import_module(f"ratmotion.planning.cmd_{task}")
-        except ImportError:
-            return {"errors": [f"{path}: {task}: the {task} command is not available in this "
-                               "version"]}, 2, ""
+        module = importlib.import_module(f"ratmotion.planning.cmd_{task}")
         parser = argparse.ArgumentParser(prog="ratmotion")
         module.add_parser(parser.add_subparsers())
         _PARSERS[task] = parser

@@ -136,10 +136,8 @@ def _check_planar(scene: Any, tolerance: float, clearance: float, clearance_gap:
 
 def _spatial(scene: Any, args: argparse.Namespace) -> tuple[dict, int]:
     """The spatial branch: ``ratmotion.planning.spatial_commands.run_spatial_check``."""
-    try:
-        from ratmotion.planning.spatial_commands import run_spatial_check
-    except ImportError:
-        raise InvalidInputError(f"{scene.path}: space: spatial scenes are not supported by this version") from None
+    from ratmotion.planning.spatial_commands import run_spatial_check
+
     return run_spatial_check(scene, args)
 
 

@@ -97,11 +97,8 @@ def run(args: argparse.Namespace) -> int:
         if scene.space != "spatial" and (args.stl or args.glb):
             raise InvalidInputError("--stl/--glb: meshes of the swept volume exist for spatial scenes only")
         if scene.space == "spatial":
-            try:
-                from ratmotion.planning.spatial_commands import run_spatial_sweep
-            except ImportError:
-                raise InvalidInputError(
-                    f"{scene.path}: space: spatial scenes are not supported by this version") from None
+            from ratmotion.planning.spatial_commands import run_spatial_sweep
+
             payload, code = run_spatial_sweep(scene, args)
             stop = None if code == 0 else {"stopped": "pieces", "gap": payload.get("gap")}
         else:

@@ -500,8 +500,6 @@ def _check_motion_file(ctx: _Ctx, path: Path, space: str) -> None:
     except RatmotionError as error:
         for line in error.problems:
             ctx.add("motion.file", line)
-    except ImportError:  # the spatial motion module is not available: checked when used
-        pass
     except (TypeError, KeyError, IndexError, AttributeError) as error:
         ctx.add("motion.file", f"{path.name}: not a valid motion JSON document ({error})")
 
