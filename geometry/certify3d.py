@@ -35,7 +35,7 @@ before the depth or item limit, with distance 0).  Touching counts as collision.
 "closer than or exactly D" (witness: fcl's distance <= D) and ``free`` proves a clearance > D
 (exactly: the bounds are distances, no obstacle is approximated).
 
-Matrices as given (issue 13).  Nothing assumes that the control positions, or ``M(t)``, are
+Matrices as given.  Nothing assumes that the control positions, or ``M(t)``, are
 rigid: the hull of mapped vertices bounds a polytope part under ANY affine maps, and a part
 with a rounding radius (spheres, capsules) is grown by ``sigma * rounding`` where ``sigma``
 bounds the largest singular value of ``A(t) / w(t)`` over the piece (:func:`stretch_bounds`,

@@ -271,7 +271,7 @@ def rounding_margin(scale: ArrayLike, diameter: float, obstacle_scale: float, *,
     """Distance below which a hull and an obstacle are not counted as disjoint.
 
     ``eps * (64 + depth * (degree + 1)) * (scale + diameter + obstacle_scale)``: 64 eps of the
-    coordinate size (the issue's margin) plus the rounding that ``depth`` levels of de
+    coordinate size plus the rounding that ``depth`` levels of de
     Casteljau subdivision of a degree-k piece can accumulate.
     """
     s = np.asarray(scale, dtype=float)

@@ -16,7 +16,7 @@ It carries three descriptions of the same set, each used where it is safe:
   soup) plus a containment test for non-convex watertight meshes.
 
 python-fcl idioms (flat face lists, (w, x, y, z) quaternions, result objects that accumulate,
-callbacks that swallow exceptions) stay inside this module; see ``shared/notes/fcl.md``.
+callbacks that swallow exceptions) stay inside this module.
 
 Frames: poses are ``[x, y, z, qx, qy, qz, qw]`` (scalar last, as scipy), matrices are
 weight-first 4x4 affine maps ``[[1, 0], [t, R]]`` so that ``M @ (1, x, y, z)`` is the image of
@@ -442,7 +442,7 @@ def _bvh(mesh: trimesh.Trimesh) -> fcl.BVHModel:
 
 
 def _convex(points: NDArray) -> fcl.Convex:
-    """``fcl.Convex`` from raw points (no faces: GJK scans the vertices, see notes §1)."""
+    """``fcl.Convex`` from raw points (no faces: fcl's GJK support function scans all vertices, faces are unused)."""
     p = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
     return fcl.Convex(p, 0, [])
 
@@ -485,7 +485,7 @@ class ObstacleField:
     direction comes from fcl's nearest points (and, as a second try, the centroid direction);
     the bound is then evaluated exactly with support functions (vertices, and closed forms for
     spheres, capsules and cylinders), so a wrong fcl answer (its distance overestimates in
-    symmetric poses, its capsules and cylinders are slightly small, notes §2) can only make the
+    symmetric poses, its capsules and cylinders are slightly small) can only make the
     bound weaker, never wrong.
 
     Parameters
@@ -697,7 +697,7 @@ class ObstacleField:
         nearest points (or None).  Overlap is decided by ``fcl.collide`` (GJK/MPR, iteration
         capped) and distances are asked *unsigned* only for separated pairs: fcl's signed
         distance runs EPA, whose loop has no iteration cap and ran for minutes on a kissing
-        box pair at coordinates ~1e6 (issue 13)."""
+        box pair at coordinates ~1e6."""
         if fcl.collide(obj, other, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
             return "near", None
         res = fcl.DistanceResult()
@@ -896,7 +896,7 @@ class ExactScene:
 
     def distance_one(self, i: int, m: NDArray) -> float:
         """fcl's distance from the body at ``m`` to obstacle ``i`` (0 if they collide;
-        fcl may overestimate in symmetric poses, see notes §2, so use only as a witness or
+        python-fcl's distance can overestimate in symmetric poses, so use only as a witness or
         an estimate)."""
         obj, _, _ = self._body_at(m)
         if fcl.collide(obj, self._obj(i), fcl.CollisionRequest(), fcl.CollisionResult()) > 0:

@@ -12,7 +12,7 @@ union minus its sample union) bounds its share of the gap, since
 the allowed gap are bisected until ``(upper - lower) / upper <= rel_gap`` or the piece limit is
 reached.  Unions are computed with shapely's vectorized ``union_all(..., axis=1)``.
 
-Rounding (issue 13): everything is computed in a local frame.  The control matrices are moved
+Rounding: everything is computed in a local frame.  The control matrices are moved
 by ``T(-origin) E T(body_ref)`` (origin near the swept region, body_ref the figure's box
 centre) with error-free products and a compensated sum (:func:`to_local`), so they are the
 exact moved matrices rounded once and no ``eps * |origin|`` is lost to cancellation; the

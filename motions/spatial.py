@@ -391,7 +391,7 @@ class _Motion3:
                 f"control[{i}]: weight {w[i]:.6g} is too small for its entries: dehomogenized "
                 f"coordinates reach {deh[i]:.3g}, beyond the certified range {COORD_LIMIT:g}"
             )
-        # The accepted class (issue 13): the first row is [w, 0, 0, 0] EXACTLY (a non-zero
+        # The accepted class: the first row is [w, 0, 0, 0] EXACTLY (a non-zero
         # entry makes the weight depend on the point, a projective map whose error grows with
         # the body size times the world coordinates), a spherical motion has no translation
         # relative to its rotation block, and M(t) is rigid within _RIGID_TOL relative to its

@@ -2,7 +2,7 @@
 
 A batch runs one task (``check``, ``sweep`` or ``plan``) on every scene found under the given
 paths and returns one row per scene, sorted by path whatever the scheduling.  Rows are plain
-dicts with the fields of :data:`FIELDS` (issue 7):
+dicts with the fields of :data:`FIELDS`:
 
 ``path, name, verdict, t_free, t_hit, obstacle, lower, upper, gap, measure, clearance,
 keyframes, motion, seconds, error, expect``

@@ -22,7 +22,6 @@ __all__ = ["main", "build_parser", "COMMANDS"]
 COMMANDS: tuple[str, ...] = (
     "interpolate",
     "show",
-    # @commands: helpers add their subcommand module names on the lines below
     "plan",
     "import",
     "check",

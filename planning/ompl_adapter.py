@@ -1,6 +1,6 @@
 """The one module that speaks OMPL: state spaces, validity, motion validation, planners, seeds.
 
-Everything OMPL-specific (see ``shared/notes/ompl.md``) lives here; the keyframe search
+Everything OMPL-specific lives here; the keyframe search
 (:mod:`ratmotion.planning.keyframes`) only sees numpy arrays of poses.
 
 * SE(2) / SE(3) spaces with the scene's workspace bounds (OMPL's yaw lives in [-pi, pi]; every
@@ -303,8 +303,8 @@ class SpatialChecker:
         from every obstacle, by conservative advancement: at a checked pose with distance
         ``c > delta`` every pose within point displacement ``c - delta / 2`` is at least
         ``delta / 2`` away, so the next check is that far along (displacement bound
-        ``|dx| + r * angle``, linear along the segment).  Distances are fcl's (an estimate in
-        symmetric poses, see the fcl notes); the motion is certified exactly afterwards."""
+        ``|dx| + r * angle``, linear along the segment).  Distances are fcl's (it can overestimate
+        in symmetric poses); the motion is certified exactly afterwards."""
         from ratmotion.motions.spatial import pose_to_matrix
 
         length = self._bound(a, b)

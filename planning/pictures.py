@@ -17,7 +17,6 @@ import numpy as np  # noqa: E402
 __all__ = [
     "save_figure",
     "draw_planar_motion",
-    # @all: helpers add their public names here
     "draw_weight_positions",
     "draw_spatial_views",
     "draw_spatial_scene",
@@ -52,8 +51,7 @@ def save_figure(fig, paths) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# Each helper appends its own section below this line, delimited by a comment header
-# "# === section: <topic> ===", and edits only its own section.
+# One section per topic below, each headed "# === section: <topic> ===".
 
 
 # === section: sweep (planar swept area, Wagner's Figure 3) ===
