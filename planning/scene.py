@@ -20,8 +20,8 @@ Documented limits (module constants):
 The implementation is split by what it holds: :mod:`ratmotion.planning.scene_types` (the
 constants, errors and value classes), :mod:`ratmotion.planning.scene_fields` (the validation
 context and generic field readers) and :mod:`ratmotion.planning.scene_sections` (the section
-parsers); this module holds the entry points and re-exports the names of the others, so
-import them from here.
+parsers); this module holds the entry points and re-exports the public names of
+:mod:`~ratmotion.planning.scene_types`, so import them from here.
 """
 
 from __future__ import annotations
@@ -37,62 +37,27 @@ from typing import Any
 
 import numpy as np
 
-# Everything below is re-exported: these names were defined in this module before it was
-# split, and ``from ratmotion.planning.scene import ...`` must keep working for all of them.
-from ratmotion.planning.scene_fields import (  # noqa: F401
-    _MISSING,
+from ratmotion.planning import scene_types as _scene_types
+from ratmotion.planning.scene_fields import (
     _Ctx,
     _DuplicateKey,
-    _Missing,
-    _boolean,
     _check_keys,
     _describe,
-    _int_text,
-    _integer,
-    _is_number,
     _json_object,
-    _plural,
-    _real,
-    _rows,
     _string,
-    _table,
-    _to_float,
-    _uniform_row_problem,
-    _vector,
 )
-from ratmotion.planning.scene_sections import (  # noqa: F401
+from ratmotion.planning.scene_sections import (
     _bounds,
     _check,
-    _check_motion_file,
     _check_polygons,
-    _file_path,
     _motion,
     _plan,
-    _planar_shape,
-    _pose,
-    _poses,
-    _quaternion_pose,
-    _repeats,
-    _ring,
-    _same_pose,
     _shape,
-    _sniff_mesh,
-    _spatial_shape,
 )
-from ratmotion.planning import scene_types as _scene_types
-from ratmotion.planning.scene_types import (  # noqa: F401
-    _CHECK_KEYS,
-    _EXPECT,
-    _IDENTITY_POSE,
-    _MOTION_KEYS,
+from ratmotion.planning.scene_types import (  # noqa: F401 - the public names are re-exported
     _NAME_RE,
-    _PLAN_KEYS,
     _POINT_DIM,
-    _POSE_DIM,
-    _SCHEMES,
-    _SECTIONS,
     _TOP_KEYS,
-    _WORKSPACE_KEYS,
     COORD_LIMIT,
     FORMAT,
     LENGTH_MIN,
@@ -109,11 +74,6 @@ from ratmotion.planning.scene_types import (  # noqa: F401
     SceneError,
     SceneWarning,
     Shape,
-    _Value,
-    _frozen,
-    _pose_list,
-    _same,
-    _shape_dict,
     scene_to_dict,
 )
 
