@@ -39,7 +39,6 @@ __all__ = [
     "SweptVolume",
     "swept_volume",
     "sweep_bezier3d",
-    "sweep_scene",
     "sweep_parts",
     "inner_mesh",
     "write_mesh",
@@ -324,16 +323,3 @@ def write_mesh(mesh: trimesh.Trimesh, path: str | Path) -> None:
     p.parent.mkdir(parents=True, exist_ok=True)
     mesh.export(str(p), file_type=suffix)
 
-
-def sweep_scene(scene: Any, *, rel_gap: float = 0.01, **options: Any) -> SweptVolume:
-    """Swept-volume bounds of a spatial scene's body under its ``[motion]`` (duck-typed scene,
-    see :func:`ratmotion.geometry.certify3d.scene_solids`); the interface ``ratmotion sweep``
-    calls.  The result has ``measure = "volume"``."""
-    from ratmotion.geometry.certify3d import scene_motion3d, scene_solids
-
-    body, _ = scene_solids(scene)
-    if not body.watertight:
-        raise InvalidInputError(f"{scene.path}: body.mesh: mesh is not watertight, so it has no "
-                                f"volume to sweep")
-    motion, _ = scene_motion3d(scene)
-    return swept_volume(motion, body, rel_gap=rel_gap, **options)
