@@ -336,8 +336,17 @@ def _write_scene(tmp_path, name, motion, body="circle = { center = [0.0, 0.0], r
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "ratmotion.planning.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+    """The command line in process (as the console script runs it): returncode, stdout, stderr."""
+    import contextlib
+    import io
+    import types
+
+    from ratmotion.planning.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return types.SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 REFUSED = {
