@@ -43,8 +43,9 @@ exact Bernstein coefficients of ``A A^T - w^2 I``), so a nearly rigid motion acc
 the motion class's tolerance, or raw Bezier pieces, are certified for the body they really
 move.  The first row must be ``[w, 0, 0, 0]`` exactly (else the map is projective).
 
-One frame per check: the hull bounds run in ``x -> (x - centre) / scale`` (centre and
-power-of-two extent of the obstacles and the body's control positions, :func:`check_frame`);
+One frame per check: the hull bounds run in the prepared scene's ``x -> (x - centre) / scale``
+(centre and power-of-two extent of the obstacles,
+:func:`~ratmotion.geometry.prepared3d.prepare_scene3d`);
 only the body moves, clearances divide by ``scale`` and the clearance bound is reported in
 world units.  The rounding margin stays that of the world coordinates.  fcl is asked only for
 directions, by bounded queries (``fcl.collide`` first, then the unsigned distance: the signed
@@ -86,7 +87,6 @@ __all__ = [
     "control_points3d",
     "rounding_margin3d",
     "stretch_bounds",
-    "check_frame",
     "Certificate",
     "CheckStats",
 ]
@@ -176,26 +176,6 @@ def stretch_bounds(ctrl: ArrayLike) -> NDArray[np.float64]:
     g = np.abs(G).max(axis=1) + _STRETCH_ROUND * (k + 2) * Mg.max(axis=1)
     wmin = w.min(axis=1)
     return np.sqrt(np.einsum("nab,nab->n", g, g)) / (wmin * wmin) * (1 + 1e-12)
-
-
-def check_frame(points: ArrayLike, obstacles: Sequence[Solid],
-                pad: float = 0.0) -> tuple[NDArray[np.float64], float]:
-    """The well-conditioned frame of a check: ``(centre, scale)`` with ``x -> (x - centre) /
-    scale``.  ``centre`` is the centre of the bounds of ``points`` (the body's control
-    positions) grown by ``pad`` and of the obstacles; ``scale`` the power of two nearest to
-    their extent (so that scaling is exact)."""
-    P = np.asarray(points, dtype=float).reshape(-1, 3)
-    boxes = [np.array([P.min(axis=0) - pad, P.max(axis=0) + pad])] if len(P) else []
-    boxes += [s.aabb for s in obstacles]
-    if not boxes:
-        return np.zeros(3), 1.0
-    B = np.array(boxes)
-    lo, hi = B[:, 0].min(axis=0), B[:, 1].max(axis=0)
-    centre = 0.5 * (lo + hi)
-    extent = float((hi - lo).max())
-    if not (np.isfinite(extent) and extent > 0):
-        return centre, 1.0
-    return centre, float(2.0 ** np.round(np.log2(extent)))
 
 
 def _test_level(scene: PreparedScene3D, body_pts: NDArray, body_round: float, ctrl: NDArray,

@@ -80,7 +80,7 @@ def _hull_support(X: NDArray, u: NDArray) -> tuple[NDArray, NDArray]:
 def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDArray,
                       reach: NDArray, *, dop_hull: NDArray | None = None,
                       dop_part: NDArray | None = None,
-                      iterations: int = 24, skip_below: NDArray | float = np.inf) -> tuple[NDArray, NDArray]:
+                      iterations: int = 24) -> tuple[NDArray, NDArray]:
     """Certified lower bounds on ``dist(hull(hulls[pair_hull[e]]), part pair_part[e])``.
 
     Parameters
@@ -97,9 +97,6 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
         :func:`hull_dop_maxima` of ``hulls`` and :func:`part_dop_minima` of ``field``.
     iterations : int
         Gilbert steps at most.
-    skip_below : (E,) or float
-        Pairs whose k-DOP bound is below ``-skip_below`` (deeply overlapping along all 26
-        directions) get no Gilbert steps.
 
     Returns
     -------
@@ -116,11 +113,9 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     if E == 0:
         return bound, upper
     reach = np.broadcast_to(np.asarray(reach, float), (E,))
-    skip_below = np.broadcast_to(np.asarray(skip_below, float), (E,))
     if dop_hull is not None and dop_part is not None:
         bound = (dop_part[pair_part] - dop_hull[pair_hull]).max(axis=1)
-    deep = (bound < -skip_below) if dop_hull is not None and dop_part is not None else False
-    todo = np.flatnonzero(~(bound > reach) & ~deep)
+    todo = np.flatnonzero(~(bound > reach))
     if len(todo) == 0:
         return bound, upper
     X = np.asarray(hulls, float)[pair_hull[todo]]  # (e, K, 3)

@@ -48,7 +48,6 @@ __all__ = [
     "solid_from_mesh",
     "solid_from_primitive",
     "solid_from_params",
-    "similar_solid",
     "fcl_geometry",
     "fcl_transform",
     "body_parts",
@@ -59,7 +58,7 @@ _KINDS = ("mesh", "box", "sphere", "cylinder", "capsule")
 #: fcl's GJK/EPA tolerances are absolute (about 1e-6): hulls with coordinates beyond this,
 #: or smaller than ``FCL_MIN_SIZE`` times their coordinates (flat to rounding), are bounded
 #: without fcl (the certified check works in a frame where the scene spans about 1, see
-#: ``certify3d.check_frame``).
+#: ``prepared3d.prepare_scene3d``).
 FCL_MAX_COORD = 1e4
 FCL_MIN_SIZE = 1e-14
 #: Sections of the circumscribing polygon of cylinders (inradius = radius).
@@ -284,27 +283,6 @@ def solid_from_params(kind: str, *, mesh_path: str | Path | None = None,
         return solid_from_mesh(load_mesh(mesh_path, f"{name}.mesh"), pose, name)
     return solid_from_primitive(kind, extents=box, radius=radius, height=height, pose=pose,
                                 name=name)
-
-
-def similar_solid(s: Solid, centre: ArrayLike, scale: float) -> Solid:
-    """The solid ``s`` in the frame ``x -> (x - centre) / scale`` (a similarity: rotations
-    are kept, lengths divide by ``scale``).  With a power-of-two ``scale`` the division is
-    exact; only the subtraction of ``centre`` rounds (relative 1e-16 of the coordinates)."""
-    c = np.asarray(centre, dtype=float).reshape(3)
-    k = float(scale)
-    if not (np.isfinite(k) and k > 0) or not np.all(np.isfinite(c)):
-        raise InvalidInputError(f"frame: expected a finite centre and scale > 0, got {c}, {k}")
-    mesh = s.mesh.copy()
-    mesh.vertices = (np.asarray(s.mesh.vertices, float) - c) / k
-    pose = np.array(s.pose, dtype=float)
-    pose[1:, 0] = (pose[1:, 0] - c) / k
-    params = {key: (np.asarray(v, float) / k if key in ("extents", "radius", "height") else v)
-              for key, v in s.params.items()}
-    for key in ("radius", "height"):
-        if key in params:
-            params[key] = float(params[key])
-    return Solid(s.kind, mesh, (np.asarray(s.core, float) - c) / k, s.rounding / k, s.convex,
-                 s.watertight, pose, params)
 
 
 # ---------------------------------------------------------------------------------------------
