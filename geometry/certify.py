@@ -50,7 +50,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape
+from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape, singular_values_2x2
 from ratmotion.geometry.hulls import (
     cut_pieces,
     columns_to_sets,
@@ -411,8 +411,7 @@ def _circle_offsets(figure: PlanarShape, ctrl: NDArray) -> NDArray:
     if not figure.is_circle:
         return np.zeros(ctrl.shape[0])
     L = ctrl[:, :, 1:, 1:]
-    p_, q, r_, s_ = L[..., 0, 0], L[..., 0, 1], L[..., 1, 0], L[..., 1, 1]
-    sigma = 0.5 * (np.hypot(p_ + s_, r_ - q) + np.hypot(p_ - s_, r_ + q))  # largest singular value
+    _, sigma = singular_values_2x2(L)
     g = ctrl[:, :, 0, 1:]
     c = np.asarray(figure.center, dtype=float)
     d = ctrl[:, :, 0, 0] + g @ c

@@ -41,6 +41,7 @@ __all__ = [
     "convex_decomposition",
     "pad_parts",
     "place_shape",
+    "singular_values_2x2",
 ]
 
 
@@ -271,6 +272,17 @@ class PlanarShape:
         return self._cache[key]
 
 
+def singular_values_2x2(L: ArrayLike) -> tuple[NDArray, NDArray]:
+    """Smallest and largest singular values of 2x2 matrices ``L`` (..., 2, 2), in closed form:
+    with ``h1 = |(p + s, r - q)|`` and ``h2 = |(p - s, r + q)|`` for ``L = [[p, q], [r, s]]``,
+    ``sigma_max = (h1 + h2) / 2`` and ``sigma_min = |h1 - h2| / 2`` (for a rotation-scaling
+    both are ``sqrt(b^2 + c^2)``)."""
+    L = np.asarray(L, dtype=float)
+    p_, q, r_, s_ = L[..., 0, 0], L[..., 0, 1], L[..., 1, 0], L[..., 1, 1]
+    h1, h2 = np.hypot(p_ + s_, r_ - q), np.hypot(p_ - s_, r_ + q)
+    return 0.5 * np.abs(h1 - h2), 0.5 * (h1 + h2)
+
+
 def place_shape(shape: PlanarShape, matrices: ArrayLike, *, sides: int | None = None) -> tuple[NDArray, NDArray]:
     """The shape at the positions given by normalized matrices (T, 3, 3) (weight first), as
     the matrices map it: never larger than the real image (an inner bound), so that a contact
@@ -302,8 +314,7 @@ def place_shape(shape: PlanarShape, matrices: ArrayLike, *, sides: int | None = 
         c = np.asarray(shape.center, dtype=float)
         d = M[:, 0, 0] + g @ c
         X = (A + R @ c) / d[:, None]
-        p_, q, r_, s_ = R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1]
-        smin = 0.5 * np.abs(np.hypot(p_ + s_, r_ - q) - np.hypot(p_ - s_, r_ + q))
+        smin, _ = singular_values_2x2(R)
         gn = np.hypot(g[:, 0], g[:, 1])
         rho = shape.radius * (smin - gn * np.hypot(X[:, 0], X[:, 1])) / (d + gn * shape.radius)
         rho *= 1.0 - 64 * np.finfo(float).eps

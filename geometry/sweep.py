@@ -45,7 +45,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 from shapely.geometry.base import BaseGeometry
 
-from ratmotion.geometry.figures import PlanarShape, circle_polygon
+from ratmotion.geometry.figures import PlanarShape, circle_polygon, singular_values_2x2
 from ratmotion.geometry.hulls import (
     control_point_columns, cut_pieces, evaluate_segments, flush_tiny, hulls_with_scale, part_hulls, split_pieces,
     split_uniform,
@@ -308,8 +308,7 @@ def _piece_bounds(fr: _Frame, ctrl, a, b):
     # (the smallest singular value of the linear block; a first-row tail g, which the accepted
     # motions may carry up to the tolerance, lowers it to (sigma_min - |g| |X|) / (1 + |g| |p|))
     R = M[:, 1:, 1:]
-    p_, q, r_, s_ = R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1]
-    sigma_min = 0.5 * np.abs(np.hypot(p_ + s_, r_ - q) - np.hypot(p_ - s_, r_ + q))
+    sigma_min, _ = singular_values_2x2(R)
     g_row = M[:, 0, 1:]
     gn = np.hypot(g_row[:, 0], g_row[:, 1])
     if np.any(gn > 0):
