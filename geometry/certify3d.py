@@ -76,7 +76,7 @@ from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepa
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
 from ratmotion.geometry.solids import FCL_MAX_COORD, FCL_MIN_SIZE, Solid, _convex
 from ratmotion.motions.errors import InvalidInputError
-from ratmotion.motions.tolerances import COORD_LIMIT
+from ratmotion.motions.tolerances import require_in_range
 
 __all__ = [
     "certify_spatial",
@@ -370,10 +370,7 @@ def certify_bezier3d(
     exact = scene.exact(body)  # witnesses: the body in the world, as given
     pos = control_points3d(ctrl, np.broadcast_to(body.core, (len(a),) + body.core.shape))
     big = float(np.abs(pos).max())
-    if not big <= COORD_LIMIT:  # (NaN too) children's positions stay in their parents' hulls
-        raise InvalidInputError(
-            f"motion: control positions reach |x| = {big:.3g} (weights too small for their "
-            f"entries), beyond the certified range {COORD_LIMIT:g}")
+    require_in_range(big)  # (children's positions stay in their parents' hulls)
     scale = big + scene.world_abs + body.diameter + clearance
     # hull bounds in the prepared scene's well-conditioned frame x -> (x - centre) / fs (fcl's
     # tolerances are absolute; fs is a power of two, so scaling is exact); the margin stays that

@@ -23,7 +23,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.motions.errors import InvalidInputError
-from ratmotion.motions.tolerances import COORD_LIMIT
+from ratmotion.motions.tolerances import require_in_range
 
 __all__ = [
     "TINY",
@@ -207,11 +207,8 @@ def control_point_columns(ctrl: ArrayLike, parts: ArrayLike, *,
     scale = np.maximum(big[:, 0], big[:, 1])
     if p > 1:
         scale = scale.reshape(n, p).max(axis=1)
-    if not checked and not scale.max(initial=0.0) <= COORD_LIMIT:
-        raise InvalidInputError(
-            f"motion: control positions reach |x| = {float(np.nanmax(scale)):.3g} (weights too small "
-            f"for their entries), beyond the certified range {COORD_LIMIT:g}"
-        )
+    if not checked:
+        require_in_range(float(scale.max(initial=0.0)))  # (NaN fails too)
     wt = np.ascontiguousarray(w.transpose(1, 2, 0).reshape(-1, n))
     scale *= np.maximum(wt.max(axis=0) / wt.min(axis=0), 1.0)
     return cols, scale

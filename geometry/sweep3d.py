@@ -33,7 +33,7 @@ from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
 from ratmotion.geometry.solids import Solid, body_parts
 from ratmotion.motions.errors import InvalidInputError
-from ratmotion.motions.tolerances import COORD_LIMIT
+from ratmotion.motions.tolerances import require_in_range
 
 __all__ = [
     "SweptVolume",
@@ -219,10 +219,7 @@ def sweep_bezier3d(
         raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         big = float((np.abs(C).max(axis=(2, 3)) / C[:, :, 0, 0]).max())
-    if not big <= COORD_LIMIT:
-        raise InvalidInputError(
-            f"motion: control positions reach |x| = {big:.3g} (weights too small for their "
-            f"entries), beyond the certified range {COORD_LIMIT:g}")
+    require_in_range(big)
     convex = body.convex
     tree = None if convex else body_parts(body)
     inner = inner_mesh(body, resolution)

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import bspline as bs
 from .errors import AbsoluteLineError, InvalidInputError
-from .tolerances import COORD_LIMIT, EQUIFORM_TOL
+from .tolerances import EQUIFORM_TOL, require_dehomogenizable
 
 __all__ = [
     "pose_to_image",
@@ -73,15 +73,13 @@ def _require_equiform(c: NDArray) -> None:
     size_0 = np.maximum(np.abs(w), size_l)
     bad_l = dev_l > EQUIFORM_TOL * size_l
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        deh = np.abs(c).max(axis=(1, 2)) / np.abs(w)
         # a first-row tail g moves the image of a body point p by about |a / w| (g p) / w
         # against L p / w: judged with the translation's size in length units (a / w)
         reach = 1.0 + np.hypot(c[:, 1, 0], c[:, 2, 0]) / np.abs(w)
         row0 = np.hypot(c[:, 0, 1], c[:, 0, 2]) * np.where(w != 0, reach, np.inf)
     row0 = np.where(np.hypot(c[:, 0, 1], c[:, 0, 2]) == 0, 0.0, row0)
     bad_0 = ~(row0 <= EQUIFORM_TOL * size_0)
-    bad_w = (w != 0) & ~(deh <= COORD_LIMIT)
-    for i in np.flatnonzero(bad_l | bad_0 | bad_w)[:1]:
+    for i in np.flatnonzero(bad_l | bad_0)[:1]:
         i = int(i)
         if bad_l[i]:
             raise InvalidInputError(
@@ -89,16 +87,12 @@ def _require_equiform(c: NDArray) -> None:
                 f"block deviates from a rotation-scaling by {dev_l[i] / size_l[i]:.3g} of its size "
                 f"(accepted: {EQUIFORM_TOL:g})"
             )
-        if bad_0[i]:
-            raise InvalidInputError(
-                f"control[{i}]: not an equiform position [[w,0,0],[a1,b,-c],[a2,c,b]]: the first row "
-                f"is not (w, 0, 0) (|row[1:]| (1 + |translation|) is {row0[i] / size_0[i]:.3g} of "
-                f"max(|w|, |linear block|), accepted: {EQUIFORM_TOL:g})"
-            )
         raise InvalidInputError(
-            f"control[{i}]: weight {w[i]:.6g} is too small for its entries: dehomogenized "
-            f"coordinates reach {deh[i]:.3g}, beyond the certified range {COORD_LIMIT:g}"
+            f"control[{i}]: not an equiform position [[w,0,0],[a1,b,-c],[a2,c,b]]: the first row "
+            f"is not (w, 0, 0) (|row[1:]| (1 + |translation|) is {row0[i] / size_0[i]:.3g} of "
+            f"max(|w|, |linear block|), accepted: {EQUIFORM_TOL:g})"
         )
+    require_dehomogenizable(c)
 
 
 def pose_to_image(poses: ArrayLike) -> NDArray:

@@ -32,7 +32,7 @@ from scipy.interpolate import make_interp_spline
 from scipy.spatial.transform import Rotation
 
 from . import bspline as bs
-from .tolerances import COORD_LIMIT
+from .tolerances import require_dehomogenizable
 from .errors import AbsoluteLineError, InterpolationError, InvalidInputError, MotionJSONError
 from .motion_json import MOTION_FORMAT
 from .planar import NurbsCurve
@@ -381,16 +381,7 @@ class _Motion3:
         if not check:
             return
         bs.require_continuous(u, c, int(k))
-        w = c[:, 0, 0]
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            deh = np.abs(c).max(axis=(1, 2)) / np.abs(w)
-        bad_w = np.flatnonzero((w != 0) & ~(deh <= COORD_LIMIT))
-        if bad_w.size:
-            i = int(bad_w[0])
-            raise InvalidInputError(
-                f"control[{i}]: weight {w[i]:.6g} is too small for its entries: dehomogenized "
-                f"coordinates reach {deh[i]:.3g}, beyond the certified range {COORD_LIMIT:g}"
-            )
+        require_dehomogenizable(c)
         # The accepted class: the first row is [w, 0, 0, 0] EXACTLY (a non-zero
         # entry makes the weight depend on the point, a projective map whose error grows with
         # the body size times the world coordinates), a spherical motion has no translation

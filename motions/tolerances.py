@@ -33,7 +33,13 @@ coordinate size to body size below the limit (tested up to 1e12).
 
 from __future__ import annotations
 
-__all__ = ["EQUIFORM_TOL", "COORD_LIMIT", "MEET_TOL", "CIRCLE_SIDES_INNER"]
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import InvalidInputError
+
+__all__ = ["EQUIFORM_TOL", "COORD_LIMIT", "MEET_TOL", "CIRCLE_SIDES_INNER", "require_dehomogenizable",
+           "require_in_range"]
 
 #: Relative deviation of a planar control position from the equiform form that is accepted
 #: (and then bounded as given).
@@ -50,3 +56,29 @@ MEET_TOL = 1e-12
 #: Sides of the inscribed polygon by which a circle body is placed under a matrix that is not
 #: an exact similarity (an inner bound: a contact of the polygon is a contact of the body).
 CIRCLE_SIDES_INNER = 64
+
+
+def require_dehomogenizable(control: ArrayLike) -> None:
+    """Refuse weight-first control matrices (n, d, d) whose dehomogenized entries ``E / w``
+    (where ``w != 0``) exceed :data:`COORD_LIMIT`, naming the first such ``control[i]``."""
+    c = np.asarray(control, dtype=float)
+    w = c[:, 0, 0]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        deh = np.abs(c).max(axis=(1, 2)) / np.abs(w)
+    bad = np.flatnonzero((w != 0) & ~(deh <= COORD_LIMIT))
+    if bad.size:
+        i = int(bad[0])
+        raise InvalidInputError(
+            f"control[{i}]: weight {w[i]:.6g} is too small for its entries: dehomogenized "
+            f"coordinates reach {deh[i]:.3g}, beyond the certified range {COORD_LIMIT:g}"
+        )
+
+
+def require_in_range(magnitude: float) -> None:
+    """Refuse control positions whose largest absolute coordinate ``magnitude`` exceeds
+    :data:`COORD_LIMIT` (or is not a number): the checks' and sweeps' guard."""
+    if not magnitude <= COORD_LIMIT:
+        raise InvalidInputError(
+            f"motion: control positions reach |x| = {magnitude:.3g} (weights too small for their "
+            f"entries), beyond the certified range {COORD_LIMIT:g}"
+        )
