@@ -66,7 +66,6 @@ from math import comb
 from time import perf_counter
 from typing import Any, Sequence
 
-import fcl
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -74,7 +73,7 @@ from ratmotion.geometry.certify import Certificate, CheckStats
 from ratmotion.geometry.hulls import cut_pieces, evaluate_segments, split_pieces, split_uniform
 from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepare_body3d, prepare_scene3d
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
-from ratmotion.geometry.solids import FCL_MAX_COORD, FCL_MIN_SIZE, Solid, _convex
+from ratmotion.geometry.solids import Solid
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range
 
@@ -234,7 +233,7 @@ def _test_level(scene: PreparedScene3D, body_pts: NDArray, body_round: float, ct
             open_ = (bound[e] <= er) & ~touch[ei]
             for i in np.unique(ei[open_]):
                 sel = e[open_ & (ei == i)]
-                if _fcl_overlaps(field, X[i], pj[sel]):  # most pairs left overlap: one query
+                if field.hull_overlaps(X[i], pj[sel]):  # most pairs left overlap: one query
                     touch[i] = True
                     continue
                 near, lb = field.hull_lower_bounds(X[i], pj[sel], float(reach[i]))
@@ -252,22 +251,6 @@ def _test_level(scene: PreparedScene3D, body_pts: NDArray, body_round: float, ct
         if len(idx):
             touch[idx[field.inside(j, X[idx, 0])]] = True
     return touch, lower - rounding
-
-
-def _fcl_overlaps(field, points: NDArray, parts: NDArray) -> bool:
-    """Whether fcl's ``collide`` (GJK/MPR, iteration capped) finds the hull of ``points``
-    overlapping one of the obstacle ``parts`` (an answer that only leads to subdivision, so
-    it may err either way; badly conditioned hulls are not asked)."""
-    P = np.asarray(points, float)
-    mag = float(np.abs(P).max()) if len(P) else 0.0
-    size = float(np.ptp(P, axis=0).max()) if len(P) else 0.0
-    if not (mag <= FCL_MAX_COORD and size >= FCL_MIN_SIZE * max(1.0, mag)):
-        return False
-    obj = fcl.CollisionObject(_convex(P), fcl.Transform())
-    for j in parts:
-        if fcl.collide(obj, field._object(int(j)), fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
-            return True
-    return False
 
 
 #: Obstacle sets prepared by :func:`certify_spatial` for plain sequences of solids, by the

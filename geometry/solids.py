@@ -419,6 +419,15 @@ def _bvh(mesh: trimesh.Trimesh) -> fcl.BVHModel:
     return b
 
 
+def _fcl_conditioned(P: NDArray) -> bool:
+    """Whether fcl's absolute tolerances suit the point set P (m, 3): finite, coordinates up to
+    ``FCL_MAX_COORD`` and not flat to rounding (extent at least ``FCL_MIN_SIZE`` times them)."""
+    if not len(P) or not np.all(np.isfinite(P)):
+        return False
+    mag = float(np.abs(P).max())
+    return mag <= FCL_MAX_COORD and float(np.ptp(P, axis=0).max()) >= FCL_MIN_SIZE * max(1.0, mag)
+
+
 def _convex(points: NDArray) -> fcl.Convex:
     """``fcl.Convex`` from raw points (no faces: fcl's GJK support function scans all vertices, faces are unused)."""
     p = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
@@ -706,10 +715,7 @@ class ObstacleField:
         dirs = np.zeros((len(parts), 3))
         vecs = np.zeros((len(parts), 3))
         extra: list[tuple[int, NDArray]] = []
-        size = float(np.ptp(P, axis=0).max()) if len(P) else 0.0
-        mag = float(np.abs(P).max()) if len(P) else 0.0
-        use_fcl = (np.all(np.isfinite(P)) and mag <= FCL_MAX_COORD
-                   and size >= FCL_MIN_SIZE * max(1.0, mag))
+        use_fcl = _fcl_conditioned(P)
         if use_fcl:
             obj = fcl.CollisionObject(_convex(P), fcl.Transform())
             for k, j in enumerate(parts):
@@ -746,6 +752,17 @@ class ObstacleField:
             best[weak] = np.maximum(best[weak], self._refine(P, parts[weak], v0, reach,
                                                              6 if use_fcl else 24))
         return False, np.maximum(best, 0.0)
+
+    def hull_overlaps(self, points: NDArray, parts: NDArray) -> bool:
+        """Whether fcl's ``collide`` (GJK/MPR, iteration capped) finds the hull of ``points``
+        overlapping one of ``parts``: an answer that only leads to subdivision, so it may err
+        either way; badly conditioned hulls (see :meth:`hull_lower_bounds`) are not asked."""
+        P = np.asarray(points, float)
+        if not _fcl_conditioned(P):
+            return False
+        obj = fcl.CollisionObject(_convex(P), fcl.Transform())
+        return any(fcl.collide(obj, self._object(int(j)), fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+                   for j in parts)
 
     def inside(self, obstacle: int, points: NDArray) -> NDArray[np.bool_]:
         """Whether ``points`` (n, 3) lie inside non-convex mesh obstacle ``obstacle``."""
