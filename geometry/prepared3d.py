@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from ratmotion.geometry.separation3d import part_dop_minima
-from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid
+from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid, solid_boxes
 
 __all__ = ["PreparedBody3D", "PreparedScene3D", "prepare_body3d", "prepare_scene3d", "body_key"]
 
@@ -247,21 +247,6 @@ class PreparedScene3D:
         return len(self.obstacles)
 
 
-def _world_boxes(obstacles: Sequence[Solid]) -> NDArray[np.float64]:
-    """(n, 2, 3) boxes of the obstacles (their cores grown by their rounding): one stacked
-    reduction per core size, no loop of array operations per obstacle."""
-    out = np.empty((len(obstacles), 2, 3))
-    by_size: dict[int, list[int]] = {}
-    for i, s in enumerate(obstacles):
-        by_size.setdefault(len(s.core), []).append(i)
-    for _, idx in by_size.items():
-        C = np.stack([obstacles[i].core for i in idx])
-        r = np.array([obstacles[i].rounding for i in idx])[:, None]
-        out[idx, 0] = C.min(axis=1) - r
-        out[idx, 1] = C.max(axis=1) + r
-    return out
-
-
 def prepare_scene3d(obstacles: Sequence[Solid] | PreparedScene3D,
                     bounds: ArrayLike | None = None) -> PreparedScene3D:
     """Prepare obstacles (world frame) for certified checks; ``bounds`` ((2, 3), e.g. the
@@ -270,7 +255,7 @@ def prepare_scene3d(obstacles: Sequence[Solid] | PreparedScene3D,
         return obstacles
     obs = tuple(obstacles)
     b = None if bounds is None else np.asarray(bounds, dtype=float).reshape(2, 3)
-    boxes = _world_boxes(obs)
+    boxes = solid_boxes(obs)
     parts = [boxes] if len(obs) else []
     if b is not None:
         parts.append(b[None])

@@ -52,6 +52,7 @@ __all__ = [
     "fcl_transform",
     "body_parts",
     "solid_parts",
+    "solid_boxes",
 ]
 
 _KINDS = ("mesh", "box", "sphere", "cylinder", "capsule")
@@ -283,6 +284,21 @@ def solid_from_params(kind: str, *, mesh_path: str | Path | None = None,
         return solid_from_mesh(load_mesh(mesh_path, f"{name}.mesh"), pose, name)
     return solid_from_primitive(kind, extents=box, radius=radius, height=height, pose=pose,
                                 name=name)
+
+
+def solid_boxes(obstacles: Sequence[Solid]) -> NDArray[np.float64]:
+    """(n, 2, 3) boxes of the obstacles (their cores grown by their rounding): one stacked
+    reduction per core size, no loop of array operations per obstacle."""
+    out = np.empty((len(obstacles), 2, 3))
+    by_size: dict[int, list[int]] = {}
+    for i, s in enumerate(obstacles):
+        by_size.setdefault(len(s.core), []).append(i)
+    for _, idx in by_size.items():
+        C = np.stack([obstacles[i].core for i in idx])
+        r = np.array([obstacles[i].rounding for i in idx])[:, None]
+        out[idx, 0] = C.min(axis=1) - r
+        out[idx, 1] = C.max(axis=1) + r
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -798,9 +814,8 @@ class ExactScene:
                                         f"soup has no inside; close the mesh)")
         self._objs: list[object] = [None] * len(self.obstacles)  # fcl objects, built on first use
         self._body_ref = np.asarray(body.mesh.vertices[0], float)
-        if aabb is None:
-            aabb = [[s.core.min(axis=0) - s.rounding, s.core.max(axis=0) + s.rounding] for s in self.obstacles]
-        self._aabb = np.asarray(aabb, dtype=float).reshape(-1, 2, 3)
+        self._aabb = np.asarray(solid_boxes(self.obstacles) if aabb is None else aabb,
+                                dtype=float).reshape(-1, 2, 3)
         self._reach = body.diameter + body.rounding
         self._centre = body.core.mean(axis=0)
 
