@@ -16,8 +16,7 @@ quartic scheme), :mod:`.quaternion` and :mod:`.spatial` (spherical and spatial m
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ratmotion._lazy import lazy_exports
 
 #: Where each public name lives; imported on first use (PEP 562), so that importing one
 #: submodule (e.g. the errors, for the command line) does not import all of them.
@@ -46,15 +45,4 @@ _WHERE = {
 
 __all__ = list(_WHERE)
 
-
-def __getattr__(name: str) -> Any:
-    where = _WHERE.get(name)
-    if where is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(where), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _WHERE)
