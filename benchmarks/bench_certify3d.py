@@ -55,21 +55,9 @@ def _objects(body, obstacles):
 
 
 def discrete(motion, body, obstacles, n=1000):
-    bo, bp, objs = _objects(body, obstacles)
-    man = fcl.DynamicAABBTreeCollisionManager()
-    man.registerObjects(objs)
-    man.setup()
-    t0 = perf_counter()
-    Ms = motion.matrices(np.linspace(*motion.t_range, n)) @ bp
-    hit = False
-    for M in Ms:
-        bo.setTransform(fcl_transform(M))
-        d = fcl.CollisionData()
-        man.collide(bo, d, fcl.defaultCollisionCallback)
-        if d.result.is_collision:
-            hit = True
-            break
-    return hit, perf_counter() - t0
+    """n evenly spaced poses against a DynamicAABBTree manager, timing the queries only (the
+    manager is built first, untimed): ``(hit, seconds)``."""
+    return fcl_sampling(motion, body, obstacles, n, manager=prepared_fcl(body, obstacles))
 
 
 def ccd(motion, body, obstacles, solver, steps=10):
@@ -163,13 +151,7 @@ def fcl_sampling(motion, body, obstacles, n=1000, manager=None):
     manager built here, counted) or prepared (``manager = (body object, body pose, manager)``
     built once outside).  Returns (hit, seconds)."""
     t0 = perf_counter()
-    if manager is None:
-        bo, bp, objs = _objects(body, obstacles)
-        man = fcl.DynamicAABBTreeCollisionManager()
-        man.registerObjects(objs)
-        man.setup()
-    else:
-        bo, bp, man = manager
+    bo, bp, man = prepared_fcl(body, obstacles) if manager is None else manager
     Ms = motion.matrices(np.linspace(*motion.t_range, n)) @ bp
     hit = False
     for M in Ms:
