@@ -493,12 +493,26 @@ def sweep_bezier(
     C = np.asarray(control, dtype=float)
     if not np.all(C[:, :, 0, 0] > 0):
         raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
+    return _sweep_world(br, C, figure, _reference(C, figure), rel_gap, int(samples_per_piece),
+                        int(max_pieces), sides, t_range, start)
+
+
+def _sweep_world(br: NDArray, C: NDArray, figure: PlanarShape, frame: tuple[NDArray, NDArray],
+                 rel_gap: float, S: int, max_pieces: int, sides: int | None,
+                 t_range: tuple[float, float] | None, start: float, *, extracted: bool = False) -> SweptArea:
+    """Bezier segments in world coordinates moved to the local frame ``frame = (origin,
+    body_ref)``, then refined (:func:`_sweep_local`).  ``extracted``: the segments were
+    extracted from a B-spline in world coordinates, whose rounding (``eps |origin|`` per
+    operation, amplified by the weight ratio) joins the margin."""
+    origin, ref = frame
     ta, tb = _t_range(br, t_range)
-    origin, ref = _reference(C, figure)
     Cl, bound = to_local(C, origin, ref)
     extra = _second_order(bound, Cl[..., 0, 0])
-    return _sweep_local(br, Cl, figure, origin, ref, rel_gap, int(samples_per_piece), int(max_pieces),
-                        sides, ta, tb, extra, start)
+    if extracted:
+        w = C[..., 0, 0]
+        ratio = float(w.max() / w.min()) if w.size and w.min() > 0 else 1.0
+        extra += EPS * ROUNDING_UNITS * float(np.abs(origin).max()) * ratio
+    return _sweep_local(br, Cl, figure, origin, ref, rel_gap, S, max_pieces, sides, ta, tb, extra, start)
 
 
 def swept_area(
@@ -544,13 +558,8 @@ def swept_area(
         # linear block leave the equiform class: extract the Bezier form in world coordinates
         # and budget that rounding (eps |origin| per operation)
         br, C = motion.with_positive_weights().bezier_segments()
-        ta, tb = _t_range(br, t_range)
-        Cl, bound = to_local(C, origin, ref)
-        w = C[..., 0, 0]
-        ratio = float(w.max() / w.min()) if w.size and w.min() > 0 else 1.0
-        extra = _second_order(bound, Cl[..., 0, 0]) + EPS * ROUNDING_UNITS * float(np.abs(origin).max()) * ratio
-        return _sweep_local(br, Cl, fig, origin, ref, rel_gap, int(samples_per_piece), int(max_pieces),
-                            sides, ta, tb, extra, start)
+        return _sweep_world(br, C, fig, (origin, ref), rel_gap, int(samples_per_piece), int(max_pieces),
+                            sides, t_range, start, extracted=True)
     br, Cb = local.with_positive_weights().bezier_segments()
     ta, tb = _t_range(br, t_range)
     return _sweep_local(br, Cb, fig, origin, ref, rel_gap, int(samples_per_piece), int(max_pieces),
