@@ -234,32 +234,24 @@ def parse_fourbar(data: Any, name: str = "<input>", base: Path | None = None) ->
         for k in syn:
             if k not in _SYN_KEYS:
                 bad(f"synthesis.{k}", f"unknown key (valid: {', '.join(_SYN_KEYS)})")
-        if "resample" in syn:
-            v, why = _integer(syn["resample"], 0, _MAX_RESAMPLE)
+        def integer(key: str, lo: int, hi: int, default: int) -> int:
+            """``synthesis.key`` as an integer in [lo, hi] (reported and ``default`` if not)."""
+            if key not in syn:
+                return default
+            v, why = _integer(syn[key], lo, hi)
             if why:
-                bad("synthesis.resample", why)
-            elif 0 < v < 5:
-                bad("synthesis.resample", f"expected 0 or at least 5 samples, got {v}")
-            else:
-                resample = v
-        if "starts" in syn:
-            v, why = _integer(syn["starts"], 1, _MAX_STARTS)
-            if why:
-                bad("synthesis.starts", why)
-            else:
-                starts = v
-        if "seed" in syn:
-            v, why = _integer(syn["seed"], 0, 2**63 - 1)
-            if why:
-                bad("synthesis.seed", why)
-            else:
-                seed = v
-        if "motion_samples" in syn:
-            v, why = _integer(syn["motion_samples"], 5, _MAX_RESAMPLE)
-            if why:
-                bad("synthesis.motion_samples", why)
-            else:
-                n_samples = v
+                bad(f"synthesis.{key}", why)
+                return default
+            return v
+
+        v = integer("resample", 0, _MAX_RESAMPLE, 0)
+        if 0 < v < 5:
+            bad("synthesis.resample", f"expected 0 or at least 5 samples, got {v}")
+        else:
+            resample = v
+        starts = integer("starts", 1, _MAX_STARTS, starts)
+        seed = integer("seed", 0, 2**63 - 1, seed)
+        n_samples = integer("motion_samples", 5, _MAX_RESAMPLE, n_samples)
         if "motion_fit" in syn:
             v = syn["motion_fit"]
             if v not in ("samples", "continuous"):
@@ -277,12 +269,7 @@ def parse_fourbar(data: Any, name: str = "<input>", base: Path | None = None) ->
                 bad("synthesis.constrained_motion", f"expected true or false, got {v!r}")
             else:
                 constrained = v
-        if "constrained_knots" in syn:
-            v, why = _integer(syn["constrained_knots"], 1, _MAX_KNOTS)
-            if why:
-                bad("synthesis.constrained_knots", why)
-            else:
-                knots = v
+        knots = integer("constrained_knots", 1, _MAX_KNOTS, knots)
     if problems:
         raise FourBarFileError(*problems)
     times = None
