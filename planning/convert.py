@@ -1,0 +1,200 @@
+"""Bodies and obstacles as the checks, sweeps and the planner take them.
+
+One converter for every place that turns a body or obstacles into geometry, so that a scene's
+shapes, shapely geometries and trimesh meshes are accepted alike:
+
+* planar: :func:`planar_shape` (a scene ``Shape``, a shapely ``Polygon`` / ``MultiPolygon`` or
+  a :class:`~ratmotion.geometry.figures.PlanarShape`) and :func:`planar_obstacles` (an
+  :class:`~ratmotion.geometry.figures.ObstacleSet`);
+* spatial: :func:`solid` (a scene ``Shape``, a ``trimesh.Trimesh`` or a
+  :class:`~ratmotion.geometry.solids.Solid`) and :func:`solids` (obstacle meshes must be
+  watertight: fcl treats a mesh as a triangle soup, so an obstacle needs an inside);
+* scenes: :func:`scene_geometry` (the body and obstacles of a planar or spatial scene, every
+  message prefixed with the scene path) and :func:`scene_solids` (spatial scenes);
+* :func:`body_radius`: the circumradius of a converted body about its reference point (the
+  body-frame origin), the factor of the rotation term in the point displacement bound
+  ``|dx| + r |dphi|``.
+
+A single obstacle (one geometry, mesh or solid) counts as a list of one.  Bad input raises
+:class:`~ratmotion.motions.errors.InvalidInputError` naming the argument (``body``,
+``obstacles[i]``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ratmotion.motions.errors import InvalidInputError
+
+__all__ = [
+    "planar_shape",
+    "planar_obstacles",
+    "solid",
+    "solids",
+    "scene_geometry",
+    "scene_solids",
+    "body_radius",
+]
+
+
+def _type_name(value: Any) -> str:
+    return type(value).__name__
+
+
+def planar_shape(shape: Any, name: str = "body") -> Any:
+    """A :class:`~ratmotion.geometry.figures.PlanarShape` from a shapely ``Polygon`` or
+    ``MultiPolygon`` (holes allowed; validated), a scene ``Shape`` (``kind`` "polygon" or
+    "circle") or a PlanarShape (returned as it is).
+
+    Raises
+    ------
+    InvalidInputError
+        Anything else, or an invalid polygon or one without area (the message names ``name``).
+    """
+    from shapely.geometry.base import BaseGeometry
+
+    from ratmotion.geometry.figures import PlanarShape
+
+    if isinstance(shape, PlanarShape):
+        return shape
+    if isinstance(shape, BaseGeometry):
+        if shape.geom_type not in ("Polygon", "MultiPolygon"):
+            raise InvalidInputError(f"{name}: expected a shapely Polygon or MultiPolygon, got a "
+                                    f"{shape.geom_type}")
+        return PlanarShape.from_geometry(shape, name=name)
+    if getattr(shape, "kind", None) in ("polygon", "circle"):
+        return PlanarShape.from_shape(shape, name=name)
+    raise InvalidInputError(f"{name}: expected a shapely Polygon or MultiPolygon, a PlanarShape "
+                            f"or a planar scene shape, got {_type_name(shape)}")
+
+
+def _listed(items: Any, single: tuple) -> list:
+    """``items`` as a list, one item of a ``single`` type counting as a list of one."""
+    if isinstance(items, single) or getattr(items, "kind", None) is not None:
+        return [items]
+    try:
+        return list(items)
+    except TypeError:
+        return [items]
+
+
+def planar_obstacles(obstacles: Any, name: str = "obstacles") -> Any:
+    """An :class:`~ratmotion.geometry.figures.ObstacleSet` (returned as it is) from an iterable
+    of what :func:`planar_shape` takes, or one such shape; ``name[i]`` names obstacle ``i``."""
+    from shapely.geometry.base import BaseGeometry
+
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+
+    if isinstance(obstacles, ObstacleSet):
+        return obstacles
+    items = _listed(obstacles, (BaseGeometry, PlanarShape))
+    return ObstacleSet.from_shapes([planar_shape(s, f"{name}[{i}]") for i, s in enumerate(items)])
+
+
+def solid(shape: Any, name: str = "body") -> Any:
+    """A :class:`~ratmotion.geometry.solids.Solid` from a ``trimesh.Trimesh`` (in its own frame:
+    a body's frame, or the world for an obstacle), a spatial scene ``Shape`` (``kind`` mesh |
+    box | sphere | cylinder | capsule, placed by its ``pose``) or a Solid (returned as it is).
+
+    Raises
+    ------
+    InvalidInputError
+        Anything else, a mesh without triangles or with non-finite vertices, or a scene shape
+        with bad parameters (the message names ``name``).
+    """
+    import trimesh
+
+    from ratmotion.geometry.solids import Solid, solid_from_mesh, solid_from_params
+
+    if isinstance(shape, Solid):
+        return shape
+    if isinstance(shape, trimesh.Trimesh):
+        if len(shape.faces) == 0:
+            raise InvalidInputError(f"{name}: mesh holds no triangles")
+        if not np.all(np.isfinite(shape.vertices)):
+            raise InvalidInputError(f"{name}: mesh has non-finite vertices")
+        return solid_from_mesh(shape, name=name)
+    if getattr(shape, "kind", None) in ("mesh", "box", "sphere", "cylinder", "capsule"):
+        return solid_from_params(shape.kind, mesh_path=shape.mesh_path, box=shape.box,
+                                 radius=shape.radius, height=shape.height, pose=shape.pose,
+                                 name=name)
+    raise InvalidInputError(f"{name}: expected a trimesh.Trimesh, a Solid or a spatial scene "
+                            f"shape, got {_type_name(shape)}")
+
+
+def solids(obstacles: Any, name: str = "obstacles") -> list:
+    """Obstacle solids (world frame) from an iterable of what :func:`solid` takes, or one such
+    shape, or a prepared scene (:class:`~ratmotion.geometry.prepared3d.PreparedScene3D`, its
+    solids); ``name[i]`` names obstacle ``i``.
+
+    Raises
+    ------
+    InvalidInputError
+        What :func:`solid` raises, and one line per obstacle mesh that is not watertight.
+    """
+    import trimesh
+
+    from ratmotion.geometry.prepared3d import PreparedScene3D
+    from ratmotion.geometry.solids import Solid
+
+    if isinstance(obstacles, PreparedScene3D):
+        return list(obstacles.obstacles)
+    out = [solid(s, f"{name}[{i}]") for i, s in enumerate(_listed(obstacles, (trimesh.Trimesh, Solid)))]
+    bad = [f"{name}[{i}].mesh: mesh is not watertight (fcl treats meshes as triangle soups; an "
+           f"obstacle needs an inside)" for i, s in enumerate(out)
+           if s.kind == "mesh" and not s.watertight]
+    if bad:
+        raise InvalidInputError(*bad)
+    return out
+
+
+def _prefixed(scene: Any, convert: Any, *args: Any) -> Any:
+    """``convert(*args)`` with the messages of its InvalidInputError prefixed by the scene path."""
+    try:
+        return convert(*args)
+    except InvalidInputError as error:
+        raise InvalidInputError(*(f"{scene.path}: {p}" for p in error.problems)) from None
+
+
+def scene_solids(scene: Any) -> tuple[Any, list]:
+    """Body and obstacle solids of a spatial scene (``scene.path``, ``scene.body``,
+    ``scene.obstacles``); messages are prefixed with the scene path."""
+    return _prefixed(scene, solid, scene.body, "body"), _prefixed(scene, solids, scene.obstacles)
+
+
+def scene_geometry(scene: Any) -> tuple[Any, Any]:
+    """The body and obstacles of a scene: ``(PlanarShape, ObstacleSet)`` for a planar scene,
+    ``(Solid, list of Solid)`` for a spatial one (``scene.space``).
+
+    Raises
+    ------
+    SceneError
+        The scene has no ``[body]``.
+    InvalidInputError
+        A shape that does not convert (prefixed with the scene path).
+    """
+    scene.require("body")
+    if scene.space == "planar":
+        return (_prefixed(scene, planar_shape, scene.body, "body"),
+                _prefixed(scene, planar_obstacles, scene.obstacles))
+    return scene_solids(scene)
+
+
+def body_radius(body: Any) -> float:
+    """Circumradius of a converted body about its reference point (the body-frame origin):
+    planar :class:`~ratmotion.geometry.figures.PlanarShape` (exact for circles, over the
+    vertices for polygons) or spatial :class:`~ratmotion.geometry.solids.Solid` (over its core,
+    plus its rounding)."""
+    import shapely
+
+    from ratmotion.geometry.figures import PlanarShape
+
+    if not isinstance(body, PlanarShape):
+        pts = np.asarray(body.core, dtype=float)
+        return float(np.sqrt((pts**2).sum(axis=1)).max() + body.rounding)
+    if body.is_circle:
+        return float(np.hypot(*body.center) + body.radius)
+    xy = shapely.get_coordinates(body.geometry)
+    return float(np.sqrt((xy**2).sum(axis=1)).max())
