@@ -8,7 +8,9 @@ weight.  A planar pose (x, y, phi) rotates the body by phi, then translates it b
 spatial pose is (x, y, z, qx, qy, qz, qw) with the quaternion's scalar last (as in scipy).
 Changing the moving frame maps M(t) to M(t) A, changing the fixed frame maps it to B M(t).
 
-Modules: :mod:`.bspline` (B-spline machinery), :mod:`.planar` (kinematic mappings,
+Modules: :mod:`.bspline` (B-spline machinery, the one de Casteljau splitter),
+:mod:`.rational` (:class:`RationalMotion`, what planar and spatial motions share, and the
+result type of every interpolation scheme), :mod:`.planar` (kinematic mappings,
 :class:`PlanarMotion`), :mod:`.interpolate` (schemes by name), :mod:`.quartic` (Wagner's C2
 quartic scheme), :mod:`.quaternion` and :mod:`.spatial` (spherical and spatial motions),
 :mod:`.fourbar` (spherical four-bars), :mod:`.motion_json` (the JSON form), :mod:`.errors`.
@@ -28,7 +30,7 @@ _WHERE = {
     "MotionJSONError": "ratmotion.motions.errors",
     "RatmotionError": "ratmotion.motions.errors",
     "SchemeNotApplicableError": "ratmotion.motions.errors",
-    "InterpolationResult": "ratmotion.motions.interpolate",
+    "InterpolationResult": "ratmotion.motions.rational",
     "interpolate_poses": "ratmotion.motions.interpolate",
     "motion_from_json": "ratmotion.motions.motion_json",
     "motion_to_json": "ratmotion.motions.motion_json",
@@ -41,6 +43,7 @@ _WHERE = {
     "matrix_to_pose": "ratmotion.motions.planar",
     "pose_to_image": "ratmotion.motions.planar",
     "pose_to_matrix": "ratmotion.motions.planar",
+    "RationalMotion": "ratmotion.motions.rational",
 }
 
 __all__ = list(_WHERE)

@@ -37,6 +37,7 @@ __all__ = [
     "from_bezier_segments",
     "subdivide",
     "de_casteljau_split",
+    "halve_segments",
     "bezier_elevate",
     "elevate_degree",
     "product",
@@ -333,6 +334,26 @@ def de_casteljau_split(ctrl: ArrayLike, s: ArrayLike = 0.5, axis: int = 0) -> tu
     L = np.stack(left)
     R = np.stack(right[::-1])
     return np.moveaxis(L, 0, axis), np.moveaxis(R, 0, axis)
+
+
+def halve_segments(
+    breaks: ArrayLike, segments: ArrayLike, mask: ArrayLike
+) -> tuple[NDArray, NDArray]:
+    """Halve the Bezier segments selected by ``mask`` (de Casteljau at 1/2).
+
+    ``segments`` (m, degree + 1, ...) on the spans of ``breaks`` (m + 1,); ``mask`` (m,) bool.
+    Returns ``(breaks, segments)`` of the same spline with every selected span replaced by its
+    two halves, spans in increasing order.
+    """
+    br = np.asarray(breaks, dtype=float)
+    seg = np.asarray(segments, dtype=float)
+    bad = np.asarray(mask, dtype=bool)
+    left, right = de_casteljau_split(seg[bad], 0.5, axis=1)
+    mid = 0.5 * (br[:-1][bad] + br[1:][bad])
+    starts = np.concatenate([br[:-1][~bad], br[:-1][bad], mid])
+    segs = np.concatenate([seg[~bad], left, right])
+    order = np.argsort(starts, kind="stable")
+    return np.concatenate([starts[order], br[-1:]]), segs[order]
 
 
 def bezier_elevate(ctrl: ArrayLike, axis: int = 0) -> NDArray:

@@ -19,14 +19,14 @@ taken from a C2 cubic through (x, y, phi) (the *estimating spline*), and reporte
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 
 from .errors import InterpolationError, InvalidInputError
+from .bspline import elevate_degree
 from .planar import PlanarMotion, pose_to_image
+from .rational import InterpolationResult, checked_times
 
 __all__ = [
     "SCHEMES",
@@ -43,49 +43,6 @@ __all__ = [
 SCHEMES: tuple[str, ...] = ("auto", "quartic", "classical")
 
 _TURN_TOL = 1e-6
-
-
-@dataclass(frozen=True, eq=False)
-class InterpolationResult:
-    """The outcome of :func:`interpolate_poses`.
-
-    Attributes
-    ----------
-    motion : PlanarMotion
-    scheme : str
-        The scheme used ("quartic" or "classical").
-    requested : str
-        The scheme asked for ("auto", "quartic" or "classical").
-    inserted : (k, 4) array
-        Rows ``[t, x, y, phi]`` of positions the scheme inserted (large steps, inflections,
-        repairs), sorted by t.
-    fallback_reason : str or None
-        Why "auto" did not use "quartic" (None otherwise).
-    times : (m,) array
-        Parameter values of every interpolated position (given and inserted).
-    """
-
-    motion: PlanarMotion
-    scheme: str
-    requested: str
-    inserted: NDArray
-    fallback_reason: str | None
-    times: NDArray
-
-    def __post_init__(self) -> None:
-        for name in ("inserted", "times"):
-            a = np.array(getattr(self, name), dtype=float)
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
-
-    def as_dict(self) -> dict:
-        """JSON-ready summary ``{scheme, requested, inserted, fallback_reason}``."""
-        return {
-            "scheme": self.scheme,
-            "requested": self.requested,
-            "inserted": [[float(v) for v in row] for row in self.inserted],
-            "fallback_reason": self.fallback_reason,
-        }
 
 
 def default_times(n_poses: int) -> NDArray:
@@ -114,27 +71,7 @@ def validate_poses(poses: ArrayLike, times: ArrayLike | None, dim: int = 3) -> t
     if bad.size:
         i, j = map(int, bad[0])
         raise InvalidInputError(f"poses[{i}][{j}]: value is not finite ({p[i, j]})")
-    if times is None:
-        t = default_times(p.shape[0])
-    else:
-        try:
-            t = np.array(times, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"times: not an array of numbers ({exc})") from None
-        if t.shape != (p.shape[0],):
-            raise InvalidInputError(
-                f"times: expected {p.shape[0]} values (one per pose), got shape {t.shape}"
-            )
-        bad = np.flatnonzero(~np.isfinite(t))
-        if bad.size:
-            i = int(bad[0])
-            raise InvalidInputError(f"times[{i}]: value is not finite ({t[i]})")
-        dec = np.flatnonzero(np.diff(t) <= 0)
-        if dec.size:
-            i = int(dec[0])
-            raise InvalidInputError(
-                f"times[{i + 1}]: times must be strictly increasing ({t[i]} then {t[i + 1]})"
-            )
+    t = default_times(p.shape[0]) if times is None else checked_times(times, p.shape[0])
     return p, t
 
 
@@ -191,8 +128,6 @@ def _classical_motion(times: NDArray, poses: NDArray) -> PlanarMotion:
     d = pose_to_image(poses)
     spl = estimating_spline(times, d)
     if spl.k == 1:  # two poses: the image line, degree elevated to a cubic
-        from .bspline import elevate_degree
-
         u, c = elevate_degree(spl.t, spl.c, 1, times=2)
         return PlanarMotion.from_image_curve(3, u, c)
     return PlanarMotion.from_image_curve(3, spl.t, spl.c)

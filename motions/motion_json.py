@@ -25,6 +25,7 @@ import numpy as np
 
 from .errors import MotionJSONError, RatmotionError
 from .planar import PlanarMotion
+from .rational import MOTION_FORMAT
 
 __all__ = [
     "MOTION_FORMAT",
@@ -36,21 +37,12 @@ __all__ = [
     "write_motion",
 ]
 
-MOTION_FORMAT = "ratmotion-motion/1"
 _SPACES = ("planar", "spherical", "spatial")
 _KEYS = {"format", "space", "degree", "knots", "control", "generator"}
 
 
 def motion_to_json(motion: Any) -> dict:
-    """The JSON-ready dict of a motion (planar, spherical or spatial)."""
-    if isinstance(motion, PlanarMotion):
-        return {
-            "format": MOTION_FORMAT,
-            "space": "planar",
-            "degree": int(motion.degree),
-            "knots": [float(v) for v in motion.knots],
-            "control": motion.control.tolist(),
-        }
+    """The JSON-ready dict of a motion (planar, spherical or spatial): its ``to_json_dict()``."""
     if hasattr(motion, "to_json_dict"):
         return motion.to_json_dict()
     raise MotionJSONError(f"motion: cannot write an object of type {type(motion).__name__}")
@@ -136,7 +128,7 @@ def motion_from_json(obj: Any, source: str = "motion") -> Any:
             if "generator" in obj:
                 raise MotionJSONError(f"{source}: generator: only spherical and spatial motions carry one")
             return PlanarMotion(degree, np.array(knots), control)
-        from . import spatial  # spherical and spatial motions
+        from . import spatial  # spherical and spatial motions (scipy.spatial), when read
 
         cls = spatial.SphericalMotion if space == "spherical" else spatial.SpatialMotion
         try:

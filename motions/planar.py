@@ -1,9 +1,8 @@
 """Planar kinematic mappings and planar rational B-spline motions (Wagner 1995).
 
-Frame convention (the one used everywhere in ratmotion): a motion maps moving-frame (body)
-coordinates to fixed-frame (world) coordinates; points are homogeneous with the weight first,
-a body point (x, y) is p = (1, x, y) and ``M(t) @ p`` is its world position at time t (after
-division by the first entry).  A pose (x, y, phi) rotates by phi, then translates by (x, y).
+The frame convention is the package's (:mod:`ratmotion.motions`): a body point (x, y) is
+``p = (1, x, y)``, ``M(t) @ p`` its world position at time t; a pose (x, y, phi) rotates by phi,
+then translates by (x, y).
 
 Equiform control positions are 3x3 matrices ``[[w, 0, 0], [a1, b, -c], [a2, c, b]]``
 (similarities with weight ``w`` in entry [0, 0]); a planar rational B-spline motion is
@@ -14,13 +13,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from math import comb
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import bspline as bs
 from .errors import AbsoluteLineError, InvalidInputError
+from .rational import NurbsCurve, RationalMotion, require_finite
 from .tolerances import EQUIFORM_TOL, require_dehomogenizable
 
 __all__ = [
@@ -43,13 +43,6 @@ __all__ = [
 ]
 
 
-def _finite(a: NDArray, name: str) -> NDArray:
-    if not np.all(np.isfinite(a)):
-        idx = np.argwhere(~np.isfinite(a))[0]
-        raise InvalidInputError(f"{name}{list(map(int, idx))}: value is not finite ({a[tuple(idx)]})")
-    return a
-
-
 def _as_poses(poses: ArrayLike, name: str = "poses") -> NDArray:
     try:
         p = np.asarray(poses, dtype=float)
@@ -57,7 +50,7 @@ def _as_poses(poses: ArrayLike, name: str = "poses") -> NDArray:
         raise InvalidInputError(f"{name}: not an array of numbers ({exc})") from None
     if p.ndim < 1 or p.shape[-1] != 3:
         raise InvalidInputError(f"{name}: last axis must hold (x, y, phi), got shape {p.shape}")
-    return _finite(p, name)
+    return require_finite(p, name)
 
 
 def _require_equiform(c: NDArray) -> None:
@@ -146,7 +139,7 @@ def image_to_matrix(d: ArrayLike) -> NDArray:
     d = np.asarray(d, dtype=float)
     if d.ndim < 1 or d.shape[-1] != 4:
         raise InvalidInputError(f"d: last axis must have length 4, got shape {d.shape}")
-    _finite(d, "d")
+    require_finite(d, "d")
     on_line = (d[..., 0] ** 2 + d[..., 3] ** 2) <= 1e-300
     if np.any(on_line):
         idx = np.argwhere(np.atleast_1d(on_line))[0]
@@ -225,42 +218,8 @@ def bv_to_equiform(e: ArrayLike, w: ArrayLike = 1.0) -> NDArray:
     )
 
 
-def _readonly(a: NDArray) -> NDArray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
-@dataclass(frozen=True, eq=False)
-class NurbsCurve:
-    """A planar NURBS curve: ``c(t) = sum N_i(t) w_i P_i / sum N_i(t) w_i``.
-
-    ``points`` (n, 2) are the Euclidean control points, ``weights`` (n,) their weights.
-    """
-
-    degree: int
-    knots: NDArray
-    points: NDArray
-    weights: NDArray
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "knots", _readonly(self.knots))
-        object.__setattr__(self, "points", _readonly(self.points))
-        object.__setattr__(self, "weights", _readonly(self.weights))
-
-    def __call__(self, t: ArrayLike) -> NDArray:
-        """Points of the curve at ``t``: shape ``shape(t) + (dim,)``."""
-        t = np.asarray(t, dtype=float)
-        a, b = bs.domain(self.knots, self.degree)
-        if t.size and (np.min(t) < a or np.max(t) > b):
-            raise InvalidInputError(f"t: parameter values must lie in [{a}, {b}]")
-        hom = np.concatenate([self.weights[:, None], self.points * self.weights[:, None]], axis=1)
-        v = bs.evaluate(self.knots, hom, self.degree, t)
-        return v[..., 1:] / v[..., :1]
-
-
 @dataclass(frozen=True, eq=False, repr=False)
-class PlanarMotion:
+class PlanarMotion(RationalMotion):
     """A planar rational B-spline motion ``M(t) = sum_i N_{i,k}(t) E_i`` (Wagner eq. 9).
 
     Parameters
@@ -273,30 +232,20 @@ class PlanarMotion:
         Equiform control positions ``[[w, 0, 0], [a1, b, -c], [a2, c, b]]``, weight first.
 
     Evaluation accepts arrays of t: ``motion(t)`` has shape ``shape(t) + (3, 3)``.  The
-    object is immutable; every operation returns a new motion.
+    object is immutable; every operation returns a new motion.  The control structure
+    (evaluation, derivatives, knot insertion, subdivision, Bezier form, positive weights,
+    trajectories) is :class:`~ratmotion.motions.rational.RationalMotion`'s.
     """
 
-    degree: int
-    knots: NDArray
-    control: NDArray
+    dim: ClassVar[int] = 2
+    space: ClassVar[str] = "planar"
 
     def __post_init__(self) -> None:
-        try:
-            c = np.asarray(self.control, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"control: not an array of numbers ({exc})") from None
-        if c.ndim != 3 or c.shape[1:] != (3, 3):
-            raise InvalidInputError(f"control: expected shape (n, 3, 3), got {c.shape}")
-        _finite(c, "control")
+        c = self._checked_control()
         _require_equiform(c)
-        k = self.degree
-        if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
-            raise InvalidInputError(f"degree: must be an integer >= 1, got {k!r}")
-        u = bs.validate_knots(self.knots, c.shape[0], int(k))
-        bs.require_continuous(u, c, int(k))
-        object.__setattr__(self, "degree", int(k))
-        object.__setattr__(self, "knots", _readonly(u))
-        object.__setattr__(self, "control", _readonly(c))
+        k, u = self._checked_knots(c.shape[0])
+        bs.require_continuous(u, c, k)
+        self._store(k, u, c)
 
     # ---- constructors ------------------------------------------------------------------
     @classmethod
@@ -314,76 +263,12 @@ class PlanarMotion:
         d = np.asarray(images, dtype=float)
         if d.ndim != 2 or d.shape[1] != 4:
             raise InvalidInputError(f"images: expected shape (n, 4), got {d.shape}")
-        _finite(d, "images")
+        require_finite(d, "images")
         u = bs.validate_knots(knots, d.shape[0], degree)
         uu, cc, q = bs.product(u, d, degree, u, d, degree, op=image_bilinear)
         return cls(q, uu, cc)
 
-    # ---- basic properties --------------------------------------------------------------
-    @property
-    def weights(self) -> NDArray:
-        """Control weights ``E_i[0, 0]``, shape (n,)."""
-        return self.control[:, 0, 0]
-
-    @property
-    def t_range(self) -> tuple[float, float]:
-        """Parameter domain ``(knots[k], knots[n])``."""
-        return bs.domain(self.knots, self.degree)
-
-    def __repr__(self) -> str:
-        return (
-            f"PlanarMotion(degree={self.degree}, knots=np.array({self.knots.tolist()!r}), "
-            f"control=np.array({self.control.tolist()!r}))"
-        )
-
-    def __eq__(self, other: object) -> bool:
-        return (
-            isinstance(other, PlanarMotion)
-            and self.degree == other.degree
-            and np.array_equal(self.knots, other.knots)
-            and np.array_equal(self.control, other.control)
-        )
-
-    __hash__ = None  # type: ignore[assignment]
-
-    def _t(self, t: ArrayLike) -> NDArray:
-        t = np.asarray(t, dtype=float)
-        a, b = self.t_range
-        eps = 1e-12 * max(1.0, abs(a), abs(b))
-        if t.size and (np.nanmin(t) < a - eps or np.nanmax(t) > b + eps or not np.all(np.isfinite(t))):
-            raise InvalidInputError(f"t: parameter values must be finite and lie in [{a}, {b}]")
-        return np.clip(t, a, b)
-
-    # ---- evaluation --------------------------------------------------------------------
-    def __call__(self, t: ArrayLike, nu: int = 0) -> NDArray:
-        """Homogeneous matrices M(t) (or their ``nu``-th derivative): ``shape(t) + (3, 3)``."""
-        return bs.evaluate(self.knots, self.control, self.degree, self._t(t), nu=nu)
-
-    def weight(self, t: ArrayLike) -> NDArray:
-        """The weight function M(t)[0, 0], shape ``shape(t)``."""
-        return self(t)[..., 0, 0]
-
-    def matrices(self, t: ArrayLike) -> NDArray:
-        """Normalized matrices ``M(t) / M(t)[0, 0]``: ``shape(t) + (3, 3)``."""
-        m = self(t)
-        return m / m[..., :1, :1]
-
-    def derivative_matrices(self, t: ArrayLike, nu: int = 1) -> NDArray:
-        """``nu``-th derivative of the normalized motion N = M / w, analytically.
-
-        From M = N w and Leibniz: ``N^(k) = (M^(k) - sum_{j<k} C(k, j) N^(j) w^(k-j)) / w``.
-        """
-        t = self._t(t)
-        Ms = [bs.evaluate(self.knots, self.control, self.degree, t, nu=j) for j in range(nu + 1)]
-        w = [M[..., :1, :1] for M in Ms]
-        Ns = []
-        for k in range(nu + 1):
-            acc = Ms[k].copy()
-            for j in range(k):
-                acc -= comb(k, j) * Ns[j] * w[k - j]
-            Ns.append(acc / w[0])
-        return Ns[nu]
-
+    # ---- rotation ----------------------------------------------------------------------
     def _raw_angle(self, t: NDArray) -> NDArray:
         m = self(t)
         sg = np.where(m[..., 0, 0] < 0, -1.0, 1.0)
@@ -457,16 +342,6 @@ class PlanarMotion:
         m = self.matrices(t)
         return np.stack([m[..., 1, 0], m[..., 2, 0], self.angles(t)], axis=-1)
 
-    def velocity(self, t: ArrayLike) -> NDArray:
-        """Velocity (x', y') of the reference point (the body origin): ``shape(t) + (2,)``."""
-        d = self.derivative_matrices(t, 1)
-        return d[..., 1:, 0]
-
-    def acceleration(self, t: ArrayLike) -> NDArray:
-        """Acceleration (x'', y'') of the reference point: ``shape(t) + (2,)``."""
-        d = self.derivative_matrices(t, 2)
-        return d[..., 1:, 0]
-
     def angular_velocity(self, t: ArrayLike) -> NDArray:
         """phi'(t) = (b c' - c b') / (b^2 + c^2) from the homogeneous rotation block."""
         t = self._t(t)
@@ -484,97 +359,6 @@ class PlanarMotion:
         num = b * c1 - c * b1
         return (b * c2 - c * b2) / r - num * 2 * (b * b1 + c * c1) / (r * r)
 
-    def transform_points(self, t: ArrayLike, points: ArrayLike) -> NDArray:
-        """World positions of body points: ``shape(t) + (m, 2)`` for points (m, 2)."""
-        p = np.asarray(points, dtype=float)
-        m = self.matrices(t)
-        return m[..., None, 1:, 0] + np.einsum("...ij,mj->...mi", m[..., 1:, 1:], p)
-
-    # ---- control structure -------------------------------------------------------------
-    def trajectory(self, point: ArrayLike) -> NurbsCurve:
-        """Trajectory of a body point as a NURBS curve (eq. 11): control points E_i p / w_i."""
-        p = np.asarray(point, dtype=float)
-        ph = np.array([1.0, p[0], p[1]])
-        img = self.control @ ph
-        w = img[:, 0]
-        return NurbsCurve(self.degree, self.knots, img[:, 1:] / w[:, None], w.copy())
-
-    def figure_control_points(self, points: ArrayLike) -> NDArray:
-        """Control positions ``E_i F`` of body points F (m, 2), dehomogenized: (n, m, 2)."""
-        P = np.asarray(points, dtype=float)
-        c = self.control
-        w = c[:, 0, 0]
-        out = c[:, None, 1:, 0] + np.einsum("nij,mj->nmi", c[:, 1:, 1:], P)
-        return out / w[:, None, None]
-
-    def insert_knot(self, x: float, r: int = 1) -> "PlanarMotion":
-        """Equal motion with the knot ``x`` inserted ``r`` times (Boehm)."""
-        u, c = bs.insert_knot(self.knots, self.control, self.degree, x, r)
-        return PlanarMotion(self.degree, u, c)
-
-    def subdivide(self, x: float) -> tuple["PlanarMotion", "PlanarMotion"]:
-        """Split at an inner parameter ``x`` into motions on [a, x] and [x, b]."""
-        (ul, cl), (ur, cr) = bs.subdivide(self.knots, self.control, self.degree, x)
-        return PlanarMotion(self.degree, ul, cl), PlanarMotion(self.degree, ur, cr)
-
-    def bezier_segments(self) -> tuple[NDArray, NDArray]:
-        """``(breaks (s+1,), control (s, degree+1, 3, 3))``: Bezier control positions per span."""
-        return bs.bezier_segments(self.knots, self.control, self.degree)
-
-    @classmethod
-    def from_bezier_segments(cls, breaks: ArrayLike, control: ArrayLike) -> "PlanarMotion":
-        """Motion from Bezier control positions (s, k+1, 3, 3) on the spans of ``breaks``."""
-        c = np.asarray(control, dtype=float)
-        u, cc = bs.from_bezier_segments(breaks, c, c.shape[1] - 1)
-        return cls(c.shape[1] - 1, u, cc)
-
-    def has_positive_weights(self) -> bool:
-        """True if every control weight is > 0."""
-        return bool((self.weights > 0).all())
-
-    def with_positive_weights(self, max_depth: int = 40) -> "PlanarMotion":
-        """An equal motion (Bezier form, refined by midpoint subdivision) whose control weights
-        are all positive, so that the convex-hull property holds.  A motion whose weight
-        function is negative is first multiplied by -1 (the same displacements).
-
-        Raises
-        ------
-        AbsoluteLineError
-            Where the weight function itself reaches zero (the motion passes through the
-            absolute line) or the weights stay non-positive after ``max_depth`` halvings.
-        """
-        if self.has_positive_weights():
-            return self
-        if self.weight(self.t_range[0]) < 0:  # -M is the same motion as M: normalize the sign
-            flipped = PlanarMotion(self.degree, self.knots, -self.control)
-            return flipped.with_positive_weights(max_depth)
-        br, seg = self.bezier_segments()
-        for _ in range(max_depth):
-            w = seg[:, :, 0, 0]
-            bad = np.any(w <= 0, axis=1)
-            if not bad.any():
-                return PlanarMotion.from_bezier_segments(br, seg)
-            # the weight function at the end points of bad segments: a zero there is fatal
-            ends = np.concatenate([w[bad, 0], w[bad, -1]])
-            if np.any(ends <= 0):
-                raise AbsoluteLineError(
-                    "motion: the weight function reaches zero (the motion passes through the "
-                    "absolute line); no positive-weight representation exists"
-                )
-            L, R = bs.de_casteljau_split(seg[bad], 0.5, axis=1)
-            mid = 0.5 * (br[:-1][bad] + br[1:][bad])
-            keep_idx = np.flatnonzero(~bad)
-            bad_idx = np.flatnonzero(bad)
-            starts = np.concatenate([br[:-1][keep_idx], br[:-1][bad_idx], mid])
-            segs = np.concatenate([seg[keep_idx], L, R])
-            order = np.argsort(starts, kind="stable")
-            starts, seg = starts[order], segs[order]
-            br = np.concatenate([starts, br[-1:]])
-        raise AbsoluteLineError(
-            f"motion: control weights stay non-positive after {max_depth} subdivisions "
-            "(the weight function nearly vanishes)"
-        )
-
 
 # ---- weight positions (Figure 2) and the rotation centre of a displacement (eqs. 4-5) ----------
 
@@ -590,7 +374,7 @@ def weight_positions(control: ArrayLike) -> NDArray:
     c = np.asarray(control, dtype=float)
     if c.ndim != 3 or c.shape[1:] != (3, 3) or len(c) < 2:
         raise InvalidInputError(f"control: expected shape (n >= 2, 3, 3), got {c.shape}")
-    _finite(c, "control")
+    require_finite(c, "control")
     return c[:-1] + c[1:]
 
 
@@ -599,7 +383,7 @@ def weight_points(motion: PlanarMotion, points: ArrayLike) -> NDArray:
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 2:
         raise InvalidInputError(f"points: expected shape (m, 2), got {p.shape}")
-    _finite(p, "points")
+    require_finite(p, "points")
     f = weight_positions(motion.control)
     h = np.einsum("nij,mj->nmi", f, np.concatenate([np.ones((len(p), 1)), p], axis=1))
     return h[..., 1:] / h[..., :1]
@@ -614,7 +398,7 @@ def rotation_centre(d: ArrayLike) -> NDArray:
     d = np.asarray(d, dtype=float)
     if d.ndim < 1 or d.shape[-1] != 4:
         raise InvalidInputError(f"d: last axis must have length 4, got shape {d.shape}")
-    _finite(d, "d")
+    require_finite(d, "d")
     return d[..., :3].copy()
 
 
@@ -625,7 +409,7 @@ def translation_vector(d: ArrayLike) -> NDArray:
     d = np.asarray(d, dtype=float)
     if d.ndim < 1 or d.shape[-1] != 4:
         raise InvalidInputError(f"d: last axis must have length 4, got shape {d.shape}")
-    _finite(d, "d")
+    require_finite(d, "d")
     rot = np.abs(d[..., 0]) > 1e-15 * np.abs(d[..., 3])
     if np.any(rot):
         idx = np.argwhere(np.atleast_1d(rot))[0]

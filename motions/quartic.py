@@ -40,7 +40,9 @@ from scipy.interpolate import CubicSpline
 from scipy.linalg import null_space
 from scipy.optimize import nnls
 
+from ratmotion.motions.bspline import halve_segments
 from ratmotion.motions.errors import InterpolationError, InvalidInputError, SchemeNotApplicableError
+from ratmotion.motions.rational import checked_times, readonly_array
 
 if TYPE_CHECKING:  # pragma: no cover
     from ratmotion.motions.planar import PlanarMotion
@@ -94,12 +96,6 @@ def _cross(a: NDArray, b: NDArray) -> NDArray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def _readonly(a: ArrayLike) -> NDArray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
 # ---------------------------------------------------------------------------------------------
 # input
 # ---------------------------------------------------------------------------------------------
@@ -127,24 +123,7 @@ def validate_positions(poses: ArrayLike, times: ArrayLike | None = None) -> tupl
         i, j = bad[0]
         raise InvalidInputError(f"poses[{i}][{j}]: not finite ({p[i, j]})")
     n = p.shape[0] - 1
-    if times is None:
-        t = np.arange(n + 1, dtype=float) / n
-    else:
-        try:
-            t = np.array(times, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"times: not an array of numbers ({exc})") from None
-        if t.shape != (n + 1,):
-            raise InvalidInputError(f"times: expected shape ({n + 1},) to match poses, got {t.shape}")
-        badt = np.flatnonzero(~np.isfinite(t))
-        if badt.size:
-            raise InvalidInputError(f"times[{badt[0]}]: not finite ({t[badt[0]]})")
-        dec = np.flatnonzero(np.diff(t) <= 0)
-        if dec.size:
-            i = int(dec[0])
-            raise InvalidInputError(
-                f"times[{i + 1}]: times must increase strictly, got {t[i + 1]} after {t[i]}"
-            )
+    t = np.arange(n + 1, dtype=float) / n if times is None else checked_times(times, n + 1)
     p.setflags(write=False)
     t.setflags(write=False)
     return p, t
@@ -372,7 +351,7 @@ def rational_quartic_through(poses: ArrayLike, times: ArrayLike) -> RationalQuar
     vand = np.vander(tau, 5, increasing=True)
     nc = np.linalg.solve(vand, w[:, None] * p[:, :2])
     return RationalQuartic(
-        float(center), float(scale), _readonly(rc), _readonly(nc), float(t[0]), float(p[0, 2])
+        float(center), float(scale), readonly_array(rc), readonly_array(nc), float(t[0]), float(p[0, 2])
     )
 
 
@@ -438,7 +417,7 @@ def estimate_quartics(poses: ArrayLike, times: ArrayLike) -> QuarticEstimator:
         q = rational_quartic_through(p[s : s + 5], t[s : s + 5])
         # fix the branch of the angle at position i
         quartics.append(RationalQuartic(q.center, q.scale, q.rc, q.nc, float(t[i]), float(p[i, 2])))
-    return QuarticEstimator(_readonly(t), tuple(quartics), _readonly(p))
+    return QuarticEstimator(readonly_array(t), tuple(quartics), readonly_array(p))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -569,9 +548,9 @@ def insert_positions(
                 new_k.append("step")
         if not new_t and not snapped:
             return AugmentedPositions(
-                _readonly(Ta),
-                _readonly(Pa),
-                _readonly(Va),
+                readonly_array(Ta),
+                readonly_array(Pa),
+                readonly_array(Va),
                 np.array([k == "given" for k in K]),
                 tuple(K),
                 src,
@@ -961,17 +940,6 @@ class QuarticConstruction:
     velocity_scale: NDArray | None = None
 
 
-def _split_half(seg: NDArray) -> tuple[NDArray, NDArray]:
-    """de Casteljau split of Bezier control (..., 5, 3, 3) at 1/2."""
-    left, right = [seg[:, 0]], [seg[:, -1]]
-    cur = seg
-    while cur.shape[1] > 1:
-        cur = 0.5 * (cur[:, :-1] + cur[:, 1:])
-        left.append(cur[:, 0])
-        right.append(cur[:, -1])
-    return np.stack(left, axis=1), np.stack(right[::-1], axis=1)
-
-
 def _rotation_certificate(R: NDArray, d: NDArray) -> NDArray:
     """Indices of segments whose rotation is not monotone in the direction of Delta phi.
 
@@ -1058,7 +1026,7 @@ def quartic_construction(
         con.positions,
         con.lambdas,
         con.lambda_how,
-        _readonly(ins),
+        readonly_array(ins),
         "canonical",
         con.velocity_scale,
     )
@@ -1086,7 +1054,7 @@ def _construct(p: NDArray, t: NDArray, estimate: str) -> QuarticConstruction:
         if rep is not None:
             sigma, lam = rep
             vel = aug.velocities * sigma[:, None]
-            aug = AugmentedPositions(aug.times, aug.poses, _readonly(vel), aug.given, aug.kind, aug.source)
+            aug = AugmentedPositions(aug.times, aug.poses, readonly_array(vel), aug.given, aug.kind, aug.source)
             how = "velocity"
             break
         flips = np.flatnonzero(nearest[:-1] * nearest[1:] <= 0)
@@ -1133,13 +1101,7 @@ def _construct(p: NDArray, t: NDArray, estimate: str) -> QuarticConstruction:
     weak = np.any(Wc <= 1e-12 * wmax, axis=1)
     breaks = tt
     if weak.any():
-        L, Rr = _split_half(seg[weak])
-        mid = 0.5 * (tt[:-1][weak] + tt[1:][weak])
-        starts = np.concatenate([tt[:-1][~weak], tt[:-1][weak], mid])
-        segs = np.concatenate([seg[~weak], L, Rr])
-        order = np.argsort(starts, kind="stable")
-        seg = segs[order]
-        breaks = np.concatenate([starts[order], tt[-1:]])
+        breaks, seg = halve_segments(tt, seg, weak)
     w = seg[:, :, 0, 0]
     badw = np.flatnonzero(np.any(w <= 1e-12 * w.max(axis=1, keepdims=True), axis=1))
     if badw.size:
@@ -1150,14 +1112,14 @@ def _construct(p: NDArray, t: NDArray, estimate: str) -> QuarticConstruction:
     seg.setflags(write=False)
     scale = np.ones(tt.size) if sigma is None else sigma
     return QuarticConstruction(
-        _readonly(breaks),
+        readonly_array(breaks),
         seg,
         aug,
-        _readonly(lam),
+        readonly_array(lam),
         how,
-        _readonly(inserted.reshape(-1, 4)),
+        readonly_array(inserted.reshape(-1, 4)),
         estimate,
-        _readonly(scale),
+        readonly_array(scale),
     )
 
 
@@ -1214,4 +1176,4 @@ def interpolate_quartic(
 
     con = quartic_construction(poses, times, frame_independent=frame_independent)
     motion = PlanarMotion.from_bezier_segments(con.breaks, con.segments)
-    return QuarticResult(motion, con.inserted, _readonly(con.positions.times))
+    return QuarticResult(motion, con.inserted, readonly_array(con.positions.times))

@@ -1,10 +1,9 @@
 """Spherical and spatial rational B-spline motions (ASME 1998 eqs. 6-13; Wagner, Remark 3).
 
-Frame convention (as everywhere in ratmotion): a motion maps body coordinates to world
-coordinates; points are homogeneous with the weight FIRST, a body point (x, y, z) is
-``p = (1, x, y, z)`` and ``M(t) @ p`` is its world position at time t (after division by the
-first entry).  A pose ``(x, y, z, qx, qy, qz, qw)`` rotates by the unit quaternion (scalar
-last, as scipy) and then translates by ``(x, y, z)``.
+The frame convention is the package's (:mod:`ratmotion.motions`): a body point (x, y, z) is
+``p = (1, x, y, z)``, ``M(t) @ p`` its world position at time t; a pose
+``(x, y, z, qx, qy, qz, qw)`` rotates by the unit quaternion (scalar last, as scipy) and then
+translates by ``(x, y, z)``.
 
 A motion is the matrix B-spline ``M(t) = sum_i N_{i,k}(t) E_i`` with affine 4x4 control
 positions ``E_i = [[w_i, 0], [d_i, A_i]]`` (weight in entry [0, 0]).  Motions built from
@@ -23,7 +22,6 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from math import comb
 from typing import Any, ClassVar
 
 import numpy as np
@@ -32,10 +30,12 @@ from scipy.interpolate import make_interp_spline
 from scipy.spatial.transform import Rotation
 
 from . import bspline as bs
+from .errors import InterpolationError, InvalidInputError, MotionJSONError, SchemeNotApplicableError
+from .rational import MOTION_FORMAT, InterpolationResult, RationalMotion, checked_times
+from .rational import float_array as _as_array
+from .rational import readonly_array as _readonly
+from .rational import require_finite as _finite
 from .tolerances import require_dehomogenizable
-from .errors import AbsoluteLineError, InterpolationError, InvalidInputError, MotionJSONError
-from .motion_json import MOTION_FORMAT
-from .planar import NurbsCurve
 from .quaternion import (
     align_signs,
     bezier_motion_matrices,
@@ -60,6 +60,7 @@ __all__ = [
     "interpolate_spherical",
     "interpolate_spatial",
     "interpolate_spatial_result",
+    "SPATIAL_SCHEMES",
 ]
 
 _RIGID_TOL = 1e-8
@@ -71,28 +72,6 @@ class QuaternionNormalizedWarning(UserWarning):
 
 class StepSplitWarning(UserWarning):
     """A half-turn step between consecutive orientations was split by an inserted pose."""
-
-
-def _readonly(a: ArrayLike) -> NDArray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
-def _finite(a: NDArray, name: str) -> NDArray:
-    if not np.all(np.isfinite(a)):
-        idx = np.argwhere(~np.isfinite(a))[0]
-        raise InvalidInputError(
-            f"{name}{list(map(int, idx))}: value is not finite ({a[tuple(idx)]})"
-        )
-    return a
-
-
-def _as_array(x: Any, name: str, err: type = InvalidInputError) -> NDArray:
-    try:
-        return np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise err(f"{name}: not an array of numbers ({exc})") from None
 
 
 def _vee(s: NDArray) -> NDArray:
@@ -340,37 +319,71 @@ def _rigidity_defect(m: NDArray) -> tuple[NDArray, NDArray]:
     return orth, det
 
 
+def _require_rigid_form(c: NDArray, space: str, name: str) -> None:
+    """Refuse control matrices outside the accepted form: the first row is ``[w, 0, 0, 0]``
+    EXACTLY (a non-zero entry makes the weight depend on the point, a projective map whose
+    error grows with the body size times the world coordinates), and a spherical motion has no
+    translation relative to its rotation block."""
+    form = "[[w,0,0,0],[0,A]]" if space == "spherical" else "[[w,0,0,0],[d,A]]"
+    proj = np.argwhere(c[:, 0, 1:] != 0)
+    if len(proj):
+        i, j = (int(x) for x in proj[0])
+        raise InvalidInputError(
+            f"control[{i}]: entry [0, {j + 1}] is {c[i, 0, j + 1]!r}, not of the form {form} "
+            f"({name}; the first row must be [w, 0, 0, 0] exactly)"
+        )
+    if space == "spherical":
+        rot = np.maximum(np.abs(c[:, 0, 0]), np.abs(c[:, 1:, 1:]).max(axis=(1, 2)))
+        dev = np.abs(c[:, 1:, 0]).max(axis=1) / np.where(rot > 0, rot, 1.0)
+        bad = np.flatnonzero(dev > 1e-12)
+        if bad.size:
+            raise InvalidInputError(f"control[{int(bad[0])}]: not of the form {form} "
+                                    f"({name}; translation {dev[bad[0]]:.3g} relative to the "
+                                    f"rotation block)")
+
+
+def _require_rigid(u: NDArray, c: NDArray, degree: int, ts: NDArray, m: NDArray) -> None:
+    """Refuse a motion whose ``M(t)`` (``m`` at the samples ``ts`` of
+    :func:`_rigidity_samples`) is not rigid within ``_RIGID_TOL`` relative to its rotation
+    block ``[w, A]`` (translations never enter).  Soundness does not rest on ``_RIGID_TOL``:
+    the certified check bounds the body under the matrices as given."""
+    orth, det = _rigidity_defect(m)
+    badt = np.flatnonzero(~((orth <= _RIGID_TOL) & (det <= _RIGID_TOL)))
+    if badt.size:
+        i = int(badt[0])
+        span = int(np.clip(np.searchsorted(u, ts[i], side="right") - 1, degree, c.shape[0] - 1))
+        raise InvalidInputError(
+            f"control[{span - degree}..{span}]: M(t) is not a rigid motion at "
+            f"t = {ts[i]:.6g} (orthogonality defect {orth[i]:.3g}, determinant defect "
+            f"{det[i]:.3g} relative to the rotation block, tolerance {_RIGID_TOL:g}; need "
+            "A A^T = w^2 I, det A = w^3)"
+        )
+
+
 @dataclass(frozen=True, eq=False, repr=False)
-class _Motion3:
+class _Motion3(RationalMotion):
     """Shared implementation of spherical and spatial rational B-spline motions.
 
     ``M(t) = sum_i N_{i,k}(t) E_i`` with weight-first affine control positions ``E_i``
     (Wagner, Remark 3; ASME 1998, eq. 12 in B-spline form).  Evaluation accepts arrays of t:
     ``motion(t)`` has shape ``shape(t) + (4, 4)``.  Immutable; every operation returns a new
-    motion.  ``generator`` (optional) is a :class:`QuaternionCurve` describing the same motion.
+    motion.  ``generator`` (optional) is a :class:`QuaternionCurve` describing the same motion;
+    knot insertion, subdivision and positive-weight refinement keep (or split) it.
     """
 
-    degree: int
-    knots: NDArray
-    control: NDArray
     generator: QuaternionCurve | None = None
 
-    space: ClassVar[str] = ""
+    dim: ClassVar[int] = 3
+    _weight_zero: ClassVar[str] = "the quaternion curve passes through 0"
 
     def __post_init__(self) -> None:
         self._setup(check=True)
 
     def _setup(self, check: bool) -> None:
         name = type(self).__name__
-        c = _as_array(self.control, "control")
-        if c.ndim != 3 or c.shape[1:] != (4, 4):
-            raise InvalidInputError(f"control: expected shape (n, 4, 4), got {c.shape}")
-        _finite(c, "control")
-        k = self.degree
-        if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
-            raise InvalidInputError(f"degree: must be an integer >= 1, got {k!r}")
-        u = bs.validate_knots(self.knots, c.shape[0], int(k))
-        object.__setattr__(self, "degree", int(k))
+        c = self._checked_control()
+        k, u = self._checked_knots(c.shape[0])
+        object.__setattr__(self, "degree", k)
         object.__setattr__(self, "knots", _readonly(u))
         object.__setattr__(self, "control", _readonly(c))
         g = self.generator
@@ -380,62 +393,34 @@ class _Motion3:
             )
         if not check:
             return
-        bs.require_continuous(u, c, int(k))
+        bs.require_continuous(u, c, k)
         require_dehomogenizable(c)
-        # The accepted class: the first row is [w, 0, 0, 0] EXACTLY (a non-zero
-        # entry makes the weight depend on the point, a projective map whose error grows with
-        # the body size times the world coordinates), a spherical motion has no translation
-        # relative to its rotation block, and M(t) is rigid within _RIGID_TOL relative to its
-        # rotation block [w, A] (translations never enter).  Soundness does not rest on
-        # _RIGID_TOL: the certified check bounds the body under the matrices as given.
-        form = "[[w,0,0,0],[0,A]]" if self.space == "spherical" else "[[w,0,0,0],[d,A]]"
-        proj = np.argwhere(c[:, 0, 1:] != 0)
-        if len(proj):
-            i, j = (int(x) for x in proj[0])
-            raise InvalidInputError(
-                f"control[{i}]: entry [0, {j + 1}] is {c[i, 0, j + 1]!r}, not of the form {form} "
-                f"({name}; the first row must be [w, 0, 0, 0] exactly)"
-            )
-        if self.space == "spherical":
-            rot = np.maximum(np.abs(c[:, 0, 0]), np.abs(c[:, 1:, 1:]).max(axis=(1, 2)))
-            dev = np.abs(c[:, 1:, 0]).max(axis=1) / np.where(rot > 0, rot, 1.0)
-            bad = np.flatnonzero(dev > 1e-12)
-            if bad.size:
-                raise InvalidInputError(f"control[{int(bad[0])}]: not of the form {form} "
-                                        f"({name}; translation {dev[bad[0]]:.3g} relative to the "
-                                        f"rotation block)")
-        ts = _rigidity_samples(u, self.degree)
-        m = bs.evaluate(u, c, self.degree, ts)
-        orth, det = _rigidity_defect(m)
-        badt = np.flatnonzero(~((orth <= _RIGID_TOL) & (det <= _RIGID_TOL)))
-        if badt.size:
-            i = int(badt[0])
-            span = int(np.clip(np.searchsorted(u, ts[i], side="right") - 1, self.degree,
-                               c.shape[0] - 1))
-            raise InvalidInputError(
-                f"control[{span - self.degree}..{span}]: M(t) is not a rigid motion at "
-                f"t = {ts[i]:.6g} (orthogonality defect {orth[i]:.3g}, determinant defect "
-                f"{det[i]:.3g} relative to the rotation block, tolerance {_RIGID_TOL:g}; need "
-                "A A^T = w^2 I, det A = w^3)"
-            )
+        _require_rigid_form(c, self.space, name)
+        ts = _rigidity_samples(u, k)
+        m = bs.evaluate(u, c, k, ts)
+        _require_rigid(u, c, k, ts, m)
         if g is not None:
-            if self.space == "spherical" and g.translation is not None and np.any(g.translation):
-                raise InvalidInputError("generator: a spherical motion has no translation curve")
-            ga, gb = g.t_range
-            a, b = self.t_range
-            if not np.allclose([ga, gb], [a, b], rtol=1e-12, atol=1e-12):
-                raise InvalidInputError(
-                    f"generator: domain [{ga}, {gb}] differs from the motion's [{a}, {b}]"
-                )
-            mg = g.motion_matrices(ts)
-            sc = np.maximum(np.abs(m).max(axis=(-2, -1)), 1e-300)
-            err = np.abs(mg - m).max(axis=(-2, -1)) / sc
-            if err.max() > 1e-9:
-                i = int(np.argmax(err))
-                raise InvalidInputError(
-                    f"generator: does not describe this motion (relative difference "
-                    f"{err[i]:.3g} at t = {ts[i]:.6g})"
-                )
+            self._require_generator(g, ts, m)
+
+    def _require_generator(self, g: QuaternionCurve, ts: NDArray, m: NDArray) -> None:
+        """Refuse a generator that does not describe the motion ``m`` sampled at ``ts``."""
+        if self.space == "spherical" and g.translation is not None and np.any(g.translation):
+            raise InvalidInputError("generator: a spherical motion has no translation curve")
+        ga, gb = g.t_range
+        a, b = self.t_range
+        if not np.allclose([ga, gb], [a, b], rtol=1e-12, atol=1e-12):
+            raise InvalidInputError(
+                f"generator: domain [{ga}, {gb}] differs from the motion's [{a}, {b}]"
+            )
+        mg = g.motion_matrices(ts)
+        sc = np.maximum(np.abs(m).max(axis=(-2, -1)), 1e-300)
+        err = np.abs(mg - m).max(axis=(-2, -1)) / sc
+        if err.max() > 1e-9:
+            i = int(np.argmax(err))
+            raise InvalidInputError(
+                f"generator: does not describe this motion (relative difference "
+                f"{err[i]:.3g} at t = {ts[i]:.6g})"
+            )
 
     @classmethod
     def _trusted(
@@ -451,75 +436,26 @@ class _Motion3:
         return obj
 
     def _like(self, knots: NDArray, control: NDArray, generator: QuaternionCurve | None = None):
-        return type(self)._trusted(self.degree, knots, control, generator)
+        return type(self)._trusted(self.degree, _readonly(knots), _readonly(control), generator)
 
-    # ---- basic properties --------------------------------------------------------------
-    @property
-    def weights(self) -> NDArray:
-        """Control weights ``E_i[0, 0]``, shape (n,)."""
-        return self.control[:, 0, 0]
+    # ---- derived motions: the generator is kept, split or dropped ----------------------
+    def _same_motion(self, knots: NDArray, control: NDArray):
+        return self._like(knots, control, self.generator)
 
-    @property
-    def t_range(self) -> tuple[float, float]:
-        """Parameter domain ``(knots[k], knots[n])``."""
-        return bs.domain(self.knots, self.degree)
+    def _negated(self):
+        # a generator's weight |Q|^2 is never negative: a motion of negative weight has none
+        return self._like(self.knots, -self.control, None)
 
-    def __repr__(self) -> str:
-        return (
-            f"{type(self).__name__}(degree={self.degree}, knots=np.array({self.knots.tolist()!r}), "
-            f"control=np.array({self.control.tolist()!r}), generator={self.generator!r})"
-        )
+    def _split_at(self, x: float, left: tuple, right: tuple):
+        gl = gr = None
+        if self.generator is not None:
+            gl, gr = self.generator.subdivide(x)
+        return self._like(*left, gl), self._like(*right, gr)
 
-    def __eq__(self, other: object) -> bool:
-        return (
-            type(other) is type(self)
-            and self.degree == other.degree  # type: ignore[attr-defined]
-            and np.array_equal(self.knots, other.knots)  # type: ignore[attr-defined]
-            and np.array_equal(self.control, other.control)  # type: ignore[attr-defined]
-        )
+    def _repr_extra(self) -> str:
+        return f", generator={self.generator!r}"
 
-    __hash__ = None  # type: ignore[assignment]
-
-    def _t(self, t: ArrayLike) -> NDArray:
-        t = np.asarray(t, dtype=float)
-        a, b = self.t_range
-        eps = 1e-12 * max(1.0, abs(a), abs(b))
-        if t.size and (
-            not np.all(np.isfinite(t)) or np.min(t) < a - eps or np.max(t) > b + eps
-        ):
-            raise InvalidInputError(f"t: parameter values must be finite and lie in [{a}, {b}]")
-        return np.clip(t, a, b)
-
-    # ---- evaluation --------------------------------------------------------------------
-    def __call__(self, t: ArrayLike, nu: int = 0) -> NDArray:
-        """Homogeneous matrices ``M(t)`` (or their ``nu``-th derivative): ``shape(t) + (4, 4)``."""
-        return bs.evaluate(self.knots, self.control, self.degree, self._t(t), nu=nu)
-
-    def weight(self, t: ArrayLike) -> NDArray:
-        """The weight function ``M(t)[0, 0]``, shape ``shape(t)``."""
-        return self(t)[..., 0, 0]
-
-    def matrices(self, t: ArrayLike) -> NDArray:
-        """Normalized matrices ``M(t) / M(t)[0, 0]`` (rigid, weight 1): ``shape(t) + (4, 4)``."""
-        m = self(t)
-        return m / m[..., :1, :1]
-
-    def derivative_matrices(self, t: ArrayLike, nu: int = 1) -> NDArray:
-        """``nu``-th derivative of the normalized motion ``N = M / w``, analytically.
-
-        From ``M = N w`` and Leibniz: ``N^(k) = (M^(k) - sum_{j<k} C(k, j) N^(j) w^(k-j)) / w``.
-        """
-        t = self._t(t)
-        ms = [bs.evaluate(self.knots, self.control, self.degree, t, nu=j) for j in range(nu + 1)]
-        w = [m[..., :1, :1] for m in ms]
-        ns: list[NDArray] = []
-        for k in range(nu + 1):
-            acc = ms[k].copy()
-            for j in range(k):
-                acc -= comb(k, j) * ns[j] * w[k - j]
-            ns.append(acc / w[0])
-        return ns[nu]
-
+    # ---- rotation ----------------------------------------------------------------------
     def quaternions(self, t: ArrayLike) -> NDArray:
         """Unit orientation quaternions (scalar last) of ``M(t)``: ``shape(t) + (4,)``.
 
@@ -540,14 +476,6 @@ class _Motion3:
         m = self.matrices(t)
         return np.concatenate([m[..., 1:, 0], self.quaternions(t)], axis=-1)
 
-    def velocity(self, t: ArrayLike) -> NDArray:
-        """Velocity of the body origin (the translation's derivative): ``shape(t) + (3,)``."""
-        return self.derivative_matrices(t, 1)[..., 1:, 0]
-
-    def acceleration(self, t: ArrayLike) -> NDArray:
-        """Acceleration of the body origin: ``shape(t) + (3,)``."""
-        return self.derivative_matrices(t, 2)[..., 1:, 0]
-
     def angular_velocity(self, t: ArrayLike) -> NDArray:
         """World-frame angular velocity omega with ``R' R^T = [omega]_x``: ``shape(t) + (3,)``."""
         r = self.matrices(t)[..., 1:, 1:]
@@ -560,131 +488,20 @@ class _Motion3:
         ddr = self.derivative_matrices(t, 2)[..., 1:, 1:]
         return _vee(ddr @ np.swapaxes(r, -1, -2))
 
-    def transform_points(self, t: ArrayLike, points: ArrayLike) -> NDArray:
-        """World positions of body points ``(m, 3)``: ``shape(t) + (m, 3)``."""
-        p = np.asarray(points, dtype=float)
-        m = self.matrices(t)
-        return m[..., None, 1:, 0] + np.einsum("...ij,mj->...mi", m[..., 1:, 1:], p)
-
     # ---- control structure -------------------------------------------------------------
-    def trajectory(self, point: ArrayLike) -> NurbsCurve:
-        """Trajectory of a body point: a NURBS curve of the motion's degree (eqs. 8-10).
-
-        Control points ``E_i p / w_i`` (dehomogenized) with weights ``w_i``; for a spherical
-        motion of degree 2n the curve lies on the sphere of radius ``|p|``.
-        """
-        p = np.asarray(point, dtype=float).reshape(-1)
-        if p.shape != (3,):
-            raise InvalidInputError(f"point: expected 3 coordinates, got shape {p.shape}")
-        img = self.control @ np.concatenate([[1.0], p])
-        w = img[:, 0]
-        return NurbsCurve(self.degree, self.knots, img[:, 1:] / w[:, None], w.copy())
-
-    def figure_control_points(self, points: ArrayLike) -> NDArray:
-        """Control positions ``E_i F`` of body points ``F (m, 3)``, dehomogenized: ``(n, m, 3)``.
-
-        By the convex-hull property (valid when all weights are > 0) the points' positions
-        for t in span j lie in the convex hull of the control positions acting on that span.
-        """
-        pts = np.asarray(points, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise InvalidInputError(f"points: expected shape (m, 3), got {pts.shape}")
-        c = self.control
-        out = c[:, None, 1:, 0] + np.einsum("nij,mj->nmi", c[:, 1:, 1:], pts)
-        return out / c[:, 0, 0][:, None, None]
-
-    def insert_knot(self, x: float, r: int = 1):
-        """Equal motion with the knot ``x`` inserted ``r`` times (Boehm); the generator is kept."""
-        u, c = bs.insert_knot(self.knots, self.control, self.degree, x, r)
-        return self._like(_readonly(u), _readonly(c), self.generator)
-
-    def subdivide(self, x: float):
-        """Split at an inner parameter ``x`` into motions on ``[a, x]`` and ``[x, b]``
-        (generator split too)."""
-        (ul, cl), (ur, cr) = bs.subdivide(self.knots, self.control, self.degree, x)
-        gl = gr = None
-        if self.generator is not None:
-            gl, gr = self.generator.subdivide(x)
-        return (
-            self._like(_readonly(ul), _readonly(cl), gl),
-            self._like(_readonly(ur), _readonly(cr), gr),
-        )
-
-    def bezier_segments(self) -> tuple[NDArray, NDArray]:
-        """``(breaks (s+1,), control (s, degree+1, 4, 4))``: Bezier control positions per span."""
-        return bs.bezier_segments(self.knots, self.control, self.degree)
-
     @classmethod
     def from_bezier_segments(
         cls, breaks: ArrayLike, control: ArrayLike, generator: QuaternionCurve | None = None
     ):
         """Motion from Bezier control positions ``(s, k+1, 4, 4)`` on the spans of ``breaks``."""
-        c = np.asarray(control, dtype=float)
-        if c.ndim != 4 or c.shape[2:] != (4, 4):
-            raise InvalidInputError(f"control: expected shape (s, k+1, 4, 4), got {c.shape}")
-        u, cc = bs.from_bezier_segments(breaks, c, c.shape[1] - 1)
-        return cls(c.shape[1] - 1, u, cc, generator)
-
-    def has_positive_weights(self) -> bool:
-        """True if every control weight is > 0."""
-        return bool(np.all(self.weights > 0))
-
-    def with_positive_weights(self, max_depth: int = 40):
-        """An equal motion (Bezier form, refined by midpoint subdivision) whose control weights
-        are all positive, so that the convex-hull property holds.  The generator is kept.  A
-        motion whose weight function is negative is first multiplied by -1 (the same motion).
-
-        Raises
-        ------
-        AbsoluteLineError
-            Where the weight function itself reaches zero or the weights stay non-positive
-            after ``max_depth`` halvings.
-        """
-        if self.has_positive_weights():
-            return self
-        if self(self.t_range[0])[0, 0] < 0:  # -M is the same motion as M: normalize the sign
-            # (a generator's weight |Q|^2 is never negative: such a motion carries none)
-            flipped = self._like(self.knots, _readonly(-self.control), None)
-            return flipped.with_positive_weights(max_depth)
-        br, seg = self.bezier_segments()
-        for _ in range(max_depth):
-            w = seg[:, :, 0, 0]
-            bad = np.any(w <= 0, axis=1)
-            if not bad.any():
-                u, c = bs.from_bezier_segments(br, seg, self.degree)
-                return self._like(_readonly(u), _readonly(c), self.generator)
-            ends = np.concatenate([w[bad, 0], w[bad, -1]])
-            if np.any(ends <= 0):
-                raise AbsoluteLineError(
-                    "motion: the weight function reaches zero (the quaternion curve passes "
-                    "through 0); no positive-weight representation exists"
-                )
-            left, right = bs.de_casteljau_split(seg[bad], 0.5, axis=1)
-            mid = 0.5 * (br[:-1][bad] + br[1:][bad])
-            keep = np.flatnonzero(~bad)
-            badi = np.flatnonzero(bad)
-            starts = np.concatenate([br[:-1][keep], br[:-1][badi], mid])
-            segs = np.concatenate([seg[keep], left, right])
-            order = np.argsort(starts, kind="stable")
-            starts, seg = starts[order], segs[order]
-            br = np.concatenate([starts, br[-1:]])
-        raise AbsoluteLineError(
-            f"motion: control weights stay non-positive after {max_depth} subdivisions "
-            "(the weight function nearly vanishes)"
-        )
+        return cls(*cls._bezier_spline(breaks, control), generator)
 
     # ---- JSON form ---------------------------------------------------------------------
     def to_json_dict(self) -> dict[str, Any]:
         """The motion JSON form: ``{"format", "space", "degree", "knots", "control",
         "generator"?}``, control matrices weight first; floats are exact (``json`` writes
         ``repr`` floats)."""
-        d: dict[str, Any] = {
-            "format": MOTION_FORMAT,
-            "space": self.space,
-            "degree": self.degree,
-            "knots": self.knots.tolist(),
-            "control": self.control.tolist(),
-        }
+        d = super().to_json_dict()
         if self.generator is not None:
             d["generator"] = self.generator.to_dict()
         return d
@@ -823,19 +640,7 @@ def motion3_from_json_dict(d: Any) -> SphericalMotion | SpatialMotion:
 
 
 def _times(times: ArrayLike | None, n: int) -> NDArray:
-    if times is None:
-        return np.linspace(0.0, 1.0, n)
-    t = _as_array(times, "times")
-    if t.shape != (n,):
-        raise InvalidInputError(f"times: expected shape ({n},) (one per pose), got {t.shape}")
-    _finite(t, "times")
-    dec = np.flatnonzero(np.diff(t) <= 0)
-    if dec.size:
-        i = int(dec[0])
-        raise InvalidInputError(
-            f"times[{i + 1}]: times must increase strictly ({t[i]} >= {t[i + 1]})"
-        )
-    return t
+    return np.linspace(0.0, 1.0, n) if times is None else checked_times(times, n)
 
 
 def prepare_orientations(
@@ -947,7 +752,9 @@ def interpolate_spherical(quats: ArrayLike, times: ArrayLike | None = None) -> S
 
 
 def interpolate_spatial(poses: ArrayLike, times: ArrayLike | None = None) -> SpatialMotion:
-    """C2 spatial motion through poses ``(x, y, z, qx, qy, qz, qw)`` at given/default times.
+    """C2 spatial motion through poses ``(x, y, z, qx, qy, qz, qw)`` at given/default times:
+    the ``motion`` of :func:`interpolate_spatial_result` (which also reports the scheme and the
+    inserted poses, as :func:`~ratmotion.motions.interpolate.interpolate_poses` does).
 
     The rotation curve ``Q`` is the C2 cubic through the sign-aligned quaternions ``q_i`` (as in
     :func:`interpolate_spherical`); the translation curve ``Q_d`` is the C2 cubic on the same
@@ -967,37 +774,68 @@ def interpolate_spatial(poses: ArrayLike, times: ArrayLike | None = None) -> Spa
     InvalidInputError, InterpolationError
         As :func:`interpolate_spherical`; positions must be finite.
     """
-    g, _, _ = _interpolate_poses(poses, times)
-    uu, cc, deg = g.motion_spline()
-    return SpatialMotion._trusted(deg, _readonly(uu), _readonly(cc), g)
+    return _spatial_interpolant(poses, times)[0]
 
 
-def _interpolate_poses(poses: ArrayLike, times: ArrayLike | None):
+def _spatial_interpolant(
+    poses: ArrayLike, times: ArrayLike | None
+) -> tuple[SpatialMotion, NDArray, NDArray]:
+    """``(motion, times (m,), inserted (m,) bool)`` of :func:`interpolate_spatial`."""
     p = _as_array(poses, "poses")
     if p.ndim != 2 or p.shape[1] != 7:
         raise InvalidInputError(
             f"poses: expected shape (n, 7) of (x, y, z, qx, qy, qz, qw), got {p.shape}"
         )
     _finite(p, "poses")
-    return _interpolate(p[:, 3:], times, p[:, :3], "poses[:, 3:]")
+    g, ts, inserted = _interpolate(p[:, 3:], times, p[:, :3], "poses[:, 3:]")
+    uu, cc, deg = g.motion_spline()
+    return SpatialMotion._trusted(deg, _readonly(uu), _readonly(cc), g), ts, inserted
 
 
-def interpolate_spatial_result(poses: ArrayLike, times: ArrayLike | None = None):
-    """:func:`interpolate_spatial` reported like the planar schemes.
+#: Scheme names accepted by :func:`interpolate_spatial_result` ("auto" is "classical").
+SPATIAL_SCHEMES: tuple[str, ...] = ("auto", "classical")
+
+
+def interpolate_spatial_result(
+    poses: ArrayLike, times: ArrayLike | None = None, scheme: str = "auto"
+) -> InterpolationResult:
+    """Interpolate spatial poses by :func:`interpolate_spatial`, reported with the result type
+    of the planar :func:`~ratmotion.motions.interpolate.interpolate_poses`.
+
+    Parameters
+    ----------
+    poses : (n, 7) array
+        Positions and unit quaternions (scalar last), n >= 2.
+    times : (n,) array or None
+        Strictly increasing parameter values (default ``linspace(0, 1, n)``).
+    scheme : {"auto", "classical"}
+        The C2 cubic in the linear homogeneous-quaternion setting is the one spatial scheme;
+        Wagner's quartic scheme is planar.
 
     Returns
     -------
-    ratmotion.motions.interpolate.InterpolationResult
-        ``motion`` (a :class:`SpatialMotion`), ``scheme = "classical"`` (the C2 cubic in the
-        linear homogeneous-quaternion setting), ``requested = "auto"``, ``inserted`` rows
-        ``[t, x, y, z, qx, qy, qz, qw]`` of the poses inserted at split half-turn steps,
-        ``fallback_reason = None`` and ``times`` of every interpolated pose.
-    """
-    from .interpolate import InterpolationResult  # planar module; imported late (no cycle)
+    InterpolationResult
+        ``motion`` (a :class:`SpatialMotion`), ``scheme = "classical"``, ``requested`` the
+        scheme asked for, ``inserted`` rows ``[t, x, y, z, qx, qy, qz, qw]`` of the poses
+        inserted at split half-turn steps, ``fallback_reason = None`` and ``times`` of every
+        interpolated pose.
 
-    g, ts, inserted = _interpolate_poses(poses, times)
-    uu, cc, deg = g.motion_spline()
-    motion = SpatialMotion._trusted(deg, _readonly(uu), _readonly(cc), g)
+    Raises
+    ------
+    SchemeNotApplicableError
+        For ``scheme = "quartic"``.
+    InvalidInputError, InterpolationError
+        An unknown scheme; otherwise as :func:`interpolate_spatial`.
+    """
+    if scheme == "quartic":
+        raise SchemeNotApplicableError(
+            "scheme: the quartic scheme interpolates planar poses only; spatial poses use "
+            "'classical' (or 'auto')"
+        )
+    if scheme not in SPATIAL_SCHEMES:
+        raise InvalidInputError(
+            f"scheme: unknown scheme {scheme!r} (valid: {', '.join(SPATIAL_SCHEMES)})"
+        )
+    motion, ts, inserted = _spatial_interpolant(poses, times)
     rows = np.concatenate([ts[inserted, None], motion.poses(ts[inserted])], axis=1)
-    rows = rows.reshape(-1, 8)
-    return InterpolationResult(motion, "classical", "auto", rows, None, ts)
+    return InterpolationResult(motion, "classical", scheme, rows.reshape(-1, 8), None, ts)
