@@ -34,6 +34,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import types
 from pathlib import Path
 from time import perf_counter
 
@@ -42,8 +43,9 @@ import shapely
 from scipy.interpolate import CubicSpline
 
 from ratmotion.geometry.certify import figure_hits
-from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape
+from ratmotion.geometry.figures import place_shape
 from ratmotion.motions.planar import pose_to_matrix
+from ratmotion.planning import convert, validity
 from ratmotion.planning import ompl_adapter as oa
 from ratmotion.planning import keyframes as kf_now
 from ratmotion.planning.scene import load_scene
@@ -73,9 +75,18 @@ def path_quality(t: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> dict:
 
 
 def _load_ref(rev: str):
-    """The keyframes module of git revision ``rev`` (imported under another name)."""
+    """The keyframes module of git revision ``rev`` (imported under another name).  Names it
+    takes from ``ompl_adapter`` that now live in ``validity`` or ``convert`` (the checkers, the
+    body radius) are found through one namespace of the three modules."""
     src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:planning/keyframes.py"],
                          check=True, capture_output=True, text=True).stdout
+    shim = types.ModuleType("ratmotion.planning._ompl_ref")
+    for m in (convert, validity, oa):
+        shim.__dict__.update({k: v for k, v in vars(m).items() if not k.startswith("__")})
+    sys.modules[shim.__name__] = shim
+    src = (src.replace("from ratmotion.planning import ompl_adapter as oa",
+                       "import ratmotion.planning._ompl_ref as oa")
+           .replace("from ratmotion.planning.ompl_adapter import", "from ratmotion.planning._ompl_ref import"))
     tmp = Path(tempfile.mkdtemp()) / "keyframes_ref.py"
     tmp.write_text(src)
     spec = importlib.util.spec_from_file_location("ratmotion.planning._keyframes_ref", tmp)
@@ -90,21 +101,16 @@ class _World:
 
     def __init__(self, scene) -> None:
         self.space = scene.space
+        body, obstacles = convert.scene_geometry(scene)
+        self.radius = convert.body_radius(body)
         if scene.space == "planar":
-            self.body = PlanarShape.from_shape(scene.body)
-            self.obstacles = ObstacleSet.from_shapes(scene.obstacles)
-            self.radius = oa.body_radius(self.body)
-            self.checker = oa.PlanarChecker(self.body, self.obstacles, 0.0, step=1.0)
+            self.body, self.obstacles = body, obstacles
+            self.checker = validity.PlanarChecker(body, obstacles, 0.0, step=1.0)
         else:
             from ratmotion.geometry.solids import ExactScene
-            from ratmotion.planning.keyframes import _solid
 
-            body = _solid(scene.body, "body")
-            obs = [_solid(s, f"obstacles[{i}]") for i, s in enumerate(scene.obstacles)]
-            self.exact = ExactScene(body, obs)
-            pts = np.asarray(body.core, dtype=float)
-            self.radius = float(np.sqrt((pts**2).sum(axis=1)).max() + body.rounding)
-            self.checker = oa.SpatialChecker(body, obs, 0.0, step=1.0)
+            self.exact = ExactScene(body, obstacles)
+            self.checker = validity.SpatialChecker(body, obstacles, 0.0, step=1.0)
 
     def collides(self, poses: np.ndarray) -> bool:
         if self.space == "planar":

@@ -232,6 +232,13 @@ def _blend(a: NDArray, b: NDArray, s: float, planar: bool) -> NDArray:
     return np.concatenate([a[:3] + s * (b[:3] - a[:3]), q / np.linalg.norm(q)])
 
 
+def _readonly(a: Any) -> NDArray:
+    """A read-only float copy of ``a``."""
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
 def _align_quaternions(q0: NDArray, Q: NDArray) -> NDArray:
     """Quaternions with signs chosen so consecutive ones have a non-negative dot product, the
     first equal to ``q0``."""
@@ -295,23 +302,133 @@ class PlanProblem:
             An unknown or refused planner, a bad override, a start, goal or via pose whose real
             body touches an obstacle (the message names the pose and the obstacle).
         """
-        from ratmotion.planning import ompl_adapter as oa
+        from ratmotion.planning.convert import scene_geometry
 
         scene.require("body", "plan")
-        p = scene.plan
-        label = str(scene.path)
-        name = p.planner if planner is None else planner
-        oa.check_planner_name(name, "--planner" if planner is not None else f"{label}: plan.planner")
-        tl = p.time_limit if time_limit is None else float(time_limit)
-        if not (np.isfinite(tl) and tl > 0):
-            raise InvalidInputError(f"--time-limit: must be finite and > 0, got {time_limit!r}")
-        sd = p.seed if seed is None else int(seed)
-        if not (0 <= sd <= 2**32 - 1):
-            raise InvalidInputError(f"--seed: must be in [0, 2**32 - 1], got {seed!r}")
+        body, obstacles = scene_geometry(scene)
+        return cls._prepare(scene.space, str(scene.path), scene.name, body, obstacles,
+                            np.asarray(scene.bounds, float), scene.plan,
+                            _Overrides(planner, time_limit, seed, limits))
+
+    @classmethod
+    def from_geometry(cls, body: Any, obstacles: Any, start: Any, goal: Any, *, bounds: Any,
+                      via: Any = (), name: str = "plan", **options: Any) -> "PlanProblem":
+        """Prepare a planning problem from geometry, without a scene file.
+
+        Parameters
+        ----------
+        body : shapely Polygon or MultiPolygon, trimesh.Trimesh, PlanarShape or Solid
+            The moving body in its own frame (the reference point is its origin); planar or
+            spatial by the length of ``start``.
+        obstacles : iterable of (or one) shapely polygon, PlanarShape, trimesh.Trimesh or Solid
+            In the world frame (obstacle meshes must be watertight).
+        start, goal : (3,) planar ``(x, y, phi)`` or (7,) spatial ``(x, y, z, qx, qy, qz, qw)``
+        bounds : (2, 2) or (2, 3)
+            The workspace ``[[min...], [max...]]`` of the reference point.
+        via : (k, 3) or (k, 7), optional
+            Poses to pass through in order.
+        name : str
+            The problem's name (pictures, messages).
+        **options
+            The other ``[plan]`` keys of a scene file (``planner``, ``time_limit``, ``seed``,
+            ``planner_iterations``, ``range``, ``simplify``, ``margin``, ``max_keyframes``,
+            ``max_iterations``, ``scheme``, ``max_speed``, ``max_acceleration``,
+            ``max_angular_speed``, ``max_angular_acceleration``; ``scenes/README.md``), with the
+            same defaults.
+
+        Raises
+        ------
+        InvalidInputError
+            A body or obstacle that does not convert (named ``body`` / ``obstacles[i]``).
+        SceneError
+            A bad pose, bound or option, named as the ``[plan]`` key of a scene file
+            (``plan.start``, ``plan.time_limit``, ...); a ``SceneError`` is an
+            ``InvalidInputError``.
+        InvalidInputError
+            A start, goal or via pose where the body touches an obstacle.
+        """
+        from ratmotion.planning import convert
+        from ratmotion.planning.scene import parse_scene
+
+        dim = np.size(start)
+        if dim not in (3, 7):
+            raise InvalidInputError(f"start: expected a planar (x, y, phi) or spatial "
+                                    f"(x, y, z, qx, qy, qz, qw) pose, got {dim} values")
+        space = "planar" if dim == 3 else "spatial"
+        label = "PlanProblem.from_geometry"
+        if space == "planar":
+            body, obstacles = convert.planar_shape(body), convert.planar_obstacles(obstacles)
+        else:
+            body, obstacles = convert.solid(body), convert.solids(obstacles)
+        plan = {"start": _plain(start), "goal": _plain(goal)} | {k: _plain(v) for k, v in options.items()}
+        if np.size(via):
+            plan["via"] = _plain(via)
+        doc = {"format": "ratmotion-scene/1", "space": space,
+               "workspace": {"bounds": _plain(bounds)}, "plan": plan}
+        scene = parse_scene(doc, label)
+        return cls._prepare(space, label, name, body, obstacles, np.asarray(scene.bounds, float),
+                            scene.plan, _Overrides())
+
+    @classmethod
+    def _prepare(cls, space: str, label: str, name: str, body: Any, obstacles: Any,
+                 bounds: NDArray, p: Any, over: "_Overrides") -> "PlanProblem":
+        """The problem of a validated ``[plan]`` section ``p`` for converted geometry (margin,
+        clearances of the given poses, the checker of the grown body)."""
+        from ratmotion.planning import ompl_adapter as oa
+        from ratmotion.planning import validity
+
+        planner = p.planner if over.planner is None else over.planner
+        oa.check_planner_name(planner, "--planner" if over.planner is not None
+                              else f"{label}: plan.planner")
+        tl, sd, lims = over.apply(p)
+        poses = np.vstack([p.start[None], p.via, p.goal[None]]).astype(float)
+        names = ("plan.start",) + tuple(f"plan.via[{i}]" for i in range(len(p.via))) + ("plan.goal",)
+        setup = _planar_setup if space == "planar" else _spatial_setup
+        clear, hit, diam, radius = setup(body, obstacles, poses)
+        problems = [f"{label}: {names[i]}: the body at pose ({', '.join(f'{v:g}' for v in poses[i])}) "
+                    f"collides with obstacles[{int(hit[i])}]" for i in np.flatnonzero(hit >= 0)]
+        if problems:
+            raise InvalidInputError(*problems)
+        margin = DEFAULT_MARGIN_FRACTION * diam if p.margin is None else float(p.margin)
+        cmin = float(np.min(clear)) if len(clear) else np.inf
+        delta = min(margin, 0.5 * cmin) if np.isfinite(cmin) else margin
+        Checker = validity.PlanarChecker if space == "planar" else validity.SpatialChecker
+        checker = Checker(body, obstacles, delta, step=_step(delta, diam))
+        return cls(space, label, name, body, obstacles, bounds, poses, names, planner, tl, sd,
+                   p.planner_iterations, p.range, p.simplify, float(delta), float(margin), clear,
+                   float(radius), p.max_keyframes, p.max_iterations, checker, lims, p.scheme)
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with numpy arrays and scalars as lists and Python numbers (a scene document)."""
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+@dataclass(frozen=True)
+class _Overrides:
+    """Command-line overrides of a ``[plan]`` section (None: the section's value)."""
+
+    planner: str | None = None
+    time_limit: float | None = None
+    seed: int | None = None
+    limits: dict | None = None
+
+    def apply(self, p: Any) -> tuple[float, int, dict]:
+        """``(time limit, seed, limits)`` of section ``p`` with the overrides (validated)."""
         from ratmotion.planning.timing import LIMIT_KEYS
 
+        tl = p.time_limit if self.time_limit is None else float(self.time_limit)
+        if not (np.isfinite(tl) and tl > 0):
+            raise InvalidInputError(f"--time-limit: must be finite and > 0, got {self.time_limit!r}")
+        sd = p.seed if self.seed is None else int(self.seed)
+        if not (0 <= sd <= 2**32 - 1):
+            raise InvalidInputError(f"--seed: must be in [0, 2**32 - 1], got {self.seed!r}")
         lims = {k: getattr(p, k, None) for k in LIMIT_KEYS}
-        for k, v in (limits or {}).items():
+        for k, v in (self.limits or {}).items():
             if k not in LIMIT_KEYS:
                 raise InvalidInputError(f"limits: unknown key {k!r}")
             if v is not None:
@@ -319,30 +436,7 @@ class PlanProblem:
                     raise InvalidInputError(f"--{k.replace('_', '-')}: must be finite and > 0, "
                                             f"got {v!r}")
                 lims[k] = float(v)
-        poses = np.vstack([p.start[None], p.via, p.goal[None]]).astype(float)
-        names = ("plan.start",) + tuple(f"plan.via[{i}]" for i in range(len(p.via))) + ("plan.goal",)
-        if scene.space == "planar":
-            body, obstacles, clear, hit, diam, radius = _planar_setup(scene, poses)
-        else:
-            body, obstacles, clear, hit, diam, radius = _spatial_setup(scene, poses)
-        problems = []
-        for i in np.flatnonzero(hit >= 0):
-            coords = ", ".join(f"{v:g}" for v in poses[i])
-            problems.append(f"{label}: {names[i]}: the body at pose ({coords}) collides with "
-                            f"obstacles[{int(hit[i])}]")
-        if problems:
-            raise InvalidInputError(*problems)
-        margin = DEFAULT_MARGIN_FRACTION * diam if p.margin is None else float(p.margin)
-        cmin = float(np.min(clear)) if len(clear) else np.inf
-        delta = min(margin, 0.5 * cmin) if np.isfinite(cmin) else margin
-        if scene.space == "planar":
-            checker = oa.PlanarChecker(body, obstacles, delta, step=_step(delta, diam))
-        else:
-            checker = oa.SpatialChecker(body, obstacles, delta, step=_step(delta, diam))
-        return cls(scene.space, label, scene.name, body, obstacles, np.asarray(scene.bounds, float),
-                   poses, names, name, tl, sd, p.planner_iterations, p.range, p.simplify,
-                   float(delta), float(margin), clear, float(radius), p.max_keyframes,
-                   p.max_iterations, checker, lims, getattr(p, "scheme", "best"))
+        return tl, sd, lims
 
 
 def _step(delta: float, diam: float) -> float:
@@ -350,15 +444,14 @@ def _step(delta: float, diam: float) -> float:
     return delta if delta > 0 else 1e-3 * diam
 
 
-def _planar_setup(scene: Any, poses: NDArray):
+def _planar_setup(body: Any, obstacles: Any, poses: NDArray) -> tuple:
+    """``(clearances, first obstacle hit or -1, body diameter, body radius)`` at the poses."""
     import shapely
 
-    from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape
+    from ratmotion.geometry.figures import place_shape
     from ratmotion.motions.planar import pose_to_matrix
-    from ratmotion.planning.ompl_adapter import body_radius
+    from ratmotion.planning.convert import body_radius
 
-    body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")
-    obstacles = ObstacleSet.from_shapes(scene.obstacles)
     k = len(poses)
     clear = np.full(k, np.inf)
     hit = np.full(k, -1)
@@ -371,26 +464,17 @@ def _planar_setup(scene: Any, poses: NDArray):
         inter = shapely.intersects(geoms[gi], obstacles.cores[oj]) if not body.is_circle else d <= 0
         d = np.where(inter | (d <= 0), 0.0, d).reshape(k, n)
         clear = d.min(axis=1)
-        for i in range(k):
-            bad = np.flatnonzero(d[i] <= 0)
-            if bad.size:
-                hit[i] = bad[0]
-    return body, obstacles, clear, hit, body.diameter, body_radius(body)
+        touching = d <= 0
+        hit = np.where(touching.any(axis=1), np.argmax(touching, axis=1), -1)
+    return clear, hit, body.diameter, body_radius(body)
 
 
-def _solid(shape: Any, name: str):
-    from ratmotion.geometry.solids import solid_from_params
-
-    return solid_from_params(shape.kind, mesh_path=shape.mesh_path, box=shape.box,
-                             radius=shape.radius, height=shape.height, pose=shape.pose, name=name)
-
-
-def _spatial_setup(scene: Any, poses: NDArray):
+def _spatial_setup(body: Any, obstacles: Any, poses: NDArray) -> tuple:
+    """``(clearances, first obstacle hit or -1, body diameter, body radius)`` at the poses."""
     from ratmotion.geometry.solids import ExactScene
     from ratmotion.motions.spatial import pose_to_matrix
+    from ratmotion.planning.convert import body_radius
 
-    body = _solid(scene.body, f"{scene.path}: body")
-    obstacles = [_solid(s, f"{scene.path}: obstacles[{i}]") for i, s in enumerate(scene.obstacles)]
     ex = ExactScene(body, obstacles)
     k = len(poses)
     clear = np.full(k, np.inf)
@@ -402,9 +486,7 @@ def _spatial_setup(scene: Any, poses: NDArray):
             clear[i] = 0.0
         elif obstacles:
             clear[i] = ex.min_distance(m)
-    pts = np.asarray(body.core, dtype=float)
-    radius = float(np.sqrt((pts**2).sum(axis=1)).max() + body.rounding)
-    return body, obstacles, clear, hit, body.diameter, radius
+    return clear, hit, body.diameter, body_radius(body)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -462,10 +544,8 @@ class PlanResult:
     report: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("keyframes", "polyline"):
-            a = np.array(getattr(self, name), dtype=float)
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
+        object.__setattr__(self, "keyframes", _readonly(self.keyframes))
+        object.__setattr__(self, "polyline", _readonly(self.polyline))
 
     @property
     def exit_code(self) -> int:
@@ -608,37 +688,31 @@ class _Search:
         trials = accepted = 0
         planar = self.prob.space == "planar"
 
-        def attempt(K2, P2):
-            nonlocal trials
+        def attempt(K2: NDArray, P2: NDArray) -> bool:
+            """One trial: take ``(K2, P2)`` when its motion is fairer and acceptable."""
+            nonlocal trials, accepted, K, P, motion, scheme, J
             trials += 1
             if np.any(np.diff(K2) <= 0) or np.any(turn_angles(P2) > MAX_TURN):
-                return None
+                return False
             try:
                 m2, s2 = self.interpolate(K2, P2, stage="fair")
             except InterpolationError:
-                return None
+                return False
             J2 = self.fairness(m2, K2)
-            if not J2 < J * (1 - 1e-9):
-                return None
-            if not self.acceptable(m2, K2, clearance, "fair"):
-                return None
-            return m2, s2, J2
+            if not J2 < J * (1 - 1e-9) or not self.acceptable(m2, K2, clearance, "fair"):
+                return False
+            K, P, motion, scheme, J = K2, P2, m2, s2, J2
+            accepted += 1
+            return True
 
         improved = True
         while improved and trials < budget and perf_counter() < deadline:
-            improved = False
             # (a) re-time for even body speed
             lens = self.body_lengths(motion, K)
             c = np.concatenate([[0.0], np.cumsum(np.maximum(lens, 1e-12 * lens.sum()))])
             K2 = K[0] + (K[-1] - K[0]) * c / c[-1]
             K2[-1] = K[-1]
-            if not np.allclose(K2, K, rtol=0, atol=1e-6):
-                got = attempt(K2, P)
-                if got is not None:
-                    K = K2
-                    motion, scheme, J = got
-                    accepted += 1
-                    improved = True
+            improved = not np.allclose(K2, K, rtol=0, atol=1e-6) and attempt(K2, P)
             # (b) keyframes toward their neighbours' prediction, nearest the peak first
             peak = self._peak_time(motion, K)
             inner = [i for i in range(1, len(K) - 1) if not fixed[i]]
@@ -651,11 +725,7 @@ class _Search:
                 for f in (0.5, 0.2):
                     P2 = P.copy()
                     P2[i] = _blend(P[i], target, f, planar)
-                    got = attempt(K, P2)
-                    if got is not None:
-                        P = P2
-                        motion, scheme, J = got
-                        accepted += 1
+                    if attempt(K, P2):
                         improved = True
                         break
         return K, P, motion, scheme, J, trials, accepted
@@ -722,52 +792,67 @@ def _polyline(prob: PlanProblem, stages: dict) -> tuple[NDArray | None, list, st
     return P, fixed, ""
 
 
-def plan_problem(prob: PlanProblem) -> PlanResult:
-    """Run the keyframe search on a prepared problem (see the module docstring)."""
-    t_start = perf_counter()
-    stages = {s: 0.0 for s in _STAGES}
-    deadline = t_start + prob.time_limit
-    d = prob.poses.shape[1]
-    empty = np.zeros((0, 1 + d))
+class _Run:
+    """Clock, stage times and the result of one search."""
 
-    def result(verdict, message, motion=None, best=None, collisions=(), K=None, P=None,
-               poly=empty, md=None, iterations=0, scheme=None, report=None):
-        kf = empty if K is None else np.column_stack([K, P])
+    def __init__(self, prob: PlanProblem) -> None:
+        self.prob = prob
+        self.t_start = perf_counter()
+        self.stages = {s: 0.0 for s in _STAGES}
+        self.deadline = self.t_start + prob.time_limit
+        self.empty = np.zeros((0, 1 + prob.poses.shape[1]))
+        self.polyrows = self.empty
+
+    def result(self, verdict: str, message: str, motion: Any = None, best: Any = None,
+               collisions: Any = (), K: NDArray | None = None, P: NDArray | None = None,
+               md: float | None = None, iterations: int = 0, scheme: str | None = None,
+               report: dict | None = None) -> PlanResult:
+        prob = self.prob
+        kf = self.empty if K is None else np.column_stack([K, P])
         if report is None:
             report = {"duration": None, "limits": dict(prob.limits), "peaks": None,
                       "binding": None, "fairness": None,
                       "quality": None if best is None else _quality(best, len(kf), None)}
-        return PlanResult(verdict, message, motion, best, tuple(collisions), kf, poly, md,
-                          prob.planner, prob.seed, prob.delta, iterations,
-                          perf_counter() - t_start, stages, scheme, report)
+        return PlanResult(verdict, message, motion, best, tuple(collisions), kf, self.polyrows,
+                          md, prob.planner, prob.seed, prob.delta, iterations,
+                          perf_counter() - self.t_start, self.stages, scheme, report)
 
-    poly, fixed, note = _polyline(prob, stages)
-    if poly is None:
-        return result("no_path", note)
-    T = keyframe_times(poly, prob.radius)
-    polyrows = np.column_stack([T, poly])
-    K, P = split_turns(T, poly, MAX_TURN)
-    fixed_t = set(float(T[i]) for i in fixed)  # start, vias, goal: never pruned
-    search = _Search(prob, stages)
-    search.choose_scheme(K, P)
 
+@dataclass(frozen=True)
+class _Repaired:
+    """The outcome of the repair loop: keyframes, their last motion, and either the
+    certificate of the free motion (``cert_free``) or the reason the budget ran out
+    (``failure``)."""
+
+    K: NDArray
+    P: NDArray
+    motion: Any
+    scheme: str | None
+    cert_free: Any
+    iterations: int
+    collisions: list
+    failure: str | None = None
+
+
+def _repair(prob: PlanProblem, search: "_Search", T: NDArray, poly: NDArray, K: NDArray,
+            P: NDArray, deadline: float) -> _Repaired:
+    """Steps 4-6 of the module docstring: interpolate, certify, and insert polyline poses in
+    the middle of every colliding interval (or one leaving the bounds) until free or the budget
+    is spent."""
     iterations = 0
-    cert_free = None
     collisions: list = []
     motion = scheme = None
     while True:
         try:
             motion, scheme = search.interpolate(K, P)
         except InterpolationError as exc:
-            return result("budget", f"interpolation failed: {exc}", None, motion, collisions,
-                          K, P, polyrows, None, iterations, scheme)
+            return _Repaired(K, P, motion, scheme, None, iterations, collisions,
+                             f"interpolation failed: {exc}")
         found, cert_free = search.collisions(motion, K)
         collisions = [(t, o) for _, t, o in found]
         away = [int(i) for i in search.outside(motion, K) if i not in {f[0] for f in found}]
         if not found and not away:
-            break
-        if not found:  # certified free but leaving the workspace: refine there too
-            cert_free = None
+            return _Repaired(K, P, motion, scheme, cert_free, iterations, collisions)
         reason = None
         if iterations >= prob.max_iterations:
             reason = f"{prob.max_iterations} repair rounds"
@@ -778,27 +863,23 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
         if reason is not None:
             what = (f"still colliding after {reason} ({len(found)} colliding intervals)"
                     if found else f"still leaving the workspace bounds after {reason}")
-            return result("budget", what, None, motion, collisions,
-                          K, P, polyrows, None, iterations, scheme)
+            return _Repaired(K, P, motion, scheme, None, iterations, collisions, what)
         iterations += 1
         idx = sorted({i for i, _, _ in found} | set(away))
-        room = prob.max_keyframes - len(K)
-        idx = idx[:max(room, 1)]
+        idx = idx[:max(prob.max_keyframes - len(K), 1)]
         new_t = 0.5 * (K[idx] + K[np.asarray(idx) + 1])
-        new_p = polyline_at(T, poly, new_t)
         K = np.concatenate([K, new_t])
-        P = np.concatenate([P, new_p])
+        P = np.concatenate([P, polyline_at(T, poly, new_t)])
         order = np.argsort(K, kind="stable")
         K, P = K[order], P[order]
 
-    # prune inner keyframes while the motion stays certified free (with the required
-    # clearance) and no less fair than the repaired motion
-    J0 = search.fairness(motion, K)
-    md0 = None if cert_free is None else cert_free.min_distance
-    c_req = 0.5 * prob.delta
-    if md0 is not None and np.isfinite(md0):
-        c_req = min(c_req, 0.9 * float(md0))
-    n_repaired = len(K)
+
+def _prune(search: "_Search", rep: _Repaired, fixed_t: set, J0: float, c_req: float,
+           deadline: float) -> tuple:
+    """Step 7: remove inner keyframes (never those at ``fixed_t``) one at a time while the
+    motion stays acceptable with clearance ``c_req`` and no less fair than ``J0``; returns
+    ``(K, P, motion, scheme)``."""
+    K, P, motion, scheme = rep.K, rep.P, rep.motion, rep.scheme
     j = 1
     while j < len(K) - 1 and perf_counter() < deadline:
         if float(K[j]) in fixed_t:
@@ -817,23 +898,54 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
             j += 1
             continue
         K, P, motion, scheme = K2, P2, m2, s2
-    # fairing under the certificate
+    return K, P, motion, scheme
+
+
+def _required_clearance(prob: PlanProblem, cert_free: Any) -> float:
+    """``min(delta / 2, 0.9 x the repaired motion's clearance bound)``: what pruning and
+    fairing must keep."""
+    c_req = 0.5 * prob.delta
+    md0 = None if cert_free is None else cert_free.min_distance
+    if md0 is not None and np.isfinite(md0):
+        c_req = min(c_req, 0.9 * float(md0))
+    return c_req
+
+
+def plan_problem(prob: PlanProblem) -> PlanResult:
+    """Run the keyframe search on a prepared problem (see the module docstring)."""
+    run = _Run(prob)
+    poly, fixed, note = _polyline(prob, run.stages)
+    if poly is None:
+        return run.result("no_path", note)
+    T = keyframe_times(poly, prob.radius)
+    run.polyrows = np.column_stack([T, poly])
+    K, P = split_turns(T, poly, MAX_TURN)
+    fixed_t = {float(T[i]) for i in fixed}  # start, vias, goal: never pruned or moved
+    search = _Search(prob, run.stages)
+    search.choose_scheme(K, P)
+    rep = _repair(prob, search, T, poly, K, P, run.deadline)
+    if rep.failure is not None:
+        return run.result("budget", rep.failure, None, rep.motion, rep.collisions, rep.K, rep.P,
+                          None, rep.iterations, rep.scheme)
+    J0 = search.fairness(rep.motion, rep.K)
+    c_req = _required_clearance(prob, rep.cert_free)
+    K, P, motion, scheme = _prune(search, rep, fixed_t, J0, c_req, run.deadline)
     fixed = np.array([float(t) in fixed_t for t in K])
     J_pruned = search.fairness(motion, K)
     K, P, motion, scheme, J1, trials, accepted = search.fair(K, P, motion, scheme, fixed, c_req,
-                                                             deadline)
+                                                             run.deadline)
     cert_free = search.certify(motion, "fair")
     if cert_free.verdict != "free":  # cannot happen: the same motion was certified free
         raise RatmotionError("internal: a faired motion lost its certificate")
     report = {"fairness": {"repaired": J0, "pruned": J_pruned, "faired": J1, "trials": trials,
                            "accepted": accepted, "required_clearance": c_req,
-                           "repaired_keyframes": n_repaired}}
-    motion, K, timing = _time_scale(prob, motion, K, stages)
+                           "repaired_keyframes": len(rep.K)}}
+    motion, K, timing = _time_scale(prob, motion, K, run.stages)
     report.update(timing)
     report["quality"] = _quality(motion, len(K), cert_free.min_distance)
-    return result("free", f"certified free motion through {len(K)} keyframes "
-                  f"({iterations} repair rounds)", motion, motion, (), K, P, polyrows,
-                  cert_free.min_distance, iterations, scheme, report)
+    return run.result("free", f"certified free motion through {len(K)} keyframes "
+                      f"({rep.iterations} repair rounds)", motion, motion, (), K, P,
+                      cert_free.min_distance, rep.iterations, scheme, report)
 
 
 def _time_scale(prob: PlanProblem, motion: Any, K: NDArray, stages: dict) -> tuple:

@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from common import bezier_end_derivatives, cox_de_boor, normalized_jets
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.planning import ompl_adapter as oa
+from ratmotion.planning import validity
 from ratmotion.planning.keyframes import keyframe_times, plan_scene, polyline_at
 from ratmotion.planning.scene import load_scene
 
@@ -167,6 +168,15 @@ def test_polyline_has_clearance(planned, name):
     assert d.min() >= prob.delta / 2 - step
 
 
+def _variant(tmp_path, name, old, new):
+    """The bundled scene ``name`` with the text ``old`` replaced by ``new``."""
+    text = (ROOT / "scenes" / name).read_text()
+    assert old in text
+    path = tmp_path / f"variant_{name}"
+    path.write_text(text.replace(old, new))
+    return load_scene(path)
+
+
 def test_margin_reduced_by_start_clearance(tmp_path):
     text = (ROOT / "scenes" / "plan_thin_wall.toml").read_text()
     text = text.replace("start = [2.0, 2.0, 0.0]", "start = [9.96, 2.0, 0.0]")  # 0.01 from the wall
@@ -180,11 +190,8 @@ def test_margin_reduced_by_start_clearance(tmp_path):
 
 
 def test_via_poses_are_interpolated(tmp_path):
-    text = (ROOT / "scenes" / "plan_cluttered.toml").read_text()
-    text = text.replace('planner = "RRTConnect"', 'planner = "RRTConnect"\nvia = [[5.0, 7.5, 1.0]]')
-    path = tmp_path / "via.toml"
-    path.write_text(text)
-    scene = load_scene(path)
+    scene = _variant(tmp_path, "plan_cluttered.toml", 'planner = "RRTConnect"',
+                     'planner = "RRTConnect"\nvia = [[5.0, 7.5, 1.0]]')
     _, res = plan_scene(scene)
     assert res.verdict == "free"
     kf = res.keyframes
@@ -251,7 +258,7 @@ def test_segment_poses_step_bound(pts, delta):
     from ratmotion.geometry.figures import ObstacleSet, PlanarShape
 
     body = PlanarShape.from_shape(scene.body)
-    ch = oa.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta)
+    ch = validity.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta)
     F = np.asarray(scene.body.polygon, float)
     P = np.array(pts)
     for a, b in zip(P[:-1], P[1:]):
@@ -275,10 +282,10 @@ def test_hierarchical_segment_test_against_dense_distances(a, b, delta):
     from ratmotion.geometry.figures import ObstacleSet, PlanarShape
 
     body = PlanarShape.from_shape(scene.body)
-    ch = oa.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta)
+    ch = validity.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta)
     a = np.array(a)
     b = a + 0.3 * (np.array(b) - a)  # short segments: both outcomes occur
-    fine = oa.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta, step=delta / 20)
+    fine = validity.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta, step=delta / 20)
     S = fine.segment_poses(a, b)
     d = _obstacle_distance(scene, _place(np.asarray(scene.body.polygon, float), S), 0.0)
     if ch.segment_valid(a, b):
@@ -293,7 +300,7 @@ def test_checker_validity_matches_distance_oracle():
 
     delta = 0.05
     body = PlanarShape.from_shape(scene.body)
-    ch = oa.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta)
+    ch = validity.PlanarChecker(body, ObstacleSet.from_shapes(scene.obstacles), delta)
     rng = np.random.default_rng(0)
     P = rng.uniform([0, 0, -np.pi], [10, 8, np.pi], size=(3000, 3))
     ok = ch.valid(P)
@@ -405,11 +412,8 @@ def test_planar_oracle_sees_a_collision():
 
 
 def test_iteration_count_makes_optimizing_planner_deterministic(tmp_path):
-    text = (ROOT / "scenes" / "plan_cluttered.toml").read_text()
-    text = text.replace('planner = "RRTConnect"', 'planner = "RRTstar"\nplanner_iterations = 300')
-    path = tmp_path / "star.toml"
-    path.write_text(text)
-    scene = load_scene(path)
+    scene = _variant(tmp_path, "plan_cluttered.toml", 'planner = "RRTConnect"',
+                     'planner = "RRTstar"\nplanner_iterations = 300')
     from ratmotion.motions.motion_json import dumps_motion
 
     a, b = plan_scene(scene)[1], plan_scene(scene)[1]
