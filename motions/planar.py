@@ -222,19 +222,11 @@ def bv_to_equiform(e: ArrayLike, w: ArrayLike = 1.0) -> NDArray:
 class PlanarMotion(RationalMotion):
     """A planar rational B-spline motion ``M(t) = sum_i N_{i,k}(t) E_i`` (Wagner eq. 9).
 
-    Parameters
-    ----------
-    degree : int
-        Polynomial degree k of the B-spline basis.
-    knots : (n + k + 1,) array
-        Full, non-decreasing knot vector (kept exactly as given; never normalized).
-    control : (n, 3, 3) array
-        Equiform control positions ``[[w, 0, 0], [a1, b, -c], [a2, c, b]]``, weight first.
-
-    Evaluation accepts arrays of t: ``motion(t)`` has shape ``shape(t) + (3, 3)``.  The
-    object is immutable; every operation returns a new motion.  The control structure
-    (evaluation, derivatives, knot insertion, subdivision, Bezier form, positive weights,
-    trajectories) is :class:`~ratmotion.motions.rational.RationalMotion`'s.
+    ``PlanarMotion(degree, knots, control)`` as :class:`~ratmotion.motions.rational.
+    RationalMotion` (which holds evaluation, derivatives, knot insertion, subdivision, Bezier
+    form, positive weights and trajectories), with ``control`` (n, 3, 3) the equiform control
+    positions ``[[w, 0, 0], [a1, b, -c], [a2, c, b]]``, weight first; ``motion(t)`` has shape
+    ``shape(t) + (3, 3)``.  Immutable; every operation returns a new motion.
     """
 
     dim: ClassVar[int] = 2

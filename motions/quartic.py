@@ -469,37 +469,16 @@ def insert_positions(
     """
     p0 = np.asarray(poses, dtype=float)
     t0 = np.asarray(times, dtype=float)
-    d0 = np.diff(p0[:, 2])
-    trans = np.flatnonzero(np.abs(d0) < TRANSLATION_TOL)
-    if trans.size:
-        i = int(trans[0])
-        raise SchemeNotApplicableError(
-            f"segment {i} (t in [{t0[i]}, {t0[i + 1]}]): translational segment, |phi_{i + 1} - phi_{i}| = "
-            f"{abs(d0[i]):.3g} < {TRANSLATION_TOL}; the quartic scheme cannot represent it (Remark 8)",
-            segment=i,
-        )
-    tol = _angular_tolerance(p0[:, 2], t0)
-    vel0 = np.array(estimator.velocity(t0), dtype=float)
-    vel0[np.abs(vel0[:, 2]) <= tol, 2] = 0.0
-    T = list(t0)
-    P = list(p0)
-    V = list(vel0)
-    K = ["given"] * len(T)
+    _refuse_translational(p0, t0)
+    rows = _PositionRows(p0, t0, estimator)
     extra = np.sort(np.asarray(extra, dtype=float))
     if extra.size:
-        pe = np.asarray(estimator.pose(extra))
-        ve = np.asarray(estimator.velocity(extra))
-        for te, pp, vv in zip(extra, pe, ve):
-            k = int(np.searchsorted(T, te))
-            T.insert(k, float(te))
-            P.insert(k, pp)
-            V.insert(k, vv)
-            K.insert(k, "repair")
-    limit = _MAX_POSITIONS_FACTOR * len(T) + 20
+        rows.insert(extra, ["repair"] * extra.size, estimator)
+    limit = _MAX_POSITIONS_FACTOR * len(rows.T) + 20
     for _ in range(_MAX_INSERT_ROUNDS):
-        Ta, Pa, Va = np.array(T), np.array(P), np.array(V)
+        Ta, Pa, Va = np.array(rows.T), np.array(rows.P), np.array(rows.V)
+        src = _data_segments(t0, Ta)
         d = np.diff(Pa[:, 2])
-        src = np.clip(np.searchsorted(t0, Ta[:-1], side="right") - 1, 0, t0.size - 2)
         tiny = np.flatnonzero(np.abs(d) < TRANSLATION_TOL)
         if tiny.size:
             j = int(src[tiny[0]])
@@ -514,67 +493,117 @@ def insert_positions(
         new_k: list[str] = []
         snapped = False
         for i in np.flatnonzero(bad | big):
-            a, b = Ta[i], Ta[i + 1]
-            snap_i = False
-            roots = estimator.angular_roots(a, b) if bad[i] else np.empty(0)
-            if roots.size:
-                # a zero next to an end (rotation below _SNAP_ANGLE in between): snap that end's
-                # angular velocity to 0 instead of inserting a near-translational sub-segment
-                pr = np.asarray(estimator.pose(roots))[:, 2]
-                near_a = np.abs(pr - Pa[i, 2]) < _SNAP_ANGLE
-                near_b = np.abs(Pa[i + 1, 2] - pr) < _SNAP_ANGLE
-                if near_a.any() and pa[i] < 0:
-                    V[i][2] = 0.0
-                    snap_i = True
-                if near_b.any() and pb[i] < 0:
-                    V[i + 1][2] = 0.0
-                    snap_i = True
-                snapped |= snap_i
-                roots = roots[~near_a & ~near_b]
-            if roots.size:
-                new_t.extend(roots.tolist())
-                new_k.extend(["inflection"] * roots.size)
-            elif bad[i] and not snap_i:
-                # the estimate has no zero of phi' here (an estimating quartic turning the other
-                # way, Remark 5): stop the offending end (velocity field scaled by 0, which is
-                # frame independent); the position then has vanishing angular velocity
-                if pa[i] < 0:
-                    V[i] = np.zeros(3)
-                if pb[i] < 0:
-                    V[i + 1] = np.zeros(3)
-                snapped = True
-            elif not snap_i:
-                new_t.append(0.5 * (a + b))
-                new_k.append("step")
+            ts, ks, snap = _repair_segment(rows, int(i), Pa, pa[i], pb[i], bool(bad[i]), estimator)
+            new_t += ts
+            new_k += ks
+            snapped |= snap
         if not new_t and not snapped:
             return AugmentedPositions(
                 readonly_array(Ta),
                 readonly_array(Pa),
                 readonly_array(Va),
-                np.array([k == "given" for k in K]),
-                tuple(K),
+                np.array([k == "given" for k in rows.K]),
+                tuple(rows.K),
                 src,
             )
-        if len(T) + len(new_t) > limit:
+        if len(rows.T) + len(new_t) > limit:
             break
-        nt = np.array(new_t)
-        pn = np.asarray(estimator.pose(nt))
-        vn = np.array(estimator.velocity(nt), dtype=float)
-        for tt, pp, vv, kk in zip(nt, pn, vn, new_k):
+        rows.insert(np.array(new_t), new_k, estimator)
+    raise _insertion_failure(t0, rows)
+
+
+def _refuse_translational(p0: NDArray, t0: NDArray) -> None:
+    """:class:`SchemeNotApplicableError` for the first data segment with ``|Delta phi| <
+    TRANSLATION_TOL`` (Remark 8)."""
+    d0 = np.diff(p0[:, 2])
+    trans = np.flatnonzero(np.abs(d0) < TRANSLATION_TOL)
+    if trans.size:
+        i = int(trans[0])
+        raise SchemeNotApplicableError(
+            f"segment {i} (t in [{t0[i]}, {t0[i + 1]}]): translational segment, |phi_{i + 1} - phi_{i}| = "
+            f"{abs(d0[i]):.3g} < {TRANSLATION_TOL}; the quartic scheme cannot represent it (Remark 8)",
+            segment=i,
+        )
+
+
+def _data_segments(t0: NDArray, t: NDArray) -> NDArray:
+    """The data segment (index into ``t0``) holding each segment that starts at ``t[:-1]``."""
+    return np.clip(np.searchsorted(t0, t[:-1], side="right") - 1, 0, t0.size - 2)
+
+
+class _PositionRows:
+    """The positions of :func:`insert_positions` while it inserts: times ``T``, poses ``P``,
+    velocities ``V`` (arrays (3,) that the repairs change) and kinds ``K``, sorted by time."""
+
+    def __init__(self, p0: NDArray, t0: NDArray, estimator: Estimator) -> None:
+        tol = _angular_tolerance(p0[:, 2], t0)
+        vel0 = np.array(estimator.velocity(t0), dtype=float)
+        vel0[np.abs(vel0[:, 2]) <= tol, 2] = 0.0
+        self.T: list[float] = list(t0)
+        self.P: list[NDArray] = list(p0)
+        self.V: list[NDArray] = list(vel0)
+        self.K: list[str] = ["given"] * len(self.T)
+
+    def insert(self, times: NDArray, kinds: list[str], estimator: Estimator) -> None:
+        """Insert the estimator's positions at ``times`` (sorted); phi' is 0 at inflections."""
+        poses = np.asarray(estimator.pose(times))
+        vels = np.array(estimator.velocity(times), dtype=float)
+        for tt, pp, vv, kk in zip(times, poses, vels, kinds):
             if kk == "inflection":
                 vv[2] = 0.0
-            k = int(np.searchsorted(T, tt))
-            T.insert(k, float(tt))
-            P.insert(k, pp)
-            V.insert(k, vv)
-            K.insert(k, kk)
-    Ta = np.array(T)
-    src = np.clip(np.searchsorted(t0, Ta[:-1], side="right") - 1, 0, t0.size - 2)
-    Va, Pa = np.array(V), np.array(P)
+            k = int(np.searchsorted(self.T, tt))
+            self.T.insert(k, float(tt))
+            self.P.insert(k, pp)
+            self.V.insert(k, vv)
+            self.K.insert(k, kk)
+
+
+def _repair_segment(
+    rows: _PositionRows, i: int, Pa: NDArray, pa: float, pb: float, bad: bool, estimator: Estimator
+) -> tuple[list[float], list[str], bool]:
+    """What segment i needs (see :func:`insert_positions`): ``(times, kinds, changed)``, the
+    positions to insert and whether an end's angular velocity (or velocity field) was set to 0
+    in ``rows``.  ``pa, pb`` are the end angular velocities times ``sign(Delta phi)``."""
+    a, b = rows.T[i], rows.T[i + 1]
+    snap = False
+    roots = estimator.angular_roots(a, b) if bad else np.empty(0)
+    if roots.size:
+        # a zero next to an end (rotation below _SNAP_ANGLE in between): snap that end's
+        # angular velocity to 0 instead of inserting a near-translational sub-segment
+        pr = np.asarray(estimator.pose(roots))[:, 2]
+        near_a = np.abs(pr - Pa[i, 2]) < _SNAP_ANGLE
+        near_b = np.abs(Pa[i + 1, 2] - pr) < _SNAP_ANGLE
+        if near_a.any() and pa < 0:
+            rows.V[i][2] = 0.0
+            snap = True
+        if near_b.any() and pb < 0:
+            rows.V[i + 1][2] = 0.0
+            snap = True
+        roots = roots[~near_a & ~near_b]
+    if roots.size:
+        return roots.tolist(), ["inflection"] * roots.size, snap
+    if snap:
+        return [], [], True
+    if bad:
+        # the estimate has no zero of phi' here (an estimating quartic turning the other way,
+        # Remark 5): stop the offending end (velocity field scaled by 0, which is frame
+        # independent); the position then has vanishing angular velocity
+        if pa < 0:
+            rows.V[i] = np.zeros(3)
+        if pb < 0:
+            rows.V[i + 1] = np.zeros(3)
+        return [], [], True
+    return [0.5 * (a + b)], ["step"], False
+
+
+def _insertion_failure(t0: NDArray, rows: _PositionRows) -> InterpolationError:
+    """The error of an insertion that did not terminate, naming the first offending segment."""
+    Ta, Pa, Va = np.array(rows.T), np.array(rows.P), np.array(rows.V)
+    src = _data_segments(t0, Ta)
     d = np.diff(Pa[:, 2])
     badseg = np.flatnonzero((Va[:-1, 2] * d < 0) | (Va[1:, 2] * d < 0) | (np.abs(d) >= np.pi))
     j = int(src[badseg[0]]) if badseg.size else 0
-    raise InterpolationError(
+    return InterpolationError(
         f"segment {j} (t in [{t0[j]}, {t0[j + 1]}]): inserting positions of vanishing angular "
         "velocity did not satisfy eqs. 18 and 24"
     )
@@ -811,22 +840,19 @@ def rotation_coefficients(R: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
 # ---------------------------------------------------------------------------------------------
 # step 5: translation part (eqs. 33-35)
 # ---------------------------------------------------------------------------------------------
-def _start_known(W: NDArray, P0: NDArray, P1: NDArray, u: NDArray, du: NDArray, h: NDArray) -> NDArray:
-    """u''(0) (local parameter) of each segment without the ``12 P2 / W0`` term."""
+def _known_second_derivative(
+    W: NDArray, end: int, P_end: NDArray, P_next: NDArray, u: NDArray, du: NDArray, h: NDArray
+) -> NDArray:
+    """u''(0) (``end = 0``) or u''(1) (``end = 4``), local parameter, of each segment without
+    the ``12 P2 / W_end`` term (eq. 34): with ``P_end, P_next = P0, P1`` (or ``P4, P3``),
+    ``(12 (P_end - 2 P_next) - 12 (2nd difference of W at the end) u - 8 (W1 - W0) h u') / W0``
+    (``W4 - W3`` at the end)."""
+    lo, a = (0, 0) if end == 0 else (2, 3)
     return (
-        12.0 * (P0 - 2.0 * P1)
-        - 12.0 * (W[:, 0] - 2.0 * W[:, 1] + W[:, 2])[:, None] * u
-        - 8.0 * (W[:, 1] - W[:, 0])[:, None] * h[:, None] * du
-    ) / W[:, 0:1]
-
-
-def _end_known(W: NDArray, P3: NDArray, P4: NDArray, u: NDArray, du: NDArray, h: NDArray) -> NDArray:
-    """u''(1) (local parameter) of each segment without the ``12 P2 / W4`` term."""
-    return (
-        12.0 * (P4 - 2.0 * P3)
-        - 12.0 * (W[:, 2] - 2.0 * W[:, 3] + W[:, 4])[:, None] * u
-        - 8.0 * (W[:, 4] - W[:, 3])[:, None] * h[:, None] * du
-    ) / W[:, 4:5]
+        12.0 * (P_end - 2.0 * P_next)
+        - 12.0 * (W[:, lo] - 2.0 * W[:, lo + 1] + W[:, lo + 2])[:, None] * u
+        - 8.0 * (W[:, a + 1] - W[:, a])[:, None] * h[:, None] * du
+    ) / W[:, end : end + 1]
 
 
 def translation_points(
@@ -860,8 +886,8 @@ def translation_points(
     P1 = W[:, 1:2] * u0 + W[:, 0:1] * h[:, None] * du0 / 4.0
     P3 = W[:, 3:4] * u1 - W[:, 4:5] * h[:, None] * du1 / 4.0
     P4 = W[:, 4:5] * u1
-    Ks = _start_known(W, P0, P1, u0, du0, h)
-    Ke = _end_known(W, P3, P4, u1, du1, h)
+    Ks = _known_second_derivative(W, 0, P0, P1, u0, du0, h)
+    Ke = _known_second_derivative(W, 4, P4, P3, u1, du1, h)
     # C2 at inner position i: 12 P_{i-1,2}/(W_{i-1,4} h_{i-1}^2) + Ke_{i-1}/h_{i-1}^2
     #                       = 12 P_{i,2}/(W_{i,0} h_i^2)       + Ks_i/h_i^2
     delta = Ke[:-1] / h[:-1, None] ** 2 - Ks[1:] / h[1:, None] ** 2  # (n-1, 2)

@@ -67,50 +67,28 @@ def _as_quat(q: ArrayLike, name: str = "q") -> NDArray[np.float64]:
     return arr
 
 
+# [Q+] and [Q-] (ASME 1998, eq. 4): entry [i, j] is SIGN[i, j] * q[_MULT_INDEX[i, j]]
+_MULT_INDEX = np.array([[3, 2, 1, 0], [2, 3, 0, 1], [1, 0, 3, 2], [0, 1, 2, 3]])
+_PLUS_SIGN = np.array([[1.0, -1, 1, 1], [1, 1, -1, 1], [-1, 1, 1, 1], [-1, -1, -1, 1]])
+_MINUS_SIGN = np.array([[1.0, -1, 1, -1], [1, 1, -1, -1], [-1, 1, 1, -1], [1, 1, 1, 1]])
+
+
 def quat_plus(q: ArrayLike) -> NDArray[np.float64]:
     """Left-multiplication matrix ``[Q+]`` (ASME 1998, eq. 4): ``[Q+] p = Q p`` (Hamilton).
 
-    Parameters
-    ----------
-    q : (..., 4) float
-        Quaternions, scalar last.
-
-    Returns
-    -------
-    (..., 4, 4) float
+    ``[[q4, -q3, q2, q1], [q3, q4, -q1, q2], [-q2, q1, q4, q3], [-q1, -q2, -q3, q4]]`` for
+    quaternions ``q (..., 4)``, scalar last; returns ``(..., 4, 4)``.
     """
-    q = _as_quat(q)
-    q1, q2, q3, q4 = np.moveaxis(q, -1, 0)
-    rows = [
-        [q4, -q3, q2, q1],
-        [q3, q4, -q1, q2],
-        [-q2, q1, q4, q3],
-        [-q1, -q2, -q3, q4],
-    ]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    return _as_quat(q)[..., _MULT_INDEX] * _PLUS_SIGN
 
 
 def quat_minus(q: ArrayLike) -> NDArray[np.float64]:
     """Right-multiplication-by-conjugate matrix ``[Q-]`` (ASME 1998, eq. 4): ``[Q-] p = p Q*``.
 
-    Parameters
-    ----------
-    q : (..., 4) float
-        Quaternions, scalar last.
-
-    Returns
-    -------
-    (..., 4, 4) float
+    ``[[q4, -q3, q2, -q1], [q3, q4, -q1, -q2], [-q2, q1, q4, -q3], [q1, q2, q3, q4]]`` for
+    quaternions ``q (..., 4)``, scalar last; returns ``(..., 4, 4)``.
     """
-    q = _as_quat(q)
-    q1, q2, q3, q4 = np.moveaxis(q, -1, 0)
-    rows = [
-        [q4, -q3, q2, -q1],
-        [q3, q4, -q1, -q2],
-        [-q2, q1, q4, -q3],
-        [q1, q2, q3, q4],
-    ]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    return _as_quat(q)[..., _MULT_INDEX] * _MINUS_SIGN
 
 
 def h_matrix(q: ArrayLike) -> NDArray[np.float64]:

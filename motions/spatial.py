@@ -804,10 +804,8 @@ def interpolate_spatial_result(
 
     Parameters
     ----------
-    poses : (n, 7) array
-        Positions and unit quaternions (scalar last), n >= 2.
-    times : (n,) array or None
-        Strictly increasing parameter values (default ``linspace(0, 1, n)``).
+    poses, times
+        As for :func:`interpolate_spatial`.
     scheme : {"auto", "classical"}
         The C2 cubic in the linear homogeneous-quaternion setting is the one spatial scheme;
         Wagner's quartic scheme is planar.
