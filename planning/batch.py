@@ -1,7 +1,10 @@
 """Batch checks of many scene files: discovery, one result row per scene, process pools, Dask.
 
 A batch runs one task (``check``, ``sweep`` or ``plan``) on every scene found under the given
-paths and returns one row per scene, sorted by path whatever the scheduling.  Rows are plain
+paths and returns one row per scene, sorted by path whatever the scheduling.  The task is the
+library call of the command of the same name (:func:`ratmotion.planning.results.check_scene`,
+:func:`~ratmotion.planning.results.sweep_scene`, :func:`ratmotion.planning.keyframes.plan_scene`)
+and its row is built from the result (:mod:`ratmotion.planning.rows`).  Rows are plain
 dicts with the fields of :data:`FIELDS`:
 
 ``path, name, verdict, t_free, t_hit, obstacle, lower, upper, gap, measure, clearance,
@@ -17,9 +20,10 @@ keyframes, motion, seconds, error, expect``
   motion, ``motion`` the path of the motion JSON written under ``cmd_batch``'s ``--out DIR``
   (``DIR/<row>/motion.json``, None without ``--out``).
 
-``seconds`` is the command's ``seconds_total``; ``--timeout`` counts from the moment a worker
-begins the scene (start-up and imports of a worker are not counted); ``error`` holds the single-scene command's
-problem lines joined by ``"; "`` (None when there is none); ``expect`` is the scene's
+``seconds`` is the time the row took in its worker (loading the scene and running the task,
+as the command's ``seconds_total``); ``--timeout`` counts from the moment a worker begins the
+scene (start-up and imports of a worker are not counted); ``error`` holds the single-scene
+command's problem lines joined by ``"; "`` (None when there is none); ``expect`` is the scene's
 ``[check] expect`` (check task only, else None).  A scene lacking the section its task needs
 (``[motion]`` for check and sweep, ``[plan]`` for plan) is ``skipped``.
 
@@ -36,10 +40,8 @@ a path shared by the workers.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import glob
-import io
 import json
 import os
 import pickle
@@ -60,6 +62,18 @@ from time import perf_counter
 from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.planning.rows import (
+    FIELDS,
+    MOTION_DOC,
+    NEEDS,
+    TASKS,
+    VERDICTS,
+    check_row,
+    empty_row,
+    error_text,
+    plan_row,
+    sweep_row,
+)
 
 __all__ = [
     "FIELDS",
@@ -79,21 +93,12 @@ __all__ = [
     "batch_exit_code",
 ]
 
-#: Fields of a result row, in report order.
-FIELDS = ("path", "name", "verdict", "t_free", "t_hit", "obstacle", "lower", "upper", "gap",
-          "measure", "clearance", "keyframes", "motion", "seconds", "error", "expect")
-#: Private row key: a plan row's motion JSON document (written under ``--out`` by the caller,
-#: never reported).
-MOTION_DOC = "_motion_doc"
-#: Tasks a batch can run (the single-scene command of the same name).
-TASKS = ("check", "sweep", "plan")
-#: Verdicts per task.
-VERDICTS = {
-    "check": ("free", "collision", "undecided", "timeout", "error", "skipped"),
-    "sweep": ("ok", "undecided", "timeout", "error", "skipped"),
-    "plan": ("free", "no_path", "budget", "timeout", "error", "skipped"),
+#: Modules a worker imports before its first scene, per task (start-up is paid once).
+_PRELOAD = {
+    "check": ("ratmotion.geometry.certify", "ratmotion.motions.interpolate"),
+    "sweep": ("ratmotion.geometry.sweep", "ratmotion.motions.interpolate"),
+    "plan": ("ratmotion.planning.keyframes", "ratmotion.planning.ompl_adapter"),
 }
-_NEEDS = {"check": "motion", "sweep": "motion", "plan": "plan"}
 _SKIP_DIRS = ("__pycache__",)
 _FRAME = struct.Struct("!Q")
 
@@ -202,8 +207,6 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
     list of str
         Unique labels (duplicates by absolute path removed), sorted.
     """
-    from ratmotion.motions.motion_json import is_motion_json
-
     named: list[str] = []
     tomls: list[str] = []
     jsons: list[str] = []
@@ -242,6 +245,8 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
         if ref is not None:
             referenced.add(os.path.abspath(p.parent / ref))
     scenes = list(named) + list(tomls)
+    if jsons:
+        from ratmotion.motions.motion_json import is_motion_json
     for label in jsons:
         p = Path(label)
         if p.is_file():
@@ -267,69 +272,6 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
 # the row of one scene (in process)
 
 
-def _empty_row(path: str) -> dict:
-    row = dict.fromkeys(FIELDS)
-    row["path"] = path
-    return row
-
-
-def _error_text(lines: Sequence[str]) -> str:
-    return "; ".join(str(line).replace("\n", " ") for line in lines)
-
-
-_PARSERS: dict[str, argparse.ArgumentParser] = {}
-
-
-def _command_payload(task: str, path: str, out_dir: str | None) -> tuple[dict | None, int, str]:
-    """Run ``ratmotion TASK PATH --json`` in process; (payload or None, exit code, stderr)."""
-    import importlib
-
-    from ratmotion.motions.errors import RatmotionError
-
-    parser = _PARSERS.get(task)
-    if parser is None:
-        module = importlib.import_module(f"ratmotion.planning.cmd_{task}")
-        parser = argparse.ArgumentParser(prog="ratmotion")
-        module.add_parser(parser.add_subparsers())
-        _PARSERS[task] = parser
-    argv = [task, "--json"]
-    if task == "plan" and out_dir is not None:
-        argv += ["--out", out_dir]
-    argv += ["--", path]  # a path may start with "-"
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
-            warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            args = parser.parse_args(argv)
-            code = int(args.run(args))
-        except RatmotionError as error:  # as ratmotion.planning.cli.main does
-            lines = getattr(error, "problems", (str(error),))
-            return {"errors": list(lines)}, 2, err.getvalue()
-        except SystemExit as error:
-            code = error.code if isinstance(error.code, int) else 2
-            return None, code, err.getvalue()
-    text = out.getvalue().strip()
-    payload = None
-    for candidate in (text, text.splitlines()[-1] if text else ""):
-        try:
-            payload = json.loads(candidate)
-            break
-        except ValueError:
-            continue
-    return payload if isinstance(payload, dict) else None, code, err.getvalue()
-
-
-def _number(x: Any) -> float | None:
-    if x is None or isinstance(x, bool):
-        return None
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return None
-    return x if x == x and abs(x) != float("inf") else None
-
-
 def _thumbnail(scene: Any, motion: Any, title: str) -> bytes | None:
     """A PNG of a scene: its motion among its obstacles (planar: positions, trajectories,
     control structure, holes open; spatial: three orthographic views), or without a motion the
@@ -343,12 +285,52 @@ def _thumbnail(scene: Any, motion: Any, title: str) -> bytes | None:
             return fh.read()
 
 
+def _plan_picture(prob: Any, result: Any) -> bytes | None:
+    """``ratmotion plan``'s own picture (``plan.png``) of a plan result, or None when drawing
+    fails."""
+    from ratmotion.planning.pictures import draw_plan
+
+    try:
+        with tempfile.TemporaryDirectory(prefix="ratmotion-batch-", dir=_scratch()) as tmp:
+            target = os.path.join(tmp, "plan.png")
+            draw_plan(prob, result, target)
+            with open(target, "rb") as fh:
+                return fh.read()
+    except Exception:  # noqa: BLE001 - a missing picture never changes a row
+        return None
+
+
+def _run_task(task: str, scene: Any, row: dict, render: bool) -> tuple[Any, bytes | None]:
+    """Run ``task`` on a loaded scene and fill ``row`` from its result; (the motion to draw or
+    None, the plan's own picture or None)."""
+    if task == "check":
+        from ratmotion.planning.results import check_scene
+
+        check = check_scene(scene)
+        check_row(row, check)
+        return check.motion, None
+    if task == "sweep":
+        from ratmotion.planning.results import sweep_scene
+
+        sweep = sweep_scene(scene)
+        sweep_row(row, sweep)
+        return sweep.motion, None
+    from ratmotion.planning.keyframes import plan_scene
+
+    prob, result = plan_scene(scene)
+    plan_row(row, result)
+    return (result.motion or result.best_motion,
+            _plan_picture(prob, result) if render else None)
+
+
 def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, bytes | None]:
     """The row of one scene and, with ``render``, its PNG thumbnail; never raises."""
+    from ratmotion.motions.errors import RatmotionError
+    from ratmotion.planning.command import file_prefixed
     from ratmotion.planning.scene import SceneError, load_scene
 
     t0 = perf_counter()
-    row = _empty_row(path)
+    row = empty_row(path)
     if task not in TASKS:
         raise InvalidInputError(f"task: unknown {task!r} (expected one of {', '.join(TASKS)})")
     try:
@@ -356,7 +338,7 @@ def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, 
             warnings.simplefilter("ignore")
             scene = load_scene(path)
     except SceneError as error:
-        row.update(verdict="error", error=_error_text(error.problems),
+        row.update(verdict="error", error=error_text(error.problems),
                    seconds=perf_counter() - t0)
         return row, None
     except Exception as error:  # noqa: BLE001 - a batch never loses a row
@@ -366,89 +348,43 @@ def _row_and_picture(task: str, path: str, render: bool = False) -> tuple[dict, 
     row["name"] = scene.name
     if task == "check":
         row["expect"] = scene.check.expect
-    need = _NEEDS[task]
+    need = NEEDS[task]
     if getattr(scene, need) is None:
         row.update(verdict="skipped", seconds=perf_counter() - t0,
                    error=f"{path}: {need}: missing section (skipped by task {task})")
-        return row, (_render(scene, task, None, f"{scene.name}: skipped") if render else None)
-    picture = None
+        return row, (_render(scene, None, f"{scene.name}: skipped") if render else None)
     try:
-        if task == "plan":  # its pictures and files go to a scratch folder
-            with tempfile.TemporaryDirectory(prefix="ratmotion-batch-", dir=_scratch()) as out_dir:
-                payload, code, err = _command_payload(task, path, out_dir)
-                plan_png = os.path.join(out_dir, "plan.png")
-                if render and os.path.isfile(plan_png):  # plan's own picture is the thumbnail
-                    with open(plan_png, "rb") as fh:
-                        picture = fh.read()
-        else:
-            payload, code, err = _command_payload(task, path, None)
-        if payload is None:
-            lines = [line for line in err.splitlines() if line.strip()]
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                motion, picture = _run_task(task, scene, row, render)
+        except RatmotionError as error:  # the command's lines (ratmotion TASK --json)
             row.update(verdict="error", seconds=perf_counter() - t0,
-                       error=_error_text(lines or [f"{path}: {task} gave exit code {code} "
-                                                   "without a result"]))
-            return row, None
-        if "errors" in payload:
-            row.update(verdict="error", error=_error_text(payload["errors"]),
-                       seconds=_number(payload.get("seconds_total")) or perf_counter() - t0)
-            return row, (_render(scene, task, None, f"{scene.name}: error") if render else None)
-        motion_doc = None
-        if task == "check":
-            row.update(verdict=payload["verdict"], t_free=_number(payload.get("t_free")),
-                       t_hit=_number(payload.get("t_hit")), obstacle=payload.get("obstacle"),
-                       clearance=(_number(payload.get("min_distance"))
-                                  if payload["verdict"] == "free" else None))
-            motion_doc = payload.get("motion")
-        elif task == "sweep":
-            row.update(verdict="ok" if code == 0 else "undecided",
-                       lower=_number(payload.get("lower")), upper=_number(payload.get("upper")),
-                       gap=_number(payload.get("gap")), measure=payload.get("measure"))
-        else:
-            verdict = payload.get("verdict")
-            row["verdict"] = verdict if verdict in VERDICTS["plan"] else (
-                "free" if code == 0 else "no_path")
-            hits = payload.get("collisions") or []
-            if hits and isinstance(hits[0], dict):
-                row.update(t_hit=_number(hits[0].get("t_hit")), obstacle=hits[0].get("obstacle"))
-            kf = payload.get("keyframes")
-            row["keyframes"] = len(kf) if isinstance(kf, list) else None
-            if row["verdict"] == "free":
-                row["clearance"] = _number(payload.get("min_distance"))
-            if payload.get("motion"):
-                row[MOTION_DOC] = payload["motion"]
-            motion_doc = payload.get("motion") or payload.get("best_motion")
-        seconds = payload.get("seconds_total", payload.get("seconds"))
-        row["seconds"] = _number(seconds) if _number(seconds) is not None else perf_counter() - t0
+                       error=error_text(file_prefixed(path, getattr(error, "problems",
+                                                                     (str(error),)))))
+            return row, (_render(scene, None, f"{scene.name}: error") if render else None)
+        row["seconds"] = perf_counter() - t0
         if render and picture is None:
-            picture = _render(scene, task, motion_doc, f"{scene.name}: {row['verdict']}")
+            picture = _render(scene, motion, f"{scene.name}: {row['verdict']}")
     except Exception as error:  # noqa: BLE001 - a batch never loses a row
         row.update(verdict="error", seconds=perf_counter() - t0,
                    error=f"{path}: internal error in {task}: {type(error).__name__}: {error}")
+        return row, None
     return row, picture
 
 
-def _render(scene: Any, task: str, motion_doc: dict | None, title: str) -> bytes | None:
+def _render(scene: Any, motion: Any, title: str) -> bytes | None:
     """The thumbnail of a row whose scene loaded (None when drawing fails: a missing picture
-    never changes a row)."""
-    motion = None
-    try:  # a motion that cannot be made (an error row) leaves the scene alone to draw
-        if motion_doc is not None:
-            from ratmotion.motions.motion_json import motion_from_json
+    never changes a row); without ``motion``, the scene's own motion when it has one."""
+    if motion is None and scene.motion is not None and scene.body is not None:
+        try:  # a motion that cannot be made (an error row) leaves the scene alone to draw
+            from ratmotion.planning.results import scene_motion
 
-            motion = motion_from_json(motion_doc)
-        elif scene.motion is not None and scene.body is not None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                if scene.space == "planar":
-                    from ratmotion.planning.cmd_check import scene_motion
-
-                    motion, _ = scene_motion(scene)
-                else:
-                    from ratmotion.geometry.certify3d import scene_motion3d
-
-                    motion, _ = scene_motion3d(scene)
-    except Exception:  # noqa: BLE001
-        motion = None
+                motion, _ = scene_motion(scene)
+        except Exception:  # noqa: BLE001
+            motion = None
     try:
         return _thumbnail(scene, motion, title)
     except Exception:  # noqa: BLE001 - a missing picture never changes a row
@@ -567,15 +503,14 @@ def _execute(job: tuple) -> tuple[dict, bytes | None]:
     return _row_and_picture(task, what, render)
 
 
-def _preload() -> None:
-    """Import what scene rows need, so that start-up is paid once per worker."""
+def _preload(tasks: Iterable[str] = TASKS) -> None:
+    """Import what the rows of ``tasks`` need, so that start-up is paid once per worker."""
     import importlib
 
-    for name in ("ratmotion.planning.scene", "ratmotion.planning.cmd_check",
-                 "ratmotion.planning.cmd_sweep", "ratmotion.geometry.certify",
-                 "ratmotion.geometry.sweep", "ratmotion.motions.interpolate",
-                 "ratmotion.planning.cmd_plan", "ratmotion.planning.keyframes",
-                 "ratmotion.planning.ompl_adapter"):
+    names = ["ratmotion.planning.scene", "ratmotion.planning.results"]
+    for task in tasks:
+        names += [n for n in _PRELOAD.get(task, ()) if n not in names]
+    for name in names:
         with contextlib.suppress(Exception):
             importlib.import_module(name)
 
@@ -597,7 +532,7 @@ def _read_exact(fh: Any, n: int) -> bytes | None:
     return b"".join(chunks)
 
 
-def _child_main() -> None:  # pragma: no cover - runs in the worker process
+def _child_main(tasks: Sequence[str] = TASKS) -> None:  # pragma: no cover - in the worker
     """Worker loop: read jobs from stdin, write results to the original stdout; C-level and
     Python output of the commands (e.g. OMPL's log) goes to /dev/null."""
     proto_out = os.fdopen(os.dup(1), "wb")
@@ -605,7 +540,7 @@ def _child_main() -> None:  # pragma: no cover - runs in the worker process
     devnull = os.open(os.devnull, os.O_RDWR)
     os.dup2(devnull, 0)
     os.dup2(devnull, 1)
-    _preload()
+    _preload(tasks)
     _write_frame(proto_out, ("ready", os.getpid()))
     while True:
         head = _read_exact(proto_in, _FRAME.size)
@@ -626,14 +561,15 @@ def _child_main() -> None:  # pragma: no cover - runs in the worker process
 class _Runner:
     """One worker process; :meth:`call` runs a job with an optional timeout."""
 
-    def __init__(self) -> None:
+    def __init__(self, tasks: Sequence[str] = TASKS) -> None:
         self.proc: subprocess.Popen | None = None
+        self.tasks = tuple(tasks)
 
     def start(self) -> None:
         env = dict(os.environ, MPLBACKEND="Agg")
         self.proc = subprocess.Popen(
             [sys.executable, "-c", "from ratmotion.planning.batch import _child_main; "
-                                   "_child_main()"],
+                                   f"_child_main({self.tasks!r})"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
 
     def wait_ready(self, timeout: float = 120.0) -> None:
@@ -707,16 +643,17 @@ class _Runner:
 class LocalPool:
     """A pool of ``jobs`` worker processes (default: all cores) on this machine.
 
-    Use as a context manager; the workers start (and import) on entry, so that
-    :meth:`run` measures the batch alone.
+    Use as a context manager; the workers start (and import what the rows of ``tasks``
+    need) on entry, so that :meth:`run` measures the batch alone.
     """
 
-    def __init__(self, jobs: int | None = None) -> None:
+    def __init__(self, jobs: int | None = None, tasks: Sequence[str] = TASKS) -> None:
         jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
         if jobs < 1:
             raise InvalidInputError(f"--jobs: must be >= 1, got {jobs}")
         self.jobs = jobs
-        self._runners = [_Runner() for _ in range(jobs)]
+        tasks = tuple(t for t in TASKS if t in tasks)  # what the workers import up front
+        self._runners = [_Runner(tasks) for _ in range(jobs)]
 
     def __enter__(self) -> "LocalPool":
         for r in self._runners:
@@ -889,7 +826,7 @@ def _outcome_row(task: str, label: str, outcome: tuple[str, Any], timeout: float
     status, value = outcome
     if status == "ok":
         return value
-    row = _empty_row(label)
+    row = empty_row(label)
     try:  # name and expect of a scene whose worker did not answer
         from ratmotion.planning.scene import load_scene
 
@@ -1007,7 +944,7 @@ def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
             if pool is not None:
                 pool.run(work, timeout, on_result)
             elif labels:
-                with LocalPool(min(jobs or os.cpu_count() or 1, len(labels))) as own:
+                with LocalPool(min(jobs or os.cpu_count() or 1, len(labels)), (task,)) as own:
                     own.run(work, timeout, on_result)
     finally:
         bar.close()

@@ -75,7 +75,7 @@ def clearance_bracket(scene: Any, tolerance: float, samples: int = 2001) -> dict
     else:
         from ratmotion.geometry.certify import certify_planar
         from ratmotion.geometry.figures import ObstacleSet, PlanarShape
-        from ratmotion.planning.cmd_check import scene_motion
+        from ratmotion.planning.scene_motions import scene_motion
 
         motion, _ = scene_motion(scene)
         body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")

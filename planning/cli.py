@@ -1,8 +1,8 @@
 """The ``ratmotion`` command line.
 
 Each subcommand lives in its own module ``ratmotion.planning.cmd_<name>`` exposing
-``add_parser(subparsers)`` (registers the subcommand with its ``--help``) and
-``run(args) -> int`` (the exit code).  Errors from ratmotion's exception hierarchy are printed
+``add_parser(subparsers)`` (registers the subcommand with its ``--help`` through
+:func:`ratmotion.planning.command.subcommand`) and ``run(args) -> int`` (the exit code).  Errors from ratmotion's exception hierarchy are printed
 one line per problem on stderr, without a traceback, and give exit code 2.
 """
 
@@ -15,8 +15,9 @@ from collections.abc import Sequence
 
 from ratmotion import __version__
 from ratmotion.motions.errors import RatmotionError
+from ratmotion.planning.command import print_problems
 
-__all__ = ["main", "build_parser", "COMMANDS"]
+__all__ = ["main", "build_parser", "print_problems", "COMMANDS"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = (
@@ -51,13 +52,6 @@ def build_parser() -> argparse.ArgumentParser:
         module = importlib.import_module(f"ratmotion.planning.cmd_{name}")
         module.add_parser(sub)
     return parser
-
-
-def print_problems(error: RatmotionError, stream=None) -> None:
-    """Print each problem of ``error`` on its own line (stderr by default)."""
-    stream = sys.stderr if stream is None else stream
-    for line in getattr(error, "problems", (str(error),)):
-        print(line, file=stream)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

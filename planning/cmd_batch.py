@@ -25,6 +25,7 @@ from collections import Counter
 from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.planning.command import subcommand
 
 __all__ = ["add_parser", "run", "format_row", "write_motions", "command_line"]
 
@@ -70,16 +71,12 @@ def write_motions(out_dir: str, rows: list) -> None:
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``batch`` with the top-level parser."""
-    p = subparsers.add_parser(
-        "batch",
-        help="run check, sweep or plan on many scene files (processes or a Dask cluster)",
-        description=(
-            "Run a task on every scene file under the PATHs (files, directories searched "
-            "recursively, glob patterns), one result row per scene sorted by path. Exit code 2 "
-            "if any scene is invalid, else 1 if any verdict mismatches [check] expect or is "
-            "collision, undecided or timeout without one, else 0."
-        ),
-    )
+    p = subcommand(subparsers, "batch", run,
+                   "run check, sweep or plan on many scene files (processes or a Dask cluster)",
+                   "Run a task on every scene file under the PATHs (files, directories searched "
+                   "recursively, glob patterns), one result row per scene sorted by path. Exit "
+                   "code 2 if any scene is invalid, else 1 if any verdict mismatches [check] "
+                   "expect or is collision, undecided or timeout without one, else 0.")
     p.add_argument("paths", metavar="PATH", nargs="+", help="scene file, directory or glob")
     p.add_argument("--task", choices=("check", "sweep", "plan"), default="check",
                    help="the command run on each scene (default check)")
@@ -96,7 +93,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=None, metavar="S",
                    help="per-scene time limit in seconds, measured from the task's own start "
                         "in its worker (default none)")
-    p.set_defaults(run=run)
     return p
 
 

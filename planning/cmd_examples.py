@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.planning.command import subcommand
 
 __all__ = ["add_parser", "run", "example_files"]
 
@@ -36,16 +37,13 @@ def example_files() -> list[tuple[str, bytes]]:
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``examples`` with the top-level parser."""
-    p = subparsers.add_parser(
-        "examples",
-        help="copy the bundled example scenes and meshes into a folder",
-        description="Copy the bundled scenes (*.toml, README.md) and meshes/ into DIR, e.g. "
-                    "`ratmotion examples ex && ratmotion plan ex/default.toml`. Exit code 0 "
-                    "copied, 2 a file exists (without --force) or cannot be written.",
-    )
+    p = subcommand(subparsers, "examples", run,
+                   "copy the bundled example scenes and meshes into a folder",
+                   "Copy the bundled scenes (*.toml, README.md) and meshes/ into DIR, e.g. "
+                   "`ratmotion examples ex && ratmotion plan ex/default.toml`. Exit code 0 "
+                   "copied, 2 a file exists (without --force) or cannot be written.")
     p.add_argument("dir", metavar="DIR", help="folder to copy into (created when missing)")
     p.add_argument("--force", action="store_true", help="overwrite existing files")
-    p.set_defaults(run=run)
     return p
 
 

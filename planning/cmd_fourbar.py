@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
+from ratmotion.planning.command import subcommand
 
 __all__ = [
     "FORMAT",
@@ -351,21 +352,17 @@ def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``fourbar`` with the top-level parser."""
-    p = subparsers.add_parser(
-        "fourbar",
-        help="synthesise a spherical four-bar for given displacements",
-        description=(
-            "Synthesise a spherical four-bar linkage approximating the displacements of FILE "
-            "(format ratmotion-fourbar/1, TOML or JSON): least-squares RR dyads with a seeded "
-            "global search; with [synthesis] resample = N, from N samples of a C2 quaternion "
-            "spline through them. Exit code 0 linkage found, 1 none found, 2 invalid input."
-        ),
-    )
+    p = subcommand(subparsers, "fourbar", run,
+                   "synthesise a spherical four-bar for given displacements",
+                   "Synthesise a spherical four-bar linkage approximating the displacements of "
+                   "FILE (format ratmotion-fourbar/1, TOML or JSON): least-squares RR dyads with a "
+                   "seeded global search; with [synthesis] resample = N, from N samples of a C2 "
+                   "quaternion spline through them. Exit code 0 linkage found, 1 none found, 2 "
+                   "invalid input.")
     p.add_argument("file", metavar="FILE", help="four-bar file (TOML or JSON)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--png", metavar="FILE", default=None,
                    help="write a picture: sphere, pivots, links, coupler curve, given positions")
-    p.set_defaults(run=run)
     return p
 
 

@@ -16,27 +16,23 @@ import sys
 from typing import Any
 
 from ratmotion.motions.errors import RatmotionError
+from ratmotion.planning.command import print_problems, subcommand
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``import`` with the top-level parser."""
-    p = subparsers.add_parser(
-        "import",
-        help="convert an OMPL.app problem (.cfg + .dae meshes) into a scene file",
-        description=(
-            "Convert an OMPL.app problem file (.cfg with Collada .dae robot and world) into a "
-            "ratmotion scene with a [plan] section, placing the robot as OMPL.app does (Collada "
-            "up axis as Assimp reads it, robot shifted by the mean of its vertices). Planar "
-            "problems: the x-y plane of that frame (x-z of Z_UP files) is projected into "
-            "polygons. Spatial problems: the meshes are referenced with a pose. Only [problem] "
-            "is read. Exit code 0 written, 2 invalid input."
-        ),
-    )
+    p = subcommand(subparsers, "import", run,
+                   "convert an OMPL.app problem (.cfg + .dae meshes) into a scene file",
+                   "Convert an OMPL.app problem file (.cfg with Collada .dae robot and world) into "
+                   "a ratmotion scene with a [plan] section, placing the robot as OMPL.app does "
+                   "(Collada up axis as Assimp reads it, robot shifted by the mean of its "
+                   "vertices). Planar problems: the x-y plane of that frame (x-z of Z_UP files) is "
+                   "projected into polygons. Spatial problems: the meshes are referenced with a "
+                   "pose. Only [problem] is read. Exit code 0 written, 2 invalid input.")
     p.add_argument("cfg", metavar="FILE.cfg", help="OMPL.app problem file")
     p.add_argument("-o", "--out", metavar="SCENE.toml", required=True, help="scene file to write")
-    p.set_defaults(run=run)
     return p
 
 
@@ -47,8 +43,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         scene = import_cfg(args.cfg, args.out)
     except RatmotionError as error:
-        for line in getattr(error, "problems", (str(error),)):
-            print(line, file=sys.stderr)
+        print_problems(error)
         return 2
     except OSError as error:
         print(f"{args.out}: cannot write: {error.strerror or error}", file=sys.stderr)

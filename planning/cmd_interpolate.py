@@ -15,23 +15,24 @@ import json
 import sys
 from typing import Any
 
+from ratmotion.motions.errors import InvalidInputError, RatmotionError
+from ratmotion.planning.command import emit_errors, subcommand
+
 __all__ = ["add_parser", "run", "body_outline", "obstacle_outlines"]
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
-        "interpolate",
-        help="interpolate a scene's [motion] poses by a C2 rational motion",
-        description="Interpolate the poses of the scene's [motion] section (scheme auto, "
-        "quartic or classical) and write the motion JSON form.",
-    )
+    """Register ``interpolate`` with the top-level parser."""
+    p = subcommand(subparsers, "interpolate", run,
+                   "interpolate a scene's [motion] poses by a C2 rational motion",
+                   "Interpolate the poses of the scene's [motion] section (scheme auto, quartic "
+                   "or classical) and write the motion JSON form.")
     p.add_argument("scene", help="scene file (TOML or JSON)")
     p.add_argument("-o", "--output", help="write the motion JSON here (default: stdout)")
     p.add_argument("--png", help="write a picture of the motion (PNG or SVG by suffix; spatial "
                    "scenes: three orthographic views)")
     p.add_argument("--json", action="store_true",
                    help="print {scene, name, interpolation, motion} as one JSON object")
-    p.set_defaults(run=run)
     return p
 
 
@@ -82,9 +83,6 @@ def _draw_spatial(scene: Any, motion: Any, path: str, title: str, n_positions: i
 
 def run(args: argparse.Namespace) -> int:
     """Run ``interpolate``; returns the exit code."""
-    from ratmotion.motions.errors import RatmotionError
-    from ratmotion.planning.cmd_check import emit_errors
-
     try:
         return _run(args)
     except RatmotionError as error:
@@ -93,21 +91,14 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from ratmotion.motions.motion_json import dumps_motion, motion_to_json
-    from ratmotion.planning.cmd_check import scene_motion
+    from ratmotion.planning.results import scene_motion
     from ratmotion.planning.scene import load_scene
 
     scene = load_scene(args.scene)
     scene.require("motion")
-    if scene.space == "spatial":
-        from ratmotion.geometry.certify3d import scene_motion3d
-
-        motion, info = scene_motion3d(scene)
-    else:
-        motion, info = scene_motion(scene)
+    motion, info = scene_motion(scene)
     if args.output:
         from pathlib import Path
-
-        from ratmotion.motions.errors import InvalidInputError
 
         try:
             Path(args.output).parent.mkdir(parents=True, exist_ok=True)

@@ -40,24 +40,22 @@ from pathlib import Path
 from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
+from ratmotion.planning.command import emit_errors, scene_argument, subcommand
 
 __all__ = ["add_parser", "run", "write_outputs"]
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``plan`` with the top-level parser."""
-    p = subparsers.add_parser(
-        "plan",
-        help="plan a certified collision-free C2 rational motion (OMPL keyframe search)",
-        description=(
-            "Plan the scene's [plan] problem: OMPL finds a polyline of poses for the body "
-            "grown by a margin, its vertices become keyframes of a C2 rational motion, and "
-            "keyframes are added where the certified check finds a collision, then removed "
-            "while the motion stays certified free. Writes motion.json, result.json and "
-            "plan.png. Exit code 0 certified motion, 1 no path or budget spent, 2 invalid input."
-        ),
-    )
-    p.add_argument("scene", metavar="SCENE", help="scene file (TOML or JSON) with a [plan]")
+    p = subcommand(subparsers, "plan", run,
+                   "plan a certified collision-free C2 rational motion (OMPL keyframe search)",
+                   "Plan the scene's [plan] problem: OMPL finds a polyline of poses for the body "
+                   "grown by a margin, its vertices become keyframes of a C2 rational motion, and "
+                   "keyframes are added where the certified check finds a collision, then removed "
+                   "while the motion stays certified free. Writes motion.json, result.json and "
+                   "plan.png. Exit code 0 certified motion, 1 no path or budget spent, 2 invalid "
+                   "input.")
+    scene_argument(p, "with a [plan]")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default out/<name>/)")
     p.add_argument("--planner", metavar="NAME", default=None,
@@ -73,7 +71,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                             f"motion is time-scaled to respect every limit given (default: "
                             f"[plan] {key.replace('-', '_')}, none)")
     p.add_argument("--json", action="store_true", help="print result.json on stdout, nothing else")
-    p.set_defaults(run=run)
     return p
 
 
@@ -102,12 +99,6 @@ def write_outputs(out_dir: Path, files: dict[str, bytes | None], picture: Any = 
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _emit_errors(scene_arg: str, error: RatmotionError, as_json: bool) -> int:
-    from ratmotion.planning.cmd_check import emit_errors
-
-    return emit_errors(scene_arg, error, as_json)
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
     from time import perf_counter
@@ -132,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         prob, res = plan_scene(scene, planner=args.planner, time_limit=args.time_limit,
                                seed=args.seed, limits=limits)
     except RatmotionError as error:
-        return _emit_errors(args.scene, error, args.json)
+        return emit_errors(args.scene, error, args.json)
     out_dir = Path(args.out) if args.out is not None else Path("out") / scene.name
     doc = res.as_dict(args.scene, scene.name)
     doc["seconds_total"] = perf_counter() - t0  # everything after start-up, before the files
@@ -148,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         write_outputs(out_dir, files, picture)
     except OSError as error:
-        return _emit_errors(args.scene, InvalidInputError(
+        return emit_errors(args.scene, InvalidInputError(
             f"--out: cannot write {out_dir}: {error.strerror or error}"), args.json)
     if args.json:
         print(json.dumps(doc, allow_nan=False))

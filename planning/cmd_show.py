@@ -10,16 +10,16 @@ from typing import Any
 
 import numpy as np
 
+from ratmotion.planning.command import subcommand
+
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
-        "show",
-        help="draw a planar motion JSON file",
-        description="Draw the positions of a figure moved by the motion, the trajectories of "
-        "its vertices and of the reference point, and the control structure.",
-    )
+    """Register ``show`` with the top-level parser."""
+    p = subcommand(subparsers, "show", run, "draw a planar motion JSON file",
+                   "Draw the positions of a figure moved by the motion, the trajectories of its "
+                   "vertices and of the reference point, and the control structure.")
     p.add_argument("motion", help="motion JSON file (format ratmotion-motion/1)")
     p.add_argument("--png", required=True, help="output picture (PNG or SVG by suffix)")
     p.add_argument("--scene", help="take the figure and obstacles from this scene")
@@ -29,7 +29,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    "points of the reference point (Wagner, Figure 2)")
     p.add_argument("--centres", action="store_true",
                    help="also draw the rotation centre of every drawn position (Wagner, eq. 4)")
-    p.set_defaults(run=run)
     return p
 
 

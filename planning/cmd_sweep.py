@@ -11,9 +11,9 @@ stderr says why: the refinement limit, the subdivision depth limit, or the round
 (which grow with the coordinates' size relative to the figure) leaving a gap close to or
 above the requested one, with the gap reached and the part that the margins alone cause.
 
-Spatial scenes are handed to ``ratmotion.planning.spatial_commands.run_spatial_sweep(scene,
-args)``, which returns the JSON fields (``measure = "volume"``, ``regions = None``) and the exit
-code, and writes the pictures itself.
+The sweep itself is :func:`ratmotion.planning.results.sweep_scene`; spatial scenes
+(``measure = "volume"``, ``regions = None``) write their meshes and pictures with
+:func:`ratmotion.planning.spatial_commands.write_spatial_sweep`.
 """
 
 from __future__ import annotations
@@ -25,24 +25,19 @@ from time import perf_counter
 from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
-from ratmotion.planning.cmd_check import emit_errors, scene_motion
+from ratmotion.planning.command import emit_errors, scene_argument, subcommand
 
 __all__ = ["add_parser", "run", "picture_data"]
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``sweep`` with the top-level parser."""
-    p = subparsers.add_parser(
-        "sweep",
-        help="two-sided bound on the area swept by a scene's body",
-        description=(
-            "Lower and upper bound of the area swept by the scene's [body] under its [motion], "
-            "refined until (upper - lower) / upper <= --rel-gap. Exit code 0 converged, "
-            "2 invalid input, 3 stopped first (refinement limit, or the rounding margins make "
-            "the requested gap unreachable; the bounds are still valid)."
-        ),
-    )
-    p.add_argument("scene", metavar="SCENE", help="scene file (TOML or JSON)")
+    p = subcommand(subparsers, "sweep", run, "two-sided bound on the area swept by a scene's body",
+                   "Lower and upper bound of the area swept by the scene's [body] under its "
+                   "[motion], refined until (upper - lower) / upper <= --rel-gap. Exit code 0 "
+                   "converged, 2 invalid input, 3 stopped first (refinement limit, or the rounding "
+                   "margins make the requested gap unreachable; the bounds are still valid).")
+    scene_argument(p)
     p.add_argument("--rel-gap", type=float, default=0.01, dest="rel_gap",
                    help="requested relative gap (upper - lower) / upper (default 0.01)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -52,7 +47,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="spatial scenes: write the outer swept-volume bound as STL")
     p.add_argument("--glb", metavar="FILE", default=None,
                    help="spatial scenes: write the outer swept-volume bound as GLB")
-    p.set_defaults(run=run)
     return p
 
 
@@ -81,56 +75,50 @@ def picture_data(motion: Any, body: Any, obstacles: Any, sweep: Any, *, n_positi
     }
 
 
+def _payload(sweep: Any) -> dict:
+    """The ``sweep --json`` fields of a sweep, without ``scene``, ``name``, ``seconds_total``
+    (planar: the two regions as GeoJSON)."""
+    res = sweep.result
+    regions = None
+    if sweep.measure == "area":
+        import shapely
+
+        regions = {"lower": json.loads(shapely.to_geojson(res.lower_region)),
+                   "upper": json.loads(shapely.to_geojson(res.upper_region))}
+    return {"measure": sweep.measure, "lower": res.lower, "upper": res.upper, "gap": res.gap,
+            "regions": regions, "seconds": res.seconds}
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``sweep``; returns the exit code."""
     t0 = perf_counter()
-    import shapely
-
+    from ratmotion.planning.results import require_rel_gap, sweep_scene
     from ratmotion.planning.scene import load_scene, outside_bounds
 
     try:
         scene = load_scene(args.scene)
         scene.require("body", "motion")
-        rel_gap = float(args.rel_gap)
-        if not (0 < rel_gap < 1):
-            raise InvalidInputError(f"--rel-gap: must satisfy 0 < G < 1, got {rel_gap!r}")
+        rel_gap = require_rel_gap(args.rel_gap)
         if scene.space != "spatial" and (args.stl or args.glb):
             raise InvalidInputError("--stl/--glb: meshes of the swept volume exist for spatial scenes only")
+        sweep = sweep_scene(scene, rel_gap)
+        res = sweep.result
         if scene.space == "spatial":
-            from ratmotion.planning.spatial_commands import run_spatial_sweep
+            from ratmotion.planning.spatial_commands import write_spatial_sweep
 
-            payload, code = run_spatial_sweep(scene, args)
-            stop = None if code == 0 else {"stopped": "pieces", "gap": payload.get("gap")}
-        else:
+            write_spatial_sweep(scene, sweep, stl=args.stl, glb=args.glb, png=args.png, svg=args.svg)
+        elif args.png or args.svg:
             from ratmotion.geometry.figures import PlanarShape
-            from ratmotion.geometry.sweep import swept_area
+            from ratmotion.planning.pictures import draw_sweep
 
-            motion, _ = scene_motion(scene)
-            body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")
-            res = swept_area(motion, body, rel_gap)
-            code = 0 if res.converged else 3
-            payload = {
-                "measure": "area",
-                "lower": res.lower,
-                "upper": res.upper,
-                "gap": res.gap,
-                "regions": {
-                    "lower": json.loads(shapely.to_geojson(res.lower_region)),
-                    "upper": json.loads(shapely.to_geojson(res.upper_region)),
-                },
-                "seconds": res.seconds,
-            }
-            stop = None if res.converged else {"stopped": res.stop_reason, "margin": res.margin,
-                                                "margin_gap": res.margin_gap, "gap": res.gap}
-            if args.png or args.svg:
-                from ratmotion.planning.pictures import draw_sweep
-
-                obstacles = [PlanarShape.from_shape(s) for s in scene.obstacles]
-                data = picture_data(motion, body, obstacles, res)
-                draw_sweep([args.png, args.svg],
-                           title=f"{scene.name}: swept area {res.lower:.6g} .. {res.upper:.6g}", **data)
+            obstacles = [PlanarShape.from_shape(s) for s in scene.obstacles]
+            data = picture_data(sweep.motion, sweep.body, obstacles, res)
+            draw_sweep([args.png, args.svg],
+                       title=f"{scene.name}: swept area {res.lower:.6g} .. {res.upper:.6g}", **data)
+        payload = _payload(sweep)
     except RatmotionError as error:
         return emit_errors(args.scene, error, args.json)
+    code, stop = sweep.exit_code, sweep.stop
     for line in outside_bounds(scene):
         print(f"warning: {line}", file=sys.stderr)
     if code == 3 and stop is not None:

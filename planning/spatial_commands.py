@@ -1,19 +1,9 @@
-"""The spatial branch of ``ratmotion check`` and ``ratmotion sweep`` (``space = "spatial"``).
+"""The files ``ratmotion sweep`` writes for a spatial scene (``space = "spatial"``).
 
-``cmd_check`` / ``cmd_sweep`` call one function each and print the payload:
-
-- :func:`run_spatial_check` ``(scene, args) -> (payload, exit code)``: the JSON fields of the
-  planar check (``verdict, t_free, t_hit, obstacle, min_distance, interpolation, motion, stats,
-  seconds``; the caller adds ``scene``, ``name``, ``seconds_total``); exit 0 free, 1 collision,
-  3 undecided.
-- :func:`run_spatial_sweep` ``(scene, args) -> (payload, exit code)``: ``measure = "volume"``,
-  ``lower, upper, gap, regions = None, seconds``; writes ``args.stl`` / ``args.glb`` (the outer
-  bound, a watertight mesh) and ``args.png`` / ``args.svg`` (obstacles, sampled body positions
-  and the outer bound) when those attributes are set; exit 0 when the gap reached
-  ``args.rel_gap``, else 3.
-
-Invalid input raises :class:`~ratmotion.motions.errors.RatmotionError` (one line per problem,
-prefixed with the scene path); the caller prints it and exits with 2.
+:func:`write_spatial_sweep` writes the outer bound of a swept volume
+(:class:`ratmotion.planning.results.SceneSweep` of a spatial scene; a watertight mesh) as STL
+or GLB, and :func:`draw_scene_sweep` the picture: obstacles, sampled body positions and the
+outer bound.  The sweep itself is :func:`ratmotion.planning.results.sweep_scene`.
 """
 
 from __future__ import annotations
@@ -22,31 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from ratmotion.geometry.certify3d import certify_spatial, scene_motion3d, scene_solids
-from ratmotion.geometry.sweep3d import inner_mesh, swept_volume, write_mesh
-from ratmotion.motions.errors import InvalidInputError
-
-__all__ = ["run_spatial_check", "run_spatial_sweep", "draw_scene_sweep", "EXIT_CODES"]
-
-from ratmotion.planning.cmd_check import EXIT_CODES, certificate_payload  # noqa: E402
-
-
-def run_spatial_check(scene: Any, args: Any) -> tuple[dict, int]:
-    """Certified check of a spatial scene; ``args.tolerance`` (None: ``[check] tolerance``) and
-    ``args.clearance`` (default 0)."""
-    tol = getattr(args, "tolerance", None)
-    tolerance = scene.check.tolerance if tol is None else float(tol)
-    clearance = float(getattr(args, "clearance", 0.0) or 0.0)
-    body, obstacles = scene_solids(scene)
-    motion, interp = scene_motion3d(scene)
-    cert = certify_spatial(motion, body, obstacles, tolerance=tolerance, clearance=clearance)
-    payload = certificate_payload(cert, motion, interp)
-    return payload, EXIT_CODES[cert.verdict]
+__all__ = ["write_spatial_sweep", "draw_scene_sweep"]
 
 
 def draw_scene_sweep(paths: list, scene: Any, motion: Any, body: Any, obstacles: list,
                      result: Any, n_positions: int = 7) -> None:
     """Picture of a spatial sweep: obstacles, ``n_positions`` body positions, outer bound."""
+    from ratmotion.geometry.sweep3d import inner_mesh
     from ratmotion.planning.pictures import draw_spatial_sweep
 
     a, b = motion.t_range
@@ -59,23 +31,18 @@ def draw_scene_sweep(paths: list, scene: Any, motion: Any, body: Any, obstacles:
                        title=f"{scene.name}: swept volume {result.lower:.6g} .. {result.upper:.6g}")
 
 
-def run_spatial_sweep(scene: Any, args: Any) -> tuple[dict, int]:
-    """Swept-volume bounds of a spatial scene; ``args.rel_gap`` and optional ``args.stl``,
-    ``args.glb``, ``args.png``, ``args.svg`` output paths."""
-    rel_gap = float(getattr(args, "rel_gap", 0.01))
-    body, obstacles = scene_solids(scene)
-    if not body.watertight:
-        raise InvalidInputError(f"{scene.path}: body.mesh: mesh is not watertight, so it has no "
-                                f"volume to sweep")
-    motion, _ = scene_motion3d(scene)
-    res = swept_volume(motion, body, rel_gap=rel_gap)
-    for key in ("stl", "glb"):
-        path = getattr(args, key, None)
+def write_spatial_sweep(scene: Any, sweep: Any, *, stl: str | None = None, glb: str | None = None,
+                        png: str | None = None, svg: str | None = None) -> None:
+    """Write the outer bound of a spatial scene's sweep (``sweep.result.upper_mesh``) to the
+    ``stl`` / ``glb`` paths given, and its picture (:func:`draw_scene_sweep`) to ``png`` /
+    ``svg``."""
+    from ratmotion.geometry.certify3d import scene_solids
+    from ratmotion.geometry.sweep3d import write_mesh
+
+    for path in (stl, glb):
         if path:
-            write_mesh(res.upper_mesh, path)
-    pics = [getattr(args, k, None) for k in ("png", "svg")]
-    if any(pics):
-        draw_scene_sweep([p for p in pics if p], scene, motion, body, obstacles, res)
-    payload = {"measure": "volume", "lower": res.lower, "upper": res.upper, "gap": res.gap,
-               "regions": None, "seconds": res.seconds}
-    return payload, 0 if res.converged else 3
+            write_mesh(sweep.result.upper_mesh, path)
+    pictures = [p for p in (png, svg) if p]
+    if pictures:
+        _, obstacles = scene_solids(scene)
+        draw_scene_sweep(pictures, scene, sweep.motion, sweep.body, obstacles, sweep.result)
