@@ -46,6 +46,7 @@ __all__ = [
     "pose_matrix",
     "load_mesh",
     "solid_from_mesh",
+    "as_solid",
     "solid_from_primitive",
     "solid_from_params",
     "fcl_geometry",
@@ -223,6 +224,21 @@ def solid_from_mesh(mesh: trimesh.Trimesh, pose: ArrayLike | None = None,
     convex = bool(watertight and mesh.is_convex)
     core = _hull_vertices(mesh.vertices)
     return Solid("mesh", mesh, core, 0.0, convex, watertight, m, {})
+
+
+def as_solid(shape: "Solid | trimesh.Trimesh", name: str = "body", *,
+             obstacle: bool = False) -> Solid:
+    """A trimesh mesh as a :class:`Solid` (:func:`solid_from_mesh`; an ``obstacle`` mesh must be
+    watertight, fcl treating a mesh as a triangle soup); anything else is returned as it is."""
+    if not isinstance(shape, trimesh.Trimesh):
+        return shape
+    if len(shape.faces) == 0 or not np.all(np.isfinite(shape.vertices)):
+        raise InvalidInputError(f"{name}: mesh holds no triangles or has non-finite vertices")
+    s = solid_from_mesh(shape, name=name)
+    if obstacle and not s.watertight:
+        raise InvalidInputError(f"{name}.mesh: mesh is not watertight (fcl treats meshes as "
+                                f"triangle soups; an obstacle needs an inside)")
+    return s
 
 
 def solid_from_primitive(kind: str, *, extents: ArrayLike | None = None,

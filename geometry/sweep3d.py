@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
-from ratmotion.geometry.solids import Solid, body_parts
+from ratmotion.geometry.solids import Solid, as_solid, body_parts
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range
 
@@ -208,6 +208,7 @@ def sweep_bezier3d(
     start = perf_counter()
     if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
         raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {rel_gap!r}")
+    body = as_solid(body)
     if not body.watertight:
         raise InvalidInputError("body: mesh is not watertight, so the swept volume is undefined")
     br = np.asarray(breaks, dtype=float)

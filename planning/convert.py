@@ -106,16 +106,10 @@ def solid(shape: Any, name: str = "body") -> Any:
     """
     import trimesh
 
-    from ratmotion.geometry.solids import Solid, solid_from_mesh, solid_from_params
+    from ratmotion.geometry.solids import Solid, as_solid, solid_from_params
 
-    if isinstance(shape, Solid):
-        return shape
-    if isinstance(shape, trimesh.Trimesh):
-        if len(shape.faces) == 0:
-            raise InvalidInputError(f"{name}: mesh holds no triangles")
-        if not np.all(np.isfinite(shape.vertices)):
-            raise InvalidInputError(f"{name}: mesh has non-finite vertices")
-        return solid_from_mesh(shape, name=name)
+    if isinstance(shape, Solid | trimesh.Trimesh):
+        return as_solid(shape, name)
     if getattr(shape, "kind", None) in ("mesh", "box", "sphere", "cylinder", "capsule"):
         return solid_from_params(shape.kind, mesh_path=shape.mesh_path, box=shape.box,
                                  radius=shape.radius, height=shape.height, pose=shape.pose,

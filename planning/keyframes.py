@@ -339,16 +339,13 @@ class PlanProblem:
         Raises
         ------
         InvalidInputError
-            A body or obstacle that does not convert (named ``body`` / ``obstacles[i]``).
-        SceneError
-            A bad pose, bound or option, named as the ``[plan]`` key of a scene file
-            (``plan.start``, ``plan.time_limit``, ...); a ``SceneError`` is an
-            ``InvalidInputError``.
-        InvalidInputError
-            A start, goal or via pose where the body touches an obstacle.
+            A body or obstacle that does not convert (named ``body`` / ``obstacles[i]``); a bad
+            pose, bound or option, one line per problem, named as the ``[plan]`` key of a scene
+            file (``plan.start``, ``plan.time_limit``, ...); a start, goal or via pose where the
+            body touches an obstacle.
         """
         from ratmotion.planning import convert
-        from ratmotion.planning.scene import parse_scene
+        from ratmotion.planning.scene import SceneError, parse_scene
 
         dim = np.size(start)
         if dim not in (3, 7):
@@ -365,7 +362,10 @@ class PlanProblem:
             plan["via"] = _plain(via)
         doc = {"format": "ratmotion-scene/1", "space": space,
                "workspace": {"bounds": _plain(bounds)}, "plan": plan}
-        scene = parse_scene(doc, label)
+        try:
+            scene = parse_scene(doc, label)
+        except SceneError as error:
+            raise InvalidInputError(*error.problems) from None
         return cls._prepare(space, label, name, body, obstacles, np.asarray(scene.bounds, float),
                             scene.plan, _Overrides())
 

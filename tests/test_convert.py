@@ -89,7 +89,7 @@ def test_spatial_refusals_name_the_argument():
         convert.solid(box(0, 0, 1, 1))
     nan = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]], faces=[[0, 1, 2]],
                           process=False)
-    with pytest.raises(InvalidInputError, match=r"^obstacles\[0\]: mesh has non-finite"):
+    with pytest.raises(InvalidInputError, match=r"^obstacles\[0\]: mesh .*non-finite"):
         convert.solids([nan])
 
 
