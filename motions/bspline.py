@@ -331,9 +331,8 @@ def de_casteljau_split(ctrl: ArrayLike, s: ArrayLike = 0.5, axis: int = 0) -> tu
         Q = (1.0 - s) * Q[:-1] + s * Q[1:]
         left.append(Q[0])
         right.append(Q[-1])
-    L = np.stack(left)
-    R = np.stack(right[::-1])
-    return np.moveaxis(L, 0, axis), np.moveaxis(R, 0, axis)
+    axis = axis % (P.ndim)
+    return np.stack(left, axis=axis), np.stack(right[::-1], axis=axis)
 
 
 def halve_segments(
