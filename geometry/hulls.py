@@ -22,6 +22,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
+from ratmotion.motions.bspline import de_casteljau_split
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range
 
@@ -48,24 +49,13 @@ EPS = float(np.finfo(float).eps)
 
 
 def split_pieces(ctrl: ArrayLike, u: ArrayLike = 0.5) -> tuple[NDArray, NDArray]:
-    """de Casteljau split of Bezier pieces (n, k+1, ...) at local parameters u (scalar or (n,)).
+    """de Casteljau split of Bezier pieces (n, k+1, ...) at local parameters u (scalar or (n,)):
+    :func:`ratmotion.motions.bspline.de_casteljau_split` along axis 1.
 
     Returns ``(left, right)``, both of shape (n, k+1, ...): the control points of the pieces
     on [0, u] and [u, 1].  The loop runs over the degree only.
     """
-    P = np.asarray(ctrl, dtype=float)
-    u = np.asarray(u, dtype=float)
-    if u.ndim:
-        u = u.reshape(u.shape + (1,) * (P.ndim - u.ndim))
-    k = P.shape[1] - 1
-    left = [P[:, 0]]
-    right = [P[:, k]]
-    Q = P
-    for _ in range(k):
-        Q = (1.0 - u) * Q[:, :-1] + u * Q[:, 1:]
-        left.append(Q[:, 0])
-        right.append(Q[:, -1])
-    return np.stack(left, axis=1), np.stack(right[::-1], axis=1)
+    return de_casteljau_split(ctrl, u, axis=1)
 
 
 @lru_cache(maxsize=64)
