@@ -21,12 +21,9 @@ import argparse
 import json
 import math
 import sys
-import tomllib
 from pathlib import Path
 from time import perf_counter
 from typing import Any
-
-import numpy as np
 
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
 from ratmotion.planning.command import subcommand
@@ -54,6 +51,7 @@ _LIMIT = 1e9
 _SILENT = 1e-9
 _TOP_KEYS = ("format", "displacements", "motion", "synthesis")
 _SYN_KEYS = ("resample", "starts", "seed", "motion_samples", "motion_fit", "constrained_motion", "constrained_knots")
+_DISPLACEMENT_KEYS = ("q", "axis", "angle_deg")
 #: Default number of uniform parameters at which a ``motion`` file is sampled.
 MOTION_SAMPLES = 64
 _MAX_KNOTS = 20
@@ -76,9 +74,11 @@ class FourBarInput:
     __slots__ = ("quats", "times", "motion", "motion_samples", "motion_fit", "resample", "starts",
                  "seed", "constrained", "constrained_knots", "warnings")
 
-    def __init__(self, quats: np.ndarray, resample: int, starts: int, seed: int, warnings: tuple[str, ...],
-                 *, times: np.ndarray | None = None, motion: Any = None, motion_samples: int = MOTION_SAMPLES,
+    def __init__(self, quats: Any, resample: int, starts: int, seed: int, warnings: tuple[str, ...],
+                 *, times: Any = None, motion: Any = None, motion_samples: int = MOTION_SAMPLES,
                  motion_fit: str = "samples", constrained: bool = False, constrained_knots: int = 3):
+        import numpy as np
+
         q = np.array(quats, dtype=float)
         q.setflags(write=False)
         self.quats = q
@@ -96,203 +96,235 @@ class FourBarInput:
         self.warnings = tuple(warnings)
 
 
-def _is_num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+# --------------------------------------------------------------------------------------------
+# field readers (the scene_fields protocol: report to the context, return the value or None)
 
 
-def _vector(v: Any, n: int) -> tuple[list[float] | None, str | None]:
-    if not isinstance(v, list) or len(v) != n:
-        return None, f"expected a list of {n} numbers"
-    if not all(_is_num(x) for x in v):
-        return None, f"expected a list of {n} numbers"
+def _numbers(ctx: Any, v: Any, where: str, n: int) -> list[float] | None:
+    """A list of ``n`` finite numbers of at most ``_LIMIT`` in absolute value."""
+    from ratmotion.planning.scene_fields import _is_number
+
+    if not isinstance(v, list) or len(v) != n or not all(_is_number(x) for x in v):
+        ctx.add(where, f"expected a list of {n} numbers")
+        return None
     try:
         x = [float(a) for a in v]
     except OverflowError:
-        return None, f"numbers must be finite and at most {_LIMIT:g} in absolute value"
+        x = [math.inf]
     if not all(math.isfinite(a) and abs(a) <= _LIMIT for a in x):
-        return None, f"numbers must be finite and at most {_LIMIT:g} in absolute value"
-    return x, None
+        ctx.add(where, f"numbers must be finite and at most {_LIMIT:g} in absolute value")
+        return None
+    return x
 
 
-def _integer(v: Any, lo: int, hi: int) -> tuple[int | None, str | None]:
+def _whole(ctx: Any, table: dict, key: str, lo: int, hi: int, default: int) -> int:
+    """``table[key]`` as an integer in [lo, hi] (reported as ``synthesis.KEY``, and
+    ``default`` returned, if not; ``default`` when absent)."""
+    if key not in table:
+        return default
+    v = table[key]
     if isinstance(v, bool) or not isinstance(v, int):
-        return None, f"expected an integer in [{lo}, {hi}], got {v!r}"
+        ctx.add(f"synthesis.{key}", f"expected an integer in [{lo}, {hi}], got {v!r}")
+        return default
     if not lo <= v <= hi:
-        return None, f"expected an integer in [{lo}, {hi}], got {v}"
-    return v, None
+        ctx.add(f"synthesis.{key}", f"expected an integer in [{lo}, {hi}], got {v}")
+        return default
+    return v
 
 
-def _read_motion_file(value: Any, base: Path | None, bad) -> Any:
+def _unit_quaternion(ctx: Any, d: dict, where: str) -> list[float] | None:
+    """The unit quaternion of ``q`` (normalized, with a warning above rounding, when its norm
+    is within QUATERNION_TOL of 1)."""
+    q = _numbers(ctx, d["q"], f"{where}.q", 4)
+    if q is None:
+        return None
+    nrm = math.sqrt(sum(x * x for x in q))
+    if abs(nrm - 1.0) > QUATERNION_TOL:
+        what = "zero" if nrm == 0.0 else "non-unit"
+        ctx.add(f"{where}.q", f"{what} quaternion (norm {nrm:.9g}, allowed deviation from 1 is "
+                              f"{QUATERNION_TOL:g})")
+        return None
+    if abs(nrm - 1.0) > _SILENT:
+        ctx.warn(f"{where}.q", f"quaternion normalized (norm {nrm:.12g})")
+    return [x / nrm for x in q]
+
+
+def _axis_angle(ctx: Any, d: dict, where: str) -> list[float] | None:
+    """The unit quaternion of ``axis`` and ``angle_deg``."""
+    ax = None
+    if "axis" not in d:
+        ctx.add(f"{where}.axis", "missing (with angle_deg)")
+    else:
+        ax = _numbers(ctx, d["axis"], f"{where}.axis", 3)
+    ang = d.get("angle_deg")
+    if ang is None:
+        ctx.add(f"{where}.angle_deg", "missing (with axis)")
+        return None
+    from ratmotion.planning.scene_fields import _is_number
+
+    if not _is_number(ang) or not math.isfinite(float(ang)) or abs(float(ang)) > _LIMIT:
+        ctx.add(f"{where}.angle_deg", f"expected a finite number, got {ang!r}")
+        return None
+    if ax is None:
+        return None
+    n = math.sqrt(sum(x * x for x in ax))
+    if n < 1e-12:
+        ctx.add(f"{where}.axis", "zero axis")
+        return None
+    h = math.radians(float(ang)) / 2.0
+    return [x / n * math.sin(h) for x in ax] + [math.cos(h)]
+
+
+def _displacements(ctx: Any, disp: Any) -> list[list[float]]:
+    """The unit quaternions of the ``displacements`` array (each ``q``, or ``axis`` and
+    ``angle_deg``)."""
+    from ratmotion.planning.scene_fields import _check_keys
+
+    if not isinstance(disp, list) or not all(isinstance(d, dict) for d in disp):
+        ctx.add("displacements", "expected an array of tables")
+        return []
+    if len(disp) < 5:
+        ctx.add("displacements", f"need at least 5 displacements, got {len(disp)}")
+    quats = []
+    for i, d in enumerate(disp):
+        where = f"displacements[{i}]"
+        _check_keys(ctx, d, where, _DISPLACEMENT_KEYS, listing="q, or axis and angle_deg")
+        if "q" in d and ("axis" in d or "angle_deg" in d):
+            ctx.add(where, "give either q or axis and angle_deg, not both")
+            continue
+        if "q" in d:
+            q = _unit_quaternion(ctx, d, where)
+        elif "axis" in d or "angle_deg" in d:
+            q = _axis_angle(ctx, d, where)
+        else:
+            ctx.add(where, "expected q, or axis and angle_deg")
+            continue
+        if q is not None:
+            quats.append(q)
+    return quats
+
+
+def _read_motion_file(ctx: Any, value: Any) -> Any:
     """The spherical motion of a ``motion`` entry (a path relative to the four-bar file), or
     None after reporting the problem."""
     from ratmotion.motions.motion_json import read_motion
     from ratmotion.motions.spatial import SphericalMotion
 
     if not isinstance(value, str) or not value:
-        bad("motion", f"expected the path of a spherical motion JSON file, got {value!r}")
+        ctx.add("motion", f"expected the path of a spherical motion JSON file, got {value!r}")
         return None
     path = Path(value)
-    if not path.is_absolute() and base is not None:
-        path = base / path
+    if not path.is_absolute() and ctx.base is not None:
+        path = ctx.base / path
     try:
         motion = read_motion(path)
     except RatmotionError as exc:
         for p in exc.problems:
             p = p if p.startswith(str(path)) else f"{value}: {p}"
-            bad("motion", p.replace(str(path), value, 1))
+            ctx.add("motion", p.replace(str(path), value, 1))
         return None
     except OSError as exc:
-        bad("motion", f"{value}: cannot read file ({exc.__class__.__name__}: {exc})")
+        ctx.add("motion", f"{value}: cannot read file ({exc.__class__.__name__}: {exc})")
         return None
     if not isinstance(motion, SphericalMotion):
-        bad("motion", f"{value}: expected a spherical motion (space \"spherical\"), got a {type(motion).__name__}")
+        ctx.add("motion", f"{value}: expected a spherical motion (space \"spherical\"), got a "
+                          f"{type(motion).__name__}")
         return None
     return motion
+
+
+def _synthesis(ctx: Any, data: dict) -> dict:
+    """The ``[synthesis]`` options (defaults for those absent or invalid)."""
+    from ratmotion.planning.scene_fields import _check_keys
+
+    out = {"resample": 0, "starts": 64, "seed": 0, "motion_samples": MOTION_SAMPLES,
+           "motion_fit": "samples", "constrained": False, "constrained_knots": 3}
+    syn = data.get("synthesis", {})
+    if not isinstance(syn, dict):
+        ctx.add("synthesis", "expected a table")
+        return out
+    _check_keys(ctx, syn, "synthesis", _SYN_KEYS, listing=", ".join(_SYN_KEYS))
+    v = _whole(ctx, syn, "resample", 0, _MAX_RESAMPLE, 0)
+    if 0 < v < 5:
+        ctx.add("synthesis.resample", f"expected 0 or at least 5 samples, got {v}")
+    else:
+        out["resample"] = v
+    out["starts"] = _whole(ctx, syn, "starts", 1, _MAX_STARTS, out["starts"])
+    out["seed"] = _whole(ctx, syn, "seed", 0, 2**63 - 1, out["seed"])
+    out["motion_samples"] = _whole(ctx, syn, "motion_samples", 5, _MAX_RESAMPLE, out["motion_samples"])
+    if "motion_fit" in syn:
+        v = syn["motion_fit"]
+        if v not in ("samples", "continuous"):
+            ctx.add("synthesis.motion_fit", f'expected "samples" or "continuous", got {v!r}')
+        else:
+            out["motion_fit"] = v
+    for k in ("motion_samples", "motion_fit"):
+        if k in syn and "motion" not in data:
+            ctx.add(f"synthesis.{k}", "only with motion = FILE")
+    if "motion" in data and out["resample"]:
+        ctx.add("synthesis.resample", "not with motion = FILE (a motion is sampled by motion_samples)")
+    if "constrained_motion" in syn:
+        v = syn["constrained_motion"]
+        if not isinstance(v, bool):
+            ctx.add("synthesis.constrained_motion", f"expected true or false, got {v!r}")
+        else:
+            out["constrained"] = v
+    out["constrained_knots"] = _whole(ctx, syn, "constrained_knots", 1, _MAX_KNOTS,
+                                      out["constrained_knots"])
+    return out
 
 
 def parse_fourbar(data: Any, name: str = "<input>", base: Path | None = None) -> FourBarInput:
     """Validate a parsed four-bar document; raise :class:`FourBarFileError` listing every
     problem as ``NAME: field: reason``.  ``base``: the directory a relative ``motion`` path is
     taken from (default: the working directory)."""
-    problems: list[str] = []
-    warn: list[str] = []
+    from ratmotion.planning.scene_fields import _check_keys, _Ctx
 
-    def bad(field: str, reason: str) -> None:
-        problems.append(f"{name}: {field}: {reason}" if field else f"{name}: {reason}")
-
+    ctx = _Ctx(name, base)
     if not isinstance(data, dict):
         raise FourBarFileError(f"{name}: expected a table at the top level")
-    for k in data:
-        if k not in _TOP_KEYS:
-            bad(str(k), f"unknown key (valid: {', '.join(_TOP_KEYS)})")
+    _check_keys(ctx, data, "", _TOP_KEYS, listing=", ".join(_TOP_KEYS))
     fmt = data.get("format")
     if fmt is None:
-        bad("format", f'missing (expected "{FORMAT}")')
+        ctx.add("format", f'missing (expected "{FORMAT}")')
     elif fmt != FORMAT:
-        bad("format", f'expected "{FORMAT}", got {fmt!r}')
+        ctx.add("format", f'expected "{FORMAT}", got {fmt!r}')
     quats: list[list[float]] = []
     disp = data.get("displacements")
     motion = None
     if "motion" in data:
         if disp is not None:
-            bad("motion", "give either displacements or motion, not both")
-        motion = _read_motion_file(data["motion"], base, bad)
+            ctx.add("motion", "give either displacements or motion, not both")
+        motion = _read_motion_file(ctx, data["motion"])
     elif disp is None:
-        bad("displacements", "missing (an array of at least 5 tables, or motion = FILE)")
-    elif not isinstance(disp, list) or not all(isinstance(d, dict) for d in disp):
-        bad("displacements", "expected an array of tables")
+        ctx.add("displacements", "missing (an array of at least 5 tables, or motion = FILE)")
     else:
-        if len(disp) < 5:
-            bad("displacements", f"need at least 5 displacements, got {len(disp)}")
-        for i, d in enumerate(disp):
-            where = f"displacements[{i}]"
-            for k in d:
-                if k not in ("q", "axis", "angle_deg"):
-                    bad(f"{where}.{k}", "unknown key (valid: q, or axis and angle_deg)")
-            if "q" in d:
-                if "axis" in d or "angle_deg" in d:
-                    bad(where, "give either q or axis and angle_deg, not both")
-                    continue
-                q, why = _vector(d["q"], 4)
-                if why:
-                    bad(f"{where}.q", why)
-                    continue
-                nrm = math.sqrt(sum(x * x for x in q))
-                if abs(nrm - 1.0) > QUATERNION_TOL:
-                    what = "zero" if nrm == 0.0 else "non-unit"
-                    bad(f"{where}.q", f"{what} quaternion (norm {nrm:.9g}, allowed deviation from 1 is {QUATERNION_TOL:g})")
-                    continue
-                if abs(nrm - 1.0) > _SILENT:
-                    warn.append(f"{name}: {where}.q: quaternion normalized (norm {nrm:.12g})")
-                quats.append([x / nrm for x in q])
-            elif "axis" in d or "angle_deg" in d:
-                ax, why = (None, "missing (with angle_deg)") if "axis" not in d else _vector(d["axis"], 3)
-                if why:
-                    bad(f"{where}.axis", why)
-                ang = d.get("angle_deg")
-                if ang is None:
-                    bad(f"{where}.angle_deg", "missing (with axis)")
-                    continue
-                if not _is_num(ang) or not math.isfinite(float(ang)) or abs(float(ang)) > _LIMIT:
-                    bad(f"{where}.angle_deg", f"expected a finite number, got {ang!r}")
-                    continue
-                if ax is None:
-                    continue
-                n = math.sqrt(sum(x * x for x in ax))
-                if n < 1e-12:
-                    bad(f"{where}.axis", "zero axis")
-                    continue
-                h = math.radians(float(ang)) / 2.0
-                quats.append([x / n * math.sin(h) for x in ax] + [math.cos(h)])
-            else:
-                bad(where, "expected q, or axis and angle_deg")
-    resample, starts, seed = 0, 64, 0
-    n_samples, fit, constrained, knots = MOTION_SAMPLES, "samples", False, 3
-    syn = data.get("synthesis", {})
-    if not isinstance(syn, dict):
-        bad("synthesis", "expected a table")
-    else:
-        for k in syn:
-            if k not in _SYN_KEYS:
-                bad(f"synthesis.{k}", f"unknown key (valid: {', '.join(_SYN_KEYS)})")
-        def integer(key: str, lo: int, hi: int, default: int) -> int:
-            """``synthesis.key`` as an integer in [lo, hi] (reported and ``default`` if not)."""
-            if key not in syn:
-                return default
-            v, why = _integer(syn[key], lo, hi)
-            if why:
-                bad(f"synthesis.{key}", why)
-                return default
-            return v
-
-        v = integer("resample", 0, _MAX_RESAMPLE, 0)
-        if 0 < v < 5:
-            bad("synthesis.resample", f"expected 0 or at least 5 samples, got {v}")
-        else:
-            resample = v
-        starts = integer("starts", 1, _MAX_STARTS, starts)
-        seed = integer("seed", 0, 2**63 - 1, seed)
-        n_samples = integer("motion_samples", 5, _MAX_RESAMPLE, n_samples)
-        if "motion_fit" in syn:
-            v = syn["motion_fit"]
-            if v not in ("samples", "continuous"):
-                bad("synthesis.motion_fit", f'expected "samples" or "continuous", got {v!r}')
-            else:
-                fit = v
-        for k in ("motion_samples", "motion_fit"):
-            if k in syn and "motion" not in data:
-                bad(f"synthesis.{k}", "only with motion = FILE")
-        if "motion" in data and resample:
-            bad("synthesis.resample", "not with motion = FILE (a motion is sampled by motion_samples)")
-        if "constrained_motion" in syn:
-            v = syn["constrained_motion"]
-            if not isinstance(v, bool):
-                bad("synthesis.constrained_motion", f"expected true or false, got {v!r}")
-            else:
-                constrained = v
-        knots = integer("constrained_knots", 1, _MAX_KNOTS, knots)
-    if problems:
-        raise FourBarFileError(*problems)
+        quats = _displacements(ctx, disp)
+    syn = _synthesis(ctx, data)
+    if ctx.problems:
+        raise FourBarFileError(*ctx.problems)
     times = None
     if motion is not None:
         from ratmotion.motions.fourbar import motion_samples
 
-        times, q = motion_samples(motion, n_samples)
+        times, q = motion_samples(motion, syn["motion_samples"])
     else:
-        q = np.array(quats)
-    return FourBarInput(q, resample, starts, seed, tuple(warn), times=times, motion=motion,
-                        motion_samples=n_samples, motion_fit=fit, constrained=constrained,
-                        constrained_knots=knots)
+        q = quats
+    return FourBarInput(q, syn["resample"], syn["starts"], syn["seed"], tuple(ctx.warnings),
+                        times=times, motion=motion, motion_samples=syn["motion_samples"],
+                        motion_fit=syn["motion_fit"], constrained=syn["constrained"],
+                        constrained_knots=syn["constrained_knots"])
 
 
 def load_fourbar_file(path: str | Path) -> FourBarInput:
     """Read and validate a four-bar file (``.json`` as JSON, anything else as TOML)."""
+    import tomllib
+
+    from ratmotion.planning.scene_fields import _read_text
+
     path = Path(path)
     name = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FourBarFileError(f"{name}: cannot read file ({exc.__class__.__name__}: {exc})") from None
+    text = _read_text(path, name, FourBarFileError)
     try:
         if path.suffix.lower() == ".json":
             data = json.loads(text)

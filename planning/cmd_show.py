@@ -8,8 +8,6 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-import numpy as np
-
 from ratmotion.planning.command import subcommand
 
 __all__ = ["add_parser", "run"]
@@ -33,6 +31,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``show``; returns the exit code."""
+    import numpy as np
+
     from ratmotion.motions.errors import InvalidInputError
     from ratmotion.motions.motion_json import read_motion
     from ratmotion.motions.planar import PlanarMotion

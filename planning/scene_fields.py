@@ -6,8 +6,10 @@ file; the readers (``_table``, ``_string``, ``_real``, ``_integer``, ``_boolean`
 wrong to the context and return the value, or None.  ``_json_object`` and ``_DuplicateKey``
 make :func:`json.loads` reject duplicate keys (for scene documents and motion files).
 
-These are private helpers of :mod:`ratmotion.planning.scene_sections` and
-:mod:`ratmotion.planning.scene`; they know nothing of the scene sections.
+They are the reader framework of :mod:`ratmotion.planning.scene_sections`,
+:mod:`ratmotion.planning.scene` and the four-bar file reader
+(:func:`ratmotion.planning.cmd_fourbar.parse_fourbar`); they know nothing of the scene
+sections.
 
 See Also
 --------
@@ -47,6 +49,7 @@ __all__ = [
     "_rows",
     "_json_object",
     "_DuplicateKey",
+    "_read_text",
 ]
 
 
@@ -112,14 +115,20 @@ def _to_float(v: int | float) -> float:
         return float(np.finfo(float).max) if v > 0 else -float(np.finfo(float).max)
 
 
-def _check_keys(ctx: _Ctx, table: Mapping, where: str, valid: Sequence[str]) -> set[str]:
+def _check_keys(ctx: _Ctx, table: Mapping, where: str, valid: Sequence[str],
+                listing: str | None = None) -> set[str]:
     """Report unknown keys with the nearest valid key; return the valid keys suggested (a
-    "missing" line for those would repeat the suggestion, so callers skip it)."""
+    "missing" line for those would repeat the suggestion, so callers skip it).  With
+    ``listing``, every unknown key is reported as ``unknown key (valid: LISTING)`` instead
+    and nothing is suggested."""
     suggested: set[str] = set()
     for key in table:
         if key in valid:
             continue
         name = f"{where}.{key}" if where else str(key)
+        if listing is not None:
+            ctx.add(name, f"unknown key (valid: {listing})")
+            continue
         if not isinstance(key, str):
             ctx.add(where, f"key {key!r} is not a string")
             continue
@@ -286,6 +295,15 @@ def _rows(ctx: _Ctx, value: Any, where: str, n: int, what: str, min_rows: int = 
     if errors:
         return None
     return np.array(rows, dtype=float).reshape(len(rows), n)
+
+
+def _read_text(path: Path, label: str, error: type[Exception], what: str = "file") -> str:
+    """The UTF-8 text of a file; ``error("LABEL: cannot read WHAT (ExcType: message)")`` when it
+    cannot be read or decoded."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{label}: cannot read {what} ({exc.__class__.__name__}: {exc})") from None
 
 
 # --------------------------------------------------------------------------------------------
