@@ -92,64 +92,28 @@ def quat_minus(q: ArrayLike) -> NDArray[np.float64]:
 
 
 def h_matrix(q: ArrayLike) -> NDArray[np.float64]:
-    """``H(Q) = [Q+][Q-] = |Q|^2 [[R, 0], [0, 1]]``, WEIGHT LAST (ASME 1998, eqs. 4-5).
-
-    Parameters
-    ----------
-    q : (..., 4) float
-        Homogeneous quaternions, scalar last.
-
-    Returns
-    -------
-    (..., 4, 4) float
-        Acts on weight-last points ``(p1, p2, p3, p4)``.
-    """
+    """``H(Q) = [Q+][Q-] = |Q|^2 [[R, 0], [0, 1]]``, WEIGHT LAST (ASME 1998, eqs. 4-5), of
+    homogeneous quaternions ``q (..., 4)`` (scalar last): ``(..., 4, 4)`` acting on weight-last
+    points ``(p1, p2, p3, p4)``."""
     return quat_plus(q) @ quat_minus(q)
 
 
 def weight_last_to_first(h: ArrayLike) -> NDArray[np.float64]:
-    """Convert weight-last 4x4 matrices (the paper's ``H``) to ratmotion's weight-first form.
-
-    ``M = P H P^T`` with ``P (p1, p2, p3, p4) = (p4, p1, p2, p3)``.
-
-    Parameters
-    ----------
-    h : (..., 4, 4) float
-
-    Returns
-    -------
-    (..., 4, 4) float
-    """
+    """Convert weight-last 4x4 matrices ``h (..., 4, 4)`` (the paper's ``H``) to ratmotion's
+    weight-first form: ``M = P H P^T`` with ``P (p1, p2, p3, p4) = (p4, p1, p2, p3)``."""
     h = np.asarray(h, dtype=float)
     return h[..., _PERM, :][..., :, _PERM]
 
 
 def weight_first_to_last(m: ArrayLike) -> NDArray[np.float64]:
-    """Inverse of :func:`weight_last_to_first`.
-
-    Parameters
-    ----------
-    m : (..., 4, 4) float
-
-    Returns
-    -------
-    (..., 4, 4) float
-    """
+    """Inverse of :func:`weight_last_to_first` on ``m (..., 4, 4)``."""
     m = np.asarray(m, dtype=float)
     return m[..., _INV_PERM, :][..., :, _INV_PERM]
 
 
 def quat_multiply(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
-    """Hamilton product ``a b`` of quaternions with the scalar last (broadcasting).
-
-    Parameters
-    ----------
-    a, b : (..., 4) float
-
-    Returns
-    -------
-    (..., 4) float
-    """
+    """Hamilton product ``a b`` of quaternions ``(..., 4)`` with the scalar last (broadcasting):
+    ``(..., 4)``."""
     a = _as_quat(a, "a")
     b = _as_quat(b, "b")
     av, aw = a[..., :3], a[..., 3:]
@@ -160,34 +124,16 @@ def quat_multiply(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
 
 
 def quat_conjugate(q: ArrayLike) -> NDArray[np.float64]:
-    """Conjugate ``Q* = (-Q1, -Q2, -Q3, Q4)``.
-
-    Parameters
-    ----------
-    q : (..., 4) float
-
-    Returns
-    -------
-    (..., 4) float
-    """
+    """Conjugate ``Q* = (-Q1, -Q2, -Q3, Q4)`` of quaternions ``(..., 4)``."""
     q = _as_quat(q).copy()
     q[..., :3] *= -1.0
     return q
 
 
 def rotation_numerator(q: ArrayLike) -> NDArray[np.float64]:
-    """``R_num(Q) = |Q|^2 R(Q / |Q|)``, the upper-left 3x3 block of ``H(Q)`` (eq. 5).
-
-    Parameters
-    ----------
-    q : (..., 4) float
-        Homogeneous quaternions, scalar last.
-
-    Returns
-    -------
-    (..., 3, 3) float
-        Quadratic in ``q``; for unit ``q`` the rotation matrix.
-    """
+    """``R_num(Q) = |Q|^2 R(Q / |Q|)``, the upper-left 3x3 block of ``H(Q)`` (eq. 5), of
+    homogeneous quaternions ``q (..., 4)`` (scalar last): ``(..., 3, 3)``, quadratic in ``q``;
+    for unit ``q`` the rotation matrix."""
     return h_matrix(q)[..., :3, :3]
 
 
@@ -270,6 +216,14 @@ def bilinear_bezier_coefficients(n: int) -> NDArray[np.float64]:
     return c
 
 
+def _bezier_quaternions(q: ArrayLike) -> NDArray[np.float64]:
+    """Bezier control quaternions ``(..., n + 1, 4)`` checked (argument ``bezier_quaternions``)."""
+    qb = _as_quat(q, "bezier_quaternions")
+    if qb.ndim < 2:
+        raise InvalidInputError(f"bezier_quaternions: expected shape (..., n + 1, 4), got {qb.shape}")
+    return qb
+
+
 def bezier_control_matrices(
     bezier_quaternions: ArrayLike, *, weight_first: bool = True
 ) -> NDArray[np.float64]:
@@ -284,17 +238,9 @@ def bezier_control_matrices(
         Bezier control quaternions ``Q_0..Q_n`` (scalar last), leading axes e.g. segments.
     weight_first : bool
         Return ratmotion's weight-first form (default; structural zeros exact) or the paper's
-        weight-last ``H_k``.
-
-    Returns
-    -------
-    (..., 2 n + 1, 4, 4) float
+        weight-last ``H_k``: ``(..., 2 n + 1, 4, 4)``.
     """
-    qb = _as_quat(bezier_quaternions, "bezier_quaternions")
-    if qb.ndim < 2:
-        raise InvalidInputError(
-            f"bezier_quaternions: expected shape (..., n + 1, 4), got {qb.shape}"
-        )
+    qb = _bezier_quaternions(bezier_quaternions)
     if weight_first:
         return bezier_motion_matrices(qb, None)
     n = qb.shape[-2] - 1
@@ -321,15 +267,9 @@ def bezier_motion_matrices(
     bezier_translation : (..., n + 1, 4) float or None
         Bezier control quaternions of ``Q_d`` (same shape), or ``None``.
 
-    Returns
-    -------
-    (..., 2 n + 1, 4, 4) float
+    Returns ``(..., 2 n + 1, 4, 4)``.
     """
-    qb = _as_quat(bezier_quaternions, "bezier_quaternions")
-    if qb.ndim < 2:
-        raise InvalidInputError(
-            f"bezier_quaternions: expected shape (..., n + 1, 4), got {qb.shape}"
-        )
+    qb = _bezier_quaternions(bezier_quaternions)
     qda = None
     if bezier_translation is not None:
         qd = _as_quat(bezier_translation, "bezier_translation")
