@@ -111,9 +111,8 @@ class NurbsCurve:
     weights: NDArray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "knots", readonly_array(self.knots))
-        object.__setattr__(self, "points", readonly_array(self.points))
-        object.__setattr__(self, "weights", readonly_array(self.weights))
+        for name in ("knots", "points", "weights"):
+            object.__setattr__(self, name, readonly_array(getattr(self, name)))
 
     def __call__(self, t: ArrayLike) -> NDArray:
         """Points of the curve at ``t``: shape ``shape(t) + (dim,)``."""
