@@ -158,32 +158,28 @@ def _is_glob(text: str) -> bool:
     return any(c in text for c in "*?[")
 
 
+def _file_candidate(name: str, folder: str, tomls: list[str], jsons: list[str]) -> bool:
+    """Add ``folder/name`` to ``tomls`` or ``jsons`` when it is named like a scene
+    (``*.toml``, ``*.json``, any case); whether it is."""
+    low = name.lower()
+    found = tomls if low.endswith(".toml") else jsons if low.endswith(".json") else None
+    if found is not None:
+        found.append(os.path.join(folder, name))
+    return found is not None
+
+
 def _walk(root: str) -> tuple[list[str], list[str]]:
     """Scene candidates under a directory: (toml-like, json) labels; directories named like a
     scene (``*.toml``, ``*.json``) are candidates, not searched.  Hidden entries are skipped."""
     tomls: list[str] = []
     jsons: list[str] = []
     for dirpath, dirnames, filenames in os.walk(root):
-        keep = []
-        for d in sorted(dirnames):
-            if d.startswith(".") or d in _SKIP_DIRS:
-                continue
-            low = d.lower()
-            if low.endswith(".toml"):
-                tomls.append(os.path.join(dirpath, d))
-            elif low.endswith(".json"):
-                jsons.append(os.path.join(dirpath, d))
-            else:
-                keep.append(d)
-        dirnames[:] = keep
+        dirnames[:] = [d for d in sorted(dirnames)
+                       if not (d.startswith(".") or d in _SKIP_DIRS
+                               or _file_candidate(d, dirpath, tomls, jsons))]
         for f in filenames:
-            if f.startswith("."):
-                continue
-            low = f.lower()
-            if low.endswith(".toml"):
-                tomls.append(os.path.join(dirpath, f))
-            elif low.endswith(".json"):
-                jsons.append(os.path.join(dirpath, f))
+            if not f.startswith("."):
+                _file_candidate(f, dirpath, tomls, jsons)
     return tomls, jsons
 
 

@@ -69,14 +69,20 @@ def write_motions(out_dir: str, rows: list) -> None:
         row["motion"] = str(target)
 
 
+#: The ``--help`` description (argparse reflows it).
+_DESCRIPTION = """
+    Run a task on every scene file under the PATHs (files, directories searched recursively,
+    glob patterns), one result row per scene sorted by path. Exit code 2 if any scene is
+    invalid, else 1 if any verdict mismatches [check] expect or is collision, undecided or
+    timeout without one, else 0.
+"""
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``batch`` with the top-level parser."""
     p = subcommand(subparsers, "batch", run,
                    "run check, sweep or plan on many scene files (processes or a Dask cluster)",
-                   "Run a task on every scene file under the PATHs (files, directories searched "
-                   "recursively, glob patterns), one result row per scene sorted by path. Exit "
-                   "code 2 if any scene is invalid, else 1 if any verdict mismatches [check] "
-                   "expect or is collision, undecided or timeout without one, else 0.")
+                   _DESCRIPTION)
     p.add_argument("paths", metavar="PATH", nargs="+", help="scene file, directory or glob")
     p.add_argument("--task", choices=("check", "sweep", "plan"), default="check",
                    help="the command run on each scene (default check)")

@@ -382,15 +382,20 @@ def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
     }
 
 
+#: The ``--help`` description (argparse reflows it).
+_DESCRIPTION = """
+    Synthesise a spherical four-bar linkage approximating the displacements of FILE (format
+    ratmotion-fourbar/1, TOML or JSON): least-squares RR dyads with a seeded global search;
+    with [synthesis] resample = N, from N samples of a C2 quaternion spline through them.
+    Exit code 0 linkage found, 1 none found, 2 invalid input.
+"""
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``fourbar`` with the top-level parser."""
     p = subcommand(subparsers, "fourbar", run,
                    "synthesise a spherical four-bar for given displacements",
-                   "Synthesise a spherical four-bar linkage approximating the displacements of "
-                   "FILE (format ratmotion-fourbar/1, TOML or JSON): least-squares RR dyads with a "
-                   "seeded global search; with [synthesis] resample = N, from N samples of a C2 "
-                   "quaternion spline through them. Exit code 0 linkage found, 1 none found, 2 "
-                   "invalid input.")
+                   _DESCRIPTION)
     p.add_argument("file", metavar="FILE", help="four-bar file (TOML or JSON)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--png", metavar="FILE", default=None,

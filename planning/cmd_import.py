@@ -21,16 +21,22 @@ from ratmotion.planning.command import print_problems, subcommand
 __all__ = ["add_parser", "run"]
 
 
+#: The ``--help`` description (argparse reflows it).
+_DESCRIPTION = """
+    Convert an OMPL.app problem file (.cfg with Collada .dae robot and world) into a
+    ratmotion scene with a [plan] section, placing the robot as OMPL.app does (Collada up
+    axis as Assimp reads it, robot shifted by the mean of its vertices). Planar problems:
+    the x-y plane of that frame (x-z of Z_UP files) is projected into polygons. Spatial
+    problems: the meshes are referenced with a pose. Only [problem] is read. Exit code 0
+    written, 2 invalid input.
+"""
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``import`` with the top-level parser."""
     p = subcommand(subparsers, "import", run,
                    "convert an OMPL.app problem (.cfg + .dae meshes) into a scene file",
-                   "Convert an OMPL.app problem file (.cfg with Collada .dae robot and world) into "
-                   "a ratmotion scene with a [plan] section, placing the robot as OMPL.app does "
-                   "(Collada up axis as Assimp reads it, robot shifted by the mean of its "
-                   "vertices). Planar problems: the x-y plane of that frame (x-z of Z_UP files) is "
-                   "projected into polygons. Spatial problems: the meshes are referenced with a "
-                   "pose. Only [problem] is read. Exit code 0 written, 2 invalid input.")
+                   _DESCRIPTION)
     p.add_argument("cfg", metavar="FILE.cfg", help="OMPL.app problem file")
     p.add_argument("-o", "--out", metavar="SCENE.toml", required=True, help="scene file to write")
     return p

@@ -45,16 +45,21 @@ from ratmotion.planning.command import emit_errors, scene_argument, subcommand
 __all__ = ["add_parser", "run", "write_outputs"]
 
 
+#: The ``--help`` description (argparse reflows it).
+_DESCRIPTION = """
+    Plan the scene's [plan] problem: OMPL finds a polyline of poses for the body grown by a
+    margin, its vertices become keyframes of a C2 rational motion, and keyframes are added
+    where the certified check finds a collision, then removed while the motion stays
+    certified free. Writes motion.json, result.json and plan.png. Exit code 0 certified
+    motion, 1 no path or budget spent, 2 invalid input.
+"""
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``plan`` with the top-level parser."""
     p = subcommand(subparsers, "plan", run,
                    "plan a certified collision-free C2 rational motion (OMPL keyframe search)",
-                   "Plan the scene's [plan] problem: OMPL finds a polyline of poses for the body "
-                   "grown by a margin, its vertices become keyframes of a C2 rational motion, and "
-                   "keyframes are added where the certified check finds a collision, then removed "
-                   "while the motion stays certified free. Writes motion.json, result.json and "
-                   "plan.png. Exit code 0 certified motion, 1 no path or budget spent, 2 invalid "
-                   "input.")
+                   _DESCRIPTION)
     scene_argument(p, "with a [plan]")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default out/<name>/)")
