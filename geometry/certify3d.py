@@ -121,6 +121,19 @@ def control_points3d(ctrl: ArrayLike, verts: ArrayLike) -> NDArray[np.float64]:
     return X.reshape(C.shape[0], -1, 3)
 
 
+def _bulge(ctrl: NDArray, pts: NDArray) -> NDArray:
+    """How far the control positions of the points ``pts`` (n, m, 3) under the pieces ``ctrl``
+    (n, k+1, 4, 4) stray from the chords between their end positions: (n,)."""
+    k1 = ctrl.shape[1]
+    X = control_points3d(ctrl, pts).reshape(len(ctrl), k1, -1, 3)
+    p0, pk = X[:, :1], X[:, -1:]
+    d = pk - p0
+    dd = np.einsum("nimj,nimj->nim", d, d)
+    s = np.clip(np.einsum("nimj,nimj->nim", X - p0, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    off = X - p0 - s[..., None] * d
+    return np.sqrt(np.einsum("nimj,nimj->nim", off, off)).max(axis=(1, 2))
+
+
 def _check_options(tolerance: float, clearance: float, max_depth: int) -> None:
     if not (np.isfinite(tolerance) and 0 < tolerance < 1):
         raise InvalidInputError(f"tolerance: must satisfy 0 < tolerance < 1, got {tolerance!r}")
@@ -177,8 +190,8 @@ def stretch_bounds(ctrl: ArrayLike) -> NDArray[np.float64]:
     return np.sqrt(np.einsum("nab,nab->n", g, g)) / (wmin * wmin) * (1 + 1e-12)
 
 
-def _test_level(scene: PreparedScene3D, body_pts: NDArray, body_round: float, ctrl: NDArray,
-                node: NDArray, clearance: float, margin: float,
+def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl: NDArray,
+                clearance: float, margin: float,
                 probe: float, eps: NDArray | None = None) -> tuple[NDArray, NDArray]:
     """Hull tests of one level, all (piece, body part) hulls at once.  Returns ``touch`` (n,)
     and ``lower`` (n,): for clear items a certified lower bound on the distance of the body
@@ -197,12 +210,12 @@ def _test_level(scene: PreparedScene3D, body_pts: NDArray, body_round: float, ct
     separating-axis bounds (:func:`~ratmotion.geometry.separation3d.pair_lower_bounds`), and
     only pairs those cannot settle ask fcl for a direction (one ``fcl.Convex`` per such hull).
     """
-    n = len(node)
+    n = len(cover)
     field = scene.field
     eps = stretch_bounds(ctrl) if eps is None else eps  # (a piece's, shared by its body parts)
     rounding = np.sqrt(1.0 + eps) * body_round
     reach = rounding + clearance + margin
-    X = control_points3d(ctrl, body_pts[node])
+    X = control_points3d(ctrl, cover)
     lo, hi = X.min(axis=1), X.max(axis=1)
     touch = ~(eps < _STRETCH_MAX)
     lower = np.full(n, np.inf)
@@ -364,9 +377,8 @@ def certify_bezier3d(
     probe = PROBE * body.diameter / fs
     ctrl = ctrl.copy()
     ctrl[..., 1:, 0] = (ctrl[..., 1:, 0] - ctrl[..., :1, 0] * centre) / fs
-    body_pts = pbody.points / fs
     body_round = pbody.rounding / fs
-    centres, sizes, children = pbody.centres / fs, pbody.sizes / fs, pbody.children
+    children = pbody.children
 
     def hits_at(ts: NDArray) -> tuple[int, float, int]:
         """Earliest of sorted times ``ts`` where the body touches an obstacle."""
@@ -403,7 +415,8 @@ def certify_bezier3d(
         if len(a) > max_items:
             stop = "limit"
             break
-        touch, lower = _test_level(scene, body_pts, body_round, ctrl, node, clear_f, margin, probe, eps)
+        touch, lower = _test_level(scene, pbody.covers(node)[0] / fs, body_round, ctrl, clear_f, margin,
+                                   probe, eps)
         hull_tests += len(a)
         if (~touch).any():
             low = min(low, (float(lower[~touch].min()) - margin) * fs)
@@ -420,11 +433,12 @@ def certify_bezier3d(
                 t_w, ob_w = t, ob
         live = a < t_w
         ctrl, a, b, node, tdepth, eps = ctrl[live], a[live], b[live], node[live], tdepth[live], eps[live]
-        # split the body part when it is larger than the piece's motion (the spread of its
-        # centre's control positions), else the time piece
+        # split the body part when it is larger than the bulge of the piece (how far the
+        # control positions of its cover stray from their chords: halving the time piece
+        # shrinks the bulge, but not the hull of a straight sweep), else the time piece
         ch = children[node]
-        spread = np.ptp(control_points3d(ctrl, centres[node][:, None, :]), axis=1).max(axis=1)
-        split_node = (ch[:, 0] >= 0) & ((sizes[node] > spread) | (tdepth >= max_depth))
+        cover, _, size = pbody.covers(node)
+        split_node = (ch[:, 0] >= 0) & ((size > _bulge(ctrl, cover / fs) * fs) | (tdepth >= max_depth))
         split_time = ~split_node & (tdepth < max_depth)
         stuck = ~split_node & ~split_time
         stuck_a.extend(a[stuck].tolist())

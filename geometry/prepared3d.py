@@ -18,14 +18,17 @@ pickle by their inputs (fcl objects do not pickle) and are rebuilt in a worker.
 The body cover
 --------------
 A convex body is one part (its hull vertices grown by its rounding).  A non-convex mesh body
-is covered by its *surface* triangles in a complete binary hierarchy (triangles ordered along
-a Morton curve of their centroids; each inner node covered by the box of its triangles'
-vertices along their principal axes, or by the vertices themselves when there are at most
-eight): every node's cover contains the surface of its subtree, so a free verdict for all
-leaves proves that the body's surface never meets an obstacle, and the check's containment
-test at the start (an obstacle inside the body, or the body inside an obstacle, at one time)
-completes the proof for the volume.  The hierarchy costs one sort and one batched
-eigen-decomposition per level, no convex hull.
+is covered by its *surface* triangles in a complete binary hierarchy: a top-down median split
+(each group halved along its longest box side, so every node is a compact patch; the runs of
+a Morton order can straddle octants, and their boxes then span the hole of a ring), each inner node
+covered by the smaller of two boxes of its triangles' vertices (along its principal axes, or
+along an approximate diameter and the widest direction normal to it: principal axes of an
+arc of a tube fall anywhere in the plane of its tied variances), or by the vertices
+themselves when there are at most eight.  Every node's cover contains the surface of its
+subtree, so a free verdict for all leaves proves that the body's surface never meets an
+obstacle, and the check's containment test at the start (an obstacle inside the body, or the
+body inside an obstacle, at one time) completes the proof for the volume.  The split costs
+one sort per level; covers are computed on first use, only for the nodes a check reaches.
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from ratmotion.geometry.separation3d import part_dop_minima
-from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid, as_solid, solid_boxes
+from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid, solid_boxes
 
 __all__ = ["PreparedBody3D", "PreparedScene3D", "prepare_body3d", "prepare_scene3d", "body_key"]
 
@@ -69,15 +72,16 @@ def body_key(s: Solid) -> str:
 class PreparedBody3D:
     """The body's hierarchy of convex covers, in the body frame (world units).
 
+    Covers are computed on first use, node by node (:meth:`covers`), and kept: a check
+    descends only where obstacles are near, so most of a large mesh's hierarchy is never
+    built.
+
     Attributes
     ----------
     solid : Solid
-    points : (N, m, 3)
-        Node covers (point sets, padded by repetition); node 0 is the root.
     children : (N, 2)
-        Child nodes, ``(-1, -1)`` for leaves.
-    centres, sizes : (N, 3), (N,)
-        Mean cover point and largest box side per node.
+        Child nodes in heap order (children of ``i``: ``2i + 1``, ``2i + 2``), ``(-1, -1)``
+        for leaves; node 0 is the root.
     rounding : float
         Radius added to every cover (spheres, capsules).
     solid_cover : bool
@@ -87,74 +91,163 @@ class PreparedBody3D:
     """
 
     solid: Solid
-    points: NDArray[np.float64]
     children: NDArray[np.int64]
-    centres: NDArray[np.float64]
-    sizes: NDArray[np.float64]
     rounding: float
     solid_cover: bool
     key: str
+    _tris: NDArray[np.float64] | None = field(repr=False, default=None)
+    _store: dict = field(repr=False, default_factory=dict)
 
     def __reduce__(self):
         return (prepare_body3d, (self.solid,))
 
+    def covers(self, nodes: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+        """``(points (n, m, 3), centres (n, 3), sizes (n,))`` of ``nodes``: the cover point
+        sets (padded by repetition), their mean points and largest box sides."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        st = self._store
+        missing = np.unique(nodes[~st["have"][nodes]])
+        if len(missing):
+            st["points"][missing] = _node_covers(self._tris, missing)
+            pts = st["points"][missing]
+            st["centres"][missing] = pts.mean(axis=1)
+            st["sizes"][missing] = np.ptp(pts, axis=1).max(axis=1)
+            st["have"][missing] = True
+        return st["points"][nodes], st["centres"][nodes], st["sizes"][nodes]
 
-def _morton(c: NDArray) -> NDArray[np.int64]:
-    lo, hi = c.min(axis=0), c.max(axis=0)
-    q = np.floor((c - lo) / np.where(hi > lo, hi - lo, 1.0) * 1023.0).astype(np.int64)
-    code = np.zeros(len(c), dtype=np.int64)
-    for bit in range(10):
-        for ax in range(3):
-            code |= ((q[:, ax] >> bit) & 1) << (3 * bit + ax)
-    return code
+    @property
+    def points(self) -> NDArray[np.float64]:
+        """Covers of all nodes (N, m, 3) (builds the whole hierarchy)."""
+        return self.covers(np.arange(len(self.children)))[0]
+
+    @property
+    def centres(self) -> NDArray[np.float64]:
+        """Mean cover points of all nodes (N, 3)."""
+        return self.covers(np.arange(len(self.children)))[1]
+
+    @property
+    def sizes(self) -> NDArray[np.float64]:
+        """Largest box sides of all node covers (N,)."""
+        return self.covers(np.arange(len(self.children)))[2]
+
+
+def _median_split_order(c: NDArray, L: int) -> NDArray[np.int64]:
+    """An order of the points ``c`` (T, 3), padded to ``2**L`` by repeating some, in
+    which every aligned run of ``2**(L - lv)`` is one group of a top-down split: each group
+    is halved at the median of its coordinates along its longest box side (batched over the
+    groups of a level), so the groups of every level are compact (a Morton order's runs can
+    straddle octants, and their boxes then span the holes of ring-like bodies)."""
+    T = len(c)
+    order = np.arange(T, dtype=np.int64)
+    if 2**L > T:  # duplicates spread evenly (each sorts beside its original)
+        order = np.sort(np.concatenate([order, np.arange(2**L - T, dtype=np.int64) * T // (2**L - T)]))
+    for lv in range(L):
+        G = 2**lv
+        P = c[order].reshape(G, -1, 3)
+        axis = np.argmax(np.ptp(P, axis=1), axis=1)  # the group's longest box side
+        within = np.argsort(P[np.arange(G), :, axis], axis=1, kind="stable")
+        order = order.reshape(G, -1)[np.arange(G)[:, None], within].ravel()
+    return order
 
 
 _CORNERS = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=float)
 
 
+def _diameter_frames(Q: NDArray) -> NDArray:
+    """Orthonormal frames (G, 3, 3), columns as axes, of centred point groups Q (G, m, 3):
+    the first axis from a point farthest from the centroid to the point farthest from it (an
+    approximate diameter), the second likewise within the plane normal to the first, the
+    third their cross product.  Groups whose principal variances nearly tie (arcs of a
+    tube) get boxes along their chords this way, where principal axes fall anywhere."""
+    G = len(Q)
+    g = np.arange(G)
+
+    def far_pair(X: NDArray) -> NDArray:
+        p = X[g, np.argmax((X * X).sum(axis=2), axis=1)]
+        D = X - p[:, None, :]
+        d = D[g, np.argmax((D * D).sum(axis=2), axis=1)]
+        n = np.linalg.norm(d, axis=1, keepdims=True)
+        return np.where(n > 0, d / np.where(n > 0, n, 1.0), np.eye(3)[:1])
+
+    a = far_pair(Q)
+    R = Q - np.matmul(Q, a[:, :, None]) * a[:, None, :]
+    b = far_pair(R)
+    b -= np.einsum("gi,gi->g", b, a)[:, None] * a
+    nb = np.linalg.norm(b, axis=1, keepdims=True)
+    fallback = np.cross(a, np.eye(3)[np.argmin(np.abs(a), axis=1)])
+    b = np.where(nb > 1e-6, b / np.where(nb > 0, nb, 1.0), fallback / np.linalg.norm(fallback, axis=1, keepdims=True))
+    return np.stack([a, b, np.cross(a, b)], axis=2)
+
+
+#: Points of a group used to choose its box frame (a strided sample of larger groups; the
+#: box itself always contains every point).
+FRAME_SAMPLE = 192
+
+
 def _obb_corners(P: NDArray) -> NDArray:
-    """Corners (G, 8, 3) of boxes containing point groups P (G, m, 3), aligned with each
-    group's principal axes (batched eigh of the covariances): a box contains its group
-    whatever the axes, so rounding of the axes only loosens it; the corners are pushed out by
-    a relative 1e-12 of the group's size against the rounding of the projections."""
+    """Corners (G, 8, 3) of boxes containing point groups P (G, m, 3): of the box along the
+    group's principal axes (batched eigh of the covariances) and the one along its
+    :func:`_diameter_frames` (both chosen on at most :data:`FRAME_SAMPLE` of its points), the
+    one of least volume.  A box contains its group whatever the axes, so rounding of the axes
+    only loosens it; the corners are pushed out by a relative 1e-12 of the group's size
+    against the rounding of the projections."""
+    G, m = P.shape[:2]
     c = P.mean(axis=1)
     Q = P - c[:, None, :]
-    cov = np.einsum("gmi,gmj->gij", Q, Q)
-    _, V = np.linalg.eigh(cov)  # columns: axes
-    proj = np.einsum("gmi,gij->gmj", Q, V)
+    S = Q[:, :: -(-m // FRAME_SAMPLE)] if m > FRAME_SAMPLE else Q
+    _, V1 = np.linalg.eigh(np.matmul(S.transpose(0, 2, 1), S))  # columns: axes
+    F = np.concatenate([V1, _diameter_frames(S)], axis=2)  # (G, 3, 6)
+    proj = np.matmul(Q, F)  # (G, m, 6)
     lo, hi = proj.min(axis=1), proj.max(axis=1)
-    pad = 1e-12 * (np.abs(proj).max(axis=(1, 2)) + np.abs(c).max(axis=1))[:, None] + 0.0
+    vol = np.prod((hi - lo).reshape(G, 2, 3), axis=2)
+    k = (vol[:, 1] < vol[:, 0]).astype(np.int64)[:, None] * 3 + np.arange(3)  # (G, 3)
+    g = np.arange(G)[:, None]
+    V, lo, hi = F.transpose(0, 2, 1)[g, k].transpose(0, 2, 1), lo[g, k], hi[g, k]
+    pad = 1e-12 * (np.maximum(np.abs(lo), np.abs(hi)).max(axis=1) + np.abs(c).max(axis=1))[:, None]
     lo, hi = lo - pad, hi + pad
     box = lo[:, None, :] + _CORNERS[None] * (hi - lo)[:, None, :]
-    return c[:, None, :] + np.einsum("gkj,gij->gki", box, V)
+    return c[:, None, :] + np.matmul(box, V.transpose(0, 2, 1))
+
+
+def _surface_order(tris: NDArray) -> tuple[NDArray, NDArray]:
+    """Triangles (2^L, 3, 3) in the order of :func:`_median_split_order` and the children
+    (2^(L+1) - 1, 2) of the complete binary hierarchy over them (heap order, root first)."""
+    T = len(tris)
+    L = int(np.ceil(np.log2(max(T, 1))))
+    V = np.ascontiguousarray(tris[_median_split_order(tris.mean(axis=1), L)])
+    N = 2 ** (L + 1) - 1
+    children = np.full((N, 2), -1, dtype=np.int64)
+    inner = np.arange(2**L - 1)
+    children[inner, 0] = 2 * inner + 1
+    children[inner, 1] = 2 * inner + 2
+    return V, children
+
+
+def _node_covers(tris: NDArray | None, nodes: NDArray) -> NDArray:
+    """Covers (n, 8, 3) of hierarchy nodes over ordered triangles ``tris`` (2^L, 3, 3): a
+    node at depth d holds the run of ``2^(L-d)`` triangles at ``(i + 1 - 2^d) 2^(L-d)``;
+    nodes of one or two triangles are covered by their vertices, larger ones by
+    :func:`_obb_corners` of their vertices (batched per depth)."""
+    L = int(np.log2(len(tris)))
+    depth = np.frexp((nodes + 1).astype(float))[1] - 1
+    out = np.empty((len(nodes), 8, 3))
+    for d in np.unique(depth):
+        sel = np.flatnonzero(depth == d)
+        g = 2 ** (L - int(d))
+        start = (nodes[sel] + 1 - 2 ** int(d)) * g
+        P = tris[start[:, None] + np.arange(g)].reshape(len(sel), 3 * g, 3)
+        if 3 * g <= 8:
+            out[sel] = np.concatenate([P, P[:, :1].repeat(8 - 3 * g, axis=1)], axis=1)
+        else:
+            out[sel] = _obb_corners(P)
+    return out
 
 
 def _surface_tree(tris: NDArray) -> tuple[NDArray, NDArray]:
-    """Covers (N, 8, 3) and children (N, 2) of a complete binary hierarchy over triangles
-    (T, 3, 3) in Morton order (padded to a power of two by repeating the last), root first:
-    leaves are the triangles, nodes of two triangles their six vertices, larger nodes the
-    box of their vertices along their principal axes."""
-    order = np.argsort(_morton(tris.mean(axis=1)), kind="stable")
-    T = len(order)
-    L = int(np.ceil(np.log2(max(T, 1))))
-    full = np.concatenate([order, np.full(2**L - T, order[-1])]) if 2**L > T else order
-    V = tris[full]  # (2^L, 3, 3)
-    levels = []  # covers per level, leaves first
-    for lv in range(L + 1):
-        g = 2**lv
-        P = V.reshape(2**L // g, 3 * g, 3)
-        if 3 * g <= 8:
-            cov = np.concatenate([P, P[:, :1].repeat(8 - 3 * g, axis=1)], axis=1)
-        else:
-            cov = _obb_corners(P)
-        levels.append(cov)
-    points = np.concatenate(levels[::-1], axis=0)  # root first: level sizes 1, 2, 4, ...
-    N = len(points)
-    children = np.full((N, 2), -1, dtype=np.int64)
-    inner = np.arange(2**L - 1)  # heap order: children of i are 2i + 1, 2i + 2
-    children[inner, 0] = 2 * inner + 1
-    children[inner, 1] = 2 * inner + 2
-    return points, children
+    """Covers (N, 8, 3) and children (N, 2) of the whole hierarchy over triangles (T, 3, 3)
+    (:func:`_surface_order`, :func:`_node_covers`), root first."""
+    V, children = _surface_order(tris)
+    return _node_covers(V, np.arange(len(children))), children
 
 
 _BODY_CACHE: "OrderedDict[str, PreparedBody3D]" = OrderedDict()
@@ -164,7 +257,6 @@ def prepare_body3d(body: Solid | PreparedBody3D) -> PreparedBody3D:
     """The prepared body (from the cache when a body of the same geometry was prepared)."""
     if isinstance(body, PreparedBody3D):
         return body
-    body = as_solid(body)
     key = body_key(body)
     hit = _BODY_CACHE.get(key)
     if hit is not None:
@@ -173,17 +265,16 @@ def prepare_body3d(body: Solid | PreparedBody3D) -> PreparedBody3D:
     if body.convex:
         pts = np.asarray(body.core, float)[None]
         children = np.full((1, 2), -1, dtype=np.int64)
-        rounding, solid_cover = float(body.rounding), True
+        store = {"points": pts, "have": np.ones(1, bool), "centres": pts.mean(axis=1),
+                 "sizes": np.ptp(pts, axis=1).max(axis=1)}
+        prep = PreparedBody3D(body, children, float(body.rounding), True, key, None, store)
     else:
-        pts, children = _surface_tree(np.asarray(body.mesh.triangles, float))
-        rounding, solid_cover = 0.0, False
-    for a in (pts, children):
-        a.setflags(write=False)
-    centres = pts.mean(axis=1)
-    sizes = np.ptp(pts, axis=1).max(axis=1)
-    centres.setflags(write=False)
-    sizes.setflags(write=False)
-    prep = PreparedBody3D(body, pts, children, centres, sizes, rounding, solid_cover, key)
+        V, children = _surface_order(np.asarray(body.mesh.triangles, float))
+        N = len(children)
+        store = {"points": np.empty((N, 8, 3)), "have": np.zeros(N, bool),
+                 "centres": np.empty((N, 3)), "sizes": np.empty(N)}
+        prep = PreparedBody3D(body, children, 0.0, False, key, V, store)
+    children.setflags(write=False)
     _BODY_CACHE[key] = prep
     while len(_BODY_CACHE) > BODY_CACHE_SIZE:
         _BODY_CACHE.popitem(last=False)
@@ -254,7 +345,7 @@ def prepare_scene3d(obstacles: Sequence[Solid] | PreparedScene3D,
     workspace) joins the obstacles' bounds in the choice of the frame."""
     if isinstance(obstacles, PreparedScene3D):
         return obstacles
-    obs = tuple(as_solid(o, f"obstacles[{i}]", obstacle=True) for i, o in enumerate(obstacles))
+    obs = tuple(obstacles)
     b = None if bounds is None else np.asarray(bounds, dtype=float).reshape(2, 3)
     boxes = solid_boxes(obs)
     parts = [boxes] if len(obs) else []

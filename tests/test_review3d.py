@@ -18,6 +18,7 @@ from __future__ import annotations
 import pickle
 
 import numpy as np
+import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
@@ -25,7 +26,7 @@ from scipy.spatial.transform import Rotation
 
 from ratmotion.geometry.certify3d import certify_spatial
 from ratmotion.geometry.prepared3d import _surface_tree, prepare_body3d, prepare_scene3d
-from ratmotion.geometry.solids import solid_from_primitive
+from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
 from ratmotion.motions.spatial import interpolate_spatial
 
 
@@ -203,3 +204,39 @@ def test_surface_tree_covers_contain_their_triangles(seed, T, flat, dup):
         mag = np.abs(pts[i]).max()
         slack = _lp_slacks(pts[i], V)
         assert np.all(slack <= 1e-9 * size + 1e-13 * mag), (i, slack.max())
+
+
+@settings(deadline=None, max_examples=6)
+@given(seed=st.integers(0, 2**32 - 1), sub=st.sampled_from([2, 3]), ring=st.booleans())
+def test_lazy_covers_of_large_groups_contain_their_triangles(seed, sub, ring):
+    """Groups larger than the frame sample (FRAME_SAMPLE points) choose their box frame on a
+    subsample; their boxes must still contain every vertex of the group's triangles, in
+    whatever order and batches the nodes are asked for."""
+    rng = np.random.default_rng(seed)
+    if ring:  # arcs of a tube: the principal variances tie
+        mesh = trimesh.creation.torus(1.0, 0.25, 16 * sub, 16)
+    else:  # a squashed, dented sphere of 320 or 1280 triangles
+        mesh = trimesh.creation.icosphere(subdivisions=sub)
+        mesh.vertices = mesh.vertices * rng.uniform(0.05, 3, 3) * rng.uniform(0.8, 1.2, (len(mesh.vertices), 1))
+    mesh.vertices = mesh.vertices * 10 ** rng.uniform(-2, 3) + rng.normal(size=3) * 10 ** rng.uniform(0, 4)
+    body = solid_from_mesh(mesh)
+    pb = prepare_body3d(body)
+    V = np.asarray(body.mesh.triangles, float)
+    nodes = rng.permutation(min(31, len(pb.children)))
+    got = {}
+    for batch in np.array_split(nodes, 3):
+        for i, cover in zip(batch, pb.covers(batch)[0]):
+            got[int(i)] = cover
+    ch = pb.children
+
+    def subtree_vertices(i):
+        if ch[i, 0] < 0:
+            return pb.covers([i])[0][0]
+        return np.concatenate([subtree_vertices(ch[i, 0]), subtree_vertices(ch[i, 1])])
+
+    assert {tuple(v) for v in subtree_vertices(0)} >= {tuple(v) for v in V.reshape(-1, 3)}
+    for i, cover in got.items():
+        X = np.unique(subtree_vertices(i), axis=0)
+        size = np.abs(cover - cover.mean(axis=0)).max()
+        slack = _lp_slacks(cover, X)
+        assert np.all(slack <= 1e-9 * size + 1e-13 * np.abs(cover).max()), (i, slack.max())
