@@ -16,7 +16,14 @@ seconds of its workers and of this process per wall second) are printed: on a sh
 the ratios are only as good as the cores obtained; scenes/s/core is the load-independent
 efficiency.
 
-Run: ``.venv/bin/python benchmarks/bench_batch.py [--scenes N] [--repeat R]``.
+Part 2, the command as a user runs it (start-up included): ``ratmotion batch --jobs 1`` and
+``--jobs 2`` on the first ``--command-scenes`` (default 100) of the scenes, as fresh processes,
+interleaved, best of ``--repeat``; also the same command on one scene (its time is start-up:
+the main process, the workers' imports).  Target (issue 15): >= 1.8x from 1 to 2 jobs.  With
+a start-up S and a 1-job time T1, no pool can do better than ``T1 / (S + (T1 - S) / 2)``; that
+bound is printed beside the ratio.
+
+Run: ``.venv/bin/python benchmarks/bench_batch.py [--scenes N] [--repeat R] [--command-scenes M]``.
 """
 
 from __future__ import annotations
@@ -24,7 +31,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import resource
+import shutil
 import statistics
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 from time import perf_counter
@@ -35,7 +46,7 @@ import tomli_w
 from ratmotion.planning import batch
 from ratmotion.planning.batch import LocalPool, run_batch
 
-__all__ = ["main", "generate_scenes"]
+__all__ = ["main", "generate_scenes", "command_speedup"]
 
 
 def _convex(rng: np.random.Generator, center, radius: float, k: int) -> list:
@@ -110,10 +121,54 @@ def _timed(run, pids, times: list, cores: list) -> tuple:
     return rows
 
 
+def _command_run(argv: list[str]) -> tuple[float, float]:
+    """Run a command (output discarded); (wall seconds, CPU seconds of it and its children)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = perf_counter()
+    subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def command_speedup(paths: list[str], repeat: int) -> None:
+    """Part 2: ``ratmotion batch`` as fresh processes with 1 and 2 jobs (start-up included)."""
+    with tempfile.TemporaryDirectory(prefix="bench-batch-cmd-") as tmp:
+        many, one = Path(tmp) / "many", Path(tmp) / "one"
+        many.mkdir()
+        one.mkdir()
+        for p in paths:
+            shutil.copy(p, many)
+        shutil.copy(paths[0], one)
+        cli = [sys.executable, "-m", "ratmotion.planning.cli", "batch"]
+        runs = {"1 scene, 1 job": cli + ["--jobs", "1", str(one)],
+                f"{len(paths)} scenes, 1 job": cli + ["--jobs", "1", str(many)],
+                f"{len(paths)} scenes, 2 jobs": cli + ["--jobs", "2", str(many)]}
+        times: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}
+        for _ in range(repeat):  # interleaved, best of R
+            for name, argv in runs.items():
+                times[name].append(_command_run(argv))
+    print(f"ratmotion batch as a command (fresh processes, start-up included), load average "
+          f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}:")
+    print(f"{'run':<22} {'best s':>8} {'median s':>9} {'cpu s (best)':>13}")
+    best = {name: min(t) for name, t in times.items()}
+    for name, t in times.items():
+        print(f"{name:<22} {best[name][0]:8.3f} {statistics.median(w for w, _ in t):9.3f} "
+              f"{best[name][1]:13.3f}")
+    start = best["1 scene, 1 job"][0]
+    t1 = best[f"{len(paths)} scenes, 1 job"][0]
+    t2 = best[f"{len(paths)} scenes, 2 jobs"][0]
+    bound = t1 / (start + max(t1 - start, 0.0) / 2)
+    print(f"speed-up 1 -> 2 jobs (command): {t1 / t2:.2f}x (target >= 1.8x; with start-up "
+          f"{start:.2f} s of {t1:.2f} s, at most {bound:.2f}x)")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenes", type=int, default=240)
     parser.add_argument("--repeat", type=int, default=3, help="best of R runs (default 3)")
+    parser.add_argument("--command-scenes", type=int, default=100,
+                        help="scenes of part 2, the command with 1 and 2 jobs (default 100; 0: skip)")
     args = parser.parse_args(argv)
     if args.scenes < 1:
         parser.error("--scenes must be >= 1")
@@ -173,6 +228,8 @@ def main(argv=None) -> int:
             print(f"speed-up 1 -> {cores} cores: {s1 / sl:.2f}x")
         print(f"Dask / local pool time with {cores} processes: {sd / sl:.2f} (target <= 1.3)")
         print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        if args.command_scenes > 0:
+            command_speedup(paths[: args.command_scenes], args.repeat)
         if got["local 2"] < 1.8:
             print("note: the 2-core pool obtained fewer than 1.8 cores (other processes, or "
                   "the kernel's autogroup scheduling giving this session one share): the "
