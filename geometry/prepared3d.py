@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from ratmotion.geometry.separation3d import part_dop_minima
-from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid, solid_boxes
+from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid, as_solid, solid_boxes
 
 __all__ = ["PreparedBody3D", "PreparedScene3D", "prepare_body3d", "prepare_scene3d", "body_key"]
 
@@ -257,6 +257,7 @@ def prepare_body3d(body: Solid | PreparedBody3D) -> PreparedBody3D:
     """The prepared body (from the cache when a body of the same geometry was prepared)."""
     if isinstance(body, PreparedBody3D):
         return body
+    body = as_solid(body)
     key = body_key(body)
     hit = _BODY_CACHE.get(key)
     if hit is not None:
@@ -345,7 +346,7 @@ def prepare_scene3d(obstacles: Sequence[Solid] | PreparedScene3D,
     workspace) joins the obstacles' bounds in the choice of the frame."""
     if isinstance(obstacles, PreparedScene3D):
         return obstacles
-    obs = tuple(obstacles)
+    obs = tuple(as_solid(o, f"obstacles[{i}]", obstacle=True) for i, o in enumerate(obstacles))
     b = None if bounds is None else np.asarray(bounds, dtype=float).reshape(2, 3)
     boxes = solid_boxes(obs)
     parts = [boxes] if len(obs) else []
