@@ -174,20 +174,21 @@ def stretch_bounds(ctrl: ArrayLike) -> NDArray[np.float64]:
     lie in ``[sqrt(1 - eps), sqrt(1 + eps)]``.
     """
     C = np.asarray(ctrl, dtype=float)
-    k = C.shape[1] - 1
-    K = _product_coefficients(k)
+    n, k1 = C.shape[:2]
+    K = _product_coefficients(k1 - 1).reshape(k1 * k1, -1)  # (pairs i, j; m)
     A = C[:, :, 1:, 1:]
     w = C[:, :, 0, 0]
-    ww = w[:, :, None] * w[:, None, :]
-    eye = np.eye(3)
-    P = np.einsum("niab,njcb->nijac", A, A) - ww[..., None, None] * eye
+    ww = (w[:, :, None] * w[:, None, :]).reshape(n, -1, 1)
+    eye = np.eye(3).ravel()
+    At = A.transpose(0, 1, 3, 2)
+    P = np.matmul(A[:, :, None], At[:, None]).reshape(n, k1 * k1, 9) - ww * eye  # A_i A_j^T - w_i w_j I
     aA = np.abs(A)
-    mag = np.einsum("niab,njcb->nijac", aA, aA) + np.abs(ww)[..., None, None] * eye
-    G = np.einsum("nijac,ijm->nmac", P, K)
-    Mg = np.einsum("nijac,ijm->nmac", mag, K)
-    g = np.abs(G).max(axis=1) + _STRETCH_ROUND * (k + 2) * Mg.max(axis=1)
+    mag = np.matmul(aA[:, :, None], aA.transpose(0, 1, 3, 2)[:, None]).reshape(n, k1 * k1, 9) + np.abs(ww) * eye
+    G = np.matmul(P.transpose(0, 2, 1), K)  # (n, 9, 2k+1): Bernstein coefficients of G(t)
+    Mg = np.matmul(mag.transpose(0, 2, 1), K)
+    g = np.abs(G).max(axis=2) + _STRETCH_ROUND * (k1 + 1) * Mg.max(axis=2)
     wmin = w.min(axis=1)
-    return np.sqrt(np.einsum("nab,nab->n", g, g)) / (wmin * wmin) * (1 + 1e-12)
+    return np.sqrt((g * g).sum(axis=1)) / (wmin * wmin) * (1 + 1e-12)
 
 
 def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl: NDArray,
