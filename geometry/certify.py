@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from time import perf_counter
 from typing import Any, Iterable, NamedTuple
 
@@ -51,16 +50,10 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape, singular_values_2x2
-from ratmotion.geometry.hulls import (
-    cut_pieces,
-    columns_to_sets,
-    control_point_columns,
-    evaluate_segments,
-    hulls_of,
-    rounding_margin,
-    split_uniform,
-)
+from ratmotion.geometry.hulls import columns_to_sets, control_point_columns, evaluate_segments, hulls_of, rounding_margin
+from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.motions.tolerances import EPS
 
 __all__ = [
     "CheckStats",
@@ -72,7 +65,6 @@ __all__ = [
 ]
 
 VERDICTS = ("free", "collision", "undecided")
-_EPS = float(np.finfo(float).eps)
 #: A hull whose box meets more obstacle boxes than this is subdivided before exact tests
 #: (on the first ``DEFER_DEPTH`` levels only, so that dense clusters cannot multiply pieces).
 DEFER_OVER = 24
@@ -370,31 +362,9 @@ def figure_hits(
 
 # ---- the certified check ----------------------------------------------------------------------
 def _check_options(tolerance: float, clearance: float, max_depth: int, max_pieces: int) -> None:
-    if not (math.isfinite(tolerance) and 0 < tolerance < 1):
-        raise InvalidInputError(f"tolerance: must satisfy 0 < tolerance < 1, got {tolerance!r}")
-    if not (math.isfinite(clearance) and clearance >= 0):
-        raise InvalidInputError(f"clearance: must be finite and >= 0, got {clearance!r}")
-    if isinstance(max_depth, bool) or not isinstance(max_depth, (int, np.integer)) or max_depth < 0:
-        raise InvalidInputError(f"max_depth: must be an integer >= 0, got {max_depth!r}")
+    check_subdivision_options(tolerance, clearance, max_depth)
     if isinstance(max_pieces, bool) or not isinstance(max_pieces, (int, np.integer)) or max_pieces < 1:
         raise InvalidInputError(f"max_pieces: must be an integer >= 1, got {max_pieces!r}")
-
-
-@lru_cache(maxsize=16)
-def _fractions(rounds: int) -> NDArray:
-    """``(0, 1, ..., 2^rounds) / 2^rounds`` (read-only)."""
-    f = np.arange(2**rounds + 1) / 2**rounds
-    f.setflags(write=False)
-    return f
-
-
-def _split_ranges(a: NDArray, b: NDArray, rounds: int) -> tuple[NDArray, NDArray]:
-    """Parameter ranges of the 2^rounds equal children of the pieces on [a_i, b_i] (in the
-    order of :func:`~ratmotion.geometry.hulls.split_uniform`), the outer ends kept exact."""
-    edges = (b - a)[:, None] * _fractions(rounds)
-    edges += a[:, None]
-    edges[:, 0], edges[:, -1] = a, b
-    return edges[:, :-1].ravel(), edges[:, 1:].ravel()
 
 
 def _circle_offsets(figure: PlanarShape, ctrl: NDArray) -> NDArray:
@@ -418,27 +388,150 @@ def _circle_offsets(figure: PlanarShape, ctrl: NDArray) -> NDArray:
     X = (ctrl[:, :, 1:, 0] + L @ c) / d[..., None]
     gn = np.hypot(g[..., 0], g[..., 1])
     # (minus what rounding of d and of |g| r can take off)
-    den = d - gn * figure.radius - 8 * _EPS * (np.abs(ctrl[:, :, 0, 0]) + gn * (np.hypot(*c) + figure.radius))
+    den = d - gn * figure.radius - 8 * EPS * (np.abs(ctrl[:, :, 0, 0]) + gn * (np.hypot(*c) + figure.radius))
     if not den.min(initial=np.inf) > 0:
         raise InvalidInputError(
             "motion: a control position's weight is not positive over the circle body (the first "
             "row of a control matrix is too far from (w, 0, 0) for the body's size)"
         )
     R = figure.radius * (sigma + gn * np.hypot(X[..., 0], X[..., 1])) / den
-    return R.max(axis=1) * (1.0 + 64 * _EPS)
+    return R.max(axis=1) * (1.0 + 64 * EPS)
+
+
+
+
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    """What every level of one check shares: the motion's Bezier segments (for witnesses),
+    the figure and its convex parts, the obstacles and the options."""
+
+    br: NDArray
+    C: NDArray
+    figure: PlanarShape
+    parts: NDArray  # (p, m, 2)
+    obstacles: ObstacleSet
+    tolerance: float
+    clearance: float
+    max_depth: int
+    max_pieces: int
+    span: float  # length of the checked range
+
+
+class _LevelTest(NamedTuple):
+    """The hull tests of one level's pieces (:func:`_test_level`)."""
+
+    points: NDArray  # point sets, column layout (K, n p, 2)
+    blocked: NDArray  # (n,) pieces not certified free
+    circle: NDArray  # (n,) circle offset per piece
+    margin: NDArray  # (n,) rounding margin per piece
+    off_h: NDArray  # (n p,) circle offset per set
+    margin_h: NDArray  # (n p,) rounding margin per set
+    near: tuple[NDArray, NDArray, NDArray]  # see _blocked
+    exact: tuple[NDArray, NDArray]
+
+
+def _test_level(pb: _Problem, pieces: BezierPieces, probe: float, defer: int | None,
+                exact_rows: bool | None, depth: int) -> _LevelTest:
+    """Hull tests of the pieces of one level (all ``depth`` levels deep): the control-position
+    hulls of every convex part (eq. 11), grown by the circle offset and the rounding margin
+    (:func:`~ratmotion.motions.tolerances.rounding_margin`), against the obstacles grown by
+    the clearance (:func:`_blocked`).  ``exact_rows``: see
+    :func:`~ratmotion.geometry.hulls.control_point_columns`."""
+    n, p = len(pieces), pb.parts.shape[0]
+    points, scale = control_point_columns(pieces.control, pb.parts, children_of_checked=exact_rows)
+    margin = rounding_margin(scale, pb.figure.diameter, pb.obstacles.max_abs, degree=pieces.degree, depth=depth)
+    rf = _circle_offsets(pb.figure, pieces.control)
+    off_h = np.repeat(rf, p) if p > 1 else rf
+    margin_h = np.repeat(margin, p) if p > 1 else margin
+    blocked, near, exact = _blocked(pb.obstacles, points, off_h, pb.clearance, margin_h, probe, defer)
+    if p > 1:
+        blocked = blocked.reshape(n, p).any(axis=1)
+    return _LevelTest(points, blocked, rf, margin, off_h, margin_h, near, exact)
 
 
 class _Certified(NamedTuple):
-    """What the clearance bound keeps of one level's certified pieces (the pieces themselves,
-    ``ctrl`` to ``depth``, only for a refinement)."""
+    """What the clearance bound keeps of one level's certified pieces (the pieces themselves
+    only for a refinement)."""
 
     points: NDArray  # the level's point sets, column layout (K, N, 2)
     clear: NDArray  # (n,) the level's certified pieces
     offsets: NDArray  # (n,) circle offset plus rounding margin per piece
-    ctrl: NDArray | None = None
-    a: NDArray | None = None
-    b: NDArray | None = None
-    depth: int = 0
+    pieces: BezierPieces | None = None
+
+
+class _ClearanceBound:
+    """The clearance bound of a free certificate, accumulated over the levels of the check.
+
+    Every certified piece's hulls (grown by its offsets) are farther than the clearance from
+    every obstacle, and together they contain every position of the figure (eq. 11), so the
+    smallest hull-obstacle distance minus the offsets bounds the clearance from below.
+    :meth:`add` keeps, per level, the certified pieces' point sets and offsets, the smallest
+    exact distance that :func:`_blocked` computed for them, and the k-DOP pairs within the
+    level's probe with their lower bounds; :meth:`bound` then settles the nearest pairs
+    exactly (branch and bound, :func:`_clearance_from_pairs`) and searches farther
+    (:func:`_clearance_sets`) only when nothing lies within the probes.
+    """
+
+    def __init__(self, parts: int, keep_pieces: bool) -> None:
+        self.parts = parts
+        self.keep_pieces = keep_pieces
+        self.levels: list[_Certified] = []
+        self.reach = np.inf  # the smallest probe of a level that certified pieces
+        self.best_exact = np.inf  # smallest exact distance of a certified set (minus offsets)
+        # pairs of certified sets within the probe: the point sets of each level that has
+        # some, each pair's set as an index into their concatenation (count sets so far),
+        # its obstacle, offset and k-DOP bound
+        self.near_points: list[NDArray] = []
+        self.near_sets: list[NDArray] = []
+        self.near_count = 0
+        self.near_j: list[NDArray] = []
+        self.near_off: list[NDArray] = []
+        self.near_bound: list[NDArray] = []
+
+    def add(self, level: _LevelTest, pieces: BezierPieces, probe: float) -> None:
+        """Keep what the bound needs of the pieces of ``level`` certified free (tested with
+        ``probe``)."""
+        clear = ~level.blocked
+        if not clear.any():
+            return
+        p = self.parts
+        kept = pieces.keep(clear) if self.keep_pieces else None
+        self.levels.append(_Certified(level.points, clear, level.circle + level.margin, kept))
+        self.reach = min(self.reach, probe)
+        ex_i, ex_d = level.exact
+        ok = clear[ex_i // p]
+        if ok.any():
+            self.best_exact = min(self.best_exact, float(ex_d[ok].min()))
+        nr_i, nr_j, nr_b = level.near
+        ok = clear[nr_i // p]
+        if ok.any():
+            self.near_points.append(level.points)
+            self.near_sets.append(nr_i[ok] + self.near_count)
+            self.near_count += level.points.shape[1]
+            self.near_j.append(nr_j[ok])
+            self.near_off.append(level.off_h[nr_i[ok]] + level.margin_h[nr_i[ok]])
+            self.near_bound.append(nr_b[ok])
+
+    def bound(self, obstacles: ObstacleSet, clearance: float) -> float:
+        """The certified lower bound of the clearance (never below ``clearance``; inf when no
+        piece was certified)."""
+        if not self.levels:
+            return np.inf
+        md = self.best_exact
+        if self.near_j:
+            pts = self.near_points[0] if len(self.near_points) == 1 else np.concatenate(self.near_points, axis=1)
+            md = _clearance_from_pairs(obstacles, pts, np.concatenate(self.near_j), np.concatenate(self.near_off),
+                                       np.concatenate(self.near_bound), md, np.concatenate(self.near_sets))
+        if not md < clearance + self.reach:  # nothing within the probes: the nearest obstacles
+            p = self.parts
+            pts = np.concatenate([lv.points[:, np.repeat(lv.clear, p)] for lv in self.levels], axis=1)
+            off = np.concatenate([np.repeat(lv.offsets[lv.clear], p) for lv in self.levels])
+            md = _clearance_sets(obstacles, pts, off, clearance + self.reach)
+        return max(md, clearance)
+
+    def pieces(self) -> BezierPieces:
+        """The certified pieces of every level (kept with ``keep_pieces``), covering the range."""
+        return BezierPieces.concat([lv.pieces for lv in self.levels])
 
 
 def _upper_clearance(figure: PlanarShape, obstacles: ObstacleSet, br: NDArray, C: NDArray, ts: NDArray,
@@ -455,41 +548,37 @@ def _upper_clearance(figure: PlanarShape, obstacles: ObstacleSet, br: NDArray, C
 
 
 def _refine_clearance(
-    br: NDArray, C: NDArray, figure: PlanarShape, obstacles: ObstacleSet,
-    pieces: tuple[NDArray, NDArray, NDArray, NDArray], bound: float, gap: float, t_range: tuple[float, float],
-    *, max_depth: int, max_pieces: int,
+    br: NDArray, C: NDArray, figure: PlanarShape, obstacles: ObstacleSet, pieces: BezierPieces,
+    bound: float, gap: float, t_range: tuple[float, float], *, max_depth: int, max_pieces: int,
 ) -> float:
     """A certified clearance bound of a free motion within ``gap`` of an upper bound U.
 
-    ``pieces`` = (control (n, k+1, 3, 3), a (n,), b (n,), depth (n,)) are the certified
-    pieces, which cover the range, and ``bound`` their certified clearance bound.  U is the
-    smallest distance of the real figure at sample times (evenly spaced, then the pieces'
-    midpoints): every position is at least the true clearance away, so U bounds it from
-    above.  With ``tau = (1 - gap) U``, the pieces whose hulls come within ``tau`` of an
-    obstacle (the hull tests of the check, with ``tau`` as the clearance) are bisected and
-    tested again; a piece whose hulls stay beyond ``tau`` is done (every position of it is
-    farther), and a child's hulls lie inside its parent's, so each piece keeps the larger
-    of its own and its parent's bound.  When no piece is left within ``tau``, the bound is
-    ``tau``; at the depth or piece limit, the smallest bound of the pieces left.  Never
+    ``pieces`` are the certified pieces, which cover the range, and ``bound`` their certified
+    clearance bound.  U is the smallest distance of the real figure at sample times (evenly
+    spaced, then the pieces' midpoints): every position is at least the true clearance away,
+    so U bounds it from above.  With ``tau = (1 - gap) U``, the pieces whose hulls come within
+    ``tau`` of an obstacle (the hull tests of the check, with ``tau`` as the clearance) are
+    bisected and tested again; a piece whose hulls stay beyond ``tau`` is done (every position
+    of it is farther), and a child's hulls lie inside its parent's, so each piece keeps the
+    larger of its own and its parent's bound.  When no piece is left within ``tau``, the bound
+    is ``tau``; at the depth or piece limit, the smallest bound of the pieces left.  Never
     below ``bound``.
     """
-    ctrl, a, b, depth = pieces
     gap = max(gap, MIN_CLEARANCE_GAP)
     parts = figure.convex_parts()
     p = parts.shape[0]
-    k = ctrl.shape[1] - 1
-    lb = np.full(len(a), bound)  # a certified lower bound of each piece's clearance
+    lb = np.full(len(pieces), bound)  # a certified lower bound of each piece's clearance
     U = _upper_clearance(figure, obstacles, br, C, np.linspace(*t_range, REFINE_SAMPLES), np.inf)
     while True:
         tau = (1.0 - gap) * U
         if not bound < tau:
             return bound
-        n = len(a)
-        cols, scale = control_point_columns(ctrl, parts)
-        margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=k, depth=depth)
+        n = len(pieces)
+        cols, scale = control_point_columns(pieces.control, parts)
+        margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=pieces.degree, depth=pieces.depth)
         if tau - bound <= 2.0 * float(margin.max()):  # a gap below the rounding margin: no better bound
             return max(bound, min(tau, float(lb.min())))
-        rf = _circle_offsets(figure, ctrl)
+        rf = _circle_offsets(figure, pieces.control)
         sets_in, _, (ex_i, ex_d) = _blocked(obstacles, cols, np.repeat(rf, p), tau, np.repeat(margin, p), 0.0)
         # each piece's own hull bound: its smallest exact distance; sets beyond tau do not lower
         # it.  A set within tau without an exact distance met a core (``_blocked`` then drops all
@@ -501,16 +590,145 @@ def _refine_clearance(
         if not keep.any():
             return max(bound, tau)
         lb = np.maximum(lb[keep], own[keep])
-        ctrl, a, b, depth = ctrl[keep], a[keep], b[keep], depth[keep]
-        if int(depth.max()) >= max_depth or 2 * len(a) > max_pieces:
+        pieces = pieces.keep(keep)
+        if int(pieces.depth.max()) >= max_depth or 2 * len(pieces) > max_pieces:
             return max(bound, min(tau, float(lb.min())))
-        mid = 0.5 * (a + b)
+        mid = 0.5 * (pieces.a + pieces.b)
         order = np.argsort(own[keep], kind="stable")[:REFINE_SAMPLES]  # the nearest pieces' midpoints
         U = _upper_clearance(figure, obstacles, br, C, np.sort(mid[order]), U)
-        ctrl = split_uniform(ctrl, 1)
-        a, b = _split_ranges(a, b, 1)
-        depth = np.repeat(depth + 1, 2)
+        pieces = pieces.split(1)
         lb = np.repeat(lb, 2)
+
+
+# ---- the verdict loop -------------------------------------------------------------------------
+class _LoopEnd(NamedTuple):
+    """How the verdict loop stopped: ``stop`` ("free", "collision" or "undecided"), the pieces
+    left, the earliest witness (``t_w`` inf and ``ob_w`` -1 when none) and the work done."""
+
+    stop: str
+    pieces: BezierPieces
+    t_w: float
+    ob_w: int
+    stats: CheckStats
+
+
+def _rounds(n: int, depth: int, max_depth: int, max_pieces: int) -> int:
+    """Bisections of the next round for n pieces left: two to four while few are left (saving
+    per-level overhead), within the depth and piece limits."""
+    rounds = 4 if n <= 4 else (3 if n <= 16 else (2 if n <= 64 else 1))
+    while rounds > 1 and (depth + rounds > max_depth or (2**rounds) * n > max_pieces):
+        rounds -= 1
+    return rounds
+
+
+def _earliest_witness(pb: _Problem, pieces: BezierPieces, t_w: float, ob_w: int) -> tuple[float, int]:
+    """The earliest witness: the real figure tested at the pieces' ends and midpoints up to
+    ``t_w`` (the earliest :data:`WITNESS_MAX` of them: they decide the first contact), kept
+    when earlier than the witness ``(t_w, ob_w)`` found so far."""
+    ts = pieces.sample_times()
+    ts = ts[ts <= t_w][:WITNESS_MAX]
+    if ts.size:
+        hit, ob = figure_hits(pb.figure, pb.obstacles, evaluate_segments(pb.br, pb.C, ts), pb.clearance)
+        if hit.any():
+            first = int(np.flatnonzero(hit)[0])  # ts sorted: earliest hit
+            if ts[first] < t_w:
+                return float(ts[first]), int(ob[first])
+    return t_w, ob_w
+
+
+def _verdict_loop(pb: _Problem, pieces: BezierPieces, bound: _ClearanceBound | None) -> _LoopEnd:
+    """Subdivide level by level until no piece is left (free), the certified prefix reaches
+    within ``tolerance * span`` of the earliest witness (collision), or the depth or piece
+    limit stops (undecided); ``bound`` (when given) accumulates the certified pieces."""
+    r0 = min(INITIAL_ROUNDS, pb.max_depth)  # bisect the segments before the first level
+    if r0:
+        pieces = pieces.split(r0)
+    p = pb.parts.shape[0]
+    # pairs within the probe (beyond the clearance) are kept as candidates for the clearance
+    # bound (a verdict alone needs none): far on the first level, whose few large pieces
+    # usually all end there (free space), so that one query finds the nearest obstacles; near
+    # on the deeper levels, which can hold thousands of pieces
+    probe = FIRST_PROBE * pb.figure.diameter if bound is not None else 0.0
+    probe_deep = DEEP_PROBE * pb.figure.diameter if bound is not None else 0.0
+    if bound is not None and len(pieces) * p * len(pb.obstacles) <= ALL_PAIRS_UP_TO:
+        probe = np.inf  # few pairs: all of them are candidates, no far search
+    hull_tests = 0
+    subdivisions = (len(pieces) // 2**r0) * (2**r0 - 1)
+    depth = r0
+    t_w, ob_w = np.inf, -1
+    exact_rows = None  # checked on the first level, then known for every child
+    while True:
+        n = len(pieces)
+        defer = DEFER_OVER if (depth < min(pb.max_depth, DEFER_DEPTH) and 16 * n <= pb.max_pieces) else None
+        level = _test_level(pb, pieces, probe, defer, exact_rows, depth)
+        if exact_rows is None:
+            exact_rows = not pb.C[:, :, 0, 1:].any()
+        hull_tests += n * p
+        if bound is not None:
+            bound.add(level, pieces, probe)
+        pieces = pieces.keep(level.blocked)
+        stop = ""
+        if len(pieces) == 0 and not math.isfinite(t_w):
+            stop = "free"
+        else:
+            last = depth >= pb.max_depth or 2 * len(pieces) > pb.max_pieces  # the loop stops after this level
+            if len(pieces) and (depth >= WITNESS_FROM or last):
+                t_w, ob_w = _earliest_witness(pb, pieces, t_w, ob_w)
+            if np.isfinite(t_w):
+                pieces = pieces.keep(pieces.a <= t_w)
+                a_min = float(pieces.a.min()) if len(pieces) else t_w
+                if t_w - a_min <= pb.tolerance * pb.span:
+                    stop = "collision"
+            if not stop and (depth >= pb.max_depth or 2 * len(pieces) > pb.max_pieces):
+                # a witness whose first contact is not located within the tolerance is not a
+                # "collision" result (t_hit - t_free <= tolerance * range is part of that verdict)
+                stop = "undecided"
+        if stop:
+            stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth)
+            return _LoopEnd(stop, pieces, t_w, ob_w, stats)
+        rounds = _rounds(len(pieces), depth, pb.max_depth, pb.max_pieces)
+        subdivisions += len(pieces) * (2**rounds - 1)
+        probe = probe_deep
+        pieces = pieces.split(rounds)
+        depth += rounds
+
+
+def _free_clearance(pb: _Problem, bound: _ClearanceBound | None, clearance_gap: float | None,
+                    t_range: tuple[float, float]) -> float:
+    """``min_distance`` of a free certificate: inf without obstacles, the clearance itself
+    without a bound, else the accumulated bound, refined to ``clearance_gap`` when given."""
+    if len(pb.obstacles) == 0:
+        return np.inf
+    if bound is None:
+        return float(pb.clearance)
+    md = bound.bound(pb.obstacles, pb.clearance)
+    if clearance_gap is not None and bound.levels and math.isfinite(md):
+        md = _refine_clearance(pb.br, pb.C, pb.figure, pb.obstacles, bound.pieces(), md, clearance_gap, t_range,
+                               max_depth=pb.max_depth, max_pieces=pb.max_pieces)
+    return md
+
+
+def _open_certificate(pb: _Problem, end: _LoopEnd, t_range: tuple[float, float], start: float) -> Certificate:
+    """The certificate of a check that stopped with pieces left: collision (a witness within
+    the tolerance of the certified prefix) or undecided (with the smallest distance seen at
+    the sample times of at most :data:`UNDECIDED_SAMPLES` of the pieces left, 0 when a
+    witness was found)."""
+    ta, tb = t_range
+    a, t_w = end.pieces.a, end.t_w
+    a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)
+    t_free = a_min if a_min > ta else None
+    if end.stop == "collision":
+        t_free = min(t_free, t_w) if t_free is not None else None
+        return Certificate("collision", t_free, t_w, end.ob_w, 0.0, end.stats, perf_counter() - start, t_range)
+    if np.isfinite(t_w):  # a witness was found: the smallest distance seen is 0
+        md = 0.0
+    else:
+        ts = end.pieces.sample_times()
+        if ts.size > UNDECIDED_SAMPLES:
+            ts = ts[np.linspace(0, ts.size - 1, UNDECIDED_SAMPLES).astype(np.intp)]
+        geoms, rad = place_shape(pb.figure, evaluate_segments(pb.br, pb.C, ts))
+        md = float(max(_clearance_nearest(pb.obstacles, geoms, rad), 0.0))
+    return Certificate("undecided", t_free, None, None, md, end.stats, perf_counter() - start, t_range)
 
 
 def certify_bezier(
@@ -527,14 +745,13 @@ def certify_bezier(
     bound_clearance: bool = True,
     clearance_gap: float | None = None,
 ) -> Certificate:
-    """Certified check of the motion given by Bezier segments (functional core).
+    """Certified check of a planar motion in Bezier form (functional core).
 
     Parameters
     ----------
-    breaks : (s+1,) array
-        Segment boundaries.
-    control : (s, k+1, 3, 3) array
-        Bezier control matrices, weight first, all weights > 0.
+    breaks, control : (s+1,) and (s, k+1, 3, 3) arrays
+        The motion's Bezier segments, control matrices weight first, every weight > 0
+        (checked by :func:`~ratmotion.geometry.pieces.checked_segments`).
     figure : PlanarShape
     obstacles : ObstacleSet
     tolerance : float
@@ -564,187 +781,20 @@ def certify_bezier(
     _check_options(tolerance, clearance, max_depth, max_pieces)
     if clearance_gap is not None and not (math.isfinite(clearance_gap) and 0 < clearance_gap < 1):
         raise InvalidInputError(f"clearance_gap: must satisfy 0 < clearance_gap < 1, got {clearance_gap!r}")
-    br = np.asarray(breaks, dtype=float)
-    C = np.asarray(control, dtype=float)
-    if C.ndim != 4 or C.shape[2:] != (3, 3) or br.shape != (C.shape[0] + 1,):
-        raise InvalidInputError(f"control: expected shape (s, k+1, 3, 3) with breaks (s+1,), got {C.shape}, {br.shape}")
-    if C.shape[0] == 0 or not C[:, :, 0, 0].min() > 0:  # (min > 0 is False for NaN too)
-        raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
-    ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
-    if not (br[0] <= ta < tb <= br[-1]):
-        raise InvalidInputError(f"t_range: must satisfy {br[0]} <= a < b <= {br[-1]}, got ({ta}, {tb})")
-    k = C.shape[1] - 1
-    span = tb - ta
-
-    if t_range is None:  # the whole motion: every segment as it is
-        ctrl, a, b = C, br[:-1], br[1:]
-    else:
-        sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
-        h = br[sel + 1] - br[sel]
-        u0 = np.clip((ta - br[sel]) / h, 0.0, 1.0)
-        u1 = np.clip((tb - br[sel]) / h, 0.0, 1.0)
-        ctrl = C[sel] if (u0 == 0).all() and (u1 == 1).all() else cut_pieces(C[sel], u0, u1)
-        a = np.maximum(br[sel], ta)
-        b = np.minimum(br[sel + 1], tb)
-
-    r0 = min(INITIAL_ROUNDS, max_depth)  # bisect the segments before the first level
-    if r0:
-        ctrl = split_uniform(ctrl, r0)
-        a, b = _split_ranges(a, b, r0)
-    parts = figure.convex_parts()
-    p = parts.shape[0]
-    # pairs within the probe (beyond the clearance) are kept as candidates for the clearance
-    # bound (a verdict alone needs none): far on the first level, whose few large pieces
-    # usually all end there (free space), so that one query finds the nearest obstacles; near
-    # on the deeper levels, which can hold thousands of pieces
-    probe_first = FIRST_PROBE * figure.diameter if bound_clearance else 0.0
-    probe_deep = DEEP_PROBE * figure.diameter if bound_clearance else 0.0
-    if bound_clearance and len(a) * parts.shape[0] * len(obstacles) <= ALL_PAIRS_UP_TO:
-        probe_first = np.inf  # few pairs: all of them are candidates, no far search
-    probe = probe_first
-    reach = np.inf  # the smallest probe of a level that certified pieces
-    hull_tests = 0
-    subdivisions = (len(a) // 2**r0) * (2**r0 - 1)
-    depth = r0
-    t_w, ob_w = np.inf, -1
-    certified: list[_Certified] = []
-    best_exact = np.inf  # smallest exact distance of a certified set (minus offsets)
-    # pairs of certified sets within the probe, with their k-DOP bounds: the point sets of each
-    # level that has some, each pair's set as an index into their concatenation (near_count
-    # sets so far), its obstacle, offset and bound
-    near_points: list[NDArray] = []
-    near_sets: list[NDArray] = []
-    near_count = 0
-    near_j: list[NDArray] = []
-    near_off: list[NDArray] = []
-    near_bound: list[NDArray] = []
-    stop = "free"
-    exact_rows = None  # checked on the first level, then known for every child
-    while True:
-        n = len(a)
-        points, scale = control_point_columns(ctrl, parts, children_of_checked=exact_rows)
-        if exact_rows is None:
-            exact_rows = not C[:, :, 0, 1:].any()
-        hull_tests += n * p
-        margin = rounding_margin(scale, figure.diameter, obstacles.max_abs, degree=k, depth=depth)
-        rf = _circle_offsets(figure, ctrl)
-        off_h = np.repeat(rf, p) if p > 1 else rf
-        defer = DEFER_OVER if (depth < min(max_depth, DEFER_DEPTH) and 16 * n <= max_pieces) else None
-        margin_h = np.repeat(margin, p) if p > 1 else margin
-        blocked, near, exact = _blocked(obstacles, points, off_h, clearance, margin_h, probe, defer)
-        if p > 1:
-            blocked = blocked.reshape(n, p).any(axis=1)
-        clear = ~blocked
-        if bound_clearance and clear.any():  # what the clearance bound needs of the certified pieces
-            if clearance_gap is None:
-                certified.append(_Certified(points, clear, rf + margin))
-            else:  # the pieces themselves too, for the refinement
-                certified.append(_Certified(points, clear, rf + margin, ctrl[clear], a[clear], b[clear], depth))
-            reach = min(reach, probe)
-            ex_i, ex_d = exact
-            ok = clear[ex_i // p]
-            if ok.any():
-                best_exact = min(best_exact, float(ex_d[ok].min()))
-            nr_i, nr_j, nr_b = near
-            ok = clear[nr_i // p]
-            if ok.any():
-                near_points.append(points)
-                near_sets.append(nr_i[ok] + near_count)
-                near_count += points.shape[1]
-                near_j.append(nr_j[ok])
-                near_off.append(off_h[nr_i[ok]] + margin_h[nr_i[ok]])
-                near_bound.append(nr_b[ok])
-        ctrl, a, b = ctrl[blocked], a[blocked], b[blocked]
-        if len(a) == 0 and not math.isfinite(t_w):
-            break
-        last = depth >= max_depth or 2 * len(a) > max_pieces  # the loop stops after this level
-        if len(a) and (depth >= WITNESS_FROM or last):
-            ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
-            ts = ts[ts <= t_w][:WITNESS_MAX]  # the earliest: they decide the first contact
-            if ts.size:
-                hit, ob = figure_hits(figure, obstacles, evaluate_segments(br, C, ts), clearance)
-                if hit.any():
-                    first = int(np.flatnonzero(hit)[0])  # ts sorted: earliest hit
-                    if ts[first] < t_w:
-                        t_w, ob_w = float(ts[first]), int(ob[first])
-        if np.isfinite(t_w):
-            keep = a <= t_w
-            ctrl, a, b = ctrl[keep], a[keep], b[keep]
-            a_min = float(a.min()) if len(a) else t_w
-            if t_w - a_min <= tolerance * span:
-                stop = "collision"
-                break
-        if depth >= max_depth or 2 * len(a) > max_pieces:
-            # a witness whose first contact is not located within the tolerance is not a
-            # "collision" result (t_hit - t_free <= tolerance * range is part of that verdict)
-            stop = "undecided"
-            break
-        # few pieces left: bisect two or three times per round, saving per-level overhead
-        rounds = 4 if len(a) <= 4 else (3 if len(a) <= 16 else (2 if len(a) <= 64 else 1))
-        while rounds > 1 and (depth + rounds > max_depth or (2**rounds) * len(a) > max_pieces):
-            rounds -= 1
-        m, c = len(a), 2**rounds
-        probe = probe_deep
-        ctrl = split_uniform(ctrl, rounds)
-        a, b = _split_ranges(a, b, rounds)
-        subdivisions += m * (c - 1)
-        depth += rounds
-
-    stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth)
-    if stop == "free":
-        if len(obstacles) == 0:
-            md = np.inf
-        elif not bound_clearance:
-            md = float(clearance)
-        elif not certified:  # no piece (cannot happen for a non-empty range)
-            md = np.inf
-        else:
-            md = best_exact
-            if near_j:
-                pts = near_points[0] if len(near_points) == 1 else np.concatenate(near_points, axis=1)
-                md = _clearance_from_pairs(obstacles, pts, np.concatenate(near_j), np.concatenate(near_off),
-                                           np.concatenate(near_bound), md, np.concatenate(near_sets))
-            if not md < clearance + reach:  # nothing within the probes: the nearest obstacles
-                pts = np.concatenate([lv.points[:, np.repeat(lv.clear, p)] for lv in certified], axis=1)
-                off = np.concatenate([np.repeat(lv.offsets[lv.clear], p) for lv in certified])
-                md = _clearance_sets(obstacles, pts, off, clearance + reach)
-            md = max(md, clearance)
-            if clearance_gap is not None and math.isfinite(md):
-                pieces = (np.concatenate([lv.ctrl for lv in certified]), np.concatenate([lv.a for lv in certified]),
-                          np.concatenate([lv.b for lv in certified]),
-                          np.concatenate([np.full(len(lv.a), lv.depth) for lv in certified]))
-                md = _refine_clearance(br, C, figure, obstacles, pieces, md, clearance_gap, (ta, tb),
-                                       max_depth=max_depth, max_pieces=max_pieces)
-        return Certificate("free", tb, None, None, md, stats, perf_counter() - start, (ta, tb))
-    a_min = float(a.min()) if len(a) else (t_w if np.isfinite(t_w) else tb)
-    t_free = a_min if a_min > ta else None
-    if stop == "collision":
-        t_free = min(t_free, t_w) if t_free is not None else None
-        return Certificate("collision", t_free, t_w, ob_w, 0.0, stats, perf_counter() - start, (ta, tb))
-    if np.isfinite(t_w):  # a witness was found: the smallest distance seen is 0
-        md = 0.0
-    else:  # the smallest distance at the sample times of (at most UNDECIDED_SAMPLES of) the pieces left
-        ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
-        if ts.size > UNDECIDED_SAMPLES:
-            ts = ts[np.linspace(0, ts.size - 1, UNDECIDED_SAMPLES).astype(np.intp)]
-        geoms, rad = place_shape(figure, evaluate_segments(br, C, ts))
-        md = float(max(_clearance_nearest(obstacles, geoms, rad), 0.0))
-    return Certificate("undecided", t_free, None, None, md, stats, perf_counter() - start, (ta, tb))
+    br, C = checked_segments(breaks, control, 3)
+    ta, tb = checked_range(br, t_range)
+    pieces = BezierPieces.from_segments(br, C, None if t_range is None else (ta, tb))
+    pb = _Problem(br, C, figure, figure.convex_parts(), obstacles, tolerance, clearance, max_depth, max_pieces,
+                  tb - ta)
+    bound = _ClearanceBound(pb.parts.shape[0], clearance_gap is not None) if bound_clearance else None
+    end = _verdict_loop(pb, pieces, bound)
+    if end.stop == "free":
+        md = _free_clearance(pb, bound, clearance_gap, (ta, tb))
+        return Certificate("free", tb, None, None, md, end.stats, perf_counter() - start, (ta, tb))
+    return _open_certificate(pb, end, (ta, tb), start)
 
 
-def certify_planar(
-    motion: Any,
-    figure: Any,
-    obstacles: ObstacleSet | Iterable[Any],
-    *,
-    tolerance: float = 1e-3,
-    clearance: float = 0.0,
-    max_depth: int = 40,
-    max_pieces: int = 65536,
-    t_range: tuple[float, float] | None = None,
-    bound_clearance: bool = True,
-    clearance_gap: float | None = None,
-) -> Certificate:
+def certify_planar(motion: Any, figure: Any, obstacles: ObstacleSet | Iterable[Any], **options: Any) -> Certificate:
     """Certified collision check of a planar motion (Wagner 1995, eq. 11 and Figure 3).
 
     Parameters
@@ -755,8 +805,9 @@ def certify_planar(
     figure : PlanarShape, scene Shape or shapely polygon
         The moving figure in body coordinates.
     obstacles : ObstacleSet or iterable of shapes
-    tolerance, clearance, max_depth, max_pieces, t_range, bound_clearance, clearance_gap
-        See :func:`certify_bezier`.
+    **options
+        The keyword options of :func:`certify_bezier`: ``tolerance``, ``clearance``,
+        ``max_depth``, ``max_pieces``, ``t_range``, ``bound_clearance``, ``clearance_gap``.
 
     Returns
     -------
@@ -769,11 +820,7 @@ def certify_planar(
     obs = obstacles if isinstance(obstacles, ObstacleSet) else ObstacleSet.from_shapes(obstacles)
     m = motion.with_positive_weights()
     breaks, ctrl = m.bezier_segments()
-    cert = certify_bezier(
-        breaks, ctrl, fig, obs, tolerance=tolerance, clearance=clearance,
-        max_depth=max_depth, max_pieces=max_pieces, t_range=t_range,
-        bound_clearance=bound_clearance, clearance_gap=clearance_gap,
-    )
+    cert = certify_bezier(breaks, ctrl, fig, obs, **options)
     return Certificate(
         cert.verdict, cert.t_free, cert.t_hit, cert.obstacle, cert.min_distance,
         cert.stats, perf_counter() - start, cert.t_range,

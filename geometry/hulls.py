@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from ratmotion.motions.bspline import de_casteljau_split
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range
+from ratmotion.motions.tolerances import rounding_margin as _margin
 
 __all__ = [
     "TINY",
@@ -44,9 +45,6 @@ __all__ = [
     "piece_scale",
     "rounding_margin",
 ]
-
-EPS = float(np.finfo(float).eps)
-
 
 def split_pieces(ctrl: ArrayLike, u: ArrayLike = 0.5) -> tuple[NDArray, NDArray]:
     """de Casteljau split of Bezier pieces (n, k+1, ...) at local parameters u (scalar or (n,)):
@@ -255,11 +253,14 @@ def piece_scale(ctrl: ArrayLike, parts: ArrayLike) -> NDArray:
 
 
 def rounding_margin(scale: ArrayLike, diameter: float, obstacle_scale: float, *, degree: int, depth: int) -> NDArray:
-    """Distance below which a hull and an obstacle are not counted as disjoint.
+    """Distance below which a planar hull and an obstacle are not counted as disjoint:
+    :func:`ratmotion.motions.tolerances.rounding_margin` of the coordinate size
+    ``scale + diameter + obstacle_scale``, that is
+    ``eps * (64 + depth * (degree + 1)) * (scale + diameter + obstacle_scale)``.
 
-    ``eps * (64 + depth * (degree + 1)) * (scale + diameter + obstacle_scale)``: 64 eps of the
-    coordinate size plus the rounding that ``depth`` levels of de
-    Casteljau subdivision of a degree-k piece can accumulate.
+    ``scale`` (n,) are the pieces' scales (:func:`piece_scale`), ``diameter`` the figure's,
+    ``obstacle_scale`` the obstacles' largest absolute coordinate; ``depth`` the pieces'
+    de Casteljau levels below their Bezier segment.
     """
     s = np.asarray(scale, dtype=float)
-    return (EPS * (64.0 + depth * (degree + 1))) * (s + (diameter + obstacle_scale))
+    return _margin(s + (diameter + obstacle_scale), degree=degree, depth=depth)

@@ -24,9 +24,10 @@ falls back to its larger snapping tolerances), and
 
     delta = eps * (64 + (MAX_DEPTH + 2) * (degree + 1)) * scale + levels * g + second order
 
-bounds every rounding displacement (``scale``: the largest local control-position coordinate
-times the weight ratio, plus the figure's size; ``levels``: a bound on the depth of the
-cascaded unions).  The upper bound is ``area(U) + perimeter(U) delta + turning(U) delta^2 / 2``
+bounds every rounding displacement (the first term is
+:func:`ratmotion.motions.tolerances.rounding_margin` at depth ``MAX_DEPTH + 2``; ``scale``: the
+largest local control-position coordinate times the weight ratio, plus the figure's size;
+``levels``: a bound on the depth of the cascaded unions).  The upper bound is ``area(U) + perimeter(U) delta + turning(U) delta^2 / 2``
 (``pi delta^2`` for convex U) plus the area's own rounding; the inner figures are the convex
 parts shrunk by ``delta`` (divided by the positions' scale), so the inner union lies in the
 swept area without a perimeter term.  When the margins alone leave a gap of 0.9 rel_gap or
@@ -36,9 +37,9 @@ back to world coordinates (for pictures; their areas are those of the local regi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from time import perf_counter
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import shapely
@@ -46,13 +47,12 @@ from numpy.typing import ArrayLike, NDArray
 from shapely.geometry.base import BaseGeometry
 
 from ratmotion.geometry.figures import PlanarShape, circle_polygon, singular_values_2x2
-from ratmotion.geometry.hulls import (
-    control_point_columns, cut_pieces, evaluate_segments, flush_tiny, hulls_with_scale, part_hulls, split_pieces,
-    split_uniform,
-)
+from ratmotion.geometry.hulls import control_point_columns, evaluate_segments, flush_tiny, part_hulls, split_pieces
+from ratmotion.geometry.pieces import BezierPieces, checked_range
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
+from ratmotion.motions.tolerances import EPS, rounding_margin
 
-__all__ = ["SweptArea", "swept_area", "sweep_bezier", "hull_levels", "circle_sides_for_gap"]
+__all__ = ["SweptArea", "SweepOptions", "swept_area", "sweep_bezier", "hull_levels", "circle_sides_for_gap", "to_local"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,18 +110,11 @@ def circle_sides_for_gap(rel_gap: float) -> int:
 
 # ---- rounding: the local frame and the margins ------------------------------------------------
 
-EPS = float(np.finfo(float).eps)
 _SPLIT = 134217729.0  # 2^27 + 1 (Dekker's splitting constant for binary64)
 
 #: Subdivision depth beyond which a piece is not split again (2^-60 of a segment is below the
 #: resolution of its parameter); the rounding margin budgets this many de Casteljau levels.
 MAX_DEPTH = 60
-
-#: Rounding budget of the control positions, in units of ``eps * scale`` (as
-#: :func:`ratmotion.geometry.hulls.rounding_margin`): 64 for the control-position and placement
-#: arithmetic, the Bezier extraction and the positive-weight subdivision, plus ``degree + 1``
-#: per de Casteljau level of this module (at most :data:`MAX_DEPTH` + 2).
-ROUNDING_UNITS = 64.0
 
 #: Grid of the snap-rounded unions, relative to the local coordinate magnitude (a power of two
 #: near ``magnitude * 2**-GRID_BITS``).
@@ -332,120 +325,143 @@ def _piece_bounds(fr: _Frame, ctrl, a, b):
     return U, L, e
 
 
-def _sweep_local(br, C, figure, origin, body_ref, rel_gap, S, max_pieces, sides, ta, tb, extra, start):
-    """The refinement of :func:`sweep_bezier` on local control matrices ``C`` (world = local +
-    ``origin``, body = local + ``body_ref``); ``extra`` is added to the rounding margin."""
-    k = C.shape[1] - 1
+def _body_parts(figure: PlanarShape, body_ref: NDArray, rel_gap: float, sides: int | None) -> tuple[NDArray, NDArray]:
+    """(outer, inner) convex parts of the figure in the local body frame: a circle by its
+    circumscribed and its inscribed polygon (``sides`` from ``rel_gap`` by default), any other
+    figure by its own convex parts for both."""
     if figure.is_circle:
         sides = circle_sides_for_gap(rel_gap) if sides is None else int(sides)
         outer = figure.convex_parts(sides=sides) - body_ref
         ring = np.asarray(circle_polygon(figure.center, figure.radius, sides, kind="inner").exterior.coords)[:-1]
-        inner = (ring - body_ref)[None]
-    else:
-        outer = figure.convex_parts() - body_ref
-        inner = outer
-    sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
-    h = br[sel + 1] - br[sel]
-    ctrl = cut_pieces(C[sel], np.clip((ta - br[sel]) / h, 0, 1), np.clip((tb - br[sel]) / h, 0, 1))
-    a = np.maximum(br[sel], ta)
-    b = np.minimum(br[sel + 1], tb)
-    depth = np.full(len(a), 2)
-    # children's control positions are convex combinations of their parent's (positive
-    # weights), and their weight ratios no larger: the first pieces' scale bounds every piece
-    _, piece_scale = hulls_with_scale(ctrl, outer)
+        return outer, (ring - body_ref)[None]
+    outer = figure.convex_parts() - body_ref
+    return outer, outer
+
+
+def _frame(br: NDArray, C: NDArray, first: BezierPieces, outer: NDArray, inner: NDArray, opts: SweepOptions,
+           extra: float) -> _Frame:
+    """The per-piece bounds' frame with its rounding margin ``delta`` (module docstring) and
+    union grid, from the first pieces ``first`` of the local motion: children's control
+    positions are convex combinations of their parent's (positive weights), and their weight
+    ratios no larger, so the first pieces' scale bounds every piece."""
+    S, max_pieces = int(opts.samples_per_piece), int(opts.max_pieces)
+    cols, piece_scale = control_point_columns(first.control, outer)
     body_size = float(np.abs(outer).max())
     scale = float(piece_scale.max()) * (1 + 1e-6) + body_size
     magnitude = max(scale, float(np.abs(C[..., 1:, 0] / C[..., :1, 0]).max()), body_size, 1e-300)
     n_geoms = max_pieces * (S + 1) * max(len(outer), len(inner)) + 2
     levels = 2 * int(np.ceil(np.log2(n_geoms))) + 8
-    base = EPS * (ROUNDING_UNITS + (MAX_DEPTH + 2) * (k + 1)) * scale + extra
+    base = rounding_margin(scale, degree=first.degree, depth=MAX_DEPTH + 2) + extra
     # a floating union's worst case (GEOS's fallbacks), from the coordinates' own magnitude (the
     # hulls lie within the first pieces' control positions; placed figures inside them)
-    coords = float(np.abs(control_point_columns(ctrl, outer)[0]).max()) + body_size
+    coords = float(np.abs(cols).max()) + body_size
     float_step = GEOS_SNAP_MAX * coords
-    if levels * float_step <= FLOAT_UNION_SHARE * rel_gap * body_size:
+    if levels * float_step <= FLOAT_UNION_SHARE * opts.rel_gap * body_size:
         grid, step = None, float_step
     else:
         grid = 2.0 ** (np.ceil(np.log2(magnitude)) - GRID_BITS)
         step = grid
     delta = base + levels * step
-    fr = _Frame(br, C, np.ascontiguousarray(outer), np.ascontiguousarray(inner), S, float(delta), grid)
-    U, L, e = _piece_bounds(fr, ctrl, a, b)
-    converged = False
-    reason = "pieces"
+    return _Frame(br, C, np.ascontiguousarray(outer), np.ascontiguousarray(inner), S, float(delta), grid)
+
+
+class _Totals(NamedTuple):
+    """The two-sided bound of one refinement: areas with their margins, the relative gap and
+    the part of it that the margins alone cause, and the regions."""
+
+    lower: float
+    upper: float
+    gap: float
+    margin_gap: float
+    lower_region: BaseGeometry
+    upper_region: BaseGeometry
+
+
+def _totals(U: NDArray, L: NDArray, fr: _Frame) -> _Totals:
+    """Union of the pieces' outer bounds ``U`` and inner bounds ``L``, with the outer margin
+    (:func:`_outer_margin`) and the areas' rounding."""
+    upper_region = shapely.union_all(U, grid_size=fr.grid)
+    lower_region = shapely.union_all(L, grid_size=fr.grid)
+    raw_upper, raw_lower = float(upper_region.area), float(lower_region.area)
+    upper = raw_upper + _outer_margin(upper_region, fr.delta)
+    lower = max(0.0, raw_lower - _area_error(lower_region, raw_lower, float(lower_region.length)))
+    lower = min(lower, upper)
+    gap = (upper - lower) / upper if upper > 0 else 0.0
+    # what refinement cannot remove: the outer margin and the inner erosion (about the inner
+    # region's perimeter times the erosion)
+    margin_gap = ((upper - raw_upper) + float(lower_region.length) * fr.delta) / upper if upper > 0 else 0.0
+    return _Totals(lower, upper, gap, margin_gap, lower_region, upper_region)
+
+
+def _splits(e: NDArray, depth: NDArray, share: float, room: int) -> tuple[NDArray, NDArray] | None:
+    """Which pieces to cut and into how many parts: ``(indices, ways)`` (powers of two), the
+    largest excesses ``e`` first, adding at most ``room`` pieces (at least one piece cut in
+    two); None when no piece can be split further.
+
+    A piece's excess shrinks like h^2: cutting it into k parts divides its total by ~k, so
+    pieces far above their ``share`` of the allowed gap are cut into up to 16 at once."""
+    ratio = e / share
+    ratio[np.argmax(e)] = max(ratio.max(), 2.0)
+    ratio[depth >= MAX_DEPTH] = 0.0
+    idx = np.flatnonzero(ratio > 1.0)
+    if not len(idx):
+        return None
+    ways = np.minimum(16, 2 ** np.ceil(np.log2(np.maximum(ratio[idx], 2.0)))).astype(int)
+    ways = np.minimum(ways, 2 ** np.maximum(MAX_DEPTH - depth[idx], 1)).astype(int)
+    order = np.argsort(-e[idx])
+    idx, ways = idx[order], ways[order]
+    fits = np.cumsum(ways - 1) <= room
+    if not fits.any():
+        return idx[:1], np.array([2])
+    return idx[fits], ways[fits]
+
+
+def _refine(fr: _Frame, pieces: BezierPieces, rel_gap: float, max_pieces: int) -> tuple[_Totals, int, str]:
+    """Cut the pieces with the largest excess ``area(U_i) - area(L_i)`` until the gap is at
+    most ``rel_gap``: ``(totals, pieces, stop_reason)`` with the reason "" (converged),
+    "rounding", "pieces" or "depth" (see :class:`SweptArea`)."""
+    U, L, e = _piece_bounds(fr, pieces.control, pieces.a, pieces.b)
     while True:
-        upper_region = shapely.union_all(U, grid_size=grid)
-        lower_region = shapely.union_all(L, grid_size=grid)
-        raw_upper, raw_lower = float(upper_region.area), float(lower_region.area)
-        upper = raw_upper + _outer_margin(upper_region, delta)
-        lower = max(0.0, raw_lower - _area_error(lower_region, raw_lower, float(lower_region.length)))
-        lower = min(lower, upper)
-        gap = (upper - lower) / upper if upper > 0 else 0.0
-        # what refinement cannot remove: the outer margin and the inner erosion (about the
-        # inner region's perimeter times the erosion)
-        margin_gap = ((upper - raw_upper) + float(lower_region.length) * delta) / upper if upper > 0 else 0.0
-        n = len(a)
-        if gap <= rel_gap:
-            converged = True
-            reason = ""
-            break
-        if margin_gap >= 0.9 * rel_gap:
-            reason = "rounding"
-            break
+        tot = _totals(U, L, fr)
+        n = len(pieces)
+        if tot.gap <= rel_gap:
+            return tot, n, ""
+        if tot.margin_gap >= 0.9 * rel_gap:
+            return tot, n, "rounding"
         if n >= max_pieces:
-            break
-        # a piece's excess shrinks like h^2: cutting it into k parts divides its total by ~k,
-        # so pieces far above their share of the allowed gap are cut into up to 16 at once
-        share = 0.5 * rel_gap * upper / n
-        ratio = e / share
-        ratio[np.argmax(e)] = max(ratio.max(), 2.0)
-        ratio[depth >= MAX_DEPTH] = 0.0
-        idx = np.flatnonzero(ratio > 1.0)
-        if not len(idx):
-            reason = "depth"
-            break
-        ways = np.minimum(16, 2 ** np.ceil(np.log2(np.maximum(ratio[idx], 2.0)))).astype(int)
-        ways = np.minimum(ways, 2 ** np.maximum(MAX_DEPTH - depth[idx], 1)).astype(int)
-        order = np.argsort(-e[idx])
-        idx, ways = idx[order], ways[order]
-        room = max_pieces - n
-        grow = np.cumsum(ways - 1)
-        fits = grow <= room
-        if not fits.any():
-            idx, ways = idx[:1], np.array([2])
-        else:
-            idx, ways = idx[fits], ways[fits]
+            return tot, n, "pieces"
+        chosen = _splits(e, pieces.depth, 0.5 * rel_gap * tot.upper / n, max_pieces - n)
+        if chosen is None:
+            return tot, n, "depth"
+        idx, ways = chosen
         keep = np.ones(n, dtype=bool)
         keep[idx] = False
-        nc_list, na_list, nb_list, nd_list = [], [], [], []
-        for kk in np.unique(ways):
-            sub = idx[ways == kk]
-            edges = a[sub, None] + (b[sub] - a[sub])[:, None] * (np.arange(kk + 1) / kk)[None, :]
-            edges[:, 0], edges[:, -1] = a[sub], b[sub]
-            rounds = int(np.log2(kk))
-            nc_list.append(split_uniform(ctrl[sub], rounds))
-            na_list.append(edges[:, :-1].ravel())
-            nb_list.append(edges[:, 1:].ravel())
-            nd_list.append(np.repeat(depth[sub] + rounds, kk))
-        nc = np.concatenate(nc_list)
-        na = np.concatenate(na_list)
-        nb = np.concatenate(nb_list)
-        nU, nL, ne = _piece_bounds(fr, nc, na, nb)
-        ctrl = np.concatenate([ctrl[keep], nc])
-        a = np.concatenate([a[keep], na])
-        b = np.concatenate([b[keep], nb])
-        depth = np.concatenate([depth[keep], np.concatenate(nd_list)])
+        new = BezierPieces.concat([pieces.keep(idx[ways == kk]).split(int(np.log2(kk))) for kk in np.unique(ways)])
+        nU, nL, ne = _piece_bounds(fr, new.control, new.a, new.b)
+        pieces = BezierPieces.concat([pieces.keep(keep), new])
         U = np.concatenate([U[keep], nU])
         L = np.concatenate([L[keep], nL])
         e = np.concatenate([e[keep], ne])
+
+
+def _sweep_local(br: NDArray, C: NDArray, figure: PlanarShape, origin: NDArray, body_ref: NDArray,
+                 opts: SweepOptions, extra: float, start: float) -> SweptArea:
+    """The refinement of :func:`sweep_bezier` on local control matrices ``C`` (world = local +
+    ``origin``, body = local + ``body_ref``); ``extra`` is added to the rounding margin."""
+    ta, tb = checked_range(br, opts.t_range)
+    outer, inner = _body_parts(figure, body_ref, opts.rel_gap, opts.sides)
+    first = BezierPieces.from_segments(br, C, (ta, tb))
+    first = replace(first, depth=first.depth + 2)  # the cut to the range: two de Casteljau levels
+    fr = _frame(br, C, first, outer, inner, opts, extra)
+    tot, n, reason = _refine(fr, first, float(opts.rel_gap), int(opts.max_pieces))
     shift = np.asarray(origin, dtype=float)
     to_world = lambda c: c + shift  # noqa: E731 (regions for display: rounded to world coordinates)
     return SweptArea(
-        lower=lower, upper=upper, gap=gap,
-        lower_region=shapely.transform(lower_region, to_world),
-        upper_region=shapely.transform(upper_region, to_world),
-        converged=converged, rel_gap=float(rel_gap), pieces=len(a), samples=len(a) * (S + 1),
-        seconds=perf_counter() - start, margin=float(delta), margin_gap=float(margin_gap),
+        lower=tot.lower, upper=tot.upper, gap=tot.gap,
+        lower_region=shapely.transform(tot.lower_region, to_world),
+        upper_region=shapely.transform(tot.upper_region, to_world),
+        converged=not reason, rel_gap=float(opts.rel_gap), pieces=n, samples=n * (fr.samples + 1),
+        seconds=perf_counter() - start, margin=float(fr.delta), margin_gap=float(tot.margin_gap),
         stop_reason=reason, origin=(float(shift[0]), float(shift[1])),
     )
 
@@ -457,11 +473,33 @@ def _check_options(rel_gap, samples_per_piece):
         raise InvalidInputError(f"samples_per_piece: must be >= 1, got {samples_per_piece!r}")
 
 
-def _t_range(br, t_range):
-    ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
-    if not (br[0] <= ta < tb <= br[-1]):
-        raise InvalidInputError(f"t_range: must satisfy {br[0]} <= a < b <= {br[-1]}, got ({ta}, {tb})")
-    return ta, tb
+@dataclass(frozen=True)
+class SweepOptions:
+    """Options of :func:`swept_area` and :func:`sweep_bezier`, checked on construction.
+
+    Attributes
+    ----------
+    rel_gap : float
+        Requested relative gap (upper - lower) / upper, in (0, 1); default 0.01.
+    samples_per_piece : int
+        Figure positions per piece in the inner bound (plus the piece's end), >= 1; default 4.
+    max_pieces : int
+        Refinement limit (default 20000); ``converged`` is False when it stops the refinement.
+    sides : int, optional
+        Polygon sides for a circular figure (default from ``rel_gap``,
+        :func:`circle_sides_for_gap`).
+    t_range : (a, b), optional
+        Sub-range of the motion (default: all of it).
+    """
+
+    rel_gap: float = 0.01
+    samples_per_piece: int = 4
+    max_pieces: int = 20000
+    sides: int | None = None
+    t_range: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        _check_options(self.rel_gap, self.samples_per_piece)
 
 
 def _second_order(bound: NDArray, weights: NDArray) -> float:
@@ -473,58 +511,39 @@ def _second_order(bound: NDArray, weights: NDArray) -> float:
     return float((24 * EPS) ** 2 * np.max(r, initial=0.0))
 
 
-def sweep_bezier(
-    breaks: ArrayLike,
-    control: ArrayLike,
-    figure: PlanarShape,
-    rel_gap: float = 0.01,
-    *,
-    samples_per_piece: int = 4,
-    max_pieces: int = 20000,
-    sides: int | None = None,
-    t_range: tuple[float, float] | None = None,
-) -> SweptArea:
+def sweep_bezier(breaks: ArrayLike, control: ArrayLike, figure: PlanarShape, rel_gap: float = 0.01,
+                 **options: Any) -> SweptArea:
     """Two-sided swept-area bound of a motion in Bezier form (functional core of
     :func:`swept_area`); weights must be positive.  The control matrices are moved to a local
-    frame first (:func:`to_local`)."""
+    frame first (:func:`to_local`).  ``rel_gap`` and the keyword ``options``: see
+    :class:`SweepOptions`."""
     start = perf_counter()
-    _check_options(rel_gap, samples_per_piece)
+    opts = SweepOptions(rel_gap, **options)
     br = np.asarray(breaks, dtype=float)
     C = np.asarray(control, dtype=float)
     if not np.all(C[:, :, 0, 0] > 0):
         raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
-    return _sweep_world(br, C, figure, _reference(C, figure), rel_gap, int(samples_per_piece),
-                        int(max_pieces), sides, t_range, start)
+    return _sweep_world(br, C, figure, _reference(C, figure), opts, start)
 
 
 def _sweep_world(br: NDArray, C: NDArray, figure: PlanarShape, frame: tuple[NDArray, NDArray],
-                 rel_gap: float, S: int, max_pieces: int, sides: int | None,
-                 t_range: tuple[float, float] | None, start: float, *, extracted: bool = False) -> SweptArea:
+                 opts: SweepOptions, start: float, *, extracted: bool = False) -> SweptArea:
     """Bezier segments in world coordinates moved to the local frame ``frame = (origin,
     body_ref)``, then refined (:func:`_sweep_local`).  ``extracted``: the segments were
     extracted from a B-spline in world coordinates, whose rounding (``eps |origin|`` per
     operation, amplified by the weight ratio) joins the margin."""
     origin, ref = frame
-    ta, tb = _t_range(br, t_range)
+    checked_range(br, opts.t_range)
     Cl, bound = to_local(C, origin, ref)
     extra = _second_order(bound, Cl[..., 0, 0])
     if extracted:
         w = C[..., 0, 0]
         ratio = float(w.max() / w.min()) if w.size and w.min() > 0 else 1.0
-        extra += EPS * ROUNDING_UNITS * float(np.abs(origin).max()) * ratio
-    return _sweep_local(br, Cl, figure, origin, ref, rel_gap, S, max_pieces, sides, ta, tb, extra, start)
+        extra += float(rounding_margin(float(np.abs(origin).max()), degree=C.shape[1] - 1, depth=0)) * ratio
+    return _sweep_local(br, Cl, figure, origin, ref, opts, extra, start)
 
 
-def swept_area(
-    motion: Any,
-    figure: Any,
-    rel_gap: float = 0.01,
-    *,
-    samples_per_piece: int = 4,
-    max_pieces: int = 20000,
-    sides: int | None = None,
-    t_range: tuple[float, float] | None = None,
-) -> SweptArea:
+def swept_area(motion: Any, figure: Any, rel_gap: float = 0.01, **options: Any) -> SweptArea:
     """Lower and upper bound of the area swept by ``figure`` under ``motion``.
 
     The motion's B-spline control matrices are moved to a local frame near the swept region
@@ -537,16 +556,12 @@ def swept_area(
     figure : PlanarShape, scene Shape or shapely polygon
     rel_gap : float
         Requested relative gap (upper - lower) / upper, default 0.01.
-    samples_per_piece : int
-        Figure positions per piece in the inner bound (plus the piece's end).
-    max_pieces : int
-        Refinement limit; ``converged`` is False when it stops the refinement.
-    sides : int, optional
-        Polygon sides for a circular figure (default from ``rel_gap``).
-    t_range : (a, b), optional
+    **options
+        ``samples_per_piece``, ``max_pieces``, ``sides``, ``t_range``: see
+        :class:`SweepOptions`.
     """
     start = perf_counter()
-    _check_options(rel_gap, samples_per_piece)
+    opts = SweepOptions(rel_gap, **options)
     fig = PlanarShape.from_shape(figure, name="figure")
     origin, ref = _reference(np.asarray(motion.control), fig)
     Cl, bound = to_local(motion.control, origin, ref)
@@ -558,12 +573,9 @@ def swept_area(
         # linear block leave the equiform class: extract the Bezier form in world coordinates
         # and budget that rounding (eps |origin| per operation)
         br, C = motion.with_positive_weights().bezier_segments()
-        return _sweep_world(br, C, fig, (origin, ref), rel_gap, int(samples_per_piece), int(max_pieces),
-                            sides, t_range, start, extracted=True)
+        return _sweep_world(br, C, fig, (origin, ref), opts, start, extracted=True)
     br, Cb = local.with_positive_weights().bezier_segments()
-    ta, tb = _t_range(br, t_range)
-    return _sweep_local(br, Cb, fig, origin, ref, rel_gap, int(samples_per_piece), int(max_pieces),
-                        sides, ta, tb, extra, start)
+    return _sweep_local(br, Cb, fig, origin, ref, opts, extra, start)
 
 
 def hull_levels(motion: Any, figure: Any, levels=(0, 1, 2), *, sides: int = 64) -> dict[int, NDArray]:

@@ -26,20 +26,47 @@ only where the two pieces meet (the same displacement on both sides, to
 
 Coordinates (scene geometry, control positions, placed figures) are certified up to
 :data:`COORD_LIMIT` in magnitude; squares of such numbers stay far from overflow in every
-distance computation.  Rounding is bounded relative to the coordinates' size
-(:func:`ratmotion.geometry.hulls.rounding_margin`), so bounds stay valid at any ratio of
-coordinate size to body size below the limit (tested up to 1e12).
+distance computation.
+
+The rounding model
+------------------
+Rounding is bounded relative to the size of the coordinates involved, never by an absolute
+number, so bounds stay valid at any ratio of coordinate size to body size below the limit
+(tested up to 1e12).  One margin serves the planar and the spatial hulls:
+:func:`rounding_margin` = ``eps * (ROUNDING_UNITS + depth * (degree + 1)) * scale``, where
+
+* ``scale`` is the size of every coordinate that enters a distance: the largest absolute
+  control-position coordinate times the pieces' weight ratio ``max w / min w`` (dehomogenizing
+  amplifies the numerators' rounding by up to that ratio), plus the body's diameter and the
+  obstacles' largest coordinate;
+* :data:`ROUNDING_UNITS` (64) covers the control-position arithmetic (one matrix product and
+  one division per position), the Bezier extraction, the positive-weight subdivision and the
+  distance computation of the hull test;
+* ``degree + 1`` per de Casteljau level covers the subdivision: each level forms convex
+  combinations of ``degree + 1`` control matrices (Wagner 1995, Figure 3), ``depth`` levels
+  below the Bezier segment;
+* bounds from an iterative solver (the spatial check's Gilbert steps and fcl's GJK/EPA, which
+  stop at a relative tolerance) add :data:`ITERATIVE_REL_MARGIN` times the scale
+  (``iterative=True``).
+
+A hull closer than the margin to an obstacle is not counted as disjoint.  Users:
+:func:`ratmotion.geometry.hulls.rounding_margin` (planar hulls, the certified check and its
+clearance refinement), the swept area (``depth`` = its deepest level plus two), the spatial check
+(``rounding_margin(scale, degree=k, depth=max_depth, iterative=True)``).  Closed forms with their
+own error analysis state their budgets beside the formula, in units of :data:`EPS`: the circle
+radius bound (``certify._circle_offsets``), the shrunk inner figures and the shoelace area of the
+swept area, the local frame's second-order term (``sweep.to_local``).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from .errors import InvalidInputError
 
-__all__ = ["EQUIFORM_TOL", "COORD_LIMIT", "MEET_TOL", "CIRCLE_SIDES_INNER", "require_dehomogenizable",
-           "require_in_range"]
+__all__ = ["EQUIFORM_TOL", "COORD_LIMIT", "MEET_TOL", "CIRCLE_SIDES_INNER", "EPS", "ROUNDING_UNITS",
+           "ITERATIVE_REL_MARGIN", "rounding_margin", "require_dehomogenizable", "require_in_range"]
 
 #: Relative deviation of a planar control position from the equiform form that is accepted
 #: (and then bounded as given).
@@ -56,6 +83,43 @@ MEET_TOL = 1e-12
 #: Sides of the inscribed polygon by which a circle body is placed under a matrix that is not
 #: an exact similarity (an inner bound: a contact of the polygon is a contact of the body).
 CIRCLE_SIDES_INNER = 64
+
+#: Machine epsilon of binary64, the unit of every rounding budget.
+EPS = float(np.finfo(float).eps)
+
+#: Rounding budget, in units of ``EPS * scale``, of the control-position arithmetic, the Bezier
+#: extraction, the positive-weight subdivision and the hull-obstacle distance (see the module
+#: docstring); each de Casteljau level adds ``degree + 1`` units.
+ROUNDING_UNITS = 64.0
+
+#: Relative margin of bounds computed by iterative solvers (Gilbert steps, GJK/EPA), whose
+#: termination leaves an error relative to the coordinates' size.
+ITERATIVE_REL_MARGIN = 1e-10
+
+
+def rounding_margin(scale: ArrayLike, *, degree: int, depth: ArrayLike, iterative: bool = False) -> NDArray:
+    """Distance below which a hull and an obstacle are not counted as disjoint.
+
+    ``EPS * (ROUNDING_UNITS + depth * (degree + 1)) * scale``, plus
+    ``ITERATIVE_REL_MARGIN * scale`` with ``iterative``.
+
+    Parameters
+    ----------
+    scale : float or array
+        Size of the coordinates that enter the distance (see the module docstring): control
+        positions times the weight ratio, plus body diameter and obstacle coordinates.
+    degree : int
+        Degree k of the Bezier pieces.
+    depth : int or array
+        de Casteljau levels below the Bezier segment (per piece, broadcasting with ``scale``).
+    iterative : bool
+        The distance comes from an iterative solver (adds :data:`ITERATIVE_REL_MARGIN`).
+    """
+    s = np.asarray(scale, dtype=float)
+    margin = (EPS * (ROUNDING_UNITS + depth * (degree + 1))) * s
+    if iterative:
+        margin = margin + ITERATIVE_REL_MARGIN * s
+    return margin
 
 
 def require_dehomogenizable(control: ArrayLike) -> None:
