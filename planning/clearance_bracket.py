@@ -60,12 +60,15 @@ def clearance_bracket(scene: Any, tolerance: float, samples: int = 2001) -> dict
         bound of the minimum distance, 0 for a contact, None when undecided), ``upper``
         (smallest sampled distance), ``t_upper`` and ``obstacle_upper`` (where it was seen).
     """
+    from ratmotion.planning.convert import scene_geometry
+    from ratmotion.planning.scene_motions import scene_motion
+
     if scene.space == "spatial":
-        from ratmotion.geometry.certify3d import certify_spatial, scene_motion3d, scene_solids
+        from ratmotion.geometry.certify3d import certify_spatial
         from ratmotion.geometry.solids import ExactScene
 
-        body, obstacles = scene_solids(scene)
-        motion, _ = scene_motion3d(scene)
+        body, obstacles = scene_geometry(scene)
+        motion, _ = scene_motion(scene)
         cert = certify_spatial(motion, body, obstacles, tolerance=tolerance, clearance=0.0)
         a, b = motion.t_range
         ts = np.linspace(a, b, min(samples, 501))
@@ -74,12 +77,9 @@ def clearance_bracket(scene: Any, tolerance: float, samples: int = 2001) -> dict
         d = np.array([[exact.distance_one(i, m) for i in range(len(obstacles))] for m in Ms])
     else:
         from ratmotion.geometry.certify import certify_planar
-        from ratmotion.geometry.figures import ObstacleSet, PlanarShape
-        from ratmotion.planning.scene_motions import scene_motion
 
         motion, _ = scene_motion(scene)
-        body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")
-        obstacles = ObstacleSet.from_shapes(scene.obstacles)
+        body, obstacles = scene_geometry(scene)
         cert = certify_planar(motion, body, obstacles, tolerance=tolerance, clearance=0.0,
                               clearance_gap=0.01)
         a, b = motion.t_range

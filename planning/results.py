@@ -155,18 +155,18 @@ def check_scene(scene: Any, tolerance: float | None = None, clearance: float = 0
     if scene.space == "spatial":
         if clearance_gap is not None:
             raise InvalidInputError(f"--clearance-gap: planar scenes only ({scene.path} is spatial)")
-        from ratmotion.geometry.certify3d import certify_spatial, scene_solids
+        from ratmotion.geometry.certify3d import certify_spatial
+        from ratmotion.planning.convert import scene_geometry
 
-        body, obstacles = scene_solids(scene)
+        body, obstacles = scene_geometry(scene)
         motion, interp = scene_motion(scene)
         cert = certify_spatial(motion, body, obstacles, tolerance=tolerance, clearance=clearance)
     else:
         from ratmotion.geometry.certify import certify_planar
-        from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+        from ratmotion.planning.convert import scene_geometry
 
         motion, interp = scene_motion(scene)
-        body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")
-        obstacles = ObstacleSet.from_shapes(scene.obstacles)
+        body, obstacles = scene_geometry(scene)
         cert = certify_planar(motion, body, obstacles, tolerance=tolerance, clearance=clearance,
                               clearance_gap=clearance_gap)
     fields = None
@@ -230,20 +230,20 @@ def sweep_scene(scene: Any, rel_gap: float = 0.01) -> SceneSweep:
     scene.require("body", "motion")
     rel_gap = require_rel_gap(rel_gap)
     if scene.space == "spatial":
-        from ratmotion.geometry.certify3d import scene_solids
         from ratmotion.geometry.sweep3d import swept_volume
+        from ratmotion.planning.convert import scene_geometry
 
-        body, _ = scene_solids(scene)
+        body, _ = scene_geometry(scene)
         if not body.watertight:
             raise InvalidInputError(f"{scene.path}: body.mesh: mesh is not watertight, so it has "
                                     f"no volume to sweep")
         motion, _ = scene_motion(scene)
         return SceneSweep(result=swept_volume(motion, body, rel_gap=rel_gap), motion=motion,
                           body=body, measure="volume")
-    from ratmotion.geometry.figures import PlanarShape
     from ratmotion.geometry.sweep import swept_area
+    from ratmotion.planning.convert import planar_shape
 
     motion, _ = scene_motion(scene)
-    body = PlanarShape.from_shape(scene.body, name=f"{scene.path}: body")
+    body = planar_shape(scene.body, f"{scene.path}: body")
     return SceneSweep(result=swept_area(motion, body, rel_gap), motion=motion, body=body,
                       measure="area")

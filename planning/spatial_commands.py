@@ -36,8 +36,8 @@ def write_spatial_sweep(scene: Any, sweep: Any, *, stl: str | None = None, glb: 
     """Write the outer bound of a spatial scene's sweep (``sweep.result.upper_mesh``) to the
     ``stl`` / ``glb`` paths given, and its picture (:func:`draw_scene_sweep`) to ``png`` /
     ``svg``."""
-    from ratmotion.geometry.certify3d import scene_solids
     from ratmotion.geometry.sweep3d import write_mesh
+    from ratmotion.planning.convert import scene_solids
 
     for path in (stl, glb):
         if path:
