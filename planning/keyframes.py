@@ -37,9 +37,13 @@ The search (:func:`plan_scene` / :func:`plan_problem`):
    proportional to the body's arc length ``int |x'| + r_body |omega|`` over each interval of
    the current motion), and moving an inner keyframe toward the pose its neighbours predict
    (linear in time between them: ``0.5`` and ``0.2`` of the way), keyframes nearest the peak of
-   ``J`` first.  The number of trial motions is bounded (``FAIR_TRIALS``), so the result is
-   deterministic.  The faired motion is certified again (with the clearance bound) at the end
-   and has ``J`` at most the repaired motion's;
+   ``J`` first.  A step is taken when it lowers ``J`` by at least ``FAIR_GAIN``; a keyframe
+   whose moves failed is not tried again until a step moves a keyframe within two of it (or
+   re-times the motion), one already where its neighbours predict is not tried, and the
+   re-timing is not tried again until a keyframe moves.  The number of trial motions is
+   bounded (``FAIR_TRIALS``), so the result is deterministic.  The faired motion is certified
+   again (with the clearance bound) at the end, unless pruning and fairing left the repaired
+   motion as it was, and has ``J`` at most the repaired motion's;
 9. **time-scale** (:func:`ratmotion.planning.timing.time_scale`): with limits on speed,
    acceleration, angular speed or angular acceleration, the motion's range becomes the
    shortest uniform scaling ``[0, duration]`` that respects them (certified bounds from the
@@ -76,6 +80,7 @@ __all__ = [
     "polyline_at",
     "fairness",
     "FAIR_TRIALS",
+    "FAIR_GAIN",
     "plan_problem",
     "plan_scene",
 ]
@@ -91,11 +96,16 @@ MAX_TURN = np.pi / 2
 #: Reference-point samples per keyframe interval for the workspace-bounds test.
 BOUNDS_SAMPLES = 32
 
+#: Witness tolerance of the yes/no checks of pruning and fairing (a fraction of the range).
+ACCEPT_TOLERANCE = 0.5
 #: Samples per keyframe interval for the fairness measure and the re-timing.
 FAIR_SAMPLES = 24
 #: Bound on the trial motions of the fairing stage: ``FAIR_TRIALS[0] + FAIR_TRIALS[1] * k`` for
 #: ``k`` keyframes (each trial is one interpolation; only improving trials are certified).
-FAIR_TRIALS = (12, 6)
+FAIR_TRIALS = (6, 2)
+#: Smallest relative decrease of ``J`` for which the fairing stage takes a step (smaller gains
+#: cost a trial round each and change the motion by less than the sampling of ``J`` resolves).
+FAIR_GAIN = 0.005
 #: Weight of the root-mean-square term of the fairness measure (:func:`fairness`).
 FAIR_RMS_WEIGHT = 0.2
 
@@ -594,6 +604,7 @@ class _Search:
     def __init__(self, prob: PlanProblem, stages: dict) -> None:
         self.prob = prob
         self.stages = stages
+        self._known: tuple | None = None  # (times, poses, interpolation) of choose_scheme
         if prob.space == "planar":
             from ratmotion.geometry.certify import certify_planar
 
@@ -618,15 +629,21 @@ class _Search:
         for name in ("classical", "auto"):
             self.scheme = name
             try:
-                m, _ = self.interpolate(times, poses)
+                got = self.interpolate(times, poses)
             except InterpolationError:
                 continue
-            J = self.fairness(m, times)
+            J = self.fairness(got[0], times)
             if best is None or J < best[0]:
-                best = (J, name)
+                best = (J, name, got)
         self.scheme = "classical" if best is None else best[1]
+        if best is not None:  # the first repair round interpolates these keyframes again
+            self._known = (np.array(times), np.array(poses), best[2])
 
     def interpolate(self, times: NDArray, poses: NDArray, stage: str = "interpolate"):
+        """``(motion, scheme used)`` interpolating the keyframes with the chosen scheme."""
+        known = self._known
+        if known is not None and np.array_equal(known[0], times) and np.array_equal(known[1], poses):
+            return known[2]
         t0 = perf_counter()
         try:
             if self.prob.space == "planar":
@@ -672,24 +689,32 @@ class _Search:
         return v.reshape(len(h), -1).mean(axis=1) * h
 
     def acceptable(self, motion: Any, times: NDArray, clearance: float, stage: str) -> bool:
-        """Certified free with ``clearance`` and inside the workspace bounds (sampled)."""
+        """Certified free with ``clearance`` and inside the workspace bounds (sampled).
+
+        Only the verdict counts, so the check stops at its first witness of a contact
+        (``ACCEPT_TOLERANCE``: a ``free`` verdict never depends on the tolerance, which only
+        says how closely a contact is located)."""
         if len(self.outside(motion, times)):
             return False
-        return self.certify(motion, stage, clearance=clearance, bound_clearance=False).verdict == "free"
+        return self.certify(motion, stage, clearance=clearance, bound_clearance=False,
+                            tolerance=ACCEPT_TOLERANCE).verdict == "free"
 
-    def fair(self, K: NDArray, P: NDArray, motion: Any, scheme: Any, fixed: NDArray,
+    def fair(self, K: NDArray, P: NDArray, motion: Any, scheme: Any, J: float, fixed: NDArray,
              clearance: float, deadline: float) -> tuple:
-        """The fairing stage (module docstring, step 8) on keyframes ``K, P`` whose entries
-        ``fixed`` (bool mask) are start, via and goal poses (never moved): returns ``(K, P,
+        """The fairing stage (module docstring, step 8) on keyframes ``K, P`` (``motion`` their
+        interpolant, ``J`` its fairness measure) whose entries ``fixed`` (bool mask) are start,
+        via and goal poses (never moved): returns ``(K, P,
         motion, scheme, J, trials, accepted)``; every accepted motion is certified free with
         ``clearance``."""
-        J = self.fairness(motion, K)
         budget = FAIR_TRIALS[0] + FAIR_TRIALS[1] * len(K)
         trials = accepted = 0
         planar = self.prob.space == "planar"
+        stale: set[int] = set()  # keyframes whose moves failed, nothing near them moved since
+        retime_stale = False  # the re-timing failed and nothing moved since
 
         def attempt(K2: NDArray, P2: NDArray) -> bool:
-            """One trial: take ``(K2, P2)`` when its motion is fairer and acceptable."""
+            """One trial: take ``(K2, P2)`` when its motion is fairer by ``FAIR_GAIN`` and
+            acceptable."""
             nonlocal trials, accepted, K, P, motion, scheme, J
             trials += 1
             if np.any(np.diff(K2) <= 0) or np.any(turn_angles(P2) > MAX_TURN):
@@ -699,7 +724,7 @@ class _Search:
             except InterpolationError:
                 return False
             J2 = self.fairness(m2, K2)
-            if not J2 < J * (1 - 1e-9) or not self.acceptable(m2, K2, clearance, "fair"):
+            if not J2 < J * (1 - FAIR_GAIN) or not self.acceptable(m2, K2, clearance, "fair"):
                 return False
             K, P, motion, scheme, J = K2, P2, m2, s2, J2
             accepted += 1
@@ -707,28 +732,46 @@ class _Search:
 
         improved = True
         while improved and trials < budget and perf_counter() < deadline:
-            # (a) re-time for even body speed
-            lens = self.body_lengths(motion, K)
-            c = np.concatenate([[0.0], np.cumsum(np.maximum(lens, 1e-12 * lens.sum()))])
-            K2 = K[0] + (K[-1] - K[0]) * c / c[-1]
-            K2[-1] = K[-1]
-            improved = not np.allclose(K2, K, rtol=0, atol=1e-6) and attempt(K2, P)
+            improved = False
+            if not retime_stale:  # (a) re-time for even body speed
+                lens = self.body_lengths(motion, K)
+                c = np.concatenate([[0.0], np.cumsum(np.maximum(lens, 1e-12 * lens.sum()))])
+                K2 = K[0] + (K[-1] - K[0]) * c / c[-1]
+                K2[-1] = K[-1]
+                improved = not np.allclose(K2, K, rtol=0, atol=1e-6) and attempt(K2, P)
+                retime_stale = not improved
+                if improved:  # every keyframe's target moved with the times
+                    stale.clear()
             # (b) keyframes toward their neighbours' prediction, nearest the peak first
             peak = self._peak_time(motion, K)
-            inner = [i for i in range(1, len(K) - 1) if not fixed[i]]
+            inner = [i for i in range(1, len(K) - 1) if not fixed[i] and i not in stale]
             inner.sort(key=lambda i: abs(float(K[i]) - peak))
             for i in inner[:6]:
                 if trials >= budget or perf_counter() >= deadline:
                     break
                 s_ = (K[i] - K[i - 1]) / (K[i + 1] - K[i - 1])
                 target = _blend(P[i - 1], P[i + 1], s_, planar)
+                span = self.pose_steps(P[i - 1:i + 2]).sum()
+                if self.pose_steps(np.stack([P[i], target]))[0] <= 1e-6 * span:
+                    stale.add(i)  # already where its neighbours predict: no trial
+                    continue
                 for f in (0.5, 0.2):
                     P2 = P.copy()
                     P2[i] = _blend(P[i], target, f, planar)
                     if attempt(K, P2):
-                        improved = True
+                        improved, retime_stale = True, False
+                        stale.difference_update(range(i - 2, i + 3))
                         break
+                else:
+                    stale.add(i)
         return K, P, motion, scheme, J, trials, accepted
+
+    def pose_steps(self, poses: NDArray) -> NDArray:
+        """Point displacement bounds ``|dx| + r_body |dphi|`` (spatially ``r_body`` times the
+        rotation angle) between consecutive poses."""
+        P = np.asarray(poses, dtype=float)
+        d = 2 if self.prob.space == "planar" else 3
+        return np.linalg.norm(np.diff(P[:, :d], axis=0), axis=1) + self.prob.radius * turn_angles(P)
 
     def _peak_time(self, motion: Any, times: NDArray) -> float:
         u = (np.arange(FAIR_SAMPLES) + 0.5) / FAIR_SAMPLES
@@ -931,10 +974,11 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
     c_req = _required_clearance(prob, rep.cert_free)
     K, P, motion, scheme = _prune(search, rep, fixed_t, J0, c_req, run.deadline)
     fixed = np.array([float(t) in fixed_t for t in K])
-    J_pruned = search.fairness(motion, K)
-    K, P, motion, scheme, J1, trials, accepted = search.fair(K, P, motion, scheme, fixed, c_req,
-                                                             run.deadline)
-    cert_free = search.certify(motion, "fair")
+    J_pruned = J0 if motion is rep.motion else search.fairness(motion, K)
+    K, P, motion, scheme, J1, trials, accepted = search.fair(K, P, motion, scheme, J_pruned, fixed,
+                                                             c_req, run.deadline)
+    # the repaired motion, unchanged by pruning and fairing, keeps its certificate
+    cert_free = rep.cert_free if motion is rep.motion else search.certify(motion, "fair")
     if cert_free.verdict != "free":  # cannot happen: the same motion was certified free
         raise RatmotionError("internal: a faired motion lost its certificate")
     report = {"fairness": {"repaired": J0, "pruned": J_pruned, "faired": J1, "trials": trials,
