@@ -95,8 +95,10 @@ __all__ = [
 
 #: Modules a worker imports before its first scene, per task (start-up is paid once).
 _PRELOAD = {
-    "check": ("ratmotion.geometry.certify", "ratmotion.motions.interpolate"),
-    "sweep": ("ratmotion.geometry.sweep", "ratmotion.motions.interpolate"),
+    "check": ("ratmotion.geometry.certify", "ratmotion.motions.interpolate",
+              "ratmotion.motions.quartic"),
+    "sweep": ("ratmotion.geometry.sweep", "ratmotion.motions.interpolate",
+              "ratmotion.motions.quartic"),
     "plan": ("ratmotion.planning.keyframes", "ratmotion.planning.ompl_adapter"),
 }
 _SKIP_DIRS = ("__pycache__",)
@@ -503,7 +505,8 @@ def _preload(tasks: Iterable[str] = TASKS) -> None:
     """Import what the rows of ``tasks`` need, so that start-up is paid once per worker."""
     import importlib
 
-    names = ["ratmotion.planning.scene", "ratmotion.planning.results"]
+    names = ["ratmotion.planning.scene", "ratmotion.planning.results", "ratmotion.planning.convert",
+             "ratmotion.planning.command", "ratmotion.motions.motion_json"]
     for task in tasks:
         names += [n for n in _PRELOAD.get(task, ()) if n not in names]
     for name in names:

@@ -67,7 +67,7 @@ def _draw_spatial(scene: Any, motion: Any, path: str, title: str, n_positions: i
     """Three orthographic views of a spatial scene's motion (``pictures.draw_spatial_views``)."""
     import numpy as np
 
-    from ratmotion.geometry.certify3d import scene_solids
+    from ratmotion.planning.convert import scene_solids
     from ratmotion.planning.pictures import draw_spatial_views
 
     body, obstacles = scene_solids(scene)
