@@ -238,7 +238,7 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
             ei, ej, er = pi[e], pj[e], reach[pi[e]]
             hs, inv = np.unique(ei, return_inverse=True)  # the hulls with pairs left
             b2, ub = pair_lower_bounds(field, X[hs], inv, ej, er, dop_hull=hull_dop_maxima(X[hs]),
-                                       dop_part=scene.dop, iterations=GILBERT_STEPS)
+                                       dop_part=scene.dop_rows(ej), iterations=GILBERT_STEPS)
             bound[e] = np.maximum(bound[e], b2)
             touch[ei[ub <= er]] = True  # really within reach (|v| bounds the distance)
             # the pairs left: one fcl overlap test per hull (overlapping: split), then fcl's

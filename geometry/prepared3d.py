@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from ratmotion.geometry.separation3d import part_dop_minima
+from ratmotion.geometry.separation3d import DOP_DIRECTIONS_3D, part_dop_minima
 from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid, as_solid, solid_boxes
 
 __all__ = ["PreparedBody3D", "PreparedScene3D", "prepare_body3d", "prepare_scene3d", "body_key"]
@@ -299,7 +299,8 @@ class PreparedScene3D:
     part_half : (P,)
         Half diagonals of the parts' boxes (frame units); ``max_half`` their largest.
     dop : (P, 26)
-        :func:`~ratmotion.geometry.separation3d.part_dop_minima` of the parts.
+        :func:`~ratmotion.geometry.separation3d.part_dop_minima` of the parts (the whole
+        table; a check asks :meth:`dop_rows` for the parts it meets, computed on first use).
     world_abs : float
         Largest absolute world coordinate of the obstacles (for rounding margins).
     world_boxes : (n, 2, 3)
@@ -315,11 +316,29 @@ class PreparedScene3D:
     kdtree: Any
     part_half: NDArray[np.float64]
     max_half: float
-    dop: NDArray[np.float64]
     world_abs: float
     world_boxes: NDArray[np.float64]
     bounds: NDArray[np.float64] | None = None
     _exact: dict = field(default_factory=dict, repr=False)
+    _dop: dict = field(default_factory=dict, repr=False)
+
+    def dop_rows(self, parts: ArrayLike) -> NDArray[np.float64]:
+        """The (P, 26) k-DOP table with the rows of ``parts`` computed (others are NaN until
+        asked for: a NaN bound never settles a pair)."""
+        st = self._dop
+        if not st:
+            st["table"] = np.full((self.field.n_parts, len(DOP_DIRECTIONS_3D)), np.nan)
+            st["have"] = np.zeros(self.field.n_parts, bool)
+        parts = np.asarray(parts, dtype=np.int64)
+        missing = np.unique(parts[~st["have"][parts]])
+        if len(missing):
+            st["table"][missing] = part_dop_minima(self.field, missing)
+            st["have"][missing] = True
+        return st["table"]
+
+    @property
+    def dop(self) -> NDArray[np.float64]:
+        return self.dop_rows(np.arange(self.field.n_parts)).copy()
 
     def exact(self, body: Solid) -> ExactScene:
         """The exact witness scene of ``body`` among the obstacles (world frame), built once
@@ -369,4 +388,4 @@ def prepare_scene3d(obstacles: Sequence[Solid] | PreparedScene3D,
         half, tree = np.zeros(0), None
     world_abs = float(np.abs(boxes).max()) if len(obs) else 0.0
     return PreparedScene3D(obs, centre, scale, fld, tree, half, float(half.max(initial=0.0)),
-                           part_dop_minima(fld), world_abs, boxes, b)
+                           world_abs, boxes, b)

@@ -23,7 +23,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["DOP_DIRECTIONS_3D", "part_dop_minima", "hull_dop_maxima", "pair_lower_bounds"]
 
@@ -41,24 +41,25 @@ def _dop() -> NDArray[np.float64]:
 DOP_DIRECTIONS_3D = _dop()
 
 
-def part_dop_minima(field) -> NDArray[np.float64]:
-    """``min_{o in part} d . o`` for every part of ``field`` and direction of
-    :data:`DOP_DIRECTIONS_3D`: (P, 26), with one matrix product over the parts' points (minus
-    their rounding, and for cylinders ``r |d - (d.a) a| + h |d.a|``, as in
-    :meth:`~ratmotion.geometry.solids.ObstacleField.support`).  Computed once per prepared field."""
-    P = field.n_parts
+def part_dop_minima(field, parts: ArrayLike | None = None) -> NDArray[np.float64]:
+    """``min_{o in part} d . o`` for the parts ``parts`` of ``field`` (default all) and the
+    directions of :data:`DOP_DIRECTIONS_3D`: (len(parts), 26), with one matrix product over
+    the parts' points (minus their rounding, and for cylinders ``r |d - (d.a) a| + h |d.a|``,
+    as in :meth:`~ratmotion.geometry.solids.ObstacleField.support`)."""
+    idx = np.arange(field.n_parts) if parts is None else np.asarray(parts, dtype=np.int64)
     D = DOP_DIRECTIONS_3D
-    if P == 0:
+    if len(idx) == 0:
         return np.zeros((0, len(D)))
-    pts = field.part_points
-    out = (pts.reshape(-1, 3) @ D.T).reshape(P, pts.shape[1], len(D)).min(axis=1)
-    out -= field.part_rounding[:, None]
-    cyl = np.flatnonzero(field.part_cyl_radius > 0)
+    pts = field.part_points[idx]
+    out = (pts.reshape(-1, 3) @ D.T).reshape(len(idx), pts.shape[1], len(D)).min(axis=1)
+    out -= field.part_rounding[idx][:, None]
+    cr = field.part_cyl_radius[idx]
+    cyl = np.flatnonzero(cr > 0)
     if len(cyl):
-        a = field.part_axis[cyl]
+        a = field.part_axis[idx[cyl]]
         da = a @ D.T  # (c, 26)
         radial = np.linalg.norm(D[None, :, :] - da[:, :, None] * a[:, None, :], axis=2)
-        out[cyl] -= field.part_cyl_radius[cyl][:, None] * radial + field.part_cyl_half[cyl][:, None] * np.abs(da)
+        out[cyl] -= cr[cyl][:, None] * radial + field.part_cyl_half[idx[cyl]][:, None] * np.abs(da)
     return out
 
 

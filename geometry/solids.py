@@ -306,12 +306,13 @@ def solid_boxes(obstacles: Sequence[Solid]) -> NDArray[np.float64]:
     """(n, 2, 3) boxes of the obstacles (their cores grown by their rounding): one stacked
     reduction per core size, no loop of array operations per obstacle."""
     out = np.empty((len(obstacles), 2, 3))
-    by_size: dict[int, list[int]] = {}
-    for i, s in enumerate(obstacles):
-        by_size.setdefault(len(s.core), []).append(i)
-    for _, idx in by_size.items():
-        C = np.stack([obstacles[i].core for i in idx])
-        r = np.array([obstacles[i].rounding for i in idx])[:, None]
+    cores = [s.core for s in obstacles]
+    sizes = np.fromiter(map(len, cores), dtype=np.int64, count=len(cores))
+    rounding = np.fromiter((s.rounding for s in obstacles), dtype=float, count=len(cores))
+    for m in np.unique(sizes):
+        idx = np.flatnonzero(sizes == m)
+        C = np.array([cores[i] for i in idx], dtype=float)
+        r = rounding[idx][:, None]
         out[idx, 0] = C.min(axis=1) - r
         out[idx, 1] = C.max(axis=1) + r
     return out
@@ -525,9 +526,9 @@ class ObstacleField:
         self.frame = (c0, k)
         self._native: dict[int, object] = {}  # cylinders: fcl's own shape, a second direction
         self.containment: dict[int, trimesh.Trimesh] = {}
-        kinds = [s.kind for s in self.obstacles]
-        for i, s in enumerate(self.obstacles):
-            if s.kind == "mesh" and not s.watertight:
+        kinds = np.array([s.kind for s in self.obstacles], dtype=object)
+        for i in np.flatnonzero(kinds == "mesh"):
+            if not self.obstacles[i].watertight:
                 raise InvalidInputError(f"obstacles[{i}]: mesh is not watertight (a triangle "
                                         f"soup has no inside; close the mesh)")
         groups: list[tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]] = []
@@ -540,22 +541,20 @@ class ObstacleField:
                            z if cr is None else cr, z if ch is None else ch,
                            np.zeros((n, 3)) if axis is None else axis))
 
-        idx = {kind: np.array([i for i, kk in enumerate(kinds) if kk == kind], dtype=np.int64)
-               for kind in ("box", "sphere", "capsule", "cylinder")}
+        idx = {kind: np.flatnonzero(kinds == kind) for kind in ("box", "sphere", "capsule", "cylinder")}
         if len(idx["box"]):
-            add(np.stack([self.obstacles[i].core for i in idx["box"]]), idx["box"])
+            add(np.array([self.obstacles[i].core for i in idx["box"]], dtype=float), idx["box"])
         for kind in ("sphere", "capsule"):
             if len(idx[kind]):
-                add(np.stack([self.obstacles[i].core for i in idx[kind]]), idx[kind],
+                add(np.array([self.obstacles[i].core for i in idx[kind]], dtype=float), idx[kind],
                     np.array([self.obstacles[i].rounding for i in idx[kind]]))
         if len(idx["cylinder"]):
             cy = [self.obstacles[i] for i in idx["cylinder"]]
             add(np.stack([s.pose[1:, 0][None] for s in cy]), idx["cylinder"], None,
                 np.array([s.params["radius"] for s in cy]), np.array([s.params["height"] / 2 for s in cy]),
                 np.stack([s.pose[1:, 3] for s in cy]))
-        for i, s in enumerate(self.obstacles):
-            if s.kind != "mesh":
-                continue
+        for i in map(int, np.flatnonzero(kinds == "mesh")):
+            s = self.obstacles[i]
             if s.convex:
                 add(np.asarray(s.core, float)[None], [i])
             else:
@@ -593,8 +592,10 @@ class ObstacleField:
         if n:
             ob[:, 0] = np.inf
             ob[:, 1] = -np.inf
-            np.minimum.at(ob[:, 0], self.part_obstacle, self.lo)
-            np.maximum.at(ob[:, 1], self.part_obstacle, self.hi)
+            order = np.argsort(self.part_obstacle, kind="stable")
+            owners, first = np.unique(self.part_obstacle[order], return_index=True)
+            ob[owners, 0] = np.minimum.reduceat(self.lo[order], first, axis=0)
+            ob[owners, 1] = np.maximum.reduceat(self.hi[order], first, axis=0)
         self.obstacle_aabb = ob
 
     def _make(self, j: int) -> object:

@@ -108,3 +108,54 @@ def test_overlapping_pairs_are_never_separated():
         bound, upper = pair_lower_bounds(field, X[None], np.array([0]), np.array([0]), np.array([0.0]),
                                          dop_hull=hull_dop_maxima(X[None]), dop_part=part_dop_minima(field))
         assert bound[0] <= 0
+
+
+@settings(deadline=None, max_examples=15)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_lazy_dop_rows_are_the_parts_minima(seed):
+    """The prepared scene's k-DOP rows, computed on first use in any order, are
+    ``min_{o in part} d . o`` of each part: checked against points sampled densely on the
+    solids (every sample lies in its part, so no row may exceed the samples' minimum, and the
+    rows are attained within the sampling resolution)."""
+    from ratmotion.geometry.prepared3d import prepare_scene3d
+    from ratmotion.geometry.separation3d import DOP_DIRECTIONS_3D
+
+    rng = np.random.default_rng(seed)
+    kinds = rng.choice(["box", "sphere", "capsule", "cylinder"], size=6)
+    obstacles = [_solid(k, rng, rng.uniform(-5, 5, 3)) for k in kinds]
+    scene = prepare_scene3d(obstacles)
+    c0, k = scene.centre, scene.scale
+    asked = rng.permutation(scene.field.n_parts)[: rng.integers(1, scene.field.n_parts + 1)]
+    for batch in np.array_split(asked, 2):
+        table = scene.dop_rows(batch)
+    assert np.all(np.isnan(np.delete(table, asked, axis=0)))
+    for j in asked:
+        s = obstacles[int(scene.field.part_obstacle[j])]
+        pts = (_surface_samples(s, rng) - c0) / k
+        proj = (pts @ DOP_DIRECTIONS_3D.T).min(axis=0)
+        assert np.all(table[j] <= proj + 1e-12)
+        assert np.all(proj - table[j] <= 0.02 * s.diameter / k)
+
+
+def _surface_samples(solid, rng, n=20000):
+    """Points on (or in) a primitive solid from its own parameters, in the world frame."""
+    p, m = solid.params, solid.pose
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    if solid.kind == "box":
+        e = np.asarray(p["extents"], float) / 2
+        x = u / np.abs(u / e).max(axis=1, keepdims=True)  # on the box surface
+    elif solid.kind == "sphere":
+        x = p["radius"] * u
+    else:
+        h = p["height"] / 2
+        z = rng.uniform(-h, h, n)
+        ang = rng.uniform(0, 2 * np.pi, n)
+        rim = np.c_[p["radius"] * np.cos(ang), p["radius"] * np.sin(ang)]
+        if solid.kind == "cylinder":
+            z = np.where(rng.random(n) < 0.3, np.sign(z) * h, z)
+            x = np.c_[rim, z]
+        else:  # capsule: a cylinder side plus two hemispheres
+            x = np.where((rng.random(n) < 0.5)[:, None], np.c_[rim, z],
+                         p["radius"] * u + np.c_[np.zeros((n, 2)), np.sign(u[:, 2]) * h])
+    return x @ m[1:, 1:].T + m[1:, 0]
