@@ -15,6 +15,10 @@ Schemes
 Angles are taken as given, never reduced modulo 2 pi: between poses the motion turns by
 ``phi[i+1] - phi[i]``.  Steps with ``|phi[i+1] - phi[i]| >= pi`` are split by intermediate poses
 taken from a C2 cubic through (x, y, phi) (the *estimating spline*), and reported.
+
+Every scheme reports an :class:`~ratmotion.motions.rational.InterpolationResult`; spatial poses
+are interpolated by :func:`ratmotion.motions.spatial.interpolate_spatial_result`, which returns
+the same type.
 """
 
 from __future__ import annotations
