@@ -9,7 +9,6 @@ files are not overwritten without ``--force`` (exit code 2, one line per file).
 from __future__ import annotations
 
 import argparse
-import sys
 from importlib import resources
 from pathlib import Path
 from typing import Any

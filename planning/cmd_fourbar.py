@@ -97,12 +97,12 @@ class FourBarInput:
 
 
 # --------------------------------------------------------------------------------------------
-# field readers (the scene_fields protocol: report to the context, return the value or None)
+# field readers (the ratmotion._fields protocol: report to the context, return the value or None)
 
 
 def _numbers(ctx: Any, v: Any, where: str, n: int) -> list[float] | None:
     """A list of ``n`` finite numbers of at most ``_LIMIT`` in absolute value."""
-    from ratmotion.planning.scene_fields import _is_number
+    from ratmotion._fields import _is_number
 
     if not isinstance(v, list) or len(v) != n or not all(_is_number(x) for x in v):
         ctx.add(where, f"expected a list of {n} numbers")
@@ -160,7 +160,7 @@ def _axis_angle(ctx: Any, d: dict, where: str) -> list[float] | None:
     if ang is None:
         ctx.add(f"{where}.angle_deg", "missing (with axis)")
         return None
-    from ratmotion.planning.scene_fields import _is_number
+    from ratmotion._fields import _is_number
 
     if not _is_number(ang) or not math.isfinite(float(ang)) or abs(float(ang)) > _LIMIT:
         ctx.add(f"{where}.angle_deg", f"expected a finite number, got {ang!r}")
@@ -178,7 +178,7 @@ def _axis_angle(ctx: Any, d: dict, where: str) -> list[float] | None:
 def _displacements(ctx: Any, disp: Any) -> list[list[float]]:
     """The unit quaternions of the ``displacements`` array (each ``q``, or ``axis`` and
     ``angle_deg``)."""
-    from ratmotion.planning.scene_fields import _check_keys
+    from ratmotion._fields import _check_keys
 
     if not isinstance(disp, list) or not all(isinstance(d, dict) for d in disp):
         ctx.add("displacements", "expected an array of tables")
@@ -235,7 +235,7 @@ def _read_motion_file(ctx: Any, value: Any) -> Any:
 
 def _synthesis(ctx: Any, data: dict) -> dict:
     """The ``[synthesis]`` options (defaults for those absent or invalid)."""
-    from ratmotion.planning.scene_fields import _check_keys
+    from ratmotion._fields import _check_keys
 
     out = {"resample": 0, "starts": 64, "seed": 0, "motion_samples": MOTION_SAMPLES,
            "motion_fit": "samples", "constrained": False, "constrained_knots": 3}
@@ -278,7 +278,7 @@ def parse_fourbar(data: Any, name: str = "<input>", base: Path | None = None) ->
     """Validate a parsed four-bar document; raise :class:`FourBarFileError` listing every
     problem as ``NAME: field: reason``.  ``base``: the directory a relative ``motion`` path is
     taken from (default: the working directory)."""
-    from ratmotion.planning.scene_fields import _check_keys, _Ctx
+    from ratmotion._fields import _check_keys, _Ctx
 
     ctx = _Ctx(name, base)
     if not isinstance(data, dict):
@@ -320,7 +320,7 @@ def load_fourbar_file(path: str | Path) -> FourBarInput:
     """Read and validate a four-bar file (``.json`` as JSON, anything else as TOML)."""
     import tomllib
 
-    from ratmotion.planning.scene_fields import _read_text
+    from ratmotion._fields import _read_text
 
     path = Path(path)
     name = str(path)

@@ -1,15 +1,15 @@
 """Scene validation context and generic field readers.
 
-:class:`_Ctx` collects the problems (``FILE: field.path: reason``) and warnings of one scene
-file; the readers (``_table``, ``_string``, ``_real``, ``_integer``, ``_boolean``,
-``_vector``, ``_rows``, ...) each check one value of a given type and range, report what is
-wrong to the context and return the value, or None.  ``_json_object`` and ``_DuplicateKey``
-make :func:`json.loads` reject duplicate keys (for scene documents and motion files).
+The reader framework of :mod:`ratmotion._fields` (re-exported here: :class:`_Ctx` collects
+the problems ``FILE: field.path: reason`` and warnings of one file, ``_check_keys``,
+``_read_text``, ``_json_object`` / ``_DuplicateKey`` for :func:`json.loads` without duplicate
+keys) with the typed readers of scene values: ``_table``, ``_string``, ``_real``,
+``_integer``, ``_boolean``, ``_vector``, ``_rows``, ...; each checks one value of a given type
+and range, reports what is wrong to the context and returns the value, or None.
 
-They are the reader framework of :mod:`ratmotion.planning.scene_sections`,
-:mod:`ratmotion.planning.scene` and the four-bar file reader
-(:func:`ratmotion.planning.cmd_fourbar.parse_fourbar`); they know nothing of the scene
-sections.
+They serve :mod:`ratmotion.planning.scene_sections`, :mod:`ratmotion.planning.scene` and the
+four-bar file reader (:func:`ratmotion.planning.cmd_fourbar.parse_fourbar`); they know nothing
+of the scene sections.
 
 See Also
 --------
@@ -21,14 +21,25 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from ratmotion._fields import (
+    _MISSING,
+    _Ctx,
+    _describe,
+    _DuplicateKey,
+    _int_text,
+    _is_number,
+    _json_object,
+    _Missing,
+    _check_keys,
+    _read_text,
+)
 from ratmotion.planning.scene_types import COORD_LIMIT
 
-# private helpers of the scene modules (exported to scene_sections and scene)
+# private helpers of the readers (scene_sections, scene; the first ones from ratmotion._fields)
 __all__ = [
     "_Missing",
     "_MISSING",
@@ -54,58 +65,7 @@ __all__ = [
 
 
 # --------------------------------------------------------------------------------------------
-# validation context and primitive readers
-
-
-class _Missing:
-    def __repr__(self) -> str:
-        return "<missing>"
-
-
-_MISSING = _Missing()
-
-
-class _Ctx:
-    """Collects problems of one file; ``label`` prefixes every line."""
-
-    def __init__(self, label: str, base: Path) -> None:
-        self.label = label
-        self.base = base
-        self.problems: list[str] = []
-        self.warnings: list[str] = []
-
-    def add(self, where: str, reason: str) -> None:
-        self.problems.append(f"{self.label}: {where}: {reason}" if where
-                             else f"{self.label}: {reason}")
-
-    def warn(self, where: str, reason: str) -> None:
-        self.warnings.append(f"{self.label}: {where}: {reason}")
-
-
-def _int_text(v: int) -> str:
-    if abs(v) < 10 ** 30:
-        return str(v)
-    return f"{'-' if v < 0 else ''}~1e{int(abs(v).bit_length() * 0.30103)}"
-
-
-def _describe(value: Any) -> str:
-    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10 ** 30:
-        return f"integer {_int_text(value)}"
-    kind = {bool: "boolean", int: "integer", float: "float", str: "string"}.get(type(value))
-    if kind is None:
-        if isinstance(value, Mapping):
-            return "a table"
-        if isinstance(value, list | tuple):
-            return "an array"
-        return type(value).__name__
-    text = repr(value)
-    if len(text) > 40:
-        text = text[:37] + "..."
-    return f"{kind} {text}"
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
+# typed readers
 
 
 def _to_float(v: int | float) -> float:
@@ -113,32 +73,6 @@ def _to_float(v: int | float) -> float:
         return float(v)
     except OverflowError:  # a huge TOML integer
         return float(np.finfo(float).max) if v > 0 else -float(np.finfo(float).max)
-
-
-def _check_keys(ctx: _Ctx, table: Mapping, where: str, valid: Sequence[str],
-                listing: str | None = None) -> set[str]:
-    """Report unknown keys with the nearest valid key; return the valid keys suggested (a
-    "missing" line for those would repeat the suggestion, so callers skip it).  With
-    ``listing``, every unknown key is reported as ``unknown key (valid: LISTING)`` instead
-    and nothing is suggested."""
-    suggested: set[str] = set()
-    for key in table:
-        if key in valid:
-            continue
-        name = f"{where}.{key}" if where else str(key)
-        if listing is not None:
-            ctx.add(name, f"unknown key (valid: {listing})")
-            continue
-        if not isinstance(key, str):
-            ctx.add(where, f"key {key!r} is not a string")
-            continue
-        close = difflib.get_close_matches(key, valid, n=1, cutoff=0.6)
-        if close:
-            suggested.add(close[0])
-        hint = (f"did you mean {close[0]!r}?" if close
-                else f"valid keys: {', '.join(valid)}")
-        ctx.add(name, f"unknown key ({hint})")
-    return suggested
 
 
 def _table(ctx: _Ctx, value: Any, where: str) -> Mapping | None:
@@ -295,31 +229,3 @@ def _rows(ctx: _Ctx, value: Any, where: str, n: int, what: str, min_rows: int = 
     if errors:
         return None
     return np.array(rows, dtype=float).reshape(len(rows), n)
-
-
-def _read_text(path: Path, label: str, error: type[Exception], what: str = "file") -> str:
-    """The UTF-8 text of a file; ``error("LABEL: cannot read WHAT (ExcType: message)")`` when it
-    cannot be read or decoded."""
-    try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise error(f"{label}: cannot read {what} ({exc.__class__.__name__}: {exc})") from None
-
-
-# --------------------------------------------------------------------------------------------
-# JSON objects without duplicate keys
-
-
-def _json_object(pairs: list[tuple[str, Any]]) -> dict:
-    out: dict = {}
-    for key, value in pairs:
-        if key in out:
-            raise _DuplicateKey(key)
-        out[key] = value
-    return out
-
-
-class _DuplicateKey(Exception):
-    def __init__(self, key: str) -> None:
-        super().__init__(key)
-        self.key = key
