@@ -60,17 +60,19 @@ surfaces never meet, whether an obstacle lies inside the body cannot change.
 from __future__ import annotations
 
 from collections import OrderedDict
+from dataclasses import dataclass
 from functools import lru_cache
 from itertools import chain
 from math import comb
 from time import perf_counter
-from typing import Any, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.certify import Certificate, CheckStats
-from ratmotion.geometry.hulls import cut_pieces, evaluate_segments, split_pieces, split_uniform
+from ratmotion.geometry.hulls import evaluate_segments
+from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
 from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepare_body3d, prepare_scene3d
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
 from ratmotion.geometry.solids import Solid
@@ -132,15 +134,6 @@ def _bulge(ctrl: NDArray, pts: NDArray) -> NDArray:
     s = np.clip(np.einsum("nimj,nimj->nim", X - p0, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
     off = X - p0 - s[..., None] * d
     return np.sqrt(np.einsum("nimj,nimj->nim", off, off)).max(axis=(1, 2))
-
-
-def _check_options(tolerance: float, clearance: float, max_depth: int) -> None:
-    if not (np.isfinite(tolerance) and 0 < tolerance < 1):
-        raise InvalidInputError(f"tolerance: must satisfy 0 < tolerance < 1, got {tolerance!r}")
-    if not (np.isfinite(clearance) and clearance >= 0):
-        raise InvalidInputError(f"clearance: must be finite and >= 0, got {clearance!r}")
-    if isinstance(max_depth, bool) or not isinstance(max_depth, (int, np.integer)) or max_depth < 0:
-        raise InvalidInputError(f"max_depth: must be an integer >= 0, got {max_depth!r}")
 
 
 #: Rounding allowance of :func:`stretch_bounds`, relative to the magnitudes summed.
@@ -289,11 +282,213 @@ def _prepared_scene(obstacles: Sequence[Solid] | PreparedScene3D) -> PreparedSce
     return prep
 
 
+@dataclass(frozen=True, eq=False)
+class _Problem3D:
+    """What one check works with: the motion's segments (for witnesses), the prepared scene
+    and body, the frame ``x -> (x - centre) / fs`` of the hull bounds and the options in
+    frame units."""
+
+    br: NDArray
+    C: NDArray
+    scene: PreparedScene3D
+    pbody: PreparedBody3D
+    exact: Any
+    fs: float
+    margin: float
+    clear_f: float
+    probe: float
+    body_round: float
+    clearance: float
+    tolerance: float
+    max_depth: int
+    max_items: int
+    span: float
+
+    def hits_at(self, ts: NDArray) -> tuple[float, int]:
+        """``(t, obstacle)`` of the earliest of sorted times ``ts`` where the real body
+        touches an obstacle, ``(inf, -1)`` when none."""
+        for t, m in zip(ts, evaluate_segments(self.br, self.C, ts)):
+            hit = self.exact.hits(m, self.clearance)
+            if hit:
+                return float(t), min(hit)
+        return np.inf, -1
+
+
+@dataclass(frozen=True, eq=False)
+class _Items:
+    """The (time piece, body part) items alive on a level: the pieces, their body nodes and
+    the stretch bounds of their pieces (a body-part split keeps its piece's)."""
+
+    pieces: BezierPieces
+    node: NDArray
+    eps: NDArray
+
+    def __len__(self) -> int:
+        return len(self.node)
+
+    def keep(self, index: NDArray) -> "_Items":
+        return _Items(self.pieces.keep(index), self.node[index], self.eps[index])
+
+
+def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody3D,
+               obstacles: Sequence[Solid] | PreparedScene3D, options: dict) -> tuple[_Problem3D, _Items]:
+    """Check the inputs (naming the argument), prepare the scene and the body, and move the
+    pieces into the scene's frame: hull bounds run in ``x -> (x - centre) / fs`` (fcl's
+    tolerances are absolute; ``fs`` is a power of two, so the scaling is exact) with the
+    rounding margin of the world coordinates, in frame units."""
+    check_subdivision_options(options["tolerance"], options["clearance"], options["max_depth"])
+    C0 = np.asarray(control, dtype=float)
+    if C0.ndim == 4 and C0.shape[2:] == (4, 4) and not (np.all(np.isfinite(C0)) and
+                                                       np.all(np.isfinite(np.asarray(breaks, float)))):
+        raise InvalidInputError("control: non-finite entries")
+    br, C = checked_segments(breaks, C0, 4)
+    proj = np.argwhere(C[:, :, 0, 1:] != 0)
+    if len(proj):  # the weight of a point would depend on the point: not an affine map
+        i, j, c = (int(x) for x in proj[0])
+        raise InvalidInputError(f"control[{i}][{j}]: entry [0, {c + 1}] is {C[i, j, 0, c + 1]!r}; "
+                                f"the first row must be [w, 0, 0, 0] exactly")
+    ta, tb = checked_range(br, options["t_range"])
+    pieces = BezierPieces.from_segments(br, C, (ta, tb))
+    scene = _prepared_scene(obstacles)
+    pbody = prepare_body3d(body)
+    solid = pbody.solid
+    clearance = float(options["clearance"])
+    pos = control_points3d(pieces.control, np.broadcast_to(solid.core, (len(pieces),) + solid.core.shape))
+    big = float(np.abs(pos).max())
+    require_in_range(big)  # (children's positions stay in their parents' hulls)
+    centre, fs = scene.centre, scene.scale
+    ctrl = pieces.control.copy()
+    ctrl[..., 1:, 0] = (ctrl[..., 1:, 0] - ctrl[..., :1, 0] * centre) / fs
+    pieces = BezierPieces(ctrl, pieces.a, pieces.b, pieces.depth)
+    pb = _Problem3D(br, C, scene, pbody, scene.exact(solid), fs,
+                    rounding_margin3d(big + scene.world_abs + solid.diameter + clearance) / fs,
+                    clearance / fs, PROBE * solid.diameter / fs, pbody.rounding / fs, clearance,
+                    float(options["tolerance"]), int(options["max_depth"]), int(options["max_items"]), tb - ta)
+    return pb, _Items(pieces, np.zeros(len(pieces), dtype=np.int64), stretch_bounds(ctrl))
+
+
+def _subdivide(pb: _Problem3D, items: _Items) -> tuple[_Items, NDArray, int]:
+    """The children of touching items: the body part is split when it is larger than the
+    bulge of its piece (how far the control positions of its cover stray from their chords:
+    halving the time piece shrinks the bulge, but not the hull of a straight sweep), else the
+    time piece, into ``2^r`` at once when few are left (saving per-level overhead).  Returns
+    the children (sorted by start), the items stuck at the depth limit (neither can be split)
+    and the number of subdivisions."""
+    ch = pb.pbody.children[items.node]
+    cover, _, size = pb.pbody.covers(items.node)
+    depth = items.pieces.depth
+    split_node = (ch[:, 0] >= 0) & ((size > _bulge(items.pieces.control, cover / pb.fs) * pb.fs)
+                                    | (depth >= pb.max_depth))
+    split_time = ~split_node & (depth < pb.max_depth)
+    sn, st = np.flatnonzero(split_node), np.flatnonzero(split_time)
+    s2 = sn[ch[sn, 1] != ch[sn, 0]]  # nodes with a second child (an odd last node has one)
+    n = len(items)
+    r = 3 if n <= 4 else (2 if n <= 16 else 1)
+    r = max(int(min(r, pb.max_depth - int(depth[st].max(initial=0))) if len(st) else 1), 1)
+    same = items.keep(np.concatenate([sn, s2]))
+    kids = items.keep(st).pieces
+    kids = kids.split(r) if len(st) else kids
+    children = _Items(BezierPieces.concat([same.pieces, kids]),
+                      np.concatenate([ch[sn, 0], ch[s2, 1], np.repeat(items.node[st], 2**r)]),
+                      np.concatenate([same.eps, stretch_bounds(kids.control) if len(kids) else same.eps[:0]]))
+    order = np.argsort(children.pieces.a, kind="stable")
+    stuck = items.keep(~split_node & ~split_time)
+    return children.keep(order), stuck, len(st) * (2**r - 1) + len(sn)
+
+
+class _LoopEnd(NamedTuple):
+    """Where the level loop stopped: ``stop`` ("free", "collision" or "limit"), the items
+    left, the witness ``(t_w, ob_w)`` ((inf, -1) without), the starts and midpoints of items
+    stuck at the depth limit, the lowest clearance bound of certified items (world units)
+    and the stats."""
+
+    stop: str
+    items: _Items
+    t_w: float
+    ob_w: int
+    stuck_a: list
+    stuck_mid: list
+    low: float
+    stats: CheckStats
+
+
+def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _LoopEnd:
+    """Level by level: drop items after the witness, test the rest (:func:`_test_level`),
+    keep the touching ones, look for an earlier witness at their ends and midpoints, and
+    subdivide them (:func:`_subdivide`)."""
+    hull_tests = subdivisions = depth_reached = 0
+    tested = items.pieces.a[:1].copy()
+    low = np.inf
+    stuck_a: list[float] = []
+    stuck_mid: list[float] = []
+    stop = "free"
+    while len(items):
+        items = items.keep(items.pieces.a < t_w)
+        if len(items) == 0:
+            break
+        a_min = min(float(items.pieces.a.min()), min(stuck_a, default=np.inf))
+        if np.isfinite(t_w) and t_w - a_min <= pb.tolerance * pb.span:
+            stop = "collision"
+            break
+        if len(items) > pb.max_items:
+            stop = "limit"
+            break
+        touch, lower = _test_level(pb.scene, pb.pbody.covers(items.node)[0] / pb.fs, pb.body_round,
+                                   items.pieces.control, pb.clear_f, pb.margin, pb.probe, items.eps)
+        hull_tests += len(items)
+        if (~touch).any():
+            low = min(low, (float(lower[~touch].min()) - pb.margin) * pb.fs)
+        items = items.keep(touch)
+        if len(items) == 0:
+            break
+        ts = items.pieces.sample_times()
+        ts = ts[(ts < t_w) & ~np.isin(ts, tested)]  # (body-part splits keep their times)
+        tested = np.union1d(tested, ts)
+        if ts.size:
+            t, ob = pb.hits_at(ts)
+            if np.isfinite(t):
+                t_w, ob_w = t, ob
+        items = items.keep(items.pieces.a < t_w)
+        if len(items) == 0:
+            break
+        items, stuck, subs = _subdivide(pb, items)
+        subdivisions += subs
+        depth_reached = max(depth_reached, int(items.pieces.depth.max(initial=0)))
+        stuck_a.extend(stuck.pieces.a.tolist())
+        stuck_mid.extend((0.5 * (stuck.pieces.a + stuck.pieces.b)).tolist())
+    stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth_reached)
+    return _LoopEnd(stop, items, t_w, ob_w, stuck_a, stuck_mid, low, stats)
+
+
+def _certificate(pb: _Problem3D, end: _LoopEnd, t_range: tuple[float, float], start: float) -> Certificate:
+    """The verdict of a finished loop: ``collision`` when the witness is within the
+    tolerance of the certified prefix, ``undecided`` when touching but not located (distance
+    0) or when the item or depth limit stopped the loop (fcl's distance of the real body at
+    up to 32 stuck midpoints), else ``free`` with the clearance bound."""
+    ta, tb = t_range
+    t_w, ob_w, stats = end.t_w, end.ob_w, end.stats
+    open_a = [float(end.items.pieces.a.min())] if len(end.items) else []
+    stuck_before = [s for s in end.stuck_a if s < t_w]
+    a_min = min(open_a + stuck_before, default=t_w if np.isfinite(t_w) else tb)
+    seconds = perf_counter() - start
+    if np.isfinite(t_w) and t_w - min(a_min, t_w) <= pb.tolerance * pb.span:
+        t_free = min(a_min, t_w)
+        return Certificate("collision", t_free if t_free > ta else None, t_w, ob_w, 0.0, stats, seconds, t_range)
+    if np.isfinite(t_w):  # touching, but the first contact is not located within the tolerance
+        return Certificate("undecided", a_min if a_min > ta else None, None, None, 0.0, stats, seconds, t_range)
+    if end.stop == "free" and not stuck_before:
+        return Certificate("free", tb, None, None, end.low if len(pb.scene) else np.inf, stats, seconds, t_range)
+    mids = np.array(sorted(end.stuck_mid)[:32] or [0.5 * (ta + tb)])
+    md = min(pb.exact.min_distance(m) for m in evaluate_segments(pb.br, pb.C, mids))
+    return Certificate("undecided", a_min if a_min > ta else None, None, None, float(md), stats,
+                       perf_counter() - start, t_range)
+
+
 def certify_bezier3d(
     breaks: ArrayLike,
     control: ArrayLike,
-    body: Solid,
-    obstacles: Sequence[Solid],
+    body: Solid | PreparedBody3D,
+    obstacles: Sequence[Solid] | PreparedScene3D,
     *,
     tolerance: float = 1e-3,
     clearance: float = 0.0,
@@ -334,157 +529,16 @@ def certify_bezier3d(
         (piece, part) hulls tested.
     """
     start = perf_counter()
-    _check_options(tolerance, clearance, max_depth)
-    br = np.asarray(breaks, dtype=float)
-    C = np.asarray(control, dtype=float)
-    if C.ndim != 4 or C.shape[2:] != (4, 4) or br.shape != (C.shape[0] + 1,):
-        raise InvalidInputError(f"control: expected shape (s, k+1, 4, 4) with breaks (s+1,), "
-                                f"got {C.shape}, {br.shape}")
-    if not np.all(np.isfinite(C)) or not np.all(np.isfinite(br)):
-        raise InvalidInputError("control: non-finite entries")
-    if not np.all(C[:, :, 0, 0] > 0):
-        raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
-    proj = np.argwhere(C[:, :, 0, 1:] != 0)
-    if len(proj):  # the weight of a point would depend on the point: not an affine map
-        i, j, c = (int(x) for x in proj[0])
-        raise InvalidInputError(f"control[{i}][{j}]: entry [0, {c + 1}] is {C[i, j, 0, c + 1]!r}; "
-                                f"the first row must be [w, 0, 0, 0] exactly")
-    ta, tb = (float(br[0]), float(br[-1])) if t_range is None else (float(t_range[0]), float(t_range[1]))
-    if not (br[0] <= ta < tb <= br[-1]):
-        raise InvalidInputError(f"t_range: must satisfy {br[0]} <= a < b <= {br[-1]}, got ({ta}, {tb})")
-    span = tb - ta
-    scene = _prepared_scene(obstacles)
-    pbody = prepare_body3d(body)
-    body = pbody.solid
-    obstacles = scene.obstacles
-
-    sel = np.flatnonzero((br[1:] > ta) & (br[:-1] < tb))
-    h = br[sel + 1] - br[sel]
-    ctrl = cut_pieces(C[sel], np.clip((ta - br[sel]) / h, 0, 1), np.clip((tb - br[sel]) / h, 0, 1))
-    a = np.maximum(br[sel], ta)
-    b = np.minimum(br[sel + 1], tb)
-
-    exact = scene.exact(body)  # witnesses: the body in the world, as given
-    pos = control_points3d(ctrl, np.broadcast_to(body.core, (len(a),) + body.core.shape))
-    big = float(np.abs(pos).max())
-    require_in_range(big)  # (children's positions stay in their parents' hulls)
-    scale = big + scene.world_abs + body.diameter + clearance
-    # hull bounds in the prepared scene's well-conditioned frame x -> (x - centre) / fs (fcl's
-    # tolerances are absolute; fs is a power of two, so scaling is exact); the margin stays that
-    # of the world coordinates (their rounding), in frame units
-    centre, fs = scene.centre, scene.scale
-    margin = rounding_margin3d(scale) / fs
-    clear_f = clearance / fs
-    probe = PROBE * body.diameter / fs
-    ctrl = ctrl.copy()
-    ctrl[..., 1:, 0] = (ctrl[..., 1:, 0] - ctrl[..., :1, 0] * centre) / fs
-    body_round = pbody.rounding / fs
-    children = pbody.children
-
-    def hits_at(ts: NDArray) -> tuple[int, float, int]:
-        """Earliest of sorted times ``ts`` where the body touches an obstacle."""
-        ms = evaluate_segments(br, C, ts)
-        for t, m in zip(ts, ms):
-            hit = exact.hits(m, clearance)
-            if hit:
-                return 1, float(t), min(hit)
-        return 0, np.inf, -1
-
-    hull_tests = subdivisions = depth_reached = 0
-    found, t_w, ob_w = hits_at(np.array([ta]))
-    tested = np.array([ta])
-    if found:
-        stats = CheckStats(0, 0, 0)
-        return Certificate("collision", None, t_w, ob_w, 0.0, stats, perf_counter() - start, (ta, tb))
-
-    node = np.zeros(len(a), dtype=np.int64)
-    eps = stretch_bounds(ctrl)  # per time piece; body-part splits copy it
-    tdepth = np.zeros(len(a), dtype=np.int64)
-    low = np.inf
-    stuck_a: list[float] = []
-    stuck_mid: list[float] = []
-    stop = "free"
-    while len(a):
-        keep = a < t_w
-        ctrl, a, b, node, tdepth, eps = ctrl[keep], a[keep], b[keep], node[keep], tdepth[keep], eps[keep]
-        if len(a) == 0:
-            break
-        a_min = min(float(a.min()), min(stuck_a, default=np.inf))
-        if np.isfinite(t_w) and t_w - a_min <= tolerance * span:
-            stop = "collision"
-            break
-        if len(a) > max_items:
-            stop = "limit"
-            break
-        touch, lower = _test_level(scene, pbody.covers(node)[0] / fs, body_round, ctrl, clear_f, margin,
-                                   probe, eps)
-        hull_tests += len(a)
-        if (~touch).any():
-            low = min(low, (float(lower[~touch].min()) - margin) * fs)
-        ctrl, a, b, node, tdepth, eps = ctrl[touch], a[touch], b[touch], node[touch], tdepth[touch], eps[touch]
-        if len(a) == 0:
-            break
-        ts = np.unique(np.concatenate([a, 0.5 * (a + b), b]))
-        ts = ts[ts < t_w]
-        ts = ts[~np.isin(ts, tested)]  # times tested on earlier levels (body-part splits keep theirs)
-        tested = np.union1d(tested, ts)
-        if ts.size:
-            found, t, ob = hits_at(ts)
-            if found:
-                t_w, ob_w = t, ob
-        live = a < t_w
-        ctrl, a, b, node, tdepth, eps = ctrl[live], a[live], b[live], node[live], tdepth[live], eps[live]
-        # split the body part when it is larger than the bulge of the piece (how far the
-        # control positions of its cover stray from their chords: halving the time piece
-        # shrinks the bulge, but not the hull of a straight sweep), else the time piece
-        ch = children[node]
-        cover, _, size = pbody.covers(node)
-        split_node = (ch[:, 0] >= 0) & ((size > _bulge(ctrl, cover / fs) * fs) | (tdepth >= max_depth))
-        split_time = ~split_node & (tdepth < max_depth)
-        stuck = ~split_node & ~split_time
-        stuck_a.extend(a[stuck].tolist())
-        stuck_mid.extend((0.5 * (a[stuck] + b[stuck])).tolist())
-        sn, st = np.flatnonzero(split_node), np.flatnonzero(split_time)
-        s2 = sn[ch[sn, 1] != ch[sn, 0]]  # nodes with a second child (an odd last node has one)
-        # few pieces left: split each into 2^r at once (r up to 3), saving per-level overhead
-        r = 3 if len(a) <= 4 else (2 if len(a) <= 16 else 1)
-        r = int(min(r, max_depth - int(tdepth[st].max(initial=0))) if len(st) else 1)
-        r = max(r, 1)
-        m = 2 ** r
-        kids = split_uniform(ctrl[st], r) if len(st) else ctrl[:0]
-        frac = np.arange(m + 1) / m
-        edges = a[st, None] + (b[st] - a[st])[:, None] * frac
-        edges[:, 0], edges[:, -1] = a[st], b[st]
-        subdivisions += len(st) * (m - 1) + len(sn)
-        depth_reached = max(depth_reached, int(tdepth[st].max() + r) if len(st) else 0)
-        ctrl = np.concatenate([ctrl[sn], ctrl[s2], kids])
-        a = np.concatenate([a[sn], a[s2], edges[:, :-1].ravel()])
-        b = np.concatenate([b[sn], b[s2], edges[:, 1:].ravel()])
-        node = np.concatenate([ch[sn, 0], ch[s2, 1], np.repeat(node[st], m)])
-        tdepth = np.concatenate([tdepth[sn], tdepth[s2], np.repeat(tdepth[st] + r, m)])
-        eps = np.concatenate([eps[sn], eps[s2], stretch_bounds(kids) if len(kids) else eps[:0]])
-        order = np.argsort(a, kind="stable")
-        ctrl, a, b, node, tdepth, eps = ctrl[order], a[order], b[order], node[order], tdepth[order], eps[order]
-
-    stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth_reached)
-    open_a = [float(a.min())] if len(a) else []
-    stuck_before = [s for s in stuck_a if s < t_w]
-    a_min = min(open_a + stuck_before, default=t_w if np.isfinite(t_w) else tb)
-    seconds = perf_counter() - start
-    if np.isfinite(t_w) and t_w - min(a_min, t_w) <= tolerance * span:
-        t_free = min(a_min, t_w)
-        return Certificate("collision", t_free if t_free > ta else None, t_w, ob_w, 0.0, stats,
-                           seconds, (ta, tb))
-    if np.isfinite(t_w):  # touching, but the first contact is not located within the tolerance
-        return Certificate("undecided", a_min if a_min > ta else None, None, None, 0.0, stats,
-                           seconds, (ta, tb))
-    if stop == "free" and not stuck_before:
-        return Certificate("free", tb, None, None, low if obstacles else np.inf, stats, seconds,
-                           (ta, tb))
-    mids = np.array(sorted(stuck_mid)[:32] or [0.5 * (ta + tb)])
-    md = min(exact.min_distance(m) for m in evaluate_segments(br, C, mids))
-    return Certificate("undecided", a_min if a_min > ta else None, None, None, float(md), stats,
-                       perf_counter() - start, (ta, tb))
+    pb, items = _problem3d(breaks, control, body, obstacles,
+                           dict(tolerance=tolerance, clearance=clearance, max_depth=max_depth,
+                                max_items=max_items, t_range=t_range))
+    ta = float(items.pieces.a.min())
+    tb = ta + pb.span
+    t_w, ob_w = pb.hits_at(np.array([ta]))
+    if np.isfinite(t_w):
+        return Certificate("collision", None, t_w, ob_w, 0.0, CheckStats(0, 0, 0), perf_counter() - start, (ta, tb))
+    end = _verdict_loop(pb, items, t_w, ob_w)
+    return _certificate(pb, end, (ta, tb), start)
 
 
 def certify_spatial(
