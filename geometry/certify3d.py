@@ -541,17 +541,8 @@ def certify_bezier3d(
     return _certificate(pb, end, (ta, tb), start)
 
 
-def certify_spatial(
-    motion: Any,
-    body: Solid | PreparedBody3D,
-    obstacles: Sequence[Solid] | PreparedScene3D,
-    *,
-    tolerance: float = 1e-3,
-    clearance: float = 0.0,
-    max_depth: int = 30,
-    max_items: int = 20_000,
-    t_range: tuple[float, float] | None = None,
-) -> Certificate:
+def certify_spatial(motion: Any, body: Solid | PreparedBody3D, obstacles: Sequence[Solid] | PreparedScene3D,
+                    **options: Any) -> Certificate:
     """Certified collision check of a spatial (or spherical) rational motion.
 
     Parameters
@@ -560,8 +551,11 @@ def certify_spatial(
         A motion is first made equal with positive weights (``with_positive_weights``) and split
         into Bezier segments; a ``(breaks (s+1,), control (s, k+1, 4, 4))`` pair is used as
         given (weights must be positive).
-    body, obstacles, tolerance, clearance, max_depth, max_items, t_range
+    body, obstacles
         See :func:`certify_bezier3d`.
+    **options
+        ``tolerance``, ``clearance``, ``max_depth``, ``max_items``, ``t_range`` of
+        :func:`certify_bezier3d` (keywords).
 
     Returns
     -------
@@ -574,9 +568,7 @@ def certify_spatial(
         breaks, ctrl = motion
     else:
         breaks, ctrl = motion.with_positive_weights().bezier_segments()
-    cert = certify_bezier3d(breaks, ctrl, body, obstacles, tolerance=tolerance,
-                            clearance=clearance, max_depth=max_depth, max_items=max_items,
-                            t_range=t_range)
+    cert = certify_bezier3d(breaks, ctrl, body, obstacles, **options)
     return Certificate(cert.verdict, cert.t_free, cert.t_hit, cert.obstacle, cert.min_distance,
                        cert.stats, perf_counter() - start, cert.t_range)
 
