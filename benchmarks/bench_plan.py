@@ -89,7 +89,7 @@ def _load_ref(rev: str):
            .replace("from ratmotion.planning.ompl_adapter import", "from ratmotion.planning._ompl_ref import"))
     tmp = Path(tempfile.mkdtemp()) / "keyframes_ref.py"
     tmp.write_text(src)
-    spec = importlib.util.spec_from_file_location("ratmotion.planning._keyframes_ref", tmp)
+    spec = importlib.util.spec_from_file_location(f"ratmotion.planning._keyframes_ref_{rev}", tmp)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod
     spec.loader.exec_module(mod)

@@ -125,19 +125,32 @@ def fairness(motion: Any, times: NDArray, radius: float, samples: int = FAIR_SAM
     dimensionless and invariant under uniform time scaling; its first term is the largest body
     point acceleration, the benchmark's peak acceleration when the body does not turn.
     """
+    t, a, v = _sampled(motion, times, radius, samples)
+    return _fairness_of(t, a, v)
+
+
+def _sampled(motion: Any, times: NDArray, radius: float, samples: int = FAIR_SAMPLES) -> tuple:
+    """``(t, a, v)``: the parameters of :func:`fairness` (the first time, ``samples`` per keyframe
+    interval at the midpoint rule's positions, the last time, in order) and the body point
+    acceleration and speed bounds ``a = |x''| + r |omega'|``, ``v = |x'| + r |omega|`` there."""
+    from ratmotion.planning.timing import derivatives
+
     times = np.asarray(times, float)
     u = (np.arange(samples) + 0.5) / samples
-    t = np.concatenate([(times[:-1, None] + np.diff(times)[:, None] * u[None]).ravel(),
-                        times[[0, -1]]])
-    t = np.sort(t)
-    D1 = motion.derivative_matrices(t, 1)
-    D2 = motion.derivative_matrices(t, 2)
+    t = np.concatenate([times[:1], (times[:-1, None] + np.diff(times)[:, None] * u[None]).ravel(),
+                        times[-1:]])
+    D1, D2 = derivatives(motion, t)
     a = (np.linalg.norm(D2[:, 1:, 0], axis=1)
          + radius * np.linalg.norm(D2[:, 1:, 1:], axis=(1, 2)) / np.sqrt(2.0))
     v = np.linalg.norm(D1[:, 1:, 0], axis=1) + radius * np.linalg.norm(D1[:, 1:, 1:], axis=(1, 2)) / np.sqrt(2.0)
+    return t, a, v
+
+
+def _fairness_of(t: NDArray, a: NDArray, v: NDArray) -> float:
+    """``J`` from the samples of :func:`_sampled` (trapezoid rule for ``L`` and the rms)."""
     dt = np.diff(t)
     L = float(np.sum(0.5 * (v[1:] + v[:-1]) * dt))
-    T = float(times[-1] - times[0])
+    T = float(t[-1] - t[0])
     if not L > 0:
         return 0.0
     rms = float(np.sqrt(np.sum(0.5 * (a[1:] ** 2 + a[:-1] ** 2) * dt) / T))
@@ -677,16 +690,15 @@ class _Search:
     def fairness(self, motion: Any, times: NDArray) -> float:
         return fairness(motion, times, self.prob.radius)
 
-    def body_lengths(self, motion: Any, times: NDArray) -> NDArray:
-        """(k-1,) arc length ``int |x'| + r_body |omega|`` of each keyframe interval (midpoint
+    def measure(self, motion: Any, times: NDArray) -> tuple[float, float, NDArray]:
+        """``(J, peak, lengths)`` of a motion from one set of samples: the fairness measure,
+        the sample time of the largest body point acceleration (midpoint positions), and the
+        (k-1,) arc length ``int |x'| + r_body |omega|`` of each keyframe interval (midpoint
         rule, ``FAIR_SAMPLES`` per interval)."""
-        u = (np.arange(FAIR_SAMPLES) + 0.5) / FAIR_SAMPLES
+        t, a, v = _sampled(motion, times, self.prob.radius)
         h = np.diff(times)
-        t = (times[:-1, None] + h[:, None] * u[None]).ravel()
-        D1 = motion.derivative_matrices(t, 1)
-        v = (np.linalg.norm(D1[:, 1:, 0], axis=1)
-             + self.prob.radius * np.linalg.norm(D1[:, 1:, 1:], axis=(1, 2)) / np.sqrt(2.0))
-        return v.reshape(len(h), -1).mean(axis=1) * h
+        peak = float(t[1:-1][int(np.argmax(a[1:-1]))])
+        return _fairness_of(t, a, v), peak, v[1:-1].reshape(len(h), -1).mean(axis=1) * h
 
     def acceptable(self, motion: Any, times: NDArray, clearance: float, stage: str) -> bool:
         """Certified free with ``clearance`` and inside the workspace bounds (sampled).
@@ -699,13 +711,14 @@ class _Search:
         return self.certify(motion, stage, clearance=clearance, bound_clearance=False,
                             tolerance=ACCEPT_TOLERANCE).verdict == "free"
 
-    def fair(self, K: NDArray, P: NDArray, motion: Any, scheme: Any, J: float, fixed: NDArray,
+    def fair(self, K: NDArray, P: NDArray, motion: Any, scheme: Any, fixed: NDArray,
              clearance: float, deadline: float) -> tuple:
         """The fairing stage (module docstring, step 8) on keyframes ``K, P`` (``motion`` their
-        interpolant, ``J`` its fairness measure) whose entries ``fixed`` (bool mask) are start,
-        via and goal poses (never moved): returns ``(K, P,
+        interpolant) whose entries ``fixed`` (bool mask) are start, via and goal poses (never
+        moved): returns ``(K, P,
         motion, scheme, J, trials, accepted)``; every accepted motion is certified free with
         ``clearance``."""
+        J, peak, lens = self.measure(motion, K)
         budget = FAIR_TRIALS[0] + FAIR_TRIALS[1] * len(K)
         trials = accepted = 0
         planar = self.prob.space == "planar"
@@ -715,7 +728,7 @@ class _Search:
         def attempt(K2: NDArray, P2: NDArray) -> bool:
             """One trial: take ``(K2, P2)`` when its motion is fairer by ``FAIR_GAIN`` and
             acceptable."""
-            nonlocal trials, accepted, K, P, motion, scheme, J
+            nonlocal trials, accepted, K, P, motion, scheme, J, peak, lens
             trials += 1
             if np.any(np.diff(K2) <= 0) or np.any(turn_angles(P2) > MAX_TURN):
                 return False
@@ -723,10 +736,11 @@ class _Search:
                 m2, s2 = self.interpolate(K2, P2, stage="fair")
             except InterpolationError:
                 return False
-            J2 = self.fairness(m2, K2)
-            if not J2 < J * (1 - FAIR_GAIN) or not self.acceptable(m2, K2, clearance, "fair"):
+            got = self.measure(m2, K2)
+            if not got[0] < J * (1 - FAIR_GAIN) or not self.acceptable(m2, K2, clearance, "fair"):
                 return False
-            K, P, motion, scheme, J = K2, P2, m2, s2, J2
+            K, P, motion, scheme = K2, P2, m2, s2
+            J, peak, lens = got
             accepted += 1
             return True
 
@@ -734,7 +748,6 @@ class _Search:
         while improved and trials < budget and perf_counter() < deadline:
             improved = False
             if not retime_stale:  # (a) re-time for even body speed
-                lens = self.body_lengths(motion, K)
                 c = np.concatenate([[0.0], np.cumsum(np.maximum(lens, 1e-12 * lens.sum()))])
                 K2 = K[0] + (K[-1] - K[0]) * c / c[-1]
                 K2[-1] = K[-1]
@@ -743,7 +756,6 @@ class _Search:
                 if improved:  # every keyframe's target moved with the times
                     stale.clear()
             # (b) keyframes toward their neighbours' prediction, nearest the peak first
-            peak = self._peak_time(motion, K)
             inner = [i for i in range(1, len(K) - 1) if not fixed[i] and i not in stale]
             inner.sort(key=lambda i: abs(float(K[i]) - peak))
             for i in inner[:6]:
@@ -772,14 +784,6 @@ class _Search:
         P = np.asarray(poses, dtype=float)
         d = 2 if self.prob.space == "planar" else 3
         return np.linalg.norm(np.diff(P[:, :d], axis=0), axis=1) + self.prob.radius * turn_angles(P)
-
-    def _peak_time(self, motion: Any, times: NDArray) -> float:
-        u = (np.arange(FAIR_SAMPLES) + 0.5) / FAIR_SAMPLES
-        t = (times[:-1, None] + np.diff(times)[:, None] * u[None]).ravel()
-        D2 = motion.derivative_matrices(t, 2)
-        a = (np.linalg.norm(D2[:, 1:, 0], axis=1)
-             + self.prob.radius * np.linalg.norm(D2[:, 1:, 1:], axis=(1, 2)) / np.sqrt(2.0))
-        return float(t[int(np.argmax(a))])
 
     def collisions(self, motion: Any, times: NDArray, stage: str = "certify"):
         """Colliding keyframe intervals ``[(interval, t_hit, obstacle)]`` and the certificate of
@@ -975,8 +979,8 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
     K, P, motion, scheme = _prune(search, rep, fixed_t, J0, c_req, run.deadline)
     fixed = np.array([float(t) in fixed_t for t in K])
     J_pruned = J0 if motion is rep.motion else search.fairness(motion, K)
-    K, P, motion, scheme, J1, trials, accepted = search.fair(K, P, motion, scheme, J_pruned, fixed,
-                                                             c_req, run.deadline)
+    K, P, motion, scheme, J1, trials, accepted = search.fair(K, P, motion, scheme, fixed, c_req,
+                                                             run.deadline)
     # the repaired motion, unchanged by pruning and fairing, keeps its certificate
     cert_free = rep.cert_free if motion is rep.motion else search.certify(motion, "fair")
     if cert_free.verdict != "free":  # cannot happen: the same motion was certified free

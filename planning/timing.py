@@ -57,6 +57,7 @@ __all__ = [
     "scale_motion",
     "time_scale",
     "TimeScaling",
+    "derivatives",
     "quality",
 ]
 
@@ -252,6 +253,17 @@ def time_scale(motion: Any, limits: dict) -> TimeScaling:
     return TimeScaling(m2, float(tau * s), dict(zip(LIMIT_KEYS, lims)), peaks, binding)
 
 
+def derivatives(motion: Any, t: NDArray) -> tuple[NDArray, NDArray]:
+    """First and second derivatives ``(N', N'')`` of the normalized motion ``N = M / w`` at
+    ``t``, from one evaluation each of ``M``, ``M'`` and ``M''`` (Leibniz's rule for
+    ``M = N w``, eqs. T1-T2 in matrix form; the values of ``derivative_matrices``)."""
+    m0, m1, m2 = (motion(t, nu=j) for j in range(3))
+    w0, w1, w2 = m0[..., :1, :1], m1[..., :1, :1], m2[..., :1, :1]
+    n0 = m0 / w0
+    n1 = (m1 - n0 * w1) / w0
+    return n1, (m2 - n0 * w2 - 2 * n1 * w1) / w0
+
+
 def quality(motion: Any, *, samples: int = 4001) -> dict:
     """Sampled quality figures of a motion's reference point (the body-frame origin) at
     ``samples`` evenly spaced parameters: ``path_length`` L (trapezoid rule on the speed),
@@ -260,8 +272,9 @@ def quality(motion: Any, *, samples: int = 4001) -> dict:
     point stops, or for a motion that does not translate)."""
     a, b = motion.t_range
     t = np.linspace(a, b, samples)
-    v = np.linalg.norm(motion.velocity(t), axis=-1)
-    acc = np.linalg.norm(motion.acceleration(t), axis=-1)
+    d1, d2 = derivatives(motion, t)
+    v = np.linalg.norm(d1[..., 1:, 0], axis=-1)
+    acc = np.linalg.norm(d2[..., 1:, 0], axis=-1)
     L = float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t)))
     T = b - a
     return {"path_length": L,

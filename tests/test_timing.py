@@ -193,3 +193,30 @@ def test_bad_limit_option(tmp_path, capsys):
     assert main(["plan", str(path), "--out", str(tmp_path / "o"), "--max-acceleration", "-2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"{path}: --max-acceleration: must be finite and > 0, got -2.0"]
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-1.2, 1.2)),
+                min_size=3, max_size=6), st.booleans())
+def test_derivatives_match_central_differences(rows, spatial):
+    """N' and N'' of the normalized motion against central differences of ``matrices`` (step
+    1e-4 in a unit range, between knots), planar and spatial."""
+    P = np.array(rows, float)
+    P[:, :2] += np.arange(len(P))[:, None] * 2.0  # distinct poses
+    t = np.linspace(0.0, 1.0, len(P))
+    if spatial:
+        half = P[:, 2] / 2
+        Q = np.column_stack([P[:, :2], np.zeros(len(P)), np.zeros((len(P), 2)), np.sin(half),
+                             np.cos(half)])
+        m = interpolate_spatial(Q, t)
+    else:
+        m = interpolate_poses(P, t).motion
+    s = 0.5 * (t[1:] + t[:-1])  # between the knots (the keyframe times), where N is smooth
+    d1, d2 = tm.derivatives(m, s)
+    h1, h2 = 1e-4, 1e-4
+    fd1 = (m.matrices(s + h1) - m.matrices(s - h1)) / (2 * h1)
+    fd2 = (m.matrices(s + h2) - 2 * m.matrices(s) + m.matrices(s - h2)) / h2**2
+    scale1 = 1 + np.abs(fd1).max()
+    scale2 = 1 + np.abs(fd2).max()
+    assert np.abs(d1 - fd1).max() <= 1e-5 * scale1
+    assert np.abs(d2 - fd2).max() <= 1e-3 * scale2
