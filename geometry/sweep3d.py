@@ -1,25 +1,34 @@
 """Two-sided bounds on the volume swept by a moving solid (Wagner 1995, Remark 3 and Figure 3,
 carried to 3-D).
 
-*Outer bound*: on every Bezier piece with positive weights each convex part ``P`` of the body
-stays in the hull of its control positions ``E_j P / w_j`` (affine maps preserve hulls), so
-the union of these hulls over the pieces of a refinement contains the swept volume; uniform
-de Casteljau refinement makes it converge to the volume swept by the parts.  A convex body is
-its own part (circumscribing polytopes for spheres, cylinders and capsules).  A non-convex
-watertight body sweeps ``sweep(surface) + body(t_start)`` (a point covered later but not at
-the start crosses the surface in between), so its parts are groups of surface triangles (the
-surface hierarchy cut deeper at each level) and the start position joins the union.
+*Outer bound*: on every Bezier piece with positive weights each convex part ``P`` of a cover
+of the body stays in the hull of its control positions ``E_j P / w_j`` (affine maps preserve
+hulls), so the union of these hulls over the pieces of a refinement contains the swept
+volume; uniform de Casteljau refinement makes it converge to the volume swept by the parts.
+A convex body is its own part (circumscribing polytopes for spheres, cylinders and capsules);
+a non-convex watertight body is cut by planes into pieces (:func:`convex_cover`) whose hulls
+cover it.
 
 *Inner bound*: the union of the body's *inscribed* mesh at many parameter values (each position
-lies in the swept volume).
+lies in the swept volume) and, for a convex body, of one *filler* per piece
+(:func:`piece_fillers`): the inscribed body at the piece's start, shrunk by a certified
+margin and translated along the piece's displacement.  A filler lies in the swept volume by a
+crossing argument (see :func:`piece_fillers`), and it is exact for straight translations,
+where sampled positions alone need a spacing below the body's length.
 
 Both unions are watertight manifold3d meshes computed in float64 (``Mesh64``; trimesh's
-boolean path casts to float32).  :func:`write_mesh` writes them to STL, GLB, OBJ or PLY.
+boolean path casts to float32); the outer union is formed piece by piece (the hulls of one
+piece first), which keeps the boolean cheap.  The refinement stops when the gap is reached,
+at ``max_level``, at ``max_hulls``, or when the next level would exceed ``max_seconds``; the
+result says which (``stop_reason``) and why (``reason``).  :func:`write_mesh` writes the meshes
+to STL, GLB, OBJ or PLY.
 """
 
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass
+from math import comb
 from pathlib import Path
 from time import perf_counter
 from typing import Any
@@ -28,10 +37,11 @@ import manifold3d
 import numpy as np
 import trimesh
 from numpy.typing import NDArray
+from scipy.spatial import ConvexHull
 
 from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
-from ratmotion.geometry.solids import Solid, as_solid, body_parts
+from ratmotion.geometry.solids import Solid
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range
 
@@ -40,11 +50,18 @@ __all__ = [
     "swept_volume",
     "sweep_bezier3d",
     "sweep_parts",
+    "convex_cover",
+    "piece_fillers",
+    "rigid_pieces",
     "inner_mesh",
     "write_mesh",
     "manifold_from_mesh",
     "mesh_from_manifold",
 ]
+
+#: Relative rounding margin of the fillers (times the largest coordinate plus the body's
+#: diameter): covers the evaluation of control points, inverses and hulls in float64.
+FILLER_MARGIN = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,7 +77,7 @@ class SweptVolume:
     lower_mesh, upper_mesh : trimesh.Trimesh
         The two unions, watertight.
     converged : bool
-        Whether ``gap <= rel_gap`` was reached before the refinement limit.
+        Whether ``gap <= rel_gap`` was reached.
     level : int
         Bisection level of the final outer bound (pieces per Bezier segment: 2**level).
     hulls : int
@@ -68,6 +85,16 @@ class SweptVolume:
     samples : int
         Body positions in the final inner union.
     seconds : float
+    stop_reason : str
+        ``""`` when converged, else why the refinement side with the larger last gain could not
+        go on (the other side could not either): ``"levels"`` (``max_level`` reached),
+        ``"hulls"`` (the next level would exceed ``max_hulls``), ``"samples"`` (doubling the
+        positions would exceed ``max_samples``) or ``"time"`` (the next step would end past
+        ``max_seconds``).
+    reason : str
+        One sentence: the gap reached and why the refinement stopped (empty when converged).
+    fillers : int
+        Filler hulls in the final inner union.
     """
 
     lower: float
@@ -80,6 +107,9 @@ class SweptVolume:
     hulls: int
     samples: int
     seconds: float
+    stop_reason: str = ""
+    reason: str = ""
+    fillers: int = 0
 
     #: What the bounds measure (the planar sweep reports "area").
     measure = "volume"
@@ -100,14 +130,18 @@ def mesh_from_manifold(m: manifold3d.Manifold) -> trimesh.Trimesh:
     return trimesh.Trimesh(v, f, process=False)
 
 
+def _vertices(m: manifold3d.Manifold) -> NDArray[np.float64]:
+    return np.asarray(m.to_mesh64().vert_properties, dtype=float)[:, :3]
+
+
 def _circumscribed_sphere(radius: float, subdivisions: int) -> NDArray:
     ico = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
     inr = np.min(np.einsum("ij,ij->i", ico.face_normals, ico.triangles[:, 0]))
     return np.asarray(ico.vertices) * (radius / inr) * (1 + 1e-12)
 
 
-def sweep_parts(body: Solid, resolution: int = 3) -> list[NDArray[np.float64]]:
-    """Convex vertex sets whose hulls cover the body's volume, with finer circumscribing
+def sweep_parts(body: Solid, resolution: int = 4) -> list[NDArray[np.float64]]:
+    """Convex vertex sets whose hulls cover a *convex* body's volume, with finer circumscribing
     polytopes than the certified check uses (``resolution``: icosphere subdivisions of sphere
     covers; cylinders get ``16 * 2**resolution // 2`` sections)."""
     kind, p = body.kind, body.params
@@ -129,20 +163,86 @@ def sweep_parts(body: Solid, resolution: int = 3) -> list[NDArray[np.float64]]:
     return [np.asarray(body.core, float)]
 
 
-def _surface_cut(tree, depth: int) -> list[NDArray[np.float64]]:
-    """Vertex sets of the surface hierarchy's nodes at ``depth`` (and shallower leaves)."""
-    out, stack = [], [0]
-    while stack:
-        i = stack.pop()
-        l, r = tree.children[i]
-        if l < 0 or tree.depth[i] >= depth:
-            out.append(tree.vertices[i])
-        else:
-            stack.extend([int(l), int(r)])
+def _split_planes(v: NDArray, planes: NDArray) -> list[tuple[NDArray, float]]:
+    """Candidate cutting planes of a piece with vertices ``v``: its three principal
+    directions and the three axes through the vertex mean, and the piece's own face planes
+    (``planes``: unit normal, offset) when there are at most 32 of them."""
+    c = v.mean(axis=0)
+    _, vec = np.linalg.eigh(np.cov((v - c).T))
+    dirs = np.vstack([vec.T, np.eye(3)])
+    out = [(d, float(d @ c)) for d in dirs]
+    if len(planes) <= 32:
+        out += [(pl[:3], float(pl[3])) for pl in planes]
     return out
 
 
-def inner_mesh(body: Solid, resolution: int = 3) -> trimesh.Trimesh:
+def _face_planes(m: manifold3d.Manifold) -> NDArray[np.float64]:
+    """(q, 4) distinct face planes (unit normal, offset) of a manifold, rounded to 1e-9."""
+    mesh = mesh_from_manifold(m)
+    n = np.asarray(mesh.face_normals, float)
+    off = np.einsum("ij,ij->i", n, np.asarray(mesh.triangles, float)[:, 0])
+    scale = max(1.0, float(np.abs(mesh.vertices).max()))
+    keys = np.round(np.c_[n, off / scale], 9)
+    _, idx = np.unique(keys, axis=0, return_index=True)
+    return np.c_[n[idx], off[idx]]
+
+
+def convex_cover(body: Solid, *, max_parts: int = 48, rel_excess: float = 1e-3,
+                 resolution: int = 4) -> list[NDArray[np.float64]]:
+    """Convex vertex sets whose hulls cover the body's volume.
+
+    A convex body gives :func:`sweep_parts`.  A non-convex watertight body is cut by planes
+    (manifold3d, exact pieces of the body); the piece whose hull exceeds it most is cut next,
+    by the candidate plane (principal directions, axes, the piece's own face planes) that
+    leaves the least total excess, until the hulls exceed the body by at most ``rel_excess``
+    of its volume or there are ``max_parts`` pieces.  The pieces tile the body, so the hulls
+    of their vertices cover it (a looser cover only loosens the outer bound).
+    """
+    if body.convex:
+        return sweep_parts(body, resolution)
+    if not body.watertight:
+        raise InvalidInputError("body: mesh is not watertight, so it has no volume to sweep")
+    whole = manifold_from_mesh(body.mesh.vertices, body.mesh.faces)
+    total = float(whole.volume())
+
+    def entry(m: manifold3d.Manifold) -> tuple[float, NDArray]:
+        hv = _vertices(manifold3d.Manifold.hull_points(_vertices(m)))
+        excess = max(0.0, float(manifold3d.Manifold.hull_points(hv).volume()) - float(m.volume()))
+        return excess, hv
+
+    heap: list = []
+    count = 0
+    for m in whole.decompose():
+        if m.volume() > 0:
+            ex, hv = entry(m)
+            heap.append((-ex, count, m, hv))
+            count += 1
+    heapq.heapify(heap)
+    while len(heap) < max_parts and -sum(h[0] for h in heap) > rel_excess * total:
+        neg, _, m, hv = heapq.heappop(heap)
+        best = None
+        for n, off in _split_planes(_vertices(m), _face_planes(m)):
+            a, b = m.split_by_plane(n, off)
+            kids = [q for side in (a, b) for q in side.decompose() if q.volume() > 0]
+            if len(kids) < 2:
+                continue
+            scored = [entry(q) + (q,) for q in kids]
+            ex = sum(s[0] for s in scored)
+            if best is None or ex < best[0]:
+                best = (ex, scored)
+        if best is None or best[0] >= -neg:
+            heapq.heappush(heap, (0.0, count, m, hv))  # no cut helps: keep the piece as it is
+            count += 1
+            if all(h[0] == 0.0 for h in heap):
+                break
+            continue
+        for ex, hv2, q in best[1]:
+            heapq.heappush(heap, (-ex, count, q, hv2))
+            count += 1
+    return [h[3] for h in sorted(heap, key=lambda h: h[1])]
+
+
+def inner_mesh(body: Solid, resolution: int = 4) -> trimesh.Trimesh:
     """A mesh inscribed in the body (vertices on its surface), finer for round primitives."""
     kind, p = body.kind, body.params
     if kind == "sphere":
@@ -170,16 +270,133 @@ def _union(ms: list[manifold3d.Manifold]) -> manifold3d.Manifold:
     return manifold3d.Manifold.batch_boolean(ms, manifold3d.OpType.Add)
 
 
+def _product_weights(k: int) -> NDArray[np.float64]:
+    """(k+1, k+1, 2k+1) coefficients of the product of two degree-k Bernstein forms:
+    ``B^k_a B^k_b = C(k, a) C(k, b) / C(2k, a+b) B^{2k}_{a+b}``."""
+    out = np.zeros((k + 1, k + 1, 2 * k + 1))
+    for a in range(k + 1):
+        for b in range(k + 1):
+            out[a, b, a + b] = comb(k, a) * comb(k, b) / comb(2 * k, a + b)
+    return out
+
+
+def rigid_pieces(ctrl: NDArray, tol: float = 1e-9) -> bool:
+    """Whether the Bezier pieces are rigid motions: ``A(u)^T A(u) = w(u)^2 I`` as polynomials
+    (compared coefficient by coefficient in the degree-2k Bernstein basis, relative ``tol``)."""
+    k = ctrl.shape[1] - 1
+    cab = _product_weights(k)
+    w = ctrl[:, :, 0, 0]
+    A = ctrl[:, :, 1:, 1:]
+    AtA = np.einsum("abj,naki,nbkl->njil", cab, A, A)
+    W2 = np.einsum("abj,na,nb->nj", cab, w, w)
+    err = np.abs(AtA - W2[:, :, None, None] * np.eye(3)).max()
+    return bool(err <= tol * max(1.0, float(np.abs(W2).max())))
+
+
+def _filler_bounds(k: int, w: NDArray, d: NDArray, A: NDArray, R0: NDArray, p0: NDArray,
+                   R1: NDArray, p1: NDArray, D: NDArray, L: NDArray,
+                   box: NDArray) -> tuple[NDArray, NDArray]:
+    """``(eps, lam)`` of :func:`piece_fillers` for each piece (before the rounding margin):
+    the largest deviation of body-frame paths across ``e`` and the least advance along it,
+    over the vertices of ``M_0 box + [0, 1] D``."""
+    Dn = D / L[:, None]
+    e = -np.einsum("nji,nj->ni", R0, Dn)  # body-frame direction -R0^T D/|D|
+    X0 = np.einsum("nij,vj->nvi", R0, box) + p0[:, None]
+    X = np.concatenate([X0, X0 + D[:, None]], axis=1)  # (n, 16, 3): region vertices
+    y0 = np.einsum("nji,nvj->nvi", R0, X - p0[:, None])
+    y1 = np.einsum("nji,nvj->nvi", R1, X - p1[:, None])
+    lam = np.minimum(np.einsum("nvi,ni->nv", y1 - y0, e).min(axis=1), L)
+    cab = _product_weights(k)
+    Ax = np.einsum("naji,nvj->navi", A, X)  # A_a^T x
+    Ad = np.einsum("naji,nbj->nabi", A, d)  # A_a^T d_b
+    N = np.einsum("abj,nb,navi->njvi", cab, w, Ax) - np.einsum("abj,nabi->nji", cab, Ad)[:, :, None]
+    W2 = np.einsum("abj,na,nb->nj", cab, w, w)
+    dev = N - W2[:, :, None, None] * y0[:, None]
+    dev -= np.einsum("njvi,ni->njv", dev, e)[..., None] * e[:, None, None]
+    eps = (np.linalg.norm(dev, axis=3) / W2[:, :, None]).max(axis=(1, 2))
+    return eps, lam
+
+
+def piece_fillers(ctrl: NDArray, inner_vertices: NDArray, scale: float) -> list[NDArray[np.float64]]:
+    """Convex vertex sets inside the volume swept by a convex body on each Bezier piece.
+
+    Parameters
+    ----------
+    ctrl : (n, k+1, 4, 4) array
+        Weight-first Bezier control matrices of rigid pieces, all weights > 0.
+    inner_vertices : (m, 3) array
+        Vertices of a convex polytope ``K`` inside the body (body frame).
+    scale : float
+        Largest coordinate plus the body's diameter (for the rounding margin).
+
+    Returns
+    -------
+    list of (2m, 3) arrays (pieces whose filler is empty are left out).
+
+    Notes
+    -----
+    For a world point ``x`` let ``y(u) = M(u)^{-1} x = A(u)^T (w(u) x - d(u)) / w(u)^2`` be its
+    path in the body frame (``M = [[w, 0], [d, A]] / w``, ``A^T A = w^2 I``).  Let ``e`` be the
+    body-frame direction in which world points move at the start (``-R_0^T`` times the
+    displacement ``D`` of the centre of ``K``), ``lam <= e . (y(1) - y(0))`` and ``eps >=
+    |P (y(u) - y(0))|`` for all ``u`` (``P`` projects orthogonally to ``e``).  For ``s`` in
+    ``[0, lam]`` the path crosses the plane ``e . (z - y(0)) = s`` (continuity) within
+    ``eps`` of ``c_s = y(0) + s e``; so if ``c_s`` lies in ``K`` shrunk by ``eps``, the path
+    meets ``K`` and ``x`` is swept.  These ``x`` form ``M_0 (K - eps) + [0, lam] D / |D|``.
+    Both bounds are taken over the vertices of the region ``M_0 box(K) + [0, 1] D`` that
+    contains the filler (``e . (y(1) - y(0))`` is affine in ``x``, the projected deviation is
+    convex in ``x``); the deviation over ``u`` is bounded by the Bernstein coefficients of its
+    numerator (degree 2k) over those of ``w^2`` (all positive).  ``K - eps`` contains ``K``
+    scaled by ``1 - eps / r`` about its centre ``c`` (``r``: distance from ``c`` to the
+    nearest face plane of ``K``).
+    """
+    C = np.asarray(ctrl, dtype=float)
+    n, k1 = C.shape[:2]
+    k = k1 - 1
+    K = np.asarray(inner_vertices, dtype=float)
+    hull = ConvexHull(K)
+    c = K[hull.vertices].mean(axis=0)
+    r = float(np.min(-(hull.equations[:, :3] @ c + hull.equations[:, 3])))
+    if not r > 0:
+        return []
+    lo, hi = K.min(axis=0), K.max(axis=0)
+    box = np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[l][2]]
+                    for i in (0, 1) for j in (0, 1) for l in (0, 1)])
+    w = C[:, :, 0, 0]
+    d = C[:, :, 1:, 0]
+    A = C[:, :, 1:, 1:]
+    R0, p0 = A[:, 0] / w[:, :1, None], d[:, 0] / w[:, :1]
+    R1, p1 = A[:, -1] / w[:, -1:, None], d[:, -1] / w[:, -1:]
+    D = (c @ R1.transpose(0, 2, 1) + p1) - (c @ R0.transpose(0, 2, 1) + p0)  # (n, 3)
+    L = np.linalg.norm(D, axis=1)
+    ok = L > 1e-12 * scale
+    if not np.any(ok):
+        return []
+    sel = np.flatnonzero(ok)
+    w, d, A, R0, p0, R1, p1, D, L = (a[sel] for a in (w, d, A, R0, p0, R1, p1, D, L))
+    Dn = D / L[:, None]
+    eps, lam = _filler_bounds(k, w, d, A, R0, p0, R1, p1, D, L, box)
+    eps = eps + FILLER_MARGIN * scale
+    out = []
+    for i in np.flatnonzero((eps < r) & (lam > 0)):
+        Ki = c + (1 - eps[i] / r) * (K - c)
+        P = Ki @ R0[i].T + p0[i]
+        out.append(np.vstack([P, P + lam[i] * Dn[i]]))
+    return out
+
+
 def sweep_bezier3d(
     breaks: NDArray,
     control: NDArray,
     body: Solid,
     *,
     rel_gap: float = 0.01,
-    max_level: int = 5,
-    max_hulls: int = 3000,
+    max_level: int = 8,
+    max_hulls: int = 20000,
     samples_per_piece: int = 2,
-    resolution: int = 3,
+    resolution: int = 4,
+    max_samples: int = 4097,
+    max_seconds: float = 25.0,
     progress: bool | None = None,
 ) -> SweptVolume:
     """Swept-volume bounds of the motion given by Bezier segments (functional core).
@@ -198,9 +415,16 @@ def sweep_bezier3d(
     max_hulls : int
         Stop before a level would need more hulls than this.
     samples_per_piece : int
-        Inner-bound positions per outer piece (at least 1).
+        Inner-bound positions per Bezier segment at the start, minus one (at least 1); the
+        positions are doubled whenever the inner bound's last doubling gained more than the
+        outer bound's last level.
+    max_samples : int
+        Stop doubling the positions before they would exceed this many.
     resolution : int
         Fineness of the circumscribing/inscribed meshes of round primitives.
+    max_seconds : float
+        Stop before a level whose estimated cost (2.5 times the last level's) would end past
+        this many seconds from the start (> 0; ``inf`` for no limit).
     progress : bool, optional
         Show a progress bar (tqdm on stderr, one step per refinement level, with the gap
         reached); default: when stderr is a terminal.
@@ -208,7 +432,10 @@ def sweep_bezier3d(
     start = perf_counter()
     if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
         raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {rel_gap!r}")
-    body = as_solid(body)
+    if int(samples_per_piece) < 1:
+        raise InvalidInputError(f"samples_per_piece: must be >= 1, got {samples_per_piece!r}")
+    if not (max_seconds > 0):
+        raise InvalidInputError(f"max_seconds: must be > 0, got {max_seconds!r}")
     if not body.watertight:
         raise InvalidInputError("body: mesh is not watertight, so the swept volume is undefined")
     br = np.asarray(breaks, dtype=float)
@@ -221,64 +448,111 @@ def sweep_bezier3d(
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         big = float((np.abs(C).max(axis=(2, 3)) / C[:, :, 0, 0]).max())
     require_in_range(big)
-    convex = body.convex
-    tree = None if convex else body_parts(body)
+    parts = convex_cover(body, resolution=resolution)
     inner = inner_mesh(body, resolution)
     iv, iff = np.asarray(inner.vertices, float), np.asarray(inner.faces)
     ta, tb = float(br[0]), float(br[-1])
+    fill = body.convex and rigid_pieces(C)
+    scale = big + float(np.ptp(iv, axis=0).max()) + float(np.abs(iv).max())
+    m_max = max(len(p) for p in parts)
+    V = np.array([np.vstack([p, np.repeat(p[:1], m_max - len(p), axis=0)]) for p in parts])
 
+    def outer(ctrl: NDArray) -> manifold3d.Manifold:
+        """Hull of every (piece, part), united piece by piece, then over the pieces."""
+        n = len(ctrl)
+        P = control_points3d(np.repeat(ctrl, len(parts), axis=0),
+                             np.tile(V, (n, 1, 1))).reshape(n, len(parts), -1, 3)
+        return _union([_union([manifold3d.Manifold.hull_points(x) for x in Pi]) for Pi in P])
+
+    def positions(ts: NDArray) -> list[manifold3d.Manifold]:
+        Ms = evaluate_segments(br, C, ts)
+        placed = np.einsum("tij,vj->tvi", Ms[:, 1:, 1:], iv) + Ms[:, None, 1:, 0]
+        return [manifold_from_mesh(x, iff) for x in placed]
+
+    def filler_union(ctrl: NDArray) -> tuple[manifold3d.Manifold, int]:
+        fs = piece_fillers(ctrl, iv, scale) if fill else []
+        return _union([manifold3d.Manifold.hull_points(f) for f in fs]), len(fs)
+
+    # level 0: the Bezier segments, samples_per_piece * n + 1 evenly spaced positions
     ctrl = C
     level = 0
-    result = None
-    lower_m = None
+    ns = max(1, int(samples_per_piece)) * len(C) + 1
+    t0 = perf_counter()
+    upper_m = outer(ctrl)
+    fill_m, nfill = filler_union(ctrl)
+    cost_out = perf_counter() - t0
+    t0 = perf_counter()
+    samples_m = _union(positions(np.linspace(ta, tb, ns)))
+    cost_in = perf_counter() - t0
+    gain_out = gain_in = np.inf
     bar = _progress(max_level + 1, progress)
     while True:
-        n = len(ctrl)
-        # outer: hull of every (piece, part); a non-convex body sweeps its surface (groups of
-        # triangles, finer with the level) plus its start position: a point swept by the
-        # body but not in it at the start crosses its surface (continuity)
-        parts = sweep_parts(body, resolution) if convex else _surface_cut(tree, 3 + level)
-        m_max = max(len(p) for p in parts)
-        V = np.array([np.vstack([p, np.repeat(p[:1], m_max - len(p), axis=0)]) for p in parts])
-        P = control_points3d(np.repeat(ctrl, len(parts), axis=0), np.tile(V, (n, 1, 1)))
-        hulls = [manifold3d.Manifold.hull_points(x) for x in P]
-        if not convex:
-            M0 = evaluate_segments(br, C, np.array([ta]))[0]
-            hulls.append(manifold_from_mesh(iv @ M0[1:, 1:].T + M0[1:, 0], iff))
-        upper_m = _union(hulls)
-        # inner: the body at samples_per_piece * n + 1 evenly spaced times; the times of the
-        # previous level are every other one of these, so only the new ones are added
-        ns = max(1, samples_per_piece) * n + 1
-        ts = np.linspace(ta, tb, ns)
-        new = ts if lower_m is None else ts[1::2]
-        Ms = evaluate_segments(br, C, new)
-        placed = np.einsum("tij,vj->tvi", Ms[:, 1:, 1:], iv) + Ms[:, None, 1:, 0]
-        add = [manifold_from_mesh(x, iff) for x in placed]
-        lower_m = _union(add if lower_m is None else [lower_m] + add)
+        lower_m = _union([samples_m, fill_m])
         up, lo = float(upper_m.volume()), float(lower_m.volume())
         if not lo <= up * (1 + 1e-9) + 1e-300:  # a bracket that does not hold is no answer
             raise InvalidInputError(
                 f"sweep: the outer bound ({up:.6g}) fell below the inner one ({lo:.6g}): the "
                 "hulls are degenerate at this scale (no valid bracket)")
         gap = (up - lo) / up if up > 0 else 0.0
-        result = (lo, up, gap, lower_m, upper_m, level, len(P), ns)
-        if gap <= rel_gap:
-            converged = True
-            break
-        if level >= max_level or 2 * len(P) > max_hulls:
-            converged = False
-            break
         if bar is not None:
             bar.set_postfix_str(f"gap {gap:.4f}")
-            bar.update(1)
-        L, R = split_pieces(ctrl, 0.5)
-        ctrl = np.stack([L, R], axis=1).reshape((2 * n,) + ctrl.shape[1:])
-        level += 1
+        if gap <= rel_gap:
+            stop = ""
+            break
+        # refine the side whose last refinement gained more (first-order convergence: the
+        # last gain estimates what is left); a side that is at its limit or would end past
+        # the time budget yields to the other
+        n = len(ctrl)
+        left = max_seconds - (perf_counter() - start)
+        blocked = {}
+        if level >= max_level:
+            blocked["outer"] = ("levels", f"the refinement limit max_level={max_level} was reached")
+        elif 2 * n * len(parts) > max_hulls:
+            blocked["outer"] = ("hulls", f"the next level would need {2 * n * len(parts)} hulls "
+                                         f"(max_hulls={max_hulls})")
+        elif 2.5 * cost_out > left:
+            blocked["outer"] = ("time", f"the next level would take about {2.5 * cost_out:.0f} s, "
+                                        f"past the time budget of {max_seconds:g} s")
+        if 2 * ns - 1 > max_samples:
+            blocked["inner"] = ("samples", f"doubling the positions would exceed "
+                                           f"max_samples={max_samples}")
+        elif 2.2 * cost_in > left:
+            blocked["inner"] = ("time", f"doubling the positions would take about "
+                                        f"{2.2 * cost_in:.0f} s, past the time budget of "
+                                        f"{max_seconds:g} s")
+        order = ["outer", "inner"] if gain_out >= gain_in else ["inner", "outer"]
+        action = next((a for a in order if a not in blocked), None)
+        if action is None:
+            stop, why = blocked[order[0]]
+            break
+        t0 = perf_counter()
+        if action == "outer" or (gain_out == np.inf and "outer" not in blocked):
+            L, R = split_pieces(ctrl, 0.5)
+            ctrl = np.stack([L, R], axis=1).reshape((2 * n,) + ctrl.shape[1:])
+            level += 1
+            upper_m = outer(ctrl)
+            fill_m, nfill = filler_union(ctrl)
+            up2 = float(upper_m.volume())
+            lo2 = float(_union([samples_m, fill_m]).volume()) if fill else lo
+            gain_out = max(0.0, up - up2) + max(0.0, lo2 - lo)
+            cost_out = perf_counter() - t0
+            if bar is not None:
+                bar.update(1)
+        if action == "inner" or (gain_in == np.inf and "inner" not in blocked):
+            t1 = perf_counter()
+            ts = np.linspace(ta, tb, 2 * ns - 1)
+            samples_m = _union([samples_m] + positions(ts[1::2]))  # the old times are ts[::2]
+            ns = len(ts)
+            gain_in = max(0.0, float(_union([samples_m, fill_m]).volume()) - lo)
+            cost_in = perf_counter() - t1
     if bar is not None:
         bar.close()
-    lo, up, gap, lower_m, upper_m, level, hulls, ns = result
+    hulls = len(ctrl) * len(parts)
+    reason = "" if not stop else (
+        f"reached gap {gap:.3g} (requested {rel_gap:g}) at level {level} with {hulls} hulls and "
+        f"{ns} positions in {perf_counter() - start:.1f} s: {why}")
     return SweptVolume(lo, up, gap, mesh_from_manifold(lower_m), mesh_from_manifold(upper_m),
-                       converged, level, hulls, ns, perf_counter() - start)
+                       not stop, level, hulls, ns, perf_counter() - start, stop, reason, nfill)
 
 
 def _progress(total: int, progress: bool | None):
@@ -294,9 +568,10 @@ def _progress(total: int, progress: bool | None):
     return tqdm(total=total, desc="swept volume", unit="level", leave=False, file=sys.stderr)
 
 
-def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: int = 5,
-                 max_hulls: int = 3000, samples_per_piece: int = 2,
-                 resolution: int = 3, progress: bool | None = None) -> SweptVolume:
+def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: int = 8,
+                 max_hulls: int = 20000, samples_per_piece: int = 2, resolution: int = 4,
+                 max_samples: int = 4097, max_seconds: float = 25.0,
+                 progress: bool | None = None) -> SweptVolume:
     """Two-sided bound on the volume swept by ``body`` under a spatial motion.
 
     ``motion``: a ``SpatialMotion``/``SphericalMotion`` (made equal with positive weights and
@@ -309,7 +584,8 @@ def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: 
         breaks, ctrl = motion.with_positive_weights().bezier_segments()
     return sweep_bezier3d(breaks, ctrl, body, rel_gap=rel_gap, max_level=max_level,
                           max_hulls=max_hulls, samples_per_piece=samples_per_piece,
-                          resolution=resolution, progress=progress)
+                          resolution=resolution, max_samples=max_samples,
+                          max_seconds=max_seconds, progress=progress)
 
 
 def write_mesh(mesh: trimesh.Trimesh, path: str | Path) -> None:

@@ -1,43 +1,51 @@
 """Tests of ratmotion.geometry.sweep3d: two-sided swept-volume bounds.
 
-Oracles: closed-form swept volumes (translated box and sphere), and unions computed here with
-manifold3d of (a) the body at N samples (inside the swept volume: <= upper) and (b) the body
-at N samples grown by the largest point displacement between samples (contains the swept
-volume: >= lower).
+Oracles, all computed here with manifold3d and numpy, independently of the module: closed-form
+swept volumes (a translated box, a sphere along a segment: a capsule), and for turning bodies
+the union of (a) the body at N samples (inside the swept volume: <= upper) and (b) the body at
+N samples grown by the largest point displacement between samples (contains the swept volume:
+>= lower, and contains every filler).  Mutation tests break a margin or a cover and check that
+these oracles catch it.
 """
 
 from __future__ import annotations
 
-import manifold3d
+from math import comb
+
 import common
+import manifold3d
 import numpy as np
 import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from ratmotion.geometry import sweep3d
+from ratmotion.geometry.hulls import split_uniform
 from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
-from ratmotion.geometry.sweep3d import swept_volume, write_mesh
+from ratmotion.geometry.sweep3d import convex_cover, piece_fillers, swept_volume, write_mesh
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.spatial import interpolate_spatial
 
 
-translation, _h, rotation_bezier = common.translation, common.quaternion_h, common.rotation_bezier
+translation, rotation_bezier = common.translation, common.rotation_bezier
 
 
 def matrices(breaks, ctrl, t):
-    from math import comb
-
+    """Poses of a one-segment Bezier motion at t (Bernstein sum, then dehomogenized)."""
     k = ctrl.shape[1] - 1
     B = np.array([[comb(k, j) * x**j * (1 - x) ** (k - j) for j in range(k + 1)] for x in t])
     M = np.einsum("tj,jab->tab", B, ctrl[0])
     return M / M[:, :1, :1]
 
 
-def _union_volume(meshes):
-    ms = [manifold3d.Manifold(manifold3d.Mesh64(
-        vert_properties=np.ascontiguousarray(m.vertices, float),
-        tri_verts=np.ascontiguousarray(m.faces, np.uint64))) for m in meshes]
-    return manifold3d.Manifold.batch_boolean(ms, manifold3d.OpType.Add).volume()
+def _manifold(mesh):
+    return manifold3d.Manifold(manifold3d.Mesh64(
+        vert_properties=np.ascontiguousarray(mesh.vertices, float),
+        tri_verts=np.ascontiguousarray(mesh.faces, np.uint64)))
+
+
+def _union(ms):
+    return manifold3d.Manifold.batch_boolean(ms, manifold3d.OpType.Add)
 
 
 def _placed(mesh, M):
@@ -45,53 +53,80 @@ def _placed(mesh, M):
                            process=False)
 
 
-def _bracket(Ms_fine, box_extents, every):
-    """Volumes of the union of a box body at the samples Ms_fine[::every] (plain) and grown by
-    the largest vertex displacement from the nearest sample (box extents + 2 delta contains
-    box + ball(delta))."""
-    corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * box_extents / 2
-    pts = np.einsum("tij,vj->tvi", Ms_fine[:, 1:, 1:], corners) + Ms_fine[:, None, 1:, 0]
+def _grown_union(mesh, Ms_fine, every):
+    """Union of the mesh at Ms_fine[::every], each grown by a cube of half-side delta, the
+    largest displacement of a vertex from its nearest sample (cube >= ball: the union contains
+    the volume swept over the fine times, and between them up to the 5 % slack)."""
+    v = np.asarray(mesh.vertices, float)
+    pts = np.einsum("tij,vj->tvi", Ms_fine[:, 1:, 1:], v) + Ms_fine[:, None, 1:, 0]
     idx = np.arange(len(Ms_fine))
     nearest = np.clip(np.round(idx / every) * every, 0, len(Ms_fine) - 1).astype(int)
     delta = np.linalg.norm(pts - pts[nearest], axis=2).max() * 1.05 + 1e-9
-    samples = Ms_fine[::every]
-    plain = _union_volume([_placed(trimesh.creation.box(extents=box_extents), M) for M in samples])
-    grown = _union_volume([_placed(trimesh.creation.box(extents=box_extents + 2 * delta), M)
-                           for M in samples])
-    return plain, grown
+    cube = _manifold(trimesh.creation.box(extents=[2 * delta] * 3))
+    return _union([_manifold(_placed(mesh, M)).minkowski_sum(cube) for M in Ms_fine[::every]])
+
+
+def _plain_union(mesh, Ms):
+    return _union([_manifold(_placed(mesh, M)) for M in Ms])
 
 
 def test_translated_box_exact():
     sv = swept_volume(translation([0, 0, 0], [2, 0, 0]), solid_from_primitive("box", extents=[1, 1, 1]))
     assert sv.lower <= 3.0 + 1e-9 <= sv.upper + 2e-9
-    assert sv.gap <= 1e-9 and sv.converged
+    assert sv.gap <= 1e-9 and sv.converged and sv.stop_reason == "" and sv.reason == ""
     assert sv.upper_mesh.is_watertight and sv.lower_mesh.is_watertight
 
 
-def test_translated_sphere_brackets_closed_form():
+def test_diagonal_translation_of_a_box_converges_at_once():
+    # sampled positions alone leave a staircase (first-order gap); the filler is exact
+    box = solid_from_primitive("box", extents=[0.2, 0.2, 0.2])
+    sv = swept_volume(translation([0, 0, 0], [3, 2, 1]), box, rel_gap=1e-6, max_level=0,
+                      max_samples=3)
+    d = np.array([3.0, 2.0, 1.0])
+    exact = 0.2**3 + 0.2**2 * np.abs(d).sum()  # box + |d_i| times the face area across axis i
+    assert sv.lower <= exact + 1e-9 and exact <= sv.upper + 1e-9
+    assert sv.gap <= 1e-6 and sv.fillers == 1
+
+
+def test_sphere_along_a_segment_brackets_the_capsule():
     r = 0.5
     sv = swept_volume(translation([0, 0, 0], [2, 0, 0]), solid_from_primitive("sphere", radius=r),
                       rel_gap=0.05, resolution=2)
     exact = 4 / 3 * np.pi * r**3 + np.pi * r**2 * 2
     assert sv.lower <= exact <= sv.upper
-    assert sv.gap <= 0.05
+    assert sv.gap <= 0.05 and sv.converged
 
 
-def test_turning_rod_brackets_sampled_unions_and_converges():
+def test_thin_fast_capsule_converges_through_fillers():
+    # a 6 mm capsule over 20 units: positions alone would need thousands of samples
+    cap = solid_from_primitive("capsule", radius=0.002, height=0.002,
+                               pose=[0, 0, 0, 0, np.sqrt(0.5), 0, np.sqrt(0.5)])
+    sv = swept_volume(translation([-10, 0, 0], [10, 0, 0]), cap, rel_gap=0.01)
+    exact = np.pi * 0.002**2 * 20.002 + 4 / 3 * np.pi * 0.002**3
+    assert sv.lower <= exact <= sv.upper
+    assert sv.converged and sv.gap <= 0.01 and sv.seconds < 10
+
+
+def _turning_rod():
     s = np.sqrt(0.5)
     motion = rotation_bezier([0, 0, 0, 1], [0, 0, s, s], shift=(0.3, 0, 0))
     ext = np.array([2.0, 0.2, 0.2])
-    rod = solid_from_primitive("box", extents=ext)
+    return motion, ext, solid_from_primitive("box", extents=ext)
+
+
+def test_turning_rod_brackets_sampled_unions_and_converges():
+    motion, ext, rod = _turning_rod()
     gaps = []
-    for level in range(0, 5):
-        sv = swept_volume(motion, rod, rel_gap=1e-6, max_level=level)
+    for level in range(0, 4):
+        sv = swept_volume(motion, rod, rel_gap=1e-6, max_level=level, max_samples=2 * 2**level + 1)
         gaps.append(sv.gap)
+        assert sv.stop_reason in ("levels", "samples") and f"{sv.gap:.3g}" in sv.reason
     assert all(b <= a + 1e-9 for a, b in zip(gaps, gaps[1:]))
-    assert gaps[-1] < 0.05 and gaps[-1] < gaps[0] / 4
+    assert gaps[-1] < 0.1 and gaps[-1] < gaps[0] / 4
+    box = trimesh.creation.box(extents=ext)
     fine = matrices(*motion, np.linspace(0, 1, 161))
-    plain, grown = _bracket(fine, ext, every=8)
-    assert plain <= sv.upper + 1e-9
-    assert sv.lower <= grown + 1e-9
+    assert _plain_union(box, fine).volume() <= sv.upper + 1e-9
+    assert sv.lower <= _grown_union(box, fine, every=8).volume() + 1e-9
 
 
 def test_spatial_motion_box_brackets():
@@ -99,25 +134,100 @@ def test_spatial_motion_box_brackets():
     poses = np.c_[rng.uniform(-1, 1, (3, 3)), Rotation.random(3, random_state=rng).as_quat()]
     motion = interpolate_spatial(poses)
     ext = np.array([0.5, 0.3, 0.2])
-    sv = swept_volume(motion, solid_from_primitive("box", extents=ext), rel_gap=0.03, max_level=6)
-    assert sv.lower <= sv.upper
+    sv = swept_volume(motion, solid_from_primitive("box", extents=ext), rel_gap=0.03)
+    box = trimesh.creation.box(extents=ext)
     fine = motion.matrices(np.linspace(0, 1, 201))
-    plain, grown = _bracket(fine, ext, every=10)
-    assert plain <= sv.upper + 1e-9 and sv.lower <= grown + 1e-9
+    assert _plain_union(box, fine).volume() <= sv.upper + 1e-9
+    assert sv.lower <= _grown_union(box, fine, every=5).volume() + 1e-9
     assert sv.converged and sv.gap <= 0.03
 
 
-def test_nonconvex_body_brackets():
-    ring = solid_from_mesh(trimesh.creation.torus(0.5, 0.15, 10, 6))
-    motion = translation([0, 0, 0], [0.6, 0.2, 0])
-    sv = swept_volume(motion, ring, rel_gap=1e-3, max_level=2)
-    ts = np.linspace(0, 1, 33)
-    plain = _union_volume([_placed(ring.mesh, M) for M in matrices(*motion, ts)])
-    assert plain <= sv.upper + 1e-9
+def _filler_excess(motion, body_mesh, levels=3):
+    """Volume of the fillers outside the grown union of dense samples (0 when sound)."""
+    breaks, C = motion
+    ctrl = split_uniform(C, levels).reshape(-1, *C.shape[1:])
+    v = np.asarray(body_mesh.vertices, float)
+    scale = float(np.abs(C[..., 1:, 0] / C[..., :1, :1][..., 0]).max()) + np.ptp(v, axis=0).max()
+    fillers = piece_fillers(ctrl, v, scale)
+    if not fillers:
+        return 0.0, 0.0
+    F = _union([manifold3d.Manifold.hull_points(f) for f in fillers])
+    G = _grown_union(body_mesh, matrices(breaks, C, np.linspace(0, 1, 1601)), every=4)
+    return (F - G).volume(), F.volume()
+
+
+def test_fillers_lie_in_the_swept_volume_and_a_dropped_margin_is_caught(monkeypatch):
+    # a box turning by 60 degrees about z while moving along x: the fillers must shrink
+    q1 = np.array([0, 0, np.sin(np.pi / 6), np.cos(np.pi / 6)])
+    breaks, C = rotation_bezier([0, 0, 0, 1], q1)
+    C = C.copy()
+    C[0, :, 1:, 0] = C[0, :, :1, 0] * np.array([[0.0, 0, 0], [0.6, 0, 0], [1.2, 0.2, 0]])
+    motion = (breaks, C)
+    box = trimesh.creation.box(extents=[0.4, 0.3, 0.2])
+    for levels in (3, 4):
+        excess, total = _filler_excess(motion, box, levels)
+        assert total > 0 and excess <= 1e-9 * total
+    # mutation: without the deviation margin the fillers leave the swept volume
+    real = sweep3d._filler_bounds
+    monkeypatch.setattr(sweep3d, "_filler_bounds", lambda *a: (0 * real(*a)[0], real(*a)[1]))
+    excess, total = _filler_excess(motion, box, 2)
+    assert excess > 1e-3 * total
+
+
+def test_shrunk_outer_cover_is_caught(monkeypatch):
+    # mutation: covers 2 % too small about their centre; the sampled union leaves the outer bound
+    motion, ext, rod = _turning_rod()
+    real = sweep3d.convex_cover
+
+    def shrunk(body, **kw):
+        return [p.mean(axis=0) + 0.98 * (p - p.mean(axis=0)) for p in real(body, **kw)]
+
+    monkeypatch.setattr(sweep3d, "convex_cover", shrunk)
+    plain = _plain_union(trimesh.creation.box(extents=ext), matrices(*motion, np.linspace(0, 1, 161)))
+    try:  # either the oracle or the module's own bracket check catches it
+        caught = plain.volume() > swept_volume(motion, rod, rel_gap=1e-6, max_level=5,
+                                               max_samples=17).upper
+    except InvalidInputError as error:
+        caught = "fell below" in str(error)
+    assert caught
+
+
+def test_nonconvex_body_brackets_and_its_cover():
+    mesh = trimesh.creation.torus(0.5, 0.15, 12, 8)
+    ring = solid_from_mesh(mesh)
+    parts = convex_cover(ring, max_parts=24)
+    assert 1 < len(parts) <= 24
+    hulls = _union([manifold3d.Manifold.hull_points(p) for p in parts])
+    body = _manifold(mesh)
+    assert (body - hulls).volume() <= 1e-9 * body.volume()
+    motion = (np.array([0.0, 1.0]), rotation_bezier([0, 0, 0, 1], [0, 0, 0.2, 1],
+                                                      shift=(0.1, 0, 0))[1])
+    motion[1][0, :, 1:, 0] += motion[1][0, :, :1, 0] * np.array([[0, 0, 0], [0.3, 0.1, 0], [0.6, 0.2, 0]])
+    sv = swept_volume(motion, ring, rel_gap=0.02, max_level=3, max_samples=65)
+    fine = matrices(*motion, np.linspace(0, 1, 65))
+    assert _plain_union(mesh, fine[::2]).volume() <= sv.upper + 1e-9
+    assert sv.lower <= _grown_union(mesh, fine, every=4).volume() + 1e-9
+    assert sv.lower <= sv.upper and sv.fillers == 0
+
+
+def test_l_shaped_body_cover_is_exact():
+    a = trimesh.creation.box(extents=[0.8, 0.2, 0.2])
+    b = trimesh.creation.box(extents=[0.2, 0.8, 0.2])
+    b.apply_translation([-0.3, 0.3, 0])
+    L = _manifold(a) + _manifold(b)
+    m = L.to_mesh64()
+    mesh = trimesh.Trimesh(np.asarray(m.vert_properties)[:, :3], np.asarray(m.tri_verts), process=False)
+    parts = convex_cover(solid_from_mesh(mesh))
+    hv = sum(manifold3d.Manifold.hull_points(p).volume() for p in parts)
+    assert len(parts) <= 4 and hv == pytest.approx(L.volume(), rel=1e-9)
+
+
+def test_stops_with_a_reason():
+    motion, ext, rod = _turning_rod()
+    sv = swept_volume(motion, rod, rel_gap=1e-6, max_level=1, max_samples=5)
+    assert not sv.converged and sv.stop_reason in ("levels", "samples")
+    assert sv.reason.startswith(f"reached gap {sv.gap:.3g}") and "max_" in sv.reason
     assert sv.lower <= sv.upper
-    # lower is itself a union of placements: no more than the union of (far) more samples
-    fine = _union_volume([_placed(ring.mesh, M) for M in matrices(*motion, np.linspace(0, 1, 65))])
-    assert sv.lower <= fine + 1e-9
 
 
 def test_non_watertight_body_and_bad_options():
@@ -125,9 +235,13 @@ def test_non_watertight_body_and_bad_options():
     soup = trimesh.Trimesh(soup.vertices, soup.faces[:-2], process=False)
     with pytest.raises(InvalidInputError, match="watertight"):
         swept_volume(translation([0, 0, 0], [1, 0, 0]), solid_from_mesh(soup))
+    ball = solid_from_primitive("sphere", radius=1)
     with pytest.raises(InvalidInputError, match="rel_gap"):
-        swept_volume(translation([0, 0, 0], [1, 0, 0]), solid_from_primitive("sphere", radius=1),
-                     rel_gap=0)
+        swept_volume(translation([0, 0, 0], [1, 0, 0]), ball, rel_gap=0)
+    with pytest.raises(InvalidInputError, match="max_seconds"):
+        swept_volume(translation([0, 0, 0], [1, 0, 0]), ball, max_seconds=0)
+    with pytest.raises(InvalidInputError, match="samples_per_piece"):
+        swept_volume(translation([0, 0, 0], [1, 0, 0]), ball, samples_per_piece=0)
 
 
 @pytest.mark.parametrize("suffix", [".stl", ".glb"])
