@@ -28,17 +28,14 @@ from __future__ import annotations
 
 from ratmotion._lazy import lazy_exports
 
-#: Where each public name lives; imported on first use.
-_WHERE = {
-    "load_scene": "ratmotion.planning.scene",
-    "parse_scene": "ratmotion.planning.scene",
-    "scene_geometry": "ratmotion.planning.convert",
-    "PlanProblem": "ratmotion.planning.keyframes",
-    "PlanResult": "ratmotion.planning.keyframes",
-    "plan_problem": "ratmotion.planning.keyframes",
-    "plan_scene": "ratmotion.planning.keyframes",
-    "time_scale": "ratmotion.planning.timing",
+#: Where each public name lives (module of this package -> names); imported on first use.
+_MODULES = {
+    "scene": ("load_scene", "parse_scene"),
+    "convert": ("scene_geometry",),
+    "keyframes": ("PlanProblem", "PlanResult", "plan_problem", "plan_scene"),
+    "timing": ("time_scale",),
 }
+_WHERE = {name: f"{__name__}.{module}" for module, names in _MODULES.items() for name in names}
 
 __all__ = list(_WHERE)
 
