@@ -41,7 +41,7 @@ from scipy.spatial import ConvexHull
 
 from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
-from ratmotion.geometry.solids import Solid
+from ratmotion.geometry.solids import Solid, as_solid
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range
 
@@ -436,6 +436,7 @@ def sweep_bezier3d(
         raise InvalidInputError(f"samples_per_piece: must be >= 1, got {samples_per_piece!r}")
     if not (max_seconds > 0):
         raise InvalidInputError(f"max_seconds: must be > 0, got {max_seconds!r}")
+    body = as_solid(body)
     if not body.watertight:
         raise InvalidInputError("body: mesh is not watertight, so the swept volume is undefined")
     br = np.asarray(breaks, dtype=float)
