@@ -1,9 +1,11 @@
 """Keyframe search: certified C2 rational motions around obstacles (planar and spatial).
 
-The search (:func:`plan_scene` / :func:`plan_problem`):
+The search (:func:`plan_scene`, or :func:`plan_problem` on a :class:`PlanProblem` made
+from a scene or from geometry):
 
 1. **plan** every leg start -> via... -> goal with an OMPL planner for the body grown by the
-   margin ``delta`` (:mod:`ratmotion.planning.ompl_adapter`); the segment validator gives the
+   margin ``delta`` (:mod:`ratmotion.planning.ompl_adapter`, with the segment checks of
+   :mod:`ratmotion.planning.validity`); the segment validator gives the
    polyline a clearance of at least ``delta / 2`` for the real body;
 2. **simplify** each leg (OMPL's shortcutting with the same validator);
 3. take the polyline's vertices as **keyframes**, with times by cumulative arc length
@@ -281,7 +283,8 @@ def _align_quaternions(q0: NDArray, Q: NDArray) -> NDArray:
 class PlanProblem:
     """A prepared planning problem: body, obstacles, bounds, poses and options.
 
-    Build with :meth:`from_scene`; ``space`` is "planar" or "spatial"; ``poses`` (k, d) the
+    Build with :meth:`from_scene` (a scene file's ``[plan]``) or :meth:`from_geometry` (shapely
+    or trimesh bodies and obstacles); ``space`` is "planar" or "spatial"; ``poses`` (k, d) the
     sequence start, via..., goal with their scene names ``names``; ``delta`` the margin in use
     and ``clearances`` the real body's clearance at each pose; ``limits`` maps
     :data:`ratmotion.planning.timing.LIMIT_KEYS` to a limit or None.
