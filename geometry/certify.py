@@ -400,8 +400,7 @@ def _circle_offsets(figure: PlanarShape, ctrl: NDArray) -> NDArray:
 
 
 
-@dataclass(frozen=True, eq=False)
-class _Problem:
+class _Problem(NamedTuple):
     """What every level of one check shares: the motion's Bezier segments (for witnesses),
     the figure and its convex parts, the obstacles and the options."""
 

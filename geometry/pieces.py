@@ -18,7 +18,7 @@ checks' options, with messages naming the argument.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Sequence
 
@@ -99,23 +99,7 @@ def split_ranges(a: NDArray, b: NDArray, rounds: int) -> tuple[NDArray, NDArray]
     return edges[:, :-1].ravel(), edges[:, 1:].ravel()
 
 
-def _read_only(x: NDArray) -> NDArray:
-    """``x`` itself when read-only, else a read-only view of it (the caller's array keeps its
-    flags)."""
-    if not x.flags.writeable:
-        return x
-    v = x.view()
-    v.setflags(write=False)
-    return v
-
-
-def _freeze_fields(value: object) -> None:
-    """Make every array field of a frozen dataclass ``value`` read-only (:func:`_read_only`)."""
-    for f in fields(value):
-        object.__setattr__(value, f.name, _read_only(getattr(value, f.name)))
-
-
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, slots=True)
 class BezierPieces:
     """n rational Bezier pieces of one motion, as parallel arrays.
 
@@ -132,9 +116,11 @@ class BezierPieces:
     depth : (n,) int array
         Subdivision levels below the Bezier segment (each :meth:`split` adds its ``rounds``).
 
-    Build with :meth:`from_segments`; every method returns a new value.  Arrays a caller keeps
-    per piece (say a body-part node in 3-D) follow with the same index as :meth:`keep`, and
-    with ``np.repeat(x, 2**rounds)`` for the children of :meth:`split`.
+    Build with :meth:`from_segments`; every method returns a new value.  The arrays are shared,
+    not copied (the verdict loops build several values per level), and never written after
+    construction: treat them as read-only.  Arrays a caller keeps per piece (say a body-part
+    node in 3-D) follow with the same index as :meth:`keep`, and with
+    ``np.repeat(x, 2**rounds)`` for the children of :meth:`split`.
     """
 
     control: NDArray
@@ -142,14 +128,11 @@ class BezierPieces:
     b: NDArray
     depth: NDArray
 
-    def __post_init__(self) -> None:
-        _freeze_fields(self)
-
     @classmethod
     def from_segments(cls, breaks: NDArray, control: NDArray,
                       t_range: tuple[float, float] | None = None) -> BezierPieces:
         """The pieces of the Bezier segments ``(breaks (s+1,), control (s, k+1, d, d))`` on
-        ``t_range`` (checked by :func:`checked_range`), depth 0.
+        ``t_range`` (checked by :func:`checked_range`), all at depth 0.
 
         ``t_range`` None: every segment as it is.  Otherwise the segments meeting the open
         range, cut to it by two de Casteljau splits (:func:`cut_segments`) where it ends inside
@@ -193,7 +176,8 @@ class BezierPieces:
         parents' outer ends exactly (:func:`split_ranges`).
         """
         a, b = split_ranges(self.a, self.b, rounds)
-        return BezierPieces(split_uniform(self.control, rounds), a, b, np.repeat(self.depth + rounds, 2**rounds))
+        control = split_uniform(self.control, rounds)
+        return BezierPieces(control, a, b, (self.depth + rounds).repeat(2**rounds))
 
     @staticmethod
     def concat(pieces: Sequence[BezierPieces]) -> BezierPieces:

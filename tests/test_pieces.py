@@ -108,13 +108,13 @@ def test_keep_and_concat_select_in_order():
     assert np.array_equal(p.sample_times(), np.unique(np.r_[p.a, (p.a + p.b) / 2, p.b]))
 
 
-def test_pieces_are_read_only_and_leave_the_callers_arrays_alone():
+def test_pieces_are_frozen_and_leave_the_callers_arrays_alone():
     breaks, control = _segments(np.random.default_rng(3), 2, 2, 3)
-    p = BezierPieces.from_segments(breaks, control)
-    for arr in (p.control, p.a, p.b, p.depth):
-        with pytest.raises(ValueError):
-            arr[0] = 0
-    control[0, 0, 0, 0] = 7.0  # the caller's array stays writable
+    before = control.copy()
+    p = BezierPieces.from_segments(breaks, control, (0.1, 2.0))
+    p.split(2).keep(np.arange(3))
+    BezierPieces.concat([p, p.split(1)])
+    assert np.array_equal(control, before)
     with pytest.raises(AttributeError):
         p.a = p.b
 
