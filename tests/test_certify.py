@@ -199,12 +199,17 @@ def obstacle_lists(draw, motion, body):
     return out
 
 
+def _random_scene(data):
+    """(motion, body, obstacles) drawn for a random-scene test."""
+    motion = data.draw(motions())
+    body = BODIES[data.draw(st.sampled_from(sorted(BODIES)))]
+    return motion, body, data.draw(obstacle_lists(motion, body))
+
+
 @settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(st.data())
 def test_never_a_false_free_on_random_scenes(data):
-    motion = data.draw(motions())
-    body = BODIES[data.draw(st.sampled_from(sorted(BODIES)))]
-    obstacles = data.draw(obstacle_lists(motion, body))
+    motion, body, obstacles = _random_scene(data)
     cert = certify_planar(motion, body, obstacles)
     check_certificate(motion, body, obstacles, cert)
 
@@ -212,9 +217,7 @@ def test_never_a_false_free_on_random_scenes(data):
 @settings(deadline=None, max_examples=20, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(st.data())
 def test_clearance_is_certified_on_random_scenes(data):
-    motion = data.draw(motions())
-    body = BODIES[data.draw(st.sampled_from(sorted(BODIES)))]
-    obstacles = data.draw(obstacle_lists(motion, body))
+    motion, body, obstacles = _random_scene(data)
     D = data.draw(st.sampled_from([1e-3, 0.05, 0.3]))
     cert = certify_planar(motion, body, obstacles, clearance=D)
     check_certificate(motion, body, obstacles, cert, clearance=D)
