@@ -37,7 +37,7 @@ import manifold3d
 import numpy as np
 import trimesh
 from numpy.typing import NDArray
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, QhullError
 
 from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
@@ -56,6 +56,7 @@ __all__ = [
     "inner_mesh",
     "write_mesh",
     "manifold_from_mesh",
+    "hull_manifold",
     "mesh_from_manifold",
 ]
 
@@ -128,6 +129,23 @@ def mesh_from_manifold(m: manifold3d.Manifold) -> trimesh.Trimesh:
     v = np.asarray(mm.vert_properties, dtype=float)[:, :3]
     f = np.asarray(mm.tri_verts, dtype=np.int64).reshape(-1, 3)
     return trimesh.Trimesh(v, f, process=False)
+
+
+def hull_manifold(points: NDArray) -> manifold3d.Manifold:
+    """The convex hull of ``points`` as a float64 manifold3d solid, triangulated by Qhull in
+    double precision (manifold3d's own ``hull_points`` works to float precision and can lose
+    a few percent of a thin hull far from the origin); flat point sets give the empty solid."""
+    P = np.ascontiguousarray(points, dtype=float)
+    try:
+        h = ConvexHull(P)
+    except QhullError:  # coplanar or too few points: no volume
+        return manifold3d.Manifold()
+    tri = h.simplices
+    x = P[tri]
+    nrm = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    tri = np.where((np.einsum("ij,ij->i", nrm, h.equations[:, :3]) < 0)[:, None], tri[:, ::-1], tri)
+    used, inv = np.unique(tri, return_inverse=True)
+    return manifold_from_mesh(P[used], inv.reshape(-1, 3))
 
 
 def _vertices(m: manifold3d.Manifold) -> NDArray[np.float64]:
@@ -206,9 +224,8 @@ def convex_cover(body: Solid, *, max_parts: int = 48, rel_excess: float = 1e-3,
     total = float(whole.volume())
 
     def entry(m: manifold3d.Manifold) -> tuple[float, NDArray]:
-        hv = _vertices(manifold3d.Manifold.hull_points(_vertices(m)))
-        excess = max(0.0, float(manifold3d.Manifold.hull_points(hv).volume()) - float(m.volume()))
-        return excess, hv
+        H = hull_manifold(_vertices(m))
+        return max(0.0, float(H.volume()) - float(m.volume())), _vertices(H)
 
     heap: list = []
     count = 0
@@ -463,7 +480,7 @@ def sweep_bezier3d(
         n = len(ctrl)
         P = control_points3d(np.repeat(ctrl, len(parts), axis=0),
                              np.tile(V, (n, 1, 1))).reshape(n, len(parts), -1, 3)
-        return _union([_union([manifold3d.Manifold.hull_points(x) for x in Pi]) for Pi in P])
+        return _union([_union([hull_manifold(x) for x in Pi]) for Pi in P])
 
     def positions(ts: NDArray) -> list[manifold3d.Manifold]:
         Ms = evaluate_segments(br, C, ts)
@@ -472,7 +489,7 @@ def sweep_bezier3d(
 
     def filler_union(ctrl: NDArray) -> tuple[manifold3d.Manifold, int]:
         fs = piece_fillers(ctrl, iv, scale) if fill else []
-        return _union([manifold3d.Manifold.hull_points(f) for f in fs]), len(fs)
+        return _union([hull_manifold(f) for f in fs]), len(fs)
 
     # level 0: the Bezier segments, samples_per_piece * n + 1 evenly spaced positions
     ctrl = C

@@ -22,7 +22,8 @@ from scipy.spatial.transform import Rotation
 from ratmotion.geometry import sweep3d
 from ratmotion.geometry.hulls import split_uniform
 from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
-from ratmotion.geometry.sweep3d import convex_cover, piece_fillers, swept_volume, write_mesh
+from ratmotion.geometry.sweep3d import (convex_cover, hull_manifold, piece_fillers, swept_volume,
+                                        write_mesh)
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.spatial import interpolate_spatial
 
@@ -208,6 +209,23 @@ def test_nonconvex_body_brackets_and_its_cover():
     assert _plain_union(mesh, fine[::2]).volume() <= sv.upper + 1e-9
     assert sv.lower <= _grown_union(mesh, fine, every=4).volume() + 1e-9
     assert sv.lower <= sv.upper and sv.fillers == 0
+
+
+def test_hulls_keep_thin_slabs_far_from_the_origin():
+    # a 1e-4 thick slab of points at 100 from the origin: Qhull's volume in double precision
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        P = rng.normal(size=(120, 3)) * [3.0, 2.0, 1e-4] + rng.uniform(-100, 100, 3)
+        m = hull_manifold(P)
+        assert m.volume() == pytest.approx(ConvexHull(P).volume, rel=1e-9)
+        assert mesh_is_closed(m)
+    assert hull_manifold(np.c_[rng.normal(size=(9, 2)), np.zeros(9)]).is_empty()
+
+
+def mesh_is_closed(m):
+    return sweep3d.mesh_from_manifold(m).is_watertight
 
 
 def test_l_shaped_body_cover_is_exact():
