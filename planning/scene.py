@@ -38,14 +38,8 @@ from typing import Any
 import numpy as np
 
 from ratmotion.planning import scene_types as _scene_types
-from ratmotion.planning.scene_fields import (
-    _Ctx,
-    _DuplicateKey,
-    _check_keys,
-    _describe,
-    _json_object,
-    _string,
-)
+from ratmotion._fields import _Ctx, _DuplicateKey, _check_keys, _describe, _json_object
+from ratmotion.planning.scene_fields import _string
 from ratmotion.planning.scene_sections import (
     _bounds,
     _check,

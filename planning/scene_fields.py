@@ -1,11 +1,11 @@
 """Scene validation context and generic field readers.
 
-The reader framework of :mod:`ratmotion._fields` (re-exported here: :class:`_Ctx` collects
-the problems ``FILE: field.path: reason`` and warnings of one file, ``_check_keys``,
-``_read_text``, ``_json_object`` / ``_DuplicateKey`` for :func:`json.loads` without duplicate
-keys) with the typed readers of scene values: ``_table``, ``_string``, ``_real``,
-``_integer``, ``_boolean``, ``_vector``, ``_rows``, ...; each checks one value of a given type
-and range, reports what is wrong to the context and returns the value, or None.
+The typed readers of scene values (``_table``, ``_string``, ``_real``, ``_integer``,
+``_boolean``, ``_vector``, ``_rows``, ...) on the reader framework of :mod:`ratmotion._fields`
+(:class:`~ratmotion._fields._Ctx` collects the problems ``FILE: field.path: reason`` and
+warnings of one file; ``_check_keys``, ``_read_text``, ``_json_object`` / ``_DuplicateKey``);
+each reader checks one value of a given type and range, reports what is wrong to the context
+and returns the value, or None.
 
 They serve :mod:`ratmotion.planning.scene_sections`, :mod:`ratmotion.planning.scene` and the
 four-bar file reader (:func:`ratmotion.planning.cmd_fourbar.parse_fourbar`); they know nothing
@@ -25,30 +25,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ratmotion._fields import (
-    _MISSING,
-    _Ctx,
-    _describe,
-    _DuplicateKey,
-    _int_text,
-    _is_number,
-    _json_object,
-    _Missing,
-    _check_keys,
-    _read_text,
-)
+from ratmotion._fields import _Ctx, _describe, _int_text, _is_number
 from ratmotion.planning.scene_types import COORD_LIMIT
 
-# private helpers of the readers (scene_sections, scene; the first ones from ratmotion._fields)
+# private helpers of the scene readers (scene_sections, scene)
 __all__ = [
-    "_Missing",
-    "_MISSING",
-    "_Ctx",
-    "_int_text",
-    "_describe",
-    "_is_number",
     "_to_float",
-    "_check_keys",
     "_table",
     "_string",
     "_real",
@@ -58,9 +40,6 @@ __all__ = [
     "_plural",
     "_uniform_row_problem",
     "_rows",
-    "_json_object",
-    "_DuplicateKey",
-    "_read_text",
 ]
 
 

@@ -27,22 +27,9 @@ from typing import Any
 import numpy as np
 import shapely
 
+from ratmotion._fields import _MISSING, _Ctx, _DuplicateKey, _check_keys, _describe, _json_object
 from ratmotion.motions.errors import RatmotionError
-from ratmotion.planning.scene_fields import (
-    _MISSING,
-    _Ctx,
-    _DuplicateKey,
-    _boolean,
-    _check_keys,
-    _describe,
-    _integer,
-    _json_object,
-    _real,
-    _rows,
-    _string,
-    _table,
-    _vector,
-)
+from ratmotion.planning.scene_fields import _boolean, _integer, _real, _rows, _string, _table, _vector
 from ratmotion.planning.scene_types import (
     _CHECK_KEYS,
     _EXPECT,
