@@ -345,17 +345,21 @@ def grashof_type(a: float, b: float, c: float, g: float, tol: float = 1e-9) -> s
     """
     if _change_point_gap(a, b, c, g) <= tol:
         return "change-point"
-    inp = bool(joint_rotatable(g, a, b, c))
-    out = bool(joint_rotatable(g, c, a, b))
-    if inp and out:
+    return _type_name(bool(joint_rotatable(g, a, b, c)), bool(joint_rotatable(g, c, a, b)),
+                      lambda: bool(joint_rotatable(a, b, c, g) or joint_rotatable(b, c, g, a)))
+
+
+def _type_name(input_crank: bool, output_crank: bool, coupler_turns) -> str:
+    """The linkage type of a linkage that is not at a change point, from whether the input
+    and output links turn fully and (asked only when neither does) whether a coupler joint
+    does."""
+    if input_crank and output_crank:
         return "double-crank"
-    if inp:
+    if input_crank:
         return "crank-rocker"
-    if out:
+    if output_crank:
         return "rocker-crank"
-    if joint_rotatable(a, b, c, g) or joint_rotatable(b, c, g, a):
-        return "grashof-double-rocker"
-    return "non-grashof-double-rocker"
+    return "grashof-double-rocker" if coupler_turns() else "non-grashof-double-rocker"
 
 
 def representative_angles(a: float, b: float, c: float, g: float) -> tuple[tuple[float, float, float, float], tuple[int, int, int, int]]:
@@ -620,17 +624,8 @@ class SphericalFourBar:
         k_end2 = loop_discriminant(g, c, b, a, np.array([0.0, np.pi]))
         if np.nanmin(np.abs(np.concatenate([k_end, k_end2]))) <= tol:
             return "change-point"
-        inp = crank_by_position_analysis(g, a, b, c)
-        out = crank_by_position_analysis(g, c, b, a)
-        if inp and out:
-            return "double-crank"
-        if inp:
-            return "crank-rocker"
-        if out:
-            return "rocker-crank"
-        if crank_by_position_analysis(a, b, c, g) or crank_by_position_analysis(c, b, a, g):
-            return "grashof-double-rocker"
-        return "non-grashof-double-rocker"
+        return _type_name(bool(crank_by_position_analysis(g, a, b, c)), bool(crank_by_position_analysis(g, c, b, a)),
+                          lambda: bool(crank_by_position_analysis(a, b, c, g) or crank_by_position_analysis(c, b, a, g)))
 
     def nearest(self, quats: ArrayLike, samples: int = 720, iters: int = 40) -> NearestPositions:
         """Nearest coupler positions to displacements (N, 4): dense sampling of every loop,
