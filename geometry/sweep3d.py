@@ -224,8 +224,9 @@ def convex_cover(body: Solid, *, max_parts: int = 48, rel_excess: float = 1e-3,
     total = float(whole.volume())
 
     def entry(m: manifold3d.Manifold) -> tuple[float, NDArray]:
-        H = hull_manifold(_vertices(m))
-        return max(0.0, float(H.volume()) - float(m.volume())), _vertices(H)
+        # the excess only steers the cuts: manifold3d's float-precision hull is enough here
+        v = _vertices(m)
+        return max(0.0, float(manifold3d.Manifold.hull_points(v).volume()) - float(m.volume())), v
 
     heap: list = []
     count = 0
@@ -247,8 +248,8 @@ def convex_cover(body: Solid, *, max_parts: int = 48, rel_excess: float = 1e-3,
             ex = sum(s[0] for s in scored)
             if best is None or ex < best[0]:
                 best = (ex, scored)
-        if best is None or best[0] >= -neg:
-            heapq.heappush(heap, (0.0, count, m, hv))  # no cut helps: keep the piece as it is
+        if best is None or best[0] > -neg * (1 + 1e-9):
+            heapq.heappush(heap, (0.0, count, m, hv))  # every cut adds excess: keep the piece
             count += 1
             if all(h[0] == 0.0 for h in heap):
                 break
@@ -256,7 +257,7 @@ def convex_cover(body: Solid, *, max_parts: int = 48, rel_excess: float = 1e-3,
         for ex, hv2, q in best[1]:
             heapq.heappush(heap, (-ex, count, q, hv2))
             count += 1
-    return [h[3] for h in sorted(heap, key=lambda h: h[1])]
+    return [_vertices(hull_manifold(h[3])) for h in sorted(heap, key=lambda h: h[1])]
 
 
 def inner_mesh(body: Solid, resolution: int = 4) -> trimesh.Trimesh:
@@ -470,7 +471,7 @@ def sweep_bezier3d(
     inner = inner_mesh(body, resolution)
     iv, iff = np.asarray(inner.vertices, float), np.asarray(inner.faces)
     ta, tb = float(br[0]), float(br[-1])
-    fill = body.convex and rigid_pieces(C)
+    fill_parts = [iv] if body.convex and rigid_pieces(C) else []
     scale = big + float(np.ptp(iv, axis=0).max()) + float(np.abs(iv).max())
     m_max = max(len(p) for p in parts)
     V = np.array([np.vstack([p, np.repeat(p[:1], m_max - len(p), axis=0)]) for p in parts])
@@ -488,7 +489,7 @@ def sweep_bezier3d(
         return [manifold_from_mesh(x, iff) for x in placed]
 
     def filler_union(ctrl: NDArray) -> tuple[manifold3d.Manifold, int]:
-        fs = piece_fillers(ctrl, iv, scale) if fill else []
+        fs = [f for K in fill_parts for f in piece_fillers(ctrl, K, scale)]
         return _union([hull_manifold(f) for f in fs]), len(fs)
 
     # level 0: the Bezier segments, samples_per_piece * n + 1 evenly spaced positions
@@ -551,7 +552,7 @@ def sweep_bezier3d(
             upper_m = outer(ctrl)
             fill_m, nfill = filler_union(ctrl)
             up2 = float(upper_m.volume())
-            lo2 = float(_union([samples_m, fill_m]).volume()) if fill else lo
+            lo2 = float(_union([samples_m, fill_m]).volume()) if fill_parts else lo
             gain_out = max(0.0, up - up2) + max(0.0, lo2 - lo)
             cost_out = perf_counter() - t0
             if bar is not None:
