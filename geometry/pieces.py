@@ -25,8 +25,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ratmotion.geometry.hulls import split_uniform
-from ratmotion.motions.bspline import de_casteljau_split
+from ratmotion.geometry.hulls import cut_pieces, split_uniform
 from ratmotion.motions.errors import InvalidInputError
 
 __all__ = [
@@ -34,7 +33,6 @@ __all__ = [
     "check_subdivision_options",
     "checked_segments",
     "checked_range",
-    "cut_segments",
     "split_ranges",
 ]
 
@@ -135,7 +133,9 @@ class BezierPieces:
         ``t_range`` (checked by :func:`checked_range`), all at depth 0.
 
         ``t_range`` None: every segment as it is.  Otherwise the segments meeting the open
-        range, cut to it by two de Casteljau splits (:func:`cut_segments`) where it ends inside
+        range, cut to it by two de Casteljau splits
+        (:func:`~ratmotion.geometry.hulls.cut_pieces`, with
+        :func:`ratmotion.motions.bspline.de_casteljau_split`) where it ends inside
         them; when it ends at breaks the segments are taken as they are.
         """
         br = np.asarray(breaks, dtype=float)
@@ -148,7 +148,7 @@ class BezierPieces:
             h = br[sel + 1] - br[sel]
             u0 = np.clip((ta - br[sel]) / h, 0.0, 1.0)
             u1 = np.clip((tb - br[sel]) / h, 0.0, 1.0)
-            ctrl = C[sel] if (u0 == 0).all() and (u1 == 1).all() else cut_segments(C[sel], u0, u1)
+            ctrl = C[sel] if (u0 == 0).all() and (u1 == 1).all() else cut_pieces(C[sel], u0, u1)
             a = np.maximum(br[sel], ta)
             b = np.minimum(br[sel + 1], tb)
         return cls(ctrl, a, b, np.zeros(len(a), dtype=np.int64))
@@ -191,14 +191,3 @@ class BezierPieces:
         """The pieces' ends and midpoints, sorted, each once: where witnesses are sought."""
         a, b = self.a, self.b
         return np.unique(np.concatenate([a, 0.5 * (a + b), b]))
-
-
-def cut_segments(control: ArrayLike, u0: ArrayLike, u1: ArrayLike) -> NDArray:
-    """Control matrices of the sub-pieces on local ``[u0_i, u1_i]`` of pieces (n, k+1, ...)
-    (``0 <= u0 < u1 <= 1``): de Casteljau at ``u1``, then at ``u0 / u1`` of the left part
-    (:func:`ratmotion.motions.bspline.de_casteljau_split`)."""
-    u0 = np.asarray(u0, dtype=float)
-    u1 = np.asarray(u1, dtype=float)
-    left, _ = de_casteljau_split(control, u1, axis=1)
-    _, right = de_casteljau_split(left, np.where(u1 > 0, u0 / np.where(u1 > 0, u1, 1.0), 0.0), axis=1)
-    return right
