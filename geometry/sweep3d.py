@@ -410,6 +410,7 @@ def sweep_bezier3d(
     *,
     rel_gap: float = 0.01,
     max_level: int = 8,
+    start_level: int = 2,
     max_hulls: int = 20000,
     samples_per_piece: int = 2,
     resolution: int = 4,
@@ -430,10 +431,13 @@ def sweep_bezier3d(
         Stop once ``(upper - lower) / upper <= rel_gap``, in (0, 1).
     max_level : int
         Largest bisection level of the outer bound.
+    start_level : int
+        Bisection level of the first outer bound (at most ``max_level``): the coarser levels
+        cost little but teach the refinement nothing it needs.
     max_hulls : int
         Stop before a level would need more hulls than this.
     samples_per_piece : int
-        Inner-bound positions per Bezier segment at the start, minus one (at least 1); the
+        Inner-bound positions per piece of the first level (plus one; at least 1); the
         positions are doubled whenever the inner bound's last doubling gained more than the
         outer bound's last level.
     max_samples : int
@@ -492,10 +496,14 @@ def sweep_bezier3d(
         fs = [f for K in fill_parts for f in piece_fillers(ctrl, K, scale)]
         return _union([hull_manifold(f) for f in fs]), len(fs)
 
-    # level 0: the Bezier segments, samples_per_piece * n + 1 evenly spaced positions
+    # the first level: min(start_level, max_level) bisections of the Bezier segments, and
+    # samples_per_piece * n + 1 evenly spaced positions
     ctrl = C
     level = 0
-    ns = max(1, int(samples_per_piece)) * len(C) + 1
+    for level in range(1, min(int(start_level), int(max_level)) + 1):
+        L, R = split_pieces(ctrl, 0.5)
+        ctrl = np.stack([L, R], axis=1).reshape((2 * len(ctrl),) + ctrl.shape[1:])
+    ns = max(1, int(samples_per_piece)) * len(ctrl) + 1
     t0 = perf_counter()
     upper_m = outer(ctrl)
     fill_m, nfill = filler_union(ctrl)
@@ -588,8 +596,8 @@ def _progress(total: int, progress: bool | None):
 
 
 def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: int = 8,
-                 max_hulls: int = 20000, samples_per_piece: int = 2, resolution: int = 4,
-                 max_samples: int = 4097, max_seconds: float = 25.0,
+                 start_level: int = 2, max_hulls: int = 20000, samples_per_piece: int = 2,
+                 resolution: int = 4, max_samples: int = 4097, max_seconds: float = 25.0,
                  progress: bool | None = None) -> SweptVolume:
     """Two-sided bound on the volume swept by ``body`` under a spatial motion.
 
@@ -602,9 +610,9 @@ def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: 
     else:
         breaks, ctrl = motion.with_positive_weights().bezier_segments()
     return sweep_bezier3d(breaks, ctrl, body, rel_gap=rel_gap, max_level=max_level,
-                          max_hulls=max_hulls, samples_per_piece=samples_per_piece,
-                          resolution=resolution, max_samples=max_samples,
-                          max_seconds=max_seconds, progress=progress)
+                          start_level=start_level, max_hulls=max_hulls,
+                          samples_per_piece=samples_per_piece, resolution=resolution,
+                          max_samples=max_samples, max_seconds=max_seconds, progress=progress)
 
 
 def write_mesh(mesh: trimesh.Trimesh, path: str | Path) -> None:
