@@ -103,13 +103,14 @@ def truth(motion, body, obstacles, cert, n=20000):
 def scenes(quick: bool):
     rng = np.random.default_rng(7)
     out = []
-    from ratmotion.geometry.certify3d import scene_motion3d, scene_solids
+    from ratmotion.planning.convert import scene_solids
+    from ratmotion.planning.scene_motions import scene_motion
     from ratmotion.planning.scene import load_scene
 
     for f in sorted((ROOT / "scenes").glob("spatial_*.toml")):
         sc = load_scene(f)
         body, obstacles = scene_solids(sc)
-        out.append((f.stem, scene_motion3d(sc)[0], body, obstacles))
+        out.append((f.stem, scene_motion(sc)[0], body, obstacles))
     # free space: a box flies between 30 (50) scattered spheres and boxes kept off its path
     for k in range(2 if quick else 5):
         poses = np.c_[rng.uniform(-3, 3, (4, 3)), Rotation.random(4, random_state=rng).as_quat()]

@@ -14,7 +14,8 @@ import sys
 from pathlib import Path
 
 from ratmotion.geometry import sweep3d
-from ratmotion.geometry.certify3d import scene_motion3d, scene_solids
+from ratmotion.planning.convert import scene_solids
+from ratmotion.planning.scene_motions import scene_motion
 from ratmotion.planning.scene import load_scene
 
 __all__ = ["main"]
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         if scene.space != "spatial" or scene.motion is None:
             continue
         body, _ = scene_solids(scene)
-        motion, _ = scene_motion3d(scene)
+        motion, _ = scene_motion(scene)
         sv = sweep3d.swept_volume(motion, body, rel_gap=0.01, max_seconds=budget, progress=False)
         print(_row(path.stem, "fillers", sv), flush=True)
         if body.convex:

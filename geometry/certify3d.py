@@ -82,9 +82,6 @@ from ratmotion.motions.tolerances import require_in_range
 __all__ = [
     "certify_spatial",
     "certify_bezier3d",
-    "check_scene",
-    "scene_solids",
-    "scene_motion3d",
     "control_points3d",
     "rounding_margin3d",
     "stretch_bounds",
@@ -532,8 +529,7 @@ def certify_bezier3d(
     pb, items = _problem3d(breaks, control, body, obstacles,
                            dict(tolerance=tolerance, clearance=clearance, max_depth=max_depth,
                                 max_items=max_items, t_range=t_range))
-    ta = float(items.pieces.a.min())
-    tb = ta + pb.span
+    ta, tb = float(items.pieces.a.min()), float(items.pieces.b.max())  # the range's ends, exactly
     t_w, ob_w = pb.hits_at(np.array([ta]))
     if np.isfinite(t_w):
         return Certificate("collision", None, t_w, ob_w, 0.0, CheckStats(0, 0, 0), perf_counter() - start, (ta, tb))
@@ -571,57 +567,3 @@ def certify_spatial(motion: Any, body: Solid | PreparedBody3D, obstacles: Sequen
     cert = certify_bezier3d(breaks, ctrl, body, obstacles, **options)
     return Certificate(cert.verdict, cert.t_free, cert.t_hit, cert.obstacle, cert.min_distance,
                        cert.stats, perf_counter() - start, cert.t_range)
-
-
-def scene_solids(scene: Any) -> tuple[Solid, list[Solid]]:
-    """Body and obstacles of a spatial scene (duck-typed: ``scene.path``, ``scene.body`` and
-    ``scene.obstacles`` with the fields of the scene loader's ``Shape``; geometry does not
-    import planning).  Messages are prefixed with the scene path; mesh obstacles must be
-    watertight."""
-    from ratmotion.geometry.solids import solid_from_params
-
-    def conv(shape: Any, where: str) -> Solid:
-        try:
-            return solid_from_params(shape.kind, mesh_path=shape.mesh_path, box=shape.box,
-                                     radius=shape.radius, height=shape.height, pose=shape.pose,
-                                     name=where)
-        except InvalidInputError as error:
-            raise InvalidInputError(*(f"{scene.path}: {p}" for p in error.problems)) from None
-
-    body = conv(scene.body, "body")
-    obstacles = [conv(s, f"obstacles[{i}]") for i, s in enumerate(scene.obstacles)]
-    bad = [f"{scene.path}: obstacles[{i}].mesh: mesh is not watertight (fcl treats meshes as "
-           f"triangle soups; an obstacle needs an inside)"
-           for i, s in enumerate(obstacles) if s.kind == "mesh" and not s.watertight]
-    if bad:
-        raise InvalidInputError(*bad)
-    return body, obstacles
-
-
-def scene_motion3d(scene: Any) -> tuple[Any, dict | None]:
-    """The spatial motion of a scene's ``[motion]`` (poses interpolated by
-    ``interpolate_spatial_result``, or a motion JSON file) and the interpolation summary
-    (None for a file)."""
-    from ratmotion.motions.motion_json import read_motion
-    from ratmotion.motions.spatial import interpolate_spatial_result
-
-    sec = scene.motion
-    if sec.file is not None:
-        motion = read_motion(sec.file)
-        control = getattr(motion, "control", None)
-        if control is None or np.shape(control)[1:] != (4, 4):
-            raise InvalidInputError(f"{scene.path}: motion.file: {sec.file} is not a spatial or "
-                                    f"spherical motion")
-        return motion, None
-    res = interpolate_spatial_result(sec.poses, sec.times)
-    return res.motion, res.as_dict()
-
-
-def check_scene(scene: Any, *, tolerance: float = 1e-3,
-                clearance: float = 0.0) -> tuple[Certificate, Any, dict | None]:
-    """Certified check of a spatial scene: ``(certificate, motion, interpolation or None)``
-    (the interface ``ratmotion check`` calls)."""
-    body, obstacles = scene_solids(scene)
-    motion, interp = scene_motion3d(scene)
-    cert = certify_spatial(motion, body, obstacles, tolerance=tolerance, clearance=clearance)
-    return cert, motion, interp

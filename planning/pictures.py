@@ -674,8 +674,8 @@ def draw_spatial_scene(paths, scene, motion=None, *, title: str = "", layout: st
     the meshes the geometry layer checks (spheres, cylinders, capsules as what they are), and
     with a ``motion`` the body at ``n_positions`` positions and the reference trajectory, else
     the body at the ``[plan]`` poses; the ``[motion]`` or ``[plan]`` poses are marked."""
-    from ratmotion.geometry.certify3d import scene_solids
     from ratmotion.motions.spatial import pose_to_matrix
+    from ratmotion.planning.convert import scene_solids
 
     body, obstacles = scene_solids(scene)
     poses = scene.motion.poses if scene.motion is not None else None

@@ -11,11 +11,10 @@ def scene_motion(scene: Any) -> tuple[Any, dict | None]:
     """The motion of a scene's ``[motion]`` section and its interpolation summary (None when
     the motion comes from a file): planar scenes by the scheme of ``[motion] scheme``
     (:func:`ratmotion.motions.interpolate.interpolate_poses`), spatial scenes by
-    :func:`ratmotion.geometry.certify3d.scene_motion3d` (the C2 quaternion scheme)."""
+    :func:`ratmotion.motions.spatial.interpolate_spatial_result` (the C2 quaternion scheme;
+    a motion file must then hold a spatial or spherical motion)."""
     if scene.space == "spatial":
-        from ratmotion.geometry.certify3d import scene_motion3d
-
-        return scene_motion3d(scene)
+        return _spatial_motion(scene)
     from ratmotion.motions.interpolate import interpolate_poses
     from ratmotion.motions.motion_json import read_motion
 
@@ -23,4 +22,23 @@ def scene_motion(scene: Any) -> tuple[Any, dict | None]:
     if sec.file is not None:
         return read_motion(sec.file), None
     res = interpolate_poses(sec.poses, sec.times, scheme=sec.scheme)
+    return res.motion, res.as_dict()
+
+
+def _spatial_motion(scene: Any) -> tuple[Any, dict | None]:
+    import numpy as np
+
+    from ratmotion.motions.errors import InvalidInputError
+    from ratmotion.motions.motion_json import read_motion
+    from ratmotion.motions.spatial import interpolate_spatial_result
+
+    sec = scene.motion
+    if sec.file is not None:
+        motion = read_motion(sec.file)
+        control = getattr(motion, "control", None)
+        if control is None or np.shape(control)[1:] != (4, 4):
+            raise InvalidInputError(f"{scene.path}: motion.file: {sec.file} is not a spatial or "
+                                    f"spherical motion")
+        return motion, None
+    res = interpolate_spatial_result(sec.poses, sec.times)
     return res.motion, res.as_dict()

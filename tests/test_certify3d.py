@@ -380,23 +380,23 @@ def _scene_files():
 
 @pytest.mark.parametrize("path", _scene_files(), ids=lambda p: p.stem)
 def test_bundled_spatial_scenes_meet_expectations(path):
-    from ratmotion.geometry.certify3d import check_scene
+    from ratmotion.planning.convert import scene_solids
+    from ratmotion.planning.results import check_scene
     from ratmotion.planning.scene import load_scene
 
     scene = load_scene(path)
-    cert, motion, interp = check_scene(scene, tolerance=scene.check.tolerance)
+    check = check_scene(scene, tolerance=scene.check.tolerance)
+    cert, motion, interp = check.certificate, check.motion, check.interpolation
     assert cert.verdict == scene.check.expect
     assert interp is not None and interp["scheme"] == "classical"
     if cert.verdict == "collision":
-        from ratmotion.geometry.certify3d import scene_solids
-
         body, obstacles = scene_solids(scene)
         M = motion.matrices(np.array([cert.t_hit]))[0]
         assert witness_ok(body, obstacles[cert.obstacle], M)
 
 
 def test_scene_adapter_reports_open_obstacle_mesh(tmp_path):
-    from ratmotion.geometry.certify3d import check_scene
+    from ratmotion.planning.results import check_scene
     from ratmotion.planning.scene import load_scene
 
     box = trimesh.creation.box(extents=[1, 1, 1])

@@ -222,13 +222,13 @@ def _patch_area(patch) -> float:
 
 @pytest.mark.parametrize("layout", ["row", "grid"])
 def test_spatial_views_draw_spheres_and_cylinders_as_they_are(tmp_path, figures, layout):
-    from ratmotion.geometry.certify3d import scene_motion3d
     from ratmotion.planning.scene import load_scene
+    from ratmotion.planning.scene_motions import scene_motion
 
     path = tmp_path / "s.toml"
     path.write_text(PRIMITIVES)
     scene = load_scene(path)
-    motion, _ = scene_motion3d(scene)
+    motion, _ = scene_motion(scene)
     png, svg = tmp_path / "s.png", tmp_path / "s.svg"
     pictures.draw_spatial_scene([png, svg], scene, motion, title="primitives", layout=layout)
     (fig,) = figures
