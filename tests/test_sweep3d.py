@@ -248,6 +248,14 @@ def test_stops_with_a_reason():
     assert sv.lower <= sv.upper
 
 
+def test_time_budget_stops_with_the_gap_reached():
+    motion, ext, rod = _turning_rod()
+    sv = swept_volume(motion, rod, rel_gap=1e-6, max_seconds=1e-3)
+    assert not sv.converged and sv.stop_reason == "time" and "time budget of 0.001 s" in sv.reason
+    assert sv.reason.startswith(f"reached gap {sv.gap:.3g} (requested 1e-06) at level 2")
+    assert sv.lower <= sv.upper
+
+
 def test_non_watertight_body_and_bad_options():
     soup = trimesh.creation.box(extents=[1, 1, 1])
     soup = trimesh.Trimesh(soup.vertices, soup.faces[:-2], process=False)
