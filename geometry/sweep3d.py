@@ -512,7 +512,7 @@ def sweep_bezier3d(
     samples_m = _union(positions(np.linspace(ta, tb, ns)))
     cost_in = perf_counter() - t0
     gain_out = gain_in = np.inf
-    bar = _progress(max_level + 1, progress)
+    bar = _progress(max_level + 1, progress, level)
     while True:
         lower_m = _union([samples_m, fill_m])
         up, lo = float(upper_m.volume()), float(lower_m.volume())
@@ -582,7 +582,7 @@ def sweep_bezier3d(
                        not stop, level, hulls, ns, perf_counter() - start, stop, reason, nfill)
 
 
-def _progress(total: int, progress: bool | None):
+def _progress(total: int, progress: bool | None, initial: int = 0):
     """A tqdm bar on stderr (when it is a terminal, or when asked), else None."""
     import sys
 
@@ -592,7 +592,8 @@ def _progress(total: int, progress: bool | None):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, desc="swept volume", unit="level", leave=False, file=sys.stderr)
+    return tqdm(total=total, initial=initial, desc="swept volume", unit="level", leave=False,
+                file=sys.stderr)
 
 
 def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: int = 8,
