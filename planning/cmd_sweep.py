@@ -9,7 +9,9 @@ seconds, seconds_total}``.  Exit 0 when gap <= rel-gap, 2 on invalid input, 3 wh
 refinement stops first (the bounds are still reported and still valid); then one line on
 stderr says why: the refinement limit, the subdivision depth limit, or the rounding margins
 (which grow with the coordinates' size relative to the figure) leaving a gap close to or
-above the requested one, with the gap reached and the part that the margins alone cause.
+above the requested one, with the gap reached and the part that the margins alone cause;
+spatial scenes: the sweep's own sentence (level, hulls, positions, seconds and the limit or
+time budget that stopped it, :attr:`~ratmotion.geometry.sweep3d.SweptVolume.reason`).
 
 The sweep itself is :func:`ratmotion.planning.results.sweep_scene`; spatial scenes
 (``measure = "volume"``, ``regions = None``) write their meshes and pictures with
@@ -33,10 +35,11 @@ __all__ = ["add_parser", "run", "picture_data"]
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``sweep`` with the top-level parser."""
     p = subcommand(subparsers, "sweep", run, "two-sided bound on the area swept by a scene's body",
-                   "Lower and upper bound of the area swept by the scene's [body] under its "
-                   "[motion], refined until (upper - lower) / upper <= --rel-gap. Exit code 0 "
-                   "converged, 2 invalid input, 3 stopped first (refinement limit, or the rounding "
-                   "margins make the requested gap unreachable; the bounds are still valid).")
+                   "Lower and upper bound of the area (planar) or volume (spatial) swept by the "
+                   "scene's [body] under its [motion], refined until (upper - lower) / upper <= "
+                   "--rel-gap. Exit code 0 converged, 2 invalid input, 3 stopped first (a "
+                   "refinement limit or, spatial, the 25 s time budget, or the rounding margins "
+                   "make the requested gap unreachable; the bounds are still valid).")
     scene_argument(p)
     p.add_argument("--rel-gap", type=float, default=0.01, dest="rel_gap",
                    help="requested relative gap (upper - lower) / upper (default 0.01)")
@@ -136,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _stop_message(stop: dict) -> str:
     """Why the refinement stopped before reaching the requested gap."""
+    if stop.get("reason"):
+        return stop["reason"]
     reason = stop.get("stopped")
     gap = stop.get("gap")
     reached = f"reached gap {gap:.3g}" if isinstance(gap, (int, float)) else "gap not reached"

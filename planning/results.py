@@ -204,13 +204,14 @@ class SceneSweep:
 
     @property
     def stop(self) -> dict | None:
-        """Why the refinement stopped first (None when it converged): ``stopped`` (pieces,
-        depth or rounding), ``gap`` and, planar, ``margin`` and ``margin_gap``."""
+        """Why the refinement stopped first (None when it converged): ``stopped`` (planar:
+        pieces, depth or rounding; spatial: levels, hulls, samples or time), ``gap`` and,
+        planar, ``margin`` and ``margin_gap``, spatial, ``reason`` (one sentence)."""
         res = self.result
         if res.converged:
             return None
         if self.measure == "volume":
-            return {"stopped": "pieces", "gap": res.gap}
+            return {"stopped": res.stop_reason or "pieces", "gap": res.gap, "reason": res.reason}
         return {"stopped": res.stop_reason, "margin": res.margin, "margin_gap": res.margin_gap,
                 "gap": res.gap}
 
