@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from ratmotion._fields import _Ctx, _DuplicateKey, _is_number, _json_object, _read_text
+
 from .errors import MotionJSONError, RatmotionError
-from .planar import PlanarMotion
 from .rational import MOTION_FORMAT
 
 __all__ = [
@@ -53,80 +54,104 @@ def is_motion_json(obj: Any) -> bool:
     return isinstance(obj, Mapping) and "knots" in obj and "control" in obj
 
 
-def _number_list(value: Any, where: str) -> list[float]:
+def _number_list(ctx: _Ctx, value: Any, where: str) -> list[float] | None:
+    """The finite numbers of a non-empty JSON list, or None after reporting its first
+    problem."""
     if not isinstance(value, list) or not value:
-        raise MotionJSONError(f"{where}: expected a non-empty list of numbers")
+        ctx.add(where, "expected a non-empty list of numbers")
+        return None
     out = []
     for i, v in enumerate(value):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise MotionJSONError(f"{where}[{i}]: expected a number, got {json.dumps(v)[:40]}")
+        if not _is_number(v):
+            ctx.add(f"{where}[{i}]", f"expected a number, got {json.dumps(v)[:40]}")
+            return None
         try:
             f = float(v)
         except OverflowError:
-            raise MotionJSONError(f"{where}[{i}]: number out of range") from None
+            ctx.add(f"{where}[{i}]", "number out of range")
+            return None
         if not math.isfinite(f):
-            raise MotionJSONError(f"{where}[{i}]: value is not finite ({v})")
+            ctx.add(f"{where}[{i}]", f"value is not finite ({v})")
+            return None
         out.append(f)
     return out
 
 
-def _matrices(value: Any, size: int, where: str) -> np.ndarray:
+def _matrices(ctx: _Ctx, value: Any, where: str, size: int) -> np.ndarray | None:
+    """A non-empty JSON list of ``size`` x ``size`` matrices of finite numbers as an array
+    ``(n, size, size)``, or None after reporting its first problem."""
     if not isinstance(value, list) or not value:
-        raise MotionJSONError(f"{where}: expected a non-empty list of {size}x{size} matrices")
+        ctx.add(where, f"expected a non-empty list of {size}x{size} matrices")
+        return None
     out = np.empty((len(value), size, size))
     for i, m in enumerate(value):
         if not isinstance(m, list) or len(m) != size:
-            raise MotionJSONError(f"{where}[{i}]: expected a {size}x{size} matrix (list of {size} rows)")
+            ctx.add(f"{where}[{i}]", f"expected a {size}x{size} matrix (list of {size} rows)")
+            return None
         for j, row in enumerate(m):
             if not isinstance(row, list) or len(row) != size:
-                raise MotionJSONError(f"{where}[{i}][{j}]: expected a row of {size} numbers")
-            out[i, j] = _number_list(row, f"{where}[{i}][{j}]")
+                ctx.add(f"{where}[{i}][{j}]", f"expected a row of {size} numbers")
+                return None
+            numbers = _number_list(ctx, row, f"{where}[{i}][{j}]")
+            if numbers is None:
+                return None
+            out[i, j] = numbers
     return out
 
 
-def motion_from_json(obj: Any, source: str = "motion") -> Any:
-    """Rebuild a motion from its JSON form; ``source`` prefixes error messages.
-
-    Raises
-    ------
-    MotionJSONError
-        For missing or malformed fields (named in the message), an unknown ``format`` or
-        ``space``, or a knot vector that does not fit the control count and degree.
-    """
+def _header(ctx: _Ctx, obj: Any) -> str | None:
+    """The ``space`` of a motion JSON object after checking its keys, ``format`` and required
+    fields; None after reporting the first problem."""
     if not isinstance(obj, Mapping):
-        raise MotionJSONError(f"{source}: expected a JSON object, got {type(obj).__name__}")
+        ctx.add("", f"expected a JSON object, got {type(obj).__name__}")
+        return None
     unknown = sorted(set(obj) - _KEYS)
     if unknown:
-        raise MotionJSONError(f"{source}: unknown field {unknown[0]!r}")
+        ctx.add("", f"unknown field {unknown[0]!r}")
+        return None
     fmt = obj.get("format", MOTION_FORMAT)
     if fmt != MOTION_FORMAT:
-        raise MotionJSONError(f"{source}: format: expected {MOTION_FORMAT!r}, got {fmt!r}")
+        ctx.add("format", f"expected {MOTION_FORMAT!r}, got {fmt!r}")
+        return None
     for key in ("knots", "control"):
         if key not in obj:
-            raise MotionJSONError(f"{source}: {key}: missing field")
+            ctx.add(key, "missing field")
+            return None
     space = obj.get("space", "planar")
     if space not in _SPACES:
-        raise MotionJSONError(
-            f"{source}: space: expected one of {', '.join(_SPACES)}, got {space!r}"
-        )
-    knots = _number_list(obj["knots"], f"{source}: knots")
-    size = 3 if space == "planar" else 4
-    control = _matrices(obj["control"], size, f"{source}: control")
+        ctx.add("space", f"expected one of {', '.join(_SPACES)}, got {space!r}")
+        return None
+    return space
+
+
+def _degree(ctx: _Ctx, obj: Mapping, n_knots: int, n_control: int) -> int | None:
+    """The ``degree`` given (an integer >= 1) or implied by the counts, checked against them;
+    None after reporting the problem."""
     if "degree" in obj:
         degree = obj["degree"]
         if isinstance(degree, bool) or not isinstance(degree, int) or degree < 1:
-            raise MotionJSONError(f"{source}: degree: expected an integer >= 1, got {degree!r}")
+            ctx.add("degree", f"expected an integer >= 1, got {degree!r}")
+            return None
     else:
-        degree = len(knots) - len(control) - 1
-    if len(knots) != len(control) + degree + 1:
-        raise MotionJSONError(
-            f"{source}: knots: {len(knots)} knots do not fit {len(control)} control positions "
-            f"of degree {degree} (expected {len(control) + degree + 1})"
-        )
+        degree = n_knots - n_control - 1
+    if n_knots != n_control + degree + 1:
+        ctx.add("knots", f"{n_knots} knots do not fit {n_control} control positions "
+                         f"of degree {degree} (expected {n_control + degree + 1})")
+        return None
+    return degree
+
+
+def _motion(ctx: _Ctx, obj: Mapping, space: str, degree: int, knots: list[float],
+            control: np.ndarray) -> Any:
+    """The motion of checked fields, or None after reporting why the motion classes refuse
+    it (their problems, each prefixed by the source unless it already is)."""
     try:
         if space == "planar":
             if "generator" in obj:
-                raise MotionJSONError(f"{source}: generator: only spherical and spatial motions carry one")
+                ctx.add("generator", "only spherical and spatial motions carry one")
+                return None
+            from .planar import PlanarMotion  # planar motions, when read
+
             return PlanarMotion(degree, np.array(knots), control)
         from . import spatial  # spherical and spatial motions (scipy.spatial), when read
 
@@ -134,14 +159,48 @@ def motion_from_json(obj: Any, source: str = "motion") -> Any:
         try:
             return cls.from_json_dict(dict(obj))
         except (OverflowError, TypeError) as exc:
-            raise MotionJSONError(f"{source}: malformed {space} motion ({exc})") from None
+            ctx.add("", f"malformed {space} motion ({exc})")
+            return None
         except RatmotionError as exc:
-            raise MotionJSONError(*(p if p.startswith(source) else f"{source}: {p}"
-                                    for p in exc.problems)) from None
-    except MotionJSONError:
-        raise
+            for p in exc.problems:
+                if p.startswith(ctx.label):
+                    ctx.problems.append(p)
+                else:
+                    ctx.add("", p)
+            return None
     except RatmotionError as exc:
-        raise MotionJSONError(*(f"{source}: {p}" for p in exc.problems)) from None
+        for p in exc.problems:
+            ctx.add("", p)
+        return None
+
+
+def motion_from_json(obj: Any, source: str = "motion") -> Any:
+    """Rebuild a motion from its JSON form; ``source`` prefixes error messages.
+
+    The fields are read in order (keys, ``format``, ``knots`` and ``control`` present,
+    ``space``, ``knots``, ``control``, ``degree``, then the motion itself) and the first
+    problem is reported.
+
+    Raises
+    ------
+    MotionJSONError
+        For missing or malformed fields (named in the message), an unknown ``format`` or
+        ``space``, or a knot vector that does not fit the control count and degree.
+    """
+    ctx = _Ctx(source, Path())
+    motion = None
+    space = _header(ctx, obj)
+    if space is not None:
+        knots = _number_list(ctx, obj["knots"], "knots")
+        control = (None if knots is None
+                   else _matrices(ctx, obj["control"], "control", 3 if space == "planar" else 4))
+        degree = (None if control is None
+                  else _degree(ctx, obj, len(knots), len(control)))
+        if degree is not None:
+            motion = _motion(ctx, obj, space, degree, knots, control)
+    if ctx.problems:
+        raise MotionJSONError(*ctx.problems)
+    return motion
 
 
 def dumps_motion(motion: Any, indent: int | None = None) -> str:
@@ -154,15 +213,6 @@ def write_motion(motion: Any, path: str | Path) -> None:
     Path(path).write_text(dumps_motion(motion, indent=1) + "\n", encoding="utf-8")
 
 
-def _reject_duplicates(pairs):
-    out = {}
-    for k, v in pairs:
-        if k in out:
-            raise MotionJSONError(f"duplicate key {k!r}")
-        out[k] = v
-    return out
-
-
 def read_motion(path: str | Path) -> Any:
     """Read a motion JSON file.
 
@@ -172,16 +222,15 @@ def read_motion(path: str | Path) -> Any:
         Naming the file: unreadable, not JSON, or not a valid motion.
     """
     path = Path(path)
+    text = _read_text(path, str(path), MotionJSONError, "motion file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MotionJSONError(f"{path}: cannot read motion file ({exc.__class__.__name__}: {exc})") from None
-    try:
-        obj = json.loads(text, object_pairs_hook=_reject_duplicates)
-    except MotionJSONError as exc:
-        raise MotionJSONError(f"{path}: {exc}") from None
+        obj = json.loads(text, object_pairs_hook=_json_object)
+    except _DuplicateKey as dup:
+        raise MotionJSONError(f"{path}: duplicate key {dup.key!r}") from None
     except json.JSONDecodeError as exc:
         raise MotionJSONError(f"{path}: not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
     except RecursionError:
         raise MotionJSONError(f"{path}: not a motion: JSON nested too deeply") from None
+    except ValueError as exc:  # an integer literal beyond Python's digit limit
+        raise MotionJSONError(f"{path}: not valid JSON: {exc}") from None
     return motion_from_json(obj, source=str(path))

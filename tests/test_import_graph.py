@@ -23,11 +23,6 @@ PACKAGES = {
 }
 #: subpackages in layer order: a module may import its own layer and those before it
 LAYERS = ("ratmotion.motions", "ratmotion.geometry", "ratmotion.planning")
-#: edges of cycles whose modules are still being reworked by their owners: (importer, imported)
-KNOWN_CYCLE_EDGES: frozenset[tuple[str, str]] = frozenset({
-    # motion_json reads spherical and spatial motions; spatial takes MOTION_FORMAT from it
-    ("ratmotion.motions.motion_json", "ratmotion.motions.spatial"),
-})
 
 
 def modules() -> dict[str, Path]:
@@ -115,9 +110,7 @@ def test_the_reader_sees_imports_inside_functions_and_relative_ones():
 
 
 def test_no_import_cycle():
-    graph = {m: {t for t in ts if (m, t) not in KNOWN_CYCLE_EDGES}
-             for m, ts in import_graph().items()}
-    cycle = find_cycle(graph)
+    cycle = find_cycle(import_graph())
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
