@@ -7,11 +7,12 @@ vectors or matrices), and
     s(t) = sum_i N_{i,degree}(t) c_i,        t in [knots[degree], knots[n]]
 
 with the B-spline basis of de Boor's recursion.  "Degree" is the polynomial degree (never
-"order").  Knots are never normalized.  Evaluation delegates to ``scipy.interpolate.BSpline``
-(which accepts coefficient arrays of any trailing shape); knot insertion (Boehm's algorithm,
-The NURBS Book A5.1), Bezier extraction, de Casteljau subdivision, degree elevation and products
-of splines are written here because scipy offers them only for scalar FITPACK splines or not
-at all.  Every function returns new arrays; inputs are never modified.
+"order").  Knots are never normalized.  Evaluation (the Cox-de Boor basis, The NURBS Book A2.2,
+vectorized over the parameters, for coefficient arrays of any trailing shape), knot insertion
+(Boehm's algorithm, The NURBS Book A5.1), Bezier extraction, de Casteljau subdivision, degree
+elevation and products of splines are written here in numpy; only the collocation solve behind
+degree elevation and products uses ``scipy.interpolate.make_interp_spline``, imported when
+called.  Every function returns new arrays; inputs are never modified.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ from math import comb
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import BSpline, make_interp_spline
 
 from .errors import InvalidInputError, KnotVectorError
 from .tolerances import MEET_TOL
@@ -31,6 +31,7 @@ __all__ = [
     "validate_knots",
     "domain",
     "evaluate",
+    "basis",
     "insert_knot",
     "clamp",
     "bezier_segments",
@@ -105,20 +106,85 @@ def domain(knots: NDArray, degree: int) -> tuple[float, float]:
     return float(knots[degree]), float(knots[len(knots) - degree - 1])
 
 
+def _spans(u: NDArray, degree: int, x: NDArray) -> NDArray:
+    """Index ``l`` of the knot span ``[u[l], u[l + 1])`` holding each parameter: the last ``l``
+    with ``u[l] <= x``, kept in ``[degree, n - 1]`` (``n = len(u) - degree - 1``), so that the
+    right end of the domain and parameters beyond it use the last span and parameters before
+    the domain the first (extrapolation by the end pieces)."""
+    n = len(u) - degree - 1
+    return np.clip(np.searchsorted(u, x, side="right") - 1, degree, n - 1)
+
+
+def basis(knots: ArrayLike, degree: int, t: ArrayLike) -> tuple[NDArray, NDArray]:
+    """The ``degree + 1`` B-splines that may be non-zero at each parameter (Cox-de Boor's
+    recursion in the triangular form of The NURBS Book, A2.2, eq. 2.5).
+
+    Returns ``(first, values)``: ``first`` of shape ``shape(t)``, the index of the first of
+    them (``l - degree`` for the span ``l`` chosen as in :func:`evaluate`), and ``values`` of
+    shape ``shape(t) + (degree + 1,)``, ``values[..., j] = N_{first + j, degree}(t)``.  The
+    knots must have non-empty first and last spans ``[knots[degree], knots[degree + 1])`` and
+    ``[knots[n - 1], knots[n])`` (true of clamped knots of multiplicity at most ``degree + 1``).
+    """
+    u = np.asarray(knots, dtype=float)
+    x = np.asarray(t, dtype=float)
+    p = int(degree)
+    span = _spans(u, p, x)
+    N = np.empty(x.shape + (p + 1,))
+    N[..., 0] = 1.0
+    # left[j] = x - u[l + 1 - j], right[j] = u[l + j] - x, j = 1..p
+    j = np.arange(1, p + 1)
+    left = x[..., None] - u[span[..., None] + 1 - j]
+    right = u[span[..., None] + j] - x[..., None]
+    for q in range(1, p + 1):
+        saved = np.zeros(x.shape)
+        for r in range(q):
+            temp = N[..., r] / (right[..., r] + left[..., q - r - 1])
+            N[..., r] = saved + right[..., r] * temp
+            saved = left[..., q - r - 1] * temp
+        N[..., q] = saved
+    return span - p, N
+
+
+def _derivative(u: NDArray, c: NDArray, degree: int) -> tuple[NDArray, NDArray]:
+    """Knots and coefficients of the derivative, a spline of degree ``degree - 1`` on
+    ``u[1:-1]`` with ``c'_i = degree (c_{i+1} - c_i) / (u_{i+degree+1} - u_{i+1})`` (The NURBS
+    Book, eq. 3.10); a coefficient whose B-spline is zero everywhere (an empty support) is 0."""
+    n = len(u) - degree - 1
+    h = u[degree + 1 : n + degree] - u[1:n]
+    scale = degree / np.where(h > 0, h, 1.0)
+    scale = np.where(h > 0, scale, 0.0).reshape((-1,) + (1,) * (c.ndim - 1))
+    return u[1:-1], scale * (c[1:n] - c[: n - 1])
+
+
 def evaluate(knots: ArrayLike, coeffs: ArrayLike, degree: int, t: ArrayLike, nu: int = 0) -> NDArray:
     """Evaluate the spline (or its ``nu``-th derivative) at ``t``.
 
     Returns an array of shape ``shape(t) + coeffs.shape[1:]``.  Values at the right end of the
-    domain come from the last polynomial piece (left limit).
+    domain come from the last polynomial piece (left limit); at an inner knot from the piece on
+    its right; outside the domain the end pieces are extended.  The derivative is the spline
+    of the differenced coefficients (The NURBS Book, eq. 3.10) evaluated with :func:`basis`.
     """
     u = np.asarray(knots, dtype=float)
     c = np.asarray(coeffs, dtype=float)
+    nu = int(nu)
+    if nu < 0:
+        raise InvalidInputError(f"nu: derivative order must be non-negative, got {nu}")
     if not (np.all(u[: degree + 1] == u[degree]) and np.all(u[len(u) - degree - 1 :] == u[-1])):
-        # unclamped ends: scipy would evaluate the right end on an empty span
+        # unclamped ends: the right end would fall on an empty span
         u, c = clamp(u, c, degree)
-    spl = BSpline(u, c, degree, extrapolate=True)
-    t = np.asarray(t, dtype=float)
-    return spl(t, nu=nu)
+    x = np.asarray(t, dtype=float)
+    p = int(degree)
+    if nu > p:
+        return np.zeros(x.shape + c.shape[1:])
+    c = c[: len(u) - p - 1]
+    for _ in range(nu):
+        u, c = _derivative(u, c, p)
+        p -= 1
+    first, N = basis(u, p, x)
+    idx = first[..., None] + np.arange(p + 1)
+    cf = c.reshape(c.shape[0], -1)
+    out = np.einsum("...j,...jk->...k", N, cf[idx])
+    return out.reshape(x.shape + c.shape[1:])
 
 
 def insert_knot(
@@ -384,7 +450,8 @@ def _collocate(knots: NDArray, degree: int, values_at: Callable[[NDArray], NDArr
     a, b = domain(knots, degree)
     x = np.clip(x, a, b)
     y = np.asarray(values_at(x), dtype=float)
-    # scipy's banded collocation solver on the given knot vector
+    from scipy.interpolate import make_interp_spline  # the banded collocation solver, when used
+
     return make_interp_spline(x, y, k=degree, t=knots).c
 
 

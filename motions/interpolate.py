@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import make_interp_spline
 
 from .errors import InterpolationError, InvalidInputError
 from .bspline import elevate_degree
@@ -82,6 +81,8 @@ def validate_poses(poses: ArrayLike, times: ArrayLike | None, dim: int = 3) -> t
 def estimating_spline(times: NDArray, values: NDArray):
     """C2 cubic spline through the rows of ``values`` at ``times`` (not-a-knot from 4 points,
     natural end conditions below that); a ``scipy.interpolate.BSpline``."""
+    from scipy.interpolate import make_interp_spline  # scipy.interpolate, when a spline is made
+
     if len(times) >= 4:
         return make_interp_spline(times, values, k=3)
     if len(times) == 2:
@@ -106,12 +107,14 @@ def split_large_steps(
     Returns ``(times, poses, inserted)`` with ``inserted`` rows ``[t, x, y, phi]``.
     """
     inserted = []
-    est = estimating_spline(times, poses)
+    est = None  # the estimating spline through the given poses, made when a step is split
     for _ in range(max_rounds):
         dphi = np.abs(np.diff(poses[:, 2]))
         big = np.flatnonzero(dphi >= limit)
         if not big.size:
             break
+        if est is None:
+            est = estimating_spline(times, poses)
         new_t = []
         for i in big:
             k = int(np.floor(dphi[i] / limit)) + 1
@@ -206,7 +209,7 @@ def interpolate_poses(
     p, t = validate_poses(poses, times)
     reason = None
     if scheme in ("quartic", "auto"):
-        from .quartic import interpolate_quartic  # imported when used (scipy.optimize, scipy.linalg)
+        from .quartic import interpolate_quartic  # imported when used
 
         try:
             res = interpolate_quartic(p, t, frame_independent=frame_independent)

@@ -36,9 +36,6 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import CubicSpline
-from scipy.linalg import null_space
-from scipy.optimize import nnls
 
 from ratmotion.motions.bspline import halve_segments
 from ratmotion.motions.errors import InterpolationError, InvalidInputError, SchemeNotApplicableError
@@ -50,6 +47,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "TRANSLATION_TOL",
     "Estimator",
+    "PiecewiseCubic",
+    "not_a_knot_cubic",
     "SplineEstimator",
     "RationalQuartic",
     "QuarticEstimator",
@@ -187,13 +186,107 @@ class Estimator(Protocol):
 
 
 @dataclass(frozen=True)
+class PiecewiseCubic:
+    """A piecewise cubic in local power form: on ``[x_j, x_{j+1}]``
+
+        s(t) = c[0, j] h^3 + c[1, j] h^2 + c[2, j] h + c[3, j],        h = t - x_j,
+
+    ``x`` (m + 1,) strictly increasing, ``c`` (4, m, ...) (the layout of ``scipy.interpolate.
+    PPoly``).  A parameter at an inner break uses the piece on its right, the last break the
+    last piece; outside ``[x_0, x_m]`` the end pieces are extended.
+    """
+
+    x: NDArray
+    c: NDArray
+
+    def __call__(self, t: ArrayLike, nu: int = 0) -> NDArray:
+        """The values (``nu = 0``) or ``nu``-th derivatives at ``t``: shape
+        ``shape(t) + c.shape[2:]``."""
+        tt = np.asarray(t, dtype=float)
+        j = np.clip(np.searchsorted(self.x, tt, side="right") - 1, 0, self.x.size - 2)
+        h = (tt - self.x[j]).reshape(tt.shape + (1,) * (self.c.ndim - 2))
+        # derivative of h^m: m! / (m - nu)! h^(m - nu); Horner over the remaining powers
+        out = np.zeros(tt.shape + self.c.shape[2:])
+        for k in range(4 - int(nu)):
+            m = 3 - k
+            factor = float(np.prod(np.arange(m - nu + 1, m + 1)))
+            out = out * h + factor * self.c[k, j]
+        return out
+
+
+def not_a_knot_cubic(x: ArrayLike, y: ArrayLike) -> PiecewiseCubic:
+    """The C2 cubic spline through ``(x_i, y_i)`` (rows of ``y``) with not-a-knot end
+    conditions: the third derivative is continuous at ``x_1`` and ``x_{n-2}``.  Three points
+    give the parabola through them, two the line.
+
+    The slopes ``s_i`` solve the tridiagonal system of C2 continuity
+
+        dx_i s_{i-1} + 2 (dx_{i-1} + dx_i) s_i + dx_{i-1} s_{i+1}
+            = 3 (dx_i m_{i-1} + dx_{i-1} m_i),        m_i = (y_{i+1} - y_i) / dx_i,
+
+    closed by the not-a-knot rows; each piece is then the cubic Hermite interpolant of its end
+    values and slopes (the construction of ``scipy.interpolate.CubicSpline``).
+
+    Raises
+    ------
+    InvalidInputError
+        Fewer than 2 points, ``x`` not strictly increasing, or ``y`` of another length.
+    """
+    xx = np.asarray(x, dtype=float)
+    yy = np.asarray(y, dtype=float)
+    n = xx.size
+    if xx.ndim != 1 or n < 2:
+        raise InvalidInputError(f"times: at least 2 increasing values are needed, got shape {xx.shape}")
+    if yy.shape[:1] != (n,):
+        raise InvalidInputError(f"poses: {yy.shape[0] if yy.ndim else 0} rows for {n} times")
+    dx = np.diff(xx)
+    if not (dx > 0).all():
+        raise InvalidInputError("times: must be strictly increasing")
+    dxr = dx.reshape((-1,) + (1,) * (yy.ndim - 1))
+    slope = np.diff(yy, axis=0) / dxr
+    if n == 2:
+        s = np.concatenate([slope, slope])
+    else:
+        A = np.zeros((n, n))
+        b = np.empty(yy.shape)
+        if n == 3:
+            # both not-a-knot conditions coincide: the parabola through the three points
+            A[0, :2] = 1.0
+            A[1] = dx[1], 2.0 * (dx[0] + dx[1]), dx[0]
+            A[2, 1:] = 1.0
+            b[0] = 2.0 * slope[0]
+            b[1] = 3.0 * (dxr[0] * slope[1] + dxr[1] * slope[0])
+            b[2] = 2.0 * slope[1]
+        else:
+            i = np.arange(1, n - 1)
+            A[i, i] = 2.0 * (dx[:-1] + dx[1:])
+            A[i, i + 1] = dx[:-1]
+            A[i, i - 1] = dx[1:]
+            b[1:-1] = 3.0 * (dxr[1:] * slope[:-1] + dxr[:-1] * slope[1:])
+            d = xx[2] - xx[0]
+            A[0, :2] = dx[1], d
+            b[0] = ((dxr[0] + 2.0 * d) * dxr[1] * slope[0] + dxr[0] ** 2 * slope[1]) / d
+            d = xx[-1] - xx[-3]
+            A[-1, -2:] = d, dx[-2]
+            b[-1] = (dxr[-1] ** 2 * slope[-2] + (2.0 * d + dxr[-1]) * dxr[-2] * slope[-1]) / d
+        s = np.linalg.solve(A, b.reshape(n, -1)).reshape(yy.shape)
+    t = (s[:-1] + s[1:] - 2.0 * slope) / dxr
+    c = np.empty((4, n - 1) + yy.shape[1:])
+    c[0] = t / dxr
+    c[1] = (slope - s[:-1]) / dxr - t
+    c[2] = s[:-1]
+    c[3] = yy[:-1]
+    return PiecewiseCubic(readonly_array(xx), readonly_array(c))
+
+
+@dataclass(frozen=True)
 class SplineEstimator:
     """The C2 (not-a-knot) cubic spline ``m_e(t)`` through ``(x_i, y_i, phi_i)`` (eq. 23).
 
     Independent of the fixed frame, not of the moving frame (Remark 5).
     """
 
-    spline: CubicSpline
+    spline: PiecewiseCubic
 
     def pose(self, t: ArrayLike) -> NDArray:
         return self.spline(np.asarray(t, dtype=float))
@@ -214,7 +307,7 @@ def estimate_spline(poses: ArrayLike, times: ArrayLike) -> SplineEstimator:
     """Estimate velocities from the C2 cubic spline through ``(x_i, y_i, phi_i)`` (eq. 23)."""
     p = np.asarray(poses, dtype=float)
     t = np.asarray(times, dtype=float)
-    return SplineEstimator(CubicSpline(t, p, axis=0, bc_type="not-a-knot"))
+    return SplineEstimator(not_a_knot_cubic(t, p))
 
 
 @dataclass(frozen=True)
@@ -654,6 +747,14 @@ def lambda_system(phi: ArrayLike, times: ArrayLike, omega: ArrayLike) -> NDArray
     return A
 
 
+def _null_space(A: NDArray, rcond: float = 1e-10) -> NDArray:
+    """Orthonormal basis (columns) of the null space of ``A``: the right singular vectors of
+    the singular values at most ``rcond`` times the largest (those past the rank included)."""
+    _, sv, vt = np.linalg.svd(A, full_matrices=True)
+    rank = int(np.count_nonzero(sv > rcond * sv.max(initial=0.0)))
+    return vt[rank:].T
+
+
 def nearest_lambdas(A: ArrayLike, margin: float = _LAMBDA_MARGIN) -> tuple[NDArray | None, NDArray, str]:
     """The solution of ``A lambda = 0`` nearest to (1, ..., 1) (eqs. 30-31, Remark 6).
 
@@ -667,7 +768,7 @@ def nearest_lambdas(A: ArrayLike, margin: float = _LAMBDA_MARGIN) -> tuple[NDArr
     A = np.asarray(A, dtype=float)
     m = A.shape[1]
     ones = np.ones(m)
-    N = null_space(A, rcond=1e-10) if A.shape[0] else np.eye(m)
+    N = _null_space(A) if A.shape[0] else np.eye(m)
     lam = N @ (N.T @ ones)
     if lam.sum() < 0:
         lam = -lam
@@ -681,6 +782,8 @@ def nearest_lambdas(A: ArrayLike, margin: float = _LAMBDA_MARGIN) -> tuple[NDArr
     E = np.vstack([G.T, hvec[None, :]])  # (l+1, m)
     fvec = np.zeros(E.shape[0])
     fvec[-1] = 1.0
+    from scipy.optimize import nnls  # scipy.optimize, when the sign constraint is needed
+
     u, _ = nnls(E, fvec)
     r = E @ u - fvec
     if abs(r[-1]) < 1e-12:
