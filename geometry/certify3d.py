@@ -77,13 +77,12 @@ from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepa
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
 from ratmotion.geometry.solids import Solid
 from ratmotion.motions.errors import InvalidInputError
-from ratmotion.motions.tolerances import require_in_range
+from ratmotion.motions.tolerances import require_in_range, rounding_margin
 
 __all__ = [
     "certify_spatial",
     "certify_bezier3d",
     "control_points3d",
-    "rounding_margin3d",
     "stretch_bounds",
     "Certificate",
     "CheckStats",
@@ -96,17 +95,6 @@ PROBE = 0.25
 #: Gilbert steps of the batched bounds before a pair is handed to fcl (separated pairs settle
 #: in a few; touching ones would crawl).
 GILBERT_STEPS = 6
-
-#: Relative rounding margin: hulls closer than ``REL_MARGIN * scale`` to an obstacle are not
-#: counted as disjoint (covers de Casteljau rounding, dehomogenization and GJK's termination).
-REL_MARGIN = 1e-10
-
-
-def rounding_margin3d(scale: float) -> float:
-    """The rounding margin ``REL_MARGIN * scale`` (``scale``: largest absolute coordinate of
-    the control positions and obstacles plus the body's diameter)."""
-    return REL_MARGIN * float(scale)
-
 
 def control_points3d(ctrl: ArrayLike, verts: ArrayLike) -> NDArray[np.float64]:
     """Dehomogenized control positions ``(d_j + A_j v) / w_j`` of vertex sets.
@@ -332,7 +320,9 @@ def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody
     """Check the inputs (naming the argument), prepare the scene and the body, and move the
     pieces into the scene's frame: hull bounds run in ``x -> (x - centre) / fs`` (fcl's
     tolerances are absolute; ``fs`` is a power of two, so the scaling is exact) with the
-    rounding margin of the world coordinates, in frame units."""
+    rounding margin of the world coordinates in frame units: the project's one model,
+    :func:`ratmotion.motions.tolerances.rounding_margin` at the depth limit, ``iterative``
+    (separating-axis values from Gilbert's steps and fcl's directions)."""
     check_subdivision_options(options["tolerance"], options["clearance"], options["max_depth"])
     C0 = np.asarray(control, dtype=float)
     if C0.ndim == 4 and C0.shape[2:] == (4, 4) and not (np.all(np.isfinite(C0)) and
@@ -358,7 +348,9 @@ def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody
     ctrl[..., 1:, 0] = (ctrl[..., 1:, 0] - ctrl[..., :1, 0] * centre) / fs
     pieces = BezierPieces(ctrl, pieces.a, pieces.b, pieces.depth)
     pb = _Problem3D(br, C, scene, pbody, scene.exact(solid), fs,
-                    rounding_margin3d(big + scene.world_abs + solid.diameter + clearance) / fs,
+                    float(rounding_margin(big + scene.world_abs + solid.diameter + clearance,
+                                          degree=pieces.degree, depth=int(options["max_depth"]),
+                                          iterative=True)) / fs,
                     clearance / fs, PROBE * solid.diameter / fs, pbody.rounding / fs, clearance,
                     float(options["tolerance"]), int(options["max_depth"]), int(options["max_items"]), tb - ta)
     return pb, _Items(pieces, np.zeros(len(pieces), dtype=np.int64), stretch_bounds(ctrl))
