@@ -356,18 +356,28 @@ def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody
     return pb, _Items(pieces, np.zeros(len(pieces), dtype=np.int64), stretch_bounds(ctrl))
 
 
-def _subdivide(pb: _Problem3D, items: _Items) -> tuple[_Items, NDArray, int]:
-    """The children of touching items: the body part is split when it is larger than the
-    bulge of its piece (how far the control positions of its cover stray from their chords:
-    halving the time piece shrinks the bulge, but not the hull of a straight sweep), else the
-    time piece, into ``2^r`` at once when few are left (saving per-level overhead).  Returns
-    the children (sorted by start), the items stuck at the depth limit (neither can be split)
-    and the number of subdivisions."""
+def _subdivide(pb: _Problem3D, items: _Items, witnessed: bool) -> tuple[_Items, NDArray, int]:
+    """The children of touching items, the body part or the time piece of each split, the
+    time piece into ``2^r`` at once when few are left (saving per-level overhead).
+
+    Before a witness is found (proving ``free``), the body part is split when it is larger
+    than the bulge of its piece (how far the control positions of its cover stray from their
+    chords): halving the time piece shrinks the bulge but leaves the union of the halves'
+    hulls that of a straight sweep, so near a long straight pass only body splits bring the
+    covers off an obstacle.  Once a witness is found (locating the first contact), the body
+    part is split only when it is larger than the travel of its centre over the piece: a
+    part whose sweep really meets the obstacle touches however finely it is split, and only
+    time splits bring the certified prefix up to the contact.  Returns the children (sorted
+    by start), the items stuck at the depth limit (neither can be split) and the number of
+    subdivisions."""
     ch = pb.pbody.children[items.node]
-    cover, _, size = pb.pbody.covers(items.node)
+    cover, centre, size = pb.pbody.covers(items.node)
     depth = items.pieces.depth
-    split_node = (ch[:, 0] >= 0) & ((size > _bulge(items.pieces.control, cover / pb.fs) * pb.fs)
-                                    | (depth >= pb.max_depth))
+    if witnessed:
+        reach = np.ptp(control_points3d(items.pieces.control, centre[:, None, :] / pb.fs), axis=1).max(axis=1)
+    else:
+        reach = _bulge(items.pieces.control, cover / pb.fs)
+    split_node = (ch[:, 0] >= 0) & ((size > reach * pb.fs) | (depth >= pb.max_depth))
     split_time = ~split_node & (depth < pb.max_depth)
     sn, st = np.flatnonzero(split_node), np.flatnonzero(split_time)
     s2 = sn[ch[sn, 1] != ch[sn, 0]]  # nodes with a second child (an odd last node has one)
@@ -440,7 +450,7 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
         items = items.keep(items.pieces.a < t_w)
         if len(items) == 0:
             break
-        items, stuck, subs = _subdivide(pb, items)
+        items, stuck, subs = _subdivide(pb, items, bool(np.isfinite(t_w)))
         subdivisions += subs
         depth_reached = max(depth_reached, int(items.pieces.depth.max(initial=0)))
         stuck_a.extend(stuck.pieces.a.tolist())

@@ -116,6 +116,7 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     reach = np.broadcast_to(np.asarray(reach, float), (E,))
     if dop_hull is not None and dop_part is not None:
         bound = (dop_part[pair_part] - dop_hull[pair_hull]).max(axis=1)
+        bound[np.isnan(bound)] = -np.inf  # a row not computed proves nothing
     todo = np.flatnonzero(~(bound > reach))
     if len(todo) == 0:
         return bound, upper

@@ -223,10 +223,9 @@ def test_small_ring_through_a_slab_locates_the_first_contact():
     assert cert.t_free <= t_star <= cert.t_hit + 1e-12 and cert.t_hit - cert.t_free <= 1e-3 + 1e-12, (cert, t_star)
 
 
-@pytest.mark.xfail(strict=True, reason="a straight translation has no bulge: the check splits the "
-                   "20,000-triangle hierarchy to its leaves on the whole time piece and stops at the "
-                   "item limit (undecided); e843a30 located the contact (0.36474609375, 0.365234375)")
 def test_large_ring_through_a_slab_locates_the_first_contact():
+    # a straight translation has no bulge: once the witness is found, time splits must locate
+    # the contact (body splits alone end at the item limit, undecided)
     motion, body, slab, t_star = _slab_crossing(200, 50)
     cert = certify_spatial(motion, body, [slab])
     assert cert.verdict == "collision", cert
@@ -430,10 +429,8 @@ def test_lazy_dop_rows_and_obstacle_boxes(seed, n):
         assert np.array_equal(field.obstacle_aabb[j, 1], field.hi[parts].max(axis=0))
 
 
-@pytest.mark.xfail(strict=True, reason="dop_rows documents that a NaN row never settles a pair, but "
-                   "pair_lower_bounds propagates the NaN (np.maximum) and the level test counts a NaN "
-                   "bound as clear: only rows the caller asked for are safe to pass")
 def test_unasked_dop_rows_never_settle_a_pair():
+    # dop_rows leaves rows not asked for NaN: a NaN row must prove nothing
     box = solid_from_primitive("box", extents=[1.0, 1.0, 1.0])
     field = ObstacleField([box])
     hull = np.array([[[0.4, 0, 0], [0.6, 0.1, 0], [0.6, -0.1, 0.1], [0.7, 0, -0.1]]])  # overlaps the box
