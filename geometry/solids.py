@@ -441,10 +441,18 @@ def solid_parts(body: Solid) -> PartTree:
 
 
 def _bvh(mesh: trimesh.Trimesh) -> fcl.BVHModel:
+    """fcl's BVH of a mesh's triangles, zero-area ones left out (fcl's distance to a
+    degenerate triangle is 0 wherever it lies; a triangle without area adds nothing to a
+    surface)."""
     v = np.asarray(mesh.vertices, float)
     f = np.asarray(mesh.faces, np.int64)
     if len(f) == 0 or f.min() < 0 or f.max() >= len(v):  # an empty or bad BVH segfaults
         raise InvalidInputError("mesh: no triangles or face index out of range")
+    e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
+    area2 = np.linalg.norm(np.cross(e1, e2), axis=1)
+    f = f[area2 > 1e-12 * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)]
+    if len(f) == 0:
+        raise InvalidInputError("mesh: every triangle has zero area")
     b = fcl.BVHModel()
     b.beginModel(len(f), len(v))
     b.addSubModel(v, f)

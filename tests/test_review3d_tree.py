@@ -445,9 +445,8 @@ def test_unasked_dop_rows_never_settle_a_pair():
 # witnesses (ExactScene, unchanged by the reviewed commits)
 
 
-@pytest.mark.xfail(strict=True, reason="fcl's distance to a BVH with a zero-area triangle is 0: with a "
-                   "clearance, ExactScene reports a witness 0.6 away from the body")
 def test_zero_area_triangle_gives_no_clearance_witness():
+    # fcl's distance to a zero-area triangle is 0 wherever it lies: such triangles are left out
     box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
     faces = np.vstack([box.faces, [[box.faces[0][0], box.faces[0][0], box.faces[0][1]]]])
     body = solid_from_mesh(trimesh.Trimesh(box.vertices, faces, process=False))
