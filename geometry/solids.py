@@ -500,6 +500,39 @@ def fcl_geometry(s: Solid) -> tuple[object, NDArray[np.float64]]:
     return _bvh(s.mesh), np.eye(4)
 
 
+def _frame_geometry(s: Solid, c0: NDArray, k: float) -> tuple[object, NDArray[np.float64]]:
+    """:func:`fcl_geometry` of ``s`` in the frame ``x -> (x - c0) / k`` (``k`` a power of two,
+    so the sizes scale exactly): fcl's tolerances are absolute, and at scales far from 1 its
+    contacts were off by a fifth of a radius."""
+    p = s.params
+    pose = np.array(s.pose, dtype=float)
+    pose[1:, 0] = (pose[1:, 0] - c0) / k
+    if s.kind == "box":
+        return fcl.Box(*(np.asarray(p["extents"], float) / k)), pose
+    if s.kind == "sphere":
+        return fcl.Sphere(p["radius"] / k), pose
+    if s.kind == "cylinder":
+        return fcl.Cylinder(p["radius"] / k, p["height"] / k), pose
+    if s.kind == "capsule":
+        return fcl.Capsule(p["radius"] / k, p["height"] / k), pose
+    if s.convex:
+        return _convex((np.asarray(s.core, float) - c0) / k), np.eye(4)
+    v = (np.asarray(s.mesh.vertices, float) - c0) / k
+    return _bvh(trimesh.Trimesh(vertices=v, faces=np.asarray(s.mesh.faces), process=False)), np.eye(4)
+
+
+def _scene_frame(boxes: NDArray, size: float) -> tuple[NDArray, float]:
+    """Centre of the boxes (n, 2, 3) and a power of two near their extent (at least
+    ``size``): the frame of :class:`ExactScene`'s fcl queries."""
+    if len(boxes) == 0:
+        return np.zeros(3), 1.0
+    lo, hi = boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
+    extent = max(float((hi - lo).max()), float(size))
+    if not (np.isfinite(extent) and extent > 0):
+        return np.zeros(3), 1.0
+    return 0.5 * (lo + hi), float(2.0 ** np.round(np.log2(extent)))
+
+
 class ObstacleField:
     """Obstacles as exact parts, for certified distance lower bounds to convex hulls.
 
@@ -826,13 +859,15 @@ def _separated_distance(o1: object, o2: object) -> float:
 class ExactScene:
     """Exact tests of a body at given placements against obstacles (no growth): fcl's
     collision of the exact geometries, plus containment of non-convex meshes both ways
-    (fcl treats meshes as triangle soups).  Touching counts as collision."""
+    (fcl treats meshes as triangle soups).  Touching counts as collision.
+
+    fcl runs in the frame ``x -> (x - c0) / k`` of the obstacles' boxes (``k`` a power of
+    two near their extent, at least the body's diameter): its tolerances are absolute.
+    Placements, clearances and distances are given and returned in world units."""
 
     def __init__(self, body: Solid, obstacles: Sequence[Solid], aabb: NDArray | None = None) -> None:
         self.body = body
         self.obstacles = tuple(obstacles)
-        geom, self._body_pose = fcl_geometry(body)
-        self._body_obj = fcl.CollisionObject(geom, fcl.Transform())
         for i, s in enumerate(self.obstacles):
             if s.kind == "mesh" and not s.watertight:
                 raise InvalidInputError(f"obstacles[{i}]: mesh is not watertight (a triangle "
@@ -843,6 +878,12 @@ class ExactScene:
                                 dtype=float).reshape(-1, 2, 3)
         self._reach = body.diameter + body.rounding
         self._centre = body.core.mean(axis=0)
+        self._c0, self._k = _scene_frame(self._aabb, body.diameter)
+        geom, self._body_pose = _frame_geometry(body, np.zeros(3), self._k)
+        self._body_obj = fcl.CollisionObject(geom, fcl.Transform())
+
+    def _to_frame(self, x: NDArray) -> NDArray:
+        return (np.asarray(x, float) - self._c0) / self._k
 
     def _body_at(self, m: NDArray) -> tuple[object, NDArray, float]:
         """The fcl object of the body at placement ``m`` (any weight), the normalized
@@ -859,15 +900,18 @@ class ExactScene:
         mm = mm / mm[0, 0]
         lin = mm[1:, 1:]
         u, sv, _ = np.linalg.svd(lin)
+        k = self._k
         if np.abs(sv - 1.0).max() <= RIGID_EXACT and np.linalg.det(lin) > 0:
-            self._body_obj.setTransform(fcl_transform(mm @ self._body_pose))
+            mf = mm.copy()
+            mf[1:, 0] = self._to_frame(mm[1:, 0])
+            self._body_obj.setTransform(fcl_transform(mf @ self._body_pose))
             return self._body_obj, mm, float(sv[0])
         if self.body.kind == "sphere" and sv[-1] > 0:  # L ball = U diag(sv) ball: an ellipsoid
             if np.linalg.det(u) < 0:
                 u = u * np.array([1.0, 1.0, -1.0])
             r = self.body.params["radius"]
-            geom = fcl.Ellipsoid(*(r * sv))
-            centre = _apply(mm, self.body.pose[1:, 0])
+            geom = fcl.Ellipsoid(*(r * sv / k))
+            centre = self._to_frame(_apply(mm, self.body.pose[1:, 0]))
             return fcl.CollisionObject(geom, fcl.Transform(u, centre)), mm, float(sv[0])
         if self.body.kind == "capsule" and sv[-1] > 0:
             # L (segment + ball r) contains L segment + ball(sigma_min r): a capsule
@@ -876,10 +920,10 @@ class ExactScene:
             length = float(np.linalg.norm(axis))
             if length > 0:
                 rot = Rotation.align_vectors([axis / length], [[0.0, 0.0, 1.0]])[0].as_matrix()
-                geom = fcl.Capsule(self.body.params["radius"] * sv[-1], length)
-                tf = fcl.Transform(rot, 0.5 * (ends[0] + ends[1]))
+                geom = fcl.Capsule(self.body.params["radius"] * sv[-1] / k, length / k)
+                tf = fcl.Transform(rot, self._to_frame(0.5 * (ends[0] + ends[1])))
                 return fcl.CollisionObject(geom, tf), mm, float(sv[0])
-        w = _apply(mm, np.asarray(self.body.mesh.vertices, float))
+        w = self._to_frame(_apply(mm, np.asarray(self.body.mesh.vertices, float)))
         if self.body.convex:
             geom = _convex(w)
         else:
@@ -903,7 +947,7 @@ class ExactScene:
     def _obj(self, i: int) -> object:
         o = self._objs[i]
         if o is None:
-            g, pose = fcl_geometry(self.obstacles[i])
+            g, pose = _frame_geometry(self.obstacles[i], self._c0, self._k)
             o = self._objs[i] = fcl.CollisionObject(g, fcl_transform(pose))
         return o
 
@@ -926,7 +970,7 @@ class ExactScene:
             if np.all((b[0] <= local) & (local <= b[1])) and self.body.mesh.contains(local[None])[0]:
                 return True
         if clearance > 0:
-            return _separated_distance(obj, o) <= clearance
+            return _separated_distance(obj, o) * self._k <= clearance
         return False
 
     def distance_one(self, i: int, m: NDArray) -> float:
@@ -936,7 +980,7 @@ class ExactScene:
         obj, _, _ = self._body_at(m)
         if fcl.collide(obj, self._obj(i), fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
             return 0.0
-        return _separated_distance(obj, self._obj(i))
+        return _separated_distance(obj, self._obj(i)) * self._k
 
     def min_distance(self, m: NDArray) -> float:
         """Smallest fcl distance to any obstacle at placement ``m`` (an estimate)."""

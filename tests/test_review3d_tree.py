@@ -456,9 +456,10 @@ def test_zero_area_triangle_gives_no_clearance_witness():
     assert cert.verdict == "free", cert
 
 
-@pytest.mark.xfail(strict=True, reason="at scale 1e-4 fcl's capsule-triangle test reports contact across "
-                   "a gap of a fifth of the radius (absolute tolerance; the witnesses run in world units)")
+
 def test_small_scale_capsule_gap_is_no_witness():
+    # fcl's tolerances are absolute: at scale 1e-4 its capsule-triangle test reported contact
+    # across a fifth of the radius until the witnesses ran in the scene's own frame
     s = 1e-4
     wall = trimesh.creation.annulus(r_min=0.99, r_max=1.0, height=2.0, sections=48)
     wall.apply_scale(s)
