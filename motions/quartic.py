@@ -236,7 +236,9 @@ def not_a_knot_cubic(x: ArrayLike, y: ArrayLike) -> PiecewiseCubic:
     yy = np.asarray(y, dtype=float)
     n = xx.size
     if xx.ndim != 1 or n < 2:
-        raise InvalidInputError(f"times: at least 2 increasing values are needed, got shape {xx.shape}")
+        raise InvalidInputError(
+            f"times: at least 2 increasing values are needed, got shape {xx.shape}"
+        )
     if yy.shape[:1] != (n,):
         raise InvalidInputError(f"poses: {yy.shape[0] if yy.ndim else 0} rows for {n} times")
     dx = np.diff(xx)

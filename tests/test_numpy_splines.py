@@ -88,7 +88,7 @@ def test_evaluate_unclamped_knots_and_a_jump():
     c = rng.normal(size=(8, 2))
     t = np.r_[np.linspace(u[3], u[8], 21), u[3:9]]
     for nu in range(3):
-        assert close(bs.evaluate(u, c, 3, t, nu), BSpline(u, c, 3)(t, nu=nu), 1e-10)
+        assert close(bs.evaluate(u, c, 3, t, nu), BSpline(u, c, 3)(t, nu=nu))
     # an inner knot of multiplicity degree + 1: right-continuous there
     u = np.r_[[0.0] * 3, [0.5] * 3, [1.0] * 3]
     c = rng.normal(size=(6, 2))
@@ -121,10 +121,10 @@ def test_not_a_knot_cubic_matches_scipy(seed, n, dims):
     y = rng.normal(size=(n,) + dims) * rng.uniform(0.1, 50.0)
     ref = CubicSpline(x, y, axis=0, bc_type="not-a-knot")
     got = not_a_knot_cubic(x, y)
-    assert close(got.c, ref.c, 1e-11)
+    assert close(got.c, ref.c)
     t = np.concatenate([x, rng.uniform(x[0] - 1.0, x[-1] + 1.0, 20)])
     for nu in range(4):
-        assert close(got(t, nu), ref(t, nu), 1e-11), nu
+        assert close(got(t, nu), ref(t, nu)), nu
 
 
 def test_not_a_knot_cubic_small_cases_and_errors():
