@@ -463,8 +463,11 @@ def test_ctrl_c_prints_one_line_and_no_traceback(tmp_path):
     scene = tmp_path / "long.toml"  # a spatial sweep that runs for seconds
     text = open(os.path.join(scenes, "spatial_ring_rod.toml")).read()
     scene.write_text(text.replace('mesh = "meshes/', f'mesh = "{scenes}/meshes/'))
+    # (a job started in the background of a non-interactive shell inherits SIGINT ignored;
+    # the command line is tested as a terminal runs it)
     p = subprocess.Popen([sys.executable, "-m", "ratmotion.planning.cli", "sweep", str(scene)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(3.0)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
