@@ -41,6 +41,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
+from ratmotion.geometry.pieces import checked_segments
 from ratmotion.geometry.solids import Solid, as_solid
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range
@@ -403,6 +404,107 @@ def piece_fillers(ctrl: NDArray, inner_vertices: NDArray, scale: float) -> list[
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class _Sweep3D:
+    """What one spatial sweep works with: the checked segments, the body's convex cover
+    (parts padded to one size), its inscribed mesh, and the filler sets (the inscribed body
+    of a convex body under a rigid motion, else none)."""
+
+    br: NDArray
+    C: NDArray
+    parts: list
+    V: NDArray
+    iv: NDArray
+    iff: NDArray
+    fill_parts: list
+    scale: float
+
+    @classmethod
+    def prepare(cls, breaks: NDArray, control: NDArray, body: Solid, resolution: int) -> "_Sweep3D":
+        """Check the segments and the body (messages name the argument) and build the covers."""
+        body = as_solid(body)
+        if not body.watertight:
+            raise InvalidInputError("body: mesh is not watertight, so the swept volume is undefined")
+        br, C = checked_segments(breaks, control, 4)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            big = float((np.abs(C).max(axis=(2, 3)) / C[:, :, 0, 0]).max())
+        require_in_range(big)
+        parts = convex_cover(body, resolution=resolution)
+        inner = inner_mesh(body, resolution)
+        iv, iff = np.asarray(inner.vertices, float), np.asarray(inner.faces)
+        fill_parts = [iv] if body.convex and rigid_pieces(C) else []
+        scale = big + float(np.ptp(iv, axis=0).max()) + float(np.abs(iv).max())
+        m_max = max(len(p) for p in parts)
+        V = np.array([np.vstack([p, np.repeat(p[:1], m_max - len(p), axis=0)]) for p in parts])
+        return cls(br, C, parts, V, iv, iff, fill_parts, scale)
+
+    def outer(self, ctrl: NDArray) -> manifold3d.Manifold:
+        """Hull of every (piece, part), united piece by piece, then over the pieces."""
+        n, k = len(ctrl), len(self.parts)
+        P = control_points3d(np.repeat(ctrl, k, axis=0), np.tile(self.V, (n, 1, 1))).reshape(n, k, -1, 3)
+        return _union([_union([hull_manifold(x) for x in Pi]) for Pi in P])
+
+    def positions(self, ts: NDArray) -> list[manifold3d.Manifold]:
+        """The inscribed body at the times ``ts``."""
+        Ms = evaluate_segments(self.br, self.C, ts)
+        placed = np.einsum("tij,vj->tvi", Ms[:, 1:, 1:], self.iv) + Ms[:, None, 1:, 0]
+        return [manifold_from_mesh(x, self.iff) for x in placed]
+
+    def filler_union(self, ctrl: NDArray) -> tuple[manifold3d.Manifold, int]:
+        """Union of the fillers of the pieces ``ctrl`` and how many there are."""
+        fs = [f for K in self.fill_parts for f in piece_fillers(ctrl, K, self.scale)]
+        return _union([hull_manifold(f) for f in fs]), len(fs)
+
+
+def _check_sweep_options(rel_gap: float, samples_per_piece: int, max_seconds: float) -> None:
+    if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
+        raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {rel_gap!r}")
+    if int(samples_per_piece) < 1:
+        raise InvalidInputError(f"samples_per_piece: must be >= 1, got {samples_per_piece!r}")
+    if not (max_seconds > 0):
+        raise InvalidInputError(f"max_seconds: must be > 0, got {max_seconds!r}")
+
+
+def _halve(ctrl: NDArray) -> NDArray:
+    """Both halves of every piece (de Casteljau at the midpoint), in order."""
+    L, R = split_pieces(ctrl, 0.5)
+    return np.stack([L, R], axis=1).reshape((2 * len(ctrl),) + ctrl.shape[1:])
+
+
+def _bracket(upper_m: manifold3d.Manifold, lower_m: manifold3d.Manifold) -> tuple[float, float, float]:
+    """``(upper, lower, gap)`` volumes of the two bounds; an outer bound below the inner one
+    (degenerate hulls at this scale) is no answer and raises."""
+    up, lo = float(upper_m.volume()), float(lower_m.volume())
+    if not lo <= up * (1 + 1e-9) + 1e-300:
+        raise InvalidInputError(
+            f"sweep: the outer bound ({up:.6g}) fell below the inner one ({lo:.6g}): the "
+            "hulls are degenerate at this scale (no valid bracket)")
+    return up, lo, (up - lo) / up if up > 0 else 0.0
+
+
+def _blocked(level: int, max_level: int, hulls: int, max_hulls: int, samples: int, max_samples: int,
+             costs: tuple[float, float], max_seconds: float, left: float) -> dict:
+    """Which refinement cannot run, and why: ``{"outer" | "inner": (stop_reason, sentence)}``
+    for the next outer level (level, hull limit, or an estimated 2.5 times the last level's
+    cost past the time left) and the next doubling of the positions (sample limit, or 2.2
+    times the last doubling's cost past the time left)."""
+    cost_out, cost_in = costs
+    blocked = {}
+    if level >= max_level:
+        blocked["outer"] = ("levels", f"the refinement limit max_level={max_level} was reached")
+    elif hulls > max_hulls:
+        blocked["outer"] = ("hulls", f"the next level would need {hulls} hulls (max_hulls={max_hulls})")
+    elif 2.5 * cost_out > left:
+        blocked["outer"] = ("time", f"the next level would take about {2.5 * cost_out:.0f} s, "
+                                    f"past the time budget of {max_seconds:g} s")
+    if samples > max_samples:
+        blocked["inner"] = ("samples", f"doubling the positions would exceed max_samples={max_samples}")
+    elif 2.2 * cost_in > left:
+        blocked["inner"] = ("time", f"doubling the positions would take about {2.2 * cost_in:.0f} s, "
+                                    f"past the time budget of {max_seconds:g} s")
+    return blocked
+
+
 def sweep_bezier3d(
     breaks: NDArray,
     control: NDArray,
@@ -452,75 +554,30 @@ def sweep_bezier3d(
         reached); default: when stderr is a terminal.
     """
     start = perf_counter()
-    if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
-        raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {rel_gap!r}")
-    if int(samples_per_piece) < 1:
-        raise InvalidInputError(f"samples_per_piece: must be >= 1, got {samples_per_piece!r}")
-    if not (max_seconds > 0):
-        raise InvalidInputError(f"max_seconds: must be > 0, got {max_seconds!r}")
-    body = as_solid(body)
-    if not body.watertight:
-        raise InvalidInputError("body: mesh is not watertight, so the swept volume is undefined")
-    br = np.asarray(breaks, dtype=float)
-    C = np.asarray(control, dtype=float)
-    if C.ndim != 4 or C.shape[2:] != (4, 4) or br.shape != (C.shape[0] + 1,):
-        raise InvalidInputError(f"control: expected shape (s, k+1, 4, 4) with breaks (s+1,), "
-                                f"got {C.shape}, {br.shape}")
-    if not np.all(C[:, :, 0, 0] > 0):
-        raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        big = float((np.abs(C).max(axis=(2, 3)) / C[:, :, 0, 0]).max())
-    require_in_range(big)
-    parts = convex_cover(body, resolution=resolution)
-    inner = inner_mesh(body, resolution)
-    iv, iff = np.asarray(inner.vertices, float), np.asarray(inner.faces)
-    ta, tb = float(br[0]), float(br[-1])
-    fill_parts = [iv] if body.convex and rigid_pieces(C) else []
-    scale = big + float(np.ptp(iv, axis=0).max()) + float(np.abs(iv).max())
-    m_max = max(len(p) for p in parts)
-    V = np.array([np.vstack([p, np.repeat(p[:1], m_max - len(p), axis=0)]) for p in parts])
-
-    def outer(ctrl: NDArray) -> manifold3d.Manifold:
-        """Hull of every (piece, part), united piece by piece, then over the pieces."""
-        n = len(ctrl)
-        P = control_points3d(np.repeat(ctrl, len(parts), axis=0),
-                             np.tile(V, (n, 1, 1))).reshape(n, len(parts), -1, 3)
-        return _union([_union([hull_manifold(x) for x in Pi]) for Pi in P])
-
-    def positions(ts: NDArray) -> list[manifold3d.Manifold]:
-        Ms = evaluate_segments(br, C, ts)
-        placed = np.einsum("tij,vj->tvi", Ms[:, 1:, 1:], iv) + Ms[:, None, 1:, 0]
-        return [manifold_from_mesh(x, iff) for x in placed]
-
-    def filler_union(ctrl: NDArray) -> tuple[manifold3d.Manifold, int]:
-        fs = [f for K in fill_parts for f in piece_fillers(ctrl, K, scale)]
-        return _union([hull_manifold(f) for f in fs]), len(fs)
+    _check_sweep_options(rel_gap, samples_per_piece, max_seconds)
+    sw = _Sweep3D.prepare(breaks, control, body, resolution)
+    parts, outer, filler_union = sw.parts, sw.outer, sw.filler_union
+    ta, tb = float(sw.br[0]), float(sw.br[-1])
 
     # the first level: min(start_level, max_level) bisections of the Bezier segments, and
     # samples_per_piece * n + 1 evenly spaced positions
-    ctrl = C
+    ctrl = sw.C
     level = 0
     for level in range(1, min(int(start_level), int(max_level)) + 1):
-        L, R = split_pieces(ctrl, 0.5)
-        ctrl = np.stack([L, R], axis=1).reshape((2 * len(ctrl),) + ctrl.shape[1:])
+        ctrl = _halve(ctrl)
     ns = max(1, int(samples_per_piece)) * len(ctrl) + 1
     t0 = perf_counter()
     upper_m = outer(ctrl)
     fill_m, nfill = filler_union(ctrl)
     cost_out = perf_counter() - t0
     t0 = perf_counter()
-    samples_m = _union(positions(np.linspace(ta, tb, ns)))
+    samples_m = _union(sw.positions(np.linspace(ta, tb, ns)))
     cost_in = perf_counter() - t0
     gain_out = gain_in = np.inf
     bar = _progress(max_level + 1, progress, level)
     while True:
         lower_m = _union([samples_m, fill_m])
-        up, lo = float(upper_m.volume()), float(lower_m.volume())
-        if not lo <= up * (1 + 1e-9) + 1e-300:  # a bracket that does not hold is no answer
-            raise InvalidInputError(
-                f"sweep: the outer bound ({up:.6g}) fell below the inner one ({lo:.6g}): the "
-                "hulls are degenerate at this scale (no valid bracket)")
-        gap = (up - lo) / up if up > 0 else 0.0
+        up, lo, gap = _bracket(upper_m, lower_m)
         if bar is not None:
             bar.set_postfix_str(f"gap {gap:.4f}")
         if gap <= rel_gap:
@@ -530,23 +587,8 @@ def sweep_bezier3d(
         # last gain estimates what is left); a side that is at its limit or would end past
         # the time budget yields to the other
         n = len(ctrl)
-        left = max_seconds - (perf_counter() - start)
-        blocked = {}
-        if level >= max_level:
-            blocked["outer"] = ("levels", f"the refinement limit max_level={max_level} was reached")
-        elif 2 * n * len(parts) > max_hulls:
-            blocked["outer"] = ("hulls", f"the next level would need {2 * n * len(parts)} hulls "
-                                         f"(max_hulls={max_hulls})")
-        elif 2.5 * cost_out > left:
-            blocked["outer"] = ("time", f"the next level would take about {2.5 * cost_out:.0f} s, "
-                                        f"past the time budget of {max_seconds:g} s")
-        if 2 * ns - 1 > max_samples:
-            blocked["inner"] = ("samples", f"doubling the positions would exceed "
-                                           f"max_samples={max_samples}")
-        elif 2.2 * cost_in > left:
-            blocked["inner"] = ("time", f"doubling the positions would take about "
-                                        f"{2.2 * cost_in:.0f} s, past the time budget of "
-                                        f"{max_seconds:g} s")
+        blocked = _blocked(level, max_level, 2 * n * len(parts), max_hulls, 2 * ns - 1, max_samples,
+                           (cost_out, cost_in), max_seconds, max_seconds - (perf_counter() - start))
         order = ["outer", "inner"] if gain_out >= gain_in else ["inner", "outer"]
         action = next((a for a in order if a not in blocked), None)
         if action is None:
@@ -554,13 +596,12 @@ def sweep_bezier3d(
             break
         t0 = perf_counter()
         if action == "outer" or (gain_out == np.inf and "outer" not in blocked):
-            L, R = split_pieces(ctrl, 0.5)
-            ctrl = np.stack([L, R], axis=1).reshape((2 * n,) + ctrl.shape[1:])
+            ctrl = _halve(ctrl)
             level += 1
             upper_m = outer(ctrl)
             fill_m, nfill = filler_union(ctrl)
             up2 = float(upper_m.volume())
-            lo2 = float(_union([samples_m, fill_m]).volume()) if fill_parts else lo
+            lo2 = float(_union([samples_m, fill_m]).volume()) if sw.fill_parts else lo
             gain_out = max(0.0, up - up2) + max(0.0, lo2 - lo)
             cost_out = perf_counter() - t0
             if bar is not None:
@@ -568,7 +609,7 @@ def sweep_bezier3d(
         if action == "inner" or (gain_in == np.inf and "inner" not in blocked):
             t1 = perf_counter()
             ts = np.linspace(ta, tb, 2 * ns - 1)
-            samples_m = _union([samples_m] + positions(ts[1::2]))  # the old times are ts[::2]
+            samples_m = _union([samples_m] + sw.positions(ts[1::2]))  # the old times are ts[::2]
             ns = len(ts)
             gain_in = max(0.0, float(_union([samples_m, fill_m]).volume()) - lo)
             cost_in = perf_counter() - t1
