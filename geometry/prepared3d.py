@@ -192,13 +192,15 @@ def _obb_corners(P: NDArray) -> NDArray:
     only loosens it; the corners are pushed out by a relative 1e-12 of the group's size
     against the rounding of the projections."""
     G, m = P.shape[:2]
-    c = P.mean(axis=1)
-    Q = P - c[:, None, :]
-    S = Q[:, :: -(-m // FRAME_SAMPLE)] if m > FRAME_SAMPLE else Q
+    PT = np.ascontiguousarray(P.transpose(0, 2, 1))  # (G, 3, m): reductions along the last axis
+    c = PT.mean(axis=2)
+    QT = PT - c[:, :, None]
+    S = np.ascontiguousarray(QT[:, :, :: -(-m // FRAME_SAMPLE)].transpose(0, 2, 1)) if m > FRAME_SAMPLE \
+        else QT.transpose(0, 2, 1)
     _, V1 = np.linalg.eigh(np.matmul(S.transpose(0, 2, 1), S))  # columns: axes
     F = np.concatenate([V1, _diameter_frames(S)], axis=2)  # (G, 3, 6)
-    proj = np.matmul(Q, F)  # (G, m, 6)
-    lo, hi = proj.min(axis=1), proj.max(axis=1)
+    proj = np.matmul(F.transpose(0, 2, 1), QT)  # (G, 6, m)
+    lo, hi = proj.min(axis=2), proj.max(axis=2)
     vol = np.prod((hi - lo).reshape(G, 2, 3), axis=2)
     k = (vol[:, 1] < vol[:, 0]).astype(np.int64)[:, None] * 3 + np.arange(3)  # (G, 3)
     g = np.arange(G)[:, None]
