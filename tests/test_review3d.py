@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import pickle
+from fractions import Fraction
 
 import numpy as np
 import trimesh
@@ -157,6 +158,41 @@ def test_prepared_and_pickled_inputs_agree_with_plain_solids(seed):
             (plain.verdict, plain.t_hit, plain.t_free, plain.obstacle, plain.min_distance)
 
 
+def _hull_excess(P, X):
+    """How far points X lie outside hull(P) in exact rational arithmetic: the largest
+    ``(n . x - d) / |n|`` over the planes through three points of P with every point of P on
+    one side (the hull's facet planes when P spans a volume); None when P spans none."""
+    from itertools import combinations
+
+    Q = [[Fraction(float(v)) for v in p] for p in np.unique(np.asarray(P, float), axis=0)]
+    Y = [[Fraction(float(v)) for v in x] for x in np.unique(np.asarray(X, float), axis=0)]
+
+    def sub(a, b):
+        return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+
+    def dot(a, b):
+        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+    worst, planes = None, 0
+    for a, b, c in combinations(Q, 3):
+        u, v = sub(b, a), sub(c, a)
+        n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+        if n == [0, 0, 0]:
+            continue
+        d = dot(n, a)
+        side = [dot(n, q) - d for q in Q]
+        if max(side) > 0 and min(side) < 0:
+            continue
+        if max(side) > 0:
+            n, d = [-n[0], -n[1], -n[2]], -d
+        if all(sv == 0 for sv in side):
+            return None  # flat: no volume
+        planes += 1
+        e = max(dot(n, y) - d for y in Y) / Fraction(float(np.sqrt(float(dot(n, n)))))
+        worst = e if worst is None else max(worst, e)
+    return worst if planes >= 4 else None
+
+
 def _lp_slacks(P, X):
     """Smallest L1 slacks s_k with X[k] - s_k in hull(P), all points in one LP (normalized
     coordinates)."""
@@ -202,6 +238,10 @@ def test_surface_tree_covers_contain_their_triangles(seed, T, flat, dup):
         V = np.unique(np.concatenate([pts[j] for j in leaves(i)]), axis=0)
         size = np.abs(pts[i] - pts[i].mean(axis=0)).max()
         mag = np.abs(pts[i]).max()
+        excess = _hull_excess(pts[i], V) if len(np.unique(pts[i], axis=0)) == 8 else None
+        if excess is not None:  # a box: exactly, not within an LP's tolerances
+            assert excess <= 0, (i, float(excess))
+            continue
         slack = _lp_slacks(pts[i], V)
         assert np.all(slack <= 1e-9 * size + 1e-13 * mag), (i, slack.max())
 
