@@ -49,6 +49,7 @@ __all__ = [
     "Estimator",
     "PiecewiseCubic",
     "not_a_knot_cubic",
+    "nonnegative_least_squares",
     "SplineEstimator",
     "RationalQuartic",
     "QuarticEstimator",
@@ -757,6 +758,44 @@ def _null_space(A: NDArray, rcond: float = 1e-10) -> NDArray:
     return vt[rank:].T
 
 
+def nonnegative_least_squares(A: ArrayLike, b: ArrayLike) -> NDArray:
+    """``argmin |A x - b|`` over ``x >= 0`` (Lawson and Hanson's active-set algorithm,
+    *Solving Least Squares Problems*, 1974, ch. 23): variables enter the passive set by the
+    largest gradient component and leave it when an interpolation step reaches zero.
+
+    The residual ``A x - b`` is unique (the projection of ``b`` onto the cone of A's
+    columns); ``x`` is where the algorithm stops when A's columns are dependent.  Raises
+    :class:`~ratmotion.motions.errors.InterpolationError` if it does not terminate within
+    ``3 n`` inner steps (n the number of unknowns), which exact arithmetic rules out.
+    """
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(b, dtype=float)
+    n = A.shape[1]
+    x = np.zeros(n)
+    passive = np.zeros(n, dtype=bool)
+    tol = 10.0 * np.finfo(float).eps * max(A.shape) * max(float(np.abs(A).sum(axis=0).max(initial=0.0)), 1.0)
+    w = A.T @ (b - A @ x)
+    steps = 0
+    while (~passive).any() and w[~passive].max() > tol:
+        passive[int(np.argmax(np.where(passive, -np.inf, w)))] = True
+        while True:
+            steps += 1
+            if steps > 3 * n + 3:
+                raise InterpolationError("nonnegative least squares did not terminate")
+            z = np.zeros(n)
+            z[passive] = np.linalg.lstsq(A[:, passive], b, rcond=None)[0]
+            if z[passive].min() > tol:
+                x = z
+                break
+            back = passive & (z <= tol)
+            alpha = float(np.min(x[back] / (x[back] - z[back])))
+            x = x + alpha * (z - x)
+            passive &= x > tol
+            x[~passive] = 0.0
+        w = A.T @ (b - A @ x)
+    return x
+
+
 def nearest_lambdas(A: ArrayLike, margin: float = _LAMBDA_MARGIN) -> tuple[NDArray | None, NDArray, str]:
     """The solution of ``A lambda = 0`` nearest to (1, ..., 1) (eqs. 30-31, Remark 6).
 
@@ -784,9 +823,7 @@ def nearest_lambdas(A: ArrayLike, margin: float = _LAMBDA_MARGIN) -> tuple[NDArr
     E = np.vstack([G.T, hvec[None, :]])  # (l+1, m)
     fvec = np.zeros(E.shape[0])
     fvec[-1] = 1.0
-    from scipy.optimize import nnls  # scipy.optimize, when the sign constraint is needed
-
-    u, _ = nnls(E, fvec)
+    u = nonnegative_least_squares(E, fvec)
     r = E @ u - fvec
     if abs(r[-1]) < 1e-12:
         return None, lam, "none"

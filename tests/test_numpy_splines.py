@@ -184,3 +184,27 @@ def test_planar_check_and_motion_reader_import_no_scipy():
          "'ratmotion.motions.spatial', 'scipy'))))"],
         cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
     assert reader == "[]"
+
+
+@settings(deadline=None, max_examples=40)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 10), n=st.integers(1, 25), dependent=st.booleans())
+def test_nonnegative_least_squares_meets_kkt_and_scipy(seed, m, n, dependent):
+    """The residual is scipy's ``nnls`` residual (it is unique), and x satisfies the
+    Karush-Kuhn-Tucker conditions: x >= 0, gradient A^T (b - A x) <= 0 where x = 0 and = 0
+    where x > 0 (to rounding)."""
+    from scipy.optimize import nnls
+
+    from ratmotion.motions.quartic import nonnegative_least_squares
+
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(m, n)) * 10 ** rng.uniform(-2, 2)
+    if dependent and n > 1:
+        A[:, -1] = A[:, 0] * rng.uniform(0.5, 2)
+    b = rng.normal(size=m)
+    x = nonnegative_least_squares(A, b)
+    scale = np.abs(A).max() * (np.abs(b).max() + np.abs(A).max() * np.abs(x).max(initial=0.0))
+    assert np.all(x >= 0)
+    w = A.T @ (b - A @ x)
+    assert np.all(w <= 1e-9 * scale) and np.all(np.abs(w[x > 0]) <= 1e-9 * scale)
+    xs, _ = nnls(A, b)
+    assert np.allclose(A @ x - b, A @ xs - b, rtol=0, atol=1e-10 * (np.abs(b).max() + 1))
