@@ -31,6 +31,7 @@ __all__ = [
     "validate_knots",
     "domain",
     "evaluate",
+    "SCIPY_EVALUATION_SIZE",
     "basis",
     "insert_knot",
     "clamp",
@@ -156,13 +157,21 @@ def _derivative(u: NDArray, c: NDArray, degree: int) -> tuple[NDArray, NDArray]:
     return u[1:-1], scale * (c[1:n] - c[: n - 1])
 
 
+#: Parameter counts from which :func:`evaluate` hands the work to scipy's compiled BSpline
+#: (imported then; small evaluations, e.g. a check's witnesses, stay in numpy).
+SCIPY_EVALUATION_SIZE = 64
+
+
 def evaluate(knots: ArrayLike, coeffs: ArrayLike, degree: int, t: ArrayLike, nu: int = 0) -> NDArray:
     """Evaluate the spline (or its ``nu``-th derivative) at ``t``.
 
     Returns an array of shape ``shape(t) + coeffs.shape[1:]``.  Values at the right end of the
     domain come from the last polynomial piece (left limit); at an inner knot from the piece on
     its right; outside the domain the end pieces are extended.  The derivative is the spline
-    of the differenced coefficients (The NURBS Book, eq. 3.10) evaluated with :func:`basis`.
+    of the differenced coefficients (The NURBS Book, eq. 3.10) evaluated with :func:`basis`;
+    from :data:`SCIPY_EVALUATION_SIZE` parameters on, scipy's compiled ``BSpline`` evaluates
+    instead (the same values to rounding; importing scipy.interpolate costs more than a small
+    evaluation, so a check's few witness times never pay it).
     """
     u = np.asarray(knots, dtype=float)
     c = np.asarray(coeffs, dtype=float)
@@ -174,6 +183,10 @@ def evaluate(knots: ArrayLike, coeffs: ArrayLike, degree: int, t: ArrayLike, nu:
         u, c = clamp(u, c, degree)
     x = np.asarray(t, dtype=float)
     p = int(degree)
+    if x.size >= SCIPY_EVALUATION_SIZE:
+        from scipy.interpolate import BSpline
+
+        return BSpline(u, c[: len(u) - p - 1], p, extrapolate=True)(x, nu=nu)
     if nu > p:
         return np.zeros(x.shape + c.shape[1:])
     c = c[: len(u) - p - 1]

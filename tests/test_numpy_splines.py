@@ -208,3 +208,24 @@ def test_nonnegative_least_squares_meets_kkt_and_scipy(seed, m, n, dependent):
     assert np.all(w <= 1e-9 * scale) and np.all(np.abs(w[x > 0]) <= 1e-9 * scale)
     xs, _ = nnls(A, b)
     assert np.allclose(A @ x - b, A @ xs - b, rtol=0, atol=1e-10 * (np.abs(b).max() + 1))
+
+
+@settings(deadline=None, max_examples=20)
+@given(seed=st.integers(0, 2**32 - 1), degree=st.integers(1, 6), nu=st.integers(0, 3))
+def test_large_and_small_evaluations_agree(seed, degree, nu):
+    """``evaluate`` hands large parameter arrays to scipy's compiled BSpline and keeps small
+    ones in numpy (no import cost): the two paths agree to rounding."""
+    from ratmotion.motions.bspline import SCIPY_EVALUATION_SIZE, evaluate
+
+    rng = np.random.default_rng(seed)
+    n = degree + 1 + int(rng.integers(0, 8))
+    inner = np.sort(rng.uniform(0, 1, n - degree - 1))
+    if len(inner) > 2:
+        inner[1] = inner[0]  # a repeated knot
+    u = np.r_[np.zeros(degree + 1), inner, np.ones(degree + 1)]
+    c = rng.normal(size=(n, 3, 3))
+    t = np.r_[np.linspace(-0.1, 1.1, 2 * SCIPY_EVALUATION_SIZE), u]
+    big = evaluate(u, c, degree, t, nu)
+    small = np.concatenate([evaluate(u, c, degree, t[i:i + 7], nu) for i in range(0, len(t), 7)])
+    assert big.shape == small.shape == t.shape + (3, 3)
+    assert np.allclose(big, small, rtol=1e-11, atol=1e-11 * (np.abs(big).max() + 1))
