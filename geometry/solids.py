@@ -486,18 +486,7 @@ def fcl_geometry(s: Solid) -> tuple[object, NDArray[np.float64]]:
     Primitives use fcl's own shapes at the solid's pose; convex meshes an ``fcl.Convex`` of
     their hull vertices; other meshes a BVH (triangle soup; containment separately).
     """
-    p = s.params
-    if s.kind == "box":
-        return fcl.Box(*p["extents"]), s.pose
-    if s.kind == "sphere":
-        return fcl.Sphere(p["radius"]), s.pose
-    if s.kind == "cylinder":
-        return fcl.Cylinder(p["radius"], p["height"]), s.pose
-    if s.kind == "capsule":
-        return fcl.Capsule(p["radius"], p["height"]), s.pose
-    if s.convex:
-        return _convex(s.core), np.eye(4)
-    return _bvh(s.mesh), np.eye(4)
+    return _frame_geometry(s, np.zeros(3), 1.0)
 
 
 def _frame_geometry(s: Solid, c0: NDArray, k: float) -> tuple[object, NDArray[np.float64]]:
@@ -519,6 +508,12 @@ def _frame_geometry(s: Solid, c0: NDArray, k: float) -> tuple[object, NDArray[np
         return _convex((np.asarray(s.core, float) - c0) / k), np.eye(4)
     v = (np.asarray(s.mesh.vertices, float) - c0) / k
     return _bvh(trimesh.Trimesh(vertices=v, faces=np.asarray(s.mesh.faces), process=False)), np.eye(4)
+
+
+def _frame_object_args(s: Solid, c0: NDArray, k: float) -> tuple[object, object]:
+    """``(geometry, transform)`` of :func:`_frame_geometry` for ``fcl.CollisionObject``."""
+    geom, pose = _frame_geometry(s, c0, k)
+    return geom, fcl_transform(pose)
 
 
 def _scene_frame(boxes: NDArray, size: float) -> tuple[NDArray, float]:
@@ -657,16 +652,9 @@ class ObstacleField:
             hh = p["height"] / k / 2
             ring = np.c_[rc * np.cos(a), rc * np.sin(a)]
             prism = _apply(pose, np.vstack([np.c_[ring, np.full(64, -hh)], np.c_[ring, np.full(64, hh)]]))
-            self._native[j] = fcl.CollisionObject(fcl.Cylinder(p["radius"] / k, p["height"] / k),
-                                                  fcl_transform(pose))
+            self._native[j] = fcl.CollisionObject(*_frame_object_args(s, c0, k))
             return fcl.CollisionObject(_convex(prism), fcl.Transform())
-        if s.kind == "box":
-            geom = fcl.Box(*(np.asarray(p["extents"], float) / k))
-        elif s.kind == "sphere":
-            geom = fcl.Sphere(p["radius"] / k)
-        else:
-            geom = fcl.Capsule(p["radius"] / k, p["height"] / k)
-        return fcl.CollisionObject(geom, fcl_transform(pose))
+        return fcl.CollisionObject(*_frame_object_args(s, c0, k))
 
     @property
     def n_parts(self) -> int:
@@ -947,8 +935,7 @@ class ExactScene:
     def _obj(self, i: int) -> object:
         o = self._objs[i]
         if o is None:
-            g, pose = _frame_geometry(self.obstacles[i], self._c0, self._k)
-            o = self._objs[i] = fcl.CollisionObject(g, fcl_transform(pose))
+            o = self._objs[i] = fcl.CollisionObject(*_frame_object_args(self.obstacles[i], self._c0, self._k))
         return o
 
     def _hit_one(self, i: int, obj: object, mm: NDArray, clearance: float) -> bool:
