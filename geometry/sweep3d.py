@@ -457,6 +457,7 @@ class _Sweep3D:
 
 
 def _check_sweep_options(rel_gap: float, samples_per_piece: int, max_seconds: float) -> None:
+    """Refuse options of :func:`sweep_bezier3d` that cannot work, naming the argument."""
     if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
         raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {rel_gap!r}")
     if int(samples_per_piece) < 1:
