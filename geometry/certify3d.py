@@ -13,11 +13,11 @@ part ``P`` with vertex set ``V`` the whole piece's swept part lies in
   all hulls of a level at once);
 * bounds the distance of each remaining (hull, obstacle part) pair from below by a
   separating-axis value evaluated exactly with support functions, along directions from a
-  26-direction k-DOP, the direction to the part and Gilbert steps, batched over all pairs
-  (:mod:`ratmotion.geometry.separation3d`); only pairs these leave open ask python-fcl (an
-  overlap test, then the direction of its nearest points).  fcl only proposes directions, so
-  its known errors (distance overestimates in symmetric poses, slightly small capsules and
-  cylinders) can make a bound weaker but never wrong.  A pair is clear when the bound exceeds
+  26-direction k-DOP, the direction to the part and GJK's points (with its simplex, so
+  polytope pairs settle in a few steps and overlaps are found), batched over all pairs
+  (:mod:`ratmotion.geometry.separation3d`).  GJK only proposes directions: a poor one makes
+  a bound weaker, never wrong; a pair it leaves open counts as touching, and no fcl object
+  is built for a hull.  A pair is clear when the bound exceeds
   the parts' rounding radius + the clearance + a rounding margin; a hull is clear of a
   non-convex mesh obstacle when it is clear of every surface triangle and one of its points
   lies outside the mesh (fcl meshes are triangle soups);
@@ -47,10 +47,12 @@ One frame per check: the hull bounds run in the prepared scene's ``x -> (x - cen
 (centre and power-of-two extent of the obstacles,
 :func:`~ratmotion.geometry.prepared3d.prepare_scene3d`);
 only the body moves, clearances divide by ``scale`` and the clearance bound is reported in
-world units.  The rounding margin stays that of the world coordinates.  fcl is asked only for
-directions, by bounded queries (``fcl.collide`` first, then the unsigned distance: the signed
-query's EPA has no iteration cap and ran for minutes on kissing boxes at scale 1e6); a pair
-fcl cannot settle is left to the numpy bound, and failing that, counts as not certified.
+world units.  The rounding margin stays that of the world coordinates.  fcl tests witnesses
+only, in the power-of-two frame of :class:`~ratmotion.geometry.solids.ExactScene`.
+
+Few items on a level cost about as much as many (numpy's per-call overhead), so a level of at
+most ``LOOKAHEAD_ITEMS`` items tests their children with them and goes two levels down at
+once, and one of at most ``NODE_PAIR_ITEMS`` splits body parts into their grandchildren.
 
 Non-convex bodies are bounded through their surface triangles (a hierarchy whose root is the
 body's hull); the body's volume then follows from a containment test at the start: if the
@@ -92,9 +94,9 @@ __all__ = [
 #: parts that near count toward the clearance bound of certified pieces (farther ones bound it
 #: by reach + probe).
 PROBE = 0.25
-#: Gilbert steps of the batched bounds before a pair is handed to fcl (separated pairs settle
-#: in a few; touching ones would crawl).
-GILBERT_STEPS = 6
+#: GJK steps of the batched bounds at most (polytope pairs settle in a few; a pair left open
+#: counts as touching).
+GJK_STEPS = 24
 
 def control_points3d(ctrl: ArrayLike, verts: ArrayLike) -> NDArray[np.float64]:
     """Dehomogenized control positions ``(d_j + A_j v) / w_j`` of vertex sets.
@@ -103,7 +105,7 @@ def control_points3d(ctrl: ArrayLike, verts: ArrayLike) -> NDArray[np.float64]:
     """
     C = np.asarray(ctrl, dtype=float)
     V = np.asarray(verts, dtype=float)
-    num = C[:, :, None, 1:, 0] + np.einsum("njab,nmb->njma", C[:, :, 1:, 1:], V)
+    num = np.matmul(V[:, None], C[:, :, 1:, 1:].transpose(0, 1, 3, 2)) + C[:, :, None, 1:, 0]
     X = num / C[:, :, 0, 0][:, :, None, None]
     return X.reshape(C.shape[0], -1, 3)
 
@@ -158,10 +160,14 @@ def stretch_bounds(ctrl: ArrayLike) -> NDArray[np.float64]:
     w = C[:, :, 0, 0]
     ww = (w[:, :, None] * w[:, None, :]).reshape(n, -1, 1)
     eye = np.eye(3).ravel()
-    At = A.transpose(0, 1, 3, 2)
-    P = np.matmul(A[:, :, None], At[:, None]).reshape(n, k1 * k1, 9) - ww * eye  # A_i A_j^T - w_i w_j I
-    aA = np.abs(A)
-    mag = np.matmul(aA[:, :, None], aA.transpose(0, 1, 3, 2)[:, None]).reshape(n, k1 * k1, 9) + np.abs(ww) * eye
+    Ab = A.reshape(n, 3 * k1, 3)  # rows (i, a): all blocks A_i A_j^T in one product per piece
+
+    def blocks(M: NDArray) -> NDArray:  # (n, 3k+3, 3k+3) -> (n, (k+1)^2, 9), pair (i, j) major
+        return M.reshape(n, k1, 3, k1, 3).transpose(0, 1, 3, 2, 4).reshape(n, k1 * k1, 9)
+
+    P = blocks(np.matmul(Ab, Ab.transpose(0, 2, 1))) - ww * eye  # A_i A_j^T - w_i w_j I
+    aA = np.abs(Ab)
+    mag = blocks(np.matmul(aA, aA.transpose(0, 2, 1))) + np.abs(ww) * eye
     G = np.matmul(P.transpose(0, 2, 1), K)  # (n, 9, 2k+1): Bernstein coefficients of G(t)
     Mg = np.matmul(mag.transpose(0, 2, 1), K)
     g = np.abs(G).max(axis=2) + _STRETCH_ROUND * (k1 + 1) * Mg.max(axis=2)
@@ -186,8 +192,8 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
     The broad phase is one k-d tree query over the parts' box centres (radius: the hull's and
     the largest part's half diagonals plus reach plus ``probe``; a part not returned is
     farther than ``reach + probe``); box distances settle most pairs; the rest get batched
-    separating-axis bounds (:func:`~ratmotion.geometry.separation3d.pair_lower_bounds`), and
-    only pairs those cannot settle ask fcl for a direction (one ``fcl.Convex`` per such hull).
+    separating-axis bounds (:func:`~ratmotion.geometry.separation3d.pair_lower_bounds`: the
+    k-DOP, then GJK), and a pair those leave unsettled makes its hull touching.
     """
     n = len(cover)
     field = scene.field
@@ -216,23 +222,10 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
             ei, ej, er = pi[e], pj[e], reach[pi[e]]
             hs, inv = np.unique(ei, return_inverse=True)  # the hulls with pairs left
             b2, ub = pair_lower_bounds(field, X[hs], inv, ej, er, dop_hull=hull_dop_maxima(X[hs]),
-                                       dop_part=scene.dop_rows(ej), iterations=GILBERT_STEPS)
+                                       dop_part=scene.dop_rows(ej), iterations=GJK_STEPS)
             bound[e] = np.maximum(bound[e], b2)
-            touch[ei[ub <= er]] = True  # really within reach (|v| bounds the distance)
-            # the pairs left: one fcl overlap test per hull (overlapping: split), then fcl's
-            # direction (a heuristic split of "deeply overlapping" pairs exploded on flat parts
-            # near flat parts, whose separating directions Gilbert's steps find slowly)
-            open_ = (bound[e] <= er) & ~touch[ei]
-            for i in np.unique(ei[open_]):
-                sel = e[open_ & (ei == i)]
-                if field.hull_overlaps(X[i], pj[sel]):  # most pairs left overlap: one query
-                    touch[i] = True
-                    continue
-                near, lb = field.hull_lower_bounds(X[i], pj[sel], float(reach[i]))
-                if near or np.any(lb <= reach[i]):
-                    touch[i] = True
-                else:
-                    bound[sel] = np.maximum(bound[sel], lb)
+            # pairs GJK found within reach or overlapping, and the few it left open (not
+            # converged, or converged to within rounding of the reach), are not certified
             touch[ei[bound[e] <= er]] = True
         np.minimum.at(lower, pi, bound)
     # containment: a hull clear of every surface triangle of a mesh obstacle lies entirely
@@ -292,11 +285,8 @@ class _Problem3D:
     def hits_at(self, ts: NDArray) -> tuple[float, int]:
         """``(t, obstacle)`` of the earliest of sorted times ``ts`` where the real body
         touches an obstacle, ``(inf, -1)`` when none."""
-        for t, m in zip(ts, evaluate_segments(self.br, self.C, ts)):
-            hit = self.exact.hits(m, self.clearance)
-            if hit:
-                return float(t), min(hit)
-        return np.inf, -1
+        k, ob = self.exact.first_hit(evaluate_segments(self.br, self.C, ts), self.clearance)
+        return (float(ts[k]), ob) if k >= 0 else (np.inf, -1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -318,11 +308,11 @@ class _Items:
 def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody3D,
                obstacles: Sequence[Solid] | PreparedScene3D, options: dict) -> tuple[_Problem3D, _Items]:
     """Check the inputs (naming the argument), prepare the scene and the body, and move the
-    pieces into the scene's frame: hull bounds run in ``x -> (x - centre) / fs`` (fcl's
-    tolerances are absolute; ``fs`` is a power of two, so the scaling is exact) with the
+    pieces into the scene's frame: hull bounds run in ``x -> (x - centre) / fs`` (``fs`` is a
+    power of two, so the scaling is exact) with the
     rounding margin of the world coordinates in frame units: the project's one model,
     :func:`ratmotion.motions.tolerances.rounding_margin` at the depth limit, ``iterative``
-    (separating-axis values from Gilbert's steps and fcl's directions)."""
+    (separating-axis values along GJK's directions)."""
     check_subdivision_options(options["tolerance"], options["clearance"], options["max_depth"])
     C0 = np.asarray(control, dtype=float)
     if C0.ndim == 4 and C0.shape[2:] == (4, 4) and not (np.all(np.isfinite(C0)) and
@@ -356,7 +346,31 @@ def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody
     return pb, _Items(pieces, np.zeros(len(pieces), dtype=np.int64), stretch_bounds(ctrl))
 
 
-def _subdivide(pb: _Problem3D, items: _Items, witnessed: bool) -> tuple[_Items, NDArray, int]:
+#: Stretch bounds at most this small pass from a time piece to its children unchanged (a
+#: bound over a piece holds over its parts; recomputing one of a rigid motion's rounding
+#: level gains nothing).
+_STRETCH_INHERIT = 1e-6
+
+
+#: Levels with at most this many items test their children along with them (a level's fixed
+#: cost is most of its cost when items are few).
+LOOKAHEAD_ITEMS = 4
+#: Levels with at most this many items split body parts into their grandchildren at once.
+NODE_PAIR_ITEMS = 8
+
+
+def _children_stretch(eps: NDArray, kids: BezierPieces, per: int) -> NDArray:
+    """Stretch bounds of the children ``kids`` (``per`` consecutive children of each piece of
+    stretch bound ``eps``): the parent's where it is at most ``_STRETCH_INHERIT``, else
+    :func:`stretch_bounds` of the child."""
+    out = np.repeat(eps, per)
+    redo = np.flatnonzero(out > _STRETCH_INHERIT)
+    if len(redo):
+        out[redo] = stretch_bounds(kids.control[redo])
+    return out
+
+
+def _subdivide(pb: _Problem3D, items: _Items, witnessed: bool) -> tuple[_Items, NDArray, NDArray]:
     """The children of touching items, the body part or the time piece of each split, the
     time piece into ``2^r`` at once when few are left (saving per-level overhead).
 
@@ -368,8 +382,8 @@ def _subdivide(pb: _Problem3D, items: _Items, witnessed: bool) -> tuple[_Items, 
     part is split only when it is larger than the travel of its centre over the piece: a
     part whose sweep really meets the obstacle touches however finely it is split, and only
     time splits bring the certified prefix up to the contact.  Returns the children (sorted
-    by start), the items stuck at the depth limit (neither can be split) and the number of
-    subdivisions."""
+    by start), which items are stuck at the depth limit (neither can be split) and the
+    parent of each child."""
     ch = pb.pbody.children[items.node]
     cover, centre, size = pb.pbody.covers(items.node)
     depth = items.pieces.depth
@@ -380,19 +394,25 @@ def _subdivide(pb: _Problem3D, items: _Items, witnessed: bool) -> tuple[_Items, 
     split_node = (ch[:, 0] >= 0) & ((size > reach * pb.fs) | (depth >= pb.max_depth))
     split_time = ~split_node & (depth < pb.max_depth)
     sn, st = np.flatnonzero(split_node), np.flatnonzero(split_time)
-    s2 = sn[ch[sn, 1] != ch[sn, 0]]  # nodes with a second child (an odd last node has one)
     n = len(items)
     r = 3 if n <= 4 else (2 if n <= 16 else 1)
     r = max(int(min(r, pb.max_depth - int(depth[st].max(initial=0))) if len(st) else 1), 1)
-    same = items.keep(np.concatenate([sn, s2]))
+    src, nodes = sn, items.node[sn]
+    for _ in range(2 if n <= NODE_PAIR_ITEMS else 1):  # (few items: to the grandchildren at once)
+        kids_of = pb.pbody.children[nodes]
+        inner = kids_of[:, 0] >= 0
+        two = inner & (kids_of[:, 1] != kids_of[:, 0])  # (an odd last node has one child)
+        src = np.concatenate([src[~inner], src[inner], src[two]])
+        nodes = np.concatenate([nodes[~inner], kids_of[inner, 0], kids_of[two, 1]])
+    same = items.keep(src)
     kids = items.keep(st).pieces
     kids = kids.split(r) if len(st) else kids
     children = _Items(BezierPieces.concat([same.pieces, kids]),
-                      np.concatenate([ch[sn, 0], ch[s2, 1], np.repeat(items.node[st], 2**r)]),
-                      np.concatenate([same.eps, stretch_bounds(kids.control) if len(kids) else same.eps[:0]]))
+                      np.concatenate([nodes, np.repeat(items.node[st], 2**r)]),
+                      np.concatenate([same.eps, _children_stretch(items.eps[st], kids, 2**r)]))
     order = np.argsort(children.pieces.a, kind="stable")
-    stuck = items.keep(~split_node & ~split_time)
-    return children.keep(order), stuck, len(st) * (2**r - 1) + len(sn)
+    parent = np.concatenate([src, np.repeat(st, 2**r)])[order]
+    return children.keep(order), ~split_node & ~split_time, parent
 
 
 class _LoopEnd(NamedTuple):
@@ -432,12 +452,35 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
         if len(items) > pb.max_items:
             stop = "limit"
             break
-        touch, lower = _test_level(pb.scene, pb.pbody.covers(items.node)[0] / pb.fs, pb.body_round,
-                                   items.pieces.control, pb.clear_f, pb.margin, pb.probe, items.eps)
-        hull_tests += len(items)
-        if (~touch).any():
-            low = min(low, (float(lower[~touch].min()) - pb.margin) * pb.fs)
-        items = items.keep(touch)
+        look = len(items) <= LOOKAHEAD_ITEMS
+        if look:  # few items: test their children with them, two levels for one's overhead
+            kids, kid_stuck, parent = _subdivide(pb, items, bool(np.isfinite(t_w)))
+            both = _Items(BezierPieces.concat([items.pieces, kids.pieces]),
+                          np.concatenate([items.node, kids.node]), np.concatenate([items.eps, kids.eps]))
+        else:
+            both = items
+        touch, lower = _test_level(pb.scene, pb.pbody.covers(both.node)[0] / pb.fs, pb.body_round,
+                                   both.pieces.control, pb.clear_f, pb.margin, pb.probe, both.eps)
+        hull_tests += len(both)
+        n = len(items)
+        if look:  # the children of touching items stand for them; those of clear ones are moot
+            counted = np.concatenate([np.ones(n, bool), touch[:n][parent]])
+        else:
+            counted = np.ones(n, bool)
+        clear = counted & ~touch
+        if clear.any():
+            low = min(low, (float(lower[clear].min()) - pb.margin) * pb.fs)
+        if look:
+            hit = touch[:n]
+            stuck = items.keep(hit & kid_stuck)
+            stuck_a.extend(stuck.pieces.a.tolist())
+            stuck_mid.extend((0.5 * (stuck.pieces.a + stuck.pieces.b)).tolist())
+            per = np.bincount(parent, minlength=n)
+            subdivisions += int((per - 1)[hit & (per > 0)].sum())
+            items = kids.keep(hit[parent] & touch[n:])
+            depth_reached = max(depth_reached, int(items.pieces.depth.max(initial=0)))
+        else:
+            items = items.keep(touch)
         if len(items) == 0:
             break
         ts = items.pieces.sample_times()
@@ -450,9 +493,16 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
         items = items.keep(items.pieces.a < t_w)
         if len(items) == 0:
             break
-        items, stuck, subs = _subdivide(pb, items, bool(np.isfinite(t_w)))
-        subdivisions += subs
+        a_min = min(float(items.pieces.a.min()), min(stuck_a, default=np.inf))
+        if np.isfinite(t_w) and t_w - a_min <= pb.tolerance * pb.span:
+            stop = "collision"  # (located: no split needed)
+            break
+        prev = items
+        items, is_stuck, parent = _subdivide(pb, prev, bool(np.isfinite(t_w)))
+        per = np.bincount(parent, minlength=len(prev))
+        subdivisions += int((per - 1)[per > 0].sum())
         depth_reached = max(depth_reached, int(items.pieces.depth.max(initial=0)))
+        stuck = prev.keep(is_stuck)
         stuck_a.extend(stuck.pieces.a.tolist())
         stuck_mid.extend((0.5 * (stuck.pieces.a + stuck.pieces.b)).tolist())
     stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth_reached)

@@ -8,14 +8,16 @@ separating-axis value
 is a lower bound on ``dist(H, O)`` for *every* unit direction n.  The functions here choose
 directions for many (hull, part) pairs at once -- a fixed set of 26 directions (the k-DOP of the
 axes, face and corner diagonals, with the parts' values precomputed), the direction between
-centres, and Gilbert's distance iteration on ``O - H`` -- and evaluate ``L`` exactly with support
-functions (vertices; closed forms for spheres, capsules and cylinders, see
-:class:`~ratmotion.geometry.solids.ObstacleField`).  A direction only has to be good, never
+centres, and the directions of GJK (Gilbert, Johnson and Keerthi's distance algorithm) on
+``O - H`` -- and evaluate ``L`` exactly with support functions (vertices; closed forms for
+spheres, capsules and cylinders, see :class:`~ratmotion.geometry.solids.ObstacleField`).  A direction only has to be good, never
 right: a poor one weakens a bound, it cannot make it wrong.  No fcl object is built.
 
-Gilbert's iterates ``v`` start at a point of ``O - H`` (the part's extreme point towards the
-hull's centre, found along the direction to the part's box, good for long parts) and stay in
-it, so ``|v| >= dist(H, O)``: a pair whose ``|v|`` is within the reach is really that close.
+GJK's points ``v`` start at a point of ``O - H`` (the part's extreme point towards the hull's
+centre, found along the direction to the part's box, good for long parts) and stay in it (convex
+combinations of its support points), so ``|v| >= dist(H, O)`` up to rounding: a pair whose
+``|v|`` is within the reach, or whose simplex holds the origin, is close or overlapping.  Those
+answers only lead to subdivision; a ``free`` verdict rests on the values ``L`` alone.
 """
 
 from __future__ import annotations
@@ -78,6 +80,62 @@ def _hull_support(X: NDArray, u: NDArray) -> tuple[NDArray, NDArray]:
     return proj[e, idx], X[e, idx]
 
 
+_TRI_I = np.array([0, 0, 1])
+_TRI_J = np.array([1, 2, 2])
+_EYE3 = np.eye(3)
+
+
+def _closest_with(S: NDArray, w: NDArray, v: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """One simplex step of GJK for many pairs: the point of least norm of ``hull(S + {w})``
+    among the faces that contain the new support point ``w`` (Gilbert, Johnson and Keerthi:
+    the nearest face always holds it), or the old ``v`` when none is nearer (rounding).
+
+    ``S`` (e, 3, 3) is the old simplex padded by repeating points (a repeated point makes
+    degenerate faces, which are skipped), ``w`` and ``v`` (e, 3).  Every candidate is
+    ``w + lam . (S - w)`` with weights ``lam`` (3,) on the edges from ``w``: the vertex, the
+    three edges, the three triangles through ``w``; its squared norm follows from the Gram
+    matrix without forming the point.  Returns the new point (e, 3), the new simplex (e, 3, 3)
+    (the face's points, padded by ``w``) and whether the origin lies inside the tetrahedron
+    ``S + {w}`` (the sets overlap; the point is then 0)."""
+    e = len(w)
+    D = S - w[:, None, :]  # (e, 3, 3) edges from w
+    G = np.matmul(D, D.transpose(0, 2, 1))  # Gram matrix of the edges
+    wD = np.matmul(D, w[:, :, None])[..., 0]  # w . D_i
+    dd = G[:, _EYE3 > 0].reshape(e, 3)
+    ww = np.einsum("ej,ej->e", w, w)
+    lam = np.zeros((e, 8, 3))
+    n2 = np.full((e, 8), np.inf)
+    n2[:, 0] = np.einsum("ej,ej->e", v, v)  # 0: the old point
+    n2[:, 1] = ww  # 1: the vertex w
+    t = -wD / np.where(dd > 0, dd, 1.0)
+    lam[:, 2:5] = t[:, :, None] * _EYE3  # 2-4: the edges w S_i
+    n2[:, 2:5] = np.where((dd > 0) & (t > 0) & (t < 1), ww[:, None] + t * wD, np.inf)
+    g00, g11, g01 = dd[:, _TRI_I], dd[:, _TRI_J], G[:, _TRI_I, _TRI_J]
+    r0, r1 = -wD[:, _TRI_I], -wD[:, _TRI_J]
+    det = g00 * g11 - g01 * g01
+    good = det > 1e-12 * g00 * g11
+    sdet = np.where(good, det, 1.0)
+    b1, b2 = (r0 * g11 - r1 * g01) / sdet, (g00 * r1 - g01 * r0) / sdet
+    tri = np.arange(3)
+    lam[:, 5 + tri, _TRI_I] = b1  # 5-7: the triangles w S_i S_j
+    lam[:, 5 + tri, _TRI_J] = b2
+    n2[:, 5:8] = np.where(good & (b1 > 0) & (b2 > 0) & (b1 + b2 < 1), ww[:, None] - b1 * r0 - b2 * r1, np.inf)
+    M = D.transpose(0, 2, 1)  # columns: the edges; the tetrahedron holds 0 iff -w = M b, b in the simplex
+    det3 = np.linalg.det(M)
+    good3 = np.abs(det3) > 1e-12 * np.sqrt(dd.prod(axis=1))
+    bt = np.linalg.solve(np.where(good3[:, None, None], M, _EYE3), -w[:, :, None])[..., 0]
+    inside = good3 & np.all(bt > 0, axis=1) & (bt.sum(axis=1) < 1)
+    c = np.argmin(n2, axis=1)
+    rows = np.arange(e)
+    lc = lam[rows, c]
+    out = w + np.matmul(lc[:, None, :], D)[:, 0]
+    Snew = np.where((lc > 0)[:, :, None], S, w[:, None, :])
+    old = c == 0
+    out[old], Snew[old] = v[old], S[old]
+    out[inside] = 0.0
+    return out, Snew, inside
+
+
 def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDArray,
                       reach: NDArray, *, dop_hull: NDArray | None = None,
                       dop_part: NDArray | None = None,
@@ -87,17 +145,18 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     Parameters
     ----------
     field : ObstacleField
-        Provides ``support``, ``support_point`` and ``centre`` of its parts.
+        Provides ``support_both``, ``support_point`` and ``centre`` of its parts.
     hulls : (N, K, 3)
         Point sets (padded by repetition).
     pair_hull, pair_part : (E,) int
         The pairs.
     reach : (E,) float
-        A pair is settled once its bound exceeds its reach; iterations stop for it.
+        A pair is settled once its bound exceeds its reach, or its GJK point is within it;
+        iterations stop for it.
     dop_hull, dop_part : optional
         :func:`hull_dop_maxima` of ``hulls`` and :func:`part_dop_minima` of ``field``.
     iterations : int
-        Gilbert steps at most.
+        GJK steps at most.
 
     Returns
     -------
@@ -105,8 +164,9 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
         The best separating-axis value found (>= 0 not guaranteed: a negative value is no
         separation).
     upper : (E,)
-        ``|v|`` of the last Gilbert iterate, an upper bound on the distance (inf where the
-        iteration did not run).
+        ``|v|`` of the last GJK point, about an upper bound on the distance (0 where the
+        origin was found inside a simplex: overlap; inf where the iteration did not run).
+        Only ``bound`` is certified; ``upper`` may decide that a pair needs subdivision.
     """
     E = len(pair_hull)
     bound = np.full(E, -np.inf)
@@ -124,7 +184,7 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     parts = pair_part[todo]
     # a first direction: from the hull's centre to the nearest point of the part's box (good
     # for long parts, a rod beside a hull), or between centres when the box holds the centre;
-    # then Gilbert's iteration on O - H from it (any direction gives a valid bound)
+    # then GJK on O - H from it (any direction gives a valid bound)
     ch = X.mean(axis=1)
     near_box = np.clip(ch, field.lo[parts], field.hi[parts])
     inside = np.all(near_box == ch, axis=1)
@@ -132,8 +192,10 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     nv0 = np.linalg.norm(v, axis=1, keepdims=True)
     u0 = v / np.where(nv0 > 0, nv0, 1.0)
     v = field.support_point(parts, -u0) - ch  # a point of O - H: |v| >= the distance
+    S = np.repeat(v[:, None, :], 3, axis=1)
     best = bound[todo].copy()
     ub = np.full(len(todo), np.inf)
+    r_all = reach[todo]
     active = np.arange(len(todo))
     for _ in range(iterations):
         if len(active) == 0:
@@ -149,18 +211,21 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
         u = vv / nv[:, None]
         ph = parts[active]
         hx, xh = _hull_support(X[active], u)
-        low = -field.support(ph, -u) - hx  # L(u), exact
+        so, xo = field.support_both(ph, -u)
+        low = -so - hx  # L(u), exact
         best[active] = np.maximum(best[active], low)
         ub[active] = np.minimum(ub[active], nv)
-        xo = field.support_point(ph, -u)
-        w = xo - xh  # the support point of O - H along -u
-        d = vv - w
-        dd = np.einsum("kj,kj->k", d, d)
-        lam = np.clip(np.einsum("kj,kj->k", vv, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-        v[active] = vv - lam[:, None] * d
-        r = reach[todo[active]]
+        r = r_all[active]
         done = (best[active] > r) | (nv <= r) | (nv - low <= 1e-12 * (1.0 + nv))
-        active = active[~done]
+        keep = ~done
+        active, vv = active[keep], vv[keep]
+        if len(active) == 0:
+            break
+        w = xo[keep] - xh[keep]  # the support point of O - H along -u
+        v_new, S_new, overlap = _closest_with(S[active], w, vv)
+        v[active], S[active] = v_new, S_new
+        ub[active[overlap]] = 0.0
+        active = active[~overlap]
     bound[todo] = best
     upper[todo] = ub
     return bound, upper

@@ -57,12 +57,6 @@ __all__ = [
 ]
 
 _KINDS = ("mesh", "box", "sphere", "cylinder", "capsule")
-#: fcl's GJK/EPA tolerances are absolute (about 1e-6): hulls with coordinates beyond this,
-#: or smaller than ``FCL_MIN_SIZE`` times their coordinates (flat to rounding), are bounded
-#: without fcl (the certified check works in a frame where the scene spans about 1, see
-#: ``prepared3d.prepare_scene3d``).
-FCL_MAX_COORD = 1e4
-FCL_MIN_SIZE = 1e-14
 #: Sections of the circumscribing polygon of cylinders (inradius = radius).
 _CYL_SECTIONS = 24
 
@@ -460,15 +454,6 @@ def _bvh(mesh: trimesh.Trimesh) -> fcl.BVHModel:
     return b
 
 
-def _fcl_conditioned(P: NDArray) -> bool:
-    """Whether fcl's absolute tolerances suit the point set P (m, 3): finite, coordinates up to
-    ``FCL_MAX_COORD`` and not flat to rounding (extent at least ``FCL_MIN_SIZE`` times them)."""
-    if not len(P) or not np.all(np.isfinite(P)):
-        return False
-    mag = float(np.abs(P).max())
-    return mag <= FCL_MAX_COORD and float(np.ptp(P, axis=0).max()) >= FCL_MIN_SIZE * max(1.0, mag)
-
-
 def _convex(points: NDArray) -> fcl.Convex:
     """``fcl.Convex`` from raw points (no faces: fcl's GJK support function scans all vertices, faces are unused)."""
     p = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
@@ -537,12 +522,12 @@ class ObstacleField:
 
         L(n) = min_{o in O} n . o - max_{x in H} n . x        (|n| = 1)
 
-    is a lower bound on ``dist(H, O)`` for *every* direction n (a separating plane).  The
-    direction comes from fcl's nearest points (and, as a second try, the centroid direction);
-    the bound is then evaluated exactly with support functions (vertices, and closed forms for
-    spheres, capsules and cylinders), so a wrong fcl answer (its distance overestimates in
-    symmetric poses, its capsules and cylinders are slightly small) can only make the
-    bound weaker, never wrong.
+    is a lower bound on ``dist(H, O)`` for *every* direction n (a separating plane).  The field
+    evaluates it exactly with support functions (:meth:`support`: vertices, and closed forms
+    for spheres, capsules and cylinders); the directions come from
+    :func:`~ratmotion.geometry.separation3d.pair_lower_bounds` (k-DOP, GJK), so a poor
+    direction can only make a bound weaker, never wrong.  No fcl object is made: fcl tests
+    witnesses only (:class:`ExactScene`).
 
     Parameters
     ----------
@@ -552,15 +537,13 @@ class ObstacleField:
 
     def __init__(self, obstacles: Sequence[Solid], frame: tuple[ArrayLike, float] | None = None) -> None:
         """Parts of ``obstacles`` in the frame ``x -> (x - centre) / scale`` (``frame``;
-        default the identity), built with one array operation per kind of shape: no fcl
-        object is made until a query needs it (:meth:`_object`)."""
+        default the identity), built with one array operation per kind of shape."""
         self.obstacles = tuple(obstacles)
         c0 = np.zeros(3) if frame is None else np.asarray(frame[0], dtype=float).reshape(3)
         k = 1.0 if frame is None else float(frame[1])
         if not (np.isfinite(k) and k > 0) or not np.all(np.isfinite(c0)):
             raise InvalidInputError(f"frame: expected a finite centre and scale > 0, got {c0}, {k}")
         self.frame = (c0, k)
-        self._native: dict[int, object] = {}  # cylinders: fcl's own shape, a second direction
         self.containment: dict[int, trimesh.Trimesh] = {}
         kinds = np.array([s.kind for s in self.obstacles], dtype=object)
         for i in np.flatnonzero(kinds == "mesh"):
@@ -619,7 +602,6 @@ class ObstacleField:
         self.part_cyl_radius = cat(cr, np.zeros(0))
         self.part_cyl_half = cat(chh, np.zeros(0))
         self.part_axis = cat(ax, np.zeros((0, 3)))
-        self._obj: list[object] = [None] * n
         pad = self.part_rounding + np.hypot(self.part_cyl_radius, self.part_cyl_half)
         self.lo = self.part_points.min(axis=1) - pad[:, None]
         self.hi = self.part_points.max(axis=1) + pad[:, None]
@@ -634,33 +616,11 @@ class ObstacleField:
             ob[owners, 1] = np.maximum.reduceat(self.hi[order], first, axis=0)
         self.obstacle_aabb = ob
 
-    def _make(self, j: int) -> object:
-        """The fcl object of part ``j`` in the field's frame (built on first use)."""
-        s = self.obstacles[int(self.part_obstacle[j])]
-        c0, k = self.frame
-        if s.kind == "mesh":
-            pts = self.part_points[j, :self._part_count[j]]
-            return fcl.CollisionObject(_convex(pts), fcl.Transform())
-        pose = np.array(s.pose, dtype=float)
-        pose[1:, 0] = (pose[1:, 0] - c0) / k
-        p = s.params
-        if s.kind == "cylinder":
-            # fcl's cylinder gives poor nearest points (directions off by ~1e-2); a fine
-            # circumscribed prism gives good directions, the bound uses the exact support
-            a = 2 * np.pi * np.arange(64) / 64
-            rc = p["radius"] / k / np.cos(np.pi / 64)
-            hh = p["height"] / k / 2
-            ring = np.c_[rc * np.cos(a), rc * np.sin(a)]
-            prism = _apply(pose, np.vstack([np.c_[ring, np.full(64, -hh)], np.c_[ring, np.full(64, hh)]]))
-            self._native[j] = fcl.CollisionObject(*_frame_object_args(s, c0, k))
-            return fcl.CollisionObject(_convex(prism), fcl.Transform())
-        return fcl.CollisionObject(*_frame_object_args(s, c0, k))
-
     @property
     def n_parts(self) -> int:
-        return len(self._obj)
+        return len(self.part_obstacle)
 
-    def __reduce__(self):  # fcl objects do not pickle: rebuild from the obstacles (cheap)
+    def __reduce__(self):  # rebuilt from the obstacles (cheap; the meshes kept for containment)
         return (type(self), (self.obstacles, self.frame))
 
     def candidates(self, lo: NDArray, hi: NDArray, reach: float) -> NDArray[np.bool_]:
@@ -703,128 +663,27 @@ class ObstacleField:
             out = out + r[:, None] * rad + (hh * np.sign(na))[:, None] * a
         return out
 
-    def _refine(self, P: NDArray, parts: NDArray, v: NDArray, reach: float,
-                iterations: int = 6) -> NDArray[np.float64]:
-        """Gilbert's distance iteration on ``part - hull`` from the vectors ``v`` (k, 3);
-        returns the best certified separating-axis value found per pair."""
-        best = np.full(len(parts), -np.inf)
-        active = np.ones(len(parts), dtype=bool)
-        for _ in range(iterations):
-            idx = np.flatnonzero(active)
-            if len(idx) == 0:
-                break
-            vv = v[idx]
-            nv = np.linalg.norm(vv, axis=1)
-            if np.any(nv <= 0):
-                active[idx[nv <= 0]] = False
-                continue
-            u = vv / nv[:, None]
-            # w = s_{O-H}(-v) = s_O(-v) - s_H(v)
-            xo = self.support_point(parts[idx], -u)
-            xh = P[np.argmax(P @ u.T, axis=0)]
-            w = xo - xh
-            low = np.einsum("kj,kj->k", u, w)  # min over O-H of u . z
-            best[idx] = np.maximum(best[idx], low)
-            # Gilbert step: closest point to the origin on the segment [v, w]
-            d = vv - w
-            dd = np.einsum("kj,kj->k", d, d)
-            lam = np.clip(np.einsum("kj,kj->k", vv, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-            v[idx] = vv - lam[:, None] * d
-            # stop when certified, converged, or |v| (about the distance) is within reach
-            done = (best[idx] > reach) | (nv - low <= 1e-12 * (1.0 + nv)) | (nv <= 2 * reach)
-            active[idx[done]] = False
-        return best
-
-    def _object(self, j: int):
-        if self._obj[j] is None:
-            self._obj[j] = self._make(j)
-        return self._obj[j]
-
-    def _fcl_direction(self, obj, other, reach: float, settle_near: bool):
-        """One bounded fcl query: ``("near", None)`` when fcl finds the hull within ``reach``
-        (``settle_near``) or overlapping, else ``("dir", v)`` with the vector between fcl's
-        nearest points (or None).  Overlap is decided by ``fcl.collide`` (GJK/MPR, iteration
-        capped) and distances are asked *unsigned* only for separated pairs: fcl's signed
-        distance runs EPA, whose loop has no iteration cap and ran for minutes on a kissing
-        box pair at coordinates ~1e6."""
-        if fcl.collide(obj, other, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
-            return "near", None
-        res = fcl.DistanceResult()
-        d = fcl.distance(obj, other, fcl.DistanceRequest(enable_nearest_points=True), res)
-        if settle_near and d <= reach:  # includes d < 0 (fcl: touching)
-            return "near", None
-        if not (d > 0) or res.nearest_points[0] is None:
-            return "dir", None  # fcl could not settle the pair: no direction from it
-        v = np.asarray(res.nearest_points[1], float) - np.asarray(res.nearest_points[0], float)
-        return "dir", (v if np.all(np.isfinite(v)) else None)
-
-    def hull_lower_bounds(self, points: NDArray, parts: NDArray,
-                          reach: float = 0.0) -> tuple[bool, NDArray[np.float64]]:
-        """Certified lower bounds on ``dist(hull(points), part j)`` for ``j in parts``.
-
-        Returns ``(near, bounds)``: ``near`` is True as soon as fcl finds the hull
-        overlapping a part, or at a distance ``<= reach`` from a part other than a cylinder
-        (fcl's distance overestimates if anything, so the hull is then within ``reach``, and
-        claiming "near" is always safe); otherwise ``bounds`` (k,) holds the separating-axis
-        values (certified, possibly below fcl's distance).  fcl only proposes directions; it
-        is not asked at all when the hull is badly conditioned for its absolute tolerances
-        (coordinates beyond ``FCL_MAX_COORD`` or a hull smaller than ``FCL_MIN_SIZE`` times
-        them): the centroid direction and the numpy distance iteration then decide, and a
-        pair they cannot separate counts as near (not certified).
-        """
-        parts = np.asarray(parts, dtype=np.int64)
-        P = np.asarray(points, float)
-        dirs = np.zeros((len(parts), 3))
-        vecs = np.zeros((len(parts), 3))
-        extra: list[tuple[int, NDArray]] = []
-        use_fcl = _fcl_conditioned(P)
-        if use_fcl:
-            obj = fcl.CollisionObject(_convex(P), fcl.Transform())
-            for k, j in enumerate(parts):
-                cyl = self.part_cyl_radius[j] > 0  # (cylinders: a larger prism)
-                kind, v = self._fcl_direction(obj, self._object(int(j)), reach, not cyl)
-                if kind == "near" and not cyl:
-                    return True, np.zeros(len(parts))
-                if v is not None and float(np.linalg.norm(v)) > 0:
-                    dirs[k] = v / np.linalg.norm(v)
-                    vecs[k] = v
-                if self.part_cyl_radius[j] > 0:
-                    self._object(int(j))  # (builds the native cylinder too)
-                    kind, v = self._fcl_direction(obj, self._native[int(j)], reach, False)
-                    if kind == "near":  # fcl's cylinder is slightly small: a true overlap
-                        return True, np.zeros(len(parts))
-                    if v is not None and float(np.linalg.norm(v)) > 0:
-                        extra.append((k, v / np.linalg.norm(v)))
-        P = np.asarray(points, float)
-        c = self.centre[parts] - P.mean(axis=0)
-        nc = np.linalg.norm(c, axis=1, keepdims=True)
-        dirs2 = c / np.where(nc > 0, nc, 1.0)
-        best = np.full(len(parts), -np.inf)
-        dirs3 = dirs.copy()
-        for k, v in extra:
-            dirs3[k] = v
-        for D in (dirs, dirs2, dirs3):
-            ok = np.einsum("kj,kj->k", D, D) > 0.5
-            hx = (P @ D.T).max(axis=0)  # support of the hull, (k,)
-            low = -self.support(parts, -D)  # min over the part of n . o
-            best = np.where(ok, np.maximum(best, low - hx), best)
-        weak = np.flatnonzero(best <= reach)
-        if len(weak):  # fcl's nearest points were not good enough: polish the direction
-            v0 = np.where((np.einsum("kj,kj->k", vecs, vecs) > 0)[:, None], vecs, dirs2)[weak]
-            best[weak] = np.maximum(best[weak], self._refine(P, parts[weak], v0, reach,
-                                                             6 if use_fcl else 24))
-        return False, np.maximum(best, 0.0)
-
-    def hull_overlaps(self, points: NDArray, parts: NDArray) -> bool:
-        """Whether fcl's ``collide`` (GJK/MPR, iteration capped) finds the hull of ``points``
-        overlapping one of ``parts``: an answer that only leads to subdivision, so it may err
-        either way; badly conditioned hulls (see :meth:`hull_lower_bounds`) are not asked."""
-        P = np.asarray(points, float)
-        if not _fcl_conditioned(P):
-            return False
-        obj = fcl.CollisionObject(_convex(P), fcl.Transform())
-        return any(fcl.collide(obj, self._object(int(j)), fcl.CollisionRequest(), fcl.CollisionResult()) > 0
-                   for j in parts)
+    def support_both(self, parts: NDArray, n: NDArray) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`support` and :meth:`support_point` at once for unit directions ``n`` (k, 3):
+        ``(values (k,), points (k, 3))`` (one projection of the part points; the values by the
+        closed forms of :meth:`support`, the points as :meth:`support_point`)."""
+        pp = self.part_points[parts]
+        proj = np.einsum("kmj,kj->km", pp, n)
+        idx = np.argmax(proj, axis=1)
+        k = np.arange(len(parts))
+        rnd = self.part_rounding[parts]
+        h = proj[k, idx] + rnd
+        out = pp[k, idx] + rnd[:, None] * n
+        r, hh = self.part_cyl_radius[parts], self.part_cyl_half[parts]
+        if np.any(r > 0):
+            a = self.part_axis[parts]
+            na = np.einsum("kj,kj->k", n, a)
+            rad = n - na[:, None] * a
+            nr = np.linalg.norm(rad, axis=1)
+            h = h + r * nr + hh * np.abs(na)
+            unit = np.where((nr > 1e-15)[:, None], rad / np.where(nr > 1e-15, nr, 1.0)[:, None], 0.0)
+            out = out + r[:, None] * unit + (hh * np.sign(na))[:, None] * a
+        return h, out
 
     def inside(self, obstacle: int, points: NDArray) -> NDArray[np.bool_]:
         """Whether ``points`` (n, 3) lie inside non-convex mesh obstacle ``obstacle``."""
@@ -917,6 +776,36 @@ class ExactScene:
         else:
             geom = _bvh(trimesh.Trimesh(vertices=w, faces=self.body.mesh.faces, process=False))
         return fcl.CollisionObject(geom, fcl.Transform()), mm, float(sv[0])
+
+    def first_hit(self, ms: NDArray, clearance: float = 0.0) -> tuple[int, int]:
+        """``(k, i)``: the first placement ``ms[k]`` (T, 4, 4) at which the body touches an
+        obstacle (or comes within ``clearance``), and the least such obstacle ``i``; ``(-1,
+        -1)`` when none does.  The same tests as :meth:`hits`, with the normalization, the
+        rigidity test and the box filter batched over the placements."""
+        M = np.asarray(ms, float)
+        if len(M) == 0:
+            return -1, -1
+        M = M / M[:, :1, :1]
+        lin = M[:, 1:, 1:]
+        sv = np.linalg.svd(lin, compute_uv=False)
+        rigid = (np.abs(sv - 1.0).max(axis=1) <= RIGID_EXACT) & (np.linalg.det(lin) > 0)
+        r = self._reach * np.maximum(1.0, sv[:, 0])
+        c = np.matmul(lin, self._centre) + M[:, 1:, 0]
+        near = np.all((self._aabb[None, :, 0] - clearance - r[:, None, None] <= c[:, None])
+                      & (c[:, None] <= self._aabb[None, :, 1] + clearance + r[:, None, None]), axis=2)
+        for k in np.flatnonzero(near.any(axis=1) | ~rigid):
+            if not rigid[k]:
+                hit = self.hits(M[k], clearance)
+                if hit:
+                    return int(k), min(hit)
+                continue
+            mf = M[k].copy()
+            mf[1:, 0] = self._to_frame(mf[1:, 0])
+            self._body_obj.setTransform(fcl_transform(mf @ self._body_pose))
+            for i in np.flatnonzero(near[k]):
+                if self._hit_one(int(i), self._body_obj, M[k], clearance):
+                    return int(k), int(i)
+        return -1, -1
 
     def hits(self, m: NDArray, clearance: float = 0.0) -> list[int]:
         """Indices of obstacles that the body at placement ``m`` (4x4 weight-first, any

@@ -159,3 +159,58 @@ def _surface_samples(solid, rng, n=20000):
             x = np.where((rng.random(n) < 0.5)[:, None], np.c_[rim, z],
                          p["radius"] * u + np.c_[np.zeros((n, 2)), np.sign(u[:, 2]) * h])
     return x @ m[1:, 1:].T + m[1:, 0]
+
+
+def _hull_distance_qp(X, Y):
+    """dist(hull X, hull Y) by SLSQP over convex weights (independent of GJK)."""
+    from scipy.optimize import minimize
+
+    K, L = len(X), len(Y)
+
+    def f(z):
+        d = z[:K] @ X - z[K:] @ Y
+        return d @ d
+
+    cons = [{"type": "eq", "fun": lambda z: z[:K].sum() - 1}, {"type": "eq", "fun": lambda z: z[K:].sum() - 1}]
+    best = np.inf
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        z0 = np.r_[rng.dirichlet(np.ones(K)), rng.dirichlet(np.ones(L))]
+        r = minimize(f, z0, method="SLSQP", bounds=[(0, 1)] * (K + L), constraints=cons,
+                     options={"ftol": 1e-16, "maxiter": 500})
+        best = min(best, float(np.sqrt(max(r.fun, 0.0))))
+    return best
+
+
+@settings(deadline=None, max_examples=40)
+@given(st.integers(0, 2**31), st.floats(-0.6, 1.5), st.integers(4, 12))
+def test_gjk_finds_the_distance_of_polytopes_and_their_overlaps(seed, gap, k):
+    """GJK with its simplex (not plain Gilbert steps) settles polytope pairs to the distance a
+    QP computes: a reach just below the distance is certified (``bound`` above it), a reach
+    just above it is found near (``upper`` within it); an overlapping pair ends with its
+    simplex around the origin (``upper`` exactly 0) and no separation.  A step that kept only
+    the new support point (no simplex) fails this test."""
+    rng = np.random.default_rng(seed)
+    box = solid_from_primitive("box", extents=rng.uniform(0.3, 2.0, 3), pose=_pose(rng, np.zeros(3)))
+    field = ObstacleField([box])
+    corners = np.asarray(box.core, float)  # (the obstacle's vertices, world frame)
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    X = rng.normal(size=(k, 3)) * rng.uniform(0.05, 0.6)
+    X = X - (X @ d).min() * d + (float((corners @ d).max()) + gap) * d  # lowest point gap beyond the box
+    true = _hull_distance_qp(X, corners)
+    one = (np.array([0]), np.array([0]))
+
+    def run(reach):
+        b, u = pair_lower_bounds(field, X[None], *one, np.array([reach]), iterations=64)
+        return b[0], u[0]
+
+    if true > 1e-3:
+        below, above = true * (1 - 1e-6) - 1e-9, true * (1 + 1e-6) + 1e-9
+        b, u = run(below)
+        assert below < b <= true + 1e-9
+        b, u = run(above)
+        assert b <= true + 1e-9 and u <= above
+    elif true < 1e-9:
+        b, u = run(0.0)
+        assert b <= 1e-9 and u == 0.0

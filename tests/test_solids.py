@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
+from ratmotion.geometry.separation3d import pair_lower_bounds
 from ratmotion.geometry.solids import (
     ExactScene,
     ObstacleField,
@@ -171,13 +172,14 @@ def _point_distance(kind, params, p):
 
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
-def test_hull_lower_bounds_are_certified_and_tight(seed):
-    """Separating-axis bounds never exceed the closed-form distance of a probe point to each
-    primitive (in any pose, including fcl's symmetric failure poses) and are tight to 2e-4 for
-    probes in general position."""
+def test_pair_lower_bounds_are_certified_and_tight(seed):
+    """Separating-axis bounds (directions from GJK) never exceed the closed-form distance of
+    a probe point to each primitive (in any pose, axis-aligned ones included), settle any
+    reach 1e-4 (relative) below the distance, and a probe within 0.9 reach of the surface is never certified
+    beyond the reach (GJK's point, an upper bound, says it is near)."""
     rng = np.random.default_rng(seed)
     pose = np.r_[rng.uniform(-3, 3, 3), Rotation.random(random_state=rng).as_quat()]
-    if rng.uniform() < 0.3:  # axis-aligned poses: fcl's symmetric cases
+    if rng.uniform() < 0.3:  # axis-aligned poses: symmetric cases
         pose[3:] = [0, 0, 0, 1]
     kinds = ["box", "sphere", "cylinder", "capsule"]
     obstacles, params = [], []
@@ -197,18 +199,17 @@ def test_hull_lower_bounds_are_certified_and_tight(seed):
             local = rng.normal(size=3) * rng.uniform(0.5, 3)
             true = _point_distance(kind, kw, local)
             w = m[1:, 1:] @ local + m[1:, 0]
-            probe = w + 1e-9 * np.eye(4, 3)
-            near, lb = field.hull_lower_bounds(probe, parts, reach=0.0)
-            if true > 1e-6:
-                assert not near
+            probe = (w + 1e-9 * np.eye(4, 3))[None]
+            ph = np.zeros(len(parts), dtype=np.int64)
+            if true > 1e-6:  # any reach a little below the distance is certified
+                below = np.full(len(parts), true - max(1e-5, 1e-4 * true))
+                lb, ub = pair_lower_bounds(field, probe, ph, parts, below)
                 assert lb.max() <= true + 1e-9, (kind, lb, true)
-                # tight: fcl cylinders ~3e-5; far probes with poor fcl directions ~2e-3 relative
-                assert lb.max() >= true - max(2e-4, 5e-3 * true), (kind, lb, true)
-            # a probe within 0.9 reach of the surface is never certified beyond reach
-            reach = 0.05
-            near, lb = field.hull_lower_bounds(probe, parts, reach=reach)
-            if true <= 0.9 * reach:
-                assert near or np.all(lb <= reach)
+                assert lb.max() > below[0], (kind, lb, true)
+            reach = np.full(len(parts), 0.05)
+            lb, ub = pair_lower_bounds(field, probe, ph, parts, reach)
+            if true <= 0.9 * 0.05:
+                assert np.all(lb <= reach) and np.any(ub <= reach + 1e-9), (kind, lb, ub, true)
 
 
 def test_mesh_obstacle_parts_are_its_triangles():
