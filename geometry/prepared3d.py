@@ -3,8 +3,8 @@
 A :class:`PreparedScene3D` holds the obstacles in one well-conditioned frame ``x -> (x -
 centre) / scale`` (centre and extent of the scene's bounds, ``scale`` a power of two so that
 scaling is exact; fcl's tolerances are absolute), their parts with boxes, k-DOP values and a
-k-d tree over the parts (the broad phase), and -- built on first use -- fcl objects and the exact
-witness scene per body.  A :class:`PreparedBody3D` holds the body's hierarchy of convex covers,
+k-d tree over the parts (the broad phase), and -- built on first use -- the exact witness scene
+(fcl objects) per body.  A :class:`PreparedBody3D` holds the body's hierarchy of convex covers,
 built once per body *content* (a cache keyed by a hash of its geometry).  Solids are value
 objects: a scene prepared from them (or cached by their identity in
 :func:`~ratmotion.geometry.certify3d.certify_spatial`) assumes that their meshes are not
@@ -106,8 +106,9 @@ class PreparedBody3D:
         sets (padded by repetition), their mean points and largest box sides."""
         nodes = np.asarray(nodes, dtype=np.int64)
         st = self._store
-        missing = np.unique(nodes[~st["have"][nodes]])
-        if len(missing):
+        lack = ~st["have"][nodes]
+        if lack.any():
+            missing = np.unique(nodes[lack])
             st["points"][missing] = _node_covers(self._tris, missing)
             pts = st["points"][missing]
             st["centres"][missing] = pts.mean(axis=1)
@@ -332,8 +333,9 @@ class PreparedScene3D:
             st["table"] = np.full((self.field.n_parts, len(DOP_DIRECTIONS_3D)), np.nan)
             st["have"] = np.zeros(self.field.n_parts, bool)
         parts = np.asarray(parts, dtype=np.int64)
-        missing = np.unique(parts[~st["have"][parts]])
-        if len(missing):
+        lack = ~st["have"][parts]
+        if lack.any():
+            missing = np.unique(parts[lack])
             st["table"][missing] = part_dop_minima(self.field, missing)
             st["have"][missing] = True
         return st["table"]

@@ -85,54 +85,54 @@ _TRI_J = np.array([1, 2, 2])
 _EYE3 = np.eye(3)
 
 
-def _closest_with(S: NDArray, w: NDArray, v: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+def _closest_with(S: NDArray, w: NDArray, v: NDArray, size: int = 3) -> tuple[NDArray, NDArray, NDArray]:
     """One simplex step of GJK for many pairs: the point of least norm of ``hull(S + {w})``
     among the faces that contain the new support point ``w`` (Gilbert, Johnson and Keerthi:
     the nearest face always holds it), or the old ``v`` when none is nearer (rounding).
 
     ``S`` (e, 3, 3) is the old simplex padded by repeating points (a repeated point makes
-    degenerate faces, which are skipped), ``w`` and ``v`` (e, 3).  Every candidate is
-    ``w + lam . (S - w)`` with weights ``lam`` (3,) on the edges from ``w``: the vertex, the
-    three edges, the three triangles through ``w``; its squared norm follows from the Gram
-    matrix without forming the point.  Returns the new point (e, 3), the new simplex (e, 3, 3)
-    (the face's points, padded by ``w``) and whether the origin lies inside the tetrahedron
-    ``S + {w}`` (the sets overlap; the point is then 0)."""
+    degenerate faces, which are skipped), ``w`` and ``v`` (e, 3); ``size`` bounds the number
+    of distinct points of the old simplices (1: only the edge, 2: edges and a triangle, 3:
+    the tetrahedron too).  Every candidate is ``w + lam . (S - w)`` with weights ``lam`` (3,)
+    on the edges from ``w``: the vertex, the edges, the triangles through ``w``; its squared
+    norm follows from the Gram matrix without forming the point.  Returns the new point (e, 3),
+    the new simplex (e, 3, 3) (the face's points, padded by ``w``) and whether the origin lies
+    inside the tetrahedron ``S + {w}`` (the sets overlap; the point is then 0)."""
     e = len(w)
     D = S - w[:, None, :]  # (e, 3, 3) edges from w
     G = np.matmul(D, D.transpose(0, 2, 1))  # Gram matrix of the edges
     wD = np.matmul(D, w[:, :, None])[..., 0]  # w . D_i
-    dd = G[:, _EYE3 > 0].reshape(e, 3)
+    dd = np.einsum("eii->ei", G)
     ww = np.einsum("ej,ej->e", w, w)
-    lam = np.zeros((e, 8, 3))
-    n2 = np.full((e, 8), np.inf)
-    n2[:, 0] = np.einsum("ej,ej->e", v, v)  # 0: the old point
-    n2[:, 1] = ww  # 1: the vertex w
-    t = -wD / np.where(dd > 0, dd, 1.0)
-    lam[:, 2:5] = t[:, :, None] * _EYE3  # 2-4: the edges w S_i
-    n2[:, 2:5] = np.where((dd > 0) & (t > 0) & (t < 1), ww[:, None] + t * wD, np.inf)
-    g00, g11, g01 = dd[:, _TRI_I], dd[:, _TRI_J], G[:, _TRI_I, _TRI_J]
-    r0, r1 = -wD[:, _TRI_I], -wD[:, _TRI_J]
-    det = g00 * g11 - g01 * g01
-    good = det > 1e-12 * g00 * g11
-    sdet = np.where(good, det, 1.0)
-    b1, b2 = (r0 * g11 - r1 * g01) / sdet, (g00 * r1 - g01 * r0) / sdet
-    tri = np.arange(3)
-    lam[:, 5 + tri, _TRI_I] = b1  # 5-7: the triangles w S_i S_j
-    lam[:, 5 + tri, _TRI_J] = b2
-    n2[:, 5:8] = np.where(good & (b1 > 0) & (b2 > 0) & (b1 + b2 < 1), ww[:, None] - b1 * r0 - b2 * r1, np.inf)
-    M = D.transpose(0, 2, 1)  # columns: the edges; the tetrahedron holds 0 iff -w = M b, b in the simplex
-    det3 = np.linalg.det(M)
-    good3 = np.abs(det3) > 1e-12 * np.sqrt(dd.prod(axis=1))
-    bt = np.linalg.solve(np.where(good3[:, None, None], M, _EYE3), -w[:, :, None])[..., 0]
-    inside = good3 & np.all(bt > 0, axis=1) & (bt.sum(axis=1) < 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -wD / dd  # (dd = 0: nan, never valid)
+        cands = [np.einsum("ej,ej->e", v, v)[:, None], ww[:, None],  # the old point, the vertex w
+                 np.where((t > 0) & (t < 1), ww[:, None] + t * wD, np.inf)]  # the edges w S_i
+        lams = [np.zeros((e, 2, 3)), t[:, :, None] * _EYE3]
+        if size >= 2:
+            g00, g11, g01 = dd[:, _TRI_I], dd[:, _TRI_J], G[:, _TRI_I, _TRI_J]
+            r0, r1 = -wD[:, _TRI_I], -wD[:, _TRI_J]
+            det = g00 * g11 - g01 * g01
+            b1, b2 = (r0 * g11 - r1 * g01) / det, (g00 * r1 - g01 * r0) / det
+            ok = (det > 1e-12 * g00 * g11) & (b1 > 0) & (b2 > 0) & (b1 + b2 < 1)
+            cands.append(np.where(ok, ww[:, None] - b1 * r0 - b2 * r1, np.inf))  # the triangles
+            lams.append(b1[:, :, None] * _EYE3[_TRI_I] + b2[:, :, None] * _EYE3[_TRI_J])
+    n2 = np.concatenate(cands, axis=1)
     c = np.argmin(n2, axis=1)
     rows = np.arange(e)
-    lc = lam[rows, c]
+    lc = np.concatenate(lams, axis=1)[rows, c]
     out = w + np.matmul(lc[:, None, :], D)[:, 0]
     Snew = np.where((lc > 0)[:, :, None], S, w[:, None, :])
     old = c == 0
-    out[old], Snew[old] = v[old], S[old]
-    out[inside] = 0.0
+    if old.any():
+        out[old], Snew[old] = v[old], S[old]
+    inside = np.zeros(e, dtype=bool)
+    if size >= 3:  # the tetrahedron holds 0 iff -w = D^T b with b in the simplex
+        M = D.transpose(0, 2, 1)
+        good = np.abs(np.linalg.det(M)) > 1e-12 * np.sqrt(dd.prod(axis=1))
+        bt = np.linalg.solve(np.where(good[:, None, None], M, _EYE3), -w[:, :, None])[..., 0]
+        inside = good & np.all(bt > 0, axis=1) & (bt.sum(axis=1) < 1)
+        out[inside] = 0.0
     return out, Snew, inside
 
 
@@ -192,40 +192,77 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     nv0 = np.linalg.norm(v, axis=1, keepdims=True)
     u0 = v / np.where(nv0 > 0, nv0, 1.0)
     v = field.support_point(parts, -u0) - ch  # a point of O - H: |v| >= the distance
-    S = np.repeat(v[:, None, :], 3, axis=1)
-    best = bound[todo].copy()
+    # the state of the active pairs, compacted when some finish
+    st = _PairState(X, field, parts, v, bound[todo].copy(), reach[todo])
+    best = st.best.copy()
     ub = np.full(len(todo), np.inf)
-    r_all = reach[todo]
-    active = np.arange(len(todo))
+    size = 1  # distinct points of the simplices at most
     for _ in range(iterations):
-        if len(active) == 0:
+        if st.n == 0:
             break
-        vv = v[active]
-        nv = np.linalg.norm(vv, axis=1)
-        ok = nv > 0
-        if not ok.all():
-            ub[active[~ok]] = 0.0
-            active, vv, nv = active[ok], vv[ok], nv[ok]
-            if len(active) == 0:
-                break
-        u = vv / nv[:, None]
-        ph = parts[active]
-        hx, xh = _hull_support(X[active], u)
-        so, xo = field.support_both(ph, -u)
+        nv = np.sqrt(np.einsum("ej,ej->e", st.v, st.v))
+        u = st.v / np.maximum(nv, 1e-300)[:, None]  # (v = 0: done below, nv <= reach)
+        hx, xh = _hull_support(st.X, u)
+        so, xo = st.support(-u)
         low = -so - hx  # L(u), exact
-        best[active] = np.maximum(best[active], low)
-        ub[active] = np.minimum(ub[active], nv)
-        r = r_all[active]
-        done = (best[active] > r) | (nv <= r) | (nv - low <= 1e-12 * (1.0 + nv))
-        keep = ~done
-        active, vv = active[keep], vv[keep]
-        if len(active) == 0:
-            break
-        w = xo[keep] - xh[keep]  # the support point of O - H along -u
-        v_new, S_new, overlap = _closest_with(S[active], w, vv)
-        v[active], S[active] = v_new, S_new
-        ub[active[overlap]] = 0.0
-        active = active[~overlap]
+        st.best = np.maximum(st.best, low)
+        st.ub = np.minimum(st.ub, nv)
+        done = (st.best > st.reach) | (nv <= st.reach) | (nv - low <= 1e-12 * (1.0 + nv))
+        if not done.all():
+            v_new, S_new, overlap = _closest_with(st.S, xo - xh, st.v, size)  # w: support of O - H along -u
+            st.v, st.S = v_new, S_new
+            st.ub[overlap] = 0.0
+            done |= overlap
+            size = min(size + 1, 3)
+        if done.any():
+            best[st.idx[done]] = st.best[done]
+            ub[st.idx[done]] = st.ub[done]
+            st.keep(~done)
+    best[st.idx] = st.best
+    ub[st.idx] = st.ub
     bound[todo] = best
     upper[todo] = ub
     return bound, upper
+
+
+class _PairState:
+    """The pairs still iterating in :func:`pair_lower_bounds`: their hulls, their parts'
+    support data (gathered once), GJK's points and simplices, best bounds, upper bounds and
+    reaches, and their positions ``idx`` among the pairs."""
+
+    def __init__(self, X: NDArray, field, parts: NDArray, v: NDArray, best: NDArray, reach: NDArray) -> None:
+        self.idx = np.arange(len(parts))
+        self.X, self.v, self.best, self.reach = X, v, best, reach
+        self.S = np.repeat(v[:, None, :], 3, axis=1)
+        self.ub = np.full(len(parts), np.inf)
+        self.pp = field.part_points[parts]
+        self.rnd = field.part_rounding[parts]
+        self.cr = field.part_cyl_radius[parts]
+        self.ch = field.part_cyl_half[parts]
+        self.axis = field.part_axis[parts]
+        self.cyl = bool(np.any(self.cr > 0))
+
+    @property
+    def n(self) -> int:
+        return len(self.idx)
+
+    def keep(self, mask: NDArray) -> None:
+        for name in ("idx", "X", "v", "best", "reach", "S", "ub", "pp", "rnd", "cr", "ch", "axis"):
+            setattr(self, name, getattr(self, name)[mask])
+
+    def support(self, n: NDArray) -> tuple[NDArray, NDArray]:
+        """Support values and points of the parts along unit directions ``n`` (e, 3), as
+        :meth:`~ratmotion.geometry.solids.ObstacleField.support_both`."""
+        proj = np.matmul(self.pp, n[:, :, None])[..., 0]
+        k = np.argmax(proj, axis=1)
+        rows = np.arange(len(k))
+        h = proj[rows, k] + self.rnd
+        out = self.pp[rows, k] + self.rnd[:, None] * n
+        if self.cyl:
+            na = np.einsum("kj,kj->k", n, self.axis)
+            rad = n - na[:, None] * self.axis
+            nr = np.linalg.norm(rad, axis=1)
+            h = h + self.cr * nr + self.ch * np.abs(na)
+            unit = np.where((nr > 1e-15)[:, None], rad / np.where(nr > 1e-15, nr, 1.0)[:, None], 0.0)
+            out = out + self.cr[:, None] * unit + (self.ch * np.sign(na))[:, None] * self.axis
+        return h, out
