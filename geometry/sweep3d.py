@@ -557,28 +557,11 @@ def sweep_bezier3d(
     start = perf_counter()
     _check_sweep_options(rel_gap, samples_per_piece, max_seconds)
     sw = _Sweep3D.prepare(breaks, control, body, resolution)
-    parts, outer, filler_union = sw.parts, sw.outer, sw.filler_union
-    ta, tb = float(sw.br[0]), float(sw.br[-1])
-
-    # the first level: min(start_level, max_level) bisections of the Bezier segments, and
-    # samples_per_piece * n + 1 evenly spaced positions
-    ctrl = sw.C
-    level = 0
-    for level in range(1, min(int(start_level), int(max_level)) + 1):
-        ctrl = _halve(ctrl)
-    ns = max(1, int(samples_per_piece)) * len(ctrl) + 1
-    t0 = perf_counter()
-    upper_m = outer(ctrl)
-    fill_m, nfill = filler_union(ctrl)
-    cost_out = perf_counter() - t0
-    t0 = perf_counter()
-    samples_m = _union(sw.positions(np.linspace(ta, tb, ns)))
-    cost_in = perf_counter() - t0
-    gain_out = gain_in = np.inf
-    bar = _progress(max_level + 1, progress, level)
+    rf = _Refinement.first(sw, max(0, min(int(start_level), int(max_level))), samples_per_piece)
+    bar = _progress(max_level + 1, progress, rf.level)
     while True:
-        lower_m = _union([samples_m, fill_m])
-        up, lo, gap = _bracket(upper_m, lower_m)
+        lower_m = _union([rf.samples_m, rf.fill_m])
+        up, lo, gap = _bracket(rf.upper_m, lower_m)
         if bar is not None:
             bar.set_postfix_str(f"gap {gap:.4f}")
         if gap <= rel_gap:
@@ -587,41 +570,86 @@ def sweep_bezier3d(
         # refine the side whose last refinement gained more (first-order convergence: the
         # last gain estimates what is left); a side that is at its limit or would end past
         # the time budget yields to the other
-        n = len(ctrl)
-        blocked = _blocked(level, max_level, 2 * n * len(parts), max_hulls, 2 * ns - 1, max_samples,
-                           (cost_out, cost_in), max_seconds, max_seconds - (perf_counter() - start))
-        order = ["outer", "inner"] if gain_out >= gain_in else ["inner", "outer"]
+        blocked = _blocked(rf.level, max_level, 2 * len(rf.ctrl) * len(sw.parts), max_hulls, 2 * rf.ns - 1,
+                           max_samples, (rf.cost_out, rf.cost_in), max_seconds,
+                           max_seconds - (perf_counter() - start))
+        order = ["outer", "inner"] if rf.gain_out >= rf.gain_in else ["inner", "outer"]
         action = next((a for a in order if a not in blocked), None)
         if action is None:
             stop, why = blocked[order[0]]
             break
-        t0 = perf_counter()
-        if action == "outer" or (gain_out == np.inf and "outer" not in blocked):
-            ctrl = _halve(ctrl)
-            level += 1
-            upper_m = outer(ctrl)
-            fill_m, nfill = filler_union(ctrl)
-            up2 = float(upper_m.volume())
-            lo2 = float(_union([samples_m, fill_m]).volume()) if sw.fill_parts else lo
-            gain_out = max(0.0, up - up2) + max(0.0, lo2 - lo)
-            cost_out = perf_counter() - t0
+        if action == "outer" or (rf.gain_out == np.inf and "outer" not in blocked):
+            rf.refine_outer(up, lo)
             if bar is not None:
                 bar.update(1)
-        if action == "inner" or (gain_in == np.inf and "inner" not in blocked):
-            t1 = perf_counter()
-            ts = np.linspace(ta, tb, 2 * ns - 1)
-            samples_m = _union([samples_m] + sw.positions(ts[1::2]))  # the old times are ts[::2]
-            ns = len(ts)
-            gain_in = max(0.0, float(_union([samples_m, fill_m]).volume()) - lo)
-            cost_in = perf_counter() - t1
+        if action == "inner" or (rf.gain_in == np.inf and "inner" not in blocked):
+            rf.refine_inner(lo)
     if bar is not None:
         bar.close()
-    hulls = len(ctrl) * len(parts)
+    hulls = len(rf.ctrl) * len(sw.parts)
     reason = "" if not stop else (
-        f"reached gap {gap:.3g} (requested {rel_gap:g}) at level {level} with {hulls} hulls and "
-        f"{ns} positions in {perf_counter() - start:.1f} s: {why}")
-    return SweptVolume(lo, up, gap, mesh_from_manifold(lower_m), mesh_from_manifold(upper_m),
-                       not stop, level, hulls, ns, perf_counter() - start, stop, reason, nfill)
+        f"reached gap {gap:.3g} (requested {rel_gap:g}) at level {rf.level} with {hulls} hulls and "
+        f"{rf.ns} positions in {perf_counter() - start:.1f} s: {why}")
+    return SweptVolume(lo, up, gap, mesh_from_manifold(lower_m), mesh_from_manifold(rf.upper_m),
+                       not stop, rf.level, hulls, rf.ns, perf_counter() - start, stop, reason, rf.nfill)
+
+
+@dataclass(eq=False)
+class _Refinement:
+    """The state of :func:`sweep_bezier3d`'s two bounds (internal, mutable): the pieces of
+    the outer bound at bisection ``level``, ``ns`` evenly spaced inner positions, the bounds'
+    manifolds, and the cost and volume gain of each side's last refinement."""
+
+    sw: _Sweep3D
+    ctrl: NDArray
+    level: int
+    ns: int
+    upper_m: manifold3d.Manifold
+    fill_m: manifold3d.Manifold
+    nfill: int
+    samples_m: manifold3d.Manifold
+    cost_out: float
+    cost_in: float
+    gain_out: float = np.inf
+    gain_in: float = np.inf
+
+    @classmethod
+    def first(cls, sw: _Sweep3D, level: int, samples_per_piece: int) -> "_Refinement":
+        """The first level: ``level`` bisections of the Bezier segments, and
+        ``samples_per_piece * n + 1`` evenly spaced positions."""
+        ctrl = sw.C
+        for _ in range(level):
+            ctrl = _halve(ctrl)
+        ns = max(1, int(samples_per_piece)) * len(ctrl) + 1
+        t0 = perf_counter()
+        upper_m = sw.outer(ctrl)
+        fill_m, nfill = sw.filler_union(ctrl)
+        cost_out = perf_counter() - t0
+        t0 = perf_counter()
+        samples_m = _union(sw.positions(np.linspace(float(sw.br[0]), float(sw.br[-1]), ns)))
+        return cls(sw, ctrl, level, ns, upper_m, fill_m, nfill, samples_m, cost_out, perf_counter() - t0)
+
+    def refine_outer(self, up: float, lo: float) -> None:
+        """One more bisection level of the outer bound (and the fillers, which join the
+        inner one); its gain counts both bounds' volume changes from ``up``, ``lo``."""
+        t0 = perf_counter()
+        self.ctrl = _halve(self.ctrl)
+        self.level += 1
+        self.upper_m = self.sw.outer(self.ctrl)
+        self.fill_m, self.nfill = self.sw.filler_union(self.ctrl)
+        up2 = float(self.upper_m.volume())
+        lo2 = float(_union([self.samples_m, self.fill_m]).volume()) if self.sw.fill_parts else lo
+        self.gain_out = max(0.0, up - up2) + max(0.0, lo2 - lo)
+        self.cost_out = perf_counter() - t0
+
+    def refine_inner(self, lo: float) -> None:
+        """Twice the inner positions (the old times are every other new one)."""
+        t0 = perf_counter()
+        ts = np.linspace(float(self.sw.br[0]), float(self.sw.br[-1]), 2 * self.ns - 1)
+        self.samples_m = _union([self.samples_m] + self.sw.positions(ts[1::2]))
+        self.ns = len(ts)
+        self.gain_in = max(0.0, float(_union([self.samples_m, self.fill_m]).volume()) - lo)
+        self.cost_in = perf_counter() - t0
 
 
 def _progress(total: int, progress: bool | None, initial: int = 0):
