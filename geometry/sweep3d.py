@@ -27,6 +27,7 @@ to STL, GLB, OBJ or PLY.
 from __future__ import annotations
 
 import heapq
+from collections import OrderedDict
 from dataclasses import dataclass
 from math import comb
 from pathlib import Path
@@ -42,6 +43,7 @@ from scipy.spatial import ConvexHull, QhullError
 from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
 from ratmotion.geometry.pieces import checked_segments
+from ratmotion.geometry.prepared3d import body_key
 from ratmotion.geometry.solids import Solid, as_solid
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range
@@ -206,17 +208,44 @@ def _face_planes(m: manifold3d.Manifold) -> NDArray[np.float64]:
     return np.c_[n[idx], off[idx]]
 
 
+#: Convex covers kept by :func:`convex_cover` (by body geometry and options; least recently
+#: used dropped first).
+COVER_CACHE_SIZE = 32
+_COVER_CACHE: "OrderedDict[tuple, tuple[NDArray, ...]]" = OrderedDict()
+
+
 def convex_cover(body: Solid, *, max_parts: int = 48, rel_excess: float = 1e-3,
                  resolution: int = 4) -> list[NDArray[np.float64]]:
-    """Convex vertex sets whose hulls cover the body's volume.
+    """Convex vertex sets whose hulls cover the body's volume (read-only arrays).
 
     A convex body gives :func:`sweep_parts`.  A non-convex watertight body is cut by planes
     (manifold3d, exact pieces of the body); the piece whose hull exceeds it most is cut next,
     by the candidate plane (principal directions, axes, the piece's own face planes) that
     leaves the least total excess, until the hulls exceed the body by at most ``rel_excess``
     of its volume or there are ``max_parts`` pieces.  The pieces tile the body, so the hulls
-    of their vertices cover it (a looser cover only loosens the outer bound).
+    of their vertices cover it (a looser cover only loosens the outer bound).  A cover is
+    computed once per body geometry (:func:`~ratmotion.geometry.prepared3d.body_key`) and
+    options, and kept for later sweeps of the same body.
     """
+    key = (body_key(body), int(max_parts), float(rel_excess), int(resolution))
+    hit = _COVER_CACHE.get(key)
+    if hit is None:
+        hit = tuple(_readonly(p) for p in _convex_cover(body, max_parts, rel_excess, resolution))
+        _COVER_CACHE[key] = hit
+        while len(_COVER_CACHE) > COVER_CACHE_SIZE:
+            _COVER_CACHE.popitem(last=False)
+    _COVER_CACHE.move_to_end(key)
+    return list(hit)
+
+
+def _readonly(a: NDArray) -> NDArray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _convex_cover(body: Solid, max_parts: int, rel_excess: float, resolution: int) -> list[NDArray[np.float64]]:
+    """:func:`convex_cover`, computed."""
     if body.convex:
         return sweep_parts(body, resolution)
     if not body.watertight:

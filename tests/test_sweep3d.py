@@ -211,6 +211,22 @@ def test_nonconvex_body_brackets_and_its_cover():
     assert sv.lower <= sv.upper and sv.fillers == 0
 
 
+def test_covers_are_kept_per_body_geometry():
+    """A cover is computed once per body geometry: the same (or an equal) body gets the same
+    read-only arrays, a body moved by 0.1 gets its own cover, which still covers it."""
+    mesh = trimesh.creation.torus(0.5, 0.15, 12, 8)
+    first = convex_cover(solid_from_mesh(mesh), max_parts=12)
+    again = convex_cover(solid_from_mesh(mesh.copy()), max_parts=12)
+    assert all(a is b for a, b in zip(first, again)) and not first[0].flags.writeable
+    moved = mesh.copy()
+    moved.apply_translation([0.1, 0, 0])
+    other = convex_cover(solid_from_mesh(moved), max_parts=12)
+    assert not any(a is b for a, b in zip(first, other))
+    hulls = _union([manifold3d.Manifold.hull_points(p) for p in other])
+    body = _manifold(moved)
+    assert (body - hulls).volume() <= 1e-9 * body.volume()
+
+
 def test_hulls_keep_thin_slabs_far_from_the_origin():
     # a 1e-4 thick slab of points at 100 from the origin: Qhull's volume in double precision
     from scipy.spatial import ConvexHull
