@@ -173,6 +173,73 @@ def prepared_fcl(body, obstacles):
     return bo, bp, man
 
 
+# ---- coal (the successor of hpp-fcl), compared when installed (`make bench` installs it) --
+try:
+    import coal
+except ImportError:  # pragma: no cover - optional
+    coal = None
+
+
+def coal_geometry(s):
+    """The solid as coal geometry (as :func:`fcl_geometry`: primitives at their pose, convex
+    meshes their hull, other meshes a BVH triangle soup) and its placement."""
+    p = s.params
+    if s.kind == "box":
+        return coal.Box(*np.asarray(p["extents"], float)), s.pose
+    if s.kind == "sphere":
+        return coal.Sphere(p["radius"]), s.pose
+    if s.kind == "cylinder":
+        return coal.Cylinder(p["radius"], p["height"]), s.pose
+    if s.kind == "capsule":
+        return coal.Capsule(p["radius"], p["height"]), s.pose
+    if s.convex:
+        pts = coal.StdVec_Vec3s()
+        for x in np.asarray(s.core, float):
+            pts.append(x)
+        return coal.Convex.convexHull(pts, False, ""), np.eye(4)
+    bvh = coal.BVHModelOBBRSS()
+    bvh.beginModel(len(s.mesh.faces), len(s.mesh.vertices))
+    bvh.addVertices(np.asarray(s.mesh.vertices, float))
+    bvh.addTriangles(np.asarray(s.mesh.faces, dtype=np.int64))
+    bvh.endModel()
+    return bvh, np.eye(4)
+
+
+def _coal_tf(m):
+    return coal.Transform3s(np.ascontiguousarray(m[1:, 1:]), np.ascontiguousarray(m[1:, 0]))
+
+
+def prepared_coal(body, obstacles):
+    g, bp = coal_geometry(body)
+    bo = coal.CollisionObject(g, coal.Transform3s(np.eye(3), np.zeros(3)))
+    man = coal.DynamicAABBTreeCollisionManager()
+    for s in obstacles:
+        og, pose = coal_geometry(s)
+        o = coal.CollisionObject(og, _coal_tf(pose))
+        o.computeAABB()
+        man.registerObject(o)
+    man.setup()
+    return bo, bp, man
+
+
+def coal_sampling(motion, body, obstacles, n=1000, manager=None):
+    """:func:`fcl_sampling` with coal: 1000 poses against its DynamicAABBTree manager,
+    one-shot or prepared.  Returns (hit, seconds)."""
+    t0 = perf_counter()
+    bo, bp, man = prepared_coal(body, obstacles) if manager is None else manager
+    Ms = motion.matrices(np.linspace(*motion.t_range, n)) @ bp
+    hit = False
+    for M in Ms:
+        bo.setTransform(_coal_tf(M))
+        bo.computeAABB()
+        cb = coal.CollisionCallBackDefault()
+        man.collide(bo, cb)
+        if cb.data.result.isCollision():
+            hit = True
+            break
+    return hit, perf_counter() - t0
+
+
 def box_field(n, rng):
     """A box flying along a gentle curve through a field of n boxes kept off its path."""
     span = max(4.0, 2.0 * n ** (1 / 3))
@@ -229,7 +296,8 @@ def part_speed(quick: bool) -> None:
     reps = 3 if quick else 5
     print("Part 2: speed, set-up counted on both sides; medians of interleaved repetitions")
     print(f"{'scene':30s} {'truth':9s} {'certified 1-shot':>22s} {'fcl 1000 1-shot':>18s} {'ratio':>6s} "
-          f"{'certified prep.':>18s} {'fcl prep.':>12s} {'ratio':>6s}")
+          f"{'certified prep.':>18s} {'fcl prep.':>12s} {'ratio':>6s}"
+          + (f" {'coal 1-shot':>18s} {'ratio':>6s} {'coal prep.':>12s} {'ratio':>6s}" if coal else ""))
     from ratmotion.geometry import prepared3d
 
     prepare = prepared3d.prepare_scene3d
@@ -250,18 +318,27 @@ def part_speed(quick: bool) -> None:
             c = certify_spatial(motion, pbody, prep)
             return c.verdict, perf_counter() - t0
 
-        res = {k: [] for k in ("c1", "f1", "cp", "fp")}
+        pc = prepared_coal(body, obstacles) if coal else None
+        res = {k: [] for k in ("c1", "f1", "cp", "fp") + (("k1", "kp") if coal else ())}
         for _ in range(reps):  # interleaved
             res["c1"].append(one_shot())
             res["f1"].append(fcl_sampling(motion, body, obstacles))
             res["cp"].append(prepared())
             res["fp"].append(fcl_sampling(motion, body, obstacles, manager=pf))
+            if coal:
+                res["k1"].append(coal_sampling(motion, body, obstacles))
+                res["kp"].append(coal_sampling(motion, body, obstacles, manager=pc))
         med = {k: float(np.median([t for _, t in v])) for k, v in res.items()}
         v1 = res["c1"][0][0]
         f1 = "hit" if res["f1"][0][0] else "free"
-        print(f"{name:30s} {truth_v:9s} {v1:>10s} {med['c1'] * 1e3:8.1f} ms {f1:>5s} {med['f1'] * 1e3:8.1f} ms "
-              f"{med['c1'] / med['f1']:5.2f}x {med['cp'] * 1e3:15.1f} ms {med['fp'] * 1e3:9.1f} ms "
-              f"{med['cp'] / med['fp']:5.2f}x")
+        line = (f"{name:30s} {truth_v:9s} {v1:>10s} {med['c1'] * 1e3:8.1f} ms {f1:>5s} {med['f1'] * 1e3:8.1f} ms "
+                f"{med['c1'] / med['f1']:5.2f}x {med['cp'] * 1e3:15.1f} ms {med['fp'] * 1e3:9.1f} ms "
+                f"{med['cp'] / med['fp']:5.2f}x")
+        if coal:
+            k1 = "hit" if res["k1"][0][0] else "free"
+            line += (f" {k1:>5s} {med['k1'] * 1e3:9.1f} ms {med['c1'] / med['k1']:5.2f}x {med['kp'] * 1e3:9.1f} ms "
+                     f"{med['cp'] / med['kp']:5.2f}x")
+        print(line)
 
 
 def main(argv=None) -> int:
