@@ -27,7 +27,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["DOP_DIRECTIONS_3D", "part_dop_minima", "hull_dop_maxima", "pair_lower_bounds"]
+__all__ = ["DOP_DIRECTIONS_3D", "part_dop_minima", "hull_dop_maxima", "pair_lower_bounds", "unit_rows"]
 
 
 @lru_cache(maxsize=1)
@@ -70,6 +70,18 @@ def hull_dop_maxima(points: NDArray) -> NDArray[np.float64]:
     X = np.asarray(points, float)
     N, K = X.shape[:2]
     return (X.reshape(N * K, 3) @ DOP_DIRECTIONS_3D.T).reshape(N, K, -1).max(axis=1)
+
+
+def unit_rows(v: NDArray) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Unit rows of ``v`` (e, 3) and their norms: ``(u, |v|)``, ``u = 0`` where ``v = 0``.
+
+    The rows are scaled by their largest entry first, so no square underflows or overflows:
+    a separating-axis value is a bound only along a *unit* direction, and ``v / |v|`` with
+    ``|v|^2`` underflowed to 0 (entries near 1e-160) is not one."""
+    s = np.abs(v).max(axis=1)
+    w = v / np.where(s > 0, s, 1.0)[:, None]
+    n = np.sqrt(np.einsum("ej,ej->e", w, w))
+    return w / np.where(n > 0, n, 1.0)[:, None], n * s
 
 
 def _hull_support(X: NDArray, u: NDArray) -> tuple[NDArray, NDArray]:
@@ -189,8 +201,7 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     near_box = np.clip(ch, field.lo[parts], field.hi[parts])
     inside = np.all(near_box == ch, axis=1)
     v = np.where(inside[:, None], field.centre[parts] - ch, near_box - ch)
-    nv0 = np.linalg.norm(v, axis=1, keepdims=True)
-    u0 = v / np.where(nv0 > 0, nv0, 1.0)
+    u0, _ = unit_rows(v)
     v = field.support_point(parts, -u0) - ch  # a point of O - H: |v| >= the distance
     # the state of the active pairs, compacted when some finish
     st = _PairState(X, field, parts, v, bound[todo].copy(), reach[todo])
@@ -200,8 +211,7 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     for _ in range(iterations):
         if st.n == 0:
             break
-        nv = np.sqrt(np.einsum("ej,ej->e", st.v, st.v))
-        u = st.v / np.maximum(nv, 1e-300)[:, None]  # (v = 0: done below, nv <= reach)
+        u, nv = unit_rows(st.v)  # (v = 0: u = 0, whose value -rounding proves nothing; done)
         hx, xh = _hull_support(st.X, u)
         so, xo = st.support(-u)
         low = -so - hx  # L(u), exact

@@ -650,7 +650,9 @@ class ObstacleField:
     def support_point(self, parts: NDArray, n: NDArray) -> NDArray[np.float64]:
         """A point of each part extreme in direction n (k, 3) (unit or not): ``(k, 3)``."""
         pp = self.part_points[parts]
-        nn = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        s = np.abs(n).max(axis=1, keepdims=True)  # (scaled first: no square underflows)
+        nn = n / np.where(s > 0, s, 1.0)
+        nn = nn / np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1.0)
         idx = np.argmax(np.einsum("kmj,kj->km", pp, nn), axis=1)
         out = pp[np.arange(len(parts)), idx] + self.part_rounding[parts][:, None] * nn
         r, hh = self.part_cyl_radius[parts], self.part_cyl_half[parts]
