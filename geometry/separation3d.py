@@ -27,6 +27,8 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ratmotion.geometry.solids import part_support
+
 __all__ = ["DOP_DIRECTIONS_3D", "part_dop_minima", "hull_dop_maxima", "pair_lower_bounds", "unit_rows"]
 
 
@@ -157,7 +159,8 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     Parameters
     ----------
     field : ObstacleField
-        Provides ``support_both``, ``support_point`` and ``centre`` of its parts.
+        Provides the parts' data (``part_points``, ...), ``support_point``, ``lo``, ``hi``
+        and ``centre``.
     hulls : (N, K, 3)
         Point sets (padded by repetition).
     pair_hull, pair_part : (E,) int
@@ -250,7 +253,6 @@ class _PairState:
         self.cr = field.part_cyl_radius[parts]
         self.ch = field.part_cyl_half[parts]
         self.axis = field.part_axis[parts]
-        self.cyl = bool(np.any(self.cr > 0))
 
     @property
     def n(self) -> int:
@@ -261,18 +263,6 @@ class _PairState:
             setattr(self, name, getattr(self, name)[mask])
 
     def support(self, n: NDArray) -> tuple[NDArray, NDArray]:
-        """Support values and points of the parts along unit directions ``n`` (e, 3), as
-        :meth:`~ratmotion.geometry.solids.ObstacleField.support_both`."""
-        proj = np.matmul(self.pp, n[:, :, None])[..., 0]
-        k = np.argmax(proj, axis=1)
-        rows = np.arange(len(k))
-        h = proj[rows, k] + self.rnd
-        out = self.pp[rows, k] + self.rnd[:, None] * n
-        if self.cyl:
-            na = np.einsum("kj,kj->k", n, self.axis)
-            rad = n - na[:, None] * self.axis
-            nr = np.linalg.norm(rad, axis=1)
-            h = h + self.cr * nr + self.ch * np.abs(na)
-            unit = np.where((nr > 1e-15)[:, None], rad / np.where(nr > 1e-15, nr, 1.0)[:, None], 0.0)
-            out = out + self.cr[:, None] * unit + (self.ch * np.sign(na))[:, None] * self.axis
-        return h, out
+        """Support values and points of the parts along unit directions ``n`` (e, 3)
+        (:func:`~ratmotion.geometry.solids.part_support`)."""
+        return part_support(self.pp, self.rnd, self.cr, self.ch, self.axis, n)

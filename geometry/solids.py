@@ -54,6 +54,7 @@ __all__ = [
     "body_parts",
     "solid_parts",
     "solid_boxes",
+    "part_support",
 ]
 
 _KINDS = ("mesh", "box", "sphere", "cylinder", "capsule")
@@ -633,64 +634,48 @@ class ObstacleField:
         gap = np.maximum(np.maximum(self.lo[None] - hi[:, None], lo[:, None] - self.hi[None]), 0.0)
         return np.sqrt(np.einsum("ijk,ijk->ij", gap, gap))
 
-    def support(self, parts: NDArray, n: NDArray) -> NDArray[np.float64]:
-        """Support values ``max_{o in part} n . o`` for unit directions n (k, 3), k = len(parts)."""
-        pp = self.part_points[parts]
-        h = np.einsum("kmj,kj->km", pp, n).max(axis=1) + self.part_rounding[parts]
-        r, hh = self.part_cyl_radius[parts], self.part_cyl_half[parts]
-        if np.any(r > 0):
-            a = self.part_axis[parts]
-            na = np.einsum("kj,kj->k", n, a)
-            # |n - (n.a) a| directly: sqrt(|n|^2 - (n.a)^2) cancels and can underestimate the
-            # radial part by ~1e-8 near the axis direction (a lower bound then overshoots)
-            radial = np.linalg.norm(n - na[:, None] * a, axis=1)
-            h = h + r * radial + hh * np.abs(na)
-        return h
+    def support(self, parts: NDArray, n: NDArray) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Support values ``max_{o in part} n . o`` and extreme points of the parts ``parts``
+        (k,) along unit directions ``n`` (k, 3): :func:`part_support` of their data."""
+        return part_support(self.part_points[parts], self.part_rounding[parts], self.part_cyl_radius[parts],
+                            self.part_cyl_half[parts], self.part_axis[parts], n)
 
     def support_point(self, parts: NDArray, n: NDArray) -> NDArray[np.float64]:
         """A point of each part extreme in direction n (k, 3) (unit or not): ``(k, 3)``."""
-        pp = self.part_points[parts]
         s = np.abs(n).max(axis=1, keepdims=True)  # (scaled first: no square underflows)
         nn = n / np.where(s > 0, s, 1.0)
         nn = nn / np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1.0)
-        idx = np.argmax(np.einsum("kmj,kj->km", pp, nn), axis=1)
-        out = pp[np.arange(len(parts)), idx] + self.part_rounding[parts][:, None] * nn
-        r, hh = self.part_cyl_radius[parts], self.part_cyl_half[parts]
-        if np.any(r > 0):
-            a = self.part_axis[parts]
-            na = np.einsum("kj,kj->k", nn, a)
-            rad = nn - na[:, None] * a
-            nr = np.linalg.norm(rad, axis=1, keepdims=True)
-            rad = np.where(nr > 1e-15, rad / np.where(nr > 1e-15, nr, 1.0), 0.0)
-            out = out + r[:, None] * rad + (hh * np.sign(na))[:, None] * a
-        return out
-
-    def support_both(self, parts: NDArray, n: NDArray) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """:meth:`support` and :meth:`support_point` at once for unit directions ``n`` (k, 3):
-        ``(values (k,), points (k, 3))`` (one projection of the part points; the values by the
-        closed forms of :meth:`support`, the points as :meth:`support_point`)."""
-        pp = self.part_points[parts]
-        proj = np.einsum("kmj,kj->km", pp, n)
-        idx = np.argmax(proj, axis=1)
-        k = np.arange(len(parts))
-        rnd = self.part_rounding[parts]
-        h = proj[k, idx] + rnd
-        out = pp[k, idx] + rnd[:, None] * n
-        r, hh = self.part_cyl_radius[parts], self.part_cyl_half[parts]
-        if np.any(r > 0):
-            a = self.part_axis[parts]
-            na = np.einsum("kj,kj->k", n, a)
-            rad = n - na[:, None] * a
-            nr = np.linalg.norm(rad, axis=1)
-            h = h + r * nr + hh * np.abs(na)
-            unit = np.where((nr > 1e-15)[:, None], rad / np.where(nr > 1e-15, nr, 1.0)[:, None], 0.0)
-            out = out + r[:, None] * unit + (hh * np.sign(na))[:, None] * a
-        return h, out
+        return self.support(parts, nn)[1]
 
     def inside(self, obstacle: int, points: NDArray) -> NDArray[np.bool_]:
         """Whether ``points`` (n, 3) lie inside non-convex mesh obstacle ``obstacle``."""
         mesh = self.containment[obstacle]
         return np.asarray(mesh.contains(np.asarray(points, float).reshape(-1, 3)), dtype=bool)
+
+
+def part_support(points: NDArray, rounding: NDArray, cyl_radius: NDArray, cyl_half: NDArray,
+                 axis: NDArray, n: NDArray) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Support values and extreme points of convex parts along unit directions ``n`` (k, 3).
+
+    Part i is ``hull(points[i]) + ball(rounding[i])`` (+ a cylinder of radius
+    ``cyl_radius[i]`` and half height ``cyl_half[i]`` about ``axis[i]`` when the radius is
+    positive).  The value is the closed form ``max_p n . p + rounding + r |n - (n.a) a| + h
+    |n.a|`` (the radial part computed directly: ``sqrt(1 - (n.a)^2)`` cancels and can
+    underestimate it by ~1e-8 near the axis, and a lower bound would then overshoot); the
+    point attains it.  Returns ``(values (k,), points (k, 3))``."""
+    proj = np.matmul(points, n[:, :, None])[..., 0]
+    k = np.argmax(proj, axis=1)
+    rows = np.arange(len(k))
+    h = proj[rows, k] + rounding
+    out = points[rows, k] + rounding[:, None] * n
+    if np.any(cyl_radius > 0):
+        na = np.einsum("kj,kj->k", n, axis)
+        rad = n - na[:, None] * axis
+        nr = np.linalg.norm(rad, axis=1)
+        h = h + cyl_radius * nr + cyl_half * np.abs(na)
+        unit = np.where((nr > 1e-15)[:, None], rad / np.where(nr > 1e-15, nr, 1.0)[:, None], 0.0)
+        out = out + cyl_radius[:, None] * unit + (cyl_half * np.sign(na))[:, None] * axis
+    return h, out
 
 
 #: Placements whose linear block has singular values within this of 1 are moved as rigid
