@@ -114,7 +114,7 @@ def scenes(quick: bool):
     # free space: a box flies between 30 (50) scattered spheres and boxes kept off its path
     for k in range(2 if quick else 5):
         poses = np.c_[rng.uniform(-3, 3, (4, 3)), Rotation.random(4, random_state=rng).as_quat()]
-        motion = interpolate_spatial(poses)
+        motion = interpolate_spatial(poses).motion
         path = motion.matrices(np.linspace(0, 1, 400))[:, 1:, 0]
         obstacles = []
         while len(obstacles) < (30 if quick else 50):
@@ -128,7 +128,7 @@ def scenes(quick: bool):
     # near contact / thin plates / meshes: random obstacles on the path
     for k in range(3 if quick else 10):
         poses = np.c_[rng.uniform(-2, 2, (3, 3)), Rotation.random(3, random_state=rng).as_quat()]
-        motion = interpolate_spatial(poses)
+        motion = interpolate_spatial(poses).motion
         path = motion.matrices(np.linspace(0, 1, 9))[:, 1:, 0]
         obstacles = []
         for _ in range(4):
@@ -245,7 +245,7 @@ def box_field(n, rng):
     span = max(4.0, 2.0 * n ** (1 / 3))
     poses = np.array([[-span, 0, 0, 0, 0, 0, 1], [0, 0.5, 0.3, 0, 0, np.sin(0.2), np.cos(0.2)],
                       [span, 0, 0, 0, 0, np.sin(0.4), np.cos(0.4)]])
-    motion = interpolate_spatial(poses)
+    motion = interpolate_spatial(poses).motion
     path = motion.matrices(np.linspace(0, 1, 2000))[:, 1:, 0]
     from scipy.spatial import cKDTree
 
@@ -269,12 +269,12 @@ def speed_scenes(quick: bool):
     ring = solid_from_mesh(trimesh.creation.torus(1.0, 0.25, 48, 16))  # 1536 triangles
     rod = solid_from_primitive("cylinder", radius=0.4, height=8.0, pose=[0, 0, 0, 0, 0, 0, 1])
     slide = interpolate_spatial(np.array([[0, 0, -3, 0, 0, 0, 1], [0.05, 0, 0, 0, 0, np.sin(0.3), np.cos(0.3)],
-                                          [0, 0.05, 3, 0, 0, np.sin(0.6), np.cos(0.6)]]))
+                                          [0, 0.05, 3, 0, 0, np.sin(0.6), np.cos(0.6)]])).motion
     out.append(("ring sliding on a rod", "free", slide, ring, [rod]))
-    hit = interpolate_spatial(np.array([[-3, 0, 0, 0, 0, 0, 1], [3, 0, 0, 0, 0, 0, 1]]))
+    hit = interpolate_spatial(np.array([[-3, 0, 0, 0, 0, 0, 1], [3, 0, 0, 0, 0, 0, 1]])).motion
     out.append(("box hitting a box", "collision", hit, solid_from_primitive("box", extents=[0.5, 0.5, 0.5]),
                 [solid_from_primitive("box", extents=[0.5, 2, 2], pose=[1.0, 0, 0, 0, 0, 0, 1])]))
-    plate = interpolate_spatial(np.array([[-5, 0, 0, 0, 0, 0, 1], [5.0, 0, 0, 0, 0, 0, 1]]))
+    plate = interpolate_spatial(np.array([[-5, 0, 0, 0, 0, 0, 1], [5.0, 0, 0, 0, 0, 0, 1]])).motion
     for k, x in enumerate((0.0013, 0.0047, 0.0081)):  # between the 1000 samples (step 0.01)
         out.append((f"1 mm plate between samples {k}", "collision", plate,
                     solid_from_primitive("box", extents=[0.0005, 0.3, 0.3]),

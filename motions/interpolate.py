@@ -17,7 +17,7 @@ Angles are taken as given, never reduced modulo 2 pi: between poses the motion t
 taken from a C2 cubic through (x, y, phi) (the *estimating spline*), and reported.
 
 Every scheme reports an :class:`~ratmotion.motions.rational.InterpolationResult`; spatial poses
-are interpolated by :func:`ratmotion.motions.spatial.interpolate_spatial_result`, which returns
+are interpolated by :func:`ratmotion.motions.spatial.interpolate_spatial`, which returns
 the same type.
 """
 

@@ -383,7 +383,7 @@ class RationalMotion:
 class InterpolationResult:
     """The outcome of an interpolation scheme, planar
     (:func:`ratmotion.motions.interpolate.interpolate_poses`) or spatial
-    (:func:`ratmotion.motions.spatial.interpolate_spatial_result`).
+    (:func:`ratmotion.motions.spatial.interpolate_spatial`).
 
     Attributes
     ----------

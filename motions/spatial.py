@@ -59,7 +59,6 @@ __all__ = [
     "prepare_orientations",
     "interpolate_spherical",
     "interpolate_spatial",
-    "interpolate_spatial_result",
     "SPATIAL_SCHEMES",
 ]
 
@@ -751,32 +750,6 @@ def interpolate_spherical(quats: ArrayLike, times: ArrayLike | None = None) -> S
     return SphericalMotion._trusted(deg, _readonly(uu), _readonly(cc), g)
 
 
-def interpolate_spatial(poses: ArrayLike, times: ArrayLike | None = None) -> SpatialMotion:
-    """C2 spatial motion through poses ``(x, y, z, qx, qy, qz, qw)`` at given/default times:
-    the ``motion`` of :func:`interpolate_spatial_result` (which also reports the scheme and the
-    inserted poses, as :func:`~ratmotion.motions.interpolate.interpolate_poses` does).
-
-    The rotation curve ``Q`` is the C2 cubic through the sign-aligned quaternions ``q_i`` (as in
-    :func:`interpolate_spherical`); the translation curve ``Q_d`` is the C2 cubic on the same
-    knots through ``p_i q_i / 2`` (``p_i`` the position as a pure quaternion), so that
-    ``vec(2 Q_d(t_i) Q(t_i)*) / |Q(t_i)|^2 = p_i``: the degree-6 motion reproduces every pose
-    exactly and is C2 (``Q`` does not vanish).
-
-    Parameters
-    ----------
-    poses : (n, 7) array
-        Positions and unit quaternions (scalar last), n >= 2.
-    times : (n,) array or None
-        Strictly increasing parameter values (default ``linspace(0, 1, n)``).
-
-    Raises
-    ------
-    InvalidInputError, InterpolationError
-        As :func:`interpolate_spherical`; positions must be finite.
-    """
-    return _spatial_interpolant(poses, times)[0]
-
-
 def _spatial_interpolant(
     poses: ArrayLike, times: ArrayLike | None
 ) -> tuple[SpatialMotion, NDArray, NDArray]:
@@ -792,20 +765,29 @@ def _spatial_interpolant(
     return SpatialMotion._trusted(deg, _readonly(uu), _readonly(cc), g), ts, inserted
 
 
-#: Scheme names accepted by :func:`interpolate_spatial_result` ("auto" is "classical").
+#: Scheme names accepted by :func:`interpolate_spatial` ("auto" is "classical").
 SPATIAL_SCHEMES: tuple[str, ...] = ("auto", "classical")
 
 
-def interpolate_spatial_result(
+def interpolate_spatial(
     poses: ArrayLike, times: ArrayLike | None = None, scheme: str = "auto"
 ) -> InterpolationResult:
-    """Interpolate spatial poses by :func:`interpolate_spatial`, reported with the result type
-    of the planar :func:`~ratmotion.motions.interpolate.interpolate_poses`.
+    """C2 spatial motion through poses ``(x, y, z, qx, qy, qz, qw)`` at given/default times,
+    reported with the result type of the planar
+    :func:`~ratmotion.motions.interpolate.interpolate_poses`.
+
+    The rotation curve ``Q`` is the C2 cubic through the sign-aligned quaternions ``q_i`` (as in
+    :func:`interpolate_spherical`); the translation curve ``Q_d`` is the C2 cubic on the same
+    knots through ``p_i q_i / 2`` (``p_i`` the position as a pure quaternion), so that
+    ``vec(2 Q_d(t_i) Q(t_i)*) / |Q(t_i)|^2 = p_i``: the degree-6 motion reproduces every pose
+    exactly and is C2 (``Q`` does not vanish).
 
     Parameters
     ----------
-    poses, times
-        As for :func:`interpolate_spatial`.
+    poses : (n, 7) array
+        Positions and unit quaternions (scalar last), n >= 2.
+    times : (n,) array or None
+        Strictly increasing parameter values (default ``linspace(0, 1, n)``).
     scheme : {"auto", "classical"}
         The C2 cubic in the linear homogeneous-quaternion setting is the one spatial scheme;
         Wagner's quartic scheme is planar.
@@ -823,7 +805,7 @@ def interpolate_spatial_result(
     SchemeNotApplicableError
         For ``scheme = "quartic"``.
     InvalidInputError, InterpolationError
-        An unknown scheme; otherwise as :func:`interpolate_spatial`.
+        An unknown scheme; as :func:`interpolate_spherical`; positions must be finite.
     """
     if scheme == "quartic":
         raise SchemeNotApplicableError(

@@ -3,7 +3,7 @@ scene's ``[motion]`` poses and write the motion JSON form (and a picture).
 
 Planar scenes: the scheme of ``[motion] scheme`` (:func:`ratmotion.motions.interpolate.
 interpolate_poses`), a picture like Wagner's Figures 2 and 8.  Spatial scenes: the C2
-quaternion scheme (:func:`ratmotion.motions.spatial.interpolate_spatial_result`), spatial motion
+quaternion scheme (:func:`ratmotion.motions.spatial.interpolate_spatial`), spatial motion
 JSON, a picture in three orthographic views (obstacles, body positions, trajectory, given
 poses).  Invalid input: one ``FILE: field: reason`` line per problem, exit code 2.
 """

@@ -669,7 +669,7 @@ class _Search:
                 return res.motion, res.scheme
             from ratmotion.motions.spatial import interpolate_spatial
 
-            return interpolate_spatial(poses, times), "classical"
+            return interpolate_spatial(poses, times).motion, "classical"
         finally:
             self.stages[stage] += perf_counter() - t0
 

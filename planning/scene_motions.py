@@ -11,7 +11,7 @@ def scene_motion(scene: Any) -> tuple[Any, dict | None]:
     """The motion of a scene's ``[motion]`` section and its interpolation summary (None when
     the motion comes from a file): planar scenes by the scheme of ``[motion] scheme``
     (:func:`ratmotion.motions.interpolate.interpolate_poses`), spatial scenes by
-    :func:`ratmotion.motions.spatial.interpolate_spatial_result` (the C2 quaternion scheme;
+    :func:`ratmotion.motions.spatial.interpolate_spatial` (the C2 quaternion scheme;
     a motion file must then hold a spatial or spherical motion)."""
     if scene.space == "spatial":
         return _spatial_motion(scene)
@@ -30,7 +30,7 @@ def _spatial_motion(scene: Any) -> tuple[Any, dict | None]:
 
     from ratmotion.motions.errors import InvalidInputError
     from ratmotion.motions.motion_json import read_motion
-    from ratmotion.motions.spatial import interpolate_spatial_result
+    from ratmotion.motions.spatial import interpolate_spatial
 
     sec = scene.motion
     if sec.file is not None:
@@ -40,5 +40,5 @@ def _spatial_motion(scene: Any) -> tuple[Any, dict | None]:
             raise InvalidInputError(f"{scene.path}: motion.file: {sec.file} is not a spatial or "
                                     f"spherical motion")
         return motion, None
-    res = interpolate_spatial_result(sec.poses, sec.times)
+    res = interpolate_spatial(sec.poses, sec.times)
     return res.motion, res.as_dict()

@@ -130,7 +130,7 @@ def make_case(seed):
         rot[:] = rot[0]
         rot[1:, :3] += rng.normal(size=(n - 1, 3)) * 1e-3
         rot /= np.linalg.norm(rot, axis=1, keepdims=True)
-    rigid = interpolate_spatial(np.c_[pos, rot]).with_positive_weights()
+    rigid = interpolate_spatial(np.c_[pos, rot]).motion.with_positive_weights()
     sign = rng.choice([-1.0, 1.0])
     factor = 1.0 + sign * 10 ** rng.uniform(-12, -7)
     direction = rng.normal(size=3)
@@ -318,7 +318,7 @@ def test_hang_scene_answers_in_seconds_with_a_true_witness(tmp_path):
     out = json.loads(proc.stdout)
     # independent verdict: dense sampling of the body's boundary against the obstacle box
     body, obst, opose, poses = hang_scene(1.0)
-    motion = interpolate_spatial(poses)
+    motion = interpolate_spatial(poses).motion
     t = np.linspace(0, 1, 4001)
     M = matrices_as_given(motion.knots, motion.control, motion.degree, t)
     R = Rotation.from_quat(opose[3:] / np.linalg.norm(opose[3:])).as_matrix()
@@ -348,7 +348,7 @@ def test_hang_scene_frame_is_scale_invariant():
         q = opose[3:] / np.linalg.norm(opose[3:])
         b = solid_from_primitive("box", extents=body)
         o = solid_from_primitive("box", extents=obst, pose=np.r_[opose[:3], q])
-        cert = certify_spatial(interpolate_spatial(poses), b, [o], clearance=100 * k)
+        cert = certify_spatial(interpolate_spatial(poses).motion, b, [o], clearance=100 * k)
         out.append(cert)
     assert out[0].verdict == out[1].verdict
     if out[0].t_hit is not None:
@@ -369,7 +369,7 @@ def test_extreme_scale_scenes_answer_quickly_and_soundly(k):
         poses = np.array([[oc[0] - 3e6 * k, y, oc[2], 0, 0, 0, 1],
                           [oc[0], y + 500 * k, oc[2], 0, 0, 0, 1],
                           [oc[0] + 3e6 * k, y, oc[2], 0, 0, 0, 1]])
-        motion = interpolate_spatial(poses)
+        motion = interpolate_spatial(poses).motion
         body = solid_from_primitive("box", extents=e)
         obst = solid_from_primitive("box", extents=ext, pose=np.r_[oc, q])
         t0 = time.perf_counter()
@@ -395,7 +395,7 @@ def test_stretch_bound_dominates_dense_defect(seed):
     rng = np.random.default_rng(seed)
     poses = np.c_[rng.normal(size=(3, 3)) * 10 ** rng.uniform(-3, 9),
                   Rotation.random(3, random_state=rng.integers(2**31)).as_quat()]
-    rigid = interpolate_spatial(poses).with_positive_weights()
+    rigid = interpolate_spatial(poses).motion.with_positive_weights()
     br, ctrl = bs.bezier_segments(rigid.knots, rigid.control, rigid.degree)
     assert np.all(stretch_bounds(ctrl) < 1e-11)
     noisy = ctrl.copy()

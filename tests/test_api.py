@@ -61,7 +61,7 @@ def _translation(dx: float, planar: bool = True):
         return interpolate_poses([[0, 0, 0], [dx / 2, 0, 0], [dx, 0, 0]], [0, 0.5, 1]).motion
     poses = np.array([[0, 0, 0, 0, 0, 0, 1], [dx / 2, 0, 0, 0, 0, 0, 1], [dx, 0, 0, 0, 0, 0, 1]],
                      float)
-    return interpolate_spatial(poses, np.array([0.0, 0.5, 1.0]))
+    return interpolate_spatial(poses, np.array([0.0, 0.5, 1.0])).motion
 
 
 def test_planar_check_and_sweep_take_shapely():

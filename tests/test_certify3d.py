@@ -249,7 +249,7 @@ def test_clearance():
 def test_spatial_motion_object_and_tuple_agree():
     rng = np.random.default_rng(5)
     poses = np.c_[rng.uniform(-1, 1, (4, 3)), Rotation.random(4, random_state=rng).as_quat()]
-    motion = interpolate_spatial(poses)
+    motion = interpolate_spatial(poses).motion
     body = solid_from_primitive("box", extents=[0.3, 0.2, 0.1])
     obs = [solid_from_primitive("sphere", radius=0.3, pose=[*poses[1, :3] + 0.2, 0, 0, 0, 1])]
     a = certify_spatial(motion, body, obs)
@@ -301,7 +301,7 @@ def _random_scene(rng):
     obstacles = []
     if kind == "clutter":
         poses = np.c_[rng.uniform(-1.5, 1.5, (3, 3)), Rotation.random(3, random_state=rng).as_quat()]
-        motion = interpolate_spatial(poses)
+        motion = interpolate_spatial(poses).motion
         path = motion.matrices(np.linspace(0, 1, 7))[:, 1:, 0]
         for _ in range(4):
             c = path[rng.integers(len(path))]
@@ -321,7 +321,7 @@ def _random_scene(rng):
                 obstacles.append(solid_from_mesh(trimesh.creation.torus(0.5, 0.12, 12, 6), pose=pose))
     elif kind == "cavity":
         poses = np.c_[rng.uniform(-1.9, 1.9, (3, 3)), Rotation.random(3, random_state=rng).as_quat()]
-        motion = interpolate_spatial(poses)
+        motion = interpolate_spatial(poses).motion
         obstacles.append(solid_from_mesh(hollow_box(5.0, 0.3)))  # cavity [-2.2, 2.2]^3
         obstacles.append(solid_from_primitive("box", extents=[0.004, 2, 2],
                                               pose=_random_pose_near(rng, np.zeros(3), 1.0)))
@@ -331,7 +331,7 @@ def _random_scene(rng):
         rad = 2.0 + rng.uniform(-1.2, 1.2, 3)
         pos = np.c_[rad * np.cos(a), rad * np.sin(a), rng.uniform(-0.8, 0.8, 3)]
         poses = np.c_[pos, Rotation.random(3, random_state=rng).as_quat()]
-        motion = interpolate_spatial(poses)
+        motion = interpolate_spatial(poses).motion
         obstacles.append(solid_from_mesh(trimesh.creation.torus(2.0, 0.9, 16, 8)))
     return kind, motion, body, obstacles
 

@@ -398,7 +398,7 @@ def test_spatial_oracle_sees_a_collision():
     from ratmotion.motions.spatial import interpolate_spatial
 
     scene = load_scene(ROOT / "scenes" / "plan_spatial_window.toml")
-    m = interpolate_spatial(np.vstack([scene.plan.start, scene.plan.goal]), [0.0, 1.0])
+    m = interpolate_spatial(np.vstack([scene.plan.start, scene.plan.goal]), [0.0, 1.0]).motion
     ok, _ = dense_free_spatial(scene, m, 0.01)
     assert not ok
 

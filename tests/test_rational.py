@@ -31,7 +31,7 @@ from ratmotion.motions.spatial import (
     SpatialMotion,
     SphericalMotion,
     interpolate_spatial,
-    interpolate_spatial_result,
+    interpolate_spatial,
 )
 
 SEEDS = st.integers(0, 2**31 - 1)
@@ -329,7 +329,7 @@ def test_planar_and_spatial_interpolation_return_the_same_result_type():
     planar = interpolate_poses([[0, 0, 0], [1, 0.5, 1.0], [2, 0, 2.0]])
     q = Rotation.random(3, random_state=7).as_quat()
     poses = np.c_[rng.normal(size=(3, 3)), q]
-    spatial = interpolate_spatial_result(poses)
+    spatial = interpolate_spatial(poses)
     assert type(planar) is InterpolationResult and type(spatial) is InterpolationResult
     assert isinstance(spatial.motion, SpatialMotion) and spatial.scheme == "classical"
     t = np.linspace(0, 1, 3)
@@ -337,13 +337,13 @@ def test_planar_and_spatial_interpolation_return_the_same_result_type():
     assert np.allclose(got[:, :3], poses[:, :3], atol=1e-10)
     r = Rotation.from_quat(got[:, 3:]).as_matrix()
     assert np.allclose(r, Rotation.from_quat(q).as_matrix(), atol=1e-10)
-    assert spatial.motion == interpolate_spatial(poses)
-    assert interpolate_spatial_result(poses, scheme="classical").requested == "classical"
+    assert spatial.motion == interpolate_spatial(poses).motion
+    assert interpolate_spatial(poses, scheme="classical").requested == "classical"
     assert set(spatial.as_dict()) == set(planar.as_dict())
     with pytest.raises(SchemeNotApplicableError, match="planar poses only"):
-        interpolate_spatial_result(poses, scheme="quartic")
+        interpolate_spatial(poses, scheme="quartic")
     with pytest.raises(InvalidInputError, match="unknown scheme"):
-        interpolate_spatial_result(poses, scheme="cubic")
+        interpolate_spatial(poses, scheme="cubic")
 
 
 def test_checked_times_names_the_bad_entry():

@@ -43,7 +43,7 @@ def _capsule_beside_rotated_box(box_size: float, gap: float):
     q = Rotation.align_vectors([d], [[0, 0, 1.0]])[0].as_quat()
     body = solid_from_primitive("capsule", radius=0.2, height=4.0)
     poses = np.array([np.r_[centre - 0.5 * e, q], np.r_[centre + 0.5 * e, q]])
-    motion = interpolate_spatial(poses)
+    motion = interpolate_spatial(poses).motion
     # closed form: cap centres in the box frame; the segment stays over the face (|y|,|z| <
     # size/2), so its distance to the box is its x-coordinate minus size/2
     ts = np.linspace(0, 1, 201)
@@ -106,7 +106,7 @@ def _grazing_scene(seed):
     body = _primitive(rng.choice(["box", "sphere", "capsule", "cylinder"]), rng, s)
     n = int(rng.integers(2, 4))
     poses = np.c_[off + rng.uniform(-3 * s, 3 * s, (n, 3)), Rotation.random(n, random_state=rng).as_quat()]
-    motion = interpolate_spatial(poses)
+    motion = interpolate_spatial(poses).motion
     tstar = float(rng.uniform(0, 1))
     M = motion.matrices(np.array([tstar]))[0]
     u = rng.normal(size=3)

@@ -111,7 +111,7 @@ def _halfspace_case(seed, rotating):
     if rotating:
         n = int(rng.integers(2, 4))
         poses = np.c_[off + rng.uniform(-2 * s, 2 * s, (n, 3)), Rotation.random(n, random_state=rng).as_quat()]
-        motion = interpolate_spatial(poses)
+        motion = interpolate_spatial(poses).motion
     else:
         R = Rotation.random(random_state=rng).as_matrix()
         motion = _translation(off, off + rng.uniform(0.5, 6) * s * d, R)
@@ -202,7 +202,7 @@ def test_spinning_ring_around_a_post_in_its_hole_is_free():
     body = solid_from_mesh(trimesh.creation.torus(1.0, 0.3, major_sections=32, minor_sections=16))
     post = solid_from_primitive("box", extents=[0.3, 0.3, 3.0])
     poses = np.array([np.r_[0, 0, 0, Rotation.from_euler("z", a).as_quat()] for a in (0.0, 1.0, 2.0)])
-    cert = certify_spatial(interpolate_spatial(poses), body, [post], max_items=4000)
+    cert = certify_spatial(interpolate_spatial(poses).motion, body, [post], max_items=4000)
     assert cert.verdict == "free", cert
     assert 0 < cert.min_distance <= 0.7 - 0.15 * np.sqrt(2)
 

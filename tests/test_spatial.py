@@ -26,7 +26,7 @@ from ratmotion.motions.spatial import (
     SphericalMotion,
     StepSplitWarning,
     interpolate_spatial,
-    interpolate_spatial_result,
+    interpolate_spatial,
     interpolate_spherical,
     matrix_to_pose,
     motion3_from_json_dict,
@@ -214,7 +214,7 @@ def test_figure_control_points_bound_the_body():
 
 def test_shapes_and_poses():
     rng = np.random.default_rng(24)
-    m = interpolate_spatial(scene_poses(rng, 5))
+    m = interpolate_spatial(scene_poses(rng, 5)).motion
     t = rng.uniform(0, 1, size=(3, 4, 5))
     assert m(t).shape == (3, 4, 5, 4, 4)
     assert m.matrices(t).shape == (3, 4, 5, 4, 4)
@@ -236,7 +236,7 @@ def test_shapes_and_poses():
 
 def test_derivatives_against_finite_differences():
     rng = np.random.default_rng(25)
-    m = interpolate_spatial(scene_poses(rng, 6))
+    m = interpolate_spatial(scene_poses(rng, 6)).motion
     t = rng.uniform(0.05, 0.95, 20)
     h = 1e-5
     n = m.matrices
@@ -284,7 +284,7 @@ def _one_sided_normalized_derivatives(seg, h, end):
 def test_interpolant_is_c2_at_inner_knots(n_poses):
     rng = np.random.default_rng(26 + n_poses)
     times = np.sort(np.r_[0.0, rng.uniform(0.1, 1.9, n_poses - 2), 2.0])
-    m = interpolate_spatial(scene_poses(rng, n_poses), times)
+    m = interpolate_spatial(scene_poses(rng, n_poses), times).motion
     br, seg = m.bezier_segments()
     assert len(br) >= 3
     for j in range(1, len(br) - 1):
@@ -322,7 +322,7 @@ def test_interpolation_reproduces_poses(n, seed, default_times):
     times = None if default_times else np.cumsum(rng.uniform(0.2, 2.0, n))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StepSplitWarning)
-        m = interpolate_spatial(poses, times)
+        m = interpolate_spatial(poses, times).motion
     t = np.linspace(0, 1, n) if default_times else times
     assert m.t_range == pytest.approx((t[0], t[-1]))
     got = m.poses(t)
@@ -376,7 +376,7 @@ def test_interpolation_input_validation():
     near = good.copy()
     near[1, 3:] = [0, 0, 0, 1 + 4e-7]
     with pytest.warns(QuaternionNormalizedWarning, match=r"\[1\]"):
-        m = interpolate_spatial(near)
+        m = interpolate_spatial(near).motion
     assert np.allclose(m.poses(0.5)[3:], [0, 0, 0, 1], atol=1e-12) or np.allclose(
         m.poses(0.5)[3:], [0, 0, 0, -1], atol=1e-12
     )
@@ -387,7 +387,7 @@ def test_half_turn_step_is_split_and_poses_kept():
         [[0, 0, 0, 0, 0, 0, 1.0], [1, 0, 0, 0, 0, 1.0, 0], [1, 1, 0, 0, 0, 0, 1.0]]
     )  # two half turns about z
     with pytest.warns(StepSplitWarning, match="2 half-turn"):
-        m = interpolate_spatial(poses)
+        m = interpolate_spatial(poses).motion
     t = np.array([0.0, 0.5, 1.0])
     got = m.poses(t)
     assert np.abs(got[:, :3] - poses[:, :3]).max() <= 1e-10
@@ -397,7 +397,7 @@ def test_half_turn_step_is_split_and_poses_kept():
     assert ang == pytest.approx(np.pi / 2, abs=1e-10)
     assert m.weight(np.linspace(0, 1, 500)).min() > 0.3
     with pytest.warns(StepSplitWarning):
-        res = interpolate_spatial_result(poses)
+        res = interpolate_spatial(poses)
     assert res.scheme == "classical" and res.requested == "auto"
     assert res.inserted.shape == (2, 8)
     assert np.allclose(res.inserted[:, 0], [0.25, 0.75])
@@ -411,7 +411,7 @@ def test_half_turn_step_is_split_and_poses_kept():
 
 def test_knot_insertion_and_subdivision_keep_the_motion():
     rng = np.random.default_rng(40)
-    m = interpolate_spatial(scene_poses(rng, 5))
+    m = interpolate_spatial(scene_poses(rng, 5)).motion
     t = np.linspace(0, 1, 333)
     ref = m(t)
     for x, r in ((0.33, 1), (0.5, 2), (0.123, 6)):
@@ -452,7 +452,7 @@ def test_with_positive_weights():
     # interpolants of random scenes: refinement works and keeps the motion
     rng = np.random.default_rng(41)
     for _ in range(5):
-        mi = interpolate_spatial(scene_poses(rng, 6))
+        mi = interpolate_spatial(scene_poses(rng, 6)).motion
         mr = mi.with_positive_weights()
         assert mr.has_positive_weights()
         assert np.allclose(mr(t), mi(t), atol=1e-11 * np.abs(mi.control).max())
@@ -463,7 +463,7 @@ def test_with_positive_weights():
 
 def test_matrix_only_validation():
     rng = np.random.default_rng(50)
-    m = interpolate_spatial(scene_poses(rng, 4))
+    m = interpolate_spatial(scene_poses(rng, 4)).motion
     # a valid matrix-only motion is accepted
     mo = SpatialMotion(m.degree, m.knots, m.control)
     assert mo.generator is None and mo == m
@@ -484,7 +484,7 @@ def test_matrix_only_validation():
     with pytest.raises(InvalidInputError, match="spherical|form"):
         SphericalMotion(m.degree, m.knots, m.control)
     # a generator that describes another motion is rejected
-    other = interpolate_spatial(scene_poses(rng, 4))
+    other = interpolate_spatial(scene_poses(rng, 4)).motion
     with pytest.raises(InvalidInputError, match="generator"):
         SpatialMotion(m.degree, m.knots, m.control, other.generator)
     # a reflection (det -1) is not a rigid motion
@@ -500,9 +500,9 @@ def test_matrix_only_validation():
 def test_json_round_trip_exact():
     rng = np.random.default_rng(60)
     for m in (
-        interpolate_spatial(scene_poses(rng, 5), [0.0, 0.3, 1.1, 1.2, 2.5]),
+        interpolate_spatial(scene_poses(rng, 5), [0.0, 0.3, 1.1, 1.2, 2.5]).motion,
         interpolate_spherical(scene_poses(rng, 4)[:, 3:]),
-        interpolate_spatial(scene_poses(rng, 5)).insert_knot(0.3).with_positive_weights(),
+        interpolate_spatial(scene_poses(rng, 5)).motion.insert_knot(0.3).with_positive_weights(),
     ):
         d = m.to_json_dict()
         assert d["format"] == "ratmotion-motion/1"
@@ -530,7 +530,7 @@ def test_motion_json_module_round_trip(tmp_path):
     )
 
     rng = np.random.default_rng(62)
-    m = interpolate_spatial(scene_poses(rng, 4))
+    m = interpolate_spatial(scene_poses(rng, 4)).motion
     path = tmp_path / "m.json"
     write_motion(m, path)
     back = read_motion(path)
@@ -543,7 +543,7 @@ def test_motion_json_module_round_trip(tmp_path):
 
 def test_repr_rebuilds():
     rng = np.random.default_rng(63)
-    m = interpolate_spatial(scene_poses(rng, 3))
+    m = interpolate_spatial(scene_poses(rng, 3)).motion
     ns = {"np": np, "SpatialMotion": SpatialMotion, "QuaternionCurve": QuaternionCurve}
     back = eval(repr(m), ns)  # noqa: S307 - our own repr
     assert back == m
@@ -552,7 +552,7 @@ def test_repr_rebuilds():
 
 def test_json_errors():
     rng = np.random.default_rng(61)
-    d = interpolate_spatial(scene_poses(rng, 3)).to_json_dict()
+    d = interpolate_spatial(scene_poses(rng, 3)).motion.to_json_dict()
     with pytest.raises(MotionJSONError, match="space"):
         SphericalMotion.from_json_dict(d)
     with pytest.raises(MotionJSONError, match="format"):

@@ -133,7 +133,7 @@ def test_turning_rod_brackets_sampled_unions_and_converges():
 def test_spatial_motion_box_brackets():
     rng = np.random.default_rng(2)
     poses = np.c_[rng.uniform(-1, 1, (3, 3)), Rotation.random(3, random_state=rng).as_quat()]
-    motion = interpolate_spatial(poses)
+    motion = interpolate_spatial(poses).motion
     ext = np.array([0.5, 0.3, 0.2])
     sv = swept_volume(motion, solid_from_primitive("box", extents=ext), rel_gap=0.03)
     box = trimesh.creation.box(extents=ext)

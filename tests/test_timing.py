@@ -96,7 +96,7 @@ def test_spatial_bounds_are_upper_bounds():
     q = q[0] + 0.4 * (q - q[0])
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     P = np.column_stack([np.cumsum(rng.uniform(0.5, 1.5, 5)), rng.uniform(-1, 1, (5, 2)), q])
-    m = interpolate_spatial(P)
+    m = interpolate_spatial(P).motion
     B = np.array(list(tm.derivative_bounds(m).as_dict().values()))
     fd = _fd_peaks(m)
     assert np.all(B[:3] >= fd[:3] * (1 - 1e-4)) and B[3] >= fd[3] * (1 - 1e-3)
@@ -208,7 +208,7 @@ def test_derivatives_match_central_differences(rows, spatial):
         half = P[:, 2] / 2
         Q = np.column_stack([P[:, :2], np.zeros(len(P)), np.zeros((len(P), 2)), np.sin(half),
                              np.cos(half)])
-        m = interpolate_spatial(Q, t)
+        m = interpolate_spatial(Q, t).motion
     else:
         m = interpolate_poses(P, t).motion
     s = 0.5 * (t[1:] + t[:-1])  # between the knots (the keyframe times), where N is smooth
