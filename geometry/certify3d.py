@@ -226,7 +226,7 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
             bound[e] = np.maximum(bound[e], b2)
             # pairs GJK found within reach or overlapping, and the few it left open (not
             # converged, or converged to within rounding of the reach), are not certified
-            touch[ei[bound[e] <= er]] = True
+            touch[ei[~(bound[e] > er)]] = True  # (a NaN bound proves nothing)
         np.minimum.at(lower, pi, bound)
     # containment: a hull clear of every surface triangle of a mesh obstacle lies entirely
     # inside or entirely outside it; test one point where the boxes overlap
@@ -455,6 +455,8 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
         look = len(items) <= LOOKAHEAD_ITEMS
         if look:  # few items: test their children with them, two levels for one's overhead
             kids, kid_stuck, parent = _subdivide(pb, items, bool(np.isfinite(t_w)))
+            look = len(items) + len(kids) <= pb.max_items  # (the limit holds for hulls tested)
+        if look:
             both = _Items(BezierPieces.concat([items.pieces, kids.pieces]),
                           np.concatenate([items.node, kids.node]), np.concatenate([items.eps, kids.eps]))
         else:
@@ -477,8 +479,9 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
             stuck_mid.extend((0.5 * (stuck.pieces.a + stuck.pieces.b)).tolist())
             per = np.bincount(parent, minlength=n)
             subdivisions += int((per - 1)[hit & (per > 0)].sum())
-            items = kids.keep(hit[parent] & touch[n:])
-            depth_reached = max(depth_reached, int(items.pieces.depth.max(initial=0)))
+            used = hit[parent]  # (the children that stand for touching items, clear or not)
+            depth_reached = max(depth_reached, int(kids.pieces.depth[used].max(initial=0)))
+            items = kids.keep(used & touch[n:])
         else:
             items = items.keep(touch)
         if len(items) == 0:

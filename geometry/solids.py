@@ -209,6 +209,8 @@ def solid_from_mesh(mesh: trimesh.Trimesh, pose: ArrayLike | None = None,
     """A mesh solid, placed by ``pose``.  Convexity is trimesh's ``is_convex`` (watertight
     meshes only)."""
     m = pose_matrix(pose, f"{name}.pose")
+    if len(mesh.faces) == 0 or len(mesh.vertices) == 0 or not np.all(np.isfinite(mesh.vertices)):
+        raise InvalidInputError(f"{name}: mesh holds no triangles or has non-finite vertices")
     mesh = mesh.copy()
     if pose is not None:
         t = np.eye(4)

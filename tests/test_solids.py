@@ -262,3 +262,12 @@ def test_part_trees_cover_the_body():
         h = ConvexHull(sol.vertices[i])
         covered |= np.all(pts @ h.equations[:, :3].T + h.equations[:, 3] <= 1e-9, axis=1)
     assert covered.all()
+
+
+def test_empty_mesh_is_refused_naming_the_argument():
+    # a torus at 1e-4 made trimesh merge every vertex (the review): refused up front, not an IndexError later
+    tiny = trimesh.creation.torus(1e-4, 2e-5, 12, 6)
+    empty = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
+    for mesh in (empty,) + ((tiny,) if len(tiny.faces) == 0 else ()):
+        with pytest.raises(InvalidInputError, match="body: mesh holds no triangles"):
+            solid_from_mesh(mesh, name="body")
