@@ -395,7 +395,7 @@ def _subdivide(pb: _Problem3D, items: _Items, witnessed: bool) -> tuple[_Items, 
     split_time = ~split_node & (depth < pb.max_depth)
     sn, st = np.flatnonzero(split_node), np.flatnonzero(split_time)
     n = len(items)
-    r = 3 if n <= 4 else (2 if n <= 16 else 1)
+    r = 4 if n <= 4 else (2 if n <= 16 else 1)
     r = max(int(min(r, pb.max_depth - int(depth[st].max(initial=0))) if len(st) else 1), 1)
     src, nodes = sn, items.node[sn]
     for _ in range(2 if n <= NODE_PAIR_ITEMS else 1):  # (few items: to the grandchildren at once)
