@@ -177,10 +177,14 @@ def stretch_bounds(ctrl: ArrayLike) -> NDArray[np.float64]:
 
 def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl: NDArray,
                 clearance: float, margin: float,
-                probe: float, eps: NDArray | None = None) -> tuple[NDArray, NDArray]:
+                probe: float, eps: NDArray | None = None,
+                may_skip: NDArray | None = None) -> tuple[NDArray, NDArray]:
     """Hull tests of one level, all (piece, body part) hulls at once.  Returns ``touch`` (n,)
     and ``lower`` (n,): for clear items a certified lower bound on the distance of the body
-    part under the piece to every obstacle.
+    part under the piece to every obstacle.  A hull of ``may_skip`` (n,) bool whose broad
+    phase would return more than ``CROWDED_PARTS`` parts is taken as touching, untested (the
+    look-ahead's parents: their children are tested with them, and a hull near that many
+    parts is seldom clear).
 
     A body part is ``hull(cover) + ball(rounding)``; under a linear block ``A/w`` whose
     singular values are at most ``sigma`` (:func:`stretch_bounds`) its image lies in the hull
@@ -209,9 +213,13 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
     mid = 0.5 * (lo + hi)
     hh = 0.5 * np.linalg.norm(hi - lo, axis=1)
     radius = hh + scene.max_half + reach + probe
-    lists = scene.kdtree.query_ball_point(mid, radius)
-    counts = np.fromiter(map(len, lists), dtype=np.int64, count=n)
-    pi = np.repeat(np.arange(n), counts)
+    if may_skip is not None and may_skip.any():
+        k = np.flatnonzero(may_skip & ~touch)
+        touch[k] |= np.asarray(scene.kdtree.query_ball_point(mid[k], radius[k], return_length=True)) > CROWDED_PARTS
+    q = np.flatnonzero(~touch)  # (touching hulls need no broad phase)
+    lists = scene.kdtree.query_ball_point(mid[q], radius[q])
+    counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(q))
+    pi = np.repeat(q, counts)
     pj = np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))
     lower[:] = reach + probe  # every part not returned is farther
     if len(pi):
@@ -355,6 +363,8 @@ _STRETCH_INHERIT = 1e-6
 #: Levels with at most this many items test their children along with them (a level's fixed
 #: cost is most of its cost when items are few).
 LOOKAHEAD_ITEMS = 4
+#: A look-ahead parent whose broad phase returns more parts than this is not tested.
+CROWDED_PARTS = 256
 #: Levels with at most this many items split body parts into their grandchildren at once.
 NODE_PAIR_ITEMS = 8
 
@@ -461,8 +471,9 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
                           np.concatenate([items.node, kids.node]), np.concatenate([items.eps, kids.eps]))
         else:
             both = items
+        skip = np.concatenate([np.ones(len(items), bool), np.zeros(len(both) - len(items), bool)]) if look else None
         touch, lower = _test_level(pb.scene, pb.pbody.covers(both.node)[0] / pb.fs, pb.body_round,
-                                   both.pieces.control, pb.clear_f, pb.margin, pb.probe, both.eps)
+                                   both.pieces.control, pb.clear_f, pb.margin, pb.probe, both.eps, skip)
         hull_tests += len(both)
         n = len(items)
         if look:  # the children of touching items stand for them; those of clear ones are moot
