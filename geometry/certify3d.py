@@ -589,7 +589,8 @@ def certify_bezier3d(
     -------
     Certificate
         Same verdicts and fields as the planar check; ``stats.hull_tests`` counts
-        (piece, part) hulls tested.
+        (piece, part) hulls given to the hull tests (look-ahead children included, and
+        look-ahead parents taken as touching for a crowded broad phase).
     """
     start = perf_counter()
     pb, items = _problem3d(breaks, control, body, obstacles,
