@@ -74,6 +74,12 @@ def path_quality(t: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> dict:
             "speed_ratio": float(speed.max()) / smin if smin > 0 else float("inf")}
 
 
+def _spatial_result(*args, **kw):
+    from ratmotion.motions.spatial import interpolate_spatial
+
+    return interpolate_spatial(*args, **kw)
+
+
 def _load_ref(rev: str):
     """The keyframes module of git revision ``rev`` (imported under another name).  Names it
     takes from ``ompl_adapter`` that now live in ``validity`` or ``convert`` (the checkers, the
@@ -87,6 +93,10 @@ def _load_ref(rev: str):
     src = (src.replace("from ratmotion.planning import ompl_adapter as oa",
                        "import ratmotion.planning._ompl_ref as oa")
            .replace("from ratmotion.planning.ompl_adapter import", "from ratmotion.planning._ompl_ref import"))
+    # interpolate_spatial returned the motion before it returned an InterpolationResult
+    shim.interpolate_spatial = lambda *a, **k: _spatial_result(*a, **k).motion
+    src = src.replace("from ratmotion.motions.spatial import interpolate_spatial",
+                      "from ratmotion.planning._ompl_ref import interpolate_spatial")
     tmp = Path(tempfile.mkdtemp()) / "keyframes_ref.py"
     tmp.write_text(src)
     spec = importlib.util.spec_from_file_location(f"ratmotion.planning._keyframes_ref_{rev}", tmp)
