@@ -153,16 +153,19 @@ def fcl_sampling(motion, body, obstacles, n=1000, manager=None):
     built once outside).  Returns (hit, seconds)."""
     t0 = perf_counter()
     bo, bp, man = prepared_fcl(body, obstacles) if manager is None else manager
-    Ms = motion.matrices(np.linspace(*motion.t_range, n)) @ bp
-    hit = False
-    for M in Ms:
+
+    def collides(M):
         bo.setTransform(fcl_transform(M))
         d = fcl.CollisionData()
         man.collide(bo, d, fcl.defaultCollisionCallback)
-        if d.result.is_collision:
-            hit = True
-            break
-    return hit, perf_counter() - t0
+        return d.result.is_collision
+
+    return _first_sampled_hit(motion, bp, n, collides), perf_counter() - t0
+
+
+def _first_sampled_hit(motion, body_pose, n, collides):
+    """Whether ``collides(M)`` holds at one of n evenly spaced placements (stops at the first)."""
+    return any(collides(M) for M in motion.matrices(np.linspace(*motion.t_range, n)) @ body_pose)
 
 
 def prepared_fcl(body, obstacles):
@@ -227,17 +230,15 @@ def coal_sampling(motion, body, obstacles, n=1000, manager=None):
     one-shot or prepared.  Returns (hit, seconds)."""
     t0 = perf_counter()
     bo, bp, man = prepared_coal(body, obstacles) if manager is None else manager
-    Ms = motion.matrices(np.linspace(*motion.t_range, n)) @ bp
-    hit = False
-    for M in Ms:
+
+    def collides(M):
         bo.setTransform(_coal_tf(M))
         bo.computeAABB()
         cb = coal.CollisionCallBackDefault()
         man.collide(bo, cb)
-        if cb.data.result.isCollision():
-            hit = True
-            break
-    return hit, perf_counter() - t0
+        return cb.data.result.isCollision()
+
+    return _first_sampled_hit(motion, bp, n, collides), perf_counter() - t0
 
 
 def box_field(n, rng):

@@ -317,8 +317,8 @@ def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody
                obstacles: Sequence[Solid] | PreparedScene3D, options: dict) -> tuple[_Problem3D, _Items]:
     """Check the inputs (naming the argument), prepare the scene and the body, and move the
     pieces into the scene's frame: hull bounds run in ``x -> (x - centre) / fs`` (``fs`` is a
-    power of two, so the scaling is exact) with the
-    rounding margin of the world coordinates in frame units: the project's one model,
+    power of two, so the scaling is exact) with the rounding margin of the world coordinates
+    in frame units: the project's one model,
     :func:`ratmotion.motions.tolerances.rounding_margin` at the depth limit, ``iterative``
     (separating-axis values along GJK's directions)."""
     check_subdivision_options(options["tolerance"], options["clearance"], options["max_depth"])
@@ -425,6 +425,14 @@ def _subdivide(pb: _Problem3D, items: _Items, witnessed: bool) -> tuple[_Items, 
     return children.keep(order), ~split_node & ~split_time, parent
 
 
+def _splits(parent: NDArray, n: int, of: NDArray | None = None) -> int:
+    """Subdivisions that made the children of ``parent`` (index per child) from ``n`` items:
+    each split item's child count less one, over the items ``of`` (default all)."""
+    per = np.bincount(parent, minlength=n)
+    split = per > 0 if of is None else of & (per > 0)
+    return int((per - 1)[split].sum())
+
+
 class _LoopEnd(NamedTuple):
     """Where the level loop stopped: ``stop`` ("free", "collision" or "limit"), the items
     left, the witness ``(t_w, ob_w)`` ((inf, -1) without), the starts and midpoints of items
@@ -450,6 +458,11 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
     low = np.inf
     stuck_a: list[float] = []
     stuck_mid: list[float] = []
+
+    def note_stuck(stuck: _Items) -> None:  # (items at the depth limit that cannot be split)
+        stuck_a.extend(stuck.pieces.a.tolist())
+        stuck_mid.extend((0.5 * (stuck.pieces.a + stuck.pieces.b)).tolist())
+
     stop = "free"
     while len(items):
         items = items.keep(items.pieces.a < t_w)
@@ -485,11 +498,8 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
             low = min(low, (float(lower[clear].min()) - pb.margin) * pb.fs)
         if look:
             hit = touch[:n]
-            stuck = items.keep(hit & kid_stuck)
-            stuck_a.extend(stuck.pieces.a.tolist())
-            stuck_mid.extend((0.5 * (stuck.pieces.a + stuck.pieces.b)).tolist())
-            per = np.bincount(parent, minlength=n)
-            subdivisions += int((per - 1)[hit & (per > 0)].sum())
+            note_stuck(items.keep(hit & kid_stuck))
+            subdivisions += _splits(parent, n, hit)
             used = hit[parent]  # (the children that stand for touching items, clear or not)
             depth_reached = max(depth_reached, int(kids.pieces.depth[used].max(initial=0)))
             items = kids.keep(used & touch[n:])
@@ -513,12 +523,9 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
             break
         prev = items
         items, is_stuck, parent = _subdivide(pb, prev, bool(np.isfinite(t_w)))
-        per = np.bincount(parent, minlength=len(prev))
-        subdivisions += int((per - 1)[per > 0].sum())
+        subdivisions += _splits(parent, len(prev))
         depth_reached = max(depth_reached, int(items.pieces.depth.max(initial=0)))
-        stuck = prev.keep(is_stuck)
-        stuck_a.extend(stuck.pieces.a.tolist())
-        stuck_mid.extend((0.5 * (stuck.pieces.a + stuck.pieces.b)).tolist())
+        note_stuck(prev.keep(is_stuck))
     stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth_reached)
     return _LoopEnd(stop, items, t_w, ob_w, stuck_a, stuck_mid, low, stats)
 

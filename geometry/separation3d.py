@@ -10,8 +10,9 @@ directions for many (hull, part) pairs at once -- a fixed set of 26 directions (
 axes, face and corner diagonals, with the parts' values precomputed), the direction between
 centres, and the directions of GJK (Gilbert, Johnson and Keerthi's distance algorithm) on
 ``O - H`` -- and evaluate ``L`` exactly with support functions (vertices; closed forms for
-spheres, capsules and cylinders, see :class:`~ratmotion.geometry.solids.ObstacleField`).  A direction only has to be good, never
-right: a poor one weakens a bound, it cannot make it wrong.  No fcl object is built.
+spheres, capsules and cylinders, see :class:`~ratmotion.geometry.solids.ObstacleField`).  A
+direction only has to be good, never right: a poor one weakens a bound, it cannot make it
+wrong.  No fcl object is built.
 
 GJK's points ``v`` start at a point of ``O - H`` (the part's extreme point towards the hull's
 centre, found along the direction to the part's box, good for long parts) and stay in it (convex
@@ -159,8 +160,8 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     Parameters
     ----------
     field : ObstacleField
-        Provides the parts' data (``part_points``, ...), ``support_point``, ``lo``, ``hi``
-        and ``centre``.
+        Provides the parts' data (``part_points``, ...), ``support``, ``lo``, ``hi`` and
+        ``centre``.
     hulls : (N, K, 3)
         Point sets (padded by repetition).
     pair_hull, pair_part : (E,) int
@@ -205,7 +206,7 @@ def pair_lower_bounds(field, hulls: NDArray, pair_hull: NDArray, pair_part: NDAr
     inside = np.all(near_box == ch, axis=1)
     v = np.where(inside[:, None], field.centre[parts] - ch, near_box - ch)
     u0, _ = unit_rows(v)
-    v = field.support_point(parts, -u0) - ch  # a point of O - H: |v| >= the distance
+    v = field.support(parts, -u0)[1] - ch  # a point of O - H: |v| >= the distance
     # the state of the active pairs, compacted when some finish
     st = _PairState(X, field, parts, v, bound[todo].copy(), reach[todo])
     best = st.best.copy()

@@ -588,7 +588,6 @@ class ObstacleField:
         n = sum(len(g[1]) for g in groups)
         m = max((g[0].shape[1] for g in groups), default=1)
         self.part_points = np.zeros((n, m, 3))
-        self._part_count = np.zeros(n, dtype=np.int64)
         rows = 0
         owner, rnd, cr, chh, ax = [], [], [], [], []
         for pts, ow, r, cyr, cyh, axis in groups:
@@ -596,7 +595,6 @@ class ObstacleField:
             block = self.part_points[rows:rows + q]
             block[:, :pts.shape[1]] = (pts - c0) / k
             block[:, pts.shape[1]:] = block[:, :1]
-            self._part_count[rows:rows + q] = pts.shape[1]
             rows += q
             owner.append(ow); rnd.append(r / k); cr.append(cyr / k); chh.append(cyh / k); ax.append(axis)
         cat = (lambda xs, empty: np.concatenate(xs) if xs else empty)  # noqa: E731
@@ -641,13 +639,6 @@ class ObstacleField:
         (k,) along unit directions ``n`` (k, 3): :func:`part_support` of their data."""
         return part_support(self.part_points[parts], self.part_rounding[parts], self.part_cyl_radius[parts],
                             self.part_cyl_half[parts], self.part_axis[parts], n)
-
-    def support_point(self, parts: NDArray, n: NDArray) -> NDArray[np.float64]:
-        """A point of each part extreme in direction n (k, 3) (unit or not): ``(k, 3)``."""
-        s = np.abs(n).max(axis=1, keepdims=True)  # (scaled first: no square underflows)
-        nn = n / np.where(s > 0, s, 1.0)
-        nn = nn / np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1.0)
-        return self.support(parts, nn)[1]
 
     def inside(self, obstacle: int, points: NDArray) -> NDArray[np.bool_]:
         """Whether ``points`` (n, 3) lie inside non-convex mesh obstacle ``obstacle``."""
@@ -738,10 +729,7 @@ class ExactScene:
         u, sv, _ = np.linalg.svd(lin)
         k = self._k
         if np.abs(sv - 1.0).max() <= RIGID_EXACT and np.linalg.det(lin) > 0:
-            mf = mm.copy()
-            mf[1:, 0] = self._to_frame(mm[1:, 0])
-            self._body_obj.setTransform(fcl_transform(mf @ self._body_pose))
-            return self._body_obj, mm, float(sv[0])
+            return self._rigid_body(mm), mm, float(sv[0])
         if self.body.kind == "sphere" and sv[-1] > 0:  # L ball = U diag(sv) ball: an ellipsoid
             if np.linalg.det(u) < 0:
                 u = u * np.array([1.0, 1.0, -1.0])
@@ -766,6 +754,21 @@ class ExactScene:
             geom = _bvh(trimesh.Trimesh(vertices=w, faces=self.body.mesh.faces, process=False))
         return fcl.CollisionObject(geom, fcl.Transform()), mm, float(sv[0])
 
+    def _rigid_body(self, mm: NDArray) -> object:
+        """The body's fcl object moved to the rigid normalized placement ``mm`` (in fcl's frame)."""
+        mf = mm.copy()
+        mf[1:, 0] = self._to_frame(mm[1:, 0])
+        self._body_obj.setTransform(fcl_transform(mf @ self._body_pose))
+        return self._body_obj
+
+    def _near(self, M: NDArray, stretch: NDArray, clearance: float) -> NDArray[np.bool_]:
+        """(T, n): whether obstacle i's box lies within the body's reach (grown by the
+        placement's largest singular value ``stretch``) plus ``clearance`` of the body's
+        centre under the normalized placements ``M`` (T, 4, 4)."""
+        r = (self._reach * np.maximum(1.0, stretch))[:, None, None] + clearance
+        c = (np.matmul(M[:, 1:, 1:], self._centre) + M[:, 1:, 0])[:, None]
+        return np.all((self._aabb[None, :, 0] - r <= c) & (c <= self._aabb[None, :, 1] + r), axis=2)
+
     def first_hit(self, ms: NDArray, clearance: float = 0.0) -> tuple[int, int]:
         """``(k, i)``: the first placement ``ms[k]`` (T, 4, 4) at which the body touches an
         obstacle (or comes within ``clearance``), and the least such obstacle ``i``; ``(-1,
@@ -778,21 +781,16 @@ class ExactScene:
         lin = M[:, 1:, 1:]
         sv = np.linalg.svd(lin, compute_uv=False)
         rigid = (np.abs(sv - 1.0).max(axis=1) <= RIGID_EXACT) & (np.linalg.det(lin) > 0)
-        r = self._reach * np.maximum(1.0, sv[:, 0])
-        c = np.matmul(lin, self._centre) + M[:, 1:, 0]
-        near = np.all((self._aabb[None, :, 0] - clearance - r[:, None, None] <= c[:, None])
-                      & (c[:, None] <= self._aabb[None, :, 1] + clearance + r[:, None, None]), axis=2)
+        near = self._near(M, sv[:, 0], clearance)
         for k in np.flatnonzero(near.any(axis=1) | ~rigid):
             if not rigid[k]:
                 hit = self.hits(M[k], clearance)
                 if hit:
                     return int(k), min(hit)
                 continue
-            mf = M[k].copy()
-            mf[1:, 0] = self._to_frame(mf[1:, 0])
-            self._body_obj.setTransform(fcl_transform(mf @ self._body_pose))
+            obj = self._rigid_body(M[k])
             for i in np.flatnonzero(near[k]):
-                if self._hit_one(int(i), self._body_obj, M[k], clearance):
+                if self._hit_one(int(i), obj, M[k], clearance):
                     return int(k), int(i)
         return -1, -1
 
@@ -800,12 +798,8 @@ class ExactScene:
         """Indices of obstacles that the body at placement ``m`` (4x4 weight-first, any
         weight) touches (or comes within ``clearance`` of)."""
         obj, mm, stretch = self._body_at(m)
-        r = self._reach * max(1.0, stretch)
-        c = _apply(mm, self._centre)
-        near = np.all((self._aabb[:, 0] - clearance - r <= c) & (c <= self._aabb[:, 1] + clearance + r),
-                      axis=1)
         out = []
-        for i in np.flatnonzero(near):
+        for i in np.flatnonzero(self._near(mm[None], np.array([stretch]), clearance)[0]):
             if self._hit_one(int(i), obj, mm, clearance):
                 out.append(int(i))
         return out
