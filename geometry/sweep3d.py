@@ -46,6 +46,7 @@ from ratmotion.geometry.pieces import checked_segments
 from ratmotion.geometry.prepared3d import body_key
 from ratmotion.geometry.solids import Solid, as_solid
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.motions.rational import readonly_array
 from ratmotion.motions.tolerances import require_in_range
 
 __all__ = [
@@ -230,18 +231,12 @@ def convex_cover(body: Solid, *, max_parts: int = 48, rel_excess: float = 1e-3,
     key = (body_key(body), int(max_parts), float(rel_excess), int(resolution))
     hit = _COVER_CACHE.get(key)
     if hit is None:
-        hit = tuple(_readonly(p) for p in _convex_cover(body, max_parts, rel_excess, resolution))
+        hit = tuple(readonly_array(p) for p in _convex_cover(body, max_parts, rel_excess, resolution))
         _COVER_CACHE[key] = hit
         while len(_COVER_CACHE) > COVER_CACHE_SIZE:
             _COVER_CACHE.popitem(last=False)
     _COVER_CACHE.move_to_end(key)
     return list(hit)
-
-
-def _readonly(a: NDArray) -> NDArray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 def _convex_cover(body: Solid, max_parts: int, rel_excess: float, resolution: int) -> list[NDArray[np.float64]]:
