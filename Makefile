@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench bytecode clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -11,19 +11,27 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-demo: $(STAMP)
+# Bytecode of the package's own sources.  pip compiles a regular install; an editable one is
+# compiled here (also where PYTHONDONTWRITEBYTECODE is set, which otherwise makes every
+# ratmotion process -- each command, test subprocess and batch worker -- compile its modules
+# again at start-up).  Up-to-date files are skipped.
+bytecode: $(STAMP)
+	$(PY) -m compileall -q ratmotion motions geometry planning
+
+demo: bytecode
 	$(VENV)/bin/ratmotion plan scenes/default.toml --out out/default
 	@echo "wrote out/default/motion.json, result.json and plan.png"
 
-test: $(STAMP)
+test: bytecode
 	$(PY) -m pytest -p no:cacheprovider
 
 $(VENV)/.bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
 	touch $(VENV)/.bench
 
-bench: $(VENV)/.bench
+bench: $(VENV)/.bench bytecode
 	$(PY) benchmarks/run_all.py
 
 clean:
 	rm -rf $(VENV) out build *.egg-info
+	find ratmotion motions geometry planning -name __pycache__ -prune -exec rm -rf {} +

@@ -53,6 +53,7 @@ from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape, si
 from ratmotion.geometry.hulls import columns_to_sets, control_point_columns, evaluate_segments, hulls_of, rounding_margin
 from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.motions.rational import sorted_unique
 from ratmotion.motions.tolerances import EPS
 
 __all__ = [
@@ -225,7 +226,7 @@ def _blocked(
             rest = ~many[i]
             i, j = i[rest], j[rest]
     if i.size:
-        cand = np.unique(i)
+        cand = sorted_unique(i)
         hulls = np.full(n, None, dtype=object)
         hulls[cand] = hulls_of(columns_to_sets(cols[:, cand]))
         if i.size > INTERSECTS_OVER:
@@ -262,7 +263,7 @@ def _clearance_from_pairs(obs: ObstacleSet, points: NDArray, j: NDArray, off: ND
         new = s[~built[s]]
         if new.size:
             if new.size > 16:  # a set repeated in a small chunk is only built twice
-                new = np.unique(new)
+                new = sorted_unique(new)
             hulls[new] = hulls_of(columns_to_sets(points[:, new]))
             built[new] = True
         d = shapely.distance(hulls[s], obs.cores[j[c]]) - obs.radii[j[c]] - off[c]

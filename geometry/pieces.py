@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.hulls import cut_pieces, split_uniform
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.motions.rational import sorted_unique
 
 __all__ = [
     "BezierPieces",
@@ -190,4 +191,4 @@ class BezierPieces:
     def sample_times(self) -> NDArray:
         """The pieces' ends and midpoints, sorted, each once: where witnesses are sought."""
         a, b = self.a, self.b
-        return np.unique(np.concatenate([a, 0.5 * (a + b), b]))
+        return sorted_unique(np.concatenate([a, 0.5 * (a + b), b]))

@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.motions.bspline import halve_segments
 from ratmotion.motions.errors import InterpolationError, InvalidInputError, SchemeNotApplicableError
-from ratmotion.motions.rational import checked_times, readonly_array
+from ratmotion.motions.rational import checked_times, readonly_array, sorted_unique
 
 if TYPE_CHECKING:  # pragma: no cover
     from ratmotion.motions.planar import PlanarMotion
@@ -475,7 +475,7 @@ class QuarticEstimator:
         flat = t.ravel()
         idx = self._piece(flat)
         out = np.empty((flat.size, 3))
-        for j in np.unique(idx):
+        for j in sorted_unique(idx):
             sel = idx == j
             out[sel] = getattr(self.quartics[j], what)(flat[sel])
         if what == "pose":

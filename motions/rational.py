@@ -31,6 +31,7 @@ from .errors import AbsoluteLineError, InvalidInputError
 __all__ = [
     "MOTION_FORMAT",
     "readonly_array",
+    "sorted_unique",
     "require_finite",
     "float_array",
     "checked_times",
@@ -50,6 +51,19 @@ def readonly_array(a: ArrayLike) -> NDArray:
     out = np.array(a, dtype=float)
     out.setflags(write=False)
     return out
+
+
+def sorted_unique(a: ArrayLike) -> NDArray:
+    """The distinct values of ``a`` (flattened), sorted, as ``np.unique(a)`` gives them for
+    arrays without NaN (each NaN is kept here).  ``np.unique`` itself imports ``numpy.ma`` on
+    its first plain call (numpy 2.4), about 30 ms of the first check in every new process."""
+    s = np.sort(np.ravel(a))
+    if s.size < 2:
+        return s
+    keep = np.empty(s.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(s[1:], s[:-1], out=keep[1:])
+    return s[keep]
 
 
 def require_finite(a: NDArray, name: str) -> NDArray:

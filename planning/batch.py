@@ -27,9 +27,9 @@ command's problem lines joined by ``"; "`` (None when there is none); ``expect``
 ``[check] expect`` (check task only, else None).  A scene lacking the section its task needs
 (``[motion]`` for check and sweep, ``[plan]`` for plan) is ``skipped``.
 
-Every scene runs in its own worker process (never threads: python-fcl and OMPL hold the GIL).
-A worker is a child Python process speaking pickled frames over a pipe; a scene that exceeds
-the per-scene timeout gets its worker killed and replaced, a worker that dies gives an
+Every scene runs in a worker process (:mod:`ratmotion.planning.workers`; never threads:
+python-fcl and OMPL hold the GIL); a scene that exceeds the per-scene timeout gets its worker
+killed and replaced, a worker that dies gives an
 ``error`` row, and no scene's failure changes another's row.  With a Dask scheduler, the scene
 file's bytes and those of the motion and mesh files it references (by relative path) are
 shipped to the workers (no shared disk is assumed) and the rows are rewritten to name the
@@ -44,11 +44,6 @@ import contextlib
 import glob
 import json
 import os
-import pickle
-import queue
-import select
-import struct
-import subprocess
 import sys
 import tempfile
 import threading
@@ -74,6 +69,7 @@ from ratmotion.planning.rows import (
     plan_row,
     sweep_row,
 )
+from ratmotion.planning.workers import LocalPool, WorkerProcess, serve
 
 __all__ = [
     "FIELDS",
@@ -102,7 +98,6 @@ _PRELOAD = {
     "plan": ("ratmotion.planning.keyframes", "ratmotion.planning.ompl_adapter"),
 }
 _SKIP_DIRS = ("__pycache__",)
-_FRAME = struct.Struct("!Q")
 
 
 def _scratch() -> str | None:
@@ -514,204 +509,9 @@ def _preload(tasks: Iterable[str] = TASKS) -> None:
             importlib.import_module(name)
 
 
-def _write_frame(fh: Any, obj: Any) -> None:
-    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    fh.write(_FRAME.pack(len(data)) + data)
-    fh.flush()
-
-
-def _read_exact(fh: Any, n: int) -> bytes | None:
-    chunks = []
-    while n:
-        chunk = fh.read(n)
-        if not chunk:
-            return None
-        chunks.append(chunk)
-        n -= len(chunk)
-    return b"".join(chunks)
-
-
 def _child_main(tasks: Sequence[str] = TASKS) -> None:  # pragma: no cover - in the worker
-    """Worker loop: read jobs from stdin, write results to the original stdout; C-level and
-    Python output of the commands (e.g. OMPL's log) goes to /dev/null."""
-    proto_out = os.fdopen(os.dup(1), "wb")
-    proto_in = os.fdopen(os.dup(0), "rb")
-    devnull = os.open(os.devnull, os.O_RDWR)
-    os.dup2(devnull, 0)
-    os.dup2(devnull, 1)
-    _preload(tasks)
-    _write_frame(proto_out, ("ready", os.getpid()))
-    while True:
-        head = _read_exact(proto_in, _FRAME.size)
-        if head is None:
-            return
-        body = _read_exact(proto_in, _FRAME.unpack(head)[0])
-        if body is None:
-            return
-        job = pickle.loads(body)
-        _write_frame(proto_out, ("started", os.getpid()))  # the task's own time starts here
-        try:
-            result = ("ok", _execute(job))
-        except BaseException as error:  # noqa: BLE001 - reported as an error row
-            result = ("crash", f"{type(error).__name__}: {error}")
-        _write_frame(proto_out, result)
-
-
-class _Runner:
-    """One worker process; :meth:`call` runs a job with an optional timeout."""
-
-    def __init__(self, tasks: Sequence[str] = TASKS) -> None:
-        self.proc: subprocess.Popen | None = None
-        self.tasks = tuple(tasks)
-
-    def start(self) -> None:
-        env = dict(os.environ, MPLBACKEND="Agg")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-c", "from ratmotion.planning.batch import _child_main; "
-                                   f"_child_main({self.tasks!r})"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
-
-    def wait_ready(self, timeout: float = 120.0) -> None:
-        status, value = self._receive(perf_counter() + timeout)
-        if status != "ok" or value[0] != "ready":
-            self.stop()
-            raise RuntimeError(f"batch worker did not start ({value})")
-
-    def _read(self, n: int, deadline: float | None) -> bytes | str:
-        """``n`` bytes from the worker, "timeout" or "eof"."""
-        fd = self.proc.stdout.fileno()
-        chunks, got = [], 0
-        while got < n:
-            wait = None if deadline is None else max(0.0, deadline - perf_counter())
-            ready, _, _ = select.select([fd], [], [], wait)
-            if not ready:
-                return "timeout"
-            chunk = os.read(fd, min(n - got, 1 << 20))
-            if not chunk:
-                return "eof"
-            chunks.append(chunk)
-            got += len(chunk)
-        return b"".join(chunks)
-
-    def _receive(self, deadline: float | None) -> tuple[str, Any]:
-        head = self._read(_FRAME.size, deadline)
-        if isinstance(head, bytes):
-            body = self._read(_FRAME.unpack(head)[0], deadline)
-            if isinstance(body, bytes):
-                return "ok", pickle.loads(body)
-            head = body
-        if head == "timeout":
-            return "timeout", None
-        code = self.proc.wait()
-        return "crash", f"worker process died (exit code {code})"
-
-    def call(self, job: tuple, timeout: float | None) -> tuple[str, Any]:
-        """("ok", (row, png)) | ("timeout", None) | ("crash", message); restarts the worker
-        after a timeout or a crash."""
-        if self.proc is None or self.proc.poll() is not None:
-            self.start()
-            self.wait_ready()
-        try:
-            _write_frame(self.proc.stdin, job)
-        except (BrokenPipeError, OSError) as error:
-            self.stop()
-            return "crash", f"worker process unavailable ({error})"
-        # the limit counts from the worker's "started" frame (the task's own start)
-        status, value = self._receive(None if timeout is None else perf_counter() + timeout + 60.0)
-        if status == "ok" and value == ("started", self.proc.pid):
-            deadline = None if timeout is None else perf_counter() + timeout
-            status, value = self._receive(deadline)
-        if status == "ok" and isinstance(value, tuple) and value and value[0] in ("ok", "crash"):
-            return value
-        self.stop()  # timeout or death: replace the worker
-        return status, value
-
-    def stop(self) -> None:
-        if self.proc is None:
-            return
-        proc, self.proc = self.proc, None
-        with contextlib.suppress(OSError):
-            proc.stdin.close()
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
-        with contextlib.suppress(OSError):
-            proc.stdout.close()
-
-
-class LocalPool:
-    """A pool of ``jobs`` worker processes (default: all cores) on this machine.
-
-    Use as a context manager; the workers start (and import what the rows of ``tasks``
-    need) on entry, so that :meth:`run` measures the batch alone.
-    """
-
-    def __init__(self, jobs: int | None = None, tasks: Sequence[str] = TASKS) -> None:
-        jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
-        if jobs < 1:
-            raise InvalidInputError(f"--jobs: must be >= 1, got {jobs}")
-        self.jobs = jobs
-        tasks = tuple(t for t in TASKS if t in tasks)  # what the workers import up front
-        self._runners = [_Runner(tasks) for _ in range(jobs)]
-
-    def __enter__(self) -> "LocalPool":
-        for r in self._runners:
-            r.start()
-        try:
-            for r in self._runners:
-                r.wait_ready()
-        except BaseException:
-            self.close()
-            raise
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    @property
-    def pids(self) -> tuple[int, ...]:
-        """Process ids of the running workers."""
-        return tuple(r.proc.pid for r in self._runners if r.proc is not None)
-
-    def close(self) -> None:
-        """Stop every worker."""
-        for r in self._runners:
-            r.stop()
-
-    def run(self, jobs: Sequence[tuple], timeout: float | None = None,
-            on_result: Callable[[int, tuple], None] | None = None) -> list[tuple[str, Any]]:
-        """Outcomes of ``jobs`` in their order; ``on_result(i, outcome)`` as each finishes."""
-        todo: queue.Queue = queue.Queue()
-        for i, job in enumerate(jobs):
-            todo.put((i, job))
-        done: queue.Queue = queue.Queue()
-
-        def loop(runner: _Runner) -> None:
-            while True:
-                try:
-                    i, job = todo.get_nowait()
-                except queue.Empty:
-                    return
-                try:
-                    outcome = runner.call(job, timeout)
-                except BaseException as error:  # noqa: BLE001 - never lose a row
-                    runner.stop()
-                    outcome = ("crash", f"{type(error).__name__}: {error}")
-                done.put((i, outcome))
-
-        threads = [threading.Thread(target=loop, args=(r,), daemon=True)
-                   for r in self._runners[:max(1, min(len(self._runners), len(jobs)))]]
-        for t in threads:
-            t.start()
-        out: list = [None] * len(jobs)
-        for _ in range(len(jobs)):
-            i, outcome = done.get()
-            out[i] = outcome
-            if on_result is not None:
-                on_result(i, outcome)
-        for t in threads:
-            t.join()
-        return out
+    """A worker process of :class:`~ratmotion.planning.workers.LocalPool` (its command line)."""
+    serve(_execute, lambda: _preload(tasks))
 
 
 # --------------------------------------------------------------------------------------------
@@ -730,7 +530,7 @@ def _dask_execute(job: tuple, timeout: float | None) -> tuple[str, Any]:
             return "crash", f"{type(error).__name__}: {error}"
     runner = getattr(_local, "runner", None)
     if runner is None:
-        runner = _local.runner = _Runner()
+        runner = _local.runner = WorkerProcess()
     return runner.call(job, timeout)
 
 

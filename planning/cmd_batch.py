@@ -133,26 +133,42 @@ def format_row(row: dict) -> str:
     return head
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run ``batch``; returns the exit code."""
-    from ratmotion.planning.batch import run_batch
-    from ratmotion.planning.report import REPORT_FORMATS, write_pictures, write_report
+def _run_batch(args: argparse.Namespace, pool: Any) -> Any:
+    """The batch's result (``pool``: started local workers, None with a scheduler)."""
+    from ratmotion.planning.batch import discover, run_batch
+    from ratmotion.planning.report import REPORT_FORMATS
 
-    if args.jobs is not None and args.jobs < 1:
-        raise InvalidInputError(f"--jobs: must be >= 1, got {args.jobs}")
     if args.report is not None and os.path.splitext(args.report)[1].lower() not in REPORT_FORMATS:
         raise InvalidInputError(f"--report: {args.report!r}: unknown report format (expected "
                                 "FILE.json, FILE.csv or FILE.html)")
     if args.scheduler is not None and not str(args.scheduler).strip():
         raise InvalidInputError("--scheduler: empty address (expected tcp://HOST:PORT)")
     render = args.render is not None or (args.report or "").lower().endswith(".html")
+    labels = discover(args.paths)
+    if pool is not None:
+        pool.trim(len(labels))  # fewer scenes than workers
     try:
-        result = run_batch(args.paths, args.task, jobs=args.jobs, scheduler=args.scheduler,
-                           timeout=args.timeout, render=render, progress=True,
-                           stream=sys.stderr)
+        return run_batch(labels, args.task, scheduler=args.scheduler, timeout=args.timeout,
+                         render=render, progress=True, stream=sys.stderr, pool=pool)
     except OSError as error:  # e.g. an unreachable scheduler
         raise InvalidInputError(f"--scheduler: {args.scheduler}: cannot connect ({error})"
                                 ) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``batch``; returns the exit code."""
+    if args.jobs is not None and args.jobs < 1:
+        raise InvalidInputError(f"--jobs: must be >= 1, got {args.jobs}")
+    pool = None
+    if args.scheduler is None:  # workers first: their start-up overlaps this process's
+        from ratmotion.planning.workers import LocalPool
+
+        pool = LocalPool(args.jobs, (args.task,)).start()
+    try:
+        result = _run_batch(args, pool)
+    finally:
+        if pool is not None:
+            pool.close()
     if args.out is not None:
         write_motions(args.out, result.rows)
     for row in result.rows:
@@ -166,6 +182,8 @@ def run(args: argparse.Namespace) -> int:
     n = len(result.rows)
     print(f"{n} scene{'' if n == 1 else 's'}: "
           + ", ".join(f"{k} {v}" for v, k in sorted(counts.items())))
+    from ratmotion.planning.report import write_pictures, write_report
+
     if args.report is not None:
         write_report(args.report, result.rows, result.pictures, task=result.task,
                      command=command_line(args))

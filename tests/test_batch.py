@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 
 from ratmotion.planning import batch, cli, report
 from ratmotion.planning.batch import FIELDS, VERDICTS, LocalPool, run_batch, scene_row
+from ratmotion.planning.workers import WorkerProcess
 
 ROOT = Path(__file__).resolve().parent.parent
 MALFORMED = ROOT / "tests" / "malformed"
@@ -312,12 +313,31 @@ def test_timeout_row_and_batch_goes_on(tmp_path):
         assert [r["verdict"] for r in res.rows] == ["timeout", "free"] and res.exit_code == 1
 
 
+def test_started_pool_is_used_before_its_workers_are_ready(tmp_path):
+    # the command launches its workers before it finds the scenes, then trims the pool to the
+    # number of scenes; a job given to a worker still importing waits for its ready frame
+    paths = some_bundled()
+    pool = LocalPool(3).start()
+    try:
+        assert len(pool.pids) == 3
+        pool.trim(2)
+        assert len(pool.pids) == 2
+        res = run_batch(paths, pool=pool)
+        assert strip(res.rows) == strip(scene_row("check", p) for p in sorted(paths))
+        pool.trim(0)  # at least one worker stays
+        assert len(pool.pids) == 1
+        assert strip(run_batch(paths[:1], pool=pool).rows) == strip([scene_row("check", paths[0])])
+    finally:
+        pool.close()
+    assert pool.pids == ()
+
+
 def test_worker_crash_gives_error_row(tmp_path):
     import threading
 
     free = write(tmp_path / "free.toml", HEAD + SQUARE + LINE)
     heavy = heavy_scene(tmp_path / "heavy.toml")
-    runner = batch._Runner()
+    runner = WorkerProcess()
     runner.start()
     runner.wait_ready()
     try:

@@ -25,6 +25,7 @@ from ratmotion.motions.rational import (
     NurbsCurve,
     RationalMotion,
     checked_times,
+    sorted_unique,
 )
 from ratmotion.motions.spatial import (
     QuaternionCurve,
@@ -356,3 +357,14 @@ def test_checked_times_names_the_bad_entry():
         checked_times([0, 1, 1], 3)
     with pytest.raises(InvalidInputError, match=r"times: not an array of numbers"):
         checked_times([0, "x", 1], 3)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.one_of(st.integers(-5, 5), st.floats(-3, 3, allow_nan=False)), max_size=30))
+def test_sorted_unique_is_numpys_unique(values):
+    a = np.asarray(values, dtype=float)
+    assert np.array_equal(sorted_unique(a), np.unique(a))
+    ints = np.asarray([int(v) for v in values], dtype=np.intp)
+    got = sorted_unique(ints)
+    assert got.dtype == ints.dtype and np.array_equal(got, np.unique(ints))
+    assert np.array_equal(sorted_unique(a.reshape(-1, 1)), np.unique(a))  # flattened
