@@ -200,6 +200,112 @@ def _cell(key: str, value, path: str) -> str:
     return f'<td{cls} data-v="{esc(str(value))}">{esc(text)}</td>'
 
 
+def _page_head(rows: Sequence[Mapping], bad: set, title: str, task: str | None,
+               command: str | None, date: str | None, version: str | None) -> list[str]:
+    """The page's lines up to the table: head, title, task, command line, date, version,
+    totals by verdict (a filter check box each) and the mismatches with ``expect``."""
+    import datetime
+
+    esc = html.escape
+    if version is None:
+        from ratmotion import __version__ as version
+    if date is None:
+        date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    counts = Counter(r["verdict"] for r in rows)
+    n = len(rows)
+    heading = f"{title}: {task}" if task else title
+    out = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        f"<title>{esc(heading)}</title>",
+        f"<style>{_CSS}</style>",
+        "</head><body>",
+        f"<h1>{esc(heading)}</h1>",
+        '<dl class="meta">',
+        f"<dt>task</dt><dd>{esc(task or 'unknown')}</dd>",
+    ]
+    if command:
+        out.append(f"<dt>command</dt><dd><code>{esc(command)}</code></dd>")
+    out += [f"<dt>date</dt><dd>{esc(date)}</dd>",
+            f"<dt>version</dt><dd>ratmotion {esc(str(version))}</dd>",
+            f"<dt>scenes</dt><dd>{n} scene{'' if n == 1 else 's'}"
+            f' (<span id="shown">{n} of {n} shown</span>)</dd>',
+            '<dt>verdicts</dt><dd class="filters">']
+    for verdict, k in sorted(counts.items()):
+        colour = _COLOURS.get(verdict, "#57606a")
+        out.append(f'<label><input type="checkbox" checked data-verdict="{esc(verdict)}"> '
+                   f'<span class="v" style="background:{colour}">{esc(verdict)}</span> {k}'
+                   "</label>")
+    out.append("</dd>")
+    if bad:
+        out.append("<dt>mismatch</dt><dd>verdicts that differ from <code>expect</code>: "
+                   + ", ".join(f"<code>{esc(p)}</code>" for p in sorted(bad)) + "</dd>")
+    out.append("</dl>")
+    return out
+
+
+def _table_head(columns: Sequence[str], sizes: Mapping[str, tuple[int, int] | None]) -> str:
+    """The table's opening, column widths (the picture column as wide as the widest narrow
+    thumbnail) and header row."""
+    esc = html.escape
+    narrow = [_fit(s, _THUMB_BOX) for s in sizes.values() if s and s[0] <= _WIDE * s[1]]
+    pic_width = max([w for w, _ in narrow] or [120]) + 14
+    widths = {"expect": 80, "t_free": 72, "t_hit": 72, "obstacle": 72, "clearance": 88,
+              "measure": 72, "lower": 96, "upper": 96, "gap": 64, "keyframes": 80,
+              "seconds": 72, "motion": None, "error": None}
+    cols = [f'<col style="width:{pic_width}px">', '<col style="width:16%">',
+            '<col style="width:92px">']
+    cols += [f'<col style="width:{widths[k]}px">' if widths.get(k) else "<col>" for k in columns]
+    return ('<table id="rows"><colgroup>' + "".join(cols) + "</colgroup><thead><tr>"
+            + '<th title="thumbnail (click to enlarge)">picture</th>'
+            + '<th title="scene name and file">scene</th><th>verdict</th>'
+            + "".join(f'<th title="{esc(_COLUMNS[k][1])}">{_COLUMNS[k][0]}</th>'
+                      for k in columns)
+            + "</tr></thead>")
+
+
+def _scene_body(r: Mapping, png: bytes | None, size: tuple[int, int] | None, root: str | None,
+                columns: Sequence[str], mismatch: bool) -> list[str]:
+    """One scene's ``<tbody>``: picture (or why there is none), name and path, verdict, the
+    task's columns; a picture much wider than high in a full-width row of its own."""
+    esc = html.escape
+    path = str(r["path"])
+    img = widepic = ""
+    if png is not None:
+        is_wide = size is not None and size[0] > _WIDE * size[1]
+        w, h = _fit(size, _WIDE_BOX if is_wide else _THUMB_BOX) if size else (_THUMB_BOX[0], None)
+        dims = f' width="{w}"' + (f' height="{h}"' if h else "")
+        tag = (f'<img alt="picture of {esc(path)}" title="{esc(picture_name(r["path"], root))}"'
+               f'{dims} src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}">')
+        if is_wide:
+            widepic = tag
+            img = '<span class="none">wide picture below</span>'
+        else:
+            img = tag
+    else:
+        why = ("scene not loaded" if r["verdict"] == "error" and not r.get("name")
+               else "no picture")
+        img = f'<span class="none">{why}</span>'
+    colour = _COLOURS.get(r["verdict"], "#57606a")
+    name = _fmt(r.get("name"))
+    cells = [
+        f'<td class="pic">{img}</td>',
+        f'<td class="scene" data-v="{esc(path)}">' + (f"<b>{esc(name)}</b>" if name else "")
+        + f"<code>{esc(path)}</code></td>",
+        f'<td data-v="{esc(str(r["verdict"]))}"><span class="v" style="background:{colour}">'
+        f'{esc(str(r["verdict"]))}</span></td>',
+        *(_cell(k, r.get(k), path) for k in columns),
+    ]
+    tb_class = ' class="mismatch"' if mismatch else ""
+    out = [f'<tbody{tb_class} data-verdict="{esc(str(r["verdict"]))}"><tr>'
+           + "".join(cells) + "</tr>"]
+    if widepic:
+        out.append(f'<tr><td class="widepic" colspan="{3 + len(columns)}">{widepic}</td></tr>')
+    out.append("</tbody>")
+    return out
+
+
 def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None = None, *,
                  title: str = "ratmotion batch", task: str | None = None,
                  command: str | None = None, date: str | None = None,
@@ -231,99 +337,16 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
         a full-width row below their scene's row), a click on a picture enlarges it, a click on
         a column header sorts by it; a small inline script does the sorting and filtering.
     """
-    import datetime
-
     pictures = pictures or {}
-    root = _picture_root(pictures)
-    counts = Counter(r["verdict"] for r in rows)
     bad = {r["path"] for r in mismatches(rows)}
-    esc = html.escape
-    if version is None:
-        from ratmotion import __version__ as version
-    if date is None:
-        date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
     columns = _columns(rows, task)
-    n = len(rows)
-    heading = f"{title}: {task}" if task else title
-    out = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        '<meta name="viewport" content="width=device-width, initial-scale=1">',
-        f"<title>{esc(heading)}</title>",
-        f"<style>{_CSS}</style>",
-        "</head><body>",
-        f"<h1>{esc(heading)}</h1>",
-        '<dl class="meta">',
-        f"<dt>task</dt><dd>{esc(task or 'unknown')}</dd>",
-    ]
-    if command:
-        out.append(f"<dt>command</dt><dd><code>{esc(command)}</code></dd>")
-    out += [f"<dt>date</dt><dd>{esc(date)}</dd>",
-            f"<dt>version</dt><dd>ratmotion {esc(str(version))}</dd>",
-            f"<dt>scenes</dt><dd>{n} scene{'' if n == 1 else 's'}"
-            f' (<span id="shown">{n} of {n} shown</span>)</dd>',
-            '<dt>verdicts</dt><dd class="filters">']
-    for verdict, k in sorted(counts.items()):
-        colour = _COLOURS.get(verdict, "#57606a")
-        out.append(f'<label><input type="checkbox" checked data-verdict="{esc(verdict)}"> '
-                   f'<span class="v" style="background:{colour}">{esc(verdict)}</span> {k}'
-                   "</label>")
-    out.append("</dd>")
-    if bad:
-        out.append("<dt>mismatch</dt><dd>verdicts that differ from <code>expect</code>: "
-                   + ", ".join(f"<code>{esc(p)}</code>" for p in sorted(bad)) + "</dd>")
-    out.append("</dl>")
     sizes = {p: _png_size(png) for p, png in pictures.items()}
-    narrow = [_fit(s, _THUMB_BOX) for s in sizes.values() if s and s[0] <= _WIDE * s[1]]
-    pic_width = max([w for w, _ in narrow] or [120]) + 14
-    widths = {"expect": 80, "t_free": 72, "t_hit": 72, "obstacle": 72, "clearance": 88,
-              "measure": 72, "lower": 96, "upper": 96, "gap": 64, "keyframes": 80,
-              "seconds": 72, "motion": None, "error": None}
-    cols = [f'<col style="width:{pic_width}px">', '<col style="width:16%">',
-            '<col style="width:92px">']
-    cols += [f'<col style="width:{widths[k]}px">' if widths.get(k) else "<col>" for k in columns]
-    out.append('<table id="rows"><colgroup>' + "".join(cols) + "</colgroup><thead><tr>"
-               + '<th title="thumbnail (click to enlarge)">picture</th>'
-               + '<th title="scene name and file">scene</th><th>verdict</th>'
-               + "".join(f'<th title="{esc(_COLUMNS[k][1])}">{_COLUMNS[k][0]}</th>'
-                         for k in columns)
-               + "</tr></thead>")
+    root = _picture_root(pictures)
+    out = _page_head(rows, bad, title, task, command, date, version)
+    out.append(_table_head(columns, sizes))
     for r in rows:
-        path = str(r["path"])
-        png = pictures.get(r["path"])
-        size = sizes.get(r["path"])
-        img = widepic = ""
-        if png is not None:
-            is_wide = size is not None and size[0] > _WIDE * size[1]
-            w, h = _fit(size, _WIDE_BOX if is_wide else _THUMB_BOX) if size else (_THUMB_BOX[0], None)
-            dims = f' width="{w}"' + (f' height="{h}"' if h else "")
-            tag = (f'<img alt="picture of {esc(path)}" title="{esc(picture_name(r["path"], root))}"'
-                   f'{dims} src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}">')
-            if is_wide:
-                widepic = tag
-                img = '<span class="none">wide picture below</span>'
-            else:
-                img = tag
-        else:
-            why = ("scene not loaded" if r["verdict"] == "error" and not r.get("name")
-                   else "no picture")
-            img = f'<span class="none">{why}</span>'
-        colour = _COLOURS.get(r["verdict"], "#57606a")
-        name = _fmt(r.get("name"))
-        cells = [
-            f'<td class="pic">{img}</td>',
-            f'<td class="scene" data-v="{esc(path)}">' + (f"<b>{esc(name)}</b>" if name else "")
-            + f"<code>{esc(path)}</code></td>",
-            f'<td data-v="{esc(str(r["verdict"]))}"><span class="v" style="background:{colour}">'
-            f'{esc(str(r["verdict"]))}</span></td>',
-            *(_cell(k, r.get(k), path) for k in columns),
-        ]
-        tb_class = ' class="mismatch"' if r["path"] in bad else ""
-        out.append(f'<tbody{tb_class} data-verdict="{esc(str(r["verdict"]))}"><tr>'
-                   + "".join(cells) + "</tr>")
-        if widepic:
-            out.append(f'<tr><td class="widepic" colspan="{3 + len(columns)}">{widepic}</td></tr>')
-        out.append("</tbody>")
+        out += _scene_body(r, pictures.get(r["path"]), sizes.get(r["path"]), root, columns,
+                           r["path"] in bad)
     out.append("</table>")
     out.append(f"<script>{_SCRIPT}</script>")
     out.append("</body></html>")
