@@ -41,13 +41,10 @@ a path shared by the workers.
 from __future__ import annotations
 
 import contextlib
-import glob
-import json
 import os
 import sys
 import tempfile
 import threading
-import tomllib
 import uuid
 import warnings
 from collections.abc import Callable, Iterable, Sequence
@@ -57,6 +54,7 @@ from time import perf_counter
 from typing import Any
 
 from ratmotion.motions.errors import InvalidInputError
+from ratmotion.planning.discovery import discover, parse_document, scene_references
 from ratmotion.planning.rows import (
     FIELDS,
     MOTION_DOC,
@@ -78,7 +76,6 @@ __all__ = [
     "VERDICTS",
     "Shipment",
     "BatchResult",
-    "discover",
     "scene_row",
     "ship",
     "run_shipped",
@@ -97,168 +94,12 @@ _PRELOAD = {
               "ratmotion.motions.quartic"),
     "plan": ("ratmotion.planning.keyframes", "ratmotion.planning.ompl_adapter"),
 }
-_SKIP_DIRS = ("__pycache__",)
 
 
 def _scratch() -> str | None:
     """Folder for short-lived files: /dev/shm (memory) when writable, else the default."""
     shm = "/dev/shm"
     return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
-
-
-# --------------------------------------------------------------------------------------------
-# discovery
-
-
-def _parse_document(path: Path) -> Any:
-    """The parsed TOML/JSON document of a file (same type rule as the loader), or None."""
-    try:
-        if path.stat().st_size > 64 * 2 ** 20:
-            return None
-        text = path.read_bytes().decode("utf-8").removeprefix("\ufeff")
-    except (OSError, UnicodeDecodeError, ValueError):
-        return None
-    suffix = path.suffix.lower()
-    try:
-        if suffix == ".json" or (suffix != ".toml" and text.lstrip().startswith("{")):
-            return json.loads(text)
-        return tomllib.loads(text)
-    except (ValueError, RecursionError):
-        return None
-
-
-def _references(doc: Any) -> list[str]:
-    """The ``[motion] file`` and ``mesh`` strings of a scene document (unvalidated)."""
-    out: list[str] = []
-    if not isinstance(doc, dict):
-        return out
-    motion = doc.get("motion")
-    if isinstance(motion, dict) and isinstance(motion.get("file"), str):
-        out.append(motion["file"])
-    shapes = [doc.get("body")]
-    if isinstance(doc.get("obstacles"), list):
-        shapes += doc["obstacles"]
-    for s in shapes:
-        if isinstance(s, dict) and isinstance(s.get("mesh"), str):
-            out.append(s["mesh"])
-    return out
-
-
-def _motion_file(doc: Any) -> str | None:
-    motion = doc.get("motion") if isinstance(doc, dict) else None
-    if isinstance(motion, dict) and isinstance(motion.get("file"), str):
-        return motion["file"]
-    return None
-
-
-def _is_glob(text: str) -> bool:
-    return any(c in text for c in "*?[")
-
-
-def _file_candidate(name: str, folder: str, tomls: list[str], jsons: list[str]) -> bool:
-    """Add ``folder/name`` to ``tomls`` or ``jsons`` when it is named like a scene
-    (``*.toml``, ``*.json``, any case); whether it is."""
-    low = name.lower()
-    found = tomls if low.endswith(".toml") else jsons if low.endswith(".json") else None
-    if found is not None:
-        found.append(os.path.join(folder, name))
-    return found is not None
-
-
-def _walk(root: str) -> tuple[list[str], list[str]]:
-    """Scene candidates under a directory: (toml-like, json) labels; directories named like a
-    scene (``*.toml``, ``*.json``) are candidates, not searched.  Hidden entries are skipped."""
-    tomls: list[str] = []
-    jsons: list[str] = []
-    for dirpath, dirnames, filenames in os.walk(root):
-        dirnames[:] = [d for d in sorted(dirnames)
-                       if not (d.startswith(".") or d in _SKIP_DIRS
-                               or _file_candidate(d, dirpath, tomls, jsons))]
-        for f in filenames:
-            if not f.startswith("."):
-                _file_candidate(f, dirpath, tomls, jsons)
-    return tomls, jsons
-
-
-def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
-    """The scene files of a batch, as labels (the paths as given, normalized), sorted.
-
-    Parameters
-    ----------
-    paths : iterable of str or PathLike
-        Scene files, directories (searched recursively; hidden entries skipped) or glob
-        patterns (``**`` recursive).  In a directory, ``*.toml`` files are scenes, and a
-        ``*.json`` file is a scene unless it parses as a motion JSON or is some scene's
-        ``[motion] file``; a directory named like a scene (``*.toml``, ``*.json``), found or
-        given, is a scene (its row reports it).
-        Files named on the command line, and files a glob matches, are always scenes; a
-        directory a glob matches is searched (unless it is named like a scene).  A path that does not exist (or a glob that
-        matches nothing) is kept as a scene, so that its row reports it.
-
-    Returns
-    -------
-    list of str
-        Unique labels (duplicates by absolute path removed), sorted.
-    """
-    named: list[str] = []
-    tomls: list[str] = []
-    jsons: list[str] = []
-    for raw in paths:
-        text = os.fspath(raw)
-        if not os.path.lexists(text) and _is_glob(text):
-            matches = sorted(glob.glob(text, recursive=True))
-            if not matches:
-                named.append(text)
-            for m in matches:
-                if os.path.isdir(m) and not m.lower().endswith((".toml", ".json")):
-                    t, j = _walk(m)
-                    tomls += t
-                    jsons += j
-                else:
-                    named.append(m)
-        elif os.path.isdir(text) and not text.lower().rstrip("/" + os.sep).endswith(
-                (".toml", ".json")):
-            t, j = _walk(text)
-            tomls += t
-            jsons += j
-        else:
-            named.append(text)
-    # JSON files referenced as some scene's [motion] file are not scenes
-    referenced: set[str] = set()
-    for label in (named + tomls + jsons) if jsons else ():  # only JSON files can be excluded
-        p = Path(label)
-        if not p.is_file():
-            continue
-        try:
-            if p.stat().st_size > 64 * 2 ** 20 or b"file" not in p.read_bytes():
-                continue  # no [motion] file key: nothing to parse
-        except OSError:
-            continue
-        ref = _motion_file(_parse_document(p))
-        if ref is not None:
-            referenced.add(os.path.abspath(p.parent / ref))
-    scenes = list(named) + list(tomls)
-    if jsons:
-        from ratmotion.motions.motion_json import is_motion_json
-    for label in jsons:
-        p = Path(label)
-        if p.is_file():
-            if os.path.abspath(label) in referenced:
-                continue
-            doc = _parse_document(p)
-            if doc is not None and is_motion_json(doc):
-                continue
-        scenes.append(label)
-    seen: set[str] = set()
-    out: list[str] = []
-    for label in scenes:
-        label = str(Path(label))
-        key = os.path.abspath(label)
-        if key in seen:
-            continue
-        seen.add(key)
-        out.append(label)
-    return sorted(out)
 
 
 # --------------------------------------------------------------------------------------------
@@ -434,7 +275,7 @@ def ship(label: str) -> Shipment:
     scene_ok, scene_data = _read_entry(scene_path)
     refs: list[str] = []
     if scene_data is not None and (b"file" in scene_data or b"mesh" in scene_data):
-        refs = _references(_parse_document(scene_path))
+        refs = scene_references(parse_document(scene_path))
     found = []
     for ref in refs:
         if not ref or os.path.isabs(ref) or "\x00" in ref:
@@ -698,7 +539,7 @@ def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
     Parameters
     ----------
     paths : iterable of str or PathLike
-        See :func:`discover`.
+        See :func:`~ratmotion.planning.discovery.discover`.
     task : {"check", "sweep", "plan"}
     jobs : int, optional
         Local worker processes (default: all cores); ignored with ``scheduler`` or ``pool``.

@@ -2,7 +2,7 @@
 [--report FILE.json|FILE.csv|FILE.html] [--render DIR] [--out DIR] [--timeout S]``: many scenes
 at once.
 
-Runs the task on every scene under the paths (see :func:`ratmotion.planning.batch.discover`)
+Runs the task on every scene under the paths (see :func:`ratmotion.planning.discovery.discover`)
 in worker processes (or on a Dask cluster with ``--scheduler tcp://HOST:PORT``) and prints one
 line per scene, sorted by path, then the mismatches with ``[check] expect`` and a summary.
 Progress goes to stderr (a bar on a terminal, plain lines otherwise).
@@ -133,9 +133,10 @@ def format_row(row: dict) -> str:
     return head
 
 
-def _run_batch(args: argparse.Namespace, pool: Any) -> Any:
-    """The batch's result (``pool``: started local workers, None with a scheduler)."""
-    from ratmotion.planning.batch import discover, run_batch
+def _run_batch(args: argparse.Namespace, labels: list[str], pool: Any) -> Any:
+    """The batch's result on the scenes ``labels`` (``pool``: started local workers, None
+    with a scheduler or without scenes)."""
+    from ratmotion.planning.batch import run_batch
     from ratmotion.planning.report import REPORT_FORMATS
 
     if args.report is not None and os.path.splitext(args.report)[1].lower() not in REPORT_FORMATS:
@@ -144,9 +145,6 @@ def _run_batch(args: argparse.Namespace, pool: Any) -> Any:
     if args.scheduler is not None and not str(args.scheduler).strip():
         raise InvalidInputError("--scheduler: empty address (expected tcp://HOST:PORT)")
     render = args.render is not None or (args.report or "").lower().endswith(".html")
-    labels = discover(args.paths)
-    if pool is not None:
-        pool.trim(len(labels))  # fewer scenes than workers
     try:
         return run_batch(labels, args.task, scheduler=args.scheduler, timeout=args.timeout,
                          render=render, progress=True, stream=sys.stderr, pool=pool)
@@ -159,13 +157,17 @@ def run(args: argparse.Namespace) -> int:
     """Run ``batch``; returns the exit code."""
     if args.jobs is not None and args.jobs < 1:
         raise InvalidInputError(f"--jobs: must be >= 1, got {args.jobs}")
+    from ratmotion.planning.discovery import discover
+
+    labels = discover(args.paths)
     pool = None
-    if args.scheduler is None:  # workers first: their start-up overlaps this process's
+    if args.scheduler is None and labels:  # workers first: their start-up overlaps ours
         from ratmotion.planning.workers import LocalPool
 
-        pool = LocalPool(args.jobs, (args.task,)).start()
+        pool = LocalPool(min(args.jobs or os.cpu_count() or 1, len(labels)), (args.task,))
+        pool.start()
     try:
-        result = _run_batch(args, pool)
+        result = _run_batch(args, labels, pool)
     finally:
         if pool is not None:
             pool.close()

@@ -197,11 +197,6 @@ class LocalPool:
                 w.start()
         return self
 
-    def trim(self, n: int) -> None:
-        """Stop the workers beyond the first ``max(n, 1)`` (a batch of fewer scenes)."""
-        for w in self._workers[max(1, n):]:
-            w.stop()
-
     def __enter__(self) -> "LocalPool":
         self.start()
         try:
@@ -229,8 +224,9 @@ class LocalPool:
             on_result: Callable[[int, tuple], None] | None = None) -> list[tuple[str, Any]]:
         """Outcomes of ``jobs`` in their order; ``on_result(i, outcome)`` as each finishes.
 
-        The first ``min(pool size, len(jobs))`` workers take jobs; a worker stopped by
-        :meth:`trim` or by a crash is started again when it is given one."""
+        The first ``min(pool size, len(jobs))`` workers take jobs, each waiting for its
+        worker's start-up if need be; a worker stopped by a crash or a timeout is started
+        again when it is given a job."""
         todo: queue.Queue = queue.Queue()
         for i, job in enumerate(jobs):
             todo.put((i, job))

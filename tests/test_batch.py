@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 
 from ratmotion.planning import batch, cli, report
 from ratmotion.planning.batch import FIELDS, VERDICTS, LocalPool, run_batch, scene_row
+from ratmotion.planning.discovery import discover
 from ratmotion.planning.workers import WorkerProcess
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -257,18 +258,18 @@ def test_discovery_rules(tmp_path):
     write(d / "folder.toml" / "inner.toml", HEAD)             # ... is not searched
     write(d / ".hidden" / "h.toml", HEAD)
     write(d / "notes.txt", "x")
-    got = batch.discover([str(d)])
+    got = discover([str(d)])
     assert got == sorted([s1, s2, s3, str(d / "folder.toml")])
     # named files are always scenes; duplicates are removed; missing paths are kept
     named = str(d / "sub" / "motion.json")
     missing = str(tmp_path / "nope.toml")
-    got = batch.discover([str(d), named, s1, missing])
+    got = discover([str(d), named, s1, missing])
     assert named in got and missing in got and got.count(s1) == 1
     # globs: matched files are scenes, matched directories searched, no match kept as a row
-    assert batch.discover([str(d / "*.toml")]) == sorted([s1, s3, str(d / "folder.toml")])
-    assert batch.discover([str(d / "**" / "two.json")]) == [s2]
+    assert discover([str(d / "*.toml")]) == sorted([s1, s3, str(d / "folder.toml")])
+    assert discover([str(d / "**" / "two.json")]) == [s2]
     pattern = str(tmp_path / "none*.toml")
-    assert batch.discover([pattern]) == [pattern]
+    assert discover([pattern]) == [pattern]
 
 
 def test_batch_rows_of_discovered_specials(tmp_path, pool):
@@ -278,7 +279,7 @@ def test_batch_rows_of_discovered_specials(tmp_path, pool):
     pattern = str(tmp_path / "none*.toml")
     res = run_batch([str(d), missing, pattern], pool=pool)
     assert len(res.rows) == 3 and res.exit_code == 2
-    assert batch.discover([str(d / "folder.toml")]) == [str(d / "folder.toml")]
+    assert discover([str(d / "folder.toml")]) == [str(d / "folder.toml")]
     errors = {r["path"]: r["error"] for r in res.rows}
     assert "is a directory" in errors[str(d / "folder.toml")]
     assert errors[missing] == f"{missing}: no such file"
@@ -314,19 +315,16 @@ def test_timeout_row_and_batch_goes_on(tmp_path):
 
 
 def test_started_pool_is_used_before_its_workers_are_ready(tmp_path):
-    # the command launches its workers before it finds the scenes, then trims the pool to the
-    # number of scenes; a job given to a worker still importing waits for its ready frame
+    # the command launches its workers before its own imports; a job given to a worker that
+    # is still importing waits for its ready frame
     paths = some_bundled()
-    pool = LocalPool(3).start()
+    pool = LocalPool(2).start()
     try:
-        assert len(pool.pids) == 3
-        pool.trim(2)
         assert len(pool.pids) == 2
         res = run_batch(paths, pool=pool)
         assert strip(res.rows) == strip(scene_row("check", p) for p in sorted(paths))
-        pool.trim(0)  # at least one worker stays
-        assert len(pool.pids) == 1
-        assert strip(run_batch(paths[:1], pool=pool).rows) == strip([scene_row("check", paths[0])])
+        res = run_batch(paths[:1], pool=pool)  # fewer jobs than workers
+        assert strip(res.rows) == strip([scene_row("check", paths[0])])
     finally:
         pool.close()
     assert pool.pids == ()
