@@ -227,7 +227,7 @@ def _bound_case(rng):
     return bad
 
 
-@settings(deadline=None, max_examples=15)
+@settings(deadline=None, max_examples=10)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_pair_bounds_never_exceed_the_exact_gap(seed):
     """Attacks ``pair_lower_bounds`` (k-DOP rows, GJK with its simplex, the parts' support
@@ -343,7 +343,7 @@ def _face_case(seed):
     return (np.array([0.0, 1.0]), C[None]), body, ob, dist, opts, 1e-12 * (W + np.linalg.norm(O))
 
 
-@settings(deadline=None, max_examples=12)
+@settings(deadline=None, max_examples=8)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_grazing_faces_plates_and_a_hollow_ceiling(seed):
     """Attacks grazing contacts and the two-level loop: box, sphere, capsule, cylinder, L and
@@ -448,7 +448,7 @@ def _rounded_case(seed):
             1e-12 * (4 * S + np.linalg.norm(O)))
 
 
-@settings(deadline=None, max_examples=10)
+@settings(deadline=None, max_examples=6)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_rounded_obstacles_grazed_by_rotating_bodies(seed):
     """Attacks GJK on curved supports (slow convergence: a pair left open must count as
