@@ -51,6 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape, singular_values_2x2
 from ratmotion.geometry.hulls import columns_to_sets, control_point_columns, evaluate_segments, hulls_of, rounding_margin
+from ratmotion.geometry.inputs import planar_figure, planar_motion, planar_obstacles
 from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.rational import sorted_unique
@@ -783,6 +784,7 @@ def certify_bezier(
         raise InvalidInputError(f"clearance_gap: must satisfy 0 < clearance_gap < 1, got {clearance_gap!r}")
     br, C = checked_segments(breaks, control, 3)
     ta, tb = checked_range(br, t_range)
+    figure, obstacles = planar_figure(figure), planar_obstacles(obstacles)
     pieces = BezierPieces.from_segments(br, C, None if t_range is None else (ta, tb))
     pb = _Problem(br, C, figure, figure.convex_parts(), obstacles, tolerance, clearance, max_depth, max_pieces,
                   tb - ta)
@@ -816,9 +818,9 @@ def certify_planar(motion: Any, figure: Any, obstacles: ObstacleSet | Iterable[A
         touches) any obstacle.
     """
     start = perf_counter()
-    fig = PlanarShape.from_shape(figure, name="figure")
-    obs = obstacles if isinstance(obstacles, ObstacleSet) else ObstacleSet.from_shapes(obstacles)
-    m = motion.with_positive_weights()
+    fig = planar_figure(figure)
+    obs = planar_obstacles(obstacles)
+    m = planar_motion(motion).with_positive_weights()
     breaks, ctrl = m.bezier_segments()
     cert = certify_bezier(breaks, ctrl, fig, obs, **options)
     return Certificate(

@@ -74,6 +74,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.certify import Certificate, CheckStats
 from ratmotion.geometry.hulls import evaluate_segments
+from ratmotion.geometry.inputs import spatial_obstacle_list
 from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
 from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepare_body3d, prepare_scene3d
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
@@ -255,7 +256,7 @@ SCENE_CACHE_SIZE = 8
 def _prepared_scene(obstacles: Sequence[Solid] | PreparedScene3D) -> PreparedScene3D:
     if isinstance(obstacles, PreparedScene3D):
         return obstacles
-    obs = tuple(obstacles)
+    obs = tuple(spatial_obstacle_list(obstacles))
     key = tuple(id(o) for o in obs)
     hit = _SCENE_CACHE.get(key)
     if hit is not None and all(a is b for a, b in zip(hit[0], obs)):

@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from ratmotion.geometry.inputs import obstacle_solids
 from ratmotion.geometry.separation3d import DOP_DIRECTIONS_3D, part_dop_minima
 from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid, as_solid, solid_boxes
 
@@ -369,7 +370,7 @@ def prepare_scene3d(obstacles: Sequence[Solid] | PreparedScene3D,
     workspace) joins the obstacles' bounds in the choice of the frame."""
     if isinstance(obstacles, PreparedScene3D):
         return obstacles
-    obs = tuple(as_solid(o, f"obstacles[{i}]", obstacle=True) for i, o in enumerate(obstacles))
+    obs = tuple(obstacle_solids(obstacles))
     b = None if bounds is None else np.asarray(bounds, dtype=float).reshape(2, 3)
     boxes = solid_boxes(obs)
     parts = [boxes] if len(obs) else []

@@ -223,12 +223,27 @@ def solid_from_mesh(mesh: trimesh.Trimesh, pose: ArrayLike | None = None,
     return Solid("mesh", mesh, core, 0.0, convex, watertight, m, {})
 
 
-def as_solid(shape: "Solid | trimesh.Trimesh", name: str = "body", *,
+def as_solid(shape: "Solid | trimesh.Trimesh | trimesh.Scene", name: str = "body", *,
              obstacle: bool = False) -> Solid:
-    """A trimesh mesh as a :class:`Solid` (:func:`solid_from_mesh`; an ``obstacle`` mesh must be
-    watertight, fcl treating a mesh as a triangle soup); anything else is returned as it is."""
-    if not isinstance(shape, trimesh.Trimesh):
+    """A :class:`Solid` (returned as it is), or a trimesh mesh as one (:func:`solid_from_mesh`;
+    a ``trimesh.Scene`` is its meshes as one mesh, as :func:`load_mesh` loads files; an
+    ``obstacle`` mesh must be watertight, fcl treating a mesh as a triangle soup).
+
+    Raises
+    ------
+    InvalidInputError
+        Anything else (naming ``name`` and the type given), a mesh without triangles or with
+        non-finite vertices, a non-watertight obstacle mesh.
+    """
+    if isinstance(shape, Solid):
         return shape
+    if isinstance(shape, trimesh.Scene):
+        if not shape.geometry:
+            raise InvalidInputError(f"{name}: the trimesh.Scene holds no mesh")
+        shape = shape.to_mesh() if hasattr(shape, "to_mesh") else shape.dump(concatenate=True)
+    if not isinstance(shape, trimesh.Trimesh):
+        raise InvalidInputError(f"{name}: expected a trimesh.Trimesh, a trimesh.Scene or a Solid, "
+                                f"got {type(shape).__name__}")
     if len(shape.faces) == 0 or not np.all(np.isfinite(shape.vertices)):
         raise InvalidInputError(f"{name}: mesh holds no triangles or has non-finite vertices")
     s = solid_from_mesh(shape, name=name)

@@ -48,6 +48,7 @@ from shapely.geometry.base import BaseGeometry
 
 from ratmotion.geometry.figures import PlanarShape, circle_polygon, singular_values_2x2
 from ratmotion.geometry.hulls import control_point_columns, evaluate_segments, flush_tiny, part_hulls, split_pieces
+from ratmotion.geometry.inputs import planar_figure, planar_motion
 from ratmotion.geometry.pieces import BezierPieces, checked_range
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
 from ratmotion.motions.tolerances import EPS, rounding_margin
@@ -523,6 +524,7 @@ def sweep_bezier(breaks: ArrayLike, control: ArrayLike, figure: PlanarShape, rel
     C = np.asarray(control, dtype=float)
     if not np.all(C[:, :, 0, 0] > 0):
         raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
+    figure = planar_figure(figure)
     return _sweep_world(br, C, figure, _reference(C, figure), opts, start)
 
 
@@ -562,7 +564,8 @@ def swept_area(motion: Any, figure: Any, rel_gap: float = 0.01, **options: Any) 
     """
     start = perf_counter()
     opts = SweepOptions(rel_gap, **options)
-    fig = PlanarShape.from_shape(figure, name="figure")
+    fig = planar_figure(figure)
+    motion = planar_motion(motion)
     origin, ref = _reference(np.asarray(motion.control), fig)
     Cl, bound = to_local(motion.control, origin, ref)
     extra = _second_order(bound, Cl[..., 0, 0])
@@ -583,9 +586,9 @@ def hull_levels(motion: Any, figure: Any, levels=(0, 1, 2), *, sides: int = 64) 
 
     Level L bisects every Bezier segment L times; returns {level: (n_L * p,) geometries}, the
     unions of which contain the swept area (the paper's Figure 3)."""
-    fig = PlanarShape.from_shape(figure, name="figure")
+    fig = planar_figure(figure)
     parts = fig.convex_parts(sides=sides) if fig.is_circle else fig.convex_parts()
-    _, ctrl = motion.with_positive_weights().bezier_segments()
+    _, ctrl = planar_motion(motion).with_positive_weights().bezier_segments()
     out: dict[int, NDArray] = {}
     cur, level = ctrl, 0
     for want in sorted(levels):

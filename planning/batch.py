@@ -393,7 +393,11 @@ def run_dask(scheduler: Any, jobs: Sequence[tuple], timeout: float | None = None
     from distributed import Client, as_completed
 
     own = not hasattr(scheduler, "submit")
-    client = Client(scheduler, timeout="15s") if own else scheduler
+    try:
+        client = Client(scheduler, timeout="15s") if own else scheduler
+    except ValueError as error:  # e.g. no port: "missing port number in address"
+        raise InvalidInputError(f"--scheduler: {scheduler}: invalid address ({error}; expected "
+                                "tcp://HOST:PORT)") from None
     try:
         if chunk is None:
             threads = max(1, sum(client.nthreads().values()))

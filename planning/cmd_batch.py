@@ -27,7 +27,7 @@ from typing import Any
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.planning.command import subcommand
 
-__all__ = ["add_parser", "run", "format_row", "write_motions", "command_line"]
+__all__ = ["add_parser", "run", "argument_problems", "format_row", "write_motions", "command_line"]
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -133,17 +133,51 @@ def format_row(row: dict) -> str:
     return head
 
 
+_REPORT_SUFFIXES = (".json", ".csv", ".html")
+
+
+def _not_a_folder(option: str, path: str) -> str | None:
+    """The problem with writing into the folder ``path`` (None: it is one or can be made)."""
+    p = os.path.abspath(path)
+    while not os.path.exists(p):  # the nearest existing ancestor must be a folder
+        parent = os.path.dirname(p)
+        if parent == p:
+            break
+        p = parent
+    if os.path.exists(p) and not os.path.isdir(p):
+        return f"{option}: {path}: {p} is not a folder"
+    return None
+
+
+def argument_problems(args: argparse.Namespace) -> list[str]:
+    """One line per bad option of ``batch`` (before any scene runs)."""
+    problems = []
+    if args.jobs is not None and args.jobs < 1:
+        problems.append(f"--jobs: must be >= 1, got {args.jobs}")
+    t = args.timeout
+    if t is not None and not (t > 0 and t != float("inf")):
+        problems.append(f"--timeout: must be a finite number > 0, got {t!r}")
+    if args.report is not None:
+        if os.path.splitext(args.report)[1].lower() not in _REPORT_SUFFIXES:
+            problems.append(f"--report: {args.report!r}: unknown report format (expected "
+                            "FILE.json, FILE.csv or FILE.html)")
+        elif os.path.isdir(args.report):
+            problems.append(f"--report: {args.report}: is a folder (expected a file name)")
+        else:
+            problems.append(_not_a_folder("--report", os.path.dirname(args.report) or "."))
+    for option, folder in (("--render", args.render), ("--out", args.out)):
+        if folder is not None:
+            problems.append(_not_a_folder(option, folder))
+    if args.scheduler is not None and not str(args.scheduler).strip():
+        problems.append("--scheduler: empty address (expected tcp://HOST:PORT)")
+    return [p for p in problems if p]
+
+
 def _run_batch(args: argparse.Namespace, labels: list[str], pool: Any) -> Any:
     """The batch's result on the scenes ``labels`` (``pool``: started local workers, None
     with a scheduler or without scenes)."""
     from ratmotion.planning.batch import run_batch
-    from ratmotion.planning.report import REPORT_FORMATS
 
-    if args.report is not None and os.path.splitext(args.report)[1].lower() not in REPORT_FORMATS:
-        raise InvalidInputError(f"--report: {args.report!r}: unknown report format (expected "
-                                "FILE.json, FILE.csv or FILE.html)")
-    if args.scheduler is not None and not str(args.scheduler).strip():
-        raise InvalidInputError("--scheduler: empty address (expected tcp://HOST:PORT)")
     render = args.render is not None or (args.report or "").lower().endswith(".html")
     try:
         return run_batch(labels, args.task, scheduler=args.scheduler, timeout=args.timeout,
@@ -153,10 +187,21 @@ def _run_batch(args: argparse.Namespace, labels: list[str], pool: Any) -> Any:
                                 ) from None
 
 
+def _written(option: str, write: Any, *what: Any, **options: Any) -> None:
+    """``write(*what, **options)``, an OSError as the option's one line."""
+    try:
+        write(*what, **options)
+    except OSError as error:
+        target = error.filename or what[0]
+        raise InvalidInputError(f"{option}: cannot write {target} "
+                                f"({error.strerror or error})") from None
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``batch``; returns the exit code."""
-    if args.jobs is not None and args.jobs < 1:
-        raise InvalidInputError(f"--jobs: must be >= 1, got {args.jobs}")
+    problems = argument_problems(args)
+    if problems:
+        raise InvalidInputError(*problems)
     from ratmotion.planning.discovery import discover
 
     labels = discover(args.paths)
@@ -187,8 +232,8 @@ def run(args: argparse.Namespace) -> int:
     from ratmotion.planning.report import write_pictures, write_report
 
     if args.report is not None:
-        write_report(args.report, result.rows, result.pictures, task=result.task,
-                     command=command_line(args))
+        _written("--report", write_report, args.report, result.rows, result.pictures,
+                 task=result.task, command=command_line(args))
     if args.render is not None:
-        write_pictures(args.render, result.pictures)
+        _written("--render", write_pictures, args.render, result.pictures)
     return result.exit_code

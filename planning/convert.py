@@ -6,7 +6,7 @@ shapes, shapely geometries and trimesh meshes are accepted alike:
 * planar: :func:`planar_shape` (a scene ``Shape``, a shapely ``Polygon`` / ``MultiPolygon`` or
   a :class:`~ratmotion.geometry.figures.PlanarShape`) and :func:`planar_obstacles` (an
   :class:`~ratmotion.geometry.figures.ObstacleSet`);
-* spatial: :func:`solid` (a scene ``Shape``, a ``trimesh.Trimesh`` or a
+* spatial: :func:`solid` (a scene ``Shape``, a ``trimesh.Trimesh`` or ``trimesh.Scene`` or a
   :class:`~ratmotion.geometry.solids.Solid`) and :func:`solids` (obstacle meshes must be
   watertight: fcl treats a mesh as a triangle soup, so an obstacle needs an inside);
 * scenes: :func:`scene_geometry` (the body and obstacles of a planar or spatial scene, every
@@ -15,7 +15,9 @@ shapes, shapely geometries and trimesh meshes are accepted alike:
   body-frame origin), the factor of the rotation term in the point displacement bound
   ``|dx| + r |dphi|``.
 
-A single obstacle (one geometry, mesh or solid) counts as a list of one.  Bad input raises
+The rules for shapely and trimesh input are those of :mod:`ratmotion.geometry.inputs`, which
+the checks and sweeps use themselves; this module adds scene shapes and scenes.  A single
+obstacle (one geometry, mesh or solid) counts as a list of one.  Bad input raises
 :class:`~ratmotion.motions.errors.InvalidInputError` naming the argument (``body``,
 ``obstacles[i]``).
 """
@@ -39,64 +41,29 @@ __all__ = [
 ]
 
 
-def _type_name(value: Any) -> str:
-    return type(value).__name__
-
-
 def planar_shape(shape: Any, name: str = "body") -> Any:
-    """A :class:`~ratmotion.geometry.figures.PlanarShape` from a shapely ``Polygon`` or
-    ``MultiPolygon`` (holes allowed; validated), a scene ``Shape`` (``kind`` "polygon" or
-    "circle") or a PlanarShape (returned as it is).
+    """A :class:`~ratmotion.geometry.figures.PlanarShape` from what
+    :func:`ratmotion.geometry.inputs.planar_figure` takes (a shapely ``Polygon`` or
+    ``MultiPolygon``, a planar scene shape or a PlanarShape); messages name ``name``."""
+    from ratmotion.geometry.inputs import planar_figure
 
-    Raises
-    ------
-    InvalidInputError
-        Anything else, or an invalid polygon or one without area (the message names ``name``).
-    """
-    from shapely.geometry.base import BaseGeometry
-
-    from ratmotion.geometry.figures import PlanarShape
-
-    if isinstance(shape, PlanarShape):
-        return shape
-    if isinstance(shape, BaseGeometry):
-        if shape.geom_type not in ("Polygon", "MultiPolygon"):
-            raise InvalidInputError(f"{name}: expected a shapely Polygon or MultiPolygon, got a "
-                                    f"{shape.geom_type}")
-        return PlanarShape.from_geometry(shape, name=name)
-    if getattr(shape, "kind", None) in ("polygon", "circle"):
-        return PlanarShape.from_shape(shape, name=name)
-    raise InvalidInputError(f"{name}: expected a shapely Polygon or MultiPolygon, a PlanarShape "
-                            f"or a planar scene shape, got {_type_name(shape)}")
-
-
-def _listed(items: Any, single: tuple) -> list:
-    """``items`` as a list, one item of a ``single`` type counting as a list of one."""
-    if isinstance(items, single) or getattr(items, "kind", None) is not None:
-        return [items]
-    try:
-        return list(items)
-    except TypeError:
-        return [items]
+    return planar_figure(shape, name)
 
 
 def planar_obstacles(obstacles: Any, name: str = "obstacles") -> Any:
-    """An :class:`~ratmotion.geometry.figures.ObstacleSet` (returned as it is) from an iterable
-    of what :func:`planar_shape` takes, or one such shape; ``name[i]`` names obstacle ``i``."""
-    from shapely.geometry.base import BaseGeometry
+    """An :class:`~ratmotion.geometry.figures.ObstacleSet` from what
+    :func:`ratmotion.geometry.inputs.planar_obstacles` takes (a sequence of planar shapes, or
+    one); ``name[i]`` names obstacle ``i``."""
+    from ratmotion.geometry.inputs import planar_obstacles as obstacle_set
 
-    from ratmotion.geometry.figures import ObstacleSet, PlanarShape
-
-    if isinstance(obstacles, ObstacleSet):
-        return obstacles
-    items = _listed(obstacles, (BaseGeometry, PlanarShape))
-    return ObstacleSet.from_shapes([planar_shape(s, f"{name}[{i}]") for i, s in enumerate(items)])
+    return obstacle_set(obstacles, name)
 
 
 def solid(shape: Any, name: str = "body") -> Any:
-    """A :class:`~ratmotion.geometry.solids.Solid` from a ``trimesh.Trimesh`` (in its own frame:
-    a body's frame, or the world for an obstacle), a spatial scene ``Shape`` (``kind`` mesh |
-    box | sphere | cylinder | capsule, placed by its ``pose``) or a Solid (returned as it is).
+    """A :class:`~ratmotion.geometry.solids.Solid` from a ``trimesh.Trimesh`` or
+    ``trimesh.Scene`` (in its own frame: a body's frame, or the world for an obstacle), a
+    spatial scene ``Shape`` (``kind`` mesh | box | sphere | cylinder | capsule, placed by its
+    ``pose``) or a Solid (returned as it is).
 
     Raises
     ------
@@ -104,22 +71,19 @@ def solid(shape: Any, name: str = "body") -> Any:
         Anything else, a mesh without triangles or with non-finite vertices, or a scene shape
         with bad parameters (the message names ``name``).
     """
-    import trimesh
+    from ratmotion.geometry.inputs import spatial_solid
+    from ratmotion.geometry.solids import Solid, solid_from_params
 
-    from ratmotion.geometry.solids import Solid, as_solid, solid_from_params
-
-    if isinstance(shape, Solid | trimesh.Trimesh):
-        return as_solid(shape, name)
-    if getattr(shape, "kind", None) in ("mesh", "box", "sphere", "cylinder", "capsule"):
+    if not isinstance(shape, Solid) and getattr(shape, "kind", None) in (
+            "mesh", "box", "sphere", "cylinder", "capsule"):  # a scene shape
         return solid_from_params(shape.kind, mesh_path=shape.mesh_path, box=shape.box,
                                  radius=shape.radius, height=shape.height, pose=shape.pose,
                                  name=name)
-    raise InvalidInputError(f"{name}: expected a trimesh.Trimesh, a Solid or a spatial scene "
-                            f"shape, got {_type_name(shape)}")
+    return spatial_solid(shape, name)
 
 
 def solids(obstacles: Any, name: str = "obstacles") -> list:
-    """Obstacle solids (world frame) from an iterable of what :func:`solid` takes, or one such
+    """Obstacle solids (world frame) from a sequence of what :func:`solid` takes, or one such
     shape, or a prepared scene (:class:`~ratmotion.geometry.prepared3d.PreparedScene3D`, its
     solids); ``name[i]`` names obstacle ``i``.
 
@@ -128,14 +92,12 @@ def solids(obstacles: Any, name: str = "obstacles") -> list:
     InvalidInputError
         What :func:`solid` raises, and one line per obstacle mesh that is not watertight.
     """
-    import trimesh
-
+    from ratmotion.geometry.inputs import spatial_obstacle_list
     from ratmotion.geometry.prepared3d import PreparedScene3D
-    from ratmotion.geometry.solids import Solid
 
     if isinstance(obstacles, PreparedScene3D):
         return list(obstacles.obstacles)
-    out = [solid(s, f"{name}[{i}]") for i, s in enumerate(_listed(obstacles, (trimesh.Trimesh, Solid)))]
+    out = [solid(s, f"{name}[{i}]") for i, s in enumerate(spatial_obstacle_list(obstacles, name))]
     bad = [f"{name}[{i}].mesh: mesh is not watertight (fcl treats meshes as triangle soups; an "
            f"obstacle needs an inside)" for i, s in enumerate(out)
            if s.kind == "mesh" and not s.watertight]

@@ -20,7 +20,7 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ratmotion.planning import batch, cli, report
+from ratmotion.planning import batch, cli, cmd_batch, report
 from ratmotion.planning.batch import FIELDS, VERDICTS, LocalPool, run_batch, scene_row
 from ratmotion.planning.discovery import discover
 from ratmotion.planning.workers import WorkerProcess
@@ -486,6 +486,47 @@ def test_cli_report_and_render(tmp_path, capsys):
     assert "data:image/png;base64," in page and f'title="{name}"' in page
     assert cli.main(["batch", free, "--report", str(tmp_path / "r.txt")]) == 2
     assert "unknown report format" in capsys.readouterr().err
+
+
+def test_cli_bad_options_one_line_each_before_any_scene_runs(tmp_path, capsys):
+    free = write(tmp_path / "free.toml", HEAD + SQUARE + WALL + LINE)
+    afile = write(tmp_path / "afile", "x")
+    (tmp_path / "d.json").mkdir()
+    cases = {  # option values -> the lines expected (in order), every one of them
+        ("--jobs", "0", "--report", "x.txt", "--timeout", "-1"):
+            ["--jobs: must be >= 1", "--timeout: must be a finite number > 0",
+             "--report: 'x.txt': unknown report format"],
+        ("--report", str(tmp_path / "d.json")): [f"--report: {tmp_path / 'd.json'}: is a folder"],
+        ("--report", str(tmp_path / "afile" / "r.json")): ["--report: ", "is not a folder"],
+        ("--render", afile): [f"--render: {afile}: ", "is not a folder"],
+        ("--out", str(tmp_path / "afile" / "sub")): ["--out: ", "is not a folder"],
+        ("--scheduler", "bogus"): ["--scheduler: bogus: invalid address"],
+        ("--scheduler", " "): ["--scheduler: empty address"],
+    }
+    for options, expected in cases.items():
+        code = cli.main(["batch", free, *options])
+        out, err = capsys.readouterr()
+        lines = err.strip().splitlines()
+        assert code == 2 and "Traceback" not in err and out == "", (options, err)
+        assert len(lines) == (3 if options[0] == "--jobs" else 1), (options, lines)
+        for want in expected:
+            assert any(want in line for line in lines), (options, want, lines)
+    # the command's own suffix list is the report module's
+    assert cmd_batch._REPORT_SUFFIXES == report.REPORT_FORMATS
+
+
+def test_cli_write_failures_are_one_line(tmp_path, capsys, monkeypatch):
+    free = write(tmp_path / "free.toml", HEAD + SQUARE + WALL + LINE)
+
+    def refuse(*a, **k):
+        raise PermissionError(13, "Permission denied", str(tmp_path / "r.json"))
+
+    monkeypatch.setattr(report, "write_report", refuse)
+    code = cli.main(["batch", free, "--jobs", "1", "--report", str(tmp_path / "r.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == (f"--report: cannot write {tmp_path / 'r.json'} "
+                                            "(Permission denied)")
 
 
 def test_render_names_are_unique_per_row(tmp_path, capsys):

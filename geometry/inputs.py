@@ -1,0 +1,121 @@
+"""How the geometry entry points take bodies, obstacles and motions.
+
+Every public check and sweep (and through :mod:`ratmotion.planning.convert` the planner)
+accepts
+
+* as a planar body or obstacle: a shapely ``Polygon`` or ``MultiPolygon`` (holes allowed), a
+  :class:`~ratmotion.geometry.figures.PlanarShape` or a planar scene shape (``kind`` polygon or
+  circle);
+* as a spatial body or obstacle: a ``trimesh.Trimesh``, a ``trimesh.Scene`` (its meshes as one
+  mesh, as scene files load them) or a :class:`~ratmotion.geometry.solids.Solid`;
+* as obstacles: a sequence (any iterable) of those, or a single one; a shapely
+  ``GeometryCollection`` stands for its members.
+
+Anything else raises :class:`~ratmotion.motions.errors.InvalidInputError` naming the argument
+(``figure``, ``body``, ``obstacles[i]``, ``motion``) and what was given.  Planar functions do
+not import trimesh.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from shapely.geometry import GeometryCollection
+from shapely.geometry.base import BaseGeometry
+
+from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+from ratmotion.motions.errors import InvalidInputError
+
+__all__ = [
+    "obstacle_list",
+    "planar_figure",
+    "planar_obstacles",
+    "planar_motion",
+    "spatial_solid",
+    "spatial_obstacle_list",
+    "obstacle_solids",
+]
+
+
+def _type_name(value: Any) -> str:
+    return type(value).__name__
+
+
+def obstacle_list(obstacles: Any, single: tuple[type, ...], name: str = "obstacles") -> list:
+    """``obstacles`` as a list: one item of a ``single`` type (or a scene shape, which has a
+    ``kind``) is a list of one, a shapely ``GeometryCollection`` the list of its members."""
+    if isinstance(obstacles, GeometryCollection) and obstacles.geom_type == "GeometryCollection":
+        return list(obstacles.geoms)
+    if isinstance(obstacles, single) or getattr(obstacles, "kind", None) is not None:
+        return [obstacles]
+    if isinstance(obstacles, (str, bytes)):
+        raise InvalidInputError(f"{name}: expected a sequence of shapes (or one shape), got a "
+                                f"{_type_name(obstacles)}")
+    try:
+        return list(obstacles)
+    except TypeError:
+        raise InvalidInputError(f"{name}: expected a sequence of shapes (or one shape), got "
+                                f"{_type_name(obstacles)}") from None
+
+
+def planar_figure(shape: Any, name: str = "figure") -> PlanarShape:
+    """A :class:`PlanarShape` from a shapely ``Polygon`` / ``MultiPolygon`` (validated), a planar
+    scene shape or a PlanarShape (returned as it is)."""
+    if isinstance(shape, PlanarShape):
+        return shape
+    if isinstance(shape, BaseGeometry):
+        if shape.geom_type not in ("Polygon", "MultiPolygon"):
+            raise InvalidInputError(f"{name}: expected a shapely Polygon or MultiPolygon, got a "
+                                    f"{shape.geom_type}")
+        return PlanarShape.from_geometry(shape, name=name)
+    if getattr(shape, "kind", None) in ("polygon", "circle"):
+        return PlanarShape.from_shape(shape, name=name)
+    raise InvalidInputError(f"{name}: expected a shapely Polygon or MultiPolygon, a PlanarShape "
+                            f"or a planar scene shape, got {_type_name(shape)}")
+
+
+def planar_obstacles(obstacles: Any, name: str = "obstacles") -> ObstacleSet:
+    """An :class:`ObstacleSet` (returned as it is) from what :func:`obstacle_list` takes, each
+    obstacle what :func:`planar_figure` takes (``name[i]`` names obstacle ``i``)."""
+    if isinstance(obstacles, ObstacleSet):
+        return obstacles
+    items = obstacle_list(obstacles, (BaseGeometry, PlanarShape), name)
+    return ObstacleSet.from_shapes([planar_figure(s, f"{name}[{i}]") for i, s in enumerate(items)])
+
+
+def planar_motion(motion: Any, name: str = "motion") -> Any:
+    """``motion`` itself if it is a planar rational motion (3 x 3 control matrices, Wagner
+    1995 eq. 11); otherwise InvalidInputError naming ``name`` (e.g. a spatial motion)."""
+    control = getattr(motion, "control", None)
+    if control is None or np.shape(control)[-2:] != (3, 3) or not hasattr(motion,
+                                                                            "bezier_segments"):
+        raise InvalidInputError(f"{name}: expected a planar motion (PlanarMotion, 3 x 3 control "
+                                f"matrices), got {_type_name(motion)}")
+    return motion
+
+
+def spatial_solid(shape: Any, name: str = "body", *, obstacle: bool = False) -> Any:
+    """A :class:`~ratmotion.geometry.solids.Solid` from a ``trimesh.Trimesh``, a
+    ``trimesh.Scene`` or a Solid (see :func:`~ratmotion.geometry.solids.as_solid`; an obstacle
+    mesh must be watertight)."""
+    from ratmotion.geometry.solids import as_solid
+
+    return as_solid(shape, name, obstacle=obstacle)
+
+
+def spatial_obstacle_list(obstacles: Any, name: str = "obstacles") -> list:
+    """:func:`obstacle_list` of spatial obstacles (a single Solid, mesh, trimesh scene or shapely
+    geometry is a list of one), unconverted."""
+    import trimesh
+
+    from ratmotion.geometry.solids import Solid
+
+    return obstacle_list(obstacles, (Solid, trimesh.Trimesh, trimesh.Scene, BaseGeometry), name)
+
+
+def obstacle_solids(obstacles: Any, name: str = "obstacles") -> list:
+    """Obstacle solids (world frame) from what :func:`spatial_obstacle_list` takes, each what
+    :func:`spatial_solid` takes (``name[i]`` names obstacle ``i``)."""
+    return [spatial_solid(o, f"{name}[{i}]", obstacle=True)
+            for i, o in enumerate(spatial_obstacle_list(obstacles, name))]
