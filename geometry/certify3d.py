@@ -74,7 +74,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.certify import Certificate, CheckStats
 from ratmotion.geometry.hulls import evaluate_segments
-from ratmotion.geometry.inputs import spatial_obstacle_list
+from ratmotion.geometry.inputs import spatial_obstacle_list, spatial_segments
 from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
 from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepare_body3d, prepare_scene3d
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
@@ -635,10 +635,7 @@ def certify_spatial(motion: Any, body: Solid | PreparedBody3D, obstacles: Sequen
         ``clearance`` of) any obstacle.
     """
     start = perf_counter()
-    if isinstance(motion, tuple):
-        breaks, ctrl = motion
-    else:
-        breaks, ctrl = motion.with_positive_weights().bezier_segments()
+    breaks, ctrl = spatial_segments(motion)
     cert = certify_bezier3d(breaks, ctrl, body, obstacles, **options)
     return Certificate(cert.verdict, cert.t_free, cert.t_hit, cert.obstacle, cert.min_distance,
                        cert.stats, perf_counter() - start, cert.t_range)

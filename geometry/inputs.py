@@ -21,6 +21,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import shapely
 from shapely.geometry import GeometryCollection
 from shapely.geometry.base import BaseGeometry
 
@@ -32,6 +33,7 @@ __all__ = [
     "planar_figure",
     "planar_obstacles",
     "planar_motion",
+    "spatial_segments",
     "spatial_solid",
     "spatial_obstacle_list",
     "obstacle_solids",
@@ -68,6 +70,8 @@ def planar_figure(shape: Any, name: str = "figure") -> PlanarShape:
         if shape.geom_type not in ("Polygon", "MultiPolygon"):
             raise InvalidInputError(f"{name}: expected a shapely Polygon or MultiPolygon, got a "
                                     f"{shape.geom_type}")
+        if shape.has_z:  # the plane's (x, y); z is dropped
+            shape = shapely.force_2d(shape)
         return PlanarShape.from_geometry(shape, name=name)
     if getattr(shape, "kind", None) in ("polygon", "circle"):
         return PlanarShape.from_shape(shape, name=name)
@@ -93,6 +97,23 @@ def planar_motion(motion: Any, name: str = "motion") -> Any:
         raise InvalidInputError(f"{name}: expected a planar motion (PlanarMotion, 3 x 3 control "
                                 f"matrices), got {_type_name(motion)}")
     return motion
+
+
+def spatial_segments(motion: Any, name: str = "motion") -> tuple[Any, Any]:
+    """``(breaks, control)`` of a spatial or spherical motion (made equal with positive weights
+    first) or of a ``(breaks, control)`` pair (used as given); otherwise InvalidInputError
+    naming ``name`` (e.g. a planar motion: 3 x 3 control matrices)."""
+    if isinstance(motion, tuple):
+        if len(motion) != 2:
+            raise InvalidInputError(f"{name}: expected a spatial motion or a (breaks, control) "
+                                    f"pair, got a tuple of {len(motion)}")
+        return motion
+    control = getattr(motion, "control", None)
+    if control is None or np.shape(control)[-2:] != (4, 4) or not hasattr(motion,
+                                                                            "bezier_segments"):
+        raise InvalidInputError(f"{name}: expected a spatial or spherical motion (4 x 4 control "
+                                f"matrices) or a (breaks, control) pair, got {_type_name(motion)}")
+    return motion.with_positive_weights().bezier_segments()
 
 
 def spatial_solid(shape: Any, name: str = "body", *, obstacle: bool = False) -> Any:

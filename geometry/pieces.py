@@ -41,6 +41,9 @@ __all__ = [
 def check_subdivision_options(tolerance: float, clearance: float, max_depth: int) -> None:
     """Refuse options of a certified check that cannot work, naming the argument:
     ``0 < tolerance < 1``, a finite ``clearance >= 0``, an integer ``max_depth >= 0``."""
+    for name, value in (("tolerance", tolerance), ("clearance", clearance)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise InvalidInputError(f"{name}: expected a number, got {value!r}")
     if not (math.isfinite(tolerance) and 0 < tolerance < 1):
         raise InvalidInputError(f"tolerance: must satisfy 0 < tolerance < 1, got {tolerance!r}")
     if not (math.isfinite(clearance) and clearance >= 0):
@@ -57,8 +60,12 @@ def checked_segments(breaks: ArrayLike, control: ArrayLike, dim: int) -> tuple[N
     positive (NaN included): the convex-hull property of the pieces needs positive weights
     (Wagner 1995, eq. 11).
     """
-    br = np.asarray(breaks, dtype=float)
-    C = np.asarray(control, dtype=float)
+    try:
+        br = np.asarray(breaks, dtype=float)
+        C = np.asarray(control, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise InvalidInputError(f"control: expected arrays of numbers (breaks (s+1,), control "
+                                f"(s, k+1, {dim}, {dim})): {error}") from None
     if C.ndim != 4 or C.shape[2:] != (dim, dim) or br.shape != (C.shape[0] + 1,):
         raise InvalidInputError(f"control: expected shape (s, k+1, {dim}, {dim}) with breaks (s+1,), "
                                 f"got {C.shape}, {br.shape}")

@@ -211,6 +211,11 @@ def solid_from_mesh(mesh: trimesh.Trimesh, pose: ArrayLike | None = None,
     m = pose_matrix(pose, f"{name}.pose")
     if len(mesh.faces) == 0 or len(mesh.vertices) == 0 or not np.all(np.isfinite(mesh.vertices)):
         raise InvalidInputError(f"{name}: mesh holds no triangles or has non-finite vertices")
+    f = np.asarray(mesh.faces)
+    if f.min() < 0 or f.max() >= len(mesh.vertices):
+        raise InvalidInputError(f"{name}: mesh has a face index out of range")
+    if not np.any(mesh.area_faces > 0):
+        raise InvalidInputError(f"{name}: mesh: every triangle has zero area")
     mesh = mesh.copy()
     if pose is not None:
         t = np.eye(4)

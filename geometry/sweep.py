@@ -49,7 +49,7 @@ from shapely.geometry.base import BaseGeometry
 from ratmotion.geometry.figures import PlanarShape, circle_polygon, singular_values_2x2
 from ratmotion.geometry.hulls import control_point_columns, evaluate_segments, flush_tiny, part_hulls, split_pieces
 from ratmotion.geometry.inputs import planar_figure, planar_motion
-from ratmotion.geometry.pieces import BezierPieces, checked_range
+from ratmotion.geometry.pieces import BezierPieces, checked_range, checked_segments
 from ratmotion.motions.errors import InvalidInputError, RatmotionError
 from ratmotion.motions.tolerances import EPS, rounding_margin
 
@@ -520,10 +520,7 @@ def sweep_bezier(breaks: ArrayLike, control: ArrayLike, figure: PlanarShape, rel
     :class:`SweepOptions`."""
     start = perf_counter()
     opts = SweepOptions(rel_gap, **options)
-    br = np.asarray(breaks, dtype=float)
-    C = np.asarray(control, dtype=float)
-    if not np.all(C[:, :, 0, 0] > 0):
-        raise InvalidInputError("control: all weights must be > 0 (use motion.with_positive_weights())")
+    br, C = checked_segments(breaks, control, 3)
     figure = planar_figure(figure)
     return _sweep_world(br, C, figure, _reference(C, figure), opts, start)
 

@@ -44,6 +44,7 @@ from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
 from ratmotion.geometry.pieces import checked_segments
 from ratmotion.geometry.prepared3d import body_key
+from ratmotion.geometry.inputs import spatial_segments
 from ratmotion.geometry.solids import Solid, as_solid
 from ratmotion.motions.errors import InvalidInputError
 from ratmotion.motions.rational import readonly_array
@@ -449,6 +450,9 @@ class _Sweep3D:
         body = as_solid(body)
         if not body.watertight:
             raise InvalidInputError("body: mesh is not watertight, so the swept volume is undefined")
+        if body.kind == "mesh" and body.mesh.volume < 0:
+            raise InvalidInputError("body: mesh is inside out (its faces point inwards: negative "
+                                    "volume; trimesh's mesh.invert() turns it)")
         br, C = checked_segments(breaks, control, 4)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             big = float((np.abs(C).max(axis=(2, 3)) / C[:, :, 0, 0]).max())
@@ -700,10 +704,7 @@ def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: 
     split into Bezier segments first) or a ``(breaks, control)`` pair.  See
     :func:`sweep_bezier3d` for the options.
     """
-    if isinstance(motion, tuple):
-        breaks, ctrl = motion
-    else:
-        breaks, ctrl = motion.with_positive_weights().bezier_segments()
+    breaks, ctrl = spatial_segments(motion)
     return sweep_bezier3d(breaks, ctrl, body, rel_gap=rel_gap, max_level=max_level,
                           start_level=start_level, max_hulls=max_hulls,
                           samples_per_piece=samples_per_piece, resolution=resolution,
@@ -716,6 +717,9 @@ def write_mesh(mesh: trimesh.Trimesh, path: str | Path) -> None:
     suffix = p.suffix.lower().lstrip(".")
     if suffix not in ("stl", "glb", "obj", "ply"):
         raise InvalidInputError(f"{p}: unsupported mesh format {p.suffix!r} (use .stl, .glb, .obj or .ply)")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    mesh.export(str(p), file_type=suffix)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        mesh.export(str(p), file_type=suffix)
+    except OSError as error:
+        raise InvalidInputError(f"{p}: cannot write ({error.strerror or error})") from None
 

@@ -10,7 +10,10 @@ from typing import Any
 
 from ratmotion.planning.command import subcommand
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "MAX_POSITIONS"]
+
+#: The most positions ``--positions`` draws (each is a polygon of the picture).
+MAX_POSITIONS = 2000
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -42,8 +45,9 @@ def run(args: argparse.Namespace) -> int:
     motion = read_motion(args.motion)
     if not isinstance(motion, PlanarMotion):
         raise InvalidInputError(f"{args.motion}: show draws planar motions; use 'sweep --png' for spatial ones")
-    if args.positions < 2:
-        raise InvalidInputError(f"--positions: must be at least 2, got {args.positions}")
+    if not 2 <= args.positions <= MAX_POSITIONS:
+        raise InvalidInputError(f"--positions: must be between 2 and {MAX_POSITIONS}, got "
+                                f"{args.positions}")
     figure = np.array([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]])
     obstacles = None
     if args.scene:
@@ -51,6 +55,9 @@ def run(args: argparse.Namespace) -> int:
         from ratmotion.planning.scene import load_scene
 
         scene = load_scene(args.scene)
+        if scene.space != "planar":
+            raise InvalidInputError(f"--scene: {args.scene}: a {scene.space} scene (show draws "
+                                    "planar motions among planar scenes)")
         # the scene's own shapes: polygons keep their holes (drawn open)
         figure, obstacles = body_outline(scene), list(scene.obstacles)
     else:

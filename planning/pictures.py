@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 __all__ = [
+    "PICTURE_SUFFIXES",
     "save_figure",
     "draw_planar_motion",
     "draw_weight_positions",
@@ -37,17 +38,33 @@ __all__ = [
 ]
 
 
+#: Picture formats by suffix.
+PICTURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
 def save_figure(fig, paths) -> None:
-    """Save ``fig`` to each path in ``paths`` (format from the suffix) and close it."""
+    """Save ``fig`` to each path in ``paths`` (format from the suffix: .png, .svg or .pdf) and
+    close it; a path that cannot be written raises InvalidInputError naming it."""
     from pathlib import Path
 
-    for path in paths:
-        if path is None:
-            continue
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    from ratmotion.motions.errors import InvalidInputError
+
+    try:
+        for path in paths:
+            if path is None:
+                continue
+            path = Path(path)
+            if path.suffix.lower() not in PICTURE_SUFFIXES:
+                raise InvalidInputError(f"{path}: unknown picture format {path.suffix!r} "
+                                        "(expected .png, .svg or .pdf)")
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                fig.savefig(path, dpi=110, bbox_inches="tight")
+            except OSError as error:
+                raise InvalidInputError(f"{path}: cannot write ({error.strerror or error})"
+                                        ) from None
+    finally:
+        plt.close(fig)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -51,3 +51,32 @@ def test_errors_exit_2_without_traceback(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr and "bad.json" in r.stderr
     r = run_cli("interpolate", str(tmp_path / "nope.toml"))
     assert r.returncode == 2 and "Traceback" not in r.stderr and "nope.toml" in r.stderr
+
+
+def test_picture_and_mesh_outputs_that_cannot_be_written_are_one_line(tmp_path, capsys):
+    out = tmp_path / "m.json"
+    assert main(["interpolate", str(DEFAULT), "-o", str(out)]) == 0
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    (tmp_path / "d.png").mkdir()
+    (tmp_path / "d.stl").mkdir()
+    spatial = ROOT / "scenes" / "spatial_hollow.toml"
+    cases = [
+        (["show", str(out), "--png", str(afile / "x.png")], str(afile / "x.png")),
+        (["show", str(out), "--png", str(tmp_path / "d.png")], str(tmp_path / "d.png")),
+        (["show", str(out), "--png", str(tmp_path / "x.txt")], "unknown picture format"),
+        (["interpolate", str(DEFAULT), "--png", str(afile / "y.png")], str(afile / "y.png")),
+        (["show", str(out), "--png", str(tmp_path / "s.png"), "--scene", str(spatial)],
+         "--scene: "),
+        (["show", str(out), "--png", str(tmp_path / "s.png"), "--positions", "100000000"],
+         "--positions: must be between 2 and"),
+        (["sweep", str(spatial), "--rel-gap", "0.5", "--stl", str(tmp_path / "d.stl")],
+         str(tmp_path / "d.stl")),
+    ]
+    for argv, named in cases:
+        code = main(argv)
+        err = capsys.readouterr().err
+        lines = [line for line in err.strip().splitlines() if not line.startswith("warning")]
+        assert code == 2 and "Traceback" not in err, (argv, err)
+        assert len(lines) == 1 and named in lines[0], (argv, lines)
+    assert not (tmp_path / "s.png").exists()

@@ -177,3 +177,67 @@ def test_spatial_bodies_are_refused_by_name(spatial, body, what):
         certify_spatial(spatial, body, [wall])
     with pytest.raises(InvalidInputError, match=rf"^body: .*{what}"):
         swept_volume(spatial, body)
+
+
+# ---- motions and control arrays of the wrong kind (review 2) ---------------------------------
+
+@pytest.mark.parametrize("motion", [None, "abc", {"a": 1}, [1, 2], box(0, 0, 1, 1)])
+def test_spatial_entry_points_refuse_non_motions_by_name(motion):
+    body = trimesh.creation.box(extents=[0.4, 0.2, 0.1])
+    for call in (lambda: certify_spatial(motion, body, [body]), lambda: swept_volume(motion, body)):
+        with pytest.raises(InvalidInputError, match=r"^motion: expected a spatial"):
+            call()
+
+
+def test_a_planar_motion_or_a_short_tuple_is_refused_by_the_spatial_entry_points(planar, spatial):
+    body = trimesh.creation.box(extents=[0.4, 0.2, 0.1])
+    br, C = spatial.with_positive_weights().bezier_segments()
+    for motion in (planar, (br,), (br, C, C)):
+        for call in (lambda: certify_spatial(motion, body, [body]),
+                     lambda: swept_volume(motion, body)):
+            with pytest.raises(InvalidInputError, match=r"^motion: expected a spatial"):
+                call()
+
+
+def test_the_bezier_cores_refuse_bad_control_by_name(planar, spatial):
+    sbr, sC = spatial.with_positive_weights().bezier_segments()
+    for call in (lambda: sweep_bezier(sbr, sC, BODY), lambda: sweep_bezier(None, None, BODY),
+                 lambda: certify_bezier("a", "b", BODY, [BODY]),
+                 lambda: swept_volume(("a", "b"), trimesh.creation.box())):
+        with pytest.raises(InvalidInputError, match=r"^control: expected"):
+            call()
+
+
+def test_a_polygon_with_z_is_its_plane_projection(planar):
+    flat = box(1.8, -0.1, 2.4, 0.6)
+    with_z = shapely.force_3d(flat, 7.0)
+    a = certify_planar(planar, shapely.force_3d(BODY, 1.0), [with_z])
+    b = certify_planar(planar, BODY, [flat])
+    assert (a.verdict, a.obstacle, a.t_hit) == (b.verdict, b.obstacle, b.t_hit)
+    s3, s2 = swept_area(planar, shapely.force_3d(BODY, 1.0)), swept_area(planar, BODY)
+    assert (s3.lower, s3.upper) == (s2.lower, s2.upper)
+
+
+def test_degenerate_and_inside_out_meshes_are_refused_by_name(spatial):
+    wall = trimesh.creation.box(extents=[0.1, 2.0, 2.0])
+    flat = trimesh.Trimesh(vertices=[[0, 0, 0]] * 3, faces=[[0, 1, 2]], process=False)
+    bad_index = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0]], faces=[[0, 1, 5]],
+                                process=False, validate=False)
+    for body, what in ((flat, "zero area"), (bad_index, "out of range")):
+        with pytest.raises(InvalidInputError, match=rf"^body: .*{what}"):
+            certify_spatial(spatial, body, [wall])
+    inverted = trimesh.creation.box(extents=[0.4, 0.2, 0.1])
+    inverted.invert()
+    assert inverted.is_watertight and inverted.volume < 0
+    with pytest.raises(InvalidInputError, match=r"^body: mesh is inside out"):
+        swept_volume(spatial, inverted)
+
+
+@pytest.mark.parametrize("option, value", [("tolerance", "x"), ("clearance", None),
+                                           ("tolerance", True)])
+def test_check_options_that_are_not_numbers_are_refused_by_name(planar, spatial, option, value):
+    body = trimesh.creation.box(extents=[0.4, 0.2, 0.1])
+    for call in (lambda: certify_planar(planar, BODY, [box(5, 5, 6, 6)], **{option: value}),
+                 lambda: certify_spatial(spatial, body, [body], **{option: value})):
+        with pytest.raises(InvalidInputError, match=rf"^{option}: expected a number"):
+            call()
