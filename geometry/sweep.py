@@ -412,8 +412,9 @@ def _splits(e: NDArray, depth: NDArray, share: float, room: int) -> tuple[NDArra
     order = np.argsort(-e[idx])
     idx, ways = idx[order], ways[order]
     fits = np.cumsum(ways - 1) <= room
-    if not fits.any():
-        return idx[:1], np.array([2])
+    if not fits.any():  # near the piece limit: halve the largest, as many as there is room for
+        k = max(1, min(room, len(idx)))
+        return idx[:k], np.full(k, 2)
     return idx[fits], ways[fits]
 
 

@@ -178,3 +178,26 @@ def test_subnormal_coordinates_do_not_break_the_bounds():
     pts = np.array([[[0.0, -0.5], [2.5e-308, 0.6], [-0.49, 0.1], [0.3, 0.0]]])
     hull = hulls_of(pts)[0]
     assert abs(hull.area - shapely.convex_hull(shapely.multipoints(np.where(np.abs(pts[0]) < 1e-290, 0, pts[0]))).area) < 1e-15
+
+
+def test_the_piece_limit_is_reached_in_few_refinement_steps(monkeypatch):
+    # a body far from its reference point sweeps a long thin arc: the refinement runs into
+    # max_pieces; near the limit it used to add one piece per step, each step a union of every
+    # piece (a 1e4 offset took 77 s); the bounds still bracket the sampled swept area
+    from shapely.geometry import box
+
+    import ratmotion.geometry.sweep as sweep
+    from ratmotion.motions.interpolate import interpolate_poses
+
+    m = interpolate_poses([[0, 0, 0], [2, 0.3, 0.8], [4, 0, 1.6]], [0, 0.5, 1]).motion
+    body = box(60.0, 60.0, 61.0, 61.0)
+    calls = []
+    real = sweep._totals
+    monkeypatch.setattr(sweep, "_totals", lambda *a: calls.append(1) or real(*a))
+    s = swept_area(m, body, rel_gap=1e-4, max_pieces=700)
+    assert s.stop_reason == "pieces" and s.pieces == 700 and len(calls) <= 8, len(calls)
+    poses = m.poses(np.linspace(0.0, 1.0, 4001))
+    placed = [affinity.affine_transform(body, [np.cos(p), -np.sin(p), np.sin(p), np.cos(p), x, y])
+              for x, y, p in poses]
+    sampled = shapely.union_all(placed).area
+    assert s.lower <= sampled <= s.upper
