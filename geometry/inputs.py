@@ -18,6 +18,7 @@ not import trimesh.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -51,7 +52,7 @@ def obstacle_list(obstacles: Any, single: tuple[type, ...], name: str = "obstacl
         return list(obstacles.geoms)
     if isinstance(obstacles, single) or getattr(obstacles, "kind", None) is not None:
         return [obstacles]
-    if isinstance(obstacles, (str, bytes)):
+    if isinstance(obstacles, (str, bytes, Mapping)):
         raise InvalidInputError(f"{name}: expected a sequence of shapes (or one shape), got a "
                                 f"{_type_name(obstacles)}")
     try:
@@ -132,7 +133,8 @@ def spatial_obstacle_list(obstacles: Any, name: str = "obstacles") -> list:
 
     from ratmotion.geometry.solids import Solid
 
-    return obstacle_list(obstacles, (Solid, trimesh.Trimesh, trimesh.Scene, BaseGeometry), name)
+    # every trimesh geometry (a point cloud, a path) is one obstacle, refused by spatial_solid
+    return obstacle_list(obstacles, (Solid, trimesh.parent.Geometry, BaseGeometry), name)
 
 
 def obstacle_solids(obstacles: Any, name: str = "obstacles") -> list:

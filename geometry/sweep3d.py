@@ -447,7 +447,7 @@ class _Sweep3D:
     @classmethod
     def prepare(cls, breaks: NDArray, control: NDArray, body: Solid, resolution: int) -> "_Sweep3D":
         """Check the segments and the body (messages name the argument) and build the covers."""
-        body = as_solid(body)
+        body = as_solid(getattr(body, "solid", body))  # a PreparedBody3D: its solid
         if not body.watertight:
             raise InvalidInputError("body: mesh is not watertight, so the swept volume is undefined")
         if body.kind == "mesh" and body.mesh.volume < 0:

@@ -120,6 +120,7 @@ def test_planar_entry_points_refuse_other_bodies_by_name(planar, figure, what):
     ([trimesh.creation.box()], r"obstacles\[0\]", "Trimesh"),
     (3.0, "obstacles", "float"),
     ("box", "obstacles", "str"),
+    ({"a": box(5, 5, 6, 6)}, "obstacles", "dict"),
 ])
 def test_planar_obstacles_are_refused_by_index(planar, obstacles, where, what):
     with pytest.raises(InvalidInputError, match=rf"^{where}: expected .*{what}"):
@@ -162,6 +163,8 @@ def test_spatial_one_obstacle_a_scene_and_a_list_agree_with_sampling(spatial):
     (box(5, 5, 6, 6), r"obstacles\[0\]", "Polygon"),
     ([trimesh.creation.box(), None], r"obstacles\[1\]", "NoneType"),
     ([trimesh.PointCloud(np.eye(3))], r"obstacles\[0\]", "PointCloud"),
+    (trimesh.PointCloud(np.eye(3)), r"obstacles\[0\]", "PointCloud"),
+    ({"wall": trimesh.creation.box()}, "obstacles", "dict"),
     (7, "obstacles", "int"),
 ])
 def test_spatial_obstacles_are_refused_by_index(spatial, obstacles, where, what):
@@ -241,3 +244,12 @@ def test_check_options_that_are_not_numbers_are_refused_by_name(planar, spatial,
                  lambda: certify_spatial(spatial, body, [body], **{option: value})):
         with pytest.raises(InvalidInputError, match=rf"^{option}: expected a number"):
             call()
+
+
+def test_a_prepared_body_sweeps_as_its_solid(spatial):
+    from ratmotion.geometry.prepared3d import prepare_body3d
+
+    body = trimesh.creation.box(extents=[0.4, 0.2, 0.1])
+    a = swept_volume(spatial, prepare_body3d(body), rel_gap=0.3)
+    b = swept_volume(spatial, body, rel_gap=0.3)
+    assert (a.lower, a.upper) == (b.lower, b.upper) and a.lower <= a.upper
