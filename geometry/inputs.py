@@ -35,7 +35,6 @@ __all__ = [
     "planar_obstacles",
     "planar_motion",
     "spatial_segments",
-    "spatial_solid",
     "spatial_obstacle_list",
     "obstacle_solids",
 ]
@@ -43,6 +42,13 @@ __all__ = [
 
 def _type_name(value: Any) -> str:
     return type(value).__name__
+
+
+def _is_motion(motion: Any, dim: int) -> bool:
+    """Whether ``motion`` is a rational motion with ``dim`` x ``dim`` control matrices."""
+    control = getattr(motion, "control", None)
+    return (control is not None and np.shape(control)[-2:] == (dim, dim)
+            and hasattr(motion, "bezier_segments"))
 
 
 def obstacle_list(obstacles: Any, single: tuple[type, ...], name: str = "obstacles") -> list:
@@ -92,9 +98,7 @@ def planar_obstacles(obstacles: Any, name: str = "obstacles") -> ObstacleSet:
 def planar_motion(motion: Any, name: str = "motion") -> Any:
     """``motion`` itself if it is a planar rational motion (3 x 3 control matrices, Wagner
     1995 eq. 11); otherwise InvalidInputError naming ``name`` (e.g. a spatial motion)."""
-    control = getattr(motion, "control", None)
-    if control is None or np.shape(control)[-2:] != (3, 3) or not hasattr(motion,
-                                                                            "bezier_segments"):
+    if not _is_motion(motion, 3):
         raise InvalidInputError(f"{name}: expected a planar motion (PlanarMotion, 3 x 3 control "
                                 f"matrices), got {_type_name(motion)}")
     return motion
@@ -109,21 +113,10 @@ def spatial_segments(motion: Any, name: str = "motion") -> tuple[Any, Any]:
             raise InvalidInputError(f"{name}: expected a spatial motion or a (breaks, control) "
                                     f"pair, got a tuple of {len(motion)}")
         return motion
-    control = getattr(motion, "control", None)
-    if control is None or np.shape(control)[-2:] != (4, 4) or not hasattr(motion,
-                                                                            "bezier_segments"):
+    if not _is_motion(motion, 4):
         raise InvalidInputError(f"{name}: expected a spatial or spherical motion (4 x 4 control "
                                 f"matrices) or a (breaks, control) pair, got {_type_name(motion)}")
     return motion.with_positive_weights().bezier_segments()
-
-
-def spatial_solid(shape: Any, name: str = "body", *, obstacle: bool = False) -> Any:
-    """A :class:`~ratmotion.geometry.solids.Solid` from a ``trimesh.Trimesh``, a
-    ``trimesh.Scene`` or a Solid (see :func:`~ratmotion.geometry.solids.as_solid`; an obstacle
-    mesh must be watertight)."""
-    from ratmotion.geometry.solids import as_solid
-
-    return as_solid(shape, name, obstacle=obstacle)
 
 
 def spatial_obstacle_list(obstacles: Any, name: str = "obstacles") -> list:
@@ -133,12 +126,15 @@ def spatial_obstacle_list(obstacles: Any, name: str = "obstacles") -> list:
 
     from ratmotion.geometry.solids import Solid
 
-    # every trimesh geometry (a point cloud, a path) is one obstacle, refused by spatial_solid
+    # every trimesh geometry (a point cloud, a path) is one obstacle, refused by as_solid
     return obstacle_list(obstacles, (Solid, trimesh.parent.Geometry, BaseGeometry), name)
 
 
 def obstacle_solids(obstacles: Any, name: str = "obstacles") -> list:
     """Obstacle solids (world frame) from what :func:`spatial_obstacle_list` takes, each what
-    :func:`spatial_solid` takes (``name[i]`` names obstacle ``i``)."""
-    return [spatial_solid(o, f"{name}[{i}]", obstacle=True)
+    :func:`~ratmotion.geometry.solids.as_solid` takes: a ``trimesh.Trimesh``, a ``trimesh.Scene``
+    or a Solid, meshes watertight (``name[i]`` names obstacle ``i``)."""
+    from ratmotion.geometry.solids import as_solid
+
+    return [as_solid(o, f"{name}[{i}]", obstacle=True)
             for i, o in enumerate(spatial_obstacle_list(obstacles, name))]

@@ -249,8 +249,6 @@ def as_solid(shape: "Solid | trimesh.Trimesh | trimesh.Scene", name: str = "body
     if not isinstance(shape, trimesh.Trimesh):
         raise InvalidInputError(f"{name}: expected a trimesh.Trimesh, a trimesh.Scene or a Solid, "
                                 f"got {type(shape).__name__}")
-    if len(shape.faces) == 0 or not np.all(np.isfinite(shape.vertices)):
-        raise InvalidInputError(f"{name}: mesh holds no triangles or has non-finite vertices")
     s = solid_from_mesh(shape, name=name)
     if obstacle and not s.watertight:
         raise InvalidInputError(f"{name}.mesh: mesh is not watertight (fcl treats meshes as "

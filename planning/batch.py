@@ -67,7 +67,7 @@ from ratmotion.planning.rows import (
     plan_row,
     sweep_row,
 )
-from ratmotion.planning.workers import LocalPool, WorkerProcess, serve
+from ratmotion.planning.workers import LocalPool, WorkerProcess, serve, timeout_problem
 
 __all__ = [
     "FIELDS",
@@ -565,8 +565,8 @@ def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
         raise InvalidInputError(f"--task: unknown {task!r} (expected one of {', '.join(TASKS)})")
     if timeout is not None:
         timeout = float(timeout)
-        if not (timeout > 0 and timeout != float("inf")):
-            raise InvalidInputError(f"--timeout: must be a finite number > 0, got {timeout!r}")
+        if timeout_problem(timeout):
+            raise InvalidInputError(timeout_problem(timeout))
     labels = discover(paths)
     rows: list = [None] * len(labels)
     pictures: dict = {}

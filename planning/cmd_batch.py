@@ -151,12 +151,10 @@ def _not_a_folder(option: str, path: str) -> str | None:
 
 def argument_problems(args: argparse.Namespace) -> list[str]:
     """One line per bad option of ``batch`` (before any scene runs)."""
-    problems = []
-    if args.jobs is not None and args.jobs < 1:
-        problems.append(f"--jobs: must be >= 1, got {args.jobs}")
-    t = args.timeout
-    if t is not None and not (t > 0 and t != float("inf")):
-        problems.append(f"--timeout: must be a finite number > 0, got {t!r}")
+    from ratmotion.planning.workers import jobs_problem, timeout_problem
+
+    problems = [None if args.jobs is None else jobs_problem(args.jobs),
+                None if args.timeout is None else timeout_problem(args.timeout)]
     if args.report is not None:
         if os.path.splitext(args.report)[1].lower() not in _REPORT_SUFFIXES:
             problems.append(f"--report: {args.report!r}: unknown report format (expected "
@@ -182,7 +180,9 @@ def _run_batch(args: argparse.Namespace, labels: list[str], pool: Any) -> Any:
     try:
         return run_batch(labels, args.task, scheduler=args.scheduler, timeout=args.timeout,
                          render=render, progress=True, stream=sys.stderr, pool=pool)
-    except OSError as error:  # e.g. an unreachable scheduler
+    except OSError as error:  # an unreachable scheduler (local pool errors are not its)
+        if args.scheduler is None:
+            raise
         raise InvalidInputError(f"--scheduler: {args.scheduler}: cannot connect ({error})"
                                 ) from None
 

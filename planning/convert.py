@@ -71,15 +71,14 @@ def solid(shape: Any, name: str = "body") -> Any:
         Anything else, a mesh without triangles or with non-finite vertices, or a scene shape
         with bad parameters (the message names ``name``).
     """
-    from ratmotion.geometry.inputs import spatial_solid
-    from ratmotion.geometry.solids import Solid, solid_from_params
+    from ratmotion.geometry.solids import Solid, as_solid, solid_from_params
 
     if not isinstance(shape, Solid) and getattr(shape, "kind", None) in (
             "mesh", "box", "sphere", "cylinder", "capsule"):  # a scene shape
         return solid_from_params(shape.kind, mesh_path=shape.mesh_path, box=shape.box,
                                  radius=shape.radius, height=shape.height, pose=shape.pose,
                                  name=name)
-    return spatial_solid(shape, name)
+    return as_solid(shape, name)
 
 
 def solids(obstacles: Any, name: str = "obstacles") -> list:

@@ -39,12 +39,10 @@ def parse_document(path: Path) -> Any:
 
 def scene_references(doc: Any) -> list[str]:
     """The ``[motion] file`` and ``mesh`` strings of a scene document (unvalidated)."""
-    out: list[str] = []
     if not isinstance(doc, dict):
-        return out
-    motion = doc.get("motion")
-    if isinstance(motion, dict) and isinstance(motion.get("file"), str):
-        out.append(motion["file"])
+        return []
+    motion_file = _motion_file(doc)
+    out: list[str] = [] if motion_file is None else [motion_file]
     shapes = [doc.get("body")]
     if isinstance(doc.get("obstacles"), list):
         shapes += doc["obstacles"]

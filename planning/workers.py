@@ -27,9 +27,20 @@ from collections.abc import Callable, Sequence
 from time import perf_counter
 from typing import Any
 
-__all__ = ["serve", "WorkerProcess", "LocalPool"]
+__all__ = ["serve", "WorkerProcess", "LocalPool", "jobs_problem", "timeout_problem"]
 
 _FRAME = struct.Struct("!Q")
+
+
+def jobs_problem(jobs: int) -> str | None:
+    """The line refusing a pool size (None: it is one)."""
+    return None if jobs >= 1 else f"--jobs: must be >= 1, got {jobs}"
+
+
+def timeout_problem(timeout: float) -> str | None:
+    """The line refusing a per-scene time limit in seconds (None: it is one)."""
+    return None if timeout > 0 and timeout != float("inf") else (
+        f"--timeout: must be a finite number > 0, got {timeout!r}")
 
 
 def _write_frame(fh: Any, obj: Any) -> None:
@@ -183,10 +194,10 @@ class LocalPool:
 
     def __init__(self, jobs: int | None = None, tasks: Sequence[str] | None = None) -> None:
         jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
-        if jobs < 1:
+        if jobs_problem(jobs):
             from ratmotion.motions.errors import InvalidInputError
 
-            raise InvalidInputError(f"--jobs: must be >= 1, got {jobs}")
+            raise InvalidInputError(jobs_problem(jobs))
         self.jobs = jobs
         self._workers = [WorkerProcess(tasks) for _ in range(jobs)]
 
