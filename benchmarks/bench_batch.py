@@ -2,8 +2,8 @@
 
 Generates ``--scenes`` (default 240) small planar scenes (a random convex body, 3 to 7
 obstacles, a 4- to 6-pose motion), then runs ``ratmotion batch``'s
-:func:`~ratmotion.planning.batch.run_batch` on them with a started
-:class:`~ratmotion.planning.batch.LocalPool` of 1, 2 and all cores, and through a
+:func:`~ratmotion.planning.batch.runner.run_batch` on them with a started
+:class:`~ratmotion.planning.batch.runner.LocalPool` of 1, 2 and all cores, and through a
 ``distributed.LocalCluster(processes=True, threads_per_worker=1)`` with as many workers as
 cores.  Start-up is excluded: pools and clusters are started, and every worker has imported
 and run a warm-up batch, before the clock starts; the runs are interleaved and the best of
@@ -43,8 +43,8 @@ from time import perf_counter
 import numpy as np
 import tomli_w
 
-from ratmotion.planning import batch
-from ratmotion.planning.batch import LocalPool, run_batch
+from ratmotion.planning.batch import runner as batch
+from ratmotion.planning.batch.runner import LocalPool, run_batch
 
 __all__ = ["main", "generate_scenes", "command_speedup"]
 
@@ -140,7 +140,7 @@ def command_speedup(paths: list[str], repeat: int) -> None:
         for p in paths:
             shutil.copy(p, many)
         shutil.copy(paths[0], one)
-        cli = [sys.executable, "-m", "ratmotion.planning.cli", "batch"]
+        cli = [sys.executable, "-m", "ratmotion.cli", "batch"]
         runs = {"1 scene, 1 job": cli + ["--jobs", "1", str(one)],
                 f"{len(paths)} scenes, 1 job": cli + ["--jobs", "1", str(many)],
                 f"{len(paths)} scenes, 2 jobs": cli + ["--jobs", "2", str(many)]}

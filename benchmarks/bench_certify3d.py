@@ -103,9 +103,9 @@ def truth(motion, body, obstacles, cert, n=20000):
 def scenes(quick: bool):
     rng = np.random.default_rng(7)
     out = []
-    from ratmotion.planning.convert import scene_solids
-    from ratmotion.planning.scene_motions import scene_motion
-    from ratmotion.planning.scene import load_scene
+    from ratmotion.planning.scene.convert import scene_solids
+    from ratmotion.planning.scene.motion import scene_motion
+    from ratmotion.planning.scene.loader import load_scene
 
     for f in sorted((ROOT / "scenes").glob("spatial_*.toml")):
         sc = load_scene(f)

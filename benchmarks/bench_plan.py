@@ -6,7 +6,7 @@
   spline (scipy ``CubicSpline``, not-a-knot ends) through the smoothed states at chord-length
   parameters (chord ``|dx| + r |dphi|``, ``r`` the body's circumradius; spatially ``r`` times
   the rotation angle; quaternions componentwise after sign alignment, normalized);
-* **ratmotion**: the certified keyframe search (``ratmotion.planning.keyframes.plan_scene``):
+* **ratmotion**: the certified keyframe search (``ratmotion.planning.planner.keyframes.plan_scene``):
   a C2 rational motion certified collision-free;
 * with ``--compare REV``: the keyframe search of git revision REV as well (its
   ``planning/keyframes.py`` loaded as a module beside the current one), e.g. to compare with
@@ -45,10 +45,11 @@ from scipy.interpolate import CubicSpline
 from ratmotion.geometry.certify import figure_hits
 from ratmotion.geometry.figures import place_shape
 from ratmotion.motions.planar import pose_to_matrix
-from ratmotion.planning import convert, validity
-from ratmotion.planning import ompl_adapter as oa
-from ratmotion.planning import keyframes as kf_now
-from ratmotion.planning.scene import load_scene
+from ratmotion.planning.scene import convert
+from ratmotion.planning.planner import validity
+from ratmotion.planning.planner import ompl_adapter as oa
+from ratmotion.planning.planner import keyframes as kf_now
+from ratmotion.planning.scene.loader import load_scene
 
 __all__ = ["main", "path_quality"]
 
@@ -92,7 +93,7 @@ def _load_ref(rev: str):
     sys.modules[shim.__name__] = shim
     src = (src.replace("from ratmotion.planning import ompl_adapter as oa",
                        "import ratmotion.planning._ompl_ref as oa")
-           .replace("from ratmotion.planning.ompl_adapter import", "from ratmotion.planning._ompl_ref import"))
+           .replace("from ratmotion.planning.planner.ompl_adapter import", "from ratmotion.planning._ompl_ref import"))
     # interpolate_spatial returned the motion before it returned an InterpolationResult
     shim.interpolate_spatial = lambda *a, **k: _spatial_result(*a, **k).motion
     src = src.replace("from ratmotion.motions.spatial import interpolate_spatial",

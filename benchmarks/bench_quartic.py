@@ -27,7 +27,7 @@ from time import perf_counter
 import numpy as np
 import shapely
 
-from ratmotion.motions.errors import InterpolationError
+from ratmotion.errors import InterpolationError
 from ratmotion.motions.quartic import interpolate_quartic, quartic_construction
 
 __all__ = ["main", "random_sets", "valid_motion"]

@@ -1,7 +1,7 @@
 """Command-line start-up: ``ratmotion --version`` and a planar ``ratmotion check`` of a small
 scene, each against ``python -c "import numpy, shapely"`` in the same environment.
 
-Every command runs as a fresh process (``python -m ratmotion.planning.cli ...``, what the
+Every command runs as a fresh process (``python -m ratmotion.cli ...``, what the
 ``ratmotion`` console script runs); the three commands are interleaved and the best of
 ``--repeat`` wall times is kept for each (the machine may be shared).  Also printed: the
 median, and the CPU seconds of the best run (user + system of the child).
@@ -52,8 +52,8 @@ def main(argv: list[str] | None = None) -> int:
     py = sys.executable
     commands = {
         "numpy+shapely": [py, "-c", "import numpy, shapely"],
-        "--version": [py, "-m", "ratmotion.planning.cli", "--version"],
-        "check": [py, "-m", "ratmotion.planning.cli", "check", args.scene],
+        "--version": [py, "-m", "ratmotion.cli", "--version"],
+        "check": [py, "-m", "ratmotion.cli", "check", args.scene],
         # for reference: what scipy.interpolate alone adds (the planar check path imports it)
         "+scipy.interp": [py, "-c", "import numpy, shapely, scipy.interpolate"],
     }

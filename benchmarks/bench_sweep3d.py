@@ -14,9 +14,9 @@ import sys
 from pathlib import Path
 
 from ratmotion.geometry import sweep3d
-from ratmotion.planning.convert import scene_solids
-from ratmotion.planning.scene_motions import scene_motion
-from ratmotion.planning.scene import load_scene
+from ratmotion.planning.scene.convert import scene_solids
+from ratmotion.planning.scene.motion import scene_motion
+from ratmotion.planning.scene.loader import load_scene
 
 __all__ = ["main"]
 

@@ -53,7 +53,7 @@ from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape, si
 from ratmotion.geometry.hulls import columns_to_sets, control_point_columns, evaluate_segments, hulls_of, rounding_margin
 from ratmotion.geometry.inputs import planar_figure, planar_motion, planar_obstacles
 from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.rational import sorted_unique
 from ratmotion.motions.tolerances import EPS
 

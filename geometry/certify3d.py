@@ -79,7 +79,7 @@ from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, c
 from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepare_body3d, prepare_scene3d
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
 from ratmotion.geometry.solids import Solid
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range, rounding_margin
 
 __all__ = [

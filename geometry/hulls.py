@@ -23,7 +23,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.motions.bspline import de_casteljau_split
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.tolerances import require_in_range
 from ratmotion.motions.tolerances import rounding_margin as _margin
 

@@ -1,6 +1,6 @@
 """How the geometry entry points take bodies, obstacles and motions.
 
-Every public check and sweep (and through :mod:`ratmotion.planning.convert` the planner)
+Every public check and sweep (and through :mod:`ratmotion.planning.scene.convert` the planner)
 accepts
 
 * as a planar body or obstacle: a shapely ``Polygon`` or ``MultiPolygon`` (holes allowed), a
@@ -11,7 +11,7 @@ accepts
 * as obstacles: a sequence (any iterable) of those, or a single one; a shapely
   ``GeometryCollection`` stands for its members.
 
-Anything else raises :class:`~ratmotion.motions.errors.InvalidInputError` naming the argument
+Anything else raises :class:`~ratmotion.errors.InvalidInputError` naming the argument
 (``figure``, ``body``, ``obstacles[i]``, ``motion``) and what was given.  Planar functions do
 not import trimesh.
 """
@@ -27,7 +27,7 @@ from shapely.geometry import GeometryCollection
 from shapely.geometry.base import BaseGeometry
 
 from ratmotion.geometry.figures import ObstacleSet, PlanarShape
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 
 __all__ = [
     "obstacle_list",

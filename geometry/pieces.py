@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.hulls import cut_pieces, split_uniform
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.rational import sorted_unique
 
 __all__ = [
@@ -55,7 +55,7 @@ def check_subdivision_options(tolerance: float, clearance: float, max_depth: int
 def checked_segments(breaks: ArrayLike, control: ArrayLike, dim: int) -> tuple[NDArray, NDArray]:
     """``(breaks (s+1,), control (s, k+1, dim, dim))`` as float arrays, checked.
 
-    Raises :class:`~ratmotion.motions.errors.InvalidInputError` naming ``control`` when the
+    Raises :class:`~ratmotion.errors.InvalidInputError` naming ``control`` when the
     shapes do not fit, when there is no segment, or when a control weight ``E_j[0, 0]`` is not
     positive (NaN included): the convex-hull property of the pieces needs positive weights
     (Wagner 1995, eq. 11).
@@ -77,7 +77,7 @@ def checked_segments(breaks: ArrayLike, control: ArrayLike, dim: int) -> tuple[N
 def checked_range(breaks: NDArray, t_range: tuple[float, float] | None) -> tuple[float, float]:
     """The parameter range ``(a, b)`` to work on: ``t_range``, or the whole motion when None.
 
-    Raises :class:`~ratmotion.motions.errors.InvalidInputError` naming ``t_range`` unless
+    Raises :class:`~ratmotion.errors.InvalidInputError` naming ``t_range`` unless
     ``breaks[0] <= a < b <= breaks[-1]``.
     """
     br = breaks

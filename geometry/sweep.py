@@ -50,7 +50,7 @@ from ratmotion.geometry.figures import PlanarShape, circle_polygon, singular_val
 from ratmotion.geometry.hulls import control_point_columns, evaluate_segments, flush_tiny, part_hulls, split_pieces
 from ratmotion.geometry.inputs import planar_figure, planar_motion
 from ratmotion.geometry.pieces import BezierPieces, checked_range, checked_segments
-from ratmotion.motions.errors import InvalidInputError, RatmotionError
+from ratmotion.errors import InvalidInputError, RatmotionError
 from ratmotion.motions.tolerances import EPS, rounding_margin
 
 __all__ = ["SweptArea", "SweepOptions", "swept_area", "sweep_bezier", "hull_levels", "circle_sides_for_gap", "to_local"]

@@ -46,7 +46,7 @@ from ratmotion.geometry.pieces import checked_segments
 from ratmotion.geometry.prepared3d import body_key
 from ratmotion.geometry.inputs import spatial_segments
 from ratmotion.geometry.solids import Solid, as_solid
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.rational import readonly_array
 from ratmotion.motions.tolerances import require_in_range
 

@@ -13,7 +13,7 @@ Modules: :mod:`.bspline` (B-spline machinery, the one de Casteljau splitter),
 result type of every interpolation scheme), :mod:`.planar` (kinematic mappings,
 :class:`PlanarMotion`), :mod:`.interpolate` (schemes by name), :mod:`.quartic` (Wagner's C2
 quartic scheme), :mod:`.quaternion` and :mod:`.spatial` (spherical and spatial motions),
-:mod:`.fourbar` (spherical four-bars), :mod:`.motion_json` (the JSON form), :mod:`.errors`.
+:mod:`.fourbar` (spherical four-bars), :mod:`.motion_json` (the JSON form); errors in :mod:`ratmotion.errors`.
 """
 
 from __future__ import annotations
@@ -23,13 +23,13 @@ from ratmotion._lazy import lazy_exports
 #: Where each public name lives; imported on first use (PEP 562), so that importing one
 #: submodule (e.g. the errors, for the command line) does not import all of them.
 _WHERE = {
-    "AbsoluteLineError": "ratmotion.motions.errors",
-    "InterpolationError": "ratmotion.motions.errors",
-    "InvalidInputError": "ratmotion.motions.errors",
-    "KnotVectorError": "ratmotion.motions.errors",
-    "MotionJSONError": "ratmotion.motions.errors",
-    "RatmotionError": "ratmotion.motions.errors",
-    "SchemeNotApplicableError": "ratmotion.motions.errors",
+    "AbsoluteLineError": "ratmotion.errors",
+    "InterpolationError": "ratmotion.errors",
+    "InvalidInputError": "ratmotion.errors",
+    "KnotVectorError": "ratmotion.errors",
+    "MotionJSONError": "ratmotion.errors",
+    "RatmotionError": "ratmotion.errors",
+    "SchemeNotApplicableError": "ratmotion.errors",
     "InterpolationResult": "ratmotion.motions.rational",
     "interpolate_poses": "ratmotion.motions.interpolate",
     "motion_from_json": "ratmotion.motions.motion_json",

@@ -23,7 +23,7 @@ from math import comb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import InvalidInputError, KnotVectorError
+from ratmotion.errors import InvalidInputError, KnotVectorError
 from .tolerances import MEET_TOL
 
 __all__ = [

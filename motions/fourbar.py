@@ -39,7 +39,7 @@ from scipy.interpolate import make_interp_spline
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from .errors import InterpolationError, InvalidInputError
+from ratmotion.errors import InterpolationError, InvalidInputError
 from .quaternion import align_signs
 from .spatial import SphericalMotion, interpolate_spherical
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import InterpolationError, InvalidInputError
+from ratmotion.errors import InterpolationError, InvalidInputError
 from .bspline import elevate_degree
 from .planar import PlanarMotion, pose_to_image
 from .rational import InterpolationResult, checked_times

@@ -25,7 +25,7 @@ import numpy as np
 
 from ratmotion._fields import _Ctx, _DuplicateKey, _is_number, _json_object, _read_text
 
-from .errors import MotionJSONError, RatmotionError
+from ratmotion.errors import MotionJSONError, RatmotionError
 from .rational import MOTION_FORMAT
 
 __all__ = [

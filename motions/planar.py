@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import bspline as bs
-from .errors import AbsoluteLineError, InvalidInputError
+from ratmotion.errors import AbsoluteLineError, InvalidInputError
 from .rational import NurbsCurve, RationalMotion, require_finite
 from .tolerances import EQUIFORM_TOL, require_dehomogenizable
 

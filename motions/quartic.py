@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.motions.bspline import halve_segments
-from ratmotion.motions.errors import InterpolationError, InvalidInputError, SchemeNotApplicableError
+from ratmotion.errors import InterpolationError, InvalidInputError, SchemeNotApplicableError
 from ratmotion.motions.rational import checked_times, readonly_array, sorted_unique
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -765,7 +765,7 @@ def nonnegative_least_squares(A: ArrayLike, b: ArrayLike) -> NDArray:
 
     The residual ``A x - b`` is unique (the projection of ``b`` onto the cone of A's
     columns); ``x`` is where the algorithm stops when A's columns are dependent.  Raises
-    :class:`~ratmotion.motions.errors.InterpolationError` if it does not terminate within
+    :class:`~ratmotion.errors.InterpolationError` if it does not terminate within
     ``3 n`` inner steps (n the number of unknowns), which exact arithmetic rules out.
     """
     A = np.asarray(A, dtype=float)

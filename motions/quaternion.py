@@ -26,7 +26,7 @@ from math import comb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 
 __all__ = [
     "UNIT_TOLERANCE",

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import bspline as bs
-from .errors import AbsoluteLineError, InvalidInputError
+from ratmotion.errors import AbsoluteLineError, InvalidInputError
 
 __all__ = [
     "MOTION_FORMAT",

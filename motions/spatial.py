@@ -30,7 +30,7 @@ from scipy.interpolate import make_interp_spline
 from scipy.spatial.transform import Rotation
 
 from . import bspline as bs
-from .errors import InterpolationError, InvalidInputError, MotionJSONError, SchemeNotApplicableError
+from ratmotion.errors import InterpolationError, InvalidInputError, MotionJSONError, SchemeNotApplicableError
 from .rational import MOTION_FORMAT, InterpolationResult, RationalMotion, checked_times
 from .rational import float_array as _as_array
 from .rational import readonly_array as _readonly

@@ -63,7 +63,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 
 __all__ = ["EQUIFORM_TOL", "COORD_LIMIT", "MEET_TOL", "CIRCLE_SIDES_INNER", "EPS", "ROUNDING_UNITS",
            "ITERATIVE_REL_MARGIN", "rounding_margin", "require_dehomogenizable", "require_in_range"]

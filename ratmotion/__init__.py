@@ -1,9 +1,15 @@
 """ratmotion: collision-aware motion design with rational B-spline (NURBS) motions.
 
-The subpackages are ``ratmotion.motions`` (mathematics), ``ratmotion.geometry`` (bodies,
-certified collision checks, swept areas and volumes) and ``ratmotion.planning`` (scene files,
-OMPL keyframe search, command line, pictures).  Imports point one way:
-motions <- geometry <- planning.
+The layers, each importing only those before it:
+
+* ``ratmotion.errors``: the exception hierarchy (every error is a ``RatmotionError``, a
+  ``ValueError``);
+* ``ratmotion.motions``: the mathematics (rational B-spline motions, interpolation);
+* ``ratmotion.geometry``: bodies and obstacles, certified collision checks, swept areas and
+  volumes;
+* ``ratmotion.planning``: scene files, the OMPL keyframe search, one-scene tasks, batch runs;
+* ``ratmotion.pictures``: pictures (matplotlib, Agg backend);
+* ``ratmotion.cli``: the ``ratmotion`` command line.
 """
 
 __all__ = ["__version__"]

@@ -5,7 +5,7 @@ field reader ``reader(ctx, value, where, ...)`` checks one value, reports what i
 context and returns the value, or None.  Here are the parts that know no file format:
 the context, value descriptions for messages, the unknown-key check, reading a file's text, and
 :func:`json.loads` hooks that reject duplicate keys.  The scene readers
-(:mod:`ratmotion.planning.scene_fields`) add typed, range-checked readers on top.
+(:mod:`ratmotion.planning.scene.fields`) add typed, range-checked readers on top.
 
 It imports nothing of ratmotion, so every layer (motions, geometry, planning) may use it.
 """

@@ -26,7 +26,7 @@ from ratmotion.geometry import certify as certify_mod
 from ratmotion.geometry import hulls as hulls_mod
 from ratmotion.geometry.certify import certify_planar
 from ratmotion.geometry.figures import ObstacleSet, PlanarShape
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.planar import PlanarMotion
 from ratmotion.motions.tolerances import EQUIFORM_TOL
 
@@ -341,7 +341,7 @@ def _cli(*args):
     import io
     import types
 
-    from ratmotion.planning.cli import main
+    from ratmotion.cli.main import main
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -465,7 +465,7 @@ def test_ctrl_c_prints_one_line_and_no_traceback(tmp_path):
     scene.write_text(text.replace('mesh = "meshes/', f'mesh = "{scenes}/meshes/'))
     # (a job started in the background of a non-interactive shell inherits SIGINT ignored;
     # the command line is tested as a terminal runs it)
-    p = subprocess.Popen([sys.executable, "-m", "ratmotion.planning.cli", "sweep", str(scene)],
+    p = subprocess.Popen([sys.executable, "-m", "ratmotion.cli", "sweep", str(scene)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(3.0)

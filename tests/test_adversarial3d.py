@@ -35,7 +35,7 @@ from scipy.spatial.transform import Rotation
 
 from ratmotion.geometry.certify3d import certify_spatial
 from ratmotion.geometry.solids import solid_from_primitive
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.spatial import SpatialMotion, interpolate_spatial
 
 HEAVY = os.environ.get("RATMOTION_ADVERSARIAL") == "1"
@@ -268,7 +268,7 @@ def test_motion_file_outside_the_class_is_one_line_exit_2(tmp_path):
     scene = tmp_path / "s.toml"
     scene.write_text(SCENE_HEAD + '[body]\nsphere = 1.0\n[[obstacles]]\nbox = [1.0, 1.0, 1.0]\n'
                      'pose = [0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 1.0]\n[motion]\nfile = "m.json"\n')
-    proc = subprocess.run([sys.executable, "-m", "ratmotion.planning.cli", "check", str(scene)],
+    proc = subprocess.run([sys.executable, "-m", "ratmotion.cli", "check", str(scene)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
@@ -309,7 +309,7 @@ def test_hang_scene_answers_in_seconds_with_a_true_witness(tmp_path):
     path = tmp_path / "hang.toml"
     path.write_text(_toml(1.0))
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "ratmotion.planning.cli", "check", str(path),
+    proc = subprocess.run([sys.executable, "-m", "ratmotion.cli", "check", str(path),
                            "--clearance", "100", "--json"],
                           capture_output=True, text=True, timeout=60)
     elapsed = time.perf_counter() - t0

@@ -16,7 +16,7 @@ import shapely
 import trimesh
 from shapely.geometry import Point, box
 
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.interpolate import interpolate_poses
 from ratmotion.motions.spatial import interpolate_spatial
 

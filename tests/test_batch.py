@@ -20,10 +20,14 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ratmotion.planning import batch, cli, cmd_batch, report
-from ratmotion.planning.batch import FIELDS, VERDICTS, LocalPool, run_batch, scene_row
-from ratmotion.planning.discovery import discover
-from ratmotion.planning.workers import WorkerProcess
+from ratmotion.pictures.thumbnails import batch_picture
+from ratmotion.planning.batch import runner as batch
+from ratmotion.cli import main as cli
+from ratmotion.cli import batch as cmd_batch
+from ratmotion.planning.batch import report
+from ratmotion.planning.batch.runner import FIELDS, VERDICTS, LocalPool, run_batch, scene_row
+from ratmotion.planning.batch.discovery import discover
+from ratmotion.planning.batch.workers import WorkerProcess
 
 ROOT = Path(__file__).resolve().parent.parent
 MALFORMED = ROOT / "tests" / "malformed"
@@ -184,7 +188,7 @@ def test_sweep_rows_closed_form(tmp_path, pool):
     assert set(VERDICTS["sweep"]) >= {r["verdict"] for r in res.rows}
 
 
-@pytest.mark.skipif(importlib.util.find_spec("ratmotion.planning.cmd_plan") is None,
+@pytest.mark.skipif(importlib.util.find_spec("ratmotion.cli.plan") is None,
                     reason="the plan command is not there yet")
 def test_plan_rows(tmp_path, pool):
     scene = write(tmp_path / "p.toml", HEAD + SQUARE + WALL.replace("2.0]", "1.0]")
@@ -440,7 +444,7 @@ def test_reports_json_csv_html(tmp_path, pool):
     free = write(tmp_path / "free.toml", HEAD + SQUARE + WALL + LINE)
     hit = write(tmp_path / "hit.toml", HEAD + SQUARE + WALL + THROUGH + '[check]\nexpect = "free"\n')
     bad = write(tmp_path / "bad.toml", HEAD + "[body]\ncircle = { center = [0, 0], radius = -1 }\n")
-    res = run_batch([free, hit, bad], render=True, pool=pool)
+    res = run_batch([free, hit, bad], render=batch_picture, pool=pool)
     assert set(res.pictures) == {free, hit}
     for png in res.pictures.values():
         assert png.startswith(b"\x89PNG\r\n\x1a\n")

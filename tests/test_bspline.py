@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 
 from common import bernstein_eval, cox_de_boor
 from ratmotion.motions import bspline as bs
-from ratmotion.motions.errors import KnotVectorError
+from ratmotion.errors import KnotVectorError
 
 
 def random_spline(rng, degree, n, coeff_shape=(3, 3), repeated=True):

@@ -21,7 +21,7 @@ from shapely.geometry import Point, Polygon, box
 from ratmotion.geometry.certify import VERDICTS, certify_planar, figure_hits
 from ratmotion.geometry.figures import ObstacleSet, PlanarShape
 from ratmotion.geometry.hulls import evaluate_segments, part_hulls, split_pieces
-from ratmotion.motions.errors import InterpolationError, InvalidInputError, RatmotionError
+from ratmotion.errors import InterpolationError, InvalidInputError, RatmotionError
 from ratmotion.motions.interpolate import interpolate_poses
 
 BODIES = {

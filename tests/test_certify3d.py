@@ -21,7 +21,7 @@ from scipy.spatial.transform import Rotation
 
 from ratmotion.geometry.certify3d import certify_spatial
 from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.spatial import interpolate_spatial
 
 # ---------------------------------------------------------------------------------------------
@@ -380,9 +380,9 @@ def _scene_files():
 
 @pytest.mark.parametrize("path", _scene_files(), ids=lambda p: p.stem)
 def test_bundled_spatial_scenes_meet_expectations(path):
-    from ratmotion.planning.convert import scene_solids
-    from ratmotion.planning.results import check_scene
-    from ratmotion.planning.scene import load_scene
+    from ratmotion.planning.scene.convert import scene_solids
+    from ratmotion.planning.tasks.results import check_scene
+    from ratmotion.planning.scene.loader import load_scene
 
     scene = load_scene(path)
     check = check_scene(scene, tolerance=scene.check.tolerance)
@@ -396,8 +396,8 @@ def test_bundled_spatial_scenes_meet_expectations(path):
 
 
 def test_scene_adapter_reports_open_obstacle_mesh(tmp_path):
-    from ratmotion.planning.results import check_scene
-    from ratmotion.planning.scene import load_scene
+    from ratmotion.planning.tasks.results import check_scene
+    from ratmotion.planning.scene.loader import load_scene
 
     box = trimesh.creation.box(extents=[1, 1, 1])
     trimesh.Trimesh(box.vertices, box.faces[:-2], process=False).export(tmp_path / "open.stl")

@@ -10,14 +10,14 @@ import pytest
 
 from ratmotion.motions.motion_json import read_motion
 from ratmotion.motions.planar import pose_to_matrix
-from ratmotion.planning.cli import COMMANDS, main
+from ratmotion.cli.main import COMMANDS, main
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "scenes" / "default.toml"
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "ratmotion.planning.cli", *args],
+    return subprocess.run([sys.executable, "-m", "ratmotion.cli", *args],
                           capture_output=True, text=True, timeout=300)
 
 

@@ -10,7 +10,8 @@ import pytest
 import shapely
 from shapely import affinity
 
-from ratmotion.planning import cmd_check, cmd_sweep
+from ratmotion.cli import check as cmd_check
+from ratmotion.cli import sweep as cmd_sweep
 
 BODY = "[body]\npolygon = [[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]]\n"
 MOTION = '[motion]\nposes = [[0.5, 0.5, 0.0], [5.0, 3.0, 0.8], [9.5, 0.5, 1.6]]\nscheme = "auto"\n'

@@ -8,7 +8,7 @@ import json
 import tomllib
 from pathlib import Path
 
-from ratmotion.planning.cli import main
+from ratmotion.cli.main import main
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"

@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.fourbar import SphericalFourBar, representative_angles
-from ratmotion.planning import cmd_fourbar
-from ratmotion.planning.cmd_fourbar import FourBarFileError, parse_fourbar
+from ratmotion.cli import fourbar as cmd_fourbar
+from ratmotion.cli.fourbar import FourBarFileError, parse_fourbar
 
 KEYS = {"dyads", "link_angles_deg", "type", "average_error_rad", "order_defect",
         "branch_defect", "free_inputs", "order", "seconds"}
@@ -29,7 +29,7 @@ def _main(argv):
 
 
 def test_registered_in_cli():
-    from ratmotion.planning import cli
+    from ratmotion.cli import main as cli
 
     assert "fourbar" in cli.COMMANDS
 

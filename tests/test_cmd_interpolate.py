@@ -9,7 +9,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ratmotion.motions.motion_json import read_motion
-from ratmotion.planning.cli import main
+from ratmotion.cli.main import main
 
 SPATIAL = """format = "ratmotion-scene/1"
 name = "spatial-turn"

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from ratmotion.motions.motion_json import motion_from_json
-from ratmotion.planning.cli import main
+from ratmotion.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 CLUTTERED = ROOT / "scenes" / "plan_cluttered.toml"
@@ -145,7 +145,7 @@ def test_budget_spent_exit_1(tmp_path, capsys):
     # the reported first collision is real: the best motion's body touches that obstacle
     from ratmotion.geometry.certify import figure_hits
     from ratmotion.geometry.figures import ObstacleSet, PlanarShape
-    from ratmotion.planning.scene import load_scene
+    from ratmotion.planning.scene.loader import load_scene
 
     scene = load_scene(p)
     m = motion_from_json(doc["best_motion"])
@@ -160,7 +160,7 @@ def test_deterministic_across_processes(tmp_path):
     outs = []
     for k in range(2):
         out = tmp_path / f"run{k}"
-        r = subprocess.run([sys.executable, "-m", "ratmotion.planning.cli", "plan", str(CLUTTERED),
+        r = subprocess.run([sys.executable, "-m", "ratmotion.cli", "plan", str(CLUTTERED),
                             "--out", str(out), "--seed", "7"], capture_output=True, env=env,
                            cwd=tmp_path, timeout=120)
         assert r.returncode == 0, r.stderr.decode()

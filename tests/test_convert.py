@@ -1,4 +1,4 @@
-"""The one converter of bodies and obstacles (ratmotion.planning.convert): scene shapes, shapely
+"""The one converter of bodies and obstacles (ratmotion.planning.scene.convert): scene shapes, shapely
 geometries and trimesh meshes give the same geometry, bad input names its argument."""
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from shapely.geometry import MultiPolygon, Point, Polygon, box
 
 from ratmotion.geometry.figures import ObstacleSet, PlanarShape
 from ratmotion.geometry.solids import Solid, solid_from_primitive
-from ratmotion.motions.errors import InvalidInputError
-from ratmotion.planning import convert
-from ratmotion.planning.scene import load_scene
+from ratmotion.errors import InvalidInputError
+from ratmotion.planning.scene import convert
+from ratmotion.planning.scene.loader import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -110,7 +110,7 @@ def test_scene_geometry_spatial_matches_the_scene_meshes():
 
 
 def test_scene_messages_prefixed_with_the_path(tmp_path):
-    from ratmotion.planning.scene import parse_scene
+    from ratmotion.planning.scene.loader import parse_scene
 
     doc = {"format": "ratmotion-scene/1", "space": "spatial",
            "body": {"box": [1, 1, 1]},

@@ -18,7 +18,7 @@ from ratmotion.geometry.figures import (
     pad_parts,
     place_shape,
 )
-from ratmotion.motions.errors import InvalidInputError, RatmotionError
+from ratmotion.errors import InvalidInputError, RatmotionError
 
 
 def _star(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from ratmotion.motions.errors import InterpolationError, InvalidInputError
+from ratmotion.errors import InterpolationError, InvalidInputError
 from ratmotion.motions.spatial import interpolate_spherical
 from ratmotion.motions.fourbar import (
     Dyad,

@@ -1,14 +1,23 @@
-"""The import graph of ratmotion: acyclic, and pointing one way (motions <- geometry <- planning).
+"""The import graph of ratmotion: acyclic, and pointing one way.
 
-Every ``import`` and ``from ... import`` of every module is read with :mod:`ast`, those inside
-functions and classes included, and resolved to the ratmotion modules it names (relative
-imports resolved against the importing package; ``from PACKAGE import NAME`` names the
-submodule ``PACKAGE.NAME`` when there is one).  Only the source is read: no module is imported.
+The layers, each importing only itself and those before it::
+
+    ratmotion (root: errors, field readers) <- motions <- geometry <- planning <- pictures <- cli
+
+and inside planning: scene <- (planner, tasks) <- batch, with ``planning.spaces`` beside the
+scene package.  Every ``import`` and ``from ... import`` of every module is read with
+:mod:`ast`, those inside functions and classes included, and resolved to the ratmotion modules
+it names (relative imports resolved against the importing package; ``from PACKAGE import NAME``
+names the submodule ``PACKAGE.NAME`` when there is one).  Entry points that no import
+statement shows count too: a string constant that is a module's dotted name (``python -m
+ratmotion.cli``, ``importlib.import_module("...")``) and Python code in a string (``python -c
+"from ratmotion... import ..."``).  Only the source is read: no module is imported.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -21,16 +30,27 @@ PACKAGES = {
     "ratmotion.geometry": ROOT / "geometry",
     "ratmotion.planning": ROOT / "planning",
 }
-#: subpackages in layer order: a module may import its own layer and those before it
-LAYERS = ("ratmotion.motions", "ratmotion.geometry", "ratmotion.planning")
+#: layers in order: a module may import its own layer and those before it
+LAYERS = ("ratmotion.errors", "ratmotion.motions", "ratmotion.geometry", "ratmotion.planning",
+          "ratmotion.pictures", "ratmotion.cli")
+#: the subsystems inside planning, in order (``spaces`` may use every one but batch)
+PLANNING_LAYERS = ("ratmotion.planning.scene", "ratmotion.planning.planner",
+                   "ratmotion.planning.tasks", "ratmotion.planning.batch")
+_CODE = re.compile(r"(?:^|[;\n])\s*(?:from|import)\s+ratmotion\b")
 
 
 def modules() -> dict[str, Path]:
-    """Module name -> source file of every ratmotion module."""
+    """Module name -> source file of every ratmotion module (subpackages included)."""
     out = {}
     for package, folder in PACKAGES.items():
-        for path in sorted(folder.glob("*.py")):
-            out[package if path.stem == "__init__" else f"{package}.{path.stem}"] = path
+        for path in sorted(folder.rglob("*.py")):
+            rel = path.relative_to(folder).with_suffix("").parts
+            if package == "ratmotion" and rel[0] not in ("cli", "pictures") and len(rel) > 1:
+                continue
+            if "__pycache__" in rel:
+                continue
+            parts = rel[:-1] if rel[-1] == "__init__" else rel
+            out[".".join((package, *parts))] = path
     return out
 
 
@@ -45,23 +65,35 @@ def imported_names(name: str, path: Path, known: set[str]) -> set[str]:
         if target and target != name:
             out.add(target)
 
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
-        if isinstance(node, ast.Import):
-            for alias in node.names:
-                if alias.name.startswith("ratmotion"):
-                    add(alias.name)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[: len(base) - node.level + 1]
-                source = ".".join(base + ([node.module] if node.module else []))
-            else:
-                source = node.module or ""
-            if not source.startswith("ratmotion"):
-                continue
-            for alias in node.names:
-                sub = f"{source}.{alias.name}"
-                add(sub if sub in known else source)
+    def read(tree: ast.AST, in_string: bool = False) -> None:
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    if alias.name.startswith("ratmotion"):
+                        add(alias.name)
+            elif isinstance(node, ast.ImportFrom):
+                if node.level and not in_string:
+                    base = package.split(".")
+                    base = base[: len(base) - node.level + 1]
+                    source = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    source = node.module or ""
+                if not source.startswith("ratmotion"):
+                    continue
+                for alias in node.names:
+                    sub = f"{source}.{alias.name}"
+                    add(sub if sub in known else source)
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+                text = node.value
+                if text in known:  # python -m MODULE, importlib.import_module(MODULE)
+                    add(text)
+                elif _CODE.search(text):  # python -c "from ratmotion... import ..."
+                    try:
+                        read(ast.parse(text), in_string=True)
+                    except SyntaxError:
+                        pass
+
+    read(ast.parse(path.read_text(encoding="utf-8"), str(path)))
     return out
 
 
@@ -99,12 +131,41 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
     return None
 
 
-def test_the_reader_sees_imports_inside_functions_and_relative_ones():
+def _in(module: str, prefix: str) -> bool:
+    return module == prefix or module.startswith(prefix + ".")
+
+
+def _layer(module: str, layers: tuple[str, ...]) -> int | None:
+    for i, prefix in enumerate(layers):
+        if _in(module, prefix):
+            return i
+    return None
+
+
+def test_every_source_file_is_a_module_of_the_graph():
+    mods = modules()
+    assert "ratmotion.cli.main" in mods and "ratmotion.planning.scene.loader" in mods
+    assert "ratmotion.planning.batch.workers" in mods and "ratmotion.pictures" in mods
+    assert all(_layer(m, LAYERS) is not None or m.startswith("ratmotion._") or m == "ratmotion"
+               for m in mods), sorted(m for m in mods if _layer(m, LAYERS) is None)
+
+
+def test_the_reader_sees_imports_inside_functions_strings_and_relative_ones():
     graph = import_graph()
-    # cmd_batch imports batch inside its run function only
-    assert "ratmotion.planning.batch" in graph["ratmotion.planning.cmd_batch"]
-    # motions.interpolate imports .errors relatively
-    assert "ratmotion.motions.errors" in graph["ratmotion.motions.interpolate"]
+    # cli.batch imports the batch runner inside its run function only
+    assert "ratmotion.planning.batch.runner" in graph["ratmotion.cli.batch"]
+    known = set(modules())
+    # a subprocess entry point given as a module name or as code in a string
+    (tmp := ROOT / "tests" / "_graph_probe.py").write_text(
+        "import subprocess, sys\n"
+        "subprocess.run([sys.executable, '-m', 'ratmotion.cli'])\n"
+        "subprocess.run([sys.executable, '-c', 'from ratmotion.planning.batch.runner import x; x()'])\n"
+        "from .main import main\n")
+    try:
+        seen = imported_names("ratmotion.cli.x", tmp, known)
+    finally:
+        tmp.unlink()
+    assert {"ratmotion.cli", "ratmotion.planning.batch.runner", "ratmotion.cli.main"} <= seen
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
 
@@ -117,15 +178,31 @@ def test_no_import_cycle():
 @pytest.mark.parametrize("layer", LAYERS)
 def test_imports_point_one_way(layer):
     later = LAYERS[LAYERS.index(layer) + 1:]
-    wrong = sorted((m, t) for m, ts in import_graph().items()
-                   if m == layer or m.startswith(layer + ".")
-                   for t in ts if any(t == p or t.startswith(p + ".") for p in later))
+    wrong = sorted((m, t) for m, ts in import_graph().items() if _in(m, layer)
+                   for t in ts if any(_in(t, p) for p in later))
     assert not wrong, f"{layer} imports a later layer: {wrong}"
 
 
-def test_batch_imports_no_command_module():
+def test_root_modules_import_no_layer():
     graph = import_graph()
-    for module in ("ratmotion.planning.batch", "ratmotion.planning.rows",
-                   "ratmotion.planning.results"):
-        commands = sorted(t for t in graph.get(module, ()) if t.startswith("ratmotion.planning.cmd_"))
-        assert not commands, f"{module} imports {commands}"
+    for m, ts in graph.items():
+        if m == "ratmotion" or m.startswith("ratmotion._"):
+            assert not [t for t in ts if _layer(t, LAYERS[1:]) is not None], (m, ts)
+
+
+@pytest.mark.parametrize("layer", PLANNING_LAYERS)
+def test_planning_subsystems_point_one_way(layer):
+    later = PLANNING_LAYERS[PLANNING_LAYERS.index(layer) + 1:]
+    if layer == "ratmotion.planning.planner":  # planner and tasks are side by side
+        later = later[1:]
+    later = (*later, "ratmotion.planning.spaces") if layer == "ratmotion.planning.scene" else later
+    wrong = sorted((m, t) for m, ts in import_graph().items() if _in(m, layer)
+                   for t in ts if any(_in(t, p) for p in later))
+    assert not wrong, f"{layer} imports a later subsystem: {wrong}"
+
+
+def test_the_library_imports_no_command_line_and_no_pictures():
+    graph = import_graph()
+    wrong = sorted((m, t) for m, ts in graph.items() if _layer(m, LAYERS) in (1, 2, 3)
+                   for t in ts if _in(t, "ratmotion.cli") or _in(t, "ratmotion.pictures"))
+    assert not wrong, wrong

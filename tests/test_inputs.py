@@ -21,10 +21,10 @@ from ratmotion.geometry.certify import certify_bezier
 from ratmotion.geometry.certify3d import certify_spatial
 from ratmotion.geometry.sweep import hull_levels, sweep_bezier
 from ratmotion.geometry.sweep3d import swept_volume
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.interpolate import interpolate_poses
 from ratmotion.motions.spatial import interpolate_spatial
-from ratmotion.planning.convert import planar_obstacles, solid, solids
+from ratmotion.planning.scene.convert import planar_obstacles, solid, solids
 
 BODY = box(-0.5, -0.2, 0.5, 0.2)
 T = np.linspace(0.0, 1.0, 2001)

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from common import bezier_end_derivatives, normalized_jets
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.interpolate import interpolate_classical, interpolate_poses
 from ratmotion.motions.planar import pose_to_matrix
 

@@ -17,11 +17,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from common import bezier_end_derivatives, cox_de_boor, normalized_jets
-from ratmotion.motions.errors import InvalidInputError
-from ratmotion.planning import ompl_adapter as oa
-from ratmotion.planning import validity
-from ratmotion.planning.keyframes import keyframe_times, plan_scene, polyline_at
-from ratmotion.planning.scene import load_scene
+from ratmotion.errors import InvalidInputError
+from ratmotion.planning.planner import ompl_adapter as oa
+from ratmotion.planning.planner import validity
+from ratmotion.planning.planner.keyframes import keyframe_times, plan_scene, polyline_at
+from ratmotion.planning.scene.loader import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAN_SCENES = sorted(p.name for p in (ROOT / "scenes").glob("plan_*.toml")
@@ -182,7 +182,7 @@ def test_margin_reduced_by_start_clearance(tmp_path):
     text = text.replace("start = [2.0, 2.0, 0.0]", "start = [9.96, 2.0, 0.0]")  # 0.01 from the wall
     path = tmp_path / "near.toml"
     path.write_text(text)
-    from ratmotion.planning.keyframes import PlanProblem
+    from ratmotion.planning.planner.keyframes import PlanProblem
 
     prob = PlanProblem.from_scene(load_scene(path))
     assert prob.delta == pytest.approx(0.5 * 0.01, rel=1e-6)

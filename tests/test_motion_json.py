@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from ratmotion.motions.errors import MotionJSONError
+from ratmotion.errors import MotionJSONError
 from ratmotion.motions.interpolate import interpolate_poses
 from ratmotion.motions.motion_json import (
     dumps_motion,

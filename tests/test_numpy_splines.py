@@ -16,7 +16,7 @@ from scipy.interpolate import BSpline, CubicSpline
 from scipy.linalg import null_space
 
 from ratmotion.motions import bspline as bs
-from ratmotion.motions.errors import InvalidInputError, MotionJSONError
+from ratmotion.errors import InvalidInputError, MotionJSONError
 from ratmotion.motions.motion_json import read_motion
 from ratmotion.motions.quartic import _null_space, not_a_knot_cubic
 
@@ -168,7 +168,7 @@ def test_planar_check_and_motion_reader_import_no_scipy():
     importing scipy (or, for the reader, the spatial motions)."""
     code = (
         "import sys, json\n"
-        "from ratmotion.planning.cli import main\n"
+        "from ratmotion.cli.main import main\n"
         "code = main(['check', 'scenes/free.toml'])\n"
         "from ratmotion.motions.motion_json import motion_from_json\n"
         "print(json.dumps([code, sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'"

@@ -12,8 +12,8 @@ import shapely
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from ratmotion.planning.cli import main
-from ratmotion.planning.scene import load_scene
+from ratmotion.cli.main import main
+from ratmotion.planning.scene.loader import load_scene
 
 
 def _box(extents, center):

@@ -1,4 +1,4 @@
-"""Pictures (``ratmotion.planning.pictures`` and the commands drawing them): structure, not
+"""Pictures (``ratmotion.pictures.drawing`` and the commands drawing them): structure, not
 pixels.  The matplotlib figure each command draws is caught on its way to ``save_figure`` and
 checked against the scene's own numbers: titles, axis labels with units, legends outside the
 axes, distinct start / via / goal markers at the given poses, the planner polyline above the
@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 from matplotlib.patches import PathPatch
 
-from ratmotion.planning import cli, pictures
+from ratmotion.pictures.thumbnails import batch_picture
+from ratmotion.cli import main as cli
+from ratmotion.pictures import drawing as pictures
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
@@ -222,8 +224,8 @@ def _patch_area(patch) -> float:
 
 @pytest.mark.parametrize("layout", ["row", "grid"])
 def test_spatial_views_draw_spheres_and_cylinders_as_they_are(tmp_path, figures, layout):
-    from ratmotion.planning.scene import load_scene
-    from ratmotion.planning.scene_motions import scene_motion
+    from ratmotion.planning.scene.loader import load_scene
+    from ratmotion.planning.scene.motion import scene_motion
 
     path = tmp_path / "s.toml"
     path.write_text(PRIMITIVES)
@@ -324,15 +326,15 @@ def test_fourbar_picture_has_a_title_and_no_overlapping_ticks(tmp_path, figures)
 
 
 def test_batch_thumbnails_hold_holes_and_spatial_views(tmp_path, figures):
-    from ratmotion.planning.batch import run_batch
+    from ratmotion.planning.batch.runner import run_batch
 
     path = tmp_path / "s.toml"
     path.write_text(PRIMITIVES)
-    res = run_batch([str(SCENES / "ring.toml")], render=True, jobs=1)
+    res = run_batch([str(SCENES / "ring.toml")], render=batch_picture, jobs=1)
     assert res.pictures and all(p.startswith(b"\x89PNG") for p in res.pictures.values())
     # the workers draw in their own processes; the same drawing in this one:
-    from ratmotion.planning.cmd_check import scene_motion
-    from ratmotion.planning.scene import load_scene
+    from ratmotion.cli.check import scene_motion
+    from ratmotion.planning.scene.loader import load_scene
 
     ring = load_scene(SCENES / "ring.toml")
     pictures.draw_scene_thumbnail(tmp_path / "t.png", ring, scene_motion(ring)[0], title="ring")

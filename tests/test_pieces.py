@@ -23,7 +23,7 @@ from ratmotion.geometry.pieces import (
     checked_segments,
     split_ranges,
 )
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.tolerances import EPS, ITERATIVE_REL_MARGIN, ROUNDING_UNITS, rounding_margin
 
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from common import bezier_end_derivatives, normalized_jets, pose_matrix_eq2
-from ratmotion.motions.errors import AbsoluteLineError, InvalidInputError
+from ratmotion.errors import AbsoluteLineError, InvalidInputError
 from ratmotion.motions.interpolate import interpolate_classical
 from ratmotion.motions.planar import (
     PlanarMotion,

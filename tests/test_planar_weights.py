@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.interpolate import interpolate_poses
 from ratmotion.motions.planar import (
     pose_rotation_centre,
@@ -74,8 +74,8 @@ def test_show_draws_weight_positions_and_centres(tmp_path):
     import matplotlib.pyplot as plt
 
     from ratmotion.motions.motion_json import write_motion
-    from ratmotion.planning.cli import main
-    from ratmotion.planning.pictures import draw_weight_positions
+    from ratmotion.cli.main import main
+    from ratmotion.pictures.drawing import draw_weight_positions
 
     poses = np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 0.7], [4.0, -1.0, 1.5], [6.0, 0.5, 2.2]])
     motion = interpolate_poses(poses, scheme="quartic").motion

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
-from ratmotion.motions.errors import InterpolationError, InvalidInputError, SchemeNotApplicableError
+from ratmotion.errors import InterpolationError, InvalidInputError, SchemeNotApplicableError
 from ratmotion.motions.quartic import (
     adjust_velocities,
     bernstein_product,
@@ -527,7 +527,7 @@ def test_figure8_picture(tmp_path):
     trajectory, for a quartic interpolant (the file is produced and not blank)."""
     from matplotlib.image import imread
 
-    from ratmotion.planning.pictures import draw_planar_motion
+    from ratmotion.pictures.drawing import draw_planar_motion
 
     P = np.array([[0, 0, 0.0], [3, 1, 0.8], [6, 0, 1.4], [9, 2, 2.4], [12, 1, 3.0], [15, 3, 3.6]])
     res = interpolate_quartic(P)

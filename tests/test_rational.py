@@ -16,7 +16,7 @@ from scipy.interpolate import BSpline
 from scipy.spatial.transform import Rotation
 
 from ratmotion.motions.bspline import de_casteljau_split, halve_segments
-from ratmotion.motions.errors import AbsoluteLineError, InvalidInputError, SchemeNotApplicableError
+from ratmotion.errors import AbsoluteLineError, InvalidInputError, SchemeNotApplicableError
 from ratmotion.motions.interpolate import interpolate_poses
 from ratmotion.motions.planar import PlanarMotion
 from ratmotion.motions.rational import (

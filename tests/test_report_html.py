@@ -16,7 +16,8 @@ from pathlib import Path
 import pytest
 
 from ratmotion import __version__
-from ratmotion.planning import cli, report
+from ratmotion.cli import main as cli
+from ratmotion.planning.batch import report
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
@@ -163,7 +164,7 @@ def test_html_report_layout_in_headless_chromium(tmp_path, capsys):
 
 
 def _row(**kw):
-    from ratmotion.planning.batch import FIELDS
+    from ratmotion.planning.batch.runner import FIELDS
 
     row = dict.fromkeys(FIELDS)
     row.update(kw)

@@ -1,4 +1,4 @@
-"""Tests of ratmotion.planning.scene: the malformed corpus, bundled scenes, the format's
+"""Tests of ratmotion.planning.scene.loader: the malformed corpus, bundled scenes, the format's
 semantics (relative files, quaternions, defaults, equality of JSON and TOML), and fuzzing."""
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ratmotion.motions.errors import RatmotionError
+from ratmotion.errors import RatmotionError
 from ratmotion.motions.interpolate import interpolate_poses
 from ratmotion.motions.motion_json import write_motion
-from ratmotion.planning.scene import (
+from ratmotion.planning.scene.loader import (
     COORD_LIMIT,
     FORMAT,
     CheckSection,
@@ -270,7 +270,7 @@ def test_missing_file_and_directory(tmp_path):
 
 
 def test_special_and_oversized_files(tmp_path, monkeypatch):
-    import ratmotion.planning.scene as scene_module
+    import ratmotion.planning.scene.loader as scene_module
 
     if Path("/dev/null").exists():
         assert _problems(Path("/dev/null")) == ("/dev/null: not a regular file",)

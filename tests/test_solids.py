@@ -26,7 +26,7 @@ from ratmotion.geometry.solids import (
     solid_from_primitive,
     solid_parts,
 )
-from ratmotion.motions.errors import InvalidInputError, RatmotionError
+from ratmotion.errors import InvalidInputError, RatmotionError
 
 
 def _random_pose(rng):

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 from scipy.spatial.transform import Rotation
 
-from ratmotion.motions.errors import (
+from ratmotion.errors import (
     AbsoluteLineError,
     InterpolationError,
     InvalidInputError,

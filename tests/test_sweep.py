@@ -18,7 +18,7 @@ from shapely import affinity
 from ratmotion.geometry.figures import PlanarShape
 from ratmotion.motions.planar import PlanarMotion
 from ratmotion.geometry.sweep import circle_sides_for_gap, hull_levels, swept_area
-from ratmotion.motions.errors import InterpolationError, InvalidInputError, RatmotionError
+from ratmotion.errors import InterpolationError, InvalidInputError, RatmotionError
 from ratmotion.motions.interpolate import interpolate_poses
 
 BODIES = {

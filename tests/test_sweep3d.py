@@ -24,7 +24,7 @@ from ratmotion.geometry.hulls import split_uniform
 from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
 from ratmotion.geometry.sweep3d import (convex_cover, hull_manifold, piece_fillers, swept_volume,
                                         write_mesh)
-from ratmotion.motions.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError
 from ratmotion.motions.spatial import interpolate_spatial
 
 

@@ -29,7 +29,7 @@ from ratmotion.geometry.figures import PlanarShape
 from ratmotion.geometry.sweep import swept_area, to_local
 from ratmotion.motions.interpolate import interpolate_poses
 from ratmotion.motions.planar import PlanarMotion
-from ratmotion.planning import cli
+from ratmotion.cli import main as cli
 
 ADVERSARIAL = os.environ.get("RATMOTION_ADVERSARIAL") == "1"
 

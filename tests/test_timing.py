@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 
 from ratmotion.motions.interpolate import interpolate_poses
 from ratmotion.motions.spatial import interpolate_spatial
-from ratmotion.planning import timing as tm
-from ratmotion.planning.cli import main
+from ratmotion.planning.planner import timing as tm
+from ratmotion.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -128,7 +128,7 @@ def test_time_scaling_respects_limits_and_keeps_the_path(limits):
 
 
 def test_time_scale_refuses_bad_limits():
-    from ratmotion.motions.errors import InvalidInputError
+    from ratmotion.errors import InvalidInputError
 
     with pytest.raises(InvalidInputError, match="max_speed: must be finite and > 0"):
         tm.time_scale(_planar_motion(0), {"max_speed": -1.0})

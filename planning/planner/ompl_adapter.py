@@ -1,0 +1,307 @@
+"""The one module that speaks OMPL: state spaces, motion validation, planners, seeds.
+
+Everything OMPL-specific lives here; the keyframe search
+(:mod:`ratmotion.planning.planner.keyframes`) only sees numpy arrays of poses, and the validity of poses
+and segments is decided by a checker of :mod:`ratmotion.planning.planner.validity` (any object with
+``valid(poses) -> (T,) bool`` and ``segment_valid(a, b) -> bool``).
+
+* SE(2) / SE(3) spaces with the scene's workspace bounds (OMPL's yaw lives in [-pi, pi]; every
+  yaw is wrapped into [-pi, pi) by :func:`wrap_angle` before it reaches OMPL).
+* Motion validation: OMPL's motion validator calls the checker's ``segment_valid`` (planar
+  segments as OMPL interpolates SE(2): straight position, shortest yaw turn).
+* Planners by name (``PLANNERS``); PRM and PRMstar are refused (they call Python callbacks
+  from a helper thread while ``solve()`` holds the GIL: a deadlock).
+* Seeding: ``ou.RNG.setSeed`` before the planner is built (silenced when repeated in one
+  process); iteration-count termination combined with the time limit.
+
+OMPL's log level is set to warnings at import (its Debug/Info lines go to C-level stdout).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from time import perf_counter
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from ratmotion.errors import InvalidInputError
+
+__all__ = [
+    "PLANNERS",
+    "REFUSED_PLANNERS",
+    "wrap_angle",
+    "shortest_turn",
+    "unwrap_from",
+    "set_seed",
+    "ompl_seed",
+    "check_planner_name",
+    "LegResult",
+    "plan_leg",
+    "plan_baseline",
+]
+
+ou.setLogLevel(ou.LOG_WARN)
+
+#: Geometric planners of this OMPL build that the adapter accepts.
+PLANNERS: tuple[str, ...] = (
+    "RRT", "RRTConnect", "RRTstar", "InformedRRTstar", "SORRTstar", "AORRTC", "BITstar",
+    "FMT", "BFMT", "KPIECE1", "BKPIECE1", "LBKPIECE1",
+)
+#: Planners refused, with the reason.
+REFUSED_PLANNERS: dict[str, str] = {
+    name: (f"{name} is not supported: it calls the Python termination condition from a helper "
+           "thread while solve() holds the GIL and deadlocks, and its roadmap thread makes it "
+           "non-deterministic")
+    for name in ("PRM", "PRMstar")
+}
+
+_TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(phi: ArrayLike) -> NDArray:
+    """Angles reduced into [-pi, pi) (never exactly pi: a goal yaw of pi made RRTConnect fail
+    on every seed)."""
+    p = np.asarray(phi, dtype=float)
+    w = np.mod(p + np.pi, _TWO_PI) - np.pi
+    return np.where(w >= np.pi, w - _TWO_PI, w)
+
+
+def shortest_turn(d: ArrayLike) -> NDArray:
+    """The turn OMPL's SO(2) interpolation makes for an angle difference ``d``: ``d`` itself
+    when ``|d| <= pi`` (a turn of exactly pi keeps its sign), else reduced into [-pi, pi]."""
+    d = np.asarray(d, dtype=float)
+    r = np.mod(d + np.pi, _TWO_PI) - np.pi
+    return np.where(np.abs(d) <= np.pi, d, np.where(r == -np.pi, np.copysign(np.pi, d), r))
+
+
+def unwrap_from(phi0: float, phis: ArrayLike) -> NDArray:
+    """Angles ``phis`` (any branch) unwrapped by the shortest step, starting from ``phi0``.
+
+    Returns an array whose first entry is exactly ``phi0`` and whose steps
+    ``out[i+1] - out[i]`` are ``shortest_turn(phis[i+1] - phis[i])`` (the way OMPL
+    interpolates SO(2)); ``phis[0]`` is taken to equal ``phi0`` modulo 2 pi.
+    """
+    p = np.asarray(phis, dtype=float)
+    steps = shortest_turn(np.diff(p))
+    out = np.concatenate([[float(phi0)], float(phi0) + np.cumsum(steps)])
+    return out
+
+
+def ompl_seed(seed: int) -> int:
+    """OMPL's seed for a scene seed in [0, 2**32 - 1]: ``seed + 1`` (OMPL ignores a seed of 0
+    and would draw a random one), with 2**32 - 1 mapped to 2**32 - 1."""
+    return min(int(seed) + 1, 2**32 - 1)
+
+
+def set_seed(seed: int) -> None:
+    """Seed OMPL's random generator with :func:`ompl_seed` (a repeated seed in one process
+    logs an OMPL error that is harmless for newly built planners; it is silenced)."""
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(ompl_seed(seed))
+    finally:
+        ou.setLogLevel(ou.LOG_WARN)
+
+
+def check_planner_name(name: str, where: str = "plan.planner") -> str:
+    """Return ``name`` if the adapter can use it; raise InvalidInputError otherwise."""
+    if name in REFUSED_PLANNERS:
+        raise InvalidInputError(f"{where}: {REFUSED_PLANNERS[name]}")
+    if name not in PLANNERS:
+        raise InvalidInputError(f"{where}: unknown planner {name!r} (available: "
+                                f"{', '.join(PLANNERS)})")
+    return name
+
+
+# ---------------------------------------------------------------------------------------------
+# OMPL glue
+
+
+def _make_space(dim: int, bounds: NDArray):
+    if dim == 2:
+        sp = ob.SE2StateSpace()
+        b = ob.RealVectorBounds(2)
+    else:
+        sp = ob.SE3StateSpace()
+        b = ob.RealVectorBounds(3)
+    for i in range(dim):
+        b.setLow(i, float(bounds[0][i]))
+        b.setHigh(i, float(bounds[1][i]))
+    sp.setBounds(b)
+    return sp
+
+
+def _read(state: Any, dim: int) -> tuple:
+    """Values of a state (copied; callback states are borrowed)."""
+    if dim == 2:
+        return (state.getX(), state.getY(), state.getYaw())
+    r = state.rotation()
+    return (state.getX(), state.getY(), state.getZ(), r.x, r.y, r.z, r.w)
+
+
+def _write(state: Any, pose: NDArray, dim: int) -> None:
+    if dim == 2:
+        state.setXY(float(pose[0]), float(pose[1]))
+        state.setYaw(float(wrap_angle(pose[2])))
+    else:
+        state.setXYZ(float(pose[0]), float(pose[1]), float(pose[2]))
+        q = np.asarray(pose[3:], dtype=float)
+        q = q / np.linalg.norm(q)
+        r = state.rotation()
+        r.x, r.y, r.z, r.w = (float(v) for v in q)
+
+
+class _SegmentValidator(ob.MotionValidator):
+    """Segment check for OMPL (stores the space, never the SpaceInformation)."""
+
+    def __init__(self, si: Any, checker: Any, dim: int, counter: list) -> None:
+        super().__init__(si)
+        self.space = si.getStateSpace()
+        self.checker = checker
+        self.dim = dim
+        self.counter = counter
+
+    def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 (OMPL's name)
+        a = np.array(_read(s1, self.dim))
+        b = np.array(_read(s2, self.dim))
+        self.counter[0] += 1
+        return bool(self.checker.segment_valid(a, b))
+
+
+def _setup(checker: Any, bounds: NDArray, start: NDArray, goal: NDArray, planner: str,
+           counter: list | None) -> tuple:
+    """A SimpleSetup for one query: ``(ss, si, motion validator or None, dim)``.
+
+    States are valid when ``checker.valid`` says so.  With a ``counter`` (a one-entry list that
+    counts the checks), segments are decided by ``checker.segment_valid`` (the caller keeps the
+    returned validator alive while it plans); without one, OMPL's default discrete validator
+    checks them at its default resolution.
+    """
+    check_planner_name(planner)
+    dim = 2 if len(start) == 3 else 3
+    sp = _make_space(dim, bounds)
+    ss = og.SimpleSetup(sp)
+
+    def is_valid(state: Any) -> bool:
+        if counter is not None:
+            counter[0] += 1
+        return bool(checker.valid(np.array(_read(state, dim)))[0])
+
+    ss.setStateValidityChecker(is_valid)
+    si = ss.getSpaceInformation()
+    mv = None
+    if counter is not None:
+        mv = _SegmentValidator(si, checker, dim, counter)
+        si.setMotionValidator(mv)
+    s0, s1 = sp.allocState(), sp.allocState()
+    _write(s0, start, dim)
+    _write(s1, goal, dim)
+    ss.setStartAndGoalStates(s0, s1)
+    return ss, si, mv, dim
+
+
+def _states(path: Any, dim: int) -> NDArray:
+    """(k, d) values of the states of an owned ``og.PathGeometric``."""
+    return np.array([_read(path.getState(i), dim) for i in range(path.getStateCount())], dtype=float)
+
+
+@dataclass(frozen=True)
+class LegResult:
+    """One planner query: ``status`` ("exact", "approximate", "timeout", "invalid start",
+    "invalid goal", ...), the simplified polyline ``path`` (k, d) (yaws wrapped, as OMPL gives
+    them) or None, and times of the plan and simplify stages."""
+
+    status: str
+    path: NDArray | None
+    plan_seconds: float
+    simplify_seconds: float
+    checks: int
+
+
+def plan_leg(
+    checker: Any,
+    bounds: NDArray,
+    start: NDArray,
+    goal: NDArray,
+    *,
+    planner: str = "RRTConnect",
+    time_limit: float = 10.0,
+    iterations: int | None = None,
+    range_: float | None = None,
+    simplify: bool = True,
+) -> LegResult:
+    """Plan one leg from ``start`` to ``goal`` (planar (3,) or spatial (7,) poses).
+
+    A fresh SimpleSetup per query (old paths after ``clear()`` segfault); the planner stops at
+    its first solution (RRT, RRTConnect, FMT, KPIECEs), at ``iterations`` termination checks
+    (combined with ``time_limit``) or at ``time_limit``.  Returns a :class:`LegResult`.
+    """
+    counter = [0]
+    ss, si, validator, dim = _setup(checker, bounds, start, goal, planner, counter)
+    pl = getattr(og, planner)(si)
+    if range_ is not None and hasattr(pl, "setRange"):
+        pl.setRange(float(range_))
+    ss.setPlanner(pl)
+    ss.setup()
+    t0 = perf_counter()
+    deadline = t0 + max(float(time_limit), 1e-3)
+    if iterations is not None:
+        it = itertools.count()
+        n = int(iterations)
+        ptc = ob.PlannerTerminationCondition(lambda: bool(next(it) >= n or perf_counter() > deadline))
+    else:
+        ptc = ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline))
+    status = ss.solve(ptc).asString().lower()
+    t_plan = perf_counter() - t0
+    t_simp = 0.0
+    exact = ss.haveExactSolutionPath()
+    if not exact:
+        kind = "approximate" if "approximate" in status else status
+        if kind == "exact solution":
+            kind = "approximate"
+        return LegResult(kind, None, t_plan, 0.0, counter[0])
+    if simplify:
+        t1 = perf_counter()
+        # runs to convergence (deterministic) unless the time limit comes first
+        ss.simplifySolution(ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline)))
+        t_simp = perf_counter() - t1
+    pts = _states(og.PathGeometric(ss.getSolutionPath()), dim)
+    del validator  # (alive until here: OMPL called it)
+    return LegResult("exact", pts.reshape(-1, len(start)), t_plan, t_simp, counter[0])
+
+
+def plan_baseline(checker: Any, bounds: NDArray, start: NDArray, goal: NDArray, *,
+                  planner: str = "RRTConnect", time_limit: float = 10.0, smooth: bool = False
+                  ) -> tuple[str, NDArray | None, NDArray | None, float]:
+    """OMPL alone, for comparisons: the validity checker only (``checker.valid`` on states),
+    OMPL's default discrete motion validator at its default resolution, ``simplifySolution``,
+    and with ``smooth`` also ``PathSimplifier.smoothBSpline`` on a copy.
+
+    Returns ``(status, polyline (k, d) or None, smoothed (m, d) or None, seconds)`` (seconds of
+    plan + simplify, plus smoothing when asked).
+    """
+    ss, si, _, dim = _setup(checker, bounds, start, goal, planner, None)
+    ss.setPlanner(getattr(og, planner)(si))
+    ss.setup()
+    t0 = perf_counter()
+    deadline = t0 + float(time_limit)
+    ss.solve(ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline)))
+    if not ss.haveExactSolutionPath():
+        return "failed", None, None, perf_counter() - t0
+    ss.simplifySolution()
+    path = og.PathGeometric(ss.getSolutionPath())
+    pts = _states(path, dim)
+    smoothed = None
+    if smooth:
+        og.PathSimplifier(si).smoothBSpline(path)
+        smoothed = _states(path, dim)
+    seconds = perf_counter() - t0
+    del path
+    return "exact", pts, smoothed, seconds

@@ -1,0 +1,232 @@
+"""Validity of poses and segments for the planner: the body grown by the margin ``delta`` must
+not touch any obstacle.
+
+* Planar (:class:`PlanarChecker`): the obstacles are grown by ``delta`` once (one prepared shapely
+  geometry, circles exact up to a circumscribing factor), and a pose is valid when the placed
+  body misses them.  Spatial (:class:`SpatialChecker`): python-fcl through
+  :class:`ratmotion.geometry.solids.ExactScene` with clearance ``delta``.
+* Segments: a segment must keep the real body at least ``delta / 2`` from every obstacle, the
+  guarantee of checking the grown body at states spaced so that no body point moves more than
+  ``delta`` between them (point displacement bound ``|dx| + r |dphi|``, ``r`` the body's
+  circumradius about its reference point, :func:`ratmotion.planning.scene.convert.body_radius`;
+  spatially ``|dx| + r * angle``).  Planar segments are decided hierarchically
+  (:meth:`PlanarChecker.segment_valid`): a sub-segment is accepted at once when the grown body
+  at its middle is farther from the grown obstacles than every point can move minus
+  ``delta / 2``, so only pieces near obstacles are refined.  The polyline then has clearance and
+  a motion close to it is free.  Spatial segments use conservative advancement instead
+  (:meth:`SpatialChecker.segment_valid`: from a pose at distance ``c > delta`` the next check is
+  ``c - delta / 2`` of point displacement further), with fcl's distances.
+
+Segments follow OMPL's interpolation (straight positions; the shortest yaw turn planar, slerp
+spatial), so :mod:`ratmotion.planning.planner.ompl_adapter` calls :meth:`segment_valid` as its motion
+validator; nothing here imports OMPL.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+from ratmotion.errors import InvalidInputError
+from ratmotion.planning.scene.convert import body_radius
+
+__all__ = ["PlanarChecker", "SpatialChecker"]
+
+
+class PlanarChecker:
+    """Validity of planar poses for the body grown by ``delta`` (vectorized over poses).
+
+    Parameters
+    ----------
+    body : PlanarShape
+        The real body (body frame).
+    obstacles : ObstacleSet
+    delta : float
+        The margin: obstacles are grown by ``delta`` (the Minkowski sum with a disk; shapely's
+        round joins are inscribed polygons, so the buffer distance is enlarged by the chord
+        factor ``1 / cos(pi / (4 quad_segs))`` to contain the exact sum).
+    """
+
+    def __init__(self, body: Any, obstacles: Any, delta: float, *, step: float | None = None,
+                 quad_segs: int = 8) -> None:
+        from ratmotion.geometry.figures import circle_polygon
+
+        self.delta = float(delta)
+        self.step = float(delta if step is None else step)
+        if not self.step > 0:
+            raise InvalidInputError(f"step: segment check spacing must be > 0, got {step!r}")
+        fac = 1.0 / np.cos(np.pi / (4 * quad_segs)) * (1 + 1e-12)
+        parts = []
+        for s in obstacles.shapes:
+            if s.is_circle:
+                parts.append(circle_polygon(s.center, s.radius + self.delta, 4 * quad_segs))
+            elif self.delta > 0:
+                parts.append(s.geometry.buffer(self.delta * fac, quad_segs=quad_segs))
+            else:
+                parts.append(s.geometry)
+        if body.is_circle:
+            self._body = circle_polygon(body.center, body.radius, 4 * quad_segs)
+        else:
+            self._body = body.geometry
+        self._grown = shapely.union_all(parts) if parts else shapely.GeometryCollection()
+        shapely.prepare(self._grown)
+        self._nc = shapely.get_num_coordinates(self._body)
+        # a simple polygon (no holes) is rebuilt from its moved ring in one vectorized call
+        simple = self._body.geom_type == "Polygon" and not len(self._body.interiors)
+        self._ring = np.asarray(self._body.exterior.coords, dtype=float) if simple else None
+        self.radius = body_radius(body)
+
+    def valid(self, poses: ArrayLike) -> NDArray:
+        """(T,) bool: the grown body at poses (T, 3) misses every obstacle."""
+        P = np.asarray(poses, dtype=float).reshape(-1, 3)
+        if self._grown.is_empty:
+            return np.ones(len(P), dtype=bool)
+        return ~shapely.intersects(self._grown, self._placed(P))
+
+    def _placed(self, P: NDArray) -> NDArray:
+        """The body at poses (T, 3) as shapely polygons (one vectorized call)."""
+        T = len(P)
+        c, s = np.cos(P[:, 2]), np.sin(P[:, 2])
+        if self._ring is not None:
+            bx, by = self._ring[:, 0], self._ring[:, 1]
+            ring = np.empty((T, len(bx), 2))
+            ring[..., 0] = P[:, 0, None] + c[:, None] * bx - s[:, None] * by
+            ring[..., 1] = P[:, 1, None] + s[:, None] * bx + c[:, None] * by
+            return shapely.polygons(ring)
+        nc = self._nc
+
+        def move(xy: NDArray) -> NDArray:
+            q = xy.reshape(T, nc, 2)
+            x = c[:, None] * q[..., 0] - s[:, None] * q[..., 1] + P[:, None, 0]
+            y = s[:, None] * q[..., 0] + c[:, None] * q[..., 1] + P[:, None, 1]
+            return np.stack([x, y], axis=-1).reshape(-1, 2)
+
+        return shapely.transform(np.full(T, self._body, dtype=object), move)
+
+    def segment_valid(self, a: NDArray, b: NDArray, *, split: int = 8) -> bool:
+        """Whether the segment from ``a`` to ``b`` (OMPL's SE(2) interpolation) keeps the real
+        body at least ``delta - step / 2`` from every obstacle (``delta / 2`` by default), the
+        guarantee of checking the grown body at poses ``step`` apart, decided hierarchically.
+
+        A sub-segment of parameter half-width ``h`` moves every body point at most
+        ``reach = h * L`` from its position at the sub-segment's middle (``L = |dx| + r |dphi|``
+        bounds the point speed).  If the grown body at the middle is farther than
+        ``reach - step / 2`` from the grown obstacles, the real body stays more than
+        ``delta - step / 2`` from the real ones over the whole sub-segment (the grown
+        obstacles contain the obstacles grown by ``delta``): it is accepted without further
+        checks.  A middle pose whose grown body touches the grown obstacles rejects the
+        segment (as a check at that pose would); other sub-segments are split into ``split``
+        parts.  Once ``reach <= step / 2`` the test is the pose test itself, so the recursion
+        ends.  Prepared ``dwithin`` queries against the one grown geometry, one call per level.
+        """
+        if self._grown.is_empty:
+            return True
+        a = np.asarray(a, dtype=float)
+        b = np.asarray(b, dtype=float)
+        d = float(b[2] - a[2])
+        dphi = d if abs(d) <= math.pi else math.remainder(d, 2.0 * math.pi)  # OMPL's turn
+        L = math.hypot(b[0] - a[0], b[1] - a[1]) + self.radius * abs(dphi)
+        delta_ = np.array([b[0] - a[0], b[1] - a[1], dphi])
+        mids = np.array([0.5])
+        half = 0.5
+        while True:
+            geoms = self._placed(a[None, :] + mids[:, None] * delta_[None, :])
+            need = half * L - 0.5 * self.step
+            if need <= 0:
+                return not bool(shapely.intersects(self._grown, geoms).any())
+            near = shapely.dwithin(self._grown, geoms, need)
+            if not near.any():
+                return True
+            if shapely.intersects(self._grown, geoms[near]).any():
+                return False
+            k = int(split)
+            offs = (2.0 * np.arange(k) + 1.0 - k) / k * half
+            mids = (mids[near][:, None] + offs[None, :]).ravel()
+            half /= k
+
+    def segment_poses(self, a: NDArray, b: NDArray) -> NDArray:
+        """Poses from ``a`` to ``b`` (OMPL's SE(2) interpolation: straight position, shortest
+        yaw) spaced so that no body point moves more than ``step`` (default ``delta``) between
+        neighbours; both ends included."""
+        d = float(b[2] - a[2])
+        dphi = d if abs(d) <= math.pi else math.remainder(d, 2.0 * math.pi)  # OMPL's turn
+        bound = math.hypot(b[0] - a[0], b[1] - a[1]) + self.radius * abs(dphi)
+        n = max(1, math.ceil(bound / self.step))
+        s = np.arange(n + 1) / n
+        out = np.empty((n + 1, 3))
+        out[:, 0] = a[0] + s * (b[0] - a[0])
+        out[:, 1] = a[1] + s * (b[1] - a[1])
+        out[:, 2] = a[2] + s * dphi
+        return out
+
+
+class SpatialChecker:
+    """Validity of spatial poses (x, y, z, qx, qy, qz, qw) for the body grown by ``delta``
+    (python-fcl through ExactScene with clearance ``delta``)."""
+
+    def __init__(self, body: Any, obstacles: Sequence[Any], delta: float, *,
+                 step: float | None = None) -> None:
+        from ratmotion.geometry.solids import ExactScene
+
+        self.delta = float(delta)
+        self.step = float(delta if step is None else step)
+        if not self.step > 0:
+            raise InvalidInputError(f"step: segment check spacing must be > 0, got {step!r}")
+        self._scene = ExactScene(body, obstacles)
+        self.radius = body_radius(body)
+
+    def valid(self, poses: ArrayLike) -> NDArray:
+        from ratmotion.motions.spatial import pose_to_matrix
+
+        P = np.asarray(poses, dtype=float).reshape(-1, 7)
+        M = pose_to_matrix(P)
+        return np.array([not self._scene.hits(m, self.delta) for m in M], dtype=bool)
+
+    def segment_valid(self, a: NDArray, b: NDArray) -> bool:
+        """Whether the segment from ``a`` to ``b`` keeps the real body more than ``delta / 2``
+        from every obstacle, by conservative advancement: at a checked pose with distance
+        ``c > delta`` every pose within point displacement ``c - delta / 2`` is at least
+        ``delta / 2`` away, so the next check is that far along (displacement bound
+        ``|dx| + r * angle``, linear along the segment).  Distances are fcl's (it can overestimate
+        in symmetric poses); the motion is certified exactly afterwards."""
+        from ratmotion.motions.spatial import pose_to_matrix
+
+        length = self._bound(a, b)
+        s = 0.0
+        while True:
+            c = self._scene.min_distance(pose_to_matrix(self._at(a, b, np.array([s])))[0])
+            if not c > self.delta:
+                return False
+            if s >= 1.0 or length == 0:
+                return True
+            s = min(1.0, s + (c - 0.5 * self.delta) / length)
+
+    def _bound(self, a: NDArray, b: NDArray) -> float:
+        qa, qb = a[3:] / np.linalg.norm(a[3:]), b[3:] / np.linalg.norm(b[3:])
+        theta = 2.0 * np.arccos(min(1.0, abs(float(np.dot(qa, qb)))))
+        return float(np.linalg.norm(b[:3] - a[:3])) + self.radius * theta
+
+    def segment_poses(self, a: NDArray, b: NDArray) -> NDArray:
+        """Poses from ``a`` to ``b`` (straight position, slerp of the shortest rotation) spaced
+        so that no body point moves more than ``step`` between neighbours."""
+        n = max(1, int(np.ceil(self._bound(a, b) / self.step)))
+        return self._at(a, b, np.linspace(0.0, 1.0, n + 1))
+
+    def _at(self, a: NDArray, b: NDArray, s: NDArray) -> NDArray:
+        qa, qb = a[3:] / np.linalg.norm(a[3:]), b[3:] / np.linalg.norm(b[3:])
+        d = float(np.dot(qa, qb))
+        if d < 0:
+            qb, d = -qb, -d
+        theta = 2.0 * np.arccos(min(1.0, d))
+        half = theta / 2
+        if half < 1e-9:
+            q = qa[None] * (1 - s[:, None]) + qb[None] * s[:, None]
+        else:
+            q = (np.sin((1 - s) * half)[:, None] * qa + np.sin(s * half)[:, None] * qb) / np.sin(half)
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        x = a[:3][None] + s[:, None] * (b[:3] - a[:3])[None]
+        return np.column_stack([x, q])

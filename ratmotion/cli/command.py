@@ -1,0 +1,54 @@
+"""What the ``ratmotion`` subcommands share: registration with the top-level parser, the
+scene argument, and problem lines on stderr.
+
+Each ``ratmotion.cli.<name>`` module registers itself with :func:`subcommand` and
+prints the problems of a :class:`~ratmotion.errors.RatmotionError` with
+:func:`print_problems` (one line each) or, for a command on a scene file, :func:`emit_errors`
+(``FILE: field: reason`` lines, also as ``{"scene", "errors"}`` on stdout with ``--json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from ratmotion.errors import file_prefixed
+
+__all__ = ["subcommand", "scene_argument", "print_problems", "file_prefixed", "emit_errors"]
+
+
+def subcommand(subparsers: Any, name: str, run: Callable[[argparse.Namespace], int], help: str,
+               description: str) -> argparse.ArgumentParser:
+    """Register subcommand ``name`` (its ``--help`` line and description) whose parsed
+    arguments are run by ``run(args) -> exit code``; returns its parser."""
+    p = subparsers.add_parser(name, help=help, description=description)
+    p.set_defaults(run=run)
+    return p
+
+
+def scene_argument(p: argparse.ArgumentParser, what: str = "") -> None:
+    """The positional ``SCENE`` argument, a scene file (TOML or JSON) ``what`` it holds."""
+    p.add_argument("scene", metavar="SCENE",
+                   help=f"scene file (TOML or JSON){' ' + what if what else ''}")
+
+
+def print_problems(error: Any, stream: Any = None) -> None:
+    """Print each problem of ``error`` (a RatmotionError) on its own line (stderr by default)."""
+    stream = sys.stderr if stream is None else stream
+    for line in getattr(error, "problems", (str(error),)):
+        print(line, file=stream)
+
+
+def emit_errors(scene_arg: str, error: Any, as_json: bool) -> int:
+    """Print an error's problems, one ``FILE: field: reason`` line each (:func:`file_prefixed`)
+    on stderr; also ``{"scene", "errors"}`` on stdout with --json.  Returns 2."""
+    problems = file_prefixed(scene_arg, getattr(error, "problems", (str(error),)))
+    for line in problems:
+        print(line, file=sys.stderr)
+    if as_json:
+        print(json.dumps({"scene": scene_arg, "errors": problems}))
+    return 2

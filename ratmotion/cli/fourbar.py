@@ -1,0 +1,466 @@
+"""``ratmotion fourbar FILE [--json] [--png FILE]``: spherical four-bar synthesis.
+
+FILE (TOML or JSON, format ``ratmotion-fourbar/1``) lists spherical displacements, each as a
+quaternion ``q = [qx, qy, qz, qw]`` (scalar last; normalized with a warning on stderr if its
+norm is within 1e-6 of 1, else rejected) or as ``axis = [x, y, z]`` and ``angle_deg``; the
+optional ``[synthesis]`` table has ``resample`` (0: problem 2 on the given displacements; N >= 5:
+problem 3 from N samples of a C2 quaternion spline through them), ``starts`` (global search
+starts, default 64) and ``seed`` (default 0).  See ``docs/fourbar.md``.
+
+Exit codes: 0 linkage found, 1 none found, 2 invalid input (one line per problem on stderr,
+``FILE: field: reason``; with ``--json`` also ``{"file", "errors"}`` on stdout).  With ``--json``
+stdout carries one object: ``dyads`` ([{fixed_pivot, moving_pivot, link_angle_deg}], driving
+then driven), ``link_angles_deg`` ({driving, coupler, driven, fixed}: the representative with
+driving, coupler and fixed angles <= 90 degrees), ``type``, ``average_error_rad``,
+``order_defect``, ``branch_defect``, ``order``, ``seconds``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from time import perf_counter
+from typing import Any
+
+from ratmotion.errors import FourBarFileError, InvalidInputError, RatmotionError
+from ratmotion.cli.command import subcommand
+
+__all__ = [
+    "FORMAT",
+    "QUATERNION_TOL",
+    "FourBarFileError",
+    "FourBarInput",
+    "load_fourbar_file",
+    "parse_fourbar",
+    "result_to_json",
+    "constrained_to_json",
+    "MOTION_SAMPLES",
+    "add_parser",
+    "run",
+]
+
+#: The value of the required top-level ``format`` key.
+FORMAT = "ratmotion-fourbar/1"
+#: Quaternions with | |q| - 1 | <= QUATERNION_TOL are normalized with a warning, others rejected.
+QUATERNION_TOL = 1e-6
+_LIMIT = 1e9
+#: Deviations up to this (rounding of printed values) are normalized without a warning.
+_SILENT = 1e-9
+_TOP_KEYS = ("format", "displacements", "motion", "synthesis")
+_SYN_KEYS = ("resample", "starts", "seed", "motion_samples", "motion_fit", "constrained_motion", "constrained_knots")
+_DISPLACEMENT_KEYS = ("q", "axis", "angle_deg")
+#: Default number of uniform parameters at which a ``motion`` file is sampled.
+MOTION_SAMPLES = 64
+_MAX_KNOTS = 20
+_MAX_STARTS = 100_000
+_MAX_RESAMPLE = 100_000
+
+
+class FourBarInput:
+    """Validated contents of a four-bar file: ``quats`` (n, 4) unit quaternions (scalar last;
+    for a ``motion`` file its samples at ``times``), ``times`` (n,) (``i / (n - 1)`` for given
+    displacements), ``motion`` (a ``SphericalMotion`` or None), ``motion_samples``,
+    ``motion_fit``, ``resample``, ``starts``, ``seed``, ``constrained`` (bool),
+    ``constrained_knots`` and ``warnings`` (lines for stderr)."""
+
+    __slots__ = ("quats", "times", "motion", "motion_samples", "motion_fit", "resample", "starts",
+                 "seed", "constrained", "constrained_knots", "warnings")
+
+    def __init__(self, quats: Any, resample: int, starts: int, seed: int, warnings: tuple[str, ...],
+                 *, times: Any = None, motion: Any = None, motion_samples: int = MOTION_SAMPLES,
+                 motion_fit: str = "samples", constrained: bool = False, constrained_knots: int = 3):
+        import numpy as np
+
+        q = np.array(quats, dtype=float)
+        q.setflags(write=False)
+        self.quats = q
+        t = np.linspace(0.0, 1.0, len(q)) if times is None else np.array(times, dtype=float)
+        t.setflags(write=False)
+        self.times = t
+        self.motion = motion
+        self.motion_samples = int(motion_samples)
+        self.motion_fit = str(motion_fit)
+        self.resample = int(resample)
+        self.starts = int(starts)
+        self.seed = int(seed)
+        self.constrained = bool(constrained)
+        self.constrained_knots = int(constrained_knots)
+        self.warnings = tuple(warnings)
+
+
+# --------------------------------------------------------------------------------------------
+# field readers (the ratmotion._fields protocol: report to the context, return the value or None)
+
+
+def _numbers(ctx: Any, v: Any, where: str, n: int) -> list[float] | None:
+    """A list of ``n`` finite numbers of at most ``_LIMIT`` in absolute value."""
+    from ratmotion._fields import _is_number
+
+    if not isinstance(v, list) or len(v) != n or not all(_is_number(x) for x in v):
+        ctx.add(where, f"expected a list of {n} numbers")
+        return None
+    try:
+        x = [float(a) for a in v]
+    except OverflowError:
+        x = [math.inf]
+    if not all(math.isfinite(a) and abs(a) <= _LIMIT for a in x):
+        ctx.add(where, f"numbers must be finite and at most {_LIMIT:g} in absolute value")
+        return None
+    return x
+
+
+def _whole(ctx: Any, table: dict, key: str, lo: int, hi: int, default: int) -> int:
+    """``table[key]`` as an integer in [lo, hi] (reported as ``synthesis.KEY``, and
+    ``default`` returned, if not; ``default`` when absent)."""
+    if key not in table:
+        return default
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, int):
+        ctx.add(f"synthesis.{key}", f"expected an integer in [{lo}, {hi}], got {v!r}")
+        return default
+    if not lo <= v <= hi:
+        ctx.add(f"synthesis.{key}", f"expected an integer in [{lo}, {hi}], got {v}")
+        return default
+    return v
+
+
+def _unit_quaternion(ctx: Any, d: dict, where: str) -> list[float] | None:
+    """The unit quaternion of ``q`` (normalized, with a warning above rounding, when its norm
+    is within QUATERNION_TOL of 1)."""
+    q = _numbers(ctx, d["q"], f"{where}.q", 4)
+    if q is None:
+        return None
+    nrm = math.sqrt(sum(x * x for x in q))
+    if abs(nrm - 1.0) > QUATERNION_TOL:
+        what = "zero" if nrm == 0.0 else "non-unit"
+        ctx.add(f"{where}.q", f"{what} quaternion (norm {nrm:.9g}, allowed deviation from 1 is "
+                              f"{QUATERNION_TOL:g})")
+        return None
+    if abs(nrm - 1.0) > _SILENT:
+        ctx.warn(f"{where}.q", f"quaternion normalized (norm {nrm:.12g})")
+    return [x / nrm for x in q]
+
+
+def _axis_angle(ctx: Any, d: dict, where: str) -> list[float] | None:
+    """The unit quaternion of ``axis`` and ``angle_deg``."""
+    ax = None
+    if "axis" not in d:
+        ctx.add(f"{where}.axis", "missing (with angle_deg)")
+    else:
+        ax = _numbers(ctx, d["axis"], f"{where}.axis", 3)
+    ang = d.get("angle_deg")
+    if ang is None:
+        ctx.add(f"{where}.angle_deg", "missing (with axis)")
+        return None
+    from ratmotion._fields import _is_number
+
+    if not _is_number(ang) or not math.isfinite(float(ang)) or abs(float(ang)) > _LIMIT:
+        ctx.add(f"{where}.angle_deg", f"expected a finite number, got {ang!r}")
+        return None
+    if ax is None:
+        return None
+    n = math.sqrt(sum(x * x for x in ax))
+    if n < 1e-12:
+        ctx.add(f"{where}.axis", "zero axis")
+        return None
+    h = math.radians(float(ang)) / 2.0
+    return [x / n * math.sin(h) for x in ax] + [math.cos(h)]
+
+
+def _displacements(ctx: Any, disp: Any) -> list[list[float]]:
+    """The unit quaternions of the ``displacements`` array (each ``q``, or ``axis`` and
+    ``angle_deg``)."""
+    from ratmotion._fields import _check_keys
+
+    if not isinstance(disp, list) or not all(isinstance(d, dict) for d in disp):
+        ctx.add("displacements", "expected an array of tables")
+        return []
+    if len(disp) < 5:
+        ctx.add("displacements", f"need at least 5 displacements, got {len(disp)}")
+    quats = []
+    for i, d in enumerate(disp):
+        where = f"displacements[{i}]"
+        _check_keys(ctx, d, where, _DISPLACEMENT_KEYS, listing="q, or axis and angle_deg")
+        if "q" in d and ("axis" in d or "angle_deg" in d):
+            ctx.add(where, "give either q or axis and angle_deg, not both")
+            continue
+        if "q" in d:
+            q = _unit_quaternion(ctx, d, where)
+        elif "axis" in d or "angle_deg" in d:
+            q = _axis_angle(ctx, d, where)
+        else:
+            ctx.add(where, "expected q, or axis and angle_deg")
+            continue
+        if q is not None:
+            quats.append(q)
+    return quats
+
+
+def _read_motion_file(ctx: Any, value: Any) -> Any:
+    """The spherical motion of a ``motion`` entry (a path relative to the four-bar file), or
+    None after reporting the problem."""
+    from ratmotion.motions.motion_json import read_motion
+    from ratmotion.motions.spatial import SphericalMotion
+
+    if not isinstance(value, str) or not value:
+        ctx.add("motion", f"expected the path of a spherical motion JSON file, got {value!r}")
+        return None
+    path = Path(value)
+    if not path.is_absolute() and ctx.base is not None:
+        path = ctx.base / path
+    try:
+        motion = read_motion(path)
+    except RatmotionError as exc:
+        for p in exc.problems:
+            p = p if p.startswith(str(path)) else f"{value}: {p}"
+            ctx.add("motion", p.replace(str(path), value, 1))
+        return None
+    except OSError as exc:
+        ctx.add("motion", f"{value}: cannot read file ({exc.__class__.__name__}: {exc})")
+        return None
+    if not isinstance(motion, SphericalMotion):
+        ctx.add("motion", f"{value}: expected a spherical motion (space \"spherical\"), got a "
+                          f"{type(motion).__name__}")
+        return None
+    return motion
+
+
+def _synthesis(ctx: Any, data: dict) -> dict:
+    """The ``[synthesis]`` options (defaults for those absent or invalid)."""
+    from ratmotion._fields import _check_keys
+
+    out = {"resample": 0, "starts": 64, "seed": 0, "motion_samples": MOTION_SAMPLES,
+           "motion_fit": "samples", "constrained": False, "constrained_knots": 3}
+    syn = data.get("synthesis", {})
+    if not isinstance(syn, dict):
+        ctx.add("synthesis", "expected a table")
+        return out
+    _check_keys(ctx, syn, "synthesis", _SYN_KEYS, listing=", ".join(_SYN_KEYS))
+    v = _whole(ctx, syn, "resample", 0, _MAX_RESAMPLE, 0)
+    if 0 < v < 5:
+        ctx.add("synthesis.resample", f"expected 0 or at least 5 samples, got {v}")
+    else:
+        out["resample"] = v
+    out["starts"] = _whole(ctx, syn, "starts", 1, _MAX_STARTS, out["starts"])
+    out["seed"] = _whole(ctx, syn, "seed", 0, 2**63 - 1, out["seed"])
+    out["motion_samples"] = _whole(ctx, syn, "motion_samples", 5, _MAX_RESAMPLE, out["motion_samples"])
+    if "motion_fit" in syn:
+        v = syn["motion_fit"]
+        if v not in ("samples", "continuous"):
+            ctx.add("synthesis.motion_fit", f'expected "samples" or "continuous", got {v!r}')
+        else:
+            out["motion_fit"] = v
+    for k in ("motion_samples", "motion_fit"):
+        if k in syn and "motion" not in data:
+            ctx.add(f"synthesis.{k}", "only with motion = FILE")
+    if "motion" in data and out["resample"]:
+        ctx.add("synthesis.resample", "not with motion = FILE (a motion is sampled by motion_samples)")
+    if "constrained_motion" in syn:
+        v = syn["constrained_motion"]
+        if not isinstance(v, bool):
+            ctx.add("synthesis.constrained_motion", f"expected true or false, got {v!r}")
+        else:
+            out["constrained"] = v
+    out["constrained_knots"] = _whole(ctx, syn, "constrained_knots", 1, _MAX_KNOTS,
+                                      out["constrained_knots"])
+    return out
+
+
+def parse_fourbar(data: Any, name: str = "<input>", base: Path | None = None) -> FourBarInput:
+    """Validate a parsed four-bar document; raise :class:`FourBarFileError` listing every
+    problem as ``NAME: field: reason``.  ``base``: the directory a relative ``motion`` path is
+    taken from (default: the working directory)."""
+    from ratmotion._fields import _check_keys, _Ctx
+
+    ctx = _Ctx(name, base)
+    if not isinstance(data, dict):
+        raise FourBarFileError(f"{name}: expected a table at the top level")
+    _check_keys(ctx, data, "", _TOP_KEYS, listing=", ".join(_TOP_KEYS))
+    fmt = data.get("format")
+    if fmt is None:
+        ctx.add("format", f'missing (expected "{FORMAT}")')
+    elif fmt != FORMAT:
+        ctx.add("format", f'expected "{FORMAT}", got {fmt!r}')
+    quats: list[list[float]] = []
+    disp = data.get("displacements")
+    motion = None
+    if "motion" in data:
+        if disp is not None:
+            ctx.add("motion", "give either displacements or motion, not both")
+        motion = _read_motion_file(ctx, data["motion"])
+    elif disp is None:
+        ctx.add("displacements", "missing (an array of at least 5 tables, or motion = FILE)")
+    else:
+        quats = _displacements(ctx, disp)
+    syn = _synthesis(ctx, data)
+    if ctx.problems:
+        raise FourBarFileError(*ctx.problems)
+    times = None
+    if motion is not None:
+        from ratmotion.motions.fourbar import motion_samples
+
+        times, q = motion_samples(motion, syn["motion_samples"])
+    else:
+        q = quats
+    return FourBarInput(q, syn["resample"], syn["starts"], syn["seed"], tuple(ctx.warnings),
+                        times=times, motion=motion, motion_samples=syn["motion_samples"],
+                        motion_fit=syn["motion_fit"], constrained=syn["constrained"],
+                        constrained_knots=syn["constrained_knots"])
+
+
+def load_fourbar_file(path: str | Path) -> FourBarInput:
+    """Read and validate a four-bar file (``.json`` as JSON, anything else as TOML)."""
+    import tomllib
+
+    from ratmotion._fields import _read_text
+
+    path = Path(path)
+    name = str(path)
+    text = _read_text(path, name, FourBarFileError)
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(text)
+        else:
+            data = tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
+        msg = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
+        raise FourBarFileError(f"{name}: invalid {kind}: {msg}") from None
+    return parse_fourbar(data, name, path.parent)
+
+
+def constrained_to_json(cm: Any) -> dict[str, Any]:
+    """The ``constrained_motion`` member of the ``--json`` object (a
+    ``fourbar.ConstrainedMotion``)."""
+    return {
+        "motion": cm.motion.to_json_dict(),
+        "times": cm.times.tolist(),
+        "residual": cm.residual,
+        "interpolant_residual": cm.interpolant_residual,
+        "displacement_residual": cm.lower_bound,
+        "extra_knots": cm.extra_knots,
+    }
+
+
+def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
+    """The ``--json`` object of a synthesis result (None: no linkage found)."""
+    if result is None:
+        return {
+            "dyads": [],
+            "link_angles_deg": None,
+            "type": None,
+            "average_error_rad": None,
+            "order_defect": None,
+            "branch_defect": None,
+            "free_inputs": [],
+            "order": [],
+            "seconds": seconds,
+        }
+    rep = result.linkage  # already the label-free representative (fourbar.orient_linkage)
+    a, b, c, g = result.link_angles_deg
+    return {
+        "dyads": [
+            {"fixed_pivot": rep.m1.tolist(), "moving_pivot": rep.p1.tolist(), "link_angle_deg": a},
+            {"fixed_pivot": rep.m2.tolist(), "moving_pivot": rep.p2.tolist(), "link_angle_deg": c},
+        ],
+        "link_angles_deg": {"driving": a, "coupler": b, "driven": c, "fixed": g},
+        "type": result.type,
+        "average_error_rad": result.average_error_rad,
+        "order_defect": result.order_defect,
+        "branch_defect": result.branch_defect,
+        "free_inputs": list(result.free_inputs),
+        "order": list(result.order),
+        "seconds": seconds,
+    }
+
+
+#: The ``--help`` description (argparse reflows it).
+_DESCRIPTION = """
+    Synthesise a spherical four-bar linkage approximating the displacements of FILE (format
+    ratmotion-fourbar/1, TOML or JSON): least-squares RR dyads with a seeded global search;
+    with [synthesis] resample = N, from N samples of a C2 quaternion spline through them.
+    Exit code 0 linkage found, 1 none found, 2 invalid input.
+"""
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``fourbar`` with the top-level parser."""
+    p = subcommand(subparsers, "fourbar", run,
+                   "synthesise a spherical four-bar for given displacements",
+                   _DESCRIPTION)
+    p.add_argument("file", metavar="FILE", help="four-bar file (TOML or JSON)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--png", metavar="FILE", default=None,
+                   help="write a picture: sphere, pivots, links, coupler curve, given positions")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``fourbar``; returns the exit code."""
+    from ratmotion.motions.fourbar import (
+        constrained_motion,
+        synthesize_fourbar,
+        synthesize_from_motion,
+        synthesize_resampled,
+    )
+
+    t0 = perf_counter()
+    try:
+        inp = load_fourbar_file(args.file)
+    except RatmotionError as error:
+        problems = list(error.problems)
+        for line in problems:
+            print(line, file=sys.stderr)
+        if args.json:
+            print(json.dumps({"file": args.file, "errors": problems}))
+        return 2
+    for line in inp.warnings:
+        print(f"warning: {line}", file=sys.stderr)
+    if inp.motion is not None:
+        result = synthesize_from_motion(inp.motion, samples=inp.motion_samples, fit=inp.motion_fit,
+                                        starts=inp.starts, seed=inp.seed)
+    elif inp.resample:
+        result = synthesize_resampled(inp.quats, inp.resample, starts=inp.starts, seed=inp.seed)
+    else:
+        result = synthesize_fourbar(inp.quats, starts=inp.starts, seed=inp.seed)
+    cm = None
+    if result is not None and inp.constrained:
+        try:
+            cm = constrained_motion(result.linkage, inp.quats, inp.times, extra_knots=inp.constrained_knots)
+        except RatmotionError as error:
+            for line in error.problems:
+                print(f"{args.file}: constrained_motion: {line}", file=sys.stderr)
+            return 2
+    seconds = perf_counter() - t0
+    if result is not None and args.png:
+        from ratmotion.pictures.drawing import draw_fourbar
+
+        draw_fourbar(result.linkage, inp.quats, args.png)
+    doc = result_to_json(result, seconds)
+    if inp.constrained:
+        doc["constrained_motion"] = None if cm is None else constrained_to_json(cm)
+    if args.json:
+        print(json.dumps(doc))
+    elif result is None:
+        print(f"{args.file}: no four-bar linkage found")
+    else:
+        la = doc["link_angles_deg"]
+        print(f"type: {doc['type']}")
+        print("link angles (deg): driving {driving:.4f}, coupler {coupler:.4f}, "
+              "driven {driven:.4f}, fixed {fixed:.4f}".format(**la))
+        for name, d in zip(("driving", "driven"), doc["dyads"]):
+            m = ", ".join(f"{x:.6f}" for x in d["fixed_pivot"])
+            p = ", ".join(f"{x:.6f}" for x in d["moving_pivot"])
+            print(f"{name} dyad: fixed pivot ({m}), moving pivot ({p})")
+        print(f"average position error: {doc['average_error_rad']:.6g} rad")
+        print(f"order: {' '.join(str(i) for i in doc['order'])}"
+              f" (order defect: {'yes' if doc['order_defect'] else 'no'}, "
+              f"branch defect: {'yes' if doc['branch_defect'] else 'no'})")
+        if cm is not None:
+            print(f"constrained motion: residual {cm.residual:.3g} (plain interpolant "
+                  f"{cm.interpolant_residual:.3g}, at the displacements {cm.lower_bound:.3g})")
+        print(f"seconds: {seconds:.3f}")
+    return 0 if result is not None else 1

@@ -1,0 +1,60 @@
+"""``ratmotion import FILE.cfg -o SCENE.toml``: convert an OMPL.app problem into a scene.
+
+The robot is placed as OMPL.app places it (Collada up axis as Assimp reads it, the robot
+shifted by the mean of its vertices, out of plane component zeroed in 2-D).  Planar problems
+become polygon scenes (the x-y plane of that frame projected: the files' x-z plane for
+OMPL.app's Z_UP files); spatial problems keep the Collada meshes (paths relative to the
+written scene, with a ``pose`` for the frame change and the shift).  See
+:mod:`ratmotion.planning.scene.omplapp`.  Exit codes: 0 written, 2 invalid input (one line per
+problem on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from ratmotion.errors import RatmotionError
+from ratmotion.cli.command import print_problems, subcommand
+
+__all__ = ["add_parser", "run"]
+
+
+#: The ``--help`` description (argparse reflows it).
+_DESCRIPTION = """
+    Convert an OMPL.app problem file (.cfg with Collada .dae robot and world) into a
+    ratmotion scene with a [plan] section, placing the robot as OMPL.app does (Collada up
+    axis as Assimp reads it, robot shifted by the mean of its vertices). Planar problems:
+    the x-y plane of that frame (x-z of Z_UP files) is projected into polygons. Spatial
+    problems: the meshes are referenced with a pose. Only [problem] is read. Exit code 0
+    written, 2 invalid input.
+"""
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``import`` with the top-level parser."""
+    p = subcommand(subparsers, "import", run,
+                   "convert an OMPL.app problem (.cfg + .dae meshes) into a scene file",
+                   _DESCRIPTION)
+    p.add_argument("cfg", metavar="FILE.cfg", help="OMPL.app problem file")
+    p.add_argument("-o", "--out", metavar="SCENE.toml", required=True, help="scene file to write")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``import``; returns the exit code."""
+    from ratmotion.planning.scene.omplapp import import_cfg
+
+    try:
+        scene = import_cfg(args.cfg, args.out)
+    except RatmotionError as error:
+        print_problems(error)
+        return 2
+    except OSError as error:
+        print(f"{args.out}: cannot write: {error.strerror or error}", file=sys.stderr)
+        return 2
+    n = len(scene.obstacles)
+    print(f"{args.out}: {scene.space} scene {scene.name!r} with {n} "
+          f"obstacle{'' if n == 1 else 's'}; plan it with: ratmotion plan {args.out}")
+    return 0

@@ -1,0 +1,36 @@
+"""The pictures of a batch run's rows, drawn in its workers and returned as PNG bytes."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from typing import Any
+
+__all__ = ["batch_picture"]
+
+
+def _scratch() -> str | None:
+    """Folder for short-lived files: /dev/shm (memory) when writable, else the default."""
+    shm = "/dev/shm"
+    return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
+
+
+def batch_picture(scene: Any, motion: Any, title: str, plan: tuple | None = None) -> bytes:
+    """A PNG of one batch row.
+
+    With ``plan`` (``(problem, result)`` of a plan row): ``ratmotion plan``'s own picture.
+    Otherwise the scene's thumbnail: its motion among its obstacles (planar: positions,
+    trajectories, control structure, holes open; spatial: three orthographic views), or
+    without a motion the obstacles and, with a ``[plan]``, the body at its start, via and
+    goal poses.
+    """
+    from ratmotion.pictures.drawing import draw_plan, draw_scene_thumbnail
+
+    with tempfile.TemporaryDirectory(prefix="ratmotion-thumb-", dir=_scratch()) as tmp:
+        target = os.path.join(tmp, "picture.png")
+        if plan is not None:
+            draw_plan(plan[0], plan[1], target)
+        else:
+            draw_scene_thumbnail(target, scene, motion, title=title)
+        with open(target, "rb") as fh:
+            return fh.read()
