@@ -3,7 +3,10 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench bytecode clean
+.PHONY: demo test test-all bench bytecode clean
+
+# test processes (pytest-xdist); the suite's budget is measured with 2, CI's core count
+TEST_JOBS ?= 2
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,7 +26,11 @@ demo: bytecode
 	@echo "wrote out/default/motion.json, result.json and plan.png"
 
 test: bytecode
-	$(PY) -m pytest -p no:cacheprovider
+	$(PY) -m pytest -p no:cacheprovider -n $(TEST_JOBS)
+
+# the property tests with their full example counts (HYPOTHESIS_PROFILE=full, see tests/conftest.py)
+test-all: bytecode
+	HYPOTHESIS_PROFILE=full $(PY) -m pytest -p no:cacheprovider -n $(TEST_JOBS)
 
 $(VENV)/.bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'

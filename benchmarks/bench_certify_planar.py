@@ -105,7 +105,7 @@ def _boundary_points(region: shapely.Geometry, rng, k: int):
 
 def scenes(motion, body, n_obstacles, rng, n_variants):
     """Yield (kind, truth, obstacles) per scene."""
-    inner = swept_area(motion, body, 2e-3)  # certified: lower_region inside, upper_region around the sweep
+    inner = swept_area(motion, body, rel_gap=2e-3)  # certified: lower_region inside, upper_region around the sweep
     keep_out = inner.upper_region.buffer(0.2)
     for v in range(n_variants):
         base = _field(rng, n_obstacles, keep_out)
@@ -273,7 +273,7 @@ def part2(quick: bool) -> None:
     print(f"{'gap':>6} {'two-sided (ms)':>15} {'lower':>10} {'upper':>10} {'pieces':>7} {'samples':>8} "
           f"{'N sampled':>10} {'sampled union (ms)':>19} {'ratio':>6}")
     for g in ((1e-2,) if quick else (1e-2, 3e-3, 1e-3)):
-        tb, sw = _timeit(lambda: swept_area(motion, body, g), 1 if quick else 3)
+        tb, sw = _timeit(lambda: swept_area(motion, body, rel_gap=g), 1 if quick else 3)
         n = _samples_for(motion, body, sw.lower)
 
         def sampled_union():

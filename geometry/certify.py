@@ -73,8 +73,8 @@ DEFER_OVER = 24
 DEFER_DEPTH = 6
 #: Bisections of every Bezier segment before the first level: the whole segments' hulls are
 #: rarely decisive, and numpy's per-call cost barely grows with the number of pieces
-#: (measured on the benchmark: free scenes among 1000 obstacles 0.88 -> 0.46 ms, near contact
-#: 2.0 -> 1.2 ms; free scenes among 10 obstacles 0.31 -> 0.38 ms).
+#: (on the benchmark one round makes the check about 1.7-1.9x faster among 1000 obstacles,
+#: free or near contact, and costs about a fifth more among 10 obstacles).
 INITIAL_ROUNDS = 1
 #: Subdivision depth from which the real figure is tested for witnesses: the first level's
 #: pieces (half segments) rarely touch an obstacle at their sample times even in colliding

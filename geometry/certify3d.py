@@ -18,12 +18,12 @@ part ``P`` with vertex set ``V`` the whole piece's swept part lies in
   (:mod:`ratmotion.geometry.separation3d`).  GJK only proposes directions: a poor one makes
   a bound weaker, never wrong; a pair it leaves open counts as touching, and no fcl object
   is built for a hull.  A pair is clear when the bound exceeds
-  the parts' rounding radius + the clearance + a rounding margin; a hull is clear of a
-  non-convex mesh obstacle when it is clear of every surface triangle and one of its points
-  lies outside the mesh (fcl meshes are triangle soups);
+  the parts' rounding radius + the clearance + a rounding margin (a mesh obstacle that is not
+  convex, solid or surface, is its triangles);
 * certifies the piece free when every pair is clear, else tests the real body at sample times
-  for a witness (:class:`~ratmotion.geometry.solids.ExactScene`: fcl's exact primitives plus
-  containment both ways) and subdivides the time piece or the body's part hierarchy.
+  for a witness (:class:`~ratmotion.geometry.solids.ExactScene`: fcl's exact geometries plus
+  containment where a solid mesh is involved) and subdivides the time piece or the body's
+  part hierarchy.
 
 Verdicts, fields and tolerance semantics are those of the planar check
 (:mod:`ratmotion.geometry.certify`): ``free`` is certified; ``collision`` carries a witness
@@ -54,9 +54,19 @@ Few items on a level cost about as much as many (numpy's per-call overhead), so 
 most ``LOOKAHEAD_ITEMS`` items tests their children with them and goes two levels down at
 once, and one of at most ``NODE_PAIR_ITEMS`` splits body parts into their grandchildren.
 
-Non-convex bodies are bounded through their surface triangles (a hierarchy whose root is the
-body's hull); the body's volume then follows from a containment test at the start: if the
-surfaces never meet, whether an obstacle lies inside the body cannot change.
+Mesh semantics (:mod:`ratmotion.geometry.solids`): non-convex bodies and obstacles enter the
+bounds through their triangles only (a body's in a hierarchy whose root covers its hull), so a
+``free`` verdict of the level loop proves that no triangle of the body ever meets an obstacle
+part, and the volumes follow from ONE containment test at the start of the range
+(:meth:`~ratmotion.geometry.solids.ExactScene.contained`, part of the witness test at
+``t_start``): a point of every connected part of the body against every solid mesh obstacle,
+and a point of every connected part of every obstacle against a solid mesh body.  This is
+complete: while the surfaces do not meet, each connected part of one surface stays in one
+component of the other's complement (its winding number cannot change), and two volumes
+whose surfaces do not meet intersect exactly when a part of one surface lies in the other
+volume.  So the start test decides containment for the whole range, whatever the order of
+the parts, and no hull needs a containment test of its own.  A surface (``solid = false``)
+takes no containment: a body wholly inside a closed surface touches nothing.
 """
 
 from __future__ import annotations
@@ -76,7 +86,13 @@ from ratmotion.geometry.certify import Certificate, CheckStats
 from ratmotion.geometry.hulls import evaluate_segments
 from ratmotion.geometry.inputs import spatial_obstacle_list, spatial_segments
 from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
-from ratmotion.geometry.prepared3d import PreparedBody3D, PreparedScene3D, prepare_body3d, prepare_scene3d
+from ratmotion.geometry.prepared3d import (
+    PreparedBody3D,
+    PreparedScene3D,
+    prepare_body3d,
+    prepare_scene3d,
+    scene_key,
+)
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
 from ratmotion.geometry.solids import Solid
 from ratmotion.errors import InvalidInputError
@@ -191,8 +207,8 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
     singular values are at most ``sigma`` (:func:`stretch_bounds`) its image lies in the hull
     of the mapped cover grown by ``sigma * rounding`` (the hull of mapped vertices is exact
     for any affine map).  A hull is clear when every obstacle part is farther than ``reach =
-    sigma * rounding + clearance + margin``, no mesh obstacle contains it and the piece's
-    stretch bound is below ``_STRETCH_MAX``.
+    sigma * rounding + clearance + margin`` and the piece's stretch bound is below
+    ``_STRETCH_MAX`` (containment is the start test's, see the module docstring).
 
     The broad phase is one k-d tree query over the parts' box centres (radius: the hull's and
     the largest part's half diagonals plus reach plus ``probe``; a part not returned is
@@ -237,19 +253,14 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
             # converged, or converged to within rounding of the reach), are not certified
             touch[ei[~(bound[e] > er)]] = True  # (a NaN bound proves nothing)
         np.minimum.at(lower, pi, bound)
-    # containment: a hull clear of every surface triangle of a mesh obstacle lies entirely
-    # inside or entirely outside it; test one point where the boxes overlap
-    for j in field.containment:
-        box = field.obstacle_aabb[j]
-        idx = np.flatnonzero(~touch & np.all((lo <= box[1]) & (hi >= box[0]), axis=1))
-        if len(idx):
-            touch[idx[field.inside(j, X[idx, 0])]] = True
     return touch, lower - rounding
 
 
-#: Obstacle sets prepared by :func:`certify_spatial` for plain sequences of solids, by the
-#: identity of the solids (a planner's many checks in one scene prepare it once).
-_SCENE_CACHE: "OrderedDict[tuple[int, ...], tuple[tuple[Solid, ...], PreparedScene3D]]" = OrderedDict()
+#: Obstacle sets prepared by :func:`certify_spatial` for plain sequences of solids or trimesh
+#: meshes, by their content (:func:`~ratmotion.geometry.prepared3d.scene_key`: one hash of
+#: every mesh per call; a mesh changed in place is prepared anew).  A planner's many checks in
+#: one scene pass a prepared scene and hash nothing.
+_SCENE_CACHE: "OrderedDict[tuple[str, ...], PreparedScene3D]" = OrderedDict()
 SCENE_CACHE_SIZE = 8
 
 
@@ -257,15 +268,16 @@ def _prepared_scene(obstacles: Sequence[Solid] | PreparedScene3D) -> PreparedSce
     if isinstance(obstacles, PreparedScene3D):
         return obstacles
     obs = tuple(spatial_obstacle_list(obstacles))
-    key = tuple(id(o) for o in obs)
-    hit = _SCENE_CACHE.get(key)
-    if hit is not None and all(a is b for a, b in zip(hit[0], obs)):
+    key = scene_key(obs)
+    hit = _SCENE_CACHE.get(key) if key is not None else None
+    if hit is not None:
         _SCENE_CACHE.move_to_end(key)
-        return hit[1]
+        return hit
     prep = prepare_scene3d(obs)
-    _SCENE_CACHE[key] = (obs, prep)  # (keeps the solids alive: their ids stay theirs)
-    while len(_SCENE_CACHE) > SCENE_CACHE_SIZE:
-        _SCENE_CACHE.popitem(last=False)
+    if key is not None:
+        _SCENE_CACHE[key] = prep
+        while len(_SCENE_CACHE) > SCENE_CACHE_SIZE:
+            _SCENE_CACHE.popitem(last=False)
     return prep
 
 
@@ -346,7 +358,7 @@ def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody
     ctrl = pieces.control.copy()
     ctrl[..., 1:, 0] = (ctrl[..., 1:, 0] - ctrl[..., :1, 0] * centre) / fs
     pieces = BezierPieces(ctrl, pieces.a, pieces.b, pieces.depth)
-    pb = _Problem3D(br, C, scene, pbody, scene.exact(solid), fs,
+    pb = _Problem3D(br, C, scene, pbody, scene.exact(solid, pbody.key), fs,
                     float(rounding_margin(big + scene.world_abs + solid.diameter + clearance,
                                           degree=pieces.degree, depth=int(options["max_depth"]),
                                           iterative=True)) / fs,
@@ -576,12 +588,14 @@ def certify_bezier3d(
     control : (s, k+1, 4, 4) array
         Bezier control matrices, weight first, all weights > 0.
     body : Solid or PreparedBody3D
-        The moving body in its own frame (prepared by
-        :func:`~ratmotion.geometry.prepared3d.prepare_body3d`, which caches by content).
+        The moving body in its own frame (a trimesh mesh is converted with the default
+        semantics; prepared by :func:`~ratmotion.geometry.prepared3d.prepare_body3d`, which
+        caches by content).
     obstacles : sequence of Solid or PreparedScene3D
-        In the world frame; mesh obstacles must be watertight.  A plain sequence is prepared
-        (:func:`~ratmotion.geometry.prepared3d.prepare_scene3d`) and kept for later calls with
-        the same solids; pass a prepared scene to control its lifetime.
+        In the world frame, solids or surfaces (:mod:`ratmotion.geometry.solids`).  A plain
+        sequence is prepared (:func:`~ratmotion.geometry.prepared3d.prepare_scene3d`) and kept
+        for later calls with the same content; pass a prepared scene to control its lifetime
+        (and skip the hashing).
     tolerance : float
         Allowed gap ``t_hit - t_free`` as a fraction of the checked range, in (0, 1).
     clearance : float

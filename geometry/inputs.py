@@ -7,7 +7,10 @@ accepts
   :class:`~ratmotion.geometry.figures.PlanarShape` or a planar scene shape (``kind`` polygon or
   circle);
 * as a spatial body or obstacle: a ``trimesh.Trimesh``, a ``trimesh.Scene`` (its meshes as one
-  mesh, as scene files load them) or a :class:`~ratmotion.geometry.solids.Solid`;
+  mesh, as scene files load them) or a :class:`~ratmotion.geometry.solids.Solid`; a mesh is a
+  solid (inside counts) when closed and consistently oriented, else a surface (a triangle
+  soup) with a warning, and ``solid_from_mesh(mesh, solid=...)`` chooses
+  (:mod:`ratmotion.geometry.solids`);
 * as obstacles: a sequence (any iterable) of those, or a single one; a shapely
   ``GeometryCollection`` stands for its members.
 
@@ -133,7 +136,9 @@ def spatial_obstacle_list(obstacles: Any, name: str = "obstacles") -> list:
 def obstacle_solids(obstacles: Any, name: str = "obstacles") -> list:
     """Obstacle solids (world frame) from what :func:`spatial_obstacle_list` takes, each what
     :func:`~ratmotion.geometry.solids.as_solid` takes: a ``trimesh.Trimesh``, a ``trimesh.Scene``
-    or a Solid, meshes watertight (``name[i]`` names obstacle ``i``)."""
+    or a Solid (``name[i]`` names obstacle ``i``).  A mesh is a solid when it is closed and
+    consistently oriented, else a surface with a warning naming it; a Solid made by
+    :func:`~ratmotion.geometry.solids.solid_from_mesh` carries the semantics chosen there."""
     from ratmotion.geometry.solids import as_solid
 
     return [as_solid(o, f"{name}[{i}]", obstacle=True)

@@ -4,11 +4,18 @@ A :class:`PreparedScene3D` holds the obstacles in one well-conditioned frame ``x
 centre) / scale`` (centre and extent of the scene's bounds, ``scale`` a power of two so that
 scaling is exact; fcl's tolerances are absolute), their parts with boxes, k-DOP values and a
 k-d tree over the parts (the broad phase), and -- built on first use -- the exact witness scene
-(fcl objects) per body.  A :class:`PreparedBody3D` holds the body's hierarchy of convex covers,
-built once per body *content* (a cache keyed by a hash of its geometry).  Solids are value
-objects: a scene prepared from them (or cached by their identity in
-:func:`~ratmotion.geometry.certify3d.certify_spatial`) assumes that their meshes are not
-changed in place afterwards.
+(fcl objects) per body.  A :class:`PreparedBody3D` holds the body's hierarchy of convex covers.
+
+Caches are keyed by content, never by object identity: a prepared body by :func:`body_key` (a
+hash of the solid's kind, pose, parameters, semantics and its vertex and face bytes), a
+trimesh mesh given as it is by :func:`~ratmotion.geometry.solids.mesh_digest` of its arrays
+(taken once per call, about 1 ms per MB of vertices and faces: a mesh changed in place, by
+``apply_translation`` or by a write through any numpy view, is prepared anew), the witness
+scenes of a prepared scene by :func:`body_key`, and the scenes that
+:func:`~ratmotion.geometry.certify3d.certify_spatial` prepares for plain sequences by
+:func:`scene_key`.  A :class:`~ratmotion.geometry.solids.Solid` is itself a snapshot (its own
+read-only vertex and face arrays, copied when it is made), so a prepared scene or body is a
+snapshot of the content it was prepared from; pass one to skip the hashing.
 
 :func:`ratmotion.geometry.certify3d.certify_spatial` accepts either, and prepares (and caches)
 them itself when given plain solids: a one-shot check pays the preparation once, a planner or a
@@ -17,8 +24,9 @@ pickle by their inputs (fcl objects do not pickle) and are rebuilt in a worker.
 
 The body cover
 --------------
-A convex body is one part (its hull vertices grown by its rounding).  A non-convex mesh body
-is covered by its *surface* triangles in a complete binary hierarchy: a top-down median split
+A convex body (a primitive, or a solid mesh that is exactly convex) is one part (its hull
+vertices grown by its rounding).  Any other mesh body (a non-convex solid, or a surface) is
+covered by its triangles in a complete binary hierarchy: a top-down median split
 (each group halved along its longest box side, so every node is a compact patch; the runs of
 a Morton order can straddle octants, and their boxes then span the hole of a ring), each inner node
 covered by the smaller of two boxes of its triangles' vertices (along its principal axes, or
@@ -26,9 +34,10 @@ along an approximate diameter and the widest direction normal to it: principal a
 arc of a tube fall anywhere in the plane of its tied variances), or by the vertices
 themselves when there are at most eight.  Every node's cover contains the surface of its
 subtree, so a free verdict for all leaves proves that the body's surface never meets an
-obstacle, and the check's containment test at the start (an obstacle inside the body, or the
-body inside an obstacle, at one time) completes the proof for the volume.  The split costs
-one sort per level; covers are computed on first use, only for the nodes a check reaches.
+obstacle, and the check's containment test at the start (a part of an obstacle inside a solid
+body, or a part of the body inside a solid obstacle, at one time) completes the proof for the
+volume.  The split costs one sort per level; covers are computed on first use, only for the
+nodes a check reaches.
 """
 
 from __future__ import annotations
@@ -44,9 +53,17 @@ from scipy.spatial import cKDTree
 
 from ratmotion.geometry.inputs import obstacle_solids
 from ratmotion.geometry.separation3d import DOP_DIRECTIONS_3D, part_dop_minima
-from ratmotion.geometry.solids import ExactScene, ObstacleField, Solid, as_solid, solid_boxes
+from ratmotion.geometry.solids import (
+    ExactScene,
+    ObstacleField,
+    Solid,
+    as_solid,
+    mesh_digest,
+    solid_boxes,
+)
 
-__all__ = ["PreparedBody3D", "PreparedScene3D", "prepare_body3d", "prepare_scene3d", "body_key"]
+__all__ = ["PreparedBody3D", "PreparedScene3D", "prepare_body3d", "prepare_scene3d", "body_key",
+           "scene_key"]
 
 #: Bodies kept in the preparation cache (least recently used dropped first).
 BODY_CACHE_SIZE = 64
@@ -55,18 +72,50 @@ EXACT_CACHE_SIZE = 8
 
 
 def body_key(s: Solid) -> str:
-    """A hash of a solid's geometry (kind, pose, parameters, core, rounding, mesh)."""
-    h = hashlib.blake2b(digest_size=16)
+    """A hash (SHA-256) of a solid's geometry and semantics (kind, pose, parameters, core,
+    rounding, convexity, closedness, ``is_solid``, parts, and for meshes the vertex and face
+    bytes).  A Solid's arrays are read-only copies, so its key is computed once and kept on
+    it."""
+    key = s.__dict__.get("_body_key")
+    if key is None:
+        key = _content_key(s)
+        object.__setattr__(s, "_body_key", key)  # (frozen dataclass: not a field)
+    return key
+
+
+def _content_key(s: Solid) -> str:
+    h = hashlib.sha256()
     h.update(s.kind.encode())
-    for a in (s.pose, s.core, np.array([s.rounding, float(s.convex), float(s.watertight)])):
+    flags = np.array([s.rounding, float(s.convex), float(s.watertight), float(s.is_solid)])
+    for a in (s.pose, s.core, flags, s.parts):
         h.update(np.ascontiguousarray(a, dtype=float).tobytes())
     for key in sorted(s.params):
         h.update(key.encode())
         h.update(np.ascontiguousarray(s.params[key], dtype=float).tobytes())
     if s.kind == "mesh":
-        h.update(np.ascontiguousarray(s.mesh.vertices, dtype=float).tobytes())
-        h.update(np.ascontiguousarray(s.mesh.faces, dtype=np.int64).tobytes())
+        h.update(mesh_digest(s.vertices, s.faces).encode())
     return h.hexdigest()
+
+
+def _input_key(shape: Any) -> str | None:
+    """The content key of a body or obstacle as given: :func:`body_key` of a Solid, the
+    :func:`~ratmotion.geometry.solids.mesh_digest` of a trimesh mesh (converted with the
+    default semantics, which depend on its content only), None for anything else (not
+    cached)."""
+    import trimesh
+
+    if isinstance(shape, Solid):
+        return "solid:" + body_key(shape)
+    if type(shape) is trimesh.Trimesh:
+        return "trimesh:" + mesh_digest(shape.vertices, shape.faces)
+    return None
+
+
+def scene_key(obstacles: Sequence[Any]) -> tuple[str, ...] | None:
+    """The content key of a sequence of obstacles as given (Solids or trimesh meshes), None
+    when one of them has none (it is then prepared every time)."""
+    keys = tuple(_input_key(o) for o in obstacles)
+    return None if any(k is None for k in keys) else keys
 
 
 @dataclass(frozen=True, eq=False)
@@ -258,14 +307,22 @@ _BODY_CACHE: "OrderedDict[str, PreparedBody3D]" = OrderedDict()
 
 
 def prepare_body3d(body: Solid | PreparedBody3D) -> PreparedBody3D:
-    """The prepared body (from the cache when a body of the same geometry was prepared)."""
+    """The prepared body (from the cache when a body of the same content was prepared: the
+    same :func:`body_key`, or a trimesh mesh of the same vertex and face bytes)."""
     if isinstance(body, PreparedBody3D):
         return body
+    raw = _input_key(body) if not isinstance(body, Solid) else None
+    hit = _BODY_CACHE.get(raw) if raw is not None else None
+    if hit is not None:
+        _BODY_CACHE.move_to_end(raw)
+        return hit
     body = as_solid(body)
     key = body_key(body)
     hit = _BODY_CACHE.get(key)
     if hit is not None:
         _BODY_CACHE.move_to_end(key)
+        if raw is not None:
+            _BODY_CACHE[raw] = hit
         return hit
     if body.convex:
         pts = np.asarray(body.core, float)[None]
@@ -274,13 +331,15 @@ def prepare_body3d(body: Solid | PreparedBody3D) -> PreparedBody3D:
                  "sizes": np.ptp(pts, axis=1).max(axis=1)}
         prep = PreparedBody3D(body, children, float(body.rounding), True, key, None, store)
     else:
-        V, children = _surface_order(np.asarray(body.mesh.triangles, float))
+        V, children = _surface_order(body.triangles)
         N = len(children)
         store = {"points": np.empty((N, 8, 3)), "have": np.zeros(N, bool),
                  "centres": np.empty((N, 3)), "sizes": np.empty(N)}
         prep = PreparedBody3D(body, children, 0.0, False, key, V, store)
     children.setflags(write=False)
     _BODY_CACHE[key] = prep
+    if raw is not None:
+        _BODY_CACHE[raw] = prep
     while len(_BODY_CACHE) > BODY_CACHE_SIZE:
         _BODY_CACHE.popitem(last=False)
     return prep
@@ -345,10 +404,10 @@ class PreparedScene3D:
     def dop(self) -> NDArray[np.float64]:
         return self.dop_rows(np.arange(self.field.n_parts)).copy()
 
-    def exact(self, body: Solid) -> ExactScene:
+    def exact(self, body: Solid, key: str | None = None) -> ExactScene:
         """The exact witness scene of ``body`` among the obstacles (world frame), built once
-        per body geometry."""
-        key = body_key(body)
+        per body content (``key``: its :func:`body_key`, computed when not given)."""
+        key = body_key(body) if key is None else key
         sc = self._exact.pop(key, None)
         if sc is None:
             sc = ExactScene(body, self.obstacles, aabb=self.world_boxes)

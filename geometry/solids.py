@@ -1,11 +1,13 @@
-"""Spatial bodies and obstacles: trimesh meshes, conservative vertex sets, and the ONE
-python-fcl adapter.
+"""Spatial bodies and obstacles: trimesh meshes, conservative vertex sets, mesh semantics and
+the ONE python-fcl adapter.
 
 A :class:`Solid` is a body or an obstacle in its own frame (an obstacle's frame is the world).
 It carries three descriptions of the same set, each used where it is safe:
 
 - ``mesh``: a trimesh mesh *inscribed* in the shape (trimesh primitives put their vertices on
-  the surface), for pictures, volumes and inner bounds;
+  the surface), for pictures, volumes and inner bounds; ``vertices`` and ``faces`` are the
+  solid's own read-only copy of it, which every check reads (a Solid is a snapshot: changing
+  ``mesh`` in place, or the mesh it was made from, changes no check);
 - ``core`` and ``rounding``: a point set whose convex hull grown by the ball of radius
   ``rounding`` *contains* the shape (circumscribing polygons for cylinders, centre + radius
   for spheres, cap centres + radius for capsules).  Affine control positions map the hull of
@@ -13,7 +15,32 @@ It carries three descriptions of the same set, each used where it is safe:
   ``core`` grown by ``rounding`` bound the swept set;
 - the exact python-fcl geometry (:func:`fcl_geometry`): fcl's own primitives for boxes,
   spheres, cylinders and capsules, ``fcl.Convex`` for convex meshes and a BVH (a triangle
-  soup) plus a containment test for non-convex watertight meshes.
+  soup) for other meshes.
+
+Mesh semantics (``Solid.is_solid``), chosen per mesh (``solid_from_mesh(mesh, solid=...)``, the
+scene key ``solid = true | false``):
+
+- a **solid** (``True``): inside counts.  Two shapes touch when their volumes meet,
+  containment included.  The volume of a mesh is the set of points whose generalized winding
+  number (:func:`winding_numbers`, the sum of the triangles' solid angles over 4 pi) is at
+  least 1/2 in magnitude: exact for any closed, consistently oriented mesh, of any number of
+  parts, overlapping shells (winding number 2 where two overlap) and inside-out shells
+  included; it never depends on the order of vertices or parts, nor on ray parity.  Only a
+  closed (every edge in exactly two triangles), consistently oriented mesh can be a solid;
+- a **surface** (``False``): a triangle soup as fcl reads it.  A contact is an intersection of
+  two triangles, or of a triangle with a primitive (or convex) solid; a body wholly inside a
+  closed surface touches nothing.
+
+The default is solid for a closed, consistently oriented mesh and surface otherwise, with a
+:class:`~ratmotion.errors.SceneWarning` naming the mesh.  Primitives are solids.  A mesh is
+*convex* (one ``fcl.Convex`` of its hull, one part) only when it is a solid whose faces lie
+within ``3 CONVEX_TOL`` of its size of the boundary of its hull (:func:`strictly_convex`):
+trimesh's ``is_convex`` is looser (a unit cube with a dent 8e-6 deep passes it), and its hull
+is then no stand-in for the real geometry.
+
+Containment, where a solid is involved, is tested for a point of EVERY connected part
+(``Solid.parts``) of each shape against the other: two shapes whose surfaces do not meet touch
+exactly when a part of one lies inside the other's volume.
 
 python-fcl idioms (flat face lists, (w, x, y, z) quaternions, result objects that accumulate,
 callbacks that swallow exceptions) stay inside this module.
@@ -25,6 +52,8 @@ a body point (CONTRIBUTING.md).
 
 from __future__ import annotations
 
+import hashlib
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -36,9 +65,11 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from ratmotion.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError, SceneWarning
+from ratmotion.motions.quaternion import quaternion_to_matrix
 
 __all__ = [
+    "CONVEX_TOL",
     "Solid",
     "PartTree",
     "ObstacleField",
@@ -55,6 +86,13 @@ __all__ = [
     "solid_parts",
     "solid_boxes",
     "part_support",
+    "winding_numbers",
+    "VolumeTest",
+    "GRID_TRIANGLES",
+    "mesh_digest",
+    "closure_problem",
+    "strictly_convex",
+    "component_points",
 ]
 
 _KINDS = ("mesh", "box", "sphere", "cylinder", "capsule")
@@ -83,7 +121,7 @@ def pose_matrix(pose: ArrayLike | None, name: str = "pose") -> NDArray[np.float6
     if abs(nq - 1.0) > 1e-6:
         raise InvalidInputError(f"{name}: quaternion has norm {nq:.9g}, expected 1")
     m[1:, 0] = p[:3]
-    m[1:, 1:] = Rotation.from_quat(q / nq).as_matrix()
+    m[1:, 1:] = quaternion_to_matrix(q, name)
     return m
 
 
@@ -124,6 +162,270 @@ def _hull_vertices(pts: NDArray) -> NDArray:
 
 
 # ---------------------------------------------------------------------------------------------
+# mesh semantics: closedness, strict convexity, connected parts, winding numbers
+
+#: A closed mesh is convex when its faces lie within 3 times this fraction of its size (largest
+#: box side) of the boundary of its hull (:func:`strictly_convex`): the hull then differs from
+#: it by rounding only, and stands for it exactly.
+CONVEX_TOL = 1e-12
+#: Triangles whose doubled area is at most this fraction of the product of two edge lengths
+#: have no reliable plane (and add no area to a surface).
+_SLIVER = 1e-12
+#: Entries of the (points x triangles) blocks of :func:`winding_numbers` and of the (hull
+#: vertices x faces) blocks of :func:`strictly_convex` (a few MB of temporaries each).
+_WINDING_BLOCK = 1 << 16
+
+
+def mesh_digest(vertices: ArrayLike, faces: ArrayLike) -> str:
+    """A content hash (SHA-256) of a mesh's vertex and face arrays, as float64 and int64 with
+    their shapes: equal for equal content, whatever the objects.  Hashes the bytes (about 1 ms
+    per MB), so every in-place change counts, including writes through plain numpy views that
+    trimesh's own cached hash does not see."""
+    h = hashlib.sha256()
+    for a, dt in ((vertices, np.float64), (faces, np.int64)):
+        a = np.ascontiguousarray(a, dtype=dt)
+        h.update(np.array(a.shape, dtype=np.int64).tobytes())
+        h.update(memoryview(a).cast("B"))
+    return h.hexdigest()
+
+
+def _edge_keys(faces: NDArray, directed: bool = False) -> NDArray[np.int64]:
+    """One int64 per edge of each triangle of ``faces`` (m, 3), in face order (3 per face):
+    ``i * n + j`` for the edge from vertex i to j (sorted, unless ``directed``)."""
+    e = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    if not directed:
+        e = np.sort(e, axis=1)
+    return e[:, 0] * (int(faces.max(initial=0)) + 1) + e[:, 1]
+
+
+def _edge_counts(faces: NDArray) -> NDArray[np.int64]:
+    """How many triangles hold each distinct undirected edge of ``faces`` (m, 3)."""
+    return np.unique(_edge_keys(faces), return_counts=True)[1]
+
+
+def closure_problem(mesh: trimesh.Trimesh) -> str | None:
+    """Why ``mesh`` is not a closed, consistently oriented manifold (the meshes that can be
+    solids), or None: boundary edges (in one triangle only), edges in more than two
+    triangles, or neighbouring triangles of opposite orientation."""
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    counts = _edge_counts(f)
+    open_edges, shared = int((counts == 1).sum()), int((counts > 2).sum())
+    if open_edges or shared:
+        what = []
+        if open_edges:
+            what.append(f"{open_edges} boundary edge{'' if open_edges == 1 else 's'}")
+        if shared:
+            what.append(f"{shared} edge{'' if shared == 1 else 's'} in more than two triangles")
+        return f"the mesh is not closed ({', '.join(what)})"
+    # closed: every directed edge must appear once (neighbours traverse an edge oppositely)
+    d = _edge_keys(f, directed=True)
+    if len(np.unique(d)) != len(d):
+        return "the mesh's triangles are not consistently oriented"
+    return None
+
+
+def _plane_normals(tris: NDArray) -> tuple[NDArray, NDArray]:
+    """Unit normals of triangles (m, 3, 3) and whether each has a reliable plane."""
+    e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    n = np.cross(e1, e2)
+    nn = np.linalg.norm(n, axis=1)
+    ok = nn > _SLIVER * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    return n / np.where(nn > 0, nn, 1.0)[:, None], ok
+
+
+def strictly_convex(vertices: ArrayLike, faces: ArrayLike, hull: ConvexHull | None = None) -> bool:
+    """Whether a closed, consistently oriented mesh is its own convex hull ``H``, to within
+    ``3 CONVEX_TOL`` of its size (largest box side).
+
+    Sufficient conditions, all tested: every face has a reliable plane; the centroid of every
+    face lies within ``tol = CONVEX_TOL * size`` of the plane of a facet of ``H`` (that plane
+    supports ``H``, and the face's vertices lie in ``H``, so the whole face lies within
+    ``3 tol`` of the boundary of ``H``); and the mesh's signed volume is between half and
+    one and a half times that of ``H`` (so the closed surface winds once around ``H``: its
+    volume is ``H`` up to the ``3 tol`` shell).  Neighbouring faces whose far vertices lie
+    beyond each other's planes are rejected first (cheap; most non-convex meshes fail there).
+    Each centroid is tested against the planes of its 8 nearest facets (a k-d tree of facet
+    centroids), and only the faces left against all facets: a convex mesh costs about one
+    hull and one tree query.  A mesh that fails is simply not convex (it is then checked
+    through its triangles, which is always right, only slower).  ``hull``: scipy's hull of
+    ``vertices`` when already computed."""
+    from scipy.spatial import cKDTree
+
+    v = np.asarray(vertices, dtype=float)
+    f = np.asarray(faces, dtype=np.int64)
+    if len(f) < 4:
+        return False
+    tris = v[f]
+    n, ok = _plane_normals(tris)
+    if not ok.all():
+        return False
+    size = float(np.ptp(v, axis=0).max())
+    tol = CONVEX_TOL * size
+    off = np.einsum("ij,ij->i", n, tris[:, 0])
+    # local: the far vertex of each neighbouring face (a quick rejection)
+    key = _edge_keys(f)
+    order = np.argsort(key, kind="stable")
+    same = key[order[1:]] == key[order[:-1]]
+    a, b = order[:-1][same] // 3, order[1:][same] // 3  # faces sharing an edge
+    if np.any(np.einsum("ikj,ij->ik", tris[b], n[a]) - off[a][:, None] > tol) or \
+            np.any(np.einsum("ikj,ij->ik", tris[a], n[b]) - off[b][:, None] > tol):
+        return False
+    if hull is None:
+        try:
+            hull = ConvexHull(v)
+        except Exception:  # qhull: a flat or degenerate vertex set
+            return False
+    eq = np.asarray(hull.equations, dtype=float)  # unit normals: A x + b <= 0 in H
+    c = tris.mean(axis=1)
+    k = min(8, len(eq))
+    _, idx = cKDTree(v[hull.simplices].mean(axis=1)).query(c, k=k)
+    idx = np.asarray(idx).reshape(len(c), k)
+    near = (np.einsum("fkj,fj->fk", eq[idx, :3], c) + eq[idx, 3]).max(axis=1) >= -tol
+    rest = np.flatnonzero(~near)
+    step = max(1, _WINDING_BLOCK // len(eq))
+    for i in range(0, len(rest), step):
+        r = rest[i:i + step]
+        near[r] = (c[r] @ eq[:, :3].T + eq[:, 3]).max(axis=1) >= -tol
+    if not near.all():
+        return False
+    volume = float(np.einsum("ij,ij->i", tris[:, 0], np.cross(tris[:, 1], tris[:, 2])).sum()) / 6
+    return bool(0.5 * hull.volume <= volume <= 1.5 * hull.volume)
+
+
+def component_points(vertices: ArrayLike, faces: ArrayLike) -> NDArray[np.float64]:
+    """One vertex of every connected part of a mesh (triangles joined through shared
+    vertices; triangles without area are left out, as in fcl's BVH): (k, 3).  Every point of
+    a part lies inside a solid exactly when this one does, if the surfaces do not meet."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    v = np.asarray(vertices, dtype=float)
+    f = np.asarray(faces, dtype=np.int64)
+    _, ok = _plane_normals(v[f])
+    f = f[ok] if ok.any() else f
+    e = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    g = coo_matrix((np.ones(len(e), dtype=np.int8), (e[:, 0], e[:, 1])), shape=(len(v), len(v)))
+    _, labels = connected_components(g, directed=False)
+    used = np.unique(f)
+    _, first = np.unique(labels[used], return_index=True)
+    return v[used[first]]
+
+
+def winding_numbers(triangles: ArrayLike, points: ArrayLike) -> NDArray[np.float64]:
+    """Generalized winding numbers of points (P, 3) with respect to triangles (F, 3, 3): the
+    sum of the triangles' signed solid angles (Van Oosterom and Strackee: ``tan(Omega / 2) =
+    a . (b x c) / (|a||b||c| + (a.b)|c| + (b.c)|a| + (c.a)|b|)`` with ``a, b, c`` the vertices
+    less the point) over 4 pi, vectorized in blocks.
+
+    For a closed, consistently oriented mesh it is the number of times the surface winds
+    around the point (an integer up to rounding off the surface): 1 inside one outward shell,
+    2 where two overlap, -1 inside an inside-out shell, 0 outside.  A point lies in the mesh's
+    volume when ``|w| >= 1/2``.  Points on the surface get half-integers."""
+    T = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    out = np.zeros(len(P))
+    if len(T) == 0 or len(P) == 0:
+        return out
+    v = [np.ascontiguousarray(T[:, i, j]) for i in range(3) for j in range(3)]  # coordinates
+    step = max(1, _WINDING_BLOCK // len(T))
+    for i in range(0, len(P), step):  # (points x triangles) blocks, one array per coordinate
+        px, py, pz = (P[i:i + step, j:j + 1] for j in range(3))
+        ax, ay, az = v[0] - px, v[1] - py, v[2] - pz
+        bx, by, bz = v[3] - px, v[4] - py, v[5] - pz
+        cx, cy, cz = v[6] - px, v[7] - py, v[8] - pz
+        la = np.sqrt(ax * ax + ay * ay + az * az)
+        lb = np.sqrt(bx * bx + by * by + bz * bz)
+        lc = np.sqrt(cx * cx + cy * cy + cz * cz)
+        det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+        den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
+               + (bx * cx + by * cy + bz * cz) * la + (cx * ax + cy * ay + cz * az) * lb)
+        out[i:i + step] = np.arctan2(det, den).sum(axis=1) / (2 * np.pi)
+    return out
+
+
+#: Meshes with more triangles than this get a :class:`VolumeTest` grid; smaller ones sum every
+#: solid angle for every point.
+GRID_TRIANGLES = 256
+
+
+class VolumeTest:
+    """Exact "inside the volume" (``|winding number| >= 1/2``) for many points against one
+    mesh, fast for large meshes.
+
+    A grid of ``g^3`` cells over the mesh's box (``g`` about twice the cube root of the
+    number of triangles, at most 64) marks every cell that a triangle's box reaches, and one
+    more layer around them (so that rounding of a point's cell index never matters).  The
+    winding number is constant on each connected region of unmarked cells (no surface crosses
+    it), so it is computed once per region, exactly, at one cell centre; a point in an
+    unmarked cell takes its region's value, a point in a marked cell gets the exact sum
+    (:func:`winding_numbers`), a point outside the box is outside (winding number 0).  Meshes
+    of at most :data:`GRID_TRIANGLES` triangles take the exact sum for every point."""
+
+    def __init__(self, triangles: ArrayLike) -> None:
+        from scipy import ndimage
+
+        T = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+        self.triangles = T
+        self.lo = T.min(axis=(0, 1)) if len(T) else np.zeros(3)
+        self.hi = T.max(axis=(0, 1)) if len(T) else np.zeros(3)
+        self.labels = None
+        if len(T) <= GRID_TRIANGLES:
+            return
+        g = int(min(64, max(4, np.ceil(2 * len(T) ** (1 / 3)))))
+        span = np.maximum(self.hi - self.lo, 1e-300)
+        self.cell = span / g
+        self.g = g
+        surface = np.zeros((g, g, g), dtype=bool)
+        a = self._index(T.min(axis=1))
+        b = self._index(T.max(axis=1))
+        n = np.prod(b - a + 1, axis=1)
+        big = n > 64
+        for t in np.flatnonzero(big):  # (few: triangles much larger than a cell)
+            surface[a[t, 0]:b[t, 0] + 1, a[t, 1]:b[t, 1] + 1, a[t, 2]:b[t, 2] + 1] = True
+        small = np.flatnonzero(~big)
+        if len(small):
+            ns, ext = n[small], (b - a + 1)[small]
+            rows = np.repeat(np.arange(len(small)), ns)
+            k = np.arange(int(ns.sum())) - np.repeat(np.cumsum(ns) - ns, ns)
+            nz, ny = ext[rows, 2], ext[rows, 1]
+            ijk = a[small][rows] + np.stack([k // (ny * nz), (k // nz) % ny, k % nz], axis=1)
+            surface[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = True
+        surface = ndimage.binary_dilation(surface, structure=np.ones((3, 3, 3), bool))
+        labels, count = ndimage.label(~surface)
+        self.labels = labels
+        self.value = np.full(count + 1, np.nan)
+        if count:
+            first = ndimage.minimum_position(labels, labels, index=np.arange(1, count + 1))
+            centres = self.lo + (np.asarray(first, dtype=float).reshape(-1, 3) + 0.5) * self.cell
+            self.value[1:] = winding_numbers(T, centres)
+
+    def _index(self, p: NDArray) -> NDArray[np.int64]:
+        return np.clip(np.floor((p - self.lo) / self.cell), 0, self.g - 1).astype(np.int64)
+
+    def winding(self, points: ArrayLike) -> NDArray[np.float64]:
+        """Winding numbers of ``points`` (n, 3): exact up to rounding (a grid region's value
+        is an integer)."""
+        P = np.asarray(points, dtype=float).reshape(-1, 3)
+        out = np.zeros(len(P))
+        box = np.all((self.lo <= P) & (P <= self.hi), axis=1)
+        if self.labels is None:
+            out[box] = winding_numbers(self.triangles, P[box])
+            return out
+        idx = np.flatnonzero(box)
+        ijk = self._index(P[idx])
+        v = self.value[self.labels[ijk[:, 0], ijk[:, 1], ijk[:, 2]]]
+        exact = np.isnan(v)
+        if exact.any():
+            v[exact] = winding_numbers(self.triangles, P[idx[exact]])
+        out[idx] = v
+        return out
+
+    def inside(self, points: ArrayLike) -> NDArray[np.bool_]:
+        """Whether ``points`` (n, 3) lie in the volume: ``|winding number| >= 1/2``."""
+        return np.abs(self.winding(points)) >= 0.5
+
+
+# ---------------------------------------------------------------------------------------------
 # Solid
 
 
@@ -143,13 +445,23 @@ class Solid:
     rounding : float
         Radius of the ball added to ``hull(core)``.
     convex : bool
-        Whether the shape is convex (primitives, convex meshes).
+        Whether the shape is convex (primitives; solid meshes that pass
+        :func:`strictly_convex`): its hull is then its exact geometry.
     watertight : bool
-        Whether ``mesh`` encloses a volume (primitives always do).
+        Whether ``mesh`` is closed (every edge in exactly two triangles; primitives are).
     pose : (4, 4) float
         The placement, weight-first (identity when none was given).
     params : dict
         ``extents`` (box), ``radius``, ``height`` for primitives.
+    is_solid : bool
+        The semantics (module docstring): True, inside counts (primitives, closed
+        consistently oriented meshes by default); False, a surface (a triangle soup).
+    parts : (k, 3) float
+        A point of every connected part of the shape (mesh vertices; a primitive's centre),
+        for containment tests.
+    vertices, faces : (n, 3) float, (m, 3) int
+        Read-only copies of ``mesh``'s arrays taken when the Solid is made: the geometry every
+        check uses (``triangles`` is ``vertices[faces]``).
     """
 
     kind: str
@@ -160,18 +472,68 @@ class Solid:
     watertight: bool
     pose: NDArray[np.float64]
     params: dict = field(default_factory=dict)
+    is_solid: bool = True
+    parts: NDArray[np.float64] | None = None
+    vertices: NDArray[np.float64] = field(init=False, repr=False)
+    faces: NDArray[np.int64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("core", "pose"):
             a = np.array(getattr(self, name), dtype=float)
             a.setflags(write=False)
             object.__setattr__(self, name, a)
+        v = np.array(self.mesh.vertices, dtype=float)
+        f = np.array(self.mesh.faces, dtype=np.int64)
+        if self.parts is None:
+            parts = component_points(v, f) if self.kind == "mesh" else self.pose[1:, 0][None]
+        else:
+            parts = np.array(self.parts, dtype=float).reshape(-1, 3)
+        for name, a in (("vertices", v), ("faces", f), ("parts", parts)):
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+        object.__setattr__(self, "is_solid", bool(self.is_solid))
+        params = {}
+        for key, value in self.params.items():
+            if isinstance(value, np.ndarray):
+                value = value.copy()
+                value.setflags(write=False)
+            params[key] = value
+        object.__setattr__(self, "params", params)
+
+    def __getstate__(self) -> dict:
+        """The fields and the content key (:func:`~ratmotion.geometry.prepared3d.body_key`);
+        the volume test is rebuilt on first use."""
+        state = dict(self.__dict__)
+        state.pop("_volume_test", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled arrays are read-only again (a Solid is a snapshot)."""
+        for key, value in state.items():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+            object.__setattr__(self, key, value)
+
+    @property
+    def triangles(self) -> NDArray[np.float64]:
+        """(m, 3, 3) the triangles of :attr:`vertices` and :attr:`faces`."""
+        return self.vertices[self.faces]
+
+    def volume_test(self) -> "VolumeTest":
+        """The :class:`VolumeTest` of the triangles (built on first use and kept: the
+        geometry is read-only)."""
+        test = self.__dict__.get("_volume_test")
+        if test is None:
+            test = VolumeTest(self.triangles)
+            object.__setattr__(self, "_volume_test", test)  # (frozen dataclass: not a field)
+        return test
 
     @property
     def reference_point(self) -> NDArray[np.float64]:
-        """A point of the shape (primitive centre or first mesh vertex), for containment."""
+        """A point of the shape (primitive centre or first mesh vertex); containment tests
+        use :attr:`parts`, a point of every connected part."""
         if self.kind == "mesh":
-            return np.asarray(self.mesh.vertices[0], float)
+            return self.vertices[0].copy()
         return self.pose[1:, 0].copy()
 
     @property
@@ -204,11 +566,44 @@ def _check_positive(value, name: str) -> float:
     return v
 
 
+def _surface_notice(label: str, reason: str) -> str:
+    return (f"{label}: {reason}; treated as a surface (solid = false: a contact is a triangle "
+            f"crossing, and a body wholly inside it touches nothing); give solid = false to "
+            f"accept that, or close the mesh")
+
+
 def solid_from_mesh(mesh: trimesh.Trimesh, pose: ArrayLike | None = None,
-                    name: str = "mesh") -> Solid:
-    """A mesh solid, placed by ``pose``.  Convexity is trimesh's ``is_convex`` (watertight
-    meshes only)."""
+                    name: str = "mesh", *, solid: bool | None = None,
+                    label: str | None = None) -> Solid:
+    """A mesh shape, placed by ``pose``, with the semantics ``solid`` (module docstring).
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        Copied: changing it later changes nothing of the Solid.
+    pose : (7,) optional
+        ``[x, y, z, qx, qy, qz, qw]``.
+    name : str
+        Names the shape in messages (``body``, ``obstacles[3]``).
+    solid : bool or None
+        True: a solid (inside counts); the mesh must be closed and consistently oriented.
+        False: a surface (a triangle soup).  None (default): a solid when the mesh is closed
+        and consistently oriented, else a surface with a
+        :class:`~ratmotion.errors.SceneWarning` naming it.
+    label : str, optional
+        What messages call the mesh (default ``NAME.mesh``; scene files add the file name).
+
+    Raises
+    ------
+    InvalidInputError
+        No triangles, non-finite vertices, a face index out of range, only zero-area
+        triangles, or ``solid=True`` for a mesh that cannot be a solid (naming why).
+    """
     m = pose_matrix(pose, f"{name}.pose")
+    if label is None:
+        label = "mesh" if name == "mesh" else f"{name}.mesh"
+    if solid is not None and not isinstance(solid, (bool, np.bool_)):
+        raise InvalidInputError(f"{label}: solid: expected True, False or None, got {solid!r}")
     if len(mesh.faces) == 0 or len(mesh.vertices) == 0 or not np.all(np.isfinite(mesh.vertices)):
         raise InvalidInputError(f"{name}: mesh holds no triangles or has non-finite vertices")
     f = np.asarray(mesh.faces)
@@ -222,25 +617,46 @@ def solid_from_mesh(mesh: trimesh.Trimesh, pose: ArrayLike | None = None,
         t[:3, :3] = m[1:, 1:]
         t[:3, 3] = m[1:, 0]
         mesh.apply_transform(t)
-    watertight = bool(mesh.is_watertight)
-    convex = bool(watertight and mesh.is_convex)
-    core = _hull_vertices(mesh.vertices)
-    return Solid("mesh", mesh, core, 0.0, convex, watertight, m, {})
+    v = np.asarray(mesh.vertices, dtype=float)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    watertight = bool(np.all(_edge_counts(f) == 2))
+    reason = closure_problem(mesh)
+    if solid is None:
+        solid = reason is None
+        if not solid:
+            warnings.warn(_surface_notice(label, reason), SceneWarning, stacklevel=2)
+    elif solid and reason is not None:
+        raise InvalidInputError(f"{label}: solid = true, but {reason} (a solid needs a closed, "
+                                f"consistently oriented mesh; give solid = false for a surface)")
+    solid = bool(solid)
+    try:
+        hull = ConvexHull(v)
+        core = v[hull.vertices]
+    except Exception:  # qhull: flat or collinear sets keep every point (still a valid cover)
+        hull, core = None, _hull_vertices(v)
+    convex = solid and hull is not None and strictly_convex(v, f, hull)
+    return Solid("mesh", mesh, core, 0.0, convex, watertight, m, {}, solid, component_points(v, f))
 
 
 def as_solid(shape: "Solid | trimesh.Trimesh | trimesh.Scene", name: str = "body", *,
-             obstacle: bool = False) -> Solid:
-    """A :class:`Solid` (returned as it is), or a trimesh mesh as one (:func:`solid_from_mesh`;
-    a ``trimesh.Scene`` is its meshes as one mesh, as :func:`load_mesh` loads files; an
-    ``obstacle`` mesh must be watertight, fcl treating a mesh as a triangle soup).
+             obstacle: bool = False, solid: bool | None = None) -> Solid:
+    """A :class:`Solid` (returned as it is), or a trimesh mesh as one (:func:`solid_from_mesh`
+    with the semantics ``solid``; a ``trimesh.Scene`` is its meshes as one mesh, as
+    :func:`load_mesh` loads files).  ``obstacle`` is accepted for callers that name the role;
+    bodies and obstacles take the same meshes.
 
     Raises
     ------
     InvalidInputError
         Anything else (naming ``name`` and the type given), a mesh without triangles or with
-        non-finite vertices, a non-watertight obstacle mesh.
+        non-finite vertices, ``solid=True`` for a mesh that is not closed and consistently
+        oriented, or ``solid`` given with a Solid of the other semantics.
     """
     if isinstance(shape, Solid):
+        if solid is not None and bool(solid) != shape.is_solid:
+            raise InvalidInputError(f"{name}: solid={solid!r}, but the Solid given is a "
+                                    f"{'solid' if shape.is_solid else 'surface'} (make it with "
+                                    f"solid_from_mesh(mesh, solid=...))")
         return shape
     if isinstance(shape, trimesh.Scene):
         if not shape.geometry:
@@ -249,11 +665,7 @@ def as_solid(shape: "Solid | trimesh.Trimesh | trimesh.Scene", name: str = "body
     if not isinstance(shape, trimesh.Trimesh):
         raise InvalidInputError(f"{name}: expected a trimesh.Trimesh, a trimesh.Scene or a Solid, "
                                 f"got {type(shape).__name__}")
-    s = solid_from_mesh(shape, name=name)
-    if obstacle and not s.watertight:
-        raise InvalidInputError(f"{name}.mesh: mesh is not watertight (fcl treats meshes as "
-                                f"triangle soups; an obstacle needs an inside)")
-    return s
+    return solid_from_mesh(shape, name=name, solid=solid)
 
 
 def solid_from_primitive(kind: str, *, extents: ArrayLike | None = None,
@@ -303,16 +715,21 @@ def solid_from_primitive(kind: str, *, extents: ArrayLike | None = None,
 def solid_from_params(kind: str, *, mesh_path: str | Path | None = None,
                       box: ArrayLike | None = None, radius: float | None = None,
                       height: float | None = None, pose: ArrayLike | None = None,
-                      name: str = "shape") -> Solid:
+                      name: str = "shape", solid: bool | None = None) -> Solid:
     """A :class:`Solid` from the plain fields of a scene shape (``kind`` in mesh | box |
-    sphere | cylinder | capsule); geometry never imports the scene module."""
+    sphere | cylinder | capsule; ``solid`` is a mesh's semantics, see
+    :func:`solid_from_mesh`); geometry never imports the scene module."""
     if kind not in _KINDS:
         raise InvalidInputError(f"{name}: unknown shape kind {kind!r} "
                                 f"(expected one of {', '.join(_KINDS)})")
     if kind == "mesh":
         if mesh_path is None:
             raise InvalidInputError(f"{name}.mesh: missing mesh path")
-        return solid_from_mesh(load_mesh(mesh_path, f"{name}.mesh"), pose, name)
+        label = f"{name}.mesh ({Path(mesh_path).name})"
+        return solid_from_mesh(load_mesh(mesh_path, f"{name}.mesh"), pose, name, solid=solid,
+                               label=label)
+    if solid is False:
+        raise InvalidInputError(f"{name}.solid: only a mesh can be a surface (a {kind} is solid)")
     return solid_from_primitive(kind, extents=box, radius=radius, height=height, pose=pose,
                                 name=name)
 
@@ -420,31 +837,32 @@ def body_parts(body: Solid) -> PartTree:
     that with a containment test at the start the surface alone decides the check."""
     if body.convex:
         return _tree_from_cells([body.core], body.rounding, True)
-    tris = np.asarray(body.mesh.triangles, float)
-    return _tree_from_cells(list(tris), 0.0, False)
+    return _tree_from_cells(list(body.triangles), 0.0, False)
 
 
 def solid_parts(body: Solid) -> PartTree:
     """Parts covering the body's *volume* (for swept volumes): the body itself when convex;
     else the tetrahedra of a Delaunay tetrahedralization of its vertices that meet the body
-    (the tetrahedra tile the hull, so those kept cover the body).  Needs a watertight mesh."""
+    (the tetrahedra tile the hull, so those kept cover the body).  Needs a solid (a surface
+    has no volume); "inside" is the winding number's (:func:`winding_numbers`)."""
     if body.convex:
         return _tree_from_cells([body.core], body.rounding, True)
-    if not body.watertight:
-        raise InvalidInputError("body: mesh is not watertight, so it has no volume to sweep")
+    if not body.is_solid:
+        raise InvalidInputError("body: the mesh is a surface (solid = false), so it has no volume "
+                                "to sweep")
     from scipy.spatial import Delaunay
 
-    v = np.asarray(body.mesh.vertices, float)
+    v = np.asarray(body.vertices, float)
     tets = v[Delaunay(v).simplices]  # (n, 4, 3)
     vol = np.abs(np.einsum("ni,ni->n", np.cross(tets[:, 1] - tets[:, 0], tets[:, 2] - tets[:, 0]),
                            tets[:, 3] - tets[:, 0])) / 6
     tets = tets[vol > 1e-14 * max(1.0, body.diameter) ** 3]
-    inside = body.mesh.contains(tets.mean(axis=1))
+    inside = np.abs(winding_numbers(body.triangles, tets.mean(axis=1))) >= 0.5
     keep = inside.copy()
     # tetrahedra whose centroid is outside may still reach into the body: keep those that meet
     # its surface (fcl: solid tetrahedron against the triangle soup)
     if not np.all(inside):
-        bvh = fcl.CollisionObject(_bvh(body.mesh), fcl.Transform())
+        bvh = fcl.CollisionObject(_bvh(body), fcl.Transform())
         for i in np.flatnonzero(~inside):
             o = fcl.CollisionObject(fcl.Convex(tets[i], 0, []), fcl.Transform())
             keep[i] = fcl.collide(o, bvh, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
@@ -455,11 +873,12 @@ def solid_parts(body: Solid) -> PartTree:
 # python-fcl adapter
 
 
-def _bvh(mesh: trimesh.Trimesh) -> fcl.BVHModel:
-    """fcl's BVH of a mesh's triangles, zero-area ones left out (fcl's distance to a
+def _bvh(mesh: "trimesh.Trimesh | Solid", vertices: NDArray | None = None) -> fcl.BVHModel:
+    """fcl's BVH of the triangles of a mesh (or a Solid's ``vertices`` and ``faces``; with
+    ``vertices``, those in place of the mesh's), zero-area ones left out (fcl's distance to a
     degenerate triangle is 0 wherever it lies; a triangle without area adds nothing to a
     surface)."""
-    v = np.asarray(mesh.vertices, float)
+    v = np.ascontiguousarray(mesh.vertices if vertices is None else vertices, dtype=float)
     f = np.asarray(mesh.faces, np.int64)
     if len(f) == 0 or f.min() < 0 or f.max() >= len(v):  # an empty or bad BVH segfaults
         raise InvalidInputError("mesh: no triangles or face index out of range")
@@ -512,8 +931,7 @@ def _frame_geometry(s: Solid, c0: NDArray, k: float) -> tuple[object, NDArray[np
         return fcl.Capsule(p["radius"] / k, p["height"] / k), pose
     if s.convex:
         return _convex((np.asarray(s.core, float) - c0) / k), np.eye(4)
-    v = (np.asarray(s.mesh.vertices, float) - c0) / k
-    return _bvh(trimesh.Trimesh(vertices=v, faces=np.asarray(s.mesh.faces), process=False)), np.eye(4)
+    return _bvh(s, (s.vertices - c0) / k), np.eye(4)
 
 
 def _frame_object_args(s: Solid, c0: NDArray, k: float) -> tuple[object, object]:
@@ -537,8 +955,8 @@ def _scene_frame(boxes: NDArray, size: float) -> tuple[NDArray, float]:
 class ObstacleField:
     """Obstacles as exact parts, for certified distance lower bounds to convex hulls.
 
-    Parts: one per primitive or convex mesh, one per surface triangle of a non-convex
-    (watertight) mesh, which also keeps its mesh for a containment test.  For a convex hull
+    Parts: one per primitive or convex mesh, one per triangle of any other mesh (a solid or a
+    surface; a solid also keeps its triangles for :meth:`inside`).  For a convex hull
     ``H`` (a point set) and a part ``O`` the separating-axis value
 
         L(n) = min_{o in O} n . o - max_{x in H} n . x        (|n| = 1)
@@ -553,7 +971,8 @@ class ObstacleField:
     Parameters
     ----------
     obstacles : sequence of Solid
-        Mesh obstacles must be watertight.
+        Any semantics (a certified check adds containment at its start, see
+        :mod:`~ratmotion.geometry.certify3d`).
     """
 
     def __init__(self, obstacles: Sequence[Solid], frame: tuple[ArrayLike, float] | None = None) -> None:
@@ -565,12 +984,8 @@ class ObstacleField:
         if not (np.isfinite(k) and k > 0) or not np.all(np.isfinite(c0)):
             raise InvalidInputError(f"frame: expected a finite centre and scale > 0, got {c0}, {k}")
         self.frame = (c0, k)
-        self.containment: dict[int, trimesh.Trimesh] = {}
+        self.containment: dict[int, NDArray[np.float64]] = {}
         kinds = np.array([s.kind for s in self.obstacles], dtype=object)
-        for i in np.flatnonzero(kinds == "mesh"):
-            if not self.obstacles[i].watertight:
-                raise InvalidInputError(f"obstacles[{i}]: mesh is not watertight (a triangle "
-                                        f"soup has no inside; close the mesh)")
         groups: list[tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]] = []
         # (points (n, m, 3) world, owner (n,), rounding (n,), cyl radius (n,), cyl half (n,), axis (n, 3))
 
@@ -598,11 +1013,10 @@ class ObstacleField:
             if s.convex:
                 add(np.asarray(s.core, float)[None], [i])
             else:
-                tris = np.asarray(s.mesh.triangles, float)
+                tris = s.triangles
                 add(tris, np.full(len(tris), i))
-                v = (np.asarray(s.mesh.vertices, float) - c0) / k
-                self.containment[i] = trimesh.Trimesh(vertices=v, faces=np.asarray(s.mesh.faces),
-                                                      process=False)
+                if s.is_solid:
+                    self.containment[i] = (tris - c0) / k
         n = sum(len(g[1]) for g in groups)
         m = max((g[0].shape[1] for g in groups), default=1)
         self.part_points = np.zeros((n, m, 3))
@@ -639,7 +1053,7 @@ class ObstacleField:
     def n_parts(self) -> int:
         return len(self.part_obstacle)
 
-    def __reduce__(self):  # rebuilt from the obstacles (cheap; the meshes kept for containment)
+    def __reduce__(self):  # rebuilt from the obstacles (cheap; the triangles kept for containment)
         return (type(self), (self.obstacles, self.frame))
 
     def candidates(self, lo: NDArray, hi: NDArray, reach: float) -> NDArray[np.bool_]:
@@ -659,9 +1073,10 @@ class ObstacleField:
                             self.part_cyl_half[parts], self.part_axis[parts], n)
 
     def inside(self, obstacle: int, points: NDArray) -> NDArray[np.bool_]:
-        """Whether ``points`` (n, 3) lie inside non-convex mesh obstacle ``obstacle``."""
-        mesh = self.containment[obstacle]
-        return np.asarray(mesh.contains(np.asarray(points, float).reshape(-1, 3)), dtype=bool)
+        """Whether ``points`` (n, 3, frame units) lie in the volume of the non-convex solid mesh
+        obstacle ``obstacle`` (winding number at least 1/2 in magnitude)."""
+        w = winding_numbers(self.containment[obstacle], points)
+        return np.abs(w) >= 0.5
 
 
 def part_support(points: NDArray, rounding: NDArray, cyl_radius: NDArray, cyl_half: NDArray,
@@ -703,8 +1118,11 @@ def _separated_distance(o1: object, o2: object) -> float:
 
 class ExactScene:
     """Exact tests of a body at given placements against obstacles (no growth): fcl's
-    collision of the exact geometries, plus containment of non-convex meshes both ways
-    (fcl treats meshes as triangle soups).  Touching counts as collision.
+    collision of the exact geometries (a mesh that is not convex is a triangle soup to fcl),
+    plus containment where a non-convex *solid* mesh is involved (:meth:`contained`): a point
+    of every connected part of the body against the volume of each such obstacle, and a point
+    of every part of each obstacle against the volume of such a body.  Surfaces take no
+    containment.  Touching counts as collision.
 
     fcl runs in the frame ``x -> (x - c0) / k`` of the obstacles' boxes (``k`` a power of
     two near their extent, at least the body's diameter): its tolerances are absolute.
@@ -713,12 +1131,9 @@ class ExactScene:
     def __init__(self, body: Solid, obstacles: Sequence[Solid], aabb: NDArray | None = None) -> None:
         self.body = body
         self.obstacles = tuple(obstacles)
-        for i, s in enumerate(self.obstacles):
-            if s.kind == "mesh" and not s.watertight:
-                raise InvalidInputError(f"obstacles[{i}]: mesh is not watertight (a triangle "
-                                        f"soup has no inside; close the mesh)")
         self._objs: list[object] = [None] * len(self.obstacles)  # fcl objects, built on first use
-        self._body_ref = np.asarray(body.mesh.vertices[0], float)
+        self._body_volume = body.kind == "mesh" and body.is_solid and not body.convex
+        self._body_bounds = np.array([body.vertices.min(axis=0), body.vertices.max(axis=0)])
         self._aabb = np.asarray(solid_boxes(self.obstacles) if aabb is None else aabb,
                                 dtype=float).reshape(-1, 2, 3)
         self._reach = body.diameter + body.rounding
@@ -765,11 +1180,11 @@ class ExactScene:
                 geom = fcl.Capsule(self.body.params["radius"] * sv[-1] / k, length / k)
                 tf = fcl.Transform(rot, self._to_frame(0.5 * (ends[0] + ends[1])))
                 return fcl.CollisionObject(geom, tf), mm, float(sv[0])
-        w = self._to_frame(_apply(mm, np.asarray(self.body.mesh.vertices, float)))
+        w = self._to_frame(_apply(mm, self.body.vertices))
         if self.body.convex:
             geom = _convex(w)
         else:
-            geom = _bvh(trimesh.Trimesh(vertices=w, faces=self.body.mesh.faces, process=False))
+            geom = _bvh(self.body, w)
         return fcl.CollisionObject(geom, fcl.Transform()), mm, float(sv[0])
 
     def _rigid_body(self, mm: NDArray) -> object:
@@ -832,22 +1247,34 @@ class ExactScene:
         o = self._obj(i)
         if fcl.collide(obj, o, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
             return True
-        s = self.obstacles[i]
-        if not s.convex and s.kind == "mesh":  # body inside a mesh obstacle
-            p = _apply(mm, self._body_ref)
-            if np.all((self._aabb[i, 0] <= p) & (p <= self._aabb[i, 1])) and \
-                    s.mesh.contains(p[None])[0]:
-                return True
-        if not self.body.convex and self.body.watertight:  # obstacle inside a mesh body
-            try:
-                local = np.linalg.solve(mm[1:, 1:], self.obstacles[i].reference_point - mm[1:, 0])
-            except np.linalg.LinAlgError:
-                local = np.full(3, np.nan)
-            b = self.body.mesh.bounds
-            if np.all((b[0] <= local) & (local <= b[1])) and self.body.mesh.contains(local[None])[0]:
-                return True
+        if self.contained(i, mm):
+            return True
         if clearance > 0:
             return _separated_distance(obj, o) * self._k <= clearance
+        return False
+
+    def contained(self, i: int, mm: NDArray) -> bool:
+        """Whether, at the normalized placement ``mm``, a connected part of the body lies in
+        the volume of obstacle ``i`` (a non-convex solid mesh) or a part of obstacle ``i`` lies
+        in the volume of the body (a non-convex solid mesh): one point per part
+        (``Solid.parts``), winding numbers (:class:`VolumeTest`), points outside the
+        other's box skipped.  Convex solids and primitives need none (fcl's own shapes are
+        solid); surfaces take none."""
+        s = self.obstacles[i]
+        if s.kind == "mesh" and s.is_solid and not s.convex:  # the body inside the obstacle
+            p = _apply(mm, self.body.parts)
+            p = p[np.all((self._aabb[i, 0] <= p) & (p <= self._aabb[i, 1]), axis=1)]
+            if len(p) and s.volume_test().inside(p).any():
+                return True
+        if self._body_volume:  # the obstacle inside the body
+            try:
+                local = np.linalg.solve(mm[1:, 1:], (s.parts - mm[1:, 0]).T).T
+            except np.linalg.LinAlgError:
+                return False
+            b = self._body_bounds
+            local = local[np.all((b[0] <= local) & (local <= b[1]), axis=1)]
+            if len(local) and self.body.volume_test().inside(local).any():
+                return True
         return False
 
     def distance_one(self, i: int, m: NDArray) -> float:

@@ -513,14 +513,14 @@ def _second_order(bound: NDArray, weights: NDArray) -> float:
     return float((24 * EPS) ** 2 * np.max(r, initial=0.0))
 
 
-def sweep_bezier(breaks: ArrayLike, control: ArrayLike, figure: PlanarShape, rel_gap: float = 0.01,
-                 **options: Any) -> SweptArea:
+def sweep_bezier(breaks: ArrayLike, control: ArrayLike, figure: PlanarShape, *,
+                 rel_gap: float = 0.01, **options: Any) -> SweptArea:
     """Two-sided swept-area bound of a motion in Bezier form (functional core of
     :func:`swept_area`); weights must be positive.  The control matrices are moved to a local
-    frame first (:func:`to_local`).  ``rel_gap`` and the keyword ``options``: see
+    frame first (:func:`to_local`).  ``rel_gap`` and the other keyword ``options``: see
     :class:`SweepOptions`."""
     start = perf_counter()
-    opts = SweepOptions(rel_gap, **options)
+    opts = SweepOptions(rel_gap=rel_gap, **options)
     br, C = checked_segments(breaks, control, 3)
     figure = planar_figure(figure)
     return _sweep_world(br, C, figure, _reference(C, figure), opts, start)
@@ -543,7 +543,7 @@ def _sweep_world(br: NDArray, C: NDArray, figure: PlanarShape, frame: tuple[NDAr
     return _sweep_local(br, Cl, figure, origin, ref, opts, extra, start)
 
 
-def swept_area(motion: Any, figure: Any, rel_gap: float = 0.01, **options: Any) -> SweptArea:
+def swept_area(motion: Any, figure: Any, *, rel_gap: float = 0.01, **options: Any) -> SweptArea:
     """Lower and upper bound of the area swept by ``figure`` under ``motion``.
 
     The motion's B-spline control matrices are moved to a local frame near the swept region
@@ -555,13 +555,14 @@ def swept_area(motion: Any, figure: Any, rel_gap: float = 0.01, **options: Any) 
     motion : PlanarMotion
     figure : PlanarShape, scene Shape or shapely polygon
     rel_gap : float
-        Requested relative gap (upper - lower) / upper, default 0.01.
+        Requested relative gap (upper - lower) / upper, default 0.01 (keyword only, as in
+        :func:`~ratmotion.geometry.sweep3d.swept_volume`).
     **options
         ``samples_per_piece``, ``max_pieces``, ``sides``, ``t_range``: see
         :class:`SweepOptions`.
     """
     start = perf_counter()
-    opts = SweepOptions(rel_gap, **options)
+    opts = SweepOptions(rel_gap=rel_gap, **options)
     fig = planar_figure(figure)
     motion = planar_motion(motion)
     origin, ref = _reference(np.asarray(motion.control), fig)

@@ -40,7 +40,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from ratmotion.errors import InterpolationError, InvalidInputError
-from .quaternion import align_signs
+from .quaternion import align_signs, quaternion_to_matrix, rotation_angle
 from .spatial import SphericalMotion, interpolate_spherical
 
 __all__ = [
@@ -117,23 +117,10 @@ def _unit(v: NDArray, axis: int = -1) -> NDArray:
 # Quaternion helpers (scalar last)
 
 
-def quat_to_matrix(q: ArrayLike) -> NDArray:
-    """Rotation matrices of homogeneous quaternions ``q`` (..., 4), scalar last (eqs. 3-5).
-
-    ``R = H(Q)[:3, :3] / |Q|^2``; returns shape ``q.shape[:-1] + (3, 3)``.
-    """
-    q = np.asarray(q, dtype=float)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    n = x * x + y * y + z * z + w * w
-    r = np.stack(
-        [
-            np.stack([w * w + x * x - y * y - z * z, 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), w * w - x * x + y * y - z * z, 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), w * w - x * x - y * y + z * z], -1),
-        ],
-        -2,
-    )
-    return r / n[..., None, None]
+#: Rotation matrices of quaternions ``(..., 4)`` (scalar last, normalized), the one
+#: implementation :func:`ratmotion.motions.quaternion.quaternion_to_matrix` under this
+#: module's public name.
+quat_to_matrix = quaternion_to_matrix
 
 
 def matrix_to_quat(r: ArrayLike) -> NDArray:
@@ -145,15 +132,13 @@ def matrix_to_quat(r: ArrayLike) -> NDArray:
 
 
 def image_distance(q: ArrayLike, r: ArrayLike) -> NDArray:
-    """Image-space distance ``arccos |q . r|`` of unit quaternions (broadcast over ``...``).
+    """Image-space distance ``arccos |q . r|`` of quaternions (broadcast over ``...``).
 
-    Computed as ``2 atan2(|q - s r|, |q + s r|)`` with ``s = sign(q . r)``, which is accurate
-    for small distances.  Returns shape ``broadcast(q, r).shape[:-1]``.
+    Half the rotation angle of ``q^-1 r``: ``rotation_angle(q, r) / 2`` (computed as
+    ``2 atan2(|q - s r|, |q + s r|)`` with ``s = sign(q . r)`` on the normalized quaternions,
+    accurate for small distances).  Returns shape ``broadcast(q, r).shape[:-1]``.
     """
-    q = np.asarray(q, dtype=float)
-    r = np.asarray(r, dtype=float)
-    s = np.where(np.sum(q * r, axis=-1) < 0.0, -1.0, 1.0)[..., None]
-    return 2.0 * np.arctan2(np.linalg.norm(q - s * r, axis=-1), np.linalg.norm(q + s * r, axis=-1))
+    return 0.5 * rotation_angle(q, r)
 
 
 def _normalize_quats(quats: ArrayLike, name: str = "quats") -> NDArray:
@@ -230,7 +215,7 @@ class Dyad:
 
     def residual(self, quats: ArrayLike) -> NDArray:
         """``(R(q) p) . m - cos rho`` for quaternions (..., 4) (eq. 16)."""
-        r = quat_to_matrix(quats)
+        r = quaternion_to_matrix(quats)
         return (r @ self.moving_pivot) @ self.fixed_pivot - np.cos(self.link_angle)
 
     def canonical(self) -> Dyad:
@@ -491,8 +476,8 @@ class SphericalFourBar:
             raise InvalidInputError(f"theta: the linkage does not assemble at {theta!r}")
         gam = sigma * np.sqrt(max(float(k), 0.0) / s2)
         p2w = al * m2 + be * p1w + gam * _cross(m2, p1w)
-        rw = quat_to_matrix(np.asarray(world, float))
-        rb = quat_to_matrix(np.asarray(body, float))
+        rw = quaternion_to_matrix(world, "world")
+        rb = quaternion_to_matrix(body, "body")
         m1, m2, p1w, p2w = (rw @ v for v in (m1, m2, p1w, p2w))
         return cls(m1, rb.T @ p1w, a, m2, rb.T @ p2w, c)
 
@@ -930,7 +915,7 @@ def fit_dyads(
         raise InvalidInputError(f"quats: need at least 5 displacements, got {len(q)}")
     if int(starts) < 1:
         raise InvalidInputError(f"starts: {starts!r} must be >= 1")
-    rot = quat_to_matrix(q)
+    rot = quaternion_to_matrix(q)
     n = len(q)
     wt = _weights(weights, n)
     gp = _fibonacci_sphere(int(grid))
@@ -1087,7 +1072,7 @@ def orient_linkage(linkage: SphericalFourBar, quats: ArrayLike) -> tuple[Spheric
     if take_swapped:
         linkage, d1, d2 = sw, d2, d1
     rep = linkage.representative()
-    det = np.linalg.det(np.stack(np.broadcast_arrays(rep.m1, rep.m2, quat_to_matrix(q) @ rep.p1), axis=-2))
+    det = np.linalg.det(np.stack(np.broadcast_arrays(rep.m1, rep.m2, quaternion_to_matrix(q) @ rep.p1), axis=-2))
     if det[int(np.argmax(np.abs(det)))] < 0:
         rep = SphericalFourBar(-rep.m1, -rep.p1, rep.a, -rep.m2, -rep.p2, rep.c)
     return rep, (d1, d2)

@@ -38,7 +38,11 @@ __all__ = [
     "write_motion",
 ]
 
-_SPACES = ("planar", "spherical", "spatial")
+#: Size of the control matrices of each JSON ``space`` (the admissible values, in order).
+_CONTROL_SIZE = {"planar": 3, "spherical": 4, "spatial": 4}
+_SPACES = tuple(_CONTROL_SIZE)
+#: Name of the class in :mod:`ratmotion.motions.spatial` of each space it reads.
+_SPATIAL_CLASSES = {"spherical": "SphericalMotion", "spatial": "SpatialMotion"}
 _KEYS = {"format", "space", "degree", "knots", "control", "generator"}
 
 
@@ -141,33 +145,48 @@ def _degree(ctx: _Ctx, obj: Mapping, n_knots: int, n_control: int) -> int | None
     return degree
 
 
+def _planar_motion(ctx: _Ctx, obj: Mapping, space: str, degree: int, knots: list[float],
+                   control: np.ndarray) -> Any:
+    """A planar motion of checked fields (the classes' own checks raise)."""
+    if "generator" in obj:
+        ctx.add("generator", "only spherical and spatial motions carry one")
+        return None
+    from .planar import PlanarMotion  # planar motions, when read
+
+    return PlanarMotion(degree, np.array(knots), control)
+
+
+def _spatial_motion(ctx: _Ctx, obj: Mapping, space: str, degree: int, knots: list[float],
+                    control: np.ndarray) -> Any:
+    """A spherical or spatial motion of checked fields, or None after reporting why its class
+    refuses it (each problem prefixed by the source unless it already is)."""
+    from . import spatial  # spherical and spatial motions (scipy.spatial), when read
+
+    cls = getattr(spatial, _SPATIAL_CLASSES[space])
+    try:
+        return cls.from_json_dict(dict(obj))
+    except (OverflowError, TypeError) as exc:
+        ctx.add("", f"malformed {space} motion ({exc})")
+        return None
+    except RatmotionError as exc:
+        for p in exc.problems:
+            if p.startswith(ctx.label):
+                ctx.problems.append(p)
+            else:
+                ctx.add("", p)
+        return None
+
+
+#: The reader of each JSON ``space``.
+_READERS = {"planar": _planar_motion, "spherical": _spatial_motion, "spatial": _spatial_motion}
+
+
 def _motion(ctx: _Ctx, obj: Mapping, space: str, degree: int, knots: list[float],
             control: np.ndarray) -> Any:
     """The motion of checked fields, or None after reporting why the motion classes refuse
     it (their problems, each prefixed by the source unless it already is)."""
     try:
-        if space == "planar":
-            if "generator" in obj:
-                ctx.add("generator", "only spherical and spatial motions carry one")
-                return None
-            from .planar import PlanarMotion  # planar motions, when read
-
-            return PlanarMotion(degree, np.array(knots), control)
-        from . import spatial  # spherical and spatial motions (scipy.spatial), when read
-
-        cls = spatial.SphericalMotion if space == "spherical" else spatial.SpatialMotion
-        try:
-            return cls.from_json_dict(dict(obj))
-        except (OverflowError, TypeError) as exc:
-            ctx.add("", f"malformed {space} motion ({exc})")
-            return None
-        except RatmotionError as exc:
-            for p in exc.problems:
-                if p.startswith(ctx.label):
-                    ctx.problems.append(p)
-                else:
-                    ctx.add("", p)
-            return None
+        return _READERS[space](ctx, obj, space, degree, knots, control)
     except RatmotionError as exc:
         for p in exc.problems:
             ctx.add("", p)
@@ -193,7 +212,7 @@ def motion_from_json(obj: Any, source: str = "motion") -> Any:
     if space is not None:
         knots = _number_list(ctx, obj["knots"], "knots")
         control = (None if knots is None
-                   else _matrices(ctx, obj["control"], "control", 3 if space == "planar" else 4))
+                   else _matrices(ctx, obj["control"], "control", _CONTROL_SIZE[space]))
         degree = (None if control is None
                   else _degree(ctx, obj, len(knots), len(control)))
         if degree is not None:

@@ -16,10 +16,17 @@ Two matrix conventions meet here, and only here:
 :func:`h_matrix` and :func:`bezier_control_matrices` (``weight_first=False``) return the
 weight-last form; :func:`weight_last_to_first` converts once; everything else is weight-first.
 
+Rotations of unit quaternions have exactly one implementation each, here:
+:func:`quaternion_to_matrix` (with :func:`rotation_numerator`, its homogeneous numerator),
+:func:`rotation_angle` (with :func:`arc_angle`, the accurate angle between directions) and
+:func:`align_signs`; the rest of the package calls them.
+
 All functions are vectorized over leading axes.
 """
 
 from __future__ import annotations
+
+import math
 
 from math import comb
 
@@ -39,6 +46,9 @@ __all__ = [
     "quat_multiply",
     "quat_conjugate",
     "rotation_numerator",
+    "quaternion_to_matrix",
+    "arc_angle",
+    "rotation_angle",
     "motion_bilinear",
     "motion_matrix",
     "bilinear_bezier_coefficients",
@@ -130,11 +140,199 @@ def quat_conjugate(q: ArrayLike) -> NDArray[np.float64]:
     return q
 
 
+def _numerator_and_norm2(q: NDArray) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`rotation_numerator` of checked quaternions ``q (..., 4)`` and ``|q|^2``, from one
+    set of the ten products ``q_i q_j``."""
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    xx, yy, zz, ww = x * x, y * y, z * z, w * w
+    xy, xz, yz, xw, yw, zw = x * y, x * z, y * z, x * w, y * w, z * w
+    r = np.stack(
+        [
+            ww + xx - yy - zz, 2 * (xy - zw), 2 * (xz + yw),
+            2 * (xy + zw), ww - xx + yy - zz, 2 * (yz - xw),
+            2 * (xz - yw), 2 * (yz + xw), ww - xx - yy + zz,
+        ],
+        -1,
+    )
+    return r.reshape(x.shape + (3, 3)), xx + yy + zz + ww
+
+
 def rotation_numerator(q: ArrayLike) -> NDArray[np.float64]:
-    """``R_num(Q) = |Q|^2 R(Q / |Q|)``, the upper-left 3x3 block of ``H(Q)`` (eq. 5), of
-    homogeneous quaternions ``q (..., 4)`` (scalar last): ``(..., 3, 3)``, quadratic in ``q``;
-    for unit ``q`` the rotation matrix."""
-    return h_matrix(q)[..., :3, :3]
+    """``R_num(Q) = |Q|^2 R(Q / |Q|)``, the upper-left 3x3 block of ``H(Q)`` (eq. 5).
+
+    The closed form, quadratic in ``q = (x, y, z, w)`` (scalar last)::
+
+        [[w2 + x2 - y2 - z2, 2 (xy - zw),        2 (xz + yw)],
+         [2 (xy + zw),       w2 - x2 + y2 - z2,  2 (yz - xw)],
+         [2 (xz - yw),       2 (yz + xw),        w2 - x2 - y2 + z2]]
+
+    Parameters
+    ----------
+    q : (..., 4) float
+        Homogeneous quaternions, scalar last.
+
+    Returns
+    -------
+    (..., 3, 3) float
+        For unit ``q`` the rotation matrix.
+    """
+    return _numerator_and_norm2(_as_quat(q))[0]
+
+
+def _zero_index(name: str, zero: NDArray[np.bool_]) -> str:
+    """``name[i, j]`` of the first True entry of ``zero`` (``name`` alone for a scalar)."""
+    if zero.ndim == 0:
+        return name
+    return f"{name}[{', '.join(str(int(i)) for i in np.argwhere(zero)[0])}]"
+
+
+def quaternion_to_matrix(q: ArrayLike, name: str = "q") -> NDArray[np.float64]:
+    """Rotation matrices ``R(q / |q|)`` of homogeneous quaternions, scalar last.
+
+    The quaternion is normalized: the result is :func:`rotation_numerator` divided by
+    ``|q|^2`` (no square root), so ``q`` and ``v q`` (``v != 0``) give the same rotation and a
+    unit ``q`` gives the usual matrix with ``R @ x = vec(q x q*)``.
+
+    Parameters
+    ----------
+    q : (..., 4) float
+        Nonzero quaternions ``(qx, qy, qz, qw)``; non-finite entries give non-finite rows.
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    (..., 3, 3) float
+
+    Raises
+    ------
+    InvalidInputError
+        For a last axis other than 4 or a zero quaternion (naming its index).
+    """
+    r, n = _numerator_and_norm2(_as_quat(q, name))
+    if not n.all():
+        zero = np.asarray(n == 0.0)
+        raise InvalidInputError(f"{_zero_index(name, zero)}: zero quaternion has no rotation")
+    return r / n[..., None, None]
+
+
+#: Vectors whose norm is within about this of 1 are unit to rounding and are used as they are.
+_UNIT_TO_ROUNDING = 4.0 * np.finfo(float).eps
+
+
+def _directions(a: ArrayLike, name: str, what: str = "vector") -> NDArray[np.float64]:
+    """``a / |a|`` along the last axis; zero vectors are refused by index.
+
+    Vectors unit to rounding (``| |a|^2 - 1 | <= 8 eps``, about ``| |a| - 1 | <= 4 eps``) are
+    returned unchanged: dividing them would round every component, an error of about 1e-16
+    across the direction that dominates the difference of two directions at tiny angles,
+    whereas their own deviation from unit length is radial and enters the angle only
+    quadratically.
+    """
+    a = np.asarray(a, dtype=float)
+    if a.ndim < 1:
+        raise InvalidInputError(f"{name}: expected a {what} (..., k), got a scalar")
+    n2 = np.einsum("...i,...i->...", a, a)
+    if not n2.all():
+        zero = np.asarray(n2 == 0.0)
+        raise InvalidInputError(f"{_zero_index(name, zero)}: zero {what} has no direction")
+    off = np.abs(n2 - 1.0) > 2.0 * _UNIT_TO_ROUNDING  # | |a|^2 - 1 | ~ 2 | |a| - 1 |
+    if off.any():
+        a = a / np.where(off, np.sqrt(n2), 1.0)[..., None]
+    return a
+
+
+def _half_atan2(ua: NDArray, ub: NDArray) -> NDArray[np.float64]:
+    """``atan2(|ua - ub|, |ua + ub|)``: half the angle between unit vectors."""
+    d = ua - ub
+    s = ua + ub
+    return np.arctan2(
+        np.sqrt(np.einsum("...i,...i->...", d, d)), np.sqrt(np.einsum("...i,...i->...", s, s))
+    )
+
+
+def arc_angle(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """Angle in ``[0, pi]`` between the directions of vectors ``a`` and ``b`` (broadcasting).
+
+    ``2 atan2(|a' - b'|, |a' + b'|)`` of the directions ``a' = a / |a|``, ``b' = b / |b|``
+    (vectors unit to rounding are used as they are): accurate for every angle, where
+    ``arccos(a' . b')`` loses half the digits near 0 and near pi (rounding the dot product
+    alone moves ``arccos`` by up to about 1.5e-8 there).  Used for great-circle arcs of unit
+    3-vectors and, through :func:`rotation_angle`, for unit quaternions.
+
+    Parameters
+    ----------
+    a, b : (..., k) float
+        Nonzero vectors of one length ``k``.
+
+    Returns
+    -------
+    broadcast(a, b).shape[:-1] float
+        Radians.
+
+    Raises
+    ------
+    InvalidInputError
+        For scalars, different lengths ``k`` or a zero vector (naming its index).
+    """
+    ua = _directions(a, "a")
+    ub = _directions(b, "b")
+    if ua.shape[-1] != ub.shape[-1]:
+        raise InvalidInputError(f"a, b: vectors of lengths {ua.shape[-1]} and {ub.shape[-1]}")
+    return 2.0 * _half_atan2(ua, ub)
+
+
+def rotation_angle(qa: ArrayLike, qb: ArrayLike) -> NDArray[np.float64]:
+    """Angle in ``[0, pi]`` of the relative rotation ``R(qa)^T R(qb)`` (broadcasting).
+
+    With ``s = sign(qa . qb)`` (``+1`` at 0) the angle between the unit quaternions ``qa`` and
+    ``s qb`` is half the rotation angle, so the result is
+    ``2 arc_angle(qa, s qb) = 4 atan2(|qa' - s qb'|, |qa' + s qb'|)`` of the normalized
+    quaternions: accurate to rounding from tiny angles (where ``2 arccos |qa . qb|`` is off by
+    up to about 3e-8 from rounding the dot product) up to pi; ``q`` and ``-q`` (and any
+    ``v q``, ``v != 0``) give the same angles.
+
+    Parameters
+    ----------
+    qa, qb : (..., 4) float
+        Nonzero quaternions, scalar last.
+
+    Returns
+    -------
+    broadcast(qa, qb).shape[:-1] float
+        Radians.
+
+    Raises
+    ------
+    InvalidInputError
+        For a last axis other than 4 or a zero quaternion.
+    """
+    if np.ndim(qa) == 1 and np.ndim(qb) == 1 and len(qa) == 4 and len(qb) == 4:
+        return _rotation_angle_one(qa, qb)
+    ua = _directions(_as_quat(qa, "qa"), "qa", "quaternion")
+    ub = _directions(_as_quat(qb, "qb"), "qb", "quaternion")
+    sb = np.where(np.einsum("...i,...i->...", ua, ub) < 0.0, -1.0, 1.0)[..., None] * ub
+    return 4.0 * _half_atan2(ua, sb)
+
+
+def _rotation_angle_one(qa: ArrayLike, qb: ArrayLike) -> np.float64:
+    """:func:`rotation_angle` of one pair, in scalar arithmetic (the same formula; a planner's
+    segment checks call it once per segment, where numpy's per-call overhead dominates)."""
+    a = [float(x) for x in qa]
+    b = [float(x) for x in qb]
+    units = []
+    for name, q in (("qa", a), ("qb", b)):
+        n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+        if n2 == 0.0:
+            raise InvalidInputError(f"{name}: zero quaternion has no direction")
+        # as _directions: a quaternion unit to rounding is used as it is
+        units.append(q if abs(n2 - 1.0) <= 2.0 * _UNIT_TO_ROUNDING else [x / math.sqrt(n2) for x in q])
+    a, b = units
+    if a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] < 0.0:
+        b = [-x for x in b]
+    minus = math.sqrt(sum((x - y) * (x - y) for x, y in zip(a, b)))
+    plus = math.sqrt(sum((x + y) * (x + y) for x, y in zip(a, b)))
+    return np.float64(4.0 * math.atan2(minus, plus))
 
 
 def motion_bilinear(
@@ -333,28 +531,35 @@ def normalize_quaternions(
 
 
 def align_signs(q: ArrayLike) -> NDArray[np.float64]:
-    """Re-sign a sequence of orientations so that ``q_i . q_{i+1} >= 0`` (ASME 1998, eq. 6).
+    """Re-sign sequences of orientations so that ``q_i . q_{i+1} >= 0`` (ASME 1998, eq. 6).
 
     The first quaternion keeps its sign; ``s_{i+1} = s_i sign(q_i . q_{i+1})`` (``sign(0) = 1``),
-    computed as a cumulative product.  Each step then turns by at most pi.
+    computed as a cumulative product.  Each step then turns by at most pi.  Every row is
+    ``+-`` its input row (the same rotation), exactly.
 
     Parameters
     ----------
-    q : (n, 4) float
+    q : (..., n, 4) float
+        Sequences along the second-to-last axis (leading axes: independent sequences).
 
     Returns
     -------
-    (n, 4) float
+    (..., n, 4) float
+
+    Raises
+    ------
+    InvalidInputError
+        For a last axis other than 4 or no sequence axis.
     """
     q = _as_quat(q)
-    if q.ndim != 2:
-        raise InvalidInputError(f"q: expected shape (n, 4), got {q.shape}")
-    if len(q) < 2:
+    if q.ndim < 2:
+        raise InvalidInputError(f"q: expected shape (..., n, 4), got {q.shape}")
+    if q.shape[-2] < 2:
         return q.copy()
-    dots = np.sum(q[:-1] * q[1:], axis=1)
+    dots = np.sum(q[..., :-1, :] * q[..., 1:, :], axis=-1)
     steps = np.where(dots < 0.0, -1.0, 1.0)
-    signs = np.concatenate([[1.0], np.cumprod(steps)])
-    return q * signs[:, None]
+    signs = np.concatenate([np.ones(steps.shape[:-1] + (1,)), np.cumprod(steps, axis=-1)], axis=-1)
+    return q * signs[..., None]
 
 
 def split_small_steps(

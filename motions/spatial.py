@@ -43,6 +43,7 @@ from .quaternion import (
     motion_matrix,
     normalize_quaternions,
     quat_multiply,
+    quaternion_to_matrix,
     split_small_steps,
 )
 
@@ -105,8 +106,10 @@ def pose_to_matrix(poses: ArrayLike) -> NDArray:
     if np.any(n2 == 0.0):
         idx = np.argwhere(np.atleast_1d(n2 == 0.0))[0]
         raise InvalidInputError(f"poses{list(map(int, idx))}: zero quaternion")
-    m = motion_matrix(q) / n2[..., None, None]
+    m = np.zeros(p.shape[:-1] + (4, 4))
+    m[..., 0, 0] = 1.0
     m[..., 1:, 0] = p[..., :3]
+    m[..., 1:, 1:] = quaternion_to_matrix(q, "poses")
     return m
 
 
@@ -318,12 +321,13 @@ def _rigidity_defect(m: NDArray) -> tuple[NDArray, NDArray]:
     return orth, det
 
 
-def _require_rigid_form(c: NDArray, space: str, name: str) -> None:
+def _require_rigid_form(c: NDArray, translates: bool, name: str) -> None:
     """Refuse control matrices outside the accepted form: the first row is ``[w, 0, 0, 0]``
     EXACTLY (a non-zero entry makes the weight depend on the point, a projective map whose
-    error grows with the body size times the world coordinates), and a spherical motion has no
-    translation relative to its rotation block."""
-    form = "[[w,0,0,0],[0,A]]" if space == "spherical" else "[[w,0,0,0],[d,A]]"
+    error grows with the body size times the world coordinates), and a motion that does not
+    translate (``translates`` False: spherical) has no translation relative to its rotation
+    block."""
+    form = "[[w,0,0,0],[d,A]]" if translates else "[[w,0,0,0],[0,A]]"
     proj = np.argwhere(c[:, 0, 1:] != 0)
     if len(proj):
         i, j = (int(x) for x in proj[0])
@@ -331,7 +335,7 @@ def _require_rigid_form(c: NDArray, space: str, name: str) -> None:
             f"control[{i}]: entry [0, {j + 1}] is {c[i, 0, j + 1]!r}, not of the form {form} "
             f"({name}; the first row must be [w, 0, 0, 0] exactly)"
         )
-    if space == "spherical":
+    if not translates:
         rot = np.maximum(np.abs(c[:, 0, 0]), np.abs(c[:, 1:, 1:]).max(axis=(1, 2)))
         dev = np.abs(c[:, 1:, 0]).max(axis=1) / np.where(rot > 0, rot, 1.0)
         bad = np.flatnonzero(dev > 1e-12)
@@ -373,6 +377,9 @@ class _Motion3(RationalMotion):
     generator: QuaternionCurve | None = None
 
     dim: ClassVar[int] = 3
+    #: Whether the control positions carry a translation column ``d`` (spatial) or not
+    #: (spherical: rotations about the origin).
+    translates: ClassVar[bool] = True
     _weight_zero: ClassVar[str] = "the quaternion curve passes through 0"
 
     def __post_init__(self) -> None:
@@ -394,7 +401,7 @@ class _Motion3(RationalMotion):
             return
         bs.require_continuous(u, c, k)
         require_dehomogenizable(c)
-        _require_rigid_form(c, self.space, name)
+        _require_rigid_form(c, self.translates, name)
         ts = _rigidity_samples(u, k)
         m = bs.evaluate(u, c, k, ts)
         _require_rigid(u, c, k, ts, m)
@@ -403,7 +410,7 @@ class _Motion3(RationalMotion):
 
     def _require_generator(self, g: QuaternionCurve, ts: NDArray, m: NDArray) -> None:
         """Refuse a generator that does not describe the motion ``m`` sampled at ``ts``."""
-        if self.space == "spherical" and g.translation is not None and np.any(g.translation):
+        if not self.translates and g.translation is not None and np.any(g.translation):
             raise InvalidInputError("generator: a spherical motion has no translation curve")
         ga, gb = g.t_range
         a, b = self.t_range
@@ -515,14 +522,14 @@ class _Motion3(RationalMotion):
         if fmt != MOTION_FORMAT:
             raise MotionJSONError(f"format: expected {MOTION_FORMAT!r}, got {fmt!r}")
         space = d.get("space")
+        named = _JSON_CLASSES.get(space) if isinstance(space, str) else None
         if cls is _Motion3:
-            spaces = {"spherical": SphericalMotion, "spatial": SpatialMotion}
-            cls = spaces.get(space)  # type: ignore[assignment]
-            if cls is None:
+            if named is None:
                 raise MotionJSONError(
                     f"space: expected 'spherical' or 'spatial', got {space!r}"
                 )
-        elif space != cls.space:
+            cls = named  # type: ignore[assignment]
+        elif named is None or not issubclass(cls, named):
             raise MotionJSONError(f"space: expected {cls.space!r}, got {space!r}")
         for key in ("knots", "control"):
             if key not in d:
@@ -555,6 +562,7 @@ class SphericalMotion(_Motion3):
     """
 
     space: ClassVar[str] = "spherical"
+    translates: ClassVar[bool] = False
 
     @classmethod
     def from_quaternion_curve(
@@ -628,6 +636,10 @@ class SpatialMotion(_Motion3):
         if self.generator is None:
             raise InvalidInputError("motion: matrix-only motion has no quaternion generator")
         return self.generator.bezier_control_matrices()
+
+
+#: The class of each JSON ``"space"`` of a motion of this module.
+_JSON_CLASSES: dict[str, type[_Motion3]] = {"spherical": SphericalMotion, "spatial": SpatialMotion}
 
 
 def motion3_from_json_dict(d: Any) -> SphericalMotion | SpatialMotion:

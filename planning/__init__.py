@@ -26,7 +26,10 @@ _MODULES = {
     "scene.convert": ("scene_geometry",),
     "planner.keyframes": ("PlanProblem", "PlanResult", "plan_problem", "plan_scene"),
     "planner.timing": ("time_scale",),
+    "planner.motion_validator": ("CertifiedMotionValidator", "CertifiedStateValidityChecker",
+                                 "certified_setup", "setup_certified", "scene_state_space"),
     "tasks.results": ("check_scene", "sweep_scene"),
+    "spaces": ("space_of", "PLANAR", "SPATIAL", "CheckOptions"),
     "batch.runner": ("run_batch",),
 }
 _WHERE = {name: f"{__name__}.{module}" for module, names in _MODULES.items() for name in names}

@@ -206,7 +206,7 @@ def test_sign_flipped_motion_gets_the_same_verdict(case):
 
 
 # ---- a broken margin model must be caught ------------------------------------------------------
-def _old_circle_offsets(figure, ctrl):  # the model before: sqrt(b^2 + c^2) / w, first row ignored
+def _old_circle_offsets(figure, ctrl):  # no margin: sqrt(b^2 + c^2) / w, first row ignored
     if not figure.is_circle:
         return np.zeros(ctrl.shape[0])
     s = np.hypot(ctrl[:, :, 1, 1], ctrl[:, :, 2, 1]) / ctrl[:, :, 0, 0]
@@ -303,7 +303,7 @@ def _false_frees(kind, count=12):
 def test_the_circle_margin_is_needed(monkeypatch):
     assert _false_frees("circle") == 0
     monkeypatch.setattr(certify_mod, "_circle_offsets", _old_circle_offsets)
-    assert _false_frees("circle") > 0  # the old model is fooled: these tests can fail
+    assert _false_frees("circle") > 0  # the unmargined model is fooled: these tests can fail
 
 
 def test_the_first_row_is_needed(monkeypatch):
@@ -350,7 +350,7 @@ def _cli(*args):
 
 
 REFUSED = {
-    # the class 1: a stretched linear block at a large translation
+    # class 1: a stretched linear block at a large translation
     "stretched": ({"degree": 1, "knots": [0, 0, 1, 1],
                    "control": [_E(1, 999999999.0, 0, 1, 0, 1.99), _E(1, 999999999.05, 0, 1, 0, 1.99)]},
                   r"control\[0\]: not an equiform position.*linear block"),

@@ -1,11 +1,11 @@
-"""Adversarial tests of the spatial certified check (issue 13: a ``free`` verdict is a proof).
+"""Adversarial tests of the spatial certified check (a ``free`` verdict is a proof).
 
 Two defects are targeted:
 
 - nearly rigid motion matrices (accepted by the motion class within its rigidity tolerance, or
   given raw as Bezier pieces) at large scale: the check must bound the body under the matrices
   AS GIVEN (a stretched sphere reaches farther than its radius);
-- scenes at extreme scales, where python-fcl's absolute tolerances made ``fcl.distance`` (its
+- scenes at extreme scales, where python-fcl's absolute tolerances make ``fcl.distance`` (its
   signed-distance EPA) run for minutes: the answer must come in seconds.
 
 Oracle (independent of ratmotion's evaluation and of fcl): the motion is evaluated densely
@@ -277,7 +277,7 @@ def test_motion_file_outside_the_class_is_one_line_exit_2(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------
-# the fcl hang (issue 13, defect 7)
+# scenes where fcl's signed distance hangs
 
 SCENE_HEAD = 'format = "ratmotion-scene/1"\nname = "adv"\nspace = "spatial"\n'
 
@@ -340,7 +340,7 @@ def test_hang_scene_answers_in_seconds_with_a_true_witness(tmp_path):
 
 
 def test_hang_scene_frame_is_scale_invariant():
-    """The same scene scaled by 1e-6 (where fcl was always fast) gives the same verdict and
+    """The same scene scaled by 1e-6 (where fcl is fast) gives the same verdict and
     contact time: the check works in one frame scaled by the scene's extent."""
     out = []
     for k in (1.0, 1e-6):

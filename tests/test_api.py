@@ -95,16 +95,20 @@ def test_spatial_check_and_sweep_take_trimesh():
     assert vol.lower <= 3.0 + 1e-9 <= vol.upper + 1e-9  # a 3 x 1 x 1 box
 
 
-def test_spatial_open_obstacle_mesh_refused_with_its_index():
+def test_spatial_open_obstacle_mesh_is_a_surface_named_by_its_index():
+    from ratmotion.errors import SceneWarning
     from ratmotion.geometry.certify3d import certify_spatial
+    from ratmotion.geometry.solids import solid_from_mesh
 
     motion = _translation(1.0, planar=False)
     shut = trimesh.creation.box()
     shut.apply_translation([5, 5, 5])
     open_mesh = trimesh.creation.box()
     open_mesh.update_faces(np.arange(len(open_mesh.faces)) > 0)
-    with pytest.raises(InvalidInputError, match=r"obstacles\[1\]\.mesh: mesh is not watertight"):
+    with pytest.warns(SceneWarning, match=r"^obstacles\[1\]\.mesh: the mesh is not closed"):
         certify_spatial(motion, trimesh.creation.box(), [shut, open_mesh])
+    with pytest.raises(InvalidInputError, match=r"^obstacles\[1\]\.mesh: solid = true, but the mesh is not closed"):
+        solid_from_mesh(open_mesh, name="obstacles[1]", solid=True)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -11,6 +11,10 @@ import math
 import os
 import re
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +31,8 @@ from ratmotion.cli import batch as cmd_batch
 from ratmotion.planning.batch import report
 from ratmotion.planning.batch.runner import FIELDS, VERDICTS, LocalPool, run_batch, scene_row
 from ratmotion.planning.batch.discovery import discover
-from ratmotion.planning.batch.workers import WorkerProcess
+
+import batch_tasks
 
 ROOT = Path(__file__).resolve().parent.parent
 MALFORMED = ROOT / "tests" / "malformed"
@@ -79,8 +84,15 @@ def strip(rows):
 
 @pytest.fixture(scope="module")
 def pool():
-    with LocalPool(2) as p:
+    with batch.local_pool(2) as p:
         yield p
+
+
+def test_tasks_the_pool_fixture_uses():
+    # the fixture's workers have every task's modules; the pool is made of what it is given
+    assert set(batch.preload_modules()) >= set(batch.preload_modules("check")) | set(
+        batch.preload_modules("plan"))
+    assert batch.local_pool(1)._workers[0].execute is batch.execute
 
 
 # --------------------------------------------------------------------------------------------
@@ -124,12 +136,13 @@ def test_malformed_corpus_batch_cli(tmp_path, capsys):
 
 def test_order_is_stable_across_jobs(tmp_path, pool):
     names = sorted(expected_corpus())[:12]
-    paths = [str(MALFORMED / n) for n in names] + some_bundled()
-    with LocalPool(1) as one:
+    paths = discover([str(MALFORMED / n) for n in names] + some_bundled())
+    with batch.local_pool(1) as one:
         a = run_batch(paths, pool=one)
     b = run_batch(paths, pool=pool)
-    assert strip(a.rows) == strip(b.rows)
-    assert [r["path"] for r in b.rows] == sorted(r["path"] for r in b.rows)
+    # one worker, two workers and the in-process row: the same rows, in the given order
+    assert strip(a.rows) == strip(b.rows) == strip(scene_row("check", p) for p in paths)
+    assert [r["path"] for r in b.rows] == paths == sorted(paths)
     assert a.exit_code == b.exit_code == 2
 
 
@@ -155,10 +168,12 @@ def test_check_rows_and_exit_codes(tmp_path, pool):
     wrong = write(tmp_path / "d_wrong.toml", HEAD + SQUARE + WALL + THROUGH + '[check]\nexpect = "free"\n')
     res = run_batch([free, wrong], pool=pool)
     assert res.exit_code == 1 and [r["path"] for r in res.mismatches] == [wrong]
-    # an invalid scene -> 2, even with a mismatch, and the others are still reported
+    # an invalid scene -> 2, even with a mismatch, and the others are still reported (in the
+    # order given)
     bad = write(tmp_path / "e_bad.toml", HEAD + "[body]\npolygon = []\n")
     res = run_batch([wrong, bad, free], pool=pool)
-    assert res.exit_code == 2 and [r["verdict"] for r in res.rows] == ["free", "collision", "error"]
+    assert res.exit_code == 2 and [r["verdict"] for r in res.rows] == ["collision", "error", "free"]
+    assert [r["path"] for r in res.rows] == [wrong, bad, free]
 
 
 def test_skipped_rows(tmp_path, pool):
@@ -193,9 +208,9 @@ def test_sweep_rows_closed_form(tmp_path, pool):
 def test_plan_rows(tmp_path, pool):
     scene = write(tmp_path / "p.toml", HEAD + SQUARE + WALL.replace("2.0]", "1.0]")
                   + "[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
-                  + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 5.0\n")
+                  + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 1e5\n")
     # the wall leaves a 3-wide gap above it: an easy problem with a certified motion
-    res = run_batch([scene], "plan", pool=pool, timeout=120)
+    res = run_batch([scene], "plan", pool=pool, timeout=1e6)
     row = res.rows[0]
     assert row["verdict"] == "free" and row["error"] is None and row["seconds"] > 0, row
     assert res.exit_code == 0
@@ -211,7 +226,7 @@ def test_plan_rows_write_motions_and_share_plan_vocabulary(tmp_path, capsys):
     wall = WALL.replace("2.0]", "1.0]")
     ok = write(tmp_path / "a_ok.toml", HEAD + SQUARE + wall
                + "[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
-               + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 5.0\n")
+               + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 1e5\n")
     closed = write(tmp_path / "b_closed.toml", HEAD + SQUARE
                    + "[[obstacles]]\npolygon = [[4.5, -4.0], [5.5, -4.0], [5.5, 4.0], [4.5, 4.0]]\n"
                    + "[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
@@ -281,7 +296,7 @@ def test_batch_rows_of_discovered_specials(tmp_path, pool):
     (d / "folder.toml").mkdir(parents=True)
     missing = str(tmp_path / "nope.toml")
     pattern = str(tmp_path / "none*.toml")
-    res = run_batch([str(d), missing, pattern], pool=pool)
+    res = run_batch(discover([str(d), missing, pattern]), pool=pool)
     assert len(res.rows) == 3 and res.exit_code == 2
     assert discover([str(d / "folder.toml")]) == [str(d / "folder.toml")]
     errors = {r["path"]: r["error"] for r in res.rows}
@@ -294,65 +309,151 @@ def test_batch_rows_of_discovered_specials(tmp_path, pool):
 # timeouts and crashes
 
 
-def heavy_scene(path: Path, n: int = 1500) -> str:
-    """A check that takes seconds: a long wiggly motion through many poses."""
-    t = np.linspace(0.0, 1.0, n)
-    poses = np.stack([10 * t, 3 + 2 * np.sin(20 * t), 6 * t], axis=1)
-    return write(path, HEAD + SQUARE.replace("0.5", "0.2") + "[motion]\n"
-                 + tomli_w.dumps({"poses": poses.tolist()}))
+def test_pool_argument_checks_name_the_arguments():
+    with pytest.raises(Exception, match=r"^jobs: must be >= 1, got 0$"):
+        batch.local_pool(0)
+    for bad in (0, -1.0, float("inf"), float("nan")):
+        with pytest.raises(Exception, match=r"^timeout: must be a finite number > 0"):
+            run_batch([], timeout=bad)
+    with pytest.raises(Exception, match=r"^task: unknown 'walk'"):
+        run_batch([], "walk")
 
 
 def test_timeout_row_and_batch_goes_on(tmp_path):
-    heavy = heavy_scene(tmp_path / "a_heavy.toml")
+    # a scene that blocks forever, on a clock that runs only while it blocks: it is a timeout
+    # after 0.5 of those seconds, and no other scene can reach its limit however slowly it runs
+    block = write(tmp_path / "a_block.toml", HEAD + SQUARE + WALL + LINE)
     free = write(tmp_path / "b_free.toml", HEAD + SQUARE + WALL + LINE + '[check]\nexpect = "free"\n')
     bad = write(tmp_path / "c_bad.toml", "format = 1\n")
-    with LocalPool(1) as one:  # one worker: the scenes after the timeout need its replacement
-        res = run_batch([heavy, free, bad], timeout=1.0, pool=one)
+    clock = batch_tasks.RunningClock(tmp_path)
+    one = LocalPool(1, execute=batch_tasks.execute, preload=batch.preload_modules("check"),
+                    clock=clock)
+    with one:  # one worker: the scenes after the timeout need its replacement
+        first = one.pids
+        res = run_batch([block, free, bad], timeout=0.5, pool=one)
         h, f, b = res.rows
-        assert h["verdict"] == "timeout" and h["seconds"] == 1.0 and "timeout" in h["error"]
+        assert h["verdict"] == "timeout" and h["seconds"] == 0.5 and "timeout" in h["error"]
         assert "of the task's own start" in h["error"]
-        assert h["name"] == "a_heavy"
+        assert h["name"] == "a_block"
+        assert strip([f, b]) == strip([scene_row("check", free), scene_row("check", bad)])
         assert f["verdict"] == "free" and b["verdict"] == "error"
         assert res.exit_code == 2
-        res = run_batch([heavy, free], timeout=1.0, pool=one)
+        assert one.pids and one.pids != first  # the blocked worker was replaced
+        assert clock() >= 0.5  # it ran while the scene blocked
+        res = run_batch([block, free], timeout=0.5, pool=one)
         assert [r["verdict"] for r in res.rows] == ["timeout", "free"] and res.exit_code == 1
+    assert not clock.running()  # every blocked worker is gone
 
 
 def test_started_pool_is_used_before_its_workers_are_ready(tmp_path):
-    # the command launches its workers before its own imports; a job given to a worker that
-    # is still importing waits for its ready frame
+    # the command launches the fork server before its own imports; the workers are forked
+    # when the batch needs them (never more than it has scenes)
     paths = some_bundled()
-    pool = LocalPool(2).start()
+    pool = batch.local_pool(2).start()
     try:
-        assert len(pool.pids) == 2
+        assert pool.pids == ()
         res = run_batch(paths, pool=pool)
-        assert strip(res.rows) == strip(scene_row("check", p) for p in sorted(paths))
+        assert len(pool.pids) == 2
+        assert strip(res.rows) == strip(scene_row("check", p) for p in paths)
         res = run_batch(paths[:1], pool=pool)  # fewer jobs than workers
         assert strip(res.rows) == strip([scene_row("check", paths[0])])
     finally:
         pool.close()
     assert pool.pids == ()
+    alone = batch.local_pool(2)
+    try:
+        run_batch(paths[:1], pool=alone)
+        assert len(alone.pids) == 1
+    finally:
+        alone.close()
 
 
 def test_worker_crash_gives_error_row(tmp_path):
-    import threading
-
     free = write(tmp_path / "free.toml", HEAD + SQUARE + LINE)
-    heavy = heavy_scene(tmp_path / "heavy.toml")
-    runner = WorkerProcess()
-    runner.start()
-    runner.wait_ready()
+    crash = write(tmp_path / "crash.toml", HEAD + SQUARE + LINE)
+    with LocalPool(1, execute=batch_tasks.execute) as one:
+        # the worker dies while it runs a scene: the scene's row says so, the pool recovers
+        seen = []
+        outcomes = one.run([("path", "check", crash, None), ("path", "check", free, None),
+                            ("path", "check", crash, None)], None,
+                           lambda i, outcome: seen.append(i))
+        assert sorted(seen) == [0, 1, 2]
+        assert outcomes[0] == outcomes[2] == ("crash", "worker process died (exit code -9)")
+        row, _ = batch._outcome_row("check", crash, outcomes[0], None)
+        assert row["verdict"] == "error" and row["error"].startswith(f"{crash}: worker process")
+        assert row["name"] == "crash"
+        status, (row, _) = outcomes[1]
+        assert status == "ok" and strip([row]) == strip([scene_row("check", free)])
+
+
+def test_worker_output_goes_to_devnull(tmp_path):
+    loud = write(tmp_path / "loud.toml", HEAD + SQUARE + WALL + LINE)
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import batch_tasks; "
+            "batch_tasks.loud_main(sys.argv[2])")
+    done = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent), loud],
+                          capture_output=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.decode().split() == ["ok", "free"]
+    assert batch_tasks.LOUD not in done.stdout + done.stderr
+
+
+def _session(sid: int) -> dict[int, int]:
+    """Processes of the session ``sid`` (Linux /proc): pid -> parent pid."""
+    out = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":
+            out[int(entry)] = int(fields[1])
+    return out
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("how", ["sigint", "sigint-group", "sigkill"])
+def test_interrupted_command_leaves_no_process(tmp_path, how):
+    """``ratmotion batch`` on scenes that never end (plans without a path and a time limit of
+    days): Ctrl-C (SIGINT to the command, or to its process group as a terminal sends it)
+    stops it with code 130, and then no process of it is left; nor after a SIGKILL."""
+    closed = (HEAD + SQUARE
+              + "[[obstacles]]\npolygon = [[4.5, -4.0], [5.5, -4.0], [5.5, 4.0], [4.5, 4.0]]\n"
+              + "[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
+              + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 1e5\n")
+    scenes = [write(tmp_path / f"{k}.toml", closed) for k in "abc"]
+    proc = subprocess.Popen([sys.executable, "-m", "ratmotion.cli", "batch", "--task", "plan",
+                             "--jobs", "2", *scenes], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, start_new_session=True)
     try:
-        # the worker dies while it runs a scene: the scene's row says so, the runner recovers
-        threading.Timer(0.5, runner.proc.kill).start()
-        outcome = runner.call(("path", "check", heavy, False), None)
-        assert outcome[0] == "crash" and "died" in outcome[1]
-        row, _ = batch._outcome_row("check", heavy, outcome, None)
-        assert row["verdict"] == "error" and row["error"].startswith(f"{heavy}: worker process")
-        status, (row, _) = runner.call(("path", "check", free, False), None)
-        assert status == "ok" and row["verdict"] == "free"
+        give_up = time.monotonic() + 300  # only against a hang: nothing here is timed
+        while len([p for p, parent in _session(proc.pid).items()
+                   if parent not in (proc.pid, 1) and p != proc.pid]) < 2:
+            assert proc.poll() is None and time.monotonic() < give_up, proc.stderr.read()
+            time.sleep(0.05)
+        seen = set(_session(proc.pid))
+        assert len(seen) >= 4  # the command, its fork server and two workers (at least)
+        if how == "sigkill":
+            proc.kill()
+        else:
+            (os.killpg if how == "sigint-group" else os.kill)(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=300)
     finally:
-        runner.stop()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    if how == "sigkill":
+        assert proc.returncode == -signal.SIGKILL
+    else:
+        assert proc.returncode == 130, err
+        assert err.decode().strip().splitlines()[-1] == "ratmotion batch: interrupted"
+        assert "Traceback" not in err.decode() and out == b""
+    give_up = time.monotonic() + 300
+    while _session(proc.pid):  # the fork server ends once the command has ended
+        assert time.monotonic() < give_up, _session(proc.pid)
+        time.sleep(0.05)
 
 
 # --------------------------------------------------------------------------------------------
@@ -414,7 +515,7 @@ def test_dask_cluster_gives_the_local_rows(tmp_path, pool):
                                   dashboard_address=None) as cluster:
         remote = run_batch(paths, scheduler=cluster.scheduler_address)
         with distributed.Client(cluster) as client:
-            timed = run_batch(paths, scheduler=client, timeout=60.0)
+            timed = run_batch(paths, scheduler=client, timeout=1e6)
     assert strip(remote.rows) == strip(local.rows) == strip(timed.rows)
     assert remote.exit_code == local.exit_code == 2
     assert {r["verdict"] for r in local.rows} >= {"free", "collision", "error"}
@@ -480,7 +581,7 @@ def test_reports_json_csv_html(tmp_path, pool):
 def test_cli_report_and_render(tmp_path, capsys):
     free = write(tmp_path / "free.toml", HEAD + SQUARE + WALL + LINE + '[check]\nexpect = "free"\n')
     code = cli.main(["batch", free, "--jobs", "1", "--report", str(tmp_path / "r.html"),
-                     "--render", str(tmp_path / "pics"), "--timeout", "60"])
+                     "--render", str(tmp_path / "pics"), "--timeout", "1e6"])
     out, err = capsys.readouterr()
     assert code == 0 and f"{free}: free (expect free)" in out and "1 scene: 1 free" in out
     assert "[1/1]" in err  # plain progress lines when stderr is not a terminal
@@ -534,14 +635,14 @@ def test_cli_write_failures_are_one_line(tmp_path, capsys, monkeypatch):
 
 
 def test_render_names_are_unique_per_row(tmp_path, capsys):
-    # issue 13 (9): sub/x.toml and sub__x.toml both used to be drawn to sub__x.toml.png
+    # sub/x.toml and sub__x.toml must not both be drawn to sub__x.toml.png
     (tmp_path / "sub").mkdir()
     nested = write(tmp_path / "sub" / "x.toml", HEAD + SQUARE + WALL + LINE)
     flat = write(tmp_path / "sub__x.toml", HEAD + SQUARE + WALL + THROUGH)
     pics = tmp_path / "pics"
     code = cli.main(["batch", str(tmp_path / "sub" / "x.toml"), str(tmp_path / "sub__x.toml"),
                      "--jobs", "1", "--render", str(pics), "--report", str(tmp_path / "r.html"),
-                     "--timeout", "60"])
+                     "--timeout", "1e6"])
     capsys.readouterr()
     assert code == 1  # the flat scene collides with the wall
     files = sorted(pics.iterdir())

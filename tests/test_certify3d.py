@@ -395,16 +395,26 @@ def test_bundled_spatial_scenes_meet_expectations(path):
         assert witness_ok(body, obstacles[cert.obstacle], M)
 
 
-def test_scene_adapter_reports_open_obstacle_mesh(tmp_path):
+def test_scene_adapter_takes_an_open_obstacle_mesh_as_a_surface(tmp_path):
+    from ratmotion.errors import SceneWarning
     from ratmotion.planning.tasks.results import check_scene
     from ratmotion.planning.scene.loader import load_scene
 
     box = trimesh.creation.box(extents=[1, 1, 1])
     trimesh.Trimesh(box.vertices, box.faces[:-2], process=False).export(tmp_path / "open.stl")
-    (tmp_path / "s.toml").write_text(
-        'format = "ratmotion-scene/1"\nspace = "spatial"\n[body]\nsphere = 0.1\n'
-        '[[obstacles]]\nmesh = "open.stl"\n'
-        '[motion]\nposes = [[-2, 0, 0, 0, 0, 0, 1], [2, 0, 0, 0, 0, 0, 1]]\n')
+    head = ('format = "ratmotion-scene/1"\nspace = "spatial"\n[body]\nsphere = 0.1\n'
+            '[[obstacles]]\nmesh = "open.stl"\n')
+    motion = '[motion]\nposes = [[-2, 0, 0, 0, 0, 0, 1], [2, 0, 0, 0, 0, 0, 1]]\n'
+    (tmp_path / "s.toml").write_text(head + motion)
     scene = load_scene(tmp_path / "s.toml")
-    with pytest.raises(InvalidInputError, match=r"s\.toml: obstacles\[0\]\.mesh: .*watertight"):
-        check_scene(scene)
+    with pytest.warns(SceneWarning, match=r"obstacles\[0\]\.mesh \(open\.stl\): the mesh is not closed"):
+        result = check_scene(scene)
+    # the sphere (r = 0.1) meets the wall x = -0.5 when its centre reaches x = -0.6
+    cert = result.certificate
+    assert cert.verdict == "collision"
+    x_free, x_hit = result.motion.poses(np.array([cert.t_free, cert.t_hit]))[:, 0]
+    assert x_free <= -0.6 <= x_hit <= -0.6 + 4e-3
+    (tmp_path / "s.toml").write_text(head + "solid = true\n" + motion)
+    with pytest.raises(InvalidInputError, match=r"s\.toml: obstacles\[0\]\.mesh \(open\.stl\): "
+                                                r"solid = true, but the mesh is not closed"):
+        check_scene(load_scene(tmp_path / "s.toml"))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,6 +168,48 @@ def test_bad_options_exit_2(tmp_path, capsys):
     assert run(["check", path, "--clearance", "-1"]) == 2
     assert run(["sweep", path, "--rel-gap", "0"]) == 2
     assert "--rel-gap" in capsys.readouterr().err
+
+
+def test_bad_options_name_the_argument_in_the_library_and_the_option_on_the_command_line(
+        tmp_path, capsys):
+    from ratmotion.errors import InvalidInputError
+    from ratmotion.planning.scene.loader import load_scene
+    from ratmotion.planning.tasks.results import check_scene, sweep_scene
+
+    path = scene(tmp_path, "gap", BODY, DOT, MOTION)
+    sc = load_scene(path)
+    spatial = load_scene(Path(__file__).resolve().parent.parent / "scenes" / "spatial_hollow.toml")
+    cases = [  # (library call, its message, the command line, its stderr line)
+        (lambda: check_scene(sc, tolerance=2.0), "tolerance: must satisfy 0 < T < 1, got 2.0",
+         ["check", path, "--tolerance", "2"], f"{path}: --tolerance: must satisfy 0 < T < 1, got 2.0"),
+        (lambda: check_scene(sc, clearance=-1.0), "clearance: must be finite and >= 0, got -1.0",
+         ["check", path, "--clearance", "-1"], f"{path}: --clearance: must be finite and >= 0, got -1.0"),
+        (lambda: check_scene(sc, clearance_gap=0.0), "clearance_gap: must satisfy 0 < G < 1, got 0.0",
+         ["check", path, "--clearance-gap", "0"],
+         f"{path}: --clearance-gap: must satisfy 0 < G < 1, got 0.0"),
+        (lambda: check_scene(spatial, clearance_gap=0.1),
+         f"clearance_gap: planar scenes only ({spatial.path} is spatial)", None, None),
+        (lambda: sweep_scene(sc, rel_gap=0.0), "rel_gap: must satisfy 0 < G < 1, got 0.0",
+         ["sweep", path, "--rel-gap", "0"], f"{path}: --rel-gap: must satisfy 0 < G < 1, got 0.0"),
+    ]
+    for call, message, argv, line in cases:
+        with pytest.raises(InvalidInputError) as info:
+            call()
+        assert info.value.problems == (message,)
+        if argv is not None:
+            assert run(argv) == 2
+            assert capsys.readouterr().err.splitlines() == [line]
+
+
+def test_as_flags_rewrites_only_the_given_arguments():
+    from ratmotion.cli.command import FLAGS, as_flags
+
+    lines = ["rel_gap: bad", "tolerance: bad", "s.toml: rel_gap: from the file", "rel_gapx: other"]
+    assert as_flags(lines, ["rel_gap"]) == ["--rel-gap: bad", "tolerance: bad",
+                                            "s.toml: rel_gap: from the file", "rel_gapx: other"]
+    assert as_flags(lines, []) == lines
+    # every option is the argument's name with dashes
+    assert all(flag == "--" + field.replace("_", "-") for field, flag in FLAGS.items())
 
 
 def test_sweep_json_and_pictures(tmp_path, capsys):

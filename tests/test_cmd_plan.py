@@ -13,6 +13,7 @@ import pytest
 
 from ratmotion.motions.motion_json import motion_from_json
 from ratmotion.cli.main import main
+from ratmotion.planning.planner import ompl_adapter as oa
 
 ROOT = Path(__file__).resolve().parents[1]
 CLUTTERED = ROOT / "scenes" / "plan_cluttered.toml"
@@ -97,9 +98,18 @@ def test_goal_and_via_in_collision(tmp_path, capsys):
 
 @pytest.mark.parametrize("name", ["PRM", "PRMstar"])
 def test_prm_refused(tmp_path, capsys, name):
-    _expect_error(["plan", str(CLUTTERED), "--planner", name, "--out", str(tmp_path / "o")],
-                  capsys, name, "deadlock")
+    lines = _expect_error(["plan", str(CLUTTERED), "--planner", name, "--out", str(tmp_path / "o")],
+                          capsys, name, "deadlock")
+    # the library names the argument (planner); the command names the option it came from
+    assert lines[0].startswith(f"{CLUTTERED}: --planner: {name} is not supported")
     assert not (tmp_path / "o").exists()
+
+
+def test_unknown_planner_option_names_the_option(tmp_path, capsys):
+    lines = _expect_error(["plan", str(CLUTTERED), "--planner", "Nope", "--out", str(tmp_path / "o")],
+                          capsys)
+    assert lines == [f"{CLUTTERED}: --planner: unknown planner 'Nope' (available: "
+                     f"{', '.join(oa.PLANNERS)})"]
 
 
 def test_unknown_planner_in_scene(tmp_path, capsys):

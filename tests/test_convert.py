@@ -82,8 +82,9 @@ def test_spatial_refusals_name_the_argument():
     open_mesh = trimesh.creation.box()
     open_mesh.update_faces(np.arange(len(open_mesh.faces)) > 0)  # one face removed
     assert not open_mesh.is_watertight
-    with pytest.raises(InvalidInputError, match=r"^obstacles\[1\]\.mesh: mesh is not watertight"):
-        convert.solids([solid_from_primitive("sphere", radius=1.0), open_mesh])
+    with pytest.warns(UserWarning, match=r"^obstacles\[1\]\.mesh: the mesh is not closed"):
+        out = convert.solids([solid_from_primitive("sphere", radius=1.0), open_mesh])
+    assert not out[1].is_solid  # a surface (a triangle soup)
     convert.solid(open_mesh)  # a body may be open (the check bounds its surface)
     with pytest.raises(InvalidInputError, match=r"^body: expected a trimesh.Trimesh.*Polygon"):
         convert.solid(box(0, 0, 1, 1))
@@ -118,8 +119,9 @@ def test_scene_messages_prefixed_with_the_path(tmp_path):
     m = trimesh.creation.box()
     m.update_faces(np.arange(len(m.faces)) > 0)
     m.export(tmp_path / "open.stl")
+    doc["obstacles"][0]["solid"] = True
     scene = parse_scene(doc, tmp_path / "s.toml")
-    with pytest.raises(InvalidInputError, match=r"s\.toml: obstacles\[0\]\.mesh: mesh is not watertight"):
+    with pytest.raises(InvalidInputError, match=r"s\.toml: obstacles\[0\]\.mesh \(open\.stl\): solid = true, but"):
         convert.scene_geometry(scene)
 
 

@@ -512,7 +512,7 @@ def test_nearest_matches_brute_force(a, b, c, g, seed):
     assert np.all(near.distance >= d - 2e-3)  # brute force is only as fine as its grid
 
 
-# --- label-free defect verdicts (issue 18.1) -----------------------------------------------------
+# --- label-free defect verdicts ------------------------------------------------------------------
 
 
 def _brute_force_branch_defect(lk, q, n=8001):

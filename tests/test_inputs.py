@@ -92,7 +92,7 @@ def test_the_bezier_cores_take_shapely_geometries(planar):
     a = certify_bezier(br, C, BODY, [hit])
     b = certify_planar(planar, BODY, [hit])
     assert (a.verdict, a.obstacle) == (b.verdict, b.obstacle) == ("collision", 0)
-    s = sweep_bezier(br, C, BODY, 0.05)
+    s = sweep_bezier(br, C, BODY, rel_gap=0.05)
     # independent: the union of densely sampled positions lies between the bounds' areas
     poses = planar.poses(T[::10])
     placed = [affine_transform(BODY, [np.cos(p), -np.sin(p), np.sin(p), np.cos(p), x, y])
@@ -182,7 +182,7 @@ def test_spatial_bodies_are_refused_by_name(spatial, body, what):
         swept_volume(spatial, body)
 
 
-# ---- motions and control arrays of the wrong kind (review 2) ---------------------------------
+# ---- motions and control arrays of the wrong kind --------------------------------------------
 
 @pytest.mark.parametrize("motion", [None, "abc", {"a": 1}, [1, 2], box(0, 0, 1, 1)])
 def test_spatial_entry_points_refuse_non_motions_by_name(motion):

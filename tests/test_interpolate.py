@@ -58,7 +58,7 @@ def test_large_steps_are_split_and_reported():
 
 
 def test_winding_with_uneven_times_is_repaired():
-    # found by search: without repair the image spline winds around the absolute line in
+    # without repair the image spline winds around the absolute line in
     # step 0, which then turns by -1.62 + 4 pi = 10.94 rad
     t = np.array([0.0, 0.4533, 0.5708, 0.5895, 0.6027])
     P = np.array([[0.627, 0.826, 1.148], [0.213, 0.459, -0.473], [0.087, 0.87, 1.342],

@@ -189,6 +189,21 @@ def test_margin_reduced_by_start_clearance(tmp_path):
     assert prob.margin_requested == pytest.approx(0.01 * np.hypot(0.06, 0.5))
 
 
+@pytest.mark.parametrize("override, message", [
+    ({"planner": "Foo"}, "planner: unknown planner 'Foo'"),
+    ({"time_limit": -1.0}, "time_limit: must be finite and > 0, got -1.0"),
+    ({"seed": 2**32}, f"seed: must be in [0, 2**32 - 1], got {2**32}"),
+    ({"limits": {"max_speed": -2.0}}, "max_speed: must be finite and > 0, got -2.0"),
+])
+def test_overrides_are_refused_by_argument_name(override, message):
+    # the library names the argument; the command line names its option (test_cmd_plan)
+    from ratmotion.planning.planner.keyframes import PlanProblem
+
+    with pytest.raises(InvalidInputError) as info:
+        PlanProblem.from_scene(load_scene(ROOT / "scenes" / "plan_cluttered.toml"), **override)
+    assert len(info.value.problems) == 1 and info.value.problems[0].startswith(message)
+
+
 def test_via_poses_are_interpolated(tmp_path):
     scene = _variant(tmp_path, "plan_cluttered.toml", 'planner = "RRTConnect"',
                      'planner = "RRTConnect"\nvia = [[5.0, 7.5, 1.0]]')

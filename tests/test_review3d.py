@@ -1,12 +1,12 @@
-"""Review tests of the prepared 3-D certified check (prepared3d, batched level tests).
+"""Tests of the prepared 3-D certified check (prepared3d, batched level tests).
 
-- A regression found by fuzzing (commit b1ca3c2, ``NEAR_SHARE`` in ``certify3d``): pairs whose
+- A regression test of a shortcut the check must not take (``NEAR_SHARE``): if pairs whose
   26-DOP bound is below ``-NEAR_SHARE * hull half diagonal`` get no Gilbert steps and no fcl
-  direction and are marked touching.  The k-DOP of a large *rotated* box overlaps a nearby
+  direction and are marked touching, a large *rotated* box defeats it: its k-DOP overlaps a nearby
   elongated hull by a fraction of the *box's* size whatever the true gap, and a convex body's
   hull does not shrink below the body's size when time pieces are split, so such a pair is
   never certified: a capsule 0.5 away from a box face comes back ``undecided`` (after ~30 s with
-  the default limits) where the previous commit proved it ``free`` at depth 0.
+  the default limits) where the check proves it ``free`` at depth 0.
 - Property tests: a body point placed inside an obstacle (independent closed-form containment)
   is never certified free and never inside the certified prefix; prepared, pickled and plain
   inputs give the same certificate; the surface hierarchy's covers contain their subtrees'
@@ -60,7 +60,7 @@ def test_capsule_beside_large_rotated_box_is_certified_free():
     assert abs(true_gap - 0.5) < 1e-9
     cert = certify_spatial(motion, body, [box], max_depth=4)
     # the body is 0.5 (an eighth of its length) away at every time: a convex body, one hull
-    # test suffices (the commit before b1ca3c2 answered free with hull_tests=1)
+    # test suffices (a free verdict with hull_tests=1 is within reach)
     assert cert.verdict == "free", cert
     assert 0 < cert.min_distance <= true_gap
 

@@ -1,5 +1,5 @@
-"""Review tests of the vectorized GJK bounds and the two-level verdict loop of the 3-D certified
-check (commits 4a97d06 and 1a2fcee: ``separation3d.pair_lower_bounds`` with its simplex,
+"""Tests of the vectorized GJK bounds and the two-level verdict loop of the 3-D certified
+check (``separation3d.pair_lower_bounds`` with its simplex,
 ``certify3d._verdict_loop`` look-ahead, grandchildren splits, inherited stretch bounds and
 ``ExactScene.first_hit``), against independent oracles.
 
@@ -25,13 +25,13 @@ From every oracle: ``free`` never when some evaluated time is within the clearan
 ``collision`` witness is within the clearance at ``t_hit``; ``t_free`` is never after a located
 contact; ``min_distance`` of ``free`` is at most the smallest evaluated distance.
 
-The defect this review found (fixed in 3eee7ab, ``unit_rows``; kept as a regression test):
+The case ``unit_rows`` guards against (a regression test): without it,
 GJK's point ``v`` of a pair with tiny coordinates (``|v| < 1e-154``, so ``v . v`` underflows)
-gave a direction ``u = v / max(|v|, 1e-300)`` far from unit length, and the rounding radius of
-a sphere or capsule part was added as for a unit direction: ``L(u) = |u| (...) - r`` was
-~1e135.  ``certify_spatial`` reached it when the scene's frame put a sphere's support point at
-the origin: a false ``free`` with a clearance, where the parent commit 080fc60 (plain Gilbert
-steps, stopping at ``|v| = 0``) answered ``collision``.
+gives a direction ``u = v / max(|v|, 1e-300)`` far from unit length, and the rounding radius of
+a sphere or capsule part is added as for a unit direction: ``L(u) = |u| (...) - r`` is
+~1e135.  ``certify_spatial`` reaches it when the scene's frame puts a sphere's support point at
+the origin: a false ``free`` with a clearance, where plain Gilbert
+steps (stopping at ``|v| = 0``) answer ``collision``.
 """
 
 from __future__ import annotations
@@ -598,7 +598,7 @@ def test_an_underflowing_gjk_point_proves_nothing():
 
 @settings(deadline=None, max_examples=15)
 @given(seed=st.integers(0, 2**32 - 1), max_items=st.sampled_from([1, 2, 5, 9, 40]))
-@example(seed=162, max_items=40)  # (the review's case: all look-ahead children clear, depth 3)
+@example(seed=162, max_items=40)  # (all look-ahead children clear, depth 3)
 def test_item_limit_bounds_every_level_and_depth_is_reported(seed, max_items):
     """The item limit bounds the hulls tested on every level, look-ahead children included
     (recorded at the hull tests themselves), and a verdict reached through time splits

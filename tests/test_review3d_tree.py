@@ -1,4 +1,4 @@
-"""Review tests of the 3-D body hierarchy, the bulge split rule, the batched stretch bounds and
+"""Tests of the 3-D body hierarchy, the bulge split rule, the batched stretch bounds and
 the lazy k-DOP table of the prepared scene (geometry/prepared3d, certify3d, separation3d,
 solids), against independent oracles.
 
@@ -12,10 +12,9 @@ solids), against independent oracles.
   closed form (vertex support beyond the plane; the sphere centre's distance to the mesh
   surface from ``trimesh.proximity``).
 - A large ring (20,000 triangles) translated straight through a slab: the first contact time
-  is known in closed form.  The check splits the body part while it is larger than the
-  piece's bulge, and a straight translation has no bulge, so the check splits the hierarchy
-  down to its leaves on the whole time piece and stops at the item limit (``undecided``)
-  where its parent commit located the contact in 0.9 s (xfail: a behaviour change).
+  is known in closed form.  A straight translation has no bulge: once a witness is found,
+  time splits locate the contact (splitting the body part alone would run the hierarchy
+  down to its leaves on the whole time piece and stop at the item limit, ``undecided``).
 - The hierarchy: every input triangle is a leaf, every box cover contains the vertices of its
   subtree (the box as the parallelepiped of its corners), for rings, duplicated and
   zero-area triangles, needles, 2^k + 1 triangles, scales 1e-4 .. 1e6 and offsets 1e6.
@@ -26,9 +25,9 @@ solids), against independent oracles.
   always ``b``: a free verdict claimed ``t_free = 0.8500000000000001`` for ``(0.3, 0.85)``).
 - The lazy k-DOP rows: NaN until asked, then valid lower bounds of the obstacle's extent
   (the obstacles' own mesh vertices); obstacle boxes contain their meshes.
-- Defects outside the reviewed commits, found on the way (xfail, strict): a witness from fcl
-  for a body mesh with a zero-area triangle and a positive clearance, a witness at scale
-  1e-4 (fcl's absolute tolerance), and the k-DOP table's NaN rows settling pairs as clear
+- Witnesses and k-DOP rows at their edges: no clearance witness from fcl
+  for a body mesh with a zero-area triangle and a positive clearance, none at scale
+  1e-4 (fcl's absolute tolerance), and the k-DOP table's NaN rows never settle pairs as clear
   when passed to ``pair_lower_bounds`` (the contract of ``dop_rows``).
 """
 
@@ -442,7 +441,7 @@ def test_unasked_dop_rows_never_settle_a_pair():
 
 
 # ---------------------------------------------------------------------------------------------
-# witnesses (ExactScene, unchanged by the reviewed commits)
+# witnesses (ExactScene)
 
 
 def test_zero_area_triangle_gives_no_clearance_witness():
@@ -458,8 +457,8 @@ def test_zero_area_triangle_gives_no_clearance_witness():
 
 
 def test_small_scale_capsule_gap_is_no_witness():
-    # fcl's tolerances are absolute: at scale 1e-4 its capsule-triangle test reported contact
-    # across a fifth of the radius until the witnesses ran in the scene's own frame
+    # fcl's tolerances are absolute: at scale 1e-4 its capsule-triangle test reports contact
+    # across a fifth of the radius, so the witnesses run in the scene's own frame
     s = 1e-4
     wall = trimesh.creation.annulus(r_min=0.99, r_max=1.0, height=2.0, sections=48)
     wall.apply_scale(s)

@@ -144,15 +144,23 @@ def test_mesh_round_trip_and_convexity(tmp_path):
     assert tor.watertight and not tor.convex
 
 
-def test_non_watertight_obstacle_is_rejected():
+def test_open_obstacle_is_a_surface_and_cannot_be_a_solid():
     soup = trimesh.creation.box(extents=[1, 1, 1])
     soup = trimesh.Trimesh(soup.vertices, soup.faces[:-2], process=False)  # open box
-    s = solid_from_mesh(soup)
-    assert not s.watertight
-    with pytest.raises(InvalidInputError, match=r"obstacles\[0\].*watertight"):
-        ObstacleField([s])
-    with pytest.raises(InvalidInputError, match="watertight"):
-        ExactScene(solid_from_primitive("sphere", radius=0.1), [s])
+    with pytest.warns(UserWarning, match=r"^obstacles\[0\]\.mesh: the mesh is not closed"):
+        s = solid_from_mesh(soup, name="obstacles[0]")
+    assert not s.watertight and not s.is_solid
+    with pytest.raises(InvalidInputError, match=r"^obstacles\[0\]\.mesh: solid = true, but the mesh is not closed"):
+        solid_from_mesh(soup, name="obstacles[0]", solid=True)
+    field = ObstacleField([s])  # a surface: its triangles, no containment
+    assert field.n_parts == len(soup.faces) and not field.containment
+    scene = ExactScene(solid_from_primitive("sphere", radius=0.1), [s])
+    assert scene.hits(np.eye(4)) == []  # inside the open box, no triangle met
+    m = np.eye(4)
+    m[1:, 0] = [-0.45, 0, 0]  # crossing the wall x = -0.5
+    assert scene.hits(m) == [0]
+    m[1:, 0] = [0.45, 0, 0]  # where the wall x = 0.5 is missing
+    assert scene.hits(m) == []
 
 
 def _point_distance(kind, params, p):
@@ -265,7 +273,7 @@ def test_part_trees_cover_the_body():
 
 
 def test_empty_mesh_is_refused_naming_the_argument():
-    # a torus at 1e-4 made trimesh merge every vertex (the review): refused up front, not an IndexError later
+    # a torus at 1e-4 makes trimesh merge every vertex: refused up front, not an IndexError later
     tiny = trimesh.creation.torus(1e-4, 2e-5, 12, 6)
     empty = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
     for mesh in (empty,) + ((tiny,) if len(tiny.faces) == 0 else ()):

@@ -75,7 +75,7 @@ def motions(draw):
 @given(motions(), st.sampled_from(sorted(BODIES)))
 def test_bounds_bracket_sampled_oracles(motion, name):
     body = BODIES[name]
-    sw = swept_area(motion, body, 0.02)
+    sw = swept_area(motion, body, rel_gap=0.02)
     inner, outer = sampled(motion, body, 1500)
     assert sw.lower <= outer.area
     assert inner.area <= sw.upper * (1 + 1e-12)
@@ -91,7 +91,7 @@ def test_gap_shrinks_with_refinement():
     inner, outer = sampled(motion, body, 3000)
     prev = None
     for g in (0.1, 0.02, 0.004):
-        sw = swept_area(motion, body, g)
+        sw = swept_area(motion, body, rel_gap=g)
         assert sw.converged and sw.gap <= g
         assert sw.lower <= outer.area and inner.area <= sw.upper
         if prev is not None:
@@ -108,7 +108,7 @@ def test_translation_of_a_square_matches_closed_form():
     motion = interpolate_poses(poses, scheme="classical").motion
     body = PlanarShape.from_polygon([[-s / 2, -s / 2], [s / 2, -s / 2], [s / 2, s / 2], [-s / 2, s / 2]])
     exact = s * s + s * L * (abs(np.cos(th)) + abs(np.sin(th)))
-    sw = swept_area(motion, body, 0.005)
+    sw = swept_area(motion, body, rel_gap=0.005)
     assert sw.lower <= exact * (1 + 1e-12) and exact <= sw.upper * (1 + 1e-12)
     assert sw.gap <= 0.005
 
@@ -117,7 +117,7 @@ def test_circle_rotating_about_its_centre_sweeps_its_disk():
     poses = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 2.0]])
     motion = interpolate_poses(poses).motion
     body = PlanarShape.from_circle([0.0, 0.0], 1.0)
-    sw = swept_area(motion, body, 0.01)
+    sw = swept_area(motion, body, rel_gap=0.01)
     assert sw.lower <= np.pi <= sw.upper
     assert sw.gap <= 0.01
 
@@ -132,7 +132,7 @@ def test_circle_sides_follow_the_gap():
 
 def test_refinement_limit_is_reported():
     motion = interpolate_poses(np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 1.2], [4.0, 0.0, 2.0]])).motion
-    sw = swept_area(motion, BODIES["rect"], 1e-4, max_pieces=4)
+    sw = swept_area(motion, BODIES["rect"], rel_gap=1e-4, max_pieces=4)
     assert not sw.converged and sw.gap > 1e-4 and sw.pieces <= 4
     assert sw.lower <= sw.upper
 
@@ -154,11 +154,11 @@ def test_bad_gap_raises():
     motion = interpolate_poses(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.4]])).motion
     for g in (0.0, 1.0, float("nan")):
         with pytest.raises(RatmotionError, match="rel_gap"):
-            swept_area(motion, BODIES["rect"], g)
+            swept_area(motion, BODIES["rect"], rel_gap=g)
 
 
 def test_subnormal_coordinates_do_not_break_the_bounds():
-    # found by hypothesis: a control position with translation 2.55e-308 (subnormal) made GEOS's
+    # a control position with translation 2.55e-308 (subnormal) makes GEOS's
     # hulls and unions lose area; coordinates below 1e-290 are flushed to 0 before GEOS
     from pathlib import Path
 
@@ -169,7 +169,7 @@ def test_subnormal_coordinates_do_not_break_the_bounds():
     motion = motion[0] if isinstance(motion, tuple) else motion
     assert 0 < abs(motion.control[0, 1, 0]) < 1e-300
     body = BODIES["L"]
-    sw = swept_area(motion, body, 0.02)
+    sw = swept_area(motion, body, rel_gap=0.02)
     inner, outer = sampled(motion, body, 1500)
     assert inner.area <= sw.upper * (1 + 1e-12) and sw.lower <= outer.area
     assert sw.upper_region.buffer(1e-9).contains(inner)
@@ -182,8 +182,8 @@ def test_subnormal_coordinates_do_not_break_the_bounds():
 
 def test_the_piece_limit_is_reached_in_few_refinement_steps(monkeypatch):
     # a body far from its reference point sweeps a long thin arc: the refinement runs into
-    # max_pieces; near the limit it used to add one piece per step, each step a union of every
-    # piece (a 1e4 offset took 77 s); the bounds still bracket the sampled swept area
+    # max_pieces; near the limit each step halves as many pieces as there is room for (one piece
+    # per step, each a union of every piece, is far slower); the bounds bracket the sampled area
     from shapely.geometry import box
 
     import ratmotion.geometry.sweep as sweep

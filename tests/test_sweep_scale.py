@@ -1,4 +1,4 @@
-"""Swept-area bounds far from the origin (issue 13, item 8).
+"""Swept-area bounds far from the origin.
 
 A rectangle a x b turning by pi about its centre sweeps the disk of its half diagonal,
 area pi (a^2 + b^2) / 4 (the rectangle is symmetric under a half turn, so the half turn shows
@@ -59,7 +59,7 @@ def half_turn(a, b, c, phi0):
 
 def check_half_turn(a, b, c, phi0, rel_gap):
     motion = half_turn(a, b, c, phi0)
-    sw = swept_area(motion, rectangle(a, b), rel_gap, max_pieces=4000)
+    sw = swept_area(motion, rectangle(a, b), rel_gap=rel_gap, max_pieces=4000)
     R = 0.5 * math.hypot(a, b)
     d = centre_drift(motion, c)
     # the linear block is a rotation up to a few eps: the body's size is kept to 1e-12
@@ -89,7 +89,7 @@ def test_half_turn_bracket_holds_at_any_coordinate_ratio(log_ratio, log_size, as
 
 @pytest.mark.parametrize("ratio", [1e0, 1e6, 1e8, 1e10, 1e12])
 def test_half_turn_of_the_issue_scene(ratio):
-    # 2e-5 x 1e-5 rectangle, centre at (ratio * 1e-5) * (1, 1): the issue's case is ratio 1e11
+    # 2e-5 x 1e-5 rectangle, centre at (ratio * 1e-5) * (1, 1): the hardest case is ratio 1e11
     sw = check_half_turn(2e-5, 1e-5, (ratio * 1e-5, ratio * 1e-5), 0.0, 0.001)
     assert sw.converged
 
@@ -114,7 +114,7 @@ def translation_violations():
     bad = []
     for h, x0, y0, length in translation_cases():
         motion, x1 = translation(h, x0, y0, length)
-        sw = swept_area(motion, rectangle(2 * h, 2 * h), 0.01)
+        sw = swept_area(motion, rectangle(2 * h, 2 * h), rel_gap=0.01)
         truth = Fraction(2 * h) * ((Fraction(x1) - Fraction(x0)) + Fraction(2 * h))
         if not (Fraction(sw.lower) <= truth <= Fraction(sw.upper)) or sw.lower > sw.upper:
             bad.append((h, x0, y0, length, sw.lower, sw.upper, float(truth)))
@@ -185,6 +185,6 @@ def test_cli_sweep_stops_when_the_margins_leave_no_room(tmp_path, capsys):
     assert cli.main(["sweep", scene, "--rel-gap", "1e-12"]) == 3
     out, err = capsys.readouterr()
     assert "requested gap unreachable" in out and "rounding margins" in err
-    sw = swept_area(half_turn(2e-5, 1e-5, (1e6, 1e6), 0.0), rectangle(2e-5, 1e-5), 1e-12)
+    sw = swept_area(half_turn(2e-5, 1e-5, (1e6, 1e6), 0.0), rectangle(2e-5, 1e-5), rel_gap=1e-12)
     assert not sw.converged and sw.stop_reason == "rounding" and sw.margin_gap >= 0.9e-12
     assert sw.lower <= truth <= sw.upper

@@ -367,7 +367,7 @@ def write_report(path: str | os.PathLike, rows: Sequence[Mapping],
     elif suffix == ".html":
         text = rows_to_html(rows, pictures, task=task, command=command, date=date)
     else:
-        raise InvalidInputError(f"--report: {str(path)!r}: unknown report format "
+        raise InvalidInputError(f"path: {str(path)!r}: unknown report format "
                                 f"{suffix or '(no suffix)'!r} (expected .json, .csv or .html)")
     if path.parent != Path(""):
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -409,7 +409,7 @@ def write_pictures(directory: str | os.PathLike, pictures: Mapping[str, bytes]) 
     for scene_path, png in sorted(pictures.items()):
         name = picture_name(scene_path, root)
         if name in names:  # a hash collision of two different paths: never overwrite
-            raise InvalidInputError(f"--render: {scene_path} and {names[name]} would share the "
+            raise InvalidInputError(f"pictures: {scene_path} and {names[name]} would share the "
                                     f"picture name {name!r}")
         names[name] = scene_path
         target = directory / name

@@ -1,7 +1,8 @@
 """Batch checks of many scene files: discovery, one result row per scene, process pools, Dask.
 
-A batch runs one task (``check``, ``sweep`` or ``plan``) on every scene found under the given
-paths and returns one row per scene, sorted by path whatever the scheduling.  The task is the
+A batch runs one task (``check``, ``sweep`` or ``plan``) on every scene of a list (such as the
+sorted list of :func:`~ratmotion.planning.batch.discovery.discover`) and returns one row per
+scene, in the order of the list whatever the scheduling.  The task is the
 library call of the command of the same name (:func:`ratmotion.planning.tasks.results.check_scene`,
 :func:`~ratmotion.planning.tasks.results.sweep_scene`, :func:`ratmotion.planning.planner.keyframes.plan_scene`)
 and its row is built from the result (:mod:`ratmotion.planning.batch.rows`).  Rows are plain
@@ -17,20 +18,20 @@ keyframes, motion, seconds, error, expect``
 * plan rows: the verdicts of ``ratmotion plan``, free (certified motion) | no_path | budget
   (keyframe budget spent without a certified motion) | timeout | error | skipped;
   ``keyframes`` the number of keyframes, ``clearance`` the certified clearance bound of the
-  motion, ``motion`` the path of the motion JSON written under ``cmd_batch``'s ``--out DIR``
-  (``DIR/<row>/motion.json``, None without ``--out``).
+  motion, ``motion`` the path of the motion JSON that the caller writes (``ratmotion batch
+  --out DIR`` writes ``DIR/<row>/motion.json``), else None.
 
 ``seconds`` is the time the row took in its worker (loading the scene and running the task,
-as the command's ``seconds_total``); ``--timeout`` counts from the moment a worker begins the
+as the command's ``seconds_total``); the ``timeout`` counts from the moment a worker begins the
 scene (start-up and imports of a worker are not counted); ``error`` holds the single-scene
 command's problem lines joined by ``"; "`` (None when there is none); ``expect`` is the scene's
 ``[check] expect`` (check task only, else None).  A scene lacking the section its task needs
 (``[motion]`` for check and sweep, ``[plan]`` for plan) is ``skipped``.
 
-Every scene runs in a worker process (:mod:`ratmotion.planning.batch.workers`; never threads:
-python-fcl and OMPL hold the GIL); a scene that exceeds the per-scene timeout gets its worker
-killed and replaced, a worker that dies gives an
-``error`` row, and no scene's failure changes another's row.  With a Dask scheduler, the scene
+Every scene runs in a worker process (:mod:`ratmotion.planning.batch.workers`, running
+:func:`execute`; never threads: python-fcl and OMPL hold the GIL); a scene that exceeds the
+per-scene timeout gets its worker killed and replaced, a worker that dies gives an ``error``
+row, and no scene's failure changes another's row.  With a Dask scheduler, the scene
 file's bytes and those of the motion and mesh files it references (by relative path) are
 shipped to the workers (no shared disk is assumed) and the rows are rewritten to name the
 original paths, so that they equal the rows of the local pool.  Absolute ``file`` / ``mesh``
@@ -40,7 +41,6 @@ a path shared by the workers.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import sys
 import tempfile
@@ -51,10 +51,11 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from time import perf_counter
-from typing import Any
+from typing import TYPE_CHECKING, Literal, TextIO, Union
 
 from ratmotion.errors import InvalidInputError
-from ratmotion.planning.batch.discovery import discover, parse_document, scene_references
+from ratmotion.planning.batch.discovery import parse_document, scene_references
+from ratmotion.planning.batch.preload import preload_modules
 from ratmotion.planning.batch.rows import (
     FIELDS,
     MOTION_DOC,
@@ -67,36 +68,51 @@ from ratmotion.planning.batch.rows import (
     plan_row,
     sweep_row,
 )
-from ratmotion.planning.batch.workers import LocalPool, WorkerProcess, serve, timeout_problem
+from ratmotion.planning.batch.workers import LocalPool, Outcome, timeout_problem
 
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from ratmotion.motions.planar import PlanarMotion
+    from ratmotion.motions.spatial import SpatialMotion, SphericalMotion
+    from ratmotion.planning.planner.keyframes import PlanProblem, PlanResult
+    from ratmotion.planning.scene.types import Scene
+
+#: A scene's motion.
+Motion = Union["PlanarMotion", "SpatialMotion", "SphericalMotion"]
 #: Draws a scene's PNG in a worker: ``(scene, motion, title, plan) -> bytes | None``.
-Renderer = Callable[[Any, Any, str, "tuple | None"], "bytes | None"]
+Renderer = Callable[["Scene", "Motion | None", str, "tuple[PlanProblem, PlanResult] | None"],
+                    "bytes | None"]
+#: A job of a worker: ``("path", task, scene path, renderer)`` or ``("ship", task, shipment,
+#: renderer)`` (see :func:`execute`).
+Job = Union[tuple[Literal["path"], str, str, "Renderer | None"],
+            tuple[Literal["ship"], str, "Shipment", "Renderer | None"]]
+#: What :func:`execute` returns: a row and its PNG (None without a renderer).
+RowAndPicture = tuple[dict, Union[bytes, None]]
 
 __all__ = [
     "FIELDS",
     "MOTION_DOC",
     "TASKS",
     "VERDICTS",
+    "Motion",
+    "Renderer",
+    "Job",
     "Shipment",
     "BatchResult",
     "scene_row",
     "ship",
     "run_shipped",
+    "execute",
+    "preload_modules",
     "LocalPool",
+    "local_pool",
     "run_dask",
     "run_batch",
     "mismatches",
     "batch_exit_code",
 ]
 
-#: Modules a worker imports before its first scene, per task (start-up is paid once).
-_PRELOAD = {
-    "check": ("ratmotion.geometry.certify", "ratmotion.motions.interpolate",
-              "ratmotion.motions.quartic"),
-    "sweep": ("ratmotion.geometry.sweep", "ratmotion.motions.interpolate",
-              "ratmotion.motions.quartic"),
-    "plan": ("ratmotion.planning.planner.keyframes", "ratmotion.planning.planner.ompl_adapter"),
-}
 
 
 def _scratch() -> str | None:
@@ -109,8 +125,8 @@ def _scratch() -> str | None:
 # the row of one scene (in process)
 
 
-def _run_task(task: str, scene: Any, row: dict, render: Renderer | None
-              ) -> tuple[Any, bytes | None]:
+def _run_task(task: str, scene: Scene, row: dict, render: Renderer | None
+              ) -> tuple[Motion | None, bytes | None]:
     """Run ``task`` on a loaded scene and fill ``row`` from its result; (the motion to draw or
     None, the plan's own picture or None)."""
     if task == "check":
@@ -134,7 +150,7 @@ def _run_task(task: str, scene: Any, row: dict, render: Renderer | None
 
 
 def _row_and_picture(task: str, path: str, render: Renderer | None = None
-                     ) -> tuple[dict, bytes | None]:
+                     ) -> RowAndPicture:
     """The row of one scene and, with a ``render``er, its PNG thumbnail; never raises."""
     from ratmotion.errors import RatmotionError
     from ratmotion.errors import file_prefixed
@@ -184,8 +200,8 @@ def _row_and_picture(task: str, path: str, render: Renderer | None = None
     return row, picture
 
 
-def _picture(render: Renderer, scene: Any, motion: Any, title: str, plan: tuple | None = None
-             ) -> bytes | None:
+def _picture(render: Renderer, scene: Scene, motion: Motion | None, title: str,
+             plan: tuple[PlanProblem, PlanResult] | None = None) -> bytes | None:
     """``render(scene, motion, title, plan)``, or None when drawing fails (a missing picture
     never changes a row)."""
     try:
@@ -194,7 +210,7 @@ def _picture(render: Renderer, scene: Any, motion: Any, title: str, plan: tuple 
         return None
 
 
-def _render(render: Renderer, scene: Any, motion: Any, title: str) -> bytes | None:
+def _render(render: Renderer, scene: Scene, motion: Motion | None, title: str) -> bytes | None:
     """The thumbnail of a row whose scene loaded (None when drawing fails: a missing picture
     never changes a row); without ``motion``, the scene's own motion when it has one."""
     if motion is None and scene.motion is not None and scene.body is not None:
@@ -278,14 +294,15 @@ def ship(label: str) -> Shipment:
                     entries=tuple(entries), origin=os.path.dirname(scene_abs))
 
 
-def _rewrite(value: Any, old_prefix: str, new_prefix: str, old_full: str, new_full: str) -> Any:
+def _rewrite(value: object, old_prefix: str, new_prefix: str, old_full: str, new_full: str
+             ) -> object:
     if isinstance(value, str):
         return value.replace(old_full, new_full).replace(old_prefix, new_prefix)
     return value
 
 
 def run_shipped(task: str, shipment: Shipment, render: Renderer | None = None
-                ) -> tuple[dict, bytes | None]:
+                ) -> RowAndPicture:
     """Materialize a :class:`Shipment` in a temporary folder, compute its row there and name
     the original paths in it (the row equals the row computed on the original files)."""
     with tempfile.TemporaryDirectory(prefix="ratmotion-ship-", dir=_scratch()) as tmp:
@@ -313,30 +330,23 @@ def run_shipped(task: str, shipment: Shipment, render: Renderer | None = None
 # worker processes
 
 
-def _execute(job: tuple) -> tuple[dict, bytes | None]:
-    """Run a job ``("path", task, label, render)`` or ``("ship", task, shipment, render)``."""
+def execute(job: Job) -> RowAndPicture:
+    """Run a worker's job: ``("path", task, path, render)`` gives the row (and picture) of the
+    scene file ``path`` (:func:`scene_row`), ``("ship", task, shipment, render)`` that of a
+    :class:`Shipment` (:func:`run_shipped`).  The function that :class:`LocalPool` workers
+    run."""
     kind, task, what, render = job
     if kind == "ship":
         return run_shipped(task, what, render)
     return _row_and_picture(task, what, render)
 
 
-def _preload(tasks: Iterable[str] = TASKS) -> None:
-    """Import what the rows of ``tasks`` need, so that start-up is paid once per worker."""
-    import importlib
-
-    names = ["ratmotion.planning.scene.loader", "ratmotion.planning.tasks.results",
-             "ratmotion.planning.scene.convert", "ratmotion.motions.motion_json"]
-    for task in tasks:
-        names += [n for n in _PRELOAD.get(task, ()) if n not in names]
-    for name in names:
-        with contextlib.suppress(Exception):
-            importlib.import_module(name)
-
-
-def _child_main(tasks: Sequence[str] = TASKS) -> None:  # pragma: no cover - in the worker
-    """A worker process of :class:`~ratmotion.planning.batch.workers.LocalPool` (its command line)."""
-    serve(_execute, lambda: _preload(tasks))
+def local_pool(jobs: int | None = None, task: str | None = None,
+               preload: Sequence[str] = ()) -> LocalPool[Job, RowAndPicture]:
+    """A :class:`LocalPool` of ``jobs`` workers (default: all cores) running :func:`execute`,
+    with the modules of ``task`` (default: every task;
+    :func:`~ratmotion.planning.batch.preload.preload_modules`) and ``preload`` imported once."""
+    return LocalPool(jobs, execute=execute, preload=preload_modules(task) + tuple(preload))
 
 
 # --------------------------------------------------------------------------------------------
@@ -346,27 +356,29 @@ def _child_main(tasks: Sequence[str] = TASKS) -> None:  # pragma: no cover - in 
 _local = threading.local()
 
 
-def _dask_execute(job: tuple, timeout: float | None) -> tuple[str, Any]:
-    """Run a job on a Dask worker; with a timeout, in a child process of the worker."""
+def _dask_execute(job: Job, timeout: float | None) -> Outcome[RowAndPicture]:
+    """Run a job on a Dask worker; with a timeout, in a child process of the worker (one per
+    worker thread, kept for the next jobs)."""
     if timeout is None:
         try:
-            return "ok", _execute(job)
+            return "ok", execute(job)
         except Exception as error:  # noqa: BLE001 - never lose a row
             return "crash", f"{type(error).__name__}: {error}"
-    runner = getattr(_local, "runner", None)
-    if runner is None:
-        runner = _local.runner = WorkerProcess()
-    return runner.call(job, timeout)
+    pool = getattr(_local, "pool", None)
+    if pool is None:
+        pool = _local.pool = local_pool(1, job[1])
+    return pool.run([job], timeout)[0]
 
 
-def _dask_execute_many(jobs: Sequence[tuple], timeout: float | None) -> list[tuple[str, Any]]:
+def _dask_execute_many(jobs: Sequence[Job], timeout: float | None
+                       ) -> list[Outcome[RowAndPicture]]:
     """Run a chunk of jobs on a Dask worker (one outcome per job, in order)."""
     return [_dask_execute(job, timeout) for job in jobs]
 
 
-def run_dask(scheduler: Any, jobs: Sequence[tuple], timeout: float | None = None,
-             on_result: Callable[[int, tuple], None] | None = None,
-             chunk: int | None = None) -> list[tuple[str, Any]]:
+def run_dask(scheduler: str | Client, jobs: Sequence[Job], timeout: float | None = None,
+             on_result: Callable[[int, Outcome[RowAndPicture]], None] | None = None,
+             chunk: int | None = None) -> list[Outcome[RowAndPicture]]:
     """Outcomes of ``jobs`` computed on a Dask cluster, in their order.
 
     ``scheduler`` is an address ``tcp://HOST:PORT`` or a ``distributed.Client``.  Jobs are
@@ -380,7 +392,7 @@ def run_dask(scheduler: Any, jobs: Sequence[tuple], timeout: float | None = None
     try:
         client = Client(scheduler, timeout="15s") if own else scheduler
     except ValueError as error:  # e.g. no port: "missing port number in address"
-        raise InvalidInputError(f"--scheduler: {scheduler}: invalid address ({error}; expected "
+        raise InvalidInputError(f"scheduler: {scheduler}: invalid address ({error}; expected "
                                 "tcp://HOST:PORT)") from None
     try:
         if chunk is None:
@@ -392,7 +404,7 @@ def run_dask(scheduler: Any, jobs: Sequence[tuple], timeout: float | None = None
                                  pure=False, key=f"ratmotion-batch-{tag}-{i}")
                    for i in starts]
         first = {f.key: i for f, i in zip(futures, starts)}
-        out: list = [None] * len(jobs)
+        out: list[Outcome[RowAndPicture] | None] = [None] * len(jobs)
         for future in as_completed(futures):
             i0 = first[future.key]
             n = min(chunk, len(jobs) - i0)
@@ -449,8 +461,9 @@ def batch_exit_code(rows: Sequence[dict]) -> int:
     return 0
 
 
-def _outcome_row(task: str, label: str, outcome: tuple[str, Any], timeout: float | None
-                 ) -> tuple[dict, bytes | None]:
+def _outcome_row(task: str, label: str, outcome: Outcome[RowAndPicture],
+                 timeout: float | None) -> RowAndPicture:
+    """The row of a job's outcome: its own row, or a timeout or error row naming the scene."""
     status, value = outcome
     if status == "ok":
         return value
@@ -476,7 +489,9 @@ def _outcome_row(task: str, label: str, outcome: tuple[str, Any], timeout: float
 
 
 class _Progress:
-    def __init__(self, labels: Sequence[str], stream: Any, enabled: bool) -> None:
+    """Progress of a batch on ``stream``: a tqdm bar on a terminal, else one line per row."""
+
+    def __init__(self, labels: Sequence[str], stream: TextIO | None, enabled: bool) -> None:
         self.labels = labels
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = enabled
@@ -503,7 +518,7 @@ class _Progress:
             self.bar.close()
 
 
-class _ShippedJobs(Sequence):
+class _ShippedJobs(Sequence[Job]):
     """The jobs of a Dask batch, each shipment read only when its chunk is submitted."""
 
     def __init__(self, task: str, labels: Sequence[str], render: Renderer | None) -> None:
@@ -512,30 +527,36 @@ class _ShippedJobs(Sequence):
     def __len__(self) -> int:
         return len(self.labels)
 
-    def __getitem__(self, i):
+    def __getitem__(self, i: int | slice) -> Job | list[Job]:  # type: ignore[override]
         if isinstance(i, slice):
             return [self[k] for k in range(*i.indices(len(self)))]
         return ("ship", self.task, ship(self.labels[i]), self.render)
 
 
-def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
-              jobs: int | None = None, scheduler: Any = None, timeout: float | None = None,
-              render: Renderer | None = None, progress: bool = False, stream: Any = None,
-              pool: LocalPool | None = None) -> BatchResult:
-    """Run ``task`` on every scene under ``paths``; one row per scene, sorted by path.
+def run_batch(scenes: Iterable[str | os.PathLike], task: str = "check", *,
+              pool: LocalPool[Job, RowAndPicture] | None = None, jobs: int | None = None,
+              scheduler: str | Client | None = None, timeout: float | None = None,
+              render: Renderer | None = None, progress: bool = False,
+              stream: TextIO | None = None) -> BatchResult:
+    """Run ``task`` on every scene of ``scenes``; one row per scene, in their order.
 
     Parameters
     ----------
-    paths : iterable of str or PathLike
-        See :func:`~ratmotion.planning.batch.discovery.discover`.
+    scenes : iterable of str or PathLike
+        The scene files, such as :func:`~ratmotion.planning.batch.discovery.discover` finds
+        them (a row's ``path`` is ``str(Path(scene))``).
     task : {"check", "sweep", "plan"}
+    pool : LocalPool, optional
+        The local workers (:func:`local_pool`; started or not); it stays open.
     jobs : int, optional
-        Local worker processes (default: all cores); ignored with ``scheduler`` or ``pool``.
+        Without ``pool`` and ``scheduler``: the size of the pool made for this batch
+        (default: all cores; never more workers than scenes), closed at the end.
     scheduler : str or distributed.Client, optional
-        A Dask scheduler address (``tcp://HOST:PORT``) or client: scenes are shipped as bytes.
+        A Dask scheduler address (``tcp://HOST:PORT``) or client instead of local workers:
+        scenes are shipped as bytes.
     timeout : float, optional
-        Per-scene limit in seconds; a scene exceeding it is ``timeout`` (its worker is
-        replaced) and the batch goes on.
+        Per-scene limit in seconds from the scene's start in its worker; a scene exceeding it
+        is ``timeout`` (its worker is replaced) and the batch goes on.
     render : Renderer, optional
         Draws a PNG of every scene that loads, ``render(scene, motion, title, plan) -> bytes``
         (``motion`` the scene's motion or None; ``plan`` the ``(problem, result)`` of a plan
@@ -545,21 +566,27 @@ def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
     progress : bool
         Report progress on ``stream`` (default stderr): a tqdm bar on a terminal, else one
         line per finished scene.
-    pool : LocalPool, optional
-        An already started pool to use.
+
+    Raises
+    ------
+    InvalidInputError
+        ``task``, ``timeout`` or ``jobs`` out of range (the line names the argument).
     """
     if task not in TASKS:
-        raise InvalidInputError(f"--task: unknown {task!r} (expected one of {', '.join(TASKS)})")
+        raise InvalidInputError(f"task: unknown {task!r} (expected one of {', '.join(TASKS)})")
     if timeout is not None:
         timeout = float(timeout)
         if timeout_problem(timeout):
             raise InvalidInputError(timeout_problem(timeout))
-    labels = discover(paths)
-    rows: list = [None] * len(labels)
-    pictures: dict = {}
+    labels = [str(Path(scene)) for scene in scenes]
+    rows: list[dict | None] = [None] * len(labels)
+    pictures: dict[str, bytes] = {}
+    own = None
+    if scheduler is None and pool is None:
+        own = pool = local_pool(jobs, task, () if render is None else (render.__module__,))
     bar = _Progress(labels, stream, progress)
 
-    def on_result(i: int, outcome: tuple) -> None:
+    def on_result(i: int, outcome: Outcome[RowAndPicture]) -> None:
         row, png = _outcome_row(task, labels[i], outcome, timeout)
         rows[i] = row
         if png is not None:
@@ -568,20 +595,12 @@ def run_batch(paths: Iterable[str | os.PathLike], task: str = "check", *,
 
     try:
         if scheduler is not None:  # shipped while the first chunks already run
-            work = _ShippedJobs(task, labels, render)
-            run_dask(scheduler, work, timeout, on_result)
-        else:
-            work = [("path", task, label, render) for label in labels]
-            if pool is not None:
-                pool.run(work, timeout, on_result)
-            elif labels:
-                with LocalPool(min(jobs or os.cpu_count() or 1, len(labels)), (task,)) as own:
-                    own.run(work, timeout, on_result)
+            run_dask(scheduler, _ShippedJobs(task, labels, render), timeout, on_result)
+        elif labels:
+            pool.run([("path", task, label, render) for label in labels], timeout, on_result)
     finally:
         bar.close()
+        if own is not None:
+            own.close()
     return BatchResult(rows=tuple(rows), pictures=pictures, exit_code=batch_exit_code(rows),
                        task=task)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    _child_main()

@@ -1,218 +1,393 @@
-"""Local worker processes of a batch: child Pythons that answer pickled job frames on a pipe.
+"""Local worker processes of a batch: child processes that run a given function on jobs.
 
-A worker is ``python -c "from ratmotion.planning.batch.runner import _child_main; _child_main(tasks)"``
-(:func:`serve` is its loop): it imports what the rows of ``tasks`` need, sends a ``ready``
-frame, then answers each job with a ``started`` frame (a job's time limit counts from there)
-and an outcome frame.  Its standard input and output are the pipe; whatever the task itself
-prints (OMPL's log, C-level output) goes to /dev/null.
+A pool is made of :class:`WorkerProcess` objects, each running :func:`serve` with the pool's
+``execute`` function (a module-level function, pickled by reference) and its ``preload``
+modules.  A worker imports ``preload``, sends a ``("ready", pid)`` message, then answers each
+job with a ``("started", pid)`` message (a job's time limit counts from there) and an outcome,
+``("ok", execute(job))`` or ``("crash", message)``.  Messages are pickled on a socket pair
+(:class:`multiprocessing.connection.Connection`).  A worker's standard input and output and its
+standard error are /dev/null: whatever a task prints (OMPL's log, C-level output) is dropped.
+A worker ignores SIGINT (its pool stops it) and, on Linux, is killed when its parent process
+ends (the fork server, which ends with the process that made the pool).
 
-This module imports only the standard library, so that ``ratmotion batch`` can start its
-workers before it imports anything else: their start-up (about 0.3 s of imports each) then
-runs while the command finds the scene files.  Processes, never threads: python-fcl and OMPL
-hold the GIL.
+Workers are forked by :mod:`multiprocessing`'s fork server, started once per process with the
+pool's ``preload`` modules already imported, so that a worker pays no start-up (imports) of
+its own: :meth:`LocalPool.start` launches the server
+without waiting for it, so that its imports run while the caller goes on.  The server process
+imports the caller's ``__main__`` module (as :mod:`multiprocessing` does): a script that makes
+a pool guards its own start with ``if __name__ == "__main__"``.  Where :mod:`multiprocessing`
+may not make children (inside a daemonic process, such as a Dask worker) or has no fork server,
+a worker is a fresh Python (``python -m`` this module) that receives ``execute`` and
+``preload`` as its first message and imports ``preload`` itself.
+
+Processes, never threads: python-fcl and OMPL hold the GIL.  This module imports only the
+standard library.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib
+import multiprocessing
 import os
 import pickle
-import queue
-import select
-import struct
+import signal
+import socket
 import subprocess
 import sys
-import threading
+from collections import deque
 from collections.abc import Callable, Sequence
+from multiprocessing.connection import Connection, wait
 from time import perf_counter
-from typing import Any
+from typing import TYPE_CHECKING, Generic, Literal, TypeVar, Union
 
-__all__ = ["serve", "WorkerProcess", "LocalPool", "jobs_problem", "timeout_problem"]
+if TYPE_CHECKING:
+    from multiprocessing.process import BaseProcess
 
-_FRAME = struct.Struct("!Q")
+__all__ = [
+    "Outcome",
+    "serve",
+    "start_server",
+    "WorkerProcess",
+    "LocalPool",
+    "jobs_problem",
+    "timeout_problem",
+    "START_LIMIT",
+]
+
+J = TypeVar("J")
+R = TypeVar("R")
+
+#: What became of a job: its result, a crash (the worker's message) or a timeout.
+Outcome = Union[tuple[Literal["ok"], R], tuple[Literal["crash"], str],
+                tuple[Literal["timeout"], None]]
+
+#: Seconds a worker may take from its launch to its ``ready`` message (its start-up and
+#: imports; a worker that does not answer by then gives its job a ``crash`` outcome).
+START_LIMIT = 120.0
+
+#: This module's name, the entry point of a worker that is a fresh Python (``python -m``).
+_ENTRY = "ratmotion.planning.batch.workers"
 
 
 def jobs_problem(jobs: int) -> str | None:
     """The line refusing a pool size (None: it is one)."""
-    return None if jobs >= 1 else f"--jobs: must be >= 1, got {jobs}"
+    return None if jobs >= 1 else f"jobs: must be >= 1, got {jobs}"
 
 
 def timeout_problem(timeout: float) -> str | None:
-    """The line refusing a per-scene time limit in seconds (None: it is one)."""
+    """The line refusing a per-job time limit in seconds (None: it is one)."""
     return None if timeout > 0 and timeout != float("inf") else (
-        f"--timeout: must be a finite number > 0, got {timeout!r}")
+        f"timeout: must be a finite number > 0, got {timeout!r}")
 
 
-def _write_frame(fh: Any, obj: Any) -> None:
-    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    fh.write(_FRAME.pack(len(data)) + data)
-    fh.flush()
+# --------------------------------------------------------------------------------------------
+# the worker side
 
 
-def _read_exact(fh: Any, n: int) -> bytes | None:
-    chunks, got = [], 0
-    while got < n:
-        chunk = fh.read(n - got)
-        if not chunk:
-            return None
-        chunks.append(chunk)
-        got += len(chunk)
-    return b"".join(chunks)
-
-
-def serve(execute: Callable[[tuple], Any], preload: Callable[[], None]) -> None:  # pragma: no cover - in the worker
-    """The worker loop: ``preload()``, a ``ready`` frame, then for each job frame read from
-    standard input a ``started`` frame and ``("ok", execute(job))`` or ``("crash", message)``
-    on the original standard output; returns when the input ends."""
-    proto_out = os.fdopen(os.dup(1), "wb")
-    proto_in = os.fdopen(os.dup(0), "rb")
+def _detach() -> None:  # pragma: no cover - in the worker
+    """Standard streams to /dev/null, SIGINT ignored, and (Linux) death with the parent."""
     devnull = os.open(os.devnull, os.O_RDWR)
-    os.dup2(devnull, 0)
-    os.dup2(devnull, 1)
-    preload()
-    _write_frame(proto_out, ("ready", os.getpid()))
+    for fd in (0, 1, 2):
+        os.dup2(devnull, fd)
+    os.close(devnull)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        parent = os.getppid()
+        with contextlib.suppress(Exception):
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        if os.getppid() != parent:  # the parent ended before the request took effect
+            os._exit(1)
+
+
+def _leave_server() -> None:  # pragma: no cover - in the worker
+    """Close a forked worker's copy of the fork server's "alive" pipe: the server then ends
+    when the pool's process ends even while this worker runs a job, and the worker, whose
+    parent is the server, is killed with it (see :func:`_detach`)."""
+    from multiprocessing import forkserver
+
+    server = getattr(forkserver, "_forkserver", None)
+    fd = getattr(server, "_forkserver_alive_fd", None)
+    if fd is not None and multiprocessing.parent_process() is not None:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+        server._forkserver_alive_fd = None
+
+
+def _import(modules: Sequence[str]) -> None:
+    """Import ``modules`` (one that fails to import is left to the job that needs it)."""
+    for name in modules:
+        with contextlib.suppress(Exception):
+            importlib.import_module(name)
+
+
+def serve(conn: Connection, execute: Callable[[J], R],
+          preload: Sequence[str]) -> None:  # pragma: no cover - in the worker
+    """The worker loop: import ``preload``, send ``("ready", pid)``, then for each job
+    received on ``conn`` send ``("started", pid)`` and ``("ok", execute(job))`` or
+    ``("crash", message)``; returns when ``conn`` ends."""
+    _detach()
+    _leave_server()
+    _import(preload)
+    pid = os.getpid()
+    conn.send(("ready", pid))
     while True:
-        head = _read_exact(proto_in, _FRAME.size)
-        if head is None:
-            return
-        body = _read_exact(proto_in, _FRAME.unpack(head)[0])
-        if body is None:
-            return
-        job = pickle.loads(body)
-        _write_frame(proto_out, ("started", os.getpid()))  # the task's own time starts here
         try:
-            result = ("ok", execute(job))
+            data = conn.recv_bytes()
+        except (EOFError, OSError):
+            return
+        conn.send(("started", pid))  # the task's own time starts here
+        try:
+            message = pickle.dumps(("ok", execute(pickle.loads(data))),
+                                   protocol=pickle.HIGHEST_PROTOCOL)
         except BaseException as error:  # noqa: BLE001 - reported as an error row
-            result = ("crash", f"{type(error).__name__}: {error}")
-        _write_frame(proto_out, result)
+            message = pickle.dumps(("crash", f"{type(error).__name__}: {error}"))
+        try:
+            conn.send_bytes(message)
+        except OSError:
+            return
 
 
-class WorkerProcess:
-    """One worker process; :meth:`call` runs a job with an optional time limit.
+def _main() -> None:  # pragma: no cover - in the worker
+    """A worker that is a fresh Python: its standard input is its end of the socket pair;
+    the first message is ``(sys.path, pickled (execute, preload))``."""
+    conn = Connection(os.dup(0))
+    path, payload = conn.recv()
+    sys.path[:] = path
+    execute, preload = pickle.loads(payload)
+    serve(conn, execute, preload)
 
-    :meth:`start` only launches the process (it returns at once); the first :meth:`call`
-    waits for its ``ready`` frame, so that several workers start up side by side.
+
+# --------------------------------------------------------------------------------------------
+# the pool side
+
+
+def _forkserver_ok() -> bool:
+    """Whether this process may have workers forked by :mod:`multiprocessing`'s fork server."""
+    return ("forkserver" in multiprocessing.get_all_start_methods()
+            and not multiprocessing.current_process().daemon)
+
+
+def start_server(preload: Sequence[str] = ()) -> None:
+    """Launch the fork server of this process's workers if it is not running (returns at
+    once; its imports run in the background).  ``preload`` are the modules it imports before
+    it forks a worker (with ``__main__``); they apply when the server is launched, so that
+    the workers of a later pool with other modules import what the server lacks
+    themselves."""
+    if not _forkserver_ok():
+        return
+    from multiprocessing import forkserver
+
+    # ctypes: every worker's _detach uses it
+    forkserver.set_forkserver_preload(["__main__", *dict.fromkeys(("ctypes", *preload))])
+    forkserver.ensure_running()
+
+
+class WorkerProcess(Generic[J, R]):
+    """One worker process running ``execute`` on the jobs it is given (:class:`LocalPool`
+    drives it with :meth:`launch`, :meth:`send`, :meth:`receive` and :meth:`stop`).
+
+    Parameters
+    ----------
+    execute : callable
+        ``execute(job) -> result``, a module-level function (pickled by reference).
+    preload : sequence of str
+        Modules the worker imports before its first job.
+    clock : callable, optional
+        Seconds on a monotonic clock (default :func:`time.perf_counter`): the time that time
+        limits are measured on.
     """
 
-    def __init__(self, tasks: Sequence[str] | None = None) -> None:
-        self.proc: subprocess.Popen | None = None
+    def __init__(self, execute: Callable[[J], R], preload: Sequence[str] = (),
+                 clock: Callable[[], float] = perf_counter) -> None:
+        self.execute = execute
+        self.preload = tuple(preload)
+        self.clock = clock
+        self.conn: Connection | None = None
+        self.pid: int | None = None
         self.ready = False
-        self.tasks = None if tasks is None else tuple(tasks)
+        self.launched = 0.0
+        self._proc: BaseProcess | subprocess.Popen | None = None
 
-    def start(self) -> None:
-        """Launch the process (its imports run in the background)."""
-        env = dict(os.environ, MPLBACKEND="Agg")
-        arg = "" if self.tasks is None else repr(self.tasks)
-        self.ready = False
-        self.proc = subprocess.Popen(
-            [sys.executable, "-c", "from ratmotion.planning.batch.runner import _child_main; "
-                                   f"_child_main({arg})"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
+    @property
+    def running(self) -> bool:
+        """Whether the process is launched (and not stopped)."""
+        return self._proc is not None
 
-    def wait_ready(self, timeout: float = 120.0) -> None:
-        """Wait for the ``ready`` frame; RuntimeError (and the process stopped) without it."""
-        if self.proc is None:
-            self.start()
-        if self.ready:
+    def launch(self) -> None:
+        """Start the process if it is not running; returns once it exists (it imports and
+        sends its ``ready`` message in the background)."""
+        if self._proc is not None:
             return
-        status, value = self._receive(perf_counter() + timeout)
-        if status != "ok" or value[0] != "ready":
-            self.stop()
-            raise RuntimeError(f"batch worker did not start ({value})")
-        self.ready = True
-
-    def _read(self, n: int, deadline: float | None) -> bytes | str:
-        """``n`` bytes from the worker, "timeout" or "eof"."""
-        fd = self.proc.stdout.fileno()
-        chunks, got = [], 0
-        while got < n:
-            wait = None if deadline is None else max(0.0, deadline - perf_counter())
-            ready, _, _ = select.select([fd], [], [], wait)
-            if not ready:
-                return "timeout"
-            chunk = os.read(fd, min(n - got, 1 << 20))
-            if not chunk:
-                return "eof"
-            chunks.append(chunk)
-            got += len(chunk)
-        return b"".join(chunks)
-
-    def _receive(self, deadline: float | None) -> tuple[str, Any]:
-        head = self._read(_FRAME.size, deadline)
-        if isinstance(head, bytes):
-            body = self._read(_FRAME.unpack(head)[0], deadline)
-            if isinstance(body, bytes):
-                return "ok", pickle.loads(body)
-            head = body
-        if head == "timeout":
-            return "timeout", None
-        code = self.proc.wait()
-        return "crash", f"worker process died (exit code {code})"
-
-    def call(self, job: tuple, timeout: float | None) -> tuple[str, Any]:
-        """("ok", result) | ("timeout", None) | ("crash", message); restarts the worker
-        after a timeout or a crash."""
-        if self.proc is None or self.proc.poll() is not None:
-            self.start()
-        self.wait_ready()
+        self.ready = False
+        self.launched = self.clock()
+        if _forkserver_ok():
+            start_server(self.preload)
+            ours, theirs = multiprocessing.Pipe(duplex=True)
+            proc = multiprocessing.get_context("forkserver").Process(
+                target=serve, args=(theirs, self.execute, self.preload), daemon=True,
+                name="ratmotion-batch-worker")
+            try:
+                proc.start()
+            except BaseException:
+                ours.close()
+                raise
+            finally:
+                theirs.close()
+            self.conn, self._proc, self.pid = ours, proc, proc.pid
+            return
+        ours_sock, theirs_sock = socket.socketpair()
         try:
-            _write_frame(self.proc.stdin, job)
-        except (BrokenPipeError, OSError) as error:
-            self.stop()
-            return "crash", f"worker process unavailable ({error})"
-        # the limit counts from the worker's "started" frame (the task's own start)
-        status, value = self._receive(None if timeout is None else perf_counter() + timeout + 60.0)
-        if status == "ok" and value == ("started", self.proc.pid):
-            deadline = None if timeout is None else perf_counter() + timeout
-            status, value = self._receive(deadline)
-        if status == "ok" and isinstance(value, tuple) and value and value[0] in ("ok", "crash"):
-            return value
-        self.stop()  # timeout or death: replace the worker
-        return status, value
+            proc = subprocess.Popen([sys.executable, "-m", _ENTRY], stdin=theirs_sock.fileno(),
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                    close_fds=True)
+        except BaseException:
+            ours_sock.close()
+            raise
+        finally:
+            theirs_sock.close()
+        self.conn, self._proc, self.pid = Connection(ours_sock.detach()), proc, proc.pid
+        try:
+            self.conn.send((list(sys.path), pickle.dumps((self.execute, self.preload))))
+        except OSError:
+            pass  # it died already: its end of the pipe tells
+
+    def send(self, job: J) -> bool:
+        """Give the worker a job (launching it if need be); False if it is gone."""
+        self.launch()
+        try:
+            self.conn.send(job)
+        except OSError:
+            return False
+        return True
+
+    def receive(self, timeout: float | None = 0.0
+                ) -> tuple[str, object] | Literal["timeout", "died"]:
+        """The worker's next message, ``"timeout"`` if none comes within ``timeout`` seconds
+        (None: wait), or ``"died"`` if its end is closed (or the message is unreadable)."""
+        if not self.conn.poll(timeout):
+            return "timeout"
+        try:
+            message = self.conn.recv()
+        except (EOFError, OSError):
+            return "died"
+        except Exception as error:  # noqa: BLE001 - an unpicklable result
+            return ("crash", f"unreadable result ({type(error).__name__}: {error})")
+        if message[0] == "ready":
+            self.ready = True
+        return message
+
+    def exit_code(self) -> int | None:
+        """The exit code of the process, once it has ended (it is killed if it has not ended
+        within a few seconds of its end of the socket pair closing); None if not running."""
+        proc = self._proc
+        if proc is None:
+            return None
+        if isinstance(proc, subprocess.Popen):
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                return proc.wait(5.0)
+            proc.kill()
+            return proc.wait()
+        proc.join(5.0)
+        if proc.exitcode is None:
+            proc.kill()
+            proc.join()
+        return proc.exitcode
+
+    def died(self) -> str:
+        """The crash message of a worker whose end closed (and stop it)."""
+        what = "worker process died" if self.ready else "batch worker did not start"
+        message = f"{what} (exit code {self.exit_code()})"
+        self.stop()
+        return message
+
+    def kill(self) -> None:
+        """Send the process SIGKILL if it is running (:meth:`stop` reaps it)."""
+        proc = self._proc
+        # (the exit status is read first: never a signal to a process id already reaped)
+        if isinstance(proc, subprocess.Popen) and proc.poll() is None:
+            with contextlib.suppress(OSError):
+                proc.kill()
+        elif proc is not None and not isinstance(proc, subprocess.Popen) and proc.exitcode is None:
+            with contextlib.suppress(OSError):
+                proc.kill()
 
     def stop(self) -> None:
         """Kill the process (if running) and reap it."""
-        if self.proc is None:
-            return
-        proc, self.proc, self.ready = self.proc, None, False
-        with contextlib.suppress(OSError):
-            proc.stdin.close()
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
-        with contextlib.suppress(OSError):
-            proc.stdout.close()
+        self.kill()
+        proc, conn = self._proc, self.conn
+        self._proc = self.conn = self.pid = None
+        self.ready = False
+        if isinstance(proc, subprocess.Popen):
+            proc.wait()
+        elif proc is not None:
+            proc.join()
+            proc.close()
+        if conn is not None:
+            conn.close()
 
 
-class LocalPool:
-    """A pool of ``jobs`` worker processes (default: all cores) on this machine.
+class _Busy:
+    """A job in a worker: its index and, once it started, its deadline."""
 
-    As a context manager, the workers start and have imported what the rows of ``tasks``
-    need (default: every task) on entry, so that :meth:`run` measures the batch alone.
-    :meth:`start` launches them without waiting (:meth:`run` waits for each as it needs it).
+    __slots__ = ("index", "started", "deadline")
+
+    def __init__(self, index: int, deadline: float | None) -> None:
+        self.index = index
+        self.started = False
+        self.deadline = deadline
+
+
+class LocalPool(Generic[J, R]):
+    """A pool of up to ``jobs`` worker processes on this machine running ``execute``.
+
+    Parameters
+    ----------
+    jobs : int, optional
+        Largest number of workers (default: all cores); :meth:`run` uses no more workers
+        than it has jobs.
+    execute : callable
+        ``execute(job) -> result``, a module-level function (pickled by reference), such as
+        :func:`ratmotion.planning.batch.runner.execute`.
+    preload : sequence of str
+        Modules imported once, before any worker is forked (see the module docstring).
+    clock : callable, optional
+        Seconds on a monotonic clock that time limits are measured on (default
+        :func:`time.perf_counter`).
+
+    :meth:`start` launches the fork server without waiting; as a context manager, every
+    worker is forked and ready on entry (so that :meth:`run` measures the jobs alone), and
+    every worker is stopped on exit.  Not thread-safe: one :meth:`run` at a time.
     """
 
-    def __init__(self, jobs: int | None = None, tasks: Sequence[str] | None = None) -> None:
+    def __init__(self, jobs: int | None = None, *, execute: Callable[[J], R],
+                 preload: Sequence[str] = (), clock: Callable[[], float] = perf_counter) -> None:
         jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
         if jobs_problem(jobs):
             from ratmotion.errors import InvalidInputError
 
             raise InvalidInputError(jobs_problem(jobs))
         self.jobs = jobs
-        self._workers = [WorkerProcess(tasks) for _ in range(jobs)]
+        self.clock = clock
+        self._workers = [WorkerProcess(execute, preload, clock) for _ in range(jobs)]
+        self._preload = tuple(preload)
 
-    def start(self) -> "LocalPool":
-        """Launch every worker that is not running; returns at once."""
-        for w in self._workers:
-            if w.proc is None:
-                w.start()
+    def start(self) -> LocalPool[J, R]:
+        """Launch the fork server of the workers (returns at once; see :func:`start_server`)."""
+        start_server(self._preload)
         return self
 
-    def __enter__(self) -> "LocalPool":
-        self.start()
+    def __enter__(self) -> LocalPool[J, R]:
         try:
             for w in self._workers:
-                w.wait_ready()
+                w.launch()
+            for w in self._workers:
+                while not w.ready:
+                    message = w.receive(max(0.0, w.launched + START_LIMIT - self.clock()))
+                    if message in ("died", "timeout"):
+                        raise RuntimeError(f"batch worker did not start ({message})")
         except BaseException:
             self.close()
             raise
@@ -224,48 +399,78 @@ class LocalPool:
     @property
     def pids(self) -> tuple[int, ...]:
         """Process ids of the running workers."""
-        return tuple(w.proc.pid for w in self._workers if w.proc is not None)
+        return tuple(w.pid for w in self._workers if w.pid is not None)
 
     def close(self) -> None:
-        """Stop every worker."""
+        """Stop every worker (all are sent SIGKILL before any is waited for)."""
+        for w in self._workers:
+            w.kill()
         for w in self._workers:
             w.stop()
 
-    def run(self, jobs: Sequence[tuple], timeout: float | None = None,
-            on_result: Callable[[int, tuple], None] | None = None) -> list[tuple[str, Any]]:
+    def run(self, jobs: Sequence[J], timeout: float | None = None,
+            on_result: Callable[[int, Outcome[R]], None] | None = None) -> list[Outcome[R]]:
         """Outcomes of ``jobs`` in their order; ``on_result(i, outcome)`` as each finishes.
 
-        The first ``min(pool size, len(jobs))`` workers take jobs, each waiting for its
-        worker's start-up if need be; a worker stopped by a crash or a timeout is started
-        again when it is given a job."""
-        todo: queue.Queue = queue.Queue()
-        for i, job in enumerate(jobs):
-            todo.put((i, job))
-        done: queue.Queue = queue.Queue()
+        ``min(pool size, len(jobs))`` workers take jobs in turn.  A job still running
+        ``timeout`` seconds after its worker began it (its ``started`` message) is a
+        ``("timeout", None)``; a worker that dies gives its job a ``("crash", message)``; in
+        both cases the worker is stopped and launched again for the next job.  If ``run`` ends
+        early (an exception, e.g. KeyboardInterrupt, here or in ``on_result``), the workers
+        still busy are stopped.
+        """
+        out: list[Outcome[R] | None] = [None] * len(jobs)
+        todo = deque(range(len(jobs)))
+        workers = self._workers[:max(1, min(len(self._workers), len(jobs)))]
+        busy: dict[WorkerProcess[J, R], _Busy] = {}
 
-        def loop(worker: WorkerProcess) -> None:
-            while True:
-                try:
-                    i, job = todo.get_nowait()
-                except queue.Empty:
-                    return
-                try:
-                    outcome = worker.call(job, timeout)
-                except BaseException as error:  # noqa: BLE001 - never lose a row
-                    worker.stop()
-                    outcome = ("crash", f"{type(error).__name__}: {error}")
-                done.put((i, outcome))
-
-        threads = [threading.Thread(target=loop, args=(w,), daemon=True)
-                   for w in self._workers[:max(1, min(len(self._workers), len(jobs)))]]
-        for t in threads:
-            t.start()
-        out: list = [None] * len(jobs)
-        for _ in range(len(jobs)):
-            i, outcome = done.get()
+        def finish(w: WorkerProcess[J, R], outcome: Outcome[R]) -> None:
+            i = busy.pop(w).index
             out[i] = outcome
             if on_result is not None:
                 on_result(i, outcome)
-        for t in threads:
-            t.join()
-        return out
+
+        try:
+            while todo or busy:
+                for w in workers:  # a job for every idle worker
+                    if w in busy or not todo:
+                        continue
+                    i = todo.popleft()
+                    sent = w.send(jobs[i])
+                    # before its "ready" message, a worker has START_LIMIT from its launch
+                    busy[w] = _Busy(i, None if w.ready else w.launched + START_LIMIT)
+                    if not sent:
+                        w.stop()
+                        finish(w, ("crash", "worker process unavailable"))
+                deadlines = [b.deadline for b in busy.values() if b.deadline is not None]
+                wait_for = None if not deadlines else max(0.0, min(deadlines) - self.clock())
+                ready = set(wait([w.conn for w in busy], wait_for)) if busy else set()
+                for w in [w for w in busy if w.conn in ready]:
+                    message = w.receive()
+                    if message == "died":
+                        finish(w, ("crash", w.died()))
+                    elif message == "timeout":
+                        continue
+                    elif message[0] == "ready":
+                        busy[w].deadline = None  # the job is read at once: "started" follows
+                    elif message[0] == "started":
+                        busy[w].started = True
+                        busy[w].deadline = None if timeout is None else self.clock() + timeout
+                    else:
+                        finish(w, message)
+                now = self.clock()
+                for w in list(busy):
+                    job = busy[w]
+                    if job.deadline is None or now < job.deadline or w.conn.poll(0):
+                        continue  # (a message already there is read first)
+                    w.stop()
+                    finish(w, ("timeout", None) if job.started
+                           else ("crash", "batch worker did not start"))
+        finally:
+            for w in list(busy):  # interrupted: the jobs in flight are abandoned
+                w.stop()
+        return out  # type: ignore[return-value]
+
+
+if __name__ == "__main__":  # pragma: no cover - a worker that is a fresh Python
+    _main()

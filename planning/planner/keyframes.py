@@ -63,12 +63,32 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from time import perf_counter
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.errors import InterpolationError, InvalidInputError, RatmotionError
+from ratmotion.planning.spaces import SPACES, CheckOptions, space_of
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
+
+    from ratmotion.geometry.certify import Certificate
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+    from ratmotion.geometry.solids import Solid
+    from ratmotion.motions.planar import PlanarMotion
+    from ratmotion.motions.spatial import SpatialMotion
+    from ratmotion.planning.planner.validity import PlanarChecker, SpatialChecker
+    from ratmotion.planning.scene.convert import PlanarInput, SpatialInput
+    from ratmotion.planning.scene.types import PlanSection, Scene
+
+    #: A motion of the search (planar, or spatial from the C2 quaternion scheme).
+    Motion = PlanarMotion | SpatialMotion
+    #: A converted body, and converted obstacles (planar or spatial).
+    Body = PlanarShape | Solid
+    Obstacles = ObstacleSet | list[Solid]
+from ratmotion.motions.quaternion import align_signs, rotation_angle
 
 __all__ = [
     "VERDICTS",
@@ -114,7 +134,7 @@ FAIR_RMS_WEIGHT = 0.2
 _STAGES = ("plan", "simplify", "interpolate", "certify", "prune", "fair", "time_scale")
 
 
-def fairness(motion: Any, times: NDArray, radius: float, samples: int = FAIR_SAMPLES) -> float:
+def fairness(motion: Motion, times: NDArray, radius: float, samples: int = FAIR_SAMPLES) -> float:
     """Fairness measure ``J`` of a motion (smaller is fairer), sampled at ``samples`` values
     per keyframe interval of ``times``:
 
@@ -131,7 +151,7 @@ def fairness(motion: Any, times: NDArray, radius: float, samples: int = FAIR_SAM
     return _fairness_of(t, a, v)
 
 
-def _sampled(motion: Any, times: NDArray, radius: float, samples: int = FAIR_SAMPLES) -> tuple:
+def _sampled(motion: Motion, times: NDArray, radius: float, samples: int = FAIR_SAMPLES) -> tuple:
     """``(t, a, v)``: the parameters of :func:`fairness` (the first time, ``samples`` per keyframe
     interval at the midpoint rule's positions, the last time, in order) and the body point
     acceleration and speed bounds ``a = |x''| + r |omega'|``, ``v = |x'| + r |omega|`` there."""
@@ -163,11 +183,6 @@ def _fairness_of(t: NDArray, a: NDArray, v: NDArray) -> float:
 # polyline helpers (pure numpy)
 
 
-def _quat_angle(qa: NDArray, qb: NDArray) -> NDArray:
-    d = np.abs(np.sum(qa * qb, axis=-1))
-    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
-
-
 def keyframe_times(poses: NDArray, radius: float) -> NDArray:
     """Times on [0, 1] by cumulative arc length ``|dx| + radius |dphi|`` of a polyline.
 
@@ -180,7 +195,7 @@ def keyframe_times(poses: NDArray, radius: float) -> NDArray:
         step = np.hypot(*np.diff(P[:, :2], axis=0).T) + radius * np.abs(np.diff(P[:, 2]))
     else:
         step = (np.linalg.norm(np.diff(P[:, :3], axis=0), axis=1)
-                + radius * _quat_angle(P[:-1, 3:], P[1:, 3:]))
+                + radius * rotation_angle(P[:-1, 3:], P[1:, 3:]))
     total = float(step.sum())
     step = step + 1e-9 * max(total, 1e-300) + (total == 0)
     s = np.concatenate([[0.0], np.cumsum(step)])
@@ -195,7 +210,7 @@ def turn_angles(poses: NDArray) -> NDArray:
     P = np.asarray(poses, dtype=float)
     if P.shape[1] == 3:
         return np.abs(np.diff(P[:, 2]))
-    return _quat_angle(P[:-1, 3:], P[1:, 3:])
+    return rotation_angle(P[:-1, 3:], P[1:, 3:])
 
 
 def split_turns(times: NDArray, poses: NDArray, max_turn: float = MAX_TURN) -> tuple[NDArray, NDArray]:
@@ -232,7 +247,7 @@ def polyline_at(times: NDArray, poses: NDArray, t: NDArray) -> NDArray:
         qa, qb = a[:, 3:], b[:, 3:].copy()
         neg = np.sum(qa * qb, axis=1) < 0
         qb[neg] *= -1
-        half = 0.5 * _quat_angle(qa, qb)[:, None]
+        half = 0.5 * rotation_angle(qa, qb)[:, None]
         small = half < 1e-9
         sh = np.where(small, 1.0, np.sin(half))
         wa = np.where(small, 1 - s, np.sin((1 - s) * half) / sh)
@@ -257,22 +272,11 @@ def _blend(a: NDArray, b: NDArray, s: float, planar: bool) -> NDArray:
     return np.concatenate([a[:3] + s * (b[:3] - a[:3]), q / np.linalg.norm(q)])
 
 
-def _readonly(a: Any) -> NDArray:
+def _readonly(a: ArrayLike) -> NDArray:
     """A read-only float copy of ``a``."""
     out = np.array(a, dtype=float)
     out.setflags(write=False)
     return out
-
-
-def _align_quaternions(q0: NDArray, Q: NDArray) -> NDArray:
-    """Quaternions with signs chosen so consecutive ones have a non-negative dot product, the
-    first equal to ``q0``."""
-    Q = np.array(Q, dtype=float)
-    Q[0] = q0
-    for i in range(1, len(Q)):
-        if np.dot(Q[i], Q[i - 1]) < 0:
-            Q[i] = -Q[i]
-    return Q
 
 
 # ---------------------------------------------------------------------------------------------
@@ -293,8 +297,8 @@ class PlanProblem:
     space: str
     scene_path: str
     name: str
-    body: Any
-    obstacles: Any
+    body: Body
+    obstacles: Obstacles
     bounds: NDArray
     poses: NDArray
     names: tuple[str, ...]
@@ -310,12 +314,12 @@ class PlanProblem:
     radius: float
     max_keyframes: int
     max_iterations: int
-    checker: Any = field(repr=False)
+    checker: PlanarChecker | SpatialChecker = field(repr=False)
     limits: dict = field(default_factory=dict)
     scheme: str = "best"
 
     @classmethod
-    def from_scene(cls, scene: Any, *, planner: str | None = None, time_limit: float | None = None,
+    def from_scene(cls, scene: Scene, *, planner: str | None = None, time_limit: float | None = None,
                    seed: int | None = None, limits: dict | None = None) -> "PlanProblem":
         """Prepare the scene's ``[plan]`` (command-line overrides for planner, time limit,
         seed and, in ``limits``, the keys of :data:`ratmotion.planning.planner.timing.LIMIT_KEYS`).
@@ -337,8 +341,10 @@ class PlanProblem:
                             _Overrides(planner, time_limit, seed, limits))
 
     @classmethod
-    def from_geometry(cls, body: Any, obstacles: Any, start: Any, goal: Any, *, bounds: Any,
-                      via: Any = (), name: str = "plan", **options: Any) -> "PlanProblem":
+    def from_geometry(cls, body: PlanarInput | SpatialInput,
+                      obstacles: Iterable[PlanarInput | SpatialInput] | PlanarInput | SpatialInput,
+                      start: ArrayLike, goal: ArrayLike, *, bounds: ArrayLike, via: ArrayLike = (),
+                      name: str = "plan", **options: Any) -> "PlanProblem":
         """Prepare a planning problem from geometry, without a scene file.
 
         Parameters
@@ -370,47 +376,43 @@ class PlanProblem:
             file (``plan.start``, ``plan.time_limit``, ...); a start, goal or via pose where the
             body touches an obstacle.
         """
-        from ratmotion.planning.scene import convert
         from ratmotion.planning.scene.loader import SceneError, parse_scene
 
+        by_size = {s.pose_size: s for s in SPACES}
         dim = np.size(start)
-        if dim not in (3, 7):
+        if dim not in by_size:
             raise InvalidInputError(f"start: expected a planar (x, y, phi) or spatial "
                                     f"(x, y, z, qx, qy, qz, qw) pose, got {dim} values")
-        space = "planar" if dim == 3 else "spatial"
+        space = by_size[dim]
         label = "PlanProblem.from_geometry"
-        if space == "planar":
-            body, obstacles = convert.planar_shape(body), convert.planar_obstacles(obstacles)
-        else:
-            body, obstacles = convert.solid(body), convert.solids(obstacles)
+        body, obstacles = space.convert(body, obstacles)
         plan = {"start": _plain(start), "goal": _plain(goal)} | {k: _plain(v) for k, v in options.items()}
         if np.size(via):
             plan["via"] = _plain(via)
-        doc = {"format": "ratmotion-scene/1", "space": space,
+        doc = {"format": "ratmotion-scene/1", "space": space.name,
                "workspace": {"bounds": _plain(bounds)}, "plan": plan}
         try:
             scene = parse_scene(doc, label)
         except SceneError as error:
             raise InvalidInputError(*error.problems) from None
-        return cls._prepare(space, label, name, body, obstacles, np.asarray(scene.bounds, float),
-                            scene.plan, _Overrides())
+        return cls._prepare(space.name, label, name, body, obstacles,
+                            np.asarray(scene.bounds, float), scene.plan, _Overrides())
 
     @classmethod
-    def _prepare(cls, space: str, label: str, name: str, body: Any, obstacles: Any,
-                 bounds: NDArray, p: Any, over: "_Overrides") -> "PlanProblem":
+    def _prepare(cls, space: str, label: str, name: str, body: Body, obstacles: Obstacles,
+                 bounds: NDArray, p: PlanSection, over: "_Overrides") -> "PlanProblem":
         """The problem of a validated ``[plan]`` section ``p`` for converted geometry (margin,
         clearances of the given poses, the checker of the grown body)."""
         from ratmotion.planning.planner import ompl_adapter as oa
-        from ratmotion.planning.planner import validity
 
+        sp = space_of(space)
         planner = p.planner if over.planner is None else over.planner
-        oa.check_planner_name(planner, "--planner" if over.planner is not None
+        oa.check_planner_name(planner, "planner" if over.planner is not None
                               else f"{label}: plan.planner")
         tl, sd, lims = over.apply(p)
         poses = np.vstack([p.start[None], p.via, p.goal[None]]).astype(float)
         names = ("plan.start",) + tuple(f"plan.via[{i}]" for i in range(len(p.via))) + ("plan.goal",)
-        setup = _planar_setup if space == "planar" else _spatial_setup
-        clear, hit, diam, radius = setup(body, obstacles, poses)
+        clear, hit, diam, radius = sp.pose_clearances(body, obstacles, poses)
         problems = [f"{label}: {names[i]}: the body at pose ({', '.join(f'{v:g}' for v in poses[i])}) "
                     f"collides with obstacles[{int(hit[i])}]" for i in np.flatnonzero(hit >= 0)]
         if problems:
@@ -418,8 +420,7 @@ class PlanProblem:
         margin = DEFAULT_MARGIN_FRACTION * diam if p.margin is None else float(p.margin)
         cmin = float(np.min(clear)) if len(clear) else np.inf
         delta = min(margin, 0.5 * cmin) if np.isfinite(cmin) else margin
-        Checker = validity.PlanarChecker if space == "planar" else validity.SpatialChecker
-        checker = Checker(body, obstacles, delta, step=_step(delta, diam))
+        checker = sp.checker_class(body, obstacles, delta, step=_step(delta, diam))
         return cls(space, label, name, body, obstacles, bounds, poses, names, planner, tl, sd,
                    p.planner_iterations, p.range, p.simplify, float(delta), float(margin), clear,
                    float(radius), p.max_keyframes, p.max_iterations, checker, lims, p.scheme)
@@ -436,31 +437,32 @@ def _plain(value: Any) -> Any:
 
 @dataclass(frozen=True)
 class _Overrides:
-    """Command-line overrides of a ``[plan]`` section (None: the section's value)."""
+    """Overrides of a ``[plan]`` section, the arguments of :func:`plan_scene` (None: the
+    section's value); a bad one is refused naming the argument (``time_limit``, ``seed``, a
+    key of ``limits``), which the command line writes as its option."""
 
     planner: str | None = None
     time_limit: float | None = None
     seed: int | None = None
     limits: dict | None = None
 
-    def apply(self, p: Any) -> tuple[float, int, dict]:
+    def apply(self, p: PlanSection) -> tuple[float, int, dict]:
         """``(time limit, seed, limits)`` of section ``p`` with the overrides (validated)."""
         from ratmotion.planning.planner.timing import LIMIT_KEYS
 
         tl = p.time_limit if self.time_limit is None else float(self.time_limit)
         if not (np.isfinite(tl) and tl > 0):
-            raise InvalidInputError(f"--time-limit: must be finite and > 0, got {self.time_limit!r}")
+            raise InvalidInputError(f"time_limit: must be finite and > 0, got {self.time_limit!r}")
         sd = p.seed if self.seed is None else int(self.seed)
         if not (0 <= sd <= 2**32 - 1):
-            raise InvalidInputError(f"--seed: must be in [0, 2**32 - 1], got {self.seed!r}")
+            raise InvalidInputError(f"seed: must be in [0, 2**32 - 1], got {self.seed!r}")
         lims = {k: getattr(p, k, None) for k in LIMIT_KEYS}
         for k, v in (self.limits or {}).items():
             if k not in LIMIT_KEYS:
                 raise InvalidInputError(f"limits: unknown key {k!r}")
             if v is not None:
                 if not (np.isfinite(v) and v > 0):
-                    raise InvalidInputError(f"--{k.replace('_', '-')}: must be finite and > 0, "
-                                            f"got {v!r}")
+                    raise InvalidInputError(f"{k}: must be finite and > 0, got {v!r}")
                 lims[k] = float(v)
         return tl, sd, lims
 
@@ -468,51 +470,6 @@ class _Overrides:
 def _step(delta: float, diam: float) -> float:
     """Segment check spacing: the margin, or 0.1 % of the body's diameter without one."""
     return delta if delta > 0 else 1e-3 * diam
-
-
-def _planar_setup(body: Any, obstacles: Any, poses: NDArray) -> tuple:
-    """``(clearances, first obstacle hit or -1, body diameter, body radius)`` at the poses."""
-    import shapely
-
-    from ratmotion.geometry.figures import place_shape
-    from ratmotion.motions.planar import pose_to_matrix
-    from ratmotion.planning.scene.convert import body_radius
-
-    k = len(poses)
-    clear = np.full(k, np.inf)
-    hit = np.full(k, -1)
-    if len(obstacles):
-        geoms, rad = place_shape(body, pose_to_matrix(poses))
-        n = len(obstacles)
-        gi = np.repeat(np.arange(k), n)
-        oj = np.tile(np.arange(n), k)
-        d = shapely.distance(geoms[gi], obstacles.cores[oj]) - rad[gi] - obstacles.radii[oj]
-        inter = shapely.intersects(geoms[gi], obstacles.cores[oj]) if not body.is_circle else d <= 0
-        d = np.where(inter | (d <= 0), 0.0, d).reshape(k, n)
-        clear = d.min(axis=1)
-        touching = d <= 0
-        hit = np.where(touching.any(axis=1), np.argmax(touching, axis=1), -1)
-    return clear, hit, body.diameter, body_radius(body)
-
-
-def _spatial_setup(body: Any, obstacles: Any, poses: NDArray) -> tuple:
-    """``(clearances, first obstacle hit or -1, body diameter, body radius)`` at the poses."""
-    from ratmotion.geometry.solids import ExactScene
-    from ratmotion.motions.spatial import pose_to_matrix
-    from ratmotion.planning.scene.convert import body_radius
-
-    ex = ExactScene(body, obstacles)
-    k = len(poses)
-    clear = np.full(k, np.inf)
-    hit = np.full(k, -1)
-    for i, m in enumerate(pose_to_matrix(poses)):
-        h = ex.hits(m)
-        if h:
-            hit[i] = h[0]
-            clear[i] = 0.0
-        elif obstacles:
-            clear[i] = ex.min_distance(m)
-    return clear, hit, body.diameter, body_radius(body)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -554,8 +511,8 @@ class PlanResult:
 
     verdict: str
     message: str
-    motion: Any
-    best_motion: Any
+    motion: Motion | None
+    best_motion: Motion | None
     collisions: tuple
     keyframes: NDArray
     polyline: NDArray
@@ -621,28 +578,19 @@ class _Search:
         self.prob = prob
         self.stages = stages
         self._known: tuple | None = None  # (times, poses, interpolation) of choose_scheme
-        if prob.space == "planar":
-            from ratmotion.geometry.certify import certify_planar
-
-            self._certify = lambda m, **kw: certify_planar(m, prob.body, prob.obstacles, **kw)
-        else:
-            from ratmotion.geometry.certify3d import certify_spatial
-            from ratmotion.geometry.prepared3d import prepare_body3d, prepare_scene3d
-
-            # prepared once per problem: every certified check of the search reuses them
-            scene, body = prepare_scene3d(prob.obstacles), prepare_body3d(prob.body)
-            self._certify = lambda m, **kw: certify_spatial(
-                m, body, scene, **{k: v for k, v in kw.items() if k != "bound_clearance"})
+        self.space = space_of(prob)
+        # prepared once per problem: every certified check of the search reuses them
+        self._body, self._obstacles = self.space.prepare(prob.body, prob.obstacles)
 
     def choose_scheme(self, times: NDArray, poses: NDArray) -> None:
         """For ``scheme = "best"`` (planar): the scheme ("classical" or "auto") whose
         interpolant of the initial keyframes has the smaller fairness measure, kept for the
         whole search."""
         self.scheme = "classical" if self.prob.scheme == "best" else self.prob.scheme
-        if self.prob.space != "planar" or self.prob.scheme != "best":
+        if len(self.space.best_schemes) < 2 or self.prob.scheme != "best":
             return
         best = None
-        for name in ("classical", "auto"):
+        for name in self.space.best_schemes:
             self.scheme = name
             try:
                 got = self.interpolate(times, poses)
@@ -662,25 +610,21 @@ class _Search:
             return known[2]
         t0 = perf_counter()
         try:
-            if self.prob.space == "planar":
-                from ratmotion.motions.interpolate import interpolate_poses
-
-                res = interpolate_poses(poses, times, scheme=getattr(self, "scheme", "classical"))
-                return res.motion, res.scheme
-            from ratmotion.motions.spatial import interpolate_spatial
-
-            return interpolate_spatial(poses, times).motion, "classical"
+            return self.space.interpolate(poses, times, getattr(self, "scheme", "classical"))
         finally:
             self.stages[stage] += perf_counter() - t0
 
-    def certify(self, motion: Any, stage: str = "certify", **kw):
+    def certify(self, motion: Motion, stage: str = "certify",
+                **options: float | bool | tuple[float, float] | None) -> Certificate:
+        """The certified check of ``motion`` with the :class:`~ratmotion.planning.spaces.CheckOptions`
+        fields ``options`` (timed as ``stage``)."""
         t0 = perf_counter()
         try:
-            return self._certify(motion, **kw)
+            return self.space.certify(motion, self._body, self._obstacles, CheckOptions(**options))
         finally:
             self.stages[stage] += perf_counter() - t0
 
-    def outside(self, motion: Any, times: NDArray) -> NDArray:
+    def outside(self, motion: Motion, times: NDArray) -> NDArray:
         """Keyframe intervals where the reference point leaves the workspace bounds (tested at
         ``BOUNDS_SAMPLES`` parameter values per interval; a quality test, not a certificate)."""
         u = np.linspace(0.0, 1.0, BOUNDS_SAMPLES + 1)[1:-1]
@@ -690,10 +634,10 @@ class _Search:
         out = np.any((x < b[0]) | (x > b[1]), axis=1).reshape(len(times) - 1, -1).any(axis=1)
         return np.flatnonzero(out)
 
-    def fairness(self, motion: Any, times: NDArray) -> float:
+    def fairness(self, motion: Motion, times: NDArray) -> float:
         return fairness(motion, times, self.prob.radius)
 
-    def measure(self, motion: Any, times: NDArray) -> tuple[float, float, NDArray]:
+    def measure(self, motion: Motion, times: NDArray) -> tuple[float, float, NDArray]:
         """``(J, peak, lengths)`` of a motion from one set of samples: the fairness measure,
         the sample time of the largest body point acceleration (midpoint positions), and the
         (k-1,) arc length ``int |x'| + r_body |omega|`` of each keyframe interval (midpoint
@@ -703,7 +647,7 @@ class _Search:
         peak = float(t[1:-1][int(np.argmax(a[1:-1]))])
         return _fairness_of(t, a, v), peak, v[1:-1].reshape(len(h), -1).mean(axis=1) * h
 
-    def acceptable(self, motion: Any, times: NDArray, clearance: float, stage: str) -> bool:
+    def acceptable(self, motion: Motion, times: NDArray, clearance: float, stage: str) -> bool:
         """Certified free with ``clearance`` and inside the workspace bounds (sampled).
 
         Only the verdict counts, so the check stops at its first witness of a contact
@@ -714,7 +658,7 @@ class _Search:
         return self.certify(motion, stage, clearance=clearance, bound_clearance=False,
                             tolerance=ACCEPT_TOLERANCE).verdict == "free"
 
-    def fair(self, K: NDArray, P: NDArray, motion: Any, scheme: Any, fixed: NDArray,
+    def fair(self, K: NDArray, P: NDArray, motion: Motion, scheme: str | None, fixed: NDArray,
              clearance: float, deadline: float) -> tuple:
         """The fairing stage (module docstring, step 8) on keyframes ``K, P`` (``motion`` their
         interpolant) whose entries ``fixed`` (bool mask) are start, via and goal poses (never
@@ -724,7 +668,7 @@ class _Search:
         J, peak, lens = self.measure(motion, K)
         budget = FAIR_TRIALS[0] + FAIR_TRIALS[1] * len(K)
         trials = accepted = 0
-        planar = self.prob.space == "planar"
+        planar = self.space.planar
         stale: set[int] = set()  # keyframes whose moves failed, nothing near them moved since
         retime_stale = False  # the re-timing failed and nothing moved since
 
@@ -785,10 +729,11 @@ class _Search:
         """Point displacement bounds ``|dx| + r_body |dphi|`` (spatially ``r_body`` times the
         rotation angle) between consecutive poses."""
         P = np.asarray(poses, dtype=float)
-        d = 2 if self.prob.space == "planar" else 3
+        d = self.space.dim
         return np.linalg.norm(np.diff(P[:, :d], axis=0), axis=1) + self.prob.radius * turn_angles(P)
 
-    def collisions(self, motion: Any, times: NDArray, stage: str = "certify"):
+    def collisions(self, motion: Motion, times: NDArray, stage: str = "certify"
+                   ) -> tuple[list[tuple[int, float, int | None]], Certificate | None]:
         """Colliding keyframe intervals ``[(interval, t_hit, obstacle)]`` and the certificate of
         the whole motion when it is free (else None)."""
         out = []
@@ -834,11 +779,12 @@ def _polyline(prob: PlanProblem, stages: dict) -> tuple[NDArray | None, list, st
         legs.append(path if k == 0 else path[1:])
     P = np.concatenate(legs)
     fixed = [0] + list(np.cumsum([len(leg) for leg in legs]) - 1)
-    if prob.space == "planar":
+    if space_of(prob).planar:
         P[:, 2] = oa.unwrap_from(prob.poses[0, 2], P[:, 2])
     else:
         P[:, 3:] /= np.linalg.norm(P[:, 3:], axis=1, keepdims=True)
-        P[:, 3:] = _align_quaternions(prob.poses[0, 3:], P[:, 3:])
+        P[:, 3:] = align_signs(P[:, 3:])
+        P[0, 3:] = prob.poses[0, 3:]
     return P, fixed, ""
 
 
@@ -853,8 +799,9 @@ class _Run:
         self.empty = np.zeros((0, 1 + prob.poses.shape[1]))
         self.polyrows = self.empty
 
-    def result(self, verdict: str, message: str, motion: Any = None, best: Any = None,
-               collisions: Any = (), K: NDArray | None = None, P: NDArray | None = None,
+    def result(self, verdict: str, message: str, motion: Motion | None = None,
+               best: Motion | None = None,
+               collisions: Iterable[tuple[float, int | None]] = (), K: NDArray | None = None, P: NDArray | None = None,
                md: float | None = None, iterations: int = 0, scheme: str | None = None,
                report: dict | None = None) -> PlanResult:
         prob = self.prob
@@ -876,9 +823,9 @@ class _Repaired:
 
     K: NDArray
     P: NDArray
-    motion: Any
+    motion: Motion | None
     scheme: str | None
-    cert_free: Any
+    cert_free: Certificate | None
     iterations: int
     collisions: list
     failure: str | None = None
@@ -951,7 +898,7 @@ def _prune(search: "_Search", rep: _Repaired, fixed_t: set, J0: float, c_req: fl
     return K, P, motion, scheme
 
 
-def _required_clearance(prob: PlanProblem, cert_free: Any) -> float:
+def _required_clearance(prob: PlanProblem, cert_free: Certificate | None) -> float:
     """``min(delta / 2, 0.9 x the repaired motion's clearance bound)``: what pruning and
     fairing must keep."""
     c_req = 0.5 * prob.delta
@@ -999,7 +946,7 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
                       cert_free.min_distance, rep.iterations, scheme, report)
 
 
-def _time_scale(prob: PlanProblem, motion: Any, K: NDArray, stages: dict) -> tuple:
+def _time_scale(prob: PlanProblem, motion: Motion, K: NDArray, stages: dict) -> tuple:
     """Time scaling to the problem's limits: ``(motion, keyframe times, report entries)``."""
     from ratmotion.planning.planner.timing import time_scale
 
@@ -1013,7 +960,7 @@ def _time_scale(prob: PlanProblem, motion: Any, K: NDArray, stages: dict) -> tup
                            "binding": ts.binding}
 
 
-def _quality(motion: Any, keyframes: int, min_distance: float | None) -> dict:
+def _quality(motion: Motion, keyframes: int, min_distance: float | None) -> dict:
     """The ``quality`` entry of ``result.json`` (:func:`ratmotion.planning.planner.timing.quality`)."""
     from ratmotion.planning.planner.timing import quality
 
@@ -1024,7 +971,7 @@ def _quality(motion: Any, keyframes: int, min_distance: float | None) -> dict:
     return q
 
 
-def plan_scene(scene: Any, *, planner: str | None = None, time_limit: float | None = None,
+def plan_scene(scene: Scene, *, planner: str | None = None, time_limit: float | None = None,
                seed: int | None = None, limits: dict | None = None
                ) -> tuple[PlanProblem, PlanResult]:
     """Prepare ``scene``'s ``[plan]`` and run the keyframe search; returns (problem, result).

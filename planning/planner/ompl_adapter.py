@@ -22,7 +22,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from time import perf_counter
-from typing import Any
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,12 +42,24 @@ __all__ = [
     "set_seed",
     "ompl_seed",
     "check_planner_name",
+    "StateChecker",
     "LegResult",
     "plan_leg",
     "plan_baseline",
 ]
 
 ou.setLogLevel(ou.LOG_WARN)
+
+
+class StateChecker(Protocol):
+    """What a query needs of a validity checker (the grown body's checkers of
+    :mod:`ratmotion.planning.planner.validity`): a mask of valid poses, and whether the
+    segment between two poses is valid."""
+
+    def valid(self, poses: ArrayLike) -> NDArray: ...
+
+    def segment_valid(self, a: NDArray, b: NDArray) -> bool: ...
+
 
 #: Geometric planners of this OMPL build that the adapter accepts.
 PLANNERS: tuple[str, ...] = (
@@ -138,7 +150,7 @@ def _make_space(dim: int, bounds: NDArray):
     return sp
 
 
-def _read(state: Any, dim: int) -> tuple:
+def _read(state: ob.State, dim: int) -> tuple:
     """Values of a state (copied; callback states are borrowed)."""
     if dim == 2:
         return (state.getX(), state.getY(), state.getYaw())
@@ -146,7 +158,7 @@ def _read(state: Any, dim: int) -> tuple:
     return (state.getX(), state.getY(), state.getZ(), r.x, r.y, r.z, r.w)
 
 
-def _write(state: Any, pose: NDArray, dim: int) -> None:
+def _write(state: ob.State, pose: NDArray, dim: int) -> None:
     if dim == 2:
         state.setXY(float(pose[0]), float(pose[1]))
         state.setYaw(float(wrap_angle(pose[2])))
@@ -161,21 +173,22 @@ def _write(state: Any, pose: NDArray, dim: int) -> None:
 class _SegmentValidator(ob.MotionValidator):
     """Segment check for OMPL (stores the space, never the SpaceInformation)."""
 
-    def __init__(self, si: Any, checker: Any, dim: int, counter: list) -> None:
+    def __init__(self, si: ob.SpaceInformation, checker: StateChecker, dim: int,
+                 counter: list) -> None:
         super().__init__(si)
         self.space = si.getStateSpace()
         self.checker = checker
         self.dim = dim
         self.counter = counter
 
-    def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 (OMPL's name)
+    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:  # noqa: N802 (OMPL's name)
         a = np.array(_read(s1, self.dim))
         b = np.array(_read(s2, self.dim))
         self.counter[0] += 1
         return bool(self.checker.segment_valid(a, b))
 
 
-def _setup(checker: Any, bounds: NDArray, start: NDArray, goal: NDArray, planner: str,
+def _setup(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArray, planner: str,
            counter: list | None) -> tuple:
     """A SimpleSetup for one query: ``(ss, si, motion validator or None, dim)``.
 
@@ -189,7 +202,7 @@ def _setup(checker: Any, bounds: NDArray, start: NDArray, goal: NDArray, planner
     sp = _make_space(dim, bounds)
     ss = og.SimpleSetup(sp)
 
-    def is_valid(state: Any) -> bool:
+    def is_valid(state: ob.State) -> bool:
         if counter is not None:
             counter[0] += 1
         return bool(checker.valid(np.array(_read(state, dim)))[0])
@@ -207,7 +220,7 @@ def _setup(checker: Any, bounds: NDArray, start: NDArray, goal: NDArray, planner
     return ss, si, mv, dim
 
 
-def _states(path: Any, dim: int) -> NDArray:
+def _states(path: og.PathGeometric, dim: int) -> NDArray:
     """(k, d) values of the states of an owned ``og.PathGeometric``."""
     return np.array([_read(path.getState(i), dim) for i in range(path.getStateCount())], dtype=float)
 
@@ -226,7 +239,7 @@ class LegResult:
 
 
 def plan_leg(
-    checker: Any,
+    checker: StateChecker,
     bounds: NDArray,
     start: NDArray,
     goal: NDArray,
@@ -277,7 +290,7 @@ def plan_leg(
     return LegResult("exact", pts.reshape(-1, len(start)), t_plan, t_simp, counter[0])
 
 
-def plan_baseline(checker: Any, bounds: NDArray, start: NDArray, goal: NDArray, *,
+def plan_baseline(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArray, *,
                   planner: str = "RRTConnect", time_limit: float = 10.0, smooth: bool = False
                   ) -> tuple[str, NDArray | None, NDArray | None, float]:
     """OMPL alone, for comparisons: the validity checker only (``checker.valid`` on states),

@@ -42,13 +42,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from math import comb
-from typing import Any
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ratmotion.motions import bspline as bs
 from ratmotion.errors import InvalidInputError
+
+if TYPE_CHECKING:
+    from ratmotion.motions.rational import RationalMotion
+
+#: A motion type kept by :func:`scale_motion` (planar, spherical or spatial).
+_M = TypeVar("_M", bound="RationalMotion")
 
 __all__ = [
     "LIMIT_KEYS",
@@ -141,7 +147,7 @@ def _piece_bounds(C: NDArray, h: NDArray) -> NDArray:
     return out * (1 + _ROUND)
 
 
-def _sampled(motion: Any, t: NDArray) -> NDArray:
+def _sampled(motion: RationalMotion, t: NDArray) -> NDArray:
     """(len(t), 4) sampled ``[|x'|, |x''|, |omega|, |omega'|]``."""
     D1 = motion.derivative_matrices(t, 1)
     D2 = motion.derivative_matrices(t, 2)
@@ -155,7 +161,7 @@ def _sampled(motion: Any, t: NDArray) -> NDArray:
                             np.linalg.norm(skew(al), axis=(1, 2)) / math.sqrt(2)])
 
 
-def derivative_bounds(motion: Any, *, rtol: float = 0.05, max_depth: int = 10,
+def derivative_bounds(motion: RationalMotion, *, rtol: float = 0.05, max_depth: int = 10,
                       samples: int = 16) -> DerivativeBounds:
     """Certified upper bounds of the reference point's speed and acceleration and of the
     angular speed and acceleration over the motion's parameter range (module docstring,
@@ -190,7 +196,7 @@ def derivative_bounds(motion: Any, *, rtol: float = 0.05, max_depth: int = 10,
     return DerivativeBounds(*(float(v) for v in best))
 
 
-def scale_motion(motion: Any, duration: float, start: float = 0.0) -> Any:
+def scale_motion(motion: _M, duration: float, start: float = 0.0) -> _M:
     """The same curve of poses on ``[start, start + duration]``: knots mapped affinely,
     control positions kept (a spatial motion's quaternion generator mapped alike)."""
     a, b = motion.t_range
@@ -217,14 +223,14 @@ class TimeScaling:
     limits, when the motion is returned unscaled) and the ``binding`` limit's key (None without
     limits)."""
 
-    motion: Any
+    motion: RationalMotion
     duration: float
     limits: dict
     peaks: DerivativeBounds | None
     binding: str | None
 
 
-def time_scale(motion: Any, limits: dict) -> TimeScaling:
+def time_scale(motion: RationalMotion, limits: dict) -> TimeScaling:
     """The shortest uniform time scaling of ``motion`` respecting ``limits`` (keys
     ``LIMIT_KEYS``, values > 0 or None), eq. T3 with certified bounds.  Without any limit the
     motion is returned as it is."""
@@ -253,7 +259,7 @@ def time_scale(motion: Any, limits: dict) -> TimeScaling:
     return TimeScaling(m2, float(tau * s), dict(zip(LIMIT_KEYS, lims)), peaks, binding)
 
 
-def derivatives(motion: Any, t: NDArray) -> tuple[NDArray, NDArray]:
+def derivatives(motion: RationalMotion, t: NDArray) -> tuple[NDArray, NDArray]:
     """First and second derivatives ``(N', N'')`` of the normalized motion ``N = M / w`` at
     ``t``, from one evaluation each of ``M``, ``M'`` and ``M''`` (Leibniz's rule for
     ``M = N w``, eqs. T1-T2 in matrix form; the values of ``derivative_matrices``)."""
@@ -264,7 +270,7 @@ def derivatives(motion: Any, t: NDArray) -> tuple[NDArray, NDArray]:
     return n1, (m2 - n0 * w2 - 2 * n1 * w1) / w0
 
 
-def quality(motion: Any, *, samples: int = 4001) -> dict:
+def quality(motion: RationalMotion, *, samples: int = 4001) -> dict:
     """Sampled quality figures of a motion's reference point (the body-frame origin) at
     ``samples`` evenly spaced parameters: ``path_length`` L (trapezoid rule on the speed),
     ``peak_acceleration`` ``max|p''| T^2 / L`` (dimensionless, invariant under uniform time

@@ -25,14 +25,19 @@ validator; nothing here imports OMPL.
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.errors import InvalidInputError
+from ratmotion.motions.quaternion import rotation_angle
 from ratmotion.planning.scene.convert import body_radius
+
+if TYPE_CHECKING:
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+    from ratmotion.geometry.solids import Solid
 
 __all__ = ["PlanarChecker", "SpatialChecker"]
 
@@ -51,8 +56,8 @@ class PlanarChecker:
         factor ``1 / cos(pi / (4 quad_segs))`` to contain the exact sum).
     """
 
-    def __init__(self, body: Any, obstacles: Any, delta: float, *, step: float | None = None,
-                 quad_segs: int = 8) -> None:
+    def __init__(self, body: PlanarShape, obstacles: ObstacleSet, delta: float, *,
+                 step: float | None = None, quad_segs: int = 8) -> None:
         from ratmotion.geometry.figures import circle_polygon
 
         self.delta = float(delta)
@@ -168,7 +173,7 @@ class SpatialChecker:
     """Validity of spatial poses (x, y, z, qx, qy, qz, qw) for the body grown by ``delta``
     (python-fcl through ExactScene with clearance ``delta``)."""
 
-    def __init__(self, body: Any, obstacles: Sequence[Any], delta: float, *,
+    def __init__(self, body: Solid, obstacles: Sequence[Solid], delta: float, *,
                  step: float | None = None) -> None:
         from ratmotion.geometry.solids import ExactScene
 
@@ -206,8 +211,7 @@ class SpatialChecker:
             s = min(1.0, s + (c - 0.5 * self.delta) / length)
 
     def _bound(self, a: NDArray, b: NDArray) -> float:
-        qa, qb = a[3:] / np.linalg.norm(a[3:]), b[3:] / np.linalg.norm(b[3:])
-        theta = 2.0 * np.arccos(min(1.0, abs(float(np.dot(qa, qb)))))
+        theta = float(rotation_angle(a[3:], b[3:]))
         return float(np.linalg.norm(b[:3] - a[:3])) + self.radius * theta
 
     def segment_poses(self, a: NDArray, b: NDArray) -> NDArray:
@@ -218,11 +222,9 @@ class SpatialChecker:
 
     def _at(self, a: NDArray, b: NDArray, s: NDArray) -> NDArray:
         qa, qb = a[3:] / np.linalg.norm(a[3:]), b[3:] / np.linalg.norm(b[3:])
-        d = float(np.dot(qa, qb))
-        if d < 0:
-            qb, d = -qb, -d
-        theta = 2.0 * np.arccos(min(1.0, d))
-        half = theta / 2
+        if float(np.dot(qa, qb)) < 0:
+            qb = -qb
+        half = 0.5 * float(rotation_angle(qa, qb))
         if half < 1e-9:
             q = qa[None] * (1 - s[:, None]) + qb[None] * s[:, None]
         else:

@@ -20,8 +20,9 @@ from ratmotion._lazy import lazy_exports
 _MODULES = {
     "loader": ("load_scene", "parse_scene", "dump_scene", "outside_bounds"),
     "types": ("Scene", "Shape", "MotionSection", "CheckSection", "PlanSection", "SceneError", "SceneWarning", "scene_to_dict", "FORMAT"),
-    "convert": ("scene_geometry", "scene_solids", "planar_shape", "planar_obstacles", "body_radius"),
-    "motion": ("scene_motion",),
+    "convert": ("scene_geometry", "scene_figures", "scene_solids", "planar_shape", "planar_obstacles",
+                "body_radius"),
+    "motion": ("scene_motion", "planar_scene_motion", "spatial_scene_motion"),
     "omplapp": ("import_cfg",),
 }
 _WHERE = {name: f"{__name__}.{module}" for module, names in _MODULES.items() for name in names}

@@ -7,8 +7,8 @@ shapes, shapely geometries and trimesh meshes are accepted alike:
   a :class:`~ratmotion.geometry.figures.PlanarShape`) and :func:`planar_obstacles` (an
   :class:`~ratmotion.geometry.figures.ObstacleSet`);
 * spatial: :func:`solid` (a scene ``Shape``, a ``trimesh.Trimesh`` or ``trimesh.Scene`` or a
-  :class:`~ratmotion.geometry.solids.Solid`) and :func:`solids` (obstacle meshes must be
-  watertight: fcl treats a mesh as a triangle soup, so an obstacle needs an inside);
+  :class:`~ratmotion.geometry.solids.Solid`) and :func:`solids`; a mesh is a solid or a
+  surface (a scene's ``solid = true | false``, :mod:`ratmotion.geometry.solids`);
 * scenes: :func:`scene_geometry` (the body and obstacles of a planar or spatial scene, every
   message prefixed with the scene path) and :func:`scene_solids` (spatial scenes);
 * :func:`body_radius`: the circumradius of a converted body about its reference point (the
@@ -24,11 +24,29 @@ obstacle (one geometry, mesh or solid) counts as a list of one.  Bad input raise
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
 from ratmotion.errors import InvalidInputError
+
+if TYPE_CHECKING:
+    from shapely.geometry import MultiPolygon, Polygon
+    from trimesh import Scene as MeshScene
+    from trimesh import Trimesh
+
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+    from ratmotion.geometry.prepared3d import PreparedScene3D
+    from ratmotion.geometry.solids import Solid
+    from ratmotion.planning.scene.types import Scene, Shape
+
+    #: What converts to a planar body or obstacle.
+    PlanarInput = Polygon | MultiPolygon | PlanarShape | Shape
+    #: What converts to a spatial body or obstacle.
+    SpatialInput = Trimesh | MeshScene | Solid | Shape
+
+_T = TypeVar("_T")
 
 __all__ = [
     "planar_shape",
@@ -36,12 +54,13 @@ __all__ = [
     "solid",
     "solids",
     "scene_geometry",
+    "scene_figures",
     "scene_solids",
     "body_radius",
 ]
 
 
-def planar_shape(shape: Any, name: str = "body") -> Any:
+def planar_shape(shape: PlanarInput, name: str = "body") -> PlanarShape:
     """A :class:`~ratmotion.geometry.figures.PlanarShape` from what
     :func:`ratmotion.geometry.inputs.planar_figure` takes (a shapely ``Polygon`` or
     ``MultiPolygon``, a planar scene shape or a PlanarShape); messages name ``name``."""
@@ -50,7 +69,8 @@ def planar_shape(shape: Any, name: str = "body") -> Any:
     return planar_figure(shape, name)
 
 
-def planar_obstacles(obstacles: Any, name: str = "obstacles") -> Any:
+def planar_obstacles(obstacles: Iterable[PlanarInput] | PlanarInput | ObstacleSet,
+                     name: str = "obstacles") -> ObstacleSet:
     """An :class:`~ratmotion.geometry.figures.ObstacleSet` from what
     :func:`ratmotion.geometry.inputs.planar_obstacles` takes (a sequence of planar shapes, or
     one); ``name[i]`` names obstacle ``i``."""
@@ -59,7 +79,7 @@ def planar_obstacles(obstacles: Any, name: str = "obstacles") -> Any:
     return obstacle_set(obstacles, name)
 
 
-def solid(shape: Any, name: str = "body") -> Any:
+def solid(shape: SpatialInput, name: str = "body") -> Solid:
     """A :class:`~ratmotion.geometry.solids.Solid` from a ``trimesh.Trimesh`` or
     ``trimesh.Scene`` (in its own frame: a body's frame, or the world for an obstacle), a
     spatial scene ``Shape`` (``kind`` mesh | box | sphere | cylinder | capsule, placed by its
@@ -77,11 +97,12 @@ def solid(shape: Any, name: str = "body") -> Any:
             "mesh", "box", "sphere", "cylinder", "capsule"):  # a scene shape
         return solid_from_params(shape.kind, mesh_path=shape.mesh_path, box=shape.box,
                                  radius=shape.radius, height=shape.height, pose=shape.pose,
-                                 name=name)
+                                 name=name, solid=getattr(shape, "solid", None))
     return as_solid(shape, name)
 
 
-def solids(obstacles: Any, name: str = "obstacles") -> list:
+def solids(obstacles: Iterable[SpatialInput] | SpatialInput | PreparedScene3D,
+           name: str = "obstacles") -> list[Solid]:
     """Obstacle solids (world frame) from a sequence of what :func:`solid` takes, or one such
     shape, or a prepared scene (:class:`~ratmotion.geometry.prepared3d.PreparedScene3D`, its
     solids); ``name[i]`` names obstacle ``i``.
@@ -89,23 +110,18 @@ def solids(obstacles: Any, name: str = "obstacles") -> list:
     Raises
     ------
     InvalidInputError
-        What :func:`solid` raises, and one line per obstacle mesh that is not watertight.
+        What :func:`solid` raises (meshes may be solids or surfaces, see
+        :mod:`ratmotion.geometry.solids`).
     """
     from ratmotion.geometry.inputs import spatial_obstacle_list
     from ratmotion.geometry.prepared3d import PreparedScene3D
 
     if isinstance(obstacles, PreparedScene3D):
         return list(obstacles.obstacles)
-    out = [solid(s, f"{name}[{i}]") for i, s in enumerate(spatial_obstacle_list(obstacles, name))]
-    bad = [f"{name}[{i}].mesh: mesh is not watertight (fcl treats meshes as triangle soups; an "
-           f"obstacle needs an inside)" for i, s in enumerate(out)
-           if s.kind == "mesh" and not s.watertight]
-    if bad:
-        raise InvalidInputError(*bad)
-    return out
+    return [solid(s, f"{name}[{i}]") for i, s in enumerate(spatial_obstacle_list(obstacles, name))]
 
 
-def _prefixed(scene: Any, convert: Any, *args: Any) -> Any:
+def _prefixed(scene: Scene, convert: Callable[..., _T], *args: object) -> _T:
     """``convert(*args)`` with the messages of its InvalidInputError prefixed by the scene path."""
     try:
         return convert(*args)
@@ -113,15 +129,27 @@ def _prefixed(scene: Any, convert: Any, *args: Any) -> Any:
         raise InvalidInputError(*(f"{scene.path}: {p}" for p in error.problems)) from None
 
 
-def scene_solids(scene: Any) -> tuple[Any, list]:
+def scene_solids(scene: Scene) -> tuple[Solid, list[Solid]]:
     """Body and obstacle solids of a spatial scene (``scene.path``, ``scene.body``,
     ``scene.obstacles``); messages are prefixed with the scene path."""
     return _prefixed(scene, solid, scene.body, "body"), _prefixed(scene, solids, scene.obstacles)
 
 
-def scene_geometry(scene: Any) -> tuple[Any, Any]:
-    """The body and obstacles of a scene: ``(PlanarShape, ObstacleSet)`` for a planar scene,
-    ``(Solid, list of Solid)`` for a spatial one (``scene.space``).
+def scene_figures(scene: Scene) -> tuple[PlanarShape, ObstacleSet]:
+    """Body and obstacles of a planar scene (``scene.path``, ``scene.body``,
+    ``scene.obstacles``); messages are prefixed with the scene path."""
+    return (_prefixed(scene, planar_shape, scene.body, "body"),
+            _prefixed(scene, planar_obstacles, scene.obstacles))
+
+
+#: The converter of each scene ``space`` (:data:`~ratmotion.planning.scene.types.SPACES`).
+_SCENE_CONVERTERS = {"planar": scene_figures, "spatial": scene_solids}
+
+
+def scene_geometry(scene: Scene) -> tuple[PlanarShape, ObstacleSet] | tuple[Solid, list[Solid]]:
+    """The body and obstacles of a scene: ``(PlanarShape, ObstacleSet)`` for a planar scene
+    (:func:`scene_figures`), ``(Solid, list of Solid)`` for a spatial one
+    (:func:`scene_solids`), by ``scene.space``.
 
     Raises
     ------
@@ -131,13 +159,10 @@ def scene_geometry(scene: Any) -> tuple[Any, Any]:
         A shape that does not convert (prefixed with the scene path).
     """
     scene.require("body")
-    if scene.space == "planar":
-        return (_prefixed(scene, planar_shape, scene.body, "body"),
-                _prefixed(scene, planar_obstacles, scene.obstacles))
-    return scene_solids(scene)
+    return _SCENE_CONVERTERS[scene.space](scene)
 
 
-def body_radius(body: Any) -> float:
+def body_radius(body: PlanarShape | Solid) -> float:
     """Circumradius of a converted body about its reference point (the body-frame origin):
     planar :class:`~ratmotion.geometry.figures.PlanarShape` (exact for circles, over the
     vertices for polygons) or spatial :class:`~ratmotion.geometry.solids.Solid` (over its core,

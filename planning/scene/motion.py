@@ -2,19 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
-__all__ = ["scene_motion"]
+if TYPE_CHECKING:
+    from ratmotion.motions.planar import PlanarMotion
+    from ratmotion.motions.spatial import SphericalMotion, SpatialMotion
+    from ratmotion.planning.scene.types import Scene
+
+__all__ = ["scene_motion", "planar_scene_motion", "spatial_scene_motion"]
 
 
-def scene_motion(scene: Any) -> tuple[Any, dict | None]:
-    """The motion of a scene's ``[motion]`` section and its interpolation summary (None when
-    the motion comes from a file): planar scenes by the scheme of ``[motion] scheme``
-    (:func:`ratmotion.motions.interpolate.interpolate_poses`), spatial scenes by
-    :func:`ratmotion.motions.spatial.interpolate_spatial` (the C2 quaternion scheme;
-    a motion file must then hold a spatial or spherical motion)."""
-    if scene.space == "spatial":
-        return _spatial_motion(scene)
+def planar_scene_motion(scene: Scene) -> tuple[PlanarMotion, dict | None]:
+    """The motion of a planar scene's ``[motion]`` by the scheme of ``[motion] scheme``
+    (:func:`ratmotion.motions.interpolate.interpolate_poses`) and its interpolation summary,
+    or the motion of ``[motion] file`` and None."""
     from ratmotion.motions.interpolate import interpolate_poses
     from ratmotion.motions.motion_json import read_motion
 
@@ -25,7 +26,10 @@ def scene_motion(scene: Any) -> tuple[Any, dict | None]:
     return res.motion, res.as_dict()
 
 
-def _spatial_motion(scene: Any) -> tuple[Any, dict | None]:
+def spatial_scene_motion(scene: Scene) -> tuple[SpatialMotion | SphericalMotion, dict | None]:
+    """The motion of a spatial scene's ``[motion]`` by the C2 quaternion scheme
+    (:func:`ratmotion.motions.spatial.interpolate_spatial`) and its interpolation summary, or
+    the motion of ``[motion] file`` (which must hold a spatial or spherical motion) and None."""
     import numpy as np
 
     from ratmotion.errors import InvalidInputError
@@ -42,3 +46,14 @@ def _spatial_motion(scene: Any) -> tuple[Any, dict | None]:
         return motion, None
     res = interpolate_spatial(sec.poses, sec.times)
     return res.motion, res.as_dict()
+
+
+#: The motion reader of each scene ``space`` (:data:`~ratmotion.planning.scene.types.SPACES`).
+_SCENE_MOTIONS = {"planar": planar_scene_motion, "spatial": spatial_scene_motion}
+
+
+def scene_motion(scene: Scene) -> tuple[PlanarMotion | SpatialMotion | SphericalMotion, dict | None]:
+    """The motion of a scene's ``[motion]`` section and its interpolation summary (None when
+    the motion comes from a file), by ``scene.space``: :func:`planar_scene_motion` or
+    :func:`spatial_scene_motion`."""
+    return _SCENE_MOTIONS[scene.space](scene)

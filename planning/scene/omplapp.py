@@ -30,7 +30,16 @@ circumradius.
 Spatial problems: the meshes are referenced as they are (``mesh = "..."`` paths relative to
 the written scene) with a ``pose`` that applies the frame change (and, for the robot, the
 shift); poses are ``[x, y, z, qx, qy, qz, qw]``.  Without ``volume`` bounds the workspace is
-the box of the world, start and goal positions, grown by the robot's circumradius.
+the box of the world, start and goal positions, grown by the robot's circumradius.  OMPL.app
+(through FCL) reads every mesh as a triangle soup, and its meshes are seldom closed (an
+environment is often hundreds of separate open pieces): a mesh that is not closed and
+consistently oriented is written with ``solid = false`` (a surface: a contact is a triangle
+crossing, as in OMPL.app), a closed one without the key (a solid: inside counts, which
+OMPL.app does not check; see :mod:`ratmotion.geometry.solids`).
+
+Keys that a geometric plan cannot honour are reported as a
+:class:`~ratmotion.errors.SceneWarning` naming them, never dropped silently: ``control``
+(OMPL.app's control-based planning, e.g. ``kinematic_car``; the imported plan is geometric).
 
 The written scene is compact TOML: one line per short array, coordinates that are float32
 values of a mesh as the shortest decimal that rounds to that float32 value.
@@ -45,16 +54,23 @@ import json
 import math
 import os
 import re
+import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
-from ratmotion.errors import InvalidInputError
+if TYPE_CHECKING:
+    import trimesh
+    from shapely.geometry import MultiPolygon, Polygon
 
-__all__ = ["UP_AXIS_MATRICES", "read_cfg", "up_axis", "assimp_vertices", "robot_shift",
-           "project_mesh", "cfg_to_scene_dict", "scene_toml", "import_cfg"]
+    from ratmotion.planning.scene.types import Scene
+
+from ratmotion.errors import InvalidInputError, SceneWarning
+
+__all__ = ["UP_AXIS_MATRICES", "IGNORED_KEYS", "read_cfg", "up_axis", "assimp_vertices",
+           "robot_shift", "project_mesh", "cfg_to_scene_dict", "scene_toml", "import_cfg"]
 
 #: Assimp's Collada up-axis conversion (file coordinates -> Assimp's y-up frame), row-major.
 UP_AXIS_MATRICES: dict[str, np.ndarray] = {
@@ -126,20 +142,45 @@ def up_axis(path: str | Path) -> str:
 
 
 def _load_mesh(path: Path, label: str):
+    """The mesh of ``path`` as trimesh loads it (as the scene loader will), or one line
+    naming the file: not found, empty, unreadable, or without triangles."""
     import trimesh
 
     if not path.is_file():
         raise InvalidInputError(f"{label}: mesh file {path} not found")
     try:
+        empty = path.stat().st_size == 0
+    except OSError as exc:
+        raise InvalidInputError(f"{label}: cannot read mesh file {path}: "
+                                f"{exc.strerror or exc}") from None
+    if empty:
+        raise InvalidInputError(f"{label}: mesh file {path} is empty")
+    try:
         mesh = trimesh.load(str(path), force="mesh")
     except Exception as exc:  # trimesh raises many types for bad files
-        raise InvalidInputError(f"{label}: cannot read mesh {path.name}: {exc}") from None
+        why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        why = re.sub(r"^(?:\w+(?:Error|Exception): )+", "", why)  # (pycollada repeats its class)
+        raise InvalidInputError(f"{label}: mesh file {path} is not a readable "
+                                f"{path.suffix.lstrip('.').upper() or 'mesh'} file ({why})") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise InvalidInputError(f"{label}: mesh {path.name} has no triangles")
+        raise InvalidInputError(f"{label}: mesh file {path} has no triangles")
     return mesh
 
 
-def assimp_vertices(mesh: Any, axis: str) -> np.ndarray:
+#: ``[problem]`` keys that a geometric plan cannot honour: reported, never dropped silently.
+IGNORED_KEYS = {"control": "the plan is geometric: OMPL.app's control-based planning "
+                           "(a car or a dynamic system) is not imported"}
+
+
+def _surface_key(mesh: Any) -> dict:
+    """``{"solid": False}`` for a mesh that is not closed and consistently oriented (OMPL.app's
+    triangle soups), else nothing (a solid by default)."""
+    from ratmotion.geometry.solids import closure_problem
+
+    return {"solid": False} if closure_problem(mesh) is not None else {}
+
+
+def assimp_vertices(mesh: trimesh.Trimesh, axis: str) -> np.ndarray:
     """The mesh's vertices (n, 3) in Assimp's frame (:data:`UP_AXIS_MATRICES`), float32 as
     Assimp stores them."""
     v = np.asarray(mesh.vertices, dtype=np.float64) @ UP_AXIS_MATRICES[axis].T
@@ -154,7 +195,7 @@ def robot_shift(vertices: np.ndarray, planar: bool) -> np.ndarray:
     return c
 
 
-def project_mesh(vertices: np.ndarray, faces: np.ndarray) -> Any:
+def project_mesh(vertices: np.ndarray, faces: np.ndarray) -> Polygon | MultiPolygon:
     """Union of the triangles ``vertices[faces]`` projected to the x-y plane (a shapely
     Polygon or MultiPolygon; triangles seen edge-on are dropped, collinear vertices removed)."""
     tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)][:, :, :2]
@@ -168,7 +209,7 @@ def project_mesh(vertices: np.ndarray, faces: np.ndarray) -> Any:
     return shapely.simplify(union, 0.0)
 
 
-def _polygon_dict(poly: Any) -> dict:
+def _polygon_dict(poly: Polygon) -> dict:
     poly = shapely.orient_polygons(poly)
     out: dict = {"polygon": np.asarray(poly.exterior.coords)[:-1].tolist()}
     if len(poly.interiors):
@@ -210,6 +251,10 @@ def cfg_to_scene_dict(cfg: str | Path, out: str | Path) -> dict:
     for key in ("robot", "world"):
         if key not in prob:
             raise InvalidInputError(f"{label}: problem.{key}: missing")
+    for key, why in IGNORED_KEYS.items():
+        if key in prob:
+            warnings.warn(f"{label}: problem.{key} = {prob[key]}: ignored ({why})", SceneWarning,
+                          stacklevel=2)
     robot_path = (cfg.parent / prob["robot"]).resolve()
     world_path = (cfg.parent / prob["world"]).resolve()
     raw = prob.get("name", cfg.stem)
@@ -256,10 +301,12 @@ def cfg_to_scene_dict(cfg: str | Path, out: str | Path) -> dict:
             box = ((pts.min(axis=0) - radius).tolist(), (pts.max(axis=0) + radius).tolist())
         doc["workspace"] = {"bounds": [list(box[0]), list(box[1])]}
         # body point = R v - shift (R the up-axis rotation): the pose [-shift, q(R)]
-        body: dict = {"mesh": Path(os.path.relpath(robot_path, rel)).as_posix()}
+        body: dict = {"mesh": Path(os.path.relpath(robot_path, rel)).as_posix(),
+                      **_surface_key(robot_mesh)}
         if robot_axis != "Y_UP" or shift.any():
             body["pose"] = [float(-s) for s in shift] + _UP_AXIS_QUATERNIONS[robot_axis]
-        obstacle: dict = {"mesh": Path(os.path.relpath(world_path, rel)).as_posix()}
+        obstacle: dict = {"mesh": Path(os.path.relpath(world_path, rel)).as_posix(),
+                          **_surface_key(world_mesh)}
         if world_axis != "Y_UP":
             obstacle["pose"] = [0.0, 0.0, 0.0] + _UP_AXIS_QUATERNIONS[world_axis]
         doc["body"] = body
@@ -341,7 +388,7 @@ def scene_toml(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def import_cfg(cfg: str | Path, out: str | Path) -> Any:
+def import_cfg(cfg: str | Path, out: str | Path) -> Scene:
     """Convert OMPL.app problem ``cfg`` into the scene file ``out`` (TOML) and return the
     loaded :class:`~ratmotion.planning.scene.loader.Scene`.
 

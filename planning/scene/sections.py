@@ -322,7 +322,7 @@ def _repeats(ctx: _Ctx, poses: np.ndarray, names: Sequence[str]) -> bool:
 
 def _spatial_shape(ctx: _Ctx, table: Mapping, where: str) -> Shape | None:
     hinted = _check_keys(ctx, table, where,
-                         SPATIAL_SHAPES + ("pose",) + PLANAR_SHAPES + ("holes",))
+                         SPATIAL_SHAPES + ("pose", "solid") + PLANAR_SHAPES + ("holes",))
     for key in PLANAR_SHAPES + ("holes",):
         if key in table:
             ctx.add(f"{where}.{key}", "not a spatial shape key (space is 'spatial'; spatial "
@@ -341,6 +341,11 @@ def _spatial_shape(ctx: _Ctx, table: Mapping, where: str) -> Shape | None:
     value = table[kind]
     here = f"{where}.{kind}"
     shape = None
+    solid = None  # a mesh's semantics: solid (inside counts) or surface; None: by closedness
+    if "solid" in table:
+        solid = _boolean(ctx, table["solid"], f"{where}.solid")
+        if kind != "mesh":
+            ctx.add(f"{where}.solid", f"only a mesh takes solid (a {kind} is always a solid)")
 
     def size(v: Any, w: str) -> float | None:
         x = _real(ctx, v, w, lo=0.0, lo_open=True)
@@ -356,7 +361,7 @@ def _spatial_shape(ctx: _Ctx, table: Mapping, where: str) -> Shape | None:
             if reason is not None:
                 ctx.add(here, f"{value!r}: {reason}")
             else:
-                shape = Shape("mesh", mesh_path=path)
+                shape = Shape("mesh", mesh_path=path, solid=solid)
     elif kind == "box":
         b = _vector(ctx, value, here, 3, "side lengths [lx, ly, lz]")
         if b is not None:
@@ -393,9 +398,13 @@ def _shape(ctx: _Ctx, value: Any, where: str, space: str) -> Shape | None:
     table = _table(ctx, value, where)
     if table is None:
         return None
-    if space == "planar":
-        return _planar_shape(ctx, table, where)
-    return _spatial_shape(ctx, table, where)
+    return _SHAPE_READERS[space](ctx, table, where)
+
+
+#: The shape reader of each ``space``.
+_SHAPE_READERS = {"planar": _planar_shape, "spatial": _spatial_shape}
+#: The ``[motion] scheme`` values of each ``space`` (spatial scenes: the C2 quaternion scheme).
+_MOTION_SCHEMES = {"planar": _SCHEMES, "spatial": ("auto",)}
 
 
 def _motion(ctx: _Ctx, data: Mapping, space: str) -> MotionSection | None:
@@ -412,8 +421,10 @@ def _motion(ctx: _Ctx, data: Mapping, space: str) -> MotionSection | None:
     scheme = "auto"
     if "scheme" in m:
         scheme = _string(ctx, m["scheme"], "motion.scheme", _SCHEMES)
-        if scheme is not None and space == "spatial" and scheme != "auto":
-            ctx.add("motion.scheme", f"spatial scenes take scheme 'auto' only, got {scheme!r}")
+        allowed = _MOTION_SCHEMES[space]
+        if scheme is not None and scheme not in allowed:
+            ctx.add("motion.scheme", f"{space} scenes take scheme "
+                                     f"{' or '.join(map(repr, allowed))} only, got {scheme!r}")
             scheme = None
         if has_file and not has_poses:
             ctx.add("motion.scheme", "only with poses (a motion file is not interpolated)")
@@ -513,6 +524,8 @@ def _check(ctx: _Ctx, data: Mapping) -> CheckSection:
 
 #: Interpolation schemes of the keyframe search (``[plan] scheme``).
 _PLAN_SCHEMES = ("best", "classical", "auto", "quartic")
+#: The ``[plan] scheme`` values of each ``space`` (spatial: one C2 scheme, which "best" takes).
+_PLAN_SCHEMES_OF = {"planar": _PLAN_SCHEMES, "spatial": ("best", "classical")}
 #: Limits of the time scaling (``[plan]`` keys; :data:`ratmotion.planning.planner.timing.LIMIT_KEYS`).
 _LIMIT_KEYS = ("max_speed", "max_acceleration", "max_angular_speed", "max_angular_acceleration")
 
@@ -564,8 +577,10 @@ def _plan(ctx: _Ctx, data: Mapping, space: str, bounds: np.ndarray | None
                                             lo=0)
     if "scheme" in p:
         values["scheme"] = _string(ctx, p["scheme"], "plan.scheme", _PLAN_SCHEMES)
-        if values["scheme"] not in (None, "best", "classical") and space != "planar":
-            ctx.add("plan.scheme", "spatial scenes take \"best\" or \"classical\" only")
+        allowed = _PLAN_SCHEMES_OF[space]
+        if values["scheme"] is not None and values["scheme"] not in allowed:
+            quoted = " or ".join(f'"{name}"' for name in allowed)
+            ctx.add("plan.scheme", f"{space} scenes take {quoted} only")
     for key in _LIMIT_KEYS:
         if key in p:
             values[key] = _real(ctx, p[key], f"plan.{key}", lo=0.0, lo_open=True)

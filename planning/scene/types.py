@@ -155,6 +155,10 @@ class Shape(_Value):
     pose : (7,) float or None
         Spatial shapes only (always set, identity when omitted): ``[x, y, z, qx, qy, qz, qw]``
         with a unit quaternion, scalar last.
+    solid : bool or None
+        A mesh's ``solid = true | false``: a solid (inside counts) or a surface (a triangle
+        soup); None when not given (a solid when the mesh is closed and consistently
+        oriented, see :mod:`ratmotion.geometry.solids`).
     """
 
     kind: str
@@ -166,6 +170,7 @@ class Shape(_Value):
     box: np.ndarray | None = None
     height: float | None = None
     pose: np.ndarray | None = None
+    solid: bool | None = None
 
     def __post_init__(self) -> None:
         for name in ("polygon", "center", "box", "pose"):
@@ -323,6 +328,8 @@ def _shape_dict(s: Shape, rel) -> dict:
         return {"circle": {"center": s.center.tolist(), "radius": s.radius}}
     if s.kind == "mesh":
         out = {"mesh": rel(s.mesh_path)}
+        if s.solid is not None:
+            out["solid"] = s.solid
     elif s.kind == "box":
         out = {"box": s.box.tolist()}
     elif s.kind == "sphere":

@@ -12,45 +12,67 @@ motion:
   inscribed polygons of circles (planar, shapely, so each sample is a true distance of a
   subset and bounds the minimum from above) or fcl's distance of the exact solids (spatial;
   an estimate, fcl may overestimate in symmetric poses), with its time ``t_upper``.
+
+It takes the motion and the converted geometry of the check it brackets
+(:func:`ratmotion.planning.tasks.results.check_scene` builds them once); the clearance-0 check
+is not the check with clearance D, whose certificate says nothing about contact, so it runs
+here.  The two sides differ only through the space object
+(:mod:`ratmotion.planning.spaces`): its check, its sampled distances and their cap.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
-import shapely
 
-__all__ = ["clearance_bracket", "sampled_distances_planar"]
+from ratmotion.planning.spaces import PLANAR, CheckOptions, space_of
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+    from ratmotion.geometry.solids import Solid
+    from ratmotion.motions.planar import PlanarMotion
+    from ratmotion.motions.spatial import SphericalMotion, SpatialMotion
+    from ratmotion.planning.spaces import Space
+
+__all__ = ["clearance_bracket", "sampled_distances_planar", "BRACKET_CLEARANCE_GAP"]
+
+#: ``clearance_gap`` of the clearance-0 check where the space refines its clearance bound
+#: (planar): the lower bound is within 1 % of the true minimum distance.
+BRACKET_CLEARANCE_GAP = 0.01
 
 
-def sampled_distances_planar(motion: Any, body: Any, obstacles: Any,
-                             ts: np.ndarray) -> np.ndarray:
+def sampled_distances_planar(motion: PlanarMotion, body: PlanarShape, obstacles: ObstacleSet,
+                             ts: ArrayLike) -> np.ndarray:
     """Distances (len(ts), n_obstacles) from the body at ``motion(ts)`` to each obstacle:
-    exact for polygons, inscribed 64-gons for circles (so never below the true distance).
+    exact for polygons, inscribed 64-gons for circles (so never below the true distance)
+    (:meth:`~ratmotion.planning.spaces.PlanarSpace.sampled_distances`).
 
     ``body`` a :class:`~ratmotion.geometry.figures.PlanarShape`, ``obstacles`` an
-    :class:`~ratmotion.geometry.figures.ObstacleSet`; vectorized over ``ts`` (one
-    ``shapely.transform`` over copies of the body, one ``shapely.distance`` call).
+    :class:`~ratmotion.geometry.figures.ObstacleSet`.
     """
-    region = body.region(kind="inner", sides=64)
-    n = len(shapely.get_coordinates(region))
-    M = motion.matrices(np.asarray(ts, float))  # (T, 3, 3), weight 1
-
-    def place(xy: np.ndarray) -> np.ndarray:
-        p = xy.reshape(len(M), n, 2)
-        out = np.einsum("tij,tnj->tni", M[:, 1:, 1:], p) + M[:, None, 1:, 0]
-        return out.reshape(-1, 2)
-
-    placed = shapely.transform(np.full(len(M), region, dtype=object), place)
-    obs = np.array([s.region(kind="inner", sides=64) for s in obstacles.shapes], dtype=object)
-    if obs.size == 0:
-        return np.full((len(M), 0), np.inf)
-    return shapely.distance(placed[:, None], obs[None, :])
+    return PLANAR.sampled_distances(motion, body, obstacles, ts)
 
 
-def clearance_bracket(scene: Any, tolerance: float, samples: int = 2001) -> dict:
-    """Contact or not, and the bracket of the true minimum distance of the scene's motion.
+def clearance_bracket(motion: PlanarMotion | SpatialMotion | SphericalMotion,
+                      body: PlanarShape | Solid, obstacles: ObstacleSet | list[Solid], *,
+                      tolerance: float | None, space: Space | str, samples: int = 2001) -> dict:
+    """Contact or not, and the bracket of the true minimum distance of ``motion``.
+
+    Parameters
+    ----------
+    motion, body, obstacles
+        The motion and the converted geometry of the check
+        (:meth:`~ratmotion.planning.spaces.PlanarSpace.scene_geometry`).
+    tolerance : float or None
+        Of the clearance-0 certified check (None: its default).
+    space : Space or str
+        The side (:func:`~ratmotion.planning.spaces.space_of`).
+    samples : int
+        Evenly spaced parameter values of the upper bound (at most the space's
+        ``max_distance_samples``).
 
     Returns
     -------
@@ -60,31 +82,14 @@ def clearance_bracket(scene: Any, tolerance: float, samples: int = 2001) -> dict
         bound of the minimum distance, 0 for a contact, None when undecided), ``upper``
         (smallest sampled distance), ``t_upper`` and ``obstacle_upper`` (where it was seen).
     """
-    from ratmotion.planning.scene.convert import scene_geometry
-    from ratmotion.planning.scene.motion import scene_motion
-
-    if scene.space == "spatial":
-        from ratmotion.geometry.certify3d import certify_spatial
-        from ratmotion.geometry.solids import ExactScene
-
-        body, obstacles = scene_geometry(scene)
-        motion, _ = scene_motion(scene)
-        cert = certify_spatial(motion, body, obstacles, tolerance=tolerance, clearance=0.0)
-        a, b = motion.t_range
-        ts = np.linspace(a, b, min(samples, 501))
-        exact = ExactScene(body, obstacles)
-        Ms = motion(ts)
-        d = np.array([[exact.distance_one(i, m) for i in range(len(obstacles))] for m in Ms])
-    else:
-        from ratmotion.geometry.certify import certify_planar
-
-        motion, _ = scene_motion(scene)
-        body, obstacles = scene_geometry(scene)
-        cert = certify_planar(motion, body, obstacles, tolerance=tolerance, clearance=0.0,
-                              clearance_gap=0.01)
-        a, b = motion.t_range
-        ts = np.linspace(a, b, samples)
-        d = sampled_distances_planar(motion, body, obstacles, ts)
+    space = space_of(space)
+    gap = BRACKET_CLEARANCE_GAP if space.refines_clearance else None
+    cert = space.certify(motion, body, obstacles,
+                         CheckOptions(tolerance=tolerance, clearance=0.0, clearance_gap=gap))
+    a, b = motion.t_range
+    cap = space.max_distance_samples
+    ts = np.linspace(a, b, samples if cap is None else min(samples, cap))
+    d = space.sampled_distances(motion, body, obstacles, ts)
     contact = cert.verdict == "collision"
     out: dict = {"contact": contact, "obstacle": cert.obstacle if contact else None,
                  "t_hit": cert.t_hit if contact else None,

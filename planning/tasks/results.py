@@ -5,27 +5,43 @@
   ``[motion]`` (planar: the scheme of ``[motion] scheme``; spatial: the C2 quaternion scheme)
   and its interpolation summary.
 * :func:`check_scene` -> :class:`SceneCheck`: the certificate of a planar or spatial scene
-  (:func:`ratmotion.geometry.certify.certify_planar`,
-  :func:`ratmotion.geometry.certify3d.certify_spatial`), with the clearance bracket of
-  ``--clearance D > 0``; :func:`certificate_payload` and :meth:`SceneCheck.payload` give the
-  ``check --json`` fields.
+  (:meth:`~ratmotion.planning.spaces.PlanarSpace.certify`: ``certify_planar`` or
+  ``certify_spatial``), with the clearance bracket of a clearance D > 0;
+  :func:`certificate_payload` and :meth:`SceneCheck.payload` give the ``check --json`` fields.
 * :func:`sweep_scene` -> :class:`SceneSweep`: the two-sided bound of the swept area (planar,
   :func:`ratmotion.geometry.sweep.swept_area`) or volume (spatial,
   :func:`ratmotion.geometry.sweep3d.swept_volume`).
 
-Bad arguments raise :class:`~ratmotion.errors.InvalidInputError` naming the command
-line option they come from (``--tolerance``, ``--clearance``, ``--clearance-gap``,
-``--rel-gap``); scene problems raise the loader's and the geometry's errors.
+The side of a scene is its :func:`~ratmotion.planning.spaces.space_of`; each scene's geometry
+and motion are built once and handed to the clearance bracket.  Bad arguments raise
+:class:`~ratmotion.errors.InvalidInputError` naming the argument (``tolerance``,
+``clearance``, ``clearance_gap``, ``rel_gap``; the command line names its options instead);
+scene problems raise the loader's and the geometry's errors.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from ratmotion.errors import InvalidInputError
 from ratmotion.planning.scene.motion import scene_motion
+
+if TYPE_CHECKING:
+    from typing import SupportsFloat
+
+    from ratmotion.geometry.certify import Certificate
+    from ratmotion.geometry.figures import ObstacleSet, PlanarShape
+    from ratmotion.geometry.solids import Solid
+    from ratmotion.geometry.sweep import SweptArea
+    from ratmotion.geometry.sweep3d import SweptVolume
+    from ratmotion.motions.planar import PlanarMotion
+    from ratmotion.motions.spatial import SphericalMotion, SpatialMotion
+    from ratmotion.planning.scene.types import Scene
+    from ratmotion.planning.spaces import Space
+
+    Motion = PlanarMotion | SpatialMotion | SphericalMotion
 
 __all__ = [
     "EXIT_CODES",
@@ -44,7 +60,7 @@ __all__ = [
 EXIT_CODES = {"free": 0, "collision": 1, "undecided": 3}
 
 
-def finite_or_none(x: Any) -> float | None:
+def finite_or_none(x: SupportsFloat | None) -> float | None:
     """``float(x)``, or None for None, NaN and infinities (JSON has no such numbers)."""
     if x is None:
         return None
@@ -52,7 +68,7 @@ def finite_or_none(x: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def certificate_payload(cert: Any, motion: Any, interp: dict | None) -> dict:
+def certificate_payload(cert: Certificate, motion: Motion, interp: dict | None) -> dict:
     """The ``check --json`` fields of a certificate (planar or spatial), without ``scene``,
     ``name`` and ``seconds_total``."""
     from ratmotion.motions.motion_json import motion_to_json
@@ -70,17 +86,21 @@ def certificate_payload(cert: Any, motion: Any, interp: dict | None) -> dict:
     }
 
 
-def clearance_fields(scene: Any, tolerance: float, clearance: float, verdict: str) -> dict:
-    """Payload fields of ``check --clearance D`` (D > 0): ``clearance``, ``contact`` (a
-    clearance-0 certified check found a contact; None when the verdict is free),
-    ``contact_obstacle``, ``contact_t``, ``distance_bounds`` ``[lower, upper]`` of the true
-    minimum distance (:func:`ratmotion.planning.tasks.clearance_bracket.clearance_bracket`) and
-    ``t_nearest`` (where the upper bound was sampled)."""
+def clearance_fields(motion: Motion, body: PlanarShape | Solid, obstacles: ObstacleSet | list[Solid],
+                     certificate: Certificate, *, space: Space | str, tolerance: float | None,
+                     clearance: float) -> dict:
+    """Payload fields of ``check --clearance D`` (D > 0) for the ``certificate`` of the check
+    with clearance D of ``motion`` (``body`` and ``obstacles`` as converted for that check):
+    ``clearance``, ``contact`` (a clearance-0 certified check found a contact; None when the
+    certificate is free), ``contact_obstacle``, ``contact_t``, ``distance_bounds`` ``[lower,
+    upper]`` of the true minimum distance
+    (:func:`ratmotion.planning.tasks.clearance_bracket.clearance_bracket`) and ``t_nearest``
+    (where the upper bound was sampled)."""
     from ratmotion.planning.tasks.clearance_bracket import clearance_bracket
 
-    br = clearance_bracket(scene, tolerance)
+    br = clearance_bracket(motion, body, obstacles, tolerance=tolerance, space=space)
     return {"clearance": clearance,
-            "contact": None if verdict == "free" else br["contact"],
+            "contact": None if certificate.verdict == "free" else br["contact"],
             "contact_obstacle": br["obstacle"], "contact_t": br["t_hit"],
             "distance_bounds": [br["lower"], br["upper"]], "t_nearest": br["t_upper"]}
 
@@ -102,8 +122,8 @@ class SceneCheck:
         :func:`clearance_fields` (with a clearance > 0 and a free or collision verdict).
     """
 
-    certificate: Any
-    motion: Any
+    certificate: Certificate
+    motion: Motion
     interpolation: dict | None
     clearance: dict | None = None
 
@@ -124,7 +144,7 @@ class SceneCheck:
         return out
 
 
-def check_scene(scene: Any, tolerance: float | None = None, clearance: float = 0.0,
+def check_scene(scene: Scene, tolerance: float | None = None, clearance: float = 0.0,
                 clearance_gap: float | None = None) -> SceneCheck:
     """Certified collision check of a scene's ``[motion]`` for its ``[body]`` against its
     ``[[obstacles]]``.
@@ -142,36 +162,28 @@ def check_scene(scene: Any, tolerance: float | None = None, clearance: float = 0
     clearance_gap : float, optional
         Planar scenes: refine the certified clearance bound of a free motion to within this
         fraction of the true clearance (0 < G < 1).
+
+    Raises
+    ------
+    InvalidInputError
+        A bad ``tolerance``, ``clearance`` or ``clearance_gap`` (the message names it), a
+        ``clearance_gap`` for a spatial scene, or a shape that does not convert.
     """
+    from ratmotion.planning.spaces import CheckOptions, space_of
+
     scene.require("body", "motion")
-    tolerance = scene.check.tolerance if tolerance is None else float(tolerance)
-    if not (0 < tolerance < 1):
-        raise InvalidInputError(f"--tolerance: must satisfy 0 < T < 1, got {tolerance!r}")
-    clearance = float(clearance)
-    if not (clearance >= 0 and clearance != float("inf")):
-        raise InvalidInputError(f"--clearance: must be finite and >= 0, got {clearance!r}")
-    if clearance_gap is not None and not (math.isfinite(clearance_gap) and 0 < clearance_gap < 1):
-        raise InvalidInputError(f"--clearance-gap: must satisfy 0 < G < 1, got {clearance_gap!r}")
-    if scene.space == "spatial":
-        if clearance_gap is not None:
-            raise InvalidInputError(f"--clearance-gap: planar scenes only ({scene.path} is spatial)")
-        from ratmotion.geometry.certify3d import certify_spatial
-        from ratmotion.planning.scene.convert import scene_geometry
-
-        body, obstacles = scene_geometry(scene)
-        motion, interp = scene_motion(scene)
-        cert = certify_spatial(motion, body, obstacles, tolerance=tolerance, clearance=clearance)
-    else:
-        from ratmotion.geometry.certify import certify_planar
-        from ratmotion.planning.scene.convert import scene_geometry
-
-        motion, interp = scene_motion(scene)
-        body, obstacles = scene_geometry(scene)
-        cert = certify_planar(motion, body, obstacles, tolerance=tolerance, clearance=clearance,
-                              clearance_gap=clearance_gap)
+    options = CheckOptions(tolerance=scene.check.tolerance if tolerance is None else tolerance,
+                           clearance=clearance, clearance_gap=clearance_gap)
+    space = space_of(scene)
+    if clearance_gap is not None and not space.refines_clearance:
+        raise InvalidInputError(f"clearance_gap: planar scenes only ({scene.path} is {space.name})")
+    body, obstacles = space.scene_geometry(scene)
+    motion, interp = space.scene_motion(scene)
+    cert = space.certify(motion, body, obstacles, options)
     fields = None
-    if clearance > 0 and cert.verdict in ("free", "collision"):
-        fields = clearance_fields(scene, tolerance, clearance, cert.verdict)
+    if options.clearance > 0 and cert.verdict in ("free", "collision"):
+        fields = clearance_fields(motion, body, obstacles, cert, space=space,
+                                  tolerance=options.tolerance, clearance=options.clearance)
     return SceneCheck(certificate=cert, motion=motion, interpolation=interp, clearance=fields)
 
 
@@ -192,9 +204,9 @@ class SceneSweep:
         ``"area"`` or ``"volume"``.
     """
 
-    result: Any
-    motion: Any
-    body: Any
+    result: SweptArea | SweptVolume
+    motion: Motion
+    body: PlanarShape | Solid
     measure: str
 
     @property
@@ -216,35 +228,33 @@ class SceneSweep:
                 "gap": res.gap}
 
 
-def require_rel_gap(rel_gap: Any) -> float:
-    """``float(rel_gap)``, a requested relative gap 0 < G < 1 (else InvalidInputError)."""
+def require_rel_gap(rel_gap: SupportsFloat) -> float:
+    """``float(rel_gap)``, a requested relative gap 0 < G < 1 (else InvalidInputError naming
+    ``rel_gap``)."""
     rel_gap = float(rel_gap)
     if not (0 < rel_gap < 1):
-        raise InvalidInputError(f"--rel-gap: must satisfy 0 < G < 1, got {rel_gap!r}")
+        raise InvalidInputError(f"rel_gap: must satisfy 0 < G < 1, got {rel_gap!r}")
     return rel_gap
 
 
-def sweep_scene(scene: Any, rel_gap: float = 0.01) -> SceneSweep:
+def sweep_scene(scene: Scene, rel_gap: float = 0.01) -> SceneSweep:
     """Two-sided bound on the area (planar) or volume (spatial) swept by a scene's ``[body]``
     under its ``[motion]``, refined until ``(upper - lower) / upper <= rel_gap`` (0 < G < 1,
-    :func:`require_rel_gap`) or a refinement limit."""
+    :func:`require_rel_gap`) or a refinement limit.
+
+    Raises
+    ------
+    InvalidInputError
+        A bad ``rel_gap``, a shape that does not convert, or a spatial body mesh that is not
+        watertight (no volume to sweep).
+    """
+    from ratmotion.planning.spaces import space_of
+
     scene.require("body", "motion")
     rel_gap = require_rel_gap(rel_gap)
-    if scene.space == "spatial":
-        from ratmotion.geometry.sweep3d import swept_volume
-        from ratmotion.planning.scene.convert import scene_geometry
-
-        body, _ = scene_geometry(scene)
-        if not body.watertight:
-            raise InvalidInputError(f"{scene.path}: body.mesh: mesh is not watertight, so it has "
-                                    f"no volume to sweep")
-        motion, _ = scene_motion(scene)
-        return SceneSweep(result=swept_volume(motion, body, rel_gap=rel_gap), motion=motion,
-                          body=body, measure="volume")
-    from ratmotion.geometry.sweep import swept_area
-    from ratmotion.planning.scene.convert import planar_shape
-
-    motion, _ = scene_motion(scene)
-    body = planar_shape(scene.body, f"{scene.path}: body")
-    return SceneSweep(result=swept_area(motion, body, rel_gap), motion=motion, body=body,
-                      measure="area")
+    space = space_of(scene)
+    body, _ = space.scene_geometry(scene)
+    space.require_sweepable(body, f"{scene.path}: body")
+    motion, _ = space.scene_motion(scene)
+    return SceneSweep(result=space.sweep(motion, body, rel_gap=rel_gap), motion=motion, body=body,
+                      measure=space.measure)

@@ -14,6 +14,12 @@ section) never count.  ``--out DIR`` (plan): each certified motion is written to
 ``DIR/<row>/motion.json`` (``<row>``: the row's picture name without suffix, unique per
 path), as ``ratmotion plan --out`` writes it.  ``--timeout S`` counts from the moment a
 worker begins the scene.
+
+The command owns its options: it checks them all at once (the library's checks of the same
+values name their arguments, ``jobs: ...``, which become the option's ``--jobs: ...`` here),
+finds the scenes once, launches the fork server of its local workers before it imports the
+batch runner (the server's imports then run while the command goes on) and hands the scene
+list and the pool to :func:`ratmotion.planning.batch.runner.run_batch`.
 """
 
 from __future__ import annotations
@@ -22,10 +28,15 @@ import argparse
 import os
 import sys
 from collections import Counter
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 from ratmotion.errors import InvalidInputError
 from ratmotion.cli.command import subcommand
+
+if TYPE_CHECKING:
+    from ratmotion.planning.batch.runner import BatchResult, Job, RowAndPicture
+    from ratmotion.planning.batch.workers import LocalPool
 
 __all__ = ["add_parser", "run", "argument_problems", "format_row", "write_motions", "command_line"]
 
@@ -45,7 +56,7 @@ def command_line(args: argparse.Namespace) -> str:
                       else [*argv, *map(str, args.paths)])
 
 
-def write_motions(out_dir: str, rows: list) -> None:
+def write_motions(out_dir: str, rows: Iterable[dict]) -> None:
     """Write each row's planned motion (``batch.MOTION_DOC``) to ``out_dir/<row>/motion.json``
     and set the row's ``motion`` to that path; ``<row>`` is the row's picture name without its
     suffix (unique per path, :func:`ratmotion.planning.batch.report.picture_name`)."""
@@ -78,7 +89,7 @@ _DESCRIPTION = """
 """
 
 
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``batch`` with the top-level parser."""
     p = subcommand(subparsers, "batch", run,
                    "run check, sweep or plan on many scene files (processes or a Dask cluster)",
@@ -102,7 +113,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _num(x: Any, spec: str = ".6g") -> str:
+def _num(x: float | None, spec: str = ".6g") -> str:
     return "-" if x is None else format(x, spec)
 
 
@@ -134,6 +145,24 @@ def format_row(row: dict) -> str:
 
 
 _REPORT_SUFFIXES = (".json", ".csv", ".html")
+#: The option of each argument that the library's problem lines name (``jobs: ...``).
+_OPTIONS = {"jobs": "--jobs", "timeout": "--timeout", "task": "--task",
+            "scheduler": "--scheduler"}
+#: The modules that draw the pictures (imported once, before the workers are forked).
+_DRAWING = ("ratmotion.pictures.thumbnails", "ratmotion.pictures.drawing")
+
+
+def _as_option(line: str, options: dict[str, str] = _OPTIONS) -> str:
+    """A library problem line ``ARGUMENT: reason`` as the option's ``--OPTION: reason``."""
+    name, sep, rest = line.partition(": ")
+    return f"{options[name]}: {rest}" if sep and name in options else line
+
+
+def _options_error(error: InvalidInputError, options: dict[str, str] = _OPTIONS
+                   ) -> InvalidInputError:
+    """``error`` with its lines naming the command's options."""
+    lines = getattr(error, "problems", (str(error),))
+    return InvalidInputError(*(_as_option(line, options) for line in lines))
 
 
 def _not_a_folder(option: str, path: str) -> str | None:
@@ -155,6 +184,7 @@ def argument_problems(args: argparse.Namespace) -> list[str]:
 
     problems = [None if args.jobs is None else jobs_problem(args.jobs),
                 None if args.timeout is None else timeout_problem(args.timeout)]
+    problems = [None if p is None else _as_option(p) for p in problems]
     if args.report is not None:
         if os.path.splitext(args.report)[1].lower() not in _REPORT_SUFFIXES:
             problems.append(f"--report: {args.report!r}: unknown report format (expected "
@@ -171,18 +201,27 @@ def argument_problems(args: argparse.Namespace) -> list[str]:
     return [p for p in problems if p]
 
 
-def _run_batch(args: argparse.Namespace, labels: list[str], pool: Any) -> Any:
-    """The batch's result on the scenes ``labels`` (``pool``: started local workers, None
-    with a scheduler or without scenes)."""
+def _draws(args: argparse.Namespace) -> bool:
+    """Whether the batch draws pictures (``--render``, or an HTML report)."""
+    return args.render is not None or (args.report or "").lower().endswith(".html")
+
+
+def _run_batch(args: argparse.Namespace, scenes: list[str],
+               pool: LocalPool[Job, RowAndPicture] | None) -> BatchResult:
+    """The batch's result on ``scenes`` (``pool``: the local workers, None with a scheduler
+    or without scenes)."""
     from ratmotion.planning.batch.runner import run_batch
 
-    draws = args.render is not None or (args.report or "").lower().endswith(".html")
-    from ratmotion.pictures.thumbnails import batch_picture
+    render = None
+    if _draws(args):
+        from ratmotion.pictures.thumbnails import batch_picture
 
-    render = batch_picture if draws else None
+        render = batch_picture
     try:
-        return run_batch(labels, args.task, scheduler=args.scheduler, timeout=args.timeout,
-                         render=render, progress=True, stream=sys.stderr, pool=pool)
+        return run_batch(scenes, args.task, pool=pool, scheduler=args.scheduler,
+                         timeout=args.timeout, render=render, progress=True, stream=sys.stderr)
+    except InvalidInputError as error:
+        raise _options_error(error) from None
     except OSError as error:  # an unreachable scheduler (local pool errors are not its)
         if args.scheduler is None:
             raise
@@ -190,10 +229,15 @@ def _run_batch(args: argparse.Namespace, labels: list[str], pool: Any) -> Any:
                                 ) from None
 
 
-def _written(option: str, write: Any, *what: Any, **options: Any) -> None:
-    """``write(*what, **options)``, an OSError as the option's one line."""
+def _written(option: str, write: Callable[..., object], *what: object, **options: object
+             ) -> None:
+    """``write(*what, **options)``, an OSError (or a problem of its first two arguments) as
+    the option's one line."""
     try:
         write(*what, **options)
+    except InvalidInputError as error:
+        raise _options_error(error, {"path": option, "directory": option,
+                                     "pictures": option}) from None
     except OSError as error:
         target = error.filename or what[0]
         raise InvalidInputError(f"{option}: cannot write {target} "
@@ -207,15 +251,19 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInputError(*problems)
     from ratmotion.planning.batch.discovery import discover
 
-    labels = discover(args.paths)
+    scenes = discover(args.paths)
     pool = None
-    if args.scheduler is None and labels:  # workers first: their start-up overlaps ours
-        from ratmotion.planning.batch.workers import LocalPool
+    if args.scheduler is None and scenes:  # the fork server first: its imports overlap ours
+        from ratmotion.planning.batch.preload import preload_modules
+        from ratmotion.planning.batch.workers import start_server
 
-        pool = LocalPool(min(args.jobs or os.cpu_count() or 1, len(labels)), (args.task,))
-        pool.start()
+        drawing = _DRAWING if _draws(args) else ()
+        start_server(preload_modules(args.task) + drawing)
+        from ratmotion.planning.batch.runner import local_pool
+
+        pool = local_pool(args.jobs, args.task, drawing)
     try:
-        result = _run_batch(args, labels, pool)
+        result = _run_batch(args, scenes, pool)
     finally:
         if pool is not None:
             pool.close()

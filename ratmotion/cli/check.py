@@ -111,13 +111,15 @@ def run(args: argparse.Namespace) -> int:
     t0 = perf_counter()
     from ratmotion.planning.scene.loader import load_scene, outside_bounds
 
+    given = {"tolerance": args.tolerance, "clearance": args.clearance,
+             "clearance_gap": getattr(args, "clearance_gap", None)}
     try:
         scene = load_scene(args.scene)
-        result = check_scene(scene, args.tolerance, args.clearance,
-                             getattr(args, "clearance_gap", None))
+        result = check_scene(scene, **given)
         payload = result.payload()
     except RatmotionError as error:
-        return emit_errors(args.scene, error, args.json)
+        return emit_errors(args.scene, error, args.json,
+                           flags=[k for k, v in given.items() if v is not None])
     for line in outside_bounds(scene):
         print(f"warning: {line}", file=sys.stderr)
     if args.json:

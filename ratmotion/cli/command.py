@@ -5,6 +5,10 @@ Each ``ratmotion.cli.<name>`` module registers itself with :func:`subcommand` an
 prints the problems of a :class:`~ratmotion.errors.RatmotionError` with
 :func:`print_problems` (one line each) or, for a command on a scene file, :func:`emit_errors`
 (``FILE: field: reason`` lines, also as ``{"scene", "errors"}`` on stdout with ``--json``).
+
+The library names the argument a bad value was given as (``rel_gap: ...``); where a command
+passes an option's value on, :func:`as_flags` writes that argument as the option
+(``--rel-gap: ...``, table :data:`FLAGS`) in the lines it prints.
 """
 
 from __future__ import annotations
@@ -18,7 +22,37 @@ from typing import Any
 
 from ratmotion.errors import file_prefixed
 
-__all__ = ["subcommand", "scene_argument", "print_problems", "file_prefixed", "emit_errors"]
+__all__ = ["FLAGS", "as_flags", "subcommand", "scene_argument", "print_problems",
+           "file_prefixed", "emit_errors"]
+
+#: The command-line option of each library argument whose value a subcommand passes on
+#: (check, sweep, plan).
+FLAGS = {
+    "tolerance": "--tolerance",
+    "clearance": "--clearance",
+    "clearance_gap": "--clearance-gap",
+    "rel_gap": "--rel-gap",
+    "planner": "--planner",
+    "time_limit": "--time-limit",
+    "seed": "--seed",
+    "max_speed": "--max-speed",
+    "max_acceleration": "--max-acceleration",
+    "max_angular_speed": "--max-angular-speed",
+    "max_angular_acceleration": "--max-angular-acceleration",
+}
+
+
+def as_flags(problems: Iterable[Any], fields: Iterable[str]) -> list[str]:
+    """Problem lines with a leading ``field:`` of ``fields`` (arguments whose value the command
+    took from its options) written as that option, ``--flag:`` (:data:`FLAGS`); other lines
+    as they are."""
+    wanted = {f"{f}:": f"{FLAGS[f]}:" for f in fields}
+    out = []
+    for line in problems:
+        line = str(line)
+        head, sep, rest = line.partition(" ")
+        out.append(wanted[head] + sep + rest if head in wanted else line)
+    return out
 
 
 def subcommand(subparsers: Any, name: str, run: Callable[[argparse.Namespace], int], help: str,
@@ -43,10 +77,11 @@ def print_problems(error: Any, stream: Any = None) -> None:
         print(line, file=stream)
 
 
-def emit_errors(scene_arg: str, error: Any, as_json: bool) -> int:
+def emit_errors(scene_arg: str, error: Any, as_json: bool, flags: Iterable[str] = ()) -> int:
     """Print an error's problems, one ``FILE: field: reason`` line each (:func:`file_prefixed`)
-    on stderr; also ``{"scene", "errors"}`` on stdout with --json.  Returns 2."""
-    problems = file_prefixed(scene_arg, getattr(error, "problems", (str(error),)))
+    on stderr; also ``{"scene", "errors"}`` on stdout with --json.  ``flags``: the arguments
+    whose value came from an option, named as that option (:func:`as_flags`).  Returns 2."""
+    problems = file_prefixed(scene_arg, as_flags(getattr(error, "problems", (str(error),)), flags))
     for line in problems:
         print(line, file=sys.stderr)
     if as_json:

@@ -33,6 +33,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    "scenes: three orthographic views)")
     p.add_argument("--json", action="store_true",
                    help="print {scene, name, interpolation, motion} as one JSON object")
+    p.add_argument("--export", metavar="FILE", help="also write the motion sampled at 201 poses: "
+                   "FILE.csv (t and pose columns) or FILE.path (OMPL's printAsMatrix text)")
     return p
 
 
@@ -91,12 +93,17 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from ratmotion.motions.motion_json import dumps_motion, motion_to_json
-    from ratmotion.planning.tasks.results import scene_motion
     from ratmotion.planning.scene.loader import load_scene
+    from ratmotion.planning.spaces import space_of
 
     scene = load_scene(args.scene)
     scene.require("motion")
-    motion, info = scene_motion(scene)
+    space = space_of(scene)
+    motion, info = space.scene_motion(scene)
+    if getattr(args, "export", None):  # (planning.tasks.trajectory: samples as CSV or OMPL text)
+        from ratmotion.planning.tasks.trajectory import export_trajectory
+
+        export_trajectory(args.export, motion)
     if args.output:
         from pathlib import Path
 
@@ -105,7 +112,7 @@ def _run(args: argparse.Namespace) -> int:
             Path(args.output).write_text(dumps_motion(motion, indent=1) + "\n", encoding="utf-8")
         except OSError as exc:
             raise InvalidInputError(f"-o: cannot write {args.output} ({exc.strerror or exc})") from None
-    if args.png and scene.space == "planar":
+    if args.png and space.planar:
         from ratmotion.pictures.drawing import draw_planar_motion
 
         poses = scene.motion.poses if scene.motion.poses is not None else None

@@ -26,13 +26,14 @@ COMMANDS: tuple[str, ...] = (
     "plan",
     "import",
     "check",
+    "certify-path",
     "sweep",
     "fourbar",
     "batch",
     "examples",
 )
 #: Subcommands whose module is not named after them (``import`` is a keyword).
-_MODULE = {"import": "import_scene"}
+_MODULE = {"import": "import_scene", "certify-path": "certify_path"}
 
 
 class _Parser(argparse.ArgumentParser):

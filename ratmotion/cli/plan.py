@@ -75,6 +75,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                             f"motion is time-scaled to respect every limit given (default: "
                             f"[plan] {key.replace('-', '_')}, none)")
     p.add_argument("--json", action="store_true", help="print result.json on stdout, nothing else")
+    p.add_argument("--export", metavar="FILE", help="also write the certified motion sampled at 201 "
+                   "poses: FILE.csv (t and pose columns) or FILE.path (OMPL's printAsMatrix text)")
     return p
 
 
@@ -110,24 +112,28 @@ def run(args: argparse.Namespace) -> int:
     t0 = perf_counter()
     from ratmotion.motions.motion_json import dumps_motion
     from ratmotion.planning.planner.keyframes import plan_scene
+    from ratmotion.planning.planner.timing import LIMIT_KEYS
     from ratmotion.planning.scene.loader import load_scene
 
+    limits = {k: getattr(args, k, None) for k in LIMIT_KEYS}
+    # the arguments of plan_scene given as options (their problems name the option)
+    given = {"planner": args.planner, "time_limit": args.time_limit, "seed": args.seed, **limits}
     try:
         if args.time_limit is not None and not (0 < args.time_limit < float("inf")):
             raise InvalidInputError(f"--time-limit: must be finite and > 0, got {args.time_limit!r}")
         if args.seed is not None and not (0 <= args.seed <= 2**32 - 1):
             raise InvalidInputError(f"--seed: must be in [0, 2**32 - 1], got {args.seed!r}")
-        from ratmotion.planning.planner.timing import LIMIT_KEYS
-
-        limits = {k: getattr(args, k, None) for k in LIMIT_KEYS}
         for k, v in limits.items():
             if v is not None and not (0 < v < float("inf")):
                 raise InvalidInputError(f"--{k.replace('_', '-')}: must be finite and > 0, got {v!r}")
+        if getattr(args, "export", None) and Path(args.export).suffix.lower() not in (".csv", ".path"):
+            raise InvalidInputError(f"--export: expected a file ending in .csv or .path, got {args.export!r}")
         scene = load_scene(args.scene)
         prob, res = plan_scene(scene, planner=args.planner, time_limit=args.time_limit,
                                seed=args.seed, limits=limits)
     except RatmotionError as error:
-        return emit_errors(args.scene, error, args.json)
+        return emit_errors(args.scene, error, args.json,
+                           flags=[k for k, v in given.items() if v is not None])
     out_dir = Path(args.out) if args.out is not None else Path("out") / scene.name
     doc = res.as_dict(args.scene, scene.name)
     doc["seconds_total"] = perf_counter() - t0  # everything after start-up, before the files
@@ -145,6 +151,13 @@ def run(args: argparse.Namespace) -> int:
     except OSError as error:
         return emit_errors(args.scene, InvalidInputError(
             f"--out: cannot write {out_dir}: {error.strerror or error}"), args.json)
+    if getattr(args, "export", None) and res.motion is not None:
+        from ratmotion.planning.tasks.trajectory import export_trajectory
+
+        try:
+            export_trajectory(args.export, res.motion)
+        except RatmotionError as error:
+            return emit_errors(args.scene, error, args.json)
     if args.json:
         print(json.dumps(doc, allow_nan=False))
         return res.exit_code

@@ -53,10 +53,12 @@ def run(args: argparse.Namespace) -> int:
     if args.scene:
         from ratmotion.cli.interpolate import body_outline
         from ratmotion.planning.scene.loader import load_scene
+        from ratmotion.planning.spaces import space_of
 
         scene = load_scene(args.scene)
-        if scene.space != "planar":
-            raise InvalidInputError(f"--scene: {args.scene}: a {scene.space} scene (show draws "
+        space = space_of(scene)
+        if not space.planar:
+            raise InvalidInputError(f"--scene: {args.scene}: a {space.name} scene (show draws "
                                     "planar motions among planar scenes)")
         # the scene's own shapes: polygons keep their holes (drawn open)
         figure, obstacles = body_outline(scene), list(scene.obstacles)

@@ -98,15 +98,18 @@ def run(args: argparse.Namespace) -> int:
     from ratmotion.planning.tasks.results import require_rel_gap, sweep_scene
     from ratmotion.planning.scene.loader import load_scene, outside_bounds
 
+    from ratmotion.planning.spaces import space_of
+
     try:
         scene = load_scene(args.scene)
         scene.require("body", "motion")
         rel_gap = require_rel_gap(args.rel_gap)
-        if scene.space != "spatial" and (args.stl or args.glb):
+        space = space_of(scene)
+        if space.planar and (args.stl or args.glb):
             raise InvalidInputError("--stl/--glb: meshes of the swept volume exist for spatial scenes only")
         sweep = sweep_scene(scene, rel_gap)
         res = sweep.result
-        if scene.space == "spatial":
+        if not space.planar:
             from ratmotion.cli.spatial_output import write_spatial_sweep
 
             write_spatial_sweep(scene, sweep, stl=args.stl, glb=args.glb, png=args.png, svg=args.svg)
@@ -120,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
                        title=f"{scene.name}: swept area {res.lower:.6g} .. {res.upper:.6g}", **data)
         payload = _payload(sweep)
     except RatmotionError as error:
-        return emit_errors(args.scene, error, args.json)
+        return emit_errors(args.scene, error, args.json, flags=["rel_gap"])
     code, stop = sweep.exit_code, sweep.stop
     for line in outside_bounds(scene):
         print(f"warning: {line}", file=sys.stderr)

@@ -172,9 +172,11 @@ def draw_sweep(
 # === section: fourbar (spherical four-bar: sphere, pivots, links, coupler curve) ===
 def _fourbar_arc(a, b, n: int = 40):
     """Points (n, 3) of the shorter great-circle arc from unit vector a to unit vector b."""
+    from ratmotion.motions.quaternion import arc_angle
+
     a = np.asarray(a, float)
     b = np.asarray(b, float)
-    ang = np.arccos(np.clip(a @ b, -1.0, 1.0))
+    ang = float(arc_angle(a, b))
     s = np.linspace(0.0, 1.0, n)[:, None]
     if ang < 1e-9:
         return np.repeat(a[None], n, axis=0)
@@ -191,7 +193,7 @@ def draw_fourbar(linkage, displacements, path, *, coupler_point=None, samples: i
     (default: the linkage's link angles); axes in units of the sphere's radius with ticks at
     -1, 0 and 1 only (no overlapping tick labels), the legend outside the sphere.  Written to
     ``path``."""
-    from ratmotion.motions.fourbar import quat_to_matrix
+    from ratmotion.motions.quaternion import quaternion_to_matrix
 
     q = None if displacements is None else np.asarray(displacements, float)
     c = np.asarray(coupler_point, float) if coupler_point is not None else linkage.p1 + linkage.p2
@@ -203,7 +205,7 @@ def draw_fourbar(linkage, displacements, path, *, coupler_point=None, samples: i
                       color="0.85", linewidth=0.4)
     for k, s in enumerate(linkage.sample(samples)):
         ok = np.all(np.isfinite(s), axis=1)
-        pts = quat_to_matrix(s[ok]) @ c
+        pts = quaternion_to_matrix(s[ok]) @ c
         ax.plot(*pts.T, color="tab:purple", linewidth=1.2, label="coupler curve" if k == 0 else None)
     m1, m2 = linkage.m1, linkage.m2
     ax.plot(*_fourbar_arc(m1, m2).T, color="k", linewidth=2.5, label="fixed link")
@@ -211,13 +213,13 @@ def draw_fourbar(linkage, displacements, path, *, coupler_point=None, samples: i
     if q is not None and len(q):
         near = linkage.nearest(q[:1])
         lp = linkage.loops()[int(near.loop[0])]
-        r = quat_to_matrix(linkage.loop_positions(lp, near.u[:1])[0])
+        r = quaternion_to_matrix(linkage.loop_positions(lp, near.u[:1])[0])
         p1w, p2w = r @ linkage.p1, r @ linkage.p2
         ax.plot(*_fourbar_arc(m1, p1w).T, color="tab:blue", linewidth=2, label="driving link")
         ax.plot(*_fourbar_arc(p1w, p2w).T, color="tab:green", linewidth=2, label="coupler")
         ax.plot(*_fourbar_arc(p2w, m2).T, color="tab:red", linewidth=2, label="driven link")
         ax.scatter(*np.stack([p1w, p2w]).T, color="tab:green", s=30, depthshade=False)
-        given = quat_to_matrix(q) @ c
+        given = quaternion_to_matrix(q, "displacements") @ c
         ax.scatter(*given.T, color="tab:orange", s=25, depthshade=False, label="given positions")
         for i, g in enumerate(given):
             ax.text(*(1.06 * g), str(i), fontsize=7)
@@ -457,7 +459,9 @@ def draw_scene_thumbnail(path, scene, motion=None, *, title: str = "") -> None:
     (:func:`draw_planar_motion`, holes open) or, without a motion, the scene itself
     (:func:`draw_planar_scene`); spatial, three orthographic views in a 2 x 2 grid
     (:func:`draw_spatial_scene`).  ``scene`` is a loaded scene; writes ``path``."""
-    if scene.space == "spatial":
+    from ratmotion.planning.spaces import space_of
+
+    if not space_of(scene).planar:
         draw_spatial_scene([path], scene, motion, title=title, layout="grid", n_positions=5)
         return
     poses = scene.motion.poses if scene.motion is not None else None
@@ -498,7 +502,9 @@ def draw_plan(problem, result, path, *, n_positions: int = 9) -> None:
     verdict = result.verdict
     title = (f"{problem.name}: {verdict}, {len(kf)} keyframes"
              + (f", {result.scheme} scheme" if result.scheme else ""))
-    if problem.space != "planar":
+    from ratmotion.planning.spaces import space_of
+
+    if not space_of(problem).planar:
         positions, trajectory = [], None
         if motion is not None:
             a, b = motion.t_range

@@ -1,0 +1,32 @@
+"""The modules that the rows of a batch need, by task: a pool's workers import them once, in
+the fork server they are forked from (:mod:`ratmotion.planning.batch.workers`).
+
+This module imports nothing, so that ``ratmotion batch`` can launch that server before it
+imports anything else.
+"""
+
+from __future__ import annotations
+
+__all__ = ["preload_modules"]
+
+#: Modules every row needs: the worker's job function and the scene loader.
+_ROWS = ("ratmotion.planning.batch.runner", "ratmotion.planning.scene.loader",
+         "ratmotion.planning.tasks.results", "ratmotion.planning.scene.convert",
+         "ratmotion.motions.motion_json", "ratmotion.planning.spaces")
+#: Modules the rows of each task need besides.
+_TASKS = {
+    "check": ("ratmotion.geometry.certify", "ratmotion.motions.interpolate",
+              "ratmotion.motions.quartic"),
+    "sweep": ("ratmotion.geometry.sweep", "ratmotion.motions.interpolate",
+              "ratmotion.motions.quartic"),
+    "plan": ("ratmotion.planning.planner.keyframes", "ratmotion.planning.planner.ompl_adapter"),
+}
+
+
+def preload_modules(task: str | None = None) -> tuple[str, ...]:
+    """The modules that the rows of ``task`` (``"check"``, ``"sweep"`` or ``"plan"``;
+    default: every task) need, in import order, without repeats."""
+    names = list(_ROWS)
+    for t in _TASKS if task is None else (task,):
+        names += _TASKS.get(t, ())
+    return tuple(dict.fromkeys(names))
