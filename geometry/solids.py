@@ -680,17 +680,20 @@ def solid_from_primitive(kind: str, *, extents: ArrayLike | None = None,
         e = np.asarray(extents, dtype=float) if extents is not None else None
         if e is None or e.shape != (3,) or not np.all(np.isfinite(e)) or np.any(e <= 0):
             raise InvalidInputError(f"{name}.box: expected 3 positive side lengths")
-        mesh = trimesh.creation.box(extents=e)
-        core = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * e / 2
+        v, f = _unit_mesh("box", 0)
+        v = v * e  # the unit cube [-1/2, 1/2]^3 scaled
+        core = _CUBE_CORNERS * e / 2
         rounding, params = 0.0, {"extents": e.copy()}
     elif kind == "sphere":
         r = _check_positive(radius, f"{name}.sphere")
-        mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=r)
+        v, f = _unit_mesh("sphere", subdivisions)
+        v = v * r
         core, rounding, params = np.zeros((1, 3)), r, {"radius": r}
     elif kind == "cylinder":
         r = _check_positive(radius, f"{name}.cylinder.radius")
         h = _check_positive(height, f"{name}.cylinder.height")
-        mesh = trimesh.creation.cylinder(radius=r, height=h, sections=sections)
+        v, f = _unit_mesh("cylinder", sections)
+        v = v * [r, r, h]
         a = 2 * np.pi * np.arange(_CYL_SECTIONS) / _CYL_SECTIONS
         rc = r / np.cos(np.pi / _CYL_SECTIONS)  # circumscribing polygon
         ring = np.c_[rc * np.cos(a), rc * np.sin(a)]
@@ -700,16 +703,40 @@ def solid_from_primitive(kind: str, *, extents: ArrayLike | None = None,
         r = _check_positive(radius, f"{name}.capsule.radius")
         h = _check_positive(height, f"{name}.capsule.height")
         mesh = _capsule_mesh(r, h, subdivisions)
+        v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces)
         core = np.array([[0.0, 0.0, -h / 2], [0.0, 0.0, h / 2]])
         rounding, params = r, {"radius": r, "height": h}
     else:
         raise InvalidInputError(f"{name}: unknown primitive {kind!r} "
                                 f"(expected one of box, sphere, cylinder, capsule)")
-    t = np.eye(4)
-    t[:3, :3] = m[1:, 1:]
-    t[:3, 3] = m[1:, 0]
-    mesh.apply_transform(t)
+    mesh = trimesh.Trimesh(_apply(m, v), f, process=False)
     return Solid(kind, mesh, _apply(m, core), rounding, True, True, m, params)
+
+
+_CUBE_CORNERS = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+_UNIT_MESHES: dict[tuple[str, int], tuple[NDArray[np.float64], NDArray[np.int64]]] = {}
+
+
+def _unit_mesh(kind: str, detail: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Read-only (vertices, faces) of trimesh's unit primitive: the cube of side 1, the
+    icosphere of radius 1 (``detail`` subdivisions), the cylinder of radius 1 and height 1
+    (``detail`` sections), all centred; a primitive's mesh is this one scaled and placed, the
+    mesh trimesh's own constructor gives for its size, without rebuilding it per solid."""
+    key = (kind, int(detail))
+    hit = _UNIT_MESHES.get(key)
+    if hit is None:
+        if kind == "box":
+            mesh = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
+        elif kind == "sphere":
+            mesh = trimesh.creation.icosphere(subdivisions=detail, radius=1.0)
+        else:
+            mesh = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=detail)
+        v = np.array(mesh.vertices, dtype=float)
+        f = np.array(mesh.faces, dtype=np.int64)
+        v.setflags(write=False)
+        f.setflags(write=False)
+        hit = _UNIT_MESHES[key] = (v, f)
+    return hit
 
 
 def solid_from_params(kind: str, *, mesh_path: str | Path | None = None,

@@ -1,0 +1,210 @@
+"""The certified spatial check, one-shot, against a lean python-fcl loop written out here.
+
+The lean loop is what a python-fcl user writes, with every step of its set-up counted: fcl
+geometry built from the raw shape data (``fcl.Box`` from extents, ``fcl.BVHModel`` from the
+mesh's arrays), one ``fcl.CollisionObject`` each, a ``DynamicAABBTreeCollisionManager``, the
+1000 evenly spaced poses of the motion evaluated in one vectorized call, then
+``setTransform`` + ``collide`` per pose, stopping at the first hit.  It proves nothing (a
+thin obstacle between two samples is missed); the certified check proves its verdict.
+
+The certified side is also counted from raw data: the solids built from the same numbers
+(``solid_from_primitive`` / ``solid_from_mesh``), every cache cleared, then
+:func:`ratmotion.geometry.certify3d.certify_spatial`.  Beside the in-process time, the
+``seconds`` that ``ratmotion check --json`` reports for the same scene written as a scene file
+(the command's own figure: the check alone, after loading).
+
+Scenes: a box flying through free fields of 10, 100, 1000 and 10,000 boxes; a torus ring
+(1536 triangles) sliding along a rod; a box hitting a wall within the first 10 % of its
+motion.  Run: ``.venv/bin/python benchmarks/bench_lean_fcl.py [--quick] [--reps N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from time import perf_counter
+
+import fcl
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from ratmotion.geometry import certify3d, prepared3d
+from ratmotion.geometry.certify3d import certify_spatial
+from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
+from ratmotion.motions.spatial import interpolate_spatial
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+# ---- scenes as raw data: ("box", extents, pose) | ("cylinder", radius, height, pose) |
+#      ("mesh", vertices, faces, pose); poses (x, y, z, qx, qy, qz, qw) ----------------------
+def box_field(n: int, rng: np.random.Generator) -> tuple:
+    span = max(4.0, 2.0 * n ** (1 / 3))
+    poses = np.array([[-span, 0, 0, 0, 0, 0, 1], [0, 0.5, 0.3, 0, 0, np.sin(0.2), np.cos(0.2)],
+                      [span, 0, 0, 0, 0, np.sin(0.4), np.cos(0.4)]])
+    motion = interpolate_spatial(poses).motion
+    tree = cKDTree(motion.matrices(np.linspace(0, 1, 2000))[:, 1:, 0])
+    obstacles: list = []
+    while len(obstacles) < n:
+        c = rng.uniform([-span, -span / 2, -span / 2], [span, span / 2, span / 2], (2 * n, 3))
+        c = c[tree.query(c)[0] > 1.0][: n - len(obstacles)]
+        for ci in c:
+            pose = np.r_[ci, Rotation.random(random_state=rng).as_quat()]
+            obstacles.append(("box", rng.uniform(0.2, 0.5, 3), pose))
+    return poses, ("box", np.array([0.4, 0.3, 0.2]), None), obstacles
+
+
+def scenes(quick: bool) -> list[tuple]:
+    rng = np.random.default_rng(11)
+    out = [(f"box among {n} boxes, free", *box_field(n, rng))
+           for n in ((10, 100, 1000) if quick else (10, 100, 1000, 10000))]
+    torus = trimesh.creation.torus(1.0, 0.25, 48, 16)
+    out.append(("ring sliding on a rod, free",
+                np.array([[0, 0, -3, 0, 0, 0, 1], [0.05, 0, 0, 0, 0, np.sin(0.3), np.cos(0.3)],
+                          [0, 0.05, 3, 0, 0, np.sin(0.6), np.cos(0.6)]]),
+                ("mesh", np.asarray(torus.vertices), np.asarray(torus.faces), None),
+                [("cylinder", 0.4, 8.0, np.array([0, 0, 0, 0, 0, 0, 1.0]))]))
+    out.append(("box hitting a wall at 5 %",
+                np.array([[-3, 0, 0, 0, 0, 0, 1], [3, 0, 0, 0, 0, 0, 1.0]]),
+                ("box", np.array([0.5, 0.5, 0.5]), None),
+                [("box", np.array([0.5, 2, 2]), np.array([-2.2, 0, 0, 0, 0, 0, 1.0]))]))
+    return out
+
+
+# ---- the lean fcl loop ---------------------------------------------------------------------
+def _fcl_shape(item: tuple):
+    if item[0] == "box":
+        return fcl.Box(*map(float, item[1])), item[2]
+    if item[0] == "cylinder":
+        return fcl.Cylinder(float(item[1]), float(item[2])), item[3]
+    bvh = fcl.BVHModel()
+    bvh.beginModel(len(item[2]), len(item[1]))
+    bvh.addSubModel(item[1], item[2])
+    bvh.endModel()
+    return bvh, item[3]
+
+
+def _fcl_tf(pose) -> fcl.Transform:
+    if pose is None:
+        return fcl.Transform()
+    return fcl.Transform(Rotation.from_quat(pose[3:]).as_matrix(), np.asarray(pose[:3], float))
+
+
+def lean_fcl(poses: np.ndarray, body: tuple, obstacles: list, n: int = 1000) -> tuple[bool, float]:
+    """The lean loop, set-up counted: (hit, seconds)."""
+    t0 = perf_counter()
+    motion = interpolate_spatial(poses).motion
+    geom, _ = _fcl_shape(body)
+    bo = fcl.CollisionObject(geom, fcl.Transform())
+    objs = []
+    for item in obstacles:
+        g, pose = _fcl_shape(item)
+        objs.append(fcl.CollisionObject(g, _fcl_tf(pose)))
+    manager = fcl.DynamicAABBTreeCollisionManager()
+    manager.registerObjects(objs)
+    manager.setup()
+    M = motion.matrices(np.linspace(*motion.t_range, n))
+    R, T = np.ascontiguousarray(M[:, 1:, 1:]), np.ascontiguousarray(M[:, 1:, 0])
+    hit = False
+    for i in range(n):
+        bo.setTransform(fcl.Transform(R[i], T[i]))
+        data = fcl.CollisionData()
+        manager.collide(bo, data, fcl.defaultCollisionCallback)
+        if data.result.is_collision:
+            hit = True
+            break
+    return hit, perf_counter() - t0
+
+
+# ---- the certified check, one-shot from the same raw data ----------------------------------
+def _solid(item: tuple):
+    if item[0] == "box":
+        return solid_from_primitive("box", extents=item[1], pose=item[2])
+    if item[0] == "cylinder":
+        return solid_from_primitive("cylinder", radius=item[1], height=item[2], pose=item[3])
+    return solid_from_mesh(trimesh.Trimesh(item[1], item[2], process=False), pose=item[3])
+
+
+def certified(poses: np.ndarray, body: tuple, obstacles: list) -> tuple[str, float, float]:
+    """(verdict, seconds from raw data, seconds of ``certify_spatial`` alone on solids built
+    beforehand); every cache cleared, so the check prepares its scene and body."""
+    certify3d._SCENE_CACHE.clear()
+    prepared3d._BODY_CACHE.clear()
+    t0 = perf_counter()
+    motion = interpolate_spatial(poses).motion
+    solids = _solid(body), [_solid(o) for o in obstacles]
+    t1 = perf_counter()
+    cert = certify_spatial(motion, *solids)
+    t2 = perf_counter()
+    return cert.verdict, t2 - t0, t2 - t1
+
+
+# ---- the same scene through `ratmotion check --json` ---------------------------------------
+def _toml_shape(item: tuple, folder: Path, k: int) -> str:
+    pose = "" if item[-1] is None else f"pose = {[float(v) for v in item[-1]]}\n"
+    if item[0] == "box":
+        return f"box = {[float(v) for v in item[1]]}\n{pose}"
+    if item[0] == "cylinder":
+        return f"cylinder = {{ radius = {float(item[1])}, height = {float(item[2])} }}\n{pose}"
+    path = folder / f"mesh{k}.stl"
+    trimesh.Trimesh(item[1], item[2], process=False).export(path)
+    return f'mesh = "{path.name}"\n{pose}'
+
+
+def command_seconds(poses: np.ndarray, body: tuple, obstacles: list) -> tuple[str, float]:
+    """``ratmotion check --json`` on the scene as a file: (verdict, its ``seconds``)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        text = ['format = "ratmotion-scene/1"\nspace = "spatial"\n', "[body]\n",
+                _toml_shape(body, folder, 0)]
+        for k, o in enumerate(obstacles, 1):
+            text += ["[[obstacles]]\n", _toml_shape(o, folder, k)]
+        text.append(f"[motion]\nposes = {[[float(v) for v in p] for p in poses]}\n")
+        scene = folder / "scene.toml"
+        scene.write_text("".join(text))
+        out = subprocess.run([str(ROOT / ".venv/bin/ratmotion"), "check", str(scene), "--json"],
+                             capture_output=True, text=True)
+        try:
+            data = json.loads(out.stdout)
+        except json.JSONDecodeError:
+            return f"error: {out.stderr.strip()[:80]}", float("nan")
+        return str(data.get("verdict")), float(data.get("seconds", float("nan")))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fields up to 1000 boxes, 3 repetitions")
+    ap.add_argument("--reps", type=int, default=None, help="interleaved repetitions (default 5)")
+    args = ap.parse_args(argv)
+    reps = args.reps or (3 if args.quick else 5)
+    print("One-shot certified check vs the lean fcl loop (1000 poses), set-up counted on both "
+          f"sides; medians of {reps} interleaved repetitions")
+    print("columns: certified verdict; ms from raw data (solids built, counted) and its ratio to the"
+          " lean loop; ms of certify_spatial alone on solids built beforehand and its ratio; the"
+          " lean loop's answer and ms; `ratmotion check --json` seconds and its ratio")
+    print(f"{'scene':32s} {'certified':>10s} {'raw ms':>8s} {'ratio':>6s} {'check ms':>9s} {'ratio':>6s}"
+          f" {'lean fcl':>9s} {'ms':>8s} {'--json ms':>10s} {'ratio':>6s}")
+    for name, poses, body, obstacles in scenes(args.quick):
+        c, f = [], []
+        for _ in range(reps):
+            c.append(certified(poses, body, obstacles))
+            f.append(lean_fcl(poses, body, obstacles))
+        tc = float(np.median([t for _, t, _ in c]))
+        tk = float(np.median([t for _, _, t in c]))
+        tf = float(np.median([t for _, t in f]))
+        verdict, cmd = command_seconds(poses, body, obstacles)
+        print(f"{name:32s} {c[0][0]:>10s} {tc * 1e3:8.1f} {tc / tf:5.2f}x {tk * 1e3:9.1f} {tk / tf:5.2f}x"
+              f" {'hit' if f[0][0] else 'free':>9s} {tf * 1e3:8.1f} {cmd * 1e3:10.1f} {cmd / tf:5.2f}x"
+              + ("" if verdict == c[0][0] else f"  (command: {verdict})"))
+        sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
