@@ -23,7 +23,13 @@ neighbours planar, 4001 poses spatial) touches an obstacle.  Ratios are ratmotio
 baseline, per scene the median over seeds (peak accelerations below ``ACC_FLOOR`` = 1 count as
 1, so that two near-straight paths tie); the summary gives the median over scenes.
 
-Run: ``.venv/bin/python benchmarks/bench_plan.py [--quick] [--compare REV]``.
+With ``--generated`` the scenes are those of ``benchmarks/gen_scenes.py`` (fixed, seeded),
+one run each with the scene's own seed for both methods, and a table of every scene: the
+peak-acceleration ratio and length ratio against the baseline, keyframes / polyline vertices
+and the planning time over OMPL's plan + ``simplifySolution`` alone (the same seed), with
+medians and 90th percentiles.
+
+Run: ``.venv/bin/python benchmarks/bench_plan.py [--quick] [--compare REV] [--generated]``.
 """
 
 from __future__ import annotations
@@ -226,13 +232,67 @@ def _med(rows: list, key: str) -> float:
     return statistics.median(vals) if vals else float("nan")
 
 
+def _pct(vals: list, q: float) -> float:
+    v = [x for x in vals if np.isfinite(x)]
+    return float(np.percentile(v, q)) if v else float("nan")
+
+
+def generated(time_limit: float) -> int:
+    """The ``--generated`` table (module docstring)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import gen_scenes
+
+    out = Path(tempfile.mkdtemp())
+    rows = []
+    print("planning on generated scenes: RRTConnect, the scene's seed, ground truth step "
+          f"{GT_STEP}")
+    print(f"{'scene':22s} {'ok':>3s} {'coll':>4s} {'acc_ratio':>9s} {'len_ratio':>9s} "
+          f"{'kf':>4s} {'poly':>4s} {'kf/poly':>7s} {'ms':>8s} {'ompl_ms':>8s} {'t_ratio':>7s} "
+          f"{'clear':>7s}")
+    for path in gen_scenes.write(out):
+        scene = load_scene(path)
+        world = _World(scene)
+        seed = scene.plan.seed
+        oa.set_seed(seed)
+        st, _, _, ompl_s = oa.plan_baseline(world.checker, scene.bounds, scene.plan.start,
+                                            scene.plan.goal, time_limit=time_limit)
+        b = _run_baseline(world, scene, seed, time_limit)
+        r = _run_ratmotion(kf_now, world, scene, seed, time_limit)
+        row = {"name": path.stem, "ok": r["ok"] and b["ok"], "r": r, "b": b}
+        if row["ok"]:
+            row["acc"] = max(r["peak_acc"], ACC_FLOOR) / max(b["peak_acc"], ACC_FLOOR)
+            row["len"] = r["length"] / b["length"]
+            row["kf"] = r["keyframes"] / r["polyline"]
+            row["time"] = r["seconds"] / ompl_s if st == "exact" else float("nan")
+            print(f"{path.stem:22s} {'yes':>3s} {'YES' if r['collides'] else 'no':>4s} "
+                  f"{row['acc']:9.3f} {row['len']:9.3f} {r['keyframes']:4d} {r['polyline']:4d} "
+                  f"{row['kf']:7.2f} {r['seconds'] * 1e3:8.1f} {ompl_s * 1e3:8.1f} "
+                  f"{row['time']:7.2f} {r['clearance']:7.3g}")
+        else:
+            print(f"{path.stem:22s} {'no':>3s}  ratmotion {'ok' if r['ok'] else 'failed'}, "
+                  f"baseline {'ok' if b['ok'] else 'failed'}")
+        rows.append(row)
+    ok = [r for r in rows if r["ok"]]
+    print(f"== {len(ok)}/{len(rows)} scenes solved by both; "
+          f"{sum(1 for r in ok if r['r']['collides'])} ratmotion motions collide")
+    for key, what in (("acc", "peak-acc ratio"), ("len", "length ratio"),
+                      ("kf", "keyframes / polyline vertices"), ("time", "plan time / OMPL")):
+        vals = [r[key] for r in ok]
+        print(f"  {what:30s} median {_pct(vals, 50):.3f}  p90 {_pct(vals, 90):.3f}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 seeds instead of 5")
     ap.add_argument("--time-limit", type=float, default=10.0)
     ap.add_argument("--scene", action="append", choices=SCENES, help="only these scenes")
     ap.add_argument("--compare", metavar="REV", help="also run keyframes.py of git revision REV")
+    ap.add_argument("--generated", action="store_true",
+                    help="the scenes of benchmarks/gen_scenes.py, one seed each")
     args = ap.parse_args(argv)
+    if args.generated:
+        return generated(args.time_limit)
     seeds = [0, 1] if args.quick else [0, 1, 2, 3, 4]
     methods = {"ratmotion": kf_now}
     if args.compare:

@@ -41,13 +41,13 @@ def main(argv: list[str] | None = None) -> int:
             continue
         body, _ = scene_solids(scene)
         motion, _ = scene_motion(scene)
-        sv = sweep3d.swept_volume(motion, body, rel_gap=0.01, max_seconds=budget, progress=False)
+        sv = sweep3d.swept_volume(motion, body, rel_gap=0.01, time_limit=budget, progress=False)
         print(_row(path.stem, "fillers", sv), flush=True)
         if body.convex:
             real = sweep3d.piece_fillers
             sweep3d.piece_fillers = lambda *a: []  # noqa: E731  positions alone
             try:
-                sv = sweep3d.swept_volume(motion, body, rel_gap=0.01, max_seconds=budget,
+                sv = sweep3d.swept_volume(motion, body, rel_gap=0.01, time_limit=budget,
                                           progress=False)
             finally:
                 sweep3d.piece_fillers = real

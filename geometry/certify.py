@@ -17,7 +17,8 @@ where no direction separates a piece from an obstacle by the clearance; prepared
   :data:`INITIAL_ROUNDS` times before the first level);
 * stops with ``collision`` once the certified prefix [t_start, t_free] reaches within
   ``tolerance * range`` of the earliest witness t_hit, with ``free`` when no piece is left,
-  and with ``undecided`` at the depth or piece limit (a grazing contact below resolution, or
+  and with ``undecided`` at the depth or piece limit or past the time budget ``time_limit``
+  (with the prefix certified so far; at the limits: a grazing contact below resolution, or
   a witness whose first contact could not be located within the tolerance before the limit:
   then ``min_distance`` is 0).
 
@@ -51,8 +52,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.figures import ObstacleSet, PlanarShape, place_shape, singular_values_2x2
 from ratmotion.geometry.hulls import columns_to_sets, control_point_columns, evaluate_segments, hulls_of, rounding_margin
-from ratmotion.geometry.inputs import planar_figure, planar_motion, planar_obstacles
-from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
+from ratmotion.geometry.inputs import (check_keywords, check_number, check_t_range, check_time_limit, planar_figure,
+                                       planar_motion, planar_obstacles)
+from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_segments
 from ratmotion.errors import InvalidInputError
 from ratmotion.motions.rational import sorted_unique
 from ratmotion.motions.tolerances import EPS
@@ -64,7 +66,15 @@ __all__ = [
     "certify_bezier",
     "figure_hits",
     "VERDICTS",
+    "DEFAULT_TIME_LIMIT",
 ]
+
+#: Default time budget of :func:`certify_planar` in seconds: past it the check stops with
+#: ``undecided`` and the certified-free prefix proved so far.
+DEFAULT_TIME_LIMIT = 30.0
+
+#: The clock of the time budget (seconds); tests replace it by a deterministic one.
+_now = perf_counter
 
 VERDICTS = ("free", "collision", "undecided")
 #: A hull whose box meets more obstacle boxes than this is subdivided before exact tests
@@ -416,6 +426,7 @@ class _Problem(NamedTuple):
     max_depth: int
     max_pieces: int
     span: float  # length of the checked range
+    deadline: float = math.inf  # the time budget's end, on the clock ``_now``
 
 
 class _LevelTest(NamedTuple):
@@ -551,6 +562,7 @@ def _upper_clearance(figure: PlanarShape, obstacles: ObstacleSet, br: NDArray, C
 def _refine_clearance(
     br: NDArray, C: NDArray, figure: PlanarShape, obstacles: ObstacleSet, pieces: BezierPieces,
     bound: float, gap: float, t_range: tuple[float, float], *, max_depth: int, max_pieces: int,
+    deadline: float = math.inf,
 ) -> float:
     """A certified clearance bound of a free motion within ``gap`` of an upper bound U.
 
@@ -592,7 +604,7 @@ def _refine_clearance(
             return max(bound, tau)
         lb = np.maximum(lb[keep], own[keep])
         pieces = pieces.keep(keep)
-        if int(pieces.depth.max()) >= max_depth or 2 * len(pieces) > max_pieces:
+        if int(pieces.depth.max()) >= max_depth or 2 * len(pieces) > max_pieces or _now() >= deadline:
             return max(bound, min(tau, float(lb.min())))
         mid = 0.5 * (pieces.a + pieces.b)
         order = np.argsort(own[keep], kind="stable")[:REFINE_SAMPLES]  # the nearest pieces' midpoints
@@ -680,9 +692,11 @@ def _verdict_loop(pb: _Problem, pieces: BezierPieces, bound: _ClearanceBound | N
                 a_min = float(pieces.a.min()) if len(pieces) else t_w
                 if t_w - a_min <= pb.tolerance * pb.span:
                     stop = "collision"
-            if not stop and (depth >= pb.max_depth or 2 * len(pieces) > pb.max_pieces):
+            if not stop and (depth >= pb.max_depth or 2 * len(pieces) > pb.max_pieces
+                             or _now() >= pb.deadline):
                 # a witness whose first contact is not located within the tolerance is not a
-                # "collision" result (t_hit - t_free <= tolerance * range is part of that verdict)
+                # "collision" result (t_hit - t_free <= tolerance * range is part of that verdict);
+                # past the time budget the prefix certified so far is reported
                 stop = "undecided"
         if stop:
             stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth)
@@ -705,7 +719,7 @@ def _free_clearance(pb: _Problem, bound: _ClearanceBound | None, clearance_gap: 
     md = bound.bound(pb.obstacles, pb.clearance)
     if clearance_gap is not None and bound.levels and math.isfinite(md):
         md = _refine_clearance(pb.br, pb.C, pb.figure, pb.obstacles, bound.pieces(), md, clearance_gap, t_range,
-                               max_depth=pb.max_depth, max_pieces=pb.max_pieces)
+                               max_depth=pb.max_depth, max_pieces=pb.max_pieces, deadline=pb.deadline)
     return md
 
 
@@ -720,7 +734,7 @@ def _open_certificate(pb: _Problem, end: _LoopEnd, t_range: tuple[float, float],
     t_free = a_min if a_min > ta else None
     if end.stop == "collision":
         t_free = min(t_free, t_w) if t_free is not None else None
-        return Certificate("collision", t_free, t_w, end.ob_w, 0.0, end.stats, perf_counter() - start, t_range)
+        return Certificate("collision", t_free, t_w, end.ob_w, 0.0, end.stats, _now() - start, t_range)
     if np.isfinite(t_w):  # a witness was found: the smallest distance seen is 0
         md = 0.0
     else:
@@ -729,7 +743,7 @@ def _open_certificate(pb: _Problem, end: _LoopEnd, t_range: tuple[float, float],
             ts = ts[np.linspace(0, ts.size - 1, UNDECIDED_SAMPLES).astype(np.intp)]
         geoms, rad = place_shape(pb.figure, evaluate_segments(pb.br, pb.C, ts))
         md = float(max(_clearance_nearest(pb.obstacles, geoms, rad), 0.0))
-    return Certificate("undecided", t_free, None, None, md, end.stats, perf_counter() - start, t_range)
+    return Certificate("undecided", t_free, None, None, md, end.stats, _now() - start, t_range)
 
 
 def certify_bezier(
@@ -745,6 +759,7 @@ def certify_bezier(
     t_range: tuple[float, float] | None = None,
     bound_clearance: bool = True,
     clearance_gap: float | None = None,
+    time_limit: float = DEFAULT_TIME_LIMIT,
 ) -> Certificate:
     """Certified check of a planar motion in Bezier form (functional core).
 
@@ -777,23 +792,34 @@ def certify_bezier(
         are taken as that; ``stats`` count the check's own tests,
         not the refinement's).  Default: the bound of the pieces that certified the motion,
         unrefined.
+    time_limit : float
+        Time budget in seconds (default :data:`DEFAULT_TIME_LIMIT`; ``inf``: none).  Past it
+        the check ends after its current level with ``undecided`` and the prefix certified so
+        far (``t_free``); a clearance refinement past it keeps the bound reached.
     """
-    start = perf_counter()
+    start = _now()
     _check_options(tolerance, clearance, max_depth, max_pieces)
-    if clearance_gap is not None and not (math.isfinite(clearance_gap) and 0 < clearance_gap < 1):
-        raise InvalidInputError(f"clearance_gap: must satisfy 0 < clearance_gap < 1, got {clearance_gap!r}")
+    if clearance_gap is not None:
+        check_number("clearance_gap", clearance_gap, low=0.0, high=1.0, low_open=True, high_open=True)
+    if not isinstance(bound_clearance, (bool, np.bool_)):
+        raise InvalidInputError(f"bound_clearance: expected True or False, got {bound_clearance!r}")
+    time_limit = check_time_limit(time_limit)
     br, C = checked_segments(breaks, control, 3)
-    ta, tb = checked_range(br, t_range)
+    ta, tb = check_t_range(t_range, float(br[0]), float(br[-1]))
     figure, obstacles = planar_figure(figure), planar_obstacles(obstacles)
     pieces = BezierPieces.from_segments(br, C, None if t_range is None else (ta, tb))
     pb = _Problem(br, C, figure, figure.convex_parts(), obstacles, tolerance, clearance, max_depth, max_pieces,
-                  tb - ta)
+                  tb - ta, start + time_limit)
     bound = _ClearanceBound(pb.parts.shape[0], clearance_gap is not None) if bound_clearance else None
     end = _verdict_loop(pb, pieces, bound)
     if end.stop == "free":
         md = _free_clearance(pb, bound, clearance_gap, (ta, tb))
-        return Certificate("free", tb, None, None, md, end.stats, perf_counter() - start, (ta, tb))
+        return Certificate("free", tb, None, None, md, end.stats, _now() - start, (ta, tb))
     return _open_certificate(pb, end, (ta, tb), start)
+
+
+_CERTIFY_OPTIONS = ("tolerance", "clearance", "max_depth", "max_pieces", "t_range", "bound_clearance",
+                    "clearance_gap", "time_limit")
 
 
 def certify_planar(motion: Any, figure: Any, obstacles: ObstacleSet | Iterable[Any], **options: Any) -> Certificate:
@@ -809,7 +835,8 @@ def certify_planar(motion: Any, figure: Any, obstacles: ObstacleSet | Iterable[A
     obstacles : ObstacleSet or iterable of shapes
     **options
         The keyword options of :func:`certify_bezier`: ``tolerance``, ``clearance``,
-        ``max_depth``, ``max_pieces``, ``t_range``, ``bound_clearance``, ``clearance_gap``.
+        ``max_depth``, ``max_pieces``, ``t_range``, ``bound_clearance``, ``clearance_gap``,
+        ``time_limit`` (an unknown name is refused, with the closest known one).
 
     Returns
     -------
@@ -818,6 +845,7 @@ def certify_planar(motion: Any, figure: Any, obstacles: ObstacleSet | Iterable[A
         touches) any obstacle.
     """
     start = perf_counter()
+    check_keywords(options, _CERTIFY_OPTIONS, "certify_planar")
     fig = planar_figure(figure)
     obs = planar_obstacles(obstacles)
     m = planar_motion(motion).with_positive_weights()

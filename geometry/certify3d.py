@@ -84,8 +84,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.certify import Certificate, CheckStats
 from ratmotion.geometry.hulls import evaluate_segments
-from ratmotion.geometry.inputs import spatial_obstacle_list, spatial_segments
-from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_range, checked_segments
+from ratmotion.geometry.inputs import (check_integer, check_keywords, check_t_range, check_time_limit,
+                                       spatial_obstacle_list, spatial_segments)
+from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_segments
 from ratmotion.geometry.prepared3d import (
     PreparedBody3D,
     PreparedScene3D,
@@ -105,7 +106,15 @@ __all__ = [
     "stretch_bounds",
     "Certificate",
     "CheckStats",
+    "DEFAULT_TIME_LIMIT",
 ]
+
+#: Default time budget of :func:`certify_spatial` in seconds: past it the check stops with
+#: ``undecided`` and the certified-free prefix proved so far.
+DEFAULT_TIME_LIMIT = 30.0
+
+#: The clock of the time budget (seconds); tests replace it by a deterministic one.
+_now = perf_counter
 
 #: Probe of the broad phase beyond the reach, as a fraction of the body's diameter: obstacle
 #: parts that near count toward the clearance bound of certified pieces (farther ones bound it
@@ -260,6 +269,10 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
 #: meshes, by their content (:func:`~ratmotion.geometry.prepared3d.scene_key`: one hash of
 #: every mesh per call; a mesh changed in place is prepared anew).  A planner's many checks in
 #: one scene pass a prepared scene and hash nothing.
+#: Evenly spaced times at which the real body is tested before the certified loop (early
+#: contacts); they only ever give witnesses, never a free verdict.
+EARLY_SAMPLES = 32
+
 _SCENE_CACHE: "OrderedDict[tuple[str, ...], PreparedScene3D]" = OrderedDict()
 SCENE_CACHE_SIZE = 8
 
@@ -302,6 +315,7 @@ class _Problem3D:
     max_depth: int
     max_items: int
     span: float
+    deadline: float = float("inf")  # the time budget's end, on the clock ``_now``
 
     def hits_at(self, ts: NDArray) -> tuple[float, int]:
         """``(t, obstacle)`` of the earliest of sorted times ``ts`` where the real body
@@ -345,7 +359,7 @@ def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody
         i, j, c = (int(x) for x in proj[0])
         raise InvalidInputError(f"control[{i}][{j}]: entry [0, {c + 1}] is {C[i, j, 0, c + 1]!r}; "
                                 f"the first row must be [w, 0, 0, 0] exactly")
-    ta, tb = checked_range(br, options["t_range"])
+    ta, tb = check_t_range(options["t_range"], float(br[0]), float(br[-1]))
     pieces = BezierPieces.from_segments(br, C, (ta, tb))
     scene = _prepared_scene(obstacles)
     pbody = prepare_body3d(body)
@@ -363,7 +377,8 @@ def _problem3d(breaks: ArrayLike, control: ArrayLike, body: Solid | PreparedBody
                                           degree=pieces.degree, depth=int(options["max_depth"]),
                                           iterative=True)) / fs,
                     clearance / fs, PROBE * solid.diameter / fs, pbody.rounding / fs, clearance,
-                    float(options["tolerance"]), int(options["max_depth"]), int(options["max_items"]), tb - ta)
+                    float(options["tolerance"]), int(options["max_depth"]), int(options["max_items"]), tb - ta,
+                    options["deadline"])
     return pb, _Items(pieces, np.zeros(len(pieces), dtype=np.int64), stretch_bounds(ctrl))
 
 
@@ -485,7 +500,7 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
         if np.isfinite(t_w) and t_w - a_min <= pb.tolerance * pb.span:
             stop = "collision"
             break
-        if len(items) > pb.max_items:
+        if len(items) > pb.max_items or _now() >= pb.deadline:  # (past the time budget: undecided)
             stop = "limit"
             break
         look = len(items) <= LOOKAHEAD_ITEMS
@@ -553,7 +568,7 @@ def _certificate(pb: _Problem3D, end: _LoopEnd, t_range: tuple[float, float], st
     open_a = [float(end.items.pieces.a.min())] if len(end.items) else []
     stuck_before = [s for s in end.stuck_a if s < t_w]
     a_min = min(open_a + stuck_before, default=t_w if np.isfinite(t_w) else tb)
-    seconds = perf_counter() - start
+    seconds = _now() - start
     if np.isfinite(t_w) and t_w - min(a_min, t_w) <= pb.tolerance * pb.span:
         t_free = min(a_min, t_w)
         return Certificate("collision", t_free if t_free > ta else None, t_w, ob_w, 0.0, stats, seconds, t_range)
@@ -564,7 +579,7 @@ def _certificate(pb: _Problem3D, end: _LoopEnd, t_range: tuple[float, float], st
     mids = np.array(sorted(end.stuck_mid)[:32] or [0.5 * (ta + tb)])
     md = min(pb.exact.min_distance(m) for m in evaluate_segments(pb.br, pb.C, mids))
     return Certificate("undecided", a_min if a_min > ta else None, None, None, float(md), stats,
-                       perf_counter() - start, t_range)
+                       _now() - start, t_range)
 
 
 def certify_bezier3d(
@@ -578,6 +593,7 @@ def certify_bezier3d(
     max_depth: int = 30,
     max_items: int = 20_000,
     t_range: tuple[float, float] | None = None,
+    time_limit: float = DEFAULT_TIME_LIMIT,
 ) -> Certificate:
     """Certified check of the spatial motion given by Bezier segments (functional core).
 
@@ -605,7 +621,12 @@ def certify_bezier3d(
     max_items : int
         Maximum number of (piece, part) hulls alive on one level.
     t_range : (a, b), optional
-        Sub-range to certify (default: the whole motion).
+        Sub-range to certify (default: the whole motion): exactly two finite numbers
+        ``a < b`` within the motion's range.
+    time_limit : float
+        Time budget in seconds (default :data:`DEFAULT_TIME_LIMIT`; ``inf``: none): past it
+        the check ends after its current level with ``undecided`` and the prefix certified so
+        far.
 
     Returns
     -------
@@ -614,14 +635,20 @@ def certify_bezier3d(
         (piece, part) hulls given to the hull tests (look-ahead children included, and
         look-ahead parents taken as touching for a crowded broad phase).
     """
-    start = perf_counter()
+    start = _now()
+    check_integer("max_items", max_items, low=1)
     pb, items = _problem3d(breaks, control, body, obstacles,
                            dict(tolerance=tolerance, clearance=clearance, max_depth=max_depth,
-                                max_items=max_items, t_range=t_range))
+                                max_items=max_items, t_range=t_range,
+                                deadline=start + check_time_limit(time_limit)))
     ta, tb = float(items.pieces.a.min()), float(items.pieces.b.max())  # the range's ends, exactly
     t_w, ob_w = pb.hits_at(np.array([ta]))
     if np.isfinite(t_w):
-        return Certificate("collision", None, t_w, ob_w, 0.0, CheckStats(0, 0, 0), perf_counter() - start, (ta, tb))
+        return Certificate("collision", None, t_w, ob_w, 0.0, CheckStats(0, 0, 0), _now() - start, (ta, tb))
+    # An early contact is found before the whole motion is refined: the real body is tested
+    # at a few evenly spaced times, and the earliest hit bounds the range the certified loop
+    # must settle (its items start before the witness); a free motion pays these few tests.
+    t_w, ob_w = pb.hits_at(ta + (tb - ta) * np.arange(1, EARLY_SAMPLES + 1) / EARLY_SAMPLES)
     end = _verdict_loop(pb, items, t_w, ob_w)
     return _certificate(pb, end, (ta, tb), start)
 
@@ -639,8 +666,9 @@ def certify_spatial(motion: Any, body: Solid | PreparedBody3D, obstacles: Sequen
     body, obstacles
         See :func:`certify_bezier3d`.
     **options
-        ``tolerance``, ``clearance``, ``max_depth``, ``max_items``, ``t_range`` of
-        :func:`certify_bezier3d` (keywords).
+        ``tolerance``, ``clearance``, ``max_depth``, ``max_items``, ``t_range``,
+        ``time_limit`` of :func:`certify_bezier3d` (keywords; an unknown name is refused,
+        with the closest known one).
 
     Returns
     -------
@@ -649,6 +677,8 @@ def certify_spatial(motion: Any, body: Solid | PreparedBody3D, obstacles: Sequen
         ``clearance`` of) any obstacle.
     """
     start = perf_counter()
+    check_keywords(options, ("tolerance", "clearance", "max_depth", "max_items", "t_range", "time_limit"),
+                   "certify_spatial")
     breaks, ctrl = spatial_segments(motion)
     cert = certify_bezier3d(breaks, ctrl, body, obstacles, **options)
     return Certificate(cert.verdict, cert.t_free, cert.t_hit, cert.obstacle, cert.min_distance,

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 import shapely
@@ -394,6 +394,10 @@ class ObstacleSet:
 
     def __len__(self) -> int:
         return len(self.shapes)
+
+    def __iter__(self) -> Iterator[PlanarShape]:
+        """The obstacles as PlanarShapes, in order."""
+        return iter(self.shapes)
 
     @cached_property
     def max_radius(self) -> float:

@@ -17,11 +17,18 @@ accepts
 Anything else raises :class:`~ratmotion.errors.InvalidInputError` naming the argument
 (``figure``, ``body``, ``obstacles[i]``, ``motion``) and what was given.  Planar functions do
 not import trimesh.
+
+The option checks all entry points share are here too: :func:`check_number` (a real number,
+never a string or a bool, finite and within bounds), :func:`check_t_range` (exactly two
+finite numbers ``a < b`` within the motion's range), :func:`check_keywords` (unknown keyword
+options refused with a did-you-mean, as scene files do) and :func:`check_time_limit`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import difflib
+import math
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -33,6 +40,11 @@ from ratmotion.geometry.figures import ObstacleSet, PlanarShape
 from ratmotion.errors import InvalidInputError
 
 __all__ = [
+    "check_number",
+    "check_integer",
+    "check_t_range",
+    "check_keywords",
+    "check_time_limit",
     "obstacle_list",
     "planar_figure",
     "planar_obstacles",
@@ -47,6 +59,72 @@ def _type_name(value: Any) -> str:
     return type(value).__name__
 
 
+def check_number(name: str, value: Any, *, low: float | None = None, high: float | None = None,
+                 low_open: bool = False, high_open: bool = False, finite: bool = True) -> float:
+    """``value`` as a float when it is a real number (not a string, a bool or an array) that is
+    finite (unless ``finite`` is False: then +inf is allowed, NaN never) and within
+    ``[low, high]`` (``low_open`` / ``high_open``: the bound excluded); otherwise
+    :class:`~ratmotion.errors.InvalidInputError` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InvalidInputError(f"{name}: expected a number, got {_type_name(value)} {value!r}")
+    x = float(value)
+    if math.isnan(x) or (finite and not math.isfinite(x)) or (not finite and x == -math.inf):
+        raise InvalidInputError(f"{name}: expected a finite number, got {value!r}")
+    if low is not None and (x < low or (low_open and x == low)):
+        raise InvalidInputError(f"{name}: must be {'>' if low_open else '>='} {low:g}, got {value!r}")
+    if high is not None and (x > high or (high_open and x == high)):
+        raise InvalidInputError(f"{name}: must be {'<' if high_open else '<='} {high:g}, got {value!r}")
+    return x
+
+
+def check_integer(name: str, value: Any, *, low: int | None = None) -> int:
+    """``value`` as an int when it is an integer (not a bool, a float or a string) ``>= low``;
+    otherwise InvalidInputError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InvalidInputError(f"{name}: expected an integer, got {_type_name(value)} {value!r}")
+    if low is not None and value < low:
+        raise InvalidInputError(f"{name}: must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def check_t_range(t_range: Any, lo: float, hi: float, name: str = "t_range") -> tuple[float, float]:
+    """``(a, b)`` from ``t_range``: exactly two finite numbers with ``lo <= a < b <= hi`` (the
+    motion's range); None stands for ``(lo, hi)``.  A third value, strings, a mapping or a
+    reversed or empty range raise InvalidInputError naming ``name``."""
+    if t_range is None:
+        return float(lo), float(hi)
+    if isinstance(t_range, (str, bytes, Mapping)) or not isinstance(t_range, (tuple, list, np.ndarray)):
+        raise InvalidInputError(f"{name}: expected two numbers (a, b), got {_type_name(t_range)} {t_range!r}")
+    if len(t_range) != 2:
+        raise InvalidInputError(f"{name}: expected exactly two numbers (a, b), got {len(t_range)}: {t_range!r}")
+    a = check_number(f"{name}[0]", t_range[0])
+    b = check_number(f"{name}[1]", t_range[1])
+    if not (lo <= a < b <= hi):
+        raise InvalidInputError(f"{name}: must satisfy {lo:g} <= a < b <= {hi:g}, got ({a!r}, {b!r})")
+    return a, b
+
+
+def check_keywords(options: Mapping[str, Any], allowed: Iterable[str], where: str) -> None:
+    """Refuse keyword options of ``where`` (a function name) not in ``allowed``: one
+    InvalidInputError naming each unknown one, with the closest allowed name when there is one
+    (difflib), e.g. ``max_sped: unknown option of time_scale (did you mean max_speed?)``."""
+    allowed = sorted(allowed)
+    problems = []
+    for key in options:
+        if key in allowed:
+            continue
+        close = difflib.get_close_matches(str(key), allowed, n=1)
+        hint = f" (did you mean {close[0]}?)" if close else f" (known: {', '.join(allowed)})"
+        problems.append(f"{key}: unknown option of {where}{hint}")
+    if problems:
+        raise InvalidInputError(*problems)
+
+
+def check_time_limit(time_limit: Any, name: str = "time_limit") -> float:
+    """A time budget in seconds: a number > 0 (``inf`` allowed: no budget)."""
+    return check_number(name, time_limit, low=0.0, low_open=True, finite=False)
+
+
 def _is_motion(motion: Any, dim: int) -> bool:
     """Whether ``motion`` is a rational motion with ``dim`` x ``dim`` control matrices."""
     control = getattr(motion, "control", None)
@@ -56,7 +134,8 @@ def _is_motion(motion: Any, dim: int) -> bool:
 
 def obstacle_list(obstacles: Any, single: tuple[type, ...], name: str = "obstacles") -> list:
     """``obstacles`` as a list: one item of a ``single`` type (or a scene shape, which has a
-    ``kind``) is a list of one, a shapely ``GeometryCollection`` the list of its members."""
+    ``kind``) is a list of one, a shapely ``GeometryCollection`` (bare or in the sequence) the
+    list of its members."""
     if isinstance(obstacles, GeometryCollection) and obstacles.geom_type == "GeometryCollection":
         return list(obstacles.geoms)
     if isinstance(obstacles, single) or getattr(obstacles, "kind", None) is not None:
@@ -65,10 +144,18 @@ def obstacle_list(obstacles: Any, single: tuple[type, ...], name: str = "obstacl
         raise InvalidInputError(f"{name}: expected a sequence of shapes (or one shape), got a "
                                 f"{_type_name(obstacles)}")
     try:
-        return list(obstacles)
+        items = list(obstacles)
     except TypeError:
         raise InvalidInputError(f"{name}: expected a sequence of shapes (or one shape), got "
                                 f"{_type_name(obstacles)}") from None
+    # a collection inside the sequence stands for its members, as a bare one does
+    out: list = []
+    for item in items:
+        if isinstance(item, GeometryCollection) and item.geom_type == "GeometryCollection":
+            out.extend(item.geoms)
+        else:
+            out.append(item)
+    return out
 
 
 def planar_figure(shape: Any, name: str = "figure") -> PlanarShape:

@@ -9,8 +9,11 @@
 :func:`swept_area` refines adaptively: a piece's excess ``area(U_i) - area(L_i)`` (its hull
 union minus its sample union) bounds its share of the gap, since
 ``area(U) - area(L) <= sum_i area(U_i \\ L_i)``; pieces whose excess is above their share of
-the allowed gap are bisected until ``(upper - lower) / upper <= rel_gap`` or the piece limit is
-reached.  Unions are computed with shapely's vectorized ``union_all(..., axis=1)``.
+the allowed gap are bisected until ``(upper - lower) / upper <= rel_gap``, the piece limit is
+reached or the time budget ``time_limit`` runs out (a round is started only with as many new
+pieces as the budget left can take, its unions costing up to the square of the pieces'
+growth; every round's bracket is valid, so the one reached is returned).  Unions are computed
+with shapely's vectorized ``union_all(..., axis=1)``.
 
 Rounding: everything is computed in a local frame.  The control matrices are moved
 by ``T(-origin) E T(body_ref)`` (origin near the swept region, body_ref the figure's box
@@ -37,6 +40,7 @@ back to world coordinates (for pictures; their areas are those of the local regi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from time import perf_counter
 from typing import Any, NamedTuple
@@ -48,12 +52,21 @@ from shapely.geometry.base import BaseGeometry
 
 from ratmotion.geometry.figures import PlanarShape, circle_polygon, singular_values_2x2
 from ratmotion.geometry.hulls import control_point_columns, evaluate_segments, flush_tiny, part_hulls, split_pieces
-from ratmotion.geometry.inputs import planar_figure, planar_motion
-from ratmotion.geometry.pieces import BezierPieces, checked_range, checked_segments
+from ratmotion.geometry.inputs import (check_integer, check_keywords, check_number, check_t_range, check_time_limit,
+                                       planar_figure, planar_motion)
+from ratmotion.geometry.pieces import BezierPieces, checked_segments
 from ratmotion.errors import InvalidInputError, RatmotionError
 from ratmotion.motions.tolerances import EPS, rounding_margin
 
-__all__ = ["SweptArea", "SweepOptions", "swept_area", "sweep_bezier", "hull_levels", "circle_sides_for_gap", "to_local"]
+__all__ = ["SweptArea", "SweepOptions", "swept_area", "sweep_bezier", "hull_levels", "circle_sides_for_gap", "to_local",
+           "DEFAULT_TIME_LIMIT"]
+
+#: Default time budget of :func:`swept_area` in seconds: past it the refinement stops with the
+#: bracket reached so far (``stop_reason = "time"``, still valid).
+DEFAULT_TIME_LIMIT = 30.0
+
+#: The clock of the time budget (seconds); tests replace it by a deterministic one.
+_now = perf_counter
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,7 +95,8 @@ class SweptArea:
         The part of the relative gap that the margins alone cause.
     stop_reason : str
         "" when converged, else "pieces" (refinement limit), "rounding" (the margins leave
-        no room for rel_gap) or "depth" (no piece can be split further).
+        no room for rel_gap), "depth" (no piece can be split further) or "time" (the time
+        budget ``time_limit`` ran out).
     origin : (float, float)
         The local frame's origin in world coordinates.
     """
@@ -418,10 +432,14 @@ def _splits(e: NDArray, depth: NDArray, share: float, room: int) -> tuple[NDArra
     return idx[fits], ways[fits]
 
 
-def _refine(fr: _Frame, pieces: BezierPieces, rel_gap: float, max_pieces: int) -> tuple[_Totals, int, str]:
+def _refine(fr: _Frame, pieces: BezierPieces, rel_gap: float, max_pieces: int,
+            deadline: float = np.inf) -> tuple[_Totals, int, str]:
     """Cut the pieces with the largest excess ``area(U_i) - area(L_i)`` until the gap is at
     most ``rel_gap``: ``(totals, pieces, stop_reason)`` with the reason "" (converged),
-    "rounding", "pieces" or "depth" (see :class:`SweptArea`)."""
+    "rounding", "pieces", "depth" or "time" (``_now()`` past ``deadline`` after a round; see
+    :class:`SweptArea`).  Every round's totals bound the swept area from both sides, so a
+    stop at any round returns a valid bracket."""
+    t0 = _now()
     U, L, e = _piece_bounds(fr, pieces.control, pieces.a, pieces.b)
     while True:
         tot = _totals(U, L, fr)
@@ -432,10 +450,21 @@ def _refine(fr: _Frame, pieces: BezierPieces, rel_gap: float, max_pieces: int) -
             return tot, n, "rounding"
         if n >= max_pieces:
             return tot, n, "pieces"
-        chosen = _splits(e, pieces.depth, 0.5 * rel_gap * tot.upper / n, max_pieces - n)
+        now = _now()
+        if now >= deadline:
+            return tot, n, "time"
+        # the next round's unions cost up to about (pieces ratio)^2 times this round's
+        # (overlapping figures): the round adds no more pieces than the budget left can take
+        spent = max(now - t0, 1e-9)
+        affordable = n * math.sqrt((deadline - now) / spent)
+        room = max_pieces - n if affordable >= max_pieces else min(max_pieces - n, int(affordable) - n)
+        if room < 1:
+            return tot, n, "time"
+        chosen = _splits(e, pieces.depth, 0.5 * rel_gap * tot.upper / n, room)
         if chosen is None:
             return tot, n, "depth"
         idx, ways = chosen
+        t0 = now
         keep = np.ones(n, dtype=bool)
         keep[idx] = False
         new = BezierPieces.concat([pieces.keep(idx[ways == kk]).split(int(np.log2(kk))) for kk in np.unique(ways)])
@@ -450,12 +479,12 @@ def _sweep_local(br: NDArray, C: NDArray, figure: PlanarShape, origin: NDArray, 
                  opts: SweepOptions, extra: float, start: float) -> SweptArea:
     """The refinement of :func:`sweep_bezier` on local control matrices ``C`` (world = local +
     ``origin``, body = local + ``body_ref``); ``extra`` is added to the rounding margin."""
-    ta, tb = checked_range(br, opts.t_range)
+    ta, tb = check_t_range(opts.t_range, float(br[0]), float(br[-1]))
     outer, inner = _body_parts(figure, body_ref, opts.rel_gap, opts.sides)
     first = BezierPieces.from_segments(br, C, (ta, tb))
     first = replace(first, depth=first.depth + 2)  # the cut to the range: two de Casteljau levels
     fr = _frame(br, C, first, outer, inner, opts, extra)
-    tot, n, reason = _refine(fr, first, float(opts.rel_gap), int(opts.max_pieces))
+    tot, n, reason = _refine(fr, first, float(opts.rel_gap), int(opts.max_pieces), start + opts.time_limit)
     shift = np.asarray(origin, dtype=float)
     to_world = lambda c: c + shift  # noqa: E731 (regions for display: rounded to world coordinates)
     return SweptArea(
@@ -463,16 +492,23 @@ def _sweep_local(br: NDArray, C: NDArray, figure: PlanarShape, origin: NDArray, 
         lower_region=shapely.transform(tot.lower_region, to_world),
         upper_region=shapely.transform(tot.upper_region, to_world),
         converged=not reason, rel_gap=float(opts.rel_gap), pieces=n, samples=n * (fr.samples + 1),
-        seconds=perf_counter() - start, margin=float(fr.delta), margin_gap=float(tot.margin_gap),
+        seconds=_now() - start, margin=float(fr.delta), margin_gap=float(tot.margin_gap),
         stop_reason=reason, origin=(float(shift[0]), float(shift[1])),
     )
 
 
-def _check_options(rel_gap, samples_per_piece):
-    if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
-        raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {rel_gap!r}")
-    if int(samples_per_piece) < 1:
-        raise InvalidInputError(f"samples_per_piece: must be >= 1, got {samples_per_piece!r}")
+def _check_options(opts: "SweepOptions") -> None:
+    """Refuse options that cannot work, naming the argument (numbers must be numbers)."""
+    rel_gap = check_number("rel_gap", opts.rel_gap)
+    if not 0 < rel_gap < 1:
+        raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {opts.rel_gap!r}")
+    check_integer("samples_per_piece", opts.samples_per_piece, low=1)
+    check_integer("max_pieces", opts.max_pieces, low=1)
+    if opts.sides is not None:
+        check_integer("sides", opts.sides, low=3)
+    if opts.t_range is not None:
+        check_t_range(opts.t_range, -np.inf, np.inf)
+    check_time_limit(opts.time_limit)
 
 
 @dataclass(frozen=True)
@@ -491,7 +527,12 @@ class SweepOptions:
         Polygon sides for a circular figure (default from ``rel_gap``,
         :func:`circle_sides_for_gap`).
     t_range : (a, b), optional
-        Sub-range of the motion (default: all of it).
+        Sub-range of the motion (default: all of it): exactly two finite numbers ``a < b``
+        within the motion's range.
+    time_limit : float
+        Time budget in seconds (default :data:`DEFAULT_TIME_LIMIT`; ``inf``: none): past it
+        the refinement stops after its current round with the bracket reached so far
+        (``converged`` False, ``stop_reason = "time"``).
     """
 
     rel_gap: float = 0.01
@@ -499,9 +540,19 @@ class SweepOptions:
     max_pieces: int = 20000
     sides: int | None = None
     t_range: tuple[float, float] | None = None
+    time_limit: float = DEFAULT_TIME_LIMIT
 
     def __post_init__(self) -> None:
-        _check_options(self.rel_gap, self.samples_per_piece)
+        _check_options(self)
+
+
+_OPTION_NAMES = ("samples_per_piece", "max_pieces", "sides", "t_range", "time_limit")
+
+
+def _options(rel_gap: Any, options: dict[str, Any], where: str) -> SweepOptions:
+    """:class:`SweepOptions` from keyword options, unknown names refused with a did-you-mean."""
+    check_keywords(options, _OPTION_NAMES, where)
+    return SweepOptions(rel_gap=rel_gap, **options)
 
 
 def _second_order(bound: NDArray, weights: NDArray) -> float:
@@ -519,8 +570,8 @@ def sweep_bezier(breaks: ArrayLike, control: ArrayLike, figure: PlanarShape, *,
     :func:`swept_area`); weights must be positive.  The control matrices are moved to a local
     frame first (:func:`to_local`).  ``rel_gap`` and the other keyword ``options``: see
     :class:`SweepOptions`."""
-    start = perf_counter()
-    opts = SweepOptions(rel_gap=rel_gap, **options)
+    start = _now()
+    opts = _options(rel_gap, options, "sweep_bezier")
     br, C = checked_segments(breaks, control, 3)
     figure = planar_figure(figure)
     return _sweep_world(br, C, figure, _reference(C, figure), opts, start)
@@ -533,7 +584,7 @@ def _sweep_world(br: NDArray, C: NDArray, figure: PlanarShape, frame: tuple[NDAr
     extracted from a B-spline in world coordinates, whose rounding (``eps |origin|`` per
     operation, amplified by the weight ratio) joins the margin."""
     origin, ref = frame
-    checked_range(br, opts.t_range)
+    check_t_range(opts.t_range, float(br[0]), float(br[-1]))
     Cl, bound = to_local(C, origin, ref)
     extra = _second_order(bound, Cl[..., 0, 0])
     if extracted:
@@ -558,11 +609,11 @@ def swept_area(motion: Any, figure: Any, *, rel_gap: float = 0.01, **options: An
         Requested relative gap (upper - lower) / upper, default 0.01 (keyword only, as in
         :func:`~ratmotion.geometry.sweep3d.swept_volume`).
     **options
-        ``samples_per_piece``, ``max_pieces``, ``sides``, ``t_range``: see
-        :class:`SweepOptions`.
+        ``samples_per_piece``, ``max_pieces``, ``sides``, ``t_range``, ``time_limit``: see
+        :class:`SweepOptions` (an unknown name is refused, with the closest known one).
     """
-    start = perf_counter()
-    opts = SweepOptions(rel_gap=rel_gap, **options)
+    start = _now()
+    opts = _options(rel_gap, options, "swept_area")
     fig = planar_figure(figure)
     motion = planar_motion(motion)
     origin, ref = _reference(np.asarray(motion.control), fig)

@@ -19,7 +19,7 @@ where sampled positions alone need a spacing below the body's length.
 Both unions are watertight manifold3d meshes computed in float64 (``Mesh64``; trimesh's
 boolean path casts to float32); the outer union is formed piece by piece (the hulls of one
 piece first), which keeps the boolean cheap.  The refinement stops when the gap is reached,
-at ``max_level``, at ``max_hulls``, or when the next level would exceed ``max_seconds``; the
+at ``max_level``, at ``max_hulls``, or when the next level would exceed ``time_limit``; the
 result says which (``stop_reason``) and why (``reason``).  :func:`write_mesh` writes the meshes
 to STL, GLB, OBJ or PLY.
 """
@@ -27,6 +27,7 @@ to STL, GLB, OBJ or PLY.
 from __future__ import annotations
 
 import heapq
+import warnings
 from collections import OrderedDict
 from dataclasses import dataclass
 from math import comb
@@ -44,13 +45,14 @@ from ratmotion.geometry.certify3d import control_points3d
 from ratmotion.geometry.hulls import evaluate_segments, split_pieces
 from ratmotion.geometry.pieces import checked_segments
 from ratmotion.geometry.prepared3d import body_key
-from ratmotion.geometry.inputs import spatial_segments
+from ratmotion.geometry.inputs import check_integer, check_number, check_time_limit, spatial_segments
 from ratmotion.geometry.solids import Solid, as_solid
 from ratmotion.errors import InvalidInputError
 from ratmotion.motions.rational import readonly_array
 from ratmotion.motions.tolerances import require_in_range
 
 __all__ = [
+    "DEFAULT_TIME_LIMIT",
     "SweptVolume",
     "swept_volume",
     "sweep_bezier3d",
@@ -96,7 +98,7 @@ class SweptVolume:
         go on (the other side could not either): ``"levels"`` (``max_level`` reached),
         ``"hulls"`` (the next level would exceed ``max_hulls``), ``"samples"`` (doubling the
         positions would exceed ``max_samples``) or ``"time"`` (the next step would end past
-        ``max_seconds``).
+        ``time_limit``).
     reason : str
         One sentence: the gap reached and why the refinement stopped (empty when converged).
     fillers : int
@@ -484,14 +486,35 @@ class _Sweep3D:
         return _union([hull_manifold(f) for f in fs]), len(fs)
 
 
-def _check_sweep_options(rel_gap: float, samples_per_piece: int, max_seconds: float) -> None:
-    """Refuse options of :func:`sweep_bezier3d` that cannot work, naming the argument."""
-    if not (np.isfinite(rel_gap) and 0 < rel_gap < 1):
-        raise InvalidInputError(f"rel_gap: must satisfy 0 < rel_gap < 1, got {rel_gap!r}")
-    if int(samples_per_piece) < 1:
-        raise InvalidInputError(f"samples_per_piece: must be >= 1, got {samples_per_piece!r}")
-    if not (max_seconds > 0):
-        raise InvalidInputError(f"max_seconds: must be > 0, got {max_seconds!r}")
+#: Default time budget of :func:`swept_volume` in seconds.
+DEFAULT_TIME_LIMIT = 25.0
+
+#: The clock of the time budget (seconds); tests replace it by a deterministic one.
+_now = perf_counter
+
+
+def _time_budget(time_limit: float | None, max_seconds: float | None) -> float:
+    """The time budget from ``time_limit`` or its deprecated alias ``max_seconds`` (a
+    DeprecationWarning; both at once are refused)."""
+    if max_seconds is not None:
+        if time_limit is not None:
+            raise InvalidInputError("max_seconds: a deprecated alias of time_limit; give time_limit only")
+        warnings.warn("max_seconds is deprecated: use time_limit", DeprecationWarning, stacklevel=3)
+        return check_time_limit(max_seconds, "max_seconds")
+    return check_time_limit(DEFAULT_TIME_LIMIT if time_limit is None else time_limit)
+
+
+def _check_sweep_options(rel_gap: float, samples_per_piece: int, max_level: int, start_level: int,
+                         max_hulls: int, resolution: int, max_samples: int) -> None:
+    """Refuse options of :func:`sweep_bezier3d` that cannot work, naming the argument
+    (numbers must be numbers: a string is refused)."""
+    check_number("rel_gap", rel_gap, low=0.0, high=1.0, low_open=True, high_open=True)
+    check_integer("samples_per_piece", samples_per_piece, low=1)
+    check_integer("max_level", max_level, low=0)
+    check_integer("start_level", start_level, low=0)
+    check_integer("max_hulls", max_hulls, low=1)
+    check_integer("resolution", resolution, low=0)
+    check_integer("max_samples", max_samples, low=1)
 
 
 def _halve(ctrl: NDArray) -> NDArray:
@@ -546,8 +569,9 @@ def sweep_bezier3d(
     samples_per_piece: int = 2,
     resolution: int = 4,
     max_samples: int = 4097,
-    max_seconds: float = 25.0,
+    time_limit: float | None = None,
     progress: bool | None = None,
+    max_seconds: float | None = None,
 ) -> SweptVolume:
     """Swept-volume bounds of the motion given by Bezier segments (functional core).
 
@@ -575,15 +599,20 @@ def sweep_bezier3d(
         Stop doubling the positions before they would exceed this many.
     resolution : int
         Fineness of the circumscribing/inscribed meshes of round primitives.
-    max_seconds : float
+    time_limit : float, optional
         Stop before a level whose estimated cost (2.5 times the last level's) would end past
-        this many seconds from the start (> 0; ``inf`` for no limit).
+        this many seconds from the start (> 0; ``inf`` for no limit; default
+        :data:`DEFAULT_TIME_LIMIT`); the bracket reached is returned (``converged`` False,
+        ``stop_reason = "time"``).
+    max_seconds : float, optional
+        Deprecated alias of ``time_limit``.
     progress : bool, optional
         Show a progress bar (tqdm on stderr, one step per refinement level, with the gap
         reached); default: when stderr is a terminal.
     """
-    start = perf_counter()
-    _check_sweep_options(rel_gap, samples_per_piece, max_seconds)
+    start = _now()
+    max_seconds = _time_budget(time_limit, max_seconds)
+    _check_sweep_options(rel_gap, samples_per_piece, max_level, start_level, max_hulls, resolution, max_samples)
     sw = _Sweep3D.prepare(breaks, control, body, resolution)
     rf = _Refinement.first(sw, max(0, min(int(start_level), int(max_level))), samples_per_piece)
     bar = _progress(max_level + 1, progress, rf.level)
@@ -600,7 +629,7 @@ def sweep_bezier3d(
         # the time budget yields to the other
         blocked = _blocked(rf.level, max_level, 2 * len(rf.ctrl) * len(sw.parts), max_hulls, 2 * rf.ns - 1,
                            max_samples, (rf.cost_out, rf.cost_in), max_seconds,
-                           max_seconds - (perf_counter() - start))
+                           max_seconds - (_now() - start))
         order = ["outer", "inner"] if rf.gain_out >= rf.gain_in else ["inner", "outer"]
         action = next((a for a in order if a not in blocked), None)
         if action is None:
@@ -617,9 +646,9 @@ def sweep_bezier3d(
     hulls = len(rf.ctrl) * len(sw.parts)
     reason = "" if not stop else (
         f"reached gap {gap:.3g} (requested {rel_gap:g}) at level {rf.level} with {hulls} hulls and "
-        f"{rf.ns} positions in {perf_counter() - start:.1f} s: {why}")
+        f"{rf.ns} positions in {_now() - start:.1f} s: {why}")
     return SweptVolume(lo, up, gap, mesh_from_manifold(lower_m), mesh_from_manifold(rf.upper_m),
-                       not stop, rf.level, hulls, rf.ns, perf_counter() - start, stop, reason, rf.nfill)
+                       not stop, rf.level, hulls, rf.ns, _now() - start, stop, reason, rf.nfill)
 
 
 @dataclass(eq=False)
@@ -696,19 +725,21 @@ def _progress(total: int, progress: bool | None, initial: int = 0):
 
 def swept_volume(motion: Any, body: Solid, *, rel_gap: float = 0.01, max_level: int = 8,
                  start_level: int = 2, max_hulls: int = 20000, samples_per_piece: int = 2,
-                 resolution: int = 4, max_samples: int = 4097, max_seconds: float = 25.0,
-                 progress: bool | None = None) -> SweptVolume:
+                 resolution: int = 4, max_samples: int = 4097, time_limit: float | None = None,
+                 progress: bool | None = None, max_seconds: float | None = None) -> SweptVolume:
     """Two-sided bound on the volume swept by ``body`` under a spatial motion.
 
     ``motion``: a ``SpatialMotion``/``SphericalMotion`` (made equal with positive weights and
     split into Bezier segments first) or a ``(breaks, control)`` pair.  See
-    :func:`sweep_bezier3d` for the options.
+    :func:`sweep_bezier3d` for the options (``time_limit``: the time budget in seconds;
+    ``max_seconds`` is its deprecated alias).
     """
+    time_limit = _time_budget(time_limit, max_seconds)
     breaks, ctrl = spatial_segments(motion)
     return sweep_bezier3d(breaks, ctrl, body, rel_gap=rel_gap, max_level=max_level,
                           start_level=start_level, max_hulls=max_hulls,
                           samples_per_piece=samples_per_piece, resolution=resolution,
-                          max_samples=max_samples, max_seconds=max_seconds, progress=progress)
+                          max_samples=max_samples, time_limit=time_limit, progress=progress)
 
 
 def write_mesh(mesh: trimesh.Trimesh, path: str | Path) -> None:

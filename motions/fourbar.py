@@ -45,6 +45,8 @@ from .spatial import SphericalMotion, interpolate_spherical
 
 __all__ = [
     "LINKAGE_TYPES",
+    "RESIDUAL_SAMPLES",
+    "WEIGHT_FLOOR",
     "quat_to_matrix",
     "matrix_to_quat",
     "image_distance",
@@ -1281,8 +1283,14 @@ class ConstrainedMotion:
     through the displacements at ``times``, whose extra control points minimise the linkage's
     constraint residual; ``residual`` R and ``interpolant_residual`` R0 (the same for the plain
     C2 interpolant ``interpolant``, :func:`ratmotion.motions.spatial.interpolate_spherical`),
-    max over dense samples (:func:`motion_constraint_residual`); ``lower_bound``: the residual
-    at the displacements themselves (no motion through them does better)."""
+    the maximum found by :func:`_max_residual` (:data:`RESIDUAL_SAMPLES` samples per knot span,
+    every local maximum of the samples refined by a bounded scalar search: a lower bound of
+    the true maximum that equals it when the residual has at most one local maximum between
+    neighbouring samples); ``lower_bound``: the residual at the displacements themselves (no
+    motion through them does better).  ``min_weight``: the smallest ``|Q|^2`` (the motion's
+    weight) at those samples, ``weight_ok`` whether it stayed above :data:`WEIGHT_FLOOR` / 4
+    (else the fit could not keep the weight away from 0: the motion turns fast where it dips,
+    and the residual there is only as good as the sampling)."""
 
     motion: SphericalMotion
     times: NDArray
@@ -1291,6 +1299,43 @@ class ConstrainedMotion:
     interpolant: SphericalMotion
     lower_bound: float
     extra_knots: int
+    min_weight: float = 1.0
+    weight_ok: bool = True
+
+
+#: Samples per knot span of :func:`_max_residual` (before the local refinement).
+RESIDUAL_SAMPLES = 256
+#: The fit of :func:`constrained_motion` keeps ``|Q|^2`` at or above this (the displacements
+#: are unit quaternions, so the plain interpolant is near 1).
+WEIGHT_FLOOR = 0.25
+
+
+def _max_residual(linkage: SphericalFourBar, motion: SphericalMotion,
+                  per_span: int = RESIDUAL_SAMPLES) -> tuple[float, float]:
+    """``(max residual, min |Q|^2)`` of a quaternion B-spline motion: the largest
+    :func:`constraint_residual` over ``per_span`` uniform samples per knot span (ends
+    included), every local maximum of the samples refined by a bounded Brent search between
+    its neighbouring samples (a maximum between samples counts), and the smallest squared
+    norm of the quaternion curve at the samples."""
+    from scipy.optimize import minimize_scalar
+
+    u = np.unique(motion.knots)
+    s = np.linspace(0.0, 1.0, int(per_span) + 1)[:-1]
+    t = np.concatenate([(u[:-1, None] + np.diff(u)[:, None] * s).ravel(), u[-1:]])
+    gen = motion.generator(t)
+    w = np.sum(gen * gen, axis=1)
+    r = np.max(np.abs(constraint_residual(linkage, gen)), axis=1)
+    best = float(r.max())
+    inner = np.flatnonzero((r[1:-1] >= r[:-2]) & (r[1:-1] >= r[2:])) + 1
+    # the largest local maxima (a smooth residual peaks near its samples' largest values)
+    inner = inner[np.argsort(-r[inner])][:16]
+    inner = inner[r[inner] >= 0.5 * best]
+    for i in inner:
+        f = lambda x: -float(np.max(np.abs(constraint_residual(linkage, motion.generator(np.array([x]))))))  # noqa: E731
+        opt = minimize_scalar(f, bounds=(float(t[i - 1]), float(t[i + 1])), method="bounded",
+                              options={"xatol": 1e-13 * (float(u[-1]) - float(u[0]))})
+        best = max(best, -float(opt.fun))
+    return best, float(w.min())
 
 
 def constrained_motion(
@@ -1312,9 +1357,14 @@ def constrained_motion(
     quaternions) are linear, so the control points are ``C = C_0 + Z Y`` with ``Z`` a basis of
     their null space; the free ``Y`` (the extra control points) are chosen by Gauss-Newton
     least squares on the constraint residuals ``Q^T F_k Q / |Q|^2`` (eq. 17) at ``per_span``
-    points of every span, with a small term ``regularization (|Q|^2 - 1)`` that keeps ``Q``
-    away from 0, starting from the least-squares copy of the plain C2 interpolant.  The motion
-    reproduces every displacement exactly (up to rounding), whatever the fit does.
+    points of every span, with a small term ``regularization (|Q|^2 - 1)`` and a one-sided
+    penalty that keeps the weight ``|Q|^2`` at or above :data:`WEIGHT_FLOOR` on a four times
+    finer grid when the fit without it lets the weight dip below a quarter of the floor
+    (made stronger, up to twice, while it still dips; ``weight_ok`` says whether that
+    worked), starting from the least-squares copy of the
+    plain C2 interpolant.  The motion reproduces every displacement exactly (up to
+    rounding), whatever the fit does.  The residuals reported are the maxima found by
+    :func:`_max_residual` (dense samples refined at their local maxima).
     """
     from scipy.interpolate import BSpline
     from scipy.optimize import least_squares
@@ -1344,29 +1394,59 @@ def constrained_motion(
     q_s0 = b_s @ c0
     f = np.stack([linkage.driving.matrix(), linkage.driven.matrix()])  # (2, 4, 4), eq. 18
     mu = float(regularization)
+    # the weight |Q|^2 is held above WEIGHT_FLOOR on a grid four times finer than the fit's
+    # (a one-sided penalty, zero where the floor holds): where it dips towards 0 the motion
+    # turns fast and the residual between the fit's points is not controlled
+    sw = np.linspace(0.0, 1.0, 4 * int(per_span) + 1)[:-1]
+    tw = np.concatenate([(breaks[:-1, None] + np.diff(breaks)[:, None] * sw).ravel(), breaks[-1:]])
+    b_w = BSpline.design_matrix(tw, knots, 3).toarray()
+    bzw, q_w0 = b_w @ z, b_w @ c0
 
-    def residuals(y):
-        qq = q_s0 + bz @ y.reshape(-1, 4)
-        nn = np.sum(qq * qq, axis=1)
-        r = np.einsum("si,kij,sj->sk", qq, f, qq) / nn[:, None]
-        return np.concatenate([r.ravel(), mu * (nn - 1.0)])
+    def fit(y0: NDArray, beta: float) -> NDArray:
+        def residuals(y):
+            yy = y.reshape(-1, 4)
+            qq = q_s0 + bz @ yy
+            nn = np.sum(qq * qq, axis=1)
+            r = np.einsum("si,kij,sj->sk", qq, f, qq) / nn[:, None]
+            if not beta:
+                return np.concatenate([r.ravel(), mu * (nn - 1.0)])
+            qw = q_w0 + bzw @ yy
+            low = np.maximum(WEIGHT_FLOOR - np.sum(qw * qw, axis=1), 0.0)
+            return np.concatenate([r.ravel(), mu * (nn - 1.0), beta * low])
 
-    def jacobian(y):
-        qq = q_s0 + bz @ y.reshape(-1, 4)
-        nn = np.sum(qq * qq, axis=1)
-        fq = np.einsum("kij,sj->ski", f, qq)
-        r = np.einsum("si,ski->sk", qq, fq) / nn[:, None]
-        g = 2.0 * (fq - r[..., None] * qq[:, None, :]) / nn[:, None, None]  # d r / d Q
-        jr = np.einsum("sj,ska->skja", bz, g).reshape(len(ts) * 2, -1)
-        jn = np.einsum("sj,sa->sja", bz, 2.0 * mu * qq).reshape(len(ts), -1)
-        return np.concatenate([jr, jn])
+        def jacobian(y):
+            yy = y.reshape(-1, 4)
+            qq = q_s0 + bz @ yy
+            nn = np.sum(qq * qq, axis=1)
+            fq = np.einsum("kij,sj->ski", f, qq)
+            r = np.einsum("si,ski->sk", qq, fq) / nn[:, None]
+            g = 2.0 * (fq - r[..., None] * qq[:, None, :]) / nn[:, None, None]  # d r / d Q
+            jr = np.einsum("sj,ska->skja", bz, g).reshape(len(ts) * 2, -1)
+            jn = np.einsum("sj,sa->sja", bz, 2.0 * mu * qq).reshape(len(ts), -1)
+            if not beta:
+                return np.concatenate([jr, jn])
+            qw = q_w0 + bzw @ yy
+            active = (np.sum(qw * qw, axis=1) < WEIGHT_FLOOR)[:, None]
+            jw = np.einsum("sj,sa->sja", bzw, -2.0 * beta * qw * active).reshape(len(tw), -1)
+            return np.concatenate([jr, jn, jw])
+
+        return least_squares(residuals, y0, jac=jacobian, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                             max_nfev=200).x
 
     # start: the extra control points that copy the plain interpolant best
-    y0 = np.linalg.lstsq(bz, plain.generator(ts) - q_s0, rcond=None)[0]
-    sol = least_squares(residuals, y0.ravel(), jac=jacobian, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200)
-    ctrl = c0 + z @ sol.x.reshape(-1, 4)
-    motion = SphericalMotion.from_quaternion_curve(3, knots, ctrl)
-    res = motion_constraint_residual(linkage, motion)
-    res0 = motion_constraint_residual(linkage, plain)
+    y = np.linalg.lstsq(bz, plain.generator(ts) - q_s0, rcond=None)[0].ravel()
+    for beta in (0.0, 1.0, 10.0, 100.0):  # the floor only while the weight dips, stronger each time
+        y = fit(y, beta)
+        motion = SphericalMotion.from_quaternion_curve(3, knots, c0 + z @ y.reshape(-1, 4))
+        res, w_min = _max_residual(linkage, motion)
+        if w_min >= WEIGHT_FLOOR / 4:
+            break
+    if w_min < WEIGHT_FLOOR / 4:
+        import warnings
+
+        warnings.warn(f"constrained_motion: the fitted weight |Q|^2 dips to {w_min:.3g} (below "
+                      f"{WEIGHT_FLOOR / 4:g}); the motion turns fast there and its residual is "
+                      "only as good as the sampling", stacklevel=2)
+    res0, _ = _max_residual(linkage, plain)
     lower = float(np.max(np.abs(constraint_residual(linkage, q))))
-    return ConstrainedMotion(motion, _ro(t), res, res0, plain, lower, k_extra)
+    return ConstrainedMotion(motion, _ro(t), res, res0, plain, lower, k_extra, w_min, bool(w_min >= WEIGHT_FLOOR / 4))

@@ -92,6 +92,8 @@ class CheckOptions:
         same pass as the verdict and reports its bound either way.
     t_range : (a, b), optional
         Sub-range to certify (default: the whole motion).
+    time_limit : float, optional
+        Time budget of the check in seconds (None: the check's own default).
     """
 
     tolerance: float | None = None
@@ -99,6 +101,7 @@ class CheckOptions:
     clearance_gap: float | None = None
     bound_clearance: bool = True
     t_range: tuple[float, float] | None = None
+    time_limit: float | None = None
 
     def __post_init__(self) -> None:
         if self.tolerance is not None:
@@ -123,6 +126,8 @@ class CheckOptions:
             out["tolerance"] = self.tolerance
         if self.clearance_gap is not None:
             out["clearance_gap"] = self.clearance_gap
+        if self.time_limit is not None:
+            out["time_limit"] = self.time_limit
         return out
 
 

@@ -88,11 +88,12 @@ def pool():
         yield p
 
 
-def test_tasks_the_pool_fixture_uses():
+def test_pools_run_the_runner_with_the_modules_of_their_task():
     # the fixture's workers have every task's modules; the pool is made of what it is given
     assert set(batch.preload_modules()) >= set(batch.preload_modules("check")) | set(
         batch.preload_modules("plan"))
     assert batch.local_pool(1)._workers[0].execute is batch.execute
+    assert batch.local_pool(1)._preload[0] == batch.execute.__module__ == cmd_batch._RUNNER
 
 
 # --------------------------------------------------------------------------------------------
@@ -386,6 +387,23 @@ def test_worker_crash_gives_error_row(tmp_path):
         assert status == "ok" and strip([row]) == strip([scene_row("check", free)])
 
 
+def test_pool_interrupted_by_its_callback_stays_usable(tmp_path):
+    # an exception in on_result (like a KeyboardInterrupt) stops the workers holding jobs:
+    # no late result of the abandoned run reaches the next one
+    scenes = [write(tmp_path / f"{k}.toml", HEAD + SQUARE + (WALL + LINE if k % 2 else THROUGH))
+              for k in range(6)]
+
+    def stop(i, outcome):
+        raise KeyboardInterrupt
+
+    with batch.local_pool(1, "check") as one:
+        with pytest.raises(KeyboardInterrupt):
+            one.run([("path", "check", p, None) for p in scenes], None, stop)
+        outcomes = one.run([("path", "check", p, None) for p in reversed(scenes)])
+    assert [o[0] for o in outcomes] == ["ok"] * 6
+    assert strip(o[1][0] for o in outcomes) == strip(scene_row("check", p) for p in reversed(scenes))
+
+
 def test_worker_output_goes_to_devnull(tmp_path):
     loud = write(tmp_path / "loud.toml", HEAD + SQUARE + WALL + LINE)
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import batch_tasks; "
@@ -519,6 +537,18 @@ def test_dask_cluster_gives_the_local_rows(tmp_path, pool):
     assert strip(remote.rows) == strip(local.rows) == strip(timed.rows)
     assert remote.exit_code == local.exit_code == 2
     assert {r["verdict"] for r in local.rows} >= {"free", "collision", "error"}
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 5000), st.integers(1, 64))
+def test_dask_chunks_cover_the_jobs_and_shrink(n, threads):
+    sizes = batch._chunk_sizes(n, threads)
+    assert sum(sizes) == n and all(1 <= k <= 16 for k in sizes)
+    assert sizes == sorted(sizes, reverse=True)
+    left = n
+    for k in sizes:  # at most half a thread's share of what is left (or one job)
+        assert k <= max(1.0, left / (2 * threads))
+        left -= k
 
 
 def test_progress_bar_on_a_terminal_and_lines_otherwise():

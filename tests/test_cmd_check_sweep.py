@@ -215,6 +215,7 @@ def test_as_flags_rewrites_only_the_given_arguments():
 def test_sweep_json_and_pictures(tmp_path, capsys):
     path = scene(tmp_path, "gap", BODY, DOT, WALL, MOTION)
     png, svg = tmp_path / "out" / "s.png", tmp_path / "s.svg"
+    png.parent.mkdir()  # an output's folder must exist (no folders are created for a file)
     code, out, _ = run_json(capsys, ["sweep", path, "--rel-gap", "0.02", "--png", str(png), "--svg", str(svg)])
     assert code == 0
     assert set(out) == {"scene", "name", "measure", "lower", "upper", "gap", "regions", "seconds", "seconds_total"}

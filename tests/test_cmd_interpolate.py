@@ -33,6 +33,7 @@ def test_spatial_interpolate_writes_spatial_json_and_views(tmp_path, capsys):
     scene = tmp_path / "s.toml"
     scene.write_text(SPATIAL)
     out, png = tmp_path / "o" / "m.json", tmp_path / "o" / "m.png"
+    out.parent.mkdir()  # an output's folder must exist
     assert main(["interpolate", str(scene), "-o", str(out), "--png", str(png), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["motion"]["space"] == "spatial" and doc["name"] == "spatial-turn"

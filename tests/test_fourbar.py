@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from ratmotion.errors import InterpolationError, InvalidInputError
 from ratmotion.motions.spatial import interpolate_spherical
 from ratmotion.motions.fourbar import (
+    WEIGHT_FLOOR,
     Dyad,
     SphericalFourBar,
     approximate_fourbar,
@@ -639,7 +640,8 @@ def test_constrained_motion_keeps_the_four_bar_constraints(name):
     # the residual, independently: dense sampling of the matrices
     dense = _dense_constraint_residual(lk, cm.motion)
     dense0 = _dense_constraint_residual(lk, interpolate_spherical(q, times))
-    assert dense <= 1.05 * cm.residual + 1e-12 and cm.residual <= dense + 1e-12
+    # (the reported maximum is refined between samples: it may exceed the samples' by a little)
+    assert dense <= (1 + 1e-6) * cm.residual + 1e-12 and cm.residual <= dense * (1 + 1e-3) + 1e-12
     assert abs(dense0 - cm.interpolant_residual) <= 0.05 * dense0
     assert cm.residual <= 0.01 * cm.interpolant_residual
     assert cm.motion.degree == 6 and len(cm.motion.generator.quaternions) > len(q) + 2
@@ -658,6 +660,26 @@ def test_constrained_motion_on_positions_no_four_bar_reaches():
     assert np.max(image_distance(cm.motion.quaternions(cm.times), q)) < 1e-9
     with pytest.raises(InvalidInputError, match="extra_knots"):
         constrained_motion(lk, q, extra_knots=0)
+
+
+@pytest.mark.parametrize("name, seed", [("crank-rocker", 1), ("crank-rocker", 3), ("double-crank", 3)])
+def test_constrained_motion_reports_the_dense_maximum_and_keeps_its_weight(name, seed):
+    # positions no four-bar reaches (random rotations): the unconstrained fit lets |Q|^2 dip
+    # towards 0 between its points, where the motion turns fast and the residual peaks
+    lk = _linkage(name, seed=seed)
+    q = Rotation.random(6, random_state=seed).as_quat()
+    cm = constrained_motion(lk, q)
+    dense = _dense_constraint_residual(lk, cm.motion, n=200001)
+    # the residual reported is the maximum (refined between samples: it may exceed the
+    # 200,001 samples' maximum by a little, never fall below it by more than rounding)
+    assert dense <= cm.residual * (1 + 1e-6) + 1e-12
+    assert cm.residual <= dense * (1 + 1e-3)
+    a, b = cm.motion.t_range
+    gen = cm.motion.generator(np.linspace(a, b, 200001))
+    w = np.sum(gen * gen, axis=1)
+    assert cm.weight_ok and w.min() >= WEIGHT_FLOOR / 8
+    assert abs(cm.min_weight - w.min()) <= 0.05 * w.min() + 1e-3
+    assert np.max(image_distance(cm.motion.quaternions(cm.times), q)) < 1e-9
 
 
 # --- the second problem with a NURBS motion as input ---------------------------------------------

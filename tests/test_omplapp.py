@@ -52,6 +52,7 @@ def _planar_problem(tmp_path, robot_parts=None, extra=""):
 def test_planar_import_projects_x_z(tmp_path, capsys):
     cfg = _planar_problem(tmp_path)
     out = tmp_path / "scenes" / "gap.toml"
+    out.parent.mkdir()  # an output's folder must exist
     assert main(["import", str(cfg), "-o", str(out)]) == 0
     scene = load_scene(out)
     assert scene.space == "planar" and scene.name == "Gap_problem"
@@ -119,6 +120,7 @@ def test_spatial_import_keeps_meshes(tmp_path):
         "goal.x=5\ngoal.y=1\ngoal.z=0.5\ngoal.theta=1.2\ngoal.axis.x=0\ngoal.axis.y=2\ngoal.axis.z=0\n"
         "volume.min.x=-1\nvolume.min.y=-2\nvolume.min.z=-2\nvolume.max.x=6\nvolume.max.y=2\nvolume.max.z=2\n")
     out = tmp_path / "sub" / "cube.toml"
+    out.parent.mkdir()  # an output's folder must exist
     assert main(["import", str(cfg), "-o", str(out)]) == 0
     scene = load_scene(out)
     assert scene.space == "spatial"

@@ -184,3 +184,83 @@ def test_control_key_is_reported_not_dropped(tmp_path, capsys):
     lines = [l for l in err.splitlines() if l.startswith("warning: ")]
     assert len(lines) == 1, err
     assert "problem.control = kinematic_car" in lines[0] and "the plan is geometric" in lines[0]
+
+
+def _write_dae_with_lines(path, mesh, lines, up="Z_UP"):
+    """A Collada file of ``mesh`` (one triangle set) plus one line set of the points
+    ``lines`` (k, 2, 3) in a geometry of its own, as SketchUp writes edges, built with
+    pycollada."""
+    import collada
+    from collada import geometry, scene, source
+
+    col = collada.Collada()
+    geoms, nodes = [], []
+    for gid, pts, kind in (("tri", np.asarray(mesh.vertices, float), "tri"),
+                           ("edges", np.reshape(lines, (-1, 3)).astype(float), "lines")):
+        src = source.FloatSource(f"{gid}-pos", pts.ravel(), ("X", "Y", "Z"))
+        g = geometry.Geometry(col, gid, gid, [src])
+        inputs = source.InputList()
+        inputs.addInput(0, "VERTEX", f"#{gid}-pos")
+        if kind == "tri":
+            prim = g.createTriangleSet(np.asarray(mesh.faces, np.int64).ravel(), inputs, "none")
+        else:
+            prim = g.createLineSet(np.arange(len(pts), dtype=np.int64), inputs, "none")
+        g.primitives.append(prim)
+        col.geometries.append(g)
+        nodes.append(scene.Node(f"n-{gid}", children=[scene.GeometryNode(g, [])]))
+    col.scenes.append(scene.Scene("s", nodes))
+    col.scene = col.scenes[0]
+    col.assetInfo.upaxis = collada.asset.UP_AXIS.Z_UP if up == "Z_UP" else collada.asset.UP_AXIS.Y_UP
+    col.write(str(path))
+
+
+def test_robot_shift_counts_line_vertices_as_ompl_app(tmp_path, capsys):
+    """OMPL.app shifts the robot by Assimp's scene centre: the mean of each primitive's
+    distinct vertices, the vertices of line sets included.  A robot whose triangles' vertex
+    mean is (1, 2, 3) (file frame, Z_UP) with one edge of 2 points 2.5 further along +x: the
+    centre is (8 * c + 2 * (c + (2.5, 0, 0))) / 10 = c + (0.5, 0, 0).  A plate at x = 0.1 of the
+    state position is missed by the box under that shift (box x in [-0.65, -0.35]) and crossed
+    under the shift by the triangles' mean alone (box x in [-0.15, 0.15])."""
+    c = np.array([1.0, 2.0, 3.0])
+    box = trimesh.creation.box(extents=[0.3, 0.3, 0.3])
+    box.apply_translation(c)
+    robot = trimesh.Trimesh(box.vertices, box.faces[:-2], process=False)  # open: a surface
+    edge = np.array([[c + [2.5, -0.1, 0.0], c + [2.5, 0.1, 0.0]]])
+    _write_dae_with_lines(tmp_path / "robot.dae", robot, edge, up="Z_UP")
+    plate = trimesh.Trimesh([[2.1, -1, -1], [2.1, 1, -1], [2.1, 1, 1], [2.1, -1, 1]],
+                            [[0, 1, 2], [0, 2, 3]], process=False)
+    _write_dae(tmp_path / "env.dae", plate, up="Y_UP")
+    cfg = tmp_path / "lines.cfg"
+    cfg.write_text(CFG.replace("start.x=0\n", "start.x=2\n"))
+    out = tmp_path / "lines.toml"
+    assert main(["import", str(cfg), "-o", str(out)]) == 0
+    doc = tomllib.loads(out.read_text())
+    # the shift in Assimp's frame: Z_UP maps (x, y, z) to (x, z, -y)
+    expected = (c + [0.5, 0.0, 0.0])[[0, 2, 1]] * [1, 1, -1]
+    assert np.allclose(doc["body"]["pose"][:3], -expected, atol=1e-5)
+    # fcl on the meshes, placed by the closed-form shift: free at x = 2; by the triangles'
+    # mean alone: a contact
+    right = _fcl_contacts(tmp_path, doc, [[2.0, 0, 0]])
+    wrong_doc = {**doc, "body": {**doc["body"],
+                                 "pose": list(-(c[[0, 2, 1]] * [1, 1, -1])) + doc["body"]["pose"][3:]}}
+    wrong = _fcl_contacts(tmp_path, wrong_doc, [[2.0, 0, 0]])
+    assert not right.any() and wrong.all()
+    # ratmotion agrees: the motion from x = 2 back to x = 1.9 is free
+    _with_motion(out, [2.0, 0, 0], [1.9, 0, 0])
+    capsys.readouterr()
+    assert main(["check", str(out)]) == 0, capsys.readouterr().out
+
+
+def test_scene_centre_points_count_a_shared_vertex_per_primitive(tmp_path):
+    """A vertex that a line set shares with the triangles counts once per primitive (Assimp
+    joins identical vertices within a mesh only): the mean is (sum of the 8 box vertices +
+    v0 + far) / 10, against the closed form."""
+    from ratmotion.planning.scene.omplapp import collada_center_points
+
+    box = trimesh.creation.box(extents=[1.0, 2.0, 3.0])
+    v0, far = np.asarray(box.vertices[0], float), np.array([10.0, 0.0, 0.0])
+    _write_dae_with_lines(tmp_path / "r.dae", box, np.array([[v0, far]]), up="Y_UP")
+    pts = collada_center_points(tmp_path / "r.dae")
+    assert len(pts) == 10
+    expected = (np.asarray(box.vertices, float).sum(axis=0) + v0 + far) / 10
+    assert np.allclose(pts.mean(axis=0), expected, atol=1e-12)

@@ -586,4 +586,5 @@ def test_plan_section_defaults_match_dataclass():
                       "planner_iterations": None, "range": None, "simplify": True,
                       "margin": None, "max_keyframes": 100, "max_iterations": 20,
                       "scheme": "best", "max_speed": None, "max_acceleration": None,
-                      "max_angular_speed": None, "max_angular_acceleration": None}
+                      "max_angular_speed": None, "max_angular_acceleration": None,
+                      "timing": "uniform"}

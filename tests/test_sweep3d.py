@@ -266,7 +266,7 @@ def test_stops_with_a_reason():
 
 def test_time_budget_stops_with_the_gap_reached():
     motion, ext, rod = _turning_rod()
-    sv = swept_volume(motion, rod, rel_gap=1e-6, max_seconds=1e-3)
+    sv = swept_volume(motion, rod, rel_gap=1e-6, time_limit=1e-3)
     assert not sv.converged and sv.stop_reason == "time" and "time budget of 0.001 s" in sv.reason
     assert sv.reason.startswith(f"reached gap {sv.gap:.3g} (requested 1e-06) at level 2")
     assert sv.lower <= sv.upper
@@ -280,7 +280,9 @@ def test_non_watertight_body_and_bad_options():
     ball = solid_from_primitive("sphere", radius=1)
     with pytest.raises(InvalidInputError, match="rel_gap"):
         swept_volume(translation([0, 0, 0], [1, 0, 0]), ball, rel_gap=0)
-    with pytest.raises(InvalidInputError, match="max_seconds"):
+    with pytest.raises(InvalidInputError, match="time_limit"):
+        swept_volume(translation([0, 0, 0], [1, 0, 0]), ball, time_limit=0)
+    with pytest.warns(DeprecationWarning, match="max_seconds"), pytest.raises(InvalidInputError, match="max_seconds"):
         swept_volume(translation([0, 0, 0], [1, 0, 0]), ball, max_seconds=0)
     with pytest.raises(InvalidInputError, match="samples_per_piece"):
         swept_volume(translation([0, 0, 0], [1, 0, 0]), ball, samples_per_piece=0)

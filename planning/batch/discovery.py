@@ -13,14 +13,17 @@ import os
 import tomllib
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import Union
 
-__all__ = ["discover", "parse_document", "scene_references"]
+__all__ = ["Document", "discover", "parse_document", "scene_references"]
+
+#: A parsed TOML or JSON document: a JSON value (TOML gives a table, a dict).
+Document = Union[dict, list, str, int, float, bool, None]
 
 _SKIP_DIRS = ("__pycache__",)
 
 
-def parse_document(path: Path) -> Any:
+def parse_document(path: Path) -> Document:
     """The parsed TOML/JSON document of a file (same type rule as the loader), or None."""
     try:
         if path.stat().st_size > 64 * 2 ** 20:
@@ -37,7 +40,7 @@ def parse_document(path: Path) -> Any:
         return None
 
 
-def scene_references(doc: Any) -> list[str]:
+def scene_references(doc: Document) -> list[str]:
     """The ``[motion] file`` and ``mesh`` strings of a scene document (unvalidated)."""
     if not isinstance(doc, dict):
         return []
@@ -52,7 +55,7 @@ def scene_references(doc: Any) -> list[str]:
     return out
 
 
-def _motion_file(doc: Any) -> str | None:
+def _motion_file(doc: Document) -> str | None:
     motion = doc.get("motion") if isinstance(doc, dict) else None
     if isinstance(motion, dict) and isinstance(motion.get("file"), str):
         return motion["file"]

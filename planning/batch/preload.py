@@ -9,10 +9,11 @@ from __future__ import annotations
 
 __all__ = ["preload_modules"]
 
-#: Modules every row needs: the worker's job function and the scene loader.
-_ROWS = ("ratmotion.planning.batch.runner", "ratmotion.planning.scene.loader",
-         "ratmotion.planning.tasks.results", "ratmotion.planning.scene.convert",
-         "ratmotion.motions.motion_json", "ratmotion.planning.spaces")
+#: Modules every row needs (besides the module of the workers' job function, which a pool
+#: preloads itself).
+_ROWS = ("ratmotion.planning.scene.loader", "ratmotion.planning.tasks.results",
+         "ratmotion.planning.scene.convert", "ratmotion.motions.motion_json",
+         "ratmotion.planning.spaces")
 #: Modules the rows of each task need besides.
 _TASKS = {
     "check": ("ratmotion.geometry.certify", "ratmotion.motions.interpolate",

@@ -12,9 +12,13 @@ NaN and infinities).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from ratmotion.planning.tasks.results import finite_or_none
+
+if TYPE_CHECKING:
+    from ratmotion.planning.planner.keyframes import PlanResult
+    from ratmotion.planning.tasks.results import SceneCheck, SceneSweep
 
 __all__ = [
     "FIELDS",
@@ -54,12 +58,12 @@ def empty_row(path: str) -> dict:
     return row
 
 
-def error_text(lines: Sequence[Any]) -> str:
+def error_text(lines: Sequence[object]) -> str:
     """Problem lines as one row ``error``: joined by ``"; "``, line breaks as spaces."""
     return "; ".join(str(line).replace("\n", " ") for line in lines)
 
 
-def check_row(row: dict, check: Any) -> dict:
+def check_row(row: dict, check: SceneCheck) -> dict:
     """Fill ``row`` from a :class:`~ratmotion.planning.tasks.results.SceneCheck`: ``verdict``,
     ``t_free``, ``t_hit``, ``obstacle`` and, when free, ``clearance`` (the certified lower
     bound of the minimum distance)."""
@@ -70,7 +74,7 @@ def check_row(row: dict, check: Any) -> dict:
     return row
 
 
-def sweep_row(row: dict, sweep: Any) -> dict:
+def sweep_row(row: dict, sweep: SceneSweep) -> dict:
     """Fill ``row`` from a :class:`~ratmotion.planning.tasks.results.SceneSweep`: ``verdict`` ok
     (converged) or undecided, ``lower``, ``upper``, ``gap``, ``measure``."""
     res = sweep.result
@@ -80,7 +84,7 @@ def sweep_row(row: dict, sweep: Any) -> dict:
     return row
 
 
-def plan_row(row: dict, result: Any) -> dict:
+def plan_row(row: dict, result: PlanResult) -> dict:
     """Fill ``row`` from a :class:`~ratmotion.planning.planner.keyframes.PlanResult`: ``verdict``,
     the first collision's ``t_hit`` and ``obstacle``, ``keyframes`` (their number),
     ``clearance`` (free) and the motion's JSON document under :data:`MOTION_DOC`."""

@@ -7,18 +7,21 @@ job with a ``("started", pid)`` message (a job's time limit counts from there) a
 ``("ok", execute(job))`` or ``("crash", message)``.  Messages are pickled on a socket pair
 (:class:`multiprocessing.connection.Connection`).  A worker's standard input and output and its
 standard error are /dev/null: whatever a task prints (OMPL's log, C-level output) is dropped.
-A worker ignores SIGINT (its pool stops it) and, on Linux, is killed when its parent process
-ends (the fork server, which ends with the process that made the pool).
+A worker ignores SIGINT (its pool stops it: a Ctrl-C is the pool's process's to handle) and,
+on Linux, is killed when its parent process ends (the fork server, which ends with the process
+that made the pool).
 
 Workers are forked by :mod:`multiprocessing`'s fork server, started once per process with the
 pool's ``preload`` modules already imported, so that a worker pays no start-up (imports) of
-its own: :meth:`LocalPool.start` launches the server
-without waiting for it, so that its imports run while the caller goes on.  The server process
-imports the caller's ``__main__`` module (as :mod:`multiprocessing` does): a script that makes
-a pool guards its own start with ``if __name__ == "__main__"``.  Where :mod:`multiprocessing`
-may not make children (inside a daemonic process, such as a Dask worker) or has no fork server,
-a worker is a fresh Python (``python -m`` this module) that receives ``execute`` and
-``preload`` as its first message and imports ``preload`` itself.
+its own: :func:`start_server` (:meth:`LocalPool.start`) launches the server without waiting
+for it, so that its imports run while the caller goes on.  Forking from the server is safe:
+importing the preload modules starts no thread but OpenBLAS's (numpy's), which handles a fork
+itself; OMPL, python-fcl and matplotlib start none at import.  The server imports the caller's ``__main__`` module (as :mod:`multiprocessing` does): a script that
+makes a pool guards its own start with ``if __name__ == "__main__"``.  Where
+:mod:`multiprocessing` may not make children (inside a daemonic process, such as a Dask worker
+with its default ``distributed.worker.daemon``) or has no fork server, a worker is a fresh
+Python (``python -m`` this module) that receives ``execute`` and ``preload`` as its first
+message and imports ``preload`` itself.
 
 Processes, never threads: python-fcl and OMPL hold the GIL.  This module imports only the
 standard library.
@@ -27,6 +30,7 @@ standard library.
 from __future__ import annotations
 
 import contextlib
+import gc
 import importlib
 import multiprocessing
 import os
@@ -130,6 +134,7 @@ def serve(conn: Connection, execute: Callable[[J], R],
     ``("crash", message)``; returns when ``conn`` ends."""
     _detach()
     _leave_server()
+    gc.freeze()  # what the worker inherits is never collected: its pages stay shared
     _import(preload)
     pid = os.getpid()
     conn.send(("ready", pid))
@@ -178,11 +183,20 @@ def start_server(preload: Sequence[str] = ()) -> None:
     themselves."""
     if not _forkserver_ok():
         return
-    from multiprocessing import forkserver
+    from multiprocessing import forkserver, resource_tracker
 
     # ctypes: every worker's _detach uses it
     forkserver.set_forkserver_preload(["__main__", *dict.fromkeys(("ctypes", *preload))])
-    forkserver.ensure_running()
+    # The server (and every worker it forks) inherits a blocked SIGINT: a Ctrl-C sent to the
+    # whole process group, even while the server imports, is this process's alone to handle.
+    # (The resource tracker that the server needs is launched first: its launch unblocks
+    # SIGINT when it is done.)
+    resource_tracker.ensure_running()
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 class WorkerProcess(Generic[J, R]):
@@ -352,7 +366,8 @@ class LocalPool(Generic[J, R]):
         ``execute(job) -> result``, a module-level function (pickled by reference), such as
         :func:`ratmotion.planning.batch.runner.execute`.
     preload : sequence of str
-        Modules imported once, before any worker is forked (see the module docstring).
+        Modules imported once, before any worker is forked (see the module docstring), after
+        the module of ``execute``.
     clock : callable, optional
         Seconds on a monotonic clock that time limits are measured on (default
         :func:`time.perf_counter`).
@@ -361,6 +376,10 @@ class LocalPool(Generic[J, R]):
     worker is forked and ready on entry (so that :meth:`run` measures the jobs alone), and
     every worker is stopped on exit.  Not thread-safe: one :meth:`run` at a time.
     """
+
+    #: Jobs a worker holds while more jobs wait than there are workers (the one it runs and
+    #: the next ones, which it begins without waiting for this process).
+    hold = 2
 
     def __init__(self, jobs: int | None = None, *, execute: Callable[[J], R],
                  preload: Sequence[str] = (), clock: Callable[[], float] = perf_counter) -> None:
@@ -371,8 +390,9 @@ class LocalPool(Generic[J, R]):
             raise InvalidInputError(jobs_problem(jobs))
         self.jobs = jobs
         self.clock = clock
+        preload = tuple(dict.fromkeys((execute.__module__, *preload)))
         self._workers = [WorkerProcess(execute, preload, clock) for _ in range(jobs)]
-        self._preload = tuple(preload)
+        self._preload = preload
 
     def start(self) -> LocalPool[J, R]:
         """Launch the fork server of the workers (returns at once; see :func:`start_server`)."""
@@ -412,63 +432,91 @@ class LocalPool(Generic[J, R]):
             on_result: Callable[[int, Outcome[R]], None] | None = None) -> list[Outcome[R]]:
         """Outcomes of ``jobs`` in their order; ``on_result(i, outcome)`` as each finishes.
 
-        ``min(pool size, len(jobs))`` workers take jobs in turn.  A job still running
+        ``min(pool size, len(jobs))`` workers take jobs in turn; while more jobs wait than
+        there are workers, each worker holds :attr:`hold` jobs, and begins the next as soon as
+        it ends one (no round trip to this process between jobs).  A job still running
         ``timeout`` seconds after its worker began it (its ``started`` message) is a
-        ``("timeout", None)``; a worker that dies gives its job a ``("crash", message)``; in
-        both cases the worker is stopped and launched again for the next job.  If ``run`` ends
-        early (an exception, e.g. KeyboardInterrupt, here or in ``on_result``), the workers
-        still busy are stopped.
+        ``("timeout", None)``; a worker that dies gives the job it runs a ``("crash",
+        message)``; in both cases the worker is stopped (a job it held but had not begun goes
+        back in line) and launched again for the next job.  If ``run`` ends early (an
+        exception, e.g. KeyboardInterrupt, here or in ``on_result``), the workers still busy
+        are stopped.
         """
         out: list[Outcome[R] | None] = [None] * len(jobs)
         todo = deque(range(len(jobs)))
         workers = self._workers[:max(1, min(len(self._workers), len(jobs)))]
-        busy: dict[WorkerProcess[J, R], _Busy] = {}
+        held: dict[WorkerProcess[J, R], deque[_Busy]] = {w: deque() for w in workers}
 
         def finish(w: WorkerProcess[J, R], outcome: Outcome[R]) -> None:
-            i = busy.pop(w).index
+            i = held[w].popleft().index
             out[i] = outcome
             if on_result is not None:
                 on_result(i, outcome)
 
-        try:
-            while todo or busy:
-                for w in workers:  # a job for every idle worker
-                    if w in busy or not todo:
-                        continue
-                    i = todo.popleft()
-                    sent = w.send(jobs[i])
-                    # before its "ready" message, a worker has START_LIMIT from its launch
-                    busy[w] = _Busy(i, None if w.ready else w.launched + START_LIMIT)
-                    if not sent:
+        def replace(w: WorkerProcess[J, R], outcome: Outcome[R] | None = None) -> None:
+            """Stop ``w``: the job it runs gets ``outcome`` (default: the crash message of its
+            death), those it holds go back in line."""
+            if outcome is None:
+                outcome = ("crash", w.died())
+            w.stop()
+            finish(w, outcome)
+            while held[w]:
+                todo.appendleft(held[w].pop().index)
+
+        def give(w: WorkerProcess[J, R]) -> None:
+            """Jobs for ``w`` up to what it may hold."""
+            while todo and len(held[w]) < (self.hold if len(todo) > len(workers) else 1):
+                i = todo.popleft()
+                if not w.send(jobs[i]):
+                    if held[w]:  # it died holding jobs: the one it runs crashed
+                        todo.appendleft(i)
+                        replace(w)
+                    else:  # it could not take its first job
                         w.stop()
+                        held[w].append(_Busy(i, None))
                         finish(w, ("crash", "worker process unavailable"))
-                deadlines = [b.deadline for b in busy.values() if b.deadline is not None]
+                    return
+                # before its "ready" message, a worker has START_LIMIT from its launch
+                held[w].append(_Busy(i, None if w.ready or held[w] else
+                                     w.launched + START_LIMIT))
+
+        try:
+            while todo or any(held.values()):
+                for w in workers:
+                    give(w)
+                busy = [w for w in workers if held[w]]
+                deadlines = [held[w][0].deadline for w in busy
+                             if held[w][0].deadline is not None]
                 wait_for = None if not deadlines else max(0.0, min(deadlines) - self.clock())
                 ready = set(wait([w.conn for w in busy], wait_for)) if busy else set()
-                for w in [w for w in busy if w.conn in ready]:
-                    message = w.receive()
-                    if message == "died":
-                        finish(w, ("crash", w.died()))
-                    elif message == "timeout":
-                        continue
-                    elif message[0] == "ready":
-                        busy[w].deadline = None  # the job is read at once: "started" follows
-                    elif message[0] == "started":
-                        busy[w].started = True
-                        busy[w].deadline = None if timeout is None else self.clock() + timeout
-                    else:
-                        finish(w, message)
+                for w in busy:
+                    while held[w] and w.conn in ready and w.conn.poll(0):
+                        message = w.receive()
+                        if message == "died":
+                            replace(w)
+                        elif message == "timeout":
+                            break
+                        elif message[0] == "ready":
+                            held[w][0].deadline = None  # "started" follows: the job is there
+                        elif message[0] == "started":
+                            held[w][0].started = True
+                            held[w][0].deadline = (None if timeout is None
+                                                   else self.clock() + timeout)
+                        else:
+                            finish(w, message)
                 now = self.clock()
-                for w in list(busy):
-                    job = busy[w]
-                    if job.deadline is None or now < job.deadline or w.conn.poll(0):
-                        continue  # (a message already there is read first)
-                    w.stop()
-                    finish(w, ("timeout", None) if job.started
-                           else ("crash", "batch worker did not start"))
+                for w in workers:
+                    job = held[w][0] if held[w] else None
+                    if job is None or job.deadline is None or now < job.deadline:
+                        continue
+                    if w.conn.poll(0):
+                        continue  # a message already there is read first
+                    replace(w, ("timeout", None) if job.started
+                            else ("crash", "batch worker did not start"))
         finally:
-            for w in list(busy):  # interrupted: the jobs in flight are abandoned
-                w.stop()
+            for w in workers:  # interrupted: the jobs in flight are abandoned
+                if held[w]:
+                    w.stop()
         return out  # type: ignore[return-value]
 
 

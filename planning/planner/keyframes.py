@@ -3,6 +3,10 @@
 The search (:func:`plan_scene`, or :func:`plan_problem` on a :class:`PlanProblem` made
 from a scene or from geometry):
 
+0. **straight**: without via poses, the interpolant of the two keyframes start and goal (the
+   straight segment in pose space; a straight line of the reference point when the body does
+   not turn) is taken as it is when it is certified free with clearance ``delta / 2`` (what
+   the planner's polyline guarantees) inside the workspace bounds; steps 1-8 are skipped;
 1. **plan** every leg start -> via... -> goal with an OMPL planner for the body grown by the
    margin ``delta`` (:mod:`ratmotion.planning.planner.ompl_adapter`, with the segment checks of
    :mod:`ratmotion.planning.planner.validity`); the segment validator gives the
@@ -49,7 +53,10 @@ from a scene or from geometry):
 9. **time-scale** (:func:`ratmotion.planning.planner.timing.time_scale`): with limits on speed,
    acceleration, angular speed or angular acceleration, the motion's range becomes the
    shortest uniform scaling ``[0, duration]`` that respects them (certified bounds from the
-   Bezier control structure); keyframe times follow.
+   Bezier control structure); keyframe times follow.  With ``[plan] timing = "optimal"``
+   the report also holds the fastest re-timing of the same path under the same limits
+   (:func:`ratmotion.planning.planner.timing.optimal_retiming`) as samples; the motion, its
+   geometry and its certificate stay those of the uniform scaling.
 
 Yaws are wrapped into [-pi, pi) for OMPL and unwrapped by the shortest step afterwards, from
 the given start yaw, so the motion starts exactly at the start pose.  The search is
@@ -317,6 +324,7 @@ class PlanProblem:
     checker: PlanarChecker | SpatialChecker = field(repr=False)
     limits: dict = field(default_factory=dict)
     scheme: str = "best"
+    timing: str = "uniform"
 
     @classmethod
     def from_scene(cls, scene: Scene, *, planner: str | None = None, time_limit: float | None = None,
@@ -365,7 +373,8 @@ class PlanProblem:
             The other ``[plan]`` keys of a scene file (``planner``, ``time_limit``, ``seed``,
             ``planner_iterations``, ``range``, ``simplify``, ``margin``, ``max_keyframes``,
             ``max_iterations``, ``scheme``, ``max_speed``, ``max_acceleration``,
-            ``max_angular_speed``, ``max_angular_acceleration``; ``scenes/README.md``), with the
+            ``max_angular_speed``, ``max_angular_acceleration``, ``timing``;
+            ``scenes/README.md``), with the
             same defaults.
 
         Raises
@@ -423,7 +432,8 @@ class PlanProblem:
         checker = sp.checker_class(body, obstacles, delta, step=_step(delta, diam))
         return cls(space, label, name, body, obstacles, bounds, poses, names, planner, tl, sd,
                    p.planner_iterations, p.range, p.simplify, float(delta), float(margin), clear,
-                   float(radius), p.max_keyframes, p.max_iterations, checker, lims, p.scheme)
+                   float(radius), p.max_keyframes, p.max_iterations, checker, lims, p.scheme,
+                   p.timing)
 
 
 def _plain(value: Any) -> Any:
@@ -506,7 +516,10 @@ class PlanResult:
         ``quality`` of ``motion`` (keyframes, control positions, path length, dimensionless peak
         acceleration, speed ratio, clearance bound; :func:`_quality`), ``fairness`` (``J``
         before and after the fairing stage, trials, accepted steps, required clearance), and
-        the time scaling (``duration``, ``limits``, certified ``peaks``, ``binding`` limit).
+        the time scaling (``duration``, ``limits``, certified ``peaks``, ``binding`` limit)
+        and ``timing``: the ``mode`` ("uniform" or "optimal"), ``uniform_duration``, and for
+        "optimal" the ``optimal_duration`` and the ``retiming`` of the (uniformly scaled)
+        motion's parameter as samples (:class:`ratmotion.planning.planner.timing.Retiming`).
     """
 
     verdict: str
@@ -564,6 +577,7 @@ class PlanResult:
             "binding_limit": self.report.get("binding"),
             "quality": self.report.get("quality"),
             "fairness": self.report.get("fairness"),
+            "timing": self.report.get("timing"),
         }
 
 
@@ -908,9 +922,50 @@ def _required_clearance(prob: PlanProblem, cert_free: Certificate | None) -> flo
     return c_req
 
 
+def _straight(prob: PlanProblem, search: "_Search") -> tuple | None:
+    """Step 0: ``(K, P, motion, scheme, certificate)`` of the interpolant of the two
+    keyframes start and goal (the straight segment in pose space: a straight line of the
+    reference point for a pure translation) when it is certified free with clearance
+    ``delta / 2`` (the planner's guarantee) and stays inside the workspace bounds; None
+    otherwise, or with via poses, or when start and goal differ by more than ``MAX_TURN``."""
+    if len(prob.poses) != 2:
+        return None
+    K = np.array([0.0, 1.0])
+    P = np.array(prob.poses, dtype=float)
+    if turn_angles(P)[0] > MAX_TURN or search.pose_steps(P)[0] <= 0:
+        return None
+    search.scheme = "classical" if prob.scheme == "best" else prob.scheme
+    try:
+        motion, scheme = search.interpolate(K, P)
+    except InterpolationError:
+        return None
+    c = 0.5 * prob.delta
+    if not search.acceptable(motion, K, c, "certify"):
+        return None
+    cert = search.certify(motion, "certify", clearance=c)
+    if cert.verdict != "free":
+        return None
+    return K, P, motion, scheme, cert
+
+
 def plan_problem(prob: PlanProblem) -> PlanResult:
     """Run the keyframe search on a prepared problem (see the module docstring)."""
     run = _Run(prob)
+    search = _Search(prob, run.stages)
+    got = _straight(prob, search)
+    if got is not None:
+        K, P, motion, scheme, cert_free = got
+        run.polyrows = np.column_stack([K, P])
+        J = search.fairness(motion, K)
+        report = {"fairness": {"repaired": J, "pruned": J, "faired": J, "trials": 0,
+                               "accepted": 0, "required_clearance": 0.5 * prob.delta,
+                               "repaired_keyframes": 2}}
+        motion, K, timing = _time_scale(prob, motion, K, run.stages)
+        report.update(timing)
+        report["quality"] = _quality(motion, len(K), cert_free.min_distance)
+        return run.result("free", "certified free straight motion from start to goal "
+                          "(2 keyframes, no planner needed)", motion, motion, (), K, P,
+                          cert_free.min_distance, 0, scheme, report)
     poly, fixed, note = _polyline(prob, run.stages)
     if poly is None:
         return run.result("no_path", note)
@@ -918,7 +973,6 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
     run.polyrows = np.column_stack([T, poly])
     K, P = split_turns(T, poly, MAX_TURN)
     fixed_t = {float(T[i]) for i in fixed}  # start, vias, goal: never pruned or moved
-    search = _Search(prob, run.stages)
     search.choose_scheme(K, P)
     rep = _repair(prob, search, T, poly, K, P, run.deadline)
     if rep.failure is not None:
@@ -954,10 +1008,17 @@ def _time_scale(prob: PlanProblem, motion: Motion, K: NDArray, stages: dict) -> 
     ts = time_scale(motion, prob.limits)
     a, b = motion.t_range
     K2 = (np.asarray(K, float) - a) * (ts.duration / (b - a)) if ts.binding else np.asarray(K, float)
+    timing = {"mode": prob.timing, "uniform_duration": ts.duration, "optimal_duration": None,
+              "retiming": None}
+    if prob.timing == "optimal" and ts.binding is not None:
+        from ratmotion.planning.planner.timing import optimal_retiming
+
+        rt = optimal_retiming(ts.motion, prob.limits)
+        timing.update(optimal_duration=rt.duration, retiming=rt.as_dict())
     stages["time_scale"] += perf_counter() - t0
     return ts.motion, K2, {"duration": ts.duration, "limits": dict(ts.limits),
                            "peaks": None if ts.peaks is None else ts.peaks.as_dict(),
-                           "binding": ts.binding}
+                           "binding": ts.binding, "timing": timing}
 
 
 def _quality(motion: Motion, keyframes: int, min_distance: float | None) -> dict:

@@ -15,10 +15,14 @@ The robot and world are placed as OMPL.app places them (``RigidBodyGeometry`` wi
   coordinates (x, y, z) to (x, z, -y), ``X_UP`` to (-y, x, z), ``Y_UP`` (the default) keeps
   them.  ``<unit>`` scales are not applied (OMPL.app's problems give states in the files'
   own numbers).  :data:`UP_AXIS_MATRICES` holds the three rotations.
-- **Robot shift**: the robot mesh is shifted by the mean of its (distinct) vertices in that
-  frame (``scene::sceneCenter`` in ``computeGeometrySpecification``), computed in float32 as
-  Assimp's ``aiVector3D``; in 2-D the out-of-plane (z) component of the shift is zeroed.  The
-  body frame of the scene is the shifted robot, so a state places the robot's vertex mean.
+- **Robot shift**: the robot mesh is shifted by the mean of its vertices in that frame
+  (``scene::sceneCenter`` in ``computeGeometrySpecification``), computed in float32 as
+  Assimp's ``aiVector3D``; in 2-D the out-of-plane (z) component of the shift is zeroed.
+  Assimp's vertices are those of every primitive of the file, each primitive's distinct
+  vertices: the vertices of ``<lines>`` (the edges SketchUp writes, which collision checking
+  never sees) count, and a vertex shared by two primitives counts twice
+  (:func:`collada_center_points`).  The body frame of the scene is the shifted robot, so a
+  state places that mean.
 
 Planar problems: the plane of motion is that frame's x-y plane (for OMPL.app's ``Z_UP``
 files the files' x-z plane), rotation by ``start.theta`` about +z.  Every triangle is
@@ -70,7 +74,8 @@ if TYPE_CHECKING:
 from ratmotion.errors import InvalidInputError, SceneWarning
 
 __all__ = ["UP_AXIS_MATRICES", "IGNORED_KEYS", "read_cfg", "up_axis", "assimp_vertices",
-           "robot_shift", "project_mesh", "cfg_to_scene_dict", "scene_toml", "import_cfg"]
+           "robot_shift", "collada_center_points", "project_mesh", "cfg_to_scene_dict",
+           "scene_toml", "import_cfg"]
 
 #: Assimp's Collada up-axis conversion (file coordinates -> Assimp's y-up frame), row-major.
 UP_AXIS_MATRICES: dict[str, np.ndarray] = {
@@ -195,6 +200,50 @@ def robot_shift(vertices: np.ndarray, planar: bool) -> np.ndarray:
     return c
 
 
+def collada_center_points(path: str | Path) -> np.ndarray | None:
+    """The points whose mean is Assimp's ``sceneCenter`` of a Collada file, in the file's
+    coordinates (node transforms applied, no up-axis change): for every primitive of every
+    placed geometry (triangles, polygons *and lines*), its distinct vertices.
+
+    Assimp keeps each primitive a mesh of its own (line sets included) and joins identical
+    vertices within a mesh only, so a vertex shared by two primitives counts twice and the
+    vertices of lines (SketchUp's edges, which fcl never sees) count too.  ``None`` when
+    pycollada cannot read the scene (the caller falls back to the mesh's own vertices)."""
+    with warnings.catch_warnings():  # (pycollada's numpy.matrix use warns; nothing to report)
+        warnings.simplefilter("ignore")
+        return _collada_center_points(path)
+
+
+def _collada_center_points(path: str | Path) -> np.ndarray | None:
+    import collada
+
+    try:
+        col = collada.Collada(str(path), ignore=[collada.common.DaeUnsupportedError,
+                                                 collada.common.DaeBrokenRefError])
+    except Exception:  # pycollada raises many types for bad files
+        return None
+    if col.scene is None:
+        return None
+    pts = []
+    try:
+        for bound in col.scene.objects("geometry"):
+            for prim in bound.primitives():
+                vertex, index = getattr(prim, "vertex", None), getattr(prim, "vertex_index", None)
+                if vertex is None or index is None or np.size(index) == 0:
+                    continue
+                try:
+                    flat = np.asarray(index, dtype=np.int64).ravel()
+                except ValueError:  # polygons of several sizes: one index array each
+                    flat = np.concatenate([np.asarray(i, dtype=np.int64).ravel() for i in index])
+                idx = np.unique(flat)
+                pts.append(np.asarray(vertex, dtype=np.float64).reshape(-1, 3)[idx])
+    except Exception:  # a scene pycollada binds only in part
+        return None
+    if not pts:
+        return None
+    return np.vstack(pts)
+
+
 def project_mesh(vertices: np.ndarray, faces: np.ndarray) -> Polygon | MultiPolygon:
     """Union of the triangles ``vertices[faces]`` projected to the x-y plane (a shapely
     Polygon or MultiPolygon; triangles seen edge-on are dropped, collinear vertices removed)."""
@@ -268,7 +317,10 @@ def cfg_to_scene_dict(cfg: str | Path, out: str | Path) -> dict:
     robot_axis, world_axis = up_axis(robot_path), up_axis(world_path)
     rv = assimp_vertices(robot_mesh, robot_axis)
     wv = assimp_vertices(world_mesh, world_axis)
-    shift = robot_shift(rv, planar=not spatial)
+    centre_pts = collada_center_points(robot_path)
+    shift = robot_shift(rv if centre_pts is None else
+                        (centre_pts @ UP_AXIS_MATRICES[robot_axis].T).astype(np.float32),
+                        planar=not spatial)
     body_v = rv - shift  # float32 arithmetic, as OMPL.app's `j -= center[i]`
     in_space = body_v.astype(np.float64)[:, : 3 if spatial else 2]
     radius = float(np.sqrt((in_space ** 2).sum(axis=1)).max())

@@ -527,6 +527,8 @@ _PLAN_SCHEMES = ("best", "classical", "auto", "quartic")
 #: The ``[plan] scheme`` values of each ``space`` (spatial: one C2 scheme, which "best" takes).
 _PLAN_SCHEMES_OF = {"planar": _PLAN_SCHEMES, "spatial": ("best", "classical")}
 #: Limits of the time scaling (``[plan]`` keys; :data:`ratmotion.planning.planner.timing.LIMIT_KEYS`).
+#: Time parametrizations of a planned motion (``[plan] timing``).
+_TIMINGS = ("uniform", "optimal")
 _LIMIT_KEYS = ("max_speed", "max_acceleration", "max_angular_speed", "max_angular_acceleration")
 
 
@@ -584,6 +586,8 @@ def _plan(ctx: _Ctx, data: Mapping, space: str, bounds: np.ndarray | None
     for key in _LIMIT_KEYS:
         if key in p:
             values[key] = _real(ctx, p[key], f"plan.{key}", lo=0.0, lo_open=True)
+    if "timing" in p:
+        values["timing"] = _string(ctx, p["timing"], "plan.timing", _TIMINGS)
     if len(ctx.problems) > before:
         return None
     # the sequence start, via..., goal: in bounds and without consecutive repeats

@@ -82,7 +82,8 @@ _MOTION_KEYS = ("poses", "times", "scheme", "file")
 _CHECK_KEYS = ("tolerance", "expect")
 _PLAN_KEYS = ("start", "goal", "via", "planner", "time_limit", "seed", "planner_iterations",
               "range", "simplify", "margin", "max_keyframes", "max_iterations", "scheme",
-              "max_speed", "max_acceleration", "max_angular_speed", "max_angular_acceleration")
+              "max_speed", "max_acceleration", "max_angular_speed", "max_angular_acceleration",
+              "timing")
 _SECTIONS = ("body", "obstacles", "motion", "plan", "bounds")
 
 
@@ -233,6 +234,7 @@ class PlanSection(_Value):
     max_acceleration: float | None = None
     max_angular_speed: float | None = None
     max_angular_acceleration: float | None = None
+    timing: str = "uniform"
 
     def __post_init__(self) -> None:
         for name in ("start", "goal", "via"):

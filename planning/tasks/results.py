@@ -145,7 +145,7 @@ class SceneCheck:
 
 
 def check_scene(scene: Scene, tolerance: float | None = None, clearance: float = 0.0,
-                clearance_gap: float | None = None) -> SceneCheck:
+                clearance_gap: float | None = None, time_limit: float | None = None) -> SceneCheck:
     """Certified collision check of a scene's ``[motion]`` for its ``[body]`` against its
     ``[[obstacles]]``.
 
@@ -162,6 +162,9 @@ def check_scene(scene: Scene, tolerance: float | None = None, clearance: float =
     clearance_gap : float, optional
         Planar scenes: refine the certified clearance bound of a free motion to within this
         fraction of the true clearance (0 < G < 1).
+    time_limit : float, optional
+        Time budget of the check in seconds (> 0; default: the check's own): past it the
+        verdict is ``undecided`` with the prefix certified so far.
 
     Raises
     ------
@@ -169,11 +172,17 @@ def check_scene(scene: Scene, tolerance: float | None = None, clearance: float =
         A bad ``tolerance``, ``clearance`` or ``clearance_gap`` (the message names it), a
         ``clearance_gap`` for a spatial scene, or a shape that does not convert.
     """
+    from ratmotion.geometry.inputs import check_number, check_time_limit
     from ratmotion.planning.spaces import CheckOptions, space_of
 
     scene.require("body", "motion")
+    for name, value in (("tolerance", tolerance), ("clearance", clearance), ("clearance_gap", clearance_gap)):
+        if value is not None:
+            check_number(name, value)
+    if time_limit is not None:
+        time_limit = check_time_limit(time_limit)
     options = CheckOptions(tolerance=scene.check.tolerance if tolerance is None else tolerance,
-                           clearance=clearance, clearance_gap=clearance_gap)
+                           clearance=clearance, clearance_gap=clearance_gap, time_limit=time_limit)
     space = space_of(scene)
     if clearance_gap is not None and not space.refines_clearance:
         raise InvalidInputError(f"clearance_gap: planar scenes only ({scene.path} is {space.name})")
@@ -230,17 +239,20 @@ class SceneSweep:
 
 def require_rel_gap(rel_gap: SupportsFloat) -> float:
     """``float(rel_gap)``, a requested relative gap 0 < G < 1 (else InvalidInputError naming
-    ``rel_gap``)."""
-    rel_gap = float(rel_gap)
+    ``rel_gap``; a string is refused)."""
+    from ratmotion.geometry.inputs import check_number
+
+    rel_gap = check_number("rel_gap", rel_gap)
     if not (0 < rel_gap < 1):
         raise InvalidInputError(f"rel_gap: must satisfy 0 < G < 1, got {rel_gap!r}")
     return rel_gap
 
 
-def sweep_scene(scene: Scene, rel_gap: float = 0.01) -> SceneSweep:
+def sweep_scene(scene: Scene, rel_gap: float = 0.01, time_limit: float | None = None) -> SceneSweep:
     """Two-sided bound on the area (planar) or volume (spatial) swept by a scene's ``[body]``
     under its ``[motion]``, refined until ``(upper - lower) / upper <= rel_gap`` (0 < G < 1,
-    :func:`require_rel_gap`) or a refinement limit.
+    :func:`require_rel_gap`), a refinement limit or the time budget ``time_limit`` (seconds,
+    > 0; default: the sweep's own), past which the bracket reached is returned.
 
     Raises
     ------
@@ -248,13 +260,15 @@ def sweep_scene(scene: Scene, rel_gap: float = 0.01) -> SceneSweep:
         A bad ``rel_gap``, a shape that does not convert, or a spatial body mesh that is not
         watertight (no volume to sweep).
     """
+    from ratmotion.geometry.inputs import check_time_limit
     from ratmotion.planning.spaces import space_of
 
     scene.require("body", "motion")
     rel_gap = require_rel_gap(rel_gap)
+    options = {} if time_limit is None else {"time_limit": check_time_limit(time_limit)}
     space = space_of(scene)
     body, _ = space.scene_geometry(scene)
     space.require_sweepable(body, f"{scene.path}: body")
     motion, _ = space.scene_motion(scene)
-    return SceneSweep(result=space.sweep(motion, body, rel_gap=rel_gap), motion=motion, body=body,
+    return SceneSweep(result=space.sweep(motion, body, rel_gap=rel_gap, **options), motion=motion, body=body,
                       measure=space.measure)

@@ -150,6 +150,9 @@ _OPTIONS = {"jobs": "--jobs", "timeout": "--timeout", "task": "--task",
             "scheduler": "--scheduler"}
 #: The modules that draw the pictures (imported once, before the workers are forked).
 _DRAWING = ("ratmotion.pictures.thumbnails", "ratmotion.pictures.drawing")
+#: The module of the workers' job function (:func:`ratmotion.planning.batch.runner.execute`),
+#: named to the fork server before it is imported here.
+_RUNNER = "ratmotion.planning.batch.runner"
 
 
 def _as_option(line: str, options: dict[str, str] = _OPTIONS) -> str:
@@ -236,8 +239,7 @@ def _written(option: str, write: Callable[..., object], *what: object, **options
     try:
         write(*what, **options)
     except InvalidInputError as error:
-        raise _options_error(error, {"path": option, "directory": option,
-                                     "pictures": option}) from None
+        raise _options_error(error, {"path": option, "pictures": option}) from None
     except OSError as error:
         target = error.filename or what[0]
         raise InvalidInputError(f"{option}: cannot write {target} "
@@ -258,7 +260,7 @@ def run(args: argparse.Namespace) -> int:
         from ratmotion.planning.batch.workers import start_server
 
         drawing = _DRAWING if _draws(args) else ()
-        start_server(preload_modules(args.task) + drawing)
+        start_server((_RUNNER, *preload_modules(args.task), *drawing))
         from ratmotion.planning.batch.runner import local_pool
 
         pool = local_pool(args.jobs, args.task, drawing)

@@ -1,4 +1,4 @@
-"""``ratmotion check SCENE [--tolerance T] [--clearance D] [--clearance-gap G] [--json]``: certified
+"""``ratmotion check SCENE [--tolerance T] [--clearance D] [--clearance-gap G] [--time-limit S] [--json]``: certified
 collision check (``--clearance-gap`` refines the clearance bound of a free planar motion to within
 G of the true clearance).
 
@@ -55,6 +55,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--clearance-gap", type=float, default=None, metavar="G",
                    help="planar: refine the certified clearance bound of a free motion to within the "
                         "fraction G of the true clearance (0 < G < 1; default: the unrefined bound)")
+    p.add_argument("--time-limit", type=float, default=None, dest="time_limit", metavar="S",
+                   help="time budget in seconds (default 30); past it the verdict is undecided with "
+                        "the prefix certified so far (exit code 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     return p
 
@@ -88,7 +91,8 @@ def _print_summary(name: str, payload: dict) -> None:
     else:
         prefix = f"[{a:g}, {t_free:.9g}]" if t_free is not None else "nothing"
         seen = "unknown" if md is None else f"{md:.3g}"
-        print(f"  grazing contact below resolution; certified free: {prefix}; smallest distance seen {seen}")
+        print(f"  not decided (a grazing contact below resolution, or the time budget ran out); "
+              f"certified free: {prefix}; smallest distance seen {seen}")
     if bracket is not None:
         lo, hi = bracket
         t_near = payload.get("t_nearest")
@@ -112,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
     from ratmotion.planning.scene.loader import load_scene, outside_bounds
 
     given = {"tolerance": args.tolerance, "clearance": args.clearance,
-             "clearance_gap": getattr(args, "clearance_gap", None)}
+             "clearance_gap": getattr(args, "clearance_gap", None),
+             "time_limit": getattr(args, "time_limit", None)}
     try:
         scene = load_scene(args.scene)
         result = check_scene(scene, **given)

@@ -9,6 +9,9 @@ prints the problems of a :class:`~ratmotion.errors.RatmotionError` with
 The library names the argument a bad value was given as (``rel_gap: ...``); where a command
 passes an option's value on, :func:`as_flags` writes that argument as the option
 (``--rel-gap: ...``, table :data:`FLAGS`) in the lines it prints.
+
+Every file or folder a command writes is checked first with :func:`check_output_path` (one
+line naming the option, exit code 2, before any work): no folders are created for a file.
 """
 
 from __future__ import annotations
@@ -20,10 +23,10 @@ import sys
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from ratmotion.errors import file_prefixed
+from ratmotion.errors import InvalidInputError, file_prefixed
 
 __all__ = ["FLAGS", "as_flags", "subcommand", "scene_argument", "print_problems",
-           "file_prefixed", "emit_errors"]
+           "file_prefixed", "emit_errors", "check_output_path"]
 
 #: The command-line option of each library argument whose value a subcommand passes on
 #: (check, sweep, plan).
@@ -87,3 +90,36 @@ def emit_errors(scene_arg: str, error: Any, as_json: bool, flags: Iterable[str] 
     if as_json:
         print(json.dumps({"scene": scene_arg, "errors": problems}))
     return 2
+
+
+def check_output_path(flag: str, path: str | os.PathLike | None, *, folder: bool = False) -> None:
+    """Refuse an output path before any work, naming the option ``flag`` (InvalidInputError,
+    one line): an empty path; for a file (``folder`` False) a path that is a folder, whose
+    parent folder does not exist, or that cannot be written (the file or, when new, its
+    folder); for a folder a path that is a file or whose nearest existing ancestor is not a
+    writable folder (missing folders below it are created by the command).  None (the option
+    not given) passes."""
+    if path is None:
+        return
+    text = os.fspath(path)
+    if not text.strip():
+        raise InvalidInputError(f"{flag}: empty path")
+    if folder:
+        if os.path.exists(text) and not os.path.isdir(text):
+            raise InvalidInputError(f"{flag}: {text} is a file, not a folder")
+        probe = os.path.abspath(text)
+        while not os.path.exists(probe):
+            probe = os.path.dirname(probe)
+        if not os.path.isdir(probe) or not os.access(probe, os.W_OK | os.X_OK):
+            raise InvalidInputError(f"{flag}: {text}: folder {probe} is not writable")
+        return
+    if os.path.isdir(text) or text.endswith(("/", os.sep)):
+        raise InvalidInputError(f"{flag}: {text} is a folder, not a file")
+    parent = os.path.dirname(text) or "."
+    if not os.path.isdir(parent):
+        raise InvalidInputError(f"{flag}: {text}: folder {parent} does not exist")
+    if os.path.exists(text):
+        if not os.access(text, os.W_OK):
+            raise InvalidInputError(f"{flag}: {text} is not writable")
+    elif not os.access(parent, os.W_OK | os.X_OK):
+        raise InvalidInputError(f"{flag}: {text}: folder {parent} is not writable")

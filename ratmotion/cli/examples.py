@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ratmotion.errors import InvalidInputError
-from ratmotion.cli.command import subcommand
+from ratmotion.cli.command import check_output_path, subcommand
 
 __all__ = ["add_parser", "run", "example_files"]
 
@@ -48,6 +48,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``examples``; returns the exit code."""
+    check_output_path("DIR", args.dir, folder=True)  # ('' would write into the current folder)
     target = Path(args.dir)
     files = example_files()
     if not files:

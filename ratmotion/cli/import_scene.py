@@ -15,8 +15,8 @@ import argparse
 import sys
 from typing import Any
 
-from ratmotion.errors import RatmotionError
-from ratmotion.cli.command import print_problems, subcommand
+from ratmotion.errors import InvalidInputError, RatmotionError
+from ratmotion.cli.command import check_output_path, subcommand
 
 __all__ = ["add_parser", "run"]
 
@@ -46,13 +46,28 @@ def run(args: argparse.Namespace) -> int:
     """Run ``import``; returns the exit code."""
     from ratmotion.planning.scene.omplapp import import_cfg
 
+    import os
+
     try:
+        check_output_path("-o", args.out)
+        if not args.cfg.strip():
+            raise InvalidInputError("FILE.cfg: empty path")
+        if os.path.isdir(args.cfg):
+            raise InvalidInputError(f"{args.cfg}: a folder, not an OMPL.app problem file")
         scene = import_cfg(args.cfg, args.out)
     except RatmotionError as error:
-        print_problems(error)
+        # problems of the converted scene are prefixed with the path it is parsed as (the
+        # output): they are about the input, which they name
+        head = f"{args.out}: "
+        for line in getattr(error, "problems", (str(error),)):
+            line = f"{args.cfg}: converted scene: {line[len(head):]}" if line.startswith(head) else line
+            print(line, file=sys.stderr)
         return 2
     except OSError as error:
-        print(f"{args.out}: cannot write: {error.strerror or error}", file=sys.stderr)
+        # a file that could not be read (the problem, a mesh) is named, not the output
+        failed = error.filename if error.filename is not None else args.out
+        verb = "cannot write" if os.path.abspath(str(failed)) == os.path.abspath(args.out) else "cannot read"
+        print(f"{failed}: {verb}: {error.strerror or error}", file=sys.stderr)
         return 2
     n = len(scene.obstacles)
     print(f"{args.out}: {scene.space} scene {scene.name!r} with {n} "

@@ -16,7 +16,7 @@ import sys
 from typing import Any
 
 from ratmotion.errors import InvalidInputError, RatmotionError
-from ratmotion.cli.command import emit_errors, subcommand
+from ratmotion.cli.command import check_output_path, emit_errors, subcommand
 
 __all__ = ["add_parser", "run", "body_outline", "obstacle_outlines"]
 
@@ -96,6 +96,8 @@ def _run(args: argparse.Namespace) -> int:
     from ratmotion.planning.scene.loader import load_scene
     from ratmotion.planning.spaces import space_of
 
+    for flag, path in (("-o", args.output), ("--png", args.png), ("--export", getattr(args, "export", None))):
+        check_output_path(flag, path)
     scene = load_scene(args.scene)
     scene.require("motion")
     space = space_of(scene)
@@ -108,7 +110,6 @@ def _run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
         try:
-            Path(args.output).parent.mkdir(parents=True, exist_ok=True)
             Path(args.output).write_text(dumps_motion(motion, indent=1) + "\n", encoding="utf-8")
         except OSError as exc:
             raise InvalidInputError(f"-o: cannot write {args.output} ({exc.strerror or exc})") from None

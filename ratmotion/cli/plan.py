@@ -8,7 +8,10 @@ and writes into DIR (default ``out/<name>/``):
 * ``motion.json``: the certified motion (only when one was found);
 * ``result.json``: ``scene, name, verdict, message, motion, best_motion, collisions,
   keyframes, polyline, scheme, min_distance, planner, seed, margin, seconds, stage_seconds,
-  iterations, duration, limits, peaks, binding_limit, quality, fairness``: ``duration`` is the
+  iterations, duration, limits, peaks, binding_limit, quality, fairness, timing``
+  (``timing``: ``mode``, ``uniform_duration`` and, with ``[plan] timing = "optimal"``, the
+  ``optimal_duration`` and the ``retiming`` samples ``t, s, sdot, sddot`` of the motion's
+  parameter; null without a search result): ``duration`` is the
   motion's time range (seconds when limits are given: the shortest uniform time scaling that
   respects them, ``binding_limit`` the limit it meets; else 1), ``peaks`` the certified upper
   bounds of speed, acceleration, angular speed and angular acceleration of the reference point
@@ -39,7 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from ratmotion.errors import InvalidInputError, RatmotionError
-from ratmotion.cli.command import emit_errors, scene_argument, subcommand
+from ratmotion.cli.command import check_output_path, emit_errors, scene_argument, subcommand
 
 __all__ = ["add_parser", "run", "write_outputs"]
 
@@ -128,6 +131,8 @@ def run(args: argparse.Namespace) -> int:
                 raise InvalidInputError(f"--{k.replace('_', '-')}: must be finite and > 0, got {v!r}")
         if getattr(args, "export", None) and Path(args.export).suffix.lower() not in (".csv", ".path"):
             raise InvalidInputError(f"--export: expected a file ending in .csv or .path, got {args.export!r}")
+        check_output_path("--out", args.out, folder=True)
+        check_output_path("--export", getattr(args, "export", None))
         scene = load_scene(args.scene)
         prob, res = plan_scene(scene, planner=args.planner, time_limit=args.time_limit,
                                seed=args.seed, limits=limits)
@@ -170,6 +175,9 @@ def run(args: argparse.Namespace) -> int:
         rep = res.report
         if rep.get("binding"):
             print(f"  duration {rep['duration']:.4g} s ({rep['binding']} binding)")
+            opt = (rep.get("timing") or {}).get("optimal_duration")
+            if opt is not None:
+                print(f"  time-optimal re-timing {opt:.4g} s")
     else:
         for t, o in res.collisions:
             where = f"obstacle {o}" if o is not None else "undecided"

@@ -37,11 +37,13 @@ def run(args: argparse.Namespace) -> int:
     """Run ``show``; returns the exit code."""
     import numpy as np
 
+    from ratmotion.cli.command import check_output_path
     from ratmotion.errors import InvalidInputError
     from ratmotion.motions.motion_json import read_motion
     from ratmotion.motions.planar import PlanarMotion
     from ratmotion.pictures.drawing import draw_planar_motion
 
+    check_output_path("--png", args.png)
     motion = read_motion(args.motion)
     if not isinstance(motion, PlanarMotion):
         raise InvalidInputError(f"{args.motion}: show draws planar motions; use 'sweep --png' for spatial ones")

@@ -1,4 +1,4 @@
-"""``ratmotion sweep SCENE [--rel-gap G] [--json] [--png FILE] [--svg FILE] [--stl F] [--glb F]``:
+"""``ratmotion sweep SCENE [--rel-gap G] [--time-limit S] [--json] [--png FILE] [--svg FILE] [--stl F] [--glb F]``:
 swept area (planar) or volume (spatial).
 
 Prints the lower and upper bound of the area swept by the scene's body under its motion and
@@ -7,7 +7,8 @@ their relative gap; draws Wagner's Figure 3 (positions, control structure, hulls
 ``{scene, name, measure: "area", lower, upper, gap, regions: {lower, upper} (GeoJSON),
 seconds, seconds_total}``.  Exit 0 when gap <= rel-gap, 2 on invalid input, 3 when the
 refinement stops first (the bounds are still reported and still valid); then one line on
-stderr says why: the refinement limit, the subdivision depth limit, or the rounding margins
+stderr says why: the refinement limit, the subdivision depth limit, the time budget
+(``--time-limit``), or the rounding margins
 (which grow with the coordinates' size relative to the figure) leaving a gap close to or
 above the requested one, with the gap reached and the part that the margins alone cause;
 spatial scenes: the sweep's own sentence (level, hulls, positions, seconds and the limit or
@@ -27,7 +28,7 @@ from time import perf_counter
 from typing import Any
 
 from ratmotion.errors import InvalidInputError, RatmotionError
-from ratmotion.cli.command import emit_errors, scene_argument, subcommand
+from ratmotion.cli.command import check_output_path, emit_errors, scene_argument, subcommand
 
 __all__ = ["add_parser", "run", "picture_data"]
 
@@ -38,11 +39,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    "Lower and upper bound of the area (planar) or volume (spatial) swept by the "
                    "scene's [body] under its [motion], refined until (upper - lower) / upper <= "
                    "--rel-gap. Exit code 0 converged, 2 invalid input, 3 stopped first (a "
-                   "refinement limit or, spatial, the 25 s time budget, or the rounding margins "
+                   "refinement limit or the time budget (--time-limit), or the rounding margins "
                    "make the requested gap unreachable; the bounds are still valid).")
     scene_argument(p)
     p.add_argument("--rel-gap", type=float, default=0.01, dest="rel_gap",
                    help="requested relative gap (upper - lower) / upper (default 0.01)")
+    p.add_argument("--time-limit", type=float, default=None, dest="time_limit", metavar="S",
+                   help="time budget in seconds (default: 30 planar, 25 spatial); past it the "
+                        "bounds reached so far are reported (exit code 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--png", metavar="FILE", default=None, help="write the picture as PNG")
     p.add_argument("--svg", metavar="FILE", default=None, help="write the picture as SVG")
@@ -100,14 +104,17 @@ def run(args: argparse.Namespace) -> int:
 
     from ratmotion.planning.spaces import space_of
 
+    time_limit = getattr(args, "time_limit", None)
     try:
+        for flag, path in (("--png", args.png), ("--svg", args.svg), ("--stl", args.stl), ("--glb", args.glb)):
+            check_output_path(flag, path)
         scene = load_scene(args.scene)
         scene.require("body", "motion")
         rel_gap = require_rel_gap(args.rel_gap)
         space = space_of(scene)
         if space.planar and (args.stl or args.glb):
             raise InvalidInputError("--stl/--glb: meshes of the swept volume exist for spatial scenes only")
-        sweep = sweep_scene(scene, rel_gap)
+        sweep = sweep_scene(scene, rel_gap, time_limit=time_limit)
         res = sweep.result
         if not space.planar:
             from ratmotion.cli.spatial_output import write_spatial_sweep
@@ -123,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
                        title=f"{scene.name}: swept area {res.lower:.6g} .. {res.upper:.6g}", **data)
         payload = _payload(sweep)
     except RatmotionError as error:
-        return emit_errors(args.scene, error, args.json, flags=["rel_gap"])
+        return emit_errors(args.scene, error, args.json,
+                           flags=["rel_gap"] + (["time_limit"] if time_limit is not None else []))
     code, stop = sweep.exit_code, sweep.stop
     for line in outside_bounds(scene):
         print(f"warning: {line}", file=sys.stderr)
@@ -152,4 +160,6 @@ def _stop_message(stop: dict) -> str:
                 f"{stop['margin_gap']:.3g} (margin {stop['margin']:.3g} in scene units; {reached})")
     if reason == "depth":
         return f"subdivision depth limit reached ({reached})"
+    if reason == "time":
+        return f"time budget reached ({reached}; raise it with --time-limit)"
     return f"refinement limit reached ({reached})"
