@@ -21,14 +21,44 @@ A second part times ``checkMotion`` on short, clearly free segments, near misses
 segments, planar and spatial (called through OMPL's ``si.checkMotion``, so the Python call
 from C++ is included).
 
-Run: ``.venv/bin/python benchmarks/bench_validator.py [--seeds N] [--rrtstar-time S] [--quick]``.
+With ``--omplapp DIR`` (a folder of OMPL.app's 2-D problems: ``*.cfg`` with their ``.dae``
+meshes and, for some, a shipped solution ``<stem>.path`` in ``printAsMatrix`` form ``x y
+yaw``), two more parts run on every planar problem of ``DIR`` (``control`` problems are
+skipped), each imported with ``ratmotion import`` into a temporary folder:
+
+* shipped paths: ``ratmotion certify-path`` on the problem's ``.path`` (its states used as they
+  are: OMPL.app plans the robot shifted by its vertex mean, as the importer places the body,
+  and the path's states, like ``start``/``goal``, place that shifted robot), compared segment by
+  segment with dense sampling: 10^4 states per segment of OMPL's interpolation, computed by the
+  wheel's ``SE2StateSpace.interpolate``, the body placed with numpy and tested with shapely.  A
+  segment called free that sampling finds colliding is counted as ``WRONG`` (and makes the run
+  exit with status 1);
+* planning: RRTConnect and RRTstar with both validators on each problem, as above.
+
+With ``--log FILE`` the planning runs of the bundled and generated scenes are also written as
+OMPL benchmark logs, one experiment per scene (``FILE`` with the scene's name before its
+suffix: ``runs.log`` gives ``runs.plan_thin_wall.log``, ...), which OMPL's
+``ompl_benchmark_statistics`` reads into a Planner Arena database
+(:mod:`ratmotion.planning.batch.ompl_log`).  Per run: ``time REAL`` (solve plus simplify),
+``solved BOOLEAN`` (exact), ``length REAL``, ``certified free BOOLEAN`` (every segment of the
+simplified path certified free as OMPL interpolates it, by
+:func:`~ratmotion.planning.planner.certified_segments.certify_segment`; NULL without an exact
+solution), ``dense free BOOLEAN`` (the dense-sampling judgement above) and ``seed INTEGER``;
+planners are named ``geometric_<planner>_<validator>``.
+
+Run: ``.venv/bin/python benchmarks/bench_validator.py [--seeds N] [--rrtstar-time S] [--quick]
+[--log FILE] [--omplapp DIR [--omplapp-only]]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
+import subprocess
 import sys
+import tempfile
+import warnings
 from pathlib import Path
 from time import perf_counter
 
@@ -38,7 +68,12 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from ratmotion.planning.planner.certified_segments import se2_interpolate
+from ratmotion.planning.batch.ompl_log import write_ompl_log
+from ratmotion.planning.planner.certified_segments import (
+    certify_segment,
+    se2_interpolate,
+    segment_geometry,
+)
 from ratmotion.planning.planner.motion_validator import (
     CertifiedMotionValidator,
     CertifiedStateValidityChecker,
@@ -46,12 +81,16 @@ from ratmotion.planning.planner.motion_validator import (
     state_values,
 )
 from ratmotion.planning.planner.ompl_adapter import set_seed
+from ratmotion.planning.scene.convert import scene_geometry
 from ratmotion.planning.scene.loader import load_scene, parse_scene
 
-__all__ = ["main", "scenes", "truly_free"]
+__all__ = ["main", "scenes", "truly_free", "placed_body", "dense_segment_hits", "omplapp_scenes",
+           "certified_free", "log_paths"]
 
 ROOT = Path(__file__).resolve().parents[1]
 DENSE = 100_000
+#: States per segment of the dense check of OMPL.app's shipped paths.
+DENSE_SEGMENT = 10_000
 
 
 def _doc(name, bounds, body, obstacles, start, goal):
@@ -97,25 +136,86 @@ def scenes() -> list:
     return out + _generated()
 
 
+def placed_body(geometry, P: np.ndarray) -> np.ndarray:
+    """The body ``geometry`` (a shapely Polygon or MultiPolygon in its own frame) at poses
+    ``P`` (T, 3), ``world = R(yaw) body + (x, y)``, as an array of T shapely geometries."""
+    P = np.asarray(P, float).reshape(-1, 3)
+    T, nc = len(P), int(shapely.get_num_coordinates(geometry))
+    c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
+
+    def move(xy: np.ndarray) -> np.ndarray:
+        q = xy.reshape(T, nc, 2)
+        return np.stack([P[:, :1] + c * q[..., 0] - s * q[..., 1],
+                         P[:, 1:2] + s * q[..., 0] + c * q[..., 1]], axis=-1).reshape(-1, 2)
+
+    return shapely.transform(np.full(T, geometry, dtype=object), move)
+
+
+def _obstacle_union(scene):
+    u = shapely.union_all([o.to_shapely() for o in scene.obstacles])
+    shapely.prepare(u)
+    return u
+
+
 def truly_free(scene, states: np.ndarray, n: int = DENSE) -> bool:
     """Whether no sampled pose of the path's interpolation (``n`` states over the path, by
-    segment length, at least 2 per segment) touches an obstacle (polygon obstacles)."""
-    body = np.asarray(scene.body.polygon, float)
-    polys = [shapely.Polygon(o.polygon, o.holes) for o in scene.obstacles]
+    segment length, at least 2 per segment) touches an obstacle (polygon obstacles; the body
+    one polygon or several)."""
+    body = scene.body.to_shapely()
+    union = _obstacle_union(scene)
     seg = np.linalg.norm(np.diff(states[:, :2], axis=0), axis=1) + 1e-9
     counts = np.maximum(2, np.round(n * seg / seg.sum()).astype(int))
     for a, b, k in zip(states[:-1], states[1:], counts):
         P = se2_interpolate(a, b, np.linspace(0.0, 1.0, int(k)))
-        c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
-        ring = np.stack([P[:, :1] + c * body[:, 0] - s * body[:, 1],
-                         P[:, 1:2] + s * body[:, 0] + c * body[:, 1]], axis=-1)
-        placed = shapely.polygons(ring)
-        if any(shapely.intersects(o, placed).any() for o in polys):
+        if shapely.intersects(union, placed_body(body, P)).any():
             return False
     return True
 
 
-def _run(scene, planner: str, validator: str, seed: int, seconds: float) -> dict:
+def dense_segment_hits(scene, states: np.ndarray, n: int = DENSE_SEGMENT) -> list[bool]:
+    """Per segment of ``states`` (k, 3): whether one of ``n`` evenly spaced states of OMPL's
+    interpolation (the wheel's ``SE2StateSpace.interpolate``, fractions ``0 .. 1``) places the
+    body on an obstacle (shapely ``intersects``: touching counts)."""
+    space = scene_state_space(scene)
+    space.setup()
+    a, b, out = space.allocState(), space.allocState(), space.allocState()
+    body = scene.body.to_shapely()
+    union = _obstacle_union(scene)
+    ts = np.linspace(0.0, 1.0, n).tolist()
+    P = np.empty((n, 3))
+    hits = []
+    for u, v in zip(states[:-1], states[1:]):
+        for s_, w in ((a, u), (b, v)):
+            s_.setXY(float(w[0]), float(w[1]))
+            s_.setYaw(float(w[2]))
+        for i, t in enumerate(ts):
+            space.interpolate(a, b, t, out)
+            P[i] = (out.getX(), out.getY(), out.getYaw())
+        hits.append(bool(shapely.intersects(union, placed_body(body, P)).any()))
+    return hits
+
+
+_GEOMETRY: dict = {}
+
+
+def certified_free(scene, states: np.ndarray) -> bool:
+    """Whether every segment of the path is certified free (a proof) as OMPL interpolates it."""
+    key = id(scene)
+    if key not in _GEOMETRY:
+        _GEOMETRY[key] = (scene, segment_geometry(*scene_geometry(scene)))
+    geometry = _GEOMETRY[key][1]
+    return all(certify_segment(geometry, a, b, first=True).verdict == "free"
+               for a, b in zip(states[:-1], states[1:]))
+
+
+def log_paths(path: str | Path, names: list[str]) -> dict[str, Path]:
+    """The log file of each scene: ``path`` with ``.<name>`` before its suffix."""
+    path = Path(path)
+    return {n: path.with_name(f"{path.stem}.{n}{path.suffix or '.log'}") for n in names}
+
+
+def _run(scene, planner: str, validator: str, seed: int, seconds: float,
+         certify: bool = False) -> dict:
     set_seed(seed)
     ss = og.SimpleSetup(scene_state_space(scene))
     si = ss.getSpaceInformation()
@@ -140,6 +240,8 @@ def _run(scene, planner: str, validator: str, seed: int, seconds: float) -> dict
     states = np.array([state_values(path.getState(i), 3) for i in range(path.getStateCount())])
     out = {"exact": True, "seconds": t, "length": float(path.length()),
            "free": truly_free(scene, states)}
+    if certify:
+        out["certified"] = certified_free(scene, states)
     del path
     return out
 
@@ -154,12 +256,88 @@ def _table(rows: list[dict]) -> None:
               f"{r['median']:>9.3f} {r['p90']:>7.3f} {r['free']:>11} {r['length']:>14}")
 
 
-def part_planning(seeds: int, rrtstar_time: float, rrtconnect_cap: float) -> None:
+def omplapp_scenes(folder: Path, out: Path) -> list[tuple]:
+    """``(scene file, scene, shipped path or None)`` for every planar problem ``*.cfg`` of
+    ``folder`` (sorted; problems with a ``control`` key are skipped), imported with
+    ``ratmotion import`` into ``out``."""
+    from ratmotion.planning.scene.omplapp import import_cfg, read_cfg
+
+    found = []
+    for cfg in sorted(Path(folder).glob("*.cfg")):
+        prob = read_cfg(cfg)
+        if "control" in prob or "start.z" in prob:
+            continue
+        toml = out / f"{cfg.stem}.toml"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            scene = import_cfg(cfg, toml)
+        shipped = cfg.with_suffix(".path")
+        found.append((toml, scene, shipped if shipped.is_file() else None))
+    return found
+
+
+def part_omplapp_paths(problems: list[tuple]) -> int:
+    """``ratmotion certify-path`` on each shipped path, against dense sampling; 1 when a
+    segment called free is found colliding by sampling, else 0."""
+    from ratmotion.planning.scene.ompl_path import read_ompl_path
+
+    head = (f"{'problem':<22} {'segs':>5} {'free':>5} {'coll':>5} {'undec':>6} {'cert s':>7} "
+            f"{'dense hit':>9} {'free&hit':>8} {'coll&hit':>8} {'undec&hit':>9} {'dense s':>8}")
+    print(f"\nOMPL.app shipped paths: certify-path vs {DENSE_SEGMENT} sampled states per segment")
+    print(head)
+    print("-" * len(head))
+    wrong = 0
+    for toml, scene, shipped in problems:
+        if shipped is None:
+            continue
+        run = subprocess.run([sys.executable, "-m", "ratmotion.cli.main", "certify-path",
+                              str(toml), str(shipped), "--json"],
+                             capture_output=True, text=True, check=False)
+        doc = json.loads(run.stdout)
+        verdicts = [r["verdict"] for r in doc["segments"]]
+        states = np.asarray(read_ompl_path(shipped, space="planar"), float)
+        t0 = perf_counter()
+        hits = dense_segment_hits(scene, states)
+        t_dense = perf_counter() - t0
+        both = {k: sum(v == k and h for v, h in zip(verdicts, hits))
+                for k in ("free", "collision", "undecided")}
+        wrong += both["free"]
+        n = {k: verdicts.count(k) for k in ("free", "collision", "undecided")}
+        print(f"{scene.name:<22} {len(verdicts):>5} {n['free']:>5} {n['collision']:>5} "
+              f"{n['undecided']:>6} {doc['seconds']:>7.2f} {sum(hits):>9} "
+              f"{both['free']:>8} {both['collision']:>8} {both['undecided']:>9} {t_dense:>8.1f}"
+              + ("  WRONG" if both["free"] else ""), flush=True)
+    return 1 if wrong else 0
+
+
+def part_omplapp_planning(problems: list[tuple], seeds: int, rrtstar_time: float,
+                          rrtconnect_cap: float) -> None:
+    """RRTConnect and RRTstar with both validators on each OMPL.app problem."""
+    print(f"\nOMPL.app problems: RRTConnect (cap {rrtconnect_cap:g} s) and RRTstar "
+          f"({rrtstar_time:g} s), {seeds} seeds; times are solve plus simplifySolution")
+    part_planning(seeds, rrtstar_time, rrtconnect_cap, [scene for _, scene, _ in problems])
+
+
+def _log_runs(runs: list[dict]) -> list[dict]:
+    return [{"time REAL": r["seconds"], "solved BOOLEAN": r["exact"],
+             "length REAL": r.get("length"), "certified free BOOLEAN": r.get("certified"),
+             "dense free BOOLEAN": r.get("free"), "seed INTEGER": seed}
+            for seed, r in enumerate(runs)]
+
+
+def part_planning(seeds: int, rrtstar_time: float, rrtconnect_cap: float,
+                  scene_list: list | None = None, log: str | None = None) -> None:
     rows = []
-    for scene in scenes():
+    all_scenes = scenes() if scene_list is None else scene_list
+    paths = log_paths(log, [s.name for s in all_scenes]) if log else {}
+    for scene in all_scenes:
+        t_scene = perf_counter()
+        logged: dict[str, list[dict]] = {}
         for planner, seconds in (("RRTConnect", rrtconnect_cap), ("RRTstar", rrtstar_time)):
             for validator in ("certified", "discrete"):
-                runs = [_run(scene, planner, validator, seed, seconds) for seed in range(seeds)]
+                runs = [_run(scene, planner, validator, seed, seconds, certify=bool(log))
+                        for seed in range(seeds)]
+                logged[f"geometric_{planner}_{validator}"] = _log_runs(runs)
                 ok = [r for r in runs if r["exact"]]
                 times = sorted(r["seconds"] for r in ok) or [float("nan")]
                 rows.append({
@@ -172,6 +350,13 @@ def part_planning(seeds: int, rrtstar_time: float, rrtconnect_cap: float) -> Non
                 })
                 print(f"  {scene.name} {planner} {validator}: {rows[-1]['exact']} exact, "
                       f"{rows[-1]['free']} truly free", file=sys.stderr, flush=True)
+        if log:
+            write_ompl_log(paths[scene.name], scene.name, logged,
+                           time_limit=max(rrtconnect_cap, rrtstar_time), seed=0,
+                           total_time=perf_counter() - t_scene,
+                           setup=f"bench_validator: scene {scene.name}, seeds 0..{seeds - 1}, "
+                                 f"RRTConnect cap {rrtconnect_cap} s, RRTstar {rrtstar_time} s")
+            print(f"  wrote {paths[scene.name]}", file=sys.stderr, flush=True)
     _table(rows)
 
 
@@ -236,14 +421,33 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rrtconnect-cap", type=float, default=5.0,
                     help="time limit of RRTConnect (it stops at its first solution)")
     ap.add_argument("--quick", action="store_true", help="3 seeds, RRTstar 0.2 s")
+    ap.add_argument("--log", metavar="FILE",
+                    help="also write OMPL benchmark logs (one per scene, FILE with the scene "
+                         "name before its suffix) for ompl_benchmark_statistics")
+    ap.add_argument("--omplapp", metavar="DIR", type=Path,
+                    help="also run on OMPL.app's 2-D problems in DIR (shipped paths, planning)")
+    ap.add_argument("--omplapp-only", action="store_true",
+                    help="with --omplapp: only the OMPL.app parts")
+    ap.add_argument("--omplapp-rrtstar-time", type=float, default=0.5,
+                    help="RRTstar's time on an OMPL.app problem")
+    ap.add_argument("--omplapp-rrtconnect-cap", type=float, default=2.0,
+                    help="RRTConnect's time limit on an OMPL.app problem")
     args = ap.parse_args(argv)
     ou.setLogLevel(ou.LOG_NONE)
     seeds, t_star = (3, 0.2) if args.quick else (args.seeds, args.rrtstar_time)
     t0 = perf_counter()
-    part_planning(seeds, t_star, args.rrtconnect_cap)
-    part_speed(5 if args.quick else 20)
+    status = 0
+    if not (args.omplapp and args.omplapp_only):
+        part_planning(seeds, t_star, args.rrtconnect_cap, log=args.log)
+        part_speed(5 if args.quick else 20)
+    if args.omplapp:
+        with tempfile.TemporaryDirectory() as tmp:
+            problems = omplapp_scenes(args.omplapp, Path(tmp))
+            status = part_omplapp_paths(problems)
+            part_omplapp_planning(problems, seeds, args.omplapp_rrtstar_time,
+                                  args.omplapp_rrtconnect_cap)
     print(f"\ntotal {perf_counter() - t0:.0f} s", file=sys.stderr)
-    return 0
+    return status
 
 
 if __name__ == "__main__":

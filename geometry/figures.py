@@ -203,7 +203,8 @@ class PlanarShape:
     @classmethod
     def from_shape(cls, shape: Any, *, name: str = "shape") -> "PlanarShape":
         """From a scene ``Shape`` (attributes ``kind``, ``polygon``, ``holes``, ``center``,
-        ``radius``) or an existing PlanarShape."""
+        ``radius``; a body of several polygons, ``parts``, as the MultiPolygon of
+        ``to_shapely()``) or an existing PlanarShape."""
         if isinstance(shape, PlanarShape):
             return shape
         if isinstance(shape, BaseGeometry):
@@ -211,6 +212,8 @@ class PlanarShape:
         kind = getattr(shape, "kind", None)
         if kind == "circle":
             return cls.from_circle(shape.center, shape.radius, name=name)
+        if kind == "polygon" and getattr(shape, "parts", ()):  # a body of several polygons
+            return cls.from_geometry(shape.to_shapely(), name=name)
         if kind == "polygon":
             return cls.from_polygon(shape.polygon, getattr(shape, "holes", ()) or (), name=name)
         raise InvalidInputError(f"{name}: unknown shape kind {kind!r}")

@@ -18,6 +18,7 @@ import fcl
 import numpy as np
 import pytest
 import shapely
+import shapely.affinity
 from ompl import geometric as og
 from ompl import util as ou
 from shapely.geometry import Polygon
@@ -327,3 +328,75 @@ def test_undecided_exit_code(tmp_path, capsys):
     assert not shapely.intersects(block, squares).any()  # indeed no contact
     code, out, _ = run_cli(capsys, scene, f)
     assert code == 3 and "undecided" in out.splitlines()[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# OMPL.app's paths on an imported problem: the states are used as they are
+
+
+def _omplapp_problem(tmp_path):
+    """A tiny OMPL.app problem (Z_UP Collada: the plane is the files' x-z plane): a robot of
+    two 0.2 squares 1 apart (one body of two polygons), a 0.3 post."""
+    import re
+
+    import trimesh
+
+    def write(path, boxes):
+        mesh = trimesh.util.concatenate([trimesh.creation.box(extents=e).apply_translation(c)
+                                         for e, c in boxes])
+        text = trimesh.exchange.dae.export_collada(mesh).decode()
+        path.write_text(re.sub(r"<up_axis>\w+</up_axis>", "<up_axis>Z_UP</up_axis>", text))
+        return mesh
+
+    robot = write(tmp_path / "robot.dae", [([0.2, 1.0, 0.2], [0.0, 0.5, 0.0]),
+                                           ([0.2, 1.0, 0.2], [1.0, 0.5, 0.0])])
+    write(tmp_path / "world.dae", [([0.3, 1.0, 0.3], [5.0, 0.5, 5.0])])
+    (tmp_path / "p.cfg").write_text(
+        "[problem]\nrobot=robot.dae\nworld=world.dae\nstart.x=5.0\nstart.y=2.0\n"
+        "start.theta=0.0\ngoal.x=5.5\ngoal.y=2.0\ngoal.theta=0.0\nvolume.min.x=0.0\n"
+        "volume.min.y=0.0\nvolume.max.x=10.0\nvolume.max.y=10.0\n")
+    return robot
+
+
+def placed_geometry(geometry, P):
+    """``geometry`` at poses P (T, 3), ``R(yaw) p + (x, y)``, as T shapely geometries."""
+    c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
+
+    def move(xy):
+        q = xy.reshape(len(P), -1, 2)
+        return np.stack([P[:, :1] + c * q[..., 0] - s * q[..., 1],
+                         P[:, 1:2] + s * q[..., 0] + c * q[..., 1]], axis=-1).reshape(-1, 2)
+
+    return shapely.transform(np.full(len(P), geometry, dtype=object), move)
+
+
+def test_omplapp_path_states_place_the_shifted_robot(tmp_path, capsys):
+    robot = _omplapp_problem(tmp_path)
+    assert main(["import", str(tmp_path / "p.cfg"), "-o", str(tmp_path / "p.toml")]) == 0
+    capsys.readouterr()
+    # the oracle: OMPL.app's robot is the projected mesh (file x, z) shifted by its vertex mean
+    v = np.asarray(robot.vertices)[:, [0, 2]]
+    shift = v.mean(axis=0)
+    tri = v[np.asarray(robot.faces)] - shift
+    tri = tri[np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])) > 1e-12]
+    body = shapely.union_all(shapely.polygons(tri))
+    assert body.geom_type == "MultiPolygon" and len(body.geoms) == 2
+    post = shapely.box(4.85, 4.85, 5.15, 5.15)
+    # through the gap (free only for the shifted robot), then back down with a part on the post
+    states = np.array([[5.0, 2.0, 0.0], [5.0, 8.0, 0.05], [5.5, 2.0, 0.0]])
+    (tmp_path / "p.path").write_text(format_ompl_path(states))
+    code, out, _ = run_cli(capsys, tmp_path / "p.toml", tmp_path / "p.path", "--json")
+    doc = json.loads(out)
+    scene = load_scene(tmp_path / "p.toml")
+    space = scene_state_space(scene)
+    space.setup()
+    verdicts = []
+    for a, b in zip(states[:-1], states[1:]):
+        P = samples(space, a, b)
+        placed = placed_geometry(body, P)
+        verdicts.append("collision" if shapely.intersects(post, placed).any() else "free")
+    assert verdicts == ["free", "collision"]
+    assert [r["verdict"] for r in doc["segments"]] == verdicts and code == 1
+    # the unshifted robot would hit the post on the first segment: the shift matters here
+    at = shapely.affinity.translate(shapely.union_all(shapely.polygons(tri + shift)), 5.0, 5.0)
+    assert at.intersects(post)

@@ -82,13 +82,15 @@ def test_planar_import_without_volume_uses_world_bounds(tmp_path):
     assert np.allclose(load_scene(out).bounds, [[1 - r, -r], [9 + r, 6 + r]], atol=1e-6)
 
 
-def test_robot_in_two_pieces_is_rejected(tmp_path, capsys):
+def test_robot_in_two_pieces_is_one_body_of_two_polygons(tmp_path, capsys):
     cfg = _planar_problem(tmp_path, robot_parts=[_box([0.2, 1, 0.2], [0, 0.5, 0]),
                                                  _box([0.2, 1, 0.2], [1, 0.5, 0])])
-    assert main(["import", str(cfg), "-o", str(tmp_path / "s.toml")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "problem.robot" in err[0] and "2 separate polygons" in err[0]
-    assert not (tmp_path / "s.toml").exists()
+    out = tmp_path / "s.toml"
+    assert main(["import", str(cfg), "-o", str(out)]) == 0
+    assert len(tomllib.loads(out.read_text())["body"]["polygons"]) == 2
+    body = load_scene(out).body.to_shapely()  # shifted by the vertex mean (0.5, 0)
+    want = shapely.union_all([shapely.box(-0.6, -0.1, -0.4, 0.1), shapely.box(0.4, -0.1, 0.6, 0.1)])
+    assert body.geom_type == "MultiPolygon" and body.symmetric_difference(want).area < 1e-6
 
 
 def test_missing_keys_and_files(tmp_path, capsys):

@@ -22,12 +22,17 @@ The robot and world are placed as OMPL.app places them (``RigidBodyGeometry`` wi
   vertices: the vertices of ``<lines>`` (the edges SketchUp writes, which collision checking
   never sees) count, and a vertex shared by two primitives counts twice
   (:func:`collada_center_points`).  The body frame of the scene is the shifted robot, so a
-  state places that mean.
+  state places that mean.  ``start`` and ``goal`` are therefore taken as they are, and so are
+  the states of OMPL.app's solution paths (the ``.path`` files it ships, in
+  ``printAsMatrix`` form): they place the same shifted robot, and ``ratmotion certify-path
+  SCENE PATHFILE`` reads them unchanged.
 
 Planar problems: the plane of motion is that frame's x-y plane (for OMPL.app's ``Z_UP``
 files the files' x-z plane), rotation by ``start.theta`` about +z.  Every triangle is
 projected and the union of the projected triangles gives polygons: the robot one polygon
-(the body), the world one obstacle per connected polygon.  Without ``volume`` bounds, the
+(the body) or, when it projects to several separate polygons (OMPL.app's ``Barriers``), a
+body of several polygons (``polygons = [...]``, one rigid body), the world one obstacle per
+connected polygon.  Without ``volume`` bounds, the
 workspace is the bounding box of the world, start and goal positions, grown by the robot's
 circumradius.
 
@@ -266,6 +271,16 @@ def _polygon_dict(poly: Polygon) -> dict:
     return out
 
 
+def _polygons_dict(polys: list[Polygon]) -> dict:
+    """``polygons`` (and every part's ``holes``) of a body of several polygons."""
+    parts = [_polygon_dict(p) for p in polys]
+    out: dict = {"polygons": [d["polygon"] for d in parts]}
+    holes = [h for d in parts for h in d.get("holes", [])]
+    if holes:
+        out["holes"] = holes
+    return out
+
+
 def _axis_angle_quaternion(prob: dict, which: str, label: str) -> list[float]:
     ax = np.array([_number(prob, f"{which}.axis.{c}", label, 0.0) for c in "xyz"])
     theta = _number(prob, f"{which}.theta", label, 0.0)
@@ -292,7 +307,7 @@ def cfg_to_scene_dict(cfg: str | Path, out: str | Path) -> dict:
     Raises
     ------
     InvalidInputError
-        A missing key or mesh, a robot that projects to several polygons, and the like.
+        A missing key or mesh, a robot that projects to no polygon, and the like.
     """
     cfg = Path(cfg)
     label = str(cfg)
@@ -326,9 +341,9 @@ def cfg_to_scene_dict(cfg: str | Path, out: str | Path) -> dict:
     radius = float(np.sqrt((in_space ** 2).sum(axis=1)).max())
     if not spatial:
         robot = project_mesh(body_v, robot_mesh.faces)
-        if robot.geom_type != "Polygon":
-            raise InvalidInputError(f"{label}: problem.robot: the robot projects to "
-                                    f"{len(robot.geoms)} separate polygons (one is needed)")
+        robot_parts = [g for g in shapely.get_parts(robot) if g.geom_type == "Polygon" and g.area > 0]
+        if not robot_parts:
+            raise InvalidInputError(f"{label}: problem.robot: the robot projects to no polygon")
         world = project_mesh(wv, world_mesh.faces)
         parts = [g for g in shapely.get_parts(world) if g.geom_type == "Polygon" and g.area > 0]
         start = [_number(prob, f"start.{c}", label) for c in ("x", "y", "theta")]
@@ -338,7 +353,8 @@ def cfg_to_scene_dict(cfg: str | Path, out: str | Path) -> dict:
             pts = np.vstack([np.reshape(world.bounds, (2, 2)), [start[:2], goal[:2]]])
             box = ((pts.min(axis=0) - radius).tolist(), (pts.max(axis=0) + radius).tolist())
         doc["workspace"] = {"bounds": [list(box[0]), list(box[1])]}
-        doc["body"] = _polygon_dict(robot)
+        doc["body"] = (_polygon_dict(robot_parts[0]) if len(robot_parts) == 1
+                       else _polygons_dict(robot_parts))
         doc["obstacles"] = [_polygon_dict(g) for g in parts]
     else:
         rel = Path(os.path.abspath(Path(out).parent))

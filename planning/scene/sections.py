@@ -192,7 +192,7 @@ def _ring(ctx: _Ctx, value: Any, where: str) -> np.ndarray | None:
 
 def _planar_shape(ctx: _Ctx, table: Mapping, where: str) -> Shape | None:
     hinted = _check_keys(ctx, table, where,
-                         ("polygon", "holes", "circle") + SPATIAL_SHAPES + ("pose",))
+                         ("polygon", "polygons", "holes", "circle") + SPATIAL_SHAPES + ("pose",))
     for key in SPATIAL_SHAPES + ("pose",):
         if key in table:
             ctx.add(f"{where}.{key}", "not a planar shape key (space is 'planar'; planar "
@@ -201,9 +201,12 @@ def _planar_shape(ctx: _Ctx, table: Mapping, where: str) -> Shape | None:
     if len(given) != 1:
         if not any(k in table for k in SPATIAL_SHAPES) and not (
                 given == [] and hinted & set(PLANAR_SHAPES)):
-            ctx.add(where, "give exactly one of polygon, circle"
+            keys = "polygon, polygons, circle" if "polygons" in given else "polygon, circle"
+            ctx.add(where, f"give exactly one of {keys}"
                            + (f" (got {' and '.join(given)})" if given else ""))
         return None
+    if given[0] == "polygons":
+        return _polygons_shape(ctx, table, where)
     if given[0] == "circle":
         if "holes" in table:
             ctx.add(f"{where}.holes", "only a polygon may have holes")
@@ -231,22 +234,47 @@ def _planar_shape(ctx: _Ctx, table: Mapping, where: str) -> Shape | None:
             return None
         return Shape("circle", center=center, radius=radius)
     shell = _ring(ctx, table["polygon"], f"{where}.polygon")
-    holes: list[np.ndarray] = []
-    holes_ok = True
-    if "holes" in table:
-        value = table["holes"]
-        if not isinstance(value, list | tuple):
-            ctx.add(f"{where}.holes", f"expected an array of rings, got {_describe(value)}")
-            holes_ok = False
-        else:
-            for i, ring in enumerate(value):
-                h = _ring(ctx, ring, f"{where}.holes[{i}]")
-                holes_ok &= h is not None
-                if h is not None:
-                    holes.append(h)
-    if shell is None or not holes_ok:
+    holes = _rings(ctx, table, "holes", where)
+    if shell is None or holes is None:
         return None
     return Shape("polygon", polygon=shell, holes=tuple(holes))
+
+
+def _rings(ctx: _Ctx, table: Mapping, key: str, where: str) -> list[np.ndarray] | None:
+    """The rings of ``table[key]`` (an array of rings; none when the key is absent), or None
+    after reporting a bad one."""
+    if key not in table:
+        return []
+    value = table[key]
+    if not isinstance(value, list | tuple):
+        ctx.add(f"{where}.{key}", f"expected an array of rings, got {_describe(value)}")
+        return None
+    rings, ok = [], True
+    for i, ring in enumerate(value):
+        r = _ring(ctx, ring, f"{where}.{key}[{i}]")
+        ok &= r is not None
+        if r is not None:
+            rings.append(r)
+    return rings if ok else None
+
+
+def _polygons_shape(ctx: _Ctx, table: Mapping, where: str) -> Shape | None:
+    """``polygons = [ring, ...]`` (with optional ``holes``, each inside one of them): a body
+    of several polygons, one rigid body.  Only the body takes it (obstacles are separate
+    ``[[obstacles]]`` tables)."""
+    if where != "body":
+        ctx.add(f"{where}.polygons", "only the body may be several polygons (give each "
+                                     "obstacle polygon its own [[obstacles]] table)")
+        return None
+    if not isinstance(table["polygons"], list | tuple) or not table["polygons"]:
+        ctx.add(f"{where}.polygons", "expected a non-empty array of rings [[[x, y], ...], ...], "
+                                     f"got {_describe(table['polygons'])}")
+        return None
+    shells = _rings(ctx, table, "polygons", where)
+    holes = _rings(ctx, table, "holes", where)
+    if shells is None or holes is None:
+        return None
+    return Shape("polygon", polygon=shells[0], holes=tuple(holes), parts=tuple(shells))
 
 
 def _check_polygons(ctx: _Ctx, shapes: list[tuple[str, Shape]]) -> None:
@@ -254,15 +282,22 @@ def _check_polygons(ctx: _Ctx, shapes: list[tuple[str, Shape]]) -> None:
     polys = [(w, s) for w, s in shapes if s.kind == "polygon"]
     if not polys:
         return
-    geoms = np.array([shapely.Polygon(s.polygon, s.holes) for _, s in polys], dtype=object)
+    geoms = np.array([s.to_shapely() for _, s in polys], dtype=object)
     valid = shapely.is_valid(geoms)
     areas = shapely.area(geoms)
+    key = ["polygons" if s.parts else "polygon" for _, s in polys]
     for i in np.flatnonzero(~valid):
-        ctx.add(f"{polys[i][0]}.polygon",
-                f"invalid polygon: {shapely.is_valid_reason(geoms[i])}")
+        what = "invalid polygons (they must not overlap; holes inside them)" if polys[i][1].parts \
+            else "invalid polygon"
+        ctx.add(f"{polys[i][0]}.{key[i]}", f"{what}: {shapely.is_valid_reason(geoms[i])}")
     for i in np.flatnonzero(valid & (areas < LENGTH_MIN ** 2)):
-        ctx.add(f"{polys[i][0]}.polygon", f"polygon area {areas[i]:g} is too small "
-                                          f"(at least {LENGTH_MIN ** 2:g})")
+        ctx.add(f"{polys[i][0]}.{key[i]}", f"polygon area {areas[i]:g} is too small "
+                                           f"(at least {LENGTH_MIN ** 2:g})")
+    for i in np.flatnonzero(valid & (areas >= LENGTH_MIN ** 2)):  # and so has every part
+        for j, g in enumerate(getattr(geoms[i], "geoms", ())):
+            if g.area < LENGTH_MIN ** 2:
+                ctx.add(f"{polys[i][0]}.polygons[{j}]", f"polygon area {g.area:g} is too "
+                                                        f"small (at least {LENGTH_MIN ** 2:g})")
 
 
 def _quaternion_pose(ctx: _Ctx, pose: np.ndarray, where: str) -> np.ndarray | None:

@@ -23,7 +23,7 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 import shapely
@@ -43,6 +43,7 @@ __all__ = [
     "SceneError",
     "SceneWarning",
     "Shape",
+    "multipolygon_parts",
     "MotionSection",
     "CheckSection",
     "PlanSection",
@@ -63,7 +64,7 @@ MAX_FILE_BYTES = 64 * 2 ** 20
 #: Admissible values of ``space``.
 SPACES = ("planar", "spatial")
 #: Shape keys of planar scenes, and of spatial scenes.
-PLANAR_SHAPES = ("polygon", "circle")
+PLANAR_SHAPES = ("polygon", "polygons", "circle")
 SPATIAL_SHAPES = ("mesh", "box", "sphere", "cylinder", "capsule")
 #: Mesh file extensions accepted for ``mesh = "path"`` (those trimesh reads here).
 MESH_FORMATS = ("stl", "obj", "ply", "off", "glb", "gltf", "dae")
@@ -97,6 +98,21 @@ def _frozen(a: np.ndarray | None) -> np.ndarray | None:
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
+
+
+def multipolygon_parts(shells: Sequence[np.ndarray], holes: Sequence[np.ndarray]
+                       ) -> list[shapely.Polygon]:
+    """The polygons of a body of several polygons: each shell with the holes that lie inside
+    it (a hole goes to the first shell containing a point of it within the shell; a hole
+    inside no shell is kept with the first, where shapely reports it as invalid)."""
+    shells_p = [shapely.Polygon(s) for s in shells]
+    own: list[list[np.ndarray]] = [[] for _ in shells]
+    for h in holes:
+        probe = shapely.Polygon(h).representative_point() if len(h) >= 3 else None
+        k = next((i for i, sp in enumerate(shells_p)
+                  if probe is not None and sp.is_valid and sp.contains(probe)), 0)
+        own[k].append(h)
+    return [shapely.Polygon(s, own[i]) for i, s in enumerate(shells)]
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -142,7 +158,11 @@ class Shape(_Value):
     polygon : (n, 2) float or None
         Outer ring without the closing repeat, in the order given.
     holes : tuple of (m, 2) float
-        Inner rings of a polygon.
+        Inner rings of a polygon (of a body of several polygons: every hole, each inside one
+        of ``parts``).
+    parts : tuple of (n, 2) float
+        The outer rings of a body of several polygons (``polygons = [...]``, one rigid body;
+        ``polygon`` is then the first of them); empty for a single polygon.
     center : (2,) float or None
         Centre of a planar circle.
     radius : float or None
@@ -172,15 +192,19 @@ class Shape(_Value):
     height: float | None = None
     pose: np.ndarray | None = None
     solid: bool | None = None
+    parts: tuple[np.ndarray, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("polygon", "center", "box", "pose"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
         object.__setattr__(self, "holes", tuple(_frozen(h) for h in self.holes))
+        object.__setattr__(self, "parts", tuple(_frozen(p) for p in self.parts))
 
     def to_shapely(self, quad_segs: int = 16):
         """The planar shape as a shapely geometry (a circle as shapely's *inscribed* buffer:
         geometry code must use the exact circle or a circumscribing polygon for bounds)."""
+        if self.kind == "polygon" and self.parts:
+            return shapely.MultiPolygon(multipolygon_parts(self.parts, self.holes))
         if self.kind == "polygon":
             return shapely.Polygon(self.polygon, self.holes)
         if self.kind == "circle":
@@ -322,7 +346,8 @@ def _pose_list(p: np.ndarray) -> list:
 
 def _shape_dict(s: Shape, rel) -> dict:
     if s.kind == "polygon":
-        out: dict = {"polygon": s.polygon.tolist()}
+        out: dict = ({"polygons": [p.tolist() for p in s.parts]} if s.parts
+                     else {"polygon": s.polygon.tolist()})
         if s.holes:
             out["holes"] = [h.tolist() for h in s.holes]
         return out

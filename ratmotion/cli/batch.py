@@ -153,6 +153,9 @@ _DRAWING = ("ratmotion.pictures.thumbnails", "ratmotion.pictures.drawing")
 #: The module of the workers' job function (:func:`ratmotion.planning.batch.runner.execute`),
 #: named to the fork server before it is imported here.
 _RUNNER = "ratmotion.planning.batch.runner"
+#: What the ``ratmotion`` script imports: :mod:`multiprocessing` runs the script again (as
+#: ``__mp_main__``) in each worker, which then finds it imported.
+_SCRIPT = ("ratmotion.cli.main",)
 
 
 def _as_option(line: str, options: dict[str, str] = _OPTIONS) -> str:
@@ -260,7 +263,7 @@ def run(args: argparse.Namespace) -> int:
         from ratmotion.planning.batch.workers import start_server
 
         drawing = _DRAWING if _draws(args) else ()
-        start_server((_RUNNER, *preload_modules(args.task), *drawing))
+        start_server((*_SCRIPT, _RUNNER, *preload_modules(args.task), *drawing))
         from ratmotion.planning.batch.runner import local_pool
 
         pool = local_pool(args.jobs, args.task, drawing)

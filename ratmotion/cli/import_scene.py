@@ -1,4 +1,10 @@
-"""``ratmotion import FILE.cfg -o SCENE.toml``: convert an OMPL.app problem into a scene.
+"""``ratmotion import FILE.cfg|FILE.scene -o SCENE.toml``: convert an OMPL.app problem or a
+MoveIt planning scene into a scene.
+
+A ``.scene`` file (MoveIt's planning-scene text, :mod:`ratmotion.planning.scene.moveit`,
+grammar in ``docs/moveit_scene.md``) becomes a spatial scene with one obstacle per shape and
+the body of ``--body`` (default ``sphere:0.05``); mesh shapes are written as OBJ files next to
+the output.
 
 The robot is placed as OMPL.app places it (Collada up axis as Assimp reads it, the robot
 shifted by the mean of its vertices, out of plane component zeroed in 2-D).  Planar problems
@@ -27,8 +33,10 @@ _DESCRIPTION = """
     ratmotion scene with a [plan] section, placing the robot as OMPL.app does (Collada up
     axis as Assimp reads it, robot shifted by the mean of its vertices). Planar problems:
     the x-y plane of that frame (x-z of Z_UP files) is projected into polygons. Spatial
-    problems: the meshes are referenced with a pose. Only [problem] is read. Exit code 0
-    written, 2 invalid input.
+    problems: the meshes are referenced with a pose. Only [problem] is read. A MoveIt .scene
+    file becomes a spatial scene with one obstacle per shape (box, sphere, cylinder, mesh;
+    cones and planes are refused) and the body of --body. Exit code 0 written, 2 invalid
+    input.
 """
 
 
@@ -37,7 +45,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subcommand(subparsers, "import", run,
                    "convert an OMPL.app problem (.cfg + .dae meshes) into a scene file",
                    _DESCRIPTION)
-    p.add_argument("cfg", metavar="FILE.cfg", help="OMPL.app problem file")
+    p.add_argument("cfg", metavar="FILE.cfg", help="OMPL.app problem file, or a MoveIt .scene file")
+    p.add_argument("--body", metavar="SPEC", default=None,
+                   help="for a .scene file: the moving body, box:LX,LY,LZ, sphere:R, cylinder:R,H, "
+                        "capsule:R,H or mesh:PATH (default sphere:0.05)")
     p.add_argument("-o", "--out", metavar="SCENE.toml", required=True, help="scene file to write")
     return p
 
@@ -54,7 +65,14 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidInputError("FILE.cfg: empty path")
         if os.path.isdir(args.cfg):
             raise InvalidInputError(f"{args.cfg}: a folder, not an OMPL.app problem file")
-        scene = import_cfg(args.cfg, args.out)
+        if args.cfg.lower().endswith(".scene"):
+            from ratmotion.planning.scene.moveit import DEFAULT_BODY, import_moveit
+
+            scene = import_moveit(args.cfg, args.out, body=args.body or DEFAULT_BODY)
+        elif args.body is not None:
+            raise InvalidInputError("--body: only for a MoveIt .scene file")
+        else:
+            scene = import_cfg(args.cfg, args.out)
     except RatmotionError as error:
         # problems of the converted scene are prefixed with the path it is parsed as (the
         # output): they are about the input, which they name
@@ -70,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{failed}: {verb}: {error.strerror or error}", file=sys.stderr)
         return 2
     n = len(scene.obstacles)
+    tail = f"plan it with: ratmotion plan {args.out}" if scene.plan is not None else "no [plan] section"
     print(f"{args.out}: {scene.space} scene {scene.name!r} with {n} "
-          f"obstacle{'' if n == 1 else 's'}; plan it with: ratmotion plan {args.out}")
+          f"obstacle{'' if n == 1 else 's'}; {tail}")
     return 0
