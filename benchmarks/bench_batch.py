@@ -163,7 +163,8 @@ def _session_children(sid: int) -> list[int]:
 def _command_run(argv: list[str], adopted: bool) -> tuple[float, float]:
     """Run a command (output discarded) in a session of its own; (wall seconds until the
     command has exited, CPU seconds of it and of all its descendants, the orphans among them
-    reaped after the wall time is taken)."""
+    reaped after the wall time is taken).  (With Linux's autogroup scheduling, a session of
+    its own also gets its own share of the cores, as a command typed in a terminal does.)"""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = perf_counter()
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -216,7 +217,8 @@ def command_speedup(paths: list[str], repeat: int) -> None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenes", type=int, default=240)
-    parser.add_argument("--repeat", type=int, default=3, help="runs of each (best and median; default 3)")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="runs of each (best and median; default 3)")
     parser.add_argument("--command-scenes", type=int, default=100,
                         help="scenes of part 2, the command with 1 and 2 jobs (default 100; 0: skip)")
     args = parser.parse_args(argv)

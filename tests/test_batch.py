@@ -401,7 +401,8 @@ def test_pool_interrupted_by_its_callback_stays_usable(tmp_path):
             one.run([("path", "check", p, None) for p in scenes], None, stop)
         outcomes = one.run([("path", "check", p, None) for p in reversed(scenes)])
     assert [o[0] for o in outcomes] == ["ok"] * 6
-    assert strip(o[1][0] for o in outcomes) == strip(scene_row("check", p) for p in reversed(scenes))
+    assert strip(o[1][0] for o in outcomes) == strip(scene_row("check", p)
+                                                    for p in reversed(scenes))
 
 
 def test_worker_output_goes_to_devnull(tmp_path):
@@ -537,18 +538,6 @@ def test_dask_cluster_gives_the_local_rows(tmp_path, pool):
     assert strip(remote.rows) == strip(local.rows) == strip(timed.rows)
     assert remote.exit_code == local.exit_code == 2
     assert {r["verdict"] for r in local.rows} >= {"free", "collision", "error"}
-
-
-@settings(max_examples=60, deadline=None)
-@given(st.integers(0, 5000), st.integers(1, 64))
-def test_dask_chunks_cover_the_jobs_and_shrink(n, threads):
-    sizes = batch._chunk_sizes(n, threads)
-    assert sum(sizes) == n and all(1 <= k <= 16 for k in sizes)
-    assert sizes == sorted(sizes, reverse=True)
-    left = n
-    for k in sizes:  # at most half a thread's share of what is left (or one job)
-        assert k <= max(1.0, left / (2 * threads))
-        left -= k
 
 
 def test_progress_bar_on_a_terminal_and_lines_otherwise():

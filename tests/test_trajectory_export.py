@@ -106,3 +106,55 @@ def test_a_bad_export_suffix_is_one_line(tmp_path, capsys, command):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--export: expected a file ending in .csv or .path" in err[0]
     assert not (tmp_path / "m.txt").exists()
+
+
+def test_rate_samples_every_period_and_the_note_is_skipped(tmp_path):
+    # a time-scaled motion's parameter is time: --rate samples every 1/rate s, end included
+    from ratmotion.motions.interpolate import interpolate_poses
+    from ratmotion.planning.tasks.trajectory import export_trajectory, read_trajectory_csv, sample_times
+
+    t = sample_times((0.0, 1.0), rate=4.0)
+    assert np.allclose(t, [0, 0.25, 0.5, 0.75, 1.0])
+    t = sample_times((2.0, 3.1), rate=2.0)
+    assert np.allclose(t, [2.0, 2.5, 3.0, 3.1])            # the end is always a sample
+    motion = interpolate_poses([[0, 0, 0], [1, 0, 0.5], [2, 1, 1]]).motion
+    path = tmp_path / "m.csv"
+    tw, pw = export_trajectory(path, motion, rate=10.0, note="samples, not the motion\ncertified free")
+    lines = path.read_text().splitlines()
+    assert lines[:2] == ["# samples, not the motion", "# certified free"]
+    tr, pr = read_trajectory_csv(path)
+    assert np.array_equal(tr, tw) and np.array_equal(pr, pw)
+    # the poses are the motion's own (independent: its matrices at the sample times)
+    M = motion.matrices(tr)
+    assert np.allclose(pr[:, :2], M[:, 1:, 0] / M[:, :1, 0], atol=1e-12)
+
+
+@pytest.mark.parametrize("rate", [0.0, -1.0, float("inf"), float("nan"), "10", True])
+def test_bad_rates_are_refused_by_name(rate):
+    from ratmotion.errors import InvalidInputError
+    from ratmotion.planning.tasks.trajectory import sample_times
+
+    with pytest.raises(InvalidInputError, match="rate"):
+        sample_times((0.0, 1.0), rate=rate)
+
+
+def test_plan_export_at_a_rate_names_its_certificate(tmp_path, capsys):
+    from ratmotion.planning.tasks.trajectory import read_trajectory_csv
+
+    scene = ROOT / "scenes" / "default.toml"
+    out_dir, path = tmp_path / "out", tmp_path / "plan.csv"
+    code = main(["plan", str(scene), "--out", str(out_dir), "--export", str(path),
+                 "--max-speed", "2.0", "--rate", "50"])
+    capsys.readouterr()
+    assert code == 0
+    doc = json.loads((out_dir / "result.json").read_text())
+    head = path.read_text().splitlines()[0]
+    assert head.startswith("# samples of the planned motion") and doc["verdict"] in head
+    t, poses = read_trajectory_csv(path)
+    motion = read_motion(out_dir / "motion.json")
+    assert t[0] == motion.t_range[0] and t[-1] == motion.t_range[1]
+    assert np.allclose(np.diff(t)[:-1], 0.02)            # 50 samples per second of motion time
+    # the speed limit holds between consecutive samples (chords are shorter than arcs)
+    assert (np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1) / np.diff(t)).max() <= 2.0 + 1e-9
+    assert main(["plan", str(scene), "--rate", "50"]) == 2
+    assert "--rate: needs --export" in capsys.readouterr().err

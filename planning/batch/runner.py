@@ -376,28 +376,15 @@ def _dask_execute_many(jobs: Sequence[Job], timeout: float | None
     return [_dask_execute(job, timeout) for job in jobs]
 
 
-def _chunk_sizes(n: int, threads: int, largest: int = 16) -> list[int]:
-    """Sizes of the chunks of ``n`` jobs for ``threads`` worker threads (sum ``n``): each at
-    most ``largest`` and at most half a thread's share of the jobs left (at least 1)."""
-    sizes = []
-    while n > 0:
-        size = max(1, min(largest, n // (2 * threads)))
-        sizes.append(size)
-        n -= size
-    return sizes
-
-
 def run_dask(scheduler: str | Client, jobs: Sequence[Job], timeout: float | None = None,
              on_result: Callable[[int, Outcome[RowAndPicture]], None] | None = None,
              chunk: int | None = None) -> list[Outcome[RowAndPicture]]:
     """Outcomes of ``jobs`` computed on a Dask cluster, in their order.
 
     ``scheduler`` is an address ``tcp://HOST:PORT`` or a ``distributed.Client``.  Jobs are
-    sent in chunks, to amortize Dask's per-task overhead: of ``chunk`` jobs each, or by
-    default of shrinking sizes (:func:`_chunk_sizes`: at most 16 jobs, and at most half a
-    worker thread's share of the jobs not yet sent, so that the last chunks are short and the
-    threads finish together); a worker failure gives error rows for its chunk (after
-    Dask's own retries).
+    sent in chunks of ``chunk`` (default: about 4 chunks per worker thread, at most 16 jobs)
+    to amortize Dask's per-task overhead; a worker failure gives error rows for its chunk
+    (after Dask's own retries).
     """
     from distributed import Client, as_completed
 
@@ -409,13 +396,9 @@ def run_dask(scheduler: str | Client, jobs: Sequence[Job], timeout: float | None
                                 "tcp://HOST:PORT)") from None
     try:
         if chunk is None:
-            sizes = _chunk_sizes(len(jobs), max(1, sum(client.nthreads().values())))
-        else:
-            sizes = [min(chunk, len(jobs) - i) for i in range(0, len(jobs), chunk)]
-        bounds, start = [], 0
-        for size in sizes:
-            bounds.append((start, start + size))
-            start += size
+            threads = max(1, sum(client.nthreads().values()))
+            chunk = max(1, min(16, len(jobs) // (4 * threads)))
+        bounds = [(i, min(i + chunk, len(jobs))) for i in range(0, len(jobs), chunk)]
         tag = uuid.uuid4().hex
         futures = [client.submit(_dask_execute_many, list(jobs[i:j]), timeout,
                                  pure=False, key=f"ratmotion-batch-{tag}-{i}")

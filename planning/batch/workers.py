@@ -16,12 +16,13 @@ pool's ``preload`` modules already imported, so that a worker pays no start-up (
 its own: :func:`start_server` (:meth:`LocalPool.start`) launches the server without waiting
 for it, so that its imports run while the caller goes on.  Forking from the server is safe:
 importing the preload modules starts no thread but OpenBLAS's (numpy's), which handles a fork
-itself; OMPL, python-fcl and matplotlib start none at import.  The server imports the caller's ``__main__`` module (as :mod:`multiprocessing` does): a script that
-makes a pool guards its own start with ``if __name__ == "__main__"``.  Where
-:mod:`multiprocessing` may not make children (inside a daemonic process, such as a Dask worker
-with its default ``distributed.worker.daemon``) or has no fork server, a worker is a fresh
-Python (``python -m`` this module) that receives ``execute`` and ``preload`` as its first
-message and imports ``preload`` itself.
+itself; OMPL, python-fcl and matplotlib start none at import.  As :mod:`multiprocessing`
+does, a worker of a script runs the script again (as ``__mp_main__``): a script that makes a
+pool guards its own start with ``if __name__ == "__main__"``, and the modules it imports are
+best among ``preload``.  Where :mod:`multiprocessing` may not make children (inside a daemonic
+process, such as a Dask worker with its default ``distributed.worker.daemon``) or has no fork
+server, a worker is a fresh Python (``python -m`` this module) that receives ``execute`` and
+``preload`` as its first message and imports ``preload`` itself.
 
 Processes, never threads: python-fcl and OMPL hold the GIL.  This module imports only the
 standard library.

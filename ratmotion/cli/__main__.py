@@ -1,4 +1,9 @@
-"""``python -m ratmotion.cli``: the ``ratmotion`` command line."""
+"""``python -m ratmotion.cli``: the ``ratmotion`` command line.
+
+The call is guarded: a process that imports this module as its main module's copy (a
+multiprocessing fork server or spawned worker preloads ``__main__``) must not run the command
+again.
+"""
 
 import sys
 
@@ -6,4 +11,5 @@ from ratmotion.cli.main import main
 
 __all__: list[str] = []
 
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(main())

@@ -80,6 +80,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print result.json on stdout, nothing else")
     p.add_argument("--export", metavar="FILE", help="also write the certified motion sampled at 201 "
                    "poses: FILE.csv (t and pose columns) or FILE.path (OMPL's printAsMatrix text)")
+    p.add_argument("--rate", metavar="HZ", type=float, default=None,
+                   help="with --export: samples per second of the time-scaled motion (default: 201 "
+                        "evenly spaced samples)")
     return p
 
 
@@ -133,6 +136,11 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--export: expected a file ending in .csv or .path, got {args.export!r}")
         check_output_path("--out", args.out, folder=True)
         check_output_path("--export", getattr(args, "export", None))
+        rate = getattr(args, "rate", None)
+        if rate is not None and not (0 < rate < float("inf")):
+            raise InvalidInputError(f"--rate: must be finite and > 0, got {rate!r}")
+        if rate is not None and not getattr(args, "export", None):
+            raise InvalidInputError("--rate: needs --export FILE (the samples it sets the rate of)")
         scene = load_scene(args.scene)
         prob, res = plan_scene(scene, planner=args.planner, time_limit=args.time_limit,
                                seed=args.seed, limits=limits)
@@ -160,7 +168,12 @@ def run(args: argparse.Namespace) -> int:
         from ratmotion.planning.tasks.trajectory import export_trajectory
 
         try:
-            export_trajectory(args.export, res.motion)
+            md = res.min_distance
+            note = ("samples of the planned motion, not the motion itself: the motion "
+                    f"(motion.json) is certified {res.verdict}"
+                    + (f" with clearance >= {md:.6g}" if md is not None else "")
+                    + " by ratmotion plan; ratmotion check certifies it again")
+            export_trajectory(args.export, res.motion, rate=getattr(args, "rate", None), note=note)
         except RatmotionError as error:
             return emit_errors(args.scene, error, args.json)
     if args.json:
