@@ -443,9 +443,12 @@ def test_interrupted_command_leaves_no_process(tmp_path, how):
               + "[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
               + "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 1e5\n")
     scenes = [write(tmp_path / f"{k}.toml", closed) for k in "abc"]
+    # SIGINT at its default in the command (a shell's background job, as under nohup or CI
+    # scripts, inherits it ignored, and Python then installs no KeyboardInterrupt handler)
     proc = subprocess.Popen([sys.executable, "-m", "ratmotion.cli", "batch", "--task", "plan",
                              "--jobs", "2", *scenes], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, start_new_session=True)
+                            stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         give_up = time.monotonic() + 300  # only against a hang: nothing here is timed
         while len([p for p, parent in _session(proc.pid).items()
