@@ -464,6 +464,10 @@ def _shape_lines(s: Any, where: str) -> Iterator[str]:
                                 "box, sphere, cylinder, cone, plane and mesh shapes)")
 
 
+#: The scene spaces MoveIt's format holds (its shapes are 3-D).
+_EXPORTABLE_SPACES = ("spatial",)
+
+
 def scene_to_moveit(scene: Any) -> str:
     """The obstacles of a spatial scene as MoveIt ``.scene`` text (new format): one object
     ``obstacle_<i>`` per obstacle with the obstacle's pose, one shape at the identity,
@@ -474,7 +478,7 @@ def scene_to_moveit(scene: Any) -> str:
     InvalidInputError
         For a planar scene or a capsule obstacle (naming ``obstacles[i]``).
     """
-    if scene.space != "spatial":
+    if scene.space not in _EXPORTABLE_SPACES:
         raise InvalidInputError(f"scene: a {scene.space} scene cannot be exported to MoveIt "
                                 "(spatial scenes only)")
     lines = [scene.name]
