@@ -55,6 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.errors import InvalidInputError
 from ratmotion.motions.tolerances import rounding_margin
+from ratmotion.planning.planner.validity import placed_planar
 from ratmotion.planning.scene.convert import body_radius
 
 __all__ = [
@@ -307,23 +308,7 @@ class PlanarSegments:
     # -- placement ------------------------------------------------------------------------------
     def _placed(self, P: NDArray) -> NDArray:
         """The polygonal body at poses (T, 3) as shapely geometries (T,)."""
-        T = len(P)
-        c, s = np.cos(P[:, 2]), np.sin(P[:, 2])
-        if self._ring is not None:
-            bx, by = self._ring[:, 0], self._ring[:, 1]
-            ring = np.empty((T, len(bx), 2))
-            ring[..., 0] = P[:, 0, None] + c[:, None] * bx - s[:, None] * by
-            ring[..., 1] = P[:, 1, None] + s[:, None] * bx + c[:, None] * by
-            return shapely.polygons(ring)
-        nc = self._nc
-
-        def move(xy: NDArray) -> NDArray:
-            q = xy.reshape(T, nc, 2)
-            x = c[:, None] * q[..., 0] - s[:, None] * q[..., 1] + P[:, None, 0]
-            y = s[:, None] * q[..., 0] + c[:, None] * q[..., 1] + P[:, None, 1]
-            return np.stack([x, y], axis=-1).reshape(-1, 2)
-
-        return shapely.transform(np.full(T, self._geometry, dtype=object), move)
+        return placed_planar(P, self._ring, self._geometry, self._nc)
 
     def _placed_one(self, pose: NDArray) -> Any:
         """The polygonal body at one pose as an array of one geometry (for simple polygons a

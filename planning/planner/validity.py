@@ -25,7 +25,7 @@ validator; nothing here imports OMPL.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 import shapely
@@ -39,7 +39,29 @@ if TYPE_CHECKING:
     from ratmotion.geometry.figures import ObstacleSet, PlanarShape
     from ratmotion.geometry.solids import Solid
 
-__all__ = ["PlanarChecker", "SpatialChecker"]
+__all__ = ["PlanarChecker", "SpatialChecker", "placed_planar"]
+
+
+def placed_planar(P: NDArray, ring: NDArray | None, geometry: Any, nc: int) -> NDArray:
+    """A planar body at poses (T, 3) as shapely geometries (T,), in one vectorized call:
+    a simple polygon from its ``ring`` (m, 2) of body coordinates, otherwise ``geometry`` (its
+    ``nc`` coordinates) moved by :func:`shapely.transform`."""
+    T = len(P)
+    c, s = np.cos(P[:, 2]), np.sin(P[:, 2])
+    if ring is not None:
+        bx, by = ring[:, 0], ring[:, 1]
+        out = np.empty((T, len(bx), 2))
+        out[..., 0] = P[:, 0, None] + c[:, None] * bx - s[:, None] * by
+        out[..., 1] = P[:, 1, None] + s[:, None] * bx + c[:, None] * by
+        return shapely.polygons(out)
+
+    def move(xy: NDArray) -> NDArray:
+        q = xy.reshape(T, nc, 2)
+        x = c[:, None] * q[..., 0] - s[:, None] * q[..., 1] + P[:, None, 0]
+        y = s[:, None] * q[..., 0] + c[:, None] * q[..., 1] + P[:, None, 1]
+        return np.stack([x, y], axis=-1).reshape(-1, 2)
+
+    return shapely.transform(np.full(T, geometry, dtype=object), move)
 
 
 class PlanarChecker:
@@ -94,23 +116,7 @@ class PlanarChecker:
 
     def _placed(self, P: NDArray) -> NDArray:
         """The body at poses (T, 3) as shapely polygons (one vectorized call)."""
-        T = len(P)
-        c, s = np.cos(P[:, 2]), np.sin(P[:, 2])
-        if self._ring is not None:
-            bx, by = self._ring[:, 0], self._ring[:, 1]
-            ring = np.empty((T, len(bx), 2))
-            ring[..., 0] = P[:, 0, None] + c[:, None] * bx - s[:, None] * by
-            ring[..., 1] = P[:, 1, None] + s[:, None] * bx + c[:, None] * by
-            return shapely.polygons(ring)
-        nc = self._nc
-
-        def move(xy: NDArray) -> NDArray:
-            q = xy.reshape(T, nc, 2)
-            x = c[:, None] * q[..., 0] - s[:, None] * q[..., 1] + P[:, None, 0]
-            y = s[:, None] * q[..., 0] + c[:, None] * q[..., 1] + P[:, None, 1]
-            return np.stack([x, y], axis=-1).reshape(-1, 2)
-
-        return shapely.transform(np.full(T, self._body, dtype=object), move)
+        return placed_planar(P, self._ring, self._body, self._nc)
 
     def segment_valid(self, a: NDArray, b: NDArray, *, split: int = 8) -> bool:
         """Whether the segment from ``a`` to ``b`` (OMPL's SE(2) interpolation) keeps the real
