@@ -21,6 +21,7 @@ __all__ = [
     "SchemeNotApplicableError",
     "SceneError",
     "FourBarFileError",
+    "BatchWorkerError",
     "SceneWarning",
     "file_prefixed",
 ]
@@ -74,6 +75,11 @@ class SceneError(RatmotionError):
 class FourBarFileError(InvalidInputError):
     """A four-bar file has missing, malformed or inconsistent fields (one problem per line,
     ``FILE: field: reason``)."""
+
+
+class BatchWorkerError(RatmotionError):
+    """A batch worker process could not be started, or ended before it was ready; the
+    message holds the cause and the tail of what the worker wrote."""
 
 
 class SceneWarning(UserWarning):

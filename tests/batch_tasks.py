@@ -5,7 +5,8 @@ and a clock that runs only while a blocking job runs.
 scene file's name contains
 
 * ``block``: the job never ends (it writes ``<scene>.<pid>.running`` holding its pid first);
-* ``crash``: the worker process kills itself (SIGKILL);
+* ``crash``: the worker process writes :data:`LAST_WORDS` to its standard error, then kills
+  itself (SIGKILL);
 * ``loud``: it writes to the standard output and error (file descriptors and ``print``)
   before running the scene.
 
@@ -23,10 +24,12 @@ from time import perf_counter
 
 from ratmotion.planning.batch import runner
 
-__all__ = ["execute", "RunningClock", "LOUD", "loud_main"]
+__all__ = ["execute", "RunningClock", "LOUD", "LAST_WORDS", "loud_main", "failing_render"]
 
 #: What a ``loud`` job writes.
 LOUD = b"LOUD-OUTPUT-OF-A-WORKER"
+#: What a ``crash`` job writes to its standard error before it dies.
+LAST_WORDS = "Fatal: the last words of a worker"
 
 
 def execute(job: runner.Job) -> runner.RowAndPicture:
@@ -37,6 +40,7 @@ def execute(job: runner.Job) -> runner.RowAndPicture:
         Path(f"{what}.{os.getpid()}.running").write_text(str(os.getpid()))
         threading.Event().wait()
     if "crash" in name:
+        os.write(2, f"something earlier\n{LAST_WORDS}\n".encode())
         os.kill(os.getpid(), signal.SIGKILL)
     if "loud" in name:
         os.write(1, LOUD + b" fd1\n")
@@ -91,3 +95,8 @@ def loud_main(scene: str) -> None:
     with pool:
         (outcome,) = pool.run([("path", "check", scene, None)])
     print(outcome[0], outcome[1][0]["verdict"] if outcome[0] == "ok" else outcome[1])
+
+
+def failing_render(scene, motion, title, plan=None) -> bytes:
+    """A batch renderer that always fails (a picture that cannot be drawn)."""
+    raise RuntimeError("no canvas")

@@ -379,12 +379,145 @@ def test_worker_crash_gives_error_row(tmp_path):
                             ("path", "check", crash, None)], None,
                            lambda i, outcome: seen.append(i))
         assert sorted(seen) == [0, 1, 2]
-        assert outcomes[0] == outcomes[2] == ("crash", "worker process died (exit code -9)")
+        # its row names the signal and holds the tail of what the job wrote to stderr
+        assert outcomes[0] == outcomes[2] == (
+            "crash", "worker process died (exit code -9); the worker's last output: "
+                     f"something earlier | {batch_tasks.LAST_WORDS}")
         row, _ = batch._outcome_row("check", crash, outcomes[0], None)
         assert row["verdict"] == "error" and row["error"].startswith(f"{crash}: worker process")
+        assert row["error"].endswith(batch_tasks.LAST_WORDS)
         assert row["name"] == "crash"
         status, (row, _) = outcomes[1]
         assert status == "ok" and strip([row]) == strip([scene_row("check", free)])
+
+
+def test_crash_message_holds_only_its_own_jobs_output(tmp_path):
+    """A worker's log is emptied when each job begins: a crash names what its own job wrote,
+    not what an earlier job of the same worker printed."""
+    loud = write(tmp_path / "loud.toml", HEAD + SQUARE + LINE)
+    crash = write(tmp_path / "crash.toml", HEAD + SQUARE + LINE)
+    with LocalPool(1, execute=batch_tasks.execute) as one:
+        (ok, _), (status, message) = one.run([("path", "check", loud, None),
+                                              ("path", "check", crash, None)])
+    assert ok == "ok" and status == "crash"
+    assert batch_tasks.LAST_WORDS in message and batch_tasks.LOUD.decode() not in message
+
+
+def test_log_tail_keeps_whole_last_lines(tmp_path):
+    from ratmotion.planning.batch.workers import log_tail
+
+    log = tmp_path / "w.log"
+    lines = [f"line {k} " + "x" * (k % 7) for k in range(500)]
+    log.write_text("\n".join(lines) + "\n\n")
+    tail = log_tail(str(log), limit=200)
+    kept = tail.split(" | ")
+    assert kept == [line.strip() for line in lines[-len(kept):]] and 0 < len(tail) <= 200 + 3 * len(kept)
+    assert log_tail(str(tmp_path / "missing.log")) == "" and log_tail(None) == ""
+
+
+def test_preload_failures_are_named_and_a_worker_that_cannot_start_raises(tmp_path,
+                                                                         monkeypatch):
+    """A preload module that fails to import is named (not swallowed); a worker that dies
+    before it is ready raises the project's BatchWorkerError with what it wrote."""
+    from ratmotion.errors import BatchWorkerError, RatmotionError
+
+    (tmp_path / "rm_broken_mod.py").write_text("raise ImportError('broken on purpose')\n")
+    (tmp_path / "rm_dying_mod.py").write_text(
+        "import multiprocessing, os\n"
+        "if multiprocessing.current_process().name == 'ratmotion-batch-worker':\n"
+        "    os.write(2, b'cannot start: no licence\\n')\n"
+        "    os._exit(3)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with LocalPool(1, execute=batch_tasks.execute, preload=["rm_broken_mod"]) as one:
+        assert one.import_failures == ("rm_broken_mod: ImportError: broken on purpose",)
+    with pytest.raises(BatchWorkerError) as caught:
+        with LocalPool(1, execute=batch_tasks.execute, preload=["rm_dying_mod"]):
+            pass
+    assert isinstance(caught.value, RatmotionError)
+    assert str(caught.value) == ("batch worker did not start (it ended); the worker's last "
+                                 "output: cannot start: no licence")
+
+
+def _seven_scenes(tmp_path: Path) -> list[str]:
+    """Free, colliding and invalid scenes (every kind of row)."""
+    out = [write(tmp_path / f"s{k}.toml", HEAD + SQUARE + WALL + (LINE if k % 2 else THROUGH))
+           for k in range(5)]
+    out.append(write(tmp_path / "s5_bad.toml", HEAD + SQUARE + "[motion]\nposes = 3\n"))
+    out.append(write(tmp_path / "s6_skip.toml", HEAD + SQUARE + WALL))
+    return out
+
+
+@pytest.mark.parametrize("suffix", [".jsonl", ".csv"])
+def test_interrupted_batch_keeps_its_rows_and_resume_completes_it(tmp_path, pool, suffix):
+    """Rows are on disk as they finish: a batch stopped after 3 rows leaves those 3 in its
+    rows file; --resume runs only the other scenes and leaves the rows (and file) of one
+    uninterrupted run (seconds aside); a last line cut short is run again."""
+    from ratmotion.planning.batch.row_log import read_rows
+
+    scenes = _seven_scenes(tmp_path)
+    whole = run_batch(scenes, pool=pool, rows_file=tmp_path / f"whole{suffix}")
+    assert strip(read_rows(tmp_path / f"whole{suffix}")) == strip(whole.rows)
+    assert strip(whole.rows) == strip(scene_row("check", p) for p in scenes)  # in process
+    seen = []
+
+    def stop_after_three(row, png):
+        seen.append(row["path"])
+        if len(seen) == 3:
+            raise KeyboardInterrupt
+
+    part = tmp_path / f"part{suffix}"
+    with pytest.raises(batch.BatchInterrupted) as stopped:
+        run_batch(scenes, pool=pool, rows_file=part, on_row=stop_after_three)
+    kept = read_rows(part)
+    assert [r["path"] for r in kept] == seen[:2]  # the third raised before it was written
+    assert (stopped.value.total, stopped.value.rows_file) == (7, str(part))
+    assert [r["path"] for r in stopped.value.rows] == sorted(seen[:2])
+    if suffix == ".jsonl":  # a line cut short (killed while writing) is dropped
+        with open(part, "a") as fh:
+            fh.write('{"path": "' + scenes[-1] + '", "verd')
+    ran = []
+    resumed = run_batch(scenes, pool=pool, rows_file=part, resume=True,
+                        on_row=lambda row, png: ran.append(row["path"]))
+    assert sorted(ran) == sorted(set(scenes) - set(seen[:2]))
+    assert strip(resumed.rows) == strip(whole.rows) and resumed.exit_code == whole.exit_code
+    assert strip(read_rows(part)) == strip(read_rows(tmp_path / f"whole{suffix}"))
+    earlier = {r["path"]: r["seconds"] for r in kept}  # resumed rows keep their own time
+    assert {r["path"]: r["seconds"] for r in resumed.rows if r["path"] in earlier} == earlier
+    # resuming a finished batch runs nothing and changes nothing
+    again = run_batch(scenes, pool=pool, rows_file=part, resume=True,
+                      on_row=lambda row, png: ran.append("again"))
+    assert "again" not in ran and again.rows == resumed.rows
+
+
+def test_rows_file_values_survive_both_formats(tmp_path):
+    """Every field's value comes back from JSON Lines and CSV as written (types included)."""
+    from ratmotion.planning.batch.row_log import RowLog, read_rows
+
+    rows = [dict(zip(FIELDS, ("a.toml", "a", "collision", 0.25, 0.3125, 2, None, None, None,
+                              None, None, 4, "m.json", 1.5e-3, "a.toml: x, \"y\"; z", "free"))),
+            dict(zip(FIELDS, ("b.toml", None, "ok", None, None, None, 1.0, 2.0, 0.5, "area",
+                              float("nan"), None, None, 0.1, None, None)))]
+    for suffix in (".jsonl", ".csv"):
+        log = RowLog(tmp_path / f"r{suffix}")
+        for r in rows:
+            log.append(r)
+        log.close()
+        back = read_rows(tmp_path / f"r{suffix}")
+        want = [dict(r, clearance=None) if r["path"] == "b.toml" else r for r in rows]
+        assert back == want, suffix
+        assert [type(v) for v in back[0].values()] == [type(v) for v in want[0].values()]
+
+
+def test_a_picture_that_fails_is_recorded_not_swallowed(tmp_path, pool):
+    from ratmotion.planning.batch.rows import PICTURE_NOTE
+
+    scene = write(tmp_path / "hit.toml", HEAD + SQUARE + WALL + THROUGH)
+    res = run_batch([scene], pool=pool, render=batch_tasks.failing_render)
+    (row,) = res.rows
+    assert row[PICTURE_NOTE] == f"{scene}: picture not drawn (RuntimeError: no canvas)"
+    assert res.pictures == {} and strip([row]) == strip([dict(scene_row("check", scene),
+                                                              **{PICTURE_NOTE: row[PICTURE_NOTE]})])
+    assert row["verdict"] == "collision"
 
 
 def test_pool_interrupted_by_its_callback_stays_usable(tmp_path):
@@ -405,7 +538,7 @@ def test_pool_interrupted_by_its_callback_stays_usable(tmp_path):
                                                     for p in reversed(scenes))
 
 
-def test_worker_output_goes_to_devnull(tmp_path):
+def test_worker_output_stays_out_of_the_pools_output(tmp_path):
     loud = write(tmp_path / "loud.toml", HEAD + SQUARE + WALL + LINE)
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import batch_tasks; "
             "batch_tasks.loud_main(sys.argv[2])")
@@ -476,6 +609,54 @@ def test_interrupted_command_leaves_no_process(tmp_path, how):
     while _session(proc.pid):  # the fork server ends once the command has ended
         assert time.monotonic() < give_up, _session(proc.pid)
         time.sleep(0.05)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_ctrl_c_keeps_finished_rows_and_resume_finishes(tmp_path):
+    """A real Ctrl-C to ``ratmotion batch --report``: the finished row is printed, kept in the
+    rows file and in the report, and the command says where; ``--resume`` then runs only the
+    scene without a row, and the finished row keeps its own values."""
+    plan = ("[workspace]\nbounds = [[-2.0, -4.0], [12.0, 4.0]]\n"
+            "[plan]\nstart = [0.0, 0.0, 0.0]\ngoal = [9.0, 0.0, 0.0]\ntime_limit = 1e5\n")
+    gap = WALL.replace("2.0]", "1.0]")  # a 3-wide gap above the wall: quick to plan
+    closed = "[[obstacles]]\npolygon = [[4.5, -4.0], [5.5, -4.0], [5.5, 4.0], [4.5, 4.0]]\n"
+    quick = write(tmp_path / "a_quick.toml", HEAD + SQUARE + gap + plan)
+    never = write(tmp_path / "b_never.toml", HEAD + SQUARE + closed + plan)  # no path, no end
+    report_path, rows_path = tmp_path / "r.json", tmp_path / "r.rows.jsonl"
+    command = [sys.executable, "-m", "ratmotion.cli", "batch", "--task", "plan", "--jobs", "1",
+               "--report", str(report_path), quick, never]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        give_up = time.monotonic() + 300  # only against a hang: nothing here is timed
+        while not (rows_path.exists() and rows_path.read_text().count("\n") >= 1):
+            assert proc.poll() is None and time.monotonic() < give_up, proc.stderr.read()
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    err = err.decode()
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-2:] == [
+        f"ratmotion batch: 1 of 2 scenes finished; the report of those is {report_path}; "
+        f"their rows are in {rows_path} (go on with --resume)", "ratmotion batch: interrupted"]
+    assert out.decode().startswith(f"{quick}: free")
+    (first,) = [json.loads(line) for line in rows_path.read_text().splitlines()]
+    assert first["path"] == quick and first["verdict"] == "free"
+    assert json.loads(report_path.read_text()) == [first]
+    # the user opens the way in the second scene and goes on: only that scene runs
+    write(tmp_path / "b_never.toml", HEAD + SQUARE + gap + plan)
+    done = subprocess.run(command + ["--resume"], capture_output=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    rows = json.loads(report_path.read_text())
+    assert [r["path"] for r in rows] == [quick, never] and rows[0] == first
+    assert [r["verdict"] for r in rows] == ["free", "free"]
+    assert [json.loads(line) for line in rows_path.read_text().splitlines()] == rows
+    assert "[2/2]" in done.stderr.decode() and "[1/2]" not in done.stderr.decode()
 
 
 # --------------------------------------------------------------------------------------------
@@ -623,12 +804,26 @@ def test_cli_bad_options_one_line_each_before_any_scene_runs(tmp_path, capsys):
         ("--jobs", "0", "--report", "x.txt", "--timeout", "-1"):
             ["--jobs: must be >= 1", "--timeout: must be a finite number > 0",
              "--report: 'x.txt': unknown report format"],
-        ("--report", str(tmp_path / "d.json")): [f"--report: {tmp_path / 'd.json'}: is a folder"],
-        ("--report", str(tmp_path / "afile" / "r.json")): ["--report: ", "is not a folder"],
-        ("--render", afile): [f"--render: {afile}: ", "is not a folder"],
-        ("--out", str(tmp_path / "afile" / "sub")): ["--out: ", "is not a folder"],
+        ("--report", str(tmp_path / "d.json")):
+            [f"--report: {tmp_path / 'd.json'} is a folder, not a file"],
+        ("--report", str(tmp_path / "afile" / "r.json")):
+            [f"--report: {tmp_path / 'afile' / 'r.json'}: {afile} is a file, not a folder"],
+        ("--report", str(tmp_path / "nowhere" / "r.json")):  # no folder is made for it
+            [f"--report: {tmp_path / 'nowhere' / 'r.json'}: folder {tmp_path / 'nowhere'} "
+             "does not exist"],
+        ("--report", "/proc/r.json"): ["--report: /proc/r.json: folder /proc is not writable"],
+        ("--report", ""): ["--report: empty path"],
+        ("--rows", "r.txt"): ["--rows: 'r.txt': unknown rows format (expected FILE.jsonl"],
+        ("--rows", ""): ["--rows: empty path"],
+        ("--resume",): ["--resume: needs the rows file to go on with"],
+        ("--render", afile): [f"--render: {afile} is a file, not a folder"],
+        ("--render", ""): ["--render: empty path"],
+        ("--render", "/proc/pics"): ["--render: /proc/pics: folder /proc is not writable"],
+        ("--out", str(tmp_path / "afile" / "sub")):
+            [f"--out: {tmp_path / 'afile' / 'sub'}: {afile} is a file, not a folder"],
         ("--scheduler", "bogus"): ["--scheduler: bogus: invalid address"],
         ("--scheduler", " "): ["--scheduler: empty address"],
+        ("",): ["PATH: '': empty path"],
     }
     for options, expected in cases.items():
         code = cli.main(["batch", free, *options])
@@ -638,8 +833,22 @@ def test_cli_bad_options_one_line_each_before_any_scene_runs(tmp_path, capsys):
         assert len(lines) == (3 if options[0] == "--jobs" else 1), (options, lines)
         for want in expected:
             assert any(want in line for line in lines), (options, want, lines)
-    # the command's own suffix list is the report module's
+    assert not (tmp_path / "nowhere").exists()
+    # the command's own suffix lists are the library's
     assert cmd_batch._REPORT_SUFFIXES == report.REPORT_FORMATS
+    from ratmotion.planning.batch.row_log import ROW_FORMATS
+
+    assert cmd_batch._ROWS_SUFFIXES == ROW_FORMATS
+
+
+def test_cli_no_scenes_is_exit_2(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "notes.txt").write_text("not a scene")
+    code = cli.main(["batch", str(tmp_path / "empty")])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err.strip().splitlines() == [
+        f"PATH: no scene files under {tmp_path / 'empty'} (expected *.toml or *.json scene "
+        "files)"]
 
 
 def test_cli_write_failures_are_one_line(tmp_path, capsys, monkeypatch):

@@ -19,7 +19,7 @@ import math
 import os
 import re
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 from ratmotion.errors import InvalidInputError
@@ -33,7 +33,9 @@ __all__ = [
     "TASK_COLUMNS",
     "write_report",
     "write_pictures",
+    "write_picture",
     "picture_name",
+    "picture_root",
 ]
 
 #: Report formats by file suffix.
@@ -309,7 +311,7 @@ def _scene_body(r: Mapping, png: bytes | None, size: tuple[int, int] | None, roo
 def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None = None, *,
                  title: str = "ratmotion batch", task: str | None = None,
                  command: str | None = None, date: str | None = None,
-                 version: str | None = None) -> str:
+                 version: str | None = None, root: str | None = None) -> str:
     """A self-contained HTML page of a batch (no server, no network).
 
     Parameters
@@ -325,6 +327,9 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
         Without it, every column that some row fills.
     command, date, version : str, optional
         Shown in the header; ``date`` defaults to now (UTC), ``version`` to ratmotion's.
+    root : str, optional
+        The folder the pictures' file names are relative to (:func:`picture_name`; default
+        the common folder of the pictured scenes, as :func:`write_pictures` names them).
 
     Returns
     -------
@@ -341,7 +346,7 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
     bad = {r["path"] for r in mismatches(rows)}
     columns = _columns(rows, task)
     sizes = {p: _png_size(png) for p, png in pictures.items()}
-    root = _picture_root(pictures)
+    root = picture_root(pictures) if root is None else root
     out = _page_head(rows, bad, title, task, command, date, version)
     out.append(_table_head(columns, sizes))
     for r in rows:
@@ -355,9 +360,11 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
 
 def write_report(path: str | os.PathLike, rows: Sequence[Mapping],
                  pictures: Mapping[str, bytes] | None = None, *, task: str | None = None,
-                 command: str | None = None, date: str | None = None) -> None:
+                 command: str | None = None, date: str | None = None,
+                 root: str | None = None) -> None:
     """Write the report whose format the suffix of ``path`` names (.json, .csv or .html);
-    ``task``, ``command`` and ``date`` go into the HTML page's header (:func:`rows_to_html`)."""
+    ``task``, ``command``, ``date`` and ``root`` go to the HTML page (:func:`rows_to_html`).
+    The folder of ``path`` must exist (none is made: an OSError)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".json":
@@ -365,20 +372,18 @@ def write_report(path: str | os.PathLike, rows: Sequence[Mapping],
     elif suffix == ".csv":
         text = rows_to_csv(rows)
     elif suffix == ".html":
-        text = rows_to_html(rows, pictures, task=task, command=command, date=date)
+        text = rows_to_html(rows, pictures, task=task, command=command, date=date, root=root)
     else:
         raise InvalidInputError(f"path: {str(path)!r}: unknown report format "
                                 f"{suffix or '(no suffix)'!r} (expected .json, .csv or .html)")
-    if path.parent != Path(""):
-        path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text, encoding="utf-8")
 
 
-def _picture_root(pictures: Mapping[str, bytes]) -> str | None:
-    """The scenes' common folder, relative to which pictures are named."""
-    if not pictures:
-        return None
-    return os.path.commonpath([os.path.dirname(os.path.abspath(p)) for p in pictures])
+def picture_root(paths: Iterable[str]) -> str | None:
+    """The scenes' common folder, relative to which pictures are named (None without
+    scenes)."""
+    folders = [os.path.dirname(os.path.abspath(p)) for p in paths]
+    return os.path.commonpath(folders) if folders else None
 
 
 def picture_name(path: str, root: str | None = None) -> str:
@@ -396,14 +401,27 @@ def picture_name(path: str, root: str | None = None) -> str:
     return f"{stem or 'scene'}-{digest}.png"
 
 
-def write_pictures(directory: str | os.PathLike, pictures: Mapping[str, bytes]) -> list[Path]:
+def write_picture(directory: str | os.PathLike, scene_path: str, png: bytes,
+                  root: str | None) -> Path:
+    """Write one scene's PNG into ``directory`` (made if missing), named by
+    :func:`picture_name` relative to ``root``; returns its path."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    target = directory / picture_name(scene_path, root)
+    target.write_bytes(png)
+    return target
+
+
+def write_pictures(directory: str | os.PathLike, pictures: Mapping[str, bytes],
+                   root: str | None = None) -> list[Path]:
     """Write one PNG per scene into ``directory``, named by :func:`picture_name` relative to
-    the scenes' common folder (unique per scene path); returns the paths written."""
+    ``root`` (default: the pictured scenes' common folder; unique per scene path); returns
+    the paths written."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     if not pictures:
         return []
-    root = _picture_root(pictures)
+    root = picture_root(pictures) if root is None else root
     written = []
     names: dict[str, str] = {}
     for scene_path, png in sorted(pictures.items()):

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 __all__ = [
     "FIELDS",
     "MOTION_DOC",
+    "PICTURE_NOTE",
     "TASKS",
     "VERDICTS",
     "NEEDS",
@@ -39,6 +40,9 @@ FIELDS = ("path", "name", "verdict", "t_free", "t_hit", "obstacle", "lower", "up
 #: Private row key: a plan row's motion JSON document (written under ``--out`` by the caller,
 #: never reported).
 MOTION_DOC = "_motion_doc"
+#: Private row key: why the row's picture is missing or lacks its motion (printed by the
+#: command as a warning, never reported).
+PICTURE_NOTE = "_picture_note"
 #: Tasks a batch can run (the single-scene command of the same name).
 TASKS = ("check", "sweep", "plan")
 #: Verdicts per task.

@@ -53,13 +53,15 @@ from pathlib import Path
 from time import perf_counter
 from typing import TYPE_CHECKING, Literal, TextIO, Union
 
-from ratmotion.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError, RatmotionError
 from ratmotion.planning.batch.discovery import parse_document, scene_references
 from ratmotion.planning.batch.preload import preload_modules
+from ratmotion.planning.batch.row_log import RowLog
 from ratmotion.planning.batch.rows import (
     FIELDS,
     MOTION_DOC,
     NEEDS,
+    PICTURE_NOTE,
     TASKS,
     VERDICTS,
     check_row,
@@ -68,7 +70,7 @@ from ratmotion.planning.batch.rows import (
     plan_row,
     sweep_row,
 )
-from ratmotion.planning.batch.workers import LocalPool, Outcome, timeout_problem
+from ratmotion.planning.batch.workers import LocalPool, Outcome, scratch_folder, timeout_problem
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -100,6 +102,7 @@ __all__ = [
     "Job",
     "Shipment",
     "BatchResult",
+    "BatchInterrupted",
     "scene_row",
     "ship",
     "run_shipped",
@@ -113,12 +116,6 @@ __all__ = [
     "batch_exit_code",
 ]
 
-
-
-def _scratch() -> str | None:
-    """Folder for short-lived files: /dev/shm (memory) when writable, else the default."""
-    shm = "/dev/shm"
-    return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
 
 
 # --------------------------------------------------------------------------------------------
@@ -146,13 +143,12 @@ def _run_task(task: str, scene: Scene, row: dict, render: Renderer | None
     prob, result = plan_scene(scene)
     plan_row(row, result)
     return (result.motion or result.best_motion,
-            _picture(render, scene, None, "", (prob, result)) if render else None)
+            _picture(render, scene, None, "", row, (prob, result)) if render else None)
 
 
 def _row_and_picture(task: str, path: str, render: Renderer | None = None
                      ) -> RowAndPicture:
     """The row of one scene and, with a ``render``er, its PNG thumbnail; never raises."""
-    from ratmotion.errors import RatmotionError
     from ratmotion.errors import file_prefixed
     from ratmotion.planning.scene.loader import SceneError, load_scene
 
@@ -179,7 +175,8 @@ def _row_and_picture(task: str, path: str, render: Renderer | None = None
     if getattr(scene, need) is None:
         row.update(verdict="skipped", seconds=perf_counter() - t0,
                    error=f"{path}: {need}: missing section (skipped by task {task})")
-        return row, (_render(render, scene, None, f"{scene.name}: skipped") if render else None)
+        return row, (_render(render, scene, None, f"{scene.name}: skipped", row)
+                     if render else None)
     try:
         try:
             with warnings.catch_warnings():
@@ -189,10 +186,11 @@ def _row_and_picture(task: str, path: str, render: Renderer | None = None
             row.update(verdict="error", seconds=perf_counter() - t0,
                        error=error_text(file_prefixed(path, getattr(error, "problems",
                                                                      (str(error),)))))
-            return row, (_render(render, scene, None, f"{scene.name}: error") if render else None)
+            return row, (_render(render, scene, None, f"{scene.name}: error", row)
+                         if render else None)
         row["seconds"] = perf_counter() - t0
         if render and picture is None:
-            picture = _render(render, scene, motion, f"{scene.name}: {row['verdict']}")
+            picture = _render(render, scene, motion, f"{scene.name}: {row['verdict']}", row)
     except Exception as error:  # noqa: BLE001 - a batch never loses a row
         row.update(verdict="error", seconds=perf_counter() - t0,
                    error=f"{path}: internal error in {task}: {type(error).__name__}: {error}")
@@ -200,29 +198,41 @@ def _row_and_picture(task: str, path: str, render: Renderer | None = None
     return row, picture
 
 
-def _picture(render: Renderer, scene: Scene, motion: Motion | None, title: str,
+def _note(row: dict, what: str, error: BaseException) -> None:
+    """Record in ``row`` (:data:`PICTURE_NOTE`, never reported as a field) why its picture
+    is missing or lacks its motion."""
+    line = f"{row['path']}: {what} ({type(error).__name__}: {error})".replace("\n", " ")
+    row[PICTURE_NOTE] = f"{row[PICTURE_NOTE]}; {line}" if row.get(PICTURE_NOTE) else line
+
+
+def _picture(render: Renderer, scene: Scene, motion: Motion | None, title: str, row: dict,
              plan: tuple[PlanProblem, PlanResult] | None = None) -> bytes | None:
-    """``render(scene, motion, title, plan)``, or None when drawing fails (a missing picture
-    never changes a row)."""
+    """``render(scene, motion, title, plan)``, or None when drawing fails: a missing picture
+    never changes a row's verdict; why it is missing is recorded in the row (:func:`_note`)."""
     try:
         return render(scene, motion, title, plan)
-    except Exception:  # noqa: BLE001 - a missing picture never changes a row
+    except Exception as error:  # noqa: BLE001 - recorded in the row
+        _note(row, "picture not drawn", error)
         return None
 
 
-def _render(render: Renderer, scene: Scene, motion: Motion | None, title: str) -> bytes | None:
-    """The thumbnail of a row whose scene loaded (None when drawing fails: a missing picture
-    never changes a row); without ``motion``, the scene's own motion when it has one."""
+def _render(render: Renderer, scene: Scene, motion: Motion | None, title: str, row: dict
+            ) -> bytes | None:
+    """The thumbnail of a row whose scene loaded (None when drawing fails, recorded in the
+    row); without ``motion``, the scene's own motion when it has one."""
     if motion is None and scene.motion is not None and scene.body is not None:
-        try:  # a motion that cannot be made (an error row) leaves the scene alone to draw
-            from ratmotion.planning.tasks.results import scene_motion
+        from ratmotion.planning.tasks.results import scene_motion
 
+        try:  # a motion that cannot be made (an error row) leaves the scene alone to draw
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 motion, _ = scene_motion(scene)
-        except Exception:  # noqa: BLE001
+        except RatmotionError:  # the row's own error says why
             motion = None
-    return _picture(render, scene, motion, title)
+        except Exception as error:  # noqa: BLE001 - recorded in the row
+            _note(row, "picture drawn without its motion", error)
+            motion = None
+    return _picture(render, scene, motion, title, row)
 
 
 def scene_row(task: str, path: str | os.PathLike) -> dict:
@@ -305,7 +315,7 @@ def run_shipped(task: str, shipment: Shipment, render: Renderer | None = None
                 ) -> RowAndPicture:
     """Materialize a :class:`Shipment` in a temporary folder, compute its row there and name
     the original paths in it (the row equals the row computed on the original files)."""
-    with tempfile.TemporaryDirectory(prefix="ratmotion-ship-", dir=_scratch()) as tmp:
+    with tempfile.TemporaryDirectory(prefix="ratmotion-ship-", dir=scratch_folder()) as tmp:
         root = Path(tmp) / "root"
         root.mkdir()
         for rel, data in shipment.entries:
@@ -468,39 +478,56 @@ def _outcome_row(task: str, label: str, outcome: Outcome[RowAndPicture],
     if status == "ok":
         return value
     row = empty_row(label)
-    try:  # name and expect of a scene whose worker did not answer
-        from ratmotion.planning.scene.loader import load_scene
+    from ratmotion.planning.scene.loader import load_scene
 
+    try:  # name and expect of a scene whose worker did not answer
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             scene = load_scene(label)
         row["name"] = scene.name
         if task == "check":
             row["expect"] = scene.check.expect
-    except Exception:  # noqa: BLE001
+    except RatmotionError:  # an invalid scene: no name to give (its worker said more)
         pass
+    except Exception as error:  # noqa: BLE001 - recorded in the row's error
+        row["error"] = f"the scene does not load again ({type(error).__name__}: {error})"
+    unread = f"; {row['error']}" if row["error"] else ""
     if status == "timeout":
         row.update(verdict="timeout", seconds=timeout,
                    error=f"{label}: timeout: no result within {timeout:g} s of the task's own "
-                         f"start (measured from when its worker began the scene)")
+                         f"start (measured from when its worker began the scene){unread}")
     else:
-        row.update(verdict="error", error=f"{label}: {value}")
+        row.update(verdict="error", error=f"{label}: {value}{unread}")
     return row, None
 
 
-class _Progress:
-    """Progress of a batch on ``stream``: a tqdm bar on a terminal, else one line per row."""
+class BatchInterrupted(KeyboardInterrupt):
+    """A batch stopped by Ctrl-C (or by an exception of a callback): ``rows`` are the rows
+    finished (resumed ones included), in scene order; ``total`` the number of scenes; and
+    ``rows_file`` the rows file that holds them (None without one)."""
 
-    def __init__(self, labels: Sequence[str], stream: TextIO | None, enabled: bool) -> None:
+    def __init__(self, rows: Sequence[dict], total: int, rows_file: str | None) -> None:
+        super().__init__(f"batch interrupted after {len(rows)} of {total} scenes")
+        self.rows = tuple(rows)
+        self.total = total
+        self.rows_file = rows_file
+
+
+class _Progress:
+    """Progress of a batch on ``stream``: a tqdm bar on a terminal, else one line per row
+    (``done`` rows counted from the start: those resumed)."""
+
+    def __init__(self, labels: Sequence[str], stream: TextIO | None, enabled: bool,
+                 done: int = 0) -> None:
         self.labels = labels
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = enabled
-        self.count = 0
+        self.count = done
         self.bar = None
         if enabled and hasattr(self.stream, "isatty") and self.stream.isatty():
             from tqdm import tqdm
 
-            self.bar = tqdm(total=len(labels), file=self.stream, unit="scene")
+            self.bar = tqdm(total=len(labels), initial=done, file=self.stream, unit="scene")
 
     def __call__(self, i: int, row: dict) -> None:
         self.count += 1
@@ -537,7 +564,9 @@ def run_batch(scenes: Iterable[str | os.PathLike], task: str = "check", *,
               pool: LocalPool[Job, RowAndPicture] | None = None, jobs: int | None = None,
               scheduler: str | Client | None = None, timeout: float | None = None,
               render: Renderer | None = None, progress: bool = False,
-              stream: TextIO | None = None) -> BatchResult:
+              stream: TextIO | None = None,
+              rows_file: str | os.PathLike | RowLog | None = None, resume: bool = False,
+              on_row: Callable[[dict, bytes | None], None] | None = None) -> BatchResult:
     """Run ``task`` on every scene of ``scenes``; one row per scene, in their order.
 
     Parameters
@@ -566,11 +595,26 @@ def run_batch(scenes: Iterable[str | os.PathLike], task: str = "check", *,
     progress : bool
         Report progress on ``stream`` (default stderr): a tqdm bar on a terminal, else one
         line per finished scene.
+    rows_file : str, PathLike or RowLog, optional
+        ``FILE.jsonl`` or ``FILE.csv`` (:mod:`ratmotion.planning.batch.row_log`): each row is
+        appended and flushed as its scene finishes, and the file is rewritten sorted by path
+        at the end.  An interrupted or failed batch leaves every finished row there.
+    resume : bool
+        With ``rows_file``: the scenes that already have a row in it are not run; their
+        rows are taken from the file (so a resumed batch gives the rows of one run in one
+        go, the ``seconds`` of the earlier run kept).
+    on_row : callable, optional
+        ``on_row(row, png)`` as each scene finishes, before its row is written (it may set
+        the row's ``motion`` to the file it writes the motion to).
 
     Raises
     ------
     InvalidInputError
-        ``task``, ``timeout`` or ``jobs`` out of range (the line names the argument).
+        ``task``, ``timeout``, ``jobs``, ``rows_file`` or ``resume`` out of range (the line
+        names the argument).
+    BatchInterrupted
+        Ctrl-C (or an exception of ``on_row``) during the batch; it holds the finished rows,
+        which are also in ``rows_file``.
     """
     if task not in TASKS:
         raise InvalidInputError(f"task: unknown {task!r} (expected one of {', '.join(TASKS)})")
@@ -578,29 +622,50 @@ def run_batch(scenes: Iterable[str | os.PathLike], task: str = "check", *,
         timeout = float(timeout)
         if timeout_problem(timeout):
             raise InvalidInputError(timeout_problem(timeout))
+    if resume and rows_file is None:
+        raise InvalidInputError("resume: needs rows_file (the rows file of the batch to go on "
+                                "with)")
     labels = [str(Path(scene)) for scene in scenes]
-    rows: list[dict | None] = [None] * len(labels)
+    log = (rows_file if isinstance(rows_file, RowLog) or rows_file is None
+           else RowLog(rows_file, resume=resume))
+    done = log.done if log is not None and resume else {}
+    rows: list[dict | None] = [dict(done[label]) if label in done else None
+                               for label in labels]
+    todo = [i for i, row in enumerate(rows) if row is None]
     pictures: dict[str, bytes] = {}
     own = None
-    if scheduler is None and pool is None:
+    if scheduler is None and pool is None and todo:
         own = pool = local_pool(jobs, task, () if render is None else (render.__module__,))
-    bar = _Progress(labels, stream, progress)
+    bar = _Progress(labels, stream, progress, len(labels) - len(todo))
 
-    def on_result(i: int, outcome: Outcome[RowAndPicture]) -> None:
+    def on_result(k: int, outcome: Outcome[RowAndPicture]) -> None:
+        i = todo[k]
         row, png = _outcome_row(task, labels[i], outcome, timeout)
+        if on_row is not None:
+            on_row(row, png)
         rows[i] = row
+        if log is not None:
+            log.append(row)
         if png is not None:
             pictures[labels[i]] = png
         bar(i, row)
 
     try:
-        if scheduler is not None:  # shipped while the first chunks already run
-            run_dask(scheduler, _ShippedJobs(task, labels, render), timeout, on_result)
-        elif labels:
-            pool.run([("path", task, label, render) for label in labels], timeout, on_result)
+        if scheduler is not None and todo:  # shipped while the first chunks already run
+            run_dask(scheduler, _ShippedJobs(task, [labels[i] for i in todo], render),
+                     timeout, on_result)
+        elif todo:
+            pool.run([("path", task, labels[i], render) for i in todo], timeout, on_result)
+    except KeyboardInterrupt:
+        raise BatchInterrupted([r for r in rows if r is not None], len(labels),
+                               None if log is None else str(log.path)) from None
     finally:
         bar.close()
         if own is not None:
             own.close()
+        if log is not None:
+            log.close()
+    if log is not None:
+        log.finish(rows)
     return BatchResult(rows=tuple(rows), pictures=pictures, exit_code=batch_exit_code(rows),
                        task=task)

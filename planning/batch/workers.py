@@ -5,8 +5,14 @@ A pool is made of :class:`WorkerProcess` objects, each running :func:`serve` wit
 modules.  A worker imports ``preload``, sends a ``("ready", pid)`` message, then answers each
 job with a ``("started", pid)`` message (a job's time limit counts from there) and an outcome,
 ``("ok", execute(job))`` or ``("crash", message)``.  Messages are pickled on a socket pair
-(:class:`multiprocessing.connection.Connection`).  A worker's standard input and output and its
-standard error are /dev/null: whatever a task prints (OMPL's log, C-level output) is dropped.
+(:class:`multiprocessing.connection.Connection`).  A worker's standard input is /dev/null; its
+standard output and error go to a log file of its own (:attr:`WorkerProcess.log`, in memory
+where /dev/shm exists), emptied when each job begins, so that whatever a task prints (OMPL's
+log, C-level output) stays out of the pool's own output, and the tail of what the job that
+crashed a worker wrote is in its crash message (:data:`TAIL_BYTES`).  A preload module that
+fails to import is named in the worker's ``ready`` message (:attr:`LocalPool.import_failures`);
+a worker that cannot start raises :class:`ratmotion.errors.BatchWorkerError` with its log's
+tail.
 A worker ignores SIGINT (its pool stops it: a Ctrl-C is the pool's process's to handle) and,
 on Linux, is killed when its parent process ends (the fork server, which ends with the process
 that made the pool).
@@ -40,6 +46,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 from collections import deque
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection, wait
@@ -58,6 +65,10 @@ __all__ = [
     "jobs_problem",
     "timeout_problem",
     "START_LIMIT",
+    "TAIL_BYTES",
+    "log_tail",
+    "with_tail",
+    "scratch_folder",
 ]
 
 J = TypeVar("J")
@@ -71,8 +82,40 @@ Outcome = Union[tuple[Literal["ok"], R], tuple[Literal["crash"], str],
 #: imports; a worker that does not answer by then gives its job a ``crash`` outcome).
 START_LIMIT = 120.0
 
+#: Bytes of a worker's log kept in a crash message (its last lines).
+TAIL_BYTES = 1500
+
 #: This module's name, the entry point of a worker that is a fresh Python (``python -m``).
 _ENTRY = "ratmotion.planning.batch.workers"
+
+
+def scratch_folder() -> str | None:
+    """Folder for short-lived files: /dev/shm (memory) when writable, else the default."""
+    shm = "/dev/shm"
+    return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
+
+
+def log_tail(path: str | None, limit: int = TAIL_BYTES) -> str:
+    """The last ``limit`` bytes of the file ``path`` as one line (line breaks as `` | ``,
+    whole lines only when it is cut), or "" when it is empty or unreadable."""
+    if path is None:
+        return ""
+    try:
+        with open(path, "rb") as fh:
+            size = fh.seek(0, os.SEEK_END)
+            fh.seek(max(0, size - limit))
+            data = fh.read()
+    except OSError:
+        return ""
+    if len(data) >= limit and b"\n" in data[:-1]:
+        data = data[data.index(b"\n") + 1:]
+    lines = [line.strip() for line in data.decode("utf-8", "replace").splitlines()]
+    return " | ".join(line for line in lines if line)
+
+
+def with_tail(message: str, tail: str) -> str:
+    """A crash message with the worker's last output appended (when there is some)."""
+    return f"{message}; the worker's last output: {tail}" if tail else message
 
 
 def jobs_problem(jobs: int) -> str | None:
@@ -90,12 +133,18 @@ def timeout_problem(timeout: float) -> str | None:
 # the worker side
 
 
-def _detach() -> None:  # pragma: no cover - in the worker
-    """Standard streams to /dev/null, SIGINT ignored, and (Linux) death with the parent."""
+def _detach(log: str | None) -> None:  # pragma: no cover - in the worker
+    """Standard input from /dev/null, output and error to the file ``log`` (/dev/null when
+    None), SIGINT ignored, and (Linux) death with the parent."""
     devnull = os.open(os.devnull, os.O_RDWR)
-    for fd in (0, 1, 2):
-        os.dup2(devnull, fd)
+    out = devnull if log is None else os.open(log, os.O_WRONLY | os.O_CREAT | os.O_APPEND,
+                                              0o600)
+    os.dup2(devnull, 0)
+    for fd in (1, 2):
+        os.dup2(out, fd)
     os.close(devnull)
+    if out != devnull:
+        os.close(out)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         parent = os.getppid()
@@ -121,29 +170,45 @@ def _leave_server() -> None:  # pragma: no cover - in the worker
         server._forkserver_alive_fd = None
 
 
-def _import(modules: Sequence[str]) -> None:
-    """Import ``modules`` (one that fails to import is left to the job that needs it)."""
+def _import(modules: Sequence[str]) -> tuple[str, ...]:
+    """Import ``modules``; one line ``MODULE: Error: message`` per module that fails (the job
+    that needs it then fails with its own error row)."""
+    failures = []
     for name in modules:
-        with contextlib.suppress(Exception):
+        try:
             importlib.import_module(name)
+        except Exception as error:  # noqa: BLE001 - reported in the ready message
+            failures.append(f"{name}: {type(error).__name__}: {error}")
+    return tuple(failures)
 
 
-def serve(conn: Connection, execute: Callable[[J], R],
-          preload: Sequence[str]) -> None:  # pragma: no cover - in the worker
-    """The worker loop: import ``preload``, send ``("ready", pid)``, then for each job
-    received on ``conn`` send ``("started", pid)`` and ``("ok", execute(job))`` or
-    ``("crash", message)``; returns when ``conn`` ends."""
-    _detach()
+def _empty_log() -> None:  # pragma: no cover - in the worker
+    """Flush the worker's streams and empty its log (a job's output starts afresh)."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    with contextlib.suppress(OSError):
+        os.ftruncate(2, 0)
+
+
+def serve(conn: Connection, execute: Callable[[J], R], preload: Sequence[str],
+          log: str | None = None) -> None:  # pragma: no cover - in the worker
+    """The worker loop: import ``preload``, send ``("ready", pid, import failures)``, then for
+    each job received on ``conn`` send ``("started", pid)`` and ``("ok", execute(job))`` or
+    ``("crash", message)``; returns when ``conn`` ends.  Output goes to the file ``log``."""
+    _detach(log)
     _leave_server()
     gc.freeze()  # what the worker inherits is never collected: its pages stay shared
-    _import(preload)
+    failures = _import(preload)
     pid = os.getpid()
-    conn.send(("ready", pid))
+    conn.send(("ready", pid, failures))
     while True:
         try:
             data = conn.recv_bytes()
         except (EOFError, OSError):
             return
+        if log is not None:
+            _empty_log()
         conn.send(("started", pid))  # the task's own time starts here
         try:
             message = pickle.dumps(("ok", execute(pickle.loads(data))),
@@ -158,12 +223,12 @@ def serve(conn: Connection, execute: Callable[[J], R],
 
 def _main() -> None:  # pragma: no cover - in the worker
     """A worker that is a fresh Python: its standard input is its end of the socket pair;
-    the first message is ``(sys.path, pickled (execute, preload))``."""
+    the first message is ``(sys.path, pickled (execute, preload, log))``."""
     conn = Connection(os.dup(0))
     path, payload = conn.recv()
     sys.path[:] = path
-    execute, preload = pickle.loads(payload)
-    serve(conn, execute, preload)
+    execute, preload, log = pickle.loads(payload)
+    serve(conn, execute, preload, log)
 
 
 # --------------------------------------------------------------------------------------------
@@ -224,6 +289,8 @@ class WorkerProcess(Generic[J, R]):
         self.pid: int | None = None
         self.ready = False
         self.launched = 0.0
+        self.log: str | None = None
+        self.import_failures: tuple[str, ...] = ()
         self._proc: BaseProcess | subprocess.Popen | None = None
 
     @property
@@ -238,11 +305,14 @@ class WorkerProcess(Generic[J, R]):
             return
         self.ready = False
         self.launched = self.clock()
+        fd, self.log = tempfile.mkstemp(prefix="ratmotion-worker-", suffix=".log",
+                                        dir=scratch_folder())
+        os.close(fd)
         if _forkserver_ok():
             start_server(self.preload)
             ours, theirs = multiprocessing.Pipe(duplex=True)
             proc = multiprocessing.get_context("forkserver").Process(
-                target=serve, args=(theirs, self.execute, self.preload), daemon=True,
+                target=serve, args=(theirs, self.execute, self.preload, self.log), daemon=True,
                 name="ratmotion-batch-worker")
             try:
                 proc.start()
@@ -265,7 +335,8 @@ class WorkerProcess(Generic[J, R]):
             theirs_sock.close()
         self.conn, self._proc, self.pid = Connection(ours_sock.detach()), proc, proc.pid
         try:
-            self.conn.send((list(sys.path), pickle.dumps((self.execute, self.preload))))
+            self.conn.send((list(sys.path), pickle.dumps((self.execute, self.preload,
+                                                          self.log))))
         except OSError:
             pass  # it died already: its end of the pipe tells
 
@@ -288,10 +359,13 @@ class WorkerProcess(Generic[J, R]):
             message = self.conn.recv()
         except (EOFError, OSError):
             return "died"
-        except Exception as error:  # noqa: BLE001 - an unpicklable result
+        except Exception as error:  # noqa: BLE001 - an unpicklable result, its crash message
             return ("crash", f"unreadable result ({type(error).__name__}: {error})")
         if message[0] == "ready":
             self.ready = True
+            self.import_failures = tuple(message[2]) if len(message) > 2 else ()
+        elif message[0] == "crash":
+            return ("crash", with_tail(message[1], log_tail(self.log)))
         return message
 
     def exit_code(self) -> int | None:
@@ -314,7 +388,7 @@ class WorkerProcess(Generic[J, R]):
     def died(self) -> str:
         """The crash message of a worker whose end closed (and stop it)."""
         what = "worker process died" if self.ready else "batch worker did not start"
-        message = f"{what} (exit code {self.exit_code()})"
+        message = with_tail(f"{what} (exit code {self.exit_code()})", log_tail(self.log))
         self.stop()
         return message
 
@@ -342,6 +416,10 @@ class WorkerProcess(Generic[J, R]):
             proc.close()
         if conn is not None:
             conn.close()
+        if self.log is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.log)
+            self.log = None
 
 
 class _Busy:
@@ -408,7 +486,12 @@ class LocalPool(Generic[J, R]):
                 while not w.ready:
                     message = w.receive(max(0.0, w.launched + START_LIMIT - self.clock()))
                     if message in ("died", "timeout"):
-                        raise RuntimeError(f"batch worker did not start ({message})")
+                        from ratmotion.errors import BatchWorkerError
+
+                        why = ("it ended" if message == "died"
+                               else f"no answer within {START_LIMIT:g} s")
+                        raise BatchWorkerError(with_tail(
+                            f"batch worker did not start ({why})", log_tail(w.log)))
         except BaseException:
             self.close()
             raise
@@ -416,6 +499,12 @@ class LocalPool(Generic[J, R]):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    @property
+    def import_failures(self) -> tuple[str, ...]:
+        """Lines ``MODULE: Error: message`` of the preload modules that the running workers
+        could not import (each once)."""
+        return tuple(dict.fromkeys(f for w in self._workers for f in w.import_failures))
 
     @property
     def pids(self) -> tuple[int, ...]:

@@ -1,6 +1,6 @@
 """``ratmotion batch PATH... [--task check|sweep|plan] [--jobs N] [--scheduler ADDRESS]
-[--report FILE.json|FILE.csv|FILE.html] [--render DIR] [--out DIR] [--timeout S]``: many scenes
-at once.
+[--report FILE.json|FILE.csv|FILE.html] [--rows FILE.jsonl|FILE.csv] [--resume] [--render DIR]
+[--out DIR] [--timeout S]``: many scenes at once.
 
 Runs the task on every scene under the paths (see :func:`ratmotion.planning.batch.discovery.discover`)
 in worker processes (or on a Dask cluster with ``--scheduler tcp://HOST:PORT``) and prints one
@@ -14,6 +14,13 @@ section) never count.  ``--out DIR`` (plan): each certified motion is written to
 ``DIR/<row>/motion.json`` (``<row>``: the row's picture name without suffix, unique per
 path), as ``ratmotion plan --out`` writes it.  ``--timeout S`` counts from the moment a
 worker begins the scene.
+
+Nothing finished is lost: every output path is checked before any scene runs (one line per
+problem, exit 2); each row is appended to the rows file (``--rows``, default
+``REPORT.rows.jsonl`` beside ``--report``) as its scene finishes, and its picture and motion
+are written then too.  Ctrl-C prints the finished rows, writes the report of them and says
+where the rows are; ``--resume`` runs only the scenes without a row in the rows file, and
+gives the rows and report of one uninterrupted run.  No scene found is exit 2.
 
 The command owns its options: it checks them all at once (the library's checks of the same
 values name their arguments, ``jobs: ...``, which become the option's ``--jobs: ...`` here),
@@ -35,10 +42,12 @@ from ratmotion.errors import InvalidInputError
 from ratmotion.cli.command import subcommand
 
 if TYPE_CHECKING:
-    from ratmotion.planning.batch.runner import BatchResult, Job, RowAndPicture
+    from ratmotion.planning.batch.row_log import RowLog
+    from ratmotion.planning.batch.runner import BatchInterrupted, BatchResult, Job, RowAndPicture
     from ratmotion.planning.batch.workers import LocalPool
 
-__all__ = ["add_parser", "run", "argument_problems", "format_row", "write_motions", "command_line"]
+__all__ = ["add_parser", "run", "argument_problems", "format_row", "write_motions", "command_line",
+           "rows_path"]
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -47,10 +56,12 @@ def command_line(args: argparse.Namespace) -> str:
     import shlex
 
     argv = ["ratmotion", "batch", "--task", args.task]
-    for option in ("jobs", "scheduler", "timeout", "report", "render", "out"):
+    for option in ("jobs", "scheduler", "timeout", "report", "rows", "render", "out"):
         value = getattr(args, option, None)
         if value is not None:
             argv += [f"--{option}", format(value, "g") if isinstance(value, float) else str(value)]
+    if getattr(args, "resume", False):
+        argv.append("--resume")
     return shlex.join([*argv, "--", *map(str, args.paths)]
                       if any(str(p).startswith("-") for p in args.paths)
                       else [*argv, *map(str, args.paths)])
@@ -67,7 +78,7 @@ def write_motions(out_dir: str, rows: Iterable[dict]) -> None:
     from ratmotion.planning.batch.report import picture_name
 
     for row in rows:
-        doc = row.get(MOTION_DOC)
+        doc = row.pop(MOTION_DOC, None)
         if doc is None:
             continue
         target = Path(out_dir) / Path(picture_name(row["path"])).stem / "motion.json"
@@ -103,6 +114,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="Dask scheduler address tcp://HOST:PORT (scene files are shipped)")
     p.add_argument("--report", default=None, metavar="FILE",
                    help="write a report: FILE.json, FILE.csv or FILE.html")
+    p.add_argument("--rows", default=None, metavar="FILE",
+                   help="append each row as its scene finishes: FILE.jsonl or FILE.csv "
+                        "(default with --report: REPORT.rows.jsonl)")
+    p.add_argument("--resume", action="store_true",
+                   help="run only the scenes without a row in the rows file")
     p.add_argument("--render", default=None, metavar="DIR",
                    help="write a PNG picture per scene into DIR")
     p.add_argument("--out", default=None, metavar="DIR",
@@ -171,40 +187,65 @@ def _options_error(error: InvalidInputError, options: dict[str, str] = _OPTIONS
     return InvalidInputError(*(_as_option(line, options) for line in lines))
 
 
-def _not_a_folder(option: str, path: str) -> str | None:
-    """The problem with writing into the folder ``path`` (None: it is one or can be made)."""
-    p = os.path.abspath(path)
-    while not os.path.exists(p):  # the nearest existing ancestor must be a folder
-        parent = os.path.dirname(p)
-        if parent == p:
-            break
-        p = parent
-    if os.path.exists(p) and not os.path.isdir(p):
-        return f"{option}: {path}: {p} is not a folder"
+_ROWS_SUFFIXES = (".jsonl", ".csv")
+
+
+def rows_path(args: argparse.Namespace) -> str | None:
+    """The rows file: ``--rows``, else ``REPORT.rows.jsonl`` beside ``--report`` (its suffix
+    replaced), else None."""
+    if getattr(args, "rows", None) is not None:
+        return args.rows
+    if args.report is not None:
+        return os.path.splitext(args.report)[0] + ".rows.jsonl"
+    return None
+
+
+def _path_problem(option: str, path: str | None, folder: bool = False) -> str | None:
+    """:func:`ratmotion.cli.command.check_output_path`'s line for ``path`` (None: fine)."""
+    from ratmotion.cli.command import check_output_path
+
+    try:
+        check_output_path(option, path, folder=folder)
+    except InvalidInputError as error:
+        return str(error)
     return None
 
 
 def argument_problems(args: argparse.Namespace) -> list[str]:
-    """One line per bad option of ``batch`` (before any scene runs)."""
+    """One line per bad option of ``batch`` (before any scene runs): sizes and limits, and
+    every output path (not empty, its folder existing and writable, a file where a file is
+    expected)."""
     from ratmotion.planning.batch.workers import jobs_problem, timeout_problem
 
     problems = [None if args.jobs is None else jobs_problem(args.jobs),
                 None if args.timeout is None else timeout_problem(args.timeout)]
     problems = [None if p is None else _as_option(p) for p in problems]
+    problems += [f"PATH: {p!r}: empty path" for p in args.paths if not str(p).strip()]
     if args.report is not None:
-        if os.path.splitext(args.report)[1].lower() not in _REPORT_SUFFIXES:
+        if args.report.strip() and (os.path.splitext(args.report)[1].lower()
+                                    not in _REPORT_SUFFIXES):
             problems.append(f"--report: {args.report!r}: unknown report format (expected "
                             "FILE.json, FILE.csv or FILE.html)")
-        elif os.path.isdir(args.report):
-            problems.append(f"--report: {args.report}: is a folder (expected a file name)")
         else:
-            problems.append(_not_a_folder("--report", os.path.dirname(args.report) or "."))
+            problems.append(_path_problem("--report", args.report))
+    report_ok = args.report is not None and problems[-1] is None
+    rows = getattr(args, "rows", None)
+    if rows is not None:
+        if rows.strip() and os.path.splitext(rows)[1].lower() not in _ROWS_SUFFIXES:
+            problems.append(f"--rows: {rows!r}: unknown rows format (expected FILE.jsonl or "
+                            "FILE.csv)")
+        else:
+            problems.append(_path_problem("--rows", rows))
+    elif report_ok:  # the rows file beside the report
+        problems.append(_path_problem("--report", rows_path(args)))
+    if getattr(args, "resume", False) and rows_path(args) is None:
+        problems.append("--resume: needs the rows file to go on with (--rows FILE or "
+                        "--report FILE)")
     for option, folder in (("--render", args.render), ("--out", args.out)):
-        if folder is not None:
-            problems.append(_not_a_folder(option, folder))
+        problems.append(_path_problem(option, folder, folder=True))
     if args.scheduler is not None and not str(args.scheduler).strip():
         problems.append("--scheduler: empty address (expected tcp://HOST:PORT)")
-    return [p for p in problems if p]
+    return list(dict.fromkeys(p for p in problems if p))
 
 
 def _draws(args: argparse.Namespace) -> bool:
@@ -213,9 +254,10 @@ def _draws(args: argparse.Namespace) -> bool:
 
 
 def _run_batch(args: argparse.Namespace, scenes: list[str],
-               pool: LocalPool[Job, RowAndPicture] | None) -> BatchResult:
+               pool: LocalPool[Job, RowAndPicture] | None, log: RowLog | None,
+               on_row: Callable[[dict, bytes | None], None]) -> BatchResult:
     """The batch's result on ``scenes`` (``pool``: the local workers, None with a scheduler
-    or without scenes)."""
+    or with nothing to run)."""
     from ratmotion.planning.batch.runner import run_batch
 
     render = None
@@ -225,7 +267,8 @@ def _run_batch(args: argparse.Namespace, scenes: list[str],
         render = batch_picture
     try:
         return run_batch(scenes, args.task, pool=pool, scheduler=args.scheduler,
-                         timeout=args.timeout, render=render, progress=True, stream=sys.stderr)
+                         timeout=args.timeout, render=render, progress=True, stream=sys.stderr,
+                         rows_file=log, resume=args.resume, on_row=on_row)
     except InvalidInputError as error:
         raise _options_error(error) from None
     except OSError as error:  # an unreachable scheduler (local pool errors are not its)
@@ -249,6 +292,72 @@ def _written(option: str, write: Callable[..., object], *what: object, **options
                                 f"({error.strerror or error})") from None
 
 
+class _Outputs:
+    """What the command writes as each scene finishes: the row's planned motion under
+    ``--out`` and its picture under ``--render`` (names relative to the scenes' common
+    folder); the pictures of rows resumed from the rows file are read back from there."""
+
+    def __init__(self, args: argparse.Namespace, scenes: list[str]) -> None:
+        from ratmotion.planning.batch.report import picture_root
+
+        self.args = args
+        self.root = picture_root(scenes)
+        self.names: dict[str, str] = {}
+
+    def __call__(self, row: dict, png: bytes | None) -> None:
+        from ratmotion.planning.batch.report import picture_name, write_picture
+
+        if self.args.out is not None:
+            write_motions(self.args.out, [row])
+        if self.args.render is not None and png is not None:
+            name = picture_name(row["path"], self.root)
+            if self.names.setdefault(name, row["path"]) != row["path"]:
+                raise InvalidInputError(f"--render: {row['path']} and {self.names[name]} would "
+                                        f"share the picture name {name!r}")
+            _written("--render", write_picture, self.args.render, row["path"], png, self.root)
+
+    def resumed_pictures(self, rows: Iterable[dict], have: dict) -> dict:
+        """``have`` with the pictures under ``--render`` of the rows that lack one."""
+        from pathlib import Path
+
+        from ratmotion.planning.batch.report import picture_name
+
+        out = dict(have)
+        if self.args.render is None:
+            return out
+        for row in rows:
+            if row["path"] not in out:
+                target = Path(self.args.render) / picture_name(row["path"], self.root)
+                if target.is_file():
+                    out[row["path"]] = target.read_bytes()
+        return out
+
+
+def _print_rows(rows: Iterable[dict]) -> None:
+    for row in rows:
+        print(format_row(row))
+
+
+def _interrupted(args: argparse.Namespace, stop: BatchInterrupted, outputs: _Outputs) -> None:
+    """Ctrl-C: print the finished rows, write their report, say where the rows are."""
+    _print_rows(stop.rows)
+    sys.stdout.flush()
+    done = f"{len(stop.rows)} of {stop.total} scenes finished"
+    if args.report is not None and stop.rows:
+        from ratmotion.planning.batch.report import write_report
+
+        _written("--report", write_report, args.report, list(stop.rows),
+                 outputs.resumed_pictures(stop.rows, {}), task=args.task,
+                 command=command_line(args), root=outputs.root)
+        done += f"; the report of those is {args.report}"
+    if stop.rows_file is not None:
+        print(f"ratmotion batch: {done}; their rows are in {stop.rows_file} (go on with "
+              "--resume)", file=sys.stderr)
+    else:
+        print(f"ratmotion batch: {done} (printed above; --rows FILE.jsonl keeps rows on disk "
+              "for --resume)", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``batch``; returns the exit code."""
     problems = argument_problems(args)
@@ -257,8 +366,20 @@ def run(args: argparse.Namespace) -> int:
     from ratmotion.planning.batch.discovery import discover
 
     scenes = discover(args.paths)
+    if not scenes:
+        raise InvalidInputError(f"PATH: no scene files under {', '.join(map(str, args.paths))} "
+                                "(expected *.toml or *.json scene files)")
+    from ratmotion.planning.batch.row_log import RowLog
+
+    target = rows_path(args)
+    option = "--rows" if args.rows is not None else "--report"
+    try:
+        log = None if target is None else RowLog(target, resume=args.resume)
+    except InvalidInputError as error:
+        raise _options_error(error, {"rows": option}) from None
     pool = None
-    if args.scheduler is None and scenes:  # the fork server first: its imports overlap ours
+    remaining = [p for p in scenes if log is None or not args.resume or p not in log.done]
+    if args.scheduler is None and remaining:  # the fork server first: its imports overlap
         from ratmotion.planning.batch.preload import preload_modules
         from ratmotion.planning.batch.workers import start_server
 
@@ -267,15 +388,25 @@ def run(args: argparse.Namespace) -> int:
         from ratmotion.planning.batch.runner import local_pool
 
         pool = local_pool(args.jobs, args.task, drawing)
+    outputs = _Outputs(args, scenes)
+    from ratmotion.planning.batch.runner import BatchInterrupted
+
     try:
-        result = _run_batch(args, scenes, pool)
+        result = _run_batch(args, scenes, pool, log, outputs)
+    except BatchInterrupted as stop:
+        _interrupted(args, stop, outputs)
+        raise KeyboardInterrupt from None
+    except InvalidInputError as error:  # a failure after some rows: say where they are
+        if log is not None and log.count:
+            raise InvalidInputError(*error.problems, f"{option}: the {log.count} finished rows "
+                                    f"are in {log.path} (go on with --resume)") from None
+        raise
     finally:
         if pool is not None:
             pool.close()
-    if args.out is not None:
-        write_motions(args.out, result.rows)
-    for row in result.rows:
-        print(format_row(row))
+        if log is not None:
+            log.close()
+    _print_rows(result.rows)
     bad = result.mismatches
     if bad:
         print(f"{len(bad)} verdict(s) differ from expect:")
@@ -285,11 +416,17 @@ def run(args: argparse.Namespace) -> int:
     n = len(result.rows)
     print(f"{n} scene{'' if n == 1 else 's'}: "
           + ", ".join(f"{k} {v}" for v, k in sorted(counts.items())))
-    from ratmotion.planning.batch.report import write_pictures, write_report
+    for line in pool.import_failures if pool is not None else ():
+        print(f"warning: a batch worker could not import {line}", file=sys.stderr)
+    from ratmotion.planning.batch.rows import PICTURE_NOTE
 
+    for row in result.rows:
+        if row.get(PICTURE_NOTE):
+            print(f"warning: {row[PICTURE_NOTE]}", file=sys.stderr)
     if args.report is not None:
-        _written("--report", write_report, args.report, result.rows, result.pictures,
-                 task=result.task, command=command_line(args))
-    if args.render is not None:
-        _written("--render", write_pictures, args.render, result.pictures)
+        from ratmotion.planning.batch.report import write_report
+
+        _written("--report", write_report, args.report, result.rows,
+                 outputs.resumed_pictures(result.rows, result.pictures), task=result.task,
+                 command=command_line(args), root=outputs.root)
     return result.exit_code

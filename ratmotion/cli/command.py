@@ -17,9 +17,11 @@ line naming the option, exit code 2, before any work): no folders are created fo
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
+import tempfile
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -110,16 +112,45 @@ def check_output_path(flag: str, path: str | os.PathLike | None, *, folder: bool
         probe = os.path.abspath(text)
         while not os.path.exists(probe):
             probe = os.path.dirname(probe)
-        if not os.path.isdir(probe) or not os.access(probe, os.W_OK | os.X_OK):
+        if not os.path.isdir(probe):
+            raise InvalidInputError(f"{flag}: {text}: {probe} is a file, not a folder")
+        if (not os.path.isdir(probe) or not os.access(probe, os.W_OK | os.X_OK)
+                or not _folder_writable(probe)):
             raise InvalidInputError(f"{flag}: {text}: folder {probe} is not writable")
         return
     if os.path.isdir(text) or text.endswith(("/", os.sep)):
         raise InvalidInputError(f"{flag}: {text} is a folder, not a file")
     parent = os.path.dirname(text) or "."
     if not os.path.isdir(parent):
-        raise InvalidInputError(f"{flag}: {text}: folder {parent} does not exist")
+        raise InvalidInputError(f"{flag}: {text}: {parent} is a file, not a folder"
+                                if os.path.exists(parent) else
+                                f"{flag}: {text}: folder {parent} does not exist")
     if os.path.exists(text):
-        if not os.access(text, os.W_OK):
+        if not os.access(text, os.W_OK) or not _opens(text, "r+b"):
             raise InvalidInputError(f"{flag}: {text} is not writable")
-    elif not os.access(parent, os.W_OK | os.X_OK):
+    elif not os.access(parent, os.W_OK | os.X_OK) or not _opens(text, "xb", remove=True):
         raise InvalidInputError(f"{flag}: {text}: folder {parent} is not writable")
+
+
+def _folder_writable(folder: str) -> bool:
+    """Whether a file can be made in ``folder`` (made and removed at once)."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError:
+        return False
+    return True
+
+
+def _opens(path: str, mode: str, remove: bool = False) -> bool:
+    """Whether ``path`` opens in ``mode`` (a real probe: permission bits say nothing to root,
+    nor about /proc or a read-only mount); a file made by the probe is removed."""
+    try:
+        with open(path, mode):
+            pass
+    except OSError:
+        return False
+    if remove:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+    return True

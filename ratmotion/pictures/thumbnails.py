@@ -6,13 +6,9 @@ import os
 import tempfile
 from typing import Any
 
+from ratmotion.planning.batch.workers import scratch_folder
+
 __all__ = ["batch_picture"]
-
-
-def _scratch() -> str | None:
-    """Folder for short-lived files: /dev/shm (memory) when writable, else the default."""
-    shm = "/dev/shm"
-    return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
 
 
 def batch_picture(scene: Any, motion: Any, title: str, plan: tuple | None = None) -> bytes:
@@ -26,7 +22,7 @@ def batch_picture(scene: Any, motion: Any, title: str, plan: tuple | None = None
     """
     from ratmotion.pictures.drawing import draw_plan, draw_scene_thumbnail
 
-    with tempfile.TemporaryDirectory(prefix="ratmotion-thumb-", dir=_scratch()) as tmp:
+    with tempfile.TemporaryDirectory(prefix="ratmotion-thumb-", dir=scratch_folder()) as tmp:
         target = os.path.join(tmp, "picture.png")
         if plan is not None:
             draw_plan(plan[0], plan[1], target)
