@@ -307,7 +307,12 @@ def main(argv: list[str] | None = None) -> int:
         scene = load_scene(ROOT / "scenes" / name)
         world = _World(scene)
         rows = {"baseline": []} | {k: [] for k in methods}
+        ompl_seconds = []
         for seed in seeds:
+            oa.set_seed(seed)  # OMPL's plan + simplifySolution alone: the time reference
+            st, _, _, ompl_s = oa.plan_baseline(world.checker, scene.bounds, scene.plan.start,
+                                                scene.plan.goal, time_limit=args.time_limit)
+            ompl_seconds.append(ompl_s if st == "exact" else float("nan"))
             rows["baseline"].append(_run_baseline(world, scene, seed, args.time_limit))
             for key, mod in methods.items():  # interleaved, so machine load hits all alike
                 rows[key].append(_run_ratmotion(mod, world, scene, seed, args.time_limit))
@@ -335,17 +340,21 @@ def main(argv: list[str] | None = None) -> int:
                                    if r["ok"] and b["ok"])
             kfr = statistics.median(r["keyframes"] / r["polyline"] for r in rs if r["ok"])
             tm = statistics.median(r["seconds"] for r in rs)
+            t_ratio = _pct([r["seconds"] / o for r, o in zip(rs, ompl_seconds) if r["ok"]], 50)
+            summary[key].setdefault("t_ratio", []).append(t_ratio)
             summary[key]["acc"].append(acc)
             summary[key]["len"].append(ln)
             summary[key]["kf"].append(kfr)
             summary[key]["time"].append(tm)
             print(f"  {key}: peak_acc / baseline {acc:.3g}, length / baseline {ln:.3f}, "
-                  f"keyframes / polyline vertices {kfr:.2f}")
+                  f"keyframes / polyline vertices {kfr:.2f}, plan time / OMPL plan + simplify "
+                  f"{t_ratio:.2f} (OMPL {_pct(ompl_seconds, 50) * 1e3:.1f} ms)")
     print("== medians over scenes")
     for key, s in summary.items():
         print(f"  {key:14s} peak_acc ratio {statistics.median(s['acc']):.3g}, length ratio "
               f"{statistics.median(s['len']):.3f}, keyframes / polyline "
-              f"{statistics.median(s['kf']):.2f}")
+              f"{statistics.median(s['kf']):.2f}, plan time / OMPL plan + simplify "
+              f"{_pct(s['t_ratio'], 50):.2f} (p90 {_pct(s['t_ratio'], 90):.2f})")
     if len(methods) > 1:
         ref = [k for k in methods if k != "ratmotion"][0]
         ratio = [a / b for a, b in zip(summary["ratmotion"]["time"], summary[ref]["time"])]

@@ -1314,7 +1314,26 @@ class ExactScene:
         return _separated_distance(obj, self._obj(i)) * self._k
 
     def min_distance(self, m: NDArray) -> float:
-        """Smallest fcl distance to any obstacle at placement ``m`` (an estimate)."""
-        if self.hits(m):
-            return 0.0
-        return min((self.distance_one(i, m) for i in range(len(self.obstacles))), default=np.inf)
+        """Smallest fcl distance to any obstacle at placement ``m`` (an estimate; 0 when the
+        body touches one, as :meth:`hits` decides).
+
+        The body is placed once.  Obstacles are visited by increasing lower bound (the
+        distance from the body's centre to the obstacle's box, less the body's reach), and
+        the visit stops when that bound reaches the smallest distance found: an obstacle
+        skipped is at least that far (its box contains it)."""
+        if not self.obstacles:
+            return float(np.inf)
+        obj, mm, stretch = self._body_at(m)
+        reach = self._reach * max(1.0, stretch)
+        c = mm[1:, 1:] @ self._centre + mm[1:, 0]
+        outside = np.maximum(0.0, np.maximum(self._aabb[:, 0] - c, c - self._aabb[:, 1]))
+        bound = np.linalg.norm(outside, axis=1) - reach
+        for i in np.flatnonzero(bound <= 0.0):  # the obstacles within reach
+            if self._hit_one(int(i), obj, mm, 0.0):
+                return 0.0
+        best = float(np.inf)
+        for i in np.argsort(bound, kind="stable"):
+            if bound[i] >= best:
+                break
+            best = min(best, _separated_distance(obj, self._obj(int(i))) * self._k)
+        return best

@@ -246,6 +246,33 @@ def test_exact_scene_containment_both_ways():
     assert scene.hits(m) == []
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_min_distance_is_the_nearest_obstacle_and_closed_form_for_spheres(seed):
+    """min_distance visits obstacles by a box lower bound and stops early: it must equal the
+    smallest distance over every obstacle (each measured alone), and for a sphere body among
+    sphere obstacles the closed form |c_i - c| - r_i - r (fcl's GJK to 1e-6)."""
+    rng = np.random.default_rng(seed)
+    centres = rng.uniform(-6, 6, (12, 3))
+    radii = rng.uniform(0.1, 0.8, 12)
+    obstacles = [solid_from_primitive("sphere", radius=float(r), pose=[*c, 0, 0, 0, 1])
+                 for c, r in zip(centres, radii)]
+    body_r = 0.3
+    body = solid_from_primitive("sphere", radius=body_r)
+    box = solid_from_primitive("box", extents=[0.4, 0.9, 0.2])
+    for placed in (body, box):
+        scene = ExactScene(placed, obstacles)
+        for _ in range(20):
+            m = pose_matrix(_random_pose(rng) * np.r_[6, 6, 6, 1, 1, 1, 1])
+            got = scene.min_distance(m)
+            each = [scene.distance_one(i, m) for i in range(len(obstacles))]
+            want = 0.0 if scene.hits(m) else min(each)
+            assert got == pytest.approx(want, abs=1e-9)
+            if placed is body:
+                closed = np.linalg.norm(centres - m[1:, 0], axis=1) - radii - body_r
+                assert got == pytest.approx(max(0.0, closed.min()), abs=1e-6)
+    assert ExactScene(body, []).min_distance(np.eye(4)) == np.inf
+
+
 def test_part_trees_cover_the_body():
     tor = solid_from_mesh(trimesh.creation.torus(1.0, 0.3, 8, 6))
     tree = body_parts(tor)

@@ -204,12 +204,21 @@ class SpatialChecker:
         ``delta / 2`` away, so the next check is that far along (displacement bound
         ``|dx| + r * angle``, linear along the segment).  Distances are fcl's (it can overestimate
         in symmetric poses); the motion is certified exactly afterwards."""
-        from ratmotion.motions.spatial import pose_to_matrix
+        from scipy.spatial.transform import Rotation
 
         length = self._bound(a, b)
+        qa, qb, half = self._slerp_ends(a, b)
+        x0, dx = a[:3], b[:3] - a[:3]
+        m = np.eye(4)
         s = 0.0
-        while True:
-            c = self._scene.min_distance(pose_to_matrix(self._at(a, b, np.array([s])))[0])
+        while True:  # one pose at a time: scipy's rotation of the slerp quaternion (as _at)
+            if half < 1e-9:
+                q = qa * (1 - s) + qb * s
+            else:
+                q = (math.sin((1 - s) * half) * qa + math.sin(s * half) * qb) / math.sin(half)
+            m[1:, 1:] = Rotation.from_quat(q).as_matrix()
+            m[1:, 0] = x0 + s * dx
+            c = self._scene.min_distance(m)
             if not c > self.delta:
                 return False
             if s >= 1.0 or length == 0:
@@ -226,11 +235,17 @@ class SpatialChecker:
         n = max(1, int(np.ceil(self._bound(a, b) / self.step)))
         return self._at(a, b, np.linspace(0.0, 1.0, n + 1))
 
-    def _at(self, a: NDArray, b: NDArray, s: NDArray) -> NDArray:
+    @staticmethod
+    def _slerp_ends(a: NDArray, b: NDArray) -> tuple[NDArray, NDArray, float]:
+        """The unit quaternions of ``a`` and ``b`` on one side (shortest arc) and half the
+        angle between them: the constants of OMPL's slerp from ``a`` to ``b``."""
         qa, qb = a[3:] / np.linalg.norm(a[3:]), b[3:] / np.linalg.norm(b[3:])
         if float(np.dot(qa, qb)) < 0:
             qb = -qb
-        half = 0.5 * float(rotation_angle(qa, qb))
+        return qa, qb, 0.5 * float(rotation_angle(qa, qb))
+
+    def _at(self, a: NDArray, b: NDArray, s: NDArray) -> NDArray:
+        qa, qb, half = self._slerp_ends(a, b)
         if half < 1e-9:
             q = qa[None] * (1 - s[:, None]) + qb[None] * s[:, None]
         else:
