@@ -110,7 +110,7 @@ def test_malformed_corpus_batch_cli(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert code == 2
     assert "Traceback" not in out + err
-    rows = json.loads(out_json.read_text())
+    rows = json.loads(out_json.read_text())["rows"]
     by_path = {r["path"]: r for r in rows}
     assert len(by_path) == len(rows)
     assert [r["path"] for r in rows] == sorted(r["path"] for r in rows)
@@ -219,9 +219,10 @@ def test_plan_rows(tmp_path, pool):
 
 
 def test_plan_rows_write_motions_and_share_plan_vocabulary(tmp_path, capsys):
-    """batch --task plan --out DIR writes each motion to DIR/<row>/motion.json; the motion
-    starts and ends at [plan] start and goal, clears the wall by at least the row's clearance
-    (dense shapely sampling), and a problem without a path is no_path as in ``plan``."""
+    """batch --task plan --out DIR writes DIR/<scene>/result.json (plan's document), the
+    motion beside it and the picture drawn; the motion starts and ends at [plan] start and
+    goal, clears the wall by at least the row's clearance (dense shapely sampling), and a
+    problem without a path is no_path as in ``plan``."""
     from ratmotion.motions.motion_json import read_motion
 
     wall = WALL.replace("2.0]", "1.0]")
@@ -241,10 +242,20 @@ def test_plan_rows_write_motions_and_share_plan_vocabulary(tmp_path, capsys):
     pics = sorted((tmp_path / "pics").iterdir())
     assert [p.name for p in pics] == sorted(report.picture_name(s, str(tmp_path)) for s in (ok, closed))
     assert all(p.read_bytes().startswith(b"\x89PNG\r\n\x1a\n") for p in pics)
-    rows = json.loads((tmp_path / "r.json").read_text())
+    rows = json.loads((tmp_path / "r.json").read_text())["rows"]
     a, b = rows
     assert a["verdict"] == "free" and b["verdict"] == "no_path" and b["motion"] is None
-    assert Path(a["motion"]).parent.parent == out and Path(a["motion"]).name == "motion.json"
+    assert a["motion"] == str(out / "a_ok" / "motion.json")
+    assert sorted(p.name for p in (out / "a_ok").iterdir()) == ["motion.json", "picture.png",
+                                                                "result.json"]
+    assert sorted(p.name for p in (out / "b_closed").iterdir()) == ["picture.png", "result.json"]
+    done = json.loads((out / "a_ok" / "result.json").read_text())
+    assert (done["verdict"], done["scene"], done["name"]) == ("free", ok, "a_ok")
+    assert done["min_distance"] == a["clearance"] and len(done["keyframes"]) == a["keyframes"]
+    assert done["motion"] == json.loads((out / "a_ok" / "motion.json").read_text())
+    assert json.loads((out / "b_closed" / "result.json").read_text())["verdict"] == "no_path"
+    assert (out / "a_ok" / "picture.png").read_bytes() == next(
+        p for p in pics if p.name == report.picture_name(ok, str(tmp_path))).read_bytes()
     assert "keyframes" in text and "2 scenes:" in text
     m = read_motion(a["motion"])
     t0, t1 = m.t_range
@@ -257,6 +268,17 @@ def test_plan_rows_write_motions_and_share_plan_vocabulary(tmp_path, capsys):
     # the same scene through `plan` has the same verdict word
     assert cli.main(["plan", closed, "--out", str(tmp_path / "p"), "--json"]) == 1
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["verdict"] == "no_path"
+
+
+def test_out_folders_are_named_after_the_scenes_and_unique():
+    labels = ["a/x.toml", "b/x.toml", "b/y.json", "c/.hidden.toml", "d/spaced name.toml"]
+    names = cmd_batch.out_folders(labels)
+    assert names["b/y.json"] == "y" and names["d/spaced name.toml"] == "spaced_name"
+    assert names["c/.hidden.toml"] == "hidden"
+    assert names["a/x.toml"].startswith("x-") and names["b/x.toml"].startswith("x-")
+    assert len(set(names.values())) == len(labels)
+    # a scene's folder does not depend on the order of the scenes
+    assert cmd_batch.out_folders(labels[::-1]) == names
 
 
 # --------------------------------------------------------------------------------------------
@@ -647,12 +669,12 @@ def test_ctrl_c_keeps_finished_rows_and_resume_finishes(tmp_path):
     assert out.decode().startswith(f"{quick}: free")
     (first,) = [json.loads(line) for line in rows_path.read_text().splitlines()]
     assert first["path"] == quick and first["verdict"] == "free"
-    assert json.loads(report_path.read_text()) == [first]
+    assert json.loads(report_path.read_text())["rows"] == [first]
     # the user opens the way in the second scene and goes on: only that scene runs
     write(tmp_path / "b_never.toml", HEAD + SQUARE + gap + plan)
     done = subprocess.run(command + ["--resume"], capture_output=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    rows = json.loads(report_path.read_text())
+    rows = json.loads(report_path.read_text())["rows"]
     assert [r["path"] for r in rows] == [quick, never] and rows[0] == first
     assert [r["verdict"] for r in rows] == ["free", "free"]
     assert [json.loads(line) for line in rows_path.read_text().splitlines()] == rows
@@ -752,9 +774,20 @@ def test_reports_json_csv_html(tmp_path, pool):
     assert set(res.pictures) == {free, hit}
     for png in res.pictures.values():
         assert png.startswith(b"\x89PNG\r\n\x1a\n")
-    # JSON: the rows
-    report.write_report(tmp_path / "r.json", res.rows)
-    assert json.loads((tmp_path / "r.json").read_text()) == [dict(r) for r in res.rows]
+    # JSON: a header (version, time, command, task, scene count), then the rows
+    import datetime
+
+    from ratmotion import __version__
+
+    before = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0)
+    report.write_report(tmp_path / "r.json", res.rows, task="check", command="ratmotion batch x")
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert list(doc) == ["ratmotion", "created", "command", "task", "scenes", "rows"]
+    assert (doc["ratmotion"], doc["command"], doc["task"], doc["scenes"]) == (
+        __version__, "ratmotion batch x", "check", 3)
+    created = datetime.datetime.fromisoformat(doc["created"])
+    assert before <= created <= datetime.datetime.now(datetime.timezone.utc)
+    assert doc["rows"] == [{k: r[k] for k in FIELDS} for r in res.rows]
     # CSV: header and one line per row, numbers round-trip
     report.write_report(tmp_path / "r.csv", res.rows)
     lines = list(csv.DictReader(io.StringIO((tmp_path / "r.csv").read_text())))

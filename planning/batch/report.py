@@ -1,4 +1,9 @@
-"""Batch reports: JSON (a list of rows), CSV (one line per row) and a self-contained HTML page.
+"""Batch reports: JSON (a header and the rows), CSV (one line per row) and a self-contained HTML
+page.
+
+The JSON report is one object ``{"ratmotion": version, "created": ISO 8601 UTC time, "command":
+command line or null, "task": task or null, "scenes": number of rows, "rows": [...]}`` (the
+bare list of rows of earlier versions is gone: read ``doc["rows"]``).
 
 Rows are those of :mod:`ratmotion.planning.batch.runner` (fields :data:`~ratmotion.planning.batch.runner.FIELDS`).
 The HTML page (:func:`rows_to_html`) has a header (task, command line, date, version, totals
@@ -28,6 +33,7 @@ from ratmotion.planning.batch.runner import FIELDS, mismatches
 __all__ = [
     "REPORT_FORMATS",
     "rows_to_json",
+    "report_row",
     "rows_to_csv",
     "rows_to_html",
     "TASK_COLUMNS",
@@ -51,9 +57,30 @@ def _clean(value):
     return value
 
 
-def rows_to_json(rows: Sequence[Mapping]) -> str:
-    """The JSON report: a list of rows (fields in :data:`FIELDS` order; non-finite -> null)."""
-    return json.dumps([{k: _clean(r.get(k)) for k in FIELDS} for r in rows], indent=2) + "\n"
+def report_row(row: Mapping) -> dict:
+    """A row as the reports give it: the fields of :data:`FIELDS` in order, non-finite
+    numbers as None (private keys left out)."""
+    return {k: _clean(row.get(k)) for k in FIELDS}
+
+
+def _now() -> str:
+    import datetime
+
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def rows_to_json(rows: Sequence[Mapping], *, task: str | None = None,
+                 command: str | None = None, created: str | None = None,
+                 version: str | None = None) -> str:
+    """The JSON report: ``{"ratmotion", "created", "command", "task", "scenes", "rows"}``
+    (module docstring; rows by :func:`report_row`); ``created`` defaults to now (UTC),
+    ``version`` to ratmotion's."""
+    if version is None:
+        from ratmotion import __version__ as version
+    doc = {"ratmotion": version, "created": _now() if created is None else created,
+           "command": command, "task": task, "scenes": len(rows),
+           "rows": [report_row(r) for r in rows]}
+    return json.dumps(doc, indent=2) + "\n"
 
 
 def rows_to_csv(rows: Sequence[Mapping]) -> str:
@@ -368,7 +395,7 @@ def write_report(path: str | os.PathLike, rows: Sequence[Mapping],
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".json":
-        text = rows_to_json(rows)
+        text = rows_to_json(rows, task=task, command=command, created=date)
     elif suffix == ".csv":
         text = rows_to_csv(rows)
     elif suffix == ".html":

@@ -24,6 +24,7 @@ __all__ = [
     "FIELDS",
     "MOTION_DOC",
     "PICTURE_NOTE",
+    "RESULT_DOC",
     "TASKS",
     "VERDICTS",
     "NEEDS",
@@ -40,6 +41,9 @@ FIELDS = ("path", "name", "verdict", "t_free", "t_hit", "obstacle", "lower", "up
 #: Private row key: a plan row's motion JSON document (written under ``--out`` by the caller,
 #: never reported).
 MOTION_DOC = "_motion_doc"
+#: Private row key: a plan row's ``result.json`` document (that of ``ratmotion plan``; written
+#: under ``--out`` by the caller, never reported).
+RESULT_DOC = "_result_doc"
 #: Private row key: why the row's picture is missing or lacks its motion (printed by the
 #: command as a warning, never reported).
 PICTURE_NOTE = "_picture_note"
@@ -105,4 +109,5 @@ def plan_row(row: dict, result: PlanResult) -> dict:
         row["clearance"] = finite_or_none(result.min_distance)
     if result.motion is not None:
         row[MOTION_DOC] = motion_to_json(result.motion)
+    row[RESULT_DOC] = result.as_dict(row["path"], row.get("name") or "")
     return row

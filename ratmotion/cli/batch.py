@@ -10,9 +10,9 @@ Progress goes to stderr (a bar on a terminal, plain lines otherwise).
 Exit code: 2 if any scene is invalid (the others are still run and reported); else 1 if any
 verdict mismatches its ``expect``, or is collision, undecided or timeout without an
 ``expect``, or a plan is no_path or budget; else 0.  Skipped scenes (lacking the task's
-section) never count.  ``--out DIR`` (plan): each certified motion is written to
-``DIR/<row>/motion.json`` (``<row>``: the row's picture name without suffix, unique per
-path), as ``ratmotion plan --out`` writes it.  ``--timeout S`` counts from the moment a
+section) never count.  ``--out DIR``: each scene's ``result.json`` (plan: ``ratmotion plan``'s,
+with ``motion.json`` beside it), and ``picture.png`` when pictures are drawn, in
+``DIR/<scene>/`` (the scene file's name, made unique when two share it: :func:`out_folders`).  ``--timeout S`` counts from the moment a
 worker begins the scene.
 
 Nothing finished is lost: every output path is checked before any scene runs (one line per
@@ -46,8 +46,8 @@ if TYPE_CHECKING:
     from ratmotion.planning.batch.runner import BatchInterrupted, BatchResult, Job, RowAndPicture
     from ratmotion.planning.batch.workers import LocalPool
 
-__all__ = ["add_parser", "run", "argument_problems", "format_row", "write_motions", "command_line",
-           "rows_path"]
+__all__ = ["add_parser", "run", "argument_problems", "format_row", "write_outputs", "out_folders",
+           "command_line", "rows_path"]
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -67,28 +67,54 @@ def command_line(args: argparse.Namespace) -> str:
                       else [*argv, *map(str, args.paths)])
 
 
-def write_motions(out_dir: str, rows: Iterable[dict]) -> None:
-    """Write each row's planned motion (``batch.MOTION_DOC``) to ``out_dir/<row>/motion.json``
-    and set the row's ``motion`` to that path; ``<row>`` is the row's picture name without its
-    suffix (unique per path, :func:`ratmotion.planning.batch.report.picture_name`)."""
+def out_folders(scenes: Iterable[str]) -> dict[str, str]:
+    """The ``--out`` folder name of each scene: its file name without the suffix, and where
+    two scenes share one, that name, ``-`` and the first 8 hex digits of the SHA-256 of the
+    scene's path (so a scene's folder depends on the batch's scenes, never on the order in
+    which they finish)."""
+    import hashlib
+    import re
+    from collections import Counter
+    from pathlib import Path
+
+    scenes = list(scenes)
+
+    def stem(path: str) -> str:
+        return re.sub(r"[^A-Za-z0-9._-]", "_", Path(path).stem).lstrip(".") or "scene"
+
+    seen = Counter(stem(p) for p in scenes)
+    return {p: stem(p) if seen[stem(p)] == 1 else
+            f"{stem(p)}-{hashlib.sha256(p.encode('utf-8', 'surrogateescape')).hexdigest()[:8]}"
+            for p in scenes}
+
+
+def write_outputs(folder: str, row: dict, png: bytes | None) -> None:
+    """Write a finished row's files into ``folder`` (made if missing): ``result.json`` (a plan
+    row: ``ratmotion plan``'s document; else the row's fields), ``motion.json`` (a plan row's
+    certified motion; the row's ``motion`` then names it) and ``picture.png`` (when drawn)."""
     import json
     from pathlib import Path
 
-    from ratmotion.planning.batch.runner import MOTION_DOC
-    from ratmotion.planning.batch.report import picture_name
+    from ratmotion.planning.batch.report import report_row
+    from ratmotion.planning.batch.rows import MOTION_DOC, RESULT_DOC
 
-    for row in rows:
-        doc = row.pop(MOTION_DOC, None)
-        if doc is None:
-            continue
-        target = Path(out_dir) / Path(picture_name(row["path"])).stem / "motion.json"
-        try:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_text(json.dumps(doc) + "\n", encoding="utf-8")
-        except OSError as error:
-            raise InvalidInputError(f"--out: cannot write {target} ({error.strerror or error})"
-                                    ) from None
-        row["motion"] = str(target)
+    target = Path(folder)
+    motion = row.pop(MOTION_DOC, None)
+    result = row.pop(RESULT_DOC, None)
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        if motion is not None:
+            (target / "motion.json").write_text(json.dumps(motion) + "\n", encoding="utf-8")
+            row["motion"] = str(target / "motion.json")
+        if result is None:
+            result = report_row(row)
+        (target / "result.json").write_text(json.dumps(result, indent=2) + "\n",
+                                            encoding="utf-8")
+        if png is not None:
+            (target / "picture.png").write_bytes(png)
+    except OSError as error:
+        raise InvalidInputError(f"--out: cannot write {error.filename or target} "
+                                f"({error.strerror or error})") from None
 
 
 #: The ``--help`` description (argparse reflows it).
@@ -122,7 +148,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--render", default=None, metavar="DIR",
                    help="write a PNG picture per scene into DIR")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="plan: write each planned motion to DIR/<row>/motion.json")
+                   help="write DIR/<scene>/result.json per scene (plan: and motion.json; "
+                        "picture.png when pictures are drawn)")
     p.add_argument("--timeout", type=float, default=None, metavar="S",
                    help="per-scene time limit in seconds, measured from the task's own start "
                         "in its worker (default none)")
@@ -293,9 +320,10 @@ def _written(option: str, write: Callable[..., object], *what: object, **options
 
 
 class _Outputs:
-    """What the command writes as each scene finishes: the row's planned motion under
-    ``--out`` and its picture under ``--render`` (names relative to the scenes' common
-    folder); the pictures of rows resumed from the rows file are read back from there."""
+    """What the command writes as each scene finishes: the row's files under ``--out``
+    (:func:`write_outputs` into ``DIR/<scene>/``, :func:`out_folders`) and its picture under
+    ``--render`` (names relative to the scenes' common folder); the pictures of rows resumed
+    from the rows file are read back from there."""
 
     def __init__(self, args: argparse.Namespace, scenes: list[str]) -> None:
         from ratmotion.planning.batch.report import picture_root
@@ -303,12 +331,13 @@ class _Outputs:
         self.args = args
         self.root = picture_root(scenes)
         self.names: dict[str, str] = {}
+        self.folders = out_folders(scenes) if args.out is not None else {}
 
     def __call__(self, row: dict, png: bytes | None) -> None:
         from ratmotion.planning.batch.report import picture_name, write_picture
 
         if self.args.out is not None:
-            write_motions(self.args.out, [row])
+            write_outputs(os.path.join(self.args.out, self.folders[row["path"]]), row, png)
         if self.args.render is not None and png is not None:
             name = picture_name(row["path"], self.root)
             if self.names.setdefault(name, row["path"]) != row["path"]:
