@@ -15,7 +15,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Union
 
-__all__ = ["Document", "discover", "parse_document", "scene_references"]
+__all__ = ["Document", "OTHER_FORMATS", "discover", "parse_document", "scene_references"]
 
 #: A parsed TOML or JSON document: a JSON value (TOML gives a table, a dict).
 Document = Union[dict, list, str, int, float, bool, None]
@@ -62,6 +62,23 @@ def _motion_file(doc: Document) -> str | None:
     return None
 
 
+#: ``format`` values of TOML files that are not scenes (found in a directory, they are not
+#: batch rows): the four-bar input of ``ratmotion fourbar``.
+OTHER_FORMATS = ("ratmotion-fourbar/1",)
+
+
+def _other_format(path: Path) -> bool:
+    """Whether a TOML file found in a directory declares another tool's ``format`` (read only
+    when its text names one)."""
+    try:
+        if path.stat().st_size > 64 * 2 ** 20 or b"ratmotion-fourbar" not in path.read_bytes():
+            return False
+    except OSError:
+        return False
+    doc = parse_document(path)
+    return isinstance(doc, dict) and doc.get("format") in OTHER_FORMATS
+
+
 def _is_glob(text: str) -> bool:
     return any(c in text for c in "*?[")
 
@@ -100,7 +117,8 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
         Scene files, directories (searched recursively; hidden entries skipped) or glob
         patterns (``**`` recursive).  In a directory, ``*.toml`` files are scenes, and a
         ``*.json`` file is a scene unless it parses as a motion JSON or is some scene's
-        ``[motion] file``; a directory named like a scene (``*.toml``, ``*.json``), found or
+        ``[motion] file``, and a ``*.toml`` file is not one when it declares another tool's
+        ``format`` (:data:`OTHER_FORMATS`: a ``ratmotion fourbar`` input); a directory named like a scene (``*.toml``, ``*.json``), found or
         given, is a scene (its row reports it).
         Files named on the command line, and files a glob matches, are always scenes; a
         directory a glob matches is searched (unless it is named like a scene).  A path that does not exist (or a glob that
@@ -148,7 +166,7 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
         ref = _motion_file(parse_document(p))
         if ref is not None:
             referenced.add(os.path.abspath(p.parent / ref))
-    scenes = list(named) + list(tomls)
+    scenes = list(named) + [label for label in tomls if not _other_format(Path(label))]
     if jsons:
         from ratmotion.motions.motion_json import is_motion_json
     for label in jsons:

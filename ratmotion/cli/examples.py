@@ -1,6 +1,7 @@
 """``ratmotion examples DIR [--force]``: copy the bundled scenes and meshes into DIR.
 
-The scenes (``*.toml``, their ``README.md`` and ``meshes/``) ship as the package data of
+The scenes (``*.toml``, their ``README.md``, ``meshes/`` and the four-bar input
+``fourbar/paper_like.toml``) ship as the package data of
 ``ratmotion.examples``, so that after ``pip install ratmotion`` the commands of the README run
 from any directory, e.g. ``ratmotion examples ex && ratmotion plan ex/default.toml``.  Existing
 files are not overwritten without ``--force`` (exit code 2, one line per file).
@@ -18,7 +19,11 @@ from ratmotion.cli.command import check_output_path, subcommand
 
 __all__ = ["add_parser", "run", "example_files"]
 
-_PATTERNS = ("*.toml", "README.md", "meshes/*.stl", "meshes/*.obj")
+_PATTERNS = ("*.toml", "README.md", "meshes/*.stl", "meshes/*.obj", "fourbar/*.toml")
+
+
+#: Sub-folders of the examples and the files taken from them: meshes, four-bar inputs.
+_FOLDERS = {"meshes": (".stl", ".obj"), "fourbar": (".toml",)}
 
 
 def example_files() -> list[tuple[str, bytes]]:
@@ -28,9 +33,9 @@ def example_files() -> list[tuple[str, bytes]]:
     for entry in root.iterdir():
         if entry.is_file() and (entry.name.endswith(".toml") or entry.name == "README.md"):
             out.append((entry.name, entry.read_bytes()))
-        elif entry.is_dir() and entry.name == "meshes":
-            out += [(f"meshes/{m.name}", m.read_bytes()) for m in entry.iterdir()
-                    if m.is_file() and m.name.endswith((".stl", ".obj"))]
+        elif entry.is_dir() and entry.name in _FOLDERS:
+            out += [(f"{entry.name}/{m.name}", m.read_bytes()) for m in entry.iterdir()
+                    if m.is_file() and m.name.endswith(_FOLDERS[entry.name])]
     return sorted(out)
 
 
@@ -54,7 +59,10 @@ def run(args: argparse.Namespace) -> int:
     if not files:
         raise InvalidInputError("examples: no bundled scenes in this installation")
     if not args.force:
-        clash = [str(target / rel) for rel, _ in files if (target / rel).exists()]
+        try:
+            clash = [str(target / rel) for rel, _ in files if (target / rel).exists()]
+        except OSError as error:  # e.g. a name longer than the file system allows
+            raise InvalidInputError(f"DIR: {args.dir}: {error.strerror or error}") from None
         if clash:
             raise InvalidInputError(*(f"{c}: exists (use --force to overwrite)" for c in clash))
     for rel, data in files:

@@ -35,7 +35,7 @@ __all__ = ["add_parser", "run", "picture_data"]
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``sweep`` with the top-level parser."""
-    p = subcommand(subparsers, "sweep", run, "two-sided bound on the area swept by a scene's body",
+    p = subcommand(subparsers, "sweep", run, "two-sided bound on the area (planar) or volume (spatial) swept by a scene's body",
                    "Lower and upper bound of the area (planar) or volume (spatial) swept by the "
                    "scene's [body] under its [motion], refined until (upper - lower) / upper <= "
                    "--rel-gap. Exit code 0 converged, 2 invalid input, 3 stopped first (a "
@@ -108,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         for flag, path in (("--png", args.png), ("--svg", args.svg), ("--stl", args.stl), ("--glb", args.glb)):
             check_output_path(flag, path)
+        _check_picture_suffixes({"--png": args.png, "--svg": args.svg})
         scene = load_scene(args.scene)
         scene.require("body", "motion")
         rel_gap = require_rel_gap(args.rel_gap)
@@ -146,6 +147,23 @@ def run(args: argparse.Namespace) -> int:
           f"gap {payload['gap']:.3%} ({state}; requested {rel_gap:.3%})")
     print(f"  {payload['seconds'] * 1e3:.1f} ms")
     return code
+
+
+def _check_picture_suffixes(paths: dict[str, str | None]) -> None:
+    """Refuse, before any work, a picture path (option -> path, None: not given) whose
+    suffix names no picture format (InvalidInputError naming the option)."""
+    given = {flag: path for flag, path in paths.items() if path is not None}
+    if not given:
+        return
+    import os
+
+    from ratmotion.pictures.drawing import PICTURE_SUFFIXES
+
+    for flag, path in given.items():
+        suffix = os.path.splitext(path)[1].lower()
+        if suffix not in PICTURE_SUFFIXES:
+            raise InvalidInputError(f"{flag}: {path}: unknown picture format {suffix!r} "
+                                    f"(expected {', '.join(PICTURE_SUFFIXES)})")
 
 
 def _stop_message(stop: dict) -> str:
