@@ -58,6 +58,22 @@ window.addEventListener("load", function () {
     }
     m.rows.push(r);
   });
+  m.headLines = Array.prototype.map.call(table.tHead.rows[0].cells, function (c) {
+    var range = document.createRange(); range.selectNodeContents(c);
+    var tops = {}; Array.prototype.forEach.call(range.getClientRects(), function (q) {
+      tops[Math.round(q.top)] = true; });
+    return [c.textContent, Object.keys(tops).length, c.scrollWidth <= c.clientWidth]; });
+  m.smallText = [];
+  var walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT);
+  while (walker.nextNode()) {
+    var node = walker.currentNode, el = node.parentElement;
+    if (!node.textContent.trim() || el.closest("script,style")) continue;
+    var px = parseFloat(getComputedStyle(el).fontSize);
+    if (px < 10) m.smallText.push([node.textContent.slice(0, 40), px]);
+  }
+  m.links = Array.prototype.map.call(document.querySelectorAll("td.scene .files a"),
+    function (a) { return [a.textContent, a.getAttribute("href"),
+                           a.closest("tbody").querySelector("td.scene code").textContent]; });
   var heads = Array.prototype.map.call(table.tHead.rows[0].cells, function (c) { return c.textContent; });
   var i = heads.indexOf("seconds");
   table.tHead.rows[0].cells[i].click();
@@ -122,7 +138,8 @@ def test_html_report_layout_in_headless_chromium(tmp_path, capsys):
                     "or set RATMOTION_CHROMIUM)")
     paths, expected = make_batch(tmp_path)
     page = tmp_path / "r.html"
-    code = cli.main(["batch", *paths, "--jobs", "2", "--timeout", "120", "--report", str(page)])
+    code = cli.main(["batch", *paths, "--jobs", "2", "--timeout", "120", "--report", str(page),
+                     "--render", str(tmp_path / "pics"), "--out", str(tmp_path / "out")])
     capsys.readouterr()
     assert code == 2  # the invalid scene
     text = page.read_text()
@@ -152,6 +169,19 @@ def test_html_report_layout_in_headless_chromium(tmp_path, capsys):
         assert nw > 0 and nh > 0
         assert abs(w / h - nw / nh) <= 0.02 * nw / nh, r
         assert h >= 100 and w >= 150, r
+        if nw <= 2.2 * nh:  # a thumbnail of its own column: readable, at least 320 px wide
+            assert w >= min(320, nw), r
+    # header words on one line each, inside their cells; no text under 10 px
+    assert [h for h in m["headLines"] if h[1:] != [1, True]] == []
+    assert m["smallText"] == []
+    # each row links its full picture and result file, relative to the page, and they exist
+    linked = {}
+    for label, href, scene in m["links"]:
+        assert (tmp_path / href).is_file(), (label, href)
+        linked.setdefault(scene, set()).add(label)
+    for path in paths:
+        want = {"result"} if expected[path] == "error" else {"picture", "result"}
+        assert want <= linked.get(path, set()), (path, linked.get(path))
     # the corridor (13 x as wide as high) is not squashed into a strip: it gets a wide row
     corridor = next(r for r in m["rows"] if r["path"].endswith("wide.toml"))
     assert corridor["shown"][0] >= 900

@@ -138,7 +138,7 @@ _NUMERIC = {"t_free", "t_hit", "obstacle", "clearance", "lower", "upper", "gap",
 _WRAPPED = {"motion", "error"}
 #: Thumbnail box in CSS pixels: pictures are scaled (never stretched) to fit it; a picture
 #: more than ``_WIDE`` times as wide as high gets a row of its own below its scene's row.
-_THUMB_BOX = (300, 230)
+_THUMB_BOX = (400, 300)
 _WIDE = 2.2
 _WIDE_BOX = (1280, 420)
 
@@ -152,11 +152,13 @@ code{font-family:ui-monospace,monospace;font-size:12px}
 .filters label{margin-right:12px;white-space:nowrap;cursor:pointer}
 table{border-collapse:collapse;width:100%;table-layout:fixed}
 td,th{border:1px solid #d0d7de;padding:4px 6px;vertical-align:top;overflow-wrap:anywhere}
-th{background:#f6f8fa;text-align:left;cursor:pointer;user-select:none;font-size:12px}
+th{background:#f6f8fa;text-align:left;cursor:pointer;user-select:none;font-size:12px;
+white-space:nowrap;overflow:hidden;text-overflow:ellipsis}
 th[aria-sort=ascending]::after{content:" \\25B2"}th[aria-sort=descending]::after{content:" \\25BC"}
 td.num{text-align:right;font-family:ui-monospace,monospace;white-space:nowrap}
 td.wrap{font-family:ui-monospace,monospace;font-size:12px;white-space:pre-wrap}
 td.scene b{display:block}td.scene code{color:#57606a}
+td.scene .files{display:block;margin-top:4px;font-size:12px}td.scene .files a{margin-right:8px}
 td.pic img,td.widepic img{display:block;cursor:zoom-in}
 td.pic .none{color:#6e7781;font-style:italic}
 tbody.mismatch td{background:#fff1f0}
@@ -280,8 +282,8 @@ def _table_head(columns: Sequence[str], sizes: Mapping[str, tuple[int, int] | No
     esc = html.escape
     narrow = [_fit(s, _THUMB_BOX) for s in sizes.values() if s and s[0] <= _WIDE * s[1]]
     pic_width = max([w for w, _ in narrow] or [120]) + 14
-    widths = {"expect": 80, "t_free": 72, "t_hit": 72, "obstacle": 72, "clearance": 88,
-              "measure": 72, "lower": 96, "upper": 96, "gap": 64, "keyframes": 80,
+    widths = {"expect": 80, "t_free": 72, "t_hit": 72, "obstacle": 80, "clearance": 108,
+              "measure": 72, "lower": 96, "upper": 96, "gap": 64, "keyframes": 96,
               "seconds": 72, "motion": None, "error": None}
     cols = [f'<col style="width:{pic_width}px">', '<col style="width:16%">',
             '<col style="width:92px">']
@@ -295,9 +297,11 @@ def _table_head(columns: Sequence[str], sizes: Mapping[str, tuple[int, int] | No
 
 
 def _scene_body(r: Mapping, png: bytes | None, size: tuple[int, int] | None, root: str | None,
-                columns: Sequence[str], mismatch: bool) -> list[str]:
-    """One scene's ``<tbody>``: picture (or why there is none), name and path, verdict, the
-    task's columns; a picture much wider than high in a full-width row of its own."""
+                columns: Sequence[str], mismatch: bool,
+                links: Sequence[tuple[str, str]] = ()) -> list[str]:
+    """One scene's ``<tbody>``: picture (or why there is none), name, path and links to its
+    files, verdict, the task's columns; a picture much wider than high in a full-width row of
+    its own."""
     esc = html.escape
     path = str(r["path"])
     img = widepic = ""
@@ -321,7 +325,10 @@ def _scene_body(r: Mapping, png: bytes | None, size: tuple[int, int] | None, roo
     cells = [
         f'<td class="pic">{img}</td>',
         f'<td class="scene" data-v="{esc(path)}">' + (f"<b>{esc(name)}</b>" if name else "")
-        + f"<code>{esc(path)}</code></td>",
+        + f"<code>{esc(path)}</code>"
+        + ('<span class="files">' + "".join(f'<a href="{esc(href)}">{esc(label)}</a>'
+                                            for label, href in links) + "</span>"
+           if links else "") + "</td>",
         f'<td data-v="{esc(str(r["verdict"]))}"><span class="v" style="background:{colour}">'
         f'{esc(str(r["verdict"]))}</span></td>',
         *(_cell(k, r.get(k), path) for k in columns),
@@ -338,7 +345,8 @@ def _scene_body(r: Mapping, png: bytes | None, size: tuple[int, int] | None, roo
 def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None = None, *,
                  title: str = "ratmotion batch", task: str | None = None,
                  command: str | None = None, date: str | None = None,
-                 version: str | None = None, root: str | None = None) -> str:
+                 version: str | None = None, root: str | None = None,
+                 links: Mapping[str, Sequence[tuple[str, str]]] | None = None) -> str:
     """A self-contained HTML page of a batch (no server, no network).
 
     Parameters
@@ -357,6 +365,9 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
     root : str, optional
         The folder the pictures' file names are relative to (:func:`picture_name`; default
         the common folder of the pictured scenes, as :func:`write_pictures` names them).
+    links : mapping of str to sequence of (label, href), optional
+        Links shown under each scene's path (its full picture, result and motion files),
+        by scene path; ``href`` as it goes into the page (see :func:`write_report`).
 
     Returns
     -------
@@ -378,7 +389,7 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
     out.append(_table_head(columns, sizes))
     for r in rows:
         out += _scene_body(r, pictures.get(r["path"]), sizes.get(r["path"]), root, columns,
-                           r["path"] in bad)
+                           r["path"] in bad, (links or {}).get(r["path"], ()))
     out.append("</table>")
     out.append(f"<script>{_SCRIPT}</script>")
     out.append("</body></html>")
@@ -388,10 +399,12 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
 def write_report(path: str | os.PathLike, rows: Sequence[Mapping],
                  pictures: Mapping[str, bytes] | None = None, *, task: str | None = None,
                  command: str | None = None, date: str | None = None,
-                 root: str | None = None) -> None:
+                 root: str | None = None,
+                 files: Mapping[str, Sequence[tuple[str, str]]] | None = None) -> None:
     """Write the report whose format the suffix of ``path`` names (.json, .csv or .html);
-    ``task``, ``command``, ``date`` and ``root`` go to the HTML page (:func:`rows_to_html`).
-    The folder of ``path`` must exist (none is made: an OSError)."""
+    ``task``, ``command``, ``date`` and ``root`` go to the HTML page (:func:`rows_to_html`),
+    and ``files`` (by scene path, ``(label, file path)`` pairs) become its links, relative to
+    the report's folder.  The folder of ``path`` must exist (none is made: an OSError)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".json":
@@ -399,11 +412,22 @@ def write_report(path: str | os.PathLike, rows: Sequence[Mapping],
     elif suffix == ".csv":
         text = rows_to_csv(rows)
     elif suffix == ".html":
-        text = rows_to_html(rows, pictures, task=task, command=command, date=date, root=root)
+        text = rows_to_html(rows, pictures, task=task, command=command, date=date, root=root,
+                            links=_hrefs(files or {}, path.parent))
     else:
         raise InvalidInputError(f"path: {str(path)!r}: unknown report format "
                                 f"{suffix or '(no suffix)'!r} (expected .json, .csv or .html)")
     path.write_text(text, encoding="utf-8")
+
+
+def _hrefs(files: Mapping[str, Sequence[tuple[str, str]]], folder: Path
+           ) -> dict[str, list[tuple[str, str]]]:
+    """File paths as links from a page in ``folder``: relative, ``/``-separated, quoted."""
+    from urllib.parse import quote
+
+    base = os.path.abspath(folder)
+    return {scene: [(label, quote(os.path.relpath(os.path.abspath(f), base).replace(os.sep, "/")))
+                    for label, f in pairs] for scene, pairs in files.items()}
 
 
 def picture_root(paths: Iterable[str]) -> str | None:

@@ -345,6 +345,27 @@ class _Outputs:
                                         f"share the picture name {name!r}")
             _written("--render", write_picture, self.args.render, row["path"], png, self.root)
 
+    def files(self, rows: Iterable[dict]) -> dict[str, list[tuple[str, str]]]:
+        """The files of each row on disk, ``(label, path)``: its picture under ``--render``,
+        and ``result.json``, ``motion.json`` and ``picture.png`` under ``--out``."""
+        from pathlib import Path
+
+        from ratmotion.planning.batch.report import picture_name
+
+        out: dict[str, list[tuple[str, str]]] = {}
+        for row in rows:
+            found = []
+            if self.args.render is not None:
+                found.append(("picture", Path(self.args.render)
+                              / picture_name(row["path"], self.root)))
+            if self.args.out is not None:
+                folder = Path(self.args.out) / self.folders[row["path"]]
+                found += [("result", folder / "result.json"), ("motion", folder / "motion.json")]
+                if self.args.render is None:
+                    found.append(("picture", folder / "picture.png"))
+            out[row["path"]] = [(label, str(f)) for label, f in found if f.is_file()]
+        return out
+
     def resumed_pictures(self, rows: Iterable[dict], have: dict) -> dict:
         """``have`` with the pictures under ``--render`` of the rows that lack one."""
         from pathlib import Path
@@ -377,7 +398,8 @@ def _interrupted(args: argparse.Namespace, stop: BatchInterrupted, outputs: _Out
 
         _written("--report", write_report, args.report, list(stop.rows),
                  outputs.resumed_pictures(stop.rows, {}), task=args.task,
-                 command=command_line(args), root=outputs.root)
+                 command=command_line(args), root=outputs.root,
+                 files=outputs.files(stop.rows))
         done += f"; the report of those is {args.report}"
     if stop.rows_file is not None:
         print(f"ratmotion batch: {done}; their rows are in {stop.rows_file} (go on with "
@@ -457,5 +479,6 @@ def run(args: argparse.Namespace) -> int:
 
         _written("--report", write_report, args.report, result.rows,
                  outputs.resumed_pictures(result.rows, result.pictures), task=result.task,
-                 command=command_line(args), root=outputs.root)
+                 command=command_line(args), root=outputs.root,
+                 files=outputs.files(result.rows))
     return result.exit_code
