@@ -12,6 +12,12 @@ Schemes
     ``"quartic"`` for the whole motion where the data allow it, otherwise ``"classical"`` for the
     whole motion (never mixed, which would break C2); the result says which and why.
 
+Closed (periodic) sequences (``closed=True``: the last pose is the first one again, its angle
+plus ``2 pi k``) have the quartic scheme only (:func:`ratmotion.motions.quartic.
+interpolate_quartic`, C2 across the seam); the classical scheme here interpolates open
+sequences (its not-a-knot image spline has no periodic form), so ``"classical"`` refuses
+``closed`` and ``"auto"`` does not fall back for it.
+
 Angles are taken as given, never reduced modulo 2 pi: between poses the motion turns by
 ``phi[i+1] - phi[i]``.  Steps with ``|phi[i+1] - phi[i]| >= pi`` are split by intermediate poses
 taken from a C2 cubic through (x, y, phi) (the *estimating spline*), and reported.
@@ -26,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ratmotion.errors import InterpolationError, InvalidInputError
+from ratmotion.errors import InterpolationError, InvalidInputError, SchemeNotApplicableError
 from .bspline import elevate_degree
 from .planar import PlanarMotion, pose_to_image
 from .rational import InterpolationResult, checked_times
@@ -181,6 +187,8 @@ def interpolate_poses(
     scheme: str = "auto",
     *,
     frame_independent: bool = False,
+    closed: bool = False,
+    lambda_rule: str | None = None,
 ) -> InterpolationResult:
     """Interpolate planar poses (x, y, phi) at ``times`` (default t_i = i/n) by a C2 motion.
 
@@ -194,11 +202,19 @@ def interpolate_poses(
     frame_independent : bool
         Quartic scheme only: velocity estimates from the quartics through five neighbouring
         positions (Wagner, Remark 5).
+    closed : bool
+        A closed sequence: the last pose repeats the first (x, y equal, phi + 2 pi k); the
+        motion is C2 across the seam (quartic scheme only, see above).
+    lambda_rule : {"projection", "chart"}, optional
+        Quartic scheme only: the reading of eq. 31 (default
+        :data:`ratmotion.motions.quartic.DEFAULT_LAMBDA_RULE`, see
+        :func:`ratmotion.motions.quartic.nearest_lambdas`).
 
     Raises
     ------
     InvalidInputError
-        For malformed poses or times or an unknown scheme.
+        For malformed poses or times, an unknown scheme or lambda rule, or ``closed`` /
+        ``lambda_rule`` with the classical scheme.
     InterpolationError
         If the requested scheme cannot interpolate the data (the message names the segment).
     """
@@ -206,17 +222,30 @@ def interpolate_poses(
         raise InvalidInputError(
             f"scheme: unknown scheme {scheme!r} (valid: {', '.join(SCHEMES)})"
         )
+    if scheme == "classical" and closed:
+        raise InvalidInputError(
+            "closed: the classical scheme interpolates open sequences only; use scheme "
+            "'quartic' or 'auto' for a closed motion"
+        )
+    if scheme == "classical" and lambda_rule is not None:
+        raise InvalidInputError("lambda_rule: only for the quartic scheme (scheme is 'classical')")
     p, t = validate_poses(poses, times)
     reason = None
     if scheme in ("quartic", "auto"):
-        from .quartic import interpolate_quartic  # imported when used
+        from .quartic import DEFAULT_LAMBDA_RULE, interpolate_quartic  # imported when used
 
+        rule = DEFAULT_LAMBDA_RULE if lambda_rule is None else lambda_rule
         try:
-            res = interpolate_quartic(p, t, frame_independent=frame_independent)
+            res = interpolate_quartic(p, t, frame_independent=frame_independent, closed=closed, lambda_rule=rule)
             return InterpolationResult(res.motion, "quartic", scheme, res.inserted, None, res.times)
         except InterpolationError as exc:
             if scheme == "quartic":
                 raise
+            if closed:
+                note = f"{exc} (closed: the classical scheme has no closed form, so 'auto' cannot fall back)"
+                if isinstance(exc, SchemeNotApplicableError):
+                    raise SchemeNotApplicableError(note, segment=exc.segment) from exc
+                raise InterpolationError(note) from exc
             reason = str(exc)
     motion, ins, tt = interpolate_classical(p, t)
     return InterpolationResult(motion, "classical", scheme, ins, reason, tt)

@@ -13,16 +13,17 @@ __all__ = ["scene_motion", "planar_scene_motion", "spatial_scene_motion"]
 
 
 def planar_scene_motion(scene: Scene) -> tuple[PlanarMotion, dict | None]:
-    """The motion of a planar scene's ``[motion]`` by the scheme of ``[motion] scheme``
-    (:func:`ratmotion.motions.interpolate.interpolate_poses`) and its interpolation summary,
-    or the motion of ``[motion] file`` and None."""
+    """The motion of a planar scene's ``[motion]`` by the scheme of ``[motion] scheme``, with
+    ``closed`` and ``lambda_rule`` (:func:`ratmotion.motions.interpolate.interpolate_poses`) and
+    its interpolation summary, or the motion of ``[motion] file`` and None."""
     from ratmotion.motions.interpolate import interpolate_poses
     from ratmotion.motions.motion_json import read_motion
 
     sec = scene.motion
     if sec.file is not None:
         return read_motion(sec.file), None
-    res = interpolate_poses(sec.poses, sec.times, scheme=sec.scheme)
+    res = interpolate_poses(sec.poses, sec.times, scheme=sec.scheme, closed=sec.closed,
+                            lambda_rule=sec.lambda_rule)
     return res.motion, res.as_dict()
 
 
@@ -37,6 +38,10 @@ def spatial_scene_motion(scene: Scene) -> tuple[SpatialMotion | SphericalMotion,
     from ratmotion.motions.spatial import interpolate_spatial
 
     sec = scene.motion
+    if sec.closed or sec.lambda_rule is not None:
+        key = "closed" if sec.closed else "lambda_rule"
+        raise InvalidInputError(f"{scene.path}: motion.{key}: only for planar scenes (the C2 "
+                                "quaternion scheme interpolates open sequences)")
     if sec.file is not None:
         motion = read_motion(sec.file)
         control = getattr(motion, "control", None)

@@ -34,6 +34,7 @@ from ratmotion.planning.scene.types import (
     _CHECK_KEYS,
     _EXPECT,
     _IDENTITY_POSE,
+    _LAMBDA_RULES,
     _MOTION_KEYS,
     _PLAN_KEYS,
     _POSE_DIM,
@@ -67,6 +68,8 @@ __all__ = [
     "_spatial_shape",
     "_shape",
     "_motion",
+    "_motion_options",
+    "_closes",
     "_check_motion_file",
     "_check",
     "_plan",
@@ -465,14 +468,17 @@ def _motion(ctx: _Ctx, data: Mapping, space: str) -> MotionSection | None:
             ctx.add("motion.scheme", "only with poses (a motion file is not interpolated)")
     if "times" in m and has_file and not has_poses:
         ctx.add("motion.times", "only with poses (a motion file carries its own knots)")
+    closed, lambda_rule, options_ok = _motion_options(ctx, m, space, scheme, has_poses, has_file)
     poses = times = path = None
-    ok = has_poses != has_file and scheme is not None
+    ok = has_poses != has_file and scheme is not None and options_ok
     if has_poses:
         poses = _poses(ctx, m["poses"], "motion.poses", space, 2)
         if poses is not None and _repeats(
                 ctx, poses, [f"motion.poses[{i}]" for i in range(len(poses))]):
             poses = None
         ok &= poses is not None
+        if poses is not None and closed and space == "planar":
+            ok &= _closes(ctx, poses)
         if "times" in m:
             value = m["times"]
             if not isinstance(value, list | tuple):
@@ -494,7 +500,65 @@ def _motion(ctx: _Ctx, data: Mapping, space: str) -> MotionSection | None:
         ok &= path is not None
     if not ok:
         return None
-    return MotionSection(poses=poses, times=times, scheme=scheme, file=path)
+    return MotionSection(poses=poses, times=times, scheme=scheme, file=path, closed=closed,
+                         lambda_rule=lambda_rule)
+
+
+def _motion_options(ctx: _Ctx, m: Mapping, space: str, scheme: str | None, has_poses: bool,
+                    has_file: bool) -> tuple[bool, str | None, bool]:
+    """``[motion] closed`` and ``lambda_rule``: ``(closed, lambda_rule, ok)``.  Both need
+    poses, a planar scene and the quartic scheme (``scheme = "quartic"`` or ``"auto"``)."""
+    closed, rule, ok = False, None, True
+    file_only = has_file and not has_poses
+    if "closed" in m:
+        value = _boolean(ctx, m["closed"], "motion.closed")
+        ok &= value is not None
+        closed = bool(value)
+        if value and file_only:
+            ctx.add("motion.closed", "only with poses (a motion file is not interpolated)")
+            ok = False
+        elif value and space != "planar":
+            ctx.add("motion.closed", f"{space} scenes have no closed scheme (the C2 quaternion "
+                                     "scheme interpolates open sequences only)")
+            ok = False
+        elif value and scheme == "classical":
+            ctx.add("motion.closed", "the classical scheme interpolates open sequences only; "
+                                     "use scheme 'quartic' or 'auto' for a closed motion")
+            ok = False
+    if "lambda_rule" in m:
+        rule = _string(ctx, m["lambda_rule"], "motion.lambda_rule", _LAMBDA_RULES)
+        ok &= rule is not None
+        if rule is not None and file_only:
+            ctx.add("motion.lambda_rule", "only with poses (a motion file is not interpolated)")
+            ok = False
+        elif rule is not None and space != "planar":
+            ctx.add("motion.lambda_rule", f"only for the planar quartic scheme ({space} scene)")
+            ok = False
+        elif rule is not None and scheme == "classical":
+            ctx.add("motion.lambda_rule", "only for the quartic scheme (scheme is 'classical')")
+            ok = False
+    return closed, rule, ok
+
+
+def _closes(ctx: _Ctx, poses: np.ndarray) -> bool:
+    """A closed planar sequence ends at its first pose: x and y equal, the angle plus 2 pi k
+    (within 1e-9 relative, as :func:`ratmotion.motions.quartic.validate_closed_positions`)."""
+    n = len(poses) - 1
+    if n < 2:
+        ctx.add("motion.poses", f"a closed motion needs at least 3 poses (the last repeats the "
+                                f"first), got {n + 1}")
+        return False
+    scale = 1.0 + float(np.abs(poses[:, :2]).max())
+    turns = (poses[n, 2] - poses[0, 2]) / (2.0 * np.pi)
+    if (np.abs(poses[n, :2] - poses[0, :2]).max() > 1e-9 * scale
+            or abs(turns - round(turns)) > 1e-9 * (1.0 + abs(turns))):
+        close = [float(poses[0, 0]), float(poses[0, 1]),
+                 float(poses[0, 2] + 2.0 * np.pi * round(turns))]
+        ctx.add(f"motion.poses[{n}]", "a closed motion ends at its first pose (x, y equal, phi "
+                                      f"plus 2 pi k), got {poses[n].tolist()}; nearest closing "
+                                      f"pose {close}")
+        return False
+    return True
 
 
 def _check_motion_file(ctx: _Ctx, path: Path, space: str) -> None:

@@ -70,6 +70,10 @@ SPATIAL_SHAPES = ("mesh", "box", "sphere", "cylinder", "capsule")
 MESH_FORMATS = ("stl", "obj", "ply", "off", "glb", "gltf", "dae")
 
 _SCHEMES = ("auto", "quartic", "classical")
+#: ``[motion] lambda_rule`` values: the readings of Wagner's eq. 31 (the same tuple as
+#: ``ratmotion.motions.quartic.LAMBDA_RULES``, kept here so that reading a scene imports no
+#: interpolation code).
+_LAMBDA_RULES = ("projection", "chart")
 _EXPECT = ("free", "collision")
 _POSE_DIM = {"planar": 3, "spatial": 7}
 _POINT_DIM = {"planar": 2, "spatial": 3}
@@ -79,7 +83,7 @@ _IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 _TOP_KEYS = ("format", "name", "space", "description", "workspace", "body", "obstacles",
              "motion", "check", "plan")
 _WORKSPACE_KEYS = ("bounds",)
-_MOTION_KEYS = ("poses", "times", "scheme", "file")
+_MOTION_KEYS = ("poses", "times", "scheme", "file", "closed", "lambda_rule")
 _CHECK_KEYS = ("tolerance", "expect")
 _PLAN_KEYS = ("start", "goal", "via", "planner", "time_limit", "seed", "planner_iterations",
               "range", "simplify", "margin", "max_keyframes", "max_iterations", "scheme",
@@ -215,12 +219,19 @@ class Shape(_Value):
 @dataclass(frozen=True, eq=False)
 class MotionSection(_Value):
     """``[motion]``: either ``poses`` (n, 3 | 7) with optional ``times`` (n,) strictly
-    increasing and an interpolation ``scheme``, or an absolute motion JSON ``file``."""
+    increasing and an interpolation ``scheme``, or an absolute motion JSON ``file``.
+
+    ``closed``: the poses form a closed sequence (the last repeats the first, its angle plus
+    2 pi k) interpolated by a motion that is C2 across the seam (planar, quartic scheme);
+    ``lambda_rule``: the quartic scheme's reading of eq. 31 (``"projection"`` or ``"chart"``,
+    None for the scheme's default)."""
 
     poses: np.ndarray | None
     times: np.ndarray | None
     scheme: str
     file: Path | None
+    closed: bool = False
+    lambda_rule: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "poses", _frozen(self.poses))
@@ -395,6 +406,10 @@ def scene_to_dict(scene: Scene, relative_to: str | Path | None = None) -> dict:
             doc["motion"] = {"poses": m.poses.tolist(), "scheme": m.scheme}
             if m.times is not None:
                 doc["motion"]["times"] = m.times.tolist()
+            if m.closed:
+                doc["motion"]["closed"] = True
+            if m.lambda_rule is not None:
+                doc["motion"]["lambda_rule"] = m.lambda_rule
     check: dict = {"tolerance": scene.check.tolerance}
     if scene.check.expect is not None:
         check["expect"] = scene.check.expect

@@ -1,8 +1,9 @@
 """``ratmotion interpolate SCENE [-o motion.json] [--png FILE] [--json]``: interpolate the
 scene's ``[motion]`` poses and write the motion JSON form (and a picture).
 
-Planar scenes: the scheme of ``[motion] scheme`` (:func:`ratmotion.motions.interpolate.
-interpolate_poses`), a picture like Wagner's Figures 2 and 8.  Spatial scenes: the C2
+Planar scenes: the scheme of ``[motion] scheme`` with ``closed`` and ``lambda_rule``
+(:func:`ratmotion.motions.interpolate.interpolate_poses`; the command has no flags for them,
+the scene file holds the scheme options), a picture like Wagner's Figures 2 and 8.  Spatial scenes: the C2
 quaternion scheme (:func:`ratmotion.motions.spatial.interpolate_spatial`), spatial motion
 JSON, a picture in three orthographic views (obstacles, body positions, trajectory, given
 poses).  Invalid input: one ``FILE: field: reason`` line per problem, exit code 2.
@@ -83,6 +84,13 @@ def _draw_spatial(scene: Any, motion: Any, path: str, title: str, n_positions: i
                        trajectory=ref, poses=poses, title=title)
 
 
+def _scheme_title(scene: Any, info: dict | None) -> str:
+    """The picture title's scheme part: ``quartic``, ``quartic, closed``, ``motion file``."""
+    if not info:
+        return "motion file"
+    return info["scheme"] + (", closed" if scene.motion.closed else "")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``interpolate``; returns the exit code."""
     try:
@@ -119,7 +127,7 @@ def _run(args: argparse.Namespace) -> int:
         poses = scene.motion.poses if scene.motion.poses is not None else None
         draw_planar_motion(motion, body_outline(scene), [args.png], poses=poses,
                            obstacles=list(scene.obstacles),  # scene shapes: holes drawn open
-                           title=f"{scene.name}: {info['scheme'] if info else 'motion file'}")
+                           title=f"{scene.name}: {_scheme_title(scene, info)}")
     elif args.png:
         scheme = info.get("scheme", "C2 quaternion") if info else "motion file"
         _draw_spatial(scene, motion, args.png, f"{scene.name}: spatial motion ({scheme})")
