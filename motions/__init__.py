@@ -13,7 +13,10 @@ Modules: :mod:`.bspline` (B-spline machinery, the one de Casteljau splitter),
 result type of every interpolation scheme), :mod:`.planar` (kinematic mappings,
 :class:`PlanarMotion`), :mod:`.interpolate` (schemes by name), :mod:`.quartic` (Wagner's C2
 quartic scheme), :mod:`.quaternion` and :mod:`.spatial` (spherical and spatial motions),
-:mod:`.fourbar` (spherical four-bars), :mod:`.motion_json` (the JSON form); errors in :mod:`ratmotion.errors`.
+:mod:`.fourbar` (spherical four-bars), :mod:`.motion_json` (the JSON form),
+:mod:`.intersections` (certified trajectory intersections, Remark 2), :mod:`.control_structure`
+(control positions from other forms of a motion, Corollary 1; quasi-elliptic maps); errors in
+:mod:`ratmotion.errors`.
 """
 
 from __future__ import annotations
@@ -44,6 +47,18 @@ _WHERE = {
     "pose_to_image": "ratmotion.motions.planar",
     "pose_to_matrix": "ratmotion.motions.planar",
     "RationalMotion": "ratmotion.motions.rational",
+    "ParameterBrackets": "ratmotion.motions.intersections",
+    "TrajectoryMeetings": "ratmotion.motions.intersections",
+    "circle_crossings": "ratmotion.motions.intersections",
+    "line_crossings": "ratmotion.motions.intersections",
+    "line_through": "ratmotion.motions.intersections",
+    "trajectory_meetings": "ratmotion.motions.intersections",
+    "bv_curve": "ratmotion.motions.control_structure",
+    "change_frames": "ratmotion.motions.control_structure",
+    "motion_from_bv_curve": "ratmotion.motions.control_structure",
+    "motion_from_power_basis": "ratmotion.motions.control_structure",
+    "motion_from_rotation_polynomials": "ratmotion.motions.control_structure",
+    "quasi_elliptic_map": "ratmotion.motions.control_structure",
 }
 
 __all__ = list(_WHERE)
