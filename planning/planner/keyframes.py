@@ -42,8 +42,10 @@ from a scene or from geometry):
    guarantee ``delta / 2``).  Steps: re-timing for even body speed (knot intervals
    proportional to the body's arc length ``int |x'| + r_body |omega|`` over each interval of
    the current motion), and moving an inner keyframe toward the pose its neighbours predict
-   (linear in time between them: ``0.5`` and ``0.2`` of the way), keyframes nearest the peak of
-   ``J`` first.  A step is taken when it lowers ``J`` by at least ``FAIR_GAIN``; a keyframe
+   (linear in time between them: ``FAIR_MOVES``, 0.2 of the way), the ``FAIR_KEYFRAMES`` (4)
+   keyframes nearest the peak of ``J`` in each pass, nearest first (on the 42 generated scenes of
+   ``benchmarks/gen_scenes.py`` the steps of 0.5 and the keyframes ranked 5th and 6th were
+   accepted in 4 % and 3 % of their trials and cost 45 % of the trials).  A step is taken when it lowers ``J`` by at least ``FAIR_GAIN``; a keyframe
    whose moves failed is not tried again until a step moves a keyframe within two of it (or
    re-times the motion), one already where its neighbours predict is not tried, and the
    re-timing is not tried again until a keyframe moves.  The number of trial motions is
@@ -110,6 +112,8 @@ __all__ = [
     "fairness",
     "FAIR_TRIALS",
     "FAIR_GAIN",
+    "FAIR_MOVES",
+    "FAIR_KEYFRAMES",
     "plan_problem",
     "plan_scene",
 ]
@@ -135,6 +139,12 @@ FAIR_TRIALS = (6, 2)
 #: Smallest relative decrease of ``J`` for which the fairing stage takes a step (smaller gains
 #: cost a trial round each and change the motion by less than the sampling of ``J`` resolves).
 FAIR_GAIN = 0.005
+#: Fractions of the way toward its neighbours' prediction that a keyframe is moved by, tried
+#: in turn, and how many keyframes (nearest the peak of ``J`` first) a pass tries: the
+#: generated scenes' plan time over OMPL's fell from 1.34 to 1.07 (median) when 0.5 and the
+#: 5th and 6th keyframes were dropped, the peak-acceleration ratio rose from 0.45 to 0.55.
+FAIR_MOVES = (0.2,)
+FAIR_KEYFRAMES = 4
 #: Weight of the root-mean-square term of the fairness measure (:func:`fairness`).
 FAIR_RMS_WEIGHT = 0.2
 
@@ -719,7 +729,7 @@ class _Search:
             # (b) keyframes toward their neighbours' prediction, nearest the peak first
             inner = [i for i in range(1, len(K) - 1) if not fixed[i] and i not in stale]
             inner.sort(key=lambda i: abs(float(K[i]) - peak))
-            for i in inner[:6]:
+            for i in inner[:FAIR_KEYFRAMES]:
                 if trials >= budget or perf_counter() >= deadline:
                     break
                 s_ = (K[i] - K[i - 1]) / (K[i + 1] - K[i - 1])
@@ -728,7 +738,7 @@ class _Search:
                 if self.pose_steps(np.stack([P[i], target]))[0] <= 1e-6 * span:
                     stale.add(i)  # already where its neighbours predict: no trial
                     continue
-                for f in (0.5, 0.2):
+                for f in FAIR_MOVES:
                     P2 = P.copy()
                     P2[i] = _blend(P[i], target, f, planar)
                     if attempt(K, P2):
