@@ -17,6 +17,7 @@ ratmotion.cli``, ``importlib.import_module("...")``) and Python code in a string
 from __future__ import annotations
 
 import ast
+import functools
 import re
 from pathlib import Path
 
@@ -98,10 +99,16 @@ def imported_names(name: str, path: Path, known: set[str]) -> set[str]:
 
 
 def import_graph() -> dict[str, set[str]]:
-    """Module -> the ratmotion modules it imports."""
+    """Module -> the ratmotion modules it imports (parsed once per test process: the sources
+    do not change while the tests run)."""
+    return {name: set(found) for name, found in _import_graph().items()}
+
+
+@functools.lru_cache(maxsize=1)
+def _import_graph() -> dict[str, frozenset[str]]:
     mods = modules()
     known = set(mods)
-    return {name: imported_names(name, path, known) for name, path in mods.items()}
+    return {name: frozenset(imported_names(name, path, known)) for name, path in mods.items()}
 
 
 def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
