@@ -176,3 +176,28 @@ def test_deterministic_across_processes(tmp_path):
         assert r.returncode == 0, r.stderr.decode()
         outs.append((out / "motion.json").read_bytes())
     assert outs[0] == outs[1]
+
+
+def test_plan_shows_progress_with_elapsed_times(tmp_path, capsys):
+    """Without --json, each stage prints one line on stderr as it ends, with the elapsed time;
+    the fairing line agrees with result.json; --quiet and --json print none."""
+    import re
+
+    code = main(["plan", str(CLUTTERED), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 0
+    parsed = [re.fullmatch(r"\[\s*(\d+\.\d\d) s\] (\w+): (.+)", line) for line in err]
+    assert all(parsed), err
+    stages = [m.group(2) for m in parsed]
+    assert stages[0] == "straight" and stages[1] == "polyline" and "repair" in stages
+    assert stages[-1] == "fair" and stages.index("prune") > stages.index("repair")
+    times = [float(m.group(1)) for m in parsed]
+    assert times == sorted(times)
+    doc = json.loads((tmp_path / "o" / "result.json").read_text())
+    fairing = doc["fairness"]
+    assert parsed[-1].group(3).startswith(f"{fairing['accepted']} of {fairing['trials']} trials")
+    steps = [m for m in parsed if m.group(2) == "fair" and "accepted (trial" in m.group(3)]
+    assert len(steps) == fairing["accepted"]
+    for argv in (["--quiet"], ["--json"]):
+        assert main(["plan", str(CLUTTERED), "--out", str(tmp_path / "q"), *argv]) == 0
+        assert capsys.readouterr().err == ""

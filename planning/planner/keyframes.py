@@ -70,6 +70,7 @@ limit cuts a stage short.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from time import perf_counter
 from typing import TYPE_CHECKING, Any
@@ -114,9 +115,13 @@ __all__ = [
     "FAIR_GAIN",
     "FAIR_MOVES",
     "FAIR_KEYFRAMES",
+    "Progress",
     "plan_problem",
     "plan_scene",
 ]
+
+#: What a search tells as each stage ends: ``progress(stage, line)`` (:func:`plan_problem`).
+Progress = Callable[[str, str], None]
 
 #: Verdicts of a search: a certified motion, no path from the planner, budget spent.
 VERDICTS = ("free", "no_path", "budget")
@@ -598,9 +603,11 @@ class PlanResult:
 class _Search:
     """Interpolation and certification of keyframe sets for one problem (timed by stage)."""
 
-    def __init__(self, prob: PlanProblem, stages: dict) -> None:
+    def __init__(self, prob: PlanProblem, stages: dict,
+                 progress: Progress | None = None) -> None:
         self.prob = prob
         self.stages = stages
+        self.say = progress or (lambda stage, line: None)
         self._known: tuple | None = None  # (times, poses, interpolation) of choose_scheme
         self.space = space_of(prob)
         # prepared once per problem: every certified check of the search reuses them
@@ -713,6 +720,7 @@ class _Search:
             K, P, motion, scheme = K2, P2, m2, s2
             J, peak, lens = got
             accepted += 1
+            self.say("fair", f"step {accepted} accepted (trial {trials}): fairness J {J:.4g}")
             return True
 
         improved = True
@@ -873,7 +881,13 @@ def _repair(prob: PlanProblem, search: "_Search", T: NDArray, poly: NDArray, K: 
         collisions = [(t, o) for _, t, o in found]
         away = [int(i) for i in search.outside(motion, K) if i not in {f[0] for f in found}]
         if not found and not away:
+            search.say("repair", f"certified free with {len(K)} keyframes after {iterations} "
+                                 f"repair round{'' if iterations == 1 else 's'}")
             return _Repaired(K, P, motion, scheme, cert_free, iterations, collisions)
+        search.say("repair", f"round {iterations + 1}: {len(found)} colliding interval"
+                             f"{'' if len(found) == 1 else 's'}"
+                             + (f", {len(away)} leaving the bounds" if away else "")
+                             + f" among {len(K) - 1} (keyframes added)")
         reason = None
         if iterations >= prob.max_iterations:
             reason = f"{prob.max_iterations} repair rounds"
@@ -919,6 +933,7 @@ def _prune(search: "_Search", rep: _Repaired, fixed_t: set, J0: float, c_req: fl
             j += 1
             continue
         K, P, motion, scheme = K2, P2, m2, s2
+    search.say("prune", f"{len(K)} keyframes kept of {len(rep.K)}")
     return K, P, motion, scheme
 
 
@@ -958,11 +973,17 @@ def _straight(prob: PlanProblem, search: "_Search") -> tuple | None:
     return K, P, motion, scheme, cert
 
 
-def plan_problem(prob: PlanProblem) -> PlanResult:
-    """Run the keyframe search on a prepared problem (see the module docstring)."""
+def plan_problem(prob: PlanProblem, progress: Progress | None = None) -> PlanResult:
+    """Run the keyframe search on a prepared problem (see the module docstring).
+
+    ``progress(stage, line)``, when given, is told what each stage did as it ends: ``straight``,
+    ``polyline``, ``repair`` (each round), ``prune``, ``fair`` (each accepted step) and
+    ``time_scale`` (for a command to print; it must not raise)."""
     run = _Run(prob)
-    search = _Search(prob, run.stages)
+    search = _Search(prob, run.stages, progress)
     got = _straight(prob, search)
+    search.say("straight", "the straight motion is certified free: no planner needed"
+               if got is not None else "the straight motion is not free: planning")
     if got is not None:
         K, P, motion, scheme, cert_free = got
         run.polyrows = np.column_stack([K, P])
@@ -978,7 +999,10 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
                           cert_free.min_distance, 0, scheme, report)
     poly, fixed, note = _polyline(prob, run.stages)
     if poly is None:
+        search.say("polyline", f"no path: {note}")
         return run.result("no_path", note)
+    search.say("polyline", f"OMPL {prob.planner}: {len(poly)} poses (planning "
+                           f"{run.stages['plan']:.2f} s, simplifying {run.stages['simplify']:.2f} s)")
     T = keyframe_times(poly, prob.radius)
     run.polyrows = np.column_stack([T, poly])
     K, P = split_turns(T, poly, MAX_TURN)
@@ -995,6 +1019,8 @@ def plan_problem(prob: PlanProblem) -> PlanResult:
     J_pruned = J0 if motion is rep.motion else search.fairness(motion, K)
     K, P, motion, scheme, J1, trials, accepted = search.fair(K, P, motion, scheme, fixed, c_req,
                                                              run.deadline)
+    search.say("fair", f"{accepted} of {trials} trials accepted: fairness J {J_pruned:.4g} -> "
+                       f"{J1:.4g}")
     # the repaired motion, unchanged by pruning and fairing, keeps its certificate
     cert_free = rep.cert_free if motion is rep.motion else search.certify(motion, "fair")
     if cert_free.verdict != "free":  # cannot happen: the same motion was certified free
@@ -1043,9 +1069,10 @@ def _quality(motion: Motion, keyframes: int, min_distance: float | None) -> dict
 
 
 def plan_scene(scene: Scene, *, planner: str | None = None, time_limit: float | None = None,
-               seed: int | None = None, limits: dict | None = None
-               ) -> tuple[PlanProblem, PlanResult]:
+               seed: int | None = None, limits: dict | None = None,
+               progress: Progress | None = None) -> tuple[PlanProblem, PlanResult]:
     """Prepare ``scene``'s ``[plan]`` and run the keyframe search; returns (problem, result).
+    ``progress``: see :func:`plan_problem`.
 
     Raises
     ------
@@ -1055,5 +1082,5 @@ def plan_scene(scene: Scene, *, planner: str | None = None, time_limit: float | 
     t0 = perf_counter()
     prob = PlanProblem.from_scene(scene, planner=planner, time_limit=time_limit, seed=seed,
                                   limits=limits)
-    res = plan_problem(prob)
+    res = plan_problem(prob, progress)
     return prob, dataclasses.replace(res, seconds=perf_counter() - t0)

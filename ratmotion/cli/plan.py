@@ -37,8 +37,10 @@ import argparse
 import json
 import os
 import shutil
+import sys
 import tempfile
 from pathlib import Path
+from time import perf_counter
 from typing import Any
 
 from ratmotion.errors import InvalidInputError, RatmotionError
@@ -78,12 +80,22 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                             f"motion is time-scaled to respect every limit given (default: "
                             f"[plan] {key.replace('-', '_')}, none)")
     p.add_argument("--json", action="store_true", help="print result.json on stdout, nothing else")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress lines on stderr (--json prints none either)")
     p.add_argument("--export", metavar="FILE", help="also write the certified motion sampled at 201 "
                    "poses: FILE.csv (t and pose columns) or FILE.path (OMPL's printAsMatrix text)")
     p.add_argument("--rate", metavar="HZ", type=float, default=None,
                    help="with --export: samples per second of the time-scaled motion (default: 201 "
                         "evenly spaced samples)")
     return p
+
+
+def _progress_printer(t0: float):
+    """A progress hook of :func:`~ratmotion.planning.planner.keyframes.plan_scene` printing
+    ``[   1.23 s] stage: what it did`` on stderr as each stage ends."""
+    def say(stage: str, line: str) -> None:
+        print(f"[{perf_counter() - t0:7.2f} s] {stage}: {line}", file=sys.stderr, flush=True)
+    return say
 
 
 def write_outputs(out_dir: Path, files: dict[str, bytes | None], picture: Any = None) -> None:
@@ -113,7 +125,6 @@ def write_outputs(out_dir: Path, files: dict[str, bytes | None], picture: Any = 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
-    from time import perf_counter
 
     t0 = perf_counter()
     from ratmotion.motions.motion_json import dumps_motion
@@ -142,8 +153,10 @@ def run(args: argparse.Namespace) -> int:
         if rate is not None and not getattr(args, "export", None):
             raise InvalidInputError("--rate: needs --export FILE (the samples it sets the rate of)")
         scene = load_scene(args.scene)
+        quiet = args.json or getattr(args, "quiet", False)
         prob, res = plan_scene(scene, planner=args.planner, time_limit=args.time_limit,
-                               seed=args.seed, limits=limits)
+                               seed=args.seed, limits=limits,
+                               progress=None if quiet else _progress_printer(t0))
     except RatmotionError as error:
         return emit_errors(args.scene, error, args.json,
                            flags=[k for k, v in given.items() if v is not None])
