@@ -12,7 +12,8 @@ Modules: :mod:`.bspline` (B-spline machinery, the one de Casteljau splitter),
 :mod:`.rational` (:class:`RationalMotion`, what planar and spatial motions share, and the
 result type of every interpolation scheme), :mod:`.planar` (kinematic mappings,
 :class:`PlanarMotion`), :mod:`.interpolate` (schemes by name), :mod:`.quartic` (Wagner's C2
-quartic scheme), :mod:`.quaternion` and :mod:`.spatial` (spherical and spatial motions),
+quartic scheme; its steps in :mod:`.quartic_estimate`, :mod:`.quartic_insert`,
+:mod:`.quartic_lambda` and :mod:`.quartic_bezier`), :mod:`.quaternion` and :mod:`.spatial` (spherical and spatial motions),
 :mod:`.fourbar` (spherical four-bars), :mod:`.motion_json` (the JSON form),
 :mod:`.intersections` (certified trajectory intersections, Remark 2), :mod:`.control_structure`
 (control positions from other forms of a motion, Corollary 1; quasi-elliptic maps); errors in

@@ -14,12 +14,15 @@ __all__ = ["preload_modules"]
 _ROWS = ("ratmotion.planning.scene.loader", "ratmotion.planning.tasks.results",
          "ratmotion.planning.scene.convert", "ratmotion.motions.motion_json",
          "ratmotion.planning.spaces")
+#: Wagner's quartic scheme (``ratmotion.motions.interpolate`` imports it when used): the modules
+#: of its steps, then its public entry.
+_QUARTIC = ("ratmotion.motions.quartic_estimate", "ratmotion.motions.quartic_insert",
+            "ratmotion.motions.quartic_lambda", "ratmotion.motions.quartic_bezier",
+            "ratmotion.motions.quartic")
 #: Modules the rows of each task need besides.
 _TASKS = {
-    "check": ("ratmotion.geometry.certify", "ratmotion.motions.interpolate",
-              "ratmotion.motions.quartic"),
-    "sweep": ("ratmotion.geometry.sweep", "ratmotion.motions.interpolate",
-              "ratmotion.motions.quartic"),
+    "check": ("ratmotion.geometry.certify", "ratmotion.motions.interpolate", *_QUARTIC),
+    "sweep": ("ratmotion.geometry.sweep", "ratmotion.motions.interpolate", *_QUARTIC),
     "plan": ("ratmotion.planning.planner.keyframes", "ratmotion.planning.planner.ompl_adapter"),
 }
 
