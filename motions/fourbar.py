@@ -19,8 +19,10 @@ Conventions
   ``q^-1 r``).
 
 Problems of §5: :func:`approximate_fourbar` (problem 1: a C2 cubic quaternion B-spline within a
-requested error), :func:`synthesize_fourbar` (problem 2: least squares on eq. 16 with a seeded
-global search; :func:`synthesize_from_motion` with a NURBS motion as the input),
+requested error, with the certified bound of :func:`approximation_bound`),
+:func:`synthesize_fourbar` (problem 2: least squares on eq. 16 with a deterministic global
+search in the data's canonical frames, :func:`canonical_frames`;
+:func:`synthesize_from_motion` with a NURBS motion as the input),
 :func:`constrained_motion` (problem 3: a NURBS motion through the displacements whose extra
 control points keep the four-bar constraints) and :func:`synthesize_resampled` (the paper's
 example: spline through the displacements, resampled, then problem 2).  Defects are decided
@@ -40,8 +42,11 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from ratmotion.errors import InterpolationError, InvalidInputError
-from .quaternion import align_signs, quaternion_to_matrix, rotation_angle
+from .bspline import de_casteljau_split
+from .quaternion import (align_signs, bezier_motion_matrices, quat_conjugate, quat_multiply, quaternion_to_matrix,
+                         rotation_angle)
 from .spatial import SphericalMotion, interpolate_spherical
+from .tolerances import EPS, rounding_margin
 
 __all__ = [
     "LINKAGE_TYPES",
@@ -65,6 +70,17 @@ __all__ = [
     "representative_angles",
     "FourBarApproximation",
     "approximate_fourbar",
+    "BOUND_REL_GAP",
+    "BOUND_MAX_DEPTH",
+    "BOUND_MAX_INTERVALS",
+    "BOUND_METRICS",
+    "ApproximationBound",
+    "coupler_speed_bound",
+    "coupler_acceleration_bound",
+    "approximation_bound",
+    "canonical_frames",
+    "START_SEPARATION",
+    "PIVOT_SPREAD_MIN",
     "fit_dyads",
     "reach_order",
     "branch_defects",
@@ -126,11 +142,35 @@ quat_to_matrix = quaternion_to_matrix
 
 
 def matrix_to_quat(r: ArrayLike) -> NDArray:
-    """Unit quaternions (..., 4), scalar last, of rotation matrices ``r`` (..., 3, 3)."""
+    """Unit quaternions (..., 4), scalar last, of rotation matrices ``r`` (..., 3, 3).
+
+    Shepperd's method: the quaternion component of largest magnitude is found from the
+    diagonal (``4 q_k^2 = 1 + 2 R_kk - tr R`` for the vector part, ``4 w^2 = 1 + tr R``) and the
+    other three from the off-diagonal sums and differences divided by it, so that no component
+    is obtained from a cancelling square root.  The sign is not fixed (``q`` and ``-q`` are the
+    same rotation).
+    """
     r = np.asarray(r, dtype=float)
-    flat = r.reshape(-1, 3, 3)
-    q = Rotation.from_matrix(flat).as_quat()
-    return q.reshape(r.shape[:-2] + (4,))
+    shape = r.shape[:-2]
+    m = r.reshape(-1, 3, 3)
+    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    one = 1.0 + 2.0 * np.stack([m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], -1) - tr[:, None]  # 4 q_k^2
+    k = np.argmax(np.concatenate([one, 1.0 + tr[:, None]], -1), -1)
+    s_x = m[:, 2, 1] - m[:, 1, 2]
+    s_y = m[:, 0, 2] - m[:, 2, 0]
+    s_z = m[:, 1, 0] - m[:, 0, 1]
+    a_xy = m[:, 0, 1] + m[:, 1, 0]
+    a_xz = m[:, 0, 2] + m[:, 2, 0]
+    a_yz = m[:, 1, 2] + m[:, 2, 1]
+    cand = np.stack([
+        np.stack([one[:, 0], a_xy, a_xz, s_x], -1),
+        np.stack([a_xy, one[:, 1], a_yz, s_y], -1),
+        np.stack([a_xz, a_yz, one[:, 2], s_z], -1),
+        np.stack([s_x, s_y, s_z, 1.0 + tr], -1),
+    ], 1)
+    q = cand[np.arange(len(m)), k]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q.reshape(shape + (4,))
 
 
 def image_distance(q: ArrayLike, r: ArrayLike) -> NDArray:
@@ -438,6 +478,12 @@ class SphericalFourBar:
             raise InvalidInputError("m1, m2: fixed pivots coincide or are antipodal")
         if np.linalg.norm(_cross(self.p1, self.p2)) < 1e-9:
             raise InvalidInputError("p1, p2: moving pivots coincide or are antipodal")
+        # constants of the position analysis: the tangent frame (u, w) at m1 with u toward m2,
+        # the body frame of (p1, p2), cos/sin of the link angles
+        u = _unit(self.m2 - np.dot(self.m2, self.m1) * self.m1)
+        object.__setattr__(self, "_closure", (
+            u, _cross(self.m1, u), _frame(self.p1, self.p2), np.cos(self.a), np.sin(self.a),
+            float(np.clip(self.p1 @ self.p2, -1.0, 1.0)), np.cos(self.c)))
 
     # -- constructors ---------------------------------------------------------------------------
     @classmethod
@@ -531,20 +577,31 @@ class SphericalFourBar:
     def positions(self, theta: ArrayLike, sigma: ArrayLike = 1) -> NDArray:
         """Coupler displacements (unit quaternions, shape(theta) + (4,)) at input angles
         ``theta`` on assembly branches ``sigma`` (+-1, broadcast); NaN where the linkage does
-        not assemble.  Signs are not aligned."""
+        not assemble.  Signs are not aligned.
+
+        Loop closure (:func:`_loop_closure`, inlined with the linkage's constants): ``P1`` at
+        ``theta``, ``P2 = alpha m2 + beta P1 + gamma (m2 x P1)``; the coupler rotation maps the
+        frame of ``(p1, p2)`` onto the frame of ``(P1, P2)``."""
         theta = np.asarray(theta, dtype=float)
         sigma = np.broadcast_to(np.asarray(sigma, dtype=float), theta.shape)
-        p1w, al, be, k, s2 = _loop_closure(self.m1, self.m2, self.a, self.b, self.c, theta)
-        ok = (k >= -1e-12) & (s2 > 1e-15)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            gam = sigma * np.sqrt(np.where(ok, np.maximum(k, 0.0), 0.0) / np.where(ok, s2, 1.0))
+        u, w, eb, ca, sa, cb, cc = self._closure
+        p1w = ca * self.m1 + sa * (np.cos(theta)[..., None] * u + np.sin(theta)[..., None] * w)
+        d = p1w @ self.m2
+        s2 = 1.0 - d * d
+        ok = s2 > 1e-15
+        s2 = np.where(ok, s2, 1.0)
+        al = (cc - cb * d) / s2
+        be = (cb - cc * d) / s2
+        k = 1.0 - (al * al + be * be + 2.0 * al * be * d)
+        ok &= k >= -1e-12
+        gam = sigma * np.sqrt(np.where(ok, np.maximum(k, 0.0), 0.0) / s2)
         p2w = al[..., None] * self.m2 + be[..., None] * p1w + gam[..., None] * _cross(self.m2, p1w)
-        ew = _frame(p1w, p2w)
-        eb = _frame(self.p1, self.p2)
-        r = ew @ eb.T
-        shape = theta.shape
-        r = np.where(ok[..., None, None], r, np.eye(3))
-        q = matrix_to_quat(r.reshape(-1, 3, 3)).reshape(shape + (4,))
+        v = p2w - np.sum(p2w * p1w, -1, keepdims=True) * p1w
+        with np.errstate(invalid="ignore", divide="ignore"):  # NaN only where not assembled
+            v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+        ew = np.stack([p1w, v, _cross(p1w, v)], -1)
+        r = np.where(ok[..., None, None], ew @ eb.T, np.eye(3))
+        q = matrix_to_quat(r)
         return np.where(ok[..., None], q, np.nan)
 
     def input_range(self) -> tuple[float | None, float | None, bool]:
@@ -614,9 +671,12 @@ class SphericalFourBar:
         return _type_name(bool(crank_by_position_analysis(g, a, b, c)), bool(crank_by_position_analysis(g, c, b, a)),
                           lambda: bool(crank_by_position_analysis(a, b, c, g) or crank_by_position_analysis(c, b, a, g)))
 
-    def nearest(self, quats: ArrayLike, samples: int = 720, iters: int = 40) -> NearestPositions:
-        """Nearest coupler positions to displacements (N, 4): dense sampling of every loop,
-        then golden-section refinement of the loop parameter (vectorized over N)."""
+    def nearest(self, quats: ArrayLike, samples: int = 720, iters: int = 8) -> NearestPositions:
+        """Nearest coupler positions to displacements (N, 4): dense sampling of every loop
+        (``samples`` per branch), then ``iters`` steps of safeguarded successive parabolic
+        interpolation of the squared distance ``d(u)^2`` (smooth in the loop parameter ``u``,
+        also where the distance reaches 0) inside the bracket of the best sample's neighbours,
+        a golden-section step wherever the parabola is unusable (vectorized over N)."""
         q = _normalize_quats(quats)
         loops = self.loops()
         if not loops:
@@ -631,49 +691,55 @@ class SphericalFourBar:
         u_all, l_all, q_all = np.concatenate(us), np.concatenate(ls), np.concatenate(qs)
         steps = [image_distance(x, np.roll(x, -1, axis=0)) for x in qs]
         spacing = float(np.nanmax(np.concatenate(steps)))
-        j = np.empty(len(q), dtype=int)
-        d0 = np.empty(len(q))
-        for s in range(0, len(q), 128):  # blocks bound the (block, samples, 4) temporaries
-            dist = image_distance(q[s : s + 128, None, :], q_all[None, :, :])
-            dist = np.where(np.isnan(dist), np.inf, dist)
-            j[s : s + 128] = np.argmin(dist, axis=1)
-            d0[s : s + 128] = np.min(dist, axis=1)
+        # the nearest sample has the largest |q . x| (the distance is arccos of it); its
+        # distance is then computed accurately
+        dots = np.abs(q @ np.where(np.isnan(q_all), 0.0, q_all).T)
+        dots[:, np.isnan(q_all[:, 0])] = -1.0
+        j = np.argmax(dots, axis=1)
+        d0 = image_distance(q, q_all[j])
+        d0 = np.where(np.isnan(d0), np.inf, d0)
         u0, li = u_all[j], l_all[j]
         periods = np.array([lp.period for lp in loops])[li]
-        h = periods / np.array([len(x) for x in us])[li]
-        lo_u, hi_u = u0 - h, u0 + h
-
-        def f(uu):
-            out = np.empty(len(uu))
-            for i, lp in enumerate(loops):
-                sel = li == i
-                if np.any(sel):
-                    out[sel] = image_distance(q[sel], self.loop_positions(lp, uu[sel]))
-            return np.where(np.isnan(out), np.inf, out)
-
-        gr = (np.sqrt(5.0) - 1.0) / 2.0
-        xa, xb = lo_u, hi_u
-        xc, xd = xb - gr * (xb - xa), xa + gr * (xb - xa)
-        fc, fd = f(xc), f(xd)
-        for _ in range(iters):
-            left = fc < fd  # the minimum lies in [xa, xd]
-            xb = np.where(left, xd, xb)
-            xa = np.where(left, xa, xc)
-            x_new = np.where(left, xb - gr * (xb - xa), xa + gr * (xb - xa))
-            f_new = f(x_new)
-            xc, xd, fc, fd = (
-                np.where(left, x_new, xd),
-                np.where(left, xc, x_new),
-                np.where(left, f_new, fd),
-                np.where(left, fc, f_new),
-            )
-        lo_u, hi_u = xa, xb
-        um = 0.5 * (lo_u + hi_u)
-        dm = f(um)
-        better = dm < d0
-        u_best = np.mod(np.where(better, um, u0), periods)
-        d_best = np.where(better, dm, d0)
         kinds = np.array([lp.kind == "rocker" for lp in loops])[li]
+        u_best, d_best = u0, d0
+        if int(iters) > 0:
+            h = periods / np.array([len(x) for x in us])[li]
+
+            def g(uu):  # squared distance at loop parameters uu (one position analysis)
+                theta, sigma = np.empty(len(uu)), np.empty(len(uu))
+                for i, lp in enumerate(loops):
+                    sel = li == i
+                    theta[sel], sigma[sel] = lp.theta_sigma(uu[sel])
+                d = image_distance(q, self.positions(theta, sigma))
+                return np.where(np.isnan(d), np.inf, d * d)
+
+            xa, xb, xc = u0 - h, u0, u0 + h  # the best sample and its neighbours: a bracket
+            ga, gb, gc = g(xa), d0 * d0, g(xc)
+            for _ in range(int(iters)):
+                # vertex of the parabola through (xa, ga), (xb, gb), (xc, gc)
+                p1, p2 = (xb - xa) * (gb - gc), (xb - xc) * (gb - ga)
+                den = 2.0 * (p1 - p2)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    x = xb - ((xb - xa) * p1 - (xb - xc) * p2) / den
+                wide_right = (xc - xb) > (xb - xa)
+                golden = np.where(wide_right, xb + 0.381966 * (xc - xb), xb - 0.381966 * (xb - xa))
+                ok = np.isfinite(x) & (x > xa) & (x < xc) & (np.abs(x - xb) > 1e-15 * np.abs(xc - xa))
+                x = np.where(ok, x, golden)
+                gx = g(x)
+                better = gx < gb
+                right = x > xb
+                # keep a bracket (xa < xb < xc, gb the smallest) around the best point
+                na = np.where(better & right, xb, np.where(~better & ~right, x, xa))
+                nga = np.where(better & right, gb, np.where(~better & ~right, gx, ga))
+                nc = np.where(better & ~right, xb, np.where(~better & right, x, xc))
+                ngc = np.where(better & ~right, gb, np.where(~better & right, gx, gc))
+                xb, gb = np.where(better, x, xb), np.where(better, gx, gb)
+                xa, ga, xc, gc = na, nga, nc, ngc
+            dm = np.sqrt(gb)
+            better = dm < d0
+            u_best = np.where(better, xb, u0)
+            d_best = np.where(better, dm, d0)
+        u_best = np.mod(u_best, periods)
         sub = np.where(kinds & (u_best >= 1.0), 1, 0)
         return NearestPositions(_ro(d_best), _ro(li, int), _ro(u_best), _ro(2 * li + sub, int), spacing)
 
@@ -715,6 +781,17 @@ def _input_interval(g, a, b, c):
 # Quaternion B-splines (problems 1 and 3)
 
 
+#: Refinement of :func:`approximation_bound` stops where every interval's upper bound is within
+#: this relative gap of the largest distance found.
+BOUND_REL_GAP = 0.05
+#: Deepest bisection of a Bezier span in :func:`approximation_bound`.
+BOUND_MAX_DEPTH = 40
+#: Largest number of intervals refined at once by :func:`approximation_bound`.
+BOUND_MAX_INTERVALS = 1 << 18
+#: The metrics of :func:`approximation_bound`.
+BOUND_METRICS: tuple[str, ...] = ("image", "points", "radius")
+
+
 @dataclass(frozen=True, eq=False)
 class FourBarApproximation:
     """Problem 1 result: ``motion`` (a spherical motion of a C2 cubic quaternion B-spline,
@@ -722,7 +799,11 @@ class FourBarApproximation:
     ``loop`` of ``linkage``.  The coupler position matched with ``motion(t)`` is the loop position
     at ``u = loop_parameter(t)`` (piecewise linear through ``table_t``, ``table_u``: ``t`` is
     the arc length of the sampled loop).  ``error_rad``: max image-space distance between the
-    two over ``check_points`` parameters; ``segments``: number of spline spans."""
+    two over ``check_points`` parameters (a sampled figure); ``segments``: number of spline
+    spans.  ``bound``: the certified image-space bound of :func:`approximation_bound` (over
+    every parameter, not only the checks), ``error_bound_rad`` its upper value
+    (``error_rad <= error_bound_rad``); ``point_bound``: the bound for the body points or the
+    radius asked for (None otherwise)."""
 
     linkage: SphericalFourBar
     loop: Loop
@@ -733,6 +814,13 @@ class FourBarApproximation:
     check_points: int
     table_t: NDArray
     table_u: NDArray
+    bound: ApproximationBound | None = None
+    point_bound: ApproximationBound | None = None
+
+    @property
+    def error_bound_rad(self) -> float:
+        """The certified upper bound of the image-space error (radians), NaN if not computed."""
+        return float("nan") if self.bound is None else self.bound.upper
 
     def loop_parameter(self, t: ArrayLike) -> NDArray:
         """Loop parameter ``u`` matched with motion parameter ``t``."""
@@ -748,6 +836,11 @@ def approximate_fourbar(
     max_segments: int = 4096,
     check_factor: int = 16,
     table_size: int = 8192,
+    certify: bool = True,
+    certified: bool = False,
+    points: ArrayLike | None = None,
+    radius: float | None = None,
+    rel_gap: float = BOUND_REL_GAP,
 ) -> FourBarApproximation:
     """Problem 1 (§5): a C2 cubic quaternion B-spline motion approximating a coupler loop within
     ``tolerance_rad`` (image-space angle), doubling the number of spans until met.
@@ -756,14 +849,19 @@ def approximate_fourbar(
     image-space arc length; the spline interpolates sign-aligned positions at uniform arc
     length (periodic when the quaternion loop closes with the same sign, not-a-knot ends
     otherwise), and the error is checked at ``check_factor`` parameters per span against the
-    position analysis.  Raises :class:`InterpolationError` if ``max_segments`` spans do not
-    suffice.
+    position analysis.  With ``certify`` (default) the result carries the certified bound of
+    :func:`approximation_bound` (``bound``, ``error_bound_rad``) and, with ``points`` or
+    ``radius``, the body-point bound (``point_bound``); with ``certified`` the spans are
+    doubled until the certified bound, not only the sampled error, meets the tolerance.
+    Raises :class:`InterpolationError` if ``max_segments`` spans do not suffice.
     """
     if not (np.isfinite(tolerance_rad) and tolerance_rad > 0):
         raise InvalidInputError(f"tolerance_rad: {tolerance_rad!r} must be > 0")
     loops = linkage.loops()
     if not (0 <= loop < len(loops)):
         raise InvalidInputError(f"loop: {loop} not in [0, {len(loops)})")
+    if points is not None and radius is not None:
+        raise InvalidInputError("points, radius: give one of them, not both")
     lp = loops[loop]
     tu = np.linspace(0.0, lp.period, int(table_size) + 1)
     tq = align_signs(linkage.loop_positions(lp, tu))
@@ -786,13 +884,434 @@ def approximate_fourbar(
         err = float(np.max(image_distance(_unit(spl(tc)), exact(tc))))
         if err <= tolerance_rad:
             motion = SphericalMotion.from_quaternion_curve(3, spl.t, spl.c)
-            return FourBarApproximation(
+            res = FourBarApproximation(
                 linkage, lp, motion, err, float(tolerance_rad), m, len(tc), _ro(tt), _ro(tu)
             )
+            if not (certify or certified):
+                return res
+            bnd = approximation_bound(res, rel_gap=rel_gap)
+            if not certified or bnd.upper <= tolerance_rad:
+                pb = None
+                if points is not None or radius is not None:
+                    pb = approximation_bound(res, points=points, radius=radius, rel_gap=rel_gap)
+                return FourBarApproximation(**{**res.__dict__, "bound": bnd, "point_bound": pb})
+            err = bnd.upper
         m *= 2
     raise InterpolationError(
         f"tolerance_rad: {tolerance_rad!r} not met with {max_segments} spans (error {err:.3g})"
     )
+
+
+# ------------------------------------------------------------------------------------------------
+# Certified approximation error of problem 1
+
+
+
+
+@dataclass(frozen=True)
+class ApproximationBound:
+    """A certified bound of the distance between a coupler loop and its NURBS motion
+    (:func:`approximation_bound`).
+
+    ``upper`` bounds, over the whole parameter range, the distance between ``motion(t)`` and
+    the coupler position matched with it (``FourBarApproximation.loop_parameter``); it bounds
+    both one-sided (Hausdorff) distances between the two motions too, as the matching maps the
+    motion's range onto the whole loop.  ``metric``: ``"image"`` (radians, the elliptic metric
+    of the image space, ``arccos |q . r|``), ``"points"`` (the largest distance of the given
+    body points, in their unit) or ``"radius"`` (every body point within ``radius`` of the
+    origin).  ``lower``: the largest distance found, at the centres of the final intervals (a
+    lower bound of the same supremum).  ``intervals``: final intervals; ``depth``: the deepest
+    bisection below a Bezier span; ``converged``: ``upper <= (1 + rel_gap) lower`` was reached
+    (else the refinement stopped at :data:`BOUND_MAX_DEPTH` or
+    :data:`BOUND_MAX_INTERVALS`, and ``upper`` still holds).
+    """
+
+    metric: str
+    upper: float
+    lower: float
+    intervals: int
+    depth: int
+    converged: bool
+
+
+def _cos_range(x0: NDArray, x1: NDArray) -> tuple[NDArray, NDArray]:
+    """``(min, max)`` of ``cos`` over the intervals ``[x0, x1]`` (elementwise, ``x0 <= x1``)."""
+    c0, c1 = np.cos(x0), np.cos(x1)
+    has_max = np.ceil(x0 / _TWO_PI) * _TWO_PI <= x1
+    has_min = np.ceil((x0 - np.pi) / _TWO_PI) * _TWO_PI + np.pi <= x1
+    return np.where(has_min, -1.0, np.minimum(c0, c1)), np.where(has_max, 1.0, np.maximum(c0, c1))
+
+
+def _abs_sin_max(x0: NDArray, x1: NDArray) -> NDArray:
+    """The maximum of ``|sin|`` over the intervals ``[x0, x1]``."""
+    peak = np.ceil((x0 - np.pi / 2) / np.pi) * np.pi + np.pi / 2 <= x1
+    return np.where(peak, 1.0, np.maximum(np.abs(np.sin(x0)), np.abs(np.sin(x1))))
+
+
+def _sinc(x: NDArray) -> NDArray:
+    """``sin x / x`` (1 at 0), decreasing on ``[0, pi]``."""
+    return np.sinc(np.asarray(x, dtype=float) / np.pi)
+
+
+def _rocker_h_lower(linkage: SphericalFourBar, loop: Loop, ta: NDArray, tb: NDArray) -> NDArray:
+    """A lower bound of ``H = G / ((theta - lo)(hi - theta))`` over input angles
+    ``[ta, tb]`` of a rocker loop with limits ``lo, hi`` (``loop.lo``, ``loop.hi``).
+
+    ``G = det[m2, P1, P2]^2 = (d - cos(b + c)) (cos(b - c) - d)`` with the diagonal cosine
+    ``d = cos g cos a + sin g sin a cos theta`` (the Gram determinant: the loop closes iff
+    ``G >= 0``); each factor is ``B (cos theta - cos theta_e)`` up to sign, ``B = sin g sin a``,
+    and vanishes at the limits.  Written with ``cos x - cos y = 2 sin((y + x)/2) sin((y - x)/2)``
+    the quotient is a product of sines of half sums and ``sinc`` of half differences (all
+    arguments in ``[0, pi]``): the sines are concave there (their minimum over an interval is at
+    an end) and ``sinc`` decreases (its minimum is at the largest argument).  A factor that does
+    not vanish (the loop passes through theta = 0 or pi) is bounded by the range of
+    ``cos theta``.
+    """
+    a, b, c, g = linkage.link_angles
+    bb = np.sin(g) * np.sin(a)
+    lo_c = (np.cos(b + c) - np.cos(g) * np.cos(a)) / bb
+    hi_c = (np.cos(b - c) - np.cos(g) * np.cos(a)) / bb
+    cmin, cmax = _cos_range(ta, tb)
+    if loop.lo < 0.0 < loop.hi:  # limits -h, h (through theta = 0): d - cos(b + c) vanishes at both
+        h = loop.hi
+        f1 = 0.5 * bb * _sinc((h + tb) / 2.0) * _sinc((h - ta) / 2.0)
+        f2 = bb * (hi_c - cmax)
+    elif loop.hi > np.pi:  # limits lo, 2 pi - lo (through pi): cos(b - c) - d vanishes at both
+        lo = loop.lo
+        f1 = bb * (cmin - lo_c)
+        f2 = 0.5 * bb * _sinc((tb - lo) / 2.0) * _sinc((_TWO_PI - lo - ta) / 2.0)
+    else:  # limits lo < hi in [0, pi] (or the mirror loop in [-pi, 0]: use |theta|)
+        lo, hi = sorted((abs(loop.lo), abs(loop.hi)))
+        pa, pb = np.minimum(np.abs(ta), np.abs(tb)), np.maximum(np.abs(ta), np.abs(tb))
+        f2 = bb * np.minimum(np.sin((pa + lo) / 2.0), np.sin((pb + lo) / 2.0)) * _sinc((pb - lo) / 2.0)
+        f1 = bb * np.minimum(np.sin((hi + pa) / 2.0), np.sin((hi + pb) / 2.0)) * _sinc((hi - pa) / 2.0)
+    return np.maximum(f1, 0.0) * np.maximum(f2, 0.0)
+
+
+def coupler_speed_bound(linkage: SphericalFourBar, loop: Loop, u0: ArrayLike, u1: ArrayLike) -> NDArray:
+    """An upper bound of the image-space speed ``|dX/du|`` of the coupler positions ``X(u)``
+    (unit quaternions) of a loop over the loop parameters ``[u0, u1]`` (arrays, ``u0 <= u1``).
+
+    From the loop closure's derivative: the coupler's angular velocity per unit input angle is
+    ``w = m1 + alpha P1`` (it rotates ``P1`` about ``m1``, and ``P2`` about ``m2``), with
+    ``alpha = -det[m1, P2, m2] / det[P1, P2, m2]``; ``|det[m1, P2, m2]| <= sin c sin g`` (``P2``
+    is ``cos c m2`` plus ``sin c`` times a unit vector normal to ``m2``) and
+    ``det[P1, P2, m2]^2 = G`` (see :func:`_rocker_h_lower`), so
+    ``|w| = sqrt(1 + 2 alpha cos a + alpha^2) <= sqrt(1 + 2 A |cos a| + A^2)`` with
+    ``A = sin c sin g / sqrt(min G)``; and ``|dX/du| = |w| |d theta / du| / 2``.  A crank loop
+    has ``d theta / du = 2 pi`` and ``G > 0``: its minimum over the interval is at an end of
+    the range of ``d`` (``G`` is concave in ``d``).  A rocker loop has
+    ``d theta / du = (hi - lo) (pi / 2) sin(pi u)`` and
+    ``G = (hi - lo)^2 sin^2(pi u) / 4 H``, so that ``|alpha| |d theta / du| <= sin c sin g pi /
+    sqrt(min H)`` stays bounded through the limit positions.  Returns ``inf`` where the bound
+    degenerates (a change point).
+    """
+    a, b, c, g = linkage.link_angles
+    u0 = np.asarray(u0, dtype=float)
+    u1 = np.asarray(u1, dtype=float)
+    num = np.sin(c) * np.sin(g)
+    ca = abs(np.cos(a))
+    if loop.kind == "crank":
+        bb, a0 = np.sin(g) * np.sin(a), np.cos(g) * np.cos(a)
+        cmin, cmax = _cos_range(-np.pi + _TWO_PI * u0, -np.pi + _TWO_PI * u1)
+
+        def gram(d):
+            return (d - np.cos(b + c)) * (np.cos(b - c) - d)
+
+        gmin = np.minimum(gram(a0 + bb * cmin), gram(a0 + bb * cmax))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            y = np.where(gmin > 0.0, num / np.sqrt(gmin), np.inf)
+        return np.pi * np.sqrt(1.0 + 2.0 * ca * y + y * y)
+    span = loop.hi - loop.lo
+    cmin, cmax = _cos_range(np.pi * u0, np.pi * u1)
+    ta = loop.lo + span * (1.0 - cmax) / 2.0
+    tb = loop.lo + span * (1.0 - cmin) / 2.0
+    dmax = span * (np.pi / 2.0) * _abs_sin_max(np.pi * u0, np.pi * u1)
+    hmin = _rocker_h_lower(linkage, loop, ta, tb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = np.where(hmin > 0.0, num * np.pi / np.sqrt(hmin), np.inf)
+    return 0.5 * np.sqrt(dmax * dmax + 2.0 * ca * dmax * y + y * y)
+
+
+#: The largest slope of ``sinc x = sin x / x`` on ``[0, pi]`` (at x = 2.08), rounded up.
+_SINC_SLOPE = 0.4362
+
+
+def _rocker_h_slope(linkage: SphericalFourBar, loop: Loop) -> float:
+    """A crude upper bound of ``|dH / d theta|`` over a whole rocker loop (``H`` of
+    :func:`_rocker_h_lower`): each factor there is ``B`` times a sine and a ``sinc`` of
+    ``(±theta + const) / 2`` (values <= 1, slopes <= 1/2 and ``_SINC_SLOPE / 2``), or ``B``
+    times ``const - cos theta`` (slope <= 1); the product rule gives the rest."""
+    a, b, c, g = linkage.link_angles
+    bb = np.sin(g) * np.sin(a)
+    lo_c = (np.cos(b + c) - np.cos(g) * np.cos(a)) / bb
+    hi_c = (np.cos(b - c) - np.cos(g) * np.cos(a)) / bb
+    s = _SINC_SLOPE / 2.0
+    if loop.lo < 0.0 < loop.hi:
+        return float(0.5 * bb * 2.0 * s * bb * (abs(hi_c) + 1.0) + 0.5 * bb * bb)
+    if loop.hi > np.pi:
+        return float(0.5 * bb * 2.0 * s * bb * (1.0 + abs(lo_c)) + 0.5 * bb * bb)
+    return float(2.0 * bb * (0.5 + s) * bb)
+
+
+def coupler_acceleration_bound(linkage: SphericalFourBar, loop: Loop, u0: ArrayLike, u1: ArrayLike) -> NDArray:
+    """An upper bound of ``|d^2 X / du^2|`` of the coupler positions (unit quaternions) over
+    loop parameters ``[u0, u1]``: with ``X' = w X / 2`` (``w`` the angular velocity per unit
+    ``u``), ``|X''| <= |w'| / 2 + |w|^2 / 4``, ``|w| = 2 |X'|`` from
+    :func:`coupler_speed_bound`.  Crank: ``w = 2 pi (m1 + alpha P1)`` and
+    ``d alpha / d theta = -N' / D + N D' / D^2`` (``N = det[m1, P2, m2]``,
+    ``D = det[P1, P2, m2]``, ``|N'| <= |w_theta| sin g``, ``|D'| <= sin a + |w_theta|``).
+    Rocker: ``w = theta' m1 + beta P1`` with ``beta = theta' alpha = -pi N / sqrt(H)``, smooth
+    through the limit positions, ``beta' = -pi (N_u / sqrt(H) - N H_u / (2 H^(3/2)))``,
+    ``|N_u| <= |w| sin g`` and ``|H_u| <= |dH / d theta| |theta'|`` (:func:`_rocker_h_slope`).
+    The bound is crude (it only enters the second-order term of the error bound)."""
+    a, b, c, g = linkage.link_angles
+    u0 = np.asarray(u0, dtype=float)
+    u1 = np.asarray(u1, dtype=float)
+    num = np.sin(c) * np.sin(g)
+    ca, sa = abs(np.cos(a)), np.sin(a)
+    om = 2.0 * coupler_speed_bound(linkage, loop, u0, u1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if loop.kind == "crank":
+            bb, a0 = np.sin(g) * np.sin(a), np.cos(g) * np.cos(a)
+            cmin, cmax = _cos_range(-np.pi + _TWO_PI * u0, -np.pi + _TWO_PI * u1)
+            gram = [(d - np.cos(b + c)) * (np.cos(b - c) - d) for d in (a0 + bb * cmin, a0 + bb * cmax)]
+            s = np.sqrt(np.maximum(np.minimum(*gram), 0.0))
+            y = num / s
+            w = np.sqrt(1.0 + 2.0 * ca * y + y * y)
+            dw = _TWO_PI**2 * (w * np.sin(g) / s + num * (sa + w) / (s * s) + y * sa)
+        else:
+            span = loop.hi - loop.lo
+            cmin, cmax = _cos_range(np.pi * u0, np.pi * u1)
+            ta = loop.lo + span * (1.0 - cmax) / 2.0
+            tb = loop.lo + span * (1.0 - cmin) / 2.0
+            thp = span * (np.pi / 2.0) * _abs_sin_max(np.pi * u0, np.pi * u1)
+            thpp = span * (np.pi**2 / 2.0) * np.maximum(np.abs(cmin), np.abs(cmax))
+            h = _rocker_h_lower(linkage, loop, ta, tb)
+            beta = np.pi * num / np.sqrt(h)
+            dbeta = np.pi * (om * np.sin(g) / np.sqrt(h) + thp * num * _rocker_h_slope(linkage, loop) / (2.0 * h**1.5))
+            dw = thpp + dbeta + beta * thp * sa
+        out = 0.5 * dw + 0.25 * om * om
+    return np.where(np.isfinite(out), out, np.inf)
+
+
+def _second_order_image_bound(linkage, loop, ctrl, u0, u1, u_dev, speed):
+    """Upper bounds of ``d(Q(t), X(u(t)))`` over intervals ``[t0, t1]`` whose matched
+    parameters ``u(t)`` (piecewise linear, the arc-length table) stay within ``u_dev`` of the
+    linear ``u_lin(t)`` from ``u0`` to ``u1``: ``L(t)``, the chord from ``X(u0)`` to ``X(u1)``
+    along ``u_lin``, is within ``A (u1 - u0)^2 / 8 + speed u_dev`` of ``X(u(t))`` (``A`` from
+    :func:`coupler_acceleration_bound`, ``speed`` from :func:`coupler_speed_bound`: the
+    interpolation error of a chord, and the chord length of a path); ``mu(t)``, the quadratic through the radial
+    components ``Q . L / |L|^2`` at the ends and the middle; then
+    ``sin d <= |Q - mu X| / |Q| <= (max_k |c_k| + max |mu| A (u1 - u0)^2 / 8) / min |Q|`` with
+    ``c_k`` the cubic Bezier control points of ``Q - mu L`` and ``min |Q|`` from the hull of the
+    control points along ``X(u0) + X(u1)``.  Every term is of second order in the interval's
+    length once ``Q`` follows ``X`` (the first-order bound of :func:`_interval_bounds` grows
+    with the length itself)."""
+    x0, x1 = linkage.loop_positions(loop, u0), linkage.loop_positions(loop, u1)
+    ref = np.sum(ctrl, axis=1)
+    x0 = x0 * np.where(np.sum(x0 * ref, 1) < 0.0, -1.0, 1.0)[:, None]
+    x1 = x1 * np.where(np.sum(x1 * ref, 1) < 0.0, -1.0, 1.0)[:, None]
+    lh = 0.5 * (x0 + x1)
+    qh = de_casteljau_split(ctrl, 0.5, axis=1)[0][:, -1]
+    v0 = np.sum(ctrl[:, 0] * x0, 1) / np.sum(x0 * x0, 1)
+    v1 = np.sum(ctrl[:, 3] * x1, 1) / np.sum(x1 * x1, 1)
+    vh = np.sum(qh * lh, 1) / np.sum(lh * lh, 1)
+    m0, m2 = v0, v1
+    m1 = 2.0 * vh - 0.5 * (v0 + v1)  # Bernstein coefficients of the quadratic mu
+    ml = np.stack([m0[:, None] * x0, (m0[:, None] * x1 + 2.0 * m1[:, None] * x0) / 3.0,
+                   (2.0 * m1[:, None] * x1 + m2[:, None] * x0) / 3.0, m2[:, None] * x1], 1)
+    dev = np.linalg.norm(ctrl - ml, axis=-1).max(axis=1)
+    rho = coupler_acceleration_bound(linkage, loop, u0, u1) * (u1 - u0) ** 2 / 8.0 + speed * u_dev
+    mu = np.max(np.abs(np.stack([m0, m1, m2])), axis=0)
+    e = _unit(x0 + x1)
+    qmin = np.min(np.einsum("kji,ki->kj", ctrl, e), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (dev + mu * rho) / qmin
+        bound = np.where((qmin > 0.0) & (s < 1.0), np.arcsin(np.minimum(s, 1.0)), np.pi / 2)
+    return bound, rho, qmin, x0, x1
+
+
+def _table_variation(table_t: NDArray, table_u: NDArray) -> NDArray:
+    """Prefix sums ``C`` of the variation of the slopes of the piecewise linear ``u(t)``: the
+    slopes of cells ``i..j`` lie in a range of width at most ``C[j] - C[i]``."""
+    s = np.diff(table_u) / np.diff(table_t)
+    return np.concatenate([[0.0], np.cumsum(np.abs(np.diff(s)))])
+
+
+def _interval_bounds(linkage, loop, table_t, table_u, ctrl, t0, t1, metric, pts, variation):
+    """Upper bounds and the values at the centres for intervals ``[t0, t1]`` (K,) of the
+    quaternion curve with cubic Bezier control points ``ctrl`` (K, 4, 4).
+
+    Two bounds of the image-space distance, the smaller kept: first order (the hull of the
+    control points against the coupler position at the centre, plus the coupler's motion
+    over the interval, :func:`coupler_speed_bound`) and second order
+    (:func:`_second_order_image_bound`).  ``u(t)`` is piecewise linear; a function with slopes
+    in a range of width ``w`` stays within ``(t1 - t0) w / 4`` of its chord."""
+    tc = 0.5 * (t0 + t1)
+    u0, uc, u1 = (np.interp(x, table_t, table_u) for x in (t0, tc, t1))
+    xc = linkage.loop_positions(loop, uc)  # (K, 4) coupler positions at the centres
+    dots = np.einsum("kji,ki->kj", ctrl, xc)
+    sign = np.where(np.sum(dots, axis=1) < 0.0, -1.0, 1.0)
+    xc, dots = xc * sign[:, None], dots * sign[:, None]
+    qc = de_casteljau_split(ctrl, 0.5, axis=1)[0][:, -1]  # the curve at the centre
+    du = np.maximum(uc - u0, u1 - uc)
+    speed = coupler_speed_bound(linkage, loop, u0, u1)
+    with np.errstate(invalid="ignore"):
+        coupler = np.where(np.isfinite(speed), speed * du, np.inf)  # >= d(X(u), X(uc))
+    # Q(t) is a convex combination of the control points: its component normal to X_c is at
+    # most the largest of theirs, its component along X_c at least the smallest
+    perp = np.linalg.norm(ctrl - dots[..., None] * xc[:, None, :], axis=-1).max(axis=1)
+    den = dots.min(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        image = np.minimum(np.where(den > 0.0, np.arctan2(perp, den), np.pi / 2) + coupler, np.pi / 2)
+    last = len(table_t) - 2
+    i0 = np.clip(np.searchsorted(table_t, t0, side="right") - 1, 0, last)
+    i1 = np.clip(np.searchsorted(table_t, t1, side="left") - 1, 0, last)
+    u_dev = (t1 - t0) * (variation[i1] - variation[i0]) / 4.0
+    second, rho, qmin, x0, x1 = _second_order_image_bound(linkage, loop, ctrl, u0, u1, u_dev, speed)
+    image = np.minimum(image, second)
+    if metric == "image":
+        return image, image_distance(qc, xc), np.ones(len(t0))
+    # second order for body points: with e = X^-1 Q / |Q| = (v, w), R(Q) x - R(X) x has the
+    # length of R(e) x - x = 2 w (v x x) + 2 v x (v x x), at most 2 (1 + |v|) |v x x|, with
+    # |v| = sin(image distance) and v within rho of vec(L^* Q) / |Q| (a degree-4 Bezier
+    # polynomial: the product of the chord's conjugate and the cubic)
+    lc0, lc1 = quat_conjugate(x0), quat_conjugate(x1)
+    b = [ctrl[:, j] for j in range(4)]
+    gam = np.stack([quat_multiply(lc0, b[0]), (3.0 * quat_multiply(lc0, b[1]) + quat_multiply(lc1, b[0])) / 4.0,
+                    (quat_multiply(lc0, b[2]) + quat_multiply(lc1, b[1])) / 2.0,
+                    (quat_multiply(lc0, b[3]) + 3.0 * quat_multiply(lc1, b[2])) / 4.0, quat_multiply(lc1, b[3])], 1)
+    cross = np.linalg.norm(_cross(gam[:, :, None, :3], pts[None, None, :, :]), axis=-1).max(axis=1)  # (K, P)
+    # body points: the rotation block of the degree-6 Bezier motion (eq. 11) over its weight;
+    # with positive weights, R(t) x lies in the convex hull of N_j x / w_j
+    mats = bezier_motion_matrices(ctrl)  # (K, 7, 4, 4) weight first
+    w = mats[..., 0, 0]
+    ok = np.min(w, axis=1) > 0.0
+    wsafe = np.where(w > 0.0, w, 1.0)
+    hull_pts = np.einsum("kjab,pb->kjpa", mats[..., 1:, 1:], pts) / wsafe[:, :, None, None]
+    rc = quaternion_to_matrix(xc)  # (K, 3, 3)
+    at_c = np.einsum("kab,pb->kpa", rc, pts)
+    hull = np.linalg.norm(hull_pts - at_c[:, None], axis=-1).max(axis=1)  # (K, P)
+    radii = np.linalg.norm(pts, axis=1)
+    # per point, the hull bound or the image bound (a rotation by 2 delta moves x by at most
+    # 2 |x| sin delta), whichever is smaller
+    with np.errstate(divide="ignore", invalid="ignore"):
+        second_pts = np.where((qmin > 0.0)[:, None], 2.0 * (1.0 + np.sin(image))[:, None] * (
+            cross / qmin[:, None] + rho[:, None] * radii[None, :]), np.inf)
+    per_point = np.minimum(np.minimum(np.where(ok[:, None], hull + 2.0 * radii[None, :] * coupler[:, None], np.inf),
+                                      2.0 * radii[None, :] * np.sin(image)[:, None]), second_pts)
+    upper = np.max(per_point, axis=1)
+    value = np.max(np.linalg.norm(np.einsum("kab,pb->kpa", quaternion_to_matrix(qc), pts) - at_c, axis=-1), axis=1)
+    ratio = np.where(ok, np.max(w, axis=1) / np.where(ok, np.min(w, axis=1), 1.0), 1.0)
+    return upper, value, ratio * max(float(np.max(radii)), 1e-300)
+
+
+def _position_rounding(linkage: SphericalFourBar, loop: Loop, u: NDArray) -> float:
+    """A bound of the image-space error of the computed coupler positions on a loop (sampled at
+    ``u``, the arc-length table).  The discriminant ``k`` of the loop closure is computed with
+    an error of at most ``16 eps (1 + |alpha| + |beta|)^2``; near a limit position (``k`` near
+    0) ``sqrt(k)`` turns it into an error of up to its square root in ``P2``, which turns the
+    coupler by at most that over ``sin b`` (folded), i.e. half of it in image space."""
+    theta, _ = loop.theta_sigma(u)
+    _, al, be, _, _ = _loop_closure(linkage.m1, linkage.m2, linkage.a, linkage.b, linkage.c, theta)
+    scale = float(np.nanmax((1.0 + np.abs(al) + np.abs(be)) ** 2))
+    b = linkage.b
+    return float(np.sqrt(16.0 * EPS * scale) / (2.0 * np.sin(min(b, np.pi - b))) + 64.0 * EPS)
+
+
+def _certify_loop(linkage, loop, generator, table_t, table_u, metric, pts, rel_gap, max_depth):
+    """Branch and bound over the Bezier spans of ``generator``: an interval is final when its
+    upper bound (:func:`_interval_bounds`, before the rounding margins, which no bisection
+    reduces) is within ``1 + rel_gap`` of the largest value found, else it is bisected (de
+    Casteljau); the result is the largest final upper bound plus the margins, an
+    :class:`ApproximationBound`."""
+    breaks, ctrl = generator.bezier_quaternions()[:2]
+    t0, t1 = breaks[:-1], breaks[1:]
+    variation = _table_variation(table_t, table_u)
+    pos_margin = _position_rounding(linkage, loop, table_u)
+    if metric != "image":  # a coupler position off by delta moves x by 2 |x| delta at most
+        pos_margin *= 2.0 * float(np.max(np.linalg.norm(pts, axis=1)))
+    kept_upper = 0.0
+    lower = 0.0
+    kept = 0
+    depth = 0
+    converged = True
+    while True:
+        core, value, scale = _interval_bounds(linkage, loop, table_t, table_u, ctrl, t0, t1, metric, pts, variation)
+        upper = core + rounding_margin(scale, degree=6 if metric != "image" else 3, depth=depth) + pos_margin
+        lower = max(lower, float(np.max(value)))
+        done = core <= (1.0 + rel_gap) * lower
+        kept_upper = max(kept_upper, float(np.max(upper[done], initial=0.0)))
+        kept += int(np.sum(done))
+        rest = ~done
+        if not np.any(rest):
+            break
+        if depth >= max_depth or 2 * int(np.sum(rest)) > BOUND_MAX_INTERVALS:
+            kept_upper = max(kept_upper, float(np.max(upper[rest])))
+            kept += int(np.sum(rest))
+            converged = False
+            break
+        left, right = de_casteljau_split(ctrl[rest], 0.5, axis=1)
+        tm = 0.5 * (t0[rest] + t1[rest])
+        ctrl = np.concatenate([left, right])
+        t0, t1 = np.concatenate([t0[rest], tm]), np.concatenate([tm, t1[rest]])
+        depth += 1
+    return ApproximationBound(metric, kept_upper, lower, kept, depth, converged)
+
+
+def approximation_bound(
+    approximation: FourBarApproximation,
+    *,
+    points: ArrayLike | None = None,
+    radius: float | None = None,
+    rel_gap: float = BOUND_REL_GAP,
+    max_depth: int = BOUND_MAX_DEPTH,
+) -> ApproximationBound:
+    """A certified upper bound of the distance between the NURBS motion of a problem-1 result
+    and the coupler motion (the paper's error estimate of §5 by the convex hull and
+    subdivision of the B-spline quaternion curve).
+
+    Metric: the image space's elliptic one (radians, default); with ``points`` (P, 3) body
+    points, the largest distance between where the motion and the linkage put them; with
+    ``radius``, the same for every body point within ``radius`` of the origin.
+
+    Over an interval ``[t0, t1]`` of a Bezier span of the quaternion curve (eq. 13, de Boor
+    points to Bezier points, then bisected by de Casteljau), with the matched loop parameters
+    ``[u0, u1]`` and the coupler position ``X_c`` at the centre, the triangle inequality gives
+    ``d(Q(t), X(u(t))) <= d(Q(t), X_c) + d(X_c, X(u(t)))``.  The first term is at most
+    ``arctan(max_k |b_k - (b_k . X_c) X_c| / min_k b_k . X_c)`` for control points ``b_k`` (the
+    convex hull of the curve); the second at most :func:`coupler_speed_bound` times the
+    largest ``|u - u_c|``.  For body points ``x`` the hull is that of the degree-6 rational
+    Bezier motion's control positions ``N_j x / w_j`` (eq. 11, positive weights), and a rotation
+    by ``2 delta`` moves ``x`` by at most ``2 |x| delta``; for a radius ``r`` the bound is
+    ``2 r sin(image bound)`` (attained by a point normal to the axis of the rotation between
+    the two).  Intervals whose bound exceeds ``1 + rel_gap`` times the largest distance found
+    at interval centres are bisected (branch and bound); the bound returned is the largest over
+    the final intervals, plus the rounding margin of :func:`ratmotion.motions.tolerances.rounding_margin`.
+    """
+    if not isinstance(approximation, FourBarApproximation):
+        raise InvalidInputError(f"approximation: expected a FourBarApproximation, got {type(approximation).__name__}")
+    if not (np.isfinite(rel_gap) and rel_gap > 0):
+        raise InvalidInputError(f"rel_gap: {rel_gap!r} must be > 0")
+    if points is not None and radius is not None:
+        raise InvalidInputError("points, radius: give one of them, not both")
+    gen = approximation.motion.generator
+    args = (approximation.linkage, approximation.loop, gen, approximation.table_t, approximation.table_u)
+    if points is None:
+        img = _certify_loop(*args, "image", None, rel_gap, int(max_depth))
+        if radius is None:
+            return img
+        r = float(radius)
+        if not (np.isfinite(r) and r > 0):
+            raise InvalidInputError(f"radius: {radius!r} must be a positive number")
+        up = 2.0 * r * np.sin(min(img.upper, np.pi / 2))
+        return ApproximationBound("radius", float(up), float(2.0 * r * np.sin(img.lower)), img.intervals,
+                                  img.depth, img.converged)
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0 or not np.all(np.isfinite(pts)):
+        raise InvalidInputError(f"points: expected finite body points of shape (P, 3), got shape {pts.shape}")
+    return _certify_loop(*args, "points", pts, rel_gap, int(max_depth))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -803,18 +1322,6 @@ def _tangent_basis(v: NDArray) -> NDArray:
     """Orthonormal tangent bases (..., 3, 2) at unit vectors ``v`` (..., 3)."""
     ax = np.where(np.abs(v[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
     t1 = _unit(_cross(v, ax))
-    t2 = _cross(v, t1)
-    return np.stack([t1, t2], -1)
-
-
-def _tangent_basis_toward(v: NDArray, ref: NDArray) -> NDArray:
-    """Orthonormal tangent bases (..., 3, 2) at unit vectors ``v`` with the first vector normal
-    to the plane of ``v`` and ``ref`` (equivariant: rotating ``v`` and ``ref`` together rotates
-    the basis); the fixed-axis basis of :func:`_tangent_basis` where ``ref`` is nearly parallel."""
-    c = _cross(v, ref)
-    n = np.linalg.norm(c, axis=-1, keepdims=True)
-    fallback = _tangent_basis(v)[..., 0]
-    t1 = np.where(n > 1e-6, c / np.where(n > 1e-6, n, 1.0), fallback)
     t2 = _cross(v, t1)
     return np.stack([t1, t2], -1)
 
@@ -841,49 +1348,154 @@ def _fibonacci_sphere(n: int) -> NDArray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], -1)
 
 
-def _lm_dyads(rot: NDArray, p: NDArray, m: NDArray, c: NDArray, iters: int = 200, w: NDArray | None = None):
-    """Batched Levenberg-Marquardt on residuals ``sqrt(w_i) ((R_i p) . m - c)`` (eq. 16) over
-    starts (K,) with p, m on the unit sphere (tangent-space steps) and c free."""
-    k = len(p)
+def _lm_dyads(rot: NDArray, p: NDArray, w: NDArray, iters: int = 200):
+    """Batched Levenberg-Marquardt on the moving pivots alone (variable projection): for each
+    start (K,) the residuals ``sqrt(w_i) ((R_i p) . m - c)`` (eq. 16) with ``(m, c)`` the best
+    plane fit of the points ``R_i p`` (:func:`_plane_fit`), so that the objective is ``E(p)``;
+    the Jacobian is Kaufman's, the one with respect to ``p`` projected off the span of the
+    derivatives with respect to ``(m, c)``; steps in the tangent plane at ``p``.
+
+    Eliminating ``(m, c)`` removes the narrow curved valley in which a joint iteration on
+    ``(p, m, c)`` crawls when the displacements span a small range of rotations.  Every start
+    runs on its own: it stops (and is no longer updated) once its objective no longer
+    decreases, so its result does not depend on the other starts of the batch.
+
+    Returns ``(p, m, c, E)``, each with a leading axis K.
+    """
+    k, n = len(p), rot.shape[0]
+    sw = np.sqrt(w)
     lam = np.full(k, 1e-3)
-    sw = np.ones(rot.shape[0]) if w is None else np.sqrt(w)
 
-    def resid(p, m, c):
-        return sw * (np.einsum("nij,kj,ki->kn", rot, p, m) - c[:, None])
+    def fit(p):
+        pts = np.einsum("nij,kj->kni", rot, p)
+        m, c, _ = _plane_fit(pts, w)
+        # the objective from the residuals themselves (the eigenvalue is only accurate to
+        # rounding of the scatter matrix's largest entries)
+        r = np.einsum("kni,ki->kn", pts, m) - c[:, None]
+        return pts, m, c, np.einsum("n,kn->k", w, r * r)
 
-    r = resid(p, m, c)
-    cost = np.sum(r * r, axis=1)
+    pts, m, c, e = fit(p)
+    active = np.ones(k, dtype=bool)
+    ridge = 1e-30 * np.eye(3)
     for _ in range(iters):
-        # the basis at p lives in the body frame; the one at m is built from the world vector
-        # R_0 p, so that the iterates (Marquardt scaling included) rotate with the fixed frame
-        tp, tm = _tangent_basis(p), _tangent_basis_toward(m, np.einsum("ij,kj->ki", rot[0], p))
-        rtm = np.einsum("nji,kj->kni", rot, m)  # R_i^T m
-        rp = np.einsum("nij,kj->kni", rot, p)  # R_i p
-        jac = np.concatenate(
-            [np.einsum("kni,kia->kna", rtm, tp), np.einsum("kni,kia->kna", rp, tm), -np.ones((k, rot.shape[0], 1))],
-            axis=2,
-        ) * sw[None, :, None]
-        jtj = np.einsum("kna,knb->kab", jac, jac)
-        jtr = np.einsum("kna,kn->ka", jac, r)
-        h = jtj + lam[:, None, None] * (np.eye(5) * (np.einsum("kaa->ka", jtj)[:, :, None] + 1e-12))
+        r = sw * (np.einsum("kni,ki->kn", pts, m) - c[:, None])
+        tp, tm = _tangent_basis(p), _tangent_basis(m)
+        jp = np.einsum("nji,kj,kia->kna", rot, m, tp) * sw[None, :, None]  # d r / d p: R_i^T m
+        jmc = np.concatenate([np.einsum("kni,kia->kna", pts, tm), -np.ones((k, n, 1))], 2) * sw[None, :, None]
+        coef = np.linalg.solve(np.einsum("kna,knb->kab", jmc, jmc) + ridge, np.einsum("kna,knb->kab", jmc, jp))
+        jr = jp - np.einsum("kna,kab->knb", jmc, coef)
+        jtj = np.einsum("kna,knb->kab", jr, jr)
+        jtr = np.einsum("kna,kn->ka", jr, r)
+        h = jtj + lam[:, None, None] * (np.eye(2) * np.einsum("kaa->ka", jtj)[:, :, None]) + ridge[:2, :2]
         step = -np.linalg.solve(h, jtr[..., None])[..., 0]
-        pn = _unit(p + np.einsum("kia,ka->ki", tp, step[:, :2]))
-        mn = _unit(m + np.einsum("kia,ka->ki", tm, step[:, 2:4]))
-        cn = c + step[:, 4]
-        rn = resid(pn, mn, cn)
-        costn = np.sum(rn * rn, axis=1)
-        ok = costn < cost
+        pn = _unit(p + np.einsum("kia,ka->ki", tp, step))
+        ptsn, mn, cn, en = fit(pn)
+        ok = (en < e) & active
         p = np.where(ok[:, None], pn, p)
         m = np.where(ok[:, None], mn, m)
         c = np.where(ok, cn, c)
-        r = np.where(ok[:, None], rn, r)
-        small = np.abs(cost - costn) <= 1e-30 + 1e-15 * cost
-        cost = np.where(ok, costn, cost)
-        lam = np.where(ok, lam / 3.0, lam * 4.0)
-        lam = np.clip(lam, 1e-12, 1e12)
-        if np.all(small | (lam >= 1e12)):
+        pts = np.where(ok[:, None, None], ptsn, pts)
+        small = np.abs(e - en) <= 1e-30 + 1e-15 * np.abs(e)
+        e = np.where(ok, en, e)
+        lam = np.clip(np.where(ok, lam / 3.0, lam * 4.0), 1e-12, 1e12)
+        active &= ~(small | (lam >= 1e12))
+        if not np.any(active):
             break
-    return p, m, c, cost
+    return p, m, c, e
+
+
+def canonical_frames(quats: ArrayLike, weights: ArrayLike | None = None) -> tuple[NDArray, NDArray]:
+    """Rotations ``(A, B)`` taking displacements to a frame fixed by the data themselves.
+
+    With ``R_i`` the rotations of ``quats`` (N, 4), the canonical displacements are
+    ``A R_i B``: world coordinates ``x_c = A x``, body coordinates ``p_c = B^T p``.  If the
+    displacements are given in other frames, ``W R_i V`` (a fixed-frame rotation ``W`` and a
+    body-frame rotation ``V``), the canonical ones are the same (``A' = A W^T``,
+    ``B' = V^T B``), so a fit done on them, mapped back by ``m = A^T m_c`` and ``p = B p_c``,
+    rotates with the frames.
+
+    ``R_bar``: the weighted mean rotation, the eigenvector of the largest eigenvalue of
+    ``sum_i w_i q_i q_i^T`` (sign-free); ``w_i``: the rotation vectors of ``R_bar^T R_i``
+    (body vectors: a body rotation ``V`` maps them to ``V^T w_i``).  The columns of ``B`` are
+    the eigenvectors of ``sum_i w_i w_i w_i^T`` (largest eigenvalue first), the first two
+    signed so that the third moment ``sum_i w_i (e_k . w_i)^3`` is >= 0, the third their cross
+    product; ``A = B^T R_bar^T``.  Ties (equal eigenvalues, a vanishing third moment) leave the
+    choice to rounding: displacements all about one axis, or symmetric about the mean.
+    """
+    q = _normalize_quats(quats)
+    w = _weights(weights, len(q))
+    _, vec = np.linalg.eigh(np.einsum("n,ni,nj->ij", w, q, q))
+    mean = Rotation.from_quat(vec[:, -1])
+    om = (mean.inv() * Rotation.from_quat(q)).as_rotvec()
+    _, e = np.linalg.eigh(np.einsum("n,ni,nj->ij", w, om, om))
+    e = e[:, ::-1]
+    third = np.einsum("n,nk->k", w, (om @ e) ** 3)
+    e1 = e[:, 0] * (1.0 if third[0] >= 0 else -1.0)
+    e2 = e[:, 1] * (1.0 if third[1] >= 0 else -1.0)
+    b = np.stack([e1, e2, _cross(e1, e2)], -1)
+    a = b.T @ mean.as_matrix().T
+    return a, b
+
+
+def _start_pivots(gp: NDArray, e: NDArray, separation: float) -> NDArray:
+    """Indices of grid pivots ``gp`` (on a hemisphere: ``p`` and ``-p`` are one pivot of ``E``)
+    as starts: first the local minima of ``E`` over the 8 nearest grid neighbours, then the
+    other grid pivots, each group in increasing ``E``, every pivot kept only if it is at least
+    ``separation`` (radians, as lines) from every pivot kept before it (greedy)."""
+    n = len(gp)
+    tree = cKDTree(np.concatenate([gp, -gp]))
+    ee = np.concatenate([e, e])
+    _, nb = tree.query(gp, k=9)
+    is_min = np.all(e[:, None] <= ee[nb[:, 1:]], axis=1)
+    order = np.lexsort((e, ~is_min))  # minima first, each group by E
+    chord = 2.0 * np.sin(min(float(separation), np.pi / 2) / 2.0)
+    near = tree.query_ball_point(gp, chord)
+    free = np.ones(n, dtype=bool)
+    out = []
+    for i in order:
+        if free[i]:
+            out.append(i)
+            free[np.mod(near[i], n)] = False
+    return np.array(out, dtype=int)
+
+
+def _distinct_dyads(m: NDArray, p: NDArray, c: NDArray, ok: NDArray, tol: float = 1e-5) -> NDArray:
+    """Indices of the dyads ``(m_k, p_k, arccos c_k)`` with ``ok``, in their given order,
+    without those within ``tol`` of an earlier one modulo the equivalences
+    (:func:`dyad_distance`), and without link angles of 0 or pi.  An earlier dyad is never
+    replaced by a later one, so the dyads kept from a prefix of the input are a prefix of
+    those kept from all of it."""
+    ok = ok & (np.abs(c) < 1.0 - 1e-9)
+    rho = np.arccos(np.clip(c, -1.0, 1.0))
+    kept: list[int] = []
+    for i in np.flatnonzero(ok):
+        if kept:
+            j = np.array(kept)
+            best = np.full(len(j), np.inf)
+            for sm, sp, flip in ((1, 1, False), (1, -1, True), (-1, 1, True), (-1, -1, False)):
+                r = np.pi - rho[i] if flip else rho[i]
+                d = np.maximum(np.maximum(np.linalg.norm(sm * m[i] - m[j], axis=1),
+                                          np.linalg.norm(sp * p[i] - p[j], axis=1)), np.abs(r - rho[j]))
+                best = np.minimum(best, d)
+            if np.min(best) < tol:
+                continue
+        kept.append(int(i))
+    return np.array(kept, dtype=int)
+
+
+#: Angular separation (radians) of the grid pivots that start the global search of
+#: :func:`fit_dyads`.
+START_SEPARATION = np.radians(6.0)
+#: A dyad is dropped by :func:`fit_dyads` when the points ``R_i p`` of its moving pivot, or the
+#: points ``R_i^T m`` of its fixed pivot, stay within this RMS distance of their mean: the
+#: other pivot is then free (any pivot at the right angle fits).
+PIVOT_SPREAD_MIN = 1e-7
+
+
+def _spread(pts: NDArray) -> NDArray:
+    """RMS distance of points (K, N, 3) from their mean, per K."""
+    d = pts - np.mean(pts, axis=1, keepdims=True)
+    return np.sqrt(np.mean(np.sum(d * d, axis=-1), axis=1))
 
 
 def fit_dyads(
@@ -892,9 +1504,10 @@ def fit_dyads(
     starts: int = 64,
     seed: int = 0,
     grid: int = 2000,
-    max_dyads: int = 8,
+    max_dyads: int | None = None,
     min_dyads: int = 4,
     exclusion: float = np.radians(10.0),
+    separation: float = START_SEPARATION,
     weights: ArrayLike | None = None,
 ) -> list[tuple[Dyad, float]]:
     """RR dyads fitting displacements (N, 4) by least squares on eq. 16, best first.
@@ -903,70 +1516,76 @@ def fit_dyads(
     approximate the integral of the squared residual over a motion, see
     :func:`synthesize_from_motion`); RMS residuals are then weighted means.
 
+    The fit runs in the canonical frames of the data (:func:`canonical_frames`) and maps its
+    dyads back, so that the dyads found rotate with the fixed and with the body frame.
     Global search: the eigenvalue objective ``E(p) = min_m,c sum_i ((R_i p) . m - c)^2`` (the
     best circle through the points ``R_i p`` is a plane fit) is evaluated on a Fibonacci grid of
-    ``grid`` moving pivots; its best local minima, filled up to ``starts`` with seeded random
-    pivots, start a batched Levenberg-Marquardt on (p, m, c).  Distinct minima modulo the dyad
-    equivalences are returned with their RMS residual (at most ``max_dyads``).  When fewer
-    than ``min_dyads`` are found (the objective may have a single basin), the best grid pivots
-    at least ``exclusion`` (radians) from the moving pivots found are added with their optimal
-    fixed pivot and link angle, so that pairs can still be formed.
+    ``grid`` moving pivots.  The starts are a fixed sequence, of which the first ``starts`` are
+    used: the grid pivots in increasing ``E``, each at least ``separation`` from the earlier
+    ones (so that a long flat valley of ``E`` gets starts along it), then pivots drawn from
+    ``numpy.random.default_rng(seed)``.  Each starts a Levenberg-Marquardt on (p, m, c) that
+    runs independently of the others.  Every distinct minimum (modulo the dyad equivalences)
+    is returned with its RMS residual, and with them, whatever ``starts`` is, the
+    ``min_dyads`` best grid pivots at least ``exclusion`` apart with their optimal fixed pivot
+    and link angle (an objective with a single basin still gives pairs).  So the dyads found
+    with ``n`` starts are among those found with more: a pair chosen from them can only get
+    better with more starts.  ``max_dyads`` (default: all) keeps the best ones only, which
+    gives that property up.
     """
     q = _normalize_quats(quats)
     if len(q) < 5:
         raise InvalidInputError(f"quats: need at least 5 displacements, got {len(q)}")
     if int(starts) < 1:
         raise InvalidInputError(f"starts: {starts!r} must be >= 1")
-    rot = quaternion_to_matrix(q)
     n = len(q)
     wt = _weights(weights, n)
+    fa, fb = canonical_frames(q, wt)
+    rot = fa @ quaternion_to_matrix(q) @ fb
     gp = _fibonacci_sphere(int(grid))
     gp = gp[gp[:, 2] >= 0.0]  # E(p) = E(-p)
-    _, _, e = _plane_fit(np.einsum("nij,kj->kni", rot, gp), wt)
-    tree = cKDTree(np.concatenate([gp, -gp]))
-    ee = np.concatenate([e, e])
-    _, nb = tree.query(gp, k=9)
-    is_min = np.all(e[:, None] <= ee[nb[:, 1:]], axis=1)
-    idx = np.flatnonzero(is_min)
-    idx = idx[np.argsort(e[idx], kind="stable")][: int(starts)]
-    p0 = gp[idx]
-    extra = int(starts) - len(p0)
-    if extra > 0:
-        rng = np.random.default_rng(seed)
-        p0 = np.concatenate([p0, _unit(rng.standard_normal((extra, 3)))])
-    m0, c0, _ = _plane_fit(np.einsum("nij,kj->kni", rot, p0), wt)
-    p, m, c, cost = _lm_dyads(rot, p0, m0, c0, w=wt)
-    order = np.argsort(cost, kind="stable")
-    found: list[tuple[Dyad, float]] = []
-    for i in order:
-        if not (abs(c[i]) < 1.0 - 1e-9) or not np.isfinite(cost[i]):
-            continue
-        rho = float(np.arccos(c[i]))
-        cand = (m[i], p[i], rho)
-        if any(dyad_distance(cand, (d.fixed_pivot, d.moving_pivot, d.link_angle)) < 1e-5 for d, _ in found):
-            continue
-        found.append((Dyad(m[i], p[i], rho), float(np.sqrt(cost[i] / n))))
-        if len(found) >= max_dyads:
-            break
-    if len(found) < min_dyads:
-        # few stationary dyads (E may have a single basin): add the best grid pivots at least
-        # `exclusion` away from the moving pivots found, with their optimal (m, c)
-        gm, gc, _ = _plane_fit(np.einsum("nij,kj->kni", rot, gp), wt)
-        cos_ex = np.cos(exclusion)
-        for i in np.argsort(e, kind="stable"):
-            if len(found) >= min_dyads:
-                break
-            if not abs(gc[i]) < 1.0 - 1e-9:
-                continue
-            if any(abs(gp[i] @ d.moving_pivot) > cos_ex for d, _ in found):
-                continue
-            found.append((Dyad(gm[i], gp[i], float(np.arccos(gc[i]))), float(np.sqrt(max(e[i], 0.0) / n))))
-    return found
+    # side 0 searches moving pivots (motion R_i), side 1 fixed pivots (inverse motion R_i^T:
+    # (R_i p) . m = (R_i^T m) . p, the same residuals); the starts alternate between them
+    sides = (rot, np.swapaxes(rot, 1, 2))
+    fits = [_plane_fit(np.einsum("nij,kj->kni", r, gp), wt) for r in sides]
+    seqs = [_start_pivots(gp, f[2], separation) for f in fits]
+    k = int(starts)
+    counts = ((k + 1) // 2, k // 2)
+    rng = np.random.default_rng(seed)
+    extra = [max(cnt - len(s), 0) for cnt, s in zip(counts, seqs)]
+    draws = _unit(rng.standard_normal((2 * max(extra), 3))) if max(extra) else np.zeros((0, 3))
+    # first the grid pivots added whatever the starts: on each side the best ones at least
+    # `exclusion` apart, with their optimal plane fit
+    found = []
+    for side, (gn, gc, e) in enumerate(fits):
+        fall = _start_pivots(gp, e, exclusion)[: int(min_dyads)]
+        found.append((gp[fall], gn[fall], gc[fall], np.maximum(e[fall], 0.0)) if side == 0
+                     else (gn[fall], gp[fall], gc[fall], np.maximum(e[fall], 0.0)))
+    # then the local minima in the order of the starts (alternating sides), so that the
+    # dyads kept for a number of starts are among those kept for more
+    runs = []
+    for side, (r, cnt, s) in enumerate(zip(sides, counts, seqs)):
+        v0 = np.concatenate([gp[s[:cnt]], draws[side::2][: extra[side]]])
+        v, nrm, c, cost = _lm_dyads(r, v0, wt) if cnt else (np.zeros((0, 3)),) * 2 + (np.zeros(0),) * 2
+        runs.append((v, nrm, c, cost) if side == 0 else (nrm, v, c, cost))
+    order = np.argsort(np.concatenate([2 * np.arange(counts[0]), 2 * np.arange(counts[1]) + 1]), kind="stable")
+    found.append(tuple(np.concatenate([runs[0][i], runs[1][i]])[order] for i in range(4)))
+    p, m, c, cost = (np.concatenate([f[i] for f in found]) for i in range(4))
+    # a pivot whose points R_i p (or R_i^T m) all coincide leaves the other pivot free: the
+    # dyad is not determined by the displacements (rotations about one axis and a pivot on it)
+    spread = np.minimum(_spread(np.einsum("nij,kj->kni", rot, p)), _spread(np.einsum("nji,kj->kni", rot, m)))
+    keep = _distinct_dyads(m, p, c, np.isfinite(cost) & (spread > PIVOT_SPREAD_MIN))
+    keep = keep[np.argsort(cost[keep], kind="stable")]  # best first
+    if max_dyads is not None:
+        keep = keep[: int(max_dyads)]
+    m_w, p_b = m[keep] @ fa, p[keep] @ fb.T  # back to the given frames: A^T m, B p
+    return [(Dyad(m_w[i], p_b[i], float(np.arccos(c[k]))), float(np.sqrt(max(cost[k], 0.0) / n)))
+            for i, k in enumerate(keep)]
 
 
 @dataclass(frozen=True, eq=False)
 class FourBarSynthesis:
-    """Problem 2/3 result.
+    """Result of problem 2 (:func:`synthesize_fourbar`, :func:`synthesize_from_motion`) and of
+    the resampled synthesis of the paper's example (:func:`synthesize_resampled`).
 
     ``linkage``: the chosen four-bar in its label-free form (:func:`orient_linkage`: the
     representative, driving dyad chosen from the linkage); ``link_angles_deg``: its (driving,
@@ -975,7 +1594,7 @@ class FourBarSynthesis:
     ``evaluated`` (the given ones); ``branch_defect`` is True iff neither dyad as the input
     reaches them on one branch, ``free_inputs`` names the inputs (``"driving"``,
     ``"driven"``) that do; ``fitted``: the displacements the dyads were fitted to (the samples
-    for problem 3); ``fit_error_rad``: average error on those; ``dyad_rms``: RMS residuals of
+    of the resampled synthesis); ``fit_error_rad``: average error on those; ``dyad_rms``: RMS residuals of
     eq. 16 of the two dyads.
     """
 
@@ -1116,35 +1735,54 @@ def _weights(weights: ArrayLike | None, n: int) -> NDArray:
     return w * (n / np.sum(w))
 
 
+def _pair_lower_bounds(dyads, fitted: NDArray, weights: NDArray | None) -> tuple[NDArray, NDArray, NDArray]:
+    """Lower bounds of the average position error of every pair ``(i, j)``, ``i < j``, of
+    dyads.  The displacements satisfying one dyad (eq. 16) are those that put ``R p`` on the
+    circle of angular radius ``rho`` about ``m``; a rotation by ``psi`` moves a unit vector by
+    at most the angle ``psi``, and ``R(q) p`` is the angle ``|angle(R(q) p, m) - rho|`` from that
+    circle, so the image-space distance (half the rotation angle) of ``q`` to every displacement
+    of the dyad is at least ``|angle(R(q) p, m) - rho| / 2`` (the normal distance of the dyad's
+    constraint), and to the coupler motion, which satisfies both, at least the larger of the
+    two.  Returns ``(i, j, bound)``."""
+    rot = quaternion_to_matrix(fitted)
+    mm = np.stack([d.fixed_pivot for d, _ in dyads])
+    pp = np.stack([d.moving_pivot for d, _ in dyads])
+    rho = np.array([d.link_angle for d, _ in dyads])
+    x = np.einsum("nij,kj->kni", rot, pp)  # R(q_n) p_k, (D, N, 3)
+    ang = np.arctan2(np.linalg.norm(_cross(x, mm[:, None, :]), axis=-1), np.einsum("kni,ki->kn", x, mm))
+    r = np.abs(ang - rho[:, None]) / 2.0  # (D, N)
+    i, j = np.triu_indices(len(dyads), 1)
+    lb = np.maximum(r[i], r[j])
+    w = np.ones(len(fitted)) if weights is None else weights
+    return i, j, lb @ w / np.sum(w)
+
+
 def _best_pair(dyads, fitted, weights: NDArray | None = None):
     """The pair of distinct dyads whose four-bar has the smallest average position error on
-    ``fitted``.  Branch and bound: the coarse error (nearest of dense samples) of a candidate
-    exceeds its refined error by at most the sample spacing ``h``, so candidates are refined in
-    the order of ``coarse - h`` until that lower bound exceeds the best refined error; the
-    result does not depend on the order in which the dyads were found (up to exact ties)."""
-    cands = []
-    for i in range(len(dyads)):
-        for j in range(i + 1, len(dyads)):
-            (d1, r1), (d2, r2) = dyads[i], dyads[j]
-            try:
-                lk = SphericalFourBar.from_dyads(d1, d2)
-            except InvalidInputError:
-                continue
-            if not lk.loops():
-                continue
-            near = lk.nearest(fitted, iters=0)
-            coarse = float(np.average(near.distance, weights=weights))
-            cands.append((coarse - 1.0 * near.spacing, coarse, len(cands), lk, (r1, r2)))
-    if not cands:
+    ``fitted``, by branch and bound.  Two lower bounds of a candidate's refined error: the
+    residual bound of :func:`_pair_lower_bounds` (cheap, all pairs at once) and the coarse error
+    (nearest of dense samples) minus the sample spacing ``h``.  Candidates are taken in the
+    order of the first bound until it exceeds the best refined error; a candidate is refined
+    only if its second bound does not exceed it.  Every pair not refined is provably not
+    better, so the result is the best refined pair, whatever the order in which the dyads were
+    found (up to exact ties), and adding dyads can only make it better."""
+    if len(dyads) < 2:
         return None
-    cands.sort(key=lambda x: (x[0], x[1], x[2]))
+    ii, jj, lbs = _pair_lower_bounds(dyads, fitted, weights)
     best = None
-    for lb, _, _, lk, rms in cands:
-        if best is not None and lb > best[0]:
+    for k in np.argsort(lbs, kind="stable"):
+        if best is not None and lbs[k] > best[0]:
             break
+        (d1, r1), (d2, r2) = dyads[ii[k]], dyads[jj[k]]
+        try:
+            lk = SphericalFourBar.from_dyads(d1, d2)
+        except InvalidInputError:
+            continue
+        if not lk.loops():
+            continue
         err = float(np.average(lk.nearest(fitted).distance, weights=weights))
         if best is None or err < best[0] - 1e-15:
-            best = (err, lk, rms)
+            best = (err, lk, (r1, r2))
     return best
 
 
@@ -1172,10 +1810,13 @@ def synthesize_resampled(
     starts: int = 64,
     seed: int = 0,
 ) -> FourBarSynthesis | None:
-    """Problem 3 (§5): interpolate the displacements by a C2 cubic quaternion B-spline, sample
-    it (:func:`ratmotion.motions.spatial.interpolate_spherical`) at ``samples`` uniform parameters (the paper: 37 = 10 + 9 x 3) and synthesise from the
+    """The paper's example (§6): problem 2 on a NURBS motion through the displacements.  They
+    are interpolated by a C2 cubic quaternion B-spline
+    (:func:`ratmotion.motions.spatial.interpolate_spherical`), which is sampled at ``samples``
+    uniform parameters (the paper: 37 = 10 + 9 x 3), and the four-bar is synthesised from the
     samples, so that the order of the positions is kept.  Error, order and defects are reported
-    for the given displacements."""
+    for the given displacements.  (Problem 3 of §5, a NURBS motion keeping a four-bar's
+    constraints, is :func:`constrained_motion`.)"""
     q = _normalize_quats(quats)
     if int(samples) < 5:
         raise InvalidInputError(f"samples: {samples!r} must be >= 5")

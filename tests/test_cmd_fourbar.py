@@ -258,3 +258,83 @@ def test_motion_file_problems(tmp_path):
     for text, field, reason in cases:
         probs = _problems(text, tmp_path=tmp_path)
         assert any(p.split(": ")[1] == field and reason in p for p in probs), (text, probs)
+
+
+# --- fourbar approximate: problem 1 with its certified bound -------------------------------------
+
+APPROX_KEYS = {"link_angles_deg", "type", "loop", "loop_kind", "tolerance_rad", "segments", "error_rad",
+               "check_points", "error_bound_rad", "error_found_rad", "bound_intervals", "bound_converged",
+               "point_metric", "point_bound", "point_found", "motion", "seconds"}
+
+
+def test_approximate_reports_a_bound_that_holds(tmp_path, capsys):
+    """The written motion against the linkage, independently of the matching: every dense
+    motion sample is within the bound of a coupler position, and every coupler position within
+    the bound (plus the samples' spacing) of a motion sample."""
+    from scipy.spatial import cKDTree
+
+    from ratmotion.motions.fourbar import image_distance
+    from ratmotion.motions.motion_json import read_motion
+
+    out = tmp_path / "motion.json"
+    assert _main(["fourbar", "approximate", "--link-angles", "20", "70", "50", "75", "--tolerance", "1e-3",
+                  "--radius", "2", "--write", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == APPROX_KEYS and doc["type"] == "crank-rocker" and doc["motion"] == str(out)
+    assert doc["error_rad"] <= doc["error_bound_rad"] <= 1.1 * doc["error_found_rad"]
+    assert doc["point_metric"] == "radius" and doc["bound_converged"] is True
+    assert abs(doc["point_bound"] - 4.0 * np.sin(doc["error_bound_rad"])) < 1e-12
+    motion = read_motion(out)
+    a, b = motion.t_range
+    qm = motion.quaternions(np.linspace(a, b, 40001))
+    lk = SphericalFourBar.from_link_angles(*np.radians([20.0, 70.0, 50.0, 75.0]))
+    lp = lk.loops()[doc["loop"]]
+    qx = lk.loop_positions(lp, np.linspace(0.0, lp.period, 40001))
+
+    d_mx = image_distance(qm, qx[cKDTree(np.concatenate([qx, -qx])).query(qm)[1] % len(qx)])
+    d_xm = image_distance(qx, qm[cKDTree(np.concatenate([qm, -qm])).query(qx)[1] % len(qm)])
+    step = max(np.max(image_distance(qm[1:], qm[:-1])), np.max(image_distance(qx[1:], qx[:-1])))
+    assert np.max(d_mx) <= doc["error_bound_rad"] + step
+    assert np.max(d_xm) <= doc["error_bound_rad"] + step
+    assert np.max(d_mx) >= 0.5 * doc["error_bound_rad"]  # not vacuous
+
+
+def test_approximate_a_synthesised_linkage(tmp_path, capsys):
+    _, q = _ground_truth()
+    f = tmp_path / "fb.toml"
+    f.write_text(_toml(q, "[synthesis]\nstarts = 8\n"))
+    assert _main(["fourbar", str(f), "--json"]) == 0
+    lk_file = tmp_path / "linkage.json"
+    lk_file.write_text(capsys.readouterr().out)
+    assert _main(["fourbar", "approximate", str(lk_file), "--tolerance", "1e-2", "--point", "0", "0", "1",
+                  "--certified"]) == 0
+    out = capsys.readouterr().out
+    assert "certified bound: " in out and "certified bound for body points: " in out
+    assert "link angles (deg) driving 20.0000, coupler 70.0000, driven 50.0000, fixed 75.0000" in out
+
+
+@pytest.mark.parametrize("argv, line", [
+    (["approximate"], "fourbar approximate: give LINKAGE (a JSON file) or --link-angles"),
+    (["approximate", "--link-angles", "20", "70", "50", "200"], "--link-angles: expected four angles in (0, 180)"),
+    (["approximate", "--link-angles", "10", "10", "10", "80"], "--link-angles: the linkage cannot be assembled"),
+    (["approximate", "--link-angles", "20", "70", "50", "75", "--loop", "2"], "--loop: 2 not in [0, 2)"),
+    (["approximate", "--link-angles", "20", "70", "50", "75", "--tolerance", "0"], "--tolerance: 0.0 must be > 0"),
+    (["approximate", "--link-angles", "20", "70", "50", "75", "--radius", "1", "--point", "1", "0", "0"],
+     "--point, --radius: give one of them"),
+    (["fb.toml", "--tolerance", "1e-3"], "--tolerance: only with fourbar approximate"),
+])
+def test_approximate_problems(tmp_path, capsys, argv, line):
+    assert _main(["fourbar"] + argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [line] or (len(err) == 1 and err[0].startswith(line))
+
+
+def test_approximate_linkage_file_problems(tmp_path, capsys):
+    f = tmp_path / "lk.json"
+    f.write_text(json.dumps({"dyads": [{"fixed_pivot": [0, 0, 1], "moving_pivot": [1, 0], "link_angle_deg": 20},
+                                       {"fixed_pivot": [0, 1, 0], "moving_pivot": [0, 1, 0], "link_angle_deg": "x"}]}))
+    assert _main(["fourbar", "approximate", str(f)]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"{f}: dyads[0].moving_pivot: expected 3 finite numbers", f"{f}: dyads[1].link_angle_deg: expected a number"]
+    assert _main(["fourbar", "approximate", str(f), "--tolerance", "1e-14", "--json"]) == 2
+    assert json.loads(capsys.readouterr().out)["file"] == str(f)

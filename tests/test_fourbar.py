@@ -436,32 +436,28 @@ def _brute_force_circuit_params(lk, q):
     return which, best
 
 
-def test_paper_like_example_order_defect_removed_by_resampling():
+def test_paper_like_example_verdicts_match_brute_force():
+    """Problem 2 and the resampled problem (37 samples) on the paper-like displacements: the
+    reported order and branch verdicts against brute force, the average error against the
+    nearest of 20000 samples per loop."""
     q = PAPER_LIKE / np.linalg.norm(PAPER_LIKE, axis=1, keepdims=True)
     r2 = synthesize_fourbar(q, starts=16)
-    assert r2.type == "non-grashof-double-rocker"
-    assert r2.order_defect
-    # independent check of the order defect: along the brute-force circuit, the displacements
-    # are not reached in their given order in either direction
-    which, best = _brute_force_circuit_params(r2.linkage, q)
-    if np.all(which == which[0]):
-        _, uj, period = best[which[0]]
-        rel = np.mod(uj - uj[0], period)
-        assert not (np.all(np.diff(rel) > 0) or np.all(np.diff(np.mod(-rel, period))[1:] > 0))
-        order = tuple(int(i) for i in np.argsort(rel, kind="stable"))
-        rev = (0,) + tuple(int(i) for i in np.argsort(np.mod(-rel, period), kind="stable"))[1:]
-        assert r2.order in (order, rev)
     r3 = synthesize_resampled(q, 37, starts=16)
-    assert len(r3.fitted) == 37
-    assert not r3.order_defect and not r3.branch_defect
-    # the order-preserving linkage costs little accuracy on the ten given displacements
-    assert r3.average_error_rad < 1.5 * r2.average_error_rad < 0.02
-    # independent re-evaluation of the reported order: nearest loop parameters by brute force
-    which, best = _brute_force_circuit_params(r3.linkage, q)
-    assert np.all(which == which[0])  # one circuit
-    _, uj, period = best[which[0]]
-    rel = np.mod(uj - uj[0], period)
-    assert np.all(np.diff(rel) > 0) or np.all(np.diff(np.mod(-rel, period))[1:] > 0)
+    assert len(r3.fitted) == 37 and len(r3.evaluated) == 10
+    for r in (r2, r3):
+        which, best = _brute_force_circuit_params(r.linkage, q)
+        assert np.all(which == which[0])  # one circuit
+        d, uj, period = best[which[0]]
+        # the reported error is the mean distance to the nearest position (brute force is
+        # only as fine as its grid)
+        assert np.mean(d) - 1e-3 <= r.average_error_rad <= np.mean(d) + 1e-12
+        rel = np.mod(uj - uj[0], period)
+        in_order = bool(np.all(np.diff(rel) > 0) or np.all(np.diff(np.mod(-rel, period))[1:] > 0))
+        assert in_order == (not r.order_defect)
+        assert _brute_force_branch_defect(r.linkage, q) == ("driving" not in r.free_inputs)
+    # below the linkage (29.12 / 83.90 / 29.21 / 83.74 degrees, 0.00876 rad, an order defect)
+    # found while the search looked at moving pivots only
+    assert r2.average_error_rad < 0.0085 and r3.average_error_rad < 0.01
 
 
 def test_resampling_keeps_exact_four_bar_data():

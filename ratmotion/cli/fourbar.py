@@ -1,11 +1,14 @@
-"""``ratmotion fourbar FILE [--json] [--png FILE]``: spherical four-bar synthesis.
+"""``ratmotion fourbar FILE [--json] [--png FILE]``: spherical four-bar synthesis;
+``ratmotion fourbar approximate (LINKAGE | --link-angles A B C G) [--tolerance RAD] ...``: a
+NURBS motion approximating a four-bar's coupler loop, with its certified error bound.
 
 FILE (TOML or JSON, format ``ratmotion-fourbar/1``) lists spherical displacements, each as a
 quaternion ``q = [qx, qy, qz, qw]`` (scalar last; normalized with a warning on stderr if its
 norm is within 1e-6 of 1, else rejected) or as ``axis = [x, y, z]`` and ``angle_deg``; the
 optional ``[synthesis]`` table has ``resample`` (0: problem 2 on the given displacements; N >= 5:
-problem 3 from N samples of a C2 quaternion spline through them), ``starts`` (global search
-starts, default 64) and ``seed`` (default 0).  See ``docs/fourbar.md``.
+problem 2 on N samples of a C2 quaternion spline through them, the paper's example),
+``starts`` (global search starts, default 64; more starts never give a worse linkage) and
+``seed`` (default 0).  See ``docs/fourbar.md``.
 
 Exit codes: 0 linkage found, 1 none found, 2 invalid input (one line per problem on stderr,
 ``FILE: field: reason``; with ``--json`` also ``{"file", "errors"}`` on stdout).  With ``--json``
@@ -13,6 +16,16 @@ stdout carries one object: ``dyads`` ([{fixed_pivot, moving_pivot, link_angle_de
 then driven), ``link_angles_deg`` ({driving, coupler, driven, fixed}: the representative with
 driving, coupler and fixed angles <= 90 degrees), ``type``, ``average_error_rad``,
 ``order_defect``, ``branch_defect``, ``order``, ``seconds``.
+
+``approximate`` (problem 1 of the paper, ``fourbar.approximate_fourbar``): the linkage is
+LINKAGE, a JSON file as ``fourbar FILE --json`` prints it (its ``dyads``), or
+``--link-angles`` (driving, coupler, driven, fixed, degrees; the standard placement of
+``SphericalFourBar.from_link_angles``); ``--tolerance`` (rad, default 1e-3), ``--loop``,
+``--certified`` (spans doubled until the certified bound meets the tolerance), ``--point X Y Z``
+(repeatable) or ``--radius R`` for the body-point bound, ``--write FILE`` (the motion's JSON).
+It prints the spans, the sampled error and the certified bound (``fourbar.approximation_bound``);
+exit code 0, 1 when the tolerance is not met with the largest number of spans, 2 on invalid
+input.
 """
 
 from __future__ import annotations
@@ -37,6 +50,8 @@ __all__ = [
     "parse_fourbar",
     "result_to_json",
     "constrained_to_json",
+    "approximation_to_json",
+    "load_linkage_file",
     "MOTION_SAMPLES",
     "add_parser",
     "run",
@@ -382,24 +397,190 @@ _DESCRIPTION = """
     Synthesise a spherical four-bar linkage approximating the displacements of FILE (format
     ratmotion-fourbar/1, TOML or JSON): least-squares RR dyads with a seeded global search;
     with [synthesis] resample = N, from N samples of a C2 quaternion spline through them.
-    Exit code 0 linkage found, 1 none found, 2 invalid input.
+    Exit code 0 linkage found, 1 none found, 2 invalid input.  `ratmotion fourbar approximate
+    (LINKAGE | --link-angles A B C G)` approximates the linkage's coupler loop by a NURBS
+    motion within --tolerance and prints its certified error bound (exit code 1 when the
+    tolerance is not met).
 """
 
 
+#: Options of ``fourbar approximate`` only (argument name -> option).
+_APPROX_OPTIONS = {"linkage": "LINKAGE", "link_angles": "--link-angles", "tolerance": "--tolerance",
+                   "loop": "--loop", "certified": "--certified", "point": "--point", "radius": "--radius",
+                   "write": "--write"}
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``fourbar`` with the top-level parser."""
+    """Register ``fourbar`` (and its form ``fourbar approximate``) with the top-level parser."""
     p = subcommand(subparsers, "fourbar", run,
-                   "synthesise a spherical four-bar for given displacements",
+                   "synthesise a spherical four-bar for given displacements, or approximate "
+                   "a four-bar's motion by a NURBS motion (fourbar approximate)",
                    _DESCRIPTION)
-    p.add_argument("file", metavar="FILE", help="four-bar file (TOML or JSON)")
+    p.add_argument("file", metavar="FILE",
+                   help="four-bar file (TOML or JSON), or the word approximate")
+    p.add_argument("linkage", metavar="LINKAGE", nargs="?", default=None,
+                   help="approximate: a linkage as `fourbar FILE --json` prints it")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--png", metavar="FILE", default=None,
                    help="write a picture: sphere, pivots, links, coupler curve, given positions")
+    g = p.add_argument_group("fourbar approximate")
+    g.add_argument("--link-angles", nargs=4, type=float, metavar=("A", "B", "C", "G"), default=None,
+                   help="driving, coupler, driven and fixed link angles in degrees (instead of LINKAGE)")
+    g.add_argument("--tolerance", type=float, default=None, metavar="RAD",
+                   help="image-space error to reach (radians, default 1e-3)")
+    g.add_argument("--loop", type=int, default=None, help="the coupler loop (default 0)")
+    g.add_argument("--certified", action="store_true", default=None,
+                   help="double the spans until the certified bound meets the tolerance")
+    g.add_argument("--point", nargs=3, type=float, action="append", metavar=("X", "Y", "Z"), default=None,
+                   help="a body point for the body-point bound (repeatable)")
+    g.add_argument("--radius", type=float, default=None,
+                   help="bound the distance of every body point within this radius of the origin")
+    g.add_argument("--write", metavar="FILE", default=None, help="write the NURBS motion (JSON)")
     return p
 
 
+def _problems(args: argparse.Namespace, lines: list[str]) -> int:
+    """Print problem lines (and ``{"file", "errors"}`` with ``--json``); exit code 2."""
+    for line in lines:
+        print(line, file=sys.stderr)
+    if args.json:
+        print(json.dumps({"file": args.file if args.file != "approximate" else args.linkage, "errors": lines}))
+    return 2
+
+
+def load_linkage_file(path: str | Path) -> Any:
+    """The linkage of a JSON file as ``fourbar FILE --json`` prints it (its ``dyads``: two
+    ``{fixed_pivot, moving_pivot, link_angle_deg}``, driving then driven), a
+    ``fourbar.SphericalFourBar``; :class:`FourBarFileError` naming the field otherwise."""
+    from ratmotion._fields import _read_text
+    from ratmotion.motions.fourbar import SphericalFourBar
+
+    name = str(path)
+    text = _read_text(Path(path), name, FourBarFileError)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise FourBarFileError(f"{name}: invalid JSON: {str(exc).splitlines()[0]}") from None
+    dyads = data.get("dyads") if isinstance(data, dict) else None
+    if not isinstance(dyads, list) or len(dyads) != 2 or not all(isinstance(d, dict) for d in dyads):
+        raise FourBarFileError(f"{name}: dyads: expected two tables (driving, driven) with fixed_pivot, "
+                               "moving_pivot and link_angle_deg")
+    from ratmotion._fields import _is_number
+
+    problems, parts = [], []
+    for i, d in enumerate(dyads):
+        for key, n in (("fixed_pivot", 3), ("moving_pivot", 3), ("link_angle_deg", 1)):
+            v = d.get(key)
+            v = [v] if n == 1 else v
+            if not isinstance(v, list) or len(v) != n or not all(_is_number(x) and math.isfinite(float(x)) for x in v):
+                problems.append(f"{name}: dyads[{i}].{key}: expected {'a number' if n == 1 else f'{n} finite numbers'}")
+            else:
+                parts.append([float(x) for x in v])
+    if problems:
+        raise FourBarFileError(*problems)
+    (m1, p1, a), (m2, p2, c) = parts[0:3], parts[3:6]
+    try:
+        return SphericalFourBar(m1, p1, math.radians(a[0]), m2, p2, math.radians(c[0]))
+    except InvalidInputError as exc:
+        raise FourBarFileError(*(f"{name}: dyads: {p}" for p in exc.problems)) from None
+
+
+def approximation_to_json(ap: Any, seconds: float, write: str | None = None) -> dict[str, Any]:
+    """The ``--json`` object of ``fourbar approximate`` (a ``fourbar.FourBarApproximation``)."""
+    a, b, c, g = (math.degrees(x) for x in ap.linkage.link_angles)
+    pb = ap.point_bound
+    return {
+        "link_angles_deg": {"driving": a, "coupler": b, "driven": c, "fixed": g},
+        "type": ap.linkage.linkage_type(),
+        "loop": ap.linkage.loops().index(ap.loop),
+        "loop_kind": ap.loop.kind,
+        "tolerance_rad": ap.tolerance_rad,
+        "segments": ap.segments,
+        "error_rad": ap.error_rad,
+        "check_points": ap.check_points,
+        "error_bound_rad": ap.bound.upper,
+        "error_found_rad": ap.bound.lower,
+        "bound_intervals": ap.bound.intervals,
+        "bound_converged": ap.bound.converged,
+        "point_metric": None if pb is None else pb.metric,
+        "point_bound": None if pb is None else pb.upper,
+        "point_found": None if pb is None else pb.lower,
+        "motion": write,
+        "seconds": seconds,
+    }
+
+
+def _run_approximate(args: argparse.Namespace) -> int:
+    """``fourbar approximate``: problem 1 with its certified bound."""
+    from ratmotion.cli.command import check_output_path
+    from ratmotion.errors import InterpolationError
+    from ratmotion.motions.fourbar import SphericalFourBar, approximate_fourbar
+
+    t0 = perf_counter()
+    if args.png is not None:
+        return _problems(args, ["--png: only with fourbar FILE (synthesis)"])
+    if (args.linkage is None) == (args.link_angles is None):
+        return _problems(args, ["fourbar approximate: give LINKAGE (a JSON file) or --link-angles A B C G, "
+                                "one of them"])
+    if args.point is not None and args.radius is not None:
+        return _problems(args, ["--point, --radius: give one of them, not both"])
+    tol = 1e-3 if args.tolerance is None else args.tolerance
+    try:
+        check_output_path("--write", args.write)
+        if args.link_angles is not None:
+            if not all(math.isfinite(x) and 0.0 < x < 180.0 for x in args.link_angles):
+                raise InvalidInputError("--link-angles: expected four angles in (0, 180) degrees")
+            try:
+                lk = SphericalFourBar.from_link_angles(*(math.radians(x) for x in args.link_angles))
+            except InvalidInputError:
+                raise InvalidInputError("--link-angles: the linkage cannot be assembled") from None
+        else:
+            lk = load_linkage_file(args.linkage)
+        if not (math.isfinite(tol) and tol > 0):
+            raise InvalidInputError(f"--tolerance: {tol!r} must be > 0")
+        if args.radius is not None and not (math.isfinite(args.radius) and args.radius > 0):
+            raise InvalidInputError(f"--radius: {args.radius!r} must be > 0")
+        loops = lk.loops()
+        loop = 0 if args.loop is None else args.loop
+        if not 0 <= loop < len(loops):
+            raise InvalidInputError(f"--loop: {loop} not in [0, {len(loops)})")
+        ap = approximate_fourbar(lk, tol, loop=loop, certified=bool(args.certified), points=args.point,
+                                 radius=args.radius)
+    except InterpolationError as error:
+        for line in error.problems:
+            print(line.replace("tolerance_rad:", "--tolerance:", 1), file=sys.stderr)
+        if args.json:
+            print(json.dumps({"file": args.linkage, "errors": list(error.problems)}))
+        return 1
+    except RatmotionError as error:
+        return _problems(args, list(error.problems))
+    if args.write is not None:
+        from ratmotion.motions.motion_json import write_motion
+
+        write_motion(ap.motion, args.write)
+    seconds = perf_counter() - t0
+    doc = approximation_to_json(ap, seconds, args.write)
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    la = doc["link_angles_deg"]
+    print("linkage: link angles (deg) driving {driving:.4f}, coupler {coupler:.4f}, driven {driven:.4f}, "
+          "fixed {fixed:.4f}".format(**la) + f" ({doc['type']}), loop {doc['loop']} ({doc['loop_kind']})")
+    print(f"spans: {ap.segments} (C2 cubic quaternion B-spline, a degree-6 NURBS motion)")
+    print(f"sampled error: {ap.error_rad:.6g} rad (image space, {ap.check_points} checks)")
+    print(f"certified bound: {ap.bound.upper:.6g} rad (image space, every parameter; largest found "
+          f"{ap.bound.lower:.6g}, {ap.bound.intervals} intervals)")
+    if ap.point_bound is not None:
+        what = "body points" if ap.point_bound.metric == "points" else f"body points within radius {args.radius:g}"
+        print(f"certified bound for {what}: {ap.point_bound.upper:.6g} (largest found {ap.point_bound.lower:.6g})")
+    if args.write is not None:
+        print(f"motion written to {args.write}")
+    print(f"seconds: {seconds:.3f}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run ``fourbar``; returns the exit code."""
+    """Run ``fourbar`` (or ``fourbar approximate``); returns the exit code."""
     from ratmotion.motions.fourbar import (
         constrained_motion,
         synthesize_fourbar,
@@ -407,6 +588,11 @@ def run(args: argparse.Namespace) -> int:
         synthesize_resampled,
     )
 
+    if args.file == "approximate":
+        return _run_approximate(args)
+    given = [opt for key, opt in _APPROX_OPTIONS.items() if getattr(args, key, None) is not None]
+    if given:
+        return _problems(args, [f"{opt}: only with fourbar approximate" for opt in given])
     t0 = perf_counter()
     try:
         inp = load_fourbar_file(args.file)
