@@ -3,7 +3,9 @@ pixels.  The matplotlib figure each command draws is caught on its way to ``save
 checked against the scene's own numbers: titles, axis labels with units, legends outside the
 axes, distinct start / via / goal markers at the given poses, the planner polyline above the
 reference curve, holes open (a point of the hole is outside the drawn patch), spheres and
-cylinders drawn with their true outlines, and the files written are valid PNG / SVG."""
+cylinders drawn with their true outlines, the swept volume over the obstacles, and the files
+written are valid PNG / SVG.  What the files show (pixels: contacts, arcs, thin walls) is
+checked in ``test_pictures_content.py``."""
 
 from __future__ import annotations
 
@@ -18,6 +20,8 @@ from matplotlib.patches import PathPatch
 from ratmotion.pictures.thumbnails import batch_picture
 from ratmotion.cli import main as cli
 from ratmotion.pictures import drawing as pictures
+from ratmotion.pictures import figure_io
+from ratmotion.pictures.spatial import OBLIQUE_PREFIX
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
@@ -26,15 +30,16 @@ HEAD = 'format = "ratmotion-scene/1"\n'
 
 @pytest.fixture
 def figures(monkeypatch):
-    """The figures drawn during a test (each is still saved to its paths)."""
+    """The figures drawn during a test (each is still saved to its paths): every picture
+    saves through ``figure_io.save_figure``."""
     caught = []
-    original = pictures.save_figure
+    original = figure_io.save_figure
 
     def catch(fig, paths):
         caught.append(fig)
         original(fig, paths)
 
-    monkeypatch.setattr(pictures, "save_figure", catch)
+    monkeypatch.setattr(figure_io, "save_figure", catch)
     return caught
 
 
@@ -213,13 +218,19 @@ PRIMITIVES = HEAD + (
     " [5.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0]]\n")
 
 
-def _patch_area(patch) -> float:
-    """Area of a patch's path (shoelace per closed sub-path, signed: holes subtract)."""
-    total = 0.0
-    for poly in patch.get_path().to_polygons():
-        x, y = poly[:, 0], poly[:, 1]
-        total += 0.5 * (x @ np.roll(y, -1) - y @ np.roll(x, -1))
-    return abs(total)
+def views_by_title(fig):
+    """The spatial picture's panels: the three axis-aligned views by title, then the oblique."""
+    axes = {ax.get_title(): ax for ax in data_axes(fig)}
+    ortho = [axes[name] for name, _, _ in pictures.SPATIAL_VIEWS]
+    (oblique,) = [ax for t, ax in axes.items() if t.startswith(OBLIQUE_PREFIX)]
+    assert len(axes) == 4, list(axes)
+    return ortho, oblique
+
+
+def outline_points(ax, group):
+    """The end points (k, 2) of the outline segments drawn for ``group`` (gid outline:group)."""
+    (coll,) = [c for c in ax.collections if c.get_gid() == f"outline:{group}"]
+    return np.concatenate([np.asarray(seg) for seg in coll.get_segments()])
 
 
 @pytest.mark.parametrize("layout", ["row", "grid"])
@@ -235,31 +246,41 @@ def test_spatial_views_draw_spheres_and_cylinders_as_they_are(tmp_path, figures,
     pictures.draw_spatial_scene([png, svg], scene, motion, title="primitives", layout=layout)
     (fig,) = figures
     assert fig.get_suptitle() == "primitives"
-    axes = data_axes(fig)
-    assert [ax.get_title() for ax in axes] == [name for name, _, _ in pictures.SPATIAL_VIEWS]
+    ortho, oblique = views_by_title(fig)
     assert_legends_outside(fig)
-    for ax, (_, i, j) in zip(axes, pictures.SPATIAL_VIEWS):
+    assert any(c.get_gid() == "faces:obstacles" for c in oblique.collections)
+    for ax, (_, i, j) in zip(ortho, pictures.SPATIAL_VIEWS):
         assert_units(ax)
         assert ax.get_xlabel()[0] == "xyz"[i] and ax.get_ylabel()[0] == "xyz"[j]
         assert_pose_markers(ax, scene.motion.poses, i, j)
-        # the sphere (r 0.6 at (2, 1.5, 0)) is a disc in every view
+        # the sphere (r 0.6 at (2, 1.5, 0)) is outlined by a circle in every view (its mesh is
+        # inscribed: within 3 % of the radius), all the way round
         c = np.array([2.0, 1.5, 0.0])[[i, j]]
-        (sphere,) = [p for p in patch_containing(ax, c) if p.get_zorder() == 1]
-        assert _patch_area(sphere) == pytest.approx(np.pi * 0.36, rel=0.05)
-        # the cylinder (r 0.3, height 2 along z at (3.5, -1.5, 0)): a disc seen from the top,
-        # a 0.6 x 2 rectangle from the front and the side
+        d = outline_points(ax, "obstacle:0") - c
+        r = np.hypot(*d.T)
+        assert r.max() <= 0.6 + 1e-9 and r.min() >= 0.97 * 0.6
+        gaps = np.diff(np.sort(np.arctan2(d[:, 1], d[:, 0])))
+        assert gaps.max() < np.radians(25)
+        # the cylinder (r 0.3, height 2 along z at (3.5, -1.5, 0)): a circle seen from the top,
+        # the boundary of a 0.6 x 2 rectangle from the front and the side
         c = np.array([3.5, -1.5, 0.0])[[i, j]]
-        (cyl,) = [p for p in patch_containing(ax, c) if p.get_zorder() == 1]
-        want = np.pi * 0.09 if (i, j) == (0, 1) else 0.6 * 2.0
-        assert _patch_area(cyl) == pytest.approx(want, rel=0.02)
+        d = outline_points(ax, "obstacle:1") - c
+        if (i, j) == (0, 1):
+            r = np.hypot(*d.T)
+            assert r.max() <= 0.3 + 1e-9 and r.min() >= 0.97 * 0.3
+        else:
+            box = np.maximum(np.abs(d[:, 0]) / 0.3, np.abs(d[:, 1]) / 1.0)
+            assert box.max() <= 1 + 1e-9 and box.min() >= 0.97
+            assert np.ptp(d[:, 0]) > 0.58 and np.ptp(d[:, 1]) == pytest.approx(2.0)
         # the reference trajectory passes through the given positions
-        traj = np.c_[ax.lines[0].get_xdata(), ax.lines[0].get_ydata()]
+        ref = line(ax, "reference point")
+        traj = np.c_[ref.get_xdata(), ref.get_ydata()]
         for p in np.asarray(scene.motion.poses)[:, [i, j]]:
             assert np.hypot(*(traj - p).T).min() < 1e-2
     assert is_png(png) and is_svg(svg)
 
 
-def test_spatial_plan_and_sweep_are_drawn_in_three_views(tmp_path, figures, capsys):
+def test_spatial_plan_and_sweep_are_drawn_in_four_views(tmp_path, figures, capsys):
     out = tmp_path / "plan"
     assert cli.main(["plan", str(SCENES / "plan_spatial_window.toml"), "--out", str(out)]) == 0
     path = tmp_path / "s.toml"
@@ -269,9 +290,8 @@ def test_spatial_plan_and_sweep_are_drawn_in_three_views(tmp_path, figures, caps
     capsys.readouterr()
     plan_fig, sweep_fig = figures
     for fig in (plan_fig, sweep_fig):
-        axes = data_axes(fig)
-        assert [ax.get_title() for ax in axes] == [n for n, _, _ in pictures.SPATIAL_VIEWS]
-        for ax in axes:
+        ortho, _ = views_by_title(fig)
+        for ax in ortho:
             assert_units(ax)
         assert_legends_outside(fig)
     assert plan_fig.get_suptitle().startswith("plan-spatial-window: free")
@@ -280,6 +300,9 @@ def test_spatial_plan_and_sweep_are_drawn_in_three_views(tmp_path, figures, caps
         dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
         solid = [ln for ln in ax.lines if ln.get_linestyle() == "-"]
         assert dashed and solid and dashed[0].get_zorder() > solid[0].get_zorder()
+    for ax in data_axes(sweep_fig):  # the swept volume over the obstacles, in every view
+        z = {c.get_gid(): c.get_zorder() for c in ax.collections}
+        assert z["faces:swept"] > z["faces:obstacles"]
     assert is_png(out / "plan.png") and is_png(png)
 
 
@@ -300,7 +323,7 @@ def test_planar_sweep_picture(tmp_path, figures, capsys):
     assert is_png(png) and is_svg(svg)
 
 
-def test_fourbar_picture_has_a_title_and_no_overlapping_ticks(tmp_path, figures):
+def test_fourbar_picture_has_a_title_and_its_legend_outside_the_sphere(tmp_path, figures):
     from ratmotion.motions.fourbar import SphericalFourBar
 
     a, b, c, g = np.radians([20.0, 70.0, 50.0, 75.0])
@@ -313,15 +336,9 @@ def test_fourbar_picture_has_a_title_and_no_overlapping_ticks(tmp_path, figures)
     (ax,) = fig.axes
     assert ax.get_title().startswith("spherical four-bar: a 20.0 deg")
     assert_legends_outside(fig)
-    renderer = renderer_of(fig)
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        assert "(sphere radii)" in axis.get_label_text()
-        boxes = [t.get_window_extent(renderer) for t in axis.get_ticklabels()
-                 if t.get_visible() and t.get_text()]
-        assert len(boxes) == 3
-        for k in range(len(boxes)):
-            for m in range(k + 1, len(boxes)):
-                assert not boxes[k].overlaps(boxes[m])
+    labels = set(ax.get_legend_handles_labels()[1])
+    assert {"fixed link", "driving link", "coupler", "driven link", "coupler curve",
+            "fixed pivots", "moving pivots", "given positions"} <= labels
     assert is_png(png)
 
 
@@ -344,5 +361,5 @@ def test_batch_thumbnails_hold_holes_and_spatial_views(tmp_path, figures):
     (ax,) = data_axes(flat)
     assert_hole_open(ax, in_hole=(3.0, 3.0), in_ring=(1.0, 1.0),
                      hole_ring=[[2, 2], [8, 2], [8, 8], [2, 8]])
-    assert [a.get_title() for a in data_axes(views)] == [n for n, _, _ in pictures.SPATIAL_VIEWS]
+    views_by_title(views)
     assert_legends_outside(views)

@@ -79,6 +79,7 @@ if TYPE_CHECKING:
     from ratmotion.motions.spatial import SpatialMotion, SphericalMotion
     from ratmotion.planning.planner.keyframes import PlanProblem, PlanResult
     from ratmotion.planning.scene.types import Scene
+    from ratmotion.planning.tasks.results import SceneCheck, SceneSweep
 
 #: A scene's motion.
 Motion = Union["PlanarMotion", "SpatialMotion", "SphericalMotion"]
@@ -123,21 +124,23 @@ __all__ = [
 
 
 def _run_task(task: str, scene: Scene, row: dict, render: Renderer | None
-              ) -> tuple[Motion | None, bytes | None]:
-    """Run ``task`` on a loaded scene and fill ``row`` from its result; (the motion to draw or
-    None, the plan's own picture or None)."""
+              ) -> tuple[Motion | SceneCheck | SceneSweep | None, bytes | None]:
+    """Run ``task`` on a loaded scene and fill ``row`` from its result; (what to draw: the
+    check's or sweep's result, which holds its motion, or the plan's motion, or None; the
+    plan's own picture or None).  :func:`_render` hands a check's or sweep's result to the
+    renderer (its picture shows the collision or the swept region)."""
     if task == "check":
         from ratmotion.planning.tasks.results import check_scene
 
         check = check_scene(scene)
         check_row(row, check)
-        return check.motion, None
+        return check, None
     if task == "sweep":
         from ratmotion.planning.tasks.results import sweep_scene
 
         sweep = sweep_scene(scene)
         sweep_row(row, sweep)
-        return sweep.motion, None
+        return sweep, None
     from ratmotion.planning.planner.keyframes import plan_scene
 
     prob, result = plan_scene(scene)
@@ -216,10 +219,16 @@ def _picture(render: Renderer, scene: Scene, motion: Motion | None, title: str, 
         return None
 
 
-def _render(render: Renderer, scene: Scene, motion: Motion | None, title: str, row: dict
-            ) -> bytes | None:
+def _render(render: Renderer, scene: Scene, motion: Motion | SceneCheck | SceneSweep | None,
+            title: str, row: dict) -> bytes | None:
     """The thumbnail of a row whose scene loaded (None when drawing fails, recorded in the
-    row); without ``motion``, the scene's own motion when it has one."""
+    row); without ``motion``, the scene's own motion when it has one.  A check's or sweep's
+    result in place of the motion is passed to the renderer as its fourth argument, with its
+    motion as the second."""
+    from ratmotion.planning.tasks.results import SceneCheck, SceneSweep
+
+    if isinstance(motion, (SceneCheck, SceneSweep)):
+        return _picture(render, scene, motion.motion, title, row, motion)
     if motion is None and scene.motion is not None and scene.body is not None:
         from ratmotion.planning.tasks.results import scene_motion
 
@@ -502,13 +511,17 @@ def _outcome_row(task: str, label: str, outcome: Outcome[RowAndPicture],
 
 
 class BatchInterrupted(KeyboardInterrupt):
-    """A batch stopped by Ctrl-C (or by an exception of a callback): ``rows`` are the rows
-    finished (resumed ones included), in scene order; ``total`` the number of scenes; and
-    ``rows_file`` the rows file that holds them (None without one)."""
+    """A batch stopped by Ctrl-C (a KeyboardInterrupt, also one raised by ``on_row``):
+    ``rows`` are the rows finished (resumed ones included), in scene order; ``pictures`` the
+    PNGs drawn for them in this run, by path; ``total`` the number of scenes; and
+    ``rows_file`` the rows file that holds them (None without one).  Any other exception of
+    a callback propagates as it is (the rows written so far stay in the rows file)."""
 
-    def __init__(self, rows: Sequence[dict], total: int, rows_file: str | None) -> None:
+    def __init__(self, rows: Sequence[dict], total: int, rows_file: str | None,
+                 pictures: dict | None = None) -> None:
         super().__init__(f"batch interrupted after {len(rows)} of {total} scenes")
         self.rows = tuple(rows)
+        self.pictures = dict(pictures or {})
         self.total = total
         self.rows_file = rows_file
 
@@ -613,8 +626,9 @@ def run_batch(scenes: Iterable[str | os.PathLike], task: str = "check", *,
         ``task``, ``timeout``, ``jobs``, ``rows_file`` or ``resume`` out of range (the line
         names the argument).
     BatchInterrupted
-        Ctrl-C (or an exception of ``on_row``) during the batch; it holds the finished rows,
-        which are also in ``rows_file``.
+        Ctrl-C (a KeyboardInterrupt, also from ``on_row``) during the batch; it holds the
+        finished rows, which are also in ``rows_file``.  Another exception of ``on_row``
+        propagates as it is.
     """
     if task not in TASKS:
         raise InvalidInputError(f"task: unknown {task!r} (expected one of {', '.join(TASKS)})")
@@ -625,17 +639,20 @@ def run_batch(scenes: Iterable[str | os.PathLike], task: str = "check", *,
     if resume and rows_file is None:
         raise InvalidInputError("resume: needs rows_file (the rows file of the batch to go on "
                                 "with)")
+    if jobs is not None and pool is None and scheduler is None:
+        from ratmotion.planning.batch.workers import jobs_problem
+
+        if jobs_problem(int(jobs)):
+            raise InvalidInputError(jobs_problem(int(jobs)))
     labels = [str(Path(scene)) for scene in scenes]
     log = (rows_file if isinstance(rows_file, RowLog) or rows_file is None
-           else RowLog(rows_file, resume=resume))
+           else RowLog(rows_file, task=task, resume=resume))
     done = log.done if log is not None and resume else {}
     rows: list[dict | None] = [dict(done[label]) if label in done else None
                                for label in labels]
     todo = [i for i, row in enumerate(rows) if row is None]
     pictures: dict[str, bytes] = {}
     own = None
-    if scheduler is None and pool is None and todo:
-        own = pool = local_pool(jobs, task, () if render is None else (render.__module__,))
     bar = _Progress(labels, stream, progress, len(labels) - len(todo))
 
     def on_result(k: int, outcome: Outcome[RowAndPicture]) -> None:
@@ -651,6 +668,8 @@ def run_batch(scenes: Iterable[str | os.PathLike], task: str = "check", *,
         bar(i, row)
 
     try:
+        if scheduler is None and pool is None and todo:
+            own = pool = local_pool(jobs, task, () if render is None else (render.__module__,))
         if scheduler is not None and todo:  # shipped while the first chunks already run
             run_dask(scheduler, _ShippedJobs(task, [labels[i] for i in todo], render),
                      timeout, on_result)
@@ -658,7 +677,7 @@ def run_batch(scenes: Iterable[str | os.PathLike], task: str = "check", *,
             pool.run([("path", task, labels[i], render) for i in todo], timeout, on_result)
     except KeyboardInterrupt:
         raise BatchInterrupted([r for r in rows if r is not None], len(labels),
-                               None if log is None else str(log.path)) from None
+                               None if log is None else str(log.path), pictures) from None
     finally:
         bar.close()
         if own is not None:
