@@ -421,6 +421,9 @@ def test_crash_message_holds_only_its_own_jobs_output(tmp_path):
     with LocalPool(1, execute=batch_tasks.execute) as one:
         (ok, _), (status, message) = one.run([("path", "check", loud, None),
                                               ("path", "check", crash, None)])
+        # a ready worker's log is unlinked (only its open descriptors keep it): nothing is
+        # left in the scratch folder, however the pool's process ends
+        assert all(w.log is None for w in one._workers)
     assert ok == "ok" and status == "crash"
     assert batch_tasks.LAST_WORDS in message and batch_tasks.LOUD.decode() not in message
 
@@ -509,6 +512,56 @@ def test_interrupted_batch_keeps_its_rows_and_resume_completes_it(tmp_path, pool
     again = run_batch(scenes, pool=pool, rows_file=part, resume=True,
                       on_row=lambda row, png: ran.append("again"))
     assert "again" not in ran and again.rows == resumed.rows
+
+
+def test_rows_file_knows_its_task_and_odd_names(tmp_path, pool):
+    """A rows file names its task: resuming it with another task is refused (the rows of a
+    check are no sweep rows); bad arguments leave an existing rows file alone; a scene file
+    name that is not UTF-8 survives the CSV rows file and the HTML report."""
+    from ratmotion.errors import InvalidInputError
+    from ratmotion.planning.batch.row_log import read_rows, rows_task
+
+    scene = write(tmp_path / "a.toml", HEAD + SQUARE + WALL + THROUGH)
+    rows = tmp_path / "r.csv"
+    run_batch([scene], pool=pool, rows_file=rows)
+    assert rows_task(rows) == "check" and len(read_rows(rows)) == 1
+    before = rows.read_bytes()
+    with pytest.raises(InvalidInputError, match="holds the rows of a check batch, not of sweep"):
+        run_batch([scene], "sweep", pool=pool, rows_file=rows, resume=True)
+    with pytest.raises(InvalidInputError, match="jobs: must be >= 1"):
+        run_batch([scene], jobs=0, rows_file=rows)
+    assert rows.read_bytes() == before
+    odd = os.fsdecode(os.fsencode(str(tmp_path)) + b"/caf\xe9.toml")  # not UTF-8
+    Path(odd).write_text(HEAD + SQUARE + WALL + LINE)
+    res = run_batch([odd, scene], pool=pool, rows_file=tmp_path / "odd.csv",
+                    render=batch_picture)
+    back = read_rows(tmp_path / "odd.csv")
+    assert [r["path"] for r in back] == sorted([odd, scene]) and back[0]["verdict"] == "collision"
+    report.write_report(tmp_path / "odd.html", res.rows, res.pictures, task="check")
+    page = (tmp_path / "odd.html").read_text(encoding="utf-8")
+    assert page.count("<tbody") == 2 and "caf&#56553;.toml" in page
+
+
+def test_resumed_report_out_folders_and_later_batches(tmp_path, capsys):
+    """With --out alone, a resumed batch's HTML report has every thumbnail (read back from
+    DIR/<scene>/picture.png); a row without a motion leaves no motion.json of an earlier run
+    behind; the batch's own outputs are not scenes of a later batch of the same folder."""
+    site = tmp_path / "site"
+    a = write(site / "a.toml", HEAD + SQUARE + WALL + LINE)
+    b = write(site / "b.toml", HEAD + SQUARE + WALL + THROUGH)
+    out, page = site / "out", site / "r.html"
+    assert cli.main(["batch", a, b, "--jobs", "1", "--out", str(out), "--report", str(page)]) == 1
+    whole = page.read_text().count('src="data:image/png')
+    assert whole == 2
+    rows = site / "r.rows.jsonl"
+    rows.write_text("\n".join(rows.read_text().splitlines()[:2]) + "\n")  # keep a's row only
+    (out / "b" / "motion.json").write_text("{}")  # a stale file of an earlier run
+    assert cli.main(["batch", a, b, "--jobs", "1", "--out", str(out), "--report", str(page),
+                     "--resume"]) == 1
+    assert page.read_text().count('src="data:image/png') == whole
+    assert not (out / "b" / "motion.json").exists() and "b/motion.json" not in page.read_text()
+    capsys.readouterr()
+    assert sorted(discover([str(site)])) == [a, b]  # report, rows and result files left out
 
 
 def test_rows_file_values_survive_both_formats(tmp_path):
@@ -652,7 +705,7 @@ def test_ctrl_c_keeps_finished_rows_and_resume_finishes(tmp_path):
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         give_up = time.monotonic() + 300  # only against a hang: nothing here is timed
-        while not (rows_path.exists() and rows_path.read_text().count("\n") >= 1):
+        while not (rows_path.exists() and rows_path.read_text().count("\n") >= 2):  # task, row
             assert proc.poll() is None and time.monotonic() < give_up, proc.stderr.read()
             time.sleep(0.05)
         os.kill(proc.pid, signal.SIGINT)
@@ -667,7 +720,9 @@ def test_ctrl_c_keeps_finished_rows_and_resume_finishes(tmp_path):
         f"ratmotion batch: 1 of 2 scenes finished; the report of those is {report_path}; "
         f"their rows are in {rows_path} (go on with --resume)", "ratmotion batch: interrupted"]
     assert out.decode().startswith(f"{quick}: free")
-    (first,) = [json.loads(line) for line in rows_path.read_text().splitlines()]
+    head, *lines = rows_path.read_text().splitlines()
+    assert json.loads(head) == {"format": "ratmotion-rows/1", "task": "plan"}
+    (first,) = [json.loads(line) for line in lines]
     assert first["path"] == quick and first["verdict"] == "free"
     assert json.loads(report_path.read_text())["rows"] == [first]
     # the user opens the way in the second scene and goes on: only that scene runs
@@ -677,7 +732,7 @@ def test_ctrl_c_keeps_finished_rows_and_resume_finishes(tmp_path):
     rows = json.loads(report_path.read_text())["rows"]
     assert [r["path"] for r in rows] == [quick, never] and rows[0] == first
     assert [r["verdict"] for r in rows] == ["free", "free"]
-    assert [json.loads(line) for line in rows_path.read_text().splitlines()] == rows
+    assert [json.loads(line) for line in rows_path.read_text().splitlines()[1:]] == rows
     assert "[2/2]" in done.stderr.decode() and "[1/2]" not in done.stderr.decode()
 
 
@@ -782,7 +837,8 @@ def test_reports_json_csv_html(tmp_path, pool):
     before = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0)
     report.write_report(tmp_path / "r.json", res.rows, task="check", command="ratmotion batch x")
     doc = json.loads((tmp_path / "r.json").read_text())
-    assert list(doc) == ["ratmotion", "created", "command", "task", "scenes", "rows"]
+    assert list(doc) == ["format", "ratmotion", "created", "command", "task", "scenes", "rows"]
+    assert doc["format"] == "ratmotion-batch-report/1"
     assert (doc["ratmotion"], doc["command"], doc["task"], doc["scenes"]) == (
         __version__, "ratmotion batch x", "check", 3)
     created = datetime.datetime.fromisoformat(doc["created"])

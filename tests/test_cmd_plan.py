@@ -198,6 +198,7 @@ def test_plan_shows_progress_with_elapsed_times(tmp_path, capsys):
     assert parsed[-1].group(3).startswith(f"{fairing['accepted']} of {fairing['trials']} trials")
     steps = [m for m in parsed if m.group(2) == "fair" and "accepted (trial" in m.group(3)]
     assert len(steps) == fairing["accepted"]
-    for argv in (["--quiet"], ["--json"]):
-        assert main(["plan", str(CLUTTERED), "--out", str(tmp_path / "q"), *argv]) == 0
+    for argv in (["--quiet"], ["--json"]):  # (a scene the straight motion solves: quick)
+        assert main(["plan", str(ROOT / "scenes" / "default.toml"), "--out", str(tmp_path / "q"),
+                     *argv]) == 0
         assert capsys.readouterr().err == ""

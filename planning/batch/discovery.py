@@ -62,20 +62,24 @@ def _motion_file(doc: Document) -> str | None:
     return None
 
 
-#: ``format`` values of TOML files that are not scenes (found in a directory, they are not
-#: batch rows): the four-bar input of ``ratmotion fourbar``.
-OTHER_FORMATS = ("ratmotion-fourbar/1",)
+#: ``format`` values of files that are not scenes (found in a directory, they are not batch
+#: rows): the four-bar input of ``ratmotion fourbar``, a batch's JSON report and its
+#: ``--out`` result files, and ``ratmotion plan``'s ``result.json``.
+OTHER_FORMATS = ("ratmotion-fourbar/1", "ratmotion-batch-report/1", "ratmotion-batch-row/1",
+                 "ratmotion-plan-result/1")
 
 
-def _other_format(path: Path) -> bool:
-    """Whether a TOML file found in a directory declares another tool's ``format`` (read only
-    when its text names one)."""
-    try:
-        if path.stat().st_size > 64 * 2 ** 20 or b"ratmotion-fourbar" not in path.read_bytes():
+def _other_format(path: Path, doc: Document | None = None) -> bool:
+    """Whether a file found in a directory declares another tool's ``format``
+    (:data:`OTHER_FORMATS`); read only when its text names a format (``doc``: its parsed
+    document, when already read)."""
+    if doc is None:
+        try:
+            if path.stat().st_size > 64 * 2 ** 20 or b"format" not in path.read_bytes():
+                return False
+        except OSError:
             return False
-    except OSError:
-        return False
-    doc = parse_document(path)
+        doc = parse_document(path)
     return isinstance(doc, dict) and doc.get("format") in OTHER_FORMATS
 
 
@@ -118,7 +122,8 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
         patterns (``**`` recursive).  In a directory, ``*.toml`` files are scenes, and a
         ``*.json`` file is a scene unless it parses as a motion JSON or is some scene's
         ``[motion] file``, and a ``*.toml`` file is not one when it declares another tool's
-        ``format`` (:data:`OTHER_FORMATS`: a ``ratmotion fourbar`` input); a directory named like a scene (``*.toml``, ``*.json``), found or
+        ``format`` (:data:`OTHER_FORMATS`: a ``ratmotion fourbar`` input), nor a ``*.json`` file
+        that does (a batch's report or result files, ``ratmotion plan``'s result); a directory named like a scene (``*.toml``, ``*.json``), found or
         given, is a scene (its row reports it).
         Files named on the command line, and files a glob matches, are always scenes; a
         directory a glob matches is searched (unless it is named like a scene).  A path that does not exist (or a glob that
@@ -175,7 +180,7 @@ def discover(paths: Iterable[str | os.PathLike]) -> list[str]:
             if os.path.abspath(label) in referenced:
                 continue
             doc = parse_document(p)
-            if doc is not None and is_motion_json(doc):
+            if doc is not None and (is_motion_json(doc) or _other_format(p, doc)):
                 continue
         scenes.append(label)
     seen: set[str] = set()

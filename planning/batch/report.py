@@ -32,6 +32,8 @@ from ratmotion.planning.batch.runner import FIELDS, mismatches
 
 __all__ = [
     "REPORT_FORMATS",
+    "REPORT_FORMAT",
+    "ROW_RESULT_FORMAT",
     "rows_to_json",
     "report_row",
     "rows_to_csv",
@@ -46,6 +48,10 @@ __all__ = [
 
 #: Report formats by file suffix.
 REPORT_FORMATS = (".json", ".csv", ".html")
+#: ``format`` of the JSON report and of a row's ``result.json`` under ``batch --out`` (so
+#: that a later batch of the same folder does not take them for scenes).
+REPORT_FORMAT = "ratmotion-batch-report/1"
+ROW_RESULT_FORMAT = "ratmotion-batch-row/1"
 
 _COLOURS = {"free": "#1a7f37", "ok": "#1a7f37", "collision": "#cf222e", "undecided": "#bf8700",
             "timeout": "#bf8700", "error": "#8250df", "skipped": "#6e7781"}
@@ -77,7 +83,8 @@ def rows_to_json(rows: Sequence[Mapping], *, task: str | None = None,
     ``version`` to ratmotion's."""
     if version is None:
         from ratmotion import __version__ as version
-    doc = {"ratmotion": version, "created": _now() if created is None else created,
+    doc = {"format": REPORT_FORMAT, "ratmotion": version,
+           "created": _now() if created is None else created,
            "command": command, "task": task, "scenes": len(rows),
            "rows": [report_row(r) for r in rows]}
     return json.dumps(doc, indent=2) + "\n"
@@ -417,7 +424,10 @@ def write_report(path: str | os.PathLike, rows: Sequence[Mapping],
     else:
         raise InvalidInputError(f"path: {str(path)!r}: unknown report format "
                                 f"{suffix or '(no suffix)'!r} (expected .json, .csv or .html)")
-    path.write_text(text, encoding="utf-8")
+    # a scene path that is not UTF-8 (a Linux file name is bytes): a character reference in
+    # the page, surrogate escapes elsewhere
+    path.write_text(text, encoding="utf-8",
+                    errors="xmlcharrefreplace" if suffix == ".html" else "surrogateescape")
 
 
 def _hrefs(files: Mapping[str, Sequence[tuple[str, str]]], folder: Path
@@ -426,7 +436,8 @@ def _hrefs(files: Mapping[str, Sequence[tuple[str, str]]], folder: Path
     from urllib.parse import quote
 
     base = os.path.abspath(folder)
-    return {scene: [(label, quote(os.path.relpath(os.path.abspath(f), base).replace(os.sep, "/")))
+    return {scene: [(label, quote(os.path.relpath(os.path.abspath(f), base).replace(os.sep, "/"),
+                              errors="surrogateescape"))
                     for label, f in pairs] for scene, pairs in files.items()}
 
 

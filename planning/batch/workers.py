@@ -95,16 +95,21 @@ def scratch_folder() -> str | None:
     return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
 
 
-def log_tail(path: str | None, limit: int = TAIL_BYTES) -> str:
-    """The last ``limit`` bytes of the file ``path`` as one line (line breaks as `` | ``,
-    whole lines only when it is cut), or "" when it is empty or unreadable."""
-    if path is None:
+def log_tail(source: str | int | None, limit: int = TAIL_BYTES) -> str:
+    """The last ``limit`` bytes of a file (a path, or an open file descriptor) as one line
+    (line breaks as `` | ``, whole lines only when it is cut), or "" when it is empty or
+    unreadable."""
+    if source is None:
         return ""
     try:
-        with open(path, "rb") as fh:
-            size = fh.seek(0, os.SEEK_END)
-            fh.seek(max(0, size - limit))
-            data = fh.read()
+        if isinstance(source, int):
+            size = os.fstat(source).st_size
+            data = os.pread(source, limit, max(0, size - limit))
+        else:
+            with open(source, "rb") as fh:
+                size = fh.seek(0, os.SEEK_END)
+                fh.seek(max(0, size - limit))
+                data = fh.read()
     except OSError:
         return ""
     if len(data) >= limit and b"\n" in data[:-1]:
@@ -290,6 +295,7 @@ class WorkerProcess(Generic[J, R]):
         self.ready = False
         self.launched = 0.0
         self.log: str | None = None
+        self._log_fd: int | None = None  # kept open: the file is unlinked once the worker has it
         self.import_failures: tuple[str, ...] = ()
         self._proc: BaseProcess | subprocess.Popen | None = None
 
@@ -305,9 +311,8 @@ class WorkerProcess(Generic[J, R]):
             return
         self.ready = False
         self.launched = self.clock()
-        fd, self.log = tempfile.mkstemp(prefix="ratmotion-worker-", suffix=".log",
-                                        dir=scratch_folder())
-        os.close(fd)
+        self._log_fd, self.log = tempfile.mkstemp(prefix="ratmotion-worker-", suffix=".log",
+                                                  dir=scratch_folder())
         if _forkserver_ok():
             start_server(self.preload)
             ours, theirs = multiprocessing.Pipe(duplex=True)
@@ -364,9 +369,20 @@ class WorkerProcess(Generic[J, R]):
         if message[0] == "ready":
             self.ready = True
             self.import_failures = tuple(message[2]) if len(message) > 2 else ()
+            self._unlink_log()  # the worker has opened it: no file is left behind, whatever ends
         elif message[0] == "crash":
-            return ("crash", with_tail(message[1], log_tail(self.log)))
+            return ("crash", with_tail(message[1], self.tail()))
         return message
+
+    def tail(self) -> str:
+        """The last lines the worker wrote (its log: :func:`log_tail`)."""
+        return log_tail(self._log_fd)
+
+    def _unlink_log(self) -> None:
+        if self.log is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.log)
+            self.log = None
 
     def exit_code(self) -> int | None:
         """The exit code of the process, once it has ended (it is killed if it has not ended
@@ -388,7 +404,7 @@ class WorkerProcess(Generic[J, R]):
     def died(self) -> str:
         """The crash message of a worker whose end closed (and stop it)."""
         what = "worker process died" if self.ready else "batch worker did not start"
-        message = with_tail(f"{what} (exit code {self.exit_code()})", log_tail(self.log))
+        message = with_tail(f"{what} (exit code {self.exit_code()})", self.tail())
         self.stop()
         return message
 
@@ -416,10 +432,11 @@ class WorkerProcess(Generic[J, R]):
             proc.close()
         if conn is not None:
             conn.close()
-        if self.log is not None:
+        self._unlink_log()
+        if self._log_fd is not None:
             with contextlib.suppress(OSError):
-                os.unlink(self.log)
-            self.log = None
+                os.close(self._log_fd)
+            self._log_fd = None
 
 
 class _Busy:
@@ -491,7 +508,7 @@ class LocalPool(Generic[J, R]):
                         why = ("it ended" if message == "died"
                                else f"no answer within {START_LIMIT:g} s")
                         raise BatchWorkerError(with_tail(
-                            f"batch worker did not start ({why})", log_tail(w.log)))
+                            f"batch worker did not start ({why})", w.tail()))
         except BaseException:
             self.close()
             raise

@@ -102,6 +102,7 @@ from ratmotion.motions.quaternion import align_signs, rotation_angle
 
 __all__ = [
     "VERDICTS",
+    "RESULT_FORMAT",
     "DEFAULT_MARGIN_FRACTION",
     "MAX_TURN",
     "PlanProblem",
@@ -123,6 +124,8 @@ __all__ = [
 #: What a search tells as each stage ends: ``progress(stage, line)`` (:func:`plan_problem`).
 Progress = Callable[[str, str], None]
 
+#: ``format`` of ``result.json`` (:meth:`PlanResult.as_dict`).
+RESULT_FORMAT = "ratmotion-plan-result/1"
 #: Verdicts of a search: a certified motion, no path from the planner, budget spent.
 VERDICTS = ("free", "no_path", "budget")
 #: Default margin as a fraction of the body's (circumscribing) diameter.
@@ -569,6 +572,7 @@ class PlanResult:
 
         md = self.min_distance
         return {
+            "format": RESULT_FORMAT,
             "scene": scene,
             "name": name,
             "verdict": self.verdict,
@@ -977,13 +981,13 @@ def plan_problem(prob: PlanProblem, progress: Progress | None = None) -> PlanRes
     """Run the keyframe search on a prepared problem (see the module docstring).
 
     ``progress(stage, line)``, when given, is told what each stage did as it ends: ``straight``,
-    ``polyline``, ``repair`` (each round), ``prune``, ``fair`` (each accepted step) and
-    ``time_scale`` (for a command to print; it must not raise)."""
+    ``polyline``, ``repair`` (each round), ``prune`` and ``fair`` (each accepted step, then a
+    summary), for a command to print; it must not raise."""
     run = _Run(prob)
     search = _Search(prob, run.stages, progress)
     got = _straight(prob, search)
     search.say("straight", "the straight motion is certified free: no planner needed"
-               if got is not None else "the straight motion is not free: planning")
+               if got is not None else "no certified straight motion (or via poses): planning")
     if got is not None:
         K, P, motion, scheme, cert_free = got
         run.polyrows = np.column_stack([K, P])

@@ -95,7 +95,7 @@ def write_outputs(folder: str, row: dict, png: bytes | None) -> None:
     import json
     from pathlib import Path
 
-    from ratmotion.planning.batch.report import report_row
+    from ratmotion.planning.batch.report import ROW_RESULT_FORMAT, report_row
     from ratmotion.planning.batch.rows import MOTION_DOC, RESULT_DOC
 
     target = Path(folder)
@@ -103,13 +103,16 @@ def write_outputs(folder: str, row: dict, png: bytes | None) -> None:
     result = row.pop(RESULT_DOC, None)
     try:
         target.mkdir(parents=True, exist_ok=True)
+        for name, data in (("motion.json", motion), ("picture.png", png)):
+            if data is None:  # an earlier run's file would be taken for this row's
+                (target / name).unlink(missing_ok=True)
         if motion is not None:
             (target / "motion.json").write_text(json.dumps(motion) + "\n", encoding="utf-8")
             row["motion"] = str(target / "motion.json")
         if result is None:
-            result = report_row(row)
+            result = {"format": ROW_RESULT_FORMAT, **report_row(row)}
         (target / "result.json").write_text(json.dumps(result, indent=2) + "\n",
-                                            encoding="utf-8")
+                                            encoding="utf-8", errors="surrogateescape")
         if png is not None:
             (target / "picture.png").write_bytes(png)
     except OSError as error:
@@ -347,7 +350,8 @@ class _Outputs:
 
     def files(self, rows: Iterable[dict]) -> dict[str, list[tuple[str, str]]]:
         """The files of each row on disk, ``(label, path)``: its picture under ``--render``,
-        and ``result.json``, ``motion.json`` and ``picture.png`` under ``--out``."""
+        and ``result.json``, its ``motion.json`` (a row with a motion) and ``picture.png``
+        under ``--out``."""
         from pathlib import Path
 
         from ratmotion.planning.batch.report import picture_name
@@ -360,7 +364,9 @@ class _Outputs:
                               / picture_name(row["path"], self.root)))
             if self.args.out is not None:
                 folder = Path(self.args.out) / self.folders[row["path"]]
-                found += [("result", folder / "result.json"), ("motion", folder / "motion.json")]
+                found.append(("result", folder / "result.json"))
+                if row.get("motion"):
+                    found.append(("motion", Path(row["motion"])))
                 if self.args.render is None:
                     found.append(("picture", folder / "picture.png"))
             out[row["path"]] = [(label, str(f)) for label, f in found if f.is_file()]
@@ -373,13 +379,16 @@ class _Outputs:
         from ratmotion.planning.batch.report import picture_name
 
         out = dict(have)
-        if self.args.render is None:
-            return out
         for row in rows:
-            if row["path"] not in out:
-                target = Path(self.args.render) / picture_name(row["path"], self.root)
+            if row["path"] in out:
+                continue
+            for target in ([Path(self.args.render) / picture_name(row["path"], self.root)]
+                           if self.args.render is not None else []) + (
+                    [Path(self.args.out) / self.folders[row["path"]] / "picture.png"]
+                    if self.args.out is not None else []):
                 if target.is_file():
                     out[row["path"]] = target.read_bytes()
+                    break
         return out
 
 
@@ -397,7 +406,7 @@ def _interrupted(args: argparse.Namespace, stop: BatchInterrupted, outputs: _Out
         from ratmotion.planning.batch.report import write_report
 
         _written("--report", write_report, args.report, list(stop.rows),
-                 outputs.resumed_pictures(stop.rows, {}), task=args.task,
+                 outputs.resumed_pictures(stop.rows, stop.pictures), task=args.task,
                  command=command_line(args), root=outputs.root,
                  files=outputs.files(stop.rows))
         done += f"; the report of those is {args.report}"
@@ -425,7 +434,7 @@ def run(args: argparse.Namespace) -> int:
     target = rows_path(args)
     option = "--rows" if args.rows is not None else "--report"
     try:
-        log = None if target is None else RowLog(target, resume=args.resume)
+        log = None if target is None else RowLog(target, task=args.task, resume=args.resume)
     except InvalidInputError as error:
         raise _options_error(error, {"rows": option}) from None
     pool = None
