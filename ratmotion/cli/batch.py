@@ -195,7 +195,8 @@ _REPORT_SUFFIXES = (".json", ".csv", ".html")
 _OPTIONS = {"jobs": "--jobs", "timeout": "--timeout", "task": "--task",
             "scheduler": "--scheduler"}
 #: The modules that draw the pictures (imported once, before the workers are forked).
-_DRAWING = ("ratmotion.pictures.thumbnails", "ratmotion.pictures.drawing")
+_DRAWING = ("ratmotion.pictures.thumbnails", "ratmotion.pictures.drawing",
+            "ratmotion.pictures.task_pictures", "ratmotion.pictures.spatial")
 #: The module of the workers' job function (:func:`ratmotion.planning.batch.runner.execute`),
 #: named to the fork server before it is imported here.
 _RUNNER = "ratmotion.planning.batch.runner"

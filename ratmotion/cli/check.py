@@ -25,8 +25,10 @@ import sys
 from time import perf_counter
 from typing import Any
 
-from ratmotion.errors import RatmotionError
-from ratmotion.cli.command import emit_errors, file_prefixed, scene_argument, subcommand
+from ratmotion.errors import InvalidInputError, RatmotionError
+from ratmotion.cli.command import (check_output_path, emit_errors, file_prefixed, scene_argument,
+                                   subcommand)
+from ratmotion.cli.media import add_media_options, media_problems, write_media
 from ratmotion.planning.tasks.results import (
     EXIT_CODES,
     certificate_payload,
@@ -59,7 +61,21 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="time budget in seconds (default 30); past it the verdict is undecided with "
                         "the prefix certified so far (exit code 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--png", metavar="FILE", default=None,
+                   help="write a picture of the result: the motion among the obstacles and, for a "
+                        "collision, the body at t_free and t_hit, the contact and the obstacle hit")
+    p.add_argument("--svg", metavar="FILE", default=None, help="the same picture as SVG")
+    add_media_options(p)
     return p
+
+
+def _pictures(args: argparse.Namespace, scene: Any, result: Any) -> None:
+    """The pictures, animations and 3-D view that ``args`` ask for, of a check's result."""
+    if args.png or args.svg:
+        from ratmotion.pictures.task_pictures import draw_check
+
+        draw_check([args.png, args.svg], scene, result)
+    write_media(args, scene, result.motion, result=result, witness=result)
 
 
 def _print_summary(name: str, payload: dict) -> None:
@@ -119,9 +135,21 @@ def run(args: argparse.Namespace) -> int:
              "clearance_gap": getattr(args, "clearance_gap", None),
              "time_limit": getattr(args, "time_limit", None)}
     try:
+        problems = media_problems(args)
+        for flag, suffix in (("png", ".png"), ("svg", ".svg")):
+            path = getattr(args, flag, None)
+            check_output_path(f"--{flag}", path)
+            if path is not None and not path.lower().endswith(suffix):
+                problems.append(f"--{flag}: {path!r}: expected a file name ending in {suffix}")
+        if problems:
+            raise InvalidInputError(*problems)
         scene = load_scene(args.scene)
+        problems = media_problems(args, scene)
+        if problems:
+            raise InvalidInputError(*problems)
         result = check_scene(scene, **given)
         payload = result.payload()
+        _pictures(args, scene, result)
     except RatmotionError as error:
         return emit_errors(args.scene, error, args.json,
                            flags=[k for k, v in given.items() if v is not None])

@@ -423,6 +423,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--png", metavar="FILE", default=None,
                    help="write a picture: sphere, pivots, links, coupler curve, given positions")
+    p.add_argument("--gif", metavar="FILE", default=None,
+                   help="write an animation of the linkage moving through the positions (GIF)")
     g = p.add_argument_group("fourbar approximate")
     g.add_argument("--link-angles", nargs=4, type=float, metavar=("A", "B", "C", "G"), default=None,
                    help="driving, coupler, driven and fixed link angles in degrees (instead of LINKAGE)")
@@ -517,8 +519,9 @@ def _run_approximate(args: argparse.Namespace) -> int:
     from ratmotion.motions.fourbar import SphericalFourBar, approximate_fourbar
 
     t0 = perf_counter()
-    if args.png is not None:
-        return _problems(args, ["--png: only with fourbar FILE (synthesis)"])
+    if args.png is not None or getattr(args, "gif", None) is not None:
+        return _problems(args, [f"{flag}: only with fourbar FILE (synthesis)"
+                                for flag, v in (("--png", args.png), ("--gif", args.gif)) if v])
     if (args.linkage is None) == (args.link_angles is None):
         return _problems(args, ["fourbar approximate: give LINKAGE (a JSON file) or --link-angles A B C G, "
                                 "one of them"])
@@ -595,6 +598,12 @@ def run(args: argparse.Namespace) -> int:
         return _problems(args, [f"{opt}: only with fourbar approximate" for opt in given])
     t0 = perf_counter()
     try:
+        if args.gif is not None:
+            from ratmotion.cli.command import check_output_path
+
+            check_output_path("--gif", args.gif)
+            if not args.gif.lower().endswith(".gif"):
+                raise InvalidInputError(f"--gif: {args.gif!r}: expected a file name ending in .gif")
         inp = load_fourbar_file(args.file)
     except RatmotionError as error:
         problems = list(error.problems)
@@ -625,6 +634,13 @@ def run(args: argparse.Namespace) -> int:
         from ratmotion.pictures.drawing import draw_fourbar
 
         draw_fourbar(result.linkage, inp.quats, args.png)
+    if result is not None and args.gif:
+        from ratmotion.pictures.animation import write_fourbar_animation
+
+        try:
+            write_fourbar_animation(args.gif, result.linkage, inp.quats)
+        except RatmotionError as error:
+            return _problems(args, [f"--gif: {line}" for line in error.problems])
     doc = result_to_json(result, seconds)
     if inp.constrained:
         doc["constrained_motion"] = None if cm is None else constrained_to_json(cm)

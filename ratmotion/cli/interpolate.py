@@ -18,6 +18,7 @@ from typing import Any
 
 from ratmotion.errors import InvalidInputError, RatmotionError
 from ratmotion.cli.command import check_output_path, emit_errors, subcommand
+from ratmotion.cli.media import add_media_options, media_problems, write_media
 
 __all__ = ["add_parser", "run", "body_outline", "obstacle_outlines"]
 
@@ -34,6 +35,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    "scenes: three orthographic views)")
     p.add_argument("--json", action="store_true",
                    help="print {scene, name, interpolation, motion} as one JSON object")
+    add_media_options(p)
     p.add_argument("--export", metavar="FILE", help="also write the motion sampled at 201 poses: "
                    "FILE.csv (t and pose columns) or FILE.path (OMPL's printAsMatrix text)")
     return p
@@ -106,10 +108,17 @@ def _run(args: argparse.Namespace) -> int:
 
     for flag, path in (("-o", args.output), ("--png", args.png), ("--export", getattr(args, "export", None))):
         check_output_path(flag, path)
+    problems = media_problems(args)
+    if problems:
+        raise InvalidInputError(*problems)
     scene = load_scene(args.scene)
     scene.require("motion")
+    problems = media_problems(args, scene)
+    if problems:
+        raise InvalidInputError(*problems)
     space = space_of(scene)
     motion, info = space.scene_motion(scene)
+    write_media(args, scene, motion)
     if getattr(args, "export", None):  # (planning.tasks.trajectory: samples as CSV or OMPL text)
         from ratmotion.planning.tasks.trajectory import export_trajectory
 

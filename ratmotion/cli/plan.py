@@ -45,6 +45,7 @@ from typing import Any
 
 from ratmotion.errors import InvalidInputError, RatmotionError
 from ratmotion.cli.command import check_output_path, emit_errors, scene_argument, subcommand
+from ratmotion.cli.media import add_media_options, media_problems, write_media
 
 __all__ = ["add_parser", "run", "write_outputs"]
 
@@ -80,6 +81,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                             f"motion is time-scaled to respect every limit given (default: "
                             f"[plan] {key.replace('-', '_')}, none)")
     p.add_argument("--json", action="store_true", help="print result.json on stdout, nothing else")
+    add_media_options(p)
     p.add_argument("--quiet", action="store_true",
                    help="no progress lines on stderr (--json prints none either)")
     p.add_argument("--export", metavar="FILE", help="also write the certified motion sampled at 201 "
@@ -152,7 +154,13 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--rate: must be finite and > 0, got {rate!r}")
         if rate is not None and not getattr(args, "export", None):
             raise InvalidInputError("--rate: needs --export FILE (the samples it sets the rate of)")
+        problems = media_problems(args)
+        if problems:
+            raise InvalidInputError(*problems)
         scene = load_scene(args.scene)
+        problems = media_problems(args, scene)
+        if problems:
+            raise InvalidInputError(*problems)
         quiet = args.json or getattr(args, "quiet", False)
         prob, res = plan_scene(scene, planner=args.planner, time_limit=args.time_limit,
                                seed=args.seed, limits=limits,
@@ -177,6 +185,10 @@ def run(args: argparse.Namespace) -> int:
     except OSError as error:
         return emit_errors(args.scene, InvalidInputError(
             f"--out: cannot write {out_dir}: {error.strerror or error}"), args.json)
+    try:  # the motion found, else the best one (its first collision marked)
+        write_media(args, prob, res.motion or res.best_motion, result=res, witness=res)
+    except RatmotionError as error:
+        return emit_errors(args.scene, error, args.json)
     if getattr(args, "export", None) and res.motion is not None:
         from ratmotion.planning.tasks.trajectory import export_trajectory
 

@@ -29,6 +29,7 @@ from typing import Any
 
 from ratmotion.errors import InvalidInputError, RatmotionError
 from ratmotion.cli.command import check_output_path, emit_errors, scene_argument, subcommand
+from ratmotion.cli.media import add_media_options, media_problems, write_media
 
 __all__ = ["add_parser", "run", "picture_data"]
 
@@ -52,6 +53,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--svg", metavar="FILE", default=None, help="write the picture as SVG")
     p.add_argument("--stl", metavar="FILE", default=None,
                    help="spatial scenes: write the outer swept-volume bound as STL")
+    add_media_options(p)
     p.add_argument("--glb", metavar="FILE", default=None,
                    help="spatial scenes: write the outer swept-volume bound as GLB")
     return p
@@ -109,7 +111,13 @@ def run(args: argparse.Namespace) -> int:
         for flag, path in (("--png", args.png), ("--svg", args.svg), ("--stl", args.stl), ("--glb", args.glb)):
             check_output_path(flag, path)
         _check_picture_suffixes({"--png": args.png, "--svg": args.svg})
+        problems = media_problems(args)
+        if problems:
+            raise InvalidInputError(*problems)
         scene = load_scene(args.scene)
+        problems = media_problems(args, scene)
+        if problems:
+            raise InvalidInputError(*problems)
         scene.require("body", "motion")
         rel_gap = require_rel_gap(args.rel_gap)
         space = space_of(scene)
@@ -129,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
             data = picture_data(sweep.motion, sweep.body, obstacles, res)
             draw_sweep([args.png, args.svg],
                        title=f"{scene.name}: swept area {res.lower:.6g} .. {res.upper:.6g}", **data)
+        write_media(args, scene, sweep.motion, swept=None if space.planar else res)
         payload = _payload(sweep)
     except RatmotionError as error:
         return emit_errors(args.scene, error, args.json,
