@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all bench bytecode clean
+.PHONY: demo gallery test test-all bench bytecode clean
 
 # test processes (pytest-xdist); the suite's budget is measured with 2, CI's core count
 TEST_JOBS ?= 2
@@ -21,9 +21,23 @@ $(STAMP): pyproject.toml
 bytecode: $(STAMP)
 	$(PY) -m compileall -q ratmotion motions geometry planning
 
+# the README's first command; then the pictures of docs/gallery.md into out/gallery/
+# (`make gallery` copies them into docs/gallery/)
 demo: bytecode
 	$(VENV)/bin/ratmotion plan scenes/default.toml --out out/default
 	@echo "wrote out/default/motion.json, result.json and plan.png"
+	@mkdir -p out/gallery
+	$(VENV)/bin/ratmotion plan scenes/plan_cluttered.toml --out out/gallery/plan_cluttered --gif out/gallery/plan_cluttered.gif --quiet
+	-$(VENV)/bin/ratmotion check scenes/thin_wall.toml --png out/gallery/thin_wall_check.png --gif out/gallery/thin_wall_check.gif
+	$(VENV)/bin/ratmotion plan scenes/plan_spatial_window.toml --out out/gallery/plan_spatial_window --gif out/gallery/plan_spatial_window.gif --html out/gallery/plan_spatial_window.html --quiet
+	$(VENV)/bin/ratmotion sweep scenes/spatial_hollow.toml --rel-gap 0.05 --png out/gallery/spatial_hollow_sweep.png
+	$(VENV)/bin/ratmotion fourbar scenes/fourbar/paper_like.toml --png out/gallery/fourbar.png --gif out/gallery/fourbar.gif
+	@echo "wrote the gallery's pictures and animations into out/gallery/ (docs/gallery.md)"
+
+gallery: demo
+	mkdir -p docs/gallery
+	cp out/gallery/*.png out/gallery/*.gif docs/gallery/
+	cp out/gallery/plan_cluttered/plan.png docs/gallery/plan_cluttered.png
 
 test: bytecode
 	$(PY) -m pytest -p no:cacheprovider -n $(TEST_JOBS)
