@@ -669,7 +669,8 @@ def run_batch(scenes: Iterable[str | os.PathLike], task: str = "check", *,
 
     try:
         if scheduler is None and pool is None and todo:
-            own = pool = local_pool(jobs, task, () if render is None else (render.__module__,))
+            own = pool = local_pool(None if jobs is None else min(int(jobs), len(todo)), task,
+                                    () if render is None else (render.__module__,))
         if scheduler is not None and todo:  # shipped while the first chunks already run
             run_dask(scheduler, _ShippedJobs(task, [labels[i] for i in todo], render),
                      timeout, on_result)

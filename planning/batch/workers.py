@@ -82,6 +82,10 @@ Outcome = Union[tuple[Literal["ok"], R], tuple[Literal["crash"], str],
 #: imports; a worker that does not answer by then gives its job a ``crash`` outcome).
 START_LIMIT = 120.0
 
+#: Longest single wait for a worker's message, in seconds (a deadline further away, up to an
+#: infinite one, is waited for in steps: the operating system's wait overflows near 1e9 s).
+_LONGEST_WAIT = 3600.0
+
 #: Bytes of a worker's log kept in a crash message (its last lines).
 TAIL_BYTES = 1500
 
@@ -594,7 +598,8 @@ class LocalPool(Generic[J, R]):
                 busy = [w for w in workers if held[w]]
                 deadlines = [held[w][0].deadline for w in busy
                              if held[w][0].deadline is not None]
-                wait_for = None if not deadlines else max(0.0, min(deadlines) - self.clock())
+                wait_for = None if not deadlines else min(max(0.0, min(deadlines) - self.clock()),
+                                                          _LONGEST_WAIT)
                 ready = set(wait([w.conn for w in busy], wait_for)) if busy else set()
                 for w in busy:
                     while held[w] and w.conn in ready and w.conn.poll(0):

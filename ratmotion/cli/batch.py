@@ -448,7 +448,9 @@ def run(args: argparse.Namespace) -> int:
         start_server((*_SCRIPT, _RUNNER, *preload_modules(args.task), *drawing))
         from ratmotion.planning.batch.runner import local_pool
 
-        pool = local_pool(args.jobs, args.task, drawing)
+        # never more workers than scenes to run (a pool of 10**9 would build them all first)
+        pool = local_pool(None if args.jobs is None else min(args.jobs, len(remaining)),
+                          args.task, drawing)
     outputs = _Outputs(args, scenes)
     from ratmotion.planning.batch.runner import BatchInterrupted
 

@@ -69,9 +69,17 @@ def subcommand(subparsers: Any, name: str, run: Callable[[argparse.Namespace], i
     return p
 
 
+def input_path(text: str) -> str:
+    """argparse ``type`` of an input file argument: a blank path is refused (it would name
+    the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"empty path {text!r}")
+    return text
+
+
 def scene_argument(p: argparse.ArgumentParser, what: str = "") -> None:
     """The positional ``SCENE`` argument, a scene file (TOML or JSON) ``what`` it holds."""
-    p.add_argument("scene", metavar="SCENE",
+    p.add_argument("scene", metavar="SCENE", type=input_path,
                    help=f"scene file (TOML or JSON){' ' + what if what else ''}")
 
 
@@ -106,6 +114,9 @@ def check_output_path(flag: str, path: str | os.PathLike | None, *, folder: bool
     text = os.fspath(path)
     if not text.strip():
         raise InvalidInputError(f"{flag}: empty path")
+    too_long = _name_too_long(text)
+    if too_long:
+        raise InvalidInputError(f"{flag}: {text[:60]}...: {too_long}")
     if folder:
         if os.path.exists(text) and not os.path.isdir(text):
             raise InvalidInputError(f"{flag}: {text} is a file, not a folder")
@@ -128,8 +139,22 @@ def check_output_path(flag: str, path: str | os.PathLike | None, *, folder: bool
     if os.path.exists(text):
         if not os.access(text, os.W_OK) or not _opens(text, "r+b"):
             raise InvalidInputError(f"{flag}: {text} is not writable")
+    elif os.path.lexists(text):  # a link to nowhere
+        raise InvalidInputError(f"{flag}: {text} is a broken symbolic link")
     elif not os.access(parent, os.W_OK | os.X_OK) or not _opens(text, "xb", remove=True):
         raise InvalidInputError(f"{flag}: {text}: folder {parent} is not writable")
+
+
+def _name_too_long(text: str) -> str | None:
+    """Why the file system refuses ``text`` as a name (a part longer than it allows), or None."""
+    try:
+        limit = os.pathconf(os.path.dirname(os.path.abspath(text)) or "/", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    parts = [p for p in os.fspath(text).split(os.sep) if p]
+    if any(len(os.fsencode(p)) > limit for p in parts):
+        return f"a name longer than the file system allows ({limit} bytes)"
+    return None
 
 
 def _folder_writable(folder: str) -> bool:

@@ -55,14 +55,17 @@ def run(args: argparse.Namespace) -> int:
     """Run ``examples``; returns the exit code."""
     check_output_path("DIR", args.dir, folder=True)  # ('' would write into the current folder)
     target = Path(args.dir)
+    try:
+        target.lstat()
+    except FileNotFoundError:
+        pass
+    except OSError as error:  # e.g. a name longer than the file system allows
+        raise InvalidInputError(f"DIR: {args.dir}: {error.strerror or error}") from None
     files = example_files()
     if not files:
         raise InvalidInputError("examples: no bundled scenes in this installation")
     if not args.force:
-        try:
-            clash = [str(target / rel) for rel, _ in files if (target / rel).exists()]
-        except OSError as error:  # e.g. a name longer than the file system allows
-            raise InvalidInputError(f"DIR: {args.dir}: {error.strerror or error}") from None
+        clash = [str(target / rel) for rel, _ in files if (target / rel).exists()]
         if clash:
             raise InvalidInputError(*(f"{c}: exists (use --force to overwrite)" for c in clash))
     for rel, data in files:

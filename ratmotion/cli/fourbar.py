@@ -521,7 +521,8 @@ def _run_approximate(args: argparse.Namespace) -> int:
     t0 = perf_counter()
     if args.png is not None or getattr(args, "gif", None) is not None:
         return _problems(args, [f"{flag}: only with fourbar FILE (synthesis)"
-                                for flag, v in (("--png", args.png), ("--gif", args.gif)) if v])
+                                for flag, v in (("--png", args.png), ("--gif", args.gif))
+                                if v is not None])
     if (args.linkage is None) == (args.link_angles is None):
         return _problems(args, ["fourbar approximate: give LINKAGE (a JSON file) or --link-angles A B C G, "
                                 "one of them"])
@@ -541,14 +542,23 @@ def _run_approximate(args: argparse.Namespace) -> int:
             lk = load_linkage_file(args.linkage)
         if not (math.isfinite(tol) and tol > 0):
             raise InvalidInputError(f"--tolerance: {tol!r} must be > 0")
-        if args.radius is not None and not (math.isfinite(args.radius) and args.radius > 0):
-            raise InvalidInputError(f"--radius: {args.radius!r} must be > 0")
+        if args.radius is not None and not (math.isfinite(args.radius) and 0 < args.radius < 1e100):
+            raise InvalidInputError(f"--radius: {args.radius!r} must be > 0 and below 1e100")
+        if args.point is not None and not all(math.isfinite(x) and abs(x) < 1e100
+                                              for p in args.point for x in p):
+            raise InvalidInputError("--point: coordinates must be finite and below 1e100 in size")
         loops = lk.loops()
         loop = 0 if args.loop is None else args.loop
         if not 0 <= loop < len(loops):
             raise InvalidInputError(f"--loop: {loop} not in [0, {len(loops)})")
-        ap = approximate_fourbar(lk, tol, loop=loop, certified=bool(args.certified), points=args.point,
-                                 radius=args.radius)
+        try:
+            ap = approximate_fourbar(lk, tol, loop=loop, certified=bool(args.certified),
+                                     points=args.point, radius=args.radius)
+        except ValueError as error:  # (not a RatmotionError: non-finite samples, e.g. near 180)
+            if isinstance(error, RatmotionError):
+                raise
+            raise InvalidInputError(f"--link-angles: this linkage's coupler motion has no finite "
+                                    f"approximation ({error})") from None
     except InterpolationError as error:
         for line in error.problems:
             print(line.replace("tolerance_rad:", "--tolerance:", 1), file=sys.stderr)
@@ -598,12 +608,12 @@ def run(args: argparse.Namespace) -> int:
         return _problems(args, [f"{opt}: only with fourbar approximate" for opt in given])
     t0 = perf_counter()
     try:
-        if args.gif is not None:
-            from ratmotion.cli.command import check_output_path
+        from ratmotion.cli.command import check_output_path
 
-            check_output_path("--gif", args.gif)
-            if not args.gif.lower().endswith(".gif"):
-                raise InvalidInputError(f"--gif: {args.gif!r}: expected a file name ending in .gif")
+        for flag, path, suffix in (("--gif", args.gif, ".gif"), ("--png", args.png, ".png")):
+            check_output_path(flag, path)
+            if path is not None and not path.lower().endswith(suffix):
+                raise InvalidInputError(f"{flag}: {path!r}: expected a file name ending in {suffix}")
         inp = load_fourbar_file(args.file)
     except RatmotionError as error:
         problems = list(error.problems)

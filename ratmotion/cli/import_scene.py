@@ -61,6 +61,9 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         check_output_path("-o", args.out)
+        if os.path.splitext(args.out)[1].lower() == ".json":  # the scene loader reads it as JSON
+            raise InvalidInputError(f"-o: {args.out}: import writes TOML; name the scene file "
+                                    "*.toml (a .json scene file is read as JSON)")
         if not args.cfg.strip():
             raise InvalidInputError("FILE.cfg: empty path")
         if os.path.isdir(args.cfg):
@@ -68,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
         if args.cfg.lower().endswith(".scene"):
             from ratmotion.planning.scene.moveit import DEFAULT_BODY, import_moveit
 
-            scene = import_moveit(args.cfg, args.out, body=args.body or DEFAULT_BODY)
+            scene = import_moveit(args.cfg, args.out,  # an empty --body is refused, not the default
+                                  body=DEFAULT_BODY if args.body is None else args.body)
         elif args.body is not None:
             raise InvalidInputError("--body: only for a MoveIt .scene file")
         else:

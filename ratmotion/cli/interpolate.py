@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from typing import Any
 
 from ratmotion.errors import InvalidInputError, RatmotionError
-from ratmotion.cli.command import check_output_path, emit_errors, subcommand
+from ratmotion.cli.command import check_output_path, emit_errors, input_path, subcommand
 from ratmotion.cli.media import add_media_options, media_problems, write_media
 
 __all__ = ["add_parser", "run", "body_outline", "obstacle_outlines"]
@@ -29,7 +30,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    "interpolate a scene's [motion] poses by a C2 rational motion",
                    "Interpolate the poses of the scene's [motion] section (scheme auto, quartic "
                    "or classical) and write the motion JSON form.")
-    p.add_argument("scene", help="scene file (TOML or JSON)")
+    p.add_argument("scene", type=input_path, help="scene file (TOML or JSON)")
     p.add_argument("-o", "--output", help="write the motion JSON here (default: stdout)")
     p.add_argument("--png", help="write a picture of the motion (PNG or SVG by suffix; spatial "
                    "scenes: three orthographic views)")
@@ -109,6 +110,8 @@ def _run(args: argparse.Namespace) -> int:
     for flag, path in (("-o", args.output), ("--png", args.png), ("--export", getattr(args, "export", None))):
         check_output_path(flag, path)
     problems = media_problems(args)
+    if args.png and os.path.splitext(args.png)[1].lower() not in (".png", ".svg"):
+        problems.append(f"--png: {args.png!r}: expected a file name ending in .png or .svg")
     if problems:
         raise InvalidInputError(*problems)
     scene = load_scene(args.scene)

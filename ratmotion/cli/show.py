@@ -35,15 +35,23 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``show``; returns the exit code."""
+    from pathlib import Path
+
     import numpy as np
 
     from ratmotion.cli.command import check_output_path
     from ratmotion.errors import InvalidInputError
     from ratmotion.motions.motion_json import read_motion
     from ratmotion.motions.planar import PlanarMotion
-    from ratmotion.pictures.drawing import draw_planar_motion
+    from ratmotion.pictures.drawing import PICTURE_SUFFIXES, draw_planar_motion
 
     check_output_path("--png", args.png)
+    suffix = Path(args.png).suffix.lower()
+    if suffix not in PICTURE_SUFFIXES:  # refused before any work, naming the option
+        raise InvalidInputError(f"--png: {args.png}: unknown picture format {suffix!r} (expected "
+                                f"{', '.join(PICTURE_SUFFIXES)})")
+    if args.scene is not None and not args.scene.strip():  # not taken for "no --scene"
+        raise InvalidInputError("--scene: empty path")
     motion = read_motion(args.motion)
     if not isinstance(motion, PlanarMotion):
         raise InvalidInputError(f"{args.motion}: show draws planar motions; use 'sweep --png' for spatial ones")
@@ -52,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
                                 f"{args.positions}")
     figure = np.array([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]])
     obstacles = None
-    if args.scene:
+    if args.scene is not None:
         from ratmotion.cli.interpolate import body_outline
         from ratmotion.planning.scene.loader import load_scene
         from ratmotion.planning.spaces import space_of
@@ -87,8 +95,6 @@ def run(args: argparse.Namespace) -> int:
                 c = pose_rotation_centre(motion.poses(centres))
                 c = c[np.all(np.isfinite(c), axis=1)]
                 ax.plot(c[:, 0], c[:, 1], "x", color="tab:orange", ms=6, label="rotation centres")
-
-    from pathlib import Path
 
     title = (f"{Path(args.motion).name}: planar motion, degree {motion.degree}, "
              f"{motion.control.shape[0]} control positions")
