@@ -543,23 +543,33 @@ def test_rows_file_knows_its_task_and_odd_names(tmp_path, pool):
 
 
 def test_resumed_report_out_folders_and_later_batches(tmp_path, capsys):
-    """With --out alone, a resumed batch's HTML report has every thumbnail (read back from
-    DIR/<scene>/picture.png); a row without a motion leaves no motion.json of an earlier run
-    behind; the batch's own outputs are not scenes of a later batch of the same folder."""
+    """With --out alone, a resumed batch's HTML report has every thumbnail (the resumed row's
+    read back from DIR/<scene>/picture.png); a row without a motion leaves no motion.json of
+    an earlier run behind; the batch's own outputs are not scenes of a later batch of the
+    same folder."""
+    from ratmotion.planning import load_scene
+    from ratmotion.planning.batch.row_log import RowLog
+
     site = tmp_path / "site"
     a = write(site / "a.toml", HEAD + SQUARE + WALL + LINE)
     b = write(site / "b.toml", HEAD + SQUARE + WALL + THROUGH)
     out, page = site / "out", site / "r.html"
-    assert cli.main(["batch", a, b, "--jobs", "1", "--out", str(out), "--report", str(page)]) == 1
-    whole = page.read_text().count('src="data:image/png')
-    assert whole == 2
-    rows = site / "r.rows.jsonl"
-    rows.write_text("\n".join(rows.read_text().splitlines()[:2]) + "\n")  # keep a's row only
+    # the state an interrupted run leaves: a's row in the rows file, its files under --out
+    log = RowLog(site / "r.rows.jsonl", task="check")
+    log.append(scene_row("check", a))
+    log.close()
+    (out / "a").mkdir(parents=True)
+    marker = batch_picture(load_scene(a), None, "a (resumed)")
+    (out / "a" / "picture.png").write_bytes(marker)
+    (out / "b").mkdir()
     (out / "b" / "motion.json").write_text("{}")  # a stale file of an earlier run
     assert cli.main(["batch", a, b, "--jobs", "1", "--out", str(out), "--report", str(page),
                      "--resume"]) == 1
-    assert page.read_text().count('src="data:image/png') == whole
-    assert not (out / "b" / "motion.json").exists() and "b/motion.json" not in page.read_text()
+    text = page.read_text()
+    assert text.count('src="data:image/png') == 2
+    assert base64.b64encode(marker).decode("ascii") in text  # a's, read back from --out
+    assert not (out / "b" / "motion.json").exists() and "b/motion.json" not in text
+    assert (out / "b" / "picture.png").is_file() and (out / "b" / "result.json").is_file()
     capsys.readouterr()
     assert sorted(discover([str(site)])) == [a, b]  # report, rows and result files left out
 

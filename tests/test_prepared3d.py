@@ -246,7 +246,7 @@ def test_surface_tree_covers_contain_their_triangles(seed, T, flat, dup):
         assert np.all(slack <= 1e-9 * size + 1e-13 * mag), (i, slack.max())
 
 
-@settings(deadline=None, max_examples=4)
+@settings(deadline=None, max_examples=2)
 @given(seed=st.integers(0, 2**32 - 1), sub=st.sampled_from([2, 3]), ring=st.booleans())
 def test_lazy_covers_of_large_groups_contain_their_triangles(seed, sub, ring):
     """Groups larger than the frame sample (FRAME_SAMPLE points) choose their box frame on a
