@@ -182,6 +182,12 @@ def test_html_report_layout_in_headless_chromium(tmp_path, capsys):
     for path in paths:
         want = {"result"} if expected[path] == "error" else {"picture", "result"}
         assert want <= linked.get(path, set()), (path, linked.get(path))
+        # spatial scenes link their interactive 3-D view (a page holding the motion), planar
+        # ones none
+        spatial = "spatial" in Path(path).name
+        assert ("3-D view" in linked.get(path, set())) == spatial, path
+    view = next(h for label, h, scene in m["links"] if label == "3-D view")
+    assert "ratmotionViewer" in (tmp_path / view).read_text()
     # the corridor (13 x as wide as high) is not squashed into a strip: it gets a wide row
     corridor = next(r for r in m["rows"] if r["path"].endswith("wide.toml"))
     assert corridor["shown"][0] >= 900

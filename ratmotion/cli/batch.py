@@ -32,13 +32,14 @@ list and the pool to :func:`ratmotion.planning.batch.runner.run_batch`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from collections import Counter
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING
 
-from ratmotion.errors import InvalidInputError
+from ratmotion.errors import InvalidInputError, RatmotionError
 from ratmotion.cli.command import subcommand
 
 if TYPE_CHECKING:
@@ -341,7 +342,21 @@ class _Outputs:
         from ratmotion.planning.batch.report import picture_name, write_picture
 
         if self.args.out is not None:
-            write_outputs(os.path.join(self.args.out, self.folders[row["path"]]), row, png)
+            folder = os.path.join(self.args.out, self.folders[row["path"]])
+            view = _spatial_view(row)
+            write_outputs(folder, row, png)
+            target = os.path.join(folder, "view.html")
+            if view is None:
+                with contextlib.suppress(OSError):
+                    os.unlink(target)  # an earlier run's
+            else:
+                from ratmotion.pictures.viewer import write_viewer
+
+                scene, motion = view
+                try:
+                    write_viewer(target, scene, motion)
+                except RatmotionError as error:
+                    print(f"warning: {row['path']}: no 3-D view ({error})", file=sys.stderr)
         if self.args.render is not None and png is not None:
             name = picture_name(row["path"], self.root)
             if self.names.setdefault(name, row["path"]) != row["path"]:
@@ -366,6 +381,7 @@ class _Outputs:
             if self.args.out is not None:
                 folder = Path(self.args.out) / self.folders[row["path"]]
                 found.append(("result", folder / "result.json"))
+                found.append(("3-D view", folder / "view.html"))
                 if row.get("motion"):
                     found.append(("motion", Path(row["motion"])))
                 if self.args.render is None:
@@ -391,6 +407,40 @@ class _Outputs:
                     out[row["path"]] = target.read_bytes()
                     break
         return out
+
+
+def _spatial_view(row: dict) -> tuple | None:
+    """``(scene, motion)`` for the 3-D view of a finished row of a spatial scene (the plan's
+    motion, else the scene's own; None as motion without one), or None (a planar scene, or one
+    that does not load)."""
+    import warnings
+
+    from ratmotion.planning.batch.rows import MOTION_DOC
+    from ratmotion.planning.scene.loader import load_scene
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            scene = load_scene(row["path"])
+    except RatmotionError:
+        return None
+    if scene.space != "spatial" or scene.body is None:
+        return None
+    motion = None
+    try:
+        if row.get(MOTION_DOC) is not None:
+            from ratmotion.motions.motion_json import motion_from_json
+
+            motion = motion_from_json(row[MOTION_DOC])
+        elif scene.motion is not None:
+            from ratmotion.planning.tasks.results import scene_motion
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                motion, _ = scene_motion(scene)
+    except RatmotionError:
+        motion = None
+    return scene, motion
 
 
 def _print_rows(rows: Iterable[dict]) -> None:
