@@ -238,3 +238,32 @@ def test_a_planar_shape_from_a_multipolygon_refuses_overlapping_parts():
     with pytest.raises(InvalidInputError, match="body: invalid polygon"):
         planar_shape(MultiPolygon([Polygon(LEFT), box(-1.0, 0.0, 0.0, 1.0)]))
     assert PlanarShape.from_geometry(BODY).geometry.area == pytest.approx(2.0)
+
+
+def test_pictures_draw_every_part_of_the_body():
+    """The planar pictures place every polygon of a body of several polygons: the filled body
+    positions are n_positions x parts, each the part moved by the pose at its time (placed
+    here by the rotation matrix of the pose, not by the motion's own transform)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon as PatchPolygon
+
+    from ratmotion.motions.interpolate import interpolate_poses
+    from ratmotion.pictures.drawing import planar_motion_axes
+
+    parts = [np.array([[-1.0, -0.2], [-0.6, -0.2], [-0.6, 0.2], [-1.0, 0.2]]),
+             np.array([[0.6, -0.2], [1.0, -0.2], [1.0, 0.3], [0.7, 0.4], [0.6, 0.2]])]
+    motion = interpolate_poses(np.array([[0.0, 0.0, 0.0], [3.0, 1.0, 1.2]])).motion
+    fig, ax = plt.subplots()
+    planar_motion_axes(ax, motion, parts, n_positions=5, control=False)
+    filled = [p.get_xy()[:-1] for p in ax.patches if isinstance(p, PatchPolygon)]
+    plt.close(fig)
+    assert len(filled) == 5 * len(parts)
+    a, b = motion.t_range
+    for k, t in enumerate(np.linspace(a, b, 5)):
+        x, y, phi = motion.poses(np.array([t]))[0]
+        R = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+        for j, part in enumerate(parts):
+            assert np.allclose(filled[k * len(parts) + j], part @ R.T + [x, y], atol=1e-9)

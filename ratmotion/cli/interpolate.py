@@ -43,7 +43,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def body_outline(scene: Any):
-    """Vertices (m, 2) of the scene's planar body outline (a unit square without a body)."""
+    """Vertices (m, 2) of the scene's planar body outline (a unit square without a body; a
+    body of several polygons: the list of their outer rings)."""
     import numpy as np
 
     body = scene.body
@@ -52,6 +53,8 @@ def body_outline(scene: Any):
     if body.kind == "circle":
         a = np.linspace(0, 2 * np.pi, 33)[:-1]
         return body.center + body.radius * np.c_[np.cos(a), np.sin(a)]
+    if getattr(body, "parts", ()):
+        return [np.asarray(p) for p in body.parts]
     return np.asarray(body.polygon)
 
 

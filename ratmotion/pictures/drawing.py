@@ -68,6 +68,7 @@ __all__ = [
     "draw_fourbar",
     "draw_sweep",
     "shape_outline",
+    "figure_parts",
     "plan_poses",
 ]
 
@@ -152,7 +153,9 @@ def planar_motion_axes(ax, motion, figure_points, *, poses=None, n_positions: in
     control structure, with ``positions`` the figure at ``n_positions`` parameter values, and
     the given ``poses``.  Returns the obstacles' shapely geometries (for
     :func:`~ratmotion.pictures.artists.emphasize_thin` once the limits are set)."""
-    F = np.asarray(figure_points, dtype=float)
+    parts = figure_parts(figure_points)
+    F = np.concatenate(parts)
+    cuts = np.cumsum([len(p) for p in parts])[:-1]
     a, b = motion.t_range
     geoms = [obstacle_geometry(o) for o in (obstacles or ())]
     draw_obstacles(ax, geoms, label="obstacles")
@@ -168,8 +171,9 @@ def planar_motion_axes(ax, motion, figure_points, *, poses=None, n_positions: in
         cp = motion.figure_control_points(F)
         for i in range(cp.shape[0]):
             if w[i] > 0:
-                ax.plot(*_figure_outline(cp[i]).T, color="tab:green", lw=0.7, ls="--", alpha=0.8,
-                        zorder=2)
+                for part in np.split(cp[i], cuts):
+                    ax.plot(*_figure_outline(part).T, color="tab:green", lw=0.7, ls="--",
+                            alpha=0.8, zorder=2)
         rc = motion.trajectory([0.0, 0.0])
         ax.plot(rc.points[:, 0], rc.points[:, 1], "o:", color="tab:green", ms=3, lw=0.8,
                 label="control structure", zorder=2)
@@ -177,9 +181,10 @@ def planar_motion_axes(ax, motion, figure_points, *, poses=None, n_positions: in
         ts = np.linspace(a, b, n_positions)
         pos = motion.transform_points(ts, F)
         for k in range(n_positions):
-            ax.fill(*_figure_outline(pos[k]).T, facecolor="tab:blue", alpha=0.18,
-                    edgecolor="tab:blue", lw=1.0, zorder=4,
-                    label="body positions" if k == 0 else None)
+            for j, part in enumerate(np.split(pos[k], cuts)):
+                ax.fill(*_figure_outline(part).T, facecolor="tab:blue", alpha=0.18,
+                        edgecolor="tab:blue", lw=1.0, zorder=4,
+                        label="body positions" if k == 0 and j == 0 else None)
     if poses is not None:
         mark_poses(ax, poses)
     ax.set_aspect("equal")
@@ -275,11 +280,22 @@ def plan_poses(scene):
         -1, len(plan.start)), np.asarray(plan.goal, float)[None]])
 
 
-def shape_outline(shape) -> np.ndarray:
-    """Outline (m, 2) of a planar scene shape's shell (circles as 64-gons)."""
+def figure_parts(figure_points) -> list[np.ndarray]:
+    """A drawn figure as its parts: an (m, 2) array is one part, a list of them a figure of
+    several polygons (a body of ``polygons = [...]``, one rigid body)."""
+    if isinstance(figure_points, (list, tuple)) and figure_points and np.ndim(figure_points[0]) == 2:
+        return [np.asarray(p, dtype=float) for p in figure_points]
+    return [np.asarray(figure_points, dtype=float)]
+
+
+def shape_outline(shape) -> np.ndarray | list[np.ndarray]:
+    """Outline (m, 2) of a planar scene shape's shell (circles as 64-gons); for a body of
+    several polygons the list of their outer rings (:func:`figure_parts`)."""
     if shape.kind == "circle":
         a = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
         return np.asarray(shape.center, float) + shape.radius * np.stack([np.cos(a), np.sin(a)], 1)
+    if getattr(shape, "parts", ()):
+        return [np.asarray(p, float) for p in shape.parts]
     return np.asarray(shape.polygon, float)
 
 
@@ -307,10 +323,11 @@ def draw_scene_thumbnail(path, scene, motion=None, *, title: str = "", progress=
 
 
 # === section: plan (keyframe search: polyline, keyframes, certified motion) ===
-def _plan_outline(geom) -> np.ndarray:
-    """Exterior ring (m, 2) of a polygon, or of the largest part of a multipolygon."""
+def _plan_outline(geom) -> np.ndarray | list[np.ndarray]:
+    """Exterior ring (m, 2) of a polygon; of a multipolygon (a body of several polygons) the
+    list of its parts' rings (:func:`figure_parts`)."""
     if geom.geom_type == "MultiPolygon":
-        geom = max(geom.geoms, key=lambda g: g.area)
+        return [np.asarray(g.exterior.coords, dtype=float)[:-1] for g in geom.geoms]
     return np.asarray(geom.exterior.coords, dtype=float)[:-1]
 
 
@@ -396,11 +413,15 @@ def draw_weight_positions(ax, motion, figure_points, *, centres_at=None) -> None
     (eq. 4; translations have none and are skipped)."""
     from ratmotion.motions.planar import pose_rotation_centre, weight_points
 
-    F = np.asarray(figure_points, dtype=float)
+    parts = figure_parts(figure_points)
+    F = np.concatenate(parts)
+    cuts = np.cumsum([len(p) for p in parts])[:-1]
     wp = weight_points(motion, np.concatenate([F, [[0.0, 0.0]]]))
     for i in range(wp.shape[0]):
-        ax.plot(*_figure_outline(wp[i, :-1]).T, color="tab:purple", lw=0.7, ls=(0, (4, 3)), alpha=0.8,
-                label="weight positions" if i == 0 else None)
+        for j, part in enumerate(np.split(wp[i, :-1], cuts)):
+            if len(part):
+                ax.plot(*_figure_outline(part).T, color="tab:purple", lw=0.7, ls=(0, (4, 3)),
+                        alpha=0.8, label="weight positions" if i == 0 and j == 0 else None)
     ax.plot(wp[:, -1, 0], wp[:, -1, 1], "s", color="tab:purple", ms=3, label="weight points")
     if centres_at is not None:
         c = pose_rotation_centre(motion.poses(np.asarray(centres_at, dtype=float)))
