@@ -418,7 +418,6 @@ def test_a_body_with_a_hole_around_a_rod():
     rod = [[4.98, 4.98], [5.02, 4.98], [5.02, 5.02], [4.98, 5.02]]
     scene = planar_scene(obstacles=[{"polygon": rod}], body={"polygon": shell, "holes": [hole]})
     p = Setup(scene)
-    frame = Polygon(shell, [hole])
     rng = np.random.default_rng(4)
     seen = {"free": 0, "contact": 0}
     for _ in range(40):
@@ -427,8 +426,14 @@ def test_a_body_with_a_hole_around_a_rod():
         s1, s2 = p.state(a), p.state(b)
         verdict = p.mv.checkMotion(s1, s2)
         S = ompl_samples(p.space, s1, s2, n=3000)
-        placed = np.array([affinity.translate(affinity.rotate(frame, q[2], origin=(0, 0), use_radians=True),
-                                              q[0], q[1]) for q in S], dtype=object)
+        c, s_ = np.cos(S[:, 2])[:, None], np.sin(S[:, 2])[:, None]
+
+        def ring(pts):  # the frame's ring at every sampled pose, by the rotation matrices
+            pts = np.asarray(pts, float)
+            return shapely.linearrings(np.stack([c * pts[:, 0] - s_ * pts[:, 1] + S[:, :1],
+                                                 s_ * pts[:, 0] + c * pts[:, 1] + S[:, 1:2]], axis=-1))
+
+        placed = shapely.polygons(ring(shell), holes=ring(hole)[:, None])
         hit = shapely.intersects(Polygon(rod), placed)
         if hit.any():
             seen["contact"] += 1
