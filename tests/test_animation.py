@@ -261,12 +261,6 @@ def test_bad_targets_and_inputs(tmp_path):
     scene, motion = scene_of(PLANAR, tmp_path)
     with pytest.raises(InvalidInputError, match="unknown animation format"):
         anim.write_animation(tmp_path / "a.png", scene, motion)
-    if not anim.mp4_available():
-        with pytest.raises(InvalidInputError, match=r"\.mp4.*ffmpeg"):
-            anim.write_animation(tmp_path / "a.mp4", scene, motion)
-    else:  # an encoder: the MP4 is written
-        a = anim.write_animation(tmp_path / "a.mp4", scene, motion, frames=4, dpi=30)
-        assert a.bytes == (tmp_path / "a.mp4").stat().st_size > 0
     spatial, smotion = scene_of(SPATIAL, tmp_path)
     with pytest.raises(InvalidInputError, match="motion"):
         anim.write_animation(tmp_path / "a.gif", scene, smotion)
@@ -280,6 +274,32 @@ def test_bad_targets_and_inputs(tmp_path):
 
 # ---------------------------------------------------------------------------------------------
 # what results say about a contact
+
+
+def test_mp4_decodes_to_the_gif_frames(tmp_path):
+    """The MP4 (imageio-ffmpeg, a dependency: always available) decoded by ffmpeg itself: the
+    frame count, an even frame size covering the GIF's, the frame rate, and every frame close to
+    the GIF's frame of the same schedule (H.264 is lossy: mean difference a few levels)."""
+    import imageio_ffmpeg
+
+    assert anim.mp4_available()
+    scene, motion = scene_of(PLANAR, tmp_path)
+    g = anim.write_animation(tmp_path / "a.gif", scene, motion, frames=6, dpi=40)
+    m = anim.write_animation(tmp_path / "a.mp4", scene, motion, frames=6, dpi=40)
+    assert m.bytes == (tmp_path / "a.mp4").stat().st_size > 0 and (m.width, m.height) == (g.width, g.height)
+    reader = imageio_ffmpeg.read_frames(str(tmp_path / "a.mp4"))
+    meta = next(reader)
+    W, H = meta["size"]
+    assert (W, H) == (g.width + g.width % 2, g.height + g.height % 2)
+    gif_ms = Image.open(tmp_path / "a.gif").info["duration"]  # the GIF's frame time, at the motion's timing
+    assert meta["fps"] == pytest.approx(1000.0 / gif_ms, rel=0.01)
+    decoded = [np.frombuffer(b, np.uint8).reshape(H, W, 3)[:g.height, :g.width].astype(float) for b in reader]
+    want = frames_of(tmp_path / "a.gif")
+    assert len(decoded) == len(want) == 6
+    diffs = [np.abs(d - w).mean() for d, w in zip(decoded, want)]
+    assert max(diffs) < 6.0, diffs
+    # and frames differ from each other (a broken pipe repeating one frame would not)
+    assert min(np.abs(a - b).mean() for a, b in zip(decoded, decoded[1:])) > 0.05
 
 
 def test_contact_of_checks_plans_and_documents(tmp_path):

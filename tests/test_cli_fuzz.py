@@ -241,7 +241,7 @@ BOUNDED: dict[tuple[str, str], tuple[str, Callable[[str, bool | None], bool]]] =
     ("check", "--svg"): ("the collision picture takes ~0.5 s", _invalid_only),
     # every command's animations and 3-D view
     ("*", "--gif"): ("an animation renders its frames (seconds)", _invalid_only),
-    ("*", "--mp4"): ("an animation renders its frames (seconds; needs ffmpeg)", _invalid_only),
+    ("*", "--mp4"): ("an animation renders its frames (seconds)", _invalid_only),
     ("*", "--html"): ("the 3-D view (spatial scenes, refused on the planar bases)",
                       _invalid_only),
 }

@@ -17,8 +17,9 @@ SCENES = Path(__file__).resolve().parent.parent / "scenes"
 
 
 def test_check_writes_its_picture_and_animation(tmp_path, capsys):
-    png, gif = tmp_path / "c.png", tmp_path / "c.gif"
-    assert main(["check", str(SCENES / "thin_wall.toml"), "--png", str(png), "--gif", str(gif)]) == 1
+    png, gif, mp4 = tmp_path / "c.png", tmp_path / "c.gif", tmp_path / "c.mp4"
+    assert main(["check", str(SCENES / "thin_wall.toml"), "--png", str(png), "--gif", str(gif),
+                 "--mp4", str(mp4)]) == 1
     capsys.readouterr()
     with Image.open(png) as im:
         rgb = np.asarray(im.convert("RGB"))
@@ -26,11 +27,18 @@ def test_check_writes_its_picture_and_animation(tmp_path, capsys):
     magenta = (rgb[..., 0] > 200) & (rgb[..., 1] < 80) & (rgb[..., 2] > 200)
     assert magenta.any()  # the contact witness's star
     with Image.open(gif) as im:
+        n_frames = im.n_frames
         assert im.n_frames >= 8
         first = np.asarray(im.convert("RGB"))
         im.seek(im.n_frames // 2)
         middle = np.asarray(im.convert("RGB"))
     assert first.shape == middle.shape and (first != middle).any()  # the body moves
+    import imageio_ffmpeg  # the MP4 as ffmpeg decodes it: as many frames, the same size (evened)
+
+    reader = imageio_ffmpeg.read_frames(str(mp4))
+    W, H = next(reader)["size"]
+    assert (W, H) == (first.shape[1] + first.shape[1] % 2, first.shape[0] + first.shape[0] % 2)
+    assert sum(1 for _ in reader) == n_frames
 
 
 @pytest.mark.parametrize("argv, line", [

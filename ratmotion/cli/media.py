@@ -28,7 +28,7 @@ def add_media_options(p: argparse.ArgumentParser, *, html: bool = True) -> None:
                    help="write an animation of the motion (the body over the obstacles with the "
                         "trail of its swept region, at the motion's own timing) as GIF")
     p.add_argument("--mp4", metavar="FILE", default=None,
-                   help="the same animation as MP4 (needs ffmpeg)")
+                   help="the same animation as MP4 (H.264, by imageio-ffmpeg)")
     if html:
         p.add_argument("--html", metavar="FILE", default=None,
                        help="spatial scenes: write an interactive 3-D view (one self-contained "

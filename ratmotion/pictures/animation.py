@@ -26,8 +26,8 @@ the upper half sphere, along which the body's positions spread least, tie-broken
 oblique default view; obstacles are shaded, depth-sorted and translucent.
 
 GIFs are written with pillow (one adaptive palette for all frames, so that unchanged pixels
-stay unchanged and pillow stores only the changed rectangle of each frame); MP4 with
-matplotlib's :class:`~matplotlib.animation.FFMpegWriter` when ffmpeg is found.  A file larger
+stay unchanged and pillow stores only the changed rectangle of each frame); MP4 (H.264)
+with the ffmpeg of imageio-ffmpeg.  A file larger
 than ``max_bytes`` is rendered again at a lower resolution, then with fewer frames.
 """
 
@@ -532,11 +532,20 @@ class Animation:
                 object.__setattr__(self, name, v)
 
 
-def mp4_available() -> bool:
-    """Whether matplotlib finds ffmpeg (``rcParams["animation.ffmpeg_path"]``) for MP4."""
-    from matplotlib import animation as mpl_animation
+def _ffmpeg_exe() -> str | None:
+    """The ffmpeg executable for MP4: imageio-ffmpeg's (the system's ffmpeg where
+    ``IMAGEIO_FFMPEG_EXE`` names one, else the binary its wheel ships), or None."""
+    try:
+        import imageio_ffmpeg
 
-    return bool(mpl_animation.writers.is_available("ffmpeg"))
+        return str(imageio_ffmpeg.get_ffmpeg_exe())
+    except (ImportError, RuntimeError, OSError):
+        return None
+
+
+def mp4_available() -> bool:
+    """Whether an MP4 encoder is there: the ffmpeg of imageio-ffmpeg (a dependency)."""
+    return _ffmpeg_exe() is not None
 
 
 def _check_target(path: Any) -> tuple[Path, str]:
@@ -548,9 +557,8 @@ def _check_target(path: Any) -> tuple[Path, str]:
         raise InvalidInputError(f"{path}: unknown animation format {path.suffix!r} "
                                 "(expected .gif or .mp4)")
     if suffix == ".mp4" and not mp4_available():
-        raise InvalidInputError(f"{path}: cannot write '.mp4': no MP4 encoder (ffmpeg was not "
-                                "found on PATH or in matplotlib's animation.ffmpeg_path); "
-                                "install ffmpeg or write a .gif")
+        raise InvalidInputError(f"{path}: cannot write '.mp4': no MP4 encoder (imageio-ffmpeg "
+                                "finds no ffmpeg); install imageio-ffmpeg or write a .gif")
     return path, suffix
 
 
@@ -964,26 +972,23 @@ def _encode_gif(frames: list[NDArray], frame_ms: int, key: tuple = ()) -> bytes:
 
 
 def _encode_mp4(frames: list[NDArray], frame_ms: int, path: Path) -> None:
-    """An H.264 MP4 of RGB frames via matplotlib's FFMpegWriter (each frame shown unscaled by
-    ``figimage`` on a figure of the frame's size; sides padded to even numbers)."""
-    from matplotlib import animation as mpl_animation
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    """An H.264 MP4 (yuv420p) of RGB frames, piped to imageio-ffmpeg's ffmpeg (sides padded
+    to even numbers with white, as yuv420p needs)."""
+    import imageio_ffmpeg
 
     h, w = frames[0].shape[:2]
     H, W = h + h % 2, w + w % 2
-    dpi = 100
-    fig = Figure(figsize=(W / dpi, H / dpi), dpi=dpi)
-    FigureCanvasAgg(fig)
     pad = np.full((H, W, 3), 255, dtype=np.uint8)
-    img = fig.figimage(pad, xo=0, yo=0, origin="upper", resize=False)
-    writer = mpl_animation.FFMpegWriter(fps=1000.0 / frame_ms, codec="libx264",
-                                        extra_args=["-pix_fmt", "yuv420p"])
-    with writer.saving(fig, str(path), dpi):
+    gen = imageio_ffmpeg.write_frames(str(path), (W, H), fps=1000.0 / frame_ms, codec="libx264",
+                                      pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
+                                      macro_block_size=1, ffmpeg_log_level="error")
+    gen.send(None)
+    try:
         for f in frames:
-            pad[:h, :w] = f
-            img.set_data(pad)
-            writer.grab_frame()
+            pad[:h, :w] = f[..., :3]
+            gen.send(np.ascontiguousarray(pad))
+    finally:
+        gen.close()
 
 
 def write_animation(path: str | Path, scene: Any, motion: Any, *, result: Any = None,
@@ -996,7 +1001,7 @@ def write_animation(path: str | Path, scene: Any, motion: Any, *, result: Any = 
     Parameters
     ----------
     path : str or Path
-        ``.gif`` (pillow) or ``.mp4`` (ffmpeg, through matplotlib's ``FFMpegWriter``).
+        ``.gif`` (pillow) or ``.mp4`` (H.264, by imageio-ffmpeg's ffmpeg).
     scene : Scene or plan problem
         A loaded scene (its ``[body]``, ``[[obstacles]]`` and ``[workspace] bounds``) or
         anything with ``space``, ``body``, ``obstacles`` and ``bounds`` (a ``PlanProblem``).
