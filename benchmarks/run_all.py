@@ -9,20 +9,24 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+#: Scripts run only when named on the command line (``run_all.py soak_spatial``), with their
+#: arguments: the soak of the spatial check takes hours at full size (docs/benchmarks.md).
+OPT_IN = {"soak_spatial": ["--cases", "200", "--poses", "20000", "--jobs", "1"]}
 
 
 def main() -> int:
     out = HERE.parent / "out" / "bench"
     out.mkdir(parents=True, exist_ok=True)
-    scripts = sorted(HERE.glob("bench_*.py"))
     only = set(sys.argv[1:])
+    scripts = sorted(HERE.glob("bench_*.py")) + [HERE / f"{n}.py" for n in OPT_IN if n in only]
     failed = []
     for script in scripts:
         if only and script.stem not in only:
             continue
         print(f"=== {script.stem} ===", flush=True)
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+        r = subprocess.run([sys.executable, str(script), *OPT_IN.get(script.stem, [])],
+                           capture_output=True, text=True)
         (out / f"{script.stem}.txt").write_text(r.stdout + r.stderr)
         print(r.stdout, end="")
         if r.returncode != 0:
