@@ -43,6 +43,7 @@ from scipy.spatial.transform import Rotation
 
 from ratmotion.errors import InterpolationError, InvalidInputError
 from .bspline import de_casteljau_split
+from .fourbar_fit import FIT_RESIDUALS, check_residual, dyad_normal_residual, refine_normal
 from .quaternion import (align_signs, bezier_motion_matrices, quat_conjugate, quat_multiply, quaternion_to_matrix,
                          rotation_angle)
 from .spatial import SphericalMotion, interpolate_spherical
@@ -81,6 +82,7 @@ __all__ = [
     "canonical_frames",
     "START_SEPARATION",
     "PIVOT_SPREAD_MIN",
+    "FIT_RESIDUALS",
     "fit_dyads",
     "reach_order",
     "branch_defects",
@@ -92,6 +94,7 @@ __all__ = [
     "motion_samples",
     "synthesize_from_motion",
     "constraint_residual",
+    "normal_constraint_residual",
     "motion_constraint_residual",
     "ConstrainedMotion",
     "constrained_motion",
@@ -1509,12 +1512,26 @@ def fit_dyads(
     exclusion: float = np.radians(10.0),
     separation: float = START_SEPARATION,
     weights: ArrayLike | None = None,
+    residual: str = "algebraic",
 ) -> list[tuple[Dyad, float]]:
     """RR dyads fitting displacements (N, 4) by least squares on eq. 16, best first.
 
     ``weights`` (N,), positive, default 1: a weighted least-squares fit (quadrature weights
     approximate the integral of the squared residual over a motion, see
     :func:`synthesize_from_motion`); RMS residuals are then weighted means.
+
+    ``residual`` (:data:`FIT_RESIDUALS`): ``"algebraic"`` (default) minimises the residual of
+    eq. 16, ``(R_i p) . m - cos rho`` (``Q^T F Q`` of eq. 17 on unit quaternions);
+    ``"normal"`` minimises Ravani and Roth's normal distance, that residual divided by the norm
+    of its gradient on the unit sphere of quaternions, ``(cos alpha_i - cos rho) /
+    (2 sin alpha_i)`` with ``alpha_i = angle(R_i p, m)``, the first-order image-space distance
+    of each displacement to the dyad's constraint surface
+    (:mod:`ratmotion.motions.fourbar_fit`).  The normal fit starts from every dyad of the
+    algebraic search below (the same starts) and refines each on its own
+    (:func:`ratmotion.motions.fourbar_fit.refine_normal`; the grid dyads added whatever the
+    starts keep their grid pivot and refine the other pivot and the link angle), so it keeps
+    the properties stated here; the RMS residuals returned are then RMS normal residuals
+    (radians).
 
     The fit runs in the canonical frames of the data (:func:`canonical_frames`) and maps its
     dyads back, so that the dyads found rotate with the fixed and with the body frame.
@@ -1533,6 +1550,7 @@ def fit_dyads(
     gives that property up.
     """
     q = _normalize_quats(quats)
+    check_residual(residual)
     if len(q) < 5:
         raise InvalidInputError(f"quats: need at least 5 displacements, got {len(q)}")
     if int(starts) < 1:
@@ -1570,6 +1588,11 @@ def fit_dyads(
     order = np.argsort(np.concatenate([2 * np.arange(counts[0]), 2 * np.arange(counts[1]) + 1]), kind="stable")
     found.append(tuple(np.concatenate([runs[0][i], runs[1][i]])[order] for i in range(4)))
     p, m, c, cost = (np.concatenate([f[i] for f in found]) for i in range(4))
+    if residual == "normal":  # every candidate refined on its own, in the same order; the
+        # grid dyads added whatever the starts keep their grid pivot (as in the algebraic fit)
+        hold = np.concatenate([np.full(len(found[0][0]), 1), np.full(len(found[1][0]), 2),
+                               np.zeros(len(found[2][0]), dtype=int)])
+        p, m, c, cost = refine_normal(rot, p, m, wt, hold=hold)
     # a pivot whose points R_i p (or R_i^T m) all coincide leaves the other pivot free: the
     # dyad is not determined by the displacements (rotations about one axis and a pivot on it)
     spread = np.minimum(_spread(np.einsum("nij,kj->kni", rot, p)), _spread(np.einsum("nji,kj->kni", rot, m)))
@@ -1595,7 +1618,8 @@ class FourBarSynthesis:
     reaches them on one branch, ``free_inputs`` names the inputs (``"driving"``,
     ``"driven"``) that do; ``fitted``: the displacements the dyads were fitted to (the samples
     of the resampled synthesis); ``fit_error_rad``: average error on those; ``dyad_rms``: RMS residuals of
-    eq. 16 of the two dyads.
+    eq. 16 of the two dyads (RMS normal residuals, radians, when ``residual == "normal"``);
+    ``residual``: what the dyad fit minimised (:data:`FIT_RESIDUALS`, see :func:`fit_dyads`).
     """
 
     linkage: SphericalFourBar
@@ -1611,6 +1635,7 @@ class FourBarSynthesis:
     dyad_rms: tuple[float, float]
     spline: SphericalMotion | None = field(default=None)
     free_inputs: tuple[str, ...] = ()
+    residual: str = "algebraic"
 
 
 def reach_order(linkage: SphericalFourBar, near: NearestPositions) -> tuple[tuple[int, ...], bool, bool]:
@@ -1699,7 +1724,7 @@ def orient_linkage(linkage: SphericalFourBar, quats: ArrayLike) -> tuple[Spheric
     return rep, (d1, d2)
 
 
-def _make_result(linkage, evaluated, fitted, rms, spline=None) -> FourBarSynthesis:
+def _make_result(linkage, evaluated, fitted, rms, spline=None, residual: str = "algebraic") -> FourBarSynthesis:
     oriented, (bd1, bd2) = orient_linkage(linkage, evaluated)
     if dyad_distance((oriented.m1, oriented.p1, oriented.a), (linkage.m1, linkage.p1, linkage.a)) > 1e-9:
         rms = (rms[1], rms[0])
@@ -1722,6 +1747,7 @@ def _make_result(linkage, evaluated, fitted, rms, spline=None) -> FourBarSynthes
         dyad_rms=rms,
         spline=spline,
         free_inputs=free,
+        residual=residual,
     )
 
 
@@ -1786,20 +1812,23 @@ def _best_pair(dyads, fitted, weights: NDArray | None = None):
     return best
 
 
-def synthesize_fourbar(quats: ArrayLike, *, starts: int = 64, seed: int = 0, evaluate_on: ArrayLike | None = None) -> FourBarSynthesis | None:
+def synthesize_fourbar(quats: ArrayLike, *, starts: int = 64, seed: int = 0, evaluate_on: ArrayLike | None = None,
+                       residual: str = "algebraic") -> FourBarSynthesis | None:
     """Problem 2 (§5): a spherical four-bar approximating N >= 5 displacements (N, 4).
 
-    Dyads from :func:`fit_dyads`; every pair of distinct dyads forms a candidate linkage and the
-    one with the smallest average position error on the displacements is chosen (deterministic
-    given ``seed``).  Returns None when no pair of distinct dyads assembles.
+    Dyads from :func:`fit_dyads` (``residual``: ``"algebraic"``, least squares on eq. 16, or
+    ``"normal"``, Ravani and Roth's normal distance, see :func:`fit_dyads`); every pair of
+    distinct dyads forms a candidate linkage and the one with the smallest average position
+    error on the displacements is chosen (deterministic given ``seed``).  Returns None when no
+    pair of distinct dyads assembles.
     """
     q = _normalize_quats(quats)
-    dyads = fit_dyads(q, starts=starts, seed=seed)
+    dyads = fit_dyads(q, starts=starts, seed=seed, residual=residual)
     best = _best_pair(dyads, q)
     if best is None:
         return None
     ev = q if evaluate_on is None else _normalize_quats(evaluate_on, "evaluate_on")
-    return _make_result(best[1], ev, q, best[2])
+    return _make_result(best[1], ev, q, best[2], residual=residual)
 
 
 def synthesize_resampled(
@@ -1809,6 +1838,7 @@ def synthesize_resampled(
     times: ArrayLike | None = None,
     starts: int = 64,
     seed: int = 0,
+    residual: str = "algebraic",
 ) -> FourBarSynthesis | None:
     """The paper's example (§6): problem 2 on a NURBS motion through the displacements.  They
     are interpolated by a C2 cubic quaternion B-spline
@@ -1816,18 +1846,18 @@ def synthesize_resampled(
     uniform parameters (the paper: 37 = 10 + 9 x 3), and the four-bar is synthesised from the
     samples, so that the order of the positions is kept.  Error, order and defects are reported
     for the given displacements.  (Problem 3 of §5, a NURBS motion keeping a four-bar's
-    constraints, is :func:`constrained_motion`.)"""
+    constraints, is :func:`constrained_motion`.)  ``residual``: as in :func:`fit_dyads`."""
     q = _normalize_quats(quats)
     if int(samples) < 5:
         raise InvalidInputError(f"samples: {samples!r} must be >= 5")
     spl = interpolate_spherical(q, times)
     t0, t1 = spl.t_range
     s = spl.quaternions(np.linspace(t0, t1, int(samples)))
-    dyads = fit_dyads(s, starts=starts, seed=seed)
+    dyads = fit_dyads(s, starts=starts, seed=seed, residual=residual)
     best = _best_pair(dyads, s)
     if best is None:
         return None
-    return _make_result(best[1], q, s, best[2], spline=spl)
+    return _make_result(best[1], q, s, best[2], spline=spl, residual=residual)
 
 
 MOTION_FITS: tuple[str, ...] = ("samples", "continuous")
@@ -1864,6 +1894,7 @@ def synthesize_from_motion(
     per_span: int = 8,
     starts: int = 64,
     seed: int = 0,
+    residual: str = "algebraic",
 ) -> FourBarSynthesis | None:
     """Problem 2 of §5 as the paper states it: plan a desired motion with a NURBS motion, then
     fit a four-bar to it.
@@ -1875,24 +1906,27 @@ def synthesize_from_motion(
     knot span, weighted least squares in :func:`fit_dyads`), and the pair minimises the
     quadrature-weighted average position error.  Either way error, order and defects are
     reported on the ``samples`` uniform samples (``evaluated``); ``fitted`` holds what was fitted.
+    ``residual``: the residual the dyads minimise, as in :func:`fit_dyads` (with
+    ``"normal"`` the continuous fit integrates the squared normal residual).
     """
     if not isinstance(motion, SphericalMotion):
         raise InvalidInputError(f"motion: expected a SphericalMotion, got {type(motion).__name__}")
     if fit not in MOTION_FITS:
         raise InvalidInputError(f"fit: {fit!r} not one of {', '.join(MOTION_FITS)}")
+    check_residual(residual)
     if int(samples) < 5:
         raise InvalidInputError(f"samples: {samples!r} must be >= 5")
     _, ev = motion_samples(motion, samples)
     if fit == "samples":
-        return synthesize_fourbar(ev, starts=starts, seed=seed)
+        return synthesize_fourbar(ev, starts=starts, seed=seed, residual=residual)
     tn, wn = _gauss_nodes(motion, per_span)
     qn = motion.quaternions(tn)
     w = _weights(wn, len(qn))
-    dyads = fit_dyads(qn, starts=starts, seed=seed, weights=w)
+    dyads = fit_dyads(qn, starts=starts, seed=seed, weights=w, residual=residual)
     best = _best_pair(dyads, qn, w)
     if best is None:
         return None
-    res = _make_result(best[1], _normalize_quats(ev), qn, best[2])
+    res = _make_result(best[1], _normalize_quats(ev), qn, best[2], residual=residual)
     fit_err = float(np.average(res.linkage.nearest(qn).distance, weights=w))
     return FourBarSynthesis(**{**res.__dict__, "fit_error_rad": fit_err})
 
@@ -1907,6 +1941,18 @@ def constraint_residual(linkage: SphericalFourBar, quats: ArrayLike) -> NDArray:
     (eq. 17: ``Q^T F_k Q / |Q|^2``)."""
     q = np.asarray(quats, dtype=float)
     return linkage.quadrics(q) / np.sum(q * q, axis=-1)[..., None]
+
+
+def normal_constraint_residual(linkage: SphericalFourBar, quats: ArrayLike) -> NDArray:
+    """The normal residuals of the two dyads (Ravani and Roth's normal distance): the residuals
+    of :func:`constraint_residual` divided by the norms of their gradients on the unit sphere of
+    quaternions, ``(cos alpha_k - cos rho_k) / (2 sin alpha_k)`` with
+    ``alpha_k = angle(R(q) p_k, m_k)``, the first-order image-space distances of ``q`` to the
+    two constraint surfaces (:func:`ratmotion.motions.fourbar_fit.dyad_normal_residual`).
+    Quaternions (..., 4) -> (..., 2)."""
+    q = np.asarray(quats, dtype=float)
+    return np.stack([dyad_normal_residual(d.fixed_pivot, d.moving_pivot, d.link_angle, q)
+                     for d in (linkage.driving, linkage.driven)], -1)
 
 
 def motion_constraint_residual(linkage: SphericalFourBar, motion: SphericalMotion, per_span: int = 64) -> float:
