@@ -27,7 +27,10 @@ search in the data's canonical frames, :func:`canonical_frames`;
 control points keep the four-bar constraints) and :func:`synthesize_resampled` (the paper's
 example: spline through the displacements, resampled, then problem 2).  Defects are decided
 from the linkage, with either dyad as the input (:func:`branch_defects`,
-:func:`orient_linkage`).
+:func:`orient_linkage`).  Problem 2's fit minimises the algebraic residual of eq. 16 or, with
+``residual="normal"``, Ravani and Roth's normal distance (:mod:`ratmotion.motions.fourbar_fit`);
+the topology of the image curve (ovals of the quartic of the first kind, read off the pencil of
+the two quadrics) is :mod:`ratmotion.motions.fourbar_classify`.
 """
 
 from __future__ import annotations
