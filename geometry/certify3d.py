@@ -83,7 +83,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.geometry.certify import Certificate, CheckStats
-from ratmotion.geometry.hulls import evaluate_segments
+from ratmotion.geometry.hulls import _subdivision_matrices, evaluate_segments
 from ratmotion.geometry.inputs import (check_integer, check_keywords, check_t_range, check_time_limit,
                                        spatial_obstacle_list, spatial_segments)
 from ratmotion.geometry.pieces import BezierPieces, check_subdivision_options, checked_segments
@@ -272,6 +272,14 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
 #: Evenly spaced times at which the real body is tested before the certified loop (early
 #: contacts); they only ever give witnesses, never a free verdict.
 EARLY_SAMPLES = 32
+#: Exact tests per call at most when the bracket of the first sampled contact is narrowed
+#: (:func:`_refine_witness`), down to ``REFINE_FRACTION`` of the tolerance (a call costs
+#: about as much as ten tests of a body near an obstacle).
+REFINE_SAMPLES = 8
+REFINE_FRACTION = 0.5
+#: Pieces graded toward a witness (:func:`_graded_items`) are at least this fraction of the
+#: tolerance long.
+GRADED_MIN = 0.25
 
 _SCENE_CACHE: "OrderedDict[tuple[str, ...], PreparedScene3D]" = OrderedDict()
 SCENE_CACHE_SIZE = 8
@@ -397,6 +405,114 @@ CROWDED_PARTS = 256
 NODE_PAIR_ITEMS = 8
 
 
+def _refine_witness(pb: _Problem3D, t_lo: float, t_w: float, ob_w: int) -> tuple[float, int, float]:
+    """An earlier witness in the bracket ``(t_lo, t_w]`` of a sampled first contact (``t_lo``
+    a time where the real body was tested free, ``t_w`` one where it touches ``ob_w``): up to
+    ``REFINE_SAMPLES`` evenly spaced exact tests per call, the bracket narrowed to the first
+    hit, until it is at most ``REFINE_FRACTION * tolerance * range`` wide (or past the time
+    budget).  Returns the earliest witness ``(t, obstacle)`` found and the last time tested
+    free before it.
+
+    The tests only ever give witnesses (the real body touches there); the certified prefix is
+    the hull tests' alone, so a contact missed between samples (a thin obstacle) costs time,
+    never a wrong result: the loop finds it as it would without this step."""
+    goal = REFINE_FRACTION * pb.tolerance * pb.span
+    while t_w - t_lo > goal and _now() < pb.deadline:
+        ratio = (t_w - t_lo) / goal  # (calls cost more than samples: as few samples as the calls allow)
+        calls = int(np.ceil(np.log(ratio) / np.log(REFINE_SAMPLES + 1) - 1e-9))
+        m = min(REFINE_SAMPLES, max(int(np.ceil(ratio ** (1.0 / max(calls, 1)))) - 1, 1))
+        ts = t_lo + (t_w - t_lo) * np.arange(1, m + 1) / (m + 1)
+        ts = ts[(ts > t_lo) & (ts < t_w)]
+        if ts.size == 0:
+            break
+        t, ob = pb.hits_at(ts)
+        if np.isfinite(t):
+            k = int(np.searchsorted(ts, t))
+            t_lo, t_w, ob_w = (float(ts[k - 1]) if k > 0 else t_lo), t, ob
+        else:
+            t_lo = float(ts[-1])
+    return t_w, ob_w, t_lo
+
+
+def _graded_items(pb: _Problem3D, items: _Items, t_w: float,
+                  t_lo: float) -> tuple[_Items, float, int, int]:
+    """The pieces of ``items`` (depth 0) before a witness at ``t_w``, bisected toward
+    ``t_lo`` (the last time before it where the real body was tested free), early first.
+
+    A piece is kept when it ends at ``t_lo`` or before and at most its own length before it,
+    or is at most ``GRADED_MIN * tolerance * range`` long, or is at the depth limit; a piece
+    that is moot (:func:`_moot`: it starts within the tolerance before the witness, or after
+    it) is dropped untested; any other is halved.  So about two pieces per power of two lie
+    between the range and the tolerance, and one level of hull tests can certify the prefix
+    up to the contact, which plain bisection reaches only level by level.
+
+    The halves are those of midpoint de Casteljau splits exactly as :meth:`BezierPieces.split`
+    makes them (the same subdivision matrices, one level at a time, and the same parameter
+    arithmetic), at their depth below the segment, so the rounding margin and the depth limit
+    mean what they mean in the loop.  Returns the pieces (sorted by start, whole body),
+    ``open_from`` (the earliest start of moot pieces before the witness, inf if none), the
+    number of halvings and the deepest piece's depth."""
+    P = items.pieces
+    tol = pb.tolerance * pb.span
+    small = GRADED_MIN * tol
+    length = P.b - P.a
+    moot = t_w - P.a <= tol
+    late = moot & (P.a < t_w)
+    open_from = float(P.a[late].min()) if late.any() else np.inf
+    done = ~moot & ((length <= small) | ((P.b <= t_lo) & (length <= t_lo - P.b)) | (P.depth >= pb.max_depth))
+    split = np.flatnonzero(~moot & ~done)
+    keep = np.flatnonzero(done)
+    if len(split) == 0:
+        return items.keep(keep), open_from, 0, int(P.depth[keep].max(initial=0))
+    out: list[tuple[int, int, int, float, float]] = []  # (source, levels, path, a, b)
+    halvings = 0
+    for i in split.tolist():
+        stack = [(float(P.a[i]), float(P.b[i]), int(P.depth[i]), 0, 0)]
+        while stack:
+            a, b, d, lev, path = stack.pop()
+            if t_w - a <= tol:
+                if a < t_w:
+                    open_from = min(open_from, a)
+                continue
+            if b - a <= small or (b <= t_lo and b - a <= t_lo - b) or d >= pb.max_depth:
+                out.append((i, lev, path, a, b))
+                continue
+            m = a + (b - a) * 0.5
+            halvings += 1
+            stack.append((m, b, d + 1, lev + 1, 2 * path + 1))
+            stack.append((a, m, d + 1, lev + 1, 2 * path))
+    src = np.array([o[0] for o in out], dtype=np.int64)
+    lev = np.array([o[1] for o in out], dtype=np.int64)
+    path = np.array([o[2] for o in out], dtype=np.int64)
+    X = P.control[src]
+    shape = X.shape
+    k1 = shape[1]
+    X = X.reshape(len(src), k1, -1)
+    S = np.concatenate([_subdivision_matrices(k1 - 1, 1), np.eye(k1)[None]])  # left, right, none
+    for level in range(int(lev.max(initial=0))):  # level l takes bit lev - 1 - l of the path
+        bit = np.where(level < lev, (path >> np.maximum(lev - 1 - level, 0)) & 1, 2)
+        X = S[bit] @ X
+    graded = BezierPieces(X.reshape(shape), np.array([o[3] for o in out]), np.array([o[4] for o in out]),
+                          P.depth[src] + lev)
+    pieces = BezierPieces.concat([P.keep(keep), graded])
+    node = np.concatenate([items.node[keep], items.node[src]])
+    eps = np.concatenate([items.eps[keep], _children_stretch_at(items.eps[src], graded)])
+    order = np.argsort(pieces.a, kind="stable")
+    return (_Items(pieces, node, eps).keep(order), open_from, halvings,
+            int(pieces.depth.max(initial=0)))
+
+
+def _children_stretch_at(eps: NDArray, kids: BezierPieces) -> NDArray:
+    """Stretch bounds of pieces ``kids`` cut from pieces of stretch bound ``eps`` (one each):
+    the parent's where it is at most ``_STRETCH_INHERIT``, else :func:`stretch_bounds` of the
+    piece (a bound over a piece holds over its parts)."""
+    out = np.array(eps, dtype=float)
+    redo = np.flatnonzero(out > _STRETCH_INHERIT)
+    if len(redo):
+        out[redo] = stretch_bounds(kids.control[redo])
+    return out
+
+
 def _children_stretch(eps: NDArray, kids: BezierPieces, per: int) -> NDArray:
     """Stretch bounds of the children ``kids`` (``per`` consecutive children of each piece of
     stretch bound ``eps``): the parent's where it is at most ``_STRETCH_INHERIT``, else
@@ -461,11 +577,32 @@ def _splits(parent: NDArray, n: int, of: NDArray | None = None) -> int:
     return int((per - 1)[split].sum())
 
 
+def _moot(pb: _Problem3D, items: _Items, t_w: float, open_from: float) -> tuple[_Items, float]:
+    """The items that can still matter, and the earliest start of those that cannot.
+
+    With a witness at ``t_w`` the check ends once every item starting more than the
+    tolerance before it is certified (``t_w - a <= tolerance * range`` for the start ``a``
+    of the earliest item left): items starting later (those after the witness included)
+    never need a hull test.  They are dropped; the earliest start among those before the
+    witness is kept in ``open_from`` (returned), where the certified prefix ends at the
+    latest, so the bracket ``[t_free, t_hit]`` reported stays within the tolerance."""
+    if not np.isfinite(t_w):
+        return items, open_from
+    a = items.pieces.a
+    moot = t_w - a <= pb.tolerance * pb.span
+    if not moot.any():
+        return items, open_from
+    late = moot & (a < t_w)
+    if late.any():
+        open_from = min(open_from, float(a[late].min()))
+    return items.keep(~moot), open_from
+
+
 class _LoopEnd(NamedTuple):
     """Where the level loop stopped: ``stop`` ("free", "collision" or "limit"), the items
     left, the witness ``(t_w, ob_w)`` ((inf, -1) without), the starts and midpoints of items
-    stuck at the depth limit, the lowest clearance bound of certified items (world units)
-    and the stats."""
+    stuck at the depth limit, the lowest clearance bound of certified items (world units),
+    the stats and the earliest start of moot items dropped untested (:func:`_moot`)."""
 
     stop: str
     items: _Items
@@ -475,14 +612,18 @@ class _LoopEnd(NamedTuple):
     stuck_mid: list
     low: float
     stats: CheckStats
+    open_from: float = np.inf
 
 
-def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _LoopEnd:
-    """Level by level: drop items after the witness, test the rest (:func:`_test_level`),
-    keep the touching ones, look for an earlier witness at their ends and midpoints, and
-    subdivide them (:func:`_subdivide`)."""
+def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int, open_from: float = np.inf,
+                  tested: NDArray | None = None) -> _LoopEnd:
+    """Level by level: drop the items that cannot matter (:func:`_moot`), test the rest
+    (:func:`_test_level`), keep the touching ones, look for an earlier witness at their ends
+    and midpoints, and subdivide them (:func:`_subdivide`).  ``open_from``: the start of
+    moot items dropped before the loop (:func:`_graded_items`); ``tested``: times already
+    tested free (default the range's start)."""
     hull_tests = subdivisions = depth_reached = 0
-    tested = items.pieces.a[:1].copy()
+    tested = items.pieces.a[:1].copy() if tested is None else tested
     low = np.inf
     stuck_a: list[float] = []
     stuck_mid: list[float] = []
@@ -493,10 +634,10 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
 
     stop = "free"
     while len(items):
-        items = items.keep(items.pieces.a < t_w)
+        items, open_from = _moot(pb, items, t_w, open_from)
         if len(items) == 0:
             break
-        a_min = min(float(items.pieces.a.min()), min(stuck_a, default=np.inf))
+        a_min = min(float(items.pieces.a.min()), min(stuck_a, default=np.inf), open_from)
         if np.isfinite(t_w) and t_w - a_min <= pb.tolerance * pb.span:
             stop = "collision"
             break
@@ -533,6 +674,7 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
             items = kids.keep(used & touch[n:])
         else:
             items = items.keep(touch)
+        items, open_from = _moot(pb, items, t_w, open_from)
         if len(items) == 0:
             break
         ts = items.pieces.sample_times()
@@ -542,10 +684,10 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
             t, ob = pb.hits_at(ts)
             if np.isfinite(t):
                 t_w, ob_w = t, ob
-        items = items.keep(items.pieces.a < t_w)
+        items, open_from = _moot(pb, items, t_w, open_from)
         if len(items) == 0:
             break
-        a_min = min(float(items.pieces.a.min()), min(stuck_a, default=np.inf))
+        a_min = min(float(items.pieces.a.min()), min(stuck_a, default=np.inf), open_from)
         if np.isfinite(t_w) and t_w - a_min <= pb.tolerance * pb.span:
             stop = "collision"  # (located: no split needed)
             break
@@ -555,7 +697,7 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int) -> _Loop
         depth_reached = max(depth_reached, int(items.pieces.depth.max(initial=0)))
         note_stuck(prev.keep(is_stuck))
     stats = CheckStats(hull_tests=hull_tests, subdivisions=subdivisions, max_depth=depth_reached)
-    return _LoopEnd(stop, items, t_w, ob_w, stuck_a, stuck_mid, low, stats)
+    return _LoopEnd(stop, items, t_w, ob_w, stuck_a, stuck_mid, low, stats, open_from)
 
 
 def _certificate(pb: _Problem3D, end: _LoopEnd, t_range: tuple[float, float], start: float) -> Certificate:
@@ -565,7 +707,8 @@ def _certificate(pb: _Problem3D, end: _LoopEnd, t_range: tuple[float, float], st
     up to 32 stuck midpoints), else ``free`` with the clearance bound."""
     ta, tb = t_range
     t_w, ob_w, stats = end.t_w, end.ob_w, end.stats
-    open_a = [float(end.items.pieces.a.min())] if len(end.items) else []
+    open_a = ([float(end.items.pieces.a.min())] if len(end.items) else []) + \
+        ([end.open_from] if np.isfinite(end.open_from) else [])
     stuck_before = [s for s in end.stuck_a if s < t_w]
     a_min = min(open_a + stuck_before, default=t_w if np.isfinite(t_w) else tb)
     seconds = _now() - start
@@ -642,14 +785,24 @@ def certify_bezier3d(
                                 max_items=max_items, t_range=t_range,
                                 deadline=start + check_time_limit(time_limit)))
     ta, tb = float(items.pieces.a.min()), float(items.pieces.b.max())  # the range's ends, exactly
-    t_w, ob_w = pb.hits_at(np.array([ta]))
-    if np.isfinite(t_w):
-        return Certificate("collision", None, t_w, ob_w, 0.0, CheckStats(0, 0, 0), _now() - start, (ta, tb))
     # An early contact is found before the whole motion is refined: the real body is tested
-    # at a few evenly spaced times, and the earliest hit bounds the range the certified loop
-    # must settle (its items start before the witness); a free motion pays these few tests.
-    t_w, ob_w = pb.hits_at(ta + (tb - ta) * np.arange(1, EARLY_SAMPLES + 1) / EARLY_SAMPLES)
-    end = _verdict_loop(pb, items, t_w, ob_w)
+    # at the start (with the containment test that decides the volumes, see the module
+    # docstring) and at a few evenly spaced times, in one call; a free motion pays these few
+    # tests.  The earliest hit is then located by exact tests in its bracket, and the certified
+    # loop starts from pieces graded toward it (early first, small only near the contact).
+    ts = ta + (tb - ta) * np.arange(EARLY_SAMPLES + 1) / EARLY_SAMPLES
+    ts[0], ts[-1] = ta, tb
+    t_w, ob_w = pb.hits_at(ts)
+    if t_w == ta:
+        return Certificate("collision", None, t_w, ob_w, 0.0, CheckStats(0, 0, 0), _now() - start, (ta, tb))
+    if not np.isfinite(t_w):
+        return _certificate(pb, _verdict_loop(pb, items, t_w, ob_w, tested=ts), (ta, tb), start)
+    k = int(np.searchsorted(ts, t_w))
+    t_w, ob_w, t_lo = _refine_witness(pb, float(ts[k - 1]), t_w, ob_w)
+    items, open_from, halvings, depth = _graded_items(pb, items, t_w, t_lo)
+    end = _verdict_loop(pb, items, t_w, ob_w, open_from, ts[:k])
+    s0 = end.stats
+    end = end._replace(stats=CheckStats(s0.hull_tests, s0.subdivisions + halvings, max(s0.max_depth, depth)))
     return _certificate(pb, end, (ta, tb), start)
 
 
