@@ -804,7 +804,7 @@ def _polyline(prob: PlanProblem, stages: dict) -> tuple[NDArray | None, list, st
         leg = oa.plan_leg(prob.checker, prob.bounds, prob.poses[k], prob.poses[k + 1],
                           planner=prob.planner, time_limit=remaining,
                           iterations=prob.planner_iterations, range_=prob.range,
-                          simplify=prob.simplify)
+                          simplify=prob.simplify, lazy=not space_of(prob).planar)
         stages["plan"] += leg.plan_seconds
         stages["simplify"] += leg.simplify_seconds
         if leg.path is None:

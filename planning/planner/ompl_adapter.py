@@ -188,6 +188,32 @@ class _SegmentValidator(ob.MotionValidator):
         return bool(self.checker.segment_valid(a, b))
 
 
+#: Spacing divisor of the lazy exploration's second pass (:func:`_lazy_leg`: a gap between two
+#: vertices whose segment failed ``segment_valid`` is explored again at 1/LAZY_FINE of OMPL's
+#: spacing; a gap failing again is planned with ``segment_valid`` itself).
+LAZY_FINE = 4
+
+
+class _ExploreValidator(ob.MotionValidator):
+    """The lazy exploration's segment test (:meth:`SpatialChecker.explore_segment` at OMPL's
+    own spacing, ``validSegmentCount``); stores the space, never the SpaceInformation."""
+
+    def __init__(self, si: ob.SpaceInformation, checker: StateChecker, dim: int,
+                 proxy: bool, fine: int = 1) -> None:
+        super().__init__(si)
+        self.space = si.getStateSpace()
+        self.checker = checker
+        self.dim = dim
+        self.proxy = proxy
+        self.fine = int(fine)
+
+    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:  # noqa: N802 (OMPL's name)
+        n = max(1, int(self.space.validSegmentCount(s1, s2)) * self.fine)
+        a = np.array(_read(s1, self.dim))
+        b = np.array(_read(s2, self.dim))
+        return bool(self.checker.explore_segment(a, b, n, self.proxy))
+
+
 def _setup(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArray, planner: str,
            counter: list | None) -> tuple:
     """A SimpleSetup for one query: ``(ss, si, motion validator or None, dim)``.
@@ -249,13 +275,24 @@ def plan_leg(
     iterations: int | None = None,
     range_: float | None = None,
     simplify: bool = True,
+    lazy: bool = False,
 ) -> LegResult:
     """Plan one leg from ``start`` to ``goal`` (planar (3,) or spatial (7,) poses).
 
     A fresh SimpleSetup per query (old paths after ``clear()`` segfault); the planner stops at
     its first solution (RRT, RRTConnect, FMT, KPIECEs), at ``iterations`` termination checks
     (combined with ``time_limit``) or at ``time_limit``.  Returns a :class:`LegResult`.
+
+    With ``lazy``, the planner and the simplifier explore with OMPL's discrete motion validator
+    at its default resolution (states checked by ``checker.valid``, the grown body), and only
+    the segments of the simplified path are then decided by ``checker.segment_valid``; each
+    segment that fails it is planned again as a leg of its own with the segment validator
+    (:func:`_lazy_leg`).  The returned path satisfies ``segment_valid`` on every segment, as
+    without ``lazy``; only the cost of the exploration changes.
     """
+    if lazy:
+        return _lazy_leg(checker, bounds, start, goal, planner=planner, time_limit=time_limit,
+                         iterations=iterations, range_=range_, simplify=simplify)
     counter = [0]
     ss, si, validator, dim = _setup(checker, bounds, start, goal, planner, counter)
     pl = getattr(og, planner)(si)
@@ -288,6 +325,133 @@ def plan_leg(
     pts = _states(og.PathGeometric(ss.getSolutionPath()), dim)
     del validator  # (alive until here: OMPL called it)
     return LegResult("exact", pts.reshape(-1, len(start)), t_plan, t_simp, counter[0])
+
+
+def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArray, *,
+              planner: str, time_limit: float, iterations: int | None, range_: float | None,
+              simplify: bool, fine: int = 1) -> LegResult:
+    """:func:`plan_leg` with ``lazy``: discrete exploration (:func:`_explore`), first with the
+    checker's grown proxy of the body, then (when a vertex of that path fails) with fcl's
+    distances; every segment of the simplified path is then decided by
+    ``checker.segment_valid``, and a failing segment ``(a, b)`` is replaced by the path of a
+    leg from ``a`` to ``b`` planned with the segment validator (within the time left)."""
+    t0 = perf_counter()
+    deadline = t0 + max(float(time_limit), 1e-3)
+    t_plan = t_simp = 0.0
+    checks = 0
+    status = "timeout"
+    for proxy in (True, False):
+        remaining = deadline - perf_counter()
+        if remaining <= 0:
+            break
+        status, pts, tp, ts = _explore(checker, bounds, start, goal, planner=planner,
+                                       deadline=deadline, iterations=iterations, range_=range_,
+                                       simplify=simplify, proxy=proxy, fine=fine)
+        t_plan += tp
+        t_simp += ts
+        if pts is None:
+            return LegResult(status, None, t_plan, t_simp, checks)
+        t2 = perf_counter()
+        out = [pts[:1]]
+        status = "exact"
+        for a, b in zip(pts[:-1], pts[1:]):
+            checks += 1
+            if checker.segment_valid(a, b):
+                out.append(b[None])
+                continue
+            remaining = deadline - perf_counter()
+            if remaining <= 0:
+                status = "timeout"
+                break
+            if not checker.valid(np.stack([a, b])).all():  # a vertex without clearance
+                status = "vertex"
+                break
+            if fine < LAZY_FINE:  # the gap explored again, at a finer spacing
+                sub = _lazy_leg(checker, bounds, a, b, planner=planner, time_limit=remaining,
+                                iterations=iterations, range_=range_, simplify=False,
+                                fine=LAZY_FINE)
+            else:
+                sub = plan_leg(checker, bounds, a, b, planner=planner, time_limit=remaining,
+                               iterations=iterations, range_=range_, simplify=False)
+            checks += sub.checks
+            if sub.path is None:
+                status = sub.status
+                break
+            t1 = perf_counter()
+            sub_path = _reduce_vertices(checker, sub.path, deadline) if simplify else sub.path
+            t_simp += perf_counter() - t1
+            out.append(sub_path[1:])
+        t_plan += perf_counter() - t2
+        if status == "exact":
+            return LegResult("exact", np.concatenate(out), t_plan, t_simp, checks)
+        if status != "vertex":
+            break
+    return LegResult("timeout" if status == "vertex" else status, None, t_plan, t_simp, checks)
+
+
+def _reduce_vertices(checker: StateChecker, path: NDArray, deadline: float) -> NDArray:
+    """Vertices of ``path`` (k, d) removed greedily: from each kept vertex, the farthest later
+    vertex that ``checker.segment_valid`` connects to it directly comes next (a path whose
+    segments are all valid stays so; its ends are kept)."""
+    keep = [0]
+    i, last = 0, len(path) - 1
+    while i < last:
+        j = last
+        while j > i + 1 and (perf_counter() > deadline or not checker.segment_valid(path[i], path[j])):
+            j -= 1
+        keep.append(j)
+        i = j
+    return path[keep]
+
+
+def _explore(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArray, *,
+             planner: str, deadline: float, iterations: int | None, range_: float | None,
+             simplify: bool, proxy: bool, fine: int = 1
+             ) -> tuple[str, NDArray | None, float, float]:
+    """One discrete exploration of :func:`_lazy_leg`: states by ``checker.explore_valid``,
+    segments by ``checker.explore_segment`` at OMPL's own spacing, with the grown ``proxy``
+    or fcl's distances; returns ``(status, simplified path (k, d) or None, plan seconds,
+    simplify seconds)``, the path's ends exactly ``start`` and ``goal``."""
+    t0 = perf_counter()
+    check_planner_name(planner)
+    dim = 2 if len(start) == 3 else 3
+    ss = og.SimpleSetup(_make_space(dim, bounds))
+    ss.setStateValidityChecker(
+        lambda state: bool(checker.explore_valid(np.array(_read(state, dim)), proxy)))
+    si = ss.getSpaceInformation()
+    mv = _ExploreValidator(si, checker, dim, proxy, fine)
+    si.setMotionValidator(mv)
+    s0, s1 = ss.getStateSpace().allocState(), ss.getStateSpace().allocState()
+    _write(s0, start, dim)
+    _write(s1, goal, dim)
+    ss.setStartAndGoalStates(s0, s1)
+    pl = getattr(og, planner)(si)
+    if range_ is not None and hasattr(pl, "setRange"):
+        pl.setRange(float(range_))
+    ss.setPlanner(pl)
+    ss.setup()
+    if iterations is not None:
+        it = itertools.count()
+        n = int(iterations)
+        ptc = ob.PlannerTerminationCondition(lambda: bool(next(it) >= n or perf_counter() > deadline))
+    else:
+        ptc = ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline))
+    status = ss.solve(ptc).asString().lower()
+    t_plan = perf_counter() - t0
+    if not ss.haveExactSolutionPath():
+        kind = "approximate" if "approximate" in status else status
+        if kind == "exact solution":
+            kind = "approximate"
+        return kind, None, t_plan, 0.0
+    t_simp = 0.0
+    if simplify:
+        t1 = perf_counter()
+        ss.simplifySolution(ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline)))
+        t_simp = perf_counter() - t1
+    pts = _states(og.PathGeometric(ss.getSolutionPath()), dim).reshape(-1, len(start))
+    del mv  # (alive until here: OMPL called it)
+    pts[0], pts[-1] = start, goal
+    return "exact", pts, t_plan, t_simp
 
 
 def plan_baseline(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArray, *,

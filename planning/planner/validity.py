@@ -39,7 +39,10 @@ if TYPE_CHECKING:
     from ratmotion.geometry.figures import ObstacleSet, PlanarShape
     from ratmotion.geometry.solids import Solid
 
-__all__ = ["PlanarChecker", "SpatialChecker", "placed_planar"]
+__all__ = ["PlanarChecker", "SpatialChecker", "placed_planar", "EXPLORE_GROWTH"]
+
+#: Growth of the body's exploration proxy, in margins ``delta`` (:class:`_Lean`).
+EXPLORE_GROWTH = 3.0
 
 
 def placed_planar(P: NDArray, ring: NDArray | None, geometry: Any, nc: int) -> NDArray:
@@ -175,6 +178,116 @@ class PlanarChecker:
         return out
 
 
+def _bisection_order(m: int) -> list[int]:
+    """The indices ``0 .. m - 1`` in the order of OMPL's discrete motion validator: the middle
+    first, then the middles of the two halves, and so on (a contact is found after fewer
+    tests than in order)."""
+    out: list[int] = []
+    queue = [(0, m - 1)]
+    while queue:
+        lo, hi = queue.pop(0)
+        if lo > hi:
+            continue
+        mid = (lo + hi) // 2
+        out.append(mid)
+        queue.append((lo, mid - 1))
+        queue.append((mid + 1, hi))
+    return out
+
+
+class _Lean:
+    """fcl objects for lean pose tests in the frame of an :class:`ExactScene`'s fcl queries
+    (``x -> (x - c0) / k``): the body, a proxy of the body grown by about ``growth``, and the
+    obstacles (behind one broad-phase manager when there are more than 8).
+
+    The proxy: primitives grown exactly (a sphere, capsule or cylinder by the radius, a box by
+    the extents), meshes scaled about the mean of their vertices so that the farthest vertex
+    moves out by ``growth`` (points nearer the mean by less: a heuristic of the exploration,
+    never of a verdict).  ``exact`` is False where a solid non-convex mesh takes part (a
+    containment test the lean tests do not make)."""
+
+    def __init__(self, scene: Any, growth: float) -> None:
+        import fcl
+
+        from ratmotion.geometry.solids import _bvh, _convex
+
+        self.k = float(scene._k)
+        self.c0 = [float(v) for v in scene._c0]
+        self.request = fcl.CollisionRequest()
+        self.pose = np.asarray(scene._body_pose, float)
+        self.rigid_identity = bool(np.array_equal(self.pose, np.eye(4)))
+        self.body = scene._body_obj
+        self.objs = [scene._obj(i) for i in range(len(scene.obstacles))]
+        self.exact = not (scene._body_volume or any(
+            o.kind == "mesh" and o.is_solid and not o.convex for o in scene.obstacles))
+        b, k, g = scene.body, self.k, float(growth)
+        p = b.params
+        if b.kind == "sphere":
+            geom = fcl.Sphere((p["radius"] + g) / k)
+        elif b.kind == "capsule":
+            geom = fcl.Capsule((p["radius"] + g) / k, p["height"] / k)
+        elif b.kind == "cylinder":
+            geom = fcl.Cylinder((p["radius"] + g) / k, (p["height"] + 2 * g) / k)
+        elif b.kind == "box":
+            geom = fcl.Box(*((np.asarray(p["extents"], float) + 2 * g) / k))
+        else:
+            v = np.asarray(b.core if b.convex else b.vertices, float)
+            c = v.mean(axis=0)
+            rho = float(np.linalg.norm(v - c, axis=1).max())
+            w = (c + (v - c) * (1.0 + g / rho if rho > 0 else 1.0)) / k
+            geom = _convex(w) if b.convex else _bvh(b, w)
+        self.grown = fcl.CollisionObject(geom, fcl.Transform())
+        self.manager = None
+        if len(self.objs) > 8:
+            self.manager = fcl.DynamicAABBTreeCollisionManager()
+            self.manager.registerObjects(self.objs)
+            self.manager.setup()
+
+    def transform(self, p: list) -> Any:
+        """fcl's transform of the body (or proxy) at pose ``p`` = [x, y, z, qx, qy, qz, qw]
+        (plain floats: this runs once per tested pose)."""
+        import fcl
+
+        x, y, z, qx, qy, qz, qw = p
+        c0, ik = self.c0, 1.0 / self.k
+        n = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        q = np.array((qw * n, qx * n, qy * n, qz * n))
+        t = np.array(((x - c0[0]) * ik, (y - c0[1]) * ik, (z - c0[2]) * ik))
+        if self.rigid_identity:
+            return fcl.Transform(q, t)
+        R = fcl.Transform(q).getRotation()
+        return fcl.Transform(R @ self.pose[1:, 1:], R @ self.pose[1:, 0] + t)
+
+    def hits(self, obj: Any, p: list) -> bool:
+        """Whether ``obj`` (the body or the proxy) at pose ``p`` touches an obstacle."""
+        import fcl
+
+        obj.setTransform(self.transform(p))
+        if self.manager is not None:
+            data = fcl.CollisionData()
+            self.manager.collide(obj, data, fcl.defaultCollisionCallback)
+            return bool(data.result.is_collision)
+        req = self.request
+        for o in self.objs:
+            if fcl.collide(obj, o, req, fcl.CollisionResult()) > 0:
+                return True
+        return False
+
+    def within(self, p: list, clearance: float) -> bool:
+        """Whether the body, placed at ``p`` by :meth:`hits` just before, comes within
+        ``clearance`` of an obstacle by fcl's distance."""
+        import fcl
+
+        if not clearance > 0:
+            return False
+        if self.manager is not None:
+            data = fcl.DistanceData()
+            self.manager.distance(self.body, data, fcl.defaultDistanceCallback)
+            return data.result.min_distance * self.k <= clearance
+        return any(fcl.distance(self.body, o, fcl.DistanceRequest(), fcl.DistanceResult()) * self.k
+                   <= clearance for o in self.objs)
+
+
 class SpatialChecker:
     """Validity of spatial poses (x, y, z, qx, qy, qz, qw) for the body grown by ``delta``
     (python-fcl through ExactScene with clearance ``delta``)."""
@@ -189,6 +302,60 @@ class SpatialChecker:
             raise InvalidInputError(f"step: segment check spacing must be > 0, got {step!r}")
         self._scene = ExactScene(body, obstacles)
         self.radius = body_radius(body)
+        self._lean: _Lean | None = None  # fcl objects of the exploration tests, made on first use
+
+    def _lean_objects(self) -> "_Lean":
+        """The fcl objects of :meth:`explore_valid` and :meth:`explore_segment` (made on
+        first use)."""
+        if self._lean is None:
+            self._lean = _Lean(self._scene, EXPLORE_GROWTH * self.delta)
+        return self._lean
+
+    def explore_valid(self, pose: NDArray, proxy: bool = True) -> bool:
+        """A lean test of one pose for the planner's exploration (:func:`plan_leg` with
+        ``lazy``): with ``proxy``, the body grown approximately by ``EXPLORE_GROWTH * delta``
+        (:class:`_Lean`) misses every obstacle; without, the body misses every obstacle by
+        more than ``delta`` (fcl's collision and distance).  Not a certificate (the proxy is
+        a heuristic, fcl's distance can overestimate): the segments of the final path are
+        decided by :meth:`segment_valid`; where a solid non-convex mesh takes part (a
+        containment test) it is :meth:`valid`."""
+        lean = self._lean_objects()
+        if not lean.exact:
+            return bool(self.valid(np.asarray(pose, float).reshape(1, 7))[0])
+        p = [float(v) for v in np.asarray(pose).ravel()]
+        if proxy:
+            return not lean.hits(lean.grown, p)
+        return not lean.hits(lean.body, p) and not lean.within(p, self.delta)
+
+    def explore_segment(self, a: NDArray, b: NDArray, n: int, proxy: bool = True) -> bool:
+        """A lean test of a segment for the exploration, as OMPL's discrete motion validator
+        checks it: ``b`` by :meth:`explore_valid`, then the body (with ``proxy``, its grown
+        proxy) at the ``n - 1`` evenly spaced inner poses of OMPL's interpolation (straight
+        position, slerp), middles first, by fcl's collision."""
+        if not self.explore_valid(b, proxy):
+            return False
+        if n <= 1:
+            return True
+        lean = self._lean_objects()
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        if not lean.exact:
+            return bool(self.valid(self._at(a, b, np.arange(1, n) / n)).all())
+        qa, qb, half = self._slerp_ends(a, b)
+        sh = math.sin(half)
+        ax, ay, az = (float(v) for v in a[:3])
+        dx, dy, dz = (float(v) for v in b[:3] - a[:3])
+        qa, qb = [float(v) for v in qa], [float(v) for v in qb]
+        obj = lean.grown if proxy else lean.body
+        for j in _bisection_order(n - 1):
+            s = (j + 1) / n
+            if half < 1e-9:
+                wa, wb = 1.0 - s, s
+            else:
+                wa, wb = math.sin((1.0 - s) * half) / sh, math.sin(s * half) / sh
+            q = [wa * u + wb * v for u, v in zip(qa, qb)]
+            if lean.hits(obj, [ax + s * dx, ay + s * dy, az + s * dz] + q):
+                return False
+        return True
 
     def valid(self, poses: ArrayLike) -> NDArray:
         from ratmotion.motions.spatial import pose_to_matrix
