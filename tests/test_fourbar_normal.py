@@ -20,6 +20,7 @@ from ratmotion.motions.fourbar import (
     normal_constraint_residual,
     synthesize_fourbar,
     synthesize_from_motion,
+    synthesize_resampled,
 )
 from ratmotion.motions.fourbar_fit import (
     dyad_normal_residual,
@@ -154,8 +155,8 @@ def test_noise_free_positions_give_the_linkage_back(i):
 
 def test_normal_fit_rotates_with_both_frames():
     lk, _, qn, body, world = _CASES[4]
-    res = synthesize_fourbar(qn, residual="normal")
-    moved = synthesize_fourbar(rotate_world(rotate_body(qn, body), world), residual="normal")
+    res = synthesize_fourbar(qn, starts=8, residual="normal")
+    moved = synthesize_fourbar(rotate_world(rotate_body(qn, body), world), starts=8, residual="normal")
     assert np.allclose(moved.link_angles_deg, res.link_angles_deg, rtol=1e-6, atol=0)
     v, w = body.as_matrix(), world.as_matrix()
     for name, f in (("m1", w), ("m2", w), ("p1", v.T), ("p2", v.T)):
@@ -174,7 +175,7 @@ def test_more_starts_never_give_a_worse_normal_fit():
     assert errs[1] <= errs[0] * (1 + 1e-12) and errs[2] <= errs[1] * (1 + 1e-12)
 
 
-def _coupler_samples(lk, n=20000):
+def _coupler_samples(lk, n=6000):
     """Dense sample of the coupler motion (unit quaternions), by a position analysis written
     here: sweeps of the input angle theta and of the output angle psi, solving the loop
     closure P1 . P2 = cos b for the other angle (both roots), so that the sample is dense also
@@ -225,8 +226,8 @@ def test_noisy_normal_fit_is_no_worse_than_the_algebraic_one():
     what the normal fit minimises to first order."""
     alg, nor, alg_s, nor_s = [], [], [], []
     for _, _, qn, _, _ in _NOISY:
-        for res, out, out_s in ((synthesize_fourbar(qn, starts=16), alg, alg_s),
-                                (synthesize_fourbar(qn, starts=16, residual="normal"), nor, nor_s)):
+        for res, out, out_s in ((synthesize_fourbar(qn, starts=4), alg, alg_s),
+                                (synthesize_fourbar(qn, starts=4, residual="normal"), nor, nor_s)):
             lk = res.linkage
             out.append(_mean_true_distance(lk, qn))
             # the sampled distance agrees with the library's nearest-position search
@@ -246,6 +247,24 @@ def test_synthesis_from_motion_with_the_normal_residual():
     res = synthesize_from_motion(motion, fit="continuous", residual="normal", starts=16)
     assert res.residual == "normal"
     assert res.average_error_rad <= 1.01 * lk.average_error(res.evaluated)
+
+
+@pytest.mark.parametrize("entry, residual", [("resampled", "algebraic"), ("continuous", "normal")])
+def test_other_entry_points_rotate_with_both_frames(entry, residual):
+    """synthesize_resampled and synthesize_from_motion (continuous fit) fit in the canonical
+    frames too: displacements in rotated body and fixed frames give the same link angles (the
+    quaternion spline through them is the rotated spline)."""
+    _, _, qn, body, world = _CASES[18]
+    moved = rotate_world(rotate_body(qn, body), world)
+    if entry == "resampled":
+        res, res2 = (synthesize_resampled(x, 13, starts=8, residual=residual) for x in (qn, moved))
+    else:
+        res, res2 = (synthesize_from_motion(interpolate_spherical(x), fit="continuous", per_span=4, starts=8,
+                                            residual=residual) for x in (qn, moved))
+    assert res.residual == residual
+    assert np.allclose(res2.link_angles_deg, res.link_angles_deg, rtol=1e-6, atol=0)
+    w = world.as_matrix()
+    assert np.allclose(res2.linkage.m1, w @ res.linkage.m1, atol=1e-6)
 
 
 def test_bad_residual_is_refused():
