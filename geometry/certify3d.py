@@ -272,6 +272,9 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
 #: Evenly spaced times at which the real body is tested before the certified loop (early
 #: contacts); they only ever give witnesses, never a free verdict.
 EARLY_SAMPLES = 32
+#: The same for a body that is a non-convex mesh, whose exact test (fcl's triangle tree and
+#: the containment test) costs about ten times as much near an obstacle.
+EARLY_SAMPLES_MESH = 8
 #: Exact tests per call at most when the bracket of the first sampled contact is narrowed
 #: (:func:`_refine_witness`), down to ``REFINE_FRACTION`` of the tolerance (a call costs
 #: about as much as ten tests of a body near an obstacle).
@@ -456,7 +459,7 @@ def _graded_items(pb: _Problem3D, items: _Items, t_w: float,
     tol = pb.tolerance * pb.span
     small = GRADED_MIN * tol
     length = P.b - P.a
-    moot = t_w - P.a <= tol
+    moot = _moot_start(pb, P.a, t_w)
     late = moot & (P.a < t_w)
     open_from = float(P.a[late].min()) if late.any() else np.inf
     done = ~moot & ((length <= small) | ((P.b <= t_lo) & (length <= t_lo - P.b)) | (P.depth >= pb.max_depth))
@@ -464,36 +467,33 @@ def _graded_items(pb: _Problem3D, items: _Items, t_w: float,
     keep = np.flatnonzero(done)
     if len(split) == 0:
         return items.keep(keep), open_from, 0, int(P.depth[keep].max(initial=0))
-    out: list[tuple[int, int, int, float, float]] = []  # (source, levels, path, a, b)
+    k1 = P.control.shape[1]
+    S = _subdivision_matrices(k1 - 1, 1)  # left and right halves, as BezierPieces.split
+    src: list[int] = []
+    ctrl: list[NDArray] = []
+    ends: list[tuple[float, float, int]] = []
     halvings = 0
     for i in split.tolist():
-        stack = [(float(P.a[i]), float(P.b[i]), int(P.depth[i]), 0, 0)]
+        stack = [(float(P.a[i]), float(P.b[i]), int(P.depth[i]), P.control[i].reshape(k1, -1))]
         while stack:
-            a, b, d, lev, path = stack.pop()
-            if t_w - a <= tol:
+            a, b, d, X = stack.pop()
+            if _moot_start(pb, a, t_w):
                 if a < t_w:
                     open_from = min(open_from, a)
                 continue
             if b - a <= small or (b <= t_lo and b - a <= t_lo - b) or d >= pb.max_depth:
-                out.append((i, lev, path, a, b))
+                src.append(i)
+                ctrl.append(X)
+                ends.append((a, b, d))
                 continue
             m = a + (b - a) * 0.5
             halvings += 1
-            stack.append((m, b, d + 1, lev + 1, 2 * path + 1))
-            stack.append((a, m, d + 1, lev + 1, 2 * path))
-    src = np.array([o[0] for o in out], dtype=np.int64)
-    lev = np.array([o[1] for o in out], dtype=np.int64)
-    path = np.array([o[2] for o in out], dtype=np.int64)
-    X = P.control[src]
-    shape = X.shape
-    k1 = shape[1]
-    X = X.reshape(len(src), k1, -1)
-    S = np.concatenate([_subdivision_matrices(k1 - 1, 1), np.eye(k1)[None]])  # left, right, none
-    for level in range(int(lev.max(initial=0))):  # level l takes bit lev - 1 - l of the path
-        bit = np.where(level < lev, (path >> np.maximum(lev - 1 - level, 0)) & 1, 2)
-        X = S[bit] @ X
-    graded = BezierPieces(X.reshape(shape), np.array([o[3] for o in out]), np.array([o[4] for o in out]),
-                          P.depth[src] + lev)
+            stack.append((m, b, d + 1, S[1] @ X))
+            stack.append((a, m, d + 1, S[0] @ X))
+    e = np.array(ends).reshape(-1, 3)
+    graded = BezierPieces(np.array(ctrl).reshape((len(ctrl),) + P.control.shape[1:]), e[:, 0], e[:, 1],
+                          e[:, 2].astype(np.int64))
+    src = np.array(src, dtype=np.int64)
     pieces = BezierPieces.concat([P.keep(keep), graded])
     node = np.concatenate([items.node[keep], items.node[src]])
     eps = np.concatenate([items.eps[keep], _children_stretch_at(items.eps[src], graded)])
@@ -577,6 +577,12 @@ def _splits(parent: NDArray, n: int, of: NDArray | None = None) -> int:
     return int((per - 1)[split].sum())
 
 
+def _moot_start(pb: _Problem3D, a: Any, t_w: float) -> Any:
+    """Whether an item starting at ``a`` (a float or an array) is moot given a witness at
+    ``t_w``: ``t_w - a <= tolerance * range``, the loop's own test of a located contact."""
+    return t_w - a <= pb.tolerance * pb.span
+
+
 def _moot(pb: _Problem3D, items: _Items, t_w: float, open_from: float) -> tuple[_Items, float]:
     """The items that can still matter, and the earliest start of those that cannot.
 
@@ -589,7 +595,7 @@ def _moot(pb: _Problem3D, items: _Items, t_w: float, open_from: float) -> tuple[
     if not np.isfinite(t_w):
         return items, open_from
     a = items.pieces.a
-    moot = t_w - a <= pb.tolerance * pb.span
+    moot = _moot_start(pb, a, t_w)
     if not moot.any():
         return items, open_from
     late = moot & (a < t_w)
@@ -790,7 +796,9 @@ def certify_bezier3d(
     # docstring) and at a few evenly spaced times, in one call; a free motion pays these few
     # tests.  The earliest hit is then located by exact tests in its bracket, and the certified
     # loop starts from pieces graded toward it (early first, small only near the contact).
-    ts = ta + (tb - ta) * np.arange(EARLY_SAMPLES + 1) / EARLY_SAMPLES
+    solid = pb.pbody.solid
+    early = EARLY_SAMPLES_MESH if solid.kind == "mesh" and not solid.convex else EARLY_SAMPLES
+    ts = ta + (tb - ta) * np.arange(early + 1) / early
     ts[0], ts[-1] = ta, tb
     t_w, ob_w = pb.hits_at(ts)
     if t_w == ta:

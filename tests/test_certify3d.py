@@ -418,3 +418,157 @@ def test_scene_adapter_takes_an_open_obstacle_mesh_as_a_surface(tmp_path):
     with pytest.raises(InvalidInputError, match=r"s\.toml: obstacles\[0\]\.mesh \(open\.stl\): "
                                                 r"solid = true, but the mesh is not closed"):
         check_scene(load_scene(tmp_path / "s.toml"))
+
+
+# ---------------------------------------------------------------------------------------------
+# early contacts: exact tests narrow the bracket, the loop starts from pieces graded toward it
+
+
+def _early_bracket_ok(c, t_star, tol):
+    """The documented result of a collision whose first contact is at ``t_star``: a witness at
+    or after it, a certified prefix ending at or before it, within the tolerance."""
+    assert c.verdict == "collision"
+    assert c.t_free is not None and c.t_free <= t_star + 1e-12 <= c.t_hit + 2e-12
+    assert c.t_hit - c.t_free <= tol + 1e-12
+
+
+@pytest.mark.parametrize("frac, tol", [(0.02, 1e-3), (0.05, 1e-3), (0.3, 1e-4), (0.93, 1e-3)])
+def test_early_contact_bracket_holds_closed_form_contact(frac, tol):
+    """A cube (half side 0.25) translating from x = -3 to 3 meets a wall of half thickness 0.25
+    when its centre reaches x_w - 0.5: t* = frac exactly by the wall's placement."""
+    body = solid_from_primitive("box", extents=[0.5, 0.5, 0.5])
+    x_w = -3 + 6 * frac + 0.5
+    wall = solid_from_primitive("box", extents=[0.5, 2, 2], pose=[x_w, 0, 0, 0, 0, 0, 1])
+    c = certify_spatial(translation([-3, 0, 0], [3, 0, 0]), body, [wall], tolerance=tol)
+    _early_bracket_ok(c, frac, tol)
+    assert c.obstacle == 0 and c.stats.hull_tests > 0 and c.stats.max_depth > 0
+
+
+def _rotating_scene():
+    body = solid_from_primitive("box", extents=[0.6, 0.3, 0.2])
+    plate = solid_from_primitive("box", extents=[0.05, 1.5, 1.5],
+                                 pose=np.r_[-1.6, 0.1, 0.0, Rotation.from_euler("zy", [0.3, 0.2]).as_quat()])
+    poses = np.array([[-3, 0, 0, 0, 0, 0, 1], [0, 0.2, 0.1, *Rotation.from_euler("z", 1.2).as_quat()],
+                      [3, 0, 0, *Rotation.from_euler("zx", [2.0, 0.7]).as_quat()]])
+    return interpolate_spatial(poses).motion, body, plate
+
+
+def test_early_contact_of_a_turning_body_against_dense_sampling():
+    """A turning box meets a tilted plate early: manifold3d's booleans of the inscribed meshes
+    (independent of fcl) find no contact on [t_start, t_free] (dense samples) and one at the
+    first sampled contact, which lies in [t_free, t_hit]; the witness is re-verified."""
+    motion, body, plate = _rotating_scene()
+    tol = 1e-3
+    c = certify_spatial(motion, body, [plate], tolerance=tol)
+    assert c.verdict == "collision" and c.t_hit < 0.3
+    ts = np.r_[np.linspace(0.0, c.t_free, 120), np.linspace(c.t_free, c.t_hit, 41)]
+    hits = oracle_hits(body.mesh, [plate.mesh], motion.matrices(ts))[:, 0]
+    assert not hits[:120].any()  # the certified prefix is free
+    first = ts[np.argmax(hits)] if hits.any() else c.t_hit  # (a grazing first contact: the witness)
+    _early_bracket_ok(c, first, tol)
+    assert witness_ok(body, plate, motion.matrices(np.array([c.t_hit]))[0])
+    # the same over a sub-range starting after the early contact's bracket
+    sub = certify_spatial(motion, body, [plate], tolerance=tol, t_range=(0.5 * c.t_free, 0.9))
+    assert sub.verdict == "collision" and sub.t_free <= first + 1e-12 <= sub.t_hit + 2e-12
+    assert sub.t_hit - sub.t_free <= tol * (0.9 - 0.5 * c.t_free) + 1e-12
+
+
+def _plate_before_wall():
+    """A 5 mm cube crossing a 1 mm plate between every two exact samples, then a wall the
+    early samples hit: the first contact (closed form) lies inside a graded piece."""
+    body = solid_from_primitive("box", extents=[0.005, 0.005, 0.005])
+    plate = solid_from_primitive("box", extents=[0.001, 1, 1], pose=[0.0137, 0, 0, 0, 0, 0, 1])
+    wall = solid_from_primitive("box", extents=[0.5, 2, 2], pose=[5.0, 0, 0, 0, 0, 0, 1])
+    return translation([-10, 0, 0], [10, 0, 0]), body, [wall, plate], (0.0137 - 0.003 + 10) / 20
+
+
+def test_thin_obstacle_before_the_sampled_contact_is_the_first_contact():
+    motion, body, obstacles, t_star = _plate_before_wall()
+    ts = np.linspace(0, 1, 33)
+    assert not np.any(np.abs(-10 + 20 * ts - 0.0137) <= 0.003)  # the early samples miss the plate
+    for tol in (1e-3, 1e-5):
+        c = certify_spatial(motion, body, obstacles, tolerance=tol)
+        _early_bracket_ok(c, t_star, tol)
+        assert c.obstacle == 1
+
+
+def test_early_contact_checks_fail_when_the_certificate_is_broken(monkeypatch):
+    """The bracket assertions above can fail: a hull test whose margin is broken (obstacles
+    shrunk by 0.01, so hulls pass through the plate) certifies past the first contact, and a
+    loop that takes items up to three tolerances before the witness as moot leaves the bracket
+    too wide."""
+    from ratmotion.geometry import certify3d
+
+    motion, body, obstacles, t_star = _plate_before_wall()
+    _early_bracket_ok(certify_spatial(motion, body, obstacles), t_star, 1e-3)
+    real_test = certify3d._test_level
+
+    def broken_margin(scene, cover, body_round, ctrl, clearance, margin, *rest):
+        return real_test(scene, cover, body_round, ctrl, clearance, margin - 0.01 / scene.scale, *rest)
+
+    monkeypatch.setattr(certify3d, "_test_level", broken_margin)
+    with pytest.raises(AssertionError):
+        _early_bracket_ok(certify_spatial(motion, body, obstacles), t_star, 1e-3)
+    monkeypatch.setattr(certify3d, "_test_level", real_test)
+    body = solid_from_primitive("box", extents=[0.5, 0.5, 0.5])
+    wall = solid_from_primitive("box", extents=[0.5, 2, 2], pose=[-2.2, 0, 0, 0, 0, 0, 1])
+    motion = translation([-3, 0, 0], [3, 0, 0])
+    _early_bracket_ok(certify_spatial(motion, body, [wall]), 0.05, 1e-3)
+    monkeypatch.setattr(certify3d, "_moot_start", lambda pb, a, t_w: t_w - a <= 3 * pb.tolerance * pb.span)
+    with pytest.raises(AssertionError):
+        _early_bracket_ok(certify_spatial(motion, body, [wall]), 0.05, 1e-3)
+
+
+def test_graded_pieces_partition_the_prefix_and_are_the_motion_on_their_ranges():
+    """The pieces graded toward an early witness: sorted, contiguous from the range's start to
+    the first moot start (within the tolerance before the witness), each at most its own length
+    before ``t_lo`` or at most a quarter tolerance long, and each the motion itself on its
+    range (independent Bernstein evaluation of the segments at global times)."""
+    from ratmotion.geometry import certify3d
+    from ratmotion.geometry.inputs import spatial_segments
+
+    motion, body, plate = _rotating_scene()
+    breaks, ctrl = spatial_segments(motion)
+    tol = 1e-3
+    pb, items = certify3d._problem3d(breaks, ctrl, body, [plate],
+                                     dict(tolerance=tol, clearance=0.0, max_depth=30, max_items=20000,
+                                          t_range=None, deadline=np.inf))
+    t_w, t_lo = 0.1234, 0.1230
+    g, open_from, halvings, depth = certify3d._graded_items(pb, items, t_w, t_lo)
+    a, b = g.pieces.a, g.pieces.b
+    assert a[0] == 0.0 and np.all(b[:-1] == a[1:]) and b[-1] == open_from
+    assert t_w - tol <= open_from < t_w and np.all(t_w - a > tol)
+    length = b - a
+    assert np.all((length <= 0.25 * tol) | ((b <= t_lo) & (length <= t_lo - b)))
+    assert halvings > 0 and depth == g.pieces.depth.max() and len(g) < 40
+    seg = np.searchsorted(breaks, a, side="right") - 1
+    h = breaks[seg + 1] - breaks[seg]
+    assert np.array_equal(g.pieces.depth, np.round(np.log2(h / length)).astype(int))
+    for u in (0.0, 0.37, 1.0):
+        from math import comb
+
+        k = g.pieces.control.shape[1] - 1
+        B = np.array([comb(k, j) * u**j * (1 - u) ** (k - j) for j in range(k + 1)])
+        M = np.einsum("j,njab->nab", B, g.pieces.control)
+        M = M / M[:, :1, :1]
+        ref = bezier_matrices(breaks, ctrl, a + u * length)
+        ref[:, 1:, 0] = (ref[:, 1:, 0] - pb.scene.centre) / pb.fs  # (the pieces are in the check's frame)
+        assert np.allclose(M, ref, atol=1e-12, rtol=0)
+
+
+def test_refined_witness_touches_and_its_bracket_is_narrow():
+    """``_refine_witness`` returns a witness at or after the closed-form contact (the real body
+    touches there), the last free test before it, and a bracket within half the tolerance."""
+    from ratmotion.geometry import certify3d
+    from ratmotion.geometry.inputs import spatial_segments
+
+    body = solid_from_primitive("box", extents=[0.5, 0.5, 0.5])
+    wall = solid_from_primitive("box", extents=[0.5, 2, 2], pose=[-2.2, 0, 0, 0, 0, 0, 1])
+    breaks, ctrl = spatial_segments(translation([-3, 0, 0], [3, 0, 0]))
+    for tol in (1e-3, 1e-5):
+        pb, _ = certify3d._problem3d(breaks, ctrl, body, [wall],
+                                     dict(tolerance=tol, clearance=0.0, max_depth=30, max_items=20000,
+                                          t_range=None, deadline=np.inf))
+        t_w, ob, t_lo = certify3d._refine_witness(pb, 1 / 32, 2 / 32, 0)
+        assert ob == 0 and 1 / 32 <= t_lo < 0.05 <= t_w <= 2 / 32
+        assert t_w - t_lo <= certify3d.REFINE_FRACTION * tol
