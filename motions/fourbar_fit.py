@@ -86,6 +86,10 @@ def quadric_normal_residual(f: ArrayLike, quats: ArrayLike) -> NDArray:
     """
     f = np.asarray(f, dtype=float)
     q = np.asarray(quats, dtype=float)
+    if f.shape[-2:] != (4, 4):
+        raise InvalidInputError(f"f: expected shape (..., 4, 4), got {f.shape}")
+    if q.shape[-1:] != (4,) or not np.all(np.isfinite(q)) or np.any(np.linalg.norm(q, axis=-1) == 0):
+        raise InvalidInputError(f"quats: expected finite nonzero quaternions (..., 4), got shape {q.shape}")
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     fq = np.einsum("...ij,...j->...i", f, q)
     val = np.sum(q * fq, axis=-1)
@@ -212,14 +216,26 @@ def refine_normal(
     start's cost never increases (a step is taken only if it lowers it).
     """
     rot = np.asarray(rot, dtype=float)
-    p = _unit(np.asarray(p, dtype=float).reshape(-1, 3))
-    m = _unit(np.asarray(m, dtype=float).reshape(-1, 3))
+    if rot.ndim != 3 or rot.shape[1:] != (3, 3) or not np.all(np.isfinite(rot)):
+        raise InvalidInputError(f"rot: expected finite rotation matrices (N, 3, 3), got shape {rot.shape}")
+    p = np.asarray(p, dtype=float)
+    m = np.asarray(m, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or m.shape != p.shape:
+        raise InvalidInputError(f"p, m: expected two arrays of shape (K, 3), got {p.shape} and {m.shape}")
+    if p.size and (np.any(np.linalg.norm(p, axis=1) == 0) or np.any(np.linalg.norm(m, axis=1) == 0)):
+        raise InvalidInputError("p, m: zero pivot")
+    p, m = _unit(p), _unit(m)
     n = rot.shape[0]
     w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+    if w.shape != (n,) or not np.all(np.isfinite(w)) or not np.all(w > 0):
+        raise InvalidInputError(f"weights: expected {n} finite positive numbers")
     k = len(p)
     if k == 0:
         return p, m, np.zeros(0), np.zeros(0)
-    held = np.zeros(k, dtype=int) if hold is None else np.asarray(hold, dtype=int).reshape(k)
+    held = np.zeros(k, dtype=int) if hold is None else np.asarray(hold)
+    if held.shape != (k,) or not np.all(np.isin(held, (0, 1, 2))):
+        raise InvalidInputError(f"hold: expected {k} values of 0, 1 or 2")
+    held = held.astype(int)
     # 1 where a coordinate of the step (dp: 0, 1; dm: 2, 3) is free
     free = np.stack([held != 1, held != 1, held != 2, held != 2], -1).astype(float)
     sw = np.sqrt(w)

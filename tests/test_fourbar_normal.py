@@ -273,3 +273,12 @@ def test_bad_residual_is_refused():
                  lambda: synthesize_fourbar(q, residual="x")):
         with pytest.raises(InvalidInputError, match="residual"):
             call()
+    rot = Rotation.from_quat(q).as_matrix()
+    e = np.eye(3)[:1]
+    for kwargs, name in (({"rot": rot[:, :2]}, "rot"), ({"p": np.ones((2, 3))}, "p, m"),
+                         ({"weights": -np.ones(len(q))}, "weights"), ({"hold": [3]}, "hold")):
+        args = {"rot": rot, "p": e, "m": e, **kwargs}
+        with pytest.raises(InvalidInputError, match=name):
+            refine_normal(**args)
+    with pytest.raises(InvalidInputError, match="f"):
+        quadric_normal_residual(np.eye(3), q)
