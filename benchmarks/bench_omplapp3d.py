@@ -12,7 +12,7 @@ files are read where they are, never copied), one row:
   :class:`~ratmotion.geometry.solids.ExactScene` on the loaded scene;
 - OMPL's plan time: RRTConnect on SE(3) with a python-fcl discrete validity checker at OMPL's
   default resolution, the median over the seeds (time limit: the ``.cfg``'s ``[benchmark]
-  time_limit`` or 10 s, whichever is smaller);
+  time_limit``, capped by ``--cap`` when given);
 - ratmotion's plan time (:func:`~ratmotion.planning.planner.keyframes.plan_scene`, RRTConnect,
   the same seeds and limit), how many seeds ended certified free, and ratmotion / OMPL.
   Medians count a run that found nothing at its full time, so a ratio means a speed ratio
@@ -22,7 +22,7 @@ When OMPL's first seed finds no exact solution within the limit, the other seeds
 ratmotion's planning are skipped (the row says so); ``--budget`` caps the whole run (problems
 past it are checked but not planned).  Run:
 ``.venv/bin/python benchmarks/bench_omplapp3d.py [OMPLAPP_RESOURCES_DIR] [--seeds 5]
-[--check-limit 60] [--budget 1500] [--only NAME ...]`` (prints a Markdown table).
+[--check-limit 60] [--budget 1500] [--cap S] [--only NAME ...]`` (prints a Markdown table).
 """
 
 from __future__ import annotations
@@ -208,7 +208,7 @@ def _problem_row(root: Path, name: str, tmp: Path, args, planning: bool) -> dict
     if not planning:
         row["plan"] = "skipped (budget)"
         return row
-    limit = _time_limit(cfg, 10.0)
+    limit = _time_limit(cfg, args.cap)
     row["limit"] = limit
     ompl = []
     for seed in range(args.seeds):
@@ -266,6 +266,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check-limit", type=float, default=60.0, help="seconds per check")
     ap.add_argument("--budget", type=float, default=1500.0,
                     help="seconds for the whole run; past it, problems are not planned")
+    ap.add_argument("--cap", type=float, default=float("inf"),
+                    help="largest plan time limit in seconds (default: the .cfg's own)")
     ap.add_argument("--only", nargs="*", default=None)
     args = ap.parse_args(argv)
     if args.resources is None:

@@ -10,8 +10,14 @@ from a scene or from geometry):
 1. **plan** every leg start -> via... -> goal with an OMPL planner for the body grown by the
    margin ``delta`` (:mod:`ratmotion.planning.planner.ompl_adapter`, with the segment checks of
    :mod:`ratmotion.planning.planner.validity`); the segment validator gives the
-   polyline a clearance of at least ``delta / 2`` for the real body;
-2. **simplify** each leg (OMPL's shortcutting with the same validator);
+   polyline a clearance of at least ``delta / 2`` for the real body.  Spatially the planner
+   explores lazily (``plan_leg(lazy=True)``): OMPL's discrete validator at its default
+   resolution with lean fcl tests of a grown proxy of the body, and only the simplified
+   path's segments are decided by the segment validator (a failing gap is explored again at
+   a finer spacing, then planned with the segment validator itself), so the polyline has the
+   same guarantee;
+2. **simplify** each leg (OMPL's shortcutting with the same validator; spatially with the
+   exploration's tests, before the segments are decided);
 3. take the polyline's vertices as **keyframes**, with times by cumulative arc length
    ``|dx| + r_body |dphi|`` (``r_body`` the body's circumradius about its reference point;
    spatially ``r_body`` times the rotation angle) normalized to [0, 1]; segments turning by
@@ -64,7 +70,8 @@ Yaws are wrapped into [-pi, pi) for OMPL and unwrapped by the shortest step afte
 the given start yaw, so the motion starts exactly at the start pose.  The search is
 deterministic for a given scene and seed (OMPL's generator is seeded before the first planner
 is built; planners stop at their first solution or at an iteration count), unless the time
-limit cuts a stage short.
+limit cuts a stage short (spatially, pruning and fairing also stop on a clock,
+:data:`POLISH_TIME`).
 """
 
 from __future__ import annotations
@@ -116,6 +123,7 @@ __all__ = [
     "FAIR_GAIN",
     "FAIR_MOVES",
     "FAIR_KEYFRAMES",
+    "POLISH_TIME",
     "Progress",
     "plan_problem",
     "plan_scene",
@@ -153,6 +161,11 @@ FAIR_GAIN = 0.005
 #: 5th and 6th keyframes were dropped, the peak-acceleration ratio rose from 0.45 to 0.55.
 FAIR_MOVES = (0.2,)
 FAIR_KEYFRAMES = 4
+#: Spatial searches: pruning and fairing together stop after ``max(POLISH_TIME[0] s,
+#: POLISH_TIME[1] x the search's time so far)``, and ``POLISH_TIME[2]`` of the time limit before
+#: it (:func:`_polish_deadline`): on OMPL.app's cubicles they took 1.3-5.5 s after a plan of
+#: 1-4 s.  Planar searches polish until the time limit (their trial bound ends them first).
+POLISH_TIME = (0.5, 0.5, 0.05)
 #: Weight of the root-mean-square term of the fairness measure (:func:`fairness`).
 FAIR_RMS_WEIGHT = 0.2
 
@@ -977,6 +990,18 @@ def _straight(prob: PlanProblem, search: "_Search") -> tuple | None:
     return K, P, motion, scheme, cert
 
 
+def _polish_deadline(prob: PlanProblem, run: "_Run") -> float:
+    """When pruning and fairing (steps 7-8) stop: at the time limit, planar; spatially also
+    after ``max(POLISH_TIME[0], POLISH_TIME[1] x the time spent so far)`` and
+    ``POLISH_TIME[2]`` of the limit before it (the faired motion's final certificate)."""
+    if space_of(prob).planar:
+        return run.deadline
+    now = perf_counter()
+    floor, share, reserve = POLISH_TIME
+    return min(run.deadline - reserve * prob.time_limit,
+               now + max(floor, share * (now - run.t_start)))
+
+
 def plan_problem(prob: PlanProblem, progress: Progress | None = None) -> PlanResult:
     """Run the keyframe search on a prepared problem (see the module docstring).
 
@@ -1018,11 +1043,12 @@ def plan_problem(prob: PlanProblem, progress: Progress | None = None) -> PlanRes
                           None, rep.iterations, rep.scheme)
     J0 = search.fairness(rep.motion, rep.K)
     c_req = _required_clearance(prob, rep.cert_free)
-    K, P, motion, scheme = _prune(search, rep, fixed_t, J0, c_req, run.deadline)
+    polish = _polish_deadline(prob, run)
+    K, P, motion, scheme = _prune(search, rep, fixed_t, J0, c_req, polish)
     fixed = np.array([float(t) in fixed_t for t in K])
     J_pruned = J0 if motion is rep.motion else search.fairness(motion, K)
     K, P, motion, scheme, J1, trials, accepted = search.fair(K, P, motion, scheme, fixed, c_req,
-                                                             run.deadline)
+                                                             polish)
     search.say("fair", f"{accepted} of {trials} trials accepted: fairness J {J_pruned:.4g} -> "
                        f"{J1:.4g}")
     # the repaired motion, unchanged by pruning and fairing, keeps its certificate

@@ -4,8 +4,10 @@ An OMPL.app problem is an INI file with a ``[problem]`` section: ``robot`` and `
 files (relative to the ``.cfg``), ``start.x``, ``start.y``, ``start.theta`` (planar) or
 ``start.x/y/z``, ``start.axis.x/y/z``, ``start.theta`` (spatial: rotation by theta about the
 axis), the same for ``goal``, and optionally ``volume.min.x`` ... ``volume.max.z``.  A
-problem without ``start.z`` is planar.  Only ``[problem]`` is read: other sections
-(``[benchmark]``, ``[planner]``, ...) are ignored, and a repeated option (OMPL.app's own
+problem without ``start.z`` is planar.  Only ``[problem]`` is read, and for spatial problems
+``[benchmark] time_limit``, written as ``[plan] time_limit`` (OMPL.app's own budget for the
+problem; planar imports keep the default): other sections (``[planner]``, ...) are ignored,
+and a repeated option (OMPL.app's own
 ``Barriers.cfg`` repeats ``aps`` in ``[planner]``) is accepted as OMPL.app accepts it, the
 last value counting.
 
@@ -78,9 +80,9 @@ if TYPE_CHECKING:
 
 from ratmotion.errors import InvalidInputError, SceneWarning
 
-__all__ = ["UP_AXIS_MATRICES", "IGNORED_KEYS", "read_cfg", "up_axis", "assimp_vertices",
-           "robot_shift", "collada_center_points", "project_mesh", "cfg_to_scene_dict",
-           "scene_toml", "import_cfg"]
+__all__ = ["UP_AXIS_MATRICES", "IGNORED_KEYS", "read_cfg", "benchmark_time_limit", "up_axis",
+           "assimp_vertices", "robot_shift", "collada_center_points", "project_mesh",
+           "cfg_to_scene_dict", "scene_toml", "import_cfg"]
 
 #: Assimp's Collada up-axis conversion (file coordinates -> Assimp's y-up frame), row-major.
 UP_AXIS_MATRICES: dict[str, np.ndarray] = {
@@ -123,6 +125,20 @@ def read_cfg(path: str | Path) -> dict[str, str]:
     if not cp.has_section("problem"):
         raise InvalidInputError(f"{path}: no [problem] section")
     return dict(cp.items("problem"))
+
+
+def benchmark_time_limit(path: str | Path) -> float | None:
+    """The ``[benchmark] time_limit`` of an OMPL.app ``.cfg`` (seconds), or None when it is
+    missing, unreadable or not a finite positive number.  Spatial imports write it as
+    ``[plan] time_limit``, the budget OMPL.app's own benchmark gives the problem."""
+    cp = configparser.ConfigParser(interpolation=None, strict=False)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            cp.read_file(fh)
+        value = float(cp.get("benchmark", "time_limit"))
+    except (OSError, UnicodeDecodeError, configparser.Error, ValueError):
+        return None
+    return value if math.isfinite(value) and value > 0 else None
 
 
 def _number(prob: dict, key: str, label: str, default: float | None = None) -> float:
@@ -380,6 +396,9 @@ def cfg_to_scene_dict(cfg: str | Path, out: str | Path) -> dict:
         doc["body"] = body
         doc["obstacles"] = [obstacle]
     doc["plan"] = {"start": start, "goal": goal, "planner": "RRTConnect"}
+    limit = benchmark_time_limit(cfg) if spatial else None
+    if limit is not None:  # the search's budget: OMPL.app's own benchmark limit
+        doc["plan"]["time_limit"] = limit
     return doc
 
 

@@ -1,0 +1,193 @@
+"""Spatial planning's lazy exploration (``plan_leg(lazy=True)``) on small self-made scenes:
+the lean fcl tests against closed forms, the returned polyline against dense fcl distances,
+and the importer's ``[benchmark] time_limit``."""
+
+from __future__ import annotations
+
+import math
+
+import fcl
+import numpy as np
+import trimesh
+from scipy.spatial.transform import Rotation, Slerp
+
+from ratmotion.planning.planner import ompl_adapter as oa
+from ratmotion.planning.planner.keyframes import PlanProblem
+from ratmotion.planning.planner.validity import EXPLORE_GROWTH, _bisection_order
+from ratmotion.planning.scene.loader import load_scene
+
+
+def _box_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Euclidean distance from points (n, 3) to the box [lo, hi] (0 inside)."""
+    return np.linalg.norm(np.maximum(0.0, np.maximum(lo - p, p - hi)), axis=1)
+
+
+def test_bisection_order_is_a_permutation_middles_first():
+    for m in (1, 2, 5, 16, 33):
+        order = _bisection_order(m)
+        assert sorted(order) == list(range(m))
+        assert order[0] == (m - 1) // 2
+        if m >= 4:  # the next two are the middles of the halves
+            assert set(order[1:3]) == {((m - 1) // 2 - 1) // 2, ((m - 1) // 2 + 1 + m - 1) // 2}
+
+
+def _sphere_problem(radius=0.2):
+    lo, hi = np.array([1.0, -0.5, -0.5]), np.array([1.6, 0.5, 0.5])
+    body = trimesh.primitives.Sphere(radius=radius)
+    box = trimesh.creation.box(extents=hi - lo)
+    box.apply_translation(0.5 * (lo + hi))
+    prob = PlanProblem.from_geometry(body, [box], [-1, 0, 0, 0, 0, 0, 1], [3, 0, 0, 0, 0, 0, 1],
+                                     bounds=[[-2, -2, -2], [4, 2, 2]])
+    return prob, lo, hi, radius
+
+
+def test_lean_pose_tests_match_closed_form_distances():
+    """A sphere body and a box obstacle: the proxy is the sphere grown by EXPLORE_GROWTH delta
+    exactly, the distance test is the body's clearance delta; both against the point-box
+    distance of the centre (poses within 1e-6 of either threshold are left out)."""
+    prob, lo, hi, r = _sphere_problem()
+    ch, d = prob.checker, prob.delta
+    assert d > 0
+    rng = np.random.default_rng(3)
+    P = np.column_stack([rng.uniform([0.5, -1, -1], [2.1, 1, 1], (400, 3)), rng.normal(size=(400, 4))])
+    gap = _box_distance(P[:, :3], lo, hi) - r
+    for proxy, c in ((True, EXPLORE_GROWTH * d), (False, d)):
+        keep = np.abs(gap - c) > 1e-6
+        got = np.array([ch.explore_valid(p, proxy) for p in P[keep]])
+        assert np.array_equal(got, gap[keep] > c)
+        assert 0 < got.sum() < len(got)  # both answers occur
+
+
+def test_lean_segment_test_matches_dense_closed_form():
+    """A box body turning and moving past a sphere obstacle: ``explore_segment`` without the
+    proxy at n poses equals box-sphere contact at the same poses (slerp by scipy, closed form
+    in the box's frame), and ``b`` itself is tested with the clearance delta."""
+    ext = np.array([0.8, 0.2, 0.2])
+    body = trimesh.primitives.Box(extents=ext)
+    ball_c, ball_r = np.array([2.0, 0.45, 0.0]), 0.2
+    ball = trimesh.primitives.Sphere(radius=ball_r, center=ball_c)
+    prob = PlanProblem.from_geometry(body, [ball], [0, 0, 0, 0, 0, 0, 1], [4, 0, 0, 0, 0, 0, 1],
+                                     bounds=[[-1, -2, -2], [5, 2, 2]])
+    ch, d = prob.checker, prob.delta
+    rng = np.random.default_rng(5)
+    decided = wrong = hits = 0
+    for _ in range(60):
+        a = np.concatenate([[rng.uniform(0, 1.5)], rng.uniform(-0.3, 0.3, 2),
+                            Rotation.random(random_state=rng).as_quat()])
+        b = np.concatenate([[rng.uniform(2.5, 4)], rng.uniform(-0.3, 0.3, 2),
+                            Rotation.random(random_state=rng).as_quat()])
+        n = 24
+        s = np.arange(1, n + 1) / n
+        rots = Slerp([0, 1], Rotation.from_quat([a[3:], b[3:]]))(s)
+        x = a[:3] + s[:, None] * (b[:3] - a[:3])
+        local = rots.inv().apply(ball_c - x)  # the ball's centre in the box's frame
+        dist = _box_distance(local, -ext / 2, ext / 2) - ball_r
+        if np.min(np.abs(np.concatenate([dist[:-1], dist[-1:] - d]))) < 1e-6:
+            continue  # too close to call for fcl's tolerances
+        want = bool(np.all(dist[:-1] > 0) and dist[-1] > d)
+        decided += 1
+        wrong += ch.explore_segment(a, b, n, proxy=False) != want
+        hits += not want
+    assert wrong == 0 and decided >= 50 and 5 <= hits <= decided - 5
+
+
+def _tiles(x, half, tile, window):
+    """An open wall in the plane x of separate square tiles (two triangles each) with a square
+    window |y|, |z| < ``window`` left open."""
+    V, F = [], []
+    for y0 in np.arange(-half, half, tile):
+        for z0 in np.arange(-half, half, tile):
+            y1, z1 = y0 + tile - 0.01, z0 + tile - 0.01
+            if y1 > -window and y0 < window and z1 > -window and z0 < window:
+                continue
+            k = 4 * len(V)
+            V.append([[x, y0, z0], [x, y1, z0], [x, y1, z1], [x, y0, z1]])
+            F += [[k, k + 1, k + 2], [k, k + 2, k + 3]]
+    return trimesh.Trimesh(np.reshape(V, (-1, 3)), np.array(F), process=False)
+
+
+def _window_scene(tmp_path):
+    wall = _tiles(2.0, 1.5, 0.25, 0.45)
+    robot = trimesh.creation.box(extents=[0.6, 0.2, 0.2])
+    robot = trimesh.Trimesh(robot.vertices, robot.faces[:-2], process=False)  # open: a surface
+    wall.export(tmp_path / "wall.stl")
+    robot.export(tmp_path / "robot.stl")
+    (tmp_path / "w.toml").write_text(
+        'format = "ratmotion-scene/1"\nname = "w"\nspace = "spatial"\n\n'
+        "[workspace]\nbounds = [[-1.0, -1.5, -1.5], [5.0, 1.5, 1.5]]\n\n"
+        '[body]\nmesh = "robot.stl"\nsolid = false\n\n'
+        '[[obstacles]]\nmesh = "wall.stl"\nsolid = false\n\n'
+        "[plan]\nstart = [0.0, 1.0, 0.8, 0.0, 0.0, 0.7071067811865476, 0.7071067811865476]\n"
+        "goal = [4.0, 1.0, 0.8, 0.0, 0.0, 0.0, 1.0]\nseed = 1\nmargin = 0.1\n")
+    return tmp_path / "w.toml", wall, robot
+
+
+def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypatch):
+    """A bar (an open box: a surface) must pass a window in a wall of separate tiles, start and
+    goal on either side away from the window's axis.  Every segment of the lazy leg's polyline
+    keeps the real robot more than delta / 2 from the wall at poses spaced delta / 2 apart
+    (python-fcl collision and distance on BVHs built here from the meshes).  The proxy is
+    the body itself (no growth), so the simplified path touches the tiles and only the
+    segment test stands between it and the polyline."""
+    from ratmotion.planning.planner import validity
+
+    monkeypatch.setattr(validity, "EXPLORE_GROWTH", 0.0)
+    path, wall, robot = _window_scene(tmp_path)
+    prob = PlanProblem.from_scene(load_scene(path))
+    d = prob.delta
+    oa.set_seed(1)
+    leg = oa.plan_leg(prob.checker, prob.bounds, prob.poses[0], prob.poses[1], lazy=True,
+                      time_limit=20.0)
+    assert leg.status == "exact"
+    P = leg.path
+    assert np.allclose(P[0], prob.poses[0]) and np.allclose(P[-1], prob.poses[1])
+
+    def bvh(m):
+        b = fcl.BVHModel()
+        b.beginModel(len(m.faces), len(m.vertices))
+        b.addSubModel(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64))
+        b.endModel()
+        return b
+
+    env = fcl.CollisionObject(bvh(wall), fcl.Transform())
+    rob = fcl.CollisionObject(bvh(robot), fcl.Transform())
+    r = float(np.linalg.norm(robot.vertices, axis=1).max())
+    worst = np.inf
+    for a, b in zip(P[:-1], P[1:]):
+        qa, qb = a[3:] / np.linalg.norm(a[3:]), b[3:] / np.linalg.norm(b[3:])
+        angle = Rotation.from_quat(qa).inv() * Rotation.from_quat(qb)
+        L = np.linalg.norm(b[:3] - a[:3]) + r * angle.magnitude()
+        n = max(2, math.ceil(L / (0.5 * d)))
+        s = np.linspace(0, 1, n + 1)
+        rots = Slerp([0, 1], Rotation.from_quat([qa, qb]))(s)
+        for x, q in zip(a[:3] + s[:, None] * (b[:3] - a[:3]), rots.as_quat()):
+            rob.setTransform(fcl.Transform(np.array([q[3], q[0], q[1], q[2]]), x))
+            assert fcl.collide(rob, env, fcl.CollisionRequest(), fcl.CollisionResult()) == 0
+            worst = min(worst, fcl.distance(rob, env, fcl.DistanceRequest(), fcl.DistanceResult()))
+    assert worst >= 0.5 * d - 1e-9
+    # the straight line is blocked: the planner had to go round the tiles
+    assert len(P) >= 3
+
+
+def test_spatial_import_writes_the_benchmark_time_limit(tmp_path):
+    from ratmotion.planning.scene.omplapp import benchmark_time_limit, import_cfg
+
+    robot = trimesh.creation.box(extents=[0.3, 0.3, 0.3])
+    env = trimesh.creation.box(extents=[0.3, 3.0, 3.0])
+    env.apply_translation([2.0, 0.0, 0.0])
+    for name, m in (("robot.dae", robot), ("env.dae", env)):
+        (tmp_path / name).write_bytes(trimesh.exchange.dae.export_collada(m))
+    base = ("[problem]\nrobot=robot.dae\nworld=env.dae\n"
+            "start.x=0\nstart.y=0\nstart.z=0\nstart.theta=0\nstart.axis.x=0\nstart.axis.y=0\nstart.axis.z=1\n"
+            "goal.x=4\ngoal.y=0\ngoal.z=0\ngoal.theta=0\ngoal.axis.x=0\ngoal.axis.y=0\ngoal.axis.z=1\n"
+            "volume.min.x=-1\nvolume.min.y=-3\nvolume.min.z=-3\nvolume.max.x=5\nvolume.max.y=3\nvolume.max.z=3\n")
+    cfg = tmp_path / "p.cfg"
+    cfg.write_text(base + "[benchmark]\ntime_limit=7.5\nrun_count=3\n")
+    assert benchmark_time_limit(cfg) == 7.5
+    assert import_cfg(cfg, tmp_path / "p.toml").plan.time_limit == 7.5
+    for bad in ("", "[benchmark]\nrun_count=3\n", "[benchmark]\ntime_limit=-1\n",
+                "[benchmark]\ntime_limit=inf\n", "[benchmark]\ntime_limit=soon\n"):
+        cfg.write_text(base + bad)
+        assert benchmark_time_limit(cfg) is None
+        import_cfg(cfg, tmp_path / "q.toml")
+        assert "time_limit" not in (tmp_path / "q.toml").read_text()
