@@ -8,7 +8,8 @@ mesh's arrays), one ``fcl.CollisionObject`` each, a ``DynamicAABBTreeCollisionMa
 thin obstacle between two samples is missed); the certified check proves its verdict.
 
 The certified side is also counted from raw data: the solids built from the same numbers
-(``solid_from_primitive`` / ``solid_from_mesh``), every cache cleared, then
+(the boxes by one ``solids_from_primitives`` call, the others by ``solid_from_primitive`` /
+``solid_from_mesh``), every cache cleared, then
 :func:`ratmotion.geometry.certify3d.certify_spatial`.  Beside the in-process time, the
 ``seconds`` that ``ratmotion check --json`` reports for the same scene written as a scene file
 (the command's own figure: the check alone, after loading).
@@ -36,7 +37,7 @@ from scipy.spatial.transform import Rotation
 
 from ratmotion.geometry import certify3d, prepared3d
 from ratmotion.geometry.certify3d import certify_spatial
-from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
+from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive, solids_from_primitives
 from ratmotion.motions.spatial import interpolate_spatial
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -131,6 +132,24 @@ def _solid(item: tuple):
     return solid_from_mesh(trimesh.Trimesh(item[1], item[2], process=False), pose=item[3])
 
 
+def _solids(items: list) -> list:
+    """The solids of raw items in their order: the boxes in one ``solids_from_primitives``
+    call (the library's constructor of many primitives), the rest one by one."""
+    out: list = [None] * len(items)
+    boxes = [k for k, item in enumerate(items) if item[0] == "box"]
+    if boxes:
+        identity = np.array([0, 0, 0, 0, 0, 0, 1.0])
+        made = solids_from_primitives("box", extents=np.array([items[k][1] for k in boxes]),
+                                      poses=np.array([identity if items[k][2] is None else items[k][2]
+                                                      for k in boxes]))
+        for k, s in zip(boxes, made):
+            out[k] = s
+    for k, item in enumerate(items):
+        if out[k] is None:
+            out[k] = _solid(item)
+    return out
+
+
 def certified(poses: np.ndarray, body: tuple, obstacles: list) -> tuple[str, float, float]:
     """(verdict, seconds from raw data, seconds of ``certify_spatial`` alone on solids built
     beforehand); every cache cleared, so the check prepares its scene and body."""
@@ -138,7 +157,7 @@ def certified(poses: np.ndarray, body: tuple, obstacles: list) -> tuple[str, flo
     prepared3d._BODY_CACHE.clear()
     t0 = perf_counter()
     motion = interpolate_spatial(poses).motion
-    solids = _solid(body), [_solid(o) for o in obstacles]
+    solids = _solid(body), _solids(obstacles)
     t1 = perf_counter()
     cert = certify_spatial(motion, *solids)
     t2 = perf_counter()

@@ -79,6 +79,7 @@ __all__ = [
     "solid_from_mesh",
     "as_solid",
     "solid_from_primitive",
+    "solids_from_primitives",
     "solid_from_params",
     "fcl_geometry",
     "fcl_transform",
@@ -711,6 +712,106 @@ def solid_from_primitive(kind: str, *, extents: ArrayLike | None = None,
                                 f"(expected one of box, sphere, cylinder, capsule)")
     mesh = trimesh.Trimesh(_apply(m, v), f, process=False)
     return Solid(kind, mesh, _apply(m, core), rounding, True, True, m, params)
+
+
+def _rows(value: ArrayLike | None, n: int, width: int, name: str) -> NDArray[np.float64]:
+    """``value`` as an (n, width) float array (a single row is repeated), refused with a
+    message naming ``name`` unless every entry is finite and positive."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name}: expected positive numbers, got {value!r}") from None
+    shape = (width,) if width > 1 else ()
+    if a.shape == shape:
+        a = np.broadcast_to(a, (n,) + shape)
+    if a.shape != (n,) + shape:
+        raise InvalidInputError(f"{name}: expected shape {(n,) + shape} (or {shape}), got {a.shape}")
+    bad = np.flatnonzero(~np.all((np.isfinite(a) & (a > 0)).reshape(len(a), -1), axis=1))
+    if len(bad):
+        raise InvalidInputError(f"{name}[{int(bad[0])}]: expected positive numbers, got {a[bad[0]]!r}")
+    return a
+
+
+def solids_from_primitives(kind: str, *, extents: ArrayLike | None = None,
+                           radius: ArrayLike | None = None, height: ArrayLike | None = None,
+                           poses: ArrayLike | None = None, name: str = "shapes",
+                           sections: int = 32, subdivisions: int = 2) -> list[Solid]:
+    """Many primitive solids of one kind at once: row i is the :class:`Solid` that
+    :func:`solid_from_primitive` makes of ``kind`` with row i of ``extents`` (n, 3) (boxes),
+    ``radius`` (n,) and ``height`` (n,) (a single value is used for every row) placed by
+    ``poses[i]`` (n, 7) ``[x, y, z, qx, qy, qz, qw]`` (None: all at the origin).
+
+    The inputs are checked, and the placement matrices built (:func:`pose_matrix`'s checks and
+    :func:`~ratmotion.motions.quaternion.quaternion_to_matrix`, elementwise, so the very same
+    numbers), in one array operation each; per solid only its mesh and its :class:`Solid`
+    are made, with the same placement of the unit mesh as the one-at-a-time constructor, so
+    the solids are equal field by field (and have the same content keys).  About a third of
+    the time of :func:`solid_from_primitive` per box.  Capsules (one mesh per size) are made
+    one by one.  Bad input raises :class:`~ratmotion.errors.InvalidInputError` naming the row
+    (``name[i].pose``, ``name.extents[i]``, ...)."""
+    if kind not in ("box", "sphere", "cylinder", "capsule"):
+        raise InvalidInputError(f"{name}: unknown primitive {kind!r} "
+                                f"(expected one of box, sphere, cylinder, capsule)")
+    size = {"box": ("extents",), "sphere": ("radius",)}.get(kind, ("radius", "height"))
+    given = {"extents": extents, "radius": radius, "height": height}
+    for key in size:
+        if given[key] is None:
+            raise InvalidInputError(f"{name}.{key}: missing (needed for {kind})")
+    if poses is not None:
+        P = np.asarray(poses, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 7:
+            raise InvalidInputError(f"{name}.poses: expected shape (n, 7) [x, y, z, qx, qy, qz, qw], "
+                                    f"got {P.shape}")
+        n = len(P)
+    else:  # (the number of solids: that of the first size given per row)
+        lead = [np.shape(given[key]) for key in size]
+        rows = [sh[0] for key, sh in zip(size, lead) if len(sh) == (2 if key == "extents" else 1)]
+        n = rows[0] if rows else 1
+    dims = {key: _rows(given[key], n, 3 if key == "extents" else 1, f"{name}.{key}") for key in size}
+    M = np.zeros((n, 4, 4))
+    M[:, 0, 0] = 1.0
+    if poses is None:
+        M[:, 1:, 1:] = np.eye(3)
+    else:
+        bad = np.flatnonzero(~np.all(np.isfinite(P), axis=1))
+        if len(bad):
+            raise InvalidInputError(f"{name}[{int(bad[0])}].pose: expected 7 finite numbers "
+                                    f"[x, y, z, qx, qy, qz, qw]")
+        nq = np.linalg.norm(P[:, 3:], axis=1)
+        bad = np.flatnonzero(np.abs(nq - 1.0) > 1e-6)
+        if len(bad):
+            raise InvalidInputError(f"{name}[{int(bad[0])}].pose: quaternion has norm "
+                                    f"{float(nq[bad[0]]):.9g}, expected 1")
+        M[:, 1:, 0] = P[:, :3]
+        M[:, 1:, 1:] = quaternion_to_matrix(P[:, 3:], f"{name}.poses")
+    if kind == "capsule":
+        return [solid_from_primitive("capsule", radius=float(r), height=float(h), pose=None if poses is None else P[i],
+                                     name=f"{name}[{i}]", subdivisions=subdivisions)
+                for i, (r, h) in enumerate(zip(dims["radius"], dims["height"]))]
+    out = []
+    if kind == "box":
+        v, f = _unit_mesh("box", 0)
+        for i, e in enumerate(np.array(dims["extents"])):
+            m = M[i]
+            out.append(Solid("box", trimesh.Trimesh(_apply(m, v * e), f, process=False),
+                             _apply(m, _CUBE_CORNERS * e / 2), 0.0, True, True, m, {"extents": e}))
+    elif kind == "sphere":
+        v, f = _unit_mesh("sphere", subdivisions)
+        for i, r in enumerate(dims["radius"].tolist()):
+            m = M[i]
+            out.append(Solid("sphere", trimesh.Trimesh(_apply(m, v * r), f, process=False),
+                             _apply(m, np.zeros((1, 3))), r, True, True, m, {"radius": r}))
+    else:
+        v, f = _unit_mesh("cylinder", sections)
+        a = 2 * np.pi * np.arange(_CYL_SECTIONS) / _CYL_SECTIONS
+        for i, (r, h) in enumerate(zip(dims["radius"].tolist(), dims["height"].tolist())):
+            m = M[i]
+            rc = r / np.cos(np.pi / _CYL_SECTIONS)
+            ring = np.c_[rc * np.cos(a), rc * np.sin(a)]
+            core = np.vstack([np.c_[ring, np.full(len(a), -h / 2)], np.c_[ring, np.full(len(a), h / 2)]])
+            out.append(Solid("cylinder", trimesh.Trimesh(_apply(m, v * [r, r, h]), f, process=False),
+                             _apply(m, core), 0.0, True, True, m, {"radius": r, "height": h}))
+    return out
 
 
 _CUBE_CORNERS = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)

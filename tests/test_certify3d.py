@@ -572,3 +572,63 @@ def test_refined_witness_touches_and_its_bracket_is_narrow():
         t_w, ob, t_lo = certify3d._refine_witness(pb, 1 / 32, 2 / 32, 0)
         assert ob == 0 and 1 / 32 <= t_lo < 0.05 <= t_w <= 2 / 32
         assert t_w - t_lo <= certify3d.REFINE_FRACTION * tol
+
+
+# ---------------------------------------------------------------------------------------------
+# many primitives at once
+
+
+def test_solids_from_primitives_equal_the_one_at_a_time_constructor():
+    """Row i of ``solids_from_primitives`` is ``solid_from_primitive`` of row i, field by field
+    (the same placement of the unit mesh, so the same content key), and its mesh is the box,
+    sphere or cylinder placed by scipy's rotation of the pose (independent of the library)."""
+    from ratmotion.geometry.prepared3d import scene_key
+    from ratmotion.geometry.solids import solids_from_primitives
+
+    rng = np.random.default_rng(5)
+    n = 6
+    P = np.c_[rng.uniform(-3, 3, (n, 3)), Rotation.random(n, random_state=rng).as_quat()]
+    E, R, H = rng.uniform(0.1, 1, (n, 3)), rng.uniform(0.1, 1, n), rng.uniform(0.1, 2, n)
+    cases = [("box", dict(extents=E), lambda i: dict(extents=E[i])),
+             ("sphere", dict(radius=R), lambda i: dict(radius=R[i])),
+             ("cylinder", dict(radius=R, height=H), lambda i: dict(radius=R[i], height=H[i])),
+             ("capsule", dict(radius=R[:2], height=H[:2]), lambda i: dict(radius=R[i], height=H[i]))]
+    for kind, many, one in cases:
+        m = len(next(iter(many.values())))
+        got = solids_from_primitives(kind, poses=P[:m], **many)
+        ref = [solid_from_primitive(kind, pose=P[i], **one(i)) for i in range(m)]
+        assert len(got) == m and scene_key(got) == scene_key(ref)
+        for i, (a, b) in enumerate(zip(got, ref)):
+            assert a.kind == b.kind == kind and a.rounding == b.rounding and a.convex and a.is_solid
+            for f in ("vertices", "faces", "core", "pose", "parts"):
+                assert np.array_equal(getattr(a, f), getattr(b, f)), (kind, f)
+            assert a.params.keys() == b.params.keys()
+            assert all(np.array_equal(a.params[k], b.params[k]) for k in a.params)
+            rot = Rotation.from_quat(P[i, 3:]).as_matrix()
+            local = (a.vertices - P[i, :3]) @ rot
+            if kind == "box":  # the corners of the box of extents E[i]
+                assert np.allclose(np.abs(local), E[i] / 2, atol=1e-12)
+            elif kind == "sphere":
+                assert np.allclose(np.linalg.norm(local, axis=1), R[i], atol=1e-12)
+    # a single size for every row, and no poses: at the origin
+    two = solids_from_primitives("cylinder", radius=[0.5, 0.7], height=2.0)
+    assert [s.params["height"] for s in two] == [2.0, 2.0]
+    assert np.array_equal(two[1].pose, np.eye(4))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(kind="box", extents=[[1, 1, 1], [1, -2, 1]]), r"shapes\.extents\[1\]: expected positive"),
+    (dict(kind="box", extents=[1, 1, 1], poses=[[0, 0, 0, 0, 0, 0, 1], [0, 0, 0, 0, 0, 0, 2]]),
+     r"shapes\[1\]\.pose: quaternion has norm 2"),
+    (dict(kind="box", extents=[1, 1, 1], poses=[[0, 0, np.nan, 0, 0, 0, 1]]), r"shapes\[0\]\.pose: expected 7 finite"),
+    (dict(kind="box", extents=[1, 1], poses=[[0, 0, 0, 0, 0, 0, 1]]), r"shapes\.extents: expected shape"),
+    (dict(kind="sphere", poses=[[0, 0, 0, 0, 0, 0, 1]]), r"shapes\.radius: missing"),
+    (dict(kind="cone", radius=1.0), r"shapes: unknown primitive 'cone'"),
+    (dict(kind="box", extents=[1, 1, 1], poses=np.zeros((2, 6))), r"shapes\.poses: expected shape \(n, 7\)"),
+])
+def test_solids_from_primitives_name_the_bad_row(kwargs, match):
+    from ratmotion.geometry.solids import solids_from_primitives
+
+    kind = kwargs.pop("kind")
+    with pytest.raises(InvalidInputError, match=match):
+        solids_from_primitives(kind, **kwargs)
