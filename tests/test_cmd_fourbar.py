@@ -15,7 +15,7 @@ from ratmotion.cli import fourbar as cmd_fourbar
 from ratmotion.cli.fourbar import FourBarFileError, parse_fourbar
 
 KEYS = {"dyads", "link_angles_deg", "type", "average_error_rad", "order_defect",
-        "branch_defect", "free_inputs", "order", "seconds"}
+        "branch_defect", "free_inputs", "order", "residual", "seconds"}
 
 
 def _main(argv):
@@ -95,6 +95,20 @@ def test_json_file_and_resample_text_output(tmp_path, capsys):
     assert _main(["fourbar", str(f)]) == 0
     out = capsys.readouterr().out
     assert "type: " in out and "average position error" in out and "order: " in out
+
+
+def test_normal_residual_recovers_the_linkage_and_bad_values_are_named(tmp_path, capsys):
+    lk, q = _ground_truth()
+    f = tmp_path / "fb.toml"
+    f.write_text(_toml(q, '[synthesis]\nstarts = 10\nseed = 1\nresidual = "normal"\n'))
+    assert _main(["fourbar", str(f), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["residual"] == "normal" and doc["average_error_rad"] < 1e-8
+    la = doc["link_angles_deg"]
+    want = np.degrees(representative_angles(*lk.link_angles)[0])
+    assert np.allclose([la["driving"], la["coupler"], la["driven"], la["fixed"]], want, atol=1e-6)
+    probs = _problems(_toml(q, '[synthesis]\nresidual = "geometric"\n'), tmp_path=tmp_path)
+    assert any(p.startswith("FILE: synthesis.residual: expected \"algebraic\" or \"normal\"") for p in probs), probs
 
 
 def test_exit_1_when_no_linkage(tmp_path, capsys):

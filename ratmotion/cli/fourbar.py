@@ -7,15 +7,16 @@ quaternion ``q = [qx, qy, qz, qw]`` (scalar last; normalized with a warning on s
 norm is within 1e-6 of 1, else rejected) or as ``axis = [x, y, z]`` and ``angle_deg``; the
 optional ``[synthesis]`` table has ``resample`` (0: problem 2 on the given displacements; N >= 5:
 problem 2 on N samples of a C2 quaternion spline through them, the paper's example),
-``starts`` (global search starts, default 64; more starts never give a worse linkage) and
-``seed`` (default 0).  See ``docs/fourbar.md``.
+``starts`` (global search starts, default 64; more starts never give a worse linkage),
+``seed`` (default 0) and ``residual`` (``"algebraic"``, the default: the residual of eq. 17;
+``"normal"``: its normal distance on S^3, Ravani-Roth fitting, ``motions.fourbar_fit``).  See ``docs/fourbar.md``.
 
 Exit codes: 0 linkage found, 1 none found, 2 invalid input (one line per problem on stderr,
 ``FILE: field: reason``; with ``--json`` also ``{"file", "errors"}`` on stdout).  With ``--json``
 stdout carries one object: ``dyads`` ([{fixed_pivot, moving_pivot, link_angle_deg}], driving
 then driven), ``link_angles_deg`` ({driving, coupler, driven, fixed}: the representative with
 driving, coupler and fixed angles <= 90 degrees), ``type``, ``average_error_rad``,
-``order_defect``, ``branch_defect``, ``order``, ``seconds``.
+``order_defect``, ``branch_defect``, ``order``, ``residual`` (the fit's), ``seconds``.
 
 ``approximate`` (problem 1 of the paper, ``fourbar.approximate_fourbar``): the linkage is
 LINKAGE, a JSON file as ``fourbar FILE --json`` prints it (its ``dyads``), or
@@ -65,7 +66,8 @@ _LIMIT = 1e9
 #: Deviations up to this (rounding of printed values) are normalized without a warning.
 _SILENT = 1e-9
 _TOP_KEYS = ("format", "displacements", "motion", "synthesis")
-_SYN_KEYS = ("resample", "starts", "seed", "motion_samples", "motion_fit", "constrained_motion", "constrained_knots")
+_SYN_KEYS = ("resample", "starts", "seed", "residual", "motion_samples", "motion_fit", "constrained_motion",
+             "constrained_knots")
 _DISPLACEMENT_KEYS = ("q", "axis", "angle_deg")
 #: Default number of uniform parameters at which a ``motion`` file is sampled.
 MOTION_SAMPLES = 64
@@ -78,15 +80,16 @@ class FourBarInput:
     """Validated contents of a four-bar file: ``quats`` (n, 4) unit quaternions (scalar last;
     for a ``motion`` file its samples at ``times``), ``times`` (n,) (``i / (n - 1)`` for given
     displacements), ``motion`` (a ``SphericalMotion`` or None), ``motion_samples``,
-    ``motion_fit``, ``resample``, ``starts``, ``seed``, ``constrained`` (bool),
+    ``motion_fit``, ``resample``, ``starts``, ``seed``, ``residual``, ``constrained`` (bool),
     ``constrained_knots`` and ``warnings`` (lines for stderr)."""
 
     __slots__ = ("quats", "times", "motion", "motion_samples", "motion_fit", "resample", "starts",
-                 "seed", "constrained", "constrained_knots", "warnings")
+                 "seed", "residual", "constrained", "constrained_knots", "warnings")
 
     def __init__(self, quats: Any, resample: int, starts: int, seed: int, warnings: tuple[str, ...],
                  *, times: Any = None, motion: Any = None, motion_samples: int = MOTION_SAMPLES,
-                 motion_fit: str = "samples", constrained: bool = False, constrained_knots: int = 3):
+                 motion_fit: str = "samples", constrained: bool = False, constrained_knots: int = 3,
+                 residual: str = "algebraic"):
         import numpy as np
 
         q = np.array(quats, dtype=float)
@@ -101,6 +104,7 @@ class FourBarInput:
         self.resample = int(resample)
         self.starts = int(starts)
         self.seed = int(seed)
+        self.residual = str(residual)
         self.constrained = bool(constrained)
         self.constrained_knots = int(constrained_knots)
         self.warnings = tuple(warnings)
@@ -248,7 +252,7 @@ def _synthesis(ctx: Any, data: dict) -> dict:
     from ratmotion._fields import _check_keys
 
     out = {"resample": 0, "starts": 64, "seed": 0, "motion_samples": MOTION_SAMPLES,
-           "motion_fit": "samples", "constrained": False, "constrained_knots": 3}
+           "motion_fit": "samples", "constrained": False, "constrained_knots": 3, "residual": "algebraic"}
     syn = data.get("synthesis", {})
     if not isinstance(syn, dict):
         ctx.add("synthesis", "expected a table")
@@ -268,6 +272,12 @@ def _synthesis(ctx: Any, data: dict) -> dict:
             ctx.add("synthesis.motion_fit", f'expected "samples" or "continuous", got {v!r}')
         else:
             out["motion_fit"] = v
+    if "residual" in syn:
+        v = syn["residual"]
+        if v not in ("algebraic", "normal"):
+            ctx.add("synthesis.residual", f'expected "algebraic" or "normal", got {v!r}')
+        else:
+            out["residual"] = v
     for k in ("motion_samples", "motion_fit"):
         if k in syn and "motion" not in data:
             ctx.add(f"synthesis.{k}", "only with motion = FILE")
@@ -323,7 +333,7 @@ def parse_fourbar(data: Any, name: str = "<input>", base: Path | None = None) ->
     return FourBarInput(q, syn["resample"], syn["starts"], syn["seed"], tuple(ctx.warnings),
                         times=times, motion=motion, motion_samples=syn["motion_samples"],
                         motion_fit=syn["motion_fit"], constrained=syn["constrained"],
-                        constrained_knots=syn["constrained_knots"])
+                        constrained_knots=syn["constrained_knots"], residual=syn["residual"])
 
 
 def load_fourbar_file(path: str | Path) -> FourBarInput:
@@ -372,6 +382,7 @@ def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
             "branch_defect": None,
             "free_inputs": [],
             "order": [],
+            "residual": None,
             "seconds": seconds,
         }
     rep = result.linkage  # already the label-free representative (fourbar.orient_linkage)
@@ -388,6 +399,7 @@ def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
         "branch_defect": result.branch_defect,
         "free_inputs": list(result.free_inputs),
         "order": list(result.order),
+        "residual": result.residual,
         "seconds": seconds,
     }
 
@@ -626,11 +638,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {line}", file=sys.stderr)
     if inp.motion is not None:
         result = synthesize_from_motion(inp.motion, samples=inp.motion_samples, fit=inp.motion_fit,
-                                        starts=inp.starts, seed=inp.seed)
+                                        starts=inp.starts, seed=inp.seed, residual=inp.residual)
     elif inp.resample:
-        result = synthesize_resampled(inp.quats, inp.resample, starts=inp.starts, seed=inp.seed)
+        result = synthesize_resampled(inp.quats, inp.resample, starts=inp.starts, seed=inp.seed,
+                                      residual=inp.residual)
     else:
-        result = synthesize_fourbar(inp.quats, starts=inp.starts, seed=inp.seed)
+        result = synthesize_fourbar(inp.quats, starts=inp.starts, seed=inp.seed, residual=inp.residual)
     cm = None
     if result is not None and inp.constrained:
         try:
