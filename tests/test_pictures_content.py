@@ -6,7 +6,10 @@ sphere as great-circle arcs, the swept region of a sweep's thumbnail; and the dr
 
 Where a data point lands in a PNG is computed from the figure caught on its way to disk
 (``figure_io.save_figure``): its axes' transforms at the saving resolution, shifted by the
-tight bounding box the file is cropped to; the file's size must match that box.
+tight bounding box the file is cropped to; the file's size must match that box.  A batch
+picture is the full picture carrying its thumbnail (the same figure restyled once written):
+the full picture's axes are caught as they were when it was written (:class:`Frozen`), the
+thumbnail's are the figure's own afterwards, cropped to ``thumbnails.thumbnail_box``.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from PIL import Image
 from scipy import ndimage
 
 from ratmotion.pictures import figure_io
+from ratmotion.pictures.thumbnails import THUMBNAIL_DPI
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
@@ -41,19 +45,46 @@ def figures(monkeypatch):
     return caught
 
 
-class Png:
-    """A PNG written from ``fig``, with the map from data points of its axes to pixels."""
+class Frozen:
+    """What the map from data to pixels needs of a figure as it was written at
+    ``figure_io.SAVE_DPI`` (before a thumbnail restyles it): its tight box and, per axes, the
+    title, limits, data transform, window extent and legend labels."""
 
-    def __init__(self, fig, data: bytes | Path):
+    def __init__(self, fig):
+        from types import SimpleNamespace
+
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        fig.set_dpi(figure_io.SAVE_DPI)
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        self.box = fig.get_tightbbox(renderer).padded(0.1).frozen()
+        self.axes = []
+        for ax in fig.axes:
+            labels = ax.get_legend_handles_labels()[1]
+            extent = ax.get_window_extent(renderer).frozen()
+            self.axes.append(SimpleNamespace(
+                transData=ax.transData.frozen(), labels=labels,
+                get_title=lambda t=ax.get_title(): t, get_xlim=lambda v=ax.get_xlim(): v,
+                get_ylim=lambda v=ax.get_ylim(): v, get_window_extent=lambda e=extent: e))
+
+
+class Png:
+    """A PNG written from ``fig``, with the map from data points of its axes to pixels: by
+    default the tight box at ``figure_io.SAVE_DPI`` (a full picture), else the given ``dpi``
+    and ``box`` (inches)."""
+
+    def __init__(self, fig, data: bytes | Path, *, dpi: float | None = None, box=None):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
         raw = data if isinstance(data, bytes) else Path(data).read_bytes()
         assert raw.startswith(b"\x89PNG\r\n\x1a\n")
         self.rgb = np.asarray(Image.open(io.BytesIO(raw)).convert("RGB")).astype(int)
         self.fig = fig
-        self.dpi = figure_io.SAVE_DPI
-        fig.set_dpi(self.dpi)  # the layout of the save stands (it is the same at any dpi)
-        self.box = fig.get_tightbbox(FigureCanvasAgg(fig).get_renderer()).padded(0.1)
+        self.dpi = figure_io.SAVE_DPI if dpi is None else dpi
+        if box is None:
+            fig.set_dpi(self.dpi)  # the layout of the save stands (it is the same at any dpi)
+            box = fig.get_tightbbox(FigureCanvasAgg(fig).get_renderer()).padded(0.1)
+        self.box = box
         h, w = self.rgb.shape[:2]
         assert abs(w - self.box.width * self.dpi) <= 1.5 and abs(h - self.box.height * self.dpi) <= 1.5
 
@@ -93,16 +124,132 @@ class Png:
 
 
 def panel(fig, start: str):
-    (ax,) = [a for a in fig.axes if a.get_title().startswith(start)]
+    (ax,) = [a for a in getattr(fig, "axes", fig) if a.get_title().startswith(start)]
     return ax
 
 
-def test_thin_wall_collision_shows_the_contact_the_wall_and_a_zoom(figures):
-    """The batch thumbnail of a check row that collides (what ``ratmotion batch`` draws)."""
+def caught_batch_picture(scene, motion, title, result):
+    """``batch_picture``'s PNG, the full picture's figure as it was written (:class:`Frozen`)
+    and the figure itself (restyled for the thumbnail, when there is one)."""
+    from ratmotion.pictures.thumbnails import batch_picture
+
+    written = []
+    with figure_io.on_save(lambda fig: written.append((fig, Frozen(fig)))):
+        png = batch_picture(scene, motion, title, result)
+    if not written:  # a figure_io without callbacks: catch the figure on its way to disk
+        caught = []
+        original = figure_io.save_figure
+
+        def catch(fig, paths):
+            original(fig, paths)
+            caught.append((fig, None))
+
+        figure_io.save_figure = catch
+        try:
+            png = batch_picture(scene, motion, title, result)
+        finally:
+            figure_io.save_figure = original
+        written = caught
+    ((fig, frozen),) = written
+    return png, frozen, fig
+
+
+def batch_picture_parts(scene, motion, title, result):
+    """``batch_picture``'s PNG split into (full picture, thumbnail), the full picture's figure
+    as it was written (:class:`Frozen`) and the figure restyled for the thumbnail."""
+    from ratmotion.planning.batch.report import split_thumbnail
+
+    png, frozen, fig = caught_batch_picture(scene, motion, title, result)
+    full, thumb = split_thumbnail(png)
+    assert thumb is not None, "the batch picture carries no thumbnail"
+    return full, thumb, frozen, fig
+
+
+def thumbnail_png_of(fig, thumb: bytes) -> "Png":
+    """The thumbnail's pixels with the map of the restyled figure (drawn at its dpi, cropped
+    as ``thumbnails.thumbnail_box`` says; closing a figure resets its dpi)."""
+    from ratmotion.pictures import thumbnails
+
+    fig.set_dpi(thumbnails.THUMBNAIL_DPI)
+    return Png(fig, thumb, dpi=thumbnails.THUMBNAIL_DPI, box=thumbnails.thumbnail_box(fig))
+
+
+def shown_text_sizes(fig, thumb: bytes, dpi: float) -> list[tuple[str, float, float]]:
+    """(text, font size, text height) in CSS pixels where the HTML report shows ``thumb``,
+    for every text drawn in ``fig`` (the figure the PNG was drawn from) at ``dpi``: texts are
+    caught where the Agg renderer draws them (so hidden ones and ticks outside the view do not
+    count), heights are the Text artists' window extents; pixels of the PNG become CSS pixels
+    by the width the page gives the ``<img>`` over the PNG's own width.  The PNG must be as
+    high as the figure's tight box at ``dpi``, give or take its margins (0.1 inch a side at
+    most)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
+
+    from ratmotion.planning.batch import report
+    from ratmotion.planning.batch.runner import FIELDS
+
+    row = dict.fromkeys(FIELDS)
+    row.update(path="s.toml", verdict="collision")
+    page = report.rows_to_html([row], {"s.toml": thumb})
+    shown = int(re.search(r'<img [^>]*width="(\d+)"', page).group(1))
+    natural, natural_h = Image.open(io.BytesIO(thumb)).size
+    fig.set_dpi(dpi)
+    drawn = []
+    original = RendererAgg.draw_text
+
+    def record(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        drawn.append((s, prop.get_size_in_points() * self.dpi / 72.0, mtext))
+        return original(self, gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+
+    canvas = FigureCanvasAgg(fig)
+    RendererAgg.draw_text = record
+    try:
+        canvas.draw()
+    finally:
+        RendererAgg.draw_text = original
+    renderer = canvas.get_renderer()
+    tight = fig.get_tightbbox(renderer)
+    assert abs(natural_h - tight.height * dpi) <= 0.25 * dpi, (natural_h, tight.height * dpi)
+    scale = shown / natural
+    out = []
+    for s, px, mtext in drawn:
+        if not s.strip():
+            continue
+        height = mtext.get_window_extent(renderer).height if mtext is not None else px
+        out.append((s, px * scale, height * scale))
+    assert out, "no text drawn"
+    return out
+
+
+def assert_readable(fig, png: bytes) -> None:
+    """Every text of the picture the HTML report shows for the batch picture ``png`` (its
+    thumbnail, else the picture itself) at least 10 CSS pixels high there; ``fig`` is the
+    figure the shown PNG was drawn from."""
+    from ratmotion.planning.batch.report import split_thumbnail
+
+    from ratmotion.pictures.thumbnails import THUMBNAIL_DPI
+
+    full, thumb = split_thumbnail(png)
+    if thumb is None:
+        assert_texts_readable(fig, full, figure_io.SAVE_DPI)
+    else:
+        assert_texts_readable(fig, thumb, THUMBNAIL_DPI)
+
+
+def assert_texts_readable(fig, shown: bytes, dpi: float) -> None:
+    """Every text of ``shown`` (drawn from ``fig`` at ``dpi``) at least 10 CSS pixels high
+    where the report shows it (:func:`shown_text_sizes`)."""
+    sizes = shown_text_sizes(fig, shown, dpi)
+    small = [(s, round(px, 1), round(h, 1)) for s, px, h in sizes if px < 10 or h < 10]
+    assert not small, small
+
+
+def test_thin_wall_collision_shows_the_contact_the_wall_and_a_zoom():
+    """The batch picture of a check row that collides (what ``ratmotion batch`` draws): the
+    full picture and its thumbnail both show the witness at the contact, the wall hit and the
+    zoomed panel; the thumbnail's texts are readable at the size the report shows it."""
     import shapely
     from shapely.geometry import Polygon, box
 
-    from ratmotion.pictures.thumbnails import batch_picture
     from ratmotion.planning.scene.loader import load_scene
     from ratmotion.planning.tasks.results import check_scene
 
@@ -110,36 +257,46 @@ def test_thin_wall_collision_shows_the_contact_the_wall_and_a_zoom(figures):
     check = check_scene(scene)
     cert = check.certificate
     assert cert.verdict == "collision" and cert.obstacle == 0
-    png = batch_picture(scene, check.motion, "thin-wall: collision", check)
-    (fig,) = figures
-    pic = Png(fig, png)
-    pic.not_blank()
-    main, zoom = panel(fig, "the motion"), panel(fig, "first contact")
-    labels = set(main.get_legend_handles_labels()[1])
-    assert {"obstacle hit", f"body at t_free = {cert.t_free:.6g}",
-            f"body at t_hit = {cert.t_hit:.6g}", "contact witness"} <= labels
+    full, thumb, frozen, fig = batch_picture_parts(scene, check.motion, "thin-wall: collision",
+                                                   check)
     # independently: the plate at t_hit (its corners moved by the motion) meets the wall there
     plate = np.array(scene.body.polygon, float)
     corners = check.motion.transform_points(np.array([cert.t_hit]), plate)[0]
     wall = box(49.932, 1.0, 49.933, 6.0)
     meet = Polygon(corners).intersection(wall)
     assert not meet.is_empty
-    red_pixels = pic.mask((176, 0, 0), 50)  # the hit obstacle's edge colour
-    for ax in (main, zoom):
-        (blob,) = pic.blobs(ax, MAGENTA, tol=30)  # the witness, once per panel
-        at = pic.data(ax, blob)[0]
-        per_pixel = np.ptp(ax.get_xlim()) / ax.get_window_extent().width
-        assert shapely.distance(meet, shapely.Point(at)) < 3 * per_pixel, (at, per_pixel)
-        # the wall (the obstacle hit) shows as a red line over its height, away from the body
-        rows, cols = pic.window(ax)
-        ys = np.linspace(1.2, 6.0, 40) if ax is main else np.linspace(*ax.get_ylim(), 40)
-        px = pic.pixel(ax, np.c_[np.full_like(ys, 49.9325), ys]).round().astype(int)
-        inside = ((px[:, 1] > rows.start) & (px[:, 1] < rows.stop)
-                  & (np.hypot(*(px - blob).T) > 14))  # not under the witness's star
-        red = [red_pixels[r, c - 1:c + 2].any() for c, r in px[inside]]
-        assert inside.sum() >= 5 and np.mean(red) > 0.9
-    factor = np.ptp(main.get_xlim()) / np.ptp(zoom.get_xlim())
-    assert factor > 50  # the zoom shows the 0.3 plate at the wall
+    full_pic = Png(None, full, box=frozen.box)
+    main, zoom = panel(frozen, "the motion"), panel(frozen, "first contact")
+    assert {"obstacle hit", f"body at t_free = {cert.t_free:.6g}",
+            f"body at t_hit = {cert.t_hit:.6g}", "contact witness"} <= set(main.labels)
+    thumb_pic = thumbnail_png_of(fig, thumb)
+    small_main, small_zoom = panel(fig, "motion"), panel(fig, "zoom")
+    for pic, axes, star in ((full_pic, (main, zoom), 14), (thumb_pic, (small_main, small_zoom), 9)):
+        pic.not_blank()
+        red_pixels = pic.mask((176, 0, 0), 50)  # the hit obstacle's edge colour
+        for ax in axes:
+            (blob,) = pic.blobs(ax, MAGENTA, tol=30)  # the witness, once per panel
+            at = pic.data(ax, blob)[0]
+            per_pixel = np.ptp(ax.get_xlim()) / ax.get_window_extent().width
+            assert shapely.distance(meet, shapely.Point(at)) < 3 * per_pixel, (at, per_pixel)
+            if ax is small_main:  # a 5 m wall in 100 m, 200 px: under the witness's star
+                continue
+            # the wall (the obstacle hit) shows as a red line over its height, away from the body
+            rows, cols = pic.window(ax)
+            ys = np.linspace(1.2, 6.0, 40) if ax is main else np.linspace(*ax.get_ylim(), 40)
+            px = pic.pixel(ax, np.c_[np.full_like(ys, 49.9325), ys]).round().astype(int)
+            inside = ((px[:, 1] > rows.start) & (px[:, 1] < rows.stop)
+                      & (np.hypot(*(px - blob).T) > star))  # not under the witness's star
+            red = [red_pixels[r, c - 1:c + 2].any() for c, r in px[inside]]
+            assert inside.sum() >= 5 and np.mean(red) > 0.9
+        factor = np.ptp(axes[0].get_xlim()) / np.ptp(axes[1].get_xlim())
+        assert factor > 50  # the zoom shows the 0.3 plate at the wall
+    # the thumbnail: drawn for 400 px, titled with the verdict, readable, its legend the
+    # marks of the collision
+    assert fig.get_suptitle().startswith(f"{scene.name}: collision at t = {cert.t_hit:.4g}")
+    legend_labels = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+    assert legend_labels == ["contact", "t_free", "t_hit", "obstacle hit"]
+    assert_texts_readable(fig, thumb, THUMBNAIL_DPI)
 
 
 SPATIAL_HIT = '''format = "ratmotion-scene/1"
@@ -166,9 +323,10 @@ def oblique_projection(title: str) -> np.ndarray:
     return np.stack([right, np.cross(toward, right)])
 
 
-def test_spatial_collision_marks_the_contact_in_every_view(tmp_path, figures):
+def test_spatial_collision_marks_the_contact_in_every_view(tmp_path):
+    """A spatial check row's batch picture (2 x 2 views) and its thumbnail: the witness where
+    the contact is in every view, the ball hit highlighted; the thumbnail readable."""
     from ratmotion.pictures.spatial import OBLIQUE_PREFIX, SPATIAL_VIEWS
-    from ratmotion.pictures.task_pictures import draw_check
     from ratmotion.planning.scene.loader import load_scene
     from ratmotion.planning.tasks.results import check_scene
 
@@ -177,26 +335,29 @@ def test_spatial_collision_marks_the_contact_in_every_view(tmp_path, figures):
     scene = load_scene(path)
     check = check_scene(scene)
     assert check.certificate.verdict == "collision"
-    png = tmp_path / "hit.png"
-    draw_check([png], scene, check, layout="grid", progress=False)
-    (fig,) = figures
-    pic = Png(fig, png)
-    pic.not_blank()
+    full, thumb, frozen, fig = batch_picture_parts(scene, check.motion, "box-into-ball", check)
     # the box (half length 0.2) moves along x into the ball of radius 0.5 about (2.5, 0, 0):
     # the first contact is the ball's nearest point, (2, 0, 0)
     contact = np.array([2.0, 0.0, 0.0])
-    panels = [(panel(fig, name), np.eye(3)[[i, j]]) for name, i, j in SPATIAL_VIEWS]
-    oblique = panel(fig, OBLIQUE_PREFIX)
-    panels.append((oblique, oblique_projection(oblique.get_title())))
-    for ax, proj in panels:
-        (blob,) = pic.blobs(ax, MAGENTA, tol=30)
-        want = pic.pixel(ax, proj @ contact)[0]
-        assert np.hypot(*(blob - want)) < 5, (ax.get_title(), blob, want)
-    # the ball is highlighted as the obstacle hit: red where nothing moves over it
-    top = panels[0][0]
-    c, r = pic.pixel(top, [2.5, 0.38])[0].round().astype(int)
-    red, green, blue = pic.rgb[r, c]
-    assert red - green > 50 and red - blue > 50
+    full_pic, thumb_pic = Png(None, full, box=frozen.box), thumbnail_png_of(fig, thumb)
+    oblique = panel(frozen, OBLIQUE_PREFIX)
+    proj = {name: np.eye(3)[[i, j]] for name, i, j in SPATIAL_VIEWS}
+    proj[OBLIQUE_PREFIX] = oblique_projection(oblique.get_title())
+    for pic, axes, tol in ((full_pic, frozen, 5), (thumb_pic, fig, 4)):
+        pic.not_blank()
+        for name, p in proj.items():
+            # the thumbnail's panels: "top (x-y)" for "top view (x-y)", "3-D view" as it was
+            ax = panel(axes, name if axes is frozen else name.replace(" view (", " ("))
+            (blob,) = pic.blobs(ax, MAGENTA, tol=30)
+            want = pic.pixel(ax, p @ contact)[0]
+            assert np.hypot(*(blob - want)) < tol, (ax.get_title(), blob, want)
+        # the ball is highlighted as the obstacle hit: red where nothing moves over it
+        top = panel(axes, "top")
+        c, r = pic.pixel(top, [2.5, 0.38])[0].round().astype(int)
+        red, green, blue = pic.rgb[r, c]
+        assert red - green > 50 and red - blue > 50
+    assert fig.get_suptitle() == f"box-into-ball: collision at t = {check.certificate.t_hit:.4g}"
+    assert_texts_readable(fig, thumb, THUMBNAIL_DPI)
 
 
 def test_fourbar_links_are_great_circle_arcs_on_the_sphere(tmp_path, figures):
@@ -254,26 +415,73 @@ def test_fourbar_links_are_great_circle_arcs_on_the_sphere(tmp_path, figures):
     assert np.hypot(cc - centre[0], rr - centre[1]).max() <= radius + 3
 
 
-def test_batch_thumbnail_of_a_sweep_shows_the_swept_region(figures):
-    from ratmotion.pictures.thumbnails import batch_picture
+def test_batch_thumbnail_of_a_sweep_shows_the_swept_region():
     from ratmotion.planning.scene.loader import load_scene
     from ratmotion.planning.tasks.results import sweep_scene
 
     scene = load_scene(SCENES / "collision.toml")
     sweep = sweep_scene(scene, rel_gap=0.3)
-    swept = batch_picture(scene, sweep.motion, "collision", sweep)
-    (sweep_fig,) = figures
-    # the sweep's thumbnail: its deep orange (the inner bound, over whatever lies under it)
-    # covers the inner bound's share of the view
-    pic = Png(sweep_fig, swept)
-    (ax,) = [a for a in sweep_fig.axes if a.get_title()]
-    rows, cols = pic.window(ax)
-    r, g, b = np.moveaxis(pic.rgb[rows, cols], -1, 0)
-    share = ((r > 200) & (r - b > 100) & (g > 120)).mean()
-    x0, x1 = ax.get_xlim()
-    y0, y1 = ax.get_ylim()
-    want = sweep.result.lower_region.area / ((x1 - x0) * (y1 - y0))
-    assert share == pytest.approx(want, rel=0.2)
+    full, thumb, frozen, fig = batch_picture_parts(scene, sweep.motion, "collision", sweep)
+    # the picture and its thumbnail: the deep orange (the inner bound, over whatever lies
+    # under it) covers the inner bound's share of the view
+    for pic, ax in ((Png(None, full, box=frozen.box), frozen.axes[0]),
+                    (thumbnail_png_of(fig, thumb), fig.axes[0])):
+        rows, cols = pic.window(ax)
+        r, g, b = np.moveaxis(pic.rgb[rows, cols], -1, 0)
+        share = ((r > 200) & (r - b > 100) & (g > 120)).mean()
+        x0, x1 = ax.get_xlim()
+        y0, y1 = ax.get_ylim()
+        want = sweep.result.lower_region.area / ((x1 - x0) * (y1 - y0))
+        assert share == pytest.approx(want, rel=0.2)
+    assert fig.axes[0].get_title() == (f"{scene.name}: area in [{sweep.result.lower:.4g}, "
+                                       f"{sweep.result.upper:.4g}]")
+    assert_texts_readable(fig, thumb, THUMBNAIL_DPI)
+
+
+CORRIDOR = '''format = "ratmotion-scene/1"
+name = "corridor"
+[workspace]
+bounds = [[0.0, 0.0], [40.0, 3.0]]
+[body]
+polygon = [[-0.5, -0.3], [0.5, -0.3], [0.5, 0.3], [-0.5, 0.3]]
+[[obstacles]]
+polygon = [[0.0, 2.5], [40.0, 2.5], [40.0, 3.0], [0.0, 3.0]]
+[motion]
+poses = [[1.0, 1.0, 0.0], [20.0, 1.5, 0.0], [39.0, 1.0, 0.0]]
+'''
+
+
+@pytest.mark.parametrize("kind", ["free check", "wide scene", "plan scene"])
+def test_thumbnails_are_readable_where_the_report_shows_them(tmp_path, kind):
+    """Every text of the picture the HTML report shows for a row (a free check's motion, a
+    scene 13 times as wide as high with its motion, a plan scene without one) is at least
+    10 px high where the page shows it; the full picture is still the one drawn at full size
+    (the file's size is the written figure's box); a narrow thumbnail is shown 400 px wide."""
+    from ratmotion.planning.batch import report
+    from ratmotion.planning.scene.loader import load_scene
+    from ratmotion.planning.tasks.results import check_scene, scene_motion
+
+    motion = result = None
+    if kind == "free check":
+        scene = load_scene(SCENES / "default.toml")
+        result = check_scene(scene)
+        assert result.certificate.verdict == "free"
+        motion = result.motion
+    elif kind == "wide scene":
+        (tmp_path / "c.toml").write_text(CORRIDOR)
+        scene = load_scene(tmp_path / "c.toml")
+        motion, _ = scene_motion(scene)
+    else:
+        scene = load_scene(SCENES / "plan_narrow.toml")
+    png, frozen, fig = caught_batch_picture(scene, motion, f"{scene.name}: verdict", result)
+    assert_readable(fig, png)
+    full, thumb = report.split_thumbnail(png)
+    Png(None, full, box=frozen.box)  # the full picture as written (its size checked)
+    shown = report.display_size(Image.open(io.BytesIO(thumb)).size)
+    if kind == "wide scene":
+        assert shown[0] >= 900  # a row of its own, as wide as the page allows
+    else:
+        assert shown[0] == report.THUMB_BOX[0]
 
 
 def test_simplified_meshes_keep_their_shape():

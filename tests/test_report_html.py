@@ -4,7 +4,9 @@ loads, pictures not squashed, sorting and filtering by the inline script)."""
 
 from __future__ import annotations
 
+import base64
 import html as html_lib
+import io
 import json
 import os
 import re
@@ -14,6 +16,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from PIL import Image
 
 from ratmotion import __version__
 from ratmotion.cli import main as cli
@@ -52,9 +55,16 @@ window.addEventListener("load", function () {
     var img = tb.querySelector("img"), r = {verdict: tb.getAttribute("data-verdict"),
       path: tb.querySelector("td.scene code").textContent, img: !!img};
     if (img) {
-      var b = img.getBoundingClientRect();
+      var b = img.getBoundingClientRect(), source = tb.querySelector("picture source");
       r.shown = [b.width, b.height]; r.natural = [img.naturalWidth, img.naturalHeight];
       r.right = b.right;
+      r.fromSource = !!source && img.currentSrc === source.getAttribute("srcset");
+      // a click opens the img's own source (the full picture) over the page, another closes it
+      img.click();
+      var full = document.getElementById("full-picture");
+      r.opens = !!full && full.getAttribute("src") === img.getAttribute("src");
+      if (full) full.click();
+      r.closes = !document.getElementById("full-picture");
     }
     m.rows.push(r);
   });
@@ -153,6 +163,13 @@ def test_html_report_layout_in_headless_chromium(tmp_path, capsys):
     assert found, proc.stderr[-2000:]
     m = json.loads(html_lib.unescape(found.group(1)))
     assert m["innerWidth"] == 1400
+    # each row's <img> holds its picture as given (full picture and thumbnail chunk)
+    sources = {}
+    for body in re.findall(r"<tbody.*?</tbody>", text, re.S):
+        scene = html_lib.unescape(re.search(r"<td class=\"scene\".*?<code>(.*?)</code>", body,
+                                            re.S).group(1))
+        sources[scene] = [base64.b64decode(x) for x in
+                          re.findall(r'<img [^>]*src="data:image/png;base64,([^"]+)"', body)]
     # no horizontal scrolling at 1400 px, and every picture inside the window
     assert m["scrollWidth"] <= 1400, m["scrollWidth"]
     assert all(r["right"] <= 1400 for r in m["rows"] if r["img"])
@@ -166,11 +183,19 @@ def test_html_report_layout_in_headless_chromium(tmp_path, capsys):
         # every row whose scene loads has its thumbnail, decoded, not stretched, not a strip
         assert r["img"], r
         (w, h), (nw, nh) = r["shown"], r["natural"]
+        # what is shown is the thumbnail drawn for it (the <picture>'s source, carried by the
+        # picture file), a click opens the full picture: the file under --render
+        assert r["fromSource"] and r["opens"] and r["closes"], r
+        picture = (tmp_path / "pics" / report.picture_name(r["path"], str(tmp_path))).read_bytes()
+        full, thumb = report.split_thumbnail(picture)
+        assert thumb is not None and (nw, nh) == Image.open(io.BytesIO(thumb)).size, r
+        assert picture in sources[r["path"]]
         assert nw > 0 and nh > 0
         assert abs(w / h - nw / nh) <= 0.02 * nw / nh, r
         assert h >= 100 and w >= 150, r
         if nw <= 2.2 * nh:  # a thumbnail of its own column: readable, at least 320 px wide
             assert w >= min(320, nw), r
+            assert Image.open(io.BytesIO(full)).size[0] > nw  # the full picture: larger
     # header words on one line each, inside their cells; no text under 10 px
     assert [h for h in m["headLines"] if h[1:] != [1, True]] == []
     assert m["smallText"] == []
@@ -250,3 +275,48 @@ def test_html_header_and_columns_depend_on_the_task():
     assert re.findall(r"<th(?: [^>]*)?>(.*?)</th>", sweep)[3:] == ["measure", "lower", "upper", "gap",
                                                               "seconds"]
     assert ">0.99%</td>" in sweep
+
+
+def _png(size, colour) -> bytes:
+    buf = io.BytesIO()
+    Image.new("RGB", size, colour).save(buf, "PNG")
+    return buf.getvalue()
+
+
+def test_a_picture_carries_its_thumbnail_and_the_page_shows_it():
+    import numpy as np
+
+    full, thumb = _png((900, 600), (10, 200, 30)), _png((640, 480), (200, 10, 30))
+    both = report.with_thumbnail(full, thumb)
+    # the picture's pixels are untouched (PIL decodes it, skipping the private chunk), the
+    # thumbnail comes back, and the chunk sits before IEND
+    decoded = np.asarray(Image.open(io.BytesIO(both)).convert("RGB"))
+    assert decoded.shape == (600, 900, 3) and (decoded == (10, 200, 30)).all()
+    assert report.split_thumbnail(both) == (full, thumb)
+    assert both.endswith(b"IEND\xaeB`\x82") and both.index(b"rmTh") > both.index(b"IDAT")
+    # a second thumbnail replaces the first; pictures without one, or not PNGs, as they are
+    other = _png((400, 300), (0, 0, 255))
+    assert report.split_thumbnail(report.with_thumbnail(both, other)) == (full, other)
+    assert report.split_thumbnail(full) == (full, None)
+    assert report.split_thumbnail(b"GIF89a...") == (b"GIF89a...", None)
+    broken = bytearray(both)
+    at = both.index(b"rmTh") + 4 + 100  # inside the chunk's data: its CRC no longer matches
+    broken[at] ^= 0xFF
+    assert report.split_thumbnail(bytes(broken))[1] is None
+    with pytest.raises(ValueError, match="thumbnail: not a PNG"):
+        report.with_thumbnail(full, b"not a png")
+    # the page: a <picture> showing the thumbnail at the size it was drawn for (640 x 480 in
+    # the 400 x 300 box), its <img> the picture as given (what a click opens); a plain picture
+    # is an <img> as before
+    row = _row(path="a.toml", verdict="free", seconds=0.1)
+    page = report.rows_to_html([row], {"a.toml": both})
+    b64 = lambda data: base64.b64encode(data).decode("ascii")  # noqa: E731
+    pic = re.search(r"<picture><source srcset=\"data:image/png;base64,([^\"]+)\">(<img [^>]*>)"
+                    r"</picture>", page)
+    assert pic and pic.group(1) == b64(thumb)
+    assert f'src="data:image/png;base64,{b64(both)}"' in pic.group(2)
+    assert 'width="400" height="300"' in pic.group(2)
+    plain = report.rows_to_html([row], {"a.toml": full})
+    assert "<picture>" not in plain and 'width="400" height="267"' in plain
+    assert report.display_size((640, 480)) == (400, 300)
+    assert report.display_size((2000, 400)) == (1280, 256)  # wide: a row of its own

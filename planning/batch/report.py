@@ -10,6 +10,14 @@ The HTML page (:func:`rows_to_html`) has a header (task, command line, date, ver
 by verdict) and one table row per scene with its thumbnail inlined as a base64 PNG (``data:``
 URI, so that the file needs nothing else), the verdict and the columns of the task; an inline
 script sorts by any column and filters by verdict, without a server.
+
+Thumbnails are drawn for the size the page shows them at (:func:`display_size`): a batch
+picture (``ratmotion.pictures.thumbnails.batch_picture``) is the full picture, as ``--render``
+and ``--out`` write it, carrying its thumbnail in a private PNG chunk (:data:`THUMBNAIL_CHUNK`,
+:func:`with_thumbnail`, :func:`split_thumbnail`; image viewers skip it).  The page shows the
+thumbnail (the ``<source>`` of a ``<picture>``) and holds the picture as given as its
+``<img>``'s ``src``, which a click opens: the page stays self-contained, and a picture read back
+from ``--render`` or ``--out`` (a resumed row) keeps its thumbnail.
 """
 
 from __future__ import annotations
@@ -23,6 +31,8 @@ import json
 import math
 import os
 import re
+import struct
+import zlib
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -44,6 +54,13 @@ __all__ = [
     "write_picture",
     "picture_name",
     "picture_root",
+    "THUMBNAIL_CHUNK",
+    "THUMB_BOX",
+    "WIDE",
+    "WIDE_BOX",
+    "display_size",
+    "with_thumbnail",
+    "split_thumbnail",
 ]
 
 #: Report formats by file suffix.
@@ -143,11 +160,15 @@ TASK_COLUMNS = {
 _NUMERIC = {"t_free", "t_hit", "obstacle", "clearance", "lower", "upper", "gap", "keyframes",
             "seconds"}
 _WRAPPED = {"motion", "error"}
-#: Thumbnail box in CSS pixels: pictures are scaled (never stretched) to fit it; a picture
-#: more than ``_WIDE`` times as wide as high gets a row of its own below its scene's row.
-_THUMB_BOX = (400, 300)
-_WIDE = 2.2
-_WIDE_BOX = (1280, 420)
+#: Thumbnail box in CSS pixels: pictures are scaled (never stretched, never enlarged) to fit
+#: it; a picture more than ``WIDE`` times as wide as high gets a row of its own below its
+#: scene's row, fitted to ``WIDE_BOX`` (:func:`display_size`).
+THUMB_BOX = (400, 300)
+WIDE = 2.2
+WIDE_BOX = (1280, 420)
+#: The PNG chunk type of the thumbnail a batch picture carries: ancillary (lower case first
+#: letter: decoders that do not know it skip it), private (lower case second), safe to copy.
+THUMBNAIL_CHUNK = b"rmTh"
 
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:16px 20px;color:#1f2328;font-size:13px}
@@ -194,8 +215,13 @@ function filter(){var on={};Array.prototype.forEach.call(boxes,function(b){on[b.
  var n=0;Array.prototype.forEach.call(table.tBodies,function(tb){var ok=on[tb.getAttribute("data-verdict")]!==false;
  tb.style.display=ok?"":"none";if(ok)n++;});if(shown)shown.textContent=n+" of "+table.tBodies.length+" shown";}
 Array.prototype.forEach.call(boxes,function(b){b.addEventListener("change",filter);});
+function closeFull(){var f=document.getElementById("full-picture");if(f)f.parentNode.removeChild(f);}
 document.addEventListener("click",function(e){var t=e.target;
- if(t.tagName==="IMG"&&t.closest("td.pic,td.widepic"))t.classList.toggle("big");});
+ if(t.id==="full-picture"){closeFull();return;}
+ if(t.tagName==="IMG"&&t.closest("td.pic,td.widepic")){closeFull();var f=document.createElement("img");
+  f.id="full-picture";f.className="big";f.alt=t.alt;f.src=t.getAttribute("src");
+  document.body.appendChild(f);}});
+document.addEventListener("keydown",function(e){if(e.key==="Escape")closeFull();});
 filter();
 })();
 """
@@ -213,6 +239,74 @@ def _fit(size: tuple[int, int], box: tuple[int, int]) -> tuple[int, int]:
     w, h = size
     s = min(box[0] / w, box[1] / h, 1.0)
     return max(1, round(w * s)), max(1, round(h * s))
+
+
+def _is_wide(size: tuple[int, int]) -> bool:
+    return size[0] > WIDE * size[1]
+
+
+def display_size(size: tuple[int, int]) -> tuple[int, int]:
+    """The CSS size at which the HTML page shows a picture of ``size`` (width, height) pixels:
+    fitted to :data:`THUMB_BOX`, or to :data:`WIDE_BOX` when it is more than :data:`WIDE`
+    times as wide as high (aspect kept, never enlarged)."""
+    return _fit(size, WIDE_BOX if _is_wide(size) else THUMB_BOX)
+
+
+def _chunks(png: bytes) -> list[tuple[bytes, int, int]] | None:
+    """(type, start, end) of each chunk of a PNG (``png[start:end]`` the whole chunk, length
+    to CRC), or None when ``png`` is not a well-formed PNG."""
+    if not png.startswith(b"\x89PNG\r\n\x1a\n"):
+        return None
+    out, at = [], 8
+    while at + 12 <= len(png):
+        (length,) = struct.unpack(">I", png[at:at + 4])
+        end = at + 12 + length
+        if end > len(png):
+            return None
+        out.append((png[at + 4:at + 8], at, end))
+        at = end
+        if out[-1][0] == b"IEND":
+            return out
+    return None
+
+
+def with_thumbnail(png: bytes, thumbnail: bytes) -> bytes:
+    """``png`` with ``thumbnail`` (PNG bytes) in a :data:`THUMBNAIL_CHUNK` chunk before its
+    ``IEND`` (a thumbnail it held already is replaced); the pixels of ``png`` are unchanged.
+
+    Raises
+    ------
+    InvalidInputError
+        ``png`` or ``thumbnail`` is not a PNG.
+    """
+    if _chunks(bytes(thumbnail)) is None:
+        raise InvalidInputError("thumbnail: not a PNG")
+    full, _ = split_thumbnail(png)
+    chunks = _chunks(full)
+    if chunks is None:
+        raise InvalidInputError("png: not a PNG")
+    data = bytes(thumbnail)
+    chunk = (struct.pack(">I", len(data)) + THUMBNAIL_CHUNK + data
+             + struct.pack(">I", zlib.crc32(THUMBNAIL_CHUNK + data) & 0xFFFFFFFF))
+    iend = chunks[-1][1]
+    return full[:iend] + chunk + full[iend:]
+
+
+def split_thumbnail(png: bytes) -> tuple[bytes, bytes | None]:
+    """``(picture, thumbnail)``: ``png`` without its :data:`THUMBNAIL_CHUNK` chunk and the
+    thumbnail it held (None without one, or when the chunk's CRC or content is not that of a
+    PNG; bytes that are no PNG at all come back as they are)."""
+    png = bytes(png)
+    chunks = _chunks(png)
+    if chunks is None:
+        return png, None
+    for kind, start, end in chunks:
+        if kind == THUMBNAIL_CHUNK:
+            data = png[start + 8:end - 4]
+            (crc,) = struct.unpack(">I", png[end - 4:end])
+            ok = crc == zlib.crc32(kind + data) & 0xFFFFFFFF and _chunks(data) is not None
+            return png[:start] + png[end:], data if ok else None
+    return png, None
 
 
 def _columns(rows: Sequence[Mapping], task: str | None) -> list[str]:
@@ -287,7 +381,7 @@ def _table_head(columns: Sequence[str], sizes: Mapping[str, tuple[int, int] | No
     """The table's opening, column widths (the picture column as wide as the widest narrow
     thumbnail) and header row."""
     esc = html.escape
-    narrow = [_fit(s, _THUMB_BOX) for s in sizes.values() if s and s[0] <= _WIDE * s[1]]
+    narrow = [display_size(s) for s in sizes.values() if s and not _is_wide(s)]
     pic_width = max([w for w, _ in narrow] or [120]) + 14
     widths = {"expect": 80, "t_free": 72, "t_hit": 72, "obstacle": 80, "clearance": 108,
               "measure": 72, "lower": 96, "upper": 96, "gap": 64, "keyframes": 96,
@@ -296,7 +390,7 @@ def _table_head(columns: Sequence[str], sizes: Mapping[str, tuple[int, int] | No
             '<col style="width:92px">']
     cols += [f'<col style="width:{widths[k]}px">' if widths.get(k) else "<col>" for k in columns]
     return ('<table id="rows"><colgroup>' + "".join(cols) + "</colgroup><thead><tr>"
-            + '<th title="thumbnail (click to enlarge)">picture</th>'
+            + '<th title="thumbnail (click for the full picture)">picture</th>'
             + '<th title="scene name and file">scene</th><th>verdict</th>'
             + "".join(f'<th title="{esc(_COLUMNS[k][1])}">{_COLUMNS[k][0]}</th>'
                       for k in columns)
@@ -308,16 +402,23 @@ def _scene_body(r: Mapping, png: bytes | None, size: tuple[int, int] | None, roo
                 links: Sequence[tuple[str, str]] = ()) -> list[str]:
     """One scene's ``<tbody>``: picture (or why there is none), name, path and links to its
     files, verdict, the task's columns; a picture much wider than high in a full-width row of
-    its own."""
+    its own.  A picture carrying a thumbnail (:func:`split_thumbnail`) is a ``<picture>``
+    whose ``<source>`` is the thumbnail (what the page shows; ``size`` is the thumbnail's) and
+    whose ``<img>`` has the picture as given for its ``src`` (what a click opens)."""
     esc = html.escape
     path = str(r["path"])
     img = widepic = ""
     if png is not None:
-        is_wide = size is not None and size[0] > _WIDE * size[1]
-        w, h = _fit(size, _WIDE_BOX if is_wide else _THUMB_BOX) if size else (_THUMB_BOX[0], None)
+        _, thumb = split_thumbnail(png)
+        is_wide = size is not None and _is_wide(size)
+        w, h = display_size(size) if size else (THUMB_BOX[0], None)
         dims = f' width="{w}"' + (f' height="{h}"' if h else "")
+        data = "data:image/png;base64,"
         tag = (f'<img alt="picture of {esc(path)}" title="{esc(picture_name(r["path"], root))}"'
-               f'{dims} src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}">')
+               f'{dims} src="{data}{base64.b64encode(png).decode("ascii")}">')
+        if thumb is not None:  # shown: the thumbnail; the img's own source: the picture
+            tag = (f'<picture><source srcset="{data}{base64.b64encode(thumb).decode("ascii")}">'
+                   f"{tag}</picture>")
         if is_wide:
             widepic = tag
             img = '<span class="none">wide picture below</span>'
@@ -361,8 +462,10 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
     rows : sequence of mapping
         Result rows (fields :data:`FIELDS`).
     pictures : mapping of str to bytes, optional
-        PNG thumbnails by scene path, inlined as ``data:`` URIs and titled with the file name
-        that :func:`write_pictures` gives them; a row without one says why.
+        PNG pictures by scene path, inlined as ``data:`` URIs and titled with the file name
+        that :func:`write_pictures` gives them; a row without one says why.  A picture
+        carrying a thumbnail (:func:`with_thumbnail`) is shown as its thumbnail, a click opens
+        the picture; another is shown scaled down, a click enlarges it.
     title : str
     task : {"check", "sweep", "plan"}, optional
         Chooses the columns (:data:`TASK_COLUMNS`; columns empty in every row are left out).
@@ -384,13 +487,14 @@ def rows_to_html(rows: Sequence[Mapping], pictures: Mapping[str, bytes] | None =
         (picture, scene name and path, verdict, the task's columns).  Numbers are rounded for
         reading (full value in the cell's tooltip and sort key), errors wrap, the table fits
         the window's width, pictures keep their aspect ratio (pictures much wider than high get
-        a full-width row below their scene's row), a click on a picture enlarges it, a click on
-        a column header sorts by it; a small inline script does the sorting and filtering.
+        a full-width row below their scene's row), a click on a picture opens the full picture
+        over the page (a click or Escape closes it), a click on a column header sorts by it;
+        a small inline script does the sorting and filtering.
     """
     pictures = pictures or {}
     bad = {r["path"] for r in mismatches(rows)}
     columns = _columns(rows, task)
-    sizes = {p: _png_size(png) for p, png in pictures.items()}
+    sizes = {p: _png_size(split_thumbnail(png)[1] or png) for p, png in pictures.items()}
     root = picture_root(pictures) if root is None else root
     out = _page_head(rows, bad, title, task, command, date, version)
     out.append(_table_head(columns, sizes))

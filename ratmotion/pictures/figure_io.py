@@ -1,4 +1,5 @@
-"""Writing pictures: the Agg backend, the picture formats, :func:`save_figure`, and
+"""Writing pictures: the Agg backend, the picture formats, :func:`save_figure`, :func:`on_save`
+(what else is made of every figure written, such as a batch row's thumbnail), and
 :class:`Progress` (what a long picture prints on stderr while it is drawn).
 
 Every module of :mod:`ratmotion.pictures` that draws imports this one first, so matplotlib is
@@ -10,9 +11,11 @@ attribute.
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 from time import perf_counter
-from typing import Callable, Iterable, TextIO
+from typing import Callable, Iterable, Iterator, TextIO
 
 import matplotlib
 
@@ -22,7 +25,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from ratmotion.errors import InvalidInputError  # noqa: E402
 
-__all__ = ["PICTURE_SUFFIXES", "SAVE_DPI", "PROGRESS_AFTER", "save_figure", "Progress", "as_progress"]
+__all__ = ["PICTURE_SUFFIXES", "SAVE_DPI", "PROGRESS_AFTER", "save_figure", "on_save", "Progress",
+           "as_progress"]
 
 #: Picture formats by suffix.
 PICTURE_SUFFIXES = (".png", ".svg", ".pdf")
@@ -33,11 +37,28 @@ PROGRESS_AFTER = 2.0
 
 #: The clock of :class:`Progress` (replaced in tests, never a sleep).
 _now: Callable[[], float] = perf_counter
+#: What :func:`save_figure` hands each figure to once it is written (:func:`on_save`); a context
+#: variable, so that pictures drawn in other threads do not meet each other's callbacks.
+_ON_SAVE: ContextVar[tuple] = ContextVar("ratmotion_on_save", default=())
+
+
+@contextmanager
+def on_save(callback: Callable[[object], None]) -> Iterator[None]:
+    """While the ``with`` block runs, :func:`save_figure` calls ``callback(fig)`` with every
+    figure it has written, before closing it (a batch row's thumbnail is the same figure
+    restyled: :mod:`ratmotion.pictures.thumbnails`).  The callback may change the figure: it
+    is written already and closed next."""
+    token = _ON_SAVE.set(_ON_SAVE.get() + (callback,))
+    try:
+        yield
+    finally:
+        _ON_SAVE.reset(token)
 
 
 def save_figure(fig, paths: Iterable) -> None:
     """Save ``fig`` to each path in ``paths`` (format from the suffix: .png, .svg or .pdf; None
-    entries are skipped) at :data:`SAVE_DPI` with a tight bounding box, and close it.
+    entries are skipped) at :data:`SAVE_DPI` with a tight bounding box, hand it to the
+    callbacks of :func:`on_save`, and close it.
 
     Raises
     ------
@@ -58,6 +79,8 @@ def save_figure(fig, paths: Iterable) -> None:
             except OSError as error:
                 raise InvalidInputError(f"{path}: cannot write ({error.strerror or error})"
                                         ) from None
+        for callback in _ON_SAVE.get():
+            callback(fig)
     finally:
         plt.close(fig)
 
