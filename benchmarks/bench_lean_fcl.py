@@ -16,7 +16,7 @@ The certified side is also counted from raw data: the solids built from the same
 
 Scenes: a box flying through free fields of 10, 100, 1000 and 10,000 boxes; a torus ring
 (1536 triangles) sliding along a rod; a box hitting a wall within the first 10 % of its
-motion.  Run: ``.venv/bin/python benchmarks/bench_lean_fcl.py [--quick] [--reps N]``.
+motion.  Run: ``.venv/bin/python benchmarks/bench_lean_fcl.py [--quick] [--reps N] [--cpu]``.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
-from time import perf_counter
+from time import perf_counter, process_time
 
 import fcl
 import numpy as np
@@ -41,6 +41,9 @@ from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive, sol
 from ratmotion.motions.spatial import interpolate_spatial
 
 ROOT = Path(__file__).resolve().parent.parent
+#: The clock of the in-process figures: wall time, or the process's CPU time with ``--cpu``
+#: (steadier on a loaded machine: time spent waiting for a core is not counted).
+_clock = perf_counter
 
 
 # ---- scenes as raw data: ("box", extents, pose) | ("cylinder", radius, height, pose) |
@@ -99,7 +102,7 @@ def _fcl_tf(pose) -> fcl.Transform:
 
 def lean_fcl(poses: np.ndarray, body: tuple, obstacles: list, n: int = 1000) -> tuple[bool, float]:
     """The lean loop, set-up counted: (hit, seconds)."""
-    t0 = perf_counter()
+    t0 = _clock()
     motion = interpolate_spatial(poses).motion
     geom, _ = _fcl_shape(body)
     bo = fcl.CollisionObject(geom, fcl.Transform())
@@ -120,7 +123,7 @@ def lean_fcl(poses: np.ndarray, body: tuple, obstacles: list, n: int = 1000) -> 
         if data.result.is_collision:
             hit = True
             break
-    return hit, perf_counter() - t0
+    return hit, _clock() - t0
 
 
 # ---- the certified check, one-shot from the same raw data ----------------------------------
@@ -155,12 +158,12 @@ def certified(poses: np.ndarray, body: tuple, obstacles: list) -> tuple[str, flo
     beforehand); every cache cleared, so the check prepares its scene and body."""
     certify3d._SCENE_CACHE.clear()
     prepared3d._BODY_CACHE.clear()
-    t0 = perf_counter()
+    t0 = _clock()
     motion = interpolate_spatial(poses).motion
     solids = _solid(body), _solids(obstacles)
-    t1 = perf_counter()
+    t1 = _clock()
     cert = certify_spatial(motion, *solids)
-    t2 = perf_counter()
+    t2 = _clock()
     return cert.verdict, t2 - t0, t2 - t1
 
 
@@ -200,10 +203,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fields up to 1000 boxes, 3 repetitions")
     ap.add_argument("--reps", type=int, default=None, help="interleaved repetitions (default 5)")
+    ap.add_argument("--cpu", action="store_true",
+                    help="in-process figures in CPU time (the --json column stays the command's wall time)")
     args = ap.parse_args(argv)
+    global _clock
+    _clock = process_time if args.cpu else perf_counter
     reps = args.reps or (3 if args.quick else 5)
     print("One-shot certified check vs the lean fcl loop (1000 poses), set-up counted on both "
-          f"sides; medians of {reps} interleaved repetitions")
+          f"sides; medians of {reps} interleaved repetitions, {'CPU' if args.cpu else 'wall'} time")
     print("columns: certified verdict; ms from raw data (solids built, counted) and its ratio to the"
           " lean loop; ms of certify_spatial alone on solids built beforehand and its ratio; the"
           " lean loop's answer and ms; `ratmotion check --json` seconds and its ratio")
@@ -219,7 +226,8 @@ def main(argv: list[str] | None = None) -> int:
         tf = float(np.median([t for _, t in f]))
         verdict, cmd = command_seconds(poses, body, obstacles)
         print(f"{name:32s} {c[0][0]:>10s} {tc * 1e3:8.1f} {tc / tf:5.2f}x {tk * 1e3:9.1f} {tk / tf:5.2f}x"
-              f" {'hit' if f[0][0] else 'free':>9s} {tf * 1e3:8.1f} {cmd * 1e3:10.1f} {cmd / tf:5.2f}x"
+              f" {'hit' if f[0][0] else 'free':>9s} {tf * 1e3:8.1f} {cmd * 1e3:10.1f}"
+              + ("    n/a" if args.cpu else f" {cmd / tf:5.2f}x")  # (wall time against CPU time: no ratio)
               + ("" if verdict == c[0][0] else f"  (command: {verdict})"))
         sys.stdout.flush()
     return 0
