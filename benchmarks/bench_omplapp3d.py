@@ -19,10 +19,12 @@ files are read where they are, never copied), one row:
   only where both columns solved every seed.
 
 When OMPL's first seed finds no exact solution within the limit, the other seeds and
-ratmotion's planning are skipped (the row says so); ``--budget`` caps the whole run (problems
+ratmotion's planning are skipped (the row says so), except for the problems named by
+``--all-seeds``; ``--budget`` caps the whole run (problems
 past it are checked but not planned).  Run:
 ``.venv/bin/python benchmarks/bench_omplapp3d.py [OMPLAPP_RESOURCES_DIR] [--seeds 5]
-[--check-limit 60] [--budget 1500] [--cap S] [--only NAME ...]`` (prints a Markdown table).
+[--check-limit 60] [--budget 1500] [--cap S] [--all-seeds NAME ...] [--only NAME ...]``
+(prints a Markdown table).
 """
 
 from __future__ import annotations
@@ -213,13 +215,14 @@ def _problem_row(root: Path, name: str, tmp: Path, args, planning: bool) -> dict
     ompl = []
     for seed in range(args.seeds):
         ompl.append(ompl_plan_seconds(toml, seed, limit))
-        if seed == 0 and not ompl[0][1]:
+        if seed == 0 and not ompl[0][1] and name not in args.all_seeds:
             break
     row["ompl_solved"] = sum(ok for _, ok in ompl)
     row["ompl_runs"] = len(ompl)
     row["ompl_s"] = statistics.median(s for s, _ in ompl)
-    if not ompl[0][1]:
-        row["plan"] = "skipped (OMPL seed 0 found no exact path)"
+    if row["ompl_solved"] == 0 or (not ompl[0][1] and name not in args.all_seeds):
+        row["plan"] = ("skipped (OMPL found no exact path)" if row["ompl_solved"] == 0
+                       else "skipped (OMPL seed 0 found no exact path)")
         return row
     rm = []
     for seed in range(args.seeds):
@@ -268,6 +271,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="seconds for the whole run; past it, problems are not planned")
     ap.add_argument("--cap", type=float, default=float("inf"),
                     help="largest plan time limit in seconds (default: the .cfg's own)")
+    ap.add_argument("--all-seeds", nargs="*", default=[],
+                    help="problems planned with every seed even when OMPL's seed 0 fails "
+                         "(ratmotion plans them when OMPL solved any seed)")
     ap.add_argument("--only", nargs="*", default=None)
     args = ap.parse_args(argv)
     if args.resources is None:

@@ -165,7 +165,7 @@ FAIR_KEYFRAMES = 4
 #: POLISH_TIME[1] x the search's time so far)``, and ``POLISH_TIME[2]`` of the time limit before
 #: it (:func:`_polish_deadline`): on OMPL.app's cubicles they took 1.3-5.5 s after a plan of
 #: 1-4 s.  Planar searches polish until the time limit (their trial bound ends them first).
-POLISH_TIME = (0.5, 0.5, 0.05)
+POLISH_TIME = (0.25, 0.25, 0.05)
 #: Weight of the root-mean-square term of the fairness measure (:func:`fairness`).
 FAIR_RMS_WEIGHT = 0.2
 

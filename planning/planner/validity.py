@@ -41,8 +41,11 @@ if TYPE_CHECKING:
 
 __all__ = ["PlanarChecker", "SpatialChecker", "placed_planar", "EXPLORE_GROWTH"]
 
-#: Growth of the body's exploration proxy, in margins ``delta`` (:class:`_Lean`).
-EXPLORE_GROWTH = 3.0
+#: Growth of the body's exploration proxy, in margins ``delta`` (:class:`_Lean`): on OMPL.app's
+#: Easy and cubicles (5 seeds each) the lazy leg's median time was 0.53 / 0.26 / 0.76 s (Easy)
+#: and 2.6 / 1.7 / 3.6 s (cubicles) for growths 1 / 2 / 3; without growth a seed of Easy timed
+#: out (the simplified path touched the walls, and every gap went to the segment test).
+EXPLORE_GROWTH = 2.0
 
 
 def placed_planar(P: NDArray, ring: NDArray | None, geometry: Any, nc: int) -> NDArray:
