@@ -12,7 +12,7 @@ The certified side is also counted from raw data: the solids built from the same
 ``solid_from_mesh``), every cache cleared, then
 :func:`ratmotion.geometry.certify3d.certify_spatial`.  Beside the in-process time, the
 ``seconds`` that ``ratmotion check --json`` reports for the same scene written as a scene file
-(the command's own figure: the check alone, after loading).
+(the command's own figure: the check alone, after loading; the median of three runs).
 
 Scenes: a box flying through free fields of 10, 100, 1000 and 10,000 boxes; a torus ring
 (1536 triangles) sliding along a rod; a box hitting a wall within the first 10 % of its
@@ -179,8 +179,9 @@ def _toml_shape(item: tuple, folder: Path, k: int) -> str:
     return f'mesh = "{path.name}"\n{pose}'
 
 
-def command_seconds(poses: np.ndarray, body: tuple, obstacles: list) -> tuple[str, float]:
-    """``ratmotion check --json`` on the scene as a file: (verdict, its ``seconds``)."""
+def command_seconds(poses: np.ndarray, body: tuple, obstacles: list, runs: int = 3) -> tuple[str, float]:
+    """``ratmotion check --json`` on the scene as a file: (verdict, the median of its
+    ``seconds`` over ``runs`` runs)."""
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         text = ['format = "ratmotion-scene/1"\nspace = "spatial"\n', "[body]\n",
@@ -190,13 +191,17 @@ def command_seconds(poses: np.ndarray, body: tuple, obstacles: list) -> tuple[st
         text.append(f"[motion]\nposes = {[[float(v) for v in p] for p in poses]}\n")
         scene = folder / "scene.toml"
         scene.write_text("".join(text))
-        out = subprocess.run([str(ROOT / ".venv/bin/ratmotion"), "check", str(scene), "--json"],
-                             capture_output=True, text=True)
-        try:
-            data = json.loads(out.stdout)
-        except json.JSONDecodeError:
-            return f"error: {out.stderr.strip()[:80]}", float("nan")
-        return str(data.get("verdict")), float(data.get("seconds", float("nan")))
+        seconds, verdict = [], ""
+        for _ in range(runs):
+            out = subprocess.run([str(ROOT / ".venv/bin/ratmotion"), "check", str(scene), "--json"],
+                                 capture_output=True, text=True)
+            try:
+                data = json.loads(out.stdout)
+            except json.JSONDecodeError:
+                return f"error: {out.stderr.strip()[:80]}", float("nan")
+            verdict = str(data.get("verdict"))
+            seconds.append(float(data.get("seconds", float("nan"))))
+        return verdict, float(np.median(seconds))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,6 +25,19 @@ part ``P`` with vertex set ``V`` the whole piece's swept part lies in
   containment where a solid mesh is involved) and subdivides the time piece or the body's
   part hierarchy.
 
+Early contacts are located before the whole motion is refined: the real body is tested at
+the start and at ``EARLY_SAMPLES`` evenly spaced times (``EARLY_SAMPLES_MESH`` for a
+non-convex mesh body) in one call; the first hit's bracket between the last free sample and
+it is narrowed by more exact tests (:func:`_refine_witness`, to half the tolerance), and the
+level loop starts from the pieces before it bisected toward the last free time, early first
+(:func:`_graded_items`), so one level of hull tests usually certifies the prefix.  Exact tests
+only ever give witnesses: the prefix is the hull tests' alone, and a contact missed between
+samples (a thin obstacle) is found by the loop as before.  Items that start within the
+tolerance before the witness are never tested (:func:`_moot`): the reported ``t_free`` is
+then the start of the first of them at the latest, so the bracket ``[t_free, t_hit]`` is
+certified and within the tolerance as documented, though often wider than the level loop's
+own bisection would make it.
+
 Verdicts, fields and tolerance semantics are those of the planar check
 (:mod:`ratmotion.geometry.certify`): ``free`` is certified; ``collision`` carries a witness
 ``t_hit`` verified exactly and a certified prefix ``[t_start, t_free]`` with
