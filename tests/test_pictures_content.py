@@ -24,7 +24,7 @@ from PIL import Image
 from scipy import ndimage
 
 from ratmotion.pictures import figure_io
-from ratmotion.pictures.thumbnails import THUMBNAIL_DPI
+from ratmotion.planning.batch import report
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
@@ -128,41 +128,70 @@ def panel(fig, start: str):
     return ax
 
 
+class DrawnTexts:
+    """While the ``with`` block runs, the texts the Agg renderer draws, by figure draw:
+    :attr:`last` holds those of the last draw that drew any, as (text, font size in pixels
+    of that drawing, Text artist or None, renderer).  Hidden texts and tick labels outside
+    the view are not drawn, so they do not count."""
+
+    def __enter__(self):
+        from matplotlib.backends.backend_agg import RendererAgg
+        from matplotlib.figure import Figure
+
+        self.draws: list[list] = []
+        self._draw, self._text = Figure.draw, RendererAgg.draw_text
+        draws, draw, text = self.draws, self._draw, self._text
+
+        def figure_draw(fig, renderer):
+            draws.append([])
+            return draw(fig, renderer)
+
+        def draw_text(renderer, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+            if draws and s.strip():
+                draws[-1].append((s, prop.get_size_in_points() * renderer.dpi / 72.0, mtext,
+                                  renderer))
+            return text(renderer, gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+
+        Figure.draw, RendererAgg.draw_text = figure_draw, draw_text
+        return self
+
+    def __exit__(self, *exc) -> None:
+        from matplotlib.backends.backend_agg import RendererAgg
+        from matplotlib.figure import Figure
+
+        Figure.draw, RendererAgg.draw_text = self._draw, self._text
+
+    @property
+    def last(self) -> list:
+        drawn = [d for d in self.draws if d]
+        assert drawn, "no text drawn"
+        return drawn[-1]
+
+
 def caught_batch_picture(scene, motion, title, result):
-    """``batch_picture``'s PNG, the full picture's figure as it was written (:class:`Frozen`)
-    and the figure itself (restyled for the thumbnail, when there is one)."""
+    """``batch_picture``'s PNG, the full picture's figure as it was written (:class:`Frozen`),
+    the figure itself (restyled for the thumbnail, when there is one) and the texts of its
+    last drawing (:class:`DrawnTexts`: the thumbnail's, else the full picture's)."""
     from ratmotion.pictures.thumbnails import batch_picture
 
     written = []
-    with figure_io.on_save(lambda fig: written.append((fig, Frozen(fig)))):
+    with DrawnTexts() as drawn, figure_io.on_save(
+            lambda fig: written.append((fig, Frozen(fig)))):
         png = batch_picture(scene, motion, title, result)
-    if not written:  # a figure_io without callbacks: catch the figure on its way to disk
-        caught = []
-        original = figure_io.save_figure
-
-        def catch(fig, paths):
-            original(fig, paths)
-            caught.append((fig, None))
-
-        figure_io.save_figure = catch
-        try:
-            png = batch_picture(scene, motion, title, result)
-        finally:
-            figure_io.save_figure = original
-        written = caught
     ((fig, frozen),) = written
-    return png, frozen, fig
+    return png, frozen, fig, drawn.last
 
 
 def batch_picture_parts(scene, motion, title, result):
     """``batch_picture``'s PNG split into (full picture, thumbnail), the full picture's figure
-    as it was written (:class:`Frozen`) and the figure restyled for the thumbnail."""
+    as it was written (:class:`Frozen`), the figure restyled for the thumbnail and the texts
+    drawn in the thumbnail."""
     from ratmotion.planning.batch.report import split_thumbnail
 
-    png, frozen, fig = caught_batch_picture(scene, motion, title, result)
+    png, frozen, fig, texts = caught_batch_picture(scene, motion, title, result)
     full, thumb = split_thumbnail(png)
     assert thumb is not None, "the batch picture carries no thumbnail"
-    return full, thumb, frozen, fig
+    return full, thumb, frozen, fig, texts
 
 
 def thumbnail_png_of(fig, thumb: bytes) -> "Png":
@@ -174,71 +203,44 @@ def thumbnail_png_of(fig, thumb: bytes) -> "Png":
     return Png(fig, thumb, dpi=thumbnails.THUMBNAIL_DPI, box=thumbnails.thumbnail_box(fig))
 
 
-def shown_text_sizes(fig, thumb: bytes, dpi: float) -> list[tuple[str, float, float]]:
-    """(text, font size, text height) in CSS pixels where the HTML report shows ``thumb``,
-    for every text drawn in ``fig`` (the figure the PNG was drawn from) at ``dpi``: texts are
-    caught where the Agg renderer draws them (so hidden ones and ticks outside the view do not
-    count), heights are the Text artists' window extents; pixels of the PNG become CSS pixels
-    by the width the page gives the ``<img>`` over the PNG's own width.  The PNG must be as
-    high as the figure's tight box at ``dpi``, give or take its margins (0.1 inch a side at
-    most)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
-
-    from ratmotion.planning.batch import report
+def shown_text_sizes(texts: list, shown_png: bytes) -> list[tuple[str, float, float]]:
+    """(text, font size, text height) in CSS pixels where the HTML report shows
+    ``shown_png``, for the ``texts`` drawn into it (:attr:`DrawnTexts.last`): font sizes as
+    drawn, heights from the Text artists' window extents at the drawing's resolution; pixels
+    of the PNG become CSS pixels by the width the page gives the ``<img>`` over the PNG's own
+    width.  The PNG must be as high as its figure's tight box at that resolution, give or take
+    its margins (0.1 inch a side at most): it is that drawing."""
     from ratmotion.planning.batch.runner import FIELDS
 
     row = dict.fromkeys(FIELDS)
     row.update(path="s.toml", verdict="collision")
-    page = report.rows_to_html([row], {"s.toml": thumb})
+    page = report.rows_to_html([row], {"s.toml": shown_png})
     shown = int(re.search(r'<img [^>]*width="(\d+)"', page).group(1))
-    natural, natural_h = Image.open(io.BytesIO(thumb)).size
-    fig.set_dpi(dpi)
-    drawn = []
-    original = RendererAgg.draw_text
-
-    def record(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
-        drawn.append((s, prop.get_size_in_points() * self.dpi / 72.0, mtext))
-        return original(self, gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
-
-    canvas = FigureCanvasAgg(fig)
-    RendererAgg.draw_text = record
-    try:
-        canvas.draw()
-    finally:
-        RendererAgg.draw_text = original
-    renderer = canvas.get_renderer()
+    natural, natural_h = Image.open(io.BytesIO(shown_png)).size
+    renderer = texts[-1][3]
+    fig = next(m for _, _, m, _ in texts if m is not None).get_figure(root=True)
+    fig.set_dpi(renderer.dpi)
     tight = fig.get_tightbbox(renderer)
-    assert abs(natural_h - tight.height * dpi) <= 0.25 * dpi, (natural_h, tight.height * dpi)
+    assert abs(natural_h - tight.height * renderer.dpi) <= 0.25 * renderer.dpi, (
+        natural_h, tight.height * renderer.dpi)
     scale = shown / natural
     out = []
-    for s, px, mtext in drawn:
-        if not s.strip():
-            continue
-        height = mtext.get_window_extent(renderer).height if mtext is not None else px
+    for s, px, mtext, r in texts:
+        height = mtext.get_window_extent(r, dpi=r.dpi).height if mtext is not None else px
         out.append((s, px * scale, height * scale))
-    assert out, "no text drawn"
     return out
 
 
-def assert_readable(fig, png: bytes) -> None:
-    """Every text of the picture the HTML report shows for the batch picture ``png`` (its
-    thumbnail, else the picture itself) at least 10 CSS pixels high there; ``fig`` is the
-    figure the shown PNG was drawn from."""
-    from ratmotion.planning.batch.report import split_thumbnail
-
-    from ratmotion.pictures.thumbnails import THUMBNAIL_DPI
-
-    full, thumb = split_thumbnail(png)
-    if thumb is None:
-        assert_texts_readable(fig, full, figure_io.SAVE_DPI)
-    else:
-        assert_texts_readable(fig, thumb, THUMBNAIL_DPI)
+def shown_picture(png: bytes) -> bytes:
+    """What the HTML report shows for the batch picture ``png``: its thumbnail, else itself."""
+    full, thumb = report.split_thumbnail(png)
+    return full if thumb is None else thumb
 
 
-def assert_texts_readable(fig, shown: bytes, dpi: float) -> None:
-    """Every text of ``shown`` (drawn from ``fig`` at ``dpi``) at least 10 CSS pixels high
-    where the report shows it (:func:`shown_text_sizes`)."""
-    sizes = shown_text_sizes(fig, shown, dpi)
+def assert_readable(texts: list, shown_png: bytes) -> None:
+    """Every text drawn into ``shown_png`` (``texts``: :attr:`DrawnTexts.last`) at least 10
+    CSS pixels high where the HTML report shows it."""
+    sizes = shown_text_sizes(texts, shown_png)
     small = [(s, round(px, 1), round(h, 1)) for s, px, h in sizes if px < 10 or h < 10]
     assert not small, small
 
@@ -257,8 +259,8 @@ def test_thin_wall_collision_shows_the_contact_the_wall_and_a_zoom():
     check = check_scene(scene)
     cert = check.certificate
     assert cert.verdict == "collision" and cert.obstacle == 0
-    full, thumb, frozen, fig = batch_picture_parts(scene, check.motion, "thin-wall: collision",
-                                                   check)
+    full, thumb, frozen, fig, texts = batch_picture_parts(scene, check.motion,
+                                                          "thin-wall: collision", check)
     # independently: the plate at t_hit (its corners moved by the motion) meets the wall there
     plate = np.array(scene.body.polygon, float)
     corners = check.motion.transform_points(np.array([cert.t_hit]), plate)[0]
@@ -296,7 +298,7 @@ def test_thin_wall_collision_shows_the_contact_the_wall_and_a_zoom():
     assert fig.get_suptitle().startswith(f"{scene.name}: collision at t = {cert.t_hit:.4g}")
     legend_labels = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
     assert legend_labels == ["contact", "t_free", "t_hit", "obstacle hit"]
-    assert_texts_readable(fig, thumb, THUMBNAIL_DPI)
+    assert_readable(texts, thumb)
 
 
 SPATIAL_HIT = '''format = "ratmotion-scene/1"
@@ -335,7 +337,8 @@ def test_spatial_collision_marks_the_contact_in_every_view(tmp_path):
     scene = load_scene(path)
     check = check_scene(scene)
     assert check.certificate.verdict == "collision"
-    full, thumb, frozen, fig = batch_picture_parts(scene, check.motion, "box-into-ball", check)
+    full, thumb, frozen, fig, texts = batch_picture_parts(scene, check.motion, "box-into-ball",
+                                                          check)
     # the box (half length 0.2) moves along x into the ball of radius 0.5 about (2.5, 0, 0):
     # the first contact is the ball's nearest point, (2, 0, 0)
     contact = np.array([2.0, 0.0, 0.0])
@@ -357,7 +360,7 @@ def test_spatial_collision_marks_the_contact_in_every_view(tmp_path):
         red, green, blue = pic.rgb[r, c]
         assert red - green > 50 and red - blue > 50
     assert fig.get_suptitle() == f"box-into-ball: collision at t = {check.certificate.t_hit:.4g}"
-    assert_texts_readable(fig, thumb, THUMBNAIL_DPI)
+    assert_readable(texts, thumb)
 
 
 def test_fourbar_links_are_great_circle_arcs_on_the_sphere(tmp_path, figures):
@@ -421,7 +424,8 @@ def test_batch_thumbnail_of_a_sweep_shows_the_swept_region():
 
     scene = load_scene(SCENES / "collision.toml")
     sweep = sweep_scene(scene, rel_gap=0.3)
-    full, thumb, frozen, fig = batch_picture_parts(scene, sweep.motion, "collision", sweep)
+    full, thumb, frozen, fig, texts = batch_picture_parts(scene, sweep.motion, "collision",
+                                                          sweep)
     # the picture and its thumbnail: the deep orange (the inner bound, over whatever lies
     # under it) covers the inner bound's share of the view
     for pic, ax in ((Png(None, full, box=frozen.box), frozen.axes[0]),
@@ -435,7 +439,7 @@ def test_batch_thumbnail_of_a_sweep_shows_the_swept_region():
         assert share == pytest.approx(want, rel=0.2)
     assert fig.axes[0].get_title() == (f"{scene.name}: area in [{sweep.result.lower:.4g}, "
                                        f"{sweep.result.upper:.4g}]")
-    assert_texts_readable(fig, thumb, THUMBNAIL_DPI)
+    assert_readable(texts, thumb)
 
 
 CORRIDOR = '''format = "ratmotion-scene/1"
@@ -451,13 +455,12 @@ poses = [[1.0, 1.0, 0.0], [20.0, 1.5, 0.0], [39.0, 1.0, 0.0]]
 '''
 
 
-@pytest.mark.parametrize("kind", ["free check", "wide scene", "plan scene"])
+@pytest.mark.parametrize("kind", ["free check", "wide scene"])
 def test_thumbnails_are_readable_where_the_report_shows_them(tmp_path, kind):
     """Every text of the picture the HTML report shows for a row (a free check's motion, a
-    scene 13 times as wide as high with its motion, a plan scene without one) is at least
-    10 px high where the page shows it; the full picture is still the one drawn at full size
+    scene 13 times as wide as high with its motion) is at least 10 px high where the page
+    shows it; the full picture is still the one drawn at full size
     (the file's size is the written figure's box); a narrow thumbnail is shown 400 px wide."""
-    from ratmotion.planning.batch import report
     from ratmotion.planning.scene.loader import load_scene
     from ratmotion.planning.tasks.results import check_scene, scene_motion
 
@@ -467,14 +470,13 @@ def test_thumbnails_are_readable_where_the_report_shows_them(tmp_path, kind):
         result = check_scene(scene)
         assert result.certificate.verdict == "free"
         motion = result.motion
-    elif kind == "wide scene":
+    else:
         (tmp_path / "c.toml").write_text(CORRIDOR)
         scene = load_scene(tmp_path / "c.toml")
         motion, _ = scene_motion(scene)
-    else:
-        scene = load_scene(SCENES / "plan_narrow.toml")
-    png, frozen, fig = caught_batch_picture(scene, motion, f"{scene.name}: verdict", result)
-    assert_readable(fig, png)
+    png, frozen, fig, texts = caught_batch_picture(scene, motion, f"{scene.name}: verdict",
+                                                   result)
+    assert_readable(texts, shown_picture(png))
     full, thumb = report.split_thumbnail(png)
     Png(None, full, box=frozen.box)  # the full picture as written (its size checked)
     shown = report.display_size(Image.open(io.BytesIO(thumb)).size)

@@ -218,8 +218,8 @@ Array.prototype.forEach.call(boxes,function(b){b.addEventListener("change",filte
 function closeFull(){var f=document.getElementById("full-picture");if(f)f.parentNode.removeChild(f);}
 document.addEventListener("click",function(e){var t=e.target;
  if(t.id==="full-picture"){closeFull();return;}
- if(t.tagName==="IMG"&&t.closest("td.pic,td.widepic")){closeFull();var f=document.createElement("img");
-  f.id="full-picture";f.className="big";f.alt=t.alt;f.src=t.getAttribute("src");
+ if(t.tagName==="IMG"&&t.closest("td.pic,td.widepic")){closeFull();
+  var f=document.createElement("img");f.id="full-picture";f.className="big";f.alt=t.alt;f.src=t.getAttribute("src");
   document.body.appendChild(f);}});
 document.addEventListener("keydown",function(e){if(e.key==="Escape")closeFull();});
 filter();

@@ -7,8 +7,8 @@ figure about :data:`THUMBNAIL_WIDTH` inches wide, saved at :data:`THUMBNAIL_DPI`
 the pixels it is shown at) in 256 colours, a short title with the verdict, short panel titles,
 no tick labels, axis labels or annotations, a compact legend of what marks a collision (the
 contact witness, the body at ``t_free`` and ``t_hit``, the obstacle hit) and every text at
-least :data:`MIN_TEXT_PX` pixels high where the report shows it (:func:`ratmotion.planning.batch.report.display_size`).  Every
-mark of the full picture is kept: the witness, the bodies at ``t_free`` and ``t_hit``, the
+least :data:`MIN_TEXT_PX` pixels high where the report shows it
+(:func:`ratmotion.planning.batch.report.display_size`).  Every mark of the full picture is kept: the witness, the bodies at ``t_free`` and ``t_hit``, the
 obstacle hit, the zoomed panel, the swept region, the four views of a spatial scene.  The
 thumbnail travels inside the full PNG, in a private chunk
 (:func:`ratmotion.planning.batch.report.with_thumbnail`) that image viewers skip.
