@@ -252,7 +252,8 @@ def _cell(row: dict) -> str:
         ompl = row.get("plan", "")
     if "rm_s" in row:
         rm = f"{row['rm_s']:.2f} ({row['rm_free']}/{row['rm_runs']})"
-        ratio = f"{row['ratio']:.1f}"
+        every = row["ompl_solved"] == row["ompl_runs"] and row["rm_free"] == row["rm_runs"]
+        ratio = f"{row['ratio']:.1f}" if every else "-"  # a speed ratio only where both solved
     else:
         rm = row.get("plan", "") if "ompl_s" in row else ""
         ratio = ""

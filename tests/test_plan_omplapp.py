@@ -25,7 +25,7 @@ def _box_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 def test_bisection_order_is_a_permutation_middles_first():
     for m in (1, 2, 5, 16, 33):
         order = _bisection_order(m)
-        assert sorted(order) == list(range(m))
+        assert sorted(order) == list(range(m)) and len(order) == m
         assert order[0] == (m - 1) // 2
         if m >= 4:  # the next two are the middles of the halves
             assert set(order[1:3]) == {((m - 1) // 2 - 1) // 2, ((m - 1) // 2 + 1 + m - 1) // 2}

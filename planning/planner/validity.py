@@ -24,6 +24,7 @@ validator; nothing here imports OMPL.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -181,7 +182,8 @@ class PlanarChecker:
         return out
 
 
-def _bisection_order(m: int) -> list[int]:
+@functools.lru_cache(maxsize=256)
+def _bisection_order(m: int) -> tuple[int, ...]:
     """The indices ``0 .. m - 1`` in the order of OMPL's discrete motion validator: the middle
     first, then the middles of the two halves, and so on (a contact is found after fewer
     tests than in order)."""
@@ -195,7 +197,7 @@ def _bisection_order(m: int) -> list[int]:
         out.append(mid)
         queue.append((lo, mid - 1))
         queue.append((mid + 1, hi))
-    return out
+    return tuple(out)
 
 
 class _Lean:
@@ -343,13 +345,27 @@ class SpatialChecker:
         a, b = np.asarray(a, float), np.asarray(b, float)
         if not lean.exact:
             return bool(self.valid(self._at(a, b, np.arange(1, n) / n)).all())
+        obj = lean.grown if proxy else lean.body
+        order = _bisection_order(n - 1)
+        if lean.rigid_identity and lean.manager is None:  # the poses in one vectorized call
+            import fcl
+
+            P = self._at(a, b, (np.asarray(order, float) + 1.0) / n)
+            T = (P[:, :3] - lean.c0) / lean.k
+            Q = P[:, [6, 3, 4, 5]]
+            req = lean.request
+            for q, t in zip(Q, T):
+                obj.setTransform(fcl.Transform(q, t))
+                for o in lean.objs:
+                    if fcl.collide(obj, o, req, fcl.CollisionResult()) > 0:
+                        return False
+            return True
         qa, qb, half = self._slerp_ends(a, b)
         sh = math.sin(half)
         ax, ay, az = (float(v) for v in a[:3])
         dx, dy, dz = (float(v) for v in b[:3] - a[:3])
         qa, qb = [float(v) for v in qa], [float(v) for v in qb]
-        obj = lean.grown if proxy else lean.body
-        for j in _bisection_order(n - 1):
+        for j in order:
             s = (j + 1) / n
             if half < 1e-9:
                 wa, wb = 1.0 - s, s
