@@ -110,6 +110,7 @@ from ratmotion.geometry.prepared3d import (
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds
 from ratmotion.geometry.solids import Solid
 from ratmotion.errors import InvalidInputError
+from ratmotion.motions.rational import sorted_unique
 from ratmotion.motions.tolerances import require_in_range, rounding_margin
 
 __all__ = [
@@ -293,6 +294,11 @@ EARLY_SAMPLES_MESH = 8
 #: about as much as ten tests of a body near an obstacle).
 REFINE_SAMPLES = 8
 REFINE_FRACTION = 0.5
+#: Where the loop also tests the real body in the bracket between the last time tested free
+#: and the witness, each level (fractions of the bracket): items within the tolerance before
+#: the witness are never tested (:func:`_moot`), so the witness itself must come closer to
+#: the first contact when an item just before that band keeps touching (a graze).
+_BRACKET_FRACTIONS = np.arange(1, 8) / 8
 #: Pieces graded toward a witness (:func:`_graded_items`) are at least this fraction of the
 #: tolerance long.
 GRADED_MIN = 0.25
@@ -697,6 +703,11 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int, open_fro
         if len(items) == 0:
             break
         ts = items.pieces.sample_times()
+        if np.isfinite(t_w):  # (and the witness's own bracket: an earlier witness moves the moot band)
+            free = tested[tested < t_w]  # (all tested free: first_hit stops at the first hit)
+            if free.size:
+                lo = float(free.max())
+                ts = sorted_unique(np.concatenate([ts, lo + (t_w - lo) * _BRACKET_FRACTIONS]))
         ts = ts[(ts < t_w) & ~np.isin(ts, tested)]  # (body-part splits keep their times)
         tested = np.union1d(tested, ts)
         if ts.size:
@@ -821,7 +832,7 @@ def certify_bezier3d(
     k = int(np.searchsorted(ts, t_w))
     t_w, ob_w, t_lo = _refine_witness(pb, float(ts[k - 1]), t_w, ob_w)
     items, open_from, halvings, depth = _graded_items(pb, items, t_w, t_lo)
-    end = _verdict_loop(pb, items, t_w, ob_w, open_from, ts[:k])
+    end = _verdict_loop(pb, items, t_w, ob_w, open_from, sorted_unique(np.append(ts[:k], t_lo)))
     s0 = end.stats
     end = end._replace(stats=CheckStats(s0.hull_tests, s0.subdivisions + halvings, max(s0.max_depth, depth)))
     return _certificate(pb, end, (ta, tb), start)

@@ -632,3 +632,19 @@ def test_solids_from_primitives_name_the_bad_row(kwargs, match):
     kind = kwargs.pop("kind")
     with pytest.raises(InvalidInputError, match=match):
         solids_from_primitives(kind, **kwargs)
+
+
+def test_graze_just_before_the_moot_band_is_located_by_narrowing_the_witness():
+    """A cylinder body in clutter whose first witness (0.26855) lies a little more than the
+    tolerance after a stretch where its hulls graze a cylinder without any exact contact
+    (0.26755): items within the tolerance before the witness are never tested, so the loop
+    must bring the witness itself closer to the first contact (exact tests in its bracket);
+    without that the graze was bisected to the depth limit (30,000 hulls, undecided).  The
+    certified prefix is free by dense manifold3d sampling and the witness is re-verified."""
+    kind, motion, body, obstacles = _random_scene(np.random.default_rng(1000))
+    c = certify_spatial(motion, body, obstacles, tolerance=1e-3)
+    assert kind == "clutter" and c.verdict == "collision" and c.stats.hull_tests < 500
+    assert c.t_hit - c.t_free <= 1e-3 and 0.26 < c.t_free < 0.27
+    ts = np.linspace(c.t_free - 0.02, c.t_free, 41)
+    assert not oracle_hits(body.mesh, [o.mesh for o in obstacles], motion.matrices(ts)).any()
+    assert witness_ok(body, obstacles[c.obstacle], motion.matrices(np.array([c.t_hit]))[0])
