@@ -163,8 +163,8 @@ FAIR_MOVES = (0.2,)
 FAIR_KEYFRAMES = 4
 #: Spatial searches: pruning and fairing together stop after ``max(POLISH_TIME[0] s,
 #: POLISH_TIME[1] x the search's time so far)``, and ``POLISH_TIME[2]`` of the time limit before
-#: it (:func:`_polish_deadline`): on OMPL.app's cubicles they took 1.3-5.5 s after a plan of
-#: 1-4 s.  Planar searches polish until the time limit (their trial bound ends them first).
+#: it, pruning at half that time (:func:`_polish_deadline`): on OMPL.app's cubicles they took
+#: 1.3-5.5 s after a plan of 1-4 s.  Planar searches polish until the time limit (their trial bound ends them first).
 POLISH_TIME = (0.25, 0.25, 0.05)
 #: Weight of the root-mean-square term of the fairness measure (:func:`fairness`).
 FAIR_RMS_WEIGHT = 0.2
@@ -990,16 +990,17 @@ def _straight(prob: PlanProblem, search: "_Search") -> tuple | None:
     return K, P, motion, scheme, cert
 
 
-def _polish_deadline(prob: PlanProblem, run: "_Run") -> float:
-    """When pruning and fairing (steps 7-8) stop: at the time limit, planar; spatially also
-    after ``max(POLISH_TIME[0], POLISH_TIME[1] x the time spent so far)`` and
-    ``POLISH_TIME[2]`` of the limit before it (the faired motion's final certificate)."""
+def _polish_deadline(prob: PlanProblem, run: "_Run") -> tuple[float, float]:
+    """``(prune, fair)``: when pruning (step 7) and fairing (step 8) stop.  Planar: both at
+    the time limit.  Spatial: fairing after ``max(POLISH_TIME[0], POLISH_TIME[1] x the time
+    spent so far)`` and ``POLISH_TIME[2]`` of the limit before the limit (the faired motion's
+    final certificate), pruning halfway there (so that fairing gets its share)."""
     if space_of(prob).planar:
-        return run.deadline
+        return run.deadline, run.deadline
     now = perf_counter()
     floor, share, reserve = POLISH_TIME
-    return min(run.deadline - reserve * prob.time_limit,
-               now + max(floor, share * (now - run.t_start)))
+    end = min(run.deadline - reserve * prob.time_limit, now + max(floor, share * (now - run.t_start)))
+    return now + 0.5 * max(end - now, 0.0), end
 
 
 def plan_problem(prob: PlanProblem, progress: Progress | None = None) -> PlanResult:
@@ -1043,8 +1044,8 @@ def plan_problem(prob: PlanProblem, progress: Progress | None = None) -> PlanRes
                           None, rep.iterations, rep.scheme)
     J0 = search.fairness(rep.motion, rep.K)
     c_req = _required_clearance(prob, rep.cert_free)
-    polish = _polish_deadline(prob, run)
-    K, P, motion, scheme = _prune(search, rep, fixed_t, J0, c_req, polish)
+    prune_end, polish = _polish_deadline(prob, run)
+    K, P, motion, scheme = _prune(search, rep, fixed_t, J0, c_req, prune_end)
     fixed = np.array([float(t) in fixed_t for t in K])
     J_pruned = J0 if motion is rep.motion else search.fairness(motion, K)
     K, P, motion, scheme, J1, trials, accepted = search.fair(K, P, motion, scheme, fixed, c_req,
