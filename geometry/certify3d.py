@@ -462,7 +462,8 @@ def _graded_items(pb: _Problem3D, items: _Items, t_w: float,
     ``t_lo`` (the last time before it where the real body was tested free), early first.
 
     A piece is kept when it ends at ``t_lo`` or before and at most its own length before it,
-    or is at most ``GRADED_MIN * tolerance * range`` long, or is at the depth limit; a piece
+    or starts at ``t_lo`` or later, or is at most ``GRADED_MIN * tolerance * range`` long, or
+    is at the depth limit; a piece
     that is moot (:func:`_moot`: it starts within the tolerance before the witness, or after
     it) is dropped untested; any other is halved.  So about two pieces per power of two lie
     between the range and the tolerance, and one level of hull tests can certify the prefix
@@ -481,7 +482,11 @@ def _graded_items(pb: _Problem3D, items: _Items, t_w: float,
     moot = _moot_start(pb, P.a, t_w)
     late = moot & (P.a < t_w)
     open_from = float(P.a[late].min()) if late.any() else np.inf
-    done = ~moot & ((length <= small) | ((P.b <= t_lo) & (length <= t_lo - P.b)) | (P.depth >= pb.max_depth))
+    # (a piece starting at t_lo or later is kept whole: the bracket (t_lo, t_w) is narrower than
+    # the tolerance unless the budget stopped _refine_witness, and then grading it to the
+    # tolerance would make (t_w - t_lo) / tolerance pieces)
+    done = ~moot & ((length <= small) | ((P.b <= t_lo) & (length <= t_lo - P.b)) | (P.a >= t_lo)
+                    | (P.depth >= pb.max_depth))
     split = np.flatnonzero(~moot & ~done)
     keep = np.flatnonzero(done)
     if len(split) == 0:
@@ -500,7 +505,7 @@ def _graded_items(pb: _Problem3D, items: _Items, t_w: float,
                 if a < t_w:
                     open_from = min(open_from, a)
                 continue
-            if b - a <= small or (b <= t_lo and b - a <= t_lo - b) or d >= pb.max_depth:
+            if b - a <= small or (b <= t_lo and b - a <= t_lo - b) or a >= t_lo or d >= pb.max_depth:
                 src.append(i)
                 ctrl.append(X)
                 ends.append((a, b, d))

@@ -152,6 +152,24 @@ def test_spatial_check_and_sweep_budgets(monkeypatch):
     assert old.stop_reason == "time"
 
 
+def test_spatial_check_past_its_budget_does_not_grade_the_whole_bracket(monkeypatch):
+    """An early contact found when the budget is already spent: the bracket between the last
+    sample tested free and the witness is not narrowed, and must not be cut into pieces of the
+    tolerance's length ((t_w - t_lo) / tolerance of them: at tolerance 1e-9 that exhausted the
+    memory).  The verdict is undecided with a prefix that the wall's position bounds."""
+    from ratmotion.geometry.certify3d import certify_spatial
+    from ratmotion.geometry.solids import solid_from_primitive
+
+    ball = solid_from_primitive("sphere", radius=0.5)
+    wall = solid_from_primitive("box", extents=[0.2, 4.0, 4.0], pose=[8.0, 0, 0, 0, 0, 0, 1])
+    monkeypatch.setattr(certify3d_mod, "_now", FakeClock(10.0))
+    cert = certify_spatial(common.translation([0, 0, 0], [10, 0, 0]), ball, [wall], time_limit=1.0,
+                           tolerance=1e-6)
+    assert cert.verdict == "undecided"
+    assert cert.stats.subdivisions < 200, cert.stats
+    assert cert.t_free is None or cert.t_free <= 0.74 + 1e-12  # the ball (radius 0.5) meets the wall's face x = 7.9 at t = 0.74
+
+
 SCENE = """format = "ratmotion-scene/1"
 name = "budget"
 [body]
