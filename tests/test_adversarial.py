@@ -476,6 +476,58 @@ def test_ctrl_c_prints_one_line_and_no_traceback(tmp_path):
     assert len(err.strip().splitlines()) == 1
 
 
+_SWALLOWER = """
+import sys, time
+import ratmotion.cli.check as check
+
+def run(args):
+    if sys.argv[1] == "import":  # an optional part imported under `except BaseException`
+        sys.path.insert(0, ".")
+        try:
+            import slow_optional
+        except BaseException:
+            slow_optional = None
+        slow_optional.ready  # (None if the import was interrupted: an AttributeError)
+    else:  # a library loop that swallows everything
+        for _ in range(3):
+            try:
+                time.sleep(1.0)
+            except BaseException:
+                pass
+    time.sleep(4.0)
+    return 0
+
+check.run = run
+from ratmotion.cli.main import main
+print("ready", flush=True)
+sys.exit(main(["check", "x.toml"]))
+"""
+
+
+@pytest.mark.parametrize("where", ["import", "loop"])
+def test_ctrl_c_that_a_library_swallows_still_interrupts(tmp_path, where):
+    """Ctrl-C inside code that swallows KeyboardInterrupt (trimesh imports its optional parts
+    under ``except BaseException``): never raised inside an import (the module is imported
+    whole), raised again until it gets through: exit 130 soon after, one line, not the
+    command's own exit after it ran to its end, nor a traceback from a half-imported module."""
+    import signal
+    import time
+
+    (tmp_path / "slow_optional.py").write_text("import time\ntime.sleep(1.5)\nready = True\n")
+    p = subprocess.Popen([sys.executable, "-c", _SWALLOWER, where], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(0.3)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    waited = time.monotonic() - t0
+    assert p.returncode == 130, (p.returncode, err)
+    assert err.strip().splitlines() == ["ratmotion check: interrupted"]
+    assert waited < 4.0, waited  # (the run alone takes 5.5-7 s; a repeat comes each 0.1 s)
+
+
 def test_spatial_tiny_weight_is_refused_in_one_line(tmp_path):
     tiny = (np.eye(4) * 1e-308)
     tiny[1, 0] = 1.0  # a translation of 1 over a weight of 1e-308: 1e308 when dehomogenized
