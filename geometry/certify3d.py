@@ -302,6 +302,13 @@ _BRACKET_FRACTIONS = np.arange(1, 8) / 8
 #: Pieces graded toward a witness (:func:`_graded_items`) are at least this fraction of the
 #: tolerance long.
 GRADED_MIN = 0.25
+#: A level of hull tests that took at least this long (seconds) is followed by as many exact
+#: tests of the real body as the same time buys (at the measured seconds per pose), spread
+#: evenly over the touching pieces, up to ``BALANCE_SAMPLES`` inside each: where a hull test
+#: costs much more than an exact one (tens of thousands of triangles on both sides), a contact
+#: is found by the exact tests long before the hulls could locate it.
+BALANCE_SECONDS = 0.05
+BALANCE_SAMPLES = 64
 
 _SCENE_CACHE: "OrderedDict[tuple[str, ...], PreparedScene3D]" = OrderedDict()
 SCENE_CACHE_SIZE = 8
@@ -645,8 +652,21 @@ class _LoopEnd(NamedTuple):
     open_from: float = np.inf
 
 
+def _balanced_times(pieces: BezierPieces, level_s: float, pose_s: float) -> NDArray:
+    """Times inside ``pieces`` for exact tests costing about ``level_s`` seconds at
+    ``pose_s`` per pose (beyond their ends and midpoints, which are tested anyway): none
+    when a level was cheaper than :data:`BALANCE_SECONDS`."""
+    if level_s < BALANCE_SECONDS or not pose_s > 0 or len(pieces) == 0:
+        return np.empty(0)
+    m = int(min(BALANCE_SAMPLES, level_s / (pose_s * len(pieces)) - 3))
+    if m < 1:
+        return np.empty(0)
+    f = np.arange(1, m + 1) / (m + 1)
+    return (pieces.a[:, None] + (pieces.b - pieces.a)[:, None] * f).ravel()
+
+
 def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int, open_from: float = np.inf,
-                  tested: NDArray | None = None) -> _LoopEnd:
+                  tested: NDArray | None = None, pose_s: float = 0.0) -> _LoopEnd:
     """Level by level: drop the items that cannot matter (:func:`_moot`), test the rest
     (:func:`_test_level`), keep the touching ones, look for an earlier witness at their ends
     and midpoints, and subdivide them (:func:`_subdivide`).  ``open_from``: the start of
@@ -655,6 +675,7 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int, open_fro
     hull_tests = subdivisions = depth_reached = 0
     tested = items.pieces.a[:1].copy() if tested is None else tested
     low = np.inf
+    level_s = 0.0
     stuck_a: list[float] = []
     stuck_mid: list[float] = []
 
@@ -684,8 +705,10 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int, open_fro
         else:
             both = items
         skip = np.concatenate([np.ones(len(items), bool), np.zeros(len(both) - len(items), bool)]) if look else None
+        t_level = _now()
         touch, lower = _test_level(pb.scene, pb.pbody.covers(both.node)[0] / pb.fs, pb.body_round,
                                    both.pieces.control, pb.clear_f, pb.margin, pb.probe, both.eps, skip)
+        level_s = _now() - t_level
         hull_tests += len(both)
         n = len(items)
         if look:  # the children of touching items stand for them; those of clear ones are moot
@@ -708,6 +731,9 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int, open_fro
         if len(items) == 0:
             break
         ts = items.pieces.sample_times()
+        extra = _balanced_times(items.pieces, level_s, pose_s)
+        if extra.size:
+            ts = sorted_unique(np.concatenate([ts, extra]))
         if np.isfinite(t_w):  # (and the witness's own bracket: an earlier witness moves the moot band)
             free = tested[tested < t_w]  # (all tested free: first_hit stops at the first hit)
             if free.size:
@@ -716,7 +742,10 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int, open_fro
         ts = ts[(ts < t_w) & ~np.isin(ts, tested)]  # (body-part splits keep their times)
         tested = np.union1d(tested, ts)
         if ts.size:
+            t_exact = _now()
             t, ob = pb.hits_at(ts)
+            done = int(np.searchsorted(ts, t)) + 1 if np.isfinite(t) else ts.size  # (poses tested)
+            pose_s = (_now() - t_exact) / done
             if np.isfinite(t):
                 t_w, ob_w = t, ob
         items, open_from = _moot(pb, items, t_w, open_from)
@@ -829,15 +858,17 @@ def certify_bezier3d(
     early = EARLY_SAMPLES_MESH if solid.kind == "mesh" and not solid.convex else EARLY_SAMPLES
     ts = ta + (tb - ta) * np.arange(early + 1) / early
     ts[0], ts[-1] = ta, tb
+    t_exact = _now()
     t_w, ob_w = pb.hits_at(ts)
+    pose_s = (_now() - t_exact) / (int(np.searchsorted(ts, t_w)) + 1 if np.isfinite(t_w) else ts.size)
     if t_w == ta:
         return Certificate("collision", None, t_w, ob_w, 0.0, CheckStats(0, 0, 0), _now() - start, (ta, tb))
     if not np.isfinite(t_w):
-        return _certificate(pb, _verdict_loop(pb, items, t_w, ob_w, tested=ts), (ta, tb), start)
+        return _certificate(pb, _verdict_loop(pb, items, t_w, ob_w, tested=ts, pose_s=pose_s), (ta, tb), start)
     k = int(np.searchsorted(ts, t_w))
     t_w, ob_w, t_lo = _refine_witness(pb, float(ts[k - 1]), t_w, ob_w)
     items, open_from, halvings, depth = _graded_items(pb, items, t_w, t_lo)
-    end = _verdict_loop(pb, items, t_w, ob_w, open_from, sorted_unique(np.append(ts[:k], t_lo)))
+    end = _verdict_loop(pb, items, t_w, ob_w, open_from, sorted_unique(np.append(ts[:k], t_lo)), pose_s)
     s0 = end.stats
     end = end._replace(stats=CheckStats(s0.hull_tests, s0.subdivisions + halvings, max(s0.max_depth, depth)))
     return _certificate(pb, end, (ta, tb), start)

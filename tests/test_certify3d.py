@@ -648,3 +648,63 @@ def test_graze_just_before_the_moot_band_is_located_by_narrowing_the_witness():
     ts = np.linspace(c.t_free - 0.02, c.t_free, 41)
     assert not oracle_hits(body.mesh, [o.mesh for o in obstacles], motion.matrices(ts)).any()
     assert witness_ok(body, obstacles[c.obstacle], motion.matrices(np.array([c.t_hit]))[0])
+
+
+def test_balanced_exact_times_lie_inside_the_pieces_and_buy_the_level_time():
+    """_balanced_times: after a level of expensive hull tests, about as many exact poses as
+    the level's time buys at the measured cost per pose, evenly inside each touching piece;
+    none after a cheap level."""
+    from ratmotion.geometry import certify3d as c3
+    from ratmotion.geometry.pieces import BezierPieces
+
+    a = np.array([0.0, 0.25, 0.5])
+    b = np.array([0.25, 0.5, 0.75])
+    pieces = BezierPieces(np.zeros((3, 2, 1)), a, b, np.ones(3, dtype=np.int64))
+    assert c3._balanced_times(pieces, 0.5 * c3.BALANCE_SECONDS, 1e-6).size == 0  # a cheap level
+    ts = c3._balanced_times(pieces, 2.0, 0.1)  # 2 s buys 20 poses: 6 per piece, 3 of them anyway
+    assert ts.size == 9
+    per = ts.reshape(3, 3)
+    assert np.all((per > a[:, None]) & (per < b[:, None]))
+    np.testing.assert_allclose(np.diff(per, axis=1), 0.0625)  # evenly: (b - a) / 4
+    capped = c3._balanced_times(pieces, 1e6, 1e-6)
+    assert capped.size == 3 * c3.BALANCE_SAMPLES
+
+
+def test_balanced_exact_tests_keep_the_collision_certificate(monkeypatch):
+    """A thin plate crossed by a small box between the early samples, the hull levels made
+    expensive on an injected clock so that balanced exact tests run: the verdict is collision,
+    the witness lies where the box really touches the plate (closed form), and the certified
+    prefix ends before the first contact, within the tolerance of it."""
+    from ratmotion.geometry import certify3d as c3
+
+    clock = [0.0]
+
+    def now():  # each reading 1 s later, a hull-test level 100 s long
+        clock[0] += 1.0
+        return clock[0]
+
+    real_level, real_times = c3._test_level, c3._balanced_times
+    extra = []
+
+    def slow_level(*args, **kw):
+        clock[0] += 100.0
+        return real_level(*args, **kw)
+
+    def spy(*args):
+        ts = real_times(*args)
+        extra.append(ts.size)
+        return ts
+
+    monkeypatch.setattr(c3, "_now", now)
+    monkeypatch.setattr(c3, "_test_level", slow_level)
+    monkeypatch.setattr(c3, "_balanced_times", spy)
+    box = solid_from_primitive("box", extents=[0.01, 0.01, 0.01])
+    # the plate's faces at x = 0.27 +- 0.0005: the box (half 0.005) moving from x = 0 to 1 touches
+    # it for t in [0.2645, 0.2755], between the early samples 8/32 = 0.25 and 9/32 = 0.281
+    plate = solid_from_primitive("box", extents=[0.001, 1.0, 1.0], pose=[0.27, 0, 0, 0, 0, 0, 1])
+    cert = certify_spatial(common.translation([0, 0, 0], [1, 0, 0]), box, [plate], time_limit=1e9,
+                           tolerance=1e-3)
+    assert max(extra) > 0  # balanced exact tests ran
+    assert cert.verdict == "collision"
+    assert 0.2645 - 1e-9 <= cert.t_hit <= 0.2755 + 1e-9
+    assert cert.t_free <= 0.2645 + 1e-12 and cert.t_hit - cert.t_free <= 1e-3 + 1e-12
