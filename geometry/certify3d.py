@@ -87,7 +87,6 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
-from itertools import chain
 from math import comb
 from time import perf_counter
 from typing import Any, NamedTuple, Sequence
@@ -233,9 +232,10 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
     sigma * rounding + clearance + margin`` and the piece's stretch bound is below
     ``_STRETCH_MAX`` (containment is the start test's, see the module docstring).
 
-    The broad phase is one k-d tree query over the parts' box centres (radius: the hull's and
-    the largest part's half diagonals plus reach plus ``probe``; a part not returned is
-    farther than ``reach + probe``); box distances settle most pairs; the rest get batched
+    The broad phase is a k-d tree query over the parts' box centres per size class (radius:
+    the hull's and the class's largest part's half diagonals plus reach plus ``probe``; a
+    part not returned is farther than ``reach + probe``;
+    :meth:`~ratmotion.geometry.prepared3d.PreparedScene3D.near_pairs`); box distances settle most pairs; the rest get batched
     separating-axis bounds (:func:`~ratmotion.geometry.separation3d.pair_lower_bounds`: the
     k-DOP, then GJK), and a pair those leave unsettled makes its hull touching.
     """
@@ -252,15 +252,12 @@ def _test_level(scene: PreparedScene3D, cover: NDArray, body_round: float, ctrl:
         return touch, lower
     mid = 0.5 * (lo + hi)
     hh = 0.5 * np.linalg.norm(hi - lo, axis=1)
-    radius = hh + scene.max_half + reach + probe
+    extra = hh + reach + probe  # (each size class adds its largest part's half diagonal)
     if may_skip is not None and may_skip.any():
         k = np.flatnonzero(may_skip & ~touch)
-        touch[k] |= np.asarray(scene.kdtree.query_ball_point(mid[k], radius[k], return_length=True)) > CROWDED_PARTS
+        touch[k] |= scene.count_near(mid[k], extra[k]) > CROWDED_PARTS
     q = np.flatnonzero(~touch)  # (touching hulls need no broad phase)
-    lists = scene.kdtree.query_ball_point(mid[q], radius[q])
-    counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(q))
-    pi = np.repeat(q, counts)
-    pj = np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))
+    pi, pj = scene.near_pairs(q, mid[q], extra[q])
     lower[:] = reach + probe  # every part not returned is farther
     if len(pi):
         gap = np.maximum(np.maximum(field.lo[pj] - hi[pi], lo[pi] - field.hi[pj]), 0.0)

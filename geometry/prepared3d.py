@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import hashlib
 from collections import OrderedDict
+from itertools import chain
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -370,6 +371,10 @@ class PreparedScene3D:
         The obstacles' boxes in the world frame.
     bounds : (2, 3) or None
         The bounds the frame was made from, besides the obstacles.
+    classes : tuple of (cKDTree, (p,) int array, float)
+        The parts split by size (:data:`SIZE_SPLIT`): each class's k-d tree over its box
+        centres, its parts' indices and its largest half diagonal, so that a broad-phase query
+        grows its radius by its own class's largest part only (:meth:`near_pairs`).
     """
 
     obstacles: tuple[Solid, ...]
@@ -382,8 +387,31 @@ class PreparedScene3D:
     world_abs: float
     world_boxes: NDArray[np.float64]
     bounds: NDArray[np.float64] | None = None
+    classes: tuple = ()
     _exact: dict = field(default_factory=dict, repr=False)
     _dop: dict = field(default_factory=dict, repr=False)
+
+    def near_pairs(self, rows: NDArray, mid: NDArray, extra: NDArray) -> tuple[NDArray, NDArray]:
+        """Broad phase: ``(pi, pj)``, every (row, part) pair where the part's box centre lies
+        within ``extra + h`` of the row's centre ``mid``, ``h`` the largest half diagonal of the
+        part's size class.  A part left out is farther from ``mid`` than ``extra`` beyond its
+        own half diagonal, so its box is farther than ``extra - (the row's half diagonal)``
+        from a box of centre ``mid``, as with one tree queried with the largest part's."""
+        rows = np.asarray(rows, dtype=np.int64)
+        pis, pjs = [np.empty(0, np.int64)], [np.empty(0, np.int64)]
+        for tree, index, top in self.classes:
+            lists = tree.query_ball_point(mid, extra + top)
+            counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(rows))
+            pis.append(np.repeat(rows, counts))
+            pjs.append(index[np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))])
+        return np.concatenate(pis), np.concatenate(pjs)
+
+    def count_near(self, mid: NDArray, extra: NDArray) -> NDArray:
+        """How many parts :meth:`near_pairs` would return for each centre."""
+        total = np.zeros(len(mid), dtype=np.int64)
+        for tree, _, top in self.classes:
+            total += np.asarray(tree.query_ball_point(mid, extra + top, return_length=True), dtype=np.int64)
+        return total
 
     def dop_rows(self, parts: ArrayLike) -> NDArray[np.float64]:
         """The (P, 26) k-DOP table with the rows of ``parts`` computed (others are NaN until
@@ -452,4 +480,24 @@ def prepare_scene3d(obstacles: Sequence[Solid] | PreparedScene3D,
         half, tree = np.zeros(0), None
     world_abs = float(np.abs(boxes).max()) if len(obs) else 0.0
     return PreparedScene3D(obs, centre, scale, fld, tree, half, float(half.max(initial=0.0)),
-                           world_abs, boxes, b)
+                           world_abs, boxes, b, _size_classes(mid if fld.n_parts else None, half, tree))
+
+
+#: Parts above this quantile of the half diagonals form a size class of their own when the
+#: split at least halves the other parts' largest half diagonal (a few floor and wall
+#: triangles spanning an OMPL.app apartment made every hull's query return half the scene).
+SIZE_SPLIT = 0.95
+
+
+def _size_classes(mid: NDArray | None, half: NDArray, tree: Any) -> tuple:
+    if mid is None or len(half) == 0:
+        return ()
+    top = float(half.max())
+    cut = float(np.quantile(half, SIZE_SPLIT)) if len(half) >= 64 else top
+    if not cut < 0.5 * top:
+        return ((tree, np.arange(len(half)), top),)
+    out = []
+    for sel in (half <= cut, half > cut):
+        index = np.flatnonzero(sel)
+        out.append((cKDTree(mid[index]), index, float(half[index].max())))
+    return tuple(out)

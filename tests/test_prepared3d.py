@@ -280,3 +280,34 @@ def test_lazy_covers_of_large_groups_contain_their_triangles(seed, sub, ring):
         size = np.abs(cover - cover.mean(axis=0)).max()
         slack = _lp_slacks(cover, X)
         assert np.all(slack <= 1e-9 * size + 1e-13 * np.abs(cover).max()), (i, slack.max())
+
+
+def test_broad_phase_by_size_classes_returns_every_part_within_reach():
+    """A mesh of 400 small triangles and 8 large ones (as an apartment's floor and walls among
+    its furniture): the parts are split into two size classes, and for random query boxes
+    every part whose box lies within the query's distance (brute force over all part boxes)
+    is among the pairs returned; the classes hold every part once."""
+    from ratmotion.geometry.prepared3d import prepare_scene3d
+    from ratmotion.geometry.solids import solid_from_mesh
+
+    rng = np.random.default_rng(5)
+    small = rng.uniform(-1, 1, (400, 1, 3)) + rng.normal(scale=0.01, size=(400, 3, 3))
+    big = rng.uniform(-1, 1, (8, 1, 3)) + rng.normal(scale=0.8, size=(8, 3, 3))
+    tris = np.concatenate([small, big])
+    mesh = trimesh.Trimesh(tris.reshape(-1, 3), np.arange(3 * len(tris)).reshape(-1, 3), process=False)
+    scene = prepare_scene3d([solid_from_mesh(mesh, solid=False)])
+    assert len(scene.classes) == 2
+    index = np.sort(np.concatenate([c[1] for c in scene.classes]))
+    assert np.array_equal(index, np.arange(scene.field.n_parts))
+    lo, hi = scene.field.lo, scene.field.hi
+    for _ in range(30):
+        c = rng.uniform(-1.2, 1.2, 3) / scene.scale
+        h = rng.uniform(0, 0.05, 3) / scene.scale
+        extra = float(np.linalg.norm(h)) + rng.uniform(0, 0.1) / scene.scale
+        pi, pj = scene.near_pairs(np.array([7]), c[None], np.array([extra]))
+        assert np.all(pi == 7)
+        reach = extra - float(np.linalg.norm(h))  # what a part left out must be farther than
+        gap = np.maximum(np.maximum(lo - (c + h), (c - h) - hi), 0.0)
+        within = np.flatnonzero(np.linalg.norm(gap, axis=1) <= reach)
+        assert set(within.tolist()) <= set(pj.tolist())
+        assert scene.count_near(c[None], np.array([extra]))[0] == len(pj)
