@@ -304,8 +304,13 @@ GRADED_MIN = 0.25
 #: evenly over the touching pieces, up to ``BALANCE_SAMPLES`` inside each: where a hull test
 #: costs much more than an exact one (tens of thousands of triangles on both sides), a contact
 #: is found by the exact tests long before the hulls could locate it.
+#: The same time is never more than what is left of the budget, nor more than
+#: ``BALANCE_MAX`` poses in one call.  Which times get these tests depends on the clock, so the
+#: same input can end with another (always valid) witness, bracket or verdict on another
+#: machine or load.
 BALANCE_SECONDS = 0.05
 BALANCE_SAMPLES = 64
+BALANCE_MAX = 4096
 
 _SCENE_CACHE: "OrderedDict[tuple[str, ...], PreparedScene3D]" = OrderedDict()
 SCENE_CACHE_SIZE = 8
@@ -649,13 +654,16 @@ class _LoopEnd(NamedTuple):
     open_from: float = np.inf
 
 
-def _balanced_times(pieces: BezierPieces, level_s: float, pose_s: float) -> NDArray:
-    """Times inside ``pieces`` for exact tests costing about ``level_s`` seconds at
-    ``pose_s`` per pose (beyond their ends and midpoints, which are tested anyway): none
-    when a level was cheaper than :data:`BALANCE_SECONDS`."""
-    if level_s < BALANCE_SECONDS or not pose_s > 0 or len(pieces) == 0:
+def _balanced_times(pieces: BezierPieces, level_s: float, pose_s: float,
+                    left_s: float = np.inf) -> NDArray:
+    """Times inside ``pieces`` for exact tests costing about ``min(level_s, left_s)`` seconds
+    at ``pose_s`` per pose (beyond their ends and midpoints, which are tested anyway), at most
+    :data:`BALANCE_MAX` in all: none when a level was cheaper than :data:`BALANCE_SECONDS`
+    or the budget is spent (``left_s``: seconds left of it)."""
+    spend = min(level_s, left_s)
+    if level_s < BALANCE_SECONDS or not spend > 0 or not pose_s > 0 or len(pieces) == 0:
         return np.empty(0)
-    m = int(min(BALANCE_SAMPLES, level_s / (pose_s * len(pieces)) - 3))
+    m = int(min(BALANCE_SAMPLES, spend / (pose_s * len(pieces)) - 3, BALANCE_MAX // len(pieces)))
     if m < 1:
         return np.empty(0)
     f = np.arange(1, m + 1) / (m + 1)
@@ -728,7 +736,7 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int, open_fro
         if len(items) == 0:
             break
         ts = items.pieces.sample_times()
-        extra = _balanced_times(items.pieces, level_s, pose_s)
+        extra = _balanced_times(items.pieces, level_s, pose_s, pb.deadline - _now())
         if extra.size:
             ts = sorted_unique(np.concatenate([ts, extra]))
         if np.isfinite(t_w):  # (and the witness's own bracket: an earlier witness moves the moot band)
