@@ -669,7 +669,7 @@ def test_balanced_exact_times_lie_inside_the_pieces_and_buy_the_level_time():
     capped = c3._balanced_times(pieces, 1e6, 1e-6)
     assert capped.size == 3 * c3.BALANCE_SAMPLES
     assert c3._balanced_times(pieces, 2.0, 0.1, left_s=0.0).size == 0  # the budget is spent
-    assert c3._balanced_times(pieces, 2.0, 0.1, left_s=1.5).size == 3 * 2  # 15 poses: 5 a piece, 3 anyway
+    assert c3._balanced_times(pieces, 2.0, 0.125, left_s=1.875).size == 3 * 2  # 15 poses: 5 a piece, 3 anyway
     many = BezierPieces(np.zeros((1000, 2, 1)), np.arange(1000.0), np.arange(1000.0) + 1,
                         np.ones(1000, dtype=np.int64))
     assert 0 < c3._balanced_times(many, 1e6, 1e-6).size <= c3.BALANCE_MAX
