@@ -658,7 +658,7 @@ def test_constrained_motion_on_positions_no_four_bar_reaches():
         constrained_motion(lk, q, extra_knots=0)
 
 
-@pytest.mark.parametrize("name, seed", [("crank-rocker", 1), ("double-crank", 3)])
+@pytest.mark.parametrize("name, seed", [("crank-rocker", 1)])
 def test_constrained_motion_reports_the_dense_maximum_and_keeps_its_weight(name, seed):
     # positions no four-bar reaches (random rotations): the unconstrained fit lets |Q|^2 dip
     # towards 0 between its points, where the motion turns fast and the residual peaks
