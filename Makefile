@@ -40,11 +40,11 @@ gallery: demo
 	cp out/gallery/plan_cluttered/plan.png docs/gallery/plan_cluttered.png
 
 test: bytecode
-	$(PY) -m pytest -p no:cacheprovider -n $(TEST_JOBS)
+	$(PY) -m pytest -p no:cacheprovider -n $(TEST_JOBS) --dist worksteal
 
 # the property tests with their full example counts (HYPOTHESIS_PROFILE=full, see tests/conftest.py)
 test-all: bytecode
-	HYPOTHESIS_PROFILE=full $(PY) -m pytest -p no:cacheprovider -n $(TEST_JOBS)
+	HYPOTHESIS_PROFILE=full $(PY) -m pytest -p no:cacheprovider -n $(TEST_JOBS) --dist worksteal
 
 $(VENV)/.bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
