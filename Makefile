@@ -28,7 +28,7 @@ demo: bytecode
 	@echo "wrote out/default/motion.json, result.json and plan.png"
 	@mkdir -p out/gallery
 	$(VENV)/bin/ratmotion plan scenes/plan_cluttered.toml --out out/gallery/plan_cluttered --gif out/gallery/plan_cluttered.gif --quiet
-	-$(VENV)/bin/ratmotion check scenes/thin_wall.toml --png out/gallery/thin_wall_check.png --gif out/gallery/thin_wall_check.gif
+	$(VENV)/bin/ratmotion check scenes/thin_wall.toml --png out/gallery/thin_wall_check.png --gif out/gallery/thin_wall_check.gif || [ $$? -eq 1 ]  # (exit 1: the collision it shows)
 	$(VENV)/bin/ratmotion plan scenes/plan_spatial_window.toml --out out/gallery/plan_spatial_window --gif out/gallery/plan_spatial_window.gif --html out/gallery/plan_spatial_window.html --quiet
 	$(VENV)/bin/ratmotion sweep scenes/spatial_hollow.toml --rel-gap 0.05 --png out/gallery/spatial_hollow_sweep.png
 	$(VENV)/bin/ratmotion fourbar scenes/fourbar/paper_like.toml --png out/gallery/fourbar.png --gif out/gallery/fourbar.gif
