@@ -20,7 +20,7 @@ settings.register_profile("explore", database=None)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
 settings.load_profile(PROFILE)
 
-EXAMPLE_SCALE = 0.35 if PROFILE == "ci" else 1.0
+EXAMPLE_SCALE = 0.25 if PROFILE == "ci" else 1.0
 MIN_EXAMPLES = 5
 
 

@@ -468,7 +468,7 @@ def test_ctrl_c_prints_one_line_and_no_traceback(tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "ratmotion.cli", "sweep", str(scene)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(3.0)
+    time.sleep(1.5)  # (imports or sweeping: a Ctrl-C inside an import waits for its end)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, (p.returncode, err)
