@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 from math import comb
 
 import numpy as np
 
 __all__ = ["cox_de_boor", "bernstein_eval", "bezier_end_derivatives", "normalized_jets",
-           "pose_matrix_eq2", "translation", "quaternion_h", "rotation_bezier"]
+           "pose_matrix_eq2", "translation", "quaternion_h", "rotation_bezier", "chromium"]
 
 
 def cox_de_boor(knots, coeffs, degree, t):
@@ -99,3 +101,15 @@ def rotation_bezier(q0, q1, shift=(0, 0, 0)):
     E = np.stack([quaternion_h(q0), B, quaternion_h(q1)])
     E[:, 1:, 0] = E[:, 0, 0][:, None] * np.asarray(shift, float)  # w * shift: constant shift
     return np.array([0.0, 1.0]), E[None]
+
+
+def chromium() -> str | None:
+    """The Chromium binary: $RATMOTION_CHROMIUM, else chromium / chromium-browser on PATH."""
+    env = os.environ.get("RATMOTION_CHROMIUM")
+    if env:
+        return env
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        found = shutil.which(name)
+        if found:
+            return found
+    return None

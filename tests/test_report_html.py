@@ -8,13 +8,13 @@ import base64
 import html as html_lib
 import io
 import json
-import os
 import re
 import shutil
 import subprocess
 import tempfile
 from pathlib import Path
 
+import common
 import pytest
 from PIL import Image
 
@@ -29,18 +29,6 @@ HEAD = 'format = "ratmotion-scene/1"\n'
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update",
                   "--disable-sync", "--hide-scrollbars", "--window-size=1400,900"]
-
-
-def chromium() -> str | None:
-    """The Chromium binary: $RATMOTION_CHROMIUM, else chromium / chromium-browser on PATH."""
-    env = os.environ.get("RATMOTION_CHROMIUM")
-    if env:
-        return env
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        found = shutil.which(name)
-        if found:
-            return found
-    return None
 
 
 # the measurements the page reports about itself once loaded, after a click on the "seconds"
@@ -142,7 +130,7 @@ def make_batch(tmp_path: Path) -> tuple[list[str], dict[str, str]]:
 
 
 def test_html_report_layout_in_headless_chromium(tmp_path, capsys):
-    browser = chromium()
+    browser = common.chromium()
     if browser is None:
         pytest.skip("chromium not found (Debian package 'chromium'; .ci/run installs it, "
                     "or set RATMOTION_CHROMIUM)")

@@ -12,13 +12,12 @@ import gzip
 import html as html_lib
 import io
 import json
-import os
 import re
-import shutil
 import subprocess
 import tempfile
 from pathlib import Path
 
+import common
 import numpy as np
 import pytest
 import trimesh
@@ -48,18 +47,6 @@ CHROMIUM_FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--no-first
                   "--disable-background-networking", "--disable-component-update",
                   "--disable-sync", "--hide-scrollbars", "--window-size=800,600",
                   "--virtual-time-budget=20000"]
-
-
-def chromium() -> str | None:
-    """The Chromium binary: $RATMOTION_CHROMIUM, else chromium / chromium-browser on PATH."""
-    env = os.environ.get("RATMOTION_CHROMIUM")
-    if env:
-        return env
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        found = shutil.which(name)
-        if found:
-            return found
-    return None
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +122,7 @@ def test_page_is_self_contained(page):
 
 
 def test_page_in_headless_chromium(page, tmp_path):
-    browser = chromium()
+    browser = common.chromium()
     if browser is None:
         pytest.skip("chromium not found (Debian package 'chromium'; .ci/run installs it, "
                     "or set RATMOTION_CHROMIUM)")
