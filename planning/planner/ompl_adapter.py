@@ -22,7 +22,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from time import perf_counter
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -264,6 +264,26 @@ class LegResult:
     checks: int
 
 
+def _set_planner(ss: Any, si: Any, planner: str, range_: float | None) -> None:
+    """Give ``ss`` a new planner of class ``planner`` (its range ``range_`` where it has one)
+    and set it up."""
+    pl = getattr(og, planner)(si)
+    if range_ is not None and hasattr(pl, "setRange"):
+        pl.setRange(float(range_))
+    ss.setPlanner(pl)
+    ss.setup()
+
+
+def _termination(iterations: int | None, deadline: float) -> Any:
+    """OMPL's termination condition: ``deadline`` (on ``perf_counter``) passed, or
+    ``iterations`` checks of it made."""
+    if iterations is None:
+        return ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline))
+    it = itertools.count()
+    n = int(iterations)
+    return ob.PlannerTerminationCondition(lambda: bool(next(it) >= n or perf_counter() > deadline))
+
+
 def plan_leg(
     checker: StateChecker,
     bounds: NDArray,
@@ -295,19 +315,10 @@ def plan_leg(
                          iterations=iterations, range_=range_, simplify=simplify)
     counter = [0]
     ss, si, validator, dim = _setup(checker, bounds, start, goal, planner, counter)
-    pl = getattr(og, planner)(si)
-    if range_ is not None and hasattr(pl, "setRange"):
-        pl.setRange(float(range_))
-    ss.setPlanner(pl)
-    ss.setup()
+    _set_planner(ss, si, planner, range_)
     t0 = perf_counter()
     deadline = t0 + max(float(time_limit), 1e-3)
-    if iterations is not None:
-        it = itertools.count()
-        n = int(iterations)
-        ptc = ob.PlannerTerminationCondition(lambda: bool(next(it) >= n or perf_counter() > deadline))
-    else:
-        ptc = ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline))
+    ptc = _termination(iterations, deadline)
     status = ss.solve(ptc).asString().lower()
     t_plan = perf_counter() - t0
     t_simp = 0.0
@@ -425,17 +436,8 @@ def _explore(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArr
     _write(s0, start, dim)
     _write(s1, goal, dim)
     ss.setStartAndGoalStates(s0, s1)
-    pl = getattr(og, planner)(si)
-    if range_ is not None and hasattr(pl, "setRange"):
-        pl.setRange(float(range_))
-    ss.setPlanner(pl)
-    ss.setup()
-    if iterations is not None:
-        it = itertools.count()
-        n = int(iterations)
-        ptc = ob.PlannerTerminationCondition(lambda: bool(next(it) >= n or perf_counter() > deadline))
-    else:
-        ptc = ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline))
+    _set_planner(ss, si, planner, range_)
+    ptc = _termination(iterations, deadline)
     status = ss.solve(ptc).asString().lower()
     t_plan = perf_counter() - t0
     if not ss.haveExactSolutionPath():
