@@ -46,7 +46,8 @@ from scipy.spatial.transform import Rotation
 
 from ratmotion.errors import InterpolationError, InvalidInputError
 from .bspline import de_casteljau_split
-from .fourbar_fit import FIT_RESIDUALS, check_residual, dyad_normal_residual, refine_normal
+from .fourbar_fit import (FIT_RESIDUALS, _cross, _damping_step, _tangent_basis, _unit, check_residual,
+                          dyad_normal_residual, refine_normal)
 from .quaternion import (align_signs, bezier_motion_matrices, quat_conjugate, quat_multiply, quaternion_to_matrix,
                          rotation_angle)
 from .spatial import SphericalMotion, interpolate_spherical
@@ -119,22 +120,6 @@ def _ro(a: ArrayLike, dtype=float) -> NDArray:
     arr = np.array(a, dtype=dtype)
     arr.setflags(write=False)
     return arr
-
-
-def _cross(u: NDArray, v: NDArray) -> NDArray:
-    """Cross product over the last axis (broadcast), cheaper than np.cross for small arrays."""
-    u = np.asarray(u, dtype=float)
-    v = np.asarray(v, dtype=float)
-    return np.stack(
-        [u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1],
-         u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
-         u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]],
-        axis=-1,
-    )
-
-
-def _unit(v: NDArray, axis: int = -1) -> NDArray:
-    return v / np.linalg.norm(v, axis=axis, keepdims=True)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1324,14 +1309,6 @@ def approximation_bound(
 # Synthesis (problem 2)
 
 
-def _tangent_basis(v: NDArray) -> NDArray:
-    """Orthonormal tangent bases (..., 3, 2) at unit vectors ``v`` (..., 3)."""
-    ax = np.where(np.abs(v[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-    t1 = _unit(_cross(v, ax))
-    t2 = _cross(v, t1)
-    return np.stack([t1, t2], -1)
-
-
 def _plane_fit(pts: NDArray, w: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray]:
     """Best circle ``m . x = c`` through points (K, N, 3) on the sphere (weights ``w`` (N,),
     default 1): ``m`` the smallest eigenvector of the weighted scatter matrix, ``c`` the
@@ -1401,10 +1378,7 @@ def _lm_dyads(rot: NDArray, p: NDArray, w: NDArray, iters: int = 200):
         m = np.where(ok[:, None], mn, m)
         c = np.where(ok, cn, c)
         pts = np.where(ok[:, None, None], ptsn, pts)
-        small = np.abs(e - en) <= 1e-30 + 1e-15 * np.abs(e)
-        e = np.where(ok, en, e)
-        lam = np.clip(np.where(ok, lam / 3.0, lam * 4.0), 1e-12, 1e12)
-        active &= ~(small | (lam >= 1e12))
+        e, lam, active = _damping_step(ok, e, en, lam, active)
         if not np.any(active):
             break
     return p, m, c, e

@@ -146,16 +146,40 @@ def dyad_surface_distance(m: ArrayLike, p: ArrayLike, rho: float, quats: ArrayLi
     return np.abs(alpha - rho) / 2.0
 
 
+def _cross(u: NDArray, v: NDArray) -> NDArray:
+    """Cross product over the last axis (broadcast), cheaper than np.cross for small arrays."""
+    u = np.asarray(u, dtype=float)
+    v = np.asarray(v, dtype=float)
+    return np.stack(
+        [u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1],
+         u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
+         u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]],
+        axis=-1,
+    )
+
+
+def _unit(v: NDArray, axis: int = -1) -> NDArray:
+    return v / np.linalg.norm(v, axis=axis, keepdims=True)
+
+
 def _tangent_basis(v: NDArray) -> NDArray:
     """Orthonormal tangent bases (..., 3, 2) at unit vectors ``v`` (..., 3)."""
     ax = np.where(np.abs(v[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-    t1 = np.cross(v, ax)
-    t1 = t1 / np.linalg.norm(t1, axis=-1, keepdims=True)
-    return np.stack([t1, np.cross(v, t1)], -1)
+    t1 = _unit(_cross(v, ax))
+    t2 = _cross(v, t1)
+    return np.stack([t1, t2], -1)
 
 
-def _unit(v: NDArray) -> NDArray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+def _damping_step(ok: NDArray, e: NDArray, en: NDArray, lam: NDArray,
+                  active: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """The bookkeeping of one batched Levenberg-Marquardt step (this module's and
+    ``fourbar``'s pivot refinements): the costs ``e`` where the trial ``en`` was accepted
+    (``ok``), the damping ``lam`` divided by 3 there and multiplied by 4 elsewhere (within
+    [1e-12, 1e12]), and the problems still ``active`` (neither stalled nor at the largest
+    damping)."""
+    small = np.abs(e - en) <= 1e-30 + 1e-15 * np.abs(e)
+    lam = np.clip(np.where(ok, lam / 3.0, lam * 4.0), 1e-12, 1e12)
+    return np.where(ok, en, e), lam, active & ~(small | (lam >= 1e12))
 
 
 def _normal_cost(rot: NDArray, p: NDArray, m: NDArray, w: NDArray):
@@ -268,10 +292,7 @@ def refine_normal(
         a = np.where(ok[:, None], an, a)
         s = np.where(ok[:, None], sn, s)
         c = np.where(ok, cn, c)
-        small = np.abs(e - en) <= 1e-30 + 1e-15 * np.abs(e)
-        e = np.where(ok, en, e)
-        lam = np.clip(np.where(ok, lam / 3.0, lam * 4.0), 1e-12, 1e12)
-        active &= ~(small | (lam >= 1e12))
+        e, lam, active = _damping_step(ok, e, en, lam, active)
         if not np.any(active):
             break
     return p, m, c, e
