@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 from math import comb
 
+import common
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -47,11 +48,7 @@ def normalized_derivs(seg: np.ndarray, s: float, h: float):
     M = np.einsum("k,kij->ij", bern(s, 4), seg)
     M1 = np.einsum("k,kij->ij", bern(s, 3), d1) / h
     M2 = np.einsum("k,kij->ij", bern(s, 2), d2) / h**2
-    w, w1, w2 = M[0, 0], M1[0, 0], M2[0, 0]
-    N = M / w
-    N1 = (M1 - w1 * N) / w
-    N2 = (M2 - 2 * w1 * N1 - w2 * N) / w
-    return N, N1, N2
+    return common.normalized_jets(M, M1, M2)
 
 
 def evaluate(breaks: np.ndarray, segs: np.ndarray, t) -> np.ndarray:
