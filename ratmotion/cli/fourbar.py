@@ -266,18 +266,13 @@ def _synthesis(ctx: Any, data: dict) -> dict:
     out["starts"] = _whole(ctx, syn, "starts", 1, _MAX_STARTS, out["starts"])
     out["seed"] = _whole(ctx, syn, "seed", 0, 2**63 - 1, out["seed"])
     out["motion_samples"] = _whole(ctx, syn, "motion_samples", 5, _MAX_RESAMPLE, out["motion_samples"])
-    if "motion_fit" in syn:
-        v = syn["motion_fit"]
-        if v not in ("samples", "continuous"):
-            ctx.add("synthesis.motion_fit", f'expected "samples" or "continuous", got {v!r}')
-        else:
-            out["motion_fit"] = v
-    if "residual" in syn:
-        v = syn["residual"]
-        if v not in ("algebraic", "normal"):
-            ctx.add("synthesis.residual", f'expected "algebraic" or "normal", got {v!r}')
-        else:
-            out["residual"] = v
+    for key, choices in (("motion_fit", ("samples", "continuous")), ("residual", ("algebraic", "normal"))):
+        if key in syn:
+            v = syn[key]
+            if v not in choices:
+                ctx.add(f"synthesis.{key}", f'expected "{choices[0]}" or "{choices[1]}", got {v!r}')
+            else:
+                out[key] = v
     for k in ("motion_samples", "motion_fit"):
         if k in syn and "motion" not in data:
             ctx.add(f"synthesis.{k}", "only with motion = FILE")
