@@ -362,6 +362,13 @@ class _Problem3D:
         k, ob = self.exact.first_hit(evaluate_segments(self.br, self.C, ts), self.clearance)
         return (float(ts[k]), ob) if k >= 0 else (np.inf, -1)
 
+    def timed_hits_at(self, ts: NDArray) -> tuple[float, int, float]:
+        """:meth:`hits_at` and the seconds it took per pose tested (the first hit stops it)."""
+        t0 = _now()
+        t, ob = self.hits_at(ts)
+        done = int(np.searchsorted(ts, t)) + 1 if np.isfinite(t) else ts.size
+        return t, ob, (_now() - t0) / done
+
 
 @dataclass(frozen=True, eq=False)
 class _Items:
@@ -747,10 +754,7 @@ def _verdict_loop(pb: _Problem3D, items: _Items, t_w: float, ob_w: int, open_fro
         ts = ts[(ts < t_w) & ~np.isin(ts, tested)]  # (body-part splits keep their times)
         tested = np.union1d(tested, ts)
         if ts.size:
-            t_exact = _now()
-            t, ob = pb.hits_at(ts)
-            done = int(np.searchsorted(ts, t)) + 1 if np.isfinite(t) else ts.size  # (poses tested)
-            pose_s = (_now() - t_exact) / done
+            t, ob, pose_s = pb.timed_hits_at(ts)
             if np.isfinite(t):
                 t_w, ob_w = t, ob
         items, open_from = _moot(pb, items, t_w, open_from)
@@ -863,9 +867,7 @@ def certify_bezier3d(
     early = EARLY_SAMPLES_MESH if solid.kind == "mesh" and not solid.convex else EARLY_SAMPLES
     ts = ta + (tb - ta) * np.arange(early + 1) / early
     ts[0], ts[-1] = ta, tb
-    t_exact = _now()
-    t_w, ob_w = pb.hits_at(ts)
-    pose_s = (_now() - t_exact) / (int(np.searchsorted(ts, t_w)) + 1 if np.isfinite(t_w) else ts.size)
+    t_w, ob_w, pose_s = pb.timed_hits_at(ts)
     if t_w == ta:
         return Certificate("collision", None, t_w, ob_w, 0.0, CheckStats(0, 0, 0), _now() - start, (ta, tb))
     if not np.isfinite(t_w):
