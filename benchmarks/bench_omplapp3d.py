@@ -13,6 +13,9 @@ files are read where they are, never copied), one row:
 - OMPL's plan time: RRTConnect on SE(3) with a python-fcl discrete validity checker at OMPL's
   default resolution, the median over the seeds (time limit: the ``.cfg``'s ``[benchmark]
   time_limit``, capped by ``--cap`` when given);
+- whether OMPL's own solution paths (as ``solve`` returns them) are truly free: every segment
+  certified (:func:`ompl_path_verdicts`) and sampled densely with python-fcl, a certified
+  collision confirmed by fcl at its witness pose;
 - ratmotion's plan time (:func:`~ratmotion.planning.planner.keyframes.plan_scene`, RRTConnect,
   the same seeds and limit), how many seeds ended certified free, and ratmotion / OMPL.
   Medians count a run that found nothing at its full time, so a ratio means a speed ratio
@@ -23,8 +26,9 @@ ratmotion's planning are skipped (the row says so), except for the problems name
 ``--all-seeds``; ``--budget`` caps the whole run (problems
 past it are checked but not planned).  Run:
 ``.venv/bin/python benchmarks/bench_omplapp3d.py [OMPLAPP_RESOURCES_DIR] [--seeds 5]
-[--check-limit 60] [--budget 1500] [--cap S] [--all-seeds NAME ...] [--only NAME ...]``
-(prints a Markdown table).
+[--check-limit 60] [--budget 1500] [--cap S] [--all-seeds NAME ...] [--only NAME ...]
+[--ompl-cpu]`` (prints a Markdown table).  With ``--ompl-cpu`` OMPL's limit and times are CPU
+seconds of the process, so that a planner on a loaded machine gets its whole limit.
 """
 
 from __future__ import annotations
@@ -42,7 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PROBLEMS", "main", "shipped_path_collisions", "ompl_plan_seconds"]
+__all__ = ["PROBLEMS", "PATH_SAMPLES", "main", "shipped_path_collisions", "ompl_plan_seconds",
+           "ompl_path_verdicts"]
 
 #: The 3-D problems, in table order.
 PROBLEMS = ("Easy", "Twistycool", "Twistycooler", "Apartment", "Apartment_hard", "Home",
@@ -117,9 +122,13 @@ def shipped_path_collisions(toml: Path, states: np.ndarray) -> tuple[int, int]:
     return int(n_fcl), int(n_rm)
 
 
-def ompl_plan_seconds(toml: Path, seed: int, time_limit: float) -> tuple[float, bool]:
+def ompl_plan_seconds(toml: Path, seed: int, time_limit: float, cpu: bool = False
+                      ) -> tuple[float, bool, np.ndarray | None]:
     """OMPL RRTConnect on SE(3) within the scene's workspace bounds, python-fcl discrete
-    validity at the default resolution: (seconds of ``solve``, exact solution found)."""
+    validity at the default resolution: (seconds of ``solve``, exact solution found, the
+    solution path's states (k, 7) ``x y z qx qy qz qw`` as ``solve`` returns it, unsimplified,
+    or None).  With ``cpu``, ``time_limit`` and the seconds are this process's CPU time (a
+    planner sharing a loaded machine is not cut short by the time it waits for a core)."""
     import fcl
     from ompl import base as ob, geometric as og, util as ou
 
@@ -150,10 +159,71 @@ def ompl_plan_seconds(toml: Path, seed: int, time_limit: float) -> tuple[float, 
         states.append(st)
     ss.setStartAndGoalStates(states[0], states[1])
     ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
-    t0 = time.perf_counter()
-    ss.solve(float(time_limit))
-    seconds = time.perf_counter() - t0
-    return seconds, bool(ss.haveExactSolutionPath())
+    clock = time.process_time if cpu else time.perf_counter
+    t0 = clock()
+    if cpu:
+        end = t0 + float(time_limit)
+        ss.solve(ob.PlannerTerminationCondition(lambda: bool(clock() > end)))
+    else:
+        ss.solve(float(time_limit))
+    seconds = clock() - t0
+    if not ss.haveExactSolutionPath():
+        return seconds, False, None
+    path = ss.getSolutionPath()
+    states = []
+    for i in range(path.getStateCount()):
+        st = path.getState(i)
+        r = st.rotation()
+        states.append([st.getX(), st.getY(), st.getZ(), r.x, r.y, r.z, r.w])
+    return seconds, True, np.array(states, float)
+
+
+#: Poses per segment of OMPL's own solution path sampled by :func:`ompl_path_verdicts` (the
+#: segments' straight position and slerp, as OMPL interpolates SE(3)).
+PATH_SAMPLES = 2000
+
+
+def ompl_path_verdicts(toml: Path, states: np.ndarray) -> dict:
+    """Whether OMPL's own solution path (``states`` (k, 7)) is truly free in the scene: each
+    segment certified by :func:`~ratmotion.planning.planner.certified_segments.certify_segment`
+    (``free`` / ``collision`` / ``undecided``), and, independently, sampled at
+    :data:`PATH_SAMPLES` evenly spaced poses of OMPL's interpolation (numpy position, scipy's
+    ``Slerp``) with python-fcl on the BVHs of :func:`_fcl_pair`; a certified collision is
+    confirmed when fcl finds the contact at the certificate's witness pose.  Returns the
+    counts ``free, collision, undecided``, ``confirmed`` (collisions whose witness fcl
+    confirms), ``sampled_colliding`` (segments where sampling finds a contact) and
+    ``free_but_sampled`` (segments certified free where sampling finds one: must be 0)."""
+    import fcl
+    from scipy.spatial.transform import Rotation, Slerp
+
+    from ratmotion.planning.planner.certified_segments import certify_segment, segment_geometry
+    from ratmotion.planning.scene.convert import scene_geometry
+    from ratmotion.planning.scene.loader import load_scene
+
+    robot, env = _fcl_pair(toml)
+    geometry = segment_geometry(*scene_geometry(load_scene(toml)), 0.0)
+
+    def fcl_hit(x, q) -> bool:
+        robot.setTransform(fcl.Transform(_wxyz(q), np.asarray(x, float)))
+        return fcl.collide(robot, env, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+
+    out = dict.fromkeys(("free", "collision", "undecided", "confirmed", "sampled_colliding",
+                         "free_but_sampled"), 0)
+    u = np.linspace(0.0, 1.0, PATH_SAMPLES + 1)
+    for a, b in zip(states[:-1], states[1:]):
+        cert = certify_segment(geometry, a, b, first=True)
+        out[cert.verdict] += 1
+        rots = Rotation.from_quat(np.stack([a[3:7], b[3:7]]))
+        R = Slerp([0.0, 1.0], rots)(u).as_quat()
+        X = a[None, :3] + u[:, None] * (b[:3] - a[:3])[None]
+        sampled = any(fcl_hit(x, q) for x, q in zip(X, R))
+        out["sampled_colliding"] += sampled
+        out["free_but_sampled"] += sampled and cert.verdict == "free"
+        if cert.verdict == "collision":
+            t = float(cert.t_hit)
+            q = Slerp([0.0, 1.0], rots)([t]).as_quat()[0]
+            out["confirmed"] += fcl_hit(a[:3] + t * (b[:3] - a[:3]), q)
+    return out
 
 
 def _time_limit(cfg: Path, cap: float) -> float:
@@ -214,12 +284,16 @@ def _problem_row(root: Path, name: str, tmp: Path, args, planning: bool) -> dict
     row["limit"] = limit
     ompl = []
     for seed in range(args.seeds):
-        ompl.append(ompl_plan_seconds(toml, seed, limit))
+        ompl.append(ompl_plan_seconds(toml, seed, limit, cpu=args.ompl_cpu))
         if seed == 0 and not ompl[0][1] and name not in args.all_seeds:
             break
-    row["ompl_solved"] = sum(ok for _, ok in ompl)
+    row["ompl_solved"] = sum(ok for _, ok, _ in ompl)
     row["ompl_runs"] = len(ompl)
-    row["ompl_s"] = statistics.median(s for s, _ in ompl)
+    row["ompl_s"] = statistics.median(s for s, _, _ in ompl)
+    verdicts = [ompl_path_verdicts(toml, st) for _, ok, st in ompl if ok]
+    row["ompl_paths"] = {k: sum(v[k] for v in verdicts) for k in verdicts[0]} if verdicts else None
+    row["ompl_paths_free"] = sum(v["collision"] == 0 and v["undecided"] == 0 for v in verdicts)
+    row["ompl_paths_colliding"] = sum(v["sampled_colliding"] > 0 or v["confirmed"] > 0 for v in verdicts)
     if row["ompl_solved"] == 0 or (not ompl[0][1] and name not in args.all_seeds):
         row["plan"] = ("skipped (OMPL found no exact path)" if row["ompl_solved"] == 0
                        else "skipped (OMPL seed 0 found no exact path)")
@@ -238,18 +312,27 @@ def _problem_row(root: Path, name: str, tmp: Path, args, planning: bool) -> dict
 
 
 HEADER = ("| problem | triangles env / robot | straight check | check s | shipped path colliding "
-          "(fcl / ratmotion) | OMPL plan s (solved) | ratmotion plan s (certified) | ratio |")
+          "(fcl / ratmotion) | OMPL plan s (solved) | OMPL's paths truly free | ratmotion plan s (certified) "
+          "| ratio |")
 
 
 def _cell(row: dict) -> str:
     if "error" in row:
-        return f"| {row['problem']} | {row['error']} | | | | | | |"
+        return f"| {row['problem']} | {row['error']} | | | | | | | |"
     path = (f"{row['path_fcl']} / {row['path_rm']} of {row['path_states']}"
             if "path_states" in row else "no .path")
     if "ompl_s" in row:
         ompl = f"{row['ompl_s']:.2f} ({row['ompl_solved']}/{row['ompl_runs']}, limit {row['limit']:g})"
     else:
         ompl = row.get("plan", "")
+    paths = ""
+    if row.get("ompl_paths"):
+        v = row["ompl_paths"]
+        paths = (f"{row['ompl_paths_free']} of {row['ompl_solved']} certified free, "
+                 f"{row['ompl_paths_colliding']} colliding (segments: {v['free']} free, "
+                 f"{v['collision']} collision, {v['confirmed']} confirmed by fcl, {v['undecided']} "
+                 f"undecided; sampled colliding {v['sampled_colliding']}, of them certified free "
+                 f"{v['free_but_sampled']})")
     if "rm_s" in row:
         rm = f"{row['rm_s']:.2f} ({row['rm_free']}/{row['rm_runs']})"
         every = row["ompl_solved"] == row["ompl_runs"] and row["rm_free"] == row["rm_runs"]
@@ -258,7 +341,7 @@ def _cell(row: dict) -> str:
         rm = row.get("plan", "") if "ompl_s" in row else ""
         ratio = ""
     return (f"| {row['problem']} | {row['tri_env']} / {row['tri_robot']} | {row['check']} | "
-            f"{row['check_s']:.1f} | {path} | {ompl} | {rm} | {ratio} |")
+            f"{row['check_s']:.1f} | {path} | {ompl} | {paths} | {rm} | {ratio} |")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -276,6 +359,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="problems planned with every seed even when OMPL's seed 0 fails "
                          "(ratmotion plans them when OMPL solved any seed)")
     ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--ompl-cpu", action="store_true",
+                    help="OMPL's time limit and times in CPU seconds (steady on a shared machine)")
     args = ap.parse_args(argv)
     if args.resources is None:
         if not os.environ.get("OMPLAPP_RESOURCES_DIR"):
@@ -288,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
     names = [n for n in PROBLEMS if args.only is None or n in args.only]
     t_start = time.perf_counter()
     print(HEADER)
-    print("|" + "---|" * 8)
+    print("|" + "---|" * 9)
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             planning = time.perf_counter() - t_start < args.budget
