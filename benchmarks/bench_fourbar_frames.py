@@ -1,5 +1,5 @@
 """Frame independence, recovery and monotonicity in starts of the spherical four-bar synthesis
-(ASME 1998, problem 2; ``ratmotion.motions.fourbar.synthesize_fourbar``).
+(ASME 1998, problem 2; ``ratmotion.motions.fourbar_synthesis.synthesize_fourbar``).
 
 Data: the generator of ``tests/test_fourbar_frames.py`` (``random_cases``): ``--cases`` random
 linkages (link angles uniform in [5, 85] degrees, random fixed and body frames), 10 positions
@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from test_fourbar_frames import link_angles_match, random_cases, rotate_body, rotate_world  # noqa: E402
 
-from ratmotion.motions.fourbar import synthesize_fourbar  # noqa: E402
+from ratmotion.motions.fourbar_synthesis import synthesize_fourbar  # noqa: E402
 
 __all__ = ["main"]
 

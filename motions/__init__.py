@@ -14,8 +14,11 @@ result type of every interpolation scheme), :mod:`.planar` (kinematic mappings,
 :class:`PlanarMotion`), :mod:`.interpolate` (schemes by name), :mod:`.quartic` (Wagner's C2
 quartic scheme; its steps in :mod:`.quartic_estimate`, :mod:`.quartic_insert`,
 :mod:`.quartic_lambda` and :mod:`.quartic_bezier`), :mod:`.quaternion` and :mod:`.spatial` (spherical and spatial motions),
-:mod:`.fourbar` (spherical four-bars; normal-distance fitting in :mod:`.fourbar_fit`, the image
-curve's classification in :mod:`.fourbar_classify`), :mod:`.motion_json` (the JSON form),
+:mod:`.fourbar` (spherical four-bars: dyads, the linkage, its loops and Grashof types; the
+paper's problems on it in :mod:`.fourbar_approximation` (problem 1 and its certified bound),
+:mod:`.fourbar_synthesis` (problem 2, with normal-distance fitting in :mod:`.fourbar_fit`) and
+:mod:`.fourbar_constrained` (problem 3, the constraint residuals); the image curve's
+classification in :mod:`.fourbar_classify`), :mod:`.motion_json` (the JSON form),
 :mod:`.intersections` (certified trajectory intersections, Remark 2), :mod:`.control_structure`
 (control positions from other forms of a motion, Corollary 1; quasi-elliptic maps); errors in
 :mod:`ratmotion.errors`.

@@ -1,7 +1,7 @@
 """Normal-distance fitting of spherical RR dyads (ASME 1998, problem 2; Ravani & Roth 1983/84).
 
 The dyad constraint of eq. 16 is the quadric ``f(Q) = Q^T [F] Q = 0`` of eqs. 17-18 in the image
-space.  :func:`ratmotion.motions.fourbar.fit_dyads` fits dyads by least squares on the
+space.  :func:`ratmotion.motions.fourbar_synthesis.fit_dyads` fits dyads by least squares on the
 *algebraic* residual ``f(q)`` (``q`` a unit quaternion).  Ravani and Roth fit by the *normal*
 distance instead: the residual of a displacement ``q`` is its first-order geometric distance to
 the constraint surface ``f = 0`` on the unit sphere ``S^3`` of quaternions,
@@ -173,7 +173,7 @@ def _tangent_basis(v: NDArray) -> NDArray:
 def _damping_step(ok: NDArray, e: NDArray, en: NDArray, lam: NDArray,
                   active: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     """The bookkeeping of one batched Levenberg-Marquardt step (this module's and
-    ``fourbar``'s pivot refinements): the costs ``e`` where the trial ``en`` was accepted
+    ``fourbar_synthesis``'s pivot refinements): the costs ``e`` where the trial ``en`` was accepted
     (``ok``), the damping ``lam`` divided by 3 there and multiplied by 4 elsewhere (within
     [1e-12, 1e12]), and the problems still ``active`` (neither stalled nor at the largest
     damping)."""

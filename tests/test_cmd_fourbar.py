@@ -225,7 +225,7 @@ def test_constrained_motion_in_the_json_output(tmp_path, capsys):
 
 
 def _motion_file(tmp_path):
-    from ratmotion.motions.fourbar import approximate_fourbar
+    from ratmotion.motions.fourbar_approximation import approximate_fourbar
 
     lk, _ = _ground_truth()
     ap = approximate_fourbar(lk, 1e-3)

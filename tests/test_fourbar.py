@@ -13,26 +13,27 @@ from scipy.spatial.transform import Rotation
 from ratmotion.errors import InterpolationError, InvalidInputError
 from ratmotion.motions.spatial import interpolate_spherical
 from ratmotion.motions.fourbar import (
-    WEIGHT_FLOOR,
     Dyad,
     SphericalFourBar,
-    approximate_fourbar,
     canonical_dyad,
     crank_by_position_analysis,
     dyad_distance,
     dyad_equivalents,
     dyad_matrix,
-    fit_dyads,
     grashof_type,
     image_distance,
     joint_rotatable,
     quat_to_matrix,
+    representative_angles,
+)
+from ratmotion.motions.fourbar_approximation import approximate_fourbar
+from ratmotion.motions.fourbar_constrained import WEIGHT_FLOOR, constrained_motion
+from ratmotion.motions.fourbar_synthesis import (
+    fit_dyads,
     reach_order,
     branch_defects,
     orient_linkage,
-    constrained_motion,
     synthesize_from_motion,
-    representative_angles,
     synthesize_fourbar,
     synthesize_resampled,
 )

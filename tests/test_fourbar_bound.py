@@ -11,9 +11,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from ratmotion.errors import InvalidInputError
-from ratmotion.motions import fourbar as fb
+from ratmotion.motions import fourbar_approximation as fa
 from ratmotion.motions.bspline import de_casteljau_split
-from ratmotion.motions.fourbar import SphericalFourBar, approximate_fourbar, approximation_bound
+from ratmotion.motions.fourbar import SphericalFourBar
+from ratmotion.motions.fourbar_approximation import approximate_fourbar, approximation_bound
 from ratmotion.motions.quaternion import align_signs
 
 DEG = np.pi / 180.0
@@ -62,8 +63,8 @@ def _fd_ratios(lk, lp, n=1000, sub=20):
     fd_acc = np.zeros(n)
     np.maximum.at(fd_acc, cell[1:], acc)  # the second difference centred at uu[1:-1]
     # a step may reach into the next interval: bound it by both neighbours
-    sb = fb.coupler_speed_bound(lk, lp, edges[:-1], edges[1:])
-    ab = fb.coupler_acceleration_bound(lk, lp, edges[:-1], edges[1:])
+    sb = fa.coupler_speed_bound(lk, lp, edges[:-1], edges[1:])
+    ab = fa.coupler_acceleration_bound(lk, lp, edges[:-1], edges[1:])
     sb2 = np.maximum(sb, np.roll(sb, -1))
     ab2 = np.maximum(ab, np.maximum(np.roll(ab, -1), np.roll(ab, 1)))
     return sb2 / np.maximum(fd_speed, 1e-300), ab2 / np.maximum(fd_acc, 1e-300)
@@ -83,14 +84,14 @@ def test_halved_bounds_are_caught(monkeypatch):
     is attained to within 10 % on the double crank, the acceleration bound to within a factor
     1.9 on the rocker through 0."""
     lk, lp = _loop("double-crank")
-    speed = fb.coupler_speed_bound
-    monkeypatch.setattr(fb, "coupler_speed_bound", lambda *a: 0.5 * speed(*a))
+    speed = fa.coupler_speed_bound
+    monkeypatch.setattr(fa, "coupler_speed_bound", lambda *a: 0.5 * speed(*a))
     rs, _ = _fd_ratios(lk, lp)
     assert rs.min() < 1.0
     monkeypatch.undo()
     lk, lp = _loop("rocker through 0")
-    acc = fb.coupler_acceleration_bound
-    monkeypatch.setattr(fb, "coupler_acceleration_bound", lambda *a: 0.5 * acc(*a))
+    acc = fa.coupler_acceleration_bound
+    monkeypatch.setattr(fa, "coupler_acceleration_bound", lambda *a: 0.5 * acc(*a))
     _, ra = _fd_ratios(lk, lp)
     assert ra.min() < 1.0
 
@@ -180,10 +181,10 @@ def test_every_interval_bound_holds(name):
         left, right = de_casteljau_split(ctrl, 0.5, axis=1)
         tm = 0.5 * (t0 + t1)
         ctrl, t0, t1 = np.concatenate([left, right]), np.concatenate([t0, tm]), np.concatenate([tm, t1])
-    var = fb._table_variation(ap.table_t, ap.table_u)
+    var = fa._table_variation(ap.table_t, ap.table_u)
     pts = np.array([[0.0, 0.0, 1.0], [1.5, 0.5, 0.0]])
-    up_i, _, _ = fb._interval_bounds(lk, ap.loop, ap.table_t, ap.table_u, ctrl, t0, t1, "image", None, var)
-    up_p, _, _ = fb._interval_bounds(lk, ap.loop, ap.table_t, ap.table_u, ctrl, t0, t1, "points", pts, var)
+    up_i, _, _ = fa._interval_bounds(lk, ap.loop, ap.table_t, ap.table_u, ctrl, t0, t1, "image", None, var)
+    up_p, _, _ = fa._interval_bounds(lk, ap.loop, ap.table_t, ap.table_u, ctrl, t0, t1, "points", pts, var)
     s = np.linspace(0.0, 1.0, 40)
     t = (t0[:, None] + (t1 - t0)[:, None] * s).ravel()
     di = _image_error(ap)(t).reshape(len(t0), -1).max(axis=1)

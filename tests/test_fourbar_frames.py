@@ -13,14 +13,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from ratmotion.errors import InvalidInputError
-from ratmotion.motions.fourbar import (
-    SphericalFourBar,
-    canonical_frames,
-    dyad_distance,
-    fit_dyads,
-    representative_angles,
-    synthesize_fourbar,
-)
+from ratmotion.motions.fourbar import SphericalFourBar, dyad_distance, representative_angles
+from ratmotion.motions.fourbar_synthesis import canonical_frames, fit_dyads, synthesize_fourbar
 
 __all__ = ["random_cases", "link_angles_match", "rotate_body", "rotate_world"]
 

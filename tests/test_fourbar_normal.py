@@ -13,21 +13,15 @@ from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation
 
 from ratmotion.errors import InvalidInputError
-from ratmotion.motions.fourbar import (
-    dyad_distance,
-    dyad_matrix,
-    fit_dyads,
-    normal_constraint_residual,
-    synthesize_fourbar,
-    synthesize_from_motion,
-    synthesize_resampled,
-)
+from ratmotion.motions.fourbar import dyad_distance, dyad_matrix
+from ratmotion.motions.fourbar_constrained import normal_constraint_residual
 from ratmotion.motions.fourbar_fit import (
     dyad_normal_residual,
     dyad_surface_distance,
     quadric_normal_residual,
     refine_normal,
 )
+from ratmotion.motions.fourbar_synthesis import fit_dyads, synthesize_fourbar, synthesize_from_motion, synthesize_resampled
 from ratmotion.motions.spatial import interpolate_spherical
 from test_fourbar_frames import link_angles_match, random_cases, rotate_body, rotate_world
 

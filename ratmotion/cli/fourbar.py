@@ -18,13 +18,13 @@ then driven), ``link_angles_deg`` ({driving, coupler, driven, fixed}: the repres
 driving, coupler and fixed angles <= 90 degrees), ``type``, ``average_error_rad``,
 ``order_defect``, ``branch_defect``, ``order``, ``residual`` (the fit's), ``seconds``.
 
-``approximate`` (problem 1 of the paper, ``fourbar.approximate_fourbar``): the linkage is
+``approximate`` (problem 1 of the paper, ``fourbar_approximation.approximate_fourbar``): the linkage is
 LINKAGE, a JSON file as ``fourbar FILE --json`` prints it (its ``dyads``), or
 ``--link-angles`` (driving, coupler, driven, fixed, degrees; the standard placement of
 ``SphericalFourBar.from_link_angles``); ``--tolerance`` (rad, default 1e-3), ``--loop``,
 ``--certified`` (spans doubled until the certified bound meets the tolerance), ``--point X Y Z``
 (repeatable) or ``--radius R`` for the body-point bound, ``--write FILE`` (the motion's JSON).
-It prints the spans, the sampled error and the certified bound (``fourbar.approximation_bound``);
+It prints the spans, the sampled error and the certified bound (``fourbar_approximation.approximation_bound``);
 exit code 0, 1 when the tolerance is not met with the largest number of spans, 2 on invalid
 input.
 """
@@ -320,7 +320,7 @@ def parse_fourbar(data: Any, name: str = "<input>", base: Path | None = None) ->
         raise FourBarFileError(*ctx.problems)
     times = None
     if motion is not None:
-        from ratmotion.motions.fourbar import motion_samples
+        from ratmotion.motions.fourbar_synthesis import motion_samples
 
         times, q = motion_samples(motion, syn["motion_samples"])
     else:
@@ -354,7 +354,7 @@ def load_fourbar_file(path: str | Path) -> FourBarInput:
 
 def constrained_to_json(cm: Any) -> dict[str, Any]:
     """The ``constrained_motion`` member of the ``--json`` object (a
-    ``fourbar.ConstrainedMotion``)."""
+    ``fourbar_constrained.ConstrainedMotion``)."""
     return {
         "motion": cm.motion.to_json_dict(),
         "times": cm.times.tolist(),
@@ -380,7 +380,7 @@ def result_to_json(result: Any, seconds: float) -> dict[str, Any]:
             "residual": None,
             "seconds": seconds,
         }
-    rep = result.linkage  # already the label-free representative (fourbar.orient_linkage)
+    rep = result.linkage  # already the label-free representative (fourbar_synthesis.orient_linkage)
     a, b, c, g = result.link_angles_deg
     return {
         "dyads": [
@@ -495,7 +495,7 @@ def load_linkage_file(path: str | Path) -> Any:
 
 
 def approximation_to_json(ap: Any, seconds: float, write: str | None = None) -> dict[str, Any]:
-    """The ``--json`` object of ``fourbar approximate`` (a ``fourbar.FourBarApproximation``)."""
+    """The ``--json`` object of ``fourbar approximate`` (a ``fourbar_approximation.FourBarApproximation``)."""
     a, b, c, g = (math.degrees(x) for x in ap.linkage.link_angles)
     pb = ap.point_bound
     return {
@@ -523,7 +523,8 @@ def _run_approximate(args: argparse.Namespace) -> int:
     """``fourbar approximate``: problem 1 with its certified bound."""
     from ratmotion.cli.command import check_output_path
     from ratmotion.errors import InterpolationError
-    from ratmotion.motions.fourbar import SphericalFourBar, approximate_fourbar
+    from ratmotion.motions.fourbar import SphericalFourBar
+    from ratmotion.motions.fourbar_approximation import approximate_fourbar
 
     t0 = perf_counter()
     if args.png is not None or getattr(args, "gif", None) is not None:
@@ -601,12 +602,8 @@ def _run_approximate(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``fourbar`` (or ``fourbar approximate``); returns the exit code."""
-    from ratmotion.motions.fourbar import (
-        constrained_motion,
-        synthesize_fourbar,
-        synthesize_from_motion,
-        synthesize_resampled,
-    )
+    from ratmotion.motions.fourbar_constrained import constrained_motion
+    from ratmotion.motions.fourbar_synthesis import synthesize_fourbar, synthesize_from_motion, synthesize_resampled
 
     if args.file == "approximate":
         return _run_approximate(args)
