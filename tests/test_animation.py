@@ -1,4 +1,5 @@
-"""Animations (ratmotion.pictures.animation): the frame schedule against closed forms, and the
+"""Animations (ratmotion.pictures: animation, fourbar_animation, and frames, encoders and
+frame_drawing beneath them): the frame schedule against closed forms, and the
 GIF as pillow reads it back: frame count and size within their budgets, frames that differ, the
 body's pixels where the motion puts it (centroid of body-coloured pixels against the start and
 goal poses mapped by the frame's pixel map, itself checked on an obstacle's pixels), the trail
@@ -14,6 +15,8 @@ from PIL import Image
 
 from ratmotion.errors import InvalidInputError
 from ratmotion.pictures import animation as anim
+from ratmotion.pictures import encoders, fourbar_animation, frame_drawing
+from ratmotion.pictures.frames import FPS, MAX_FRAMES, frame_schedule
 from ratmotion.planning.planner.timing import Retiming
 from ratmotion.planning.scene.loader import parse_scene
 from ratmotion.planning.scene.motion import scene_motion
@@ -74,7 +77,7 @@ def body_pixels(frame: np.ndarray) -> np.ndarray:
     return hue
 
 
-def pixel(a: anim.Animation, xy) -> np.ndarray:
+def pixel(a: encoders.Animation, xy) -> np.ndarray:
     return a.to_pixels @ np.r_[np.asarray(xy, float), 1.0]
 
 
@@ -88,18 +91,18 @@ class _Range:
 
 
 def test_schedule_is_uniform_in_the_parameter_at_the_natural_rate():
-    s = anim.frame_schedule(_Range(1.0, 4.0))  # 3 s at 20 fps: 61 frames of 50 ms
+    s = frame_schedule(_Range(1.0, 4.0))  # 3 s at 20 fps: 61 frames of 50 ms
     assert len(s) == 61 and s.frame_ms == 50 and s.fps == 20.0 and s.timing == "parameter"
     np.testing.assert_allclose(s.parameters, np.linspace(1.0, 4.0, 61), atol=1e-12)
     np.testing.assert_allclose(s.times, np.linspace(0.0, 3.0, 61), atol=1e-12)
     assert not s.parameters.flags.writeable
     # short motions last 2 s, long ones 10 s; the budget lowers the rate, never the duration
-    short = anim.frame_schedule(_Range(0.0, 0.5))
+    short = frame_schedule(_Range(0.0, 0.5))
     assert short.playback == 2.0 and len(short) == 41 and short.duration == 0.5
-    long = anim.frame_schedule(_Range(0.0, 60.0))
-    assert long.playback == 10.0 and len(long) == anim.MAX_FRAMES
-    assert long.frame_ms == 10 * round(10000 / (anim.MAX_FRAMES - 1) / 10)
-    few = anim.frame_schedule(_Range(0.0, 3.0), frames=7)
+    long = frame_schedule(_Range(0.0, 60.0))
+    assert long.playback == 10.0 and len(long) == MAX_FRAMES
+    assert long.frame_ms == 10 * round(10000 / (MAX_FRAMES - 1) / 10)
+    few = frame_schedule(_Range(0.0, 3.0), frames=7)
     assert len(few) == 7 and few.frame_ms == 500  # 6 intervals over 3 s
 
 
@@ -108,7 +111,7 @@ def test_schedule_follows_a_retiming_in_time():
     rt = Retiming(np.array([0.0, 2.0]), np.array([0.0, 2.0]), np.array([0.0, 2.0]),
                   np.array([1.0]), 2.0, False)
     for result in (rt, {"timing": {"retiming": rt.as_dict()}}):
-        s = anim.frame_schedule(_Range(0.0, 2.0), result=result, frames=9, duration=4.0)
+        s = frame_schedule(_Range(0.0, 2.0), result=result, frames=9, duration=4.0)
         t = np.linspace(0.0, 2.0, 9)
         assert s.timing == "retimed" and s.duration == 2.0 and s.frame_ms == 500
         np.testing.assert_allclose(s.times, t, atol=1e-12)
@@ -120,18 +123,18 @@ def test_schedule_follows_a_retiming_in_time():
                                       ({"result": {"timing": {"retiming": {"t": [0.0]}}}}, "retiming")])
 def test_schedule_refuses_bad_options(kw, word):
     with pytest.raises(InvalidInputError, match=word):
-        anim.frame_schedule(_Range(0.0, 1.0), **kw)
+        frame_schedule(_Range(0.0, 1.0), **kw)
 
 
 def test_view_direction_and_basis():
     rng = np.random.default_rng(0)
     flat = np.c_[rng.uniform(-1, 1, (200, 2)), np.zeros(200)]  # spread in x-y: seen from the top
-    d = anim.view_direction(flat)
+    d = frame_drawing.view_direction(flat)
     assert d[2] > 0.97
     line = np.c_[np.linspace(-1, 1, 50), np.zeros((50, 2))]  # along x: seen across it
-    assert abs(anim.view_direction(line)[0]) < 0.05
+    assert abs(frame_drawing.view_direction(line)[0]) < 0.05
     for direction in ([0.3, -0.5, 0.8], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]):
-        B = anim.view_basis(direction)
+        B = frame_drawing.view_basis(direction)
         np.testing.assert_allclose(B @ B.T, np.eye(3), atol=1e-12)
         np.testing.assert_allclose(np.cross(B[0], B[1]), B[2], atol=1e-12)
         np.testing.assert_allclose(B[2], np.array(direction) / np.linalg.norm(direction), atol=1e-12)
@@ -203,7 +206,7 @@ def test_spatial_gif_seen_from_above_moves_the_body(tmp_path):
     out = tmp_path / "s.gif"
     a = anim.write_animation(out, scene, motion, frames=10, dpi=40, direction=[0.0, 0.0, 1.0])
     frames = frames_of(out)
-    assert a.frames == len(frames) == 10 and a.bytes <= anim.MAX_BYTES
+    assert a.frames == len(frames) == 10 and a.bytes <= encoders.MAX_BYTES
     np.testing.assert_allclose(a.view, np.eye(3), atol=1e-12)  # e1 = x, e2 = y, d = z
     for k, xy in ((0, [-1.0, 0.0]), (-1, [1.0, 0.0])):
         mask = largest_blob(body_pixels(frames[k]))
@@ -237,23 +240,23 @@ def test_size_limit_lowers_the_resolution_then_the_frames_then_refuses(tmp_path)
 
     def make(dpi, n):
         made.append((dpi, n))
-        return _Noise(dpi, n), anim.frame_schedule(_Range(0.0, 1.0), frames=n)
+        return _Noise(dpi, n), frame_schedule(_Range(0.0, 1.0), frames=n)
 
-    big = anim._write_frames(tmp_path / "big.gif", ".gif", make, 20, 100.0, 10**9)
+    big = encoders._write_frames(tmp_path / "big.gif", ".gif", make, 20, 100.0, 10**9)
     assert (big.frames, big.dpi, big.width) == (20, 100.0, 40) and made == [(100.0, 20)]
     # a quarter of the size: the resolution goes down, the frames stay
     made.clear()
-    small = anim._write_frames(tmp_path / "small.gif", ".gif", make, 20, 100.0, big.bytes // 4)
+    small = encoders._write_frames(tmp_path / "small.gif", ".gif", make, 20, 100.0, big.bytes // 4)
     assert small.bytes == (tmp_path / "small.gif").stat().st_size <= big.bytes // 4
     assert small.frames == 20 and small.dpi < 55 and all(n == 20 for _, n in made)
     assert [d for d, _ in made] == sorted((d for d, _ in made), reverse=True)
     # below what the lowest resolution gives: fewer frames, never fewer than MIN_FRAMES
     made.clear()
-    at_min = anim._write_frames(tmp_path / "few.gif", ".gif", make, 40, 100.0, big.bytes // 8)
-    assert at_min.dpi == anim.MIN_DPI and anim.MIN_FRAMES <= at_min.frames < 40
+    at_min = encoders._write_frames(tmp_path / "few.gif", ".gif", make, 40, 100.0, big.bytes // 8)
+    assert at_min.dpi == encoders.MIN_DPI and encoders.MIN_FRAMES <= at_min.frames < 40
     assert at_min.bytes <= big.bytes // 8
     with pytest.raises(InvalidInputError, match="max_bytes = 100"):
-        anim._write_frames(tmp_path / "none.gif", ".gif", make, 20, 100.0, 100)
+        encoders._write_frames(tmp_path / "none.gif", ".gif", make, 20, 100.0, 100)
     assert not (tmp_path / "none.gif").exists()
 
 
@@ -269,7 +272,7 @@ def test_bad_targets_and_inputs(tmp_path):
     with pytest.raises(InvalidInputError, match="max_bytes"):
         anim.write_animation(tmp_path / "a.gif", scene, motion, max_bytes=0)
     assert not (tmp_path / "a.gif").exists()
-    assert math.isclose(anim.FPS, 20.0)
+    assert math.isclose(FPS, 20.0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -282,7 +285,7 @@ def test_mp4_decodes_to_the_gif_frames(tmp_path):
     the GIF's frame of the same schedule (H.264 is lossy: mean difference a few levels)."""
     import imageio_ffmpeg
 
-    assert anim.mp4_available()
+    assert encoders.mp4_available()
     scene, motion = scene_of(PLANAR, tmp_path)
     g = anim.write_animation(tmp_path / "a.gif", scene, motion, frames=6, dpi=40)
     m = anim.write_animation(tmp_path / "a.mp4", scene, motion, frames=6, dpi=40)
@@ -337,11 +340,11 @@ def test_fourbar_animation_follows_the_coupler_point(tmp_path):
     loop = linkage.loops()[0]
     given = linkage.loop_positions(loop, np.array([0.1, 0.3, 0.5]))
     out = tmp_path / "f.gif"
-    a = anim.write_fourbar_animation(out, linkage, given, frames=9, dpi=40, duration=2.0)
+    a = fourbar_animation.write_fourbar_animation(out, linkage, given, frames=9, dpi=40, duration=2.0)
     frames = frames_of(out)
-    assert a.frames == len(frames) == 9 and a.frame_ms == 250 and a.bytes <= anim.MAX_BYTES
+    assert a.frames == len(frames) == 9 and a.frame_ms == 250 and a.bytes <= encoders.MAX_BYTES
     c = (linkage.p1 + linkage.p2) / np.linalg.norm(linkage.p1 + linkage.p2)
-    point = 255 * np.array(anim.FOURBAR_COLORS["point"])
+    point = 255 * np.array(fourbar_animation.FOURBAR_COLORS["point"])
     checked = 0
     for k in range(9):  # one cycle from the first given position: u = 0.1 + k / 8
         q = linkage.loop_positions(loop, np.array([0.1 + k / 8]))[0]
@@ -360,7 +363,7 @@ def test_decimate_keeps_the_shape_with_fewer_faces():
     import trimesh
 
     sphere = trimesh.creation.icosphere(subdivisions=5)  # 20480 faces
-    V, F = anim.decimate(sphere.vertices, sphere.faces, 2000)
+    V, F = frame_drawing.decimate(sphere.vertices, sphere.faces, 2000)
     assert 200 < len(F) <= 2000 and F.min() >= 0 and F.max() < len(V)
     assert np.all((F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2]))
     assert np.abs(np.linalg.norm(V, axis=1) - 1).max() < 0.05  # cluster means near the sphere
@@ -368,5 +371,5 @@ def test_decimate_keeps_the_shape_with_fewer_faces():
     outward = np.einsum("ij,ij->i", np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), t.mean(axis=1))
     assert np.mean(outward > 0) > 0.99  # orientation kept
     small = trimesh.creation.box()
-    V2, F2 = anim.decimate(small.vertices, small.faces, 100)
+    V2, F2 = frame_drawing.decimate(small.vertices, small.faces, 100)
     np.testing.assert_array_equal(F2, small.faces)

@@ -650,7 +650,7 @@ def run(args: argparse.Namespace) -> int:
 
         draw_fourbar(result.linkage, inp.quats, args.png)
     if result is not None and args.gif:
-        from ratmotion.pictures.animation import write_fourbar_animation
+        from ratmotion.pictures.fourbar_animation import write_fourbar_animation
 
         try:
             write_fourbar_animation(args.gif, result.linkage, inp.quats)

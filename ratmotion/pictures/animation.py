@@ -1,15 +1,11 @@
 """Animations of motions: the body moving along its motion over the obstacles, with the trail of
-the region it has swept so far (GIF; MP4 where an encoder is available).
+the region it has swept so far (GIF; MP4 where an encoder is available), written by
+:func:`write_animation`.
 
-A frame schedule (:func:`frame_schedule`) turns the motion's timing into frames: a motion whose
-parameter is time (a scene's ``[motion] times``, a time-scaled plan, ``timing.time_scale``,
-eq. T3) is shown at that timing, uniform in its parameter; a plan re-timed by
-``timing.optimal_retiming`` (``PlanResult.report["timing"]["retiming"]``) at the re-timing's
-``s(t)``.  The animation lasts the motion's duration clipped to :data:`DURATION_RANGE` seconds,
-at :data:`FPS` frames a second and at most :data:`MAX_FRAMES` frames.
-
+The frames follow the motion's timing (:func:`~ratmotion.pictures.frames.frame_schedule`).
 Each frame is composed from three layers drawn with matplotlib's Agg renderer on figures of one
-size and one data transform, so that nothing static is drawn twice:
+size and one data transform, so that nothing static is drawn twice
+(:mod:`ratmotion.pictures.frame_drawing`):
 
 * the background (obstacles, workspace, the reference point's path, start and goal, the axes),
   drawn once;
@@ -21,19 +17,14 @@ size and one data transform, so that nothing static is drawn twice:
 
 Placement is vectorized over all frames and sub-samples at once (``M(t) @ p`` for every pose
 and body vertex).  Spatial scenes are drawn in an orthographic projection along a view
-direction chosen to show the motion (:func:`view_direction`): the direction, among a grid on
-the upper half sphere, along which the body's positions spread least, tie-broken towards an
-oblique default view; obstacles are shaded, depth-sorted and translucent.
-
-GIFs are written with pillow (one adaptive palette for all frames, so that unchanged pixels
-stay unchanged and pillow stores only the changed rectangle of each frame); MP4 (H.264)
-with the ffmpeg of imageio-ffmpeg.  A file larger
-than ``max_bytes`` is rendered again at a lower resolution, then with fewer frames.
+direction chosen to show the motion
+(:func:`~ratmotion.pictures.frame_drawing.view_direction`); obstacles are shaded, depth-sorted
+and translucent.  The frames are encoded and written, within a size limit, by
+:mod:`ratmotion.pictures.encoders`.
 """
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -44,36 +35,32 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ratmotion.errors import InvalidInputError
+from ratmotion.pictures.encoders import (
+    MAX_BYTES,
+    Animation,
+    _check_options,
+    _check_target,
+    _write_frames,
+)
+from ratmotion.pictures.frame_drawing import (
+    _adopt,
+    _composite,
+    _nonzero_box,
+    _normals,
+    _overlay,
+    _pixel_map,
+    _place,
+    _ring_path,
+    _shade,
+    _union_path,
+    decimate,
+    view_basis,
+    view_direction,
+)
+from ratmotion.pictures.frames import FPS, MAX_FRAMES, FrameSchedule, frame_schedule
 
-__all__ = [
-    "ANIMATION_SUFFIXES",
-    "MAX_FRAMES",
-    "MAX_BYTES",
-    "FPS",
-    "DURATION_RANGE",
-    "COLORS",
-    "FrameSchedule",
-    "Animation",
-    "frame_schedule",
-    "view_direction",
-    "view_basis",
-    "decimate",
-    "mp4_available",
-    "write_animation",
-    "FOURBAR_COLORS",
-    "write_fourbar_animation",
-]
+__all__ = ["COLORS", "write_animation"]
 
-#: Animation formats by suffix.
-ANIMATION_SUFFIXES = (".gif", ".mp4")
-#: Default frame budget.
-MAX_FRAMES = 120
-#: Default size limit of the written file (bytes).
-MAX_BYTES = 2 * 2**20
-#: Default frame rate (frames per second); lower when the frame budget binds.
-FPS = 20.0
-#: Shortest and longest animation (seconds): the motion's duration is clipped to it.
-DURATION_RANGE = (2.0, 10.0)
 #: Colours (RGB in [0, 1]) of the layers: body, trail, obstacles, contact.
 COLORS = {
     "body": (0.91, 0.47, 0.05),
@@ -88,12 +75,8 @@ COLORS = {
 TRAIL_ALPHA = 0.6
 #: Opacity of spatial obstacles.
 OBSTACLE_ALPHA = 0.55
-#: Longest hold of the last frame (ms), so that a looping GIF shows where the motion ends.
-END_HOLD_MS = 800
 #: Bodies smaller than this many pixels are ringed by a marker that moves with them.
 LOCATOR_PIXELS = 8.0
-#: Fewest frames and lowest resolution the size limit may go down to.
-MIN_FRAMES, MIN_DPI = 8, 30
 #: Most triangles drawn of the spatial obstacles together, and of the body (per frame); larger
 #: meshes are simplified for drawing (:func:`decimate`).
 MAX_OBSTACLE_FACES, MAX_BODY_FACES = 60000, 8000
@@ -101,135 +84,6 @@ MAX_OBSTACLE_FACES, MAX_BODY_FACES = 60000, 8000
 TRAIL_STEP = 0.04
 #: Most triangles of the body drawn for the trail in one frame (spatial).
 TRAIL_TRIANGLES = 12000
-
-
-# ---------------------------------------------------------------------------------------------
-# timing
-
-
-@dataclass(frozen=True)
-class FrameSchedule:
-    """When each frame is.
-
-    Attributes
-    ----------
-    parameters : (n,) float
-        The motion's parameter at each frame (read-only).
-    times : (n,) float
-        The motion's time at each frame, from 0 to ``duration`` (seconds, read-only).
-    duration : float
-        The motion's duration (seconds): the re-timing's, else the parameter range.
-    playback : float
-        How long the animation plays (seconds, the last frame's hold not counted).
-    frame_ms : int
-        Display time of each frame (milliseconds, a multiple of 10 as GIF stores it).
-    timing : str
-        ``"retimed"`` (a re-timing's ``s(t)``) or ``"parameter"`` (uniform in the parameter,
-        which is time for a time-scaled motion).
-    """
-
-    parameters: NDArray
-    times: NDArray
-    duration: float
-    playback: float
-    frame_ms: int
-    timing: str
-
-    def __post_init__(self) -> None:
-        for name in ("parameters", "times"):
-            a = np.array(getattr(self, name), dtype=float)
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
-
-    @property
-    def fps(self) -> float:
-        """Frames per second."""
-        return 1000.0 / self.frame_ms
-
-    def __len__(self) -> int:
-        return len(self.parameters)
-
-
-def _retiming(result: Any):
-    """The :class:`~ratmotion.planning.planner.timing.Retiming` a result carries, or None:
-    a Retiming itself, a plan result (``report["timing"]["retiming"]``), a ``result.json``
-    document (``["timing"]["retiming"]``) or a re-timing's ``as_dict()``."""
-    from ratmotion.planning.planner.timing import Retiming
-
-    if result is None or isinstance(result, Retiming):
-        return result
-    doc = result
-    if not isinstance(doc, Mapping):
-        doc = getattr(result, "report", None)
-        if not isinstance(doc, Mapping):
-            return None
-    if "sdot" not in doc:
-        timing = doc.get("timing")
-        doc = timing.get("retiming") if isinstance(timing, Mapping) else None
-        if not isinstance(doc, Mapping):
-            return None
-    try:
-        arrays = [np.asarray(doc[k], dtype=float) for k in ("t", "s", "sdot", "sddot")]
-        rt = Retiming(*arrays, float(doc["duration"]), bool(doc.get("uniform", False)))
-    except (KeyError, TypeError, ValueError):
-        raise InvalidInputError("result: timing.retiming: expected t, s, sdot, sddot and duration"
-                                ) from None
-    n = len(rt.s)
-    if n < 2 or any(len(a) != n for a in (rt.t, rt.sdot)) or len(rt.sddot) != n - 1 or not (
-            math.isfinite(rt.duration) and rt.duration > 0):
-        raise InvalidInputError(f"result: timing.retiming: inconsistent samples ({n} parameters)")
-    return rt
-
-
-def frame_schedule(motion: Any, *, result: Any = None, frames: int = MAX_FRAMES,
-                   fps: float = FPS, duration: float | None = None) -> FrameSchedule:
-    """The frames of an animation of ``motion``.
-
-    Parameters
-    ----------
-    motion : rational motion
-        Anything with ``t_range``.
-    result : optional
-        A plan result, its ``result.json`` document, or a ``Retiming``: when it carries a
-        re-timing ``s(t)`` the frames are equally spaced in time ``t`` and shown at
-        ``s(t)``; otherwise they are equally spaced in the parameter.
-    frames : int
-        Frame budget (>= 2).
-    fps : float
-        Frame rate asked for (> 0); the frame budget may lower it.
-    duration : float, optional
-        Playback time (seconds); default the motion's duration clipped to
-        :data:`DURATION_RANGE`.
-
-    Raises
-    ------
-    InvalidInputError
-        A bad ``frames``, ``fps`` or ``duration`` (the message names it), or a malformed
-        re-timing in ``result``.
-    """
-    if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 2:
-        raise InvalidInputError(f"frames: must be an integer >= 2, got {frames!r}")
-    for name, value in (("fps", fps), ("duration", duration)):
-        if value is not None and not (isinstance(value, (int, float, np.number))
-                                      and not isinstance(value, bool)
-                                      and math.isfinite(value) and value > 0):
-            raise InvalidInputError(f"{name}: must be a finite number > 0, got {value!r}")
-    a, b = (float(x) for x in motion.t_range)
-    rt = _retiming(result)
-    span = rt.duration if rt is not None else b - a
-    playback = float(duration) if duration is not None else float(np.clip(span, *DURATION_RANGE))
-    frame_ms = max(20, int(round(1000.0 / float(fps) / 10.0)) * 10)
-    n = int(min(frames, max(2, math.floor(playback * 1000.0 / frame_ms + 1e-9) + 1)))
-    if (n - 1) * frame_ms < playback * 1000.0 - 1e-6:  # the budget binds: slower frames
-        frame_ms = max(20, int(round(playback * 1000.0 / (n - 1) / 10.0)) * 10)
-    times = np.linspace(0.0, span, n)
-    if rt is not None:
-        params = np.clip(rt.at(times)[0], a, b)
-        timing = "retimed"
-    else:
-        params = a + times * ((b - a) / span) if span > 0 else np.full(n, a)
-        timing = "parameter"
-    return FrameSchedule(params, times, float(span), playback, int(frame_ms), timing)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -293,118 +147,6 @@ def _geometry(scene: Any) -> tuple[Any, Any, Any]:
     else:
         body, obstacles = space.convert(scene.body, scene.obstacles)
     return space, body, obstacles
-
-
-def _ring_path(geom) -> tuple[NDArray, NDArray]:
-    """Vertices (m, 2) and matplotlib path codes (m,) of a (multi)polygon, shells
-    counter-clockwise and holes clockwise, so that the nonzero rule leaves the holes open
-    and a path of several placed copies fills their union."""
-    import shapely
-    from matplotlib.path import Path as MPath
-
-    verts, codes = [], []
-    for part in shapely.get_parts(shapely.orient_polygons(geom)):
-        if part.geom_type != "Polygon" or part.is_empty:
-            continue
-        for ring in (part.exterior, *part.interiors):
-            xy = np.asarray(ring.coords, dtype=float)
-            verts.append(xy)
-            codes.append(np.r_[MPath.MOVETO, np.full(len(xy) - 2, MPath.LINETO), MPath.CLOSEPOLY])
-    if not verts:
-        return np.zeros((0, 2)), np.zeros(0, dtype=np.uint8)
-    return np.concatenate(verts), np.concatenate(codes).astype(np.uint8)
-
-
-def _place(matrices: NDArray, points: NDArray) -> NDArray:
-    """World positions (n, m, d) of body points ``points`` (m, d) under motion matrices
-    ``matrices`` (n, d+1, d+1), weight first: ``M @ (1, p)`` divided by its first entry."""
-    M = np.asarray(matrices, dtype=float)
-    M = M / M[:, :1, :1]
-    return np.einsum("nij,mj->nmi", M[:, 1:, 1:], points) + M[:, None, 1:, 0]
-
-
-def view_basis(direction: NDArray) -> NDArray:
-    """Rows ``(e1, e2, d)`` (3, 3) of the orthographic view looking along ``-d``: screen right
-    ``e1``, screen up ``e2`` (the world's z axis as seen, or y when looking along z), with
-    ``e1 x e2 = d`` pointing to the viewer."""
-    d = np.asarray(direction, dtype=float)
-    d = d / np.linalg.norm(d)
-    up = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
-    e2 = up - (up @ d) * d
-    e2 /= np.linalg.norm(e2)
-    return np.stack([np.cross(e2, d), e2, d])
-
-
-#: The oblique default view direction (elevation 30 degrees, azimuth -60 degrees).
-_DEFAULT_VIEW = np.array([math.cos(math.radians(30)) * math.cos(math.radians(-60)),
-                          math.cos(math.radians(30)) * math.sin(math.radians(-60)),
-                          math.sin(math.radians(30))])
-
-
-def view_direction(points: NDArray, *, candidates: int = 600, prefer: float = 0.15) -> NDArray:
-    """A view direction (unit, z >= 0) that shows how ``points`` (k, 3) spread: among
-    ``candidates`` directions of a Fibonacci grid on the upper half sphere, the one minimizing
-    ``d^T C d / tr C + prefer (1 - d . d0)`` (``C`` the points' covariance, ``d0`` the oblique
-    default view), i.e. the plane across which the motion spreads most, seen as obliquely as it
-    allows."""
-    P = np.asarray(points, dtype=float).reshape(-1, 3)
-    C = np.cov(P.T) if len(P) > 1 else np.zeros((3, 3))
-    tr = float(np.trace(C))
-    k = np.arange(candidates) + 0.5
-    z = k / candidates  # uniform in z on the upper half sphere
-    r = np.sqrt(1 - z**2)
-    phi = np.pi * (3 - math.sqrt(5)) * k
-    D = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
-    spread = np.einsum("ki,ij,kj->k", D, C, D) / tr if tr > 0 else np.zeros(len(D))
-    score = spread + prefer * (1 - D @ _DEFAULT_VIEW)
-    return D[int(np.argmin(score))]
-
-
-def decimate(vertices: NDArray, faces: NDArray, max_faces: int) -> tuple[NDArray, NDArray]:
-    """A mesh of at most about ``max_faces`` triangles for drawing (vertex clustering): the
-    vertices are snapped to the finest grid of 2**k cells a side (k <= 10) that leaves at most
-    ``max_faces`` non-degenerate triangles, one vertex (the mean) per cell, degenerate and
-    repeated triangles dropped.  A mesh that is small enough is returned as it is.  Pictures
-    only: the result neither contains nor is contained in the mesh."""
-    V = np.asarray(vertices, dtype=float)
-    F = np.asarray(faces, dtype=np.int64)
-    if len(F) <= max_faces:
-        return V, F
-    lo = V.min(axis=0)
-    span = float(max(V.max(axis=0) - lo)) or 1.0
-    unit = (V - lo) / span  # in [0, 1]
-
-    def cluster(cells: int) -> tuple[NDArray, NDArray]:
-        k = np.minimum(np.floor(unit * cells).astype(np.int64), cells - 1)
-        _, inverse = np.unique((k[:, 0] * cells + k[:, 1]) * cells + k[:, 2], return_inverse=True)
-        f = inverse.ravel()[F]
-        return inverse.ravel(), f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
-
-    chosen = None
-    for cells in (2**k for k in range(3, 11)):
-        inverse, f = cluster(cells)
-        if len(f) > max_faces and chosen is not None:
-            break
-        chosen = inverse, f
-    inverse, f = chosen
-    if len(f):  # one of each repeated triangle, in its own orientation
-        f = f[np.sort(np.unique(np.sort(f, axis=1), axis=0, return_index=True)[1])]
-    count = np.bincount(inverse)[:, None]
-    verts = np.zeros((len(count), 3))
-    np.add.at(verts, inverse, V)
-    return verts / np.maximum(count, 1), f
-
-
-def _normals(V: NDArray, F: NDArray) -> NDArray:
-    """Unit face normals (f, 3) of triangles ``V[F]`` (zero for degenerate ones)."""
-    t = V[F]
-    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-
-
-def _shade(normals: NDArray, light: NDArray) -> NDArray:
-    """Two-sided Lambert shading in [0.45, 1] of unit ``normals`` (..., 3) lit along ``light``."""
-    return 0.45 + 0.55 * np.abs(normals @ light)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -480,86 +222,6 @@ def _spatial(body, obstacles, bounds, motion, direction) -> _Drawn:
 
 # ---------------------------------------------------------------------------------------------
 # rendering
-
-
-@dataclass(frozen=True)
-class Animation:
-    """What :func:`write_animation` wrote.
-
-    Attributes
-    ----------
-    path : Path
-    frames : int
-        Frames written.
-    frame_ms : int
-        Display time of each frame (ms; the last frame is held up to :data:`END_HOLD_MS` more).
-    width, height : int
-        Frame size in pixels.
-    bytes : int
-        File size.
-    dpi : float
-        Resolution the frames were drawn at.
-    timing : str
-        ``"retimed"`` or ``"parameter"`` (:class:`FrameSchedule`).
-    parameters : (n,) float
-        The motion's parameter at each frame (read-only).
-    to_pixels : (2, 3) float
-        The affine map from drawing-plane coordinates (planar: world x, y; spatial:
-        ``view`` coordinates ``(e1 . p, e2 . p)``) to pixel coordinates (column, row from the
-        top) of the frames.
-    view : (3, 3) float or None
-        Spatial: the view basis rows ``(e1, e2, d)`` (:func:`view_basis`); None when planar.
-    """
-
-    path: Path
-    frames: int
-    frame_ms: int
-    width: int
-    height: int
-    bytes: int
-    dpi: float
-    timing: str
-    parameters: NDArray
-    to_pixels: NDArray
-    view: NDArray | None
-
-    def __post_init__(self) -> None:
-        for name in ("parameters", "to_pixels", "view"):
-            v = getattr(self, name)
-            if v is not None:
-                v = np.array(v, dtype=float)
-                v.setflags(write=False)
-                object.__setattr__(self, name, v)
-
-
-def _ffmpeg_exe() -> str | None:
-    """The ffmpeg executable for MP4: imageio-ffmpeg's (the system's ffmpeg where
-    ``IMAGEIO_FFMPEG_EXE`` names one, else the binary its wheel ships), or None."""
-    try:
-        import imageio_ffmpeg
-
-        return str(imageio_ffmpeg.get_ffmpeg_exe())
-    except (ImportError, RuntimeError, OSError):
-        return None
-
-
-def mp4_available() -> bool:
-    """Whether an MP4 encoder is there: the ffmpeg of imageio-ffmpeg (a dependency)."""
-    return _ffmpeg_exe() is not None
-
-
-def _check_target(path: Any) -> tuple[Path, str]:
-    if not isinstance(path, (str, Path)) or not str(path):
-        raise InvalidInputError(f"path: expected a file name ending in .gif or .mp4, got {path!r}")
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in ANIMATION_SUFFIXES:
-        raise InvalidInputError(f"{path}: unknown animation format {path.suffix!r} "
-                                "(expected .gif or .mp4)")
-    if suffix == ".mp4" and not mp4_available():
-        raise InvalidInputError(f"{path}: cannot write '.mp4': no MP4 encoder (imageio-ffmpeg "
-                                "finds no ffmpeg); install imageio-ffmpeg or write a .gif")
-    return path, suffix
 
 
 def _layout(extent: NDArray, figwidth: float) -> tuple[tuple[float, float], list[float], NDArray]:
@@ -875,122 +537,6 @@ class _Renderer:
         self.ofig.clear()
 
 
-def _composite(base: NDArray, over: NDArray) -> NDArray:
-    """``base`` (h, w, 3) uint8 with the straight-alpha RGBA ``over`` (h, w, 4) uint8 laid over
-    it, computed inside the rectangle where ``over`` is not transparent."""
-    out = base.copy()
-    box = _nonzero_box(over[..., 3])
-    if box is not None:
-        r0, r1, c0, c1 = box
-        o = over[r0:r1, c0:c1].astype(np.float32) / 255.0
-        a = o[..., 3:]
-        region = out[r0:r1, c0:c1].astype(np.float32) * (1 - a) + o[..., :3] * (255.0 * a)
-        out[r0:r1, c0:c1] = np.clip(region + 0.5, 0, 255).astype(np.uint8)
-    return out
-
-
-def _overlay(figsize: tuple, dpi: float, position: tuple, xlim: tuple, ylim: tuple):
-    """A transparent figure whose axes have the data transform of the given ones:
-    ``(figure, axes, blank region)``."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, dpi=dpi)
-    FigureCanvasAgg(fig)
-    fig.patch.set_alpha(0.0)
-    ax = fig.add_axes(position)
-    ax.set_xlim(*xlim)
-    ax.set_ylim(*ylim)
-    ax.set_axis_off()
-    ax.patch.set_visible(False)
-    fig.canvas.draw()
-    return fig, ax, fig.canvas.copy_from_bbox(fig.bbox)
-
-
-def _pixel_map(ax, height: int) -> NDArray:
-    """The affine map (2, 3) from ``ax``'s data coordinates to pixel (column, row from the
-    top) coordinates."""
-    o = ax.transData.transform([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
-    return np.array([[o[1, 0] - o[0, 0], o[2, 0] - o[0, 0], o[0, 0]],
-                     [-(o[1, 1] - o[0, 1]), -(o[2, 1] - o[0, 1]), height - o[0, 1]]])
-
-
-def _adopt(artist, ax) -> None:
-    """Make ``artist`` drawable by ``ax.draw_artist`` without adding it to ``ax``."""
-    artist.set_figure(ax.figure)
-    artist.axes = ax
-    artist.set_transform(ax.transData)
-
-
-def _union_path(tri: NDArray):
-    """One matplotlib path of triangles (t, 3, 2), each turned counter-clockwise, so that the
-    nonzero rule fills their union (the silhouette of a projected mesh)."""
-    from matplotlib.path import Path as MPath
-
-    tri = np.array(tri, dtype=float)
-    a, b = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    cw = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] < 0
-    tri[cw] = tri[cw][:, ::-1]
-    V = np.concatenate([tri, tri[:, :1]], axis=1).reshape(-1, 2)
-    codes = np.tile(np.array([MPath.MOVETO, MPath.LINETO, MPath.LINETO, MPath.CLOSEPOLY],
-                             dtype=np.uint8), len(tri))
-    return MPath(V, codes)
-
-
-def _nonzero_box(a: NDArray) -> tuple[int, int, int, int] | None:
-    """``(row0, row1, col0, col1)`` of the smallest rectangle holding every non-zero entry of
-    the 2-D array ``a`` (half-open), or None when all are zero."""
-    rows = np.flatnonzero(a.any(axis=1))
-    if not len(rows):
-        return None
-    cols = np.flatnonzero(a.any(axis=0))
-    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-
-
-def _encode_gif(frames: list[NDArray], frame_ms: int, key: tuple = ()) -> bytes:
-    """A looping GIF of RGB frames with one adaptive palette (pillow, median cut over the
-    first, middle and last frames and a swatch of each ``key`` colour (RGB in [0, 1]), so that
-    small marks keep their colour)."""
-    from PIL import Image
-
-    n = len(frames)
-    parts = [frames[0], frames[n // 2], frames[-1]]
-    if key:
-        w = frames[0].shape[1]
-        rows = max(2, frames[0].shape[0] // 20)
-        swatch = np.repeat(np.round(255 * np.asarray(key, dtype=float)).astype(np.uint8), rows, axis=0)
-        parts.append(np.broadcast_to(swatch[:, None, :], (len(swatch), w, 3)))
-    probe = np.ascontiguousarray(np.concatenate(parts, axis=0))
-    palette = Image.fromarray(probe).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
-    images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
-    durations = [frame_ms] * n
-    durations[-1] = frame_ms + END_HOLD_MS
-    buf = io.BytesIO()
-    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=durations,
-                   loop=0, optimize=False, disposal=1)
-    return buf.getvalue()
-
-
-def _encode_mp4(frames: list[NDArray], frame_ms: int, path: Path) -> None:
-    """An H.264 MP4 (yuv420p) of RGB frames, piped to imageio-ffmpeg's ffmpeg (sides padded
-    to even numbers with white, as yuv420p needs)."""
-    import imageio_ffmpeg
-
-    h, w = frames[0].shape[:2]
-    H, W = h + h % 2, w + w % 2
-    pad = np.full((H, W, 3), 255, dtype=np.uint8)
-    gen = imageio_ffmpeg.write_frames(str(path), (W, H), fps=1000.0 / frame_ms, codec="libx264",
-                                      pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
-                                      macro_block_size=1, ffmpeg_log_level="error")
-    gen.send(None)
-    try:
-        for f in frames:
-            pad[:h, :w] = f[..., :3]
-            gen.send(np.ascontiguousarray(pad))
-    finally:
-        gen.close()
-
-
 def write_animation(path: str | Path, scene: Any, motion: Any, *, result: Any = None,
                     frames: int = MAX_FRAMES, fps: float = FPS, duration: float | None = None,
                     trail: bool = True, max_bytes: int = MAX_BYTES, dpi: float = 90.0,
@@ -1018,7 +564,8 @@ def write_animation(path: str | Path, scene: Any, motion: Any, *, result: Any = 
         Draw the region swept so far (the union of the placed bodies) in a light fill.
     max_bytes : int
         Size limit of the file: a larger file is drawn again at a lower resolution, then with
-        fewer frames, down to :data:`MIN_DPI` and :data:`MIN_FRAMES`.
+        fewer frames, down to :data:`~ratmotion.pictures.encoders.MIN_DPI` and
+        :data:`~ratmotion.pictures.encoders.MIN_FRAMES`.
     dpi, width : float
         Resolution (dots per inch) and width (inches) of the frames; the height follows the
         view's aspect ratio.
@@ -1075,327 +622,9 @@ def write_animation(path: str | Path, scene: Any, motion: Any, *, result: Any = 
                          view=drawn.basis)
 
 
-def _write_frames(target: Path, suffix: str, make: Any, frames: int, dpi: float,
-                  max_bytes: int, view: NDArray | None = None) -> Animation:
-    """Draw the frames of ``make(dpi, frames) -> (renderer, schedule)``, encode them, and while
-    the file is larger than ``max_bytes`` draw them again at a lower resolution (pixels go with
-    dpi squared), then with fewer frames; write the file."""
-    n, res = int(frames), float(dpi)
-    while True:
-        r, sched = make(res, n)
-        try:
-            images = [r.frame(i) for i in range(len(sched))]
-        finally:
-            r.close()
-        if suffix == ".gif":
-            data = _encode_gif(images, sched.frame_ms, getattr(r, "key_colors", ()))
-            size = len(data)
-        else:
-            try:
-                target.parent.mkdir(parents=True, exist_ok=True)
-                _encode_mp4(images, sched.frame_ms, target)
-            except OSError as error:
-                raise InvalidInputError(f"{target}: cannot write ({error.strerror or error})") from None
-            size = target.stat().st_size
-        if size <= max_bytes:
-            break
-        ratio = max_bytes / size
-        if res > MIN_DPI:
-            res = max(MIN_DPI, res * math.sqrt(ratio) * 0.92)
-        elif n > MIN_FRAMES:
-            n = max(MIN_FRAMES, int(n * ratio * 0.9))
-        else:
-            if suffix != ".gif":
-                target.unlink(missing_ok=True)
-            raise InvalidInputError(f"{target}: the animation takes {size} bytes at {res:g} dpi "
-                                    f"and {n} frames, above max_bytes = {max_bytes}")
-    if suffix == ".gif":
-        try:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_bytes(data)
-        except OSError as error:
-            raise InvalidInputError(f"{target}: cannot write ({error.strerror or error})") from None
-    h, w = images[0].shape[:2]
-    return Animation(target, len(images), sched.frame_ms, w, h, size, res, sched.timing,
-                     sched.parameters, r.to_pixels, view)
-
-
-def _check_options(max_bytes: Any, dpi: Any, width: Any) -> None:
-    if isinstance(max_bytes, bool) or not isinstance(max_bytes, (int, np.integer)) or max_bytes <= 0:
-        raise InvalidInputError(f"max_bytes: must be an integer > 0, got {max_bytes!r}")
-    for name, value in (("dpi", dpi), ("width", width)):
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not (
-                math.isfinite(value) and value > 0):
-            raise InvalidInputError(f"{name}: must be a finite number > 0, got {value!r}")
-
-
 def _is_planar_motion(motion: Any) -> bool:
     """Whether ``motion`` is planar (3 x 3 matrices) rather than spatial (4 x 4)."""
     control = getattr(motion, "control", None)
     if control is None or not hasattr(motion, "matrices") or not hasattr(motion, "t_range"):
         raise InvalidInputError(f"motion: expected a rational motion, got {type(motion).__name__}")
     return np.shape(control)[-1] == 3
-
-
-# ---------------------------------------------------------------------------------------------
-# spherical four-bars
-
-
-#: Colours (RGB) of the four-bar animation: links, pivots, coupler point and its trace.
-FOURBAR_COLORS = {
-    "fixed": (0.0, 0.0, 0.0),
-    "driving": (0.12, 0.47, 0.71),
-    "coupler": (0.17, 0.63, 0.17),
-    "driven": (0.84, 0.15, 0.16),
-    "point": (0.8, 0.0, 0.6),
-    "trace": (0.5, 0.35, 0.8),
-    "given": (1.0, 0.5, 0.05),
-}
-#: Playback time of one cycle of a four-bar (seconds).
-FOURBAR_PLAYBACK = 4.0
-
-
-def _arcs(a: NDArray, b: NDArray, k: int = 33) -> NDArray:
-    """Points (n, k, 3) of the shorter great-circle arcs from unit vectors ``a`` (n, 3) to
-    ``b`` (n, 3) (spherical linear interpolation, vectorized over the n arcs)."""
-    from ratmotion.motions.quaternion import arc_angle
-
-    a, b = np.atleast_2d(a), np.atleast_2d(b)
-    ang = np.asarray(arc_angle(a, b), dtype=float)[:, None, None]
-    s = np.linspace(0.0, 1.0, k)[None, :, None]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = (np.sin((1 - s) * ang) * a[:, None] + np.sin(s * ang) * b[:, None]) / np.sin(ang)
-    tiny = ang[:, 0, 0] < 1e-9
-    out[tiny] = a[tiny, None]
-    return out
-
-
-class _Range:
-    """A parameter range standing for a motion in :func:`frame_schedule`."""
-
-    def __init__(self, a: float, b: float) -> None:
-        self.t_range = (float(a), float(b))
-
-
-class _FourBarRenderer:
-    """The frames of a spherical four-bar through one cycle, seen orthographically from outside
-    the unit sphere: the sphere's outline and graticule, the fixed link and pivots, the whole
-    coupler curve (faint) and the given positions in the background; the driving, coupler and
-    driven links as great-circle arcs, the moving pivots, the coupler point and its trace so far
-    on the overlay.  What lies behind the sphere is drawn faded and dashed."""
-
-    def __init__(self, linkage: Any, loop: Any, sched: FrameSchedule, coupler: NDArray,
-                 given: NDArray | None, basis: NDArray, *, dpi: float, figwidth: float,
-                 title: str) -> None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-        from matplotlib.lines import Line2D
-
-        from ratmotion.motions.quaternion import quaternion_to_matrix
-
-        self.sched, self.B = sched, basis
-        R = quaternion_to_matrix(linkage.loop_positions(loop, sched.parameters))  # (n, 3, 3)
-        self.p1 = R @ linkage.p1
-        self.p2 = R @ linkage.p2
-        self.point = R @ coupler
-        m1 = np.broadcast_to(linkage.m1, self.p1.shape)
-        m2 = np.broadcast_to(linkage.m2, self.p2.shape)
-        self.links = {"driving": _arcs(m1, self.p1), "coupler": _arcs(self.p1, self.p2),
-                      "driven": _arcs(self.p2, m2)}
-        self.theta = loop.theta_sigma(sched.parameters)[0]
-        figsize = (figwidth, figwidth * 0.9)
-        self.fig = Figure(figsize=figsize, dpi=dpi)
-        FigureCanvasAgg(self.fig)
-        ax = self.fig.add_axes([0.02, 0.1, 0.96 * 0.9, 0.8])
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_xlim(-1.08, 1.08)
-        ax.set_ylim(-1.08, 1.08)
-        ax.set_axis_off()
-        # the sphere: outline and the front half of a graticule every 30 degrees
-        w = np.linspace(0.0, 2 * np.pi, 181)
-        ax.plot(np.cos(w), np.sin(w), color="0.35", lw=1.0)  # the sphere's outline
-        w = w[:, None]
-        lat = np.radians(np.arange(-60, 61, 30))[None, :]  # parallels
-        lon = np.radians(np.arange(0, 180, 30))[None, :]  # meridians (whole great circles)
-        parallels = np.stack([np.cos(lat) * np.cos(w), np.cos(lat) * np.sin(w),
-                              np.sin(lat) + 0 * w], axis=-1)
-        meridians = np.stack([np.cos(w) * np.cos(lon), np.cos(w) * np.sin(lon),
-                              np.sin(w) + 0 * lon], axis=-1)
-        for grid in (parallels, meridians):
-            for k in range(grid.shape[1]):
-                self._curve(ax, grid[:, k], dict(color="0.82", lw=0.5), back=None)
-        self._curve(ax, _arcs(linkage.m1, linkage.m2, 65)[0], dict(color="k", lw=2.6),
-                    dict(color="k", lw=1.0, ls="--", alpha=0.4))
-        for m in (linkage.m1, linkage.m2):
-            x, y = m @ basis[:2].T
-            front = m @ basis[2] >= 0
-            ax.plot(x, y, "^", color="k", ms=8, mfc="k" if front else "none", zorder=5)
-        for k, samples in enumerate(linkage.sample(720)):
-            ok = np.all(np.isfinite(samples), axis=1)
-            curve = quaternion_to_matrix(samples[ok]) @ coupler
-            self._curve(ax, np.vstack([curve, curve[:1]]), dict(color=FOURBAR_COLORS["trace"], lw=0.8,
-                        alpha=0.45), dict(color=FOURBAR_COLORS["trace"], lw=0.6, alpha=0.2, ls=":"))
-        if given is not None and len(given):
-            gp = given @ basis.T
-            front = gp[:, 2] >= 0
-            ax.plot(gp[front, 0], gp[front, 1], "o", color=FOURBAR_COLORS["given"], ms=5, zorder=6)
-            ax.plot(gp[~front, 0], gp[~front, 1], "o", mfc="none", mec=FOURBAR_COLORS["given"],
-                    ms=5, zorder=6)
-            for i, q in enumerate(gp):
-                ax.text(1.07 * q[0], 1.07 * q[1], str(i), fontsize=7, ha="center", va="center")
-        names = [("fixed", "fixed link and pivots"), ("driving", "driving link"),
-                 ("coupler", "coupler"), ("driven", "driven link"), ("point", "coupler point"),
-                 ("given", "given positions")]
-        handles = [Line2D([], [], color=FOURBAR_COLORS[k], lw=2, label=lab,
-                          marker="o" if k in ("point", "given") else None,
-                          ls="none" if k in ("point", "given") else "-") for k, lab in names]
-        self.fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=7, frameon=False)
-        ax.set_title(title, fontsize=9)
-        self.fig.canvas.draw()
-        rgba = np.asarray(self.fig.canvas.buffer_rgba())
-        self.height, self.width = rgba.shape[:2]
-        self.base = rgba[..., :3].copy()
-        self.ofig, self.oax, self.blank = _overlay(figsize, dpi, ax.get_position().bounds,
-                                                   ax.get_xlim(), ax.get_ylim())
-        self.to_pixels = _pixel_map(ax, self.height)
-        self.lines = {}
-        for name in ("driving", "coupler", "driven"):
-            self.lines[name] = (Line2D([], [], color=FOURBAR_COLORS[name], lw=2.4),
-                                Line2D([], [], color=FOURBAR_COLORS[name], lw=1.0, ls="--", alpha=0.5))
-        self.lines["trace"] = (Line2D([], [], color=FOURBAR_COLORS["trace"], lw=2.0),
-                               Line2D([], [], color=FOURBAR_COLORS["trace"], lw=1.0, ls=":", alpha=0.6))
-        self.key_colors = tuple(FOURBAR_COLORS.values())
-        self.pivots = Line2D([], [], ls="none", marker="o", ms=5, color=FOURBAR_COLORS["coupler"])
-        self.dot = Line2D([], [], ls="none", marker="o", ms=8, mec="k", mew=0.6,
-                          color=FOURBAR_COLORS["point"])
-        self.label = self.oax.text(0.0, 1.0, "", transform=self.oax.transAxes, fontsize=8,
-                                   va="top", ha="left")
-        for art in (*[a for pair in self.lines.values() for a in pair], self.pivots, self.dot):
-            _adopt(art, self.oax)
-
-    def _split(self, pts: NDArray) -> tuple[NDArray, NDArray]:
-        """Projected (k, 2) points of a curve (k, 3): the front part and the back part (NaN
-        elsewhere, so that each draws as broken lines)."""
-        v = pts @ self.B.T
-        front = v[:, 2] >= 0
-        # keep a segment's both ends in the part of either end, so that the parts join
-        f = front | np.r_[front[1:], False] | np.r_[False, front[:-1]]
-        b = ~front | np.r_[~front[1:], False] | np.r_[False, ~front[:-1]]
-        xy = v[:, :2]
-        return np.where(f[:, None], xy, np.nan), np.where(b[:, None], xy, np.nan)
-
-    def _curve(self, ax, pts: NDArray, front: dict, back: dict | None) -> None:
-        f, b = self._split(pts)
-        ax.plot(f[:, 0], f[:, 1], **front)
-        if back is not None:
-            ax.plot(b[:, 0], b[:, 1], **back)
-
-    def frame(self, i: int) -> NDArray:
-        c = self.ofig.canvas
-        c.restore_region(self.blank)
-        pieces = dict(self.links)
-        pieces = {name: arcs[i] for name, arcs in pieces.items()}
-        pieces["trace"] = self.point[: i + 1]
-        for name, pts in pieces.items():
-            f, b = self._split(pts)
-            front, back = self.lines[name]
-            back.set_data(b[:, 0], b[:, 1])
-            front.set_data(f[:, 0], f[:, 1])
-            self.oax.draw_artist(back)
-        for name in pieces:
-            self.oax.draw_artist(self.lines[name][0])
-        piv = np.stack([self.p1[i], self.p2[i]]) @ self.B.T
-        self.pivots.set_data(piv[:, 0], piv[:, 1])
-        self.oax.draw_artist(self.pivots)
-        q = self.point[i] @ self.B.T
-        self.dot.set_data([q[0]], [q[1]])
-        self.dot.set_markerfacecolor(FOURBAR_COLORS["point"] if q[2] >= 0 else "none")
-        self.oax.draw_artist(self.dot)
-        self.label.set_text(f"input angle {np.degrees(self.theta[i]):7.1f} deg")
-        self.oax.draw_artist(self.label)
-        return _composite(self.base, np.asarray(c.buffer_rgba()))
-
-    def close(self) -> None:
-        self.fig.clear()
-        self.ofig.clear()
-
-
-def write_fourbar_animation(path: str | Path, linkage: Any, displacements: Any = None, *,
-                            coupler_point: Any = None, frames: int = MAX_FRAMES,
-                            fps: float = FPS, duration: float = FOURBAR_PLAYBACK,
-                            max_bytes: int = MAX_BYTES, dpi: float = 90.0, width: float = 5.6,
-                            title: str | None = None, direction: Any = None) -> Animation:
-    """Write an animation of a spherical four-bar through one cycle of its coupler motion.
-
-    Parameters
-    ----------
-    path : str or Path
-        ``.gif`` or ``.mp4`` (as :func:`write_animation`).
-    linkage : SphericalFourBar
-        The linkage (``ratmotion.motions.fourbar``).
-    displacements : (n, 4) array, optional
-        Given displacements (unit quaternions, scalar last): their coupler-point positions are
-        marked and numbered, the cycle starts at the coupler position nearest the first one and
-        runs along its loop; without them, the first loop from its start.
-    coupler_point : (3,) array, optional
-        The traced point of the coupler (body frame; default the midpoint of the coupler arc,
-        as in ``drawing.draw_fourbar``).
-    frames, fps : int, float
-        Frame budget and rate (:func:`frame_schedule`); frames are uniform in the loop
-        parameter (a linkage has no timing of its own).
-    duration : float
-        Playback time of the cycle (seconds).
-    max_bytes, dpi, width, title
-        As :func:`write_animation`.
-    direction : (3,) float, optional
-        View direction (towards the viewer; default the mean of the given positions' coupler
-        points, else the middle of the fixed pivots).
-
-    Raises
-    ------
-    InvalidInputError
-        An unknown suffix or ``.mp4`` without ffmpeg, bad options, a linkage that cannot be
-        assembled, bad displacements or coupler point (the message names them).
-    """
-    from ratmotion.motions.quaternion import quaternion_to_matrix
-
-    target, suffix = _check_target(path)
-    _check_options(max_bytes, dpi, width)
-    loops = linkage.loops()
-    if not loops:
-        raise InvalidInputError("linkage: cannot be assembled")
-    c = np.asarray(linkage.p1 + linkage.p2 if coupler_point is None else coupler_point, dtype=float)
-    if c.shape != (3,) or not np.all(np.isfinite(c)) or np.linalg.norm(c) < 1e-12:
-        raise InvalidInputError(f"coupler_point: expected a finite non-zero 3-vector, got "
-                                f"{np.asarray(coupler_point).tolist()!r}")
-    c = c / np.linalg.norm(c)
-    given = None
-    loop, u0 = loops[0], 0.0
-    if displacements is not None:
-        q = np.asarray(displacements, dtype=float)
-        if q.ndim != 2 or q.shape[1] != 4 or not len(q) or not np.all(np.isfinite(q)):
-            raise InvalidInputError(f"displacements: expected (n, 4) finite quaternions, got "
-                                    f"shape {q.shape}")
-        given = quaternion_to_matrix(q, "displacements") @ c
-        near = linkage.nearest(q[:1])
-        loop, u0 = loops[int(near.loop[0])], float(near.u[0])
-    if direction is None:
-        look = given.mean(axis=0) if given is not None else linkage.m1 + linkage.m2
-        direction = look if np.linalg.norm(look) > 1e-9 else np.array([0.0, 0.0, 1.0])
-    direction = np.asarray(direction, dtype=float)
-    if direction.shape != (3,) or not np.all(np.isfinite(direction)) or not np.any(direction):
-        raise InvalidInputError(f"direction: expected a non-zero vector (3,), got "
-                                f"{np.asarray(direction).tolist()!r}")
-    basis = view_basis(direction)
-    cycle = _Range(u0, u0 + loop.period)
-    if title is None:
-        title = "spherical four-bar: " + ", ".join(
-            f"{k} {np.degrees(v):.1f} deg" for k, v in zip("abcg", linkage.link_angles))
-
-    def make(res: float, n: int) -> tuple[_FourBarRenderer, FrameSchedule]:
-        sched = frame_schedule(cycle, frames=n, fps=fps, duration=duration)
-        return _FourBarRenderer(linkage, loop, sched, c, given, basis, dpi=res,
-                                figwidth=float(width), title=title), sched
-
-    n = len(frame_schedule(cycle, frames=frames, fps=fps, duration=duration))
-    return _write_frames(target, suffix, make, n, float(dpi), max_bytes, view=basis)

@@ -70,7 +70,7 @@ THREE_MODULES = {
     "mod-orbit-controls": "OrbitControls.js",
 }
 #: Largest mesh embedded as it is; larger ones are simplified for viewing (vertex clustering,
-#: ``animation.decimate``), so that a page stays below about 10 MB per mesh.
+#: ``frame_drawing.decimate``), so that a page stays below about 10 MB per mesh.
 MAX_FACES = 300_000
 #: Digits kept of the embedded matrices (float32 precision, as glTF holds the meshes).
 _DIGITS = 9
@@ -133,7 +133,7 @@ def _mesh_arrays(mesh: Any, name: str) -> tuple[NDArray, NDArray]:
             f.min() < 0 or f.max() >= len(v)):
         raise InvalidInputError(f"{name}: faces must be (m, 3) integer indices of the vertices")
     if len(f) > MAX_FACES:  # a page of reasonable size: simplified for viewing
-        from ratmotion.pictures.animation import decimate
+        from ratmotion.pictures.frame_drawing import decimate
 
         v, f = decimate(v, f, MAX_FACES)
     return v, f
