@@ -12,7 +12,7 @@ Side by side, in process, on the same motions and scenes:
   DynamicAABBTree manager of the obstacles (plain fcl: meshes are triangle soups).
 
 Ground truth: 20,000 evenly spaced poses tested exactly (fcl plus containment,
-:class:`ratmotion.geometry.solids.ExactScene`), plus the certified witness when there is one
+:class:`ratmotion.geometry.exact_scene.ExactScene`), plus the certified witness when there is one
 (re-verified at t_hit).  A *miss* is a method answering "no collision" on a colliding motion; a
 *false alarm* the reverse.  Run: ``.venv/bin/python benchmarks/bench_certify3d.py [--quick]``.
 """
@@ -30,13 +30,9 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from ratmotion.geometry.certify3d import certify_spatial
-from ratmotion.geometry.solids import (
-    ExactScene,
-    fcl_geometry,
-    fcl_transform,
-    solid_from_mesh,
-    solid_from_primitive,
-)
+from ratmotion.geometry.exact_scene import ExactScene
+from ratmotion.geometry.fcl_objects import fcl_geometry, fcl_transform
+from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
 from ratmotion.motions.spatial import interpolate_spatial
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,7 +9,7 @@ files are read where they are, never copied), one row:
 - the states of OMPL.app's shipped solution path (``NAME.path``, one ``x y z qx qy qz qw`` a
   line) that collide in the imported scene, counted twice: by python-fcl directly (BVH meshes
   built here from the .dae files, placed by the scene's own ``pose`` fields) and by
-  :class:`~ratmotion.geometry.solids.ExactScene` on the loaded scene;
+  :class:`~ratmotion.geometry.exact_scene.ExactScene` on the loaded scene;
 - OMPL's plan time: RRTConnect on SE(3) with a python-fcl discrete validity checker at OMPL's
   default resolution, the median over the seeds (time limit: the ``.cfg``'s ``[benchmark]
   time_limit``, capped by ``--cap`` when given);
@@ -102,7 +102,7 @@ def shipped_path_collisions(toml: Path, states: np.ndarray) -> tuple[int, int]:
     import fcl
     from scipy.spatial.transform import Rotation
 
-    from ratmotion.geometry.solids import ExactScene
+    from ratmotion.geometry.exact_scene import ExactScene
     from ratmotion.planning.scene.convert import scene_solids
     from ratmotion.planning.scene.loader import load_scene
 

@@ -124,7 +124,7 @@ class _World:
             self.body, self.obstacles = body, obstacles
             self.checker = validity.PlanarChecker(body, obstacles, 0.0, step=1.0)
         else:
-            from ratmotion.geometry.solids import ExactScene
+            from ratmotion.geometry.exact_scene import ExactScene
 
             self.exact = ExactScene(body, obstacles)
             self.checker = validity.SpatialChecker(body, obstacles, 0.0, step=1.0)

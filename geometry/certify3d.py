@@ -21,7 +21,7 @@ part ``P`` with vertex set ``V`` the whole piece's swept part lies in
   the parts' rounding radius + the clearance + a rounding margin (a mesh obstacle that is not
   convex, solid or surface, is its triangles);
 * certifies the piece free when every pair is clear, else tests the real body at sample times
-  for a witness (:class:`~ratmotion.geometry.solids.ExactScene`: fcl's exact geometries plus
+  for a witness (:class:`~ratmotion.geometry.exact_scene.ExactScene`: fcl's exact geometries plus
   containment where a solid mesh is involved) and subdivides the time piece or the body's
   part hierarchy.
 
@@ -61,17 +61,17 @@ One frame per check: the hull bounds run in the prepared scene's ``x -> (x - cen
 :func:`~ratmotion.geometry.prepared3d.prepare_scene3d`);
 only the body moves, clearances divide by ``scale`` and the clearance bound is reported in
 world units.  The rounding margin stays that of the world coordinates.  fcl tests witnesses
-only, in the power-of-two frame of :class:`~ratmotion.geometry.solids.ExactScene`.
+only, in the power-of-two frame of :class:`~ratmotion.geometry.exact_scene.ExactScene`.
 
 Few items on a level cost about as much as many (numpy's per-call overhead), so a level of at
 most ``LOOKAHEAD_ITEMS`` items tests their children with them and goes two levels down at
 once, and one of at most ``NODE_PAIR_ITEMS`` splits body parts into their grandchildren.
 
-Mesh semantics (:mod:`ratmotion.geometry.solids`): non-convex bodies and obstacles enter the
+Mesh semantics (:mod:`ratmotion.geometry.mesh_semantics`): non-convex bodies and obstacles enter the
 bounds through their triangles only (a body's in a hierarchy whose root covers its hull), so a
 ``free`` verdict of the level loop proves that no triangle of the body ever meets an obstacle
 part, and the volumes follow from ONE containment test at the start of the range
-(:meth:`~ratmotion.geometry.solids.ExactScene.contained`, part of the witness test at
+(:meth:`~ratmotion.geometry.exact_scene.ExactScene.contained`, part of the witness test at
 ``t_start``): a point of every connected part of the body against every solid mesh obstacle,
 and a point of every connected part of every obstacle against a solid mesh body.  This is
 complete: while the surfaces do not meet, each connected part of one surface stays in one
@@ -824,7 +824,7 @@ def certify_bezier3d(
         semantics; prepared by :func:`~ratmotion.geometry.prepared3d.prepare_body3d`, which
         caches by content).
     obstacles : sequence of Solid or PreparedScene3D
-        In the world frame, solids or surfaces (:mod:`ratmotion.geometry.solids`).  A plain
+        In the world frame, solids or surfaces (:mod:`ratmotion.geometry.mesh_semantics`).  A plain
         sequence is prepared (:func:`~ratmotion.geometry.prepared3d.prepare_scene3d`) and kept
         for later calls with the same content; pass a prepared scene to control its lifetime
         (and skip the hashing).

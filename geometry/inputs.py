@@ -10,7 +10,7 @@ accepts
   mesh, as scene files load them) or a :class:`~ratmotion.geometry.solids.Solid`; a mesh is a
   solid (inside counts) when closed and consistently oriented, else a surface (a triangle
   soup) with a warning, and ``solid_from_mesh(mesh, solid=...)`` chooses
-  (:mod:`ratmotion.geometry.solids`);
+  (:mod:`ratmotion.geometry.mesh_semantics`);
 * as obstacles: a sequence (any iterable) of those, or a single one; a shapely
   ``GeometryCollection`` stands for its members.
 

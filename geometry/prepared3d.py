@@ -8,7 +8,7 @@ k-d tree over the parts (the broad phase), and -- built on first use -- the exac
 
 Caches are keyed by content, never by object identity: a prepared body by :func:`body_key` (a
 hash of the solid's kind, pose, parameters, semantics and its vertex and face bytes), a
-trimesh mesh given as it is by :func:`~ratmotion.geometry.solids.mesh_digest` of its arrays
+trimesh mesh given as it is by :func:`~ratmotion.geometry.mesh_semantics.mesh_digest` of its arrays
 (taken once per call, about 1 ms per MB of vertices and faces: a mesh changed in place, by
 ``apply_translation`` or by a write through any numpy view, is prepared anew), the witness
 scenes of a prepared scene by :func:`body_key`, and the scenes that
@@ -52,16 +52,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from ratmotion.geometry.convex_parts import ObstacleField
+from ratmotion.geometry.exact_scene import ExactScene
 from ratmotion.geometry.inputs import obstacle_solids
+from ratmotion.geometry.mesh_semantics import mesh_digest
 from ratmotion.geometry.separation3d import DOP_DIRECTIONS_3D, part_dop_minima
-from ratmotion.geometry.solids import (
-    ExactScene,
-    ObstacleField,
-    Solid,
-    as_solid,
-    mesh_digest,
-    solid_boxes,
-)
+from ratmotion.geometry.solids import Solid, as_solid, solid_boxes
 
 __all__ = ["PreparedBody3D", "PreparedScene3D", "prepare_body3d", "prepare_scene3d", "body_key",
            "scene_key"]
@@ -100,7 +96,7 @@ def _content_key(s: Solid) -> str:
 
 def _input_key(shape: Any) -> str | None:
     """The content key of a body or obstacle as given: :func:`body_key` of a Solid, the
-    :func:`~ratmotion.geometry.solids.mesh_digest` of a trimesh mesh (converted with the
+    :func:`~ratmotion.geometry.mesh_semantics.mesh_digest` of a trimesh mesh (converted with the
     default semantics, which depend on its content only), None for anything else (not
     cached)."""
     import trimesh

@@ -10,7 +10,7 @@ directions for many (hull, part) pairs at once -- a fixed set of 26 directions (
 axes, face and corner diagonals, with the parts' values precomputed), the direction between
 centres, and the directions of GJK (Gilbert, Johnson and Keerthi's distance algorithm) on
 ``O - H`` -- and evaluate ``L`` exactly with support functions (vertices; closed forms for
-spheres, capsules and cylinders, see :class:`~ratmotion.geometry.solids.ObstacleField`).  A
+spheres, capsules and cylinders, see :class:`~ratmotion.geometry.convex_parts.ObstacleField`).  A
 direction only has to be good, never right: a poor one weakens a bound, it cannot make it
 wrong.  No fcl object is built.
 
@@ -28,7 +28,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ratmotion.geometry.solids import part_support
+from ratmotion.geometry.convex_parts import part_support
 
 __all__ = ["DOP_DIRECTIONS_3D", "part_dop_minima", "hull_dop_maxima", "pair_lower_bounds", "unit_rows"]
 
@@ -50,7 +50,7 @@ def part_dop_minima(field, parts: ArrayLike | None = None) -> NDArray[np.float64
     """``min_{o in part} d . o`` for the parts ``parts`` of ``field`` (default all) and the
     directions of :data:`DOP_DIRECTIONS_3D`: (len(parts), 26), with one matrix product over
     the parts' points (minus their rounding, and for cylinders ``r |d - (d.a) a| + h |d.a|``,
-    as in :meth:`~ratmotion.geometry.solids.ObstacleField.support`)."""
+    as in :meth:`~ratmotion.geometry.convex_parts.ObstacleField.support`)."""
     idx = np.arange(field.n_parts) if parts is None else np.asarray(parts, dtype=np.int64)
     D = DOP_DIRECTIONS_3D
     if len(idx) == 0:
@@ -265,5 +265,5 @@ class _PairState:
 
     def support(self, n: NDArray) -> tuple[NDArray, NDArray]:
         """Support values and points of the parts along unit directions ``n`` (e, 3)
-        (:func:`~ratmotion.geometry.solids.part_support`)."""
+        (:func:`~ratmotion.geometry.convex_parts.part_support`)."""
         return part_support(self.pp, self.rnd, self.cr, self.ch, self.axis, n)

@@ -440,7 +440,7 @@ class SpatialSpace(Space):
         obstacle."""
         import numpy as np
 
-        from ratmotion.geometry.solids import ExactScene
+        from ratmotion.geometry.exact_scene import ExactScene
         from ratmotion.planning.scene.convert import body_radius
 
         ex = ExactScene(body, obstacles)
@@ -463,7 +463,7 @@ class SpatialSpace(Space):
         symmetric poses)."""
         import numpy as np
 
-        from ratmotion.geometry.solids import ExactScene
+        from ratmotion.geometry.exact_scene import ExactScene
 
         exact = ExactScene(body, obstacles)
         Ms = motion(np.asarray(ts, float))

@@ -49,8 +49,9 @@ from scipy.spatial.transform import Rotation
 import common
 import test_certify3d as c3
 from ratmotion.geometry.certify3d import certify_spatial
+from ratmotion.geometry.convex_parts import ObstacleField
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds, part_dop_minima
-from ratmotion.geometry.solids import ObstacleField, solid_from_mesh, solid_from_primitive
+from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
 
 
 def _unit(v):

@@ -25,7 +25,8 @@ from scipy.spatial.transform import Rotation
 
 from ratmotion.errors import InvalidInputError, SceneWarning
 from ratmotion.geometry.certify3d import certify_spatial
-from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive, winding_numbers
+from ratmotion.geometry.mesh_semantics import winding_numbers
+from ratmotion.geometry.solids import solid_from_mesh, solid_from_primitive
 
 translation, rotation_bezier = common.translation, common.rotation_bezier
 
@@ -175,7 +176,7 @@ def test_volume_grid_of_a_large_mesh_matches_box_membership():
     """VolumeTest (a grid of winding-number regions) on a union of 40 overlapping boxes (480
     triangles, above the grid threshold) against closed-form membership, at random points and
     at points 1e-7 off the boxes' faces (where the grid hands over to the exact sum)."""
-    from ratmotion.geometry.solids import GRID_TRIANGLES, VolumeTest
+    from ratmotion.geometry.mesh_semantics import GRID_TRIANGLES, VolumeTest
 
     rng = np.random.default_rng(11)
     parts = [box(rng.uniform(0.2, 0.8, 3), rng.uniform(-1, 1, 3)) for _ in range(40)]
@@ -348,7 +349,7 @@ def test_dents_of_any_depth_above_the_tolerance_are_the_real_geometry(depth):
     """A ball half the dent's depth above the dent's bottom (inside the hull, clear of the
     mesh): never a collision, free when certified, and fcl's 2000 samples of the real mesh
     agree; a dent of 1e-14 (below CONVEX_TOL) leaves the cube convex."""
-    from ratmotion.geometry.solids import CONVEX_TOL
+    from ratmotion.geometry.mesh_semantics import CONVEX_TOL
 
     assert depth > CONVEX_TOL
     s = solid_from_mesh(dented_cube(depth))

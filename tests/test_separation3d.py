@@ -6,8 +6,9 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 from scipy.optimize import minimize
 
+from ratmotion.geometry.convex_parts import ObstacleField
 from ratmotion.geometry.separation3d import hull_dop_maxima, pair_lower_bounds, part_dop_minima
-from ratmotion.geometry.solids import ObstacleField, solid_from_primitive
+from ratmotion.geometry.solids import solid_from_primitive
 
 
 def _pose(rng, centre):

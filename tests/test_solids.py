@@ -1,4 +1,5 @@
-"""Tests of ratmotion.geometry.solids: shapes, conservative covers, the fcl adapter.
+"""Tests of ratmotion.geometry.solids (shapes, conservative covers), fcl_objects and exact_scene
+(the fcl adapter, exact pose tests) and convex_parts (part hierarchies, the obstacle field).
 
 Oracles: closed-form shapes (points sampled inside primitives), scipy rotations, manifold3d
 booleans, and hand distances; never the adapter's own earlier output.
@@ -14,17 +15,15 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
+from ratmotion.geometry.convex_parts import ObstacleField, body_parts, solid_parts
+from ratmotion.geometry.exact_scene import ExactScene
 from ratmotion.geometry.separation3d import pair_lower_bounds
 from ratmotion.geometry.solids import (
-    ExactScene,
-    ObstacleField,
-    body_parts,
     load_mesh,
     pose_matrix,
     solid_from_mesh,
     solid_from_params,
     solid_from_primitive,
-    solid_parts,
 )
 from ratmotion.errors import InvalidInputError, RatmotionError
 

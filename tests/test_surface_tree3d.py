@@ -43,9 +43,11 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from ratmotion.geometry.certify3d import certify_spatial, stretch_bounds
+from ratmotion.geometry.convex_parts import ObstacleField
+from ratmotion.geometry.exact_scene import ExactScene
 from ratmotion.geometry.prepared3d import prepare_body3d, prepare_scene3d
 from ratmotion.geometry.separation3d import DOP_DIRECTIONS_3D, hull_dop_maxima, pair_lower_bounds
-from ratmotion.geometry.solids import ExactScene, ObstacleField, solid_boxes, solid_from_mesh, solid_from_primitive
+from ratmotion.geometry.solids import solid_boxes, solid_from_mesh, solid_from_primitive
 from ratmotion.motions.spatial import interpolate_spatial
 
 

@@ -36,8 +36,9 @@ Distances:
   (:func:`ratmotion.geometry.prepared3d.prepare_body3d`) and the obstacles' parts
   (:func:`ratmotion.geometry.prepared3d.prepare_scene3d`), after a bounding-sphere test against
   the obstacles' boxes; python-fcl's ``distance`` is never trusted for a free verdict (it can
-  overestimate), only fcl's ``collide`` for witnesses (:class:`~ratmotion.geometry.solids.ExactScene`,
-  which also tests containment in non-convex meshes).
+  overestimate), only fcl's ``collide`` for witnesses
+  (:class:`~ratmotion.geometry.exact_scene.ExactScene`, which also tests containment in
+  non-convex meshes).
 
 :mod:`ratmotion.planning.planner.motion_validator` wraps these for OMPL; the command
 ``ratmotion certify-path`` uses them on a path file.
@@ -554,7 +555,7 @@ class SpatialSegments:
 
     def first_hit(self, poses: ArrayLike) -> int:
         """The index of the first of poses (T, 7) that :meth:`hits`, or -1 (the tests of
-        :meth:`~ratmotion.geometry.solids.ExactScene.first_hit`, batched)."""
+        :meth:`~ratmotion.geometry.exact_scene.ExactScene.first_hit`, batched)."""
         if self.empty:
             return -1
         P = np.asarray(poses, dtype=float).reshape(-1, 7)

@@ -4,7 +4,7 @@ not touch any obstacle.
 * Planar (:class:`PlanarChecker`): the obstacles are grown by ``delta`` once (one prepared shapely
   geometry, circles exact up to a circumscribing factor), and a pose is valid when the placed
   body misses them.  Spatial (:class:`SpatialChecker`): python-fcl through
-  :class:`ratmotion.geometry.solids.ExactScene` with clearance ``delta``.
+  :class:`ratmotion.geometry.exact_scene.ExactScene` with clearance ``delta``.
 * Segments: a segment must keep the real body at least ``delta / 2`` from every obstacle, the
   guarantee of checking the grown body at states spaced so that no body point moves more than
   ``delta`` between them (point displacement bound ``|dx| + r |dphi|``, ``r`` the body's
@@ -214,7 +214,7 @@ class _Lean:
     def __init__(self, scene: Any, growth: float) -> None:
         import fcl
 
-        from ratmotion.geometry.solids import _bvh, _convex
+        from ratmotion.geometry.fcl_objects import _bvh, _convex
 
         self.k = float(scene._k)
         self.c0 = [float(v) for v in scene._c0]
@@ -299,7 +299,7 @@ class SpatialChecker:
 
     def __init__(self, body: Solid, obstacles: Sequence[Solid], delta: float, *,
                  step: float | None = None) -> None:
-        from ratmotion.geometry.solids import ExactScene
+        from ratmotion.geometry.exact_scene import ExactScene
 
         self.delta = float(delta)
         self.step = float(delta if step is None else step)

@@ -8,7 +8,7 @@ shapes, shapely geometries and trimesh meshes are accepted alike:
   :class:`~ratmotion.geometry.figures.ObstacleSet`);
 * spatial: :func:`solid` (a scene ``Shape``, a ``trimesh.Trimesh`` or ``trimesh.Scene`` or a
   :class:`~ratmotion.geometry.solids.Solid`) and :func:`solids`; a mesh is a solid or a
-  surface (a scene's ``solid = true | false``, :mod:`ratmotion.geometry.solids`);
+  surface (a scene's ``solid = true | false``, :mod:`ratmotion.geometry.mesh_semantics`);
 * scenes: :func:`scene_geometry` (the body and obstacles of a planar or spatial scene, every
   message prefixed with the scene path) and :func:`scene_solids` (spatial scenes);
 * :func:`body_radius`: the circumradius of a converted body about its reference point (the
@@ -111,7 +111,7 @@ def solids(obstacles: Iterable[SpatialInput] | SpatialInput | PreparedScene3D,
     ------
     InvalidInputError
         What :func:`solid` raises (meshes may be solids or surfaces, see
-        :mod:`ratmotion.geometry.solids`).
+        :mod:`ratmotion.geometry.mesh_semantics`).
     """
     from ratmotion.geometry.inputs import spatial_obstacle_list
     from ratmotion.geometry.prepared3d import PreparedScene3D

@@ -46,7 +46,7 @@ the box of the world, start and goal positions, grown by the robot's circumradiu
 environment is often hundreds of separate open pieces): a mesh that is not closed and
 consistently oriented is written with ``solid = false`` (a surface: a contact is a triangle
 crossing, as in OMPL.app), a closed one without the key (a solid: inside counts, which
-OMPL.app does not check; see :mod:`ratmotion.geometry.solids`).
+OMPL.app does not check; see :mod:`ratmotion.geometry.mesh_semantics`).
 
 Keys that a geometric plan cannot honour are reported as a
 :class:`~ratmotion.errors.SceneWarning` naming them, never dropped silently: ``control``
@@ -201,7 +201,7 @@ IGNORED_KEYS = {"control": "the plan is geometric: OMPL.app's control-based plan
 def _surface_key(mesh: Any) -> dict:
     """``{"solid": False}`` for a mesh that is not closed and consistently oriented (OMPL.app's
     triangle soups), else nothing (a solid by default)."""
-    from ratmotion.geometry.solids import closure_problem
+    from ratmotion.geometry.mesh_semantics import closure_problem
 
     return {"solid": False} if closure_problem(mesh) is not None else {}
 

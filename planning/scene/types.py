@@ -183,7 +183,7 @@ class Shape(_Value):
     solid : bool or None
         A mesh's ``solid = true | false``: a solid (inside counts) or a surface (a triangle
         soup); None when not given (a solid when the mesh is closed and consistently
-        oriented, see :mod:`ratmotion.geometry.solids`).
+        oriented, see :mod:`ratmotion.geometry.mesh_semantics`).
     """
 
     kind: str
