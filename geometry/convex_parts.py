@@ -1,145 +1,20 @@
-"""Convex parts of bodies and obstacles: :class:`PartTree` hierarchies of convex covers of a
-body (:func:`body_parts` for its surface or hull, :func:`solid_parts` for its volume), and the
-:class:`ObstacleField` of obstacles as exact convex parts with their support functions
+"""Obstacles as exact convex parts: the :class:`ObstacleField` with their support functions
 (:func:`part_support`), from which :mod:`~ratmotion.geometry.separation3d` computes certified
 separating-axis distance lower bounds.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Sequence
 
-import fcl
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ratmotion.errors import InvalidInputError
-from ratmotion.geometry.fcl_objects import _bvh
 from ratmotion.geometry.mesh_semantics import winding_numbers
-from ratmotion.geometry.solids import Solid, _hull_vertices
+from ratmotion.geometry.solids import Solid
 
-__all__ = ["PartTree", "ObstacleField", "body_parts", "solid_parts", "part_support"]
-
-
-# ---------------------------------------------------------------------------------------------
-# parts: a hierarchy of convex covers of a body
-
-
-@dataclass(frozen=True, eq=False)
-class PartTree:
-    """A binary hierarchy of convex covers of a body.
-
-    Node ``i`` has the vertex set ``vertices[i]`` (a convex cover of the node's cells),
-    ``children[i]`` (two node indices or ``(-1, -1)`` for a leaf) and ``depth[i]``; node 0 is
-    the root.  ``solid`` tells whether the leaves cover the body's volume (convex solids, or a
-    solid decomposition) or only its surface (surface triangles of a non-convex mesh: a
-    containment test at the start completes the check).
-    """
-
-    vertices: tuple[NDArray[np.float64], ...]
-    children: NDArray[np.int64]
-    depth: NDArray[np.int64]
-    rounding: float
-    solid: bool
-
-    @property
-    def centres(self) -> NDArray[np.float64]:
-        """(N, 3) mean vertex of each node."""
-        return np.array([v.mean(axis=0) for v in self.vertices])
-
-    @property
-    def sizes(self) -> NDArray[np.float64]:
-        """(N,) largest side of each node's bounding box."""
-        return np.array([np.ptp(v, axis=0).max() for v in self.vertices])
-
-    @property
-    def leaves(self) -> NDArray[np.int64]:
-        """Indices of the leaf nodes."""
-        return np.flatnonzero(self.children[:, 0] < 0)
-
-    def padded(self, nodes: NDArray) -> NDArray[np.float64]:
-        """(len(nodes), m_max, 3) vertex sets, short sets padded by repeating a vertex."""
-        vs = [self.vertices[i] for i in nodes]
-        m = max(len(v) for v in vs)
-        out = np.empty((len(vs), m, 3))
-        for k, v in enumerate(vs):  # one row copy per node, not per point
-            out[k, :len(v)] = v
-            out[k, len(v):] = v[0]
-        return out
-
-
-def _tree_from_cells(cells: Sequence[NDArray], rounding: float, solid: bool,
-                     leaf_size: int = 1) -> PartTree:
-    """Median-split hierarchy over convex cells (each an (m, 3) vertex set)."""
-    cent = np.array([np.mean(c, axis=0) for c in cells])
-    verts: list[NDArray] = []
-    children: list[list[int]] = []
-    depth: list[int] = []
-
-    def build(idx: NDArray, d: int) -> int:
-        me = len(verts)
-        verts.append(_hull_vertices(np.vstack([cells[i] for i in idx])))
-        children.append([-1, -1])
-        depth.append(d)
-        if len(idx) > leaf_size:
-            c = cent[idx]
-            axis = int(np.argmax(np.ptp(c, axis=0)))
-            order = idx[np.argsort(c[:, axis], kind="stable")]
-            half = len(order) // 2
-            left = build(order[:half], d + 1)
-            right = build(order[half:], d + 1)
-            children[me] = [left, right]
-        return me
-
-    build(np.arange(len(cells)), 0)
-    tv = tuple(np.array(v, dtype=float) for v in verts)
-    for v in tv:
-        v.setflags(write=False)
-    ch = np.array(children, dtype=np.int64)
-    dp = np.array(depth, dtype=np.int64)
-    ch.setflags(write=False)
-    dp.setflags(write=False)
-    return PartTree(tv, ch, dp, float(rounding), bool(solid))
-
-
-def body_parts(body: Solid) -> PartTree:
-    """Parts for the certified check: one solid convex part for a convex body; for a
-    non-convex body a hierarchy over its surface triangles (the root is the body's hull), so
-    that with a containment test at the start the surface alone decides the check."""
-    if body.convex:
-        return _tree_from_cells([body.core], body.rounding, True)
-    return _tree_from_cells(list(body.triangles), 0.0, False)
-
-
-def solid_parts(body: Solid) -> PartTree:
-    """Parts covering the body's *volume* (for swept volumes): the body itself when convex;
-    else the tetrahedra of a Delaunay tetrahedralization of its vertices that meet the body
-    (the tetrahedra tile the hull, so those kept cover the body).  Needs a solid (a surface
-    has no volume); "inside" is the winding number's
-    (:func:`~ratmotion.geometry.mesh_semantics.winding_numbers`)."""
-    if body.convex:
-        return _tree_from_cells([body.core], body.rounding, True)
-    if not body.is_solid:
-        raise InvalidInputError("body: the mesh is a surface (solid = false), so it has no volume "
-                                "to sweep")
-    from scipy.spatial import Delaunay
-
-    v = np.asarray(body.vertices, float)
-    tets = v[Delaunay(v).simplices]  # (n, 4, 3)
-    vol = np.abs(np.einsum("ni,ni->n", np.cross(tets[:, 1] - tets[:, 0], tets[:, 2] - tets[:, 0]),
-                           tets[:, 3] - tets[:, 0])) / 6
-    tets = tets[vol > 1e-14 * max(1.0, body.diameter) ** 3]
-    inside = np.abs(winding_numbers(body.triangles, tets.mean(axis=1))) >= 0.5
-    keep = inside.copy()
-    # tetrahedra whose centroid is outside may still reach into the body: keep those that meet
-    # its surface (fcl: solid tetrahedron against the triangle soup)
-    if not np.all(inside):
-        bvh = fcl.CollisionObject(_bvh(body), fcl.Transform())
-        for i in np.flatnonzero(~inside):
-            o = fcl.CollisionObject(fcl.Convex(tets[i], 0, []), fcl.Transform())
-            keep[i] = fcl.collide(o, bvh, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
-    return _tree_from_cells(list(tets[keep]), 0.0, True, leaf_size=1)
+__all__ = ["ObstacleField", "part_support"]
 
 
 # ---------------------------------------------------------------------------------------------

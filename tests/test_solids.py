@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from ratmotion.geometry.convex_parts import ObstacleField, body_parts, solid_parts
+from ratmotion.geometry.convex_parts import ObstacleField
 from ratmotion.geometry.exact_scene import ExactScene
 from ratmotion.geometry.separation3d import pair_lower_bounds
 from ratmotion.geometry.solids import (
@@ -270,32 +270,6 @@ def test_min_distance_is_the_nearest_obstacle_and_closed_form_for_spheres(seed):
                 closed = np.linalg.norm(centres - m[1:, 0], axis=1) - radii - body_r
                 assert got == pytest.approx(max(0.0, closed.min()), abs=1e-6)
     assert ExactScene(body, []).min_distance(np.eye(4)) == np.inf
-
-
-def test_part_trees_cover_the_body():
-    tor = solid_from_mesh(trimesh.creation.torus(1.0, 0.3, 8, 6))
-    tree = body_parts(tor)
-    assert not tree.solid
-    # every triangle lies in exactly one leaf and every node's hull contains its children's
-    leaves = tree.leaves
-    assert len(leaves) == len(tor.mesh.faces)
-    for i, (l, r) in enumerate(tree.children):
-        v = tree.vertices[i]
-        if l < 0 or np.linalg.matrix_rank(v[1:] - v[0], tol=1e-9) < 3:
-            continue  # leaves, and flat nodes (coplanar triangles) that qhull cannot take
-        h = ConvexHull(v)
-        for c in (l, r):
-            assert np.all(tree.vertices[c] @ h.equations[:, :3].T + h.equations[:, 3] <= 1e-9)
-    # the solid decomposition covers the volume: random inside points lie in some leaf tet
-    sol = solid_parts(tor)
-    rng = np.random.default_rng(0)
-    pts = rng.uniform(-1.3, 1.3, (3000, 3)) * [1, 1, 0.25]
-    pts = pts[tor.mesh.contains(pts)]
-    covered = np.zeros(len(pts), bool)
-    for i in sol.leaves:
-        h = ConvexHull(sol.vertices[i])
-        covered |= np.all(pts @ h.equations[:, :3].T + h.equations[:, 3] <= 1e-9, axis=1)
-    assert covered.all()
 
 
 def test_empty_mesh_is_refused_naming_the_argument():
