@@ -128,10 +128,20 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     keeps the real robot more than delta / 2 from the wall at poses spaced delta / 2 apart
     (python-fcl collision and distance on BVHs built here from the meshes).  The proxy is
     the body itself (no growth), so the simplified path touches the tiles and only the
-    segment test stands between it and the polyline."""
+    segment test stands between it and the polyline.  Its vertices that lack the real body's
+    clearance are bridged by sub-legs (the leg is never explored again as a whole with fcl's
+    distances: every exploration uses the proxy)."""
     from ratmotion.planning.planner import validity
 
     monkeypatch.setattr(validity, "EXPLORE_GROWTH", 0.0)
+    explored = []
+    explore = oa._explore
+
+    def recording(*args, **kwargs):
+        explored.append(kwargs["proxy"])
+        return explore(*args, **kwargs)
+
+    monkeypatch.setattr(oa, "_explore", recording)
     path, wall, robot = _window_scene(tmp_path)
     prob = PlanProblem.from_scene(load_scene(path))
     d = prob.delta
@@ -139,6 +149,7 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     leg = oa.plan_leg(prob.checker, prob.bounds, prob.poses[0], prob.poses[1], lazy=True,
                       time_limit=20.0)
     assert leg.status == "exact"
+    assert len(explored) >= 2 and all(explored)  # (a gap was explored again, with the proxy)
     P = leg.path
     assert np.allclose(P[0], prob.poses[0]) and np.allclose(P[-1], prob.poses[1])
 

@@ -342,10 +342,13 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
               planner: str, time_limit: float, iterations: int | None, range_: float | None,
               simplify: bool, fine: int = 1) -> LegResult:
     """:func:`plan_leg` with ``lazy``: discrete exploration (:func:`_explore`), first with the
-    checker's grown proxy of the body, then (when a vertex of that path fails) with fcl's
-    distances; every segment of the simplified path is then decided by
-    ``checker.segment_valid``, and a failing segment ``(a, b)`` is replaced by the path of a
-    leg from ``a`` to ``b`` planned with the segment validator (within the time left)."""
+    checker's grown proxy of the body, then (only when an end of a gap has no clearance, which
+    the ends of a leg planned from valid poses always have) with fcl's distances; every segment
+    of the simplified path is then decided by ``checker.segment_valid``, and a failing segment
+    ``(a, b)`` is replaced by the path of a leg from ``a`` to the first vertex from ``b`` on
+    that has the real body's clearance (``checker.valid``: vertices the proxy passed but the
+    clearance test refuses are bridged), explored again at a finer spacing, and where that
+    fails planned with the segment validator (within the time left)."""
     t0 = perf_counter()
     deadline = t0 + max(float(time_limit), 1e-3)
     t_plan = t_simp = 0.0
@@ -365,24 +368,33 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
         t2 = perf_counter()
         out = [pts[:1]]
         status = "exact"
-        for a, b in zip(pts[:-1], pts[1:]):
+        i, last = 0, len(pts) - 1
+        while i < last:
+            a, b = pts[i], pts[i + 1]
             checks += 1
             if checker.segment_valid(a, b):
                 out.append(b[None])
+                i += 1
                 continue
             remaining = deadline - perf_counter()
             if remaining <= 0:
                 status = "timeout"
                 break
-            if not checker.valid(np.stack([a, b])).all():  # a vertex without clearance
+            # the gap ends at the next vertex with clearance (a vertex the proxy passed but
+            # the real body's clearance test refuses is bridged, not kept)
+            j = i + 1
+            while j < last and not checker.valid(pts[j][None])[0]:
+                j += 1
+            c = pts[j]
+            if not checker.valid(np.stack([a, c])).all():  # an end without clearance
                 status = "vertex"
                 break
             if fine < LAZY_FINE:  # the gap explored again, at a finer spacing
-                sub = _lazy_leg(checker, bounds, a, b, planner=planner, time_limit=remaining,
+                sub = _lazy_leg(checker, bounds, a, c, planner=planner, time_limit=remaining,
                                 iterations=iterations, range_=range_, simplify=False,
                                 fine=LAZY_FINE)
             else:
-                sub = plan_leg(checker, bounds, a, b, planner=planner, time_limit=remaining,
+                sub = plan_leg(checker, bounds, a, c, planner=planner, time_limit=remaining,
                                iterations=iterations, range_=range_, simplify=False)
             checks += sub.checks
             if sub.path is None:
@@ -392,6 +404,7 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
             sub_path = _reduce_vertices(checker, sub.path, deadline) if simplify else sub.path
             t_simp += perf_counter() - t1
             out.append(sub_path[1:])
+            i = j
         t_plan += perf_counter() - t2
         if status == "exact":
             return LegResult("exact", np.concatenate(out), t_plan, t_simp, checks)
