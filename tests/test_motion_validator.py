@@ -607,3 +607,64 @@ def test_state_checker_against_shapely():
     d = min(min(shapely.distance(Polygon(o), placed) for o in (WALL, BLOCK, L_SHAPE)),
             shapely.distance(Point(CIRCLE[0]), placed) - CIRCLE[1])
     assert p.checker.clearance(s) == pytest.approx(max(d, 0.0), abs=1e-12)
+
+
+def test_spatial_free_test_works_in_bounded_blocks(monkeypatch):
+    """``SpatialSegments.free`` bounds its work per call of the separating-axis bounds by
+    ``PAIR_BLOCK`` pairs (a long segment near a 37k-triangle environment asked for 6 million
+    pairs at once and 20 GB): with tiny blocks no call gets more pairs than a block, and the
+    answers equal those of one block for everything; where it says free, python-fcl's distance
+    of the meshes at that pose exceeds the need."""
+    import trimesh
+
+    from ratmotion.geometry import separation3d
+    from ratmotion.geometry.solids import solid_from_mesh
+
+    wall = trimesh.creation.icosphere(subdivisions=3, radius=2.0)  # 1280 triangles, a surface
+    wall = trimesh.Trimesh(wall.vertices, wall.faces[:-40], process=False)
+    torus = trimesh.creation.torus(0.35, 0.1, 12, 6)
+    geom = cs.segment_geometry(solid_from_mesh(torus, solid=True),
+                               [solid_from_mesh(wall, name="wall", solid=False)])
+    rng = np.random.default_rng(5)
+    n = 16
+    P = np.column_stack([rng.normal(size=(n, 3)) * 0.6, _random_quaternions(rng, n)])
+    need = rng.uniform(0.0, 1.2, n)  # (up to most of the sphere in reach)
+    sizes = []
+    real = separation3d.pair_lower_bounds
+
+    def recording(field, hulls, pair_hull, *args, **kwargs):
+        sizes.append(len(pair_hull))
+        return real(field, hulls, pair_hull, *args, **kwargs)
+
+    monkeypatch.setattr(separation3d, "pair_lower_bounds", recording)
+    monkeypatch.setattr(cs, "PAIR_BLOCK", 1 << 40)
+    monkeypatch.setattr(cs, "CANDIDATE_BLOCK", 1 << 40)
+    whole = geom.free(P, need)
+    assert max(sizes) > 500  # (the test asks for many pairs at once)
+    sizes.clear()
+    monkeypatch.setattr(cs, "PAIR_BLOCK", 97)
+    monkeypatch.setattr(cs, "CANDIDATE_BLOCK", 3000)
+    blocked = geom.free(P, need)
+    assert max(sizes) <= 97
+    assert np.array_equal(whole, blocked)
+    assert 3 <= whole.sum() <= n - 3, whole.sum()
+    body = fcl.CollisionObject(_bvh_of(torus), fcl.Transform())
+    env = fcl.CollisionObject(_bvh_of(wall), fcl.Transform())
+    for p, d, f in zip(P, need, blocked):
+        if f:
+            q = p[3:] / np.linalg.norm(p[3:])
+            body.setTransform(fcl.Transform(np.array([q[3], q[0], q[1], q[2]]), p[:3]))
+            assert fcl.distance(body, env, fcl.DistanceRequest(), fcl.DistanceResult()) > d
+
+
+def _random_quaternions(rng, n):
+    q = rng.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def _bvh_of(mesh):
+    b = fcl.BVHModel()
+    b.beginModel(len(mesh.faces), len(mesh.vertices))
+    b.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))
+    b.endModel()
+    return b

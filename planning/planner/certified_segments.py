@@ -64,6 +64,8 @@ __all__ = [
     "MAX_DEPTH",
     "MAX_PIECES",
     "BRACKET_TOLERANCE",
+    "CANDIDATE_BLOCK",
+    "PAIR_BLOCK",
     "SegmentCertificate",
     "se2_interpolate",
     "se3_interpolate",
@@ -81,6 +83,12 @@ OMPL_QUATERNION_TOL = 1e-9
 MAX_DEPTH = 40
 #: Pieces at most in one level of the bisection (a grazing segment beyond it is undecided).
 MAX_PIECES = 4096
+#: Entries (covers x obstacle parts) of one block of :meth:`SpatialSegments.free`'s candidate
+#: test, and (cover, part) pairs of one call of its separating-axis bounds: the memory stays a
+#: few hundred MB however many parts lie within reach (a long segment near 37k triangles gave
+#: 6 million pairs at once, 20 GB).
+CANDIDATE_BLOCK = 1 << 21
+PAIR_BLOCK = 1 << 16
 #: Width (in segment fraction) of the contact bracket at which :func:`certify_segment`
 #: stops refining a collision.
 BRACKET_TOLERANCE = 1e-9
@@ -623,22 +631,36 @@ class SpatialSegments:
         node = np.zeros(len(idx), dtype=np.int64)
         children = self.prepared.children
         rounding = self.prepared.rounding
+        step = max(1, CANDIDATE_BLOCK // max(fld.n_parts, 1))  # (items per candidate block)
         while len(pose_of):
             pts, _, _ = self.prepared.covers(node)
             W = np.einsum("aij,amj->ami", R[pose_of], pts) + tt[pose_of][:, None, :]
             F = (W - sc.centre) / k
             reach = (need[idx[pose_of]] + rounding) / k
             lo, hi = F.min(axis=1), F.max(axis=1)
-            cand = fld.candidates(lo, hi, reach[:, None, None])
-            pe, pp = np.nonzero(cand)
-            bad_item = np.zeros(len(pose_of), dtype=bool)
-            if len(pe):
-                bound, _ = pair_lower_bounds(fld, F, pe, pp, reach[pe], dop_hull=hull_dop_maxima(F),
-                                             dop_part=sc.dop_rows(pp))
-                failed = ~(bound > reach[pe])
-                bad_item[pe[failed]] = True
+            dop_hull = hull_dop_maxima(F)
             leaf = children[node, 0] < 0
-            ok[pose_of[bad_item & leaf]] = False
+            bad_item = np.zeros(len(pose_of), dtype=bool)
+            # blocks of items and of pairs (bounded memory however many parts are in reach);
+            # items of a pose already refused by a leaf are moot
+            for i0 in range(0, len(pose_of), step):
+                rows = np.arange(i0, min(i0 + step, len(pose_of)))
+                rows = rows[ok[pose_of[rows]]]
+                if not len(rows):
+                    continue
+                pe, pp = np.nonzero(fld.candidates(lo[rows], hi[rows], reach[rows][:, None, None]))
+                pe = rows[pe]
+                for s0 in range(0, len(pe), PAIR_BLOCK):
+                    e, q = pe[s0:s0 + PAIR_BLOCK], pp[s0:s0 + PAIR_BLOCK]
+                    live = ~bad_item[e] & ok[pose_of[e]]
+                    e, q = e[live], q[live]
+                    if not len(e):
+                        continue
+                    bound, _ = pair_lower_bounds(fld, F, e, q, reach[e], dop_hull=dop_hull,
+                                                 dop_part=sc.dop_rows(q))
+                    bad = np.unique(e[~(bound > reach[e])])
+                    bad_item[bad] = True
+                    ok[pose_of[bad[leaf[bad]]]] = False
             grow = bad_item & ~leaf & ok[pose_of]
             pose_of = np.repeat(pose_of[grow], 2)
             node = children[node[grow]].ravel()
