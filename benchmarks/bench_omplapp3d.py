@@ -15,7 +15,9 @@ files are read where they are, never copied), one row:
   time_limit``, capped by ``--cap`` when given);
 - whether OMPL's own solution paths (as ``solve`` returns them) are truly free: every segment
   certified (:func:`ompl_path_verdicts`) and sampled densely with python-fcl, a certified
-  collision confirmed by fcl at its witness pose;
+  collision confirmed by fcl at its witness pose (in environments of at most
+  ``--path-triangles`` triangles, default 20,000: in Apartment's 37k one segment of OMPL's raw
+  path takes ~80 s to certify);
 - ratmotion's plan time (:func:`~ratmotion.planning.planner.keyframes.plan_scene`, RRTConnect,
   the same seeds and limit), how many seeds ended certified free, and ratmotion / OMPL.
   Medians count a run that found nothing at its full time, so a ratio means a speed ratio
@@ -290,7 +292,9 @@ def _problem_row(root: Path, name: str, tmp: Path, args, planning: bool) -> dict
     row["ompl_solved"] = sum(ok for _, ok, _ in ompl)
     row["ompl_runs"] = len(ompl)
     row["ompl_s"] = statistics.median(s for s, _, _ in ompl)
-    verdicts = [ompl_path_verdicts(toml, st) for _, ok, st in ompl if ok]
+    big = row["tri_env"] > args.path_triangles
+    verdicts = [] if big else [ompl_path_verdicts(toml, st) for _, ok, st in ompl if ok]
+    row["ompl_paths_skipped"] = big
     row["ompl_paths"] = {k: sum(v[k] for v in verdicts) for k in verdicts[0]} if verdicts else None
     row["ompl_paths_free"] = sum(v["collision"] == 0 and v["undecided"] == 0 for v in verdicts)
     row["ompl_paths_colliding"] = sum(v["sampled_colliding"] > 0 or v["confirmed"] > 0 for v in verdicts)
@@ -326,6 +330,8 @@ def _cell(row: dict) -> str:
     else:
         ompl = row.get("plan", "")
     paths = ""
+    if row.get("ompl_paths_skipped"):
+        paths = "not checked (environment above --path-triangles)"
     if row.get("ompl_paths"):
         v = row["ompl_paths"]
         paths = (f"{row['ompl_paths_free']} of {row['ompl_solved']} certified free, "
@@ -359,6 +365,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="problems planned with every seed even when OMPL's seed 0 fails "
                          "(ratmotion plans them when OMPL solved any seed)")
     ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--path-triangles", type=int, default=20000,
+                    help="certify OMPL's own paths only in environments of at most this many "
+                         "triangles (in Apartment's 37k a segment of OMPL's raw path takes ~80 s)")
     ap.add_argument("--ompl-cpu", action="store_true",
                     help="OMPL's time limit and times in CPU seconds (steady on a shared machine)")
     args = ap.parse_args(argv)
