@@ -8,7 +8,7 @@ from math import comb
 
 import numpy as np
 
-__all__ = ["cox_de_boor", "bernstein_eval", "bezier_end_derivatives", "normalized_jets",
+__all__ = ["fcl_bvh", "cox_de_boor", "bernstein_eval", "bezier_end_derivatives", "normalized_jets",
            "pose_matrix_eq2", "translation", "quaternion_h", "rotation_bezier", "chromium"]
 
 
@@ -113,3 +113,15 @@ def chromium() -> str | None:
         if found:
             return found
     return None
+
+
+def fcl_bvh(mesh):
+    """A python-fcl BVHModel of a trimesh mesh's triangles, built from its raw arrays (the
+    tests' independent fcl geometry)."""
+    import fcl
+
+    b = fcl.BVHModel()
+    b.beginModel(len(mesh.faces), len(mesh.vertices))
+    b.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))
+    b.endModel()
+    return b

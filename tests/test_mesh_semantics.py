@@ -16,6 +16,7 @@ import warnings
 from math import comb
 
 import common
+from common import fcl_bvh
 import fcl
 import numpy as np
 import pytest
@@ -71,14 +72,6 @@ def bezier_matrices(breaks, ctrl, t):
     B = np.array([[comb(k, j) * x**j * (1 - x) ** (k - j) for j in range(k + 1)] for x in u])
     M = np.einsum("tj,tjab->tab", B, ctrl[i])
     return M / M[:, :1, :1]
-
-
-def fcl_bvh(mesh):
-    b = fcl.BVHModel()
-    b.beginModel(len(mesh.faces), len(mesh.vertices))
-    b.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))
-    b.endModel()
-    return b
 
 
 def fcl_contacts(body_geom, obstacle_geoms, Ms):

@@ -619,6 +619,7 @@ def test_spatial_free_test_works_in_bounded_blocks(monkeypatch):
 
     from ratmotion.geometry import separation3d
     from ratmotion.geometry.solids import solid_from_mesh
+    from common import fcl_bvh
 
     wall = trimesh.creation.icosphere(subdivisions=3, radius=2.0)  # 1280 triangles, a surface
     wall = trimesh.Trimesh(wall.vertices, wall.faces[:-40], process=False)
@@ -627,7 +628,7 @@ def test_spatial_free_test_works_in_bounded_blocks(monkeypatch):
                                [solid_from_mesh(wall, name="wall", solid=False)])
     rng = np.random.default_rng(5)
     n = 16
-    P = np.column_stack([rng.normal(size=(n, 3)) * 0.6, _random_quaternions(rng, n)])
+    P = np.column_stack([rng.normal(size=(n, 3)) * 0.6, [_random_quaternion(rng) for _ in range(n)]])
     need = rng.uniform(0.0, 1.2, n)  # (up to most of the sphere in reach)
     sizes = []
     real = separation3d.pair_lower_bounds
@@ -648,23 +649,11 @@ def test_spatial_free_test_works_in_bounded_blocks(monkeypatch):
     assert max(sizes) <= 97
     assert np.array_equal(whole, blocked)
     assert 3 <= whole.sum() <= n - 3, whole.sum()
-    body = fcl.CollisionObject(_bvh_of(torus), fcl.Transform())
-    env = fcl.CollisionObject(_bvh_of(wall), fcl.Transform())
+    body = fcl.CollisionObject(fcl_bvh(torus), fcl.Transform())
+    env = fcl.CollisionObject(fcl_bvh(wall), fcl.Transform())
     for p, d, f in zip(P, need, blocked):
         if f:
             q = p[3:] / np.linalg.norm(p[3:])
             body.setTransform(fcl.Transform(np.array([q[3], q[0], q[1], q[2]]), p[:3]))
             assert fcl.distance(body, env, fcl.DistanceRequest(), fcl.DistanceResult()) > d
 
-
-def _random_quaternions(rng, n):
-    q = rng.normal(size=(n, 4))
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
-
-
-def _bvh_of(mesh):
-    b = fcl.BVHModel()
-    b.beginModel(len(mesh.faces), len(mesh.vertices))
-    b.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))
-    b.endModel()
-    return b

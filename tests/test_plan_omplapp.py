@@ -9,6 +9,7 @@ import math
 import fcl
 import numpy as np
 import trimesh
+from common import fcl_bvh
 from scipy.spatial.transform import Rotation, Slerp
 
 from ratmotion.planning.planner import ompl_adapter as oa
@@ -153,15 +154,8 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     P = leg.path
     assert np.allclose(P[0], prob.poses[0]) and np.allclose(P[-1], prob.poses[1])
 
-    def bvh(m):
-        b = fcl.BVHModel()
-        b.beginModel(len(m.faces), len(m.vertices))
-        b.addSubModel(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64))
-        b.endModel()
-        return b
-
-    env = fcl.CollisionObject(bvh(wall), fcl.Transform())
-    rob = fcl.CollisionObject(bvh(robot), fcl.Transform())
+    env = fcl.CollisionObject(fcl_bvh(wall), fcl.Transform())
+    rob = fcl.CollisionObject(fcl_bvh(robot), fcl.Transform())
     r = float(np.linalg.norm(robot.vertices, axis=1).max())
     worst = np.inf
     for a, b in zip(P[:-1], P[1:]):
