@@ -287,6 +287,8 @@ def _problem_row(root: Path, name: str, tmp: Path, args, planning: bool) -> dict
     ompl = []
     for seed in range(args.seeds):
         ompl.append(ompl_plan_seconds(toml, seed, limit, cpu=args.ompl_cpu))
+        print(f"# {name} OMPL seed {seed}: {ompl[-1][0]:.2f} s, solved {ompl[-1][1]}",
+              file=sys.stderr, flush=True)
         if seed == 0 and not ompl[0][1] and name not in args.all_seeds:
             break
     row["ompl_solved"] = sum(ok for _, ok, _ in ompl)
@@ -308,6 +310,8 @@ def _problem_row(root: Path, name: str, tmp: Path, args, planning: bool) -> dict
             warnings.simplefilter("ignore")
             _, pr = plan_scene(scene, planner="RRTConnect", time_limit=limit, seed=seed)
         rm.append((pr.seconds, pr.verdict == "free"))
+        print(f"# {name} ratmotion seed {seed}: {pr.seconds:.2f} s, {pr.verdict}",
+              file=sys.stderr, flush=True)
     row["rm_s"] = statistics.median(s for s, _ in rm)
     row["rm_free"] = sum(ok for _, ok in rm)
     row["rm_runs"] = len(rm)

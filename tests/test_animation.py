@@ -17,6 +17,7 @@ from ratmotion.errors import InvalidInputError
 from ratmotion.pictures import animation as anim
 from ratmotion.pictures import encoders, fourbar_animation, frame_drawing
 from ratmotion.pictures.frames import FPS, MAX_FRAMES, frame_schedule
+from ratmotion.pictures.picture_inputs import reported_contact
 from ratmotion.planning.planner.timing import Retiming
 from ratmotion.planning.scene.loader import parse_scene
 from ratmotion.planning.scene.motion import scene_motion
@@ -315,16 +316,16 @@ def test_contact_of_checks_plans_and_documents(tmp_path):
     check = check_scene(parse_scene(doc, tmp_path / "hit.toml"))
     cert = check.certificate
     assert cert.verdict == "collision" and 0.0 < cert.t_hit < 1.0  # the body reaches x = 4 first
-    assert anim._contact(check) == anim._contact(cert) == (cert.t_hit, cert.obstacle) and cert.obstacle == 0
-    assert anim._contact(check.payload()) == (cert.t_hit, 0)
-    assert anim._contact({"verdict": "free", "t_hit": None}) is None
-    assert anim._contact({"verdict": "undecided", "t_hit": 0.5}) is None
+    assert reported_contact(check) == reported_contact(cert) == (cert.t_hit, cert.obstacle) and cert.obstacle == 0
+    assert reported_contact(check.payload()) == (cert.t_hit, 0)
+    assert reported_contact({"verdict": "free", "t_hit": None}) is None
+    assert reported_contact({"verdict": "undecided", "t_hit": 0.5}) is None
     plan = SimpleNamespace(verdict="no_path", collisions=((None, None), (0.25, 2)))
-    assert anim._contact(plan) == (0.25, 2)
-    assert anim._contact(SimpleNamespace(verdict="free", collisions=((0.25, 2),))) is None
-    assert anim._contact({"verdict": "budget", "collisions": [{"t_hit": 0.5, "obstacle": 1}]}) == (0.5, 1)
+    assert reported_contact(plan) == (0.25, 2)
+    assert reported_contact(SimpleNamespace(verdict="free", collisions=((0.25, 2),))) is None
+    assert reported_contact({"verdict": "budget", "collisions": [{"t_hit": 0.5, "obstacle": 1}]}) == (0.5, 1)
     with pytest.raises(InvalidInputError, match="t_hit"):
-        anim._contact({"t_hit": "soon"})
+        reported_contact({"t_hit": "soon"})
 
 
 # ---------------------------------------------------------------------------------------------

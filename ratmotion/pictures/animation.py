@@ -25,8 +25,6 @@ and translucent.  The frames are encoded and written, within a size limit, by
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,6 +56,7 @@ from ratmotion.pictures.frame_drawing import (
     view_direction,
 )
 from ratmotion.pictures.frames import FPS, MAX_FRAMES, FrameSchedule, frame_schedule
+from ratmotion.pictures.picture_inputs import reported_contact, scene_arrays
 
 __all__ = ["COLORS", "write_animation"]
 
@@ -84,69 +83,6 @@ MAX_OBSTACLE_FACES, MAX_BODY_FACES = 60000, 8000
 TRAIL_STEP = 0.04
 #: Most triangles of the body drawn for the trail in one frame (spatial).
 TRAIL_TRIANGLES = 12000
-
-
-# ---------------------------------------------------------------------------------------------
-# what a result says about a contact
-
-
-def _contact_pair(t: Any, ob: Any) -> tuple[float, int | None]:
-    """``(t_hit, obstacle)`` checked: a finite time and a non-negative obstacle index or None."""
-    if isinstance(t, bool) or not isinstance(t, (int, float, np.number)) or not math.isfinite(t):
-        raise InvalidInputError(f"result: t_hit: expected a finite number, got {t!r}")
-    if ob is not None and (isinstance(ob, bool) or not isinstance(ob, (int, np.integer)) or ob < 0):
-        raise InvalidInputError(f"result: obstacle: expected an index >= 0, got {ob!r}")
-    return float(t), None if ob is None else int(ob)
-
-
-def _contact(result: Any) -> tuple[float, int | None] | None:
-    """``(t_hit, obstacle)`` of the first contact a result reports, or None: a certificate or a
-    scene check with a ``collision`` verdict, a plan result that is not free (its first
-    collision, which belongs to its best motion), or a mapping: ``check --json``'s payload
-    (``t_hit`` and ``obstacle`` with a ``collision`` verdict), a plan's ``result.json`` (its
-    first ``collisions`` entry when not free) or a plain ``{"t_hit", "obstacle"}``."""
-    if result is None:
-        return None
-    if isinstance(result, Mapping):
-        verdict = result.get("verdict")
-        if "collisions" in result:
-            if verdict == "free":
-                return None
-            first = next((c for c in result["collisions"] or () if c.get("t_hit") is not None), None)
-            return None if first is None else _contact_pair(first["t_hit"], first.get("obstacle"))
-        if verdict not in (None, "collision") or result.get("t_hit") is None:
-            return None
-        return _contact_pair(result["t_hit"], result.get("obstacle"))
-    cert = getattr(result, "certificate", result)
-    verdict = getattr(cert, "verdict", None)
-    collisions = getattr(cert, "collisions", None)
-    if collisions is not None:  # a plan result
-        if verdict == "free":
-            return None
-        first = next(((t, o) for t, o in collisions if t is not None), None)
-        return None if first is None else _contact_pair(*first)
-    if verdict == "collision" and getattr(cert, "t_hit", None) is not None:
-        return _contact_pair(cert.t_hit, getattr(cert, "obstacle", None))
-    return None
-
-
-# ---------------------------------------------------------------------------------------------
-# geometry: the body and the obstacles as arrays
-
-
-def _geometry(scene: Any) -> tuple[Any, Any, Any]:
-    """``(space, body, obstacles)`` converted (:mod:`ratmotion.planning.spaces`) from a scene
-    (its ``[body]`` and ``[[obstacles]]``) or from anything with ``space``, ``body`` and
-    ``obstacles`` (a plan problem)."""
-    from ratmotion.planning.scene.types import Scene
-    from ratmotion.planning.spaces import space_of
-
-    space = space_of(scene)
-    if isinstance(scene, Scene):
-        body, obstacles = space.scene_geometry(scene)
-    else:
-        body, obstacles = space.convert(scene.body, scene.obstacles)
-    return space, body, obstacles
 
 
 # ---------------------------------------------------------------------------------------------
@@ -596,7 +532,7 @@ def write_animation(path: str | Path, scene: Any, motion: Any, *, result: Any = 
         if direction.shape != (3,) or not np.all(np.isfinite(direction)) or not np.any(direction):
             raise InvalidInputError(f"direction: expected a non-zero vector (3,), got "
                                     f"{np.asarray(direction).tolist()!r}")
-    space, body, obstacles = _geometry(scene)
+    space, body, obstacles = scene_arrays(scene)
     if _is_planar_motion(motion) != space.planar:
         raise InvalidInputError(f"motion: a {'planar' if space.planar else 'spatial'} scene needs a "
                                 f"{'planar' if space.planar else 'spatial'} motion")
@@ -606,7 +542,7 @@ def write_animation(path: str | Path, scene: Any, motion: Any, *, result: Any = 
     else:
         drawn = _spatial(body, obstacles, bounds, motion, direction)
     sched = frame_schedule(motion, result=result, frames=frames, fps=fps, duration=duration)
-    contact = _contact(result)
+    contact = reported_contact(result)
     name = getattr(scene, "name", None) or "motion"
     if title is None:
         timing = {"retimed": "re-timed", "parameter": "uniform in t"}[sched.timing]

@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ratmotion.errors import InvalidInputError
+from ratmotion.pictures.picture_inputs import reported_contact, scene_arrays
 
 __all__ = [
     "VIEWER_SUFFIXES",
@@ -163,15 +164,13 @@ def viewer_frames(motion: Any, samples: int = SAMPLES) -> tuple[NDArray, NDArray
 
 def _witness(witness: Any, motion: Any, n_obstacles: int) -> dict | None:
     """The page's witness: the body's matrix at the contact time, the obstacle hit and contact
-    points.  ``witness`` is what reports a contact (``animation._contact``: a certificate or
+    points.  ``witness`` is what reports a contact (:func:`~ratmotion.pictures.picture_inputs.reported_contact`: a certificate or
     scene check with a ``collision`` verdict, a plan result that is not free, a mapping with
     ``t_hit`` and ``obstacle``), a mapping may add ``points`` (k, 3); None when it reports
     none."""
-    from ratmotion.pictures.animation import _contact
-
     if witness is None:
         return None
-    found = _contact(witness)
+    found = reported_contact(witness)
     points = witness.get("points") if isinstance(witness, Mapping) else None
     if found is None and points is None:
         return None
@@ -262,14 +261,12 @@ def write_viewer(path: str | Path, scene: Any, motion: Any = None, *, swept: Any
         A planar scene or motion, a bad suffix, mesh, witness or ``samples`` (the message
         names it), or a page that cannot be written.
     """
-    from ratmotion.pictures.animation import _geometry
-
     if not isinstance(path, (str, Path)) or not str(path):
         raise InvalidInputError(f"path: expected a file name ending in .html, got {path!r}")
     target = Path(path)
     if target.suffix.lower() not in VIEWER_SUFFIXES:
         raise InvalidInputError(f"{target}: unknown viewer format {target.suffix!r} (expected .html)")
-    space, body, obstacles = _geometry(scene)
+    space, body, obstacles = scene_arrays(scene)
     if space.planar:
         raise InvalidInputError(f"scene: the 3-D viewer shows spatial scenes, "
                                 f"{getattr(scene, 'name', 'this scene')} is planar")
