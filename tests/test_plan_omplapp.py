@@ -12,24 +12,16 @@ import trimesh
 from common import fcl_bvh
 from scipy.spatial.transform import Rotation, Slerp
 
+from ratmotion.geometry.solids import solid_from_mesh
 from ratmotion.planning.planner import ompl_adapter as oa
 from ratmotion.planning.planner.keyframes import PlanProblem
-from ratmotion.planning.planner.validity import EXPLORE_GROWTH, _bisection_order
+from ratmotion.planning.planner.validity import EXPLORE_GROWTH
 from ratmotion.planning.scene.loader import load_scene
 
 
 def _box_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Euclidean distance from points (n, 3) to the box [lo, hi] (0 inside)."""
     return np.linalg.norm(np.maximum(0.0, np.maximum(lo - p, p - hi)), axis=1)
-
-
-def test_bisection_order_is_a_permutation_middles_first():
-    for m in (1, 2, 5, 16, 33):
-        order = _bisection_order(m)
-        assert sorted(order) == list(range(m)) and len(order) == m
-        assert order[0] == (m - 1) // 2
-        if m >= 4:  # the next two are the middles of the halves
-            assert set(order[1:3]) == {((m - 1) // 2 - 1) // 2, ((m - 1) // 2 + 1 + m - 1) // 2}
 
 
 def _sphere_problem(radius=0.2):
@@ -59,10 +51,52 @@ def test_lean_pose_tests_match_closed_form_distances():
         assert 0 < got.sum() < len(got)  # both answers occur
 
 
-def test_lean_segment_test_matches_dense_closed_form():
-    """A box body turning and moving past a sphere obstacle: ``explore_segment`` without the
-    proxy at n poses equals box-sphere contact at the same poses (slerp by scipy, closed form
-    in the box's frame), and ``b`` itself is tested with the clearance delta."""
+def test_mesh_proxy_holds_the_body_and_meets_walls_within_the_growth(monkeypatch):
+    """With ``MESH_PROXY = "sheets"``, a torus (a non-convex mesh, as a surface: a solid's
+    containment is tested exactly, not by the lean tests) near a wall (the half-space x >= 2, a large box):
+    the distance is the smallest gap of a vertex (a mesh's nearest point to a plane is a
+    vertex).  The proxy (its offset sheets) is free where the gap exceeds the growth g (every
+    proxy point lies within g of the body), hits where the body crosses the wall (it holds the
+    body's triangles) and where the gap is under 0.7 g (the faces near the nearest vertex
+    are within 20 degrees of the wall's normal)."""
+    from ratmotion.planning.planner import validity
+
+    monkeypatch.setattr(validity, "MESH_PROXY", "sheets")
+    torus = trimesh.creation.torus(major_radius=1.0, minor_radius=0.25, major_sections=48,
+                                   minor_sections=24)
+    wall = trimesh.creation.box(extents=[10.0, 40.0, 40.0])
+    wall.apply_translation([7.0, 0.0, 0.0])
+    prob = PlanProblem.from_geometry(solid_from_mesh(torus, solid=False), [wall], [-3, 0, 0, 0, 0, 0, 1], [-3, 2, 0, 0, 0, 0, 1],
+                                     bounds=[[-6, -6, -6], [6, 6, 6]])
+    ch = prob.checker
+    g = EXPLORE_GROWTH * prob.delta
+    test = ch.explore_test(True)
+    rng = np.random.default_rng(11)
+    rots = Rotation.random(400, random_state=rng)
+    seen = {"far": 0, "cross": 0, "near": 0}
+    for rot in rots:
+        top = float(rot.apply(torus.vertices)[:, 0].max())
+        gap = rng.choice([rng.uniform(-0.3, 0.0), rng.uniform(0.0, 0.7 * g), rng.uniform(g, 3 * g)])
+        x = 2.0 - top - gap  # the body's reference point so that its largest x is 2 - gap
+        got = test(x, 0.0, 0.0, *(float(v) for v in rot.as_quat()))
+        if gap > g * (1 + 1e-6):
+            assert got, gap
+            seen["far"] += 1
+        elif gap < 0:
+            assert not got, gap
+            seen["cross"] += 1
+        elif 1e-9 < gap < 0.7 * g:
+            assert not got, gap
+            seen["near"] += 1
+    assert min(seen.values()) >= 80
+
+
+def test_lean_pose_test_of_a_turning_box_matches_the_closed_form():
+    """A box body turning and moving past a sphere obstacle: ``explore_test`` without the
+    proxy (the body's clearance ``delta`` by fcl's distance) at the poses of OMPL's
+    interpolation (slerp by scipy) equals the closed-form box-sphere distance in the box's
+    frame against ``delta`` (poses within 2e-4 of it left out: fcl's box-sphere distance is
+    GJK's, seen 8e-5 too large); its float arguments and ``explore_valid``'s array agree."""
     ext = np.array([0.8, 0.2, 0.2])
     body = trimesh.primitives.Box(extents=ext)
     ball_c, ball_r = np.array([2.0, 0.45, 0.0]), 0.2
@@ -70,6 +104,7 @@ def test_lean_segment_test_matches_dense_closed_form():
     prob = PlanProblem.from_geometry(body, [ball], [0, 0, 0, 0, 0, 0, 1], [4, 0, 0, 0, 0, 0, 1],
                                      bounds=[[-1, -2, -2], [5, 2, 2]])
     ch, d = prob.checker, prob.delta
+    test = ch.explore_test(False)
     rng = np.random.default_rng(5)
     decided = wrong = hits = 0
     for _ in range(60):
@@ -77,19 +112,21 @@ def test_lean_segment_test_matches_dense_closed_form():
                             Rotation.random(random_state=rng).as_quat()])
         b = np.concatenate([[rng.uniform(2.5, 4)], rng.uniform(-0.3, 0.3, 2),
                             Rotation.random(random_state=rng).as_quat()])
-        n = 24
-        s = np.arange(1, n + 1) / n
+        s = np.arange(1, 25) / 24
         rots = Slerp([0, 1], Rotation.from_quat([a[3:], b[3:]]))(s)
         x = a[:3] + s[:, None] * (b[:3] - a[:3])
         local = rots.inv().apply(ball_c - x)  # the ball's centre in the box's frame
         dist = _box_distance(local, -ext / 2, ext / 2) - ball_r
-        if np.min(np.abs(np.concatenate([dist[:-1], dist[-1:] - d]))) < 1e-6:
-            continue  # too close to call for fcl's tolerances
-        want = bool(np.all(dist[:-1] > 0) and dist[-1] > d)
-        decided += 1
-        wrong += ch.explore_segment(a, b, n, proxy=False) != want
-        hits += not want
-    assert wrong == 0 and decided >= 50 and 5 <= hits <= decided - 5
+        P = np.column_stack([x, rots.as_quat()])
+        for p, g in zip(P, dist):
+            if abs(g - d) < 2e-4:
+                continue  # too close to call for fcl's GJK distance (seen 8e-5 above the truth)
+            got = test(*(float(v) for v in p))
+            assert got == ch.explore_valid(p, False)
+            decided += 1
+            wrong += got != (g > d)
+            hits += g <= d
+    assert wrong == 0 and decided >= 1000 and 20 <= hits <= decided - 20
 
 
 def _tiles(x, half, tile, window):
@@ -131,7 +168,7 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     the body itself (no growth), so the simplified path touches the tiles and only the
     segment test stands between it and the polyline.  Its vertices that lack the real body's
     clearance are bridged by sub-legs (the leg is never explored again as a whole with fcl's
-    distances: every exploration uses the proxy)."""
+    distances: only a gap that failed at the fine spacing with the proxy is)."""
     from ratmotion.planning.planner import validity
 
     monkeypatch.setattr(validity, "EXPLORE_GROWTH", 0.0)
@@ -139,7 +176,7 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     explore = oa._explore
 
     def recording(*args, **kwargs):
-        explored.append(kwargs["proxy"])
+        explored.append((kwargs["proxy"], kwargs.get("fine", 1)))
         return explore(*args, **kwargs)
 
     monkeypatch.setattr(oa, "_explore", recording)
@@ -150,7 +187,9 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     leg = oa.plan_leg(prob.checker, prob.bounds, prob.poses[0], prob.poses[1], lazy=True,
                       time_limit=20.0)
     assert leg.status == "exact"
-    assert len(explored) >= 2 and all(explored)  # (a gap was explored again, with the proxy)
+    # a gap was explored again, first with the proxy; with fcl's distances only a fine gap
+    assert len(explored) >= 2 and explored[:2] == [(True, 1), (True, oa.LAZY_FINE)]
+    assert all(proxy or fine == oa.LAZY_FINE for proxy, fine in explored)
     P = leg.path
     assert np.allclose(P[0], prob.poses[0]) and np.allclose(P[-1], prob.poses[1])
 

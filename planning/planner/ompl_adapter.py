@@ -8,7 +8,11 @@ and segments is decided by a checker of :mod:`ratmotion.planning.planner.validit
 * SE(2) / SE(3) spaces with the scene's workspace bounds (OMPL's yaw lives in [-pi, pi]; every
   yaw is wrapped into [-pi, pi) by :func:`wrap_angle` before it reaches OMPL).
 * Motion validation: OMPL's motion validator calls the checker's ``segment_valid`` (planar
-  segments as OMPL interpolates SE(2): straight position, shortest yaw turn).
+  segments as OMPL interpolates SE(2): straight position, shortest yaw turn); the lazy spatial
+  exploration leaves segments to OMPL's own discrete validator in C++ and gives it the
+  checker's ``explore_test`` on the state's seven floats (before, a Python validator of each
+  segment spent about 200 us of numpy per call around 15 us of fcl: on OMPL.app's spirelli
+  it tested 1.1 million poses in 180 s, now 8.4 million).
 * Planners by name (``PLANNERS``); PRM and PRMstar are refused (they call Python callbacks
   from a helper thread while ``solve()`` holds the GIL: a deadlock).
 * Seeding: ``ou.RNG.setSeed`` before the planner is built (silenced when repeated in one
@@ -194,26 +198,6 @@ class _SegmentValidator(ob.MotionValidator):
 LAZY_FINE = 4
 
 
-class _ExploreValidator(ob.MotionValidator):
-    """The lazy exploration's segment test (:meth:`SpatialChecker.explore_segment` at OMPL's
-    own spacing, ``validSegmentCount``); stores the space, never the SpaceInformation."""
-
-    def __init__(self, si: ob.SpaceInformation, checker: StateChecker, dim: int,
-                 proxy: bool, fine: int = 1) -> None:
-        super().__init__(si)
-        self.space = si.getStateSpace()
-        self.checker = checker
-        self.dim = dim
-        self.proxy = proxy
-        self.fine = int(fine)
-
-    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:  # noqa: N802 (OMPL's name)
-        n = max(1, int(self.space.validSegmentCount(s1, s2)) * self.fine)
-        a = np.array(_read(s1, self.dim))
-        b = np.array(_read(s2, self.dim))
-        return bool(self.checker.explore_segment(a, b, n, self.proxy))
-
-
 def _setup(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArray, planner: str,
            counter: list | None) -> tuple:
     """A SimpleSetup for one query: ``(ss, si, motion validator or None, dim)``.
@@ -342,13 +326,15 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
               planner: str, time_limit: float, iterations: int | None, range_: float | None,
               simplify: bool, fine: int = 1) -> LegResult:
     """:func:`plan_leg` with ``lazy``: discrete exploration (:func:`_explore`), first with the
-    checker's grown proxy of the body, then (only when an end of a gap has no clearance, which
-    the ends of a leg planned from valid poses always have) with fcl's distances; every segment
-    of the simplified path is then decided by ``checker.segment_valid``, and a failing segment
-    ``(a, b)`` is replaced by the path of a leg from ``a`` to the first vertex from ``b`` on
-    that has the real body's clearance (``checker.valid``: vertices the proxy passed but the
-    clearance test refuses are bridged), explored again at a finer spacing, and where that
-    fails planned with the segment validator (within the time left)."""
+    checker's grown proxy of the body, then (when an end of a gap has no clearance, which
+    the ends of a leg planned from valid poses always have, or when a gap of a fine leg
+    fails) with fcl's distances; every segment of the simplified path is then decided by
+    ``checker.segment_valid``, and a failing segment ``(a, b)`` is replaced by the path of a
+    leg from ``a`` to the first vertex from ``b`` on that has the real body's clearance
+    (``checker.valid``: vertices the proxy passed but the clearance test refuses are
+    bridged), explored again at a finer spacing (``LAZY_FINE``: with the proxy, then with
+    fcl's distances), and where that fails planned with the segment validator (within the
+    time left)."""
     t0 = perf_counter()
     deadline = t0 + max(float(time_limit), 1e-3)
     t_plan = t_simp = 0.0
@@ -393,6 +379,9 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
                 sub = _lazy_leg(checker, bounds, a, c, planner=planner, time_limit=remaining,
                                 iterations=iterations, range_=range_, simplify=False,
                                 fine=LAZY_FINE)
+            elif proxy:  # the fine gap explored again with the real body's clearance
+                status = "retry"
+                break
             else:
                 sub = plan_leg(checker, bounds, a, c, planner=planner, time_limit=remaining,
                                iterations=iterations, range_=range_, simplify=False)
@@ -408,9 +397,10 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
         t_plan += perf_counter() - t2
         if status == "exact":
             return LegResult("exact", np.concatenate(out), t_plan, t_simp, checks)
-        if status != "vertex":
+        if status not in ("vertex", "retry"):
             break
-    return LegResult("timeout" if status == "vertex" else status, None, t_plan, t_simp, checks)
+    return LegResult("timeout" if status in ("vertex", "retry") else status, None, t_plan,
+                     t_simp, checks)
 
 
 def _reduce_vertices(checker: StateChecker, path: NDArray, deadline: float) -> NDArray:
@@ -432,19 +422,25 @@ def _explore(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArr
              planner: str, deadline: float, iterations: int | None, range_: float | None,
              simplify: bool, proxy: bool, fine: int = 1
              ) -> tuple[str, NDArray | None, float, float]:
-    """One discrete exploration of :func:`_lazy_leg`: states by ``checker.explore_valid``,
-    segments by ``checker.explore_segment`` at OMPL's own spacing, with the grown ``proxy``
-    or fcl's distances; returns ``(status, simplified path (k, d) or None, plan seconds,
+    """One discrete exploration of :func:`_lazy_leg`: states by ``checker.explore_test``,
+    segments by OMPL's own discrete motion validator (in C++, at OMPL's default resolution,
+    ``fine`` times finer when given), with the grown ``proxy`` or fcl's distances; returns ``(status, simplified path (k, d) or None, plan seconds,
     simplify seconds)``, the path's ends exactly ``start`` and ``goal``."""
     t0 = perf_counter()
     check_planner_name(planner)
     dim = 2 if len(start) == 3 else 3
     ss = og.SimpleSetup(_make_space(dim, bounds))
-    ss.setStateValidityChecker(
-        lambda state: bool(checker.explore_valid(np.array(_read(state, dim)), proxy)))
+    test = checker.explore_test(proxy)
+
+    def is_valid(state: ob.State) -> bool:  # one call per state OMPL checks: no arrays
+        r = state.rotation()
+        return bool(test(state.getX(), state.getY(), state.getZ(), r.x, r.y, r.z, r.w))
+
+    ss.setStateValidityChecker(is_valid if dim == 3 else
+                               (lambda state: bool(test(*_read(state, dim)))))
     si = ss.getSpaceInformation()
-    mv = _ExploreValidator(si, checker, dim, proxy, fine)
-    si.setMotionValidator(mv)
+    if fine > 1:
+        si.setStateValidityCheckingResolution(si.getStateValidityCheckingResolution() / fine)
     s0, s1 = ss.getStateSpace().allocState(), ss.getStateSpace().allocState()
     _write(s0, start, dim)
     _write(s1, goal, dim)
@@ -464,7 +460,6 @@ def _explore(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArr
         ss.simplifySolution(ob.PlannerTerminationCondition(lambda: bool(perf_counter() > deadline)))
         t_simp = perf_counter() - t1
     pts = _states(og.PathGeometric(ss.getSolutionPath()), dim).reshape(-1, len(start))
-    del mv  # (alive until here: OMPL called it)
     pts[0], pts[-1] = start, goal
     return "exact", pts, t_plan, t_simp
 

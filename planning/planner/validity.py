@@ -24,9 +24,8 @@ validator; nothing here imports OMPL.
 
 from __future__ import annotations
 
-import functools
 import math
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 import shapely
@@ -47,6 +46,12 @@ __all__ = ["PlanarChecker", "SpatialChecker", "placed_planar", "EXPLORE_GROWTH"]
 #: and 2.6 / 1.7 / 3.6 s (cubicles) for growths 1 / 2 / 3; without growth a seed of Easy timed
 #: out (the simplified path touched the walls, and every gap went to the segment test).
 EXPLORE_GROWTH = 2.0
+#: The exploration proxy of a non-convex mesh body (:class:`_Lean`): "scaled" about the mean of
+#: its vertices, or "sheets" (:func:`_offset_sheets`: the body's triangles and their copies moved
+#: to both sides; it holds the body whatever its shape, where a scaled spiral does not).  On
+#: OMPL.app's Easy and cubicles (5 seeds, 2 cores shared) the median plan was 0.47 s / 2.14 s
+#: scaled and 1.17 s / 2.36 s with sheets (three times the triangles), so "scaled" is the default.
+MESH_PROXY = "scaled"
 
 
 def placed_planar(P: NDArray, ring: NDArray | None, geometry: Any, nc: int) -> NDArray:
@@ -182,22 +187,20 @@ class PlanarChecker:
         return out
 
 
-@functools.lru_cache(maxsize=256)
-def _bisection_order(m: int) -> tuple[int, ...]:
-    """The indices ``0 .. m - 1`` in the order of OMPL's discrete motion validator: the middle
-    first, then the middles of the two halves, and so on (a contact is found after fewer
-    tests than in order)."""
-    out: list[int] = []
-    queue = [(0, m - 1)]
-    while queue:
-        lo, hi = queue.pop(0)
-        if lo > hi:
-            continue
-        mid = (lo + hi) // 2
-        out.append(mid)
-        queue.append((lo, mid - 1))
-        queue.append((mid + 1, hi))
-    return tuple(out)
+def _offset_sheets(v: NDArray, f: NDArray, g: float, k: float) -> Any:
+    """A triangle soup (``vertices``, ``faces``) in the frame ``x -> x / k``: the triangles
+    ``v[f]`` of a mesh, and their copies moved by ``g`` and by ``-g`` along each triangle's
+    own unit normal (no orientation needed; zero-area triangles keep no copies)."""
+    from types import SimpleNamespace
+
+    T = v[f]  # (F, 3, 3)
+    n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    ln = np.linalg.norm(n, axis=1)
+    ok = ln > 0
+    n = n[ok] / ln[ok, None] * g
+    sheets = np.concatenate([T, T[ok] + n[:, None], T[ok] - n[:, None]]) / k
+    return SimpleNamespace(vertices=sheets.reshape(-1, 3),
+                           faces=np.arange(3 * len(sheets)).reshape(-1, 3))
 
 
 class _Lean:
@@ -207,8 +210,12 @@ class _Lean:
 
     The proxy: primitives grown exactly (a sphere, capsule or cylinder by the radius, a box by
     the extents), meshes scaled about the mean of their vertices so that the farthest vertex
-    moves out by ``growth`` (points nearer the mean by less: a heuristic of the exploration,
-    never of a verdict).  ``exact`` is False where a solid non-convex mesh takes part (a
+    moves out by ``growth`` (points nearer the mean by less), or with ``MESH_PROXY = "sheets"``
+    a non-convex mesh's own triangles with each triangle's copies moved by ``growth`` along its
+    normal to both sides (:func:`_offset_sheets`: it holds the body whatever the shape, and a
+    wall nearer than ``growth`` to a face meets a sheet; a scaled spiral does not hold the
+    body: on OMPL.app's spirelli its exploration's path had vertices where the body touched).
+    A heuristic of the exploration either way, never of a verdict.  ``exact`` is False where a solid non-convex mesh takes part (a
     containment test the lean tests do not make)."""
 
     def __init__(self, scene: Any, growth: float) -> None:
@@ -235,12 +242,18 @@ class _Lean:
             geom = fcl.Cylinder((p["radius"] + g) / k, (p["height"] + 2 * g) / k)
         elif b.kind == "box":
             geom = fcl.Box(*((np.asarray(p["extents"], float) + 2 * g) / k))
-        else:
-            v = np.asarray(b.core if b.convex else b.vertices, float)
+        elif b.convex:
+            v = np.asarray(b.core, float)
             c = v.mean(axis=0)
             rho = float(np.linalg.norm(v - c, axis=1).max())
-            w = (c + (v - c) * (1.0 + g / rho if rho > 0 else 1.0)) / k
-            geom = _convex(w) if b.convex else _bvh(b, w)
+            geom = _convex((c + (v - c) * (1.0 + g / rho if rho > 0 else 1.0)) / k)
+        elif MESH_PROXY == "scaled":
+            v = np.asarray(b.vertices, float)
+            c = v.mean(axis=0)
+            rho = float(np.linalg.norm(v - c, axis=1).max())
+            geom = _bvh(b, (c + (v - c) * (1.0 + g / rho if rho > 0 else 1.0)) / k)
+        else:
+            geom = _bvh(_offset_sheets(np.asarray(b.vertices, float), np.asarray(b.faces), g, k))
         self.grown = fcl.CollisionObject(geom, fcl.Transform())
         self.manager = None
         if len(self.objs) > 8:
@@ -310,71 +323,51 @@ class SpatialChecker:
         self._lean: _Lean | None = None  # fcl objects of the exploration tests, made on first use
 
     def _lean_objects(self) -> "_Lean":
-        """The fcl objects of :meth:`explore_valid` and :meth:`explore_segment` (made on
-        first use)."""
+        """The fcl objects of :meth:`explore_test` (made on first use)."""
         if self._lean is None:
             self._lean = _Lean(self._scene, EXPLORE_GROWTH * self.delta)
         return self._lean
 
-    def explore_valid(self, pose: NDArray, proxy: bool = True) -> bool:
-        """A lean test of one pose for the planner's exploration (:func:`plan_leg` with
-        ``lazy``): with ``proxy``, the body grown approximately by ``EXPLORE_GROWTH * delta``
-        (:class:`_Lean`) misses every obstacle; without, the body misses every obstacle by
-        more than ``delta`` (fcl's collision and distance).  Not a certificate (the proxy is
-        a heuristic, fcl's distance can overestimate): the segments of the final path are
-        decided by :meth:`segment_valid`; where a solid non-convex mesh takes part (a
-        containment test) it is :meth:`valid`."""
+    def explore_test(self, proxy: bool = True) -> Callable[..., bool]:
+        """The lean pose test of the planner's exploration (:func:`plan_leg` with ``lazy``), as
+        a function of the seven floats ``x, y, z, qx, qy, qz, qw`` of a pose (OMPL's state
+        values: no arrays on the way in, as it runs once per state OMPL checks): with
+        ``proxy``, the body grown approximately by ``EXPLORE_GROWTH * delta`` (:class:`_Lean`)
+        misses every obstacle; without, the body misses every obstacle by more than ``delta``
+        (fcl's collision and distance).  Not a certificate (the proxy is a heuristic, fcl's
+        distance can overestimate): the segments of the final path are decided by
+        :meth:`segment_valid`; where a solid non-convex mesh takes part (a containment test)
+        it is :meth:`valid`."""
         lean = self._lean_objects()
         if not lean.exact:
-            return bool(self.valid(np.asarray(pose, float).reshape(1, 7))[0])
-        p = [float(v) for v in np.asarray(pose).ravel()]
-        if proxy:
-            return not lean.hits(lean.grown, p)
-        return not lean.hits(lean.body, p) and not lean.within(p, self.delta)
+            return lambda *p: bool(self.valid(np.array(p, float).reshape(1, 7))[0])
+        if not proxy:
+            delta = self.delta
+            return lambda *p: not lean.hits(lean.body, p) and not lean.within(p, delta)
+        obj = lean.grown
+        if not (lean.rigid_identity and lean.manager is None):
+            return lambda *p: not lean.hits(obj, p)
+        import fcl
 
-    def explore_segment(self, a: NDArray, b: NDArray, n: int, proxy: bool = True) -> bool:
-        """A lean test of a segment for the exploration, as OMPL's discrete motion validator
-        checks it: ``b`` by :meth:`explore_valid`, then the body (with ``proxy``, its grown
-        proxy) at the ``n - 1`` evenly spaced inner poses of OMPL's interpolation (straight
-        position, slerp), middles first, by fcl's collision."""
-        if not self.explore_valid(b, proxy):
-            return False
-        if n <= 1:
-            return True
-        lean = self._lean_objects()
-        a, b = np.asarray(a, float), np.asarray(b, float)
-        if not lean.exact:
-            return bool(self.valid(self._at(a, b, np.arange(1, n) / n)).all())
-        obj = lean.grown if proxy else lean.body
-        order = _bisection_order(n - 1)
-        if lean.rigid_identity and lean.manager is None:  # the poses in one vectorized call
-            import fcl
+        Transform, collide, Result = fcl.Transform, fcl.collide, fcl.CollisionResult
+        objs, req, ik = tuple(lean.objs), lean.request, 1.0 / lean.k
+        cx, cy, cz = lean.c0
+        array, sqrt = np.array, math.sqrt
 
-            P = self._at(a, b, (np.asarray(order, float) + 1.0) / n)
-            T = (P[:, :3] - lean.c0) / lean.k
-            Q = P[:, [6, 3, 4, 5]]
-            req = lean.request
-            for q, t in zip(Q, T):
-                obj.setTransform(fcl.Transform(q, t))
-                for o in lean.objs:
-                    if fcl.collide(obj, o, req, fcl.CollisionResult()) > 0:
-                        return False
+        def test(x: float, y: float, z: float, qx: float, qy: float, qz: float, qw: float) -> bool:
+            n = 1.0 / sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+            obj.setTransform(Transform(array((qw * n, qx * n, qy * n, qz * n)),
+                                       array(((x - cx) * ik, (y - cy) * ik, (z - cz) * ik))))
+            for o in objs:
+                if collide(obj, o, req, Result()) > 0:
+                    return False
             return True
-        qa, qb, half = self._slerp_ends(a, b)
-        sh = math.sin(half)
-        ax, ay, az = (float(v) for v in a[:3])
-        dx, dy, dz = (float(v) for v in b[:3] - a[:3])
-        qa, qb = [float(v) for v in qa], [float(v) for v in qb]
-        for j in order:
-            s = (j + 1) / n
-            if half < 1e-9:
-                wa, wb = 1.0 - s, s
-            else:
-                wa, wb = math.sin((1.0 - s) * half) / sh, math.sin(s * half) / sh
-            q = [wa * u + wb * v for u, v in zip(qa, qb)]
-            if lean.hits(obj, [ax + s * dx, ay + s * dy, az + s * dz] + q):
-                return False
-        return True
+
+        return test
+
+    def explore_valid(self, pose: ArrayLike, proxy: bool = True) -> bool:
+        """:meth:`explore_test` of one pose (7,)."""
+        return bool(self.explore_test(proxy)(*(float(v) for v in np.asarray(pose).ravel())))
 
     def valid(self, poses: ArrayLike) -> NDArray:
         from ratmotion.motions.spatial import pose_to_matrix
