@@ -53,12 +53,12 @@ def test_lean_pose_tests_match_closed_form_distances():
 
 def test_mesh_proxy_holds_the_body_and_meets_walls_within_the_growth(monkeypatch):
     """With ``MESH_PROXY = "sheets"``, a torus (a non-convex mesh, as a surface: a solid's
-    containment is tested exactly, not by the lean tests) near a wall (the half-space x >= 2, a large box):
-    the distance is the smallest gap of a vertex (a mesh's nearest point to a plane is a
-    vertex).  The proxy (its offset sheets) is free where the gap exceeds the growth g (every
-    proxy point lies within g of the body), hits where the body crosses the wall (it holds the
-    body's triangles) and where the gap is under 0.7 g (the faces near the nearest vertex
-    are within 20 degrees of the wall's normal)."""
+    containment is tested exactly, not by the lean tests) near a wall (the half-space x >=
+    2, a large box): the distance is the smallest gap of a vertex (a mesh's nearest point to
+    a plane is a vertex). The proxy (its offset sheets) is free where the gap exceeds the
+    growth g (every proxy point lies within g of the body), hits where the body crosses the
+    wall (it holds the body's triangles) and where the gap is under 0.7 g (the faces near
+    the nearest vertex are within 20 degrees of the wall's normal)."""
     from ratmotion.planning.planner import validity
 
     monkeypatch.setattr(validity, "MESH_PROXY", "sheets")
@@ -66,7 +66,8 @@ def test_mesh_proxy_holds_the_body_and_meets_walls_within_the_growth(monkeypatch
                                    minor_sections=24)
     wall = trimesh.creation.box(extents=[10.0, 40.0, 40.0])
     wall.apply_translation([7.0, 0.0, 0.0])
-    prob = PlanProblem.from_geometry(solid_from_mesh(torus, solid=False), [wall], [-3, 0, 0, 0, 0, 0, 1], [-3, 2, 0, 0, 0, 0, 1],
+    prob = PlanProblem.from_geometry(solid_from_mesh(torus, solid=False), [wall],
+                                     [-3, 0, 0, 0, 0, 0, 1], [-3, 2, 0, 0, 0, 0, 1],
                                      bounds=[[-6, -6, -6], [6, 6, 6]])
     ch = prob.checker
     g = EXPLORE_GROWTH * prob.delta
@@ -96,7 +97,7 @@ def test_lean_pose_test_of_a_turning_box_matches_the_closed_form():
     proxy (the body's clearance ``delta`` by fcl's distance) at the poses of OMPL's
     interpolation (slerp by scipy) equals the closed-form box-sphere distance in the box's
     frame against ``delta`` (poses within 2e-4 of it left out: fcl's box-sphere distance is
-    GJK's, seen 8e-5 too large); its float arguments and ``explore_valid``'s array agree."""
+    GJK's, seen 8e-5 too large)."""
     ext = np.array([0.8, 0.2, 0.2])
     body = trimesh.primitives.Box(extents=ext)
     ball_c, ball_r = np.array([2.0, 0.45, 0.0]), 0.2
@@ -122,11 +123,43 @@ def test_lean_pose_test_of_a_turning_box_matches_the_closed_form():
             if abs(g - d) < 2e-4:
                 continue  # too close to call for fcl's GJK distance (seen 8e-5 above the truth)
             got = test(*(float(v) for v in p))
-            assert got == ch.explore_valid(p, False)
             decided += 1
             wrong += got != (g > d)
             hits += g <= d
     assert wrong == 0 and decided >= 1000 and 20 <= hits <= decided - 20
+
+
+def test_lazy_leg_explores_a_failing_gap_finer_then_with_distances_then_plans_it(monkeypatch):
+    """The order of the lazy leg's fall-backs, with the explorations, the segment test and the
+    planner stubbed: the leg's first segment fails the segment test, so the gap is explored
+    at 1/LAZY_FINE spacing with the proxy; its segment fails again, so the gap is explored
+    with fcl's distances; that finds nothing, so the gap is planned with the segment
+    validator, and the leg is that plan followed by its last segment."""
+    prob, *_ = _sphere_problem()
+    s, g = prob.poses[0], prob.poses[1]
+    m = np.array([1.3, 1.5, 0.0, 0.0, 0.0, 0.0, 1.0])  # beside the box: valid
+    explored, planned = [], []
+
+    def explore(checker, bounds, start, goal, *, proxy, fine, **kw):
+        explored.append((proxy, fine))
+        if not proxy:
+            return "timeout", None, 0.0, 0.0
+        path = np.stack([start, m, goal]) if fine == 1 else np.stack([start, goal])
+        return "exact", path, 0.0, 0.0
+
+    def plan(checker, bounds, a, b, **kw):
+        planned.append((a.copy(), b.copy()))
+        return oa.LegResult("exact", np.stack([a, b]), 0.0, 0.0, 1)
+
+    fails = iter([True, True])
+    monkeypatch.setattr(oa, "_explore", explore)
+    monkeypatch.setattr(oa, "plan_leg", plan)
+    monkeypatch.setattr(prob.checker, "segment_valid", lambda a, b: not next(fails, False))
+    leg = oa._lazy_leg(prob.checker, prob.bounds, s, g, planner="RRTConnect", time_limit=10.0,
+                       iterations=None, range_=None, simplify=False)
+    assert explored == [(True, 1), (True, oa.LAZY_FINE), (False, oa.LAZY_FINE)]
+    assert len(planned) == 1 and np.array_equal(planned[0][0], s) and np.array_equal(planned[0][1], m)
+    assert leg.status == "exact" and np.array_equal(leg.path, np.stack([s, m, g]))
 
 
 def _tiles(x, half, tile, window):

@@ -14,8 +14,8 @@ from a scene or from geometry):
    explores lazily (``plan_leg(lazy=True)``): OMPL's discrete validator at its default
    resolution with lean fcl tests of a grown proxy of the body, and only the simplified
    path's segments are decided by the segment validator (a failing gap is explored again at
-   a finer spacing, then planned with the segment validator itself), so the polyline has the
-   same guarantee;
+   a finer spacing, with the proxy, then with fcl's distances, then planned with the segment
+   validator itself), so the polyline has the same guarantee;
 2. **simplify** each leg (OMPL's shortcutting with the same validator; spatially with the
    exploration's tests, before the segments are decided);
 3. take the polyline's vertices as **keyframes**, with times by cumulative arc length

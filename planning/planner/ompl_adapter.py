@@ -194,7 +194,8 @@ class _SegmentValidator(ob.MotionValidator):
 
 #: Spacing divisor of the lazy exploration's second pass (:func:`_lazy_leg`: a gap between two
 #: vertices whose segment failed ``segment_valid`` is explored again at 1/LAZY_FINE of OMPL's
-#: spacing; a gap failing again is planned with ``segment_valid`` itself).
+#: spacing, with the proxy, then with fcl's distances; a gap failing again is planned with
+#: ``segment_valid`` itself).
 LAZY_FINE = 4
 
 
@@ -287,12 +288,13 @@ def plan_leg(
     its first solution (RRT, RRTConnect, FMT, KPIECEs), at ``iterations`` termination checks
     (combined with ``time_limit``) or at ``time_limit``.  Returns a :class:`LegResult`.
 
-    With ``lazy``, the planner and the simplifier explore with OMPL's discrete motion validator
-    at its default resolution (states checked by ``checker.valid``, the grown body), and only
-    the segments of the simplified path are then decided by ``checker.segment_valid``; each
-    segment that fails it is planned again as a leg of its own with the segment validator
-    (:func:`_lazy_leg`).  The returned path satisfies ``segment_valid`` on every segment, as
-    without ``lazy``; only the cost of the exploration changes.
+    With ``lazy`` (spatial only), the planner and the simplifier explore with OMPL's discrete
+    motion validator at its default resolution (states checked by ``checker.explore_test``: the
+    grown proxy of the body), and only the segments of the simplified path are then decided by
+    ``checker.segment_valid``; each segment that fails it is explored again as a gap of its own
+    (finer, with the proxy, then with fcl's distances) and, failing that, planned with the
+    segment validator (:func:`_lazy_leg`). The returned path satisfies ``segment_valid`` on
+    every segment, as without ``lazy``; only the cost of the exploration changes.
     """
     if lazy:
         return _lazy_leg(checker, bounds, start, goal, planner=planner, time_limit=time_limit,
@@ -350,6 +352,13 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
         t_plan += tp
         t_simp += ts
         if pts is None:
+            remaining = deadline - perf_counter()
+            if fine >= LAZY_FINE and not proxy and remaining > 0:  # a fine gap: the last resort
+                sub = plan_leg(checker, bounds, start, goal, planner=planner,
+                               time_limit=remaining, iterations=iterations, range_=range_,
+                               simplify=False)
+                return LegResult(sub.status, sub.path, t_plan + sub.plan_seconds, t_simp,
+                                 checks + sub.checks)
             return LegResult(status, None, t_plan, t_simp, checks)
         t2 = perf_counter()
         out = [pts[:1]]
@@ -422,13 +431,17 @@ def _explore(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArr
              planner: str, deadline: float, iterations: int | None, range_: float | None,
              simplify: bool, proxy: bool, fine: int = 1
              ) -> tuple[str, NDArray | None, float, float]:
-    """One discrete exploration of :func:`_lazy_leg`: states by ``checker.explore_test``,
-    segments by OMPL's own discrete motion validator (in C++, at OMPL's default resolution,
-    ``fine`` times finer when given), with the grown ``proxy`` or fcl's distances; returns ``(status, simplified path (k, d) or None, plan seconds,
-    simplify seconds)``, the path's ends exactly ``start`` and ``goal``."""
+    """One discrete exploration of :func:`_lazy_leg` (spatial): states by
+    ``checker.explore_test``, segments by OMPL's own discrete motion validator (in C++, at
+    OMPL's default resolution, ``fine`` times finer when given), with the grown ``proxy`` or
+    fcl's distances (at every state OMPL checks); returns ``(status, simplified path (k, 7) or
+    None, plan seconds, simplify seconds)``, the path's ends exactly ``start`` and ``goal``."""
     t0 = perf_counter()
     check_planner_name(planner)
-    dim = 2 if len(start) == 3 else 3
+    if len(start) != 7:
+        raise InvalidInputError(f"start: the lazy exploration is spatial (7 values), "
+                                f"got {len(start)}")
+    dim = 3
     ss = og.SimpleSetup(_make_space(dim, bounds))
     test = checker.explore_test(proxy)
 
@@ -436,8 +449,7 @@ def _explore(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDArr
         r = state.rotation()
         return bool(test(state.getX(), state.getY(), state.getZ(), r.x, r.y, r.z, r.w))
 
-    ss.setStateValidityChecker(is_valid if dim == 3 else
-                               (lambda state: bool(test(*_read(state, dim)))))
+    ss.setStateValidityChecker(is_valid)
     si = ss.getSpaceInformation()
     if fine > 1:
         si.setStateValidityCheckingResolution(si.getStateValidityCheckingResolution() / fine)

@@ -25,6 +25,7 @@ validator; nothing here imports OMPL.
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
@@ -39,7 +40,7 @@ if TYPE_CHECKING:
     from ratmotion.geometry.figures import ObstacleSet, PlanarShape
     from ratmotion.geometry.solids import Solid
 
-__all__ = ["PlanarChecker", "SpatialChecker", "placed_planar", "EXPLORE_GROWTH"]
+__all__ = ["PlanarChecker", "SpatialChecker", "placed_planar", "EXPLORE_GROWTH", "MESH_PROXY"]
 
 #: Growth of the body's exploration proxy, in margins ``delta`` (:class:`_Lean`): on OMPL.app's
 #: Easy and cubicles (5 seeds each) the lazy leg's median time was 0.53 / 0.26 / 0.76 s (Easy)
@@ -51,6 +52,7 @@ EXPLORE_GROWTH = 2.0
 #: to both sides; it holds the body whatever its shape, where a scaled spiral does not).  On
 #: OMPL.app's Easy and cubicles (5 seeds, 2 cores shared) the median plan was 0.47 s / 2.14 s
 #: scaled and 1.17 s / 2.36 s with sheets (three times the triangles), so "scaled" is the default.
+#: Read when a checker makes its exploration objects (on first use).
 MESH_PROXY = "scaled"
 
 
@@ -191,8 +193,6 @@ def _offset_sheets(v: NDArray, f: NDArray, g: float, k: float) -> Any:
     """A triangle soup (``vertices``, ``faces``) in the frame ``x -> x / k``: the triangles
     ``v[f]`` of a mesh, and their copies moved by ``g`` and by ``-g`` along each triangle's
     own unit normal (no orientation needed; zero-area triangles keep no copies)."""
-    from types import SimpleNamespace
-
     T = v[f]  # (F, 3, 3)
     n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
     ln = np.linalg.norm(n, axis=1)
@@ -215,8 +215,8 @@ class _Lean:
     normal to both sides (:func:`_offset_sheets`: it holds the body whatever the shape, and a
     wall nearer than ``growth`` to a face meets a sheet; a scaled spiral does not hold the
     body: on OMPL.app's spirelli its exploration's path had vertices where the body touched).
-    A heuristic of the exploration either way, never of a verdict.  ``exact`` is False where a solid non-convex mesh takes part (a
-    containment test the lean tests do not make)."""
+    A heuristic of the exploration either way, never of a verdict. ``exact`` is False where a
+    solid non-convex mesh takes part (a containment test the lean tests do not make)."""
 
     def __init__(self, scene: Any, growth: float) -> None:
         import fcl
@@ -247,6 +247,9 @@ class _Lean:
             c = v.mean(axis=0)
             rho = float(np.linalg.norm(v - c, axis=1).max())
             geom = _convex((c + (v - c) * (1.0 + g / rho if rho > 0 else 1.0)) / k)
+        elif MESH_PROXY not in ("scaled", "sheets"):
+            raise InvalidInputError(f"MESH_PROXY: expected 'scaled' or 'sheets', "
+                                    f"got {MESH_PROXY!r}")
         elif MESH_PROXY == "scaled":
             v = np.asarray(b.vertices, float)
             c = v.mean(axis=0)
@@ -261,7 +264,7 @@ class _Lean:
             self.manager.registerObjects(self.objs)
             self.manager.setup()
 
-    def transform(self, p: list) -> Any:
+    def transform(self, p: Sequence[float]) -> Any:
         """fcl's transform of the body (or proxy) at pose ``p`` = [x, y, z, qx, qy, qz, qw]
         (plain floats: this runs once per tested pose)."""
         import fcl
@@ -276,7 +279,7 @@ class _Lean:
         R = fcl.Transform(q).getRotation()
         return fcl.Transform(R @ self.pose[1:, 1:], R @ self.pose[1:, 0] + t)
 
-    def hits(self, obj: Any, p: list) -> bool:
+    def hits(self, obj: Any, p: Sequence[float]) -> bool:
         """Whether ``obj`` (the body or the proxy) at pose ``p`` touches an obstacle."""
         import fcl
 
@@ -291,7 +294,7 @@ class _Lean:
                 return True
         return False
 
-    def within(self, p: list, clearance: float) -> bool:
+    def within(self, p: Sequence[float], clearance: float) -> bool:
         """Whether the body, placed at ``p`` by :meth:`hits` just before, comes within
         ``clearance`` of an obstacle by fcl's distance."""
         import fcl

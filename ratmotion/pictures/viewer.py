@@ -164,8 +164,9 @@ def viewer_frames(motion: Any, samples: int = SAMPLES) -> tuple[NDArray, NDArray
 
 def _witness(witness: Any, motion: Any, n_obstacles: int) -> dict | None:
     """The page's witness: the body's matrix at the contact time, the obstacle hit and contact
-    points.  ``witness`` is what reports a contact (:func:`~ratmotion.pictures.picture_inputs.reported_contact`: a certificate or
-    scene check with a ``collision`` verdict, a plan result that is not free, a mapping with
+    points. ``witness`` is what reports a contact
+    (:func:`~ratmotion.pictures.picture_inputs.reported_contact`: a certificate or scene
+    check with a ``collision`` verdict, a plan result that is not free, a mapping with
     ``t_hit`` and ``obstacle``), a mapping may add ``points`` (k, 3); None when it reports
     none."""
     if witness is None:
