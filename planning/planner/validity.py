@@ -189,6 +189,13 @@ class PlanarChecker:
         return out
 
 
+def _scaled_about_mean(v: NDArray, g: float) -> NDArray:
+    """Points ``v`` (n, 3) scaled about their mean so that the farthest moves out by ``g``."""
+    c = v.mean(axis=0)
+    rho = float(np.linalg.norm(v - c, axis=1).max())
+    return c + (v - c) * (1.0 + g / rho if rho > 0 else 1.0)
+
+
 def _offset_sheets(v: NDArray, f: NDArray, g: float, k: float) -> Any:
     """A triangle soup (``vertices``, ``faces``) in the frame ``x -> x / k``: the triangles
     ``v[f]`` of a mesh, and their copies moved by ``g`` and by ``-g`` along each triangle's
@@ -243,18 +250,12 @@ class _Lean:
         elif b.kind == "box":
             geom = fcl.Box(*((np.asarray(p["extents"], float) + 2 * g) / k))
         elif b.convex:
-            v = np.asarray(b.core, float)
-            c = v.mean(axis=0)
-            rho = float(np.linalg.norm(v - c, axis=1).max())
-            geom = _convex((c + (v - c) * (1.0 + g / rho if rho > 0 else 1.0)) / k)
+            geom = _convex(_scaled_about_mean(np.asarray(b.core, float), g) / k)
         elif MESH_PROXY not in ("scaled", "sheets"):
             raise InvalidInputError(f"MESH_PROXY: expected 'scaled' or 'sheets', "
                                     f"got {MESH_PROXY!r}")
         elif MESH_PROXY == "scaled":
-            v = np.asarray(b.vertices, float)
-            c = v.mean(axis=0)
-            rho = float(np.linalg.norm(v - c, axis=1).max())
-            geom = _bvh(b, (c + (v - c) * (1.0 + g / rho if rho > 0 else 1.0)) / k)
+            geom = _bvh(b, _scaled_about_mean(np.asarray(b.vertices, float), g) / k)
         else:
             geom = _bvh(_offset_sheets(np.asarray(b.vertices, float), np.asarray(b.faces), g, k))
         self.grown = fcl.CollisionObject(geom, fcl.Transform())
