@@ -125,12 +125,13 @@ def shipped_path_collisions(toml: Path, states: np.ndarray) -> tuple[int, int]:
 
 
 def ompl_plan_seconds(toml: Path, seed: int, time_limit: float, cpu: bool = False
-                      ) -> tuple[float, bool, np.ndarray | None]:
+                      ) -> tuple[float, bool, np.ndarray | None] | None:
     """OMPL RRTConnect on SE(3) within the scene's workspace bounds, python-fcl discrete
     validity at the default resolution: (seconds of ``solve``, exact solution found, the
     solution path's states (k, 7) ``x y z qx qy qz qw`` as ``solve`` returns it, unsimplified,
-    or None); ``(0, False, None)`` without solving when the start or the goal collides.  With ``cpu``, ``time_limit`` and the seconds are this process's CPU time (a
-    planner sharing a loaded machine is not cut short by the time it waits for a core)."""
+    or None); None without solving when the start or the goal collides.  With ``cpu``,
+    ``time_limit`` and the seconds are this process's CPU time (a planner sharing a loaded
+    machine is not cut short by the time it waits for a core)."""
     import fcl
     from ompl import base as ob, geometric as og, util as ou
 
@@ -161,7 +162,7 @@ def ompl_plan_seconds(toml: Path, seed: int, time_limit: float, cpu: bool = Fals
         states.append(st)
     ss.setStartAndGoalStates(states[0], states[1])
     if not all(valid(st) for st in states):  # RRTConnect would sleep until the limit, waiting
-        return 0.0, False, None              # for a valid goal (no CPU time passes)
+        return None                          # for a valid goal (no CPU time passes)
     ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
     clock = time.process_time if cpu else time.perf_counter
     t0 = clock()
@@ -290,10 +291,11 @@ def _problem_row(root: Path, name: str, tmp: Path, args, planning: bool) -> dict
     row["limit"] = limit
     ompl = []
     for seed in range(args.seeds):
-        ompl.append(ompl_plan_seconds(toml, seed, limit, cpu=args.ompl_cpu))
-        if ompl[-1][0] == 0.0 and not ompl[-1][1]:
+        run = ompl_plan_seconds(toml, seed, limit, cpu=args.ompl_cpu)
+        if run is None:
             row["plan"] = "skipped (the start or the goal collides, by fcl)"
             return row
+        ompl.append(run)
         print(f"# {name} OMPL seed {seed}: {ompl[-1][0]:.2f} s, solved {ompl[-1][1]}",
               file=sys.stderr, flush=True)
         if seed == 0 and not ompl[0][1] and name not in args.all_seeds:
