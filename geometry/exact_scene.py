@@ -232,8 +232,19 @@ class ExactScene:
         distance from the body's centre to the obstacle's box, less the body's reach), and
         the visit stops when that bound reaches the smallest distance found: an obstacle
         skipped is at least that far (its box contains it)."""
+        return self._closest(m, False)[0]
+
+    def nearest(self, m: NDArray) -> tuple[float, NDArray, NDArray]:
+        """``(d, p_body, p_obstacle)``: :meth:`min_distance` at placement ``m`` with fcl's
+        nearest points of the closest pair (world units); both points are zero when the body
+        touches an obstacle (d = 0) and infinite without obstacles."""
+        return self._closest(m, True)
+
+    def _closest(self, m: NDArray, points: bool) -> tuple[float, NDArray, NDArray]:
+        """:meth:`min_distance` (and with ``points`` the nearest points) at placement ``m``."""
+        none = np.zeros(3)
         if not self.obstacles:
-            return float(np.inf)
+            return float(np.inf), none + np.inf, none + np.inf
         obj, mm, stretch = self._body_at(m)
         reach = self._reach * max(1.0, stretch)
         c = mm[1:, 1:] @ self._centre + mm[1:, 0]
@@ -241,10 +252,18 @@ class ExactScene:
         bound = np.linalg.norm(outside, axis=1) - reach
         for i in np.flatnonzero(bound <= 0.0):  # the obstacles within reach
             if self._hit_one(int(i), obj, mm, 0.0):
-                return 0.0
-        best = float(np.inf)
+                return 0.0, none, none
+        best, pb, po = float(np.inf), none, none
         for i in np.argsort(bound, kind="stable"):
             if bound[i] >= best:
                 break
-            best = min(best, _separated_distance(obj, self._obj(int(i))) * self._k)
-        return best
+            if not points:
+                best = min(best, _separated_distance(obj, self._obj(int(i))) * self._k)
+                continue
+            res = fcl.DistanceResult()
+            request = fcl.DistanceRequest(enable_nearest_points=True)
+            d = fcl.distance(obj, self._obj(int(i)), request, res)
+            if max(float(d), 0.0) * self._k < best:
+                best = max(float(d), 0.0) * self._k
+                pb, po = (self._c0 + self._k * np.asarray(v, float) for v in res.nearest_points)
+        return best, pb, po

@@ -130,11 +130,12 @@ def test_lean_pose_test_of_a_turning_box_matches_the_closed_form():
 
 
 def test_lazy_leg_explores_a_failing_gap_finer_then_with_distances_then_plans_it(monkeypatch):
-    """The order of the lazy leg's fall-backs, with the explorations, the segment test and the
-    planner stubbed: the leg's first segment fails the segment test, so the gap is explored
-    at 1/LAZY_FINE spacing with the proxy; its segment fails again, so the gap is explored
-    with fcl's distances; that finds nothing, so the gap is planned with the segment
-    validator, and the leg is that plan followed by its last segment."""
+    """The order of the lazy leg's fall-backs, with the explorations, the retraction, the
+    segment test and the planner stubbed: the leg's first segment fails the segment test, so
+    the gap's poses are pushed off the walls (the retraction fails); the gap is explored at
+    1/LAZY_FINE spacing with the proxy; its segment fails again (and its retraction), so the
+    gap is explored with fcl's distances; that finds nothing, so the gap is planned with the
+    segment validator, and the leg is that plan followed by its last segment."""
     prob, *_ = _sphere_problem()
     s, g = prob.poses[0], prob.poses[1]
     m = np.array([1.3, 1.5, 0.0, 0.0, 0.0, 0.0, 1.0])  # beside the box: valid
@@ -151,13 +152,21 @@ def test_lazy_leg_explores_a_failing_gap_finer_then_with_distances_then_plans_it
         planned.append((a.copy(), b.copy()))
         return oa.LegResult("exact", np.stack([a, b]), 0.0, 0.0, 1)
 
+    retracted = []
+
+    def retract(checker, path, deadline):
+        retracted.append(len(path))
+        return None
+
     fails = iter([True, True])
+    monkeypatch.setattr(oa, "retract_path", retract)
     monkeypatch.setattr(oa, "_explore", explore)
     monkeypatch.setattr(oa, "plan_leg", plan)
     monkeypatch.setattr(prob.checker, "segment_valid", lambda a, b: not next(fails, False))
     leg = oa._lazy_leg(prob.checker, prob.bounds, s, g, planner="RRTConnect", time_limit=10.0,
                        iterations=None, range_=None, simplify=False)
     assert explored == [(True, 1), (True, oa.LAZY_FINE), (False, oa.LAZY_FINE)]
+    assert retracted == [2, 2]  # the failing gap s-m, then the fine gap s-m
     assert len(planned) == 1 and np.array_equal(planned[0][0], s) and np.array_equal(planned[0][1], m)
     assert leg.status == "exact" and np.array_equal(leg.path, np.stack([s, m, g]))
 
@@ -200,8 +209,9 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     (python-fcl collision and distance on BVHs built here from the meshes).  The proxy is
     the body itself (no growth), so the simplified path touches the tiles and only the
     segment test stands between it and the polyline.  Its vertices that lack the real body's
-    clearance are bridged by sub-legs (the leg is never explored again as a whole with fcl's
-    distances: only a gap that failed at the fine spacing with the proxy is)."""
+    clearance are bridged: by the retraction of the gap, or by sub-legs (the leg is never
+    explored again as a whole with fcl's distances: only a gap that failed at the fine
+    spacing with the proxy is)."""
     from ratmotion.planning.planner import validity
 
     monkeypatch.setattr(validity, "EXPLORE_GROWTH", 0.0)
@@ -213,6 +223,15 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
         return explore(*args, **kwargs)
 
     monkeypatch.setattr(oa, "_explore", recording)
+    pushed = []
+    retract = oa.retract_path
+
+    def retracting(*args, **kwargs):
+        got = retract(*args, **kwargs)
+        pushed.append(got is not None)
+        return got
+
+    monkeypatch.setattr(oa, "retract_path", retracting)
     path, wall, robot = _window_scene(tmp_path)
     prob = PlanProblem.from_scene(load_scene(path))
     d = prob.delta
@@ -220,8 +239,9 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     leg = oa.plan_leg(prob.checker, prob.bounds, prob.poses[0], prob.poses[1], lazy=True,
                       time_limit=20.0)
     assert leg.status == "exact"
-    # a gap was explored again, first with the proxy; with fcl's distances only a fine gap
-    assert len(explored) >= 2 and explored[:2] == [(True, 1), (True, oa.LAZY_FINE)]
+    # a gap was retracted or explored again (first with the proxy); with fcl's distances only
+    # a fine gap
+    assert explored[0] == (True, 1) and (any(pushed) or explored[1] == (True, oa.LAZY_FINE))
     assert all(proxy or fine == oa.LAZY_FINE for proxy, fine in explored)
     P = leg.path
     assert np.allclose(P[0], prob.poses[0]) and np.allclose(P[-1], prob.poses[1])

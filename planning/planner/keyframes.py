@@ -13,9 +13,10 @@ from a scene or from geometry):
    polyline a clearance of at least ``delta / 2`` for the real body.  Spatially the planner
    explores lazily (``plan_leg(lazy=True)``): OMPL's discrete validator at its default
    resolution with lean fcl tests of a grown proxy of the body, and only the simplified
-   path's segments are decided by the segment validator (a failing gap is explored again at
-   a finer spacing, with the proxy, then with fcl's distances, then planned with the segment
-   validator itself), so the polyline has the same guarantee;
+   path's segments are decided by the segment validator (a failing gap's poses are pushed
+   off the walls, :mod:`ratmotion.planning.planner.retraction`; where that fails it is
+   explored again at a finer spacing, with the proxy, then with fcl's distances, then planned
+   with the segment validator itself), so the polyline has the same guarantee;
 2. **simplify** each leg (OMPL's shortcutting with the same validator; spatially with the
    exploration's tests, before the segments are decided);
 3. take the polyline's vertices as **keyframes**, with times by cumulative arc length
@@ -164,7 +165,11 @@ FAIR_KEYFRAMES = 4
 #: Spatial searches: pruning and fairing together stop after ``max(POLISH_TIME[0] s,
 #: POLISH_TIME[1] x the search's time so far)``, and ``POLISH_TIME[2]`` of the time limit before
 #: it, pruning at half that time (:func:`_polish_deadline`): on OMPL.app's cubicles they took
-#: 1.3-5.5 s after a plan of 1-4 s.  Planar searches polish until the time limit (their trial bound ends them first).
+#: 1.3-5.5 s after a plan of 1-4 s.  Planar searches polish until the time limit (their trial
+#: bound ends them first).  Either way no trial starts unless it and the final check, each as
+#: slow as the slowest certified check so far, end before the stage's deadline
+#: (:meth:`_Search.time_for_trial`): on spirelli one check took 7-15 s, and pruning ran 23 s
+#: past a limit of 180 s before.
 POLISH_TIME = (0.25, 0.25, 0.05)
 #: Weight of the root-mean-square term of the fairness measure (:func:`fairness`).
 FAIR_RMS_WEIGHT = 0.2
@@ -626,6 +631,7 @@ class _Search:
         self.stages = stages
         self.say = progress or (lambda stage, line: None)
         self._known: tuple | None = None  # (times, poses, interpolation) of choose_scheme
+        self.longest_certify = 0.0  # seconds of the slowest certified check so far
         self.space = space_of(prob)
         # prepared once per problem: every certified check of the search reuses them
         self._body, self._obstacles = self.space.prepare(prob.body, prob.obstacles)
@@ -670,7 +676,16 @@ class _Search:
         try:
             return self.space.certify(motion, self._body, self._obstacles, CheckOptions(**options))
         finally:
-            self.stages[stage] += perf_counter() - t0
+            dt = perf_counter() - t0
+            self.stages[stage] += dt
+            self.longest_certify = max(self.longest_certify, dt)
+
+    def time_for_trial(self, deadline: float) -> bool:
+        """Whether a polishing trial (one certified check) and the final certified check of
+        the polished motion, each as slow as the slowest check so far, end before
+        ``deadline``: pruning and fairing stop when not, so that the search keeps its
+        time limit (on OMPL.app's spirelli one check took 7-15 s)."""
+        return perf_counter() + 2.0 * self.longest_certify < deadline
 
     def outside(self, motion: Motion, times: NDArray) -> NDArray:
         """Keyframe intervals where the reference point leaves the workspace bounds (tested at
@@ -741,7 +756,7 @@ class _Search:
             return True
 
         improved = True
-        while improved and trials < budget and perf_counter() < deadline:
+        while improved and trials < budget and self.time_for_trial(deadline):
             improved = False
             if not retime_stale:  # (a) re-time for even body speed
                 c = np.concatenate([[0.0], np.cumsum(np.maximum(lens, 1e-12 * lens.sum()))])
@@ -755,7 +770,7 @@ class _Search:
             inner = [i for i in range(1, len(K) - 1) if not fixed[i] and i not in stale]
             inner.sort(key=lambda i: abs(float(K[i]) - peak))
             for i in inner[:FAIR_KEYFRAMES]:
-                if trials >= budget or perf_counter() >= deadline:
+                if trials >= budget or not self.time_for_trial(deadline):
                     break
                 s_ = (K[i] - K[i - 1]) / (K[i + 1] - K[i - 1])
                 target = _blend(P[i - 1], P[i + 1], s_, planar)
@@ -933,7 +948,7 @@ def _prune(search: "_Search", rep: _Repaired, fixed_t: set, J0: float, c_req: fl
     ``(K, P, motion, scheme)``."""
     K, P, motion, scheme = rep.K, rep.P, rep.motion, rep.scheme
     j = 1
-    while j < len(K) - 1 and perf_counter() < deadline:
+    while j < len(K) - 1 and search.time_for_trial(deadline):
         if float(K[j]) in fixed_t:
             j += 1
             continue

@@ -36,6 +36,7 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from ratmotion.errors import InvalidInputError
+from ratmotion.planning.planner.retraction import reduce_doubling, retract_path
 
 __all__ = [
     "PLANNERS",
@@ -193,9 +194,10 @@ class _SegmentValidator(ob.MotionValidator):
 
 
 #: Spacing divisor of the lazy exploration's second pass (:func:`_lazy_leg`: a gap between two
-#: vertices whose segment failed ``segment_valid`` is explored again at 1/LAZY_FINE of OMPL's
-#: spacing, with the proxy, then with fcl's distances; a gap failing again is planned with
-#: ``segment_valid`` itself).
+#: vertices whose segment failed ``segment_valid``, and whose poses could not be pushed off the
+#: walls (:func:`ratmotion.planning.planner.retraction.retract_path`), is explored again at
+#: 1/LAZY_FINE of OMPL's spacing, with the proxy, then with fcl's distances; a gap failing
+#: again is planned with ``segment_valid`` itself).
 LAZY_FINE = 4
 
 
@@ -291,9 +293,10 @@ def plan_leg(
     With ``lazy`` (spatial only), the planner and the simplifier explore with OMPL's discrete
     motion validator at its default resolution (states checked by ``checker.explore_test``: the
     grown proxy of the body), and only the segments of the simplified path are then decided by
-    ``checker.segment_valid``; each segment that fails it is explored again as a gap of its own
-    (finer, with the proxy, then with fcl's distances) and, failing that, planned with the
-    segment validator (:func:`_lazy_leg`). The returned path satisfies ``segment_valid`` on
+    ``checker.segment_valid``; each segment that fails it is retracted (its poses pushed off the
+    walls, :mod:`ratmotion.planning.planner.retraction`) or else explored again as a gap of
+    its own (finer, with the proxy, then with fcl's distances) and, failing that, planned with
+    the segment validator (:func:`_lazy_leg`). The returned path satisfies ``segment_valid`` on
     every segment, as without ``lazy``; only the cost of the exploration changes.
     """
     if lazy:
@@ -334,9 +337,15 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
     ``checker.segment_valid``, and a failing segment ``(a, b)`` is replaced by the path of a
     leg from ``a`` to the first vertex from ``b`` on that has the real body's clearance
     (``checker.valid``: vertices the proxy passed but the clearance test refuses are
-    bridged), explored again at a finer spacing (``LAZY_FINE``: with the proxy, then with
-    fcl's distances), and where that fails planned with the segment validator (within the
-    time left)."""
+    bridged): first the gap's poses (its segments sampled at the margin's spacing) pushed up
+    fcl's distance gradient to twice the margin and joined by segments that pass
+    ``segment_valid`` (:func:`~ratmotion.planning.planner.retraction.retract_path`, then
+    :func:`~ratmotion.planning.planner.retraction.reduce_doubling`); where that fails, the
+    gap explored again at a finer spacing (``LAZY_FINE``: with the proxy, then with fcl's
+    distances), and where that fails planned with the segment validator (within the time
+    left).  On OMPL.app's spirelli the shortcut path hugs the spiral's walls (the scaled proxy
+    does not hold a spiral): 16 of its 20 segments failed, and the retraction of the whole
+    path took 7 s (1,445 poses pushed, 22 kept)."""
     t0 = perf_counter()
     deadline = t0 + max(float(time_limit), 1e-3)
     t_plan = t_simp = 0.0
@@ -384,6 +393,14 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
             if not checker.valid(np.stack([a, c])).all():  # an end without clearance
                 status = "vertex"
                 break
+            # at most half the time left: the fall-backs below need the rest
+            pushed = retract_path(checker, pts[i:j + 1], deadline=perf_counter() + 0.5 * remaining)
+            if pushed is not None:  # the gap's poses pushed off the walls (retraction.py)
+                t1 = perf_counter()
+                out.append(reduce_doubling(checker, pushed, deadline)[1:])
+                t_simp += perf_counter() - t1
+                i = j
+                continue
             if fine < LAZY_FINE:  # the gap explored again, at a finer spacing
                 sub = _lazy_leg(checker, bounds, a, c, planner=planner, time_limit=remaining,
                                 iterations=iterations, range_=range_, simplify=False,

@@ -369,6 +369,15 @@ class SpatialChecker:
 
         return test
 
+    def nearest(self, pose: ArrayLike) -> tuple[float, NDArray, NDArray]:
+        """``(d, p_body, p_obstacle)``: fcl's distance from the real body at ``pose`` (7,) to
+        the nearest obstacle, with its nearest points (world; zero when they touch, d = 0).
+        An estimate, as fcl's distances are: a direction for the retraction
+        (:mod:`ratmotion.planning.planner.retraction`), never a verdict."""
+        from ratmotion.motions.spatial import pose_to_matrix
+
+        return self._scene.nearest(pose_to_matrix(np.asarray(pose, float).reshape(1, 7))[0])
+
     def explore_valid(self, pose: ArrayLike, proxy: bool = True) -> bool:
         """:meth:`explore_test` of one pose (7,)."""
         return bool(self.explore_test(proxy)(*(float(v) for v in np.asarray(pose).ravel())))
@@ -389,7 +398,7 @@ class SpatialChecker:
         in symmetric poses); the motion is certified exactly afterwards."""
         from scipy.spatial.transform import Rotation
 
-        length = self._bound(a, b)
+        length = self.displacement_bound(a, b)
         qa, qb, half = self._slerp_ends(a, b)
         x0, dx = a[:3], b[:3] - a[:3]
         m = np.eye(4)
@@ -408,15 +417,16 @@ class SpatialChecker:
                 return True
             s = min(1.0, s + (c - 0.5 * self.delta) / length)
 
-    def _bound(self, a: NDArray, b: NDArray) -> float:
+    def displacement_bound(self, a: NDArray, b: NDArray) -> float:
+        """Point displacement bound ``|dx| + r * angle`` of the segment from ``a`` to ``b``."""
         theta = float(rotation_angle(a[3:], b[3:]))
         return float(np.linalg.norm(b[:3] - a[:3])) + self.radius * theta
 
     def segment_poses(self, a: NDArray, b: NDArray) -> NDArray:
         """Poses from ``a`` to ``b`` (straight position, slerp of the shortest rotation) spaced
         so that no body point moves more than ``step`` between neighbours."""
-        n = max(1, int(np.ceil(self._bound(a, b) / self.step)))
-        return self._at(a, b, np.linspace(0.0, 1.0, n + 1))
+        n = max(1, int(np.ceil(self.displacement_bound(a, b) / self.step)))
+        return self.along(a, b, np.linspace(0.0, 1.0, n + 1))
 
     @staticmethod
     def _slerp_ends(a: NDArray, b: NDArray) -> tuple[NDArray, NDArray, float]:
@@ -427,7 +437,9 @@ class SpatialChecker:
             qb = -qb
         return qa, qb, 0.5 * float(rotation_angle(qa, qb))
 
-    def _at(self, a: NDArray, b: NDArray, s: NDArray) -> NDArray:
+    def along(self, a: NDArray, b: NDArray, s: NDArray) -> NDArray:
+        """Poses (len(s), 7) at fractions ``s`` of the segment from ``a`` to ``b`` (OMPL's
+        interpolation: straight position, slerp of the shortest rotation)."""
         qa, qb, half = self._slerp_ends(a, b)
         if half < 1e-9:
             q = qa[None] * (1 - s[:, None]) + qb[None] * s[:, None]
