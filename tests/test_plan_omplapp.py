@@ -8,6 +8,7 @@ import math
 
 import fcl
 import numpy as np
+import pytest
 import trimesh
 from common import fcl_bvh
 from scipy.spatial.transform import Rotation, Slerp
@@ -154,7 +155,7 @@ def test_lazy_leg_explores_a_failing_gap_finer_then_with_distances_then_plans_it
 
     retracted = []
 
-    def retract(checker, path, deadline):
+    def retract(checker, path, **kw):
         retracted.append(len(path))
         return None
 
@@ -202,16 +203,17 @@ def _window_scene(tmp_path):
     return tmp_path / "w.toml", wall, robot
 
 
-def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypatch):
+@pytest.mark.parametrize("retraction", [True, False])
+def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypatch, retraction):
     """A bar (an open box: a surface) must pass a window in a wall of separate tiles, start and
     goal on either side away from the window's axis.  Every segment of the lazy leg's polyline
     keeps the real robot more than delta / 2 from the wall at poses spaced delta / 2 apart
     (python-fcl collision and distance on BVHs built here from the meshes).  The proxy is
     the body itself (no growth), so the simplified path touches the tiles and only the
     segment test stands between it and the polyline.  Its vertices that lack the real body's
-    clearance are bridged: by the retraction of the gap, or by sub-legs (the leg is never
-    explored again as a whole with fcl's distances: only a gap that failed at the fine
-    spacing with the proxy is)."""
+    clearance are bridged: by the retraction of the gap, or (with the retraction made to
+    fail) by sub-legs explored at the fine spacing (the leg is never explored again as a whole
+    with fcl's distances: only a gap that failed at the fine spacing with the proxy is)."""
     from ratmotion.planning.planner import validity
 
     monkeypatch.setattr(validity, "EXPLORE_GROWTH", 0.0)
@@ -227,7 +229,7 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     retract = oa.retract_path
 
     def retracting(*args, **kwargs):
-        got = retract(*args, **kwargs)
+        got = retract(*args, **kwargs) if retraction else None
         pushed.append(got is not None)
         return got
 
@@ -239,9 +241,13 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     leg = oa.plan_leg(prob.checker, prob.bounds, prob.poses[0], prob.poses[1], lazy=True,
                       time_limit=20.0)
     assert leg.status == "exact"
-    # a gap was retracted or explored again (first with the proxy); with fcl's distances only
-    # a fine gap
-    assert explored[0] == (True, 1) and (any(pushed) or explored[1] == (True, oa.LAZY_FINE))
+    # a gap was retracted, or else explored again (first with the proxy); with fcl's distances
+    # only a fine gap
+    assert explored[0] == (True, 1) and pushed
+    if retraction:
+        assert any(pushed)
+    else:
+        assert explored[1] == (True, oa.LAZY_FINE)
     assert all(proxy or fine == oa.LAZY_FINE for proxy, fine in explored)
     P = leg.path
     assert np.allclose(P[0], prob.poses[0]) and np.allclose(P[-1], prob.poses[1])

@@ -60,11 +60,22 @@ def _dense(path: np.ndarray, spacing: float) -> np.ndarray:
 
 
 def _hugging_path() -> np.ndarray:
-    """Start, two poses in the slot 0.03 from the upper wall (turned slightly), goal."""
+    """Start, two poses in the slot about 0.04 from the upper wall (turned slightly), goal (its
+    quaternion given as -q: the same rotation)."""
     q = Rotation.from_rotvec([0.0, 0.0, 0.02]).as_quat()
     y = WALL - EXTENTS[1] / 2 - 0.05
     return np.array([[-1, 0, 0, 0, 0, 0, 1], [1.0, y, 0, *q], [3.0, y, 0, *q],
-                     [5, 0, 0, 0, 0, 0, 1]])
+                     [5.0, 0.01, 0, 0, 0, 0, -1]])
+
+
+def test_nearest_points_match_the_closed_form():
+    prob = _slot_problem()
+    d, pb, po = prob.checker.nearest(np.array([2.0, 0.1, 0.0, 0, 0, 0, 1]))
+    assert d == pytest.approx(WALL - 0.1 - EXTENTS[1] / 2, abs=1e-9)  # to the upper wall
+    assert pb[1] == pytest.approx(0.1 + EXTENTS[1] / 2, abs=1e-9)
+    assert po[1] == pytest.approx(WALL, abs=1e-9)
+    assert np.linalg.norm(pb - po) == pytest.approx(d, abs=1e-9)
+    assert 2.0 - EXTENTS[0] / 2 - 1e-9 <= pb[0] <= 2.0 + EXTENTS[0] / 2 + 1e-9
 
 
 def test_push_pose_reaches_the_target_clearance_by_the_closed_form():
@@ -86,13 +97,29 @@ def test_retracted_path_keeps_half_the_margin_where_the_hugging_one_does_not():
     assert _plane_clearance(_dense(P, 0.01)).min() < 0.5 * ch.delta  # it needs the retraction
     got = rt.retract_path(ch, P)
     assert got is not None
-    assert np.array_equal(got[0], P[0]) and np.array_equal(got[-1], P[-1])
+    assert np.array_equal(got[0], P[0]) and np.array_equal(got[-1], P[-1])  # rows as given
     assert all(ch.segment_valid(a, b) for a, b in zip(got[:-1], got[1:]))
     assert _plane_clearance(_dense(got, 0.01)).min() >= 0.5 * ch.delta - 1e-9
     reduced = rt.reduce_doubling(ch, got)
     assert len(reduced) < len(got)
     assert np.array_equal(reduced[0], P[0]) and np.array_equal(reduced[-1], P[-1])
     assert _plane_clearance(_dense(reduced, 0.01)).min() >= 0.5 * ch.delta - 1e-9
+
+
+def test_retracted_poses_stay_in_the_workspace_bounds():
+    """Bounds y >= 0.08 forbid the push to the slot's middle: the poses are pushed only as far
+    as the bounds allow (clearance up to 0.17, more than the margin), and the path keeps half
+    the margin by the closed form."""
+    prob = _slot_problem()
+    ch = prob.checker
+    P = _hugging_path()
+    P[[0, -1], 1] = 0.1
+    bounds = np.array([[-2.0, 0.08, -2.0], [6.0, 2.0, 2.0]])
+    got = rt.retract_path(ch, P, bounds=bounds)
+    assert got is not None
+    assert np.all(got[:, 1] >= 0.08)
+    assert _plane_clearance(_dense(got, 0.01)).min() >= 0.5 * ch.delta - 1e-9
+    assert rt.retract_path(ch, P, deadline=0.0) is None  # a deadline passed: no path
 
 
 def test_retract_gap_refuses_a_pose_that_cannot_be_pushed_clear():

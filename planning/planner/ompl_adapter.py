@@ -3,7 +3,9 @@
 Everything OMPL-specific lives here; the keyframe search
 (:mod:`ratmotion.planning.planner.keyframes`) only sees numpy arrays of poses, and the validity of poses
 and segments is decided by a checker of :mod:`ratmotion.planning.planner.validity` (any object with
-``valid(poses) -> (T,) bool`` and ``segment_valid(a, b) -> bool``).
+``valid(poses) -> (T,) bool`` and ``segment_valid(a, b) -> bool``; the lazy spatial exploration
+needs a :class:`~ratmotion.planning.planner.validity.SpatialChecker`: its ``explore_test``, and
+``nearest``, ``radius``, ``delta``, ``displacement_bound`` and ``along`` for the retraction).
 
 * SE(2) / SE(3) spaces with the scene's workspace bounds (OMPL's yaw lives in [-pi, pi]; every
   yaw is wrapped into [-pi, pi) by :func:`wrap_angle` before it reaches OMPL).
@@ -394,13 +396,16 @@ def _lazy_leg(checker: StateChecker, bounds: NDArray, start: NDArray, goal: NDAr
                 status = "vertex"
                 break
             # at most half the time left: the fall-backs below need the rest
-            pushed = retract_path(checker, pts[i:j + 1], deadline=perf_counter() + 0.5 * remaining)
+            pushed = retract_path(checker, pts[i:j + 1], bounds=bounds,
+                                  deadline=min(deadline, perf_counter() + 0.5 * remaining))
             if pushed is not None:  # the gap's poses pushed off the walls (retraction.py)
-                t1 = perf_counter()
-                out.append(reduce_doubling(checker, pushed, deadline)[1:])
-                t_simp += perf_counter() - t1
+                out.append(reduce_doubling(checker, pushed, deadline=deadline)[1:])
                 i = j
                 continue
+            remaining = deadline - perf_counter()
+            if remaining <= 0:
+                status = "timeout"
+                break
             if fine < LAZY_FINE:  # the gap explored again, at a finer spacing
                 sub = _lazy_leg(checker, bounds, a, c, planner=planner, time_limit=remaining,
                                 iterations=iterations, range_=range_, simplify=False,

@@ -403,7 +403,7 @@ class SpatialChecker:
         x0, dx = a[:3], b[:3] - a[:3]
         m = np.eye(4)
         s = 0.0
-        while True:  # one pose at a time: scipy's rotation of the slerp quaternion (as _at)
+        while True:  # one pose at a time: scipy's rotation of the slerp quaternion (as along)
             if half < 1e-9:
                 q = qa * (1 - s) + qb * s
             else:
