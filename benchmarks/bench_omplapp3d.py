@@ -19,9 +19,9 @@ files are read where they are, never copied), one row:
   ``--path-triangles`` triangles, default 20,000: in Apartment's 37k one segment of OMPL's raw
   path takes ~80 s to certify);
 - ratmotion's plan time (:func:`~ratmotion.planning.planner.keyframes.plan_scene`, RRTConnect,
-  the same seeds and limit), how many seeds ended certified free, and ratmotion / OMPL.
-  Medians count a run that found nothing at its full time, so a ratio means a speed ratio
-  only where both columns solved every seed.
+  the same seeds and limit), how many seeds ended certified free within the limit, and
+  ratmotion / OMPL. Medians count a run that found nothing (or certified only after the limit)
+  at its full time, so a ratio means a speed ratio only where both columns solved every seed.
 
 When OMPL's first seed finds no exact solution within the limit, the other seeds and
 ratmotion's planning are skipped (the row says so), except for the problems named by
@@ -318,9 +318,12 @@ def _problem_row(root: Path, name: str, tmp: Path, args, planning: bool) -> dict
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             _, pr = plan_scene(scene, planner="RRTConnect", time_limit=limit, seed=seed)
-        rm.append((pr.seconds, pr.verdict == "free"))
-        print(f"# {name} ratmotion seed {seed}: {pr.seconds:.2f} s, {pr.verdict}",
-              file=sys.stderr, flush=True)
+        # certified within the limit: a search whose last certified check ends after it counts
+        # as a failure at its full time (as one that found nothing)
+        late = pr.seconds > limit
+        rm.append((min(pr.seconds, limit) if late else pr.seconds, pr.verdict == "free" and not late))
+        print(f"# {name} ratmotion seed {seed}: {pr.seconds:.2f} s, {pr.verdict}"
+              + (" (after the limit: not counted)" if late else ""), file=sys.stderr, flush=True)
     row["rm_s"] = statistics.median(s for s, _ in rm)
     row["rm_free"] = sum(ok for _, ok in rm)
     row["rm_runs"] = len(rm)
