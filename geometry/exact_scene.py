@@ -262,8 +262,8 @@ class ExactScene:
                 continue
             res = fcl.DistanceResult()
             request = fcl.DistanceRequest(enable_nearest_points=True)
-            d = fcl.distance(obj, self._obj(int(i)), request, res)
-            if max(float(d), 0.0) * self._k < best:
-                best = max(float(d), 0.0) * self._k
+            d = max(float(fcl.distance(obj, self._obj(int(i)), request, res)), 0.0) * self._k
+            if d < best:
+                best = d
                 pb, po = (self._c0 + self._k * np.asarray(v, float) for v in res.nearest_points)
         return best, pb, po

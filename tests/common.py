@@ -9,7 +9,8 @@ from math import comb
 import numpy as np
 
 __all__ = ["fcl_bvh", "cox_de_boor", "bernstein_eval", "bezier_end_derivatives", "normalized_jets",
-           "pose_matrix_eq2", "translation", "quaternion_h", "rotation_bezier", "chromium"]
+           "pose_matrix_eq2", "translation", "quaternion_h", "rotation_bezier", "chromium",
+           "polyline_poses"]
 
 
 def cox_de_boor(knots, coeffs, degree, t):
@@ -125,3 +126,22 @@ def fcl_bvh(mesh):
     b.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))
     b.endModel()
     return b
+
+
+def polyline_poses(path, radius, spacing):
+    """Poses (m, 7) along every segment of a spatial polyline (k, 7) ``x, y, z, qx, qy, qz, qw``:
+    straight positions and scipy's slerp, at most ``spacing`` apart in point displacement
+    ``|dx| + radius * angle`` and at least two steps a segment, each segment's ends included
+    (independent of the library's interpolation)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    path = np.asarray(path, float)
+    out = []
+    for a, b in zip(path[:-1], path[1:]):
+        rots = Rotation.from_quat([a[3:], b[3:]])
+        angle = (rots[0].inv() * rots[1]).magnitude()
+        n = max(2, int(np.ceil((np.linalg.norm(b[:3] - a[:3]) + radius * angle) / spacing)))
+        s = np.linspace(0.0, 1.0, n + 1)
+        out.append(np.column_stack([a[:3] + s[:, None] * (b[:3] - a[:3]),
+                                    Slerp([0, 1], rots)(s).as_quat()]))
+    return np.concatenate(out)

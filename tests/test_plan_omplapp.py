@@ -4,13 +4,12 @@ and the importer's ``[benchmark] time_limit``."""
 
 from __future__ import annotations
 
-import math
 
 import fcl
 import numpy as np
 import pytest
 import trimesh
-from common import fcl_bvh
+from common import fcl_bvh, polyline_poses
 from scipy.spatial.transform import Rotation, Slerp
 
 from ratmotion.geometry.solids import solid_from_mesh
@@ -256,17 +255,11 @@ def test_lazy_leg_polyline_keeps_half_the_margin_by_dense_fcl(tmp_path, monkeypa
     rob = fcl.CollisionObject(fcl_bvh(robot), fcl.Transform())
     r = float(np.linalg.norm(robot.vertices, axis=1).max())
     worst = np.inf
-    for a, b in zip(P[:-1], P[1:]):
-        qa, qb = a[3:] / np.linalg.norm(a[3:]), b[3:] / np.linalg.norm(b[3:])
-        angle = Rotation.from_quat(qa).inv() * Rotation.from_quat(qb)
-        L = np.linalg.norm(b[:3] - a[:3]) + r * angle.magnitude()
-        n = max(2, math.ceil(L / (0.5 * d)))
-        s = np.linspace(0, 1, n + 1)
-        rots = Slerp([0, 1], Rotation.from_quat([qa, qb]))(s)
-        for x, q in zip(a[:3] + s[:, None] * (b[:3] - a[:3]), rots.as_quat()):
-            rob.setTransform(fcl.Transform(np.array([q[3], q[0], q[1], q[2]]), x))
-            assert fcl.collide(rob, env, fcl.CollisionRequest(), fcl.CollisionResult()) == 0
-            worst = min(worst, fcl.distance(rob, env, fcl.DistanceRequest(), fcl.DistanceResult()))
+    for pose in polyline_poses(P, r, 0.5 * d):
+        x, q = pose[:3], pose[3:]
+        rob.setTransform(fcl.Transform(np.array([q[3], q[0], q[1], q[2]]), x))
+        assert fcl.collide(rob, env, fcl.CollisionRequest(), fcl.CollisionResult()) == 0
+        worst = min(worst, fcl.distance(rob, env, fcl.DistanceRequest(), fcl.DistanceResult()))
     assert worst >= 0.5 * d - 1e-9
     # the straight line is blocked: the planner had to go round the tiles
     assert len(P) >= 3

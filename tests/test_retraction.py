@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from scipy.spatial.transform import Rotation, Slerp
+from common import polyline_poses
+from scipy.spatial.transform import Rotation
 
 from ratmotion.planning.planner import retraction as rt
 from ratmotion.planning.planner.keyframes import PlanProblem
@@ -45,18 +46,8 @@ def _plane_clearance(poses: np.ndarray) -> np.ndarray:
 
 
 def _dense(path: np.ndarray, spacing: float) -> np.ndarray:
-    """Poses along every segment of ``path`` (straight positions, slerp), at most ``spacing``
-    apart in point displacement (independent of the checker's interpolation)."""
-    r = float(np.linalg.norm(EXTENTS / 2))
-    out = []
-    for a, b in zip(path[:-1], path[1:]):
-        rots = Rotation.from_quat([a[3:], b[3:]])
-        angle = (rots[0].inv() * rots[1]).magnitude()
-        n = max(2, int(np.ceil((np.linalg.norm(b[:3] - a[:3]) + r * angle) / spacing)))
-        s = np.linspace(0.0, 1.0, n + 1)
-        q = Slerp([0, 1], rots)(s).as_quat()
-        out.append(np.column_stack([a[:3] + s[:, None] * (b[:3] - a[:3]), q]))
-    return np.concatenate(out)
+    """Poses along every segment of ``path``, at most ``spacing`` apart (the body's radius)."""
+    return polyline_poses(path, float(np.linalg.norm(EXTENTS / 2)), spacing)
 
 
 def _hugging_path() -> np.ndarray:
@@ -122,15 +113,15 @@ def test_retracted_poses_stay_in_the_workspace_bounds():
     assert rt.retract_path(ch, P, deadline=0.0) is None  # a deadline passed: no path
 
 
-def test_retract_gap_refuses_a_pose_that_cannot_be_pushed_clear():
+def test_retraction_refuses_a_pose_that_cannot_be_pushed_clear():
     """A slot narrower than the body plus twice the margin: no pose inside keeps ``delta``, so
     the retraction of a segment through it gives up (None) instead of a path."""
     prob = _slot_problem()
     ch = prob.checker
     narrow = type(ch)(ch._scene.body, ch._scene.obstacles, delta=0.3)
     assert _plane_clearance(np.array([[2.0, 0, 0, 0, 0, 0, 1]]))[0] < 0.3
-    assert rt.retract_gap(narrow, np.array([-1.0, 0, 0, 0, 0, 0, 1]),
-                          np.array([5.0, 0, 0, 0, 0, 0, 1])) is None
+    assert rt.retract_path(narrow, np.array([[-1.0, 0, 0, 0, 0, 0, 1],
+                                             [5.0, 0, 0, 0, 0, 0, 1]])) is None
 
 
 class _IndexChecker:

@@ -3,8 +3,8 @@
 An exploration that passes a narrow passage leaves a path that hugs its walls (shortcutting pulls
 it taut), so its segments fail the segment test (clearance ``delta``) of
 :class:`ratmotion.planning.planner.validity.SpatialChecker` even where the passage is wide enough
-for it.  :func:`retract_gap` replaces such a segment ``(a, b)`` by a polyline near it: poses
-along the segment, spaced by the margin, each moved (from where its predecessor's move puts it)
+for it.  :func:`retract_path` replaces such a stretch of the path by a polyline near it: poses
+along its segments, spaced by the margin, each moved (from where its predecessor's move puts it)
 up the gradient of fcl's distance to the nearest obstacle until that distance reaches
 ``RETRACT_TARGET`` margins; then every segment between consecutive poses must pass
 ``segment_valid`` (a failing one is split at its middle, pushed too, ``RETRACT_DEPTH`` times at
@@ -31,7 +31,7 @@ from scipy.spatial.transform import Rotation
 if TYPE_CHECKING:
     from ratmotion.planning.planner.validity import SpatialChecker
 
-__all__ = ["retract_gap", "retract_path", "push_pose", "reduce_doubling", "RETRACT_TARGET",
+__all__ = ["retract_path", "push_pose", "reduce_doubling", "RETRACT_TARGET",
            "RETRACT_DEPTH", "PUSH_STEPS", "PUSH_TRIES"]
 
 #: Clearance a retracted pose is pushed to, in margins ``delta``.
@@ -94,22 +94,15 @@ def _relative(p: NDArray, s: NDArray) -> tuple[NDArray, Rotation]:
     return p[:3] - s[:3], Rotation.from_quat(p[3:]) * Rotation.from_quat(s[3:]).inv()
 
 
-def retract_gap(checker: "SpatialChecker", a: NDArray, b: NDArray, *,
-                deadline: float = np.inf, bounds: NDArray | None = None) -> NDArray | None:
-    """A polyline (m, 7) from ``a`` to ``b`` whose every segment passes
-    ``checker.segment_valid``, made of poses near the segment ``a``-``b`` pushed to clearance
-    ``RETRACT_TARGET * delta`` (module docstring) without leaving ``bounds`` (2, 3) of the
-    reference point, or None (a pose could not be pushed clear, a split segment still fails
-    after ``RETRACT_DEPTH`` splits, or ``deadline`` on ``perf_counter`` passed).  Its first and
-    last rows are ``a`` and ``b`` as given."""
-    return retract_path(checker, np.array([a, b], float), deadline=deadline, bounds=bounds)
-
-
 def retract_path(checker: "SpatialChecker", path: NDArray, *, deadline: float = np.inf,
                  bounds: NDArray | None = None) -> NDArray | None:
-    """:func:`retract_gap` of a polyline (k, 7): its segments sampled at the margin's spacing,
-    every pose but the ends pushed (the path's inner vertices too), and joined; the first and
-    last rows are ``path``'s own."""
+    """A polyline (m, 7) from ``path[0]`` to ``path[-1]`` (those rows as given) whose every
+    segment passes ``checker.segment_valid``, made of poses near the polyline ``path`` (k, 7)
+    (its segments sampled at the margin's spacing, every pose but the ends pushed, the path's
+    inner vertices too) pushed to clearance ``RETRACT_TARGET * delta`` (module docstring)
+    without leaving ``bounds`` (2, 3) of the reference point; or None (a pose could not be
+    pushed clear, a split segment still fails after ``RETRACT_DEPTH`` splits, or ``deadline``
+    on ``perf_counter`` passed)."""
     path = np.asarray(path, float)
     bounds = None if bounds is None else np.asarray(bounds, float)
     delta = checker.delta
